@@ -1,0 +1,3 @@
+from optimo_rt.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,243 @@
+"""Command line: ``optimo-rt optimize | info`` (more subcommands join as they land).
+
+Bad input ends with one line on stderr naming the file (or option) and the place, exit code 2, no
+traceback, and no output file: outputs are written atomically and only after success.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any, TextIO
+
+import numpy as np
+
+from optimo_rt.errors import InputError, SolverError
+from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.io.scenes import FORMATS, load_scene, save_scene
+from optimo_rt.model.builtin import DEFAULT
+from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
+from optimo_rt.model.scene import Kernel, Scene, Weights
+from optimo_rt.solver.cost import TERMS, Evaluator
+from optimo_rt.solver.nlopt_c import ALGORITHMS
+from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.session import SolverOptions, ThreadSession
+
+EXIT_INPUT = 2
+
+
+def _parse_joint_reg(values: Sequence[str], scene: Scene) -> dict[str, float]:
+    names = set(scene.owner_names())
+    out: dict[str, float] = {}
+    for item in values:
+        name, sep, weight = item.partition("=")
+        if not sep or not name:
+            raise InputError("--joint-reg", item, "expected NAME=WEIGHT, for example left_elbow=10")
+        if name not in names:
+            raise InputError(
+                "--joint-reg",
+                item,
+                f"no joint or IK handle named {name!r}; the scene has {', '.join(sorted(names))}",
+            )
+        out[name] = _non_negative("--joint-reg", item, weight)
+    return out
+
+
+def _non_negative(option: str, item: str, text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(option, item, f"{text!r} is not a number") from None
+    if not np.isfinite(value) or value < 0:
+        raise InputError(option, item, f"the weight must be a finite number >= 0, got {text}")
+    return value
+
+
+def _parse_kernel(item: str) -> Kernel:
+    center, sep, sigma = item.partition(":")
+    try:
+        c, s = float(center), float(sigma)
+    except ValueError:
+        c = s = float("nan")
+    if not sep or not np.isfinite(c) or not np.isfinite(s) or s <= 0:
+        raise InputError("--kernel", item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
+    return Kernel(c, s)
+
+
+def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
+    w = scene.settings.weights
+    reg = w.regularization
+    if args.reg is not None:
+        reg = _non_negative("--reg", str(args.reg), str(args.reg))
+    joint_reg = dict(w.joint_regularization)
+    joint_reg.update(_parse_joint_reg(args.joint_reg or [], scene))
+    kernels = tuple(_parse_kernel(k) for k in args.kernel) if args.kernel else w.kernels
+    return Weights(reg, joint_reg, kernels)
+
+
+def _terms(values: Sequence[float]) -> dict[str, float]:
+    return {name: float(v) for name, v in zip(TERMS, values, strict=True)}
+
+
+def _progress(session: ThreadSession, stream: TextIO, quiet: bool) -> None:
+    interactive = stream.isatty()
+    last = 0.0
+    while True:
+        done = session.finished(0.1)
+        st = session.status()
+        now = time.perf_counter()
+        if not quiet and (done or interactive or now - last >= 1.0):
+            line = f"evaluations {st.evaluations:6d}   best cost {st.best_total:.6g}   {st.elapsed:6.2f} s"
+            stream.write(("\r" + line) if interactive else (line + "\n"))
+            stream.flush()
+            last = now
+        if done:
+            if interactive and not quiet:
+                stream.write("\n")
+            return
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    weights = _weights_from_args(args, scene)
+    if args.max_evals is not None and args.max_evals < 1:
+        raise InputError("--max-evals", str(args.max_evals), "must be at least 1")
+    max_evals = args.max_evals if args.max_evals is not None else scene.settings.max_evaluations
+    problem = build_problem(scene)
+    if problem.n == 0:
+        raise InputError(args.scene, "", "nothing to optimize: no selected channel has keys")
+    options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
+    session = ThreadSession(problem, weights, options)
+    session.start()
+    try:
+        _progress(session, sys.stderr, args.quiet)
+    except KeyboardInterrupt:
+        session.stop()
+        sys.stderr.write("\nstopping: keeping the best result so far\n")
+    result = session.wait()
+    before = session.history.original
+    assert before is not None
+    out_scene = problem.apply(result.x).with_weights(weights)
+    if args.output:
+        save_scene(out_scene, args.output, args.format)
+    summary: dict[str, Any] = {
+        "scene": str(args.scene),
+        "parameters": problem.n,
+        "keys": scene.key_count(),
+        "samples": len(scene.sample_times()),
+        "algorithm": args.algorithm,
+        "evaluations": result.evaluations,
+        "seconds": result.seconds,
+        "cost_before": before.total,
+        "cost_after": result.total,
+        "terms_before": _terms(before.terms),
+        "terms_after": _terms(result.terms),
+        "stopped_reason": result.stopped_reason,
+        "weights": {
+            "regularization": weights.regularization,
+            "joint_regularization": dict(weights.joint_regularization),
+            "kernels": [[k.center, k.sigma] for k in weights.kernels],
+        },
+        "output": str(args.output) if args.output else None,
+    }
+    if args.summary_json:
+        write_text_atomic(args.summary_json, json.dumps(summary, indent=2) + "\n")
+    if not args.quiet:
+        print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
+        print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
+        print(f"cost {before.total:.6g} -> {result.total:.6g}")
+        for name, b, a in zip(TERMS, before.terms, result.terms, strict=True):
+            print(f"  {name:7s} {b:.6g} -> {a:.6g}")
+        if args.output:
+            print(f"wrote {args.output} ({args.format})")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    problem = build_problem(scene)
+    rig = scene.rig
+    print(f"scene {scene.name}: frames {scene.min_frame:g}..{scene.max_frame:g} at {scene.fps:g} fps")
+    print(f"{len(rig.joints)} joints, {len(rig.ik_handles)} IK handles, ", end="")
+    print(f"{scene.key_count()} keys, {problem.n} parameters")
+    ik = rig.ik_joints()
+    for i, j in enumerate(rig.joints):
+        depth = 0
+        p = j.parent
+        while p >= 0:
+            depth += 1
+            p = rig.joints[p].parent
+        tag = " (IK)" if i in ik else ""
+        chans = []
+        for axis, c in zip(ROTATION_CHANNELS, j.channels, strict=True):
+            if c.animated:
+                chans.append(f"{axis}: {len(c.keys)} keys")
+            elif c.value != 0.0:
+                chans.append(f"{axis} = {c.value:g}")
+        print(f"{'  ' * depth}{j.name}{tag}" + (f"   {', '.join(chans)}" if chans else ""))
+    for h in rig.ik_handles:
+        chans = [
+            f"{a}: {len(c.keys)} keys"
+            for a, c in zip(POSITION_CHANNELS, h.channels, strict=True)
+            if c.animated
+        ]
+        print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
+    if args.cost:
+        ev = Evaluator(problem).evaluate(problem.x0)
+        print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s over {len(ev.times)} samples")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="optimo-rt", description="Optimization-guided editing of keyframed character motion."
+    )
+    sub = p.add_subparsers(dest="command")
+    o = sub.add_parser("optimize", help="optimize the tangent handles of a scene (keys never move)")
+    o.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
+    o.add_argument("-o", "--output", help="write the optimized scene here")
+    o.add_argument("--format", choices=FORMATS, default="native", help="format of the output scene")
+    o.add_argument("--reg", type=float, help="global regularization weight (0 = naive optimization)")
+    o.add_argument(
+        "--joint-reg", action="append", metavar="NAME=W", help="per-joint regularization (repeatable)"
+    )
+    o.add_argument(
+        "--kernel", action="append", metavar="CENTER:SIGMA", help="Gaussian cost-weight kernel, frames"
+    )
+    o.add_argument("--max-evals", type=int, help="evaluation budget")
+    o.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="bobyqa")
+    o.add_argument("--summary-json", help="write a summary of the run as JSON")
+    o.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on the terminal")
+    o.set_defaults(func=cmd_optimize)
+    i = sub.add_parser("info", help="list joints, channels, keys and the parameter count")
+    i.add_argument("scene", help="a scene file or builtin:NAME")
+    i.add_argument("--cost", action="store_true", help="also evaluate the original motion's torque cost")
+    i.set_defaults(func=cmd_info)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        args = parser.parse_args(["optimize", *(argv or [])])
+    try:
+        return int(args.func(args))
+    except InputError as e:
+        sys.stderr.write(f"optimo-rt: error: {e.line()}\n")
+        return EXIT_INPUT
+    except SolverError as e:
+        first = str(e).splitlines()[0] if str(e) else "the optimization failed"
+        sys.stderr.write(f"optimo-rt: error: the optimization failed, no output written: {first}\n")
+        return 1
+    except OSError as e:
+        name = getattr(e, "filename", None) or ""
+        sys.stderr.write(f"optimo-rt: error: {name}: {e.strerror or e}\n")
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,53 @@
+"""Reading channels and rigs out of JSON nodes, shared by the native and the OptiMo formats."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from optimo_rt.io.jsondoc import Node
+from optimo_rt.model.curves import Channel, validate_keys
+from optimo_rt.model.rig import IKHandle, Joint, Rig
+
+
+def read_keys(node: Node) -> np.ndarray:
+    rows = []
+    for item in node.items():
+        values = item.items()
+        if len(values) != 5:
+            raise item.fail(f"a key needs 5 numbers (t, v, theta, t_b, t_f), got {len(values)}")
+        rows.append([v.number() for v in values])
+    keys = np.array(rows, dtype=np.float64).reshape(-1, 5)
+    validate_keys(keys, node.source, node.path)
+    return keys
+
+
+def check_rig(rig: Rig, where: Node) -> None:
+    """Unique joint names; IK handles that name existing joints on one chain."""
+    seen: set[str] = set()
+    for j in rig.joints:
+        if j.name in seen:
+            raise where.fail(f"joint name {j.name!r} appears twice")
+        seen.add(j.name)
+    for h in rig.ik_handles:
+        for role, name in (("root", h.root), ("end effector", h.end_effector)):
+            if name not in seen:
+                raise where.fail(f"IK handle {h.name!r}: {role} joint {name!r} is not in the rig")
+        try:
+            rig.chain(h)
+        except ValueError as e:
+            raise where.fail(str(e)) from None
+    chains = [set(rig.chain(h)) for h in rig.ik_handles]
+    for a in range(len(chains)):
+        for b in range(a + 1, len(chains)):
+            if chains[a] & chains[b]:
+                raise where.fail(
+                    f"IK handles {rig.ik_handles[a].name!r} and {rig.ik_handles[b].name!r} share joints"
+                )
+
+
+def joint(name: str, parent: int, offset: tuple[float, ...], channels: list[Channel]) -> Joint:
+    return Joint(name, parent, (offset[0], offset[1], offset[2]), (channels[0], channels[1], channels[2]))
+
+
+def ik_handle(name: str, root: str, effector: str, channels: list[Channel]) -> IKHandle:
+    return IKHandle(name, root, effector, (channels[0], channels[1], channels[2]))

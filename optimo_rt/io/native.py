@@ -1,0 +1,189 @@
+"""optimo-rt's own scene format: versioned JSON holding rig, curves and optimization settings.
+
+{"format": "optimo-rt-scene", "version": 1, "name", "frames": {"min", "max", "fps"},
+ "joints": [{"name", "parent", "offset", "channels": {"rot_x": {"value", "keys"}, ...}}],
+ "ik_handles": [{"name", "root", "end_effector", "channels": {"pos_x": ...}}],
+ "settings": {...}}
+Joints are listed parent before child; ``parent`` is a name or null.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
+from optimo_rt.io.jsondoc import Node
+from optimo_rt.model.curves import Channel
+from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
+from optimo_rt.model.scene import Kernel, Scene, Settings, Weights
+
+FORMAT = "optimo-rt-scene"
+VERSION = 1
+
+
+def looks_like_native(doc: Any) -> bool:
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def _channel_doc(c: Channel) -> dict[str, Any]:
+    return {"value": c.value, "keys": [[float(x) for x in row] for row in c.keys]}
+
+
+def _channels(node: Node, names: tuple[str, ...]) -> list[Channel]:
+    out = []
+    for axis in names:
+        if node.has(axis):
+            c = node.get(axis)
+            out.append(Channel(c.get_or("value", 0.0).number(), read_keys(c.get_or("keys", []))))
+        else:
+            out.append(Channel())
+    return out
+
+
+def weights_doc(w: Weights) -> dict[str, Any]:
+    return {
+        "regularization": w.regularization,
+        "joint_regularization": dict(w.joint_regularization),
+        "kernels": [{"center": k.center, "sigma": k.sigma} for k in w.kernels],
+    }
+
+
+def settings_doc(s: Settings) -> dict[str, Any]:
+    return {
+        "weights": weights_doc(s.weights),
+        "selected": list(s.selected),
+        "gravity": list(s.gravity),
+        "seconds_per_frame": s.seconds_per_frame,
+        "samples_per_frame": s.samples_per_frame,
+        "meters_per_unit": s.meters_per_unit,
+        "max_evaluations": s.max_evaluations,
+    }
+
+
+def native_from_scene(scene: Scene) -> dict[str, Any]:
+    rig = scene.rig
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "name": scene.name,
+        "frames": {"min": scene.min_frame, "max": scene.max_frame, "fps": scene.fps},
+        "joints": [
+            {
+                "name": j.name,
+                "parent": rig.joints[j.parent].name if j.parent >= 0 else None,
+                "offset": list(j.offset),
+                "channels": {a: _channel_doc(c) for a, c in zip(ROTATION_CHANNELS, j.channels, strict=True)},
+            }
+            for j in rig.joints
+        ],
+        "ik_handles": [
+            {
+                "name": h.name,
+                "root": h.root,
+                "end_effector": h.end_effector,
+                "channels": {a: _channel_doc(c) for a, c in zip(POSITION_CHANNELS, h.channels, strict=True)},
+            }
+            for h in rig.ik_handles
+        ],
+        "settings": settings_doc(scene.settings),
+    }
+
+
+def dumps_native(scene: Scene) -> str:
+    return json.dumps(native_from_scene(scene), indent=1) + "\n"
+
+
+def read_weights(node: Node, names: set[str]) -> Weights:
+    joint_reg = {}
+    jr = node.get_or("joint_regularization", {})
+    for key in jr.obj():
+        if key not in names:
+            raise jr.fail(f"joint_regularization names {key!r}, which is no joint or IK handle of the rig")
+        value = jr.get(key).number()
+        if value < 0:
+            raise jr.get(key).fail(f"a regularization weight cannot be negative, got {value}")
+        joint_reg[key] = value
+    kernels = []
+    for k in node.get_or("kernels", []).items():
+        kernels.append(Kernel(k.get("center").number(), k.get("sigma").positive()))
+    reg = node.get_or("regularization", 0.0)
+    if reg.number() < 0:
+        raise reg.fail(f"the regularization weight cannot be negative, got {reg.number()}")
+    return Weights(reg.number(), joint_reg, tuple(kernels))
+
+
+def read_settings(node: Node, names: set[str]) -> Settings:
+    selected = tuple(s.string() for s in node.get_or("selected", []).items())
+    for s in selected:
+        if s not in names:
+            raise node.get("selected").fail(
+                f"selected names {s!r}, which is no joint or IK handle of the rig"
+            )
+    spf = node.get_or("seconds_per_frame", None)
+    samples = node.get_or("samples_per_frame", 1).integer()
+    if samples < 1:
+        raise node.get("samples_per_frame").fail(f"must be at least 1, got {samples}")
+    max_evals = node.get_or("max_evaluations", Settings.max_evaluations).integer()
+    if max_evals < 1:
+        raise node.get("max_evaluations").fail(f"must be at least 1, got {max_evals}")
+    g = node.get_or("gravity", list(Settings.gravity)).vector(3)
+    return Settings(
+        weights=read_weights(node.get_or("weights", {}), names),
+        selected=selected,
+        gravity=(g[0], g[1], g[2]),
+        seconds_per_frame=None if spf.value is None else spf.positive(),
+        samples_per_frame=samples,
+        meters_per_unit=node.get_or("meters_per_unit", 1.0).positive(),
+        max_evaluations=max_evals,
+    )
+
+
+def scene_from_native(doc: Any, source: str) -> Scene:
+    root = Node(doc, source)
+    version = root.get("version").integer()
+    if version > VERSION:
+        raise root.get("version").fail(
+            f"scene format version {version} is newer than this optimo-rt reads ({VERSION}); update optimo-rt"
+        )
+    joints: list[Joint] = []
+    index: dict[str, int] = {}
+    for jn in root.get("joints").items():
+        name = jn.get("name").string()
+        parent_node = jn.get_or("parent", None)
+        if parent_node.value is None:
+            parent = -1
+        else:
+            pname = parent_node.string()
+            if pname not in index:
+                raise parent_node.fail(f"parent {pname!r} is not listed before joint {name!r}")
+            parent = index[pname]
+        chans = _channels(jn.get_or("channels", {}), ROTATION_CHANNELS)
+        index[name] = len(joints)
+        joints.append(joint(name, parent, jn.get("offset").vector(3), chans))
+    if not joints:
+        raise root.get("joints").fail("a scene needs at least one joint")
+    handles = []
+    for hn in root.get_or("ik_handles", []).items():
+        chans = _channels(hn.get_or("channels", {}), POSITION_CHANNELS)
+        handles.append(
+            ik_handle(
+                hn.get("name").string(), hn.get("root").string(), hn.get("end_effector").string(), chans
+            )
+        )
+    rig = Rig(tuple(joints), tuple(handles))
+    check_rig(rig, root)
+    frames = root.get("frames")
+    lo, hi = frames.get("min").number(), frames.get("max").number()
+    if not hi > lo:
+        raise frames.get("max").fail(f"max ({hi}) must be greater than min ({lo})")
+    names = set(rig.names) | {h.name for h in handles}
+    settings = read_settings(root.get_or("settings", {}), names)
+    return Scene(
+        rig=rig,
+        min_frame=lo,
+        max_frame=hi,
+        fps=frames.get("fps").positive(),
+        settings=settings,
+        name=root.get_or("name", "untitled").string(),
+    )

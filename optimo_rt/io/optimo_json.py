@@ -1,0 +1,100 @@
+"""The original OptiMo scene format (JSON), import and export.
+
+A nested joint tree (``joints``: name, offset, rot_x/rot_y/rot_z as ``{var, curve}``, children),
+``ik_handlers`` with pos_x/pos_y/pos_z target curves, ``min_frame``, ``max_frame``,
+``frames_per_second``. Keys are ``[t, v, theta, t_b, t_f]``; export writes them back bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
+from optimo_rt.io.jsondoc import Node
+from optimo_rt.model.curves import Channel
+from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
+from optimo_rt.model.scene import Scene
+
+
+def looks_like_optimo(doc: Any) -> bool:
+    return isinstance(doc, dict) and "joints" in doc and isinstance(doc.get("joints"), dict)
+
+
+def _channel(node: Node) -> Channel:
+    var = node.get("var").number()
+    keys = read_keys(node.get("curve"))
+    return Channel(var, keys)
+
+
+def scene_from_optimo(doc: Any, source: str, name: str = "untitled") -> Scene:
+    root = Node(doc, source)
+    root.obj()
+    joints: list[Joint] = []
+
+    def visit(node: Node, parent: int) -> None:
+        jname = node.get("name").string()
+        offset = node.get("offset").vector(3)
+        chans = [_channel(node.get(c)) for c in ROTATION_CHANNELS]
+        index = len(joints)
+        joints.append(joint(jname, parent, offset, chans))
+        for child in node.get_or("children", []).items():
+            visit(child, index)
+
+    visit(root.get("joints"), -1)
+    handles = []
+    for h in root.get_or("ik_handlers", []).items():
+        chans = [_channel(h.get(c)) for c in POSITION_CHANNELS]
+        handles.append(
+            ik_handle(
+                h.get("name").string(),
+                h.get("root_name").string(),
+                h.get("end_effector_name").string(),
+                chans,
+            )
+        )
+    rig = Rig(tuple(joints), tuple(handles))
+    check_rig(rig, root)
+    lo = root.get("min_frame").number()
+    hi = root.get("max_frame").number()
+    if not hi > lo:
+        raise root.get("max_frame").fail(f"max_frame ({hi}) must be greater than min_frame ({lo})")
+    fps = root.get("frames_per_second").positive()
+    return Scene(rig=rig, min_frame=lo, max_frame=hi, fps=fps, name=name)
+
+
+def _channel_doc(c: Channel) -> dict[str, Any]:
+    return {"var": c.value, "curve": [[float(x) for x in row] for row in c.keys]}
+
+
+def optimo_from_scene(scene: Scene) -> dict[str, Any]:
+    rig = scene.rig
+
+    def joint_doc(i: int) -> dict[str, Any]:
+        j = rig.joints[i]
+        d: dict[str, Any] = {"name": j.name, "offset": list(j.offset)}
+        for axis, c in zip(ROTATION_CHANNELS, j.channels, strict=True):
+            d[axis] = _channel_doc(c)
+        d["children"] = [joint_doc(k) for k in rig.children(i)]
+        return d
+
+    roots = [i for i, j in enumerate(rig.joints) if j.parent < 0]
+    if len(roots) != 1:
+        raise ValueError("the OptiMo format holds exactly one root joint")
+    handles = []
+    for h in rig.ik_handles:
+        hd: dict[str, Any] = {"name": h.name, "root_name": h.root, "end_effector_name": h.end_effector}
+        for axis, c in zip(POSITION_CHANNELS, h.channels, strict=True):
+            hd[axis] = _channel_doc(c)
+        handles.append(hd)
+    return {
+        "frames_per_second": scene.fps,
+        "ik_handlers": handles,
+        "joints": joint_doc(roots[0]),
+        "max_frame": scene.max_frame,
+        "min_frame": scene.min_frame,
+    }
+
+
+def dumps_optimo(scene: Scene) -> str:
+    return json.dumps(optimo_from_scene(scene), indent=3, sort_keys=True) + "\n"

@@ -1,0 +1,50 @@
+"""Open and save scenes by name: ``builtin:NAME``, a native scene or an OptiMo scene (told by content)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from optimo_rt.errors import InputError
+from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.io.jsondoc import load_json
+from optimo_rt.io.native import dumps_native, looks_like_native, scene_from_native
+from optimo_rt.io.optimo_json import dumps_optimo, looks_like_optimo, scene_from_optimo
+from optimo_rt.model.builtin import BUILTIN
+from optimo_rt.model.scene import Scene
+
+BUILTIN_PREFIX = "builtin:"
+FORMATS = ("native", "optimo")
+
+
+def load_scene(spec: str | Path) -> Scene:
+    """A scene from ``builtin:NAME`` or a JSON file; any problem is an :class:`InputError`."""
+    text = str(spec)
+    if text.startswith(BUILTIN_PREFIX):
+        name = text[len(BUILTIN_PREFIX) :]
+        if name not in BUILTIN:
+            raise InputError(text, "", f"no such built-in scene; choose from {', '.join(sorted(BUILTIN))}")
+        return BUILTIN[name]()
+    path = Path(spec)
+    doc = load_json(path)
+    if looks_like_native(doc):
+        return scene_from_native(doc, str(path))
+    if looks_like_optimo(doc):
+        return scene_from_optimo(doc, str(path), name=path.stem)
+    raise InputError(
+        str(path),
+        "(top level)",
+        "not a scene: expected an optimo-rt scene ('format') or an OptiMo scene ('joints')",
+    )
+
+
+def dumps_scene(scene: Scene, fmt: str = "native") -> str:
+    if fmt == "native":
+        return dumps_native(scene)
+    if fmt == "optimo":
+        return dumps_optimo(scene)
+    raise ValueError(f"unknown scene format {fmt!r}; choose from {', '.join(FORMATS)}")
+
+
+def save_scene(scene: Scene, path: str | Path, fmt: str = "native") -> None:
+    """Write atomically: the old file stays whole until the new one is complete on disk."""
+    write_text_atomic(path, dumps_scene(scene, fmt))

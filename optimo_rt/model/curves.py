@@ -1,0 +1,257 @@
+"""Animation curves: keys with tangent handles, cubic Bezier segments in time and value.
+
+A key is one row ``(t, v, theta, t_b, t_f)``: time (frames), value, tangent angle (radians in the
+frame/value plane), backward handle length (< 0, frames) and forward handle length (> 0, frames).
+Handle points are ``(t + t_b, v + t_b*tan(theta))`` and ``(t + t_f, v + t_f*tan(theta))``.
+Segment i..i+1 is the cubic Bezier through key i, its forward handle, the backward handle of key
+i+1 and key i+1; outside the first and last key the curve holds the end value.
+
+Everything here is pure numpy, no threads, no GL; any thread may call it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from optimo_rt.errors import InputError
+
+FloatArray = NDArray[np.float64]
+
+T, V, THETA, T_B, T_F = 0, 1, 2, 3, 4
+TANGENT_COLUMNS = (THETA, T_B, T_F)
+KEY_FIELDS = ("t", "v", "theta", "t_b", "t_f")
+
+_NEWTON_ITERATIONS = 60
+_PLAIN_NEWTON_STEPS = 5
+_NEWTON_TOL = 1e-13
+
+
+def _readonly(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One animated scalar (a joint's ``rot_x``, an IK target's ``pos_y`` ...).
+
+    ``keys`` has shape (K, 5); with K == 0 the channel holds ``value`` everywhere.
+    The arrays are read-only: edits make new channels.
+    """
+
+    value: float = 0.0
+    keys: FloatArray = field(default_factory=lambda: _readonly(np.zeros((0, 5))))
+
+    def __post_init__(self) -> None:
+        keys = np.array(self.keys, dtype=np.float64, copy=True).reshape(-1, 5)
+        object.__setattr__(self, "keys", _readonly(keys))
+        object.__setattr__(self, "value", float(self.value))
+
+    @property
+    def animated(self) -> bool:
+        return len(self.keys) > 0
+
+    def with_tangents(self, tangents: FloatArray) -> Channel:
+        """A copy whose ``(theta, t_b, t_f)`` columns are ``tangents`` (K, 3); t and v kept bit for bit."""
+        keys = self.keys.copy()
+        keys[:, THETA:] = tangents
+        return Channel(self.value, keys)
+
+    def with_keys(self, keys: FloatArray) -> Channel:
+        return Channel(self.value, keys)
+
+    def evaluate(self, times: FloatArray | float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Value, first and second derivative per frame at ``times`` (frames)."""
+        t = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        if not self.animated:
+            return np.full_like(t, self.value), np.zeros_like(t), np.zeros_like(t)
+        return evaluate_keys(self.keys, t)
+
+
+def validate_keys(keys: FloatArray, source: str, place: str) -> None:
+    """Raise :class:`InputError` unless ``keys`` (K, 5) make a valid curve.
+
+    Valid: finite numbers, strictly increasing key times, ``t_b < 0 < t_f``, ``|theta| < pi/2``.
+    """
+    if keys.ndim != 2 or keys.shape[1] != 5:
+        raise InputError(
+            source, place, f"a key needs 5 numbers (t, v, theta, t_b, t_f), got shape {keys.shape}"
+        )
+    for i, row in enumerate(keys):
+        where = f"{place}[{i}]"
+        for name, x in zip(KEY_FIELDS, row, strict=True):
+            if not np.isfinite(x):
+                raise InputError(source, where, f"{name} is not a finite number ({x})")
+        if not row[T_B] < 0.0:
+            raise InputError(source, where, f"backward handle t_b must be negative, got {row[T_B]}")
+        if not row[T_F] > 0.0:
+            raise InputError(source, where, f"forward handle t_f must be positive, got {row[T_F]}")
+        if not abs(row[THETA]) < np.pi / 2:
+            raise InputError(
+                source, where, f"tangent angle theta must lie inside (-pi/2, pi/2), got {row[THETA]}"
+            )
+        if i > 0 and not row[T] > keys[i - 1, T]:
+            raise InputError(
+                source, where, f"key times must increase strictly: {row[T]} follows {keys[i - 1, T]}"
+            )
+
+
+@dataclass(frozen=True)
+class SegmentPoints:
+    """Bezier control points of many segments at once, each array of shape (M,)."""
+
+    x0: FloatArray
+    x1: FloatArray
+    x2: FloatArray
+    x3: FloatArray
+    v0: FloatArray
+    v1: FloatArray
+    v2: FloatArray
+    v3: FloatArray
+
+
+def segment_points(keys: FloatArray, start: NDArray[np.intp]) -> SegmentPoints:
+    """Control points of the segments that begin at rows ``start`` of ``keys`` (rows ``start+1`` end them)."""
+    a = keys[start]
+    b = keys[start + 1]
+    tan_a = np.tan(a[:, THETA])
+    tan_b = np.tan(b[:, THETA])
+    return SegmentPoints(
+        x0=a[:, T],
+        x1=a[:, T] + a[:, T_F],
+        x2=b[:, T] + b[:, T_B],
+        x3=b[:, T],
+        v0=a[:, V],
+        v1=a[:, V] + a[:, T_F] * tan_a,
+        v2=b[:, V] + b[:, T_B] * tan_b,
+        v3=b[:, V],
+    )
+
+
+def solve_bezier_time(p: SegmentPoints, t: FloatArray) -> FloatArray:
+    """Curve parameter s in [0, 1] with x(s) = t for every segment/time pair.
+
+    x(s) is monotone when both inner control points lie inside the segment, which the bounds keep.
+    A few plain Newton steps from the linear guess settle almost every pair; the rest (if any) go
+    through Newton with a bisection safeguard.
+    """
+    # Power basis of x(s) - x0 = a s^3 + b s^2 + c s
+    c = 3.0 * (p.x1 - p.x0)
+    b = 3.0 * (p.x2 - 2.0 * p.x1 + p.x0)
+    a = p.x3 - p.x0 - c - b
+    target = t - p.x0
+    width = p.x3 - p.x0
+    s = np.clip(target / width, 0.0, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(_PLAIN_NEWTON_STEPS):
+            f = ((a * s + b) * s + c) * s - target
+            df = (3.0 * a * s + 2.0 * b) * s + c
+            s = np.clip(s - f / df, 0.0, 1.0)
+    f = ((a * s + b) * s + c) * s - target
+    tol = _NEWTON_TOL * np.maximum(width, 1.0)
+    bad = ~(np.abs(f) <= tol)
+    if bad.any():
+        idx = np.nonzero(bad)[0]
+        s[idx] = _safeguarded_newton(a[idx], b[idx], c[idx], target[idx], tol[idx])
+    return s
+
+
+def _safeguarded_newton(
+    a: FloatArray, b: FloatArray, c: FloatArray, target: FloatArray, tol: FloatArray
+) -> FloatArray:
+    lo = np.zeros_like(target)
+    hi = np.ones_like(target)
+    s = np.full_like(target, 0.5)
+    for _ in range(_NEWTON_ITERATIONS):
+        f = ((a * s + b) * s + c) * s - target
+        df = (3.0 * a * s + 2.0 * b) * s + c
+        below = f < 0.0
+        lo = np.where(below, s, lo)
+        hi = np.where(below, hi, s)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = s - f / df
+        bad = ~((step > lo) & (step < hi))
+        done = np.abs(f) <= tol
+        s = np.where(done, s, np.where(bad, 0.5 * (lo + hi), step))
+        if done.all():
+            break
+    return s
+
+
+def bezier_derivatives(p: SegmentPoints, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Value, dv/dt and d2v/dt2 (per frame) at curve parameters ``s``, analytically from the Bezier."""
+    u = 1.0 - s
+    v = u * u * u * p.v0 + 3.0 * u * u * s * p.v1 + 3.0 * u * s * s * p.v2 + s * s * s * p.v3
+    dv = 3.0 * (u * u * (p.v1 - p.v0) + 2.0 * u * s * (p.v2 - p.v1) + s * s * (p.v3 - p.v2))
+    dx = 3.0 * (u * u * (p.x1 - p.x0) + 2.0 * u * s * (p.x2 - p.x1) + s * s * (p.x3 - p.x2))
+    ddv = 6.0 * (u * (p.v2 - 2.0 * p.v1 + p.v0) + s * (p.v3 - 2.0 * p.v2 + p.v1))
+    ddx = 6.0 * (u * (p.x2 - 2.0 * p.x1 + p.x0) + s * (p.x3 - 2.0 * p.x2 + p.x1))
+    dvdt = dv / dx
+    d2vdt2 = (ddv * dx - dv * ddx) / (dx * dx * dx)
+    return v, dvdt, d2vdt2
+
+
+def segment_index(key_times: FloatArray, t: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    """Index of the segment holding each time, and a mask of times strictly inside the keyed range."""
+    inside = (t > key_times[0]) & (t < key_times[-1])
+    seg = np.searchsorted(key_times, t, side="right") - 1
+    seg = np.clip(seg, 0, max(len(key_times) - 2, 0))
+    return seg.astype(np.intp), inside
+
+
+def evaluate_keys(keys: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Evaluate a keyed curve (K, 5) at frames ``t`` (M,): value, dv/dt, d2v/dt2 per frame."""
+    value = np.empty_like(t)
+    d1 = np.zeros_like(t)
+    d2 = np.zeros_like(t)
+    times = keys[:, T]
+    value[t <= times[0]] = keys[0, V]
+    value[t >= times[-1]] = keys[-1, V]
+    if len(keys) < 2:
+        value[:] = keys[0, V]
+        return value, d1, d2
+    seg, inside = segment_index(times, t)
+    # Exactly on an inner key: value is the key's; derivatives come from the segment it starts.
+    if inside.any():
+        p = segment_points(keys, seg[inside])
+        s = solve_bezier_time(p, t[inside])
+        value[inside], d1[inside], d2[inside] = bezier_derivatives(p, s)
+    return value, d1, d2
+
+
+def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> FloatArray:
+    """Keys (K, 5) with tangents an animator's tool would give by default.
+
+    ``mode``: ``"flat"`` (zero slope), ``"spline"`` (Catmull-Rom slope, flat at the ends) or
+    ``"linear"`` (slope of the secant). Handles span a third of the neighbouring gap.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    k = len(t)
+    keys = np.zeros((k, 5))
+    keys[:, T] = t
+    keys[:, V] = v
+    gaps = np.diff(t)
+    if k == 1:
+        keys[0, T_B], keys[0, T_F] = -1.0, 1.0
+        return keys
+    back = np.concatenate([[gaps[0]], gaps])
+    fwd = np.concatenate([gaps, [gaps[-1]]])
+    keys[:, T_B] = -back / 3.0
+    keys[:, T_F] = fwd / 3.0
+    if mode == "flat":
+        slope = np.zeros(k)
+    elif mode == "linear":
+        secant = np.diff(v) / gaps
+        slope = np.concatenate([[secant[0]], 0.5 * (secant[:-1] + secant[1:]), [secant[-1]]])
+    elif mode == "spline":
+        slope = np.zeros(k)
+        if k > 2:
+            slope[1:-1] = (v[2:] - v[:-2]) / (t[2:] - t[:-2])
+    else:
+        raise ValueError(f"unknown tangent mode {mode!r}")
+    keys[:, THETA] = np.arctan(slope)
+    return keys

@@ -1,0 +1,140 @@
+"""Inverse kinematics for IK handles: the chain's Euler angles that put the end effector on its target.
+
+Solved for all samples at once (batched damped least squares / Levenberg-Marquardt) on
+``|p_ee(q) - target|^2 + lam * |q - q_ref|^2``. The small pull towards the chain's own channel values
+``q_ref`` makes a redundant chain's answer unique and keeps it well-posed at full extension, where an
+unreachable target leaves the arm pointing at it instead of flailing. Warm starts (the previous
+answer per sample) make repeated solves cheap; convergence is tight, so the answer does not depend
+on the start.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.rig import IKHandle, Rig, euler_xyz
+
+_MAX_ITERATIONS = 100
+
+
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product over the last axis, broadcasting (``np.cross`` costs more in its bookkeeping)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+_STEP_TOL = 1e-9  # radians: below this, steps are lost in rounding
+_REG_FRACTION = 0.01  # lam = (fraction * chain length)^2 per rad^2
+
+
+class IKChain:
+    def __init__(self, rig: Rig, handle: IKHandle) -> None:
+        self.handle = handle
+        self.joints = rig.chain(handle)
+        self.effector = rig.index(handle.end_effector)
+        offsets = rig.offsets()
+        self.parent = rig.joints[self.joints[0]].parent
+        self.offsets = offsets[self.joints]  # (c, 3): each chain joint's offset from its parent
+        self.effector_offset = offsets[self.effector]
+        length = float(np.linalg.norm(self.offsets[1:], axis=1).sum() + np.linalg.norm(self.effector_offset))
+        self.lam = (_REG_FRACTION * max(length, 1e-6)) ** 2
+        self.iterations = 0  # of the last solve, for benchmarks and tests
+        # Hinge order from the chain root outwards: joint by joint, and z, y, x inside a joint (R = Rz Ry Rx).
+        rank = np.array([3 * k + (2 - axis) for k in range(len(self.joints)) for axis in range(3)])
+        self._proximal = rank[:, None] <= rank[None, :]
+
+    def effector_and_jacobian(
+        self, q: FloatArray, parent_rot: FloatArray, parent_pos: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """End-effector positions (M, 3), Jacobians (M, 3, 3c), hinge axes and levers (M, 3c, 3).
+
+        Axes and levers are in q's layout (joint by joint, channels x, y, z); a lever runs from the
+        hinge's joint to the end effector.
+        """
+        m, c = q.shape[0], q.shape[1]
+        rot = parent_rot
+        pos = parent_pos
+        joint_pos = np.empty((m, c, 3))
+        axes = np.empty((m, c, 3, 3))  # world axis of each hinge, indexed by channel x, y, z
+        for k in range(c):
+            pos = pos + np.einsum("mij,j->mi", rot, self.offsets[k])
+            joint_pos[:, k] = pos
+            ang = q[:, k]
+            rz = euler_xyz(np.stack([np.zeros(m), np.zeros(m), ang[:, 2]], axis=-1))
+            ry = euler_xyz(np.stack([np.zeros(m), ang[:, 1], np.zeros(m)], axis=-1))
+            axes[:, k, 2] = rot[:, :, 2]
+            r_z = rot @ rz
+            axes[:, k, 1] = r_z[:, :, 1]
+            axes[:, k, 0] = (r_z @ ry)[:, :, 0]
+            rot = rot @ euler_xyz(ang)
+        effector = pos + np.einsum("mij,j->mi", rot, self.effector_offset)
+        lever = np.broadcast_to(effector[:, None, None, :] - joint_pos[:, :, None, :], (m, c, 3, 3))
+        axes_f = axes.reshape(m, 3 * c, 3)
+        lever_f = lever.reshape(m, 3 * c, 3)
+        jac = cross(axes_f, lever_f).transpose(0, 2, 1)
+        return effector, jac, axes_f, lever_f
+
+    def residual_curvature(self, r: FloatArray, axes: FloatArray, lever: FloatArray) -> FloatArray:
+        """sum_i r_i d2p_i/dq_a dq_b (M, D, D): the second-order part of the Newton Hessian.
+
+        For hinge a proximal to (or equal to) b: d2p/dq_a dq_b = (a_a x a_b) x l_b + a_b x (a_a x l_b).
+        """
+        aa = axes[:, :, None, :]
+        ab = axes[:, None, :, :]
+        lb = lever[:, None, :, :]
+        second = cross(cross(aa, ab), lb) + cross(ab, cross(aa, lb))
+        s = np.einsum("mk,mabk->mab", r, second)
+        return np.where(self._proximal, s, s.transpose(0, 2, 1))
+
+    def solve(
+        self,
+        target: FloatArray,
+        parent_rot: FloatArray,
+        parent_pos: FloatArray,
+        q_ref: FloatArray,
+        q_start: FloatArray | None = None,
+    ) -> FloatArray:
+        """Chain angles (M, c, 3) reaching ``target`` (M, 3); ``q_ref`` (M, c, 3) is the preferred pose."""
+        m, c = q_ref.shape[0], q_ref.shape[1]
+        q = (q_ref if q_start is None else q_start).reshape(m, 3 * c).copy()
+        ref = q_ref.reshape(m, 3 * c)
+        mu = np.full(m, 1e-3)
+        eye = np.eye(3 * c)
+
+        def objective(qf: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+            eff, jac, axes, lever = self.effector_and_jacobian(qf.reshape(m, c, 3), parent_rot, parent_pos)
+            r = eff - target
+            f = np.einsum("mi,mi->m", r, r) + self.lam * np.einsum("mi,mi->m", qf - ref, qf - ref)
+            # Newton Hessian (halved): J^T J + sum_i r_i d2p_i + lam I
+            gauss = np.einsum("mij,mik->mjk", jac, jac) + self.lam * eye
+            hess = gauss + self.residual_curvature(r, axes, lever)
+            grad = np.einsum("mij,mi->mj", jac, r) + self.lam * (qf - ref)
+            return f, grad, hess, gauss
+
+        f, g, hess, gauss = objective(q)
+        it = 0
+        for it in range(1, _MAX_ITERATIONS + 1):  # noqa: B007
+            # Newton where its Hessian is positive definite (near the answer: quadratic convergence),
+            # Gauss-Newton elsewhere (always descends); both damped by mu.
+            h = hess + mu[:, None, None] * eye
+            try:
+                np.linalg.cholesky(h)
+            except np.linalg.LinAlgError:
+                definite = np.linalg.eigvalsh(hess)[:, 0] > 0.5 * self.lam
+                h = np.where(definite[:, None, None], hess, gauss) + mu[:, None, None] * eye
+            step = -np.linalg.solve(h, g[..., None])[..., 0]
+            q_new = q + step
+            f_new, g_new, hess_new, gauss_new = objective(q_new)
+            better = f_new <= f
+            q = np.where(better[:, None], q_new, q)
+            f = np.where(better, f_new, f)
+            g = np.where(better[:, None], g_new, g)
+            hess = np.where(better[:, None, None], hess_new, hess)
+            gauss = np.where(better[:, None, None], gauss_new, gauss)
+            mu = np.where(better, np.maximum(mu * 0.1, 1e-12), mu * 10.0)
+            if np.abs(step).max() < _STEP_TOL or (better & (np.abs(step).max(axis=1) < _STEP_TOL)).all():
+                break
+        self.iterations = it
+        return q.reshape(m, c, 3)

@@ -1,0 +1,179 @@
+"""The rig: a joint tree with offsets, Euler XYZ rotations, IK handles, bone mass properties.
+
+A joint's rotation is ``R = Rz(rot_z) @ Ry(rot_y) @ Rx(rot_x)`` (Maya's default XYZ order, as in the
+original OptiMo), applied after the translation by its ``offset`` from the parent (in the parent's
+frame). The root's offset is its world position. Joints are stored parent-before-child.
+
+Pure numpy, no threads or GL.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from optimo_rt.model.curves import Channel, FloatArray
+
+ROTATION_CHANNELS = ("rot_x", "rot_y", "rot_z")
+POSITION_CHANNELS = ("pos_x", "pos_y", "pos_z")
+
+# A bone is a box of this cross-section (metres) and density (kg/m^3) along its offset,
+# as in the paper and the original system.
+BONE_WIDTH_M = 0.1
+BONE_DENSITY = 1000.0
+
+
+@dataclass(frozen=True)
+class Joint:
+    name: str
+    parent: int  # index into Rig.joints, -1 for the root
+    offset: tuple[float, float, float]
+    channels: tuple[Channel, Channel, Channel]  # rot_x, rot_y, rot_z
+
+    def channel(self, name: str) -> Channel:
+        return self.channels[ROTATION_CHANNELS.index(name)]
+
+
+@dataclass(frozen=True)
+class IKHandle:
+    """Targets the world position of ``end_effector`` with the chain that starts at ``root``."""
+
+    name: str
+    root: str
+    end_effector: str
+    channels: tuple[Channel, Channel, Channel]  # pos_x, pos_y, pos_z (world, scene units)
+
+    def channel(self, name: str) -> Channel:
+        return self.channels[POSITION_CHANNELS.index(name)]
+
+
+@dataclass(frozen=True)
+class Rig:
+    joints: tuple[Joint, ...]
+    ik_handles: tuple[IKHandle, ...] = ()
+
+    @property
+    def names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    def index(self, name: str) -> int:
+        for i, j in enumerate(self.joints):
+            if j.name == name:
+                return i
+        raise KeyError(name)
+
+    def children(self, i: int) -> list[int]:
+        return [k for k, j in enumerate(self.joints) if j.parent == i]
+
+    def offsets(self) -> FloatArray:
+        return np.array([j.offset for j in self.joints], dtype=np.float64).reshape(-1, 3)
+
+    def parents(self) -> NDArray[np.intp]:
+        return np.array([j.parent for j in self.joints], dtype=np.intp)
+
+    def chain(self, handle: IKHandle) -> list[int]:
+        """Joints whose rotations an IK handle solves: root .. parent of the end effector."""
+        root = self.index(handle.root)
+        k = self.index(handle.end_effector)
+        path: list[int] = []
+        k = self.joints[k].parent
+        while k != -1:
+            path.append(k)
+            if k == root:
+                return path[::-1]
+            k = self.joints[k].parent
+        raise ValueError(
+            f"IK handle {handle.name!r}: {handle.root!r} is not an ancestor of {handle.end_effector!r}"
+        )
+
+    def ik_joints(self) -> set[int]:
+        out: set[int] = set()
+        for h in self.ik_handles:
+            out.update(self.chain(h))
+        return out
+
+    def with_joint_channels(self, i: int, channels: tuple[Channel, Channel, Channel]) -> Rig:
+        joints = list(self.joints)
+        joints[i] = Joint(joints[i].name, joints[i].parent, joints[i].offset, channels)
+        return Rig(tuple(joints), self.ik_handles)
+
+    def with_handle_channels(self, i: int, channels: tuple[Channel, Channel, Channel]) -> Rig:
+        handles = list(self.ik_handles)
+        h = handles[i]
+        handles[i] = IKHandle(h.name, h.root, h.end_effector, channels)
+        return Rig(self.joints, tuple(handles))
+
+    def size(self) -> float:
+        """A characteristic length: the diagonal of the rest pose's joint bounding box (scene units)."""
+        p = forward_kinematics(self, np.zeros((1, len(self.joints), 3)))[1][0]
+        d = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+        return d if d > 0.0 else 1.0
+
+
+def euler_xyz(angles: FloatArray) -> FloatArray:
+    """Rotation matrices ``Rz @ Ry @ Rx`` for angles (..., 3) = (rot_x, rot_y, rot_z); result (..., 3, 3)."""
+    cx, cy, cz = np.cos(angles[..., 0]), np.cos(angles[..., 1]), np.cos(angles[..., 2])
+    sx, sy, sz = np.sin(angles[..., 0]), np.sin(angles[..., 1]), np.sin(angles[..., 2])
+    r = np.empty((*angles.shape[:-1], 3, 3))
+    r[..., 0, 0] = cz * cy
+    r[..., 0, 1] = cz * sy * sx - sz * cx
+    r[..., 0, 2] = cz * sy * cx + sz * sx
+    r[..., 1, 0] = sz * cy
+    r[..., 1, 1] = sz * sy * sx + cz * cx
+    r[..., 1, 2] = sz * sy * cx - cz * sx
+    r[..., 2, 0] = -sy
+    r[..., 2, 1] = cy * sx
+    r[..., 2, 2] = cy * cx
+    return r
+
+
+def forward_kinematics(
+    rig: Rig, angles: FloatArray, only: Sequence[int] | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """World rotations (N, J, 3, 3) and positions (N, J, 3) for joint angles (N, J, 3).
+
+    ``only`` (joint indices, parent-before-child, closed under parents) limits the work to those joints;
+    other entries are left undefined.
+    """
+    n, count = angles.shape[0], len(rig.joints)
+    rot = np.empty((n, count, 3, 3))
+    pos = np.empty((n, count, 3))
+    local = euler_xyz(angles)
+    offsets = rig.offsets()
+    order = range(count) if only is None else only
+    for i in order:
+        p = rig.joints[i].parent
+        if p < 0:
+            rot[:, i] = local[:, i]
+            pos[:, i] = offsets[i]
+        else:
+            rot[:, i] = rot[:, p] @ local[:, i]
+            pos[:, i] = pos[:, p] + rot[:, p] @ offsets[i]
+    return rot, pos
+
+
+@dataclass(frozen=True)
+class Bone:
+    """A box from joint ``joint`` to its child ``child``, fixed in the joint's frame."""
+
+    joint: int
+    child: int
+    length: float  # metres
+    mass: float  # kg
+
+
+def bones(rig: Rig, meters_per_unit: float = 1.0) -> list[Bone]:
+    """One bone per joint with a parent: a 10 cm x 10 cm box of water density along the child's offset."""
+    out = []
+    offsets = rig.offsets() * meters_per_unit
+    for k, j in enumerate(rig.joints):
+        if j.parent < 0:
+            continue
+        length = float(np.linalg.norm(offsets[k]))
+        if length <= 0.0:
+            continue
+        out.append(Bone(j.parent, k, length, BONE_DENSITY * BONE_WIDTH_M * BONE_WIDTH_M * length))
+    return out

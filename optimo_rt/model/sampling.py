@@ -1,0 +1,61 @@
+"""Sampling many curves at many times at once, for the cost evaluation's hot path.
+
+Key times never change during an optimization, so which segment holds each sample is found once;
+each evaluation then only rebuilds the Bezier control points from the current tangents and solves
+for the curve parameter, all channels and samples in one vectorized pass.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from optimo_rt.model.curves import (
+    FloatArray,
+    T,
+    V,
+    bezier_derivatives,
+    segment_index,
+    segment_points,
+    solve_bezier_time,
+)
+
+
+class CurveBatch:
+    """C channels sampled at ``times`` (N,): one key table (Ktot, 5) split by ``key_offset`` (C+1,)."""
+
+    def __init__(self, keys: FloatArray, key_offset: NDArray[np.intp], times: FloatArray) -> None:
+        self.times = np.asarray(times, dtype=np.float64)
+        self.channels = len(key_offset) - 1
+        n = len(self.times)
+        starts: list[NDArray[np.intp]] = []
+        flat: list[NDArray[np.intp]] = []
+        hold = np.zeros((self.channels, n))
+        for c in range(self.channels):
+            lo, hi = int(key_offset[c]), int(key_offset[c + 1])
+            k = keys[lo:hi]
+            hold[c] = np.where(self.times <= k[0, T], k[0, V], k[-1, V])
+            if hi - lo < 2:
+                continue
+            seg, inside = segment_index(k[:, T], self.times)
+            idx = np.nonzero(inside)[0]
+            starts.append(lo + seg[idx])
+            flat.append(c * n + idx)
+        self._start = np.concatenate(starts) if starts else np.zeros(0, dtype=np.intp)
+        self._flat = np.concatenate(flat) if flat else np.zeros(0, dtype=np.intp)
+        self._t = np.tile(self.times, self.channels)[self._flat] if self.channels else np.zeros(0)
+        self._hold = hold
+
+    def evaluate(self, keys: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Values, d/dt and d2/dt2 per frame, each (C, N), for the key table ``keys`` (same layout)."""
+        value = self._hold.copy()
+        d1 = np.zeros_like(value)
+        d2 = np.zeros_like(value)
+        if len(self._flat):
+            p = segment_points(keys, self._start)
+            s = solve_bezier_time(p, self._t)
+            v, a, b = bezier_derivatives(p, s)
+            value.flat[self._flat] = v
+            d1.flat[self._flat] = a
+            d2.flat[self._flat] = b
+        return value, d1, d2

@@ -1,0 +1,249 @@
+"""The cost: torques from inverse dynamics under the time-varying weight, plus regularization.
+
+For a parameter vector x (see :mod:`optimo_rt.solver.problem`), with samples t_s and their trapezoid
+weights dt_s (seconds):
+
+- ``torque`` = sum_s dt_s w(t_s) sum_j |tau_j(t_s)|^2  /  C0      (paper eq. 5 and 9)
+  C0 is the same integral for the original motion with w = 1, so the term is 1 at x0 without kernels.
+- ``param``  = mean_i w_i ((x_i - x0_i) / scale_i)^2              (eq. 7, per-dimension weights w_i =
+  global + per-joint; scale_i is the parameter's natural scale: the gap for handle lengths, the
+  channel's slope angle for theta)
+- ``traj``   = w_traj * mean over joints and time of |p_j(x,t) - p_j(x0,t)|^2 / (0.1 L)^2   (eq. 8;
+  L is the rig's size, so a deviation of a tenth of the character counts 1)
+
+All three are dimensionless, so a slider value means the same trade-off on every scene.
+The total is their sum. Every per-sample quantity is kept for the heat band and the torque display.
+
+An Evaluator owns MuJoCo state: one per thread.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.ik import IKChain
+from optimo_rt.model.rig import forward_kinematics
+from optimo_rt.model.sampling import CurveBatch
+from optimo_rt.model.scene import Weights
+from optimo_rt.solver.dynamics import InverseDynamics
+from optimo_rt.solver.problem import Problem
+
+TERMS = ("torque", "param", "traj")
+TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
+IK_TIME_STEP = 0.1  # frames: central differences of the solved IK angles
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One evaluated motion. Arrays are per sample (N,) or per sample and joint (N, J, ...)."""
+
+    x: FloatArray
+    total: float
+    terms: dict[str, float]
+    torque_integral: float  # sum_s dt_s w(t_s) sum_j |tau_j|^2 in N^2 m^2 s
+    times: FloatArray  # (N,) frames
+    weight: FloatArray  # (N,) w(t)
+    joint_torque: FloatArray  # (N, J, 3) N*m per Euler channel (x, y, z); 0 where a joint has no hinge
+    sample_cost: FloatArray  # (N,) sum_j |tau_j|^2, unweighted, N^2 m^2
+    angles: FloatArray  # (N, J, 3) radians, every joint (IK solved)
+    positions: FloatArray  # (N, J, 3) world joint positions, metres
+
+    @property
+    def joint_torque_norm(self) -> FloatArray:
+        return np.linalg.norm(self.joint_torque, axis=2)
+
+
+def trapezoid_weights(times: FloatArray, seconds_per_frame: float) -> FloatArray:
+    dt = np.zeros_like(times)
+    gaps = np.diff(times) * seconds_per_frame
+    dt[:-1] += 0.5 * gaps
+    dt[1:] += 0.5 * gaps
+    return dt
+
+
+class Evaluator:
+    """Evaluates x for one problem. Not thread-safe: each worker thread builds its own."""
+
+    def __init__(self, problem: Problem, weights: Weights | None = None) -> None:
+        self.problem = problem
+        scene = problem.scene
+        rig = scene.rig
+        self.times = scene.sample_times()
+        n = len(self.times)
+        self.spf = scene.seconds_per_frame
+        self.dt = trapezoid_weights(self.times, self.spf)
+        self.duration = float(self.dt.sum())
+        self.chains = [IKChain(rig, h) for h in rig.ik_handles]
+        h = IK_TIME_STEP
+        # With IK, every channel is also sampled just before and after each sample time.
+        grid = np.concatenate([self.times, self.times - h, self.times + h]) if self.chains else self.times
+        self._grid = grid
+        joints = len(rig.joints)
+        self._angles = np.zeros((len(grid), joints, 3))
+        self._d1 = np.zeros_like(self._angles)
+        self._d2 = np.zeros_like(self._angles)
+        self._targets = np.zeros((len(grid), len(rig.ik_handles), 3))
+        for ref in scene.channel_refs():
+            v, a, b = scene.channel(ref).evaluate(grid)
+            if ref.kind == "joint":
+                self._angles[:, ref.owner, ref.axis] = v
+                self._d1[:, ref.owner, ref.axis] = a
+                self._d2[:, ref.owner, ref.axis] = b
+            else:
+                self._targets[:, ref.owner, ref.axis] = v
+        # q_ref of IK chains: their joints' own channels
+        for chain in self.chains:
+            for i in chain.joints:
+                for axis in range(3):
+                    self._angles[:, i, axis] = rig.joints[i].channels[axis].evaluate(grid)[0]
+        self._ik_ref = [self._angles[:, c.joints].copy() for c in self.chains]
+        self._ik_warm: list[FloatArray | None] = [None for _ in self.chains]
+        ancestors: set[int] = set()
+        for c in self.chains:
+            k = c.parent
+            while k >= 0:
+                ancestors.add(k)
+                k = rig.joints[k].parent
+        self._ancestors = sorted(ancestors)
+        self._batch = CurveBatch(problem.keys, problem.key_offset, grid)
+        kinds = np.array([r.kind == "joint" for r in problem.refs], dtype=bool)
+        self._fk_rows = np.nonzero(kinds)[0]
+        self._fk_owner = np.array([problem.refs[r].owner for r in self._fk_rows], dtype=np.intp)
+        self._fk_axis = np.array([problem.refs[r].axis for r in self._fk_rows], dtype=np.intp)
+        self._ik_rows = np.nonzero(~kinds)[0]
+        self._ik_owner = np.array([problem.refs[r].owner for r in self._ik_rows], dtype=np.intp)
+        self._ik_axis = np.array([problem.refs[r].axis for r in self._ik_rows], dtype=np.intp)
+        self.dynamics = InverseDynamics(rig, n, scene.settings.gravity, scene.settings.meters_per_unit)
+        layout = self.dynamics.layout
+        self.layout = layout
+        self._dof_joint = layout.joint_of_dof
+        axis_of = np.full(layout.nv, -1, dtype=np.intp)
+        for i in range(joints):
+            for axis in range(3):
+                if layout.column[i, axis] >= 0:
+                    axis_of[layout.column[i, axis]] = axis
+        self._dof_axis = axis_of
+        self._size_m = rig.size() * scene.settings.meters_per_unit
+        self.set_weights(weights or scene.settings.weights)
+        # Reference quantities of the original motion.
+        torque0, _, pos0, _ = self._simulate(problem.x0)
+        self._pos0 = pos0
+        self._c0 = float(np.einsum("s,sd->", self.dt, torque0 * torque0))
+        self._c0_norm = self._c0 if self._c0 > 1e-300 else 1.0
+
+    # -- weights ---------------------------------------------------------------------------------
+    def set_weights(self, weights: Weights) -> None:
+        self.weights = weights
+        self.time_weight = weights.time_weight(self.times)
+        joint_reg = weights.joint_regularization
+        self.param_weight = np.array(
+            [weights.regularization + joint_reg.get(o, 0.0) for o in self.problem.owner], dtype=np.float64
+        )
+        self.traj_weight = weights.regularization
+
+    @property
+    def original_torque_integral(self) -> float:
+        return self._c0
+
+    # -- motion ----------------------------------------------------------------------------------
+    def _motion(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Angles, d/dt and d2/dt2 per frame for every joint on the sample grid (G, J, 3)."""
+        table = self.problem.tangent_table(x)
+        v, d1, d2 = self._batch.evaluate(table)
+        ang = self._angles.copy()
+        if len(self._fk_rows):
+            ang[:, self._fk_owner, self._fk_axis] = v[self._fk_rows].T
+        if not self.chains:
+            vel = self._d1.copy()
+            acc = self._d2.copy()
+            if len(self._fk_rows):
+                vel[:, self._fk_owner, self._fk_axis] = d1[self._fk_rows].T
+                acc[:, self._fk_owner, self._fk_axis] = d2[self._fk_rows].T
+            return ang, vel, acc
+        targets = self._targets.copy()
+        if len(self._ik_rows):
+            targets[:, self._ik_owner, self._ik_axis] = v[self._ik_rows].T
+        n = len(self.times)
+        vel = self._d1[:n].copy()
+        acc = self._d2[:n].copy()
+        if len(self._fk_rows):
+            vel[:, self._fk_owner, self._fk_axis] = d1[self._fk_rows, :n].T
+            acc[:, self._fk_owner, self._fk_axis] = d2[self._fk_rows, :n].T
+        rig = self.problem.scene.rig
+        if self._ancestors:
+            rot, pos = forward_kinematics(rig, ang, self._ancestors)
+        for k, chain in enumerate(self.chains):
+            m = len(self._grid)
+            if chain.parent >= 0:
+                prot, ppos = rot[:, chain.parent], pos[:, chain.parent]
+            else:
+                prot, ppos = np.broadcast_to(np.eye(3), (m, 3, 3)), np.zeros((m, 3))
+            q = chain.solve(targets[:, k], prot, ppos, self._ik_ref[k], self._ik_warm[k])
+            self._ik_warm[k] = q
+            ang[:, chain.joints] = q
+            q0, qm, qp = q[:n], q[n : 2 * n], q[2 * n :]
+            h = IK_TIME_STEP
+            vel[:, chain.joints] = (qp - qm) / (2.0 * h)
+            acc[:, chain.joints] = (qp - 2.0 * q0 + qm) / (h * h)
+        return ang[:n], vel, acc
+
+    def _simulate(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Torques (N, nv), angles (N, J, 3), joint positions (N, J, 3) m, and per-DOF angles (N, nv)."""
+        ang, vel, acc = self._motion(x)
+        n = len(self.times)
+        ang = ang[:n]
+        vel = vel[:n]
+        acc = acc[:n]
+        j, a = self._dof_joint, self._dof_axis
+        q = ang[:, j, a]
+        qd = vel[:, j, a] / self.spf
+        qdd = acc[:, j, a] / (self.spf * self.spf)
+        tau = self.dynamics.run(q, qd, qdd)
+        return tau, ang, self.dynamics.positions(), q
+
+    # -- cost ------------------------------------------------------------------------------------
+    def _terms(
+        self, x: FloatArray, tau: FloatArray, positions: FloatArray
+    ) -> tuple[float, float, float, float]:
+        per_sample = np.einsum("sd,sd->s", tau, tau)
+        integral = float(np.dot(self.dt * self.time_weight, per_sample))
+        torque = integral / self._c0_norm
+        u = (x - self.problem.x0) / self.problem.scale
+        param = float(np.dot(self.param_weight, u * u)) / max(len(u), 1)
+        traj = 0.0
+        if self.traj_weight > 0.0:
+            diff = positions - self._pos0
+            sq = np.einsum("sjk,sjk->s", diff, diff)
+            denom = self.duration * positions.shape[1] * (TRAJ_UNIT * self._size_m) ** 2
+            traj = self.traj_weight * float(np.dot(self.dt, sq)) / denom
+        return torque, param, traj, integral
+
+    def total(self, x: FloatArray) -> tuple[float, tuple[float, float, float]]:
+        """Total cost and its terms (torque, param, traj): the hot path of the optimizer."""
+        tau, _, positions, _ = self._simulate(x)
+        torque, param, traj, _ = self._terms(x, tau, positions)
+        return torque + param + traj, (torque, param, traj)
+
+    def evaluate(self, x: FloatArray) -> Evaluation:
+        """Everything about x: terms, per-sample torques and costs, angles, positions."""
+        x = np.array(x, dtype=np.float64)
+        tau, ang, positions, _ = self._simulate(x)
+        torque, param, traj, integral = self._terms(x, tau, positions)
+        n, joints = len(self.times), len(self.problem.scene.rig.joints)
+        joint_torque = np.zeros((n, joints, 3))
+        joint_torque[:, self._dof_joint, self._dof_axis] = tau
+        return Evaluation(
+            x=x,
+            total=torque + param + traj,
+            terms={"torque": torque, "param": param, "traj": traj},
+            torque_integral=integral,
+            times=self.times.copy(),
+            weight=self.time_weight.copy(),
+            joint_torque=joint_torque,
+            sample_cost=np.einsum("sd,sd->s", tau, tau),
+            angles=ang.copy(),
+            positions=positions.copy(),
+        )

@@ -1,0 +1,334 @@
+"""An optimization session: BOBYQA (or a gradient method) off the caller's thread, steerable while it runs.
+
+The caller (CLI, editor, tests) talks to a :class:`Session`: ``start``, ``stop``, ``set_weights``,
+``restart``, ``status``, ``wait``, ``history`` and ``adopt``. Only immutable values cross: weights and
+commands go in, status snapshots and iterates come out. The worker is a thread that calls nlopt through
+its C API, which releases the GIL for nlopt's own bookkeeping (see :mod:`optimo_rt.solver.nlopt_c`),
+so the UI thread keeps its pace; a process worker could stand behind the same interface.
+
+Controls while it runs:
+- ``stop``: ends the run within one evaluation; the best so far is kept.
+- ``set_weights``: ends the current nlopt run and continues from the current best under the new
+  weights (warm restart). On a finished session it starts a new run from the best.
+- ``restart``: continues from the original motion under the current weights.
+A failure inside the worker comes back from ``wait`` as :class:`SolverError` and in ``status().error``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from optimo_rt.errors import SolverError
+from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
+from optimo_rt.solver.nlopt_c import Abort, Tolerances, minimize
+from optimo_rt.solver.problem import Problem
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """How a run is stopped. ``stall_tolerance``: the run is converged when the best total improved by
+    less than this (the original torque cost being 1) over the last ``2n+1`` evaluations, one full
+    BOBYQA model's worth. ``max_evaluations`` applies to each run (a warm restart gets a fresh budget).
+    """
+
+    algorithm: str = "bobyqa"
+    initial_step: float = 0.3  # in units of each parameter's natural scale
+    stall_tolerance: float = 1e-3
+    ftol_rel: float = 1e-7
+    xtol_abs: float = 1e-5
+    max_evaluations: int = 3000
+    history_budget_bytes: int = DEFAULT_BUDGET_BYTES
+
+
+@dataclass(frozen=True)
+class SessionStatus:
+    state: str  # "idle", "running", "finished", "failed"
+    evaluations: int
+    generation: int
+    best_total: float
+    best_terms: tuple[float, float, float]
+    best_index: int
+    elapsed: float  # seconds of optimization so far
+    stopped_reason: str  # "", "converged", "stopped", "max_evaluations", "ftol_reached", ..., "error"
+    weights: Weights
+    error: str = ""
+
+
+@dataclass(frozen=True)
+class SessionResult:
+    x: FloatArray
+    total: float
+    terms: tuple[float, float, float]
+    evaluations: int
+    seconds: float
+    stopped_reason: str
+    best_index: int
+
+
+class Session(Protocol):
+    """What callers use; a thread or a process can stand behind it."""
+
+    problem: Problem
+    history: IterateHistory
+
+    def start(self) -> None: ...
+    def stop(self) -> None: ...
+    def set_weights(self, weights: Weights) -> None: ...
+    def restart(self) -> None: ...
+    def status(self) -> SessionStatus: ...
+    def finished(self, timeout: float = 0.0) -> bool: ...
+    def wait(self, timeout: float | None = None) -> SessionResult: ...
+    def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene: ...
+    def close(self) -> None: ...
+
+
+class _Interrupt(Abort):
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+class _Converged(Abort):
+    pass
+
+
+class ThreadSession:
+    """The solver worker as a background thread of this process."""
+
+    def __init__(
+        self, problem: Problem, weights: Weights | None = None, options: SolverOptions | None = None
+    ) -> None:
+        self.problem = problem
+        self.options = options or SolverOptions()
+        self.history = IterateHistory(problem.n, self.options.history_budget_bytes)
+        self._weights = weights if weights is not None else problem.scene.settings.weights
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._pending: str = ""  # "", "reweight", "restart"
+        self._thread: threading.Thread | None = None
+        self._evaluations = 0
+        self._generation = 0
+        self._best: Iterate | None = None
+        self._state = "idle"
+        self._reason = ""
+        self._error = ""
+        self._elapsed = 0.0
+        self._started_at = 0.0
+        self._done = threading.Event()
+        self._done.set()
+        # Built here (model compilation is setup, not optimization) but used only by the worker thread,
+        # one run at a time.
+        t0 = time.perf_counter()
+        self._evaluator = Evaluator(problem, self._weights)
+        self.setup_seconds = time.perf_counter() - t0
+
+    # -- controls (any thread) ----------------------------------------------------------------------
+    def start(self) -> None:
+        with self._lock:
+            if self._state == "running":
+                return
+            self._begin(from_best=self._best is not None)
+
+    def _begin(self, from_best: bool) -> None:
+        self._stop.clear()
+        self._pending = ""
+        self._state = "running"
+        self._reason = ""
+        self._error = ""
+        self._done.clear()
+        start = self._best.x if (from_best and self._best is not None) else self.problem.x0
+        self._thread = threading.Thread(
+            target=self._work, args=(np.array(start),), name="optimo-solver", daemon=True
+        )
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def set_weights(self, weights: Weights) -> None:
+        with self._lock:
+            if weights == self._weights:
+                return
+            self._weights = weights
+            if self._state == "running":
+                self._pending = self._pending or "reweight"
+            elif self._state in ("finished", "idle") and self._best is not None:
+                self._generation += 1
+                self._begin(from_best=True)
+
+    def restart(self) -> None:
+        with self._lock:
+            if self._state == "running":
+                self._pending = "restart"
+            else:
+                self._generation += 1
+                self._best = None
+                self._begin(from_best=False)
+
+    def status(self) -> SessionStatus:
+        with self._lock:
+            best = self._best
+            elapsed = self._elapsed + (
+                time.perf_counter() - self._started_at if self._state == "running" else 0.0
+            )
+            return SessionStatus(
+                state=self._state,
+                evaluations=self._evaluations,
+                generation=self._generation,
+                best_total=best.total if best else float("nan"),
+                best_terms=best.terms if best else (float("nan"),) * 3,
+                best_index=best.index if best else -1,
+                elapsed=elapsed,
+                stopped_reason=self._reason,
+                weights=self._weights,
+                error=self._error,
+            )
+
+    def finished(self, timeout: float = 0.0) -> bool:
+        """Whether the run has ended, waiting up to ``timeout`` seconds for it."""
+        return self._done.wait(timeout)
+
+    def wait(self, timeout: float | None = None) -> SessionResult:
+        """Block until the run ends; raise :class:`SolverError` if the worker failed."""
+        if not self._done.wait(timeout):
+            raise TimeoutError("the optimization is still running")
+        with self._lock:
+            if self._state == "failed":
+                raise SolverError(self._error)
+            best = self._best
+            if best is None:
+                raise SolverError("the optimization made no evaluation")
+            return SessionResult(
+                best.x, best.total, best.terms, self._evaluations, self._elapsed, self._reason, best.index
+            )
+
+    def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene:
+        """The scene with the tangents of iterate ``index`` (default: the best). Keys are untouched."""
+        it = self.history.get(index) if index is not None else (self._best or self.history.original)
+        if it is None:
+            raise SolverError("nothing to adopt: the optimization has not evaluated anything yet")
+        return self.problem.apply(it.x, scene)
+
+    def close(self) -> None:
+        self.stop()
+        t = self._thread
+        if t is not None:
+            t.join()
+
+    # -- worker -------------------------------------------------------------------------------------
+    def _work(self, start: FloatArray) -> None:
+        t0 = time.perf_counter()
+        with self._lock:
+            self._started_at = t0
+        try:
+            self._optimize(start)
+        except BaseException as e:
+            with self._lock:
+                self._state = "failed"
+                self._reason = "error"
+                self._error = f"{type(e).__name__}: {e}\n{traceback.format_exc()}"
+        else:
+            with self._lock:
+                self._state = "finished"
+        finally:
+            with self._lock:
+                self._elapsed += time.perf_counter() - t0
+            self._done.set()
+
+    def _optimize(self, start: FloatArray) -> None:
+        opts = self.options
+        problem = self.problem
+        with self._lock:
+            weights = self._weights
+        evaluator = self._evaluator
+        evaluator.set_weights(weights)
+        lower, upper = problem.to_unit(problem.lower), problem.to_unit(problem.upper)
+        step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
+        window = 2 * problem.n + 1
+        u_start = problem.to_unit(start)
+        if self.history.original is None:
+            self._record(evaluator, problem.x0, new_generation=False)
+        while True:
+            run_best: list[float] = []  # best total after each evaluation of this run
+
+            def objective(u: FloatArray, grad: FloatArray | None, run_best: list[float] = run_best) -> float:
+                if self._stop.is_set():
+                    raise _Interrupt("stopped")
+                if self._pending:
+                    raise _Interrupt(self._pending)
+                it = self._record(evaluator, problem.from_unit(u), new_generation=False)
+                best = self._best
+                run_best.append(best.total if best is not None else it.total)
+                if len(run_best) > window and run_best[-1 - window] - run_best[-1] < opts.stall_tolerance:
+                    raise _Converged()
+                if len(run_best) >= opts.max_evaluations:
+                    raise _Interrupt("max_evaluations")
+                return it.total
+
+            tol = Tolerances(
+                ftol_rel=opts.ftol_rel, xtol_abs=opts.xtol_abs, max_evaluations=opts.max_evaluations + 1
+            )
+            result, raised = minimize(opts.algorithm, objective, u_start, lower, upper, step, tol)
+            if isinstance(raised, _Converged):
+                reason = "converged"
+            elif isinstance(raised, _Interrupt):
+                reason = raised.reason
+            elif raised is not None:
+                raise raised
+            else:
+                reason = {"maxeval_reached": "max_evaluations"}.get(result, result)
+            if reason in ("reweight", "restart"):
+                with self._lock:
+                    weights = self._weights
+                    self._pending = ""
+                    self._generation += 1
+                    if reason == "restart":
+                        self._best = None
+                evaluator.set_weights(weights)
+                start_x = problem.x0 if reason == "restart" or self._best is None else self._best.x
+                u_start = problem.to_unit(start_x)
+                self._record(evaluator, start_x, new_generation=True)
+                continue
+            with self._lock:
+                self._reason = reason
+            return
+
+    def _record(self, evaluator: Evaluator, x: FloatArray, new_generation: bool) -> Iterate:
+        total, terms = evaluator.total(x)
+        with self._lock:
+            index = self._evaluations
+            self._evaluations += 1
+            best = self._best
+            is_best = (
+                new_generation or best is None or best.generation != self._generation or total < best.total
+            )
+            it = Iterate(index, x.copy(), total, terms, is_best, self._generation)
+            if is_best:
+                self._best = it
+        self.history.append(it)
+        return it
+
+
+def optimize_scene(
+    scene: Scene, weights: Weights | None = None, options: SolverOptions | None = None
+) -> tuple[Scene, SessionResult, ThreadSession]:
+    """Run one optimization to its end on a worker thread; the scene with the best tangents."""
+    from optimo_rt.solver.problem import build_problem
+
+    problem = build_problem(scene)
+    session = ThreadSession(problem, weights, options)
+    session.start()
+    result = session.wait()
+    out = problem.apply(result.x)
+    if weights is not None:
+        out = out.with_weights(weights)
+    return out, result, session
