@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,16 @@ def load_json(path: str | Path, text: str | None = None) -> Any:
     except json.JSONDecodeError as e:
         raise InputError(source, f"line {e.lineno} column {e.colno}", f"malformed JSON: {e.msg}") from None
     except ValueError as e:
-        raise InputError(source, "", str(e)) from None
+        raise InputError(source, _constant_place(text), str(e)) from None
+
+
+def _constant_place(text: str) -> str:
+    m = re.search(r"-?\b(NaN|Infinity)\b", text)
+    if m is None:
+        return ""
+    line = text.count("\n", 0, m.start()) + 1
+    column = m.start() - (text.rfind("\n", 0, m.start()) + 1) + 1
+    return f"line {line} column {column}"
 
 
 def _reject_constant(name: str) -> float:

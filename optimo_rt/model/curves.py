@@ -50,6 +50,14 @@ class Channel:
         object.__setattr__(self, "keys", _readonly(keys))
         object.__setattr__(self, "value", float(self.value))
 
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Channel):
+            return NotImplemented
+        return self.value == other.value and np.array_equal(self.keys, other.keys)
+
+    def __hash__(self) -> int:
+        return hash((self.value, self.keys.tobytes()))
+
     @property
     def animated(self) -> bool:
         return len(self.keys) > 0
@@ -99,57 +107,53 @@ def validate_keys(keys: FloatArray, source: str, place: str) -> None:
             )
 
 
-@dataclass(frozen=True)
-class SegmentPoints:
-    """Bezier control points of many segments at once, each array of shape (M,)."""
+def sample_segments(
+    keys: FloatArray, start: NDArray[np.intp], t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Value, dv/dt and d2v/dt2 (per frame) at times ``t`` (M,) inside the segments that begin at rows
+    ``start`` (M,) of ``keys``: one vectorized pass over every segment/time pair.
 
-    x0: FloatArray
-    x1: FloatArray
-    x2: FloatArray
-    x3: FloatArray
-    v0: FloatArray
-    v1: FloatArray
-    v2: FloatArray
-    v3: FloatArray
+    Both coordinates of the Bezier go to the power basis relative to the segment's first key,
+    x(s) = a s^3 + b s^2 + c s and v(s) = v0 + av s^3 + bv s^2 + cv s; then x(s) = t is solved for s
+    and dv/dt = v'/x', d2v/dt2 = (v'' x' - v' x'') / x'^3.
+    """
+    k0 = keys[start]
+    k1 = keys[start + 1]
+    width = k1[:, T] - k0[:, T]
+    rise = k1[:, V] - k0[:, V]
+    out_x = k0[:, T_F]
+    in_x = k1[:, T_B]
+    out_v = out_x * np.tan(k0[:, THETA])
+    in_v = in_x * np.tan(k1[:, THETA])
+    c = 3.0 * out_x
+    b = 3.0 * (width + in_x) - 2.0 * c
+    a = width - c - b
+    cv = 3.0 * out_v
+    bv = 3.0 * (rise + in_v) - 2.0 * cv
+    av = rise - cv - bv
+    s = solve_cubic_time(a, b, c, t - k0[:, T], width)
+    dx = (3.0 * a * s + 2.0 * b) * s + c
+    ddx = 6.0 * a * s + 2.0 * b
+    value = ((av * s + bv) * s + cv) * s + k0[:, V]
+    dv = (3.0 * av * s + 2.0 * bv) * s + cv
+    ddv = 6.0 * av * s + 2.0 * bv
+    return value, dv / dx, (ddv * dx - dv * ddx) / (dx * dx * dx)
 
 
-def segment_points(keys: FloatArray, start: NDArray[np.intp]) -> SegmentPoints:
-    """Control points of the segments that begin at rows ``start`` of ``keys`` (rows ``start+1`` end them)."""
-    a = keys[start]
-    b = keys[start + 1]
-    tan_a = np.tan(a[:, THETA])
-    tan_b = np.tan(b[:, THETA])
-    return SegmentPoints(
-        x0=a[:, T],
-        x1=a[:, T] + a[:, T_F],
-        x2=b[:, T] + b[:, T_B],
-        x3=b[:, T],
-        v0=a[:, V],
-        v1=a[:, V] + a[:, T_F] * tan_a,
-        v2=b[:, V] + b[:, T_B] * tan_b,
-        v3=b[:, V],
-    )
+def solve_cubic_time(
+    a: FloatArray, b: FloatArray, c: FloatArray, target: FloatArray, width: FloatArray
+) -> FloatArray:
+    """s in [0, 1] with a s^3 + b s^2 + c s = target, for monotone cubics (x(s) of a valid segment).
 
-
-def solve_bezier_time(p: SegmentPoints, t: FloatArray) -> FloatArray:
-    """Curve parameter s in [0, 1] with x(s) = t for every segment/time pair.
-
-    x(s) is monotone when both inner control points lie inside the segment, which the bounds keep.
     A few plain Newton steps from the linear guess settle almost every pair; the rest (if any) go
     through Newton with a bisection safeguard.
     """
-    # Power basis of x(s) - x0 = a s^3 + b s^2 + c s
-    c = 3.0 * (p.x1 - p.x0)
-    b = 3.0 * (p.x2 - 2.0 * p.x1 + p.x0)
-    a = p.x3 - p.x0 - c - b
-    target = t - p.x0
-    width = p.x3 - p.x0
-    s = np.clip(target / width, 0.0, 1.0)
+    s = np.minimum(np.maximum(target / width, 0.0), 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         for _ in range(_PLAIN_NEWTON_STEPS):
             f = ((a * s + b) * s + c) * s - target
             df = (3.0 * a * s + 2.0 * b) * s + c
-            s = np.clip(s - f / df, 0.0, 1.0)
+            s = np.minimum(np.maximum(s - f / df, 0.0), 1.0)
     f = ((a * s + b) * s + c) * s - target
     tol = _NEWTON_TOL * np.maximum(width, 1.0)
     bad = ~(np.abs(f) <= tol)
@@ -181,19 +185,6 @@ def _safeguarded_newton(
     return s
 
 
-def bezier_derivatives(p: SegmentPoints, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Value, dv/dt and d2v/dt2 (per frame) at curve parameters ``s``, analytically from the Bezier."""
-    u = 1.0 - s
-    v = u * u * u * p.v0 + 3.0 * u * u * s * p.v1 + 3.0 * u * s * s * p.v2 + s * s * s * p.v3
-    dv = 3.0 * (u * u * (p.v1 - p.v0) + 2.0 * u * s * (p.v2 - p.v1) + s * s * (p.v3 - p.v2))
-    dx = 3.0 * (u * u * (p.x1 - p.x0) + 2.0 * u * s * (p.x2 - p.x1) + s * s * (p.x3 - p.x2))
-    ddv = 6.0 * (u * (p.v2 - 2.0 * p.v1 + p.v0) + s * (p.v3 - 2.0 * p.v2 + p.v1))
-    ddx = 6.0 * (u * (p.x2 - 2.0 * p.x1 + p.x0) + s * (p.x3 - 2.0 * p.x2 + p.x1))
-    dvdt = dv / dx
-    d2vdt2 = (ddv * dx - dv * ddx) / (dx * dx * dx)
-    return v, dvdt, d2vdt2
-
-
 def segment_index(key_times: FloatArray, t: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
     """Index of the segment holding each time, and a mask of times strictly inside the keyed range."""
     inside = (t > key_times[0]) & (t < key_times[-1])
@@ -216,9 +207,7 @@ def evaluate_keys(keys: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArr
     seg, inside = segment_index(times, t)
     # Exactly on an inner key: value is the key's; derivatives come from the segment it starts.
     if inside.any():
-        p = segment_points(keys, seg[inside])
-        s = solve_bezier_time(p, t[inside])
-        value[inside], d1[inside], d2[inside] = bezier_derivatives(p, s)
+        value[inside], d1[inside], d2[inside] = sample_segments(keys, seg[inside], t[inside])
     return value, d1, d2
 
 

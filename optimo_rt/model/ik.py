@@ -26,7 +26,7 @@ def cross(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 _STEP_TOL = 1e-9  # radians: below this, steps are lost in rounding
-_REG_FRACTION = 0.01  # lam = (fraction * chain length)^2 per rad^2
+_REG_FRACTION = 0.003  # lam = (fraction * chain length)^2 per rad^2
 
 
 class IKChain:

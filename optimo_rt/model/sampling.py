@@ -10,15 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from optimo_rt.model.curves import (
-    FloatArray,
-    T,
-    V,
-    bezier_derivatives,
-    segment_index,
-    segment_points,
-    solve_bezier_time,
-)
+from optimo_rt.model.curves import FloatArray, T, V, sample_segments, segment_index
 
 
 class CurveBatch:
@@ -52,9 +44,7 @@ class CurveBatch:
         d1 = np.zeros_like(value)
         d2 = np.zeros_like(value)
         if len(self._flat):
-            p = segment_points(keys, self._start)
-            s = solve_bezier_time(p, self._t)
-            v, a, b = bezier_derivatives(p, s)
+            v, a, b = sample_segments(keys, self._start, self._t)
             value.flat[self._flat] = v
             d1.flat[self._flat] = a
             d2.flat[self._flat] = b

@@ -126,11 +126,25 @@ class Evaluator:
                 if layout.column[i, axis] >= 0:
                     axis_of[layout.column[i, axis]] = axis
         self._dof_axis = axis_of
+        # Without IK, the hot path works in the DOF layout (SI units) straight from the curves.
+        spf = self.spf
+        self._base_dof = (
+            self._angles[:n][:, layout.joint_of_dof, axis_of],
+            self._d1[:n][:, layout.joint_of_dof, axis_of] / spf,
+            self._d2[:n][:, layout.joint_of_dof, axis_of] / (spf * spf),
+        )
+        dof_rows, dof_cols = [], []
+        for row, (i, axis) in enumerate(zip(self._fk_owner, self._fk_axis, strict=True)):
+            if layout.column[i, axis] >= 0:
+                dof_rows.append(self._fk_rows[row])
+                dof_cols.append(layout.column[i, axis])
+        self._dof_rows = np.array(dof_rows, dtype=np.intp)
+        self._dof_cols = np.array(dof_cols, dtype=np.intp)
         self._size_m = rig.size() * scene.settings.meters_per_unit
         self.set_weights(weights or scene.settings.weights)
         # Reference quantities of the original motion.
-        torque0, _, pos0, _ = self._simulate(problem.x0)
-        self._pos0 = pos0
+        torque0 = self.dynamics.run(*self._dof_motion(problem.x0))
+        self._pos0 = self.dynamics.positions().copy()
         self._c0 = float(np.einsum("s,sd->", self.dt, torque0 * torque0))
         self._c0_norm = self._c0 if self._c0 > 1e-300 else 1.0
 
@@ -190,23 +204,30 @@ class Evaluator:
             acc[:, chain.joints] = (qp - 2.0 * q0 + qm) / (h * h)
         return ang[:n], vel, acc
 
-    def _simulate(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Torques (N, nv), angles (N, J, 3), joint positions (N, J, 3) m, and per-DOF angles (N, nv)."""
-        ang, vel, acc = self._motion(x)
-        n = len(self.times)
-        ang = ang[:n]
-        vel = vel[:n]
-        acc = acc[:n]
-        j, a = self._dof_joint, self._dof_axis
-        q = ang[:, j, a]
-        qd = vel[:, j, a] / self.spf
-        qdd = acc[:, j, a] / (self.spf * self.spf)
-        tau = self.dynamics.run(q, qd, qdd)
-        return tau, ang, self.dynamics.positions(), q
+    def _dof_motion(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Hinge angles (rad), velocities (rad/s) and accelerations (rad/s^2), each (N, nv)."""
+        if self.chains:
+            ang, vel, acc = self._motion(x)
+            n = len(self.times)
+            j, a = self._dof_joint, self._dof_axis
+            return ang[:n][:, j, a], vel[:, j, a] / self.spf, acc[:, j, a] / (self.spf * self.spf)
+        v, d1, d2 = self._batch.evaluate(self.problem.tangent_table(x))
+        q, qd, qdd = (b.copy() for b in self._base_dof)
+        rows, cols = self._dof_rows, self._dof_cols
+        if len(rows):
+            q[:, cols] = v[rows].T
+            qd[:, cols] = d1[rows].T / self.spf
+            qdd[:, cols] = d2[rows].T / (self.spf * self.spf)
+        return q, qd, qdd
+
+    def _simulate(self, x: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+        """Torques (N, nv) and, when the trajectory term needs them, joint positions (N, J, 3) in metres."""
+        tau = self.dynamics.run(*self._dof_motion(x))
+        return tau, (self.dynamics.positions() if self.traj_weight > 0.0 else None)
 
     # -- cost ------------------------------------------------------------------------------------
     def _terms(
-        self, x: FloatArray, tau: FloatArray, positions: FloatArray
+        self, x: FloatArray, tau: FloatArray, positions: FloatArray | None
     ) -> tuple[float, float, float, float]:
         per_sample = np.einsum("sd,sd->s", tau, tau)
         integral = float(np.dot(self.dt * self.time_weight, per_sample))
@@ -214,7 +235,7 @@ class Evaluator:
         u = (x - self.problem.x0) / self.problem.scale
         param = float(np.dot(self.param_weight, u * u)) / max(len(u), 1)
         traj = 0.0
-        if self.traj_weight > 0.0:
+        if self.traj_weight > 0.0 and positions is not None:
             diff = positions - self._pos0
             sq = np.einsum("sjk,sjk->s", diff, diff)
             denom = self.duration * positions.shape[1] * (TRAJ_UNIT * self._size_m) ** 2
@@ -223,14 +244,16 @@ class Evaluator:
 
     def total(self, x: FloatArray) -> tuple[float, tuple[float, float, float]]:
         """Total cost and its terms (torque, param, traj): the hot path of the optimizer."""
-        tau, _, positions, _ = self._simulate(x)
+        tau, positions = self._simulate(x)
         torque, param, traj, _ = self._terms(x, tau, positions)
         return torque + param + traj, (torque, param, traj)
 
     def evaluate(self, x: FloatArray) -> Evaluation:
         """Everything about x: terms, per-sample torques and costs, angles, positions."""
         x = np.array(x, dtype=np.float64)
-        tau, ang, positions, _ = self._simulate(x)
+        ang = self._motion(x)[0][: len(self.times)]
+        tau = self.dynamics.run(*self._dof_motion(x))
+        positions = self.dynamics.positions()
         torque, param, traj, integral = self._terms(x, tau, positions)
         n, joints = len(self.times), len(self.problem.scene.rig.joints)
         joint_torque = np.zeros((n, joints, 3))

@@ -80,9 +80,13 @@ class _Ring:
 class IterateHistory:
     """Thread-safe record of the iterates of one optimization session."""
 
+    @staticmethod
+    def bytes_per_record(n: int) -> int:
+        return 8 * n + 8 * (TERM_COUNT + 1) + 8 + 1 + 8
+
     def __init__(self, n: int, budget_bytes: int = DEFAULT_BUDGET_BYTES) -> None:
-        per_record = 8 * n + 8 * (TERM_COUNT + 1) + 8 + 1 + 8
-        capacity = max(budget_bytes // per_record, 16)
+        """Three quarters of the budget hold every probe, one quarter the best-so-far iterates."""
+        capacity = max(budget_bytes // self.bytes_per_record(n), 16)
         self.n = n
         self._all = _Ring(capacity * 3 // 4, n)
         self._best = _Ring(max(capacity // 4, 4), n)

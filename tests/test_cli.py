@@ -1,0 +1,129 @@
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optimo_rt.cli import main
+from optimo_rt.io.optimo_json import dumps_optimo
+from optimo_rt.io.scenes import load_scene
+from optimo_rt.model.builtin import waving
+
+
+def test_optimize_writes_scene_and_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out, summary = tmp_path / "out.json", tmp_path / "summary.json"
+    code = main(
+        [
+            "optimize",
+            "builtin:fox-tail",
+            "-o",
+            str(out),
+            "--summary-json",
+            str(summary),
+            "--reg",
+            "0.5",
+            "--kernel",
+            "18:3",
+            "--joint-reg",
+            "tail_03=4",
+            "--max-evals",
+            "400",
+        ]
+    )
+    assert code == 0
+    s = json.loads(summary.read_text())
+    for field in (
+        "parameters",
+        "evaluations",
+        "seconds",
+        "cost_before",
+        "cost_after",
+        "terms_before",
+        "terms_after",
+        "stopped_reason",
+    ):
+        assert field in s
+    assert s["parameters"] == 36
+    assert set(s["terms_after"]) == {"torque", "param", "traj"}
+    assert s["cost_after"] < s["cost_before"]
+    assert 1 <= s["evaluations"] <= 402
+    scene = load_scene(out)
+    assert scene.settings.weights.regularization == 0.5
+    assert scene.settings.weights.joint_regularization["tail_03"] == 4.0
+    assert scene.settings.weights.kernels[0].center == 18.0
+    original = load_scene("builtin:fox-tail")
+    for a, b in zip(original.rig.joints, scene.rig.joints, strict=True):
+        for ca, cb in zip(a.channels, b.channels, strict=True):
+            assert np.array_equal(ca.keys[:, :2], cb.keys[:, :2])
+    assert "evaluations" in capsys.readouterr().out
+
+
+def test_optimize_writes_optimo_format(tmp_path: Path) -> None:
+    out = tmp_path / "out.json"
+    assert (
+        main(
+            ["optimize", "builtin:fox-tail", "-q", "--max-evals", "80", "-o", str(out), "--format", "optimo"]
+        )
+        == 0
+    )
+    assert "joints" in json.loads(out.read_text())
+
+
+def test_info_lists_the_scene(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["info", "builtin:conductor", "--cost"]) == 0
+    text = capsys.readouterr().out
+    assert "54 parameters" in text and "IK left_arm_ik: left_shoulder -> left_hand" in text
+    assert "left_elbow (IK)" in text and "torque integral" in text
+
+
+def _bad_scene(tmp_path: Path) -> Path:
+    text = dumps_optimo(waving())
+    p = tmp_path / "broken.json"
+    p.write_text(text[:500])
+    return p
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["optimize", "{bad}"], "broken.json: line"),
+        (["optimize", "{missing}"], "missing.json: no such file"),
+        (
+            ["optimize", "builtin:waving", "--joint-reg", "elbow=3"],
+            "--joint-reg: elbow=3: no joint or IK handle",
+        ),
+        (["optimize", "builtin:waving", "--joint-reg", "left_elbow"], "expected NAME=WEIGHT"),
+        (["optimize", "builtin:waving", "--joint-reg", "left_elbow=-1"], "finite number >= 0"),
+        (["optimize", "builtin:waving", "--kernel", "20"], "--kernel: 20: expected CENTER:SIGMA"),
+        (["optimize", "builtin:waving", "--kernel", "20:0"], "--kernel: 20:0: expected CENTER:SIGMA"),
+        (["optimize", "builtin:waving", "--reg", "nan"], "--reg"),
+        (["info", "builtin:walking"], "builtin:walking: no such built-in scene"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_no_output(tmp_path: Path, args: list[str], needle: str) -> None:
+    out = tmp_path / "out.json"
+    argv = [a.format(bad=_bad_scene(tmp_path), missing=tmp_path / "missing.json") for a in args]
+    if argv[0] == "optimize":
+        argv += ["-o", str(out), "--summary-json", str(tmp_path / "s.json")]
+    proc = subprocess.run(
+        [sys.executable, "-m", "optimo_rt", *argv], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert lines[0].startswith("optimo-rt: error: ") and needle in lines[0], lines[0]
+    assert not out.exists() and not (tmp_path / "s.json").exists()
+
+
+def test_nan_in_a_curve_is_named(tmp_path: Path) -> None:
+    doc = json.loads(dumps_optimo(waving()))
+    doc["joints"]["children"][0]["rot_z"]["curve"][2][1] = 1e999  # JSON "Infinity" is rejected by the parser
+    p = tmp_path / "inf.json"
+    p.write_text(json.dumps(doc).replace("Infinity", "NaN"))
+    proc = subprocess.run([sys.executable, "-m", "optimo_rt", "info", str(p)], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "inf.json: line " in proc.stderr and "NaN" in proc.stderr

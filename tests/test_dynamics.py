@@ -1,0 +1,131 @@
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from optimo_rt.model.builtin import waving
+from optimo_rt.model.curves import Channel, auto_tangents
+from optimo_rt.model.rig import Joint, Rig, forward_kinematics
+from optimo_rt.model.scene import Scene
+from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.dynamics import InverseDynamics, dof_layout, single_sample_model
+from optimo_rt.solver.problem import build_problem
+
+G = 9.81
+
+
+def _arm(angle_z: float = 0.0) -> Rig:
+    z = (Channel(), Channel(), Channel(angle_z))
+    return Rig(
+        (
+            Joint("shoulder", -1, (0.0, 0.0, 0.0), z),
+            Joint("elbow", 0, (1.0, 0.0, 0.0), (Channel(), Channel(), Channel())),
+            Joint("hand", 1, (0.5, 0.0, 0.0), (Channel(), Channel(), Channel())),
+        )
+    )
+
+
+def test_static_torques_match_a_hand_computation() -> None:
+    rig = _arm()
+    dyn = InverseDynamics(rig, 1, (0.0, -G, 0.0))
+    lay = dyn.layout
+    for angle in (0.0, 0.4, -1.0):
+        q = np.zeros((1, lay.nv))
+        q[0, lay.column[0, 2]] = angle  # shoulder rot_z
+        tau = dyn.run(q, np.zeros_like(q), np.zeros_like(q))
+        m1, m2 = 0.1 * 0.1 * 1.0 * 1000.0, 0.1 * 0.1 * 0.5 * 1000.0
+        # gravity moment about the shoulder's z axis: upper arm centre at 0.5, forearm centre at 1.25
+        expected = G * np.cos(angle) * (m1 * 0.5 + m2 * 1.25)
+        assert tau[0, lay.column[0, 2]] == np.float64(tau[0, lay.column[0, 2]])
+        np.testing.assert_allclose(tau[0, lay.column[0, 2]], expected, rtol=1e-9)
+        np.testing.assert_allclose(tau[0, lay.column[1, 2]], G * np.cos(angle) * m2 * 0.25, rtol=1e-9)
+        # no moment about the bone's own axis or the vertical
+        np.testing.assert_allclose(tau[0, lay.column[0, 0]], 0.0, atol=1e-9)
+        np.testing.assert_allclose(tau[0, lay.column[0, 1]], 0.0, atol=1e-9)
+
+
+def test_hinge_order_reproduces_euler_xyz_kinematics() -> None:
+    rig = waving().rig
+    dyn = InverseDynamics(rig, 5, (0.0, -G, 0.0))
+    rng = np.random.default_rng(1)
+    angles = rng.normal(size=(5, len(rig.joints), 3))
+    lay = dyn.layout
+    angles[:, lay.column[:, 0] < 0] = 0.0  # joints without hinges (leaves) have no rotation here
+    q = np.zeros((5, lay.nv))
+    for i in range(len(rig.joints)):
+        for a in range(3):
+            if lay.column[i, a] >= 0:
+                q[:, lay.column[i, a]] = angles[:, i, a]
+    dyn.run(q, np.zeros_like(q), np.zeros_like(q))
+    _, pos = forward_kinematics(rig, angles)
+    np.testing.assert_allclose(dyn.positions(), pos, atol=1e-12)
+
+
+def test_batched_model_matches_a_per_sample_loop() -> None:
+    rig = waving().rig
+    n = 7
+    dyn = InverseDynamics(rig, n, (0.0, -G, 0.0))
+    rng = np.random.default_rng(2)
+    q, qd, qdd = (rng.normal(size=(n, dyn.layout.nv)) for _ in range(3))
+    batched = dyn.run(q, qd, qdd)
+    m = single_sample_model(rig, (0.0, -G, 0.0))
+    d = mujoco.MjData(m)
+    for s in range(n):
+        d.qpos[:], d.qvel[:], d.qacc[:] = q[s], qd[s], qdd[s]
+        mujoco.mj_inverse(m, d)
+        np.testing.assert_allclose(batched[s], d.qfrc_inverse, rtol=1e-10, atol=1e-9)
+
+
+def test_torques_match_a_finite_difference_reference_trajectory() -> None:
+    """The analytic curve derivatives, the time unit and the batched model against plain MuJoCo on
+    angles sampled finely and differentiated numerically."""
+    keys_z = auto_tangents([1, 9, 17, 25], [0.0, 1.2, -0.4, 0.3], "spline")
+    keys_y = auto_tangents([1, 13, 25], [0.0, 0.5, 0.0], "flat")
+    z = Channel()
+    rig = Rig(
+        (
+            Joint(
+                "shoulder", -1, (0.0, 1.0, 0.0), (Channel(0.2), Channel(0.0, keys_y), Channel(0.0, keys_z))
+            ),
+            Joint("elbow", 0, (0.6, 0.0, 0.0), (z, z, Channel(0.0, keys_z[:, :] * [1, -0.5, 1, 1, 1]))),
+            Joint("hand", 1, (0.4, 0.0, 0.0), (z, z, z)),
+        )
+    )
+    scene = Scene(rig, 1.0, 25.0, 30.0)
+    ev = Evaluator(build_problem(scene))
+    result = ev.evaluate(build_problem(scene).x0)
+    spf = 1.0 / 30.0
+    h = 1e-3  # frames
+    m = single_sample_model(rig, scene.settings.gravity)
+    d = mujoco.MjData(m)
+    lay = dof_layout(rig)
+    inner = (result.times > 1.5) & (result.times < 24.5)
+    inner &= np.min(np.abs(result.times[:, None] - np.array([1, 9, 13, 17, 25])[None, :]), axis=1) > 0.1
+    checked = 0
+    for s in np.nonzero(inner)[0]:
+        t = result.times[s]
+        ang = {
+            dt: np.array([[c.evaluate(t + dt)[0][0] for c in j.channels] for j in rig.joints])
+            for dt in (-h, 0, h)
+        }
+        q = np.zeros(lay.nv)
+        qd = np.zeros(lay.nv)
+        qdd = np.zeros(lay.nv)
+        for i in range(len(rig.joints)):
+            for a in range(3):
+                col = lay.column[i, a]
+                if col >= 0:
+                    q[col] = ang[0][i, a]
+                    qd[col] = (ang[h][i, a] - ang[-h][i, a]) / (2 * h) / spf
+                    qdd[col] = (ang[h][i, a] - 2 * ang[0][i, a] + ang[-h][i, a]) / (h * h) / spf**2
+        d.qpos[:], d.qvel[:], d.qacc[:] = q, qd, qdd
+        mujoco.mj_inverse(m, d)
+        ours = np.array(
+            [result.joint_torque[s, i, a] for i, a in zip(*np.nonzero(lay.column >= 0), strict=True)]
+        )
+        ref = np.array(
+            [d.qfrc_inverse[lay.column[i, a]] for i, a in zip(*np.nonzero(lay.column >= 0), strict=True)]
+        )
+        np.testing.assert_allclose(ours, ref, rtol=2e-4, atol=1e-3)
+        checked += 1
+    assert checked > 10
