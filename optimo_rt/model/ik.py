@@ -138,3 +138,132 @@ class IKChain:
                 break
         self.iterations = it
         return q.reshape(m, c, 3)
+
+
+def _rotate(axis: FloatArray, angle: FloatArray, v: FloatArray) -> FloatArray:
+    """Rodrigues: rotate vectors v (M, 3) about unit axes (M, 3) by angles (M,)."""
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return v * c + cross(axis, v) * s + axis * np.einsum("mi,mi->m", axis, v)[:, None] * (1.0 - c)
+
+
+def _axis_angle_matrix(axis: FloatArray, angle: FloatArray) -> FloatArray:
+    """Rotation matrices (M, 3, 3) about unit axes (M, 3)."""
+    m = axis.shape[0]
+    k = np.zeros((m, 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+def _unit(v: FloatArray, fallback: FloatArray) -> tuple[FloatArray, FloatArray]:
+    norm = np.linalg.norm(v, axis=-1)
+    ok = norm > 1e-12
+    out = np.where(ok[:, None], v / np.where(ok, norm, 1.0)[:, None], fallback)
+    return out, norm
+
+
+def euler_xyz_from_matrix(r: FloatArray, near: FloatArray) -> FloatArray:
+    """Euler angles (M, 3) with ``Rz Ry Rx = r``: of the two solutions (and their 2 pi turns), the one
+    nearest ``near``, so that curves of solved angles stay continuous."""
+    rx = np.arctan2(r[:, 2, 1], r[:, 2, 2])
+    ry = np.arctan2(-r[:, 2, 0], np.hypot(r[:, 2, 1], r[:, 2, 2]))
+    rz = np.arctan2(r[:, 1, 0], r[:, 0, 0])
+    first = np.stack([rx, ry, rz], axis=-1)
+    second = np.stack([rx + np.pi, np.pi - ry, rz + np.pi], axis=-1)
+    first = near + (first - near + np.pi) % (2.0 * np.pi) - np.pi
+    second = near + (second - near + np.pi) % (2.0 * np.pi) - np.pi
+    closer = np.sum((first - near) ** 2, axis=1) <= np.sum((second - near) ** 2, axis=1)
+    return np.where(closer[:, None], first, second)
+
+
+class TwoBoneIK:
+    """Closed-form IK for a chain of two joints (shoulder and elbow, hip and knee).
+
+    From the chain's preferred pose ``q_ref`` (its own channel values): the elbow bends about the
+    axis normal to its two bones until the effector's distance matches the target's (law of cosines,
+    straight when out of reach), then the shoulder swings by the smallest rotation that points the
+    limb at the target. Exact when reachable, deterministic, no iterations; the swivel stays the
+    animator's.
+    """
+
+    def __init__(self, rig: Rig, handle: IKHandle) -> None:
+        self.handle = handle
+        self.joints = rig.chain(handle)
+        if len(self.joints) != 2:
+            raise ValueError("TwoBoneIK needs a chain of exactly two joints")
+        self.effector = rig.index(handle.end_effector)
+        offsets = rig.offsets()
+        self.parent = rig.joints[self.joints[0]].parent
+        self.root_offset = offsets[self.joints[0]]
+        self.upper = offsets[self.joints[1]]  # elbow in the shoulder's frame
+        self.lower = offsets[self.effector]  # effector in the elbow's frame
+        self.iterations = 0
+        self._ref: tuple[FloatArray, tuple[FloatArray, ...]] | None = None
+
+    def _prepared(self, q_ref: FloatArray) -> tuple[FloatArray, ...]:
+        """What depends on the preferred pose only, kept while q_ref stays the same array."""
+        if self._ref is not None and self._ref[0] is q_ref:
+            return self._ref[1]
+        m = q_ref.shape[0]
+        up = np.broadcast_to(self.upper, (m, 3))
+        r_elbow = euler_xyz(q_ref[:, 1])
+        lower = r_elbow @ self.lower  # in the shoulder's frame
+        fallback = np.broadcast_to(_perpendicular(self.upper), (m, 3))
+        normal, _ = _unit(cross(up, lower), fallback)
+        a, b = float(np.linalg.norm(self.upper)), float(np.linalg.norm(self.lower))
+        cos_ref = np.einsum("mi,mi->m", up, lower) / max(a * b, 1e-300)
+        phi_ref = np.arccos(np.clip(cos_ref, -1.0, 1.0))
+        out = (up, r_elbow, normal, phi_ref, euler_xyz(q_ref[:, 0]))
+        self._ref = (q_ref, out)
+        return out
+
+    def solve(
+        self,
+        target: FloatArray,
+        parent_rot: FloatArray,
+        parent_pos: FloatArray,
+        q_ref: FloatArray,
+        q_start: FloatArray | None = None,
+    ) -> FloatArray:
+        m = target.shape[0]
+        up, r_elbow, normal, phi_ref, r_shoulder = self._prepared(q_ref)
+        a, b = float(np.linalg.norm(self.upper)), float(np.linalg.norm(self.lower))
+        shoulder = parent_pos + np.einsum("mij,j->mi", parent_rot, self.root_offset)
+        to_target = np.einsum("mji,mj->mi", parent_rot, target - shoulder)  # in the parent's frame
+        direction, dist = _unit(to_target, np.broadcast_to(self.upper / max(a, 1e-12), (m, 3)))
+        cos_req = (dist * dist - a * a - b * b) / max(2.0 * a * b, 1e-300)
+        phi_req = np.arccos(np.clip(cos_req, -1.0, 1.0))
+        bend = _axis_angle_matrix(normal, phi_req - phi_ref)
+        r_elbow_new = bend @ r_elbow
+        limb = np.einsum("mij,mj->mi", r_shoulder, up + np.einsum("mij,j->mi", r_elbow_new, self.lower))
+        limb_dir, _ = _unit(limb, direction)
+        axis, sin_swing = _unit(cross(limb_dir, direction), _perpendicular_rows(limb_dir))
+        swing = np.arctan2(sin_swing, np.einsum("mi,mi->m", limb_dir, direction))
+        r_shoulder_new = _axis_angle_matrix(axis, swing) @ r_shoulder
+        q = np.empty_like(q_ref)
+        q[:, 0] = euler_xyz_from_matrix(r_shoulder_new, q_ref[:, 0])
+        q[:, 1] = euler_xyz_from_matrix(r_elbow_new, q_ref[:, 1])
+        return q
+
+
+def _perpendicular(v: FloatArray) -> FloatArray:
+    helper = np.array([0.0, 0.0, 1.0]) if abs(v[2]) < 0.9 * np.linalg.norm(v) else np.array([1.0, 0.0, 0.0])
+    p = np.cross(v, helper)
+    return p / max(float(np.linalg.norm(p)), 1e-300)
+
+
+def _perpendicular_rows(v: FloatArray) -> FloatArray:
+    helper = np.where((np.abs(v[:, 2]) < 0.9)[:, None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+    p = cross(v, helper)
+    return p / np.maximum(np.linalg.norm(p, axis=1), 1e-300)[:, None]
+
+
+ChainSolver = IKChain | TwoBoneIK
+
+
+def chain_solver(rig: Rig, handle: IKHandle) -> ChainSolver:
+    """Closed form for two-joint chains, damped Newton for any other length."""
+    if len(rig.chain(handle)) == 2:
+        return TwoBoneIK(rig, handle)
+    return IKChain(rig, handle)

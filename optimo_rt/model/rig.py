@@ -141,16 +141,16 @@ def forward_kinematics(
     n, count = angles.shape[0], len(rig.joints)
     rot = np.empty((n, count, 3, 3))
     pos = np.empty((n, count, 3))
-    local = euler_xyz(angles)
+    order = list(range(count)) if only is None else list(only)
+    local = euler_xyz(angles[:, order])
     offsets = rig.offsets()
-    order = range(count) if only is None else only
-    for i in order:
+    for k, i in enumerate(order):
         p = rig.joints[i].parent
         if p < 0:
-            rot[:, i] = local[:, i]
+            rot[:, i] = local[:, k]
             pos[:, i] = offsets[i]
         else:
-            rot[:, i] = rot[:, p] @ local[:, i]
+            rot[:, i] = rot[:, p] @ local[:, k]
             pos[:, i] = pos[:, p] + rot[:, p] @ offsets[i]
     return rot, pos
 

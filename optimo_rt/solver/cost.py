@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.ik import IKChain
+from optimo_rt.model.ik import chain_solver
 from optimo_rt.model.rig import forward_kinematics
 from optimo_rt.model.sampling import CurveBatch
 from optimo_rt.model.scene import Weights
@@ -76,7 +76,7 @@ class Evaluator:
         self.spf = scene.seconds_per_frame
         self.dt = trapezoid_weights(self.times, self.spf)
         self.duration = float(self.dt.sum())
-        self.chains = [IKChain(rig, h) for h in rig.ik_handles]
+        self.chains = [chain_solver(rig, h) for h in rig.ik_handles]
         h = IK_TIME_STEP
         # With IK, every channel is also sampled just before and after each sample time.
         grid = np.concatenate([self.times, self.times - h, self.times + h]) if self.chains else self.times
