@@ -16,7 +16,7 @@ from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
 from optimo_rt.io.jsondoc import Node
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
-from optimo_rt.model.scene import Kernel, Scene, Settings, Weights
+from optimo_rt.model.scene import CharacterRef, Kernel, Scene, Settings, Weights
 
 FORMAT = "optimo-rt-scene"
 VERSION = 1
@@ -61,13 +61,8 @@ def settings_doc(s: Settings) -> dict[str, Any]:
     }
 
 
-def native_from_scene(scene: Scene) -> dict[str, Any]:
-    rig = scene.rig
+def rig_doc(rig: Rig) -> dict[str, Any]:
     return {
-        "format": FORMAT,
-        "version": VERSION,
-        "name": scene.name,
-        "frames": {"min": scene.min_frame, "max": scene.max_frame, "fps": scene.fps},
         "joints": [
             {
                 "name": j.name,
@@ -86,7 +81,21 @@ def native_from_scene(scene: Scene) -> dict[str, Any]:
             }
             for h in rig.ik_handles
         ],
+    }
+
+
+def native_from_scene(scene: Scene) -> dict[str, Any]:
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "name": scene.name,
+        "frames": {"min": scene.min_frame, "max": scene.max_frame, "fps": scene.fps},
+        **rig_doc(scene.rig),
         "settings": settings_doc(scene.settings),
+        "character": None
+        if scene.character is None
+        else {"gltf": scene.character.path, "skin": scene.character.skin},
+        "original": None if scene.original is None else rig_doc(scene.original),
     }
 
 
@@ -139,13 +148,7 @@ def read_settings(node: Node, names: set[str]) -> Settings:
     )
 
 
-def scene_from_native(doc: Any, source: str) -> Scene:
-    root = Node(doc, source)
-    version = root.get("version").integer()
-    if version > VERSION:
-        raise root.get("version").fail(
-            f"scene format version {version} is newer than this optimo-rt reads ({VERSION}); update optimo-rt"
-        )
+def read_rig(root: Node) -> Rig:
     joints: list[Joint] = []
     index: dict[str, int] = {}
     for jn in root.get("joints").items():
@@ -173,13 +176,38 @@ def scene_from_native(doc: Any, source: str) -> Scene:
         )
     rig = Rig(tuple(joints), tuple(handles))
     check_rig(rig, root)
+    return rig
+
+
+def scene_from_native(doc: Any, source: str) -> Scene:
+    root = Node(doc, source)
+    version = root.get("version").integer()
+    if version > VERSION:
+        raise root.get("version").fail(
+            f"scene format version {version} is newer than this optimo-rt reads ({VERSION}); update optimo-rt"
+        )
+    rig = read_rig(root)
     frames = root.get("frames")
     lo, hi = frames.get("min").number(), frames.get("max").number()
     if not hi > lo:
         raise frames.get("max").fail(f"max ({hi}) must be greater than min ({lo})")
-    names = set(rig.names) | {h.name for h in handles}
+    names = set(rig.names) | {h.name for h in rig.ik_handles}
     settings = read_settings(root.get_or("settings", {}), names)
+    char = root.get_or("character", None)
+    character = None
+    if char.value is not None:
+        character = CharacterRef(char.get("gltf").string(), char.get_or("skin", 0).integer())
+    original = None
+    orig_node = root.get_or("original", None)
+    if orig_node.value is not None:
+        original = read_rig(orig_node)
+        if [j.name for j in original.joints] != rig.names or [j.parent for j in original.joints] != [
+            j.parent for j in rig.joints
+        ]:
+            raise orig_node.fail("the original motion's rig does not match the scene's")
     return Scene(
+        original=original,
+        character=character,
         rig=rig,
         min_frame=lo,
         max_frame=hi,

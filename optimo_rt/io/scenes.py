@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.io.gltf import is_gltf_path, scene_from_gltf
 from optimo_rt.io.jsondoc import load_json
 from optimo_rt.io.native import dumps_native, looks_like_native, scene_from_native
 from optimo_rt.io.optimo_json import dumps_optimo, looks_like_optimo, scene_from_optimo
@@ -16,9 +18,19 @@ BUILTIN_PREFIX = "builtin:"
 FORMATS = ("native", "optimo")
 
 
-def load_scene(spec: str | Path) -> Scene:
-    """A scene from ``builtin:NAME`` or a JSON file; any problem is an :class:`InputError`."""
+def load_scene(
+    spec: str | Path, animation: str | None = None, warn: Callable[[str], None] | None = None
+) -> Scene:
+    """A scene from ``builtin:NAME``, a JSON scene or a glTF character (its ``animation``, default the
+    first); any problem is an :class:`InputError`, lesser ones go to ``warn``."""
     text = str(spec)
+    if is_gltf_path(text):
+        scene, warnings = scene_from_gltf(text, animation)
+        for w in warnings:
+            (warn or _ignore)(w)
+        return scene
+    if animation is not None:
+        raise InputError("--animation", animation, "only a glTF file has animations to choose from")
     if text.startswith(BUILTIN_PREFIX):
         name = text[len(BUILTIN_PREFIX) :]
         if name not in BUILTIN:
@@ -35,6 +47,10 @@ def load_scene(spec: str | Path) -> Scene:
         "(top level)",
         "not a scene: expected an optimo-rt scene ('format') or an OptiMo scene ('joints')",
     )
+
+
+def _ignore(_: str) -> None:
+    pass
 
 
 def dumps_scene(scene: Scene, fmt: str = "native") -> str:

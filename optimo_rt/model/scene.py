@@ -107,6 +107,14 @@ class ChannelRef:
 
 
 @dataclass(frozen=True)
+class CharacterRef:
+    """The skinned character a scene is drawn with: a glTF file and its skin. None: a generated one."""
+
+    path: str
+    skin: int = 0
+
+
+@dataclass(frozen=True)
 class Scene:
     rig: Rig
     min_frame: float
@@ -114,6 +122,8 @@ class Scene:
     fps: float
     settings: Settings = field(default_factory=Settings)
     name: str = "untitled"
+    character: CharacterRef | None = None
+    original: Rig | None = None  # the motion before optimization, kept for comparison (same rig)
 
     @property
     def seconds_per_frame(self) -> float:

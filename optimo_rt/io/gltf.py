@@ -1,0 +1,471 @@
+"""glTF 2.0 skinned characters (read with pygltflib): skeleton -> rig, mesh -> character, animation -> keys.
+
+- The skin's joints become the rig, named as in the file; non-joint ancestors of a root joint are
+  folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
+- The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
+  channel, quaternions turned into continuous Euler XYZ curves, spline tangents through the samples.
+  Only rotations drive optimo-rt's rigs: translation and scale channels are held at rest (a warning).
+- The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). A missing
+  or non-PNG base-colour texture falls back to the material's base colour (a warning).
+- glTF lengths are metres; a skeleton taller than 10 units is taken to be in centimetres (a warning),
+  as many exporters (the glTF sample Fox among them) write.
+
+Problems are :class:`InputError` naming the file and the glTF element.
+"""
+
+from __future__ import annotations
+
+import base64
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from optimo_rt.errors import InputError
+from optimo_rt.io.png import decode_png
+from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
+from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
+from optimo_rt.model.ik import euler_xyz_from_matrix
+from optimo_rt.model.rig import Joint, Rig
+from optimo_rt.model.scene import CharacterRef, Scene, Settings
+
+DEFAULT_FPS = 24.0
+_DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+_CONSTANT_TOL = 1e-7
+
+
+def is_gltf_path(path: str | Path) -> bool:
+    return str(path).lower().endswith((".gltf", ".glb"))
+
+
+@dataclass
+class GltfFile:
+    path: Path
+    doc: Any  # pygltflib.GLTF2
+    warnings: list[str]
+
+    @property
+    def source(self) -> str:
+        return str(self.path)
+
+    def fail(self, place: str, message: str) -> InputError:
+        return InputError(self.source, place, message)
+
+    def buffer(self, index: int) -> bytes:
+        buf = self.doc.buffers[index]
+        uri = buf.uri
+        if uri is None:
+            blob = self.doc.binary_blob()
+            data = bytes(blob) if blob is not None else b""
+        elif uri.startswith("data:"):
+            try:
+                data = base64.b64decode(uri.split(",", 1)[1])
+            except (ValueError, IndexError) as e:
+                raise self.fail(f"buffers[{index}]", f"bad data URI: {e}") from None
+        else:
+            file = self.path.parent / uri
+            try:
+                data = file.read_bytes()
+            except OSError as e:
+                raise self.fail(f"buffers[{index}]", f"cannot read {file}: {e.strerror or e}") from None
+        if len(data) < buf.byteLength:
+            raise self.fail(f"buffers[{index}]", f"truncated: {len(data)} bytes of {buf.byteLength}")
+        return data
+
+    def view_bytes(self, index: int) -> tuple[bytes, int, int, int | None]:
+        """(buffer bytes, offset, length, stride) of a buffer view, bounds checked."""
+        views = self.doc.bufferViews
+        if index is None or not 0 <= index < len(views):
+            raise self.fail("bufferViews", f"no buffer view {index}")
+        v = views[index]
+        data = self.buffer(v.buffer)
+        offset = v.byteOffset or 0
+        if offset + v.byteLength > len(data):
+            raise self.fail(
+                f"bufferViews[{index}]", f"runs past the end of buffer {v.buffer} (truncated file?)"
+            )
+        return data, offset, v.byteLength, v.byteStride
+
+    def accessor(self, index: int) -> NDArray[Any]:
+        accessors = self.doc.accessors
+        if index is None or not 0 <= index < len(accessors):
+            raise self.fail("accessors", f"no accessor {index}")
+        a = accessors[index]
+        place = f"accessors[{index}]"
+        if a.sparse is not None:
+            raise self.fail(place, "sparse accessors are not supported")
+        if a.componentType not in _DTYPES or a.type not in _WIDTH:
+            raise self.fail(place, f"unsupported component type {a.componentType} / {a.type}")
+        dtype = np.dtype(_DTYPES[a.componentType]).newbyteorder("<")
+        width = _WIDTH[a.type]
+        if a.bufferView is None:
+            return np.zeros((a.count, width), dtype=dtype)
+        data, offset, length, stride = self.view_bytes(a.bufferView)
+        item = dtype.itemsize * width
+        stride = stride or item
+        start = offset + (a.byteOffset or 0)
+        need = (a.count - 1) * stride + item if a.count else 0
+        if (a.byteOffset or 0) + need > length:
+            raise self.fail(
+                place, f"needs {need} bytes past offset {a.byteOffset or 0}; the view has {length}"
+            )
+        raw = np.frombuffer(data, dtype=np.uint8, count=need, offset=start) if need else np.zeros(0, np.uint8)
+        if stride == item:
+            out = raw.view(dtype).reshape(a.count, width)
+        else:
+            rows = np.lib.stride_tricks.as_strided(raw, shape=(a.count, item), strides=(stride, 1))
+            out = np.ascontiguousarray(rows).view(dtype).reshape(a.count, width)
+        if a.normalized and dtype.kind in "ui":
+            out = out.astype(np.float64) / float(2 ** (8 * dtype.itemsize - (dtype.kind == "i")) - 1)
+        return out
+
+
+def open_gltf(path: str | Path) -> GltfFile:
+    import pygltflib
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(str(p), "", "no such file")
+    try:
+        doc = pygltflib.GLTF2().load(str(p))
+    except Exception as e:
+        raise InputError(str(p), "", f"not a readable glTF file ({type(e).__name__}: {e})") from None
+    if doc is None:
+        raise InputError(str(p), "", "not a readable glTF file")
+    return GltfFile(p, doc, [])
+
+
+def _quat_matrix(q: FloatArray) -> FloatArray:
+    """Rotation matrices (..., 3, 3) of glTF quaternions (..., 4) = (x, y, z, w)."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty((*q.shape[:-1], 3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - z * w)
+    r[..., 0, 2] = 2 * (x * z + y * w)
+    r[..., 1, 0] = 2 * (x * y + z * w)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - x * w)
+    r[..., 2, 0] = 2 * (x * z - y * w)
+    r[..., 2, 1] = 2 * (y * z + x * w)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def _local(node: Any, g: GltfFile, place: str) -> FloatArray:
+    m = np.eye(4)
+    if node.matrix is not None:
+        m = np.array(node.matrix, dtype=np.float64).reshape(4, 4).T
+        scale = np.linalg.norm(m[:3, :3], axis=0)
+    else:
+        if node.rotation is not None:
+            m[:3, :3] = _quat_matrix(np.array(node.rotation, dtype=np.float64))
+        if node.translation is not None:
+            m[:3, 3] = node.translation
+        scale = np.array(node.scale if node.scale is not None else [1.0, 1.0, 1.0])
+    if np.abs(scale - 1.0).max() > 1e-5:
+        raise g.fail(place, f"scale {np.round(scale, 6).tolist()} on the skeleton is not supported")
+    return m
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    nodes: list[int]  # rig joint index -> glTF node
+    parents: list[int]
+    local: list[FloatArray]  # rest local transform (root: with its non-joint ancestors folded in)
+    fold: dict[int, FloatArray]  # rig root index -> ancestors' world transform
+
+
+def _skeleton(g: GltfFile, skin_index: int) -> Skeleton:
+    doc = g.doc
+    if not doc.skins:
+        raise g.fail("skins", "the file has no skin: optimo-rt needs a skinned character")
+    if not 0 <= skin_index < len(doc.skins):
+        raise g.fail("skins", f"no skin {skin_index} (the file has {len(doc.skins)})")
+    joints = list(doc.skins[skin_index].joints or [])
+    if not joints:
+        raise g.fail(f"skins[{skin_index}].joints", "the skin has no joints")
+    parent_of: dict[int, int] = {}
+    for i, n in enumerate(doc.nodes):
+        for c in n.children or []:
+            parent_of[c] = i
+    joint_set = set(joints)
+
+    def depth(n: int) -> int:
+        d = 0
+        while n in parent_of:
+            n = parent_of[n]
+            d += 1
+        return d
+
+    order = sorted(joints, key=lambda n: (depth(n), joints.index(n)))
+    index = {n: k for k, n in enumerate(order)}
+    parents, local, fold = [], [], {}
+    for k, n in enumerate(order):
+        a = parent_of.get(n)
+        chain = []
+        while a is not None and a not in joint_set:
+            chain.append(a)
+            a = parent_of.get(a)
+        m = _local(doc.nodes[n], g, f"nodes[{n}]")
+        if a is None:
+            world = np.eye(4)
+            for anc in reversed(chain):
+                world = world @ _local(doc.nodes[anc], g, f"nodes[{anc}]")
+            fold[k] = world
+            m = world @ m
+            parents.append(-1)
+        else:
+            if chain:
+                raise g.fail(f"nodes[{n}]", "a joint whose parent joint is reached through a non-joint node")
+            parents.append(index[a])
+        local.append(m)
+    return Skeleton(order, parents, local, fold)
+
+
+def _rest_rig(g: GltfFile, skel: Skeleton) -> tuple[list[str], list[tuple[float, float, float]], FloatArray]:
+    names, offsets = [], []
+    rest = np.zeros((len(skel.nodes), 3))
+    seen: set[str] = set()
+    for k, n in enumerate(skel.nodes):
+        name = g.doc.nodes[n].name or f"joint_{n}"
+        while name in seen:
+            name = f"{name}_{n}"
+        seen.add(name)
+        names.append(name)
+        m = skel.local[k]
+        offsets.append((float(m[0, 3]), float(m[1, 3]), float(m[2, 3])))
+        rest[k] = euler_xyz_from_matrix(m[None, :3, :3], np.zeros((1, 3)))[0]
+    return names, offsets, rest
+
+
+def _animation(g: GltfFile, name: str | None) -> tuple[int, Any] | None:
+    anims = g.doc.animations or []
+    if not anims:
+        if name is not None:
+            raise g.fail("animations", f"no animation {name!r}: the file has none")
+        return None
+    if name is None:
+        return 0, anims[0]
+    for i, a in enumerate(anims):
+        if a.name == name:
+            return i, a
+    names = ", ".join(repr(a.name) for a in anims)
+    raise g.fail("animations", f"no animation {name!r}; the file has {names}")
+
+
+def scene_from_gltf(
+    path: str | Path, animation: str | None = None, fps: float = DEFAULT_FPS, skin: int = 0
+) -> tuple[Scene, list[str]]:
+    """The rig, keys and character of a glTF file, and the warnings met on the way."""
+    g = open_gltf(path)
+    skel = _skeleton(g, skin)
+    names, offsets, rest = _rest_rig(g, skel)
+    channels: list[list[Channel]] = [[Channel(float(v)) for v in rest[k]] for k in range(len(names))]
+    duration = 0.0
+    chosen = _animation(g, animation)
+    anim_name = ""
+    if chosen is not None:
+        ai, anim = chosen
+        anim_name = anim.name or f"animation {ai}"
+        node_to_joint = {n: k for k, n in enumerate(skel.nodes)}
+        ignored: set[str] = set()
+        for ci, ch in enumerate(anim.channels):
+            node = ch.target.node
+            place = f"animations[{ai}].channels[{ci}]"
+            if node not in node_to_joint:
+                continue
+            if ch.target.path != "rotation":
+                ignored.add(ch.target.path)
+                continue
+            sampler = anim.samplers[ch.sampler]
+            times = g.accessor(sampler.input)[:, 0].astype(np.float64)
+            values = g.accessor(sampler.output).astype(np.float64)
+            if sampler.interpolation == "CUBICSPLINE":
+                values = values[1::3]
+            if len(values) != len(times) or values.shape[1] != 4:
+                raise g.fail(place, f"{len(times)} key times but {len(values)} rotations")
+            if len(times) and not np.all(np.diff(times) > 0):
+                raise g.fail(place, "key times must increase strictly")
+            k = node_to_joint[node]
+            rot = _quat_matrix(values)
+            if k in skel.fold:
+                rot = skel.fold[k][:3, :3] @ rot
+            euler = np.zeros((len(times), 3))
+            near = rest[k]
+            for i in range(len(times)):
+                euler[i] = euler_xyz_from_matrix(rot[i : i + 1], near[None])[0]
+                near = euler[i]
+            frames = 1.0 + times * fps
+            duration = max(duration, float(times[-1]) if len(times) else 0.0)
+            for axis in range(3):
+                v = euler[:, axis]
+                if len(v) < 2 or np.ptp(v) <= _CONSTANT_TOL:
+                    channels[k][axis] = Channel(float(v[0]) if len(v) else float(rest[k, axis]))
+                else:
+                    channels[k][axis] = Channel(0.0, auto_tangents(frames, v, "spline"))
+        for kind in sorted(ignored):
+            g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} channels are held at rest")
+    joints = tuple(
+        Joint(names[k], skel.parents[k], offsets[k], (channels[k][0], channels[k][1], channels[k][2]))
+        for k in range(len(names))
+    )
+    rig = Rig(joints)
+    height = rig.size()
+    settings = Settings()
+    if height > 10.0:
+        settings = replace(settings, meters_per_unit=0.01)
+        g.warnings.append(
+            f"{g.source}: the skeleton is {height:.0f} units tall: taking its units as centimetres"
+        )
+    scene = Scene(
+        rig=rig,
+        min_frame=1.0,
+        max_frame=1.0 + max(duration * fps, 1.0),
+        fps=fps,
+        settings=settings,
+        name=f"{g.path.stem}" + (f" ({anim_name})" if anim_name else ""),
+        character=CharacterRef(str(g.path), skin),
+    )
+    return scene, g.warnings
+
+
+def character_from_gltf(path: str | Path, rig: Rig, skin: int = 0) -> tuple[CharacterMesh, list[str]]:
+    """The skinned mesh of ``skin`` with joints mapped onto ``rig`` by name."""
+    g = open_gltf(path)
+    doc = g.doc
+    skel = _skeleton(g, skin)
+    names, _, _ = _rest_rig(g, skel)
+    try:
+        rig_index = [rig.index(n) for n in names]
+    except KeyError as e:
+        raise g.fail(f"skins[{skin}]", f"joint {e.args[0]!r} is not in the scene's rig") from None
+    skin_joints = list(doc.skins[skin].joints)
+    to_rig = np.array([rig_index[skel.nodes.index(n)] for n in skin_joints], dtype=np.int32)
+    meshes = [(i, n.mesh) for i, n in enumerate(doc.nodes) if n.mesh is not None and n.skin == skin]
+    if not meshes:
+        raise g.fail("nodes", f"no mesh uses skin {skin}")
+    pos, nrm, uv, jnt, wgt, idx = [], [], [], [], [], []
+    base = 0
+    material = None
+    for node_i, mesh_i in meshes:
+        for pi, prim in enumerate(doc.meshes[mesh_i].primitives):
+            place = f"meshes[{mesh_i}].primitives[{pi}]"
+            if prim.mode not in (None, 4):
+                g.warnings.append(f"{g.source}: {place}: not triangles (mode {prim.mode}), skipped")
+                continue
+            attrs = prim.attributes
+            if attrs.POSITION is None:
+                raise g.fail(place, "no POSITION attribute")
+            if attrs.JOINTS_0 is None or attrs.WEIGHTS_0 is None:
+                raise g.fail(place, "no JOINTS_0/WEIGHTS_0: the mesh is not skinned")
+            p = g.accessor(attrs.POSITION).astype(np.float64)
+            count = len(p)
+            j = g.accessor(attrs.JOINTS_0).astype(np.int64)
+            w = g.accessor(attrs.WEIGHTS_0).astype(np.float64)
+            extra_j = getattr(attrs, "JOINTS_1", None)
+            extra_w = getattr(attrs, "WEIGHTS_1", None)
+            if extra_j is not None and extra_w is not None:
+                j = np.concatenate([j, g.accessor(extra_j).astype(np.int64)], axis=1)
+                w = np.concatenate([w, g.accessor(extra_w).astype(np.float64)], axis=1)
+                g.warnings.append(
+                    f"{g.source}: {place}: {j.shape[1]} influences a vertex, keeping the largest {INFLUENCES}"
+                )
+            if len(j) != count or len(w) != count:
+                raise g.fail(place, "JOINTS_0/WEIGHTS_0 do not match POSITION in count")
+            if j.max(initial=0) >= len(to_rig):
+                raise g.fail(place, f"a joint index {int(j.max())} is past the skin's {len(to_rig)} joints")
+            top = np.argsort(-w, axis=1)[:, :INFLUENCES]
+            w = np.take_along_axis(w, top, axis=1)
+            j = np.take_along_axis(j, top, axis=1)
+            total = w.sum(axis=1, keepdims=True)
+            w = np.where(total > 0, w / np.where(total > 0, total, 1.0), np.array([1.0, 0, 0, 0]))
+            tri = (
+                g.accessor(prim.indices)[:, 0].astype(np.uint32)
+                if prim.indices is not None
+                else np.arange(count, dtype=np.uint32)
+            )
+            if len(tri) % 3 or (len(tri) and tri.max() >= count):
+                raise g.fail(place, "indices do not make triangles of this primitive's vertices")
+            n = (
+                g.accessor(attrs.NORMAL).astype(np.float64)
+                if attrs.NORMAL is not None
+                else flat_normals(p, tri)
+            )
+            t = (
+                g.accessor(attrs.TEXCOORD_0).astype(np.float64)
+                if attrs.TEXCOORD_0 is not None
+                else np.zeros((count, 2))
+            )
+            pos.append(p)
+            nrm.append(n)
+            uv.append(t)
+            jnt.append(to_rig[j])
+            wgt.append(w)
+            idx.append(tri + base)
+            base += count
+            if material is None and prim.material is not None:
+                material = prim.material
+        del node_i
+    if not pos:
+        raise g.fail("meshes", "no triangle primitive to draw")
+    ibm_index = doc.skins[skin].inverseBindMatrices
+    inverse_bind = np.tile(np.eye(4), (len(rig.joints), 1, 1))
+    if ibm_index is not None:
+        ibm = g.accessor(ibm_index).astype(np.float64)
+        if len(ibm) != len(skin_joints):
+            raise g.fail(
+                f"skins[{skin}].inverseBindMatrices", f"{len(ibm)} matrices for {len(skin_joints)} joints"
+            )
+        inverse_bind[to_rig] = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)
+    color, texture = _material(g, material)
+    mesh = CharacterMesh(
+        positions=np.concatenate(pos).astype(np.float32),
+        normals=np.concatenate(nrm).astype(np.float32),
+        uvs=np.concatenate(uv).astype(np.float32),
+        joints=np.concatenate(jnt).astype(np.int32),
+        weights=np.concatenate(wgt).astype(np.float32),
+        indices=np.concatenate(idx).astype(np.uint32),
+        inverse_bind=inverse_bind,
+        base_color=color,
+        texture=texture,
+        name=g.path.stem,
+    )
+    return mesh, g.warnings
+
+
+def _material(
+    g: GltfFile, index: int | None
+) -> tuple[tuple[float, float, float, float], NDArray[np.uint8] | None]:
+    doc = g.doc
+    if index is None or not doc.materials or index >= len(doc.materials):
+        return (0.8, 0.8, 0.8, 1.0), None
+    pbr = doc.materials[index].pbrMetallicRoughness
+    if pbr is None:
+        return (0.8, 0.8, 0.8, 1.0), None
+    f = pbr.baseColorFactor or [1.0, 1.0, 1.0, 1.0]
+    color = (float(f[0]), float(f[1]), float(f[2]), float(f[3]))
+    info = pbr.baseColorTexture
+    if info is None:
+        return color, None
+    place = f"materials[{index}].baseColorTexture"
+    try:
+        tex = doc.textures[info.index]
+        image = doc.images[tex.source]
+        if image.bufferView is not None:
+            data, offset, length, _ = g.view_bytes(image.bufferView)
+            raw = data[offset : offset + length]
+        elif image.uri and image.uri.startswith("data:"):
+            raw = base64.b64decode(image.uri.split(",", 1)[1])
+        elif image.uri:
+            raw = (g.path.parent / image.uri).read_bytes()
+        else:
+            raise ValueError("the image has no data")
+        return color, decode_png(raw, f"{g.source}: {place}")
+    except (InputError, OSError, ValueError, IndexError, TypeError) as e:
+        reason = e.line() if isinstance(e, InputError) else str(e)
+        g.warnings.append(f"{g.source}: {place}: texture unusable ({reason}); drawing the base colour")
+        return color, None
