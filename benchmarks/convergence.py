@@ -14,14 +14,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import nlopt  # noqa: E402
-import numpy as np  # noqa: E402
+import nlopt
+import numpy as np
 
-from benchmarks.common import parser, report, scenes  # noqa: E402
-from optimo_rt.io.scenes import load_scene  # noqa: E402
-from optimo_rt.solver.cost import Evaluator  # noqa: E402
-from optimo_rt.solver.problem import build_problem  # noqa: E402
-from optimo_rt.solver.session import SolverOptions, ThreadSession  # noqa: E402
+from benchmarks.common import parser, report, scenes
+from optimo_rt.io.scenes import load_scene
+from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.session import SolverOptions, ThreadSession
 
 
 def python_module_run(spec: str, evaluations: int, step: float) -> float:

@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
@@ -100,8 +103,24 @@ def _progress(session: ThreadSession, stream: TextIO, quiet: bool) -> None:
             return
 
 
+def _warn(message: str) -> None:
+    sys.stderr.write(f"optimo-rt: warning: {message}\n")
+
+
+def _load(args: argparse.Namespace) -> Scene:
+    return load_scene(args.scene, getattr(args, "animation", None), _warn)
+
+
+def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int) -> Scene:
+    problem = build_problem(scene)
+    session = ThreadSession(problem, weights, SolverOptions(max_evaluations=max_evals))
+    session.start()
+    result = session.wait()
+    return replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
+
+
 def cmd_optimize(args: argparse.Namespace) -> int:
-    scene = load_scene(args.scene)
+    scene = _load(args)
     weights = _weights_from_args(args, scene)
     if args.max_evals is not None and args.max_evals < 1:
         raise InputError("--max-evals", str(args.max_evals), "must be at least 1")
@@ -120,7 +139,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     result = session.wait()
     before = session.history.original
     assert before is not None
-    out_scene = problem.apply(result.x).with_weights(weights)
+    out_scene = replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
     if args.output:
         save_scene(out_scene, args.output, args.format)
     summary: dict[str, Any] = {
@@ -156,8 +175,89 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
+    if text is None:
+        return np.linspace(scene.min_frame, scene.max_frame, 8)
+    parts = text.split(":")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if not 1 <= len(values) <= 3 or not all(np.isfinite(values)):
+        raise InputError("--frames", text, "expected A, A:B or A:B:STEP in frames, for example 1:48:6")
+    if len(values) == 1:
+        return np.array(values)
+    a, b = values[0], values[1]
+    step = values[2] if len(values) == 3 else (b - a) / 7.0
+    if step <= 0 or b < a:
+        raise InputError("--frames", text, "needs A <= B and a positive STEP")
+    frames = np.arange(a, b + 1e-9 * max(1.0, abs(b)), step)
+    if len(frames) > 400:
+        raise InputError("--frames", text, f"{len(frames)} frames: at most 400 in one picture")
+    return frames
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    w, sep, h = text.lower().partition("x")
+    try:
+        size = (int(w), int(h))
+    except ValueError:
+        size = (0, 0)
+    if not sep or not (16 <= size[0] <= 8192 and 16 <= size[1] <= 8192):
+        raise InputError("--size", text, "expected WIDTHxHEIGHT in pixels, for example 640x360")
+    return size
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from optimo_rt.io.png import write_png
+    from optimo_rt.render.characters import load_character
+    from optimo_rt.render.context import standalone_context
+    from optimo_rt.render.offscreen import contact_sheet, original_scene, render_frames, side_by_side
+
+    scene = _load(args)
+    frames = _parse_frames(args.frames, scene)
+    size = _parse_size(args.size)
+    weights = _weights_from_args(args, scene)
+    original = None
+    if args.compare:
+        original = original_scene(scene)
+        if original is None:
+            original = scene
+            scene = _optimize_quietly(scene, weights, args.max_evals or scene.settings.max_evaluations)
+    character, warnings = load_character(scene)
+    for w in warnings:
+        _warn(w)
+    torque = _torque_tint(scene) if args.torque else None
+    ctx = standalone_context()
+    images = render_frames(ctx, scene, character, frames, size, original, torque=torque)
+    tiles = [img if before is None else side_by_side(before, img) for img, before in images]
+    out = Path(args.output)
+    if args.output.endswith(("/", os.sep)) or out.is_dir():
+        out.mkdir(parents=True, exist_ok=True)
+        for f, tile in zip(frames, tiles, strict=True):
+            write_png(out / f"frame_{f:07.2f}.png".replace(".", "_", 1).replace("_png", ".png"), tile)
+        print(f"wrote {len(tiles)} frames to {out}")
+    else:
+        write_png(out, contact_sheet(tiles, columns=args.columns))
+        print(f"wrote {out} ({len(tiles)} frames{', original | optimized' if original is not None else ''})")
+    return 0
+
+
+def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
+    ev = Evaluator(build_problem(scene)).evaluate(build_problem(scene).x0)
+    norm = ev.joint_torque_norm
+    peak = norm.max(axis=0)  # each joint red at its own peak: where in time it works hardest
+    peak = np.where(peak > 0, peak, 1.0)
+
+    def at(frame: float) -> np.ndarray:
+        k = int(np.argmin(np.abs(ev.times - frame)))
+        return np.asarray(norm[k] / peak)
+
+    return at
+
+
 def cmd_info(args: argparse.Namespace) -> int:
-    scene = load_scene(args.scene)
+    scene = _load(args)
     problem = build_problem(scene)
     rig = scene.rig
     print(f"scene {scene.name}: frames {scene.min_frame:g}..{scene.max_frame:g} at {scene.fps:g} fps")
@@ -212,9 +312,29 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--summary-json", help="write a summary of the run as JSON")
     o.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on the terminal")
     o.set_defaults(func=cmd_optimize)
+    o.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    r = sub.add_parser("render", help="render a contact sheet (or PNG sequence) offscreen")
+    r.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
+    r.add_argument(
+        "-o", "--output", required=True, help="OUT.png for a contact sheet, DIR/ for a PNG sequence"
+    )
+    r.add_argument("--frames", metavar="A:B:STEP", help="frames to draw (default: 8 across the scene)")
+    r.add_argument("--size", default="640x360", metavar="WxH", help="size of each frame in pixels")
+    r.add_argument("--columns", type=int, help="frames per row of the contact sheet")
+    r.add_argument(
+        "--compare", action="store_true", help="original and optimized side by side (optimizes first)"
+    )
+    r.add_argument("--torque", action="store_true", help="tint the character by joint torque")
+    r.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    r.add_argument("--reg", type=float, help="with --compare: global regularization weight")
+    r.add_argument("--joint-reg", action="append", metavar="NAME=W", help="with --compare: per-joint weight")
+    r.add_argument("--kernel", action="append", metavar="CENTER:SIGMA", help="with --compare: cost kernel")
+    r.add_argument("--max-evals", type=int, help="with --compare: evaluation budget")
+    r.set_defaults(func=cmd_render)
     i = sub.add_parser("info", help="list joints, channels, keys and the parameter count")
     i.add_argument("scene", help="a scene file or builtin:NAME")
     i.add_argument("--cost", action="store_true", help="also evaluate the original motion's torque cost")
+    i.add_argument("--animation", help="which animation of a glTF file becomes the keys")
     i.set_defaults(func=cmd_info)
     return p
 

@@ -21,6 +21,6 @@ void main() {
     vec3 rgb = mix(albedo.rgb, v_tint.rgb, clamp(v_tint.a * tint_amount, 0.0, 1.0));
     float diffuse = max(dot(n, -normalize(light_dir)), 0.0);
     float sky = 0.5 + 0.5 * n.y;
-    vec3 color = rgb * (0.22 + 0.2 * sky + 0.68 * diffuse);
+    vec3 color = rgb * (0.3 + 0.25 * sky + 0.6 * diffuse);
     f_color = vec4(color, alpha);
 }

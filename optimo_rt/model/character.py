@@ -145,6 +145,6 @@ def generated_character(rig: Rig, sides: int = 12, rings: int = 8) -> CharacterM
         weights=np.concatenate(wts).astype(np.float32),
         indices=np.concatenate(tris),
         inverse_bind=np.asarray(np.linalg.inv(world0), dtype=np.float64),
-        base_color=(0.78, 0.74, 0.68, 1.0),
+        base_color=(0.92, 0.86, 0.76, 1.0),
         name="generated",
     )

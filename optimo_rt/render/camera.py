@@ -67,7 +67,7 @@ class OrbitCamera:
         t = np.array(self.target) + move
         return replace(self, target=(float(t[0]), float(t[1]), float(t[2])))
 
-    def framed(self, points: FloatArray, margin: float = 1.15) -> OrbitCamera:
+    def framed(self, points: FloatArray, margin: float = 1.05) -> OrbitCamera:
         """Look at the centre of ``points`` (N, 3) from far enough to see them all."""
         lo, hi = points.min(axis=0), points.max(axis=0)
         centre = (lo + hi) / 2.0

@@ -21,9 +21,9 @@ from optimo_rt.render.camera import OrbitCamera
 from optimo_rt.render.programs import program
 
 MAX_BONES = 256
-BACKGROUND = (0.16, 0.17, 0.19)
+BACKGROUND = (0.2, 0.21, 0.24)
 GHOST_COLOR = (0.45, 0.65, 1.0, 1.0)
-SKELETON_COLOR = (1.0, 0.85, 0.3, 1.0)
+SKELETON_COLOR = (1.0, 0.85, 0.3, 0.55)
 LIGHT_DIR = (-0.4, -1.0, -0.5)
 
 
@@ -35,6 +35,11 @@ def torque_colors(norm: FloatArray) -> FloatArray:
     high = np.array([0.9, 0.1, 0.1])
     rgb = np.where(x < 0.5, low + (mid - low) * (x / 0.5), mid + (high - mid) * ((x - 0.5) / 0.5))
     return np.concatenate([rgb, np.ones_like(x)], axis=1)
+
+
+def _alive(obj: Any) -> bool:
+    """A moderngl object that has not been released (released ones keep their class)."""
+    return obj is not None and type(getattr(obj, "mglo", None)).__name__ != "InvalidObject"
 
 
 @dataclass
@@ -234,7 +239,7 @@ class Viewport:
             ctx.enable(mgl.DEPTH_TEST)
         ctx.finish()
         t2 = time.perf_counter()
-        if previous is not None:
+        if _alive(previous) and previous is not self.fbo:
             previous.use()  # the editor's own framebuffer stays bound after the viewport draws
         self.times = FrameTimes(bones=t1 - t0, draw=t2 - t1)
         return self.times
