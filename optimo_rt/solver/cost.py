@@ -67,7 +67,10 @@ def trapezoid_weights(times: FloatArray, seconds_per_frame: float) -> FloatArray
 class Evaluator:
     """Evaluates x for one problem. Not thread-safe: each worker thread builds its own."""
 
-    def __init__(self, problem: Problem, weights: Weights | None = None) -> None:
+    def __init__(
+        self, problem: Problem, weights: Weights | None = None, dynamics: InverseDynamics | None = None
+    ) -> None:
+        """``dynamics``: a model built for the same rig and samples (see ``InverseDynamics.compatible``)."""
         self.problem = problem
         scene = problem.scene
         rig = scene.rig
@@ -116,7 +119,9 @@ class Evaluator:
         self._ik_rows = np.nonzero(~kinds)[0]
         self._ik_owner = np.array([problem.refs[r].owner for r in self._ik_rows], dtype=np.intp)
         self._ik_axis = np.array([problem.refs[r].axis for r in self._ik_rows], dtype=np.intp)
-        self.dynamics = InverseDynamics(rig, n, scene.settings.gravity, scene.settings.meters_per_unit)
+        if dynamics is None or not dynamics.compatible(scene):
+            dynamics = InverseDynamics(rig, n, scene.settings.gravity, scene.settings.meters_per_unit)
+        self.dynamics = dynamics
         layout = self.dynamics.layout
         self.layout = layout
         self._dof_joint = layout.joint_of_dof

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.rig import BONE_WIDTH_M, Rig, bones
+from optimo_rt.model.scene import Scene
 
 # Hinges per body in MJCF order, with the Euler channel (0 = x, 1 = y, 2 = z) each one drives.
 _HINGE_ORDER = ((2, "0 0 1"), (1, "0 1 0"), (0, "1 0 0"))
@@ -136,6 +137,7 @@ class InverseDynamics:
         self.samples = samples
         self.layout = dof_layout(rig)
         self.meters_per_unit = meters_per_unit
+        self.gravity = tuple(gravity)
         self.model = mujoco.MjModel.from_xml_string(rig_to_mjcf(rig, gravity, meters_per_unit, samples))
         self.data = mujoco.MjData(self.model)
         if self.model.nv != samples * self.layout.nv:
@@ -143,6 +145,17 @@ class InverseDynamics:
         joints = len(rig.joints)
         self._body = np.array(
             [[self.model.body(f"c{c}_{i}").id for i in range(joints)] for c in range(samples)], dtype=np.intp
+        )
+
+    def compatible(self, scene: Scene) -> bool:
+        """Whether this model serves ``scene``: same bones, samples, gravity and units."""
+        s = scene.settings
+        return (
+            self.samples == len(scene.sample_times())
+            and self.rig.parents().tolist() == scene.rig.parents().tolist()
+            and self.rig.offsets().tobytes() == scene.rig.offsets().tobytes()
+            and self.gravity == tuple(s.gravity)
+            and self.meters_per_unit == s.meters_per_unit
         )
 
     def run(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:

@@ -1,0 +1,111 @@
+"""The document and its one undo stack. Every edit is a new immutable Scene pushed with a label.
+
+A drag gesture is one step: the editor shows the edited scene while the gesture lasts
+(``preview``) and pushes once when it ends (``commit``). An optimization's adoption is one step; a
+live re-optimization of the same run amends that step instead of piling up new ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from optimo_rt.model.scene import Scene
+
+
+@dataclass(frozen=True)
+class Step:
+    scene: Scene
+    label: str
+    tag: object = None  # what made the step (an optimization run), so it can be amended
+
+
+@dataclass
+class Document:
+    """The scene being edited, its file and its history. UI thread only."""
+
+    scene: Scene
+    path: Path | None = None
+    _undo: list[Step] = field(default_factory=list)
+    _redo: list[Step] = field(default_factory=list)
+    _saved: Scene | None = None
+    _gesture: Scene | None = None  # the scene before the drag in progress
+
+    def __post_init__(self) -> None:
+        self._saved = self.scene
+
+    @property
+    def dirty(self) -> bool:
+        return self.scene is not self._saved
+
+    def mark_saved(self, path: Path | None = None) -> None:
+        if path is not None:
+            self.path = path
+        self._saved = self.scene
+
+    def push(self, scene: Scene, label: str, tag: object = None) -> None:
+        """Make ``scene`` the document, undoable as one step named ``label``."""
+        self.end_gesture()
+        if scene is self.scene:
+            return
+        self._undo.append(Step(self.scene, label, tag))
+        self._redo.clear()
+        self.scene = scene
+
+    def amend(self, scene: Scene, label: str, tag: object) -> None:
+        """Replace the last step's result if it came from ``tag``; else push a new step."""
+        if self._undo and self._undo[-1].tag is tag and tag is not None and not self._redo:
+            self.scene = scene
+            return
+        self.push(scene, label, tag)
+
+    def preview(self, scene: Scene) -> None:
+        """Show an edit in progress (a drag): one step when :meth:`end_gesture` comes."""
+        if self._gesture is None:
+            self._gesture = self.scene
+        self.scene = scene
+
+    def end_gesture(self, label: str = "drag") -> None:
+        if self._gesture is None:
+            return
+        before, self._gesture = self._gesture, None
+        if before is not self.scene:
+            self._undo.append(Step(before, label))
+            self._redo.clear()
+
+    @property
+    def in_gesture(self) -> bool:
+        return self._gesture is not None
+
+    def undo(self) -> bool:
+        self.end_gesture()
+        if not self._undo:
+            return False
+        step = self._undo.pop()
+        self._redo.append(Step(self.scene, step.label, step.tag))
+        self.scene = step.scene
+        return True
+
+    def redo(self) -> bool:
+        self.end_gesture()
+        if not self._redo:
+            return False
+        step = self._redo.pop()
+        self._undo.append(Step(self.scene, step.label, step.tag))
+        self.scene = step.scene
+        return True
+
+    def undo_label(self) -> str | None:
+        return self._undo[-1].label if self._undo else None
+
+    def redo_label(self) -> str | None:
+        return self._redo[-1].label if self._redo else None
+
+    def replace_all(self, scene: Scene, path: Path | None) -> None:
+        """A newly opened document: no history."""
+        self.scene = scene
+        self.path = path
+        self._undo.clear()
+        self._redo.clear()
+        self._gesture = None
+        self._saved = scene
