@@ -256,6 +256,29 @@ def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
     return at
 
 
+def cmd_gui(args: argparse.Namespace) -> int:
+    from optimo_rt.app import Script, run_editor
+
+    scene = _load(args)
+    if args.frames is not None and args.frames < 1:
+        raise InputError("--frames", str(args.frames), "must be at least 1")
+    path = (
+        Path(args.scene)
+        if not str(args.scene).startswith("builtin:") and str(args.scene).endswith(".json")
+        else None
+    )
+    script = Script(
+        frames=args.frames,
+        optimize=args.optimize,
+        scrub_and_adopt=args.scrub_and_adopt,
+        screenshot=Path(args.screenshot) if args.screenshot else None,
+        report=Path(args.report) if args.report else None,
+    )
+    if script.screenshot is not None and script.frames is None:
+        raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
+    return run_editor(scene, path, script, _parse_size(args.size))
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     scene = _load(args)
     problem = build_problem(scene)
@@ -331,6 +354,18 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--kernel", action="append", metavar="CENTER:SIGMA", help="with --compare: cost kernel")
     r.add_argument("--max-evals", type=int, help="with --compare: evaluation budget")
     r.set_defaults(func=cmd_render)
+    g = sub.add_parser("gui", help="open the editor (the default command)")
+    g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
+    g.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    g.add_argument("--size", default="1280x720", metavar="WxH", help="window size")
+    g.add_argument("--frames", type=int, help="run this many frames, then exit (scripts and tests)")
+    g.add_argument("--screenshot", help="with --frames: save the last frame as PNG")
+    g.add_argument("--optimize", action="store_true", help="start an optimization at once")
+    g.add_argument(
+        "--scrub-and-adopt", action="store_true", help="with --frames: scrub back and adopt at the end"
+    )
+    g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
+    g.set_defaults(func=cmd_gui)
     i = sub.add_parser("info", help="list joints, channels, keys and the parameter count")
     i.add_argument("scene", help="a scene file or builtin:NAME")
     i.add_argument("--cost", action="store_true", help="also evaluate the original motion's torque cost")
@@ -343,7 +378,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
-        args = parser.parse_args(["optimize", *(argv or [])])
+        args = parser.parse_args(["gui", *(argv or [])])
     try:
         return int(args.func(args))
     except InputError as e:

@@ -46,3 +46,15 @@ def window_context() -> Any:
 def renderer_name(ctx: Any) -> str:
     info = ctx.info
     return f"{info.get('GL_RENDERER', '?')} / {info.get('GL_VERSION', '?')}"
+
+
+def collect_garbage(ctx: Any) -> int:
+    """Release GL objects whose Python wrappers were dropped (``context_gc`` mode); call on the GL thread.
+
+    Objects released by hand are queued too (as already-invalid handles) and are skipped here.
+    """
+    queue = ctx.objects
+    alive = [o for o in queue if type(o).__name__ != "InvalidObject"]
+    queue.clear()
+    queue.extend(alive)
+    return int(ctx.gc())

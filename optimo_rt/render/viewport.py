@@ -185,8 +185,11 @@ class Viewport:
         points = np.concatenate([pos, np.tile([1.0, 0.45, 0.2, 1.0], (len(pos), 1))], axis=1)
         return np.array(segs, dtype=np.float32).reshape(-1, 7), points.astype(np.float32)
 
-    def draw(self, frame: Frame) -> FrameTimes:
-        """Render one frame into the viewport's framebuffer; returns the time of each stage."""
+    def draw(self, frame: Frame, measure: bool = True) -> FrameTimes:
+        """Render one frame into the viewport's framebuffer; returns the time of each stage.
+
+        ``measure`` drains the GL pipeline between stages to time them; the editor skips that.
+        """
         mgl = self._mgl
         ctx = self.ctx
         t0 = time.perf_counter()
@@ -196,7 +199,8 @@ class Viewport:
             self._tints.write(np.ascontiguousarray(torque_colors(frame.torque), dtype="f4").tobytes())
         if frame.ghost_angles is not None:
             self._ghost_bones.write(self._skin_bytes(frame.ghost_angles)[0])
-        ctx.finish()
+        if measure:
+            ctx.finish()
         t1 = time.perf_counter()
         previous = ctx.fbo
         self.fbo.use()
@@ -237,7 +241,8 @@ class Viewport:
             self._draw_lines(segs, mgl.LINES, view_proj)
             self._draw_lines(points, mgl.POINTS, view_proj, point=max(3.0, self.size[1] / 160.0))
             ctx.enable(mgl.DEPTH_TEST)
-        ctx.finish()
+        if measure:
+            ctx.finish()
         t2 = time.perf_counter()
         if _alive(previous) and previous is not self.fbo:
             previous.use()  # the editor's own framebuffer stays bound after the viewport draws

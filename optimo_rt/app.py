@@ -1,0 +1,309 @@
+"""The editor application: hello_imgui runner, docking layout, menus, shortcuts, GL lifecycle.
+
+Windows: Hierarchy (left), Viewport (centre), Curves (below it), Timeline (bottom), Optimizer (right).
+Each window is a function of the editor state (:mod:`optimo_rt.ui`). Only this thread calls imgui,
+implot or GL; the optimizer runs on its worker thread and is read through immutable snapshots.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from imgui_bundle import hello_imgui, imgui, immapp
+
+from optimo_rt.errors import InputError
+from optimo_rt.io.png import write_png
+from optimo_rt.model.scene import Scene
+from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
+from optimo_rt.ui.hierarchy import gui_hierarchy
+from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+from optimo_rt.ui.state import EditorState, clear_autosave, recover_autosave
+from optimo_rt.ui.timeline import advance, gui_timeline
+from optimo_rt.ui.viewport_panel import ViewportPanel
+
+SCENE_FILTERS = ["Scenes", "*.json *.glb *.gltf", "All files", "*"]
+
+
+@dataclass
+class Script:
+    """Scripted frames for tests and screenshots: run ``frames`` frames, optionally optimizing from the
+    second, scrubbing back and adopting near the end; then exit (and screenshot)."""
+
+    frames: int | None = None
+    optimize: bool = False
+    scrub_and_adopt: bool = False
+    screenshot: Path | None = None
+    report: Path | None = None
+    done: list[str] = field(default_factory=list)
+
+
+class EditorApp:
+    def __init__(self, state: EditorState, script: Script, recovered: Scene | None = None) -> None:
+        self.state = state
+        self.script = script
+        self.viewport = ViewportPanel()
+        self.curves = CurveEditorView()
+        self.frame = 0
+        self.last = time.perf_counter()
+        self.frame_times: list[float] = []
+        self.recovered = recovered
+        self.error = ""
+        self.final_report: dict[str, Any] = {}
+
+    # -- per frame -------------------------------------------------------------------------------
+    def show_gui(self) -> None:
+        now = time.perf_counter()
+        dt = now - self.last
+        self.last = now
+        self.frame_times.append(dt)
+        self.frame += 1
+        st = self.state
+        st.poll()
+        advance(st, dt)
+        self._shortcuts()
+        self._popups()
+        st.autosave()
+        self._run_script()
+
+    def _run_script(self) -> None:
+        s = self.script
+        st = self.state
+        if s.frames is None:
+            return
+        if s.optimize and self.frame == 2:
+            st.optimize()
+            s.done.append("optimize")
+        if s.scrub_and_adopt and st.run is not None:
+            if self.frame == s.frames - 6:
+                st.stop_optimization()
+                st.view.scrub = max(len(st.run.iterate_indices(False)) // 2, 0)
+                s.done.append("scrub")
+            if self.frame == s.frames - 3:
+                st.adopt()
+                s.done.append("adopt")
+        if self.frame >= s.frames:
+            hello_imgui.get_runner_params().app_shall_exit = True
+
+    def _shortcuts(self) -> None:
+        io = imgui.get_io()
+        st = self.state
+        if io.want_text_input:
+            return
+        ctrl = io.key_ctrl or io.key_super
+        if imgui.is_key_pressed(imgui.Key.space, False):
+            st.view.playing = not st.view.playing
+        if ctrl and imgui.is_key_pressed(imgui.Key.z, False):
+            st.redo() if io.key_shift else st.undo()
+        if ctrl and imgui.is_key_pressed(imgui.Key.y, False):
+            st.redo()
+        if ctrl and imgui.is_key_pressed(imgui.Key.s, False):
+            self._save(as_new=io.key_shift or st.document.path is None)
+        if not ctrl and imgui.is_key_pressed(imgui.Key.f, False):
+            st.view.frame_request = True
+        if imgui.is_key_pressed(imgui.Key.escape, False) and st.run is not None:
+            st.stop_optimization()
+
+    def _popups(self) -> None:
+        st = self.state
+        if self.recovered is not None:
+            imgui.open_popup("Recover work")
+        if imgui.begin_popup_modal("Recover work", None, imgui.WindowFlags_.always_auto_resize)[0]:
+            imgui.text("optimo-rt did not close cleanly last time.\nRecover the autosaved scene?")
+            if imgui.button("Recover") and self.recovered is not None:
+                st.document.push(self.recovered, "recover autosave")
+                self.recovered = None
+                imgui.close_current_popup()
+            imgui.same_line()
+            if imgui.button("Discard"):
+                self.recovered = None
+                clear_autosave()
+                imgui.close_current_popup()
+            imgui.end_popup()
+        if st.pending_close:
+            imgui.open_popup("Unsaved changes")
+            st.pending_close = False
+        if imgui.begin_popup_modal("Unsaved changes", None, imgui.WindowFlags_.always_auto_resize)[0]:
+            imgui.text("The scene has unsaved changes.")
+            if imgui.button("Save") and self._save(as_new=st.document.path is None):
+                self._quit()
+            imgui.same_line()
+            if imgui.button("Discard changes"):
+                self._quit()
+            imgui.same_line()
+            if imgui.button("Cancel"):
+                imgui.close_current_popup()
+            imgui.end_popup()
+        if self.error:
+            imgui.open_popup("Error")
+        if imgui.begin_popup_modal("Error", None, imgui.WindowFlags_.always_auto_resize)[0]:
+            imgui.text(self.error)
+            if imgui.button("OK"):
+                self.error = ""
+                imgui.close_current_popup()
+            imgui.end_popup()
+
+    def _quit(self) -> None:
+        clear_autosave()
+        self.state.document.mark_saved()
+        hello_imgui.get_runner_params().app_shall_exit = True
+
+    # -- files -----------------------------------------------------------------------------------
+    def _open(self) -> None:
+        from imgui_bundle import portable_file_dialogs as pfd
+
+        picked = pfd.open_file("Open a scene", "", SCENE_FILTERS).result()
+        if not picked:
+            return
+        try:
+            self.state.open(Path(picked[0]))
+        except InputError as e:
+            self.error = e.line()
+
+    def _save(self, as_new: bool) -> bool:
+        path = self.state.document.path
+        if as_new or path is None:
+            from imgui_bundle import portable_file_dialogs as pfd
+
+            chosen = pfd.save_file("Save the scene", "scene.json", ["optimo-rt scene", "*.json"]).result()
+            if not chosen:
+                return False
+            path = Path(chosen)
+        try:
+            self.state.save(path)
+            clear_autosave()
+            return True
+        except OSError as e:
+            self.error = f"{path}: {e.strerror or e}"
+            return False
+
+    def show_menus(self) -> None:
+        st = self.state
+        if imgui.begin_menu("File"):
+            if imgui.menu_item("Open / import...", "", False)[0]:
+                self._open()
+            if imgui.menu_item("Save", "Ctrl+S", False)[0]:
+                self._save(as_new=st.document.path is None)
+            if imgui.menu_item("Save as...", "Ctrl+Shift+S", False)[0]:
+                self._save(as_new=True)
+            imgui.end_menu()
+        if imgui.begin_menu("Edit"):
+            undo, redo = st.document.undo_label(), st.document.redo_label()
+            if imgui.menu_item(f"Undo {undo or ''}", "Ctrl+Z", False, undo is not None)[0]:
+                st.undo()
+            if imgui.menu_item(f"Redo {redo or ''}", "Ctrl+Shift+Z", False, redo is not None)[0]:
+                st.redo()
+            imgui.end_menu()
+        if imgui.begin_menu("Display"):
+            _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
+            _, st.view.show_torque = imgui.menu_item("Torque colours", "", st.view.show_torque)
+            if imgui.menu_item("Frame the character", "F", False)[0]:
+                st.view.frame_request = True
+            imgui.end_menu()
+
+    def show_status(self) -> None:
+        st = self.state
+        name = st.document.path.name if st.document.path else st.document.scene.name
+        imgui.text(
+            f"{name}{' *' if st.document.dirty else ''}   frame {st.view.time:.1f}   {st.view.message}"
+        )
+
+    def confirm_exit(self) -> bool:
+        if self.state.document.dirty and self.script.frames is None:
+            self.state.pending_close = True
+            return False
+        return True
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    def post_init(self) -> None:
+        self.viewport.init_gl()
+
+    def before_exit(self) -> None:
+        self.final_report = self.report()
+        self.state.close_run()
+        self.viewport.release()
+        if self.script.frames is None and not self.state.document.dirty:
+            clear_autosave()
+
+    def report(self) -> dict[str, Any]:
+        st = self.state
+        run = st.run
+        times = sorted(self.frame_times[5:]) or [0.0]
+        return {
+            "frames": self.frame,
+            "script": self.script.done,
+            "dirty": st.document.dirty,
+            "undo": st.document.undo_label(),
+            "iterates": len(run.session.history) if run is not None else 0,
+            "evaluations": run.status().evaluations if run is not None else 0,
+            "frame_ms_median": 1e3 * times[len(times) // 2],
+            "frame_ms_p99": 1e3 * times[min(int(len(times) * 0.99), len(times) - 1)],
+            "viewport_warnings": self.viewport.warnings,
+        }
+
+
+def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
+    split = hello_imgui.DockingSplit
+    splits = [
+        split("MainDockSpace", "LeftSpace", imgui.Dir.left, 0.2),
+        split("MainDockSpace", "RightSpace", imgui.Dir.right, 0.24),
+        split("MainDockSpace", "TimelineSpace", imgui.Dir.down, 0.08),
+        split("MainDockSpace", "CurveSpace", imgui.Dir.down, 0.45),
+    ]
+
+    def window(label: str, space: str, fn: Any) -> Any:
+        w = hello_imgui.DockableWindow()
+        w.label = label
+        w.dock_space_name = space
+        w.gui_function = fn
+        return w
+
+    windows = [
+        window("Hierarchy", "LeftSpace", lambda: gui_hierarchy(app.state)),
+        window("Viewport", "MainDockSpace", lambda: app.viewport.gui(app.state)),
+        window("Curves", "CurveSpace", lambda: gui_curve_editor(app.state, app.curves)),
+        window("Timeline", "TimelineSpace", lambda: gui_timeline(app.state)),
+        window("Optimizer", "RightSpace", lambda: gui_optimizer_panel(app.state)),
+    ]
+    return splits, windows
+
+
+def run_editor(scene: Scene, path: Path | None, script: Script, size: tuple[int, int] = (1280, 720)) -> int:
+    """Open the editor on ``scene``; returns when its window closes."""
+    state = EditorState(scene, path)
+    recovered = recover_autosave() if script.frames is None else None
+    app = EditorApp(state, script, recovered)
+    rp = hello_imgui.RunnerParams()
+    rp.app_window_params.window_title = "optimo-rt"
+    rp.app_window_params.window_geometry.size = size
+    rp.imgui_window_params.default_imgui_window_type = (
+        hello_imgui.DefaultImGuiWindowType.provide_full_screen_dock_space
+    )
+    rp.imgui_window_params.show_menu_bar = True
+    rp.imgui_window_params.show_status_bar = True
+    rp.imgui_window_params.enable_viewports = False
+    rp.fps_idling.enable_idling = False
+    rp.renderer_backend_options.open_gl_options.anti_aliasing_samples = 0
+    rp.ini_folder_type = hello_imgui.IniFolderType.app_user_config_folder
+    rp.ini_filename = "optimo-rt/layout.ini"
+    if script.frames is not None:
+        rp.ini_disable = True
+    splits, windows = _layout(app)
+    rp.docking_params.docking_splits = splits
+    rp.docking_params.dockable_windows = windows
+    rp.callbacks.show_gui = app.show_gui
+    rp.callbacks.show_menus = app.show_menus
+    rp.callbacks.show_status = app.show_status
+    rp.callbacks.post_init = app.post_init
+    rp.callbacks.before_exit = app.before_exit
+    rp.callbacks.confirm_exit = app.confirm_exit
+    immapp.run(rp, add_ons_params=immapp.AddOnsParams(with_implot=True))
+    if script.screenshot is not None:
+        shot = hello_imgui.final_app_window_screenshot()
+        write_png(script.screenshot, shot)
+    if script.report is not None:
+        script.report.write_text(json.dumps(app.final_report, indent=2))
+    return 0

@@ -1,0 +1,89 @@
+"""The joint hierarchy window: joints and IK handles as a tree; the selection chooses the curves
+shown and the joints the optimizer may change; a regularization weight per joint. UI thread only."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from imgui_bundle import imgui
+
+from optimo_rt.ui.state import EditorState
+
+MAX_JOINT_WEIGHT = 100.0
+
+
+def _joint_weight(state: EditorState, name: str) -> None:
+    w = state.weights.joint_regularization.get(name, 0.0)
+    imgui.table_next_column()
+    imgui.set_next_item_width(-1)
+    changed, value = imgui.slider_float(
+        f"##reg_{name}", w, 0.0, MAX_JOINT_WEIGHT, "%.1f", imgui.SliderFlags_.logarithmic
+    )
+    if changed:
+        joint_reg = dict(state.weights.joint_regularization)
+        if value > 0:
+            joint_reg[name] = value
+        else:
+            joint_reg.pop(name, None)
+        state.set_weights(replace(state.weights, joint_regularization=joint_reg))
+
+
+def gui_hierarchy(state: EditorState) -> None:
+    scene = state.document.scene
+    rig = scene.rig
+    animated = {r.owner_name(rig) for r in scene.channel_refs() if scene.channel(r).animated}
+    ik = {rig.joints[i].name for i in rig.ik_joints()}
+    imgui.text_disabled("select: curves shown and joints optimized")
+    if imgui.small_button("all"):
+        state.view.selected = set(animated)
+    imgui.same_line()
+    if imgui.small_button("none"):
+        state.view.selected = set()
+
+    if not imgui.begin_table("##joints", 2, imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_v):
+        return
+    imgui.table_setup_column("joint", imgui.TableColumnFlags_.width_stretch)
+    imgui.table_setup_column("weight", imgui.TableColumnFlags_.width_fixed, 80)
+    imgui.table_headers_row()
+
+    def node(i: int) -> None:
+        j = rig.joints[i]
+        imgui.table_next_row()
+        imgui.table_next_column()
+        kids = rig.children(i)
+        flags = imgui.TreeNodeFlags_.default_open | imgui.TreeNodeFlags_.span_avail_width
+        if not kids:
+            flags |= imgui.TreeNodeFlags_.leaf
+        if j.name in state.view.selected:
+            flags |= imgui.TreeNodeFlags_.selected
+        label = j.name + ("  (IK)" if j.name in ik else "")
+        opened = imgui.tree_node_ex(f"{label}##{i}", flags)
+        if imgui.is_item_clicked() and j.name in animated:
+            _toggle(state, j.name)
+        if j.name in animated:
+            _joint_weight(state, j.name)
+        if opened:
+            for k in kids:
+                node(k)
+            imgui.tree_pop()
+
+    for i, j in enumerate(rig.joints):
+        if j.parent < 0:
+            node(i)
+    for h in rig.ik_handles:
+        imgui.table_next_row()
+        imgui.table_next_column()
+        selected = h.name in state.view.selected
+        clicked, _ = imgui.selectable(f"IK {h.name}: {h.root} -> {h.end_effector}", selected)
+        if clicked:
+            _toggle(state, h.name)
+        _joint_weight(state, h.name)
+    imgui.end_table()
+
+
+def _toggle(state: EditorState, name: str) -> None:
+    io = imgui.get_io()
+    if io.key_ctrl or io.key_shift:
+        state.view.selected ^= {name}
+    else:
+        state.view.selected = {name} if state.view.selected != {name} else set()

@@ -1,0 +1,113 @@
+"""The optimizer panel: Optimize, Stop, Adopt, Revert; the global regularization slider (re-optimizes
+live while dragged); kernels; cost against evaluation; the scrub slider over the iterate history;
+status, evaluations, elapsed time and each cost term. UI thread only."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from imgui_bundle import imgui, implot
+
+from optimo_rt.model.scene import Kernel
+from optimo_rt.solver.cost import TERMS
+from optimo_rt.ui.state import EditorState
+
+MAX_REGULARIZATION = 10.0
+
+
+def gui_optimizer_panel(state: EditorState) -> None:
+    run = state.run
+    st = run.status() if run is not None else None
+    running = st is not None and st.state == "running"
+    if imgui.button("Optimize" if not running else "Restart"):
+        if running and run is not None:
+            run.session.restart()
+        else:
+            state.optimize()
+    imgui.same_line()
+    imgui.begin_disabled(not running)
+    if imgui.button("Stop"):
+        state.stop_optimization()
+    imgui.end_disabled()
+    imgui.same_line()
+    imgui.begin_disabled(run is None)
+    if imgui.button("Adopt"):
+        state.adopt()
+    imgui.same_line()
+    if imgui.button("Revert"):
+        state.revert()
+    imgui.end_disabled()
+
+    imgui.separator_text("regularization")
+    imgui.set_next_item_width(-1)
+    changed, reg = imgui.slider_float(
+        "##reg",
+        state.weights.regularization,
+        0.0,
+        MAX_REGULARIZATION,
+        "global %.3f",
+        imgui.SliderFlags_.logarithmic,
+    )
+    if changed:
+        state.set_weights(replace(state.weights, regularization=float(reg)), live=True)
+        if state.run is None:
+            state.optimize()
+    imgui.text_disabled("0 = naive; per-joint weights in the hierarchy")
+
+    imgui.separator_text("time-varying weight")
+    _, state.view.live_kernels = imgui.checkbox("re-optimize while a kernel moves", state.view.live_kernels)
+    kernels = list(state.weights.kernels)
+    for k, kern in enumerate(kernels):
+        imgui.set_next_item_width(90)
+        c_changed, c = imgui.drag_float(f"centre##k{k}", kern.center, 0.1)
+        imgui.same_line()
+        imgui.set_next_item_width(70)
+        s_changed, s = imgui.drag_float(f"sigma##k{k}", kern.sigma, 0.05, 0.25, 100.0)
+        imgui.same_line()
+        if imgui.small_button(f"x##k{k}"):
+            state.remove_kernel(k)
+            break
+        if c_changed or s_changed:
+            kernels[k] = Kernel(float(c), float(max(s, 0.25)))
+            state.set_weights(replace(state.weights, kernels=tuple(kernels)), live=state.view.live_kernels)
+    if imgui.small_button("+ kernel at the current frame"):
+        state.add_kernel(state.view.time)
+
+    imgui.separator_text("iterates")
+    if run is None or st is None:
+        imgui.text_disabled("no optimization yet")
+        return
+    idx, totals = run.session.history.totals(best_only=False)
+    if len(idx) and implot.begin_plot(
+        "##cost", imgui.ImVec2(-1, 110), implot.Flags_.no_legend | implot.Flags_.no_title
+    ):
+        implot.setup_axes("evaluation", "cost", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
+        finite = np.isfinite(totals)
+        implot.plot_line("probes", idx[finite].astype(np.float64), totals[finite])
+        bidx, btot = run.session.history.totals(best_only=True)
+        if len(bidx):
+            implot.plot_stairs("best", bidx.astype(np.float64), btot)
+        implot.end_plot()
+    _, state.view.all_probes = imgui.checkbox("every probe (not only the best so far)", state.view.all_probes)
+    indices = run.iterate_indices(state.view.all_probes)
+    if len(indices):
+        pos = state.view.scrub if state.view.scrub is not None else len(indices) - 1
+        imgui.set_next_item_width(-1)
+        changed, pos = imgui.slider_int(
+            "##scrub", int(pos), 0, len(indices) - 1, f"iterate {indices[min(pos, len(indices) - 1)]}"
+        )
+        if changed:
+            state.stop_optimization()
+            state.view.scrub = int(pos)
+        if state.view.scrub is not None:
+            imgui.same_line()
+            if imgui.small_button("live"):
+                state.view.scrub = None
+    imgui.text(f"{st.state}  {st.stopped_reason}")
+    imgui.text(f"evaluations {st.evaluations}   {st.elapsed:.2f} s   generation {st.generation}")
+    imgui.text(f"best cost {st.best_total:.5g}")
+    for name, value in zip(TERMS, st.best_terms, strict=True):
+        imgui.text(f"  {name:7s} {value:.5g}")
+    if st.error:
+        imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])

@@ -1,0 +1,108 @@
+"""The 3D viewport window: the moderngl viewport rendered into a texture and shown as an image;
+orbit (left drag), pan (right or middle drag), zoom (wheel), F frames the character. UI/GL thread only."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from imgui_bundle import imgui
+
+from optimo_rt.model.pose import pose_angles
+from optimo_rt.model.rig import Rig
+from optimo_rt.render.characters import load_character
+from optimo_rt.render.context import collect_garbage, window_context
+from optimo_rt.render.offscreen import framing_camera
+from optimo_rt.render.viewport import Frame, Viewport
+from optimo_rt.ui.state import EditorState
+
+
+class ViewportPanel:
+    def __init__(self) -> None:
+        self.ctx: Any = None
+        self.viewport: Viewport | None = None
+        self.rig: Rig | None = None
+        self.warnings: list[str] = []
+        self._torque_peak: Any = None
+
+    def init_gl(self) -> None:
+        """Call once the window's GL context is current (hello_imgui's post_init)."""
+        self.ctx = window_context()
+
+    def release(self) -> None:
+        if self.viewport is not None:
+            self.viewport.release()
+            self.viewport = None
+        if self.ctx is not None:
+            collect_garbage(self.ctx)
+
+    def _ensure(self, state: EditorState) -> Viewport:
+        scene = state.document.scene
+        same = (
+            self.rig is not None
+            and self.rig.names == scene.rig.names
+            and self.rig.offsets().tobytes() == scene.rig.offsets().tobytes()
+        )
+        if self.viewport is None or not same:
+            if self.viewport is not None:
+                self.viewport.release()
+            character, self.warnings = load_character(scene)
+            self.viewport = Viewport(self.ctx, scene, character, (640, 360))
+            state.view.frame_request = True
+        self.rig = scene.rig
+        return self.viewport
+
+    def gui(self, state: EditorState) -> None:
+        if self.ctx is None:
+            imgui.text_disabled("no GL context")
+            return
+        vp = self._ensure(state)
+        collect_garbage(self.ctx)
+        scene, _ = state.shown()
+        vp.scene = scene
+        avail = imgui.get_content_region_avail()
+        size = (max(int(avail.x), 16), max(int(avail.y) - 4, 16))
+        vp.resize(size)
+        if state.view.frame_request:
+            times = np.linspace(scene.min_frame, scene.max_frame, 12)
+            state.view.camera = framing_camera(scene, vp.character, times)
+            state.view.frame_request = False
+        angles = pose_angles(scene, np.array([state.view.time]))[0]
+        ghost = None
+        if state.run is not None and state.view.show_ghost:
+            ghost = pose_angles(state.run.base, np.array([state.view.time]))[0]
+        torque = None
+        if state.view.show_torque:
+            band = state.heat_band()
+            torque = self._torque(state) if band is not None else None
+        vp.draw(Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque), measure=False)
+        imgui.image(
+            imgui.ImTextureRef(vp.color.glo), imgui.ImVec2(*size), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0)
+        )
+        if imgui.is_item_hovered():
+            io = imgui.get_io()
+            cam = state.view.camera
+            if imgui.is_mouse_dragging(imgui.MouseButton_.left):
+                cam = cam.orbit(-io.mouse_delta.x * 0.01, io.mouse_delta.y * 0.01)
+            if imgui.is_mouse_dragging(imgui.MouseButton_.right) or imgui.is_mouse_dragging(
+                imgui.MouseButton_.middle
+            ):
+                cam = cam.pan(-io.mouse_delta.x / size[1], io.mouse_delta.y / size[1])
+            if io.mouse_wheel:
+                cam = cam.zoom(0.9**io.mouse_wheel)
+            state.view.camera = cam
+
+    def _torque(self, state: EditorState) -> Any:
+        """Per-joint torque magnitudes at the current time, each joint's own peak = 1."""
+        from optimo_rt.solver.cost import Evaluator
+        from optimo_rt.solver.problem import build_problem
+
+        scene = state.shown_scene()
+        if self._torque_peak is None or self._torque_peak[0] is not scene:
+            problem = build_problem(scene)
+            ev = Evaluator(problem).evaluate(problem.x0)
+            norm = ev.joint_torque_norm
+            peak = norm.max(axis=0)
+            self._torque_peak = (scene, ev.times, norm / np.where(peak > 0, peak, 1.0))
+        _, times, norm = self._torque_peak
+        return norm[int(np.argmin(np.abs(times - state.view.time)))]
