@@ -14,15 +14,15 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from benchmarks.common import ROOT, parser, report  # noqa: E402
-from optimo_rt.io.scenes import load_scene  # noqa: E402
-from optimo_rt.model.pose import pose_angles  # noqa: E402
-from optimo_rt.render.characters import load_character  # noqa: E402
-from optimo_rt.render.context import renderer_name, standalone_context  # noqa: E402
-from optimo_rt.render.offscreen import framing_camera  # noqa: E402
-from optimo_rt.render.viewport import Frame, Viewport  # noqa: E402
+from benchmarks.common import ROOT, parser, report
+from optimo_rt.io.scenes import load_scene
+from optimo_rt.model.pose import pose_angles
+from optimo_rt.render.characters import load_character
+from optimo_rt.render.context import renderer_name, standalone_context
+from optimo_rt.render.offscreen import framing_camera
+from optimo_rt.render.viewport import Frame, Viewport
 
 FOX = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 

@@ -8,8 +8,9 @@ implot or GL; the optimizer runs on its worker thread and is read through immuta
 from __future__ import annotations
 
 import json
+import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +51,7 @@ class EditorApp:
         self.frame = 0
         self.last = time.perf_counter()
         self.frame_times: list[float] = []
+        self.frame_running: list[bool] = []
         self.recovered = recovered
         self.error = ""
         self.final_report: dict[str, Any] = {}
@@ -60,6 +62,7 @@ class EditorApp:
         dt = now - self.last
         self.last = now
         self.frame_times.append(dt)
+        self.frame_running.append(self.state.run is not None and self.state.run.status().state == "running")
         self.frame += 1
         st = self.state
         st.poll()
@@ -231,8 +234,22 @@ class EditorApp:
     def report(self) -> dict[str, Any]:
         st = self.state
         run = st.run
-        times = sorted(self.frame_times[5:]) or [0.0]
+
+        def stats(ts: list[float]) -> tuple[float, float, int]:
+            s = sorted(ts) or [0.0]
+            return 1e3 * s[len(s) // 2], 1e3 * s[min(int(len(s) * 0.99), len(s) - 1)], len(ts)
+
+        pairs = list(zip(self.frame_times, self.frame_running, strict=True))[5:]
+        times = sorted(t for t, _ in pairs) or [0.0]
+        solving = stats([t for t, r in pairs if r])
+        idle = stats([t for t, r in pairs if not r])
         return {
+            "solving_ms_median": solving[0],
+            "solving_ms_p99": solving[1],
+            "solving_frames": solving[2],
+            "idle_ms_median": idle[0],
+            "idle_ms_p99": idle[1],
+            "idle_frames": idle[2],
             "frames": self.frame,
             "script": self.script.done,
             "dirty": st.document.dirty,
@@ -271,9 +288,19 @@ def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
     return splits, windows
 
 
-def run_editor(scene: Scene, path: Path | None, script: Script, size: tuple[int, int] = (1280, 720)) -> int:
+def run_editor(
+    scene: Scene,
+    path: Path | None,
+    script: Script,
+    size: tuple[int, int] = (1280, 720),
+    binding: str = "ctypes",
+) -> int:
     """Open the editor on ``scene``; returns when its window closes."""
     state = EditorState(scene, path)
+    # The solver thread yields to the UI: nicer, and the GIL changes hands every millisecond
+    # (the objective's numpy work holds it; MuJoCo and nlopt's C code release it).
+    state.options = replace(state.options, binding=binding, worker_nice=10)
+    sys.setswitchinterval(0.001)
     recovered = recover_autosave() if script.frames is None else None
     app = EditorApp(state, script, recovered)
     rp = hello_imgui.RunnerParams()

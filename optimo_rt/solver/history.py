@@ -73,7 +73,10 @@ class _Ring:
         )
 
     def find(self, index: int) -> int | None:
-        slots = np.nonzero(self.index == index)[0]
+        guess = index % self.capacity  # the probe ring holds indices in order: usually a direct hit
+        if self.index[guess] == index:
+            return guess
+        slots = np.nonzero(self.index[: min(self.count, self.capacity)] == index)[0]
         return int(slots[0]) if len(slots) else None
 
 

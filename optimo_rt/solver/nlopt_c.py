@@ -92,6 +92,49 @@ class Abort(Exception):
     """Raised by an objective to end the run at once (the session's stop and restart)."""
 
 
+def minimize_with_module(
+    algorithm: str,
+    objective: Objective,
+    x_start: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    step: float | FloatArray,
+    tol: Tolerances,
+) -> tuple[str, BaseException | None]:
+    """The same as :func:`minimize` through nlopt's Python module, which holds the GIL throughout.
+
+    Kept to measure what the C API path buys (benchmarks/ui_frames.py); not the default.
+    """
+    import nlopt
+
+    n = len(x_start)
+    opt = nlopt.opt(ALGORITHMS[algorithm], n)
+    raised: list[BaseException] = []
+
+    def f(x: FloatArray, grad: FloatArray) -> float:
+        try:
+            value = float(objective(np.array(x), grad if grad.size else None))
+            return value if np.isfinite(value) else float(np.finfo(np.float64).max)
+        except BaseException as e:
+            raised.append(e)
+            raise nlopt.ForcedStop() from None
+
+    opt.set_min_objective(f)
+    opt.set_lower_bounds(np.asarray(lower, dtype=np.float64))
+    opt.set_upper_bounds(np.asarray(upper, dtype=np.float64))
+    opt.set_initial_step(np.broadcast_to(step, (n,)).astype(np.float64))
+    opt.set_ftol_rel(tol.ftol_rel)
+    opt.set_ftol_abs(tol.ftol_abs)
+    opt.set_xtol_abs(tol.xtol_abs)
+    opt.set_maxeval(int(tol.max_evaluations))
+    try:
+        opt.optimize(np.clip(x_start, lower, upper))
+        code = opt.last_optimize_result()
+    except nlopt.ForcedStop:
+        code = -5
+    return RESULTS.get(code, f"nlopt_result {code}"), (raised[0] if raised else None)
+
+
 def _ptr(a: FloatArray) -> ctypes._Pointer[ctypes.c_double]:
     return a.ctypes.data_as(_DOUBLE_P)
 

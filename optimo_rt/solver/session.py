@@ -16,6 +16,7 @@ A failure inside the worker comes back from ``wait`` as :class:`SolverError` and
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 import traceback
@@ -29,7 +30,7 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
-from optimo_rt.solver.nlopt_c import Abort, Tolerances, minimize
+from optimo_rt.solver.nlopt_c import Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem
 
 
@@ -47,6 +48,8 @@ class SolverOptions:
     xtol_abs: float = 1e-5
     max_evaluations: int = 3000
     history_budget_bytes: int = DEFAULT_BUDGET_BYTES
+    binding: str = "ctypes"  # "ctypes": nlopt's C API, GIL released; "module": nlopt's Python module
+    worker_nice: int = 0  # raise the worker thread's niceness (Linux): the editor's UI goes first
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,17 @@ class Session(Protocol):
     def wait(self, timeout: float | None = None) -> SessionResult: ...
     def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene: ...
     def close(self) -> None: ...
+
+
+def _lower_priority(nice: int) -> None:
+    """Make the calling thread nicer by ``nice`` where the OS allows per-thread priorities (Linux)."""
+    if nice <= 0 or not hasattr(os, "setpriority"):
+        return
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, min(os.getpriority(os.PRIO_PROCESS, tid) + nice, 19))
+    except OSError:
+        pass
 
 
 class _Interrupt(Abort):
@@ -226,6 +240,7 @@ class ThreadSession:
 
     # -- worker -------------------------------------------------------------------------------------
     def _work(self, start: FloatArray) -> None:
+        _lower_priority(self.options.worker_nice)
         t0 = time.perf_counter()
         with self._lock:
             self._started_at = t0
@@ -277,7 +292,8 @@ class ThreadSession:
             tol = Tolerances(
                 ftol_rel=opts.ftol_rel, xtol_abs=opts.xtol_abs, max_evaluations=opts.max_evaluations + 1
             )
-            result, raised = minimize(opts.algorithm, objective, u_start, lower, upper, step, tol)
+            run = minimize if opts.binding == "ctypes" else minimize_with_module
+            result, raised = run(opts.algorithm, objective, u_start, lower, upper, step, tol)
             if isinstance(raised, _Converged):
                 reason = "converged"
             elif isinstance(raised, _Interrupt):

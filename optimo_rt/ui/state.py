@@ -28,6 +28,7 @@ from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.session import SessionStatus, SolverOptions, ThreadSession
 
 AUTOSAVE_SECONDS = 20.0
+FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running optimization
 
 
 def autosave_path() -> Path:
@@ -64,6 +65,7 @@ class OptimizerRun:
         peak = float((self.original.sample_cost * self.original.weight).max())
         self.heat_scale = peak if peak > 0 else 1.0
         self.adopted_index: int | None = None
+        self.settled = -1  # evaluation count when the UI last took the run's result (or overrode it)
         self.session.start()
 
     def status(self) -> SessionStatus:
@@ -111,6 +113,8 @@ class EditorState:
         self._last_autosave = time.monotonic()
         self._autosaved: Scene | None = scene
         self.pending_close = False
+        self._shown_cache: tuple[OptimizerRun, int, Scene] | None = None
+        self._shown_at = 0.0
 
     # -- what is shown ---------------------------------------------------------------------------
     @staticmethod
@@ -135,10 +139,21 @@ class EditorState:
                 except KeyError:
                     it = None
         elif run.status().state == "running":
-            it = run.session.history.best()  # the curves and the character follow the optimizer
+            # the curves and the character follow the optimizer, refreshed at a pace the eye can follow
+            # (every new best would mean re-sampling curves and re-costing the motion every frame)
+            now = time.monotonic()
+            cached = self._shown_cache
+            if cached is not None and cached[0] is run and now - self._shown_at < FOLLOW_SECONDS:
+                return cached[2], run.iterate(cached[1])
+            it = run.session.history.best()
+            self._shown_at = now
         if it is None:
             return self.document.scene, None
-        return run.problem.apply(it.x), it
+        cached = self._shown_cache
+        if cached is None or cached[0] is not run or cached[1] != it.index:
+            cached = (run, it.index, run.problem.apply(it.x))
+            self._shown_cache = cached
+        return cached[2], it
 
     def shown_scene(self) -> Scene:
         return self.shown()[0]
@@ -246,7 +261,8 @@ class EditorState:
             self.view.message = "optimization failed: " + st.error.splitlines()[0]
             self.run = None
             return
-        if st.state == "finished" and run.adopted_index != st.best_index and self.view.scrub is None:
+        if st.state == "finished" and run.settled != st.evaluations and self.view.scrub is None:
+            run.settled = st.evaluations
             run.adopted_index = st.best_index
             self.document.amend(run.scene_of(), "optimize", tag=run)
             self.view.message = (
@@ -265,6 +281,7 @@ class EditorState:
             index = int(indices[int(np.clip(self.view.scrub, 0, len(indices) - 1))])
         scene = run.scene_of(index)
         run.adopted_index = index if index is not None else run.status().best_index
+        run.settled = run.status().evaluations
         self.document.push(scene, f"adopt iterate {run.adopted_index}")
         self.view.scrub = None
 
@@ -274,6 +291,7 @@ class EditorState:
         if run is None:
             return
         self.stop_optimization()
+        run.settled = run.status().evaluations
         self.document.push(run.base, "revert optimization")
         self.view.scrub = None
 

@@ -1,0 +1,83 @@
+"""The real editor in a real window under Xvfb: optimize, scrub, adopt, then look at the screenshot.
+
+Runs the app in its own process (a process that made an EGL context must not open a GLX window).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optimo_rt.io.png import read_png
+from tests.conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def display() -> Iterator[str]:
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.skip("needs Xvfb for a real window (apt-get install xvfb; .ci/run installs it)")
+    for n in range(91, 120):
+        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
+            break
+    proc = subprocess.Popen([xvfb, f":{n}", "-screen", "0", "1600x1000x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    for _ in range(100):
+        if Path(f"/tmp/.X11-unix/X{n}").exists():
+            break
+        time.sleep(0.05)
+    try:
+        yield f":{n}"
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def _run_app(display: str, tmp_path: Path, *args: str) -> tuple[dict, np.ndarray]:  # type: ignore[type-arg]
+    shot, report = tmp_path / "shot.png", tmp_path / "report.json"
+    env = dict(os.environ, DISPLAY=display, HOME=str(tmp_path), XDG_STATE_HOME=str(tmp_path / "state"),
+               PYTHONPATH=str(ROOT))  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "optimo_rt", "gui", *args, "--screenshot", str(shot), "--report", str(report)],
+        env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(report.read_text()), read_png(shot)[:, :, :3]
+
+
+def test_optimize_scrub_adopt_in_the_real_window(display: str, tmp_path: Path) -> None:
+    report, img = _run_app(
+        display, tmp_path, "builtin:waving", "--frames", "150", "--optimize", "--scrub-and-adopt"
+    )
+    assert report["script"] == ["optimize", "scrub", "adopt"]
+    assert report["evaluations"] > 0 and report["iterates"] == report["evaluations"]
+    assert report["undo"].startswith("adopt iterate ") and report["dirty"]
+    assert img.shape == (720, 1280, 3)
+    h, w = img.shape[:2]
+    px = img.astype(int)
+    # the viewport: its background fills a large block of the upper middle, with the character in it
+    upper = px[60 : h // 2, w // 4 : 3 * w // 4]
+    background = np.all(np.abs(upper - [51, 54, 61]) <= 3, axis=2)
+    assert background.mean() > 0.3
+    character = (upper[:, :, 0] > 110) & (upper[:, :, 0] > upper[:, :, 2] + 25)
+    assert character.sum() > 300
+    # the curve editor: curves in the plot colours below the viewport
+    lower = px[h // 2 :, w // 5 : 4 * w // 5]
+    green = (lower[:, :, 1] > 170) & (lower[:, :, 0] < 120) & (lower[:, :, 2] < 140)
+    blue = (lower[:, :, 2] > 200) & (lower[:, :, 0] < 140) & (lower[:, :, 1] < 190)
+    assert green.sum() > 100 and blue.sum() > 100
+    # the heat band: a long run of "hot" colours (dark red to yellow) across one row of the curve editor
+    hot = (lower[:, :, 0] > 60) & (lower[:, :, 2] < 40) & (lower[:, :, 0] > lower[:, :, 1] + 30)
+    assert hot.sum(axis=1).max() > 0.5 * lower.shape[1]

@@ -1,0 +1,214 @@
+"""The editor's logic with no window: imgui driven by simulated mouse events, and the editor state."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optimo_rt.model.builtin import fox_tail, waving
+from optimo_rt.model.commands import Document
+from optimo_rt.model.scene import ChannelRef, Weights
+from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.session import SolverOptions
+from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
+from optimo_rt.ui.state import EditorState, autosave_path, recover_autosave
+from tests.ui.headless import HeadlessImGui
+
+
+@pytest.fixture
+def gui() -> Iterator[HeadlessImGui]:
+    h = HeadlessImGui()
+    yield h
+    h.close()
+
+
+def _channels(scene):  # type: ignore[no-untyped-def]
+    return {
+        r.label(scene.rig): scene.channel(r).keys.copy()
+        for r in scene.channel_refs()
+        if scene.channel(r).animated
+    }
+
+
+def _elbow_editor(gui: HeadlessImGui) -> tuple[EditorState, CurveEditorView, object]:
+    st = EditorState(waving())
+    st.view.selected = {"left_elbow"}
+    view = CurveEditorView()
+
+    def draw() -> None:
+        gui_curve_editor(st, view)
+
+    for _ in range(3):
+        gui.frame(draw)
+    return st, view, draw
+
+
+def test_dragging_a_tangent_handle_changes_only_that_handle(gui: HeadlessImGui) -> None:
+    st, view, draw = _elbow_editor(gui)
+    before = _channels(st.document.scene)
+    x, y = view.handle_pixels[("left_elbow.rot_z", 2, "out")]
+    gui.drag(draw, (x, y), (x + 12, y - 25))  # type: ignore[arg-type]
+    after = _channels(st.document.scene)
+    changed = {k for k in before if not np.array_equal(before[k], after[k])}
+    assert changed == {"left_elbow.rot_z"}
+    b, a = before["left_elbow.rot_z"], after["left_elbow.rot_z"]
+    rows = {int(r) for r in np.nonzero(np.any(a != b, axis=1))[0]}
+    assert rows == {2}
+    assert a[2, 0] == b[2, 0] and a[2, 1] == b[2, 1]  # the key itself stays
+    assert a[2, 3] == b[2, 3]  # aligned: the other handle keeps its length
+    assert a[2, 2] > b[2, 2]  # dragged up: a steeper tangent
+    assert a[2, 4] > b[2, 4]  # and to the right: a longer forward handle
+    assert st.document.undo_label() == "drag tangent"
+    st.document.undo()
+    assert np.array_equal(_channels(st.document.scene)["left_elbow.rot_z"], b)  # the whole drag is one step
+    assert st.document.undo_label() is None
+
+
+def test_dragging_a_key_moves_it_between_its_neighbours(gui: HeadlessImGui) -> None:
+    st, view, draw = _elbow_editor(gui)
+    b = _channels(st.document.scene)["left_elbow.rot_z"]
+    x, y = view.handle_pixels[("left_elbow.rot_z", 3, "key")]
+    x_next, _ = view.handle_pixels[("left_elbow.rot_z", 4, "key")]
+    gui.drag(draw, (x, y), (x_next + 80, y + 30))  # type: ignore[arg-type]
+    a = _channels(st.document.scene)["left_elbow.rot_z"]
+    assert a[2, 0] < a[3, 0] < a[4, 0]  # held before the next key
+    assert a[3, 1] < b[3, 1]  # dragged down
+    assert np.all(np.diff(a[:, 0]) > 0)
+    assert st.document.undo_label() == "move key"
+
+
+def _finished_run(scene, weights: Weights = Weights(), max_evals: int = 300) -> EditorState:  # type: ignore[no-untyped-def]
+    st = EditorState(scene)
+    st.options = SolverOptions(max_evaluations=max_evals)
+    st.weights = weights
+    st.optimize()
+    assert st.run is not None
+    st.run.session.finished(120)
+    st.poll()
+    return st
+
+
+def test_a_finished_optimization_is_one_undo_step() -> None:
+    st = _finished_run(fox_tail())
+    original = st.run.base  # type: ignore[union-attr]
+    assert st.document.undo_label() == "optimize"
+    assert st.document.scene is not original
+    st.undo()
+    for k, v in _channels(original).items():
+        np.testing.assert_array_equal(_channels(st.document.scene)[k], v)
+
+
+def test_scrubbing_previews_without_touching_the_document() -> None:
+    st = _finished_run(fox_tail())
+    doc = st.document.scene
+    undo = st.document.undo_label()
+    st.view.scrub = 3
+    shown, it = st.shown()
+    assert it is not None and shown is not doc
+    assert st.document.scene is doc and st.document.undo_label() == undo
+    ref = ChannelRef("joint", doc.rig.index("tail_01"), 1)
+    assert not np.array_equal(shown.channel(ref).keys, doc.channel(ref).keys)
+    band = st.heat_band()
+    assert band is not None and band.scale == st.run.heat_scale  # type: ignore[union-attr]
+    st.poll()  # a scrub position holds: nothing adopted behind the animator's back
+    assert st.document.scene is doc
+
+
+def test_adopt_is_one_undo_step_and_takes_the_scrubbed_iterate() -> None:
+    st = _finished_run(fox_tail())
+    before = st.document.scene
+    st.view.scrub = 2
+    preview, it = st.shown()
+    assert it is not None
+    st.adopt()
+    assert st.document.undo_label() == f"adopt iterate {it.index}"
+    for k, v in _channels(preview).items():
+        np.testing.assert_array_equal(_channels(st.document.scene)[k], v)
+    st.undo()
+    assert st.document.scene is before
+    st.redo()
+    st.revert()
+    assert st.document.undo_label() == "revert optimization"
+    for k, v in _channels(st.run.base).items():  # type: ignore[union-attr]
+        np.testing.assert_array_equal(_channels(st.document.scene)[k], v)
+
+
+def test_stop_keeps_the_best() -> None:
+    st = EditorState(waving())
+    st.optimize()
+    run = st.run
+    assert run is not None
+    deadline = time.monotonic() + 60
+    while run.status().evaluations < 200 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    st.stop_optimization()
+    status = run.status()
+    assert status.state == "finished" and status.stopped_reason == "stopped"
+    best = run.session.history.best()
+    assert best is not None and best.total < 1.0
+    assert st.document.undo_label() == "optimize"
+    np.testing.assert_array_equal(build_problem(st.document.scene).x0, best.x)  # the best is the motion
+
+
+def test_regularization_slider_reoptimizes_live() -> None:
+    st = EditorState(waving())
+    st.optimize()
+    run = st.run
+    assert run is not None
+    while run.status().evaluations < 100:
+        time.sleep(0.01)
+    st.set_weights(Weights(2.0))
+    deadline = time.monotonic() + 60
+    while run.status().generation < 1 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert run.status().generation == 1 and run.status().weights == Weights(2.0)
+    st.stop_optimization()
+
+
+def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
+    st, view, draw = _elbow_editor(gui)
+    st.optimize()
+    assert st.run is not None
+    x, y = view.handle_pixels[("left_elbow.rot_z", 1, "key")]
+    gui.drag(draw, (x, y), (x, y - 10))  # type: ignore[arg-type]
+    assert st.run.status().state == "finished"
+    assert st.document.undo_label() == "move key"
+
+
+def test_autosave_and_recovery(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path))
+    st = EditorState(fox_tail())
+    assert not st.autosave(force=True)  # nothing changed: nothing written
+    ref = ChannelRef("joint", 0, 1)
+    keys = st.document.scene.channel(ref).keys.copy()
+    keys[1, 1] += 0.2
+    st.edit(st.document.scene.with_channel(ref, st.document.scene.channel(ref).with_keys(keys)), "edit")
+    assert st.autosave(force=True)
+    assert autosave_path().parent == tmp_path / "optimo-rt"
+    recovered = recover_autosave()
+    assert recovered is not None
+    np.testing.assert_array_equal(recovered.channel(ref).keys, keys)
+
+
+def test_document_undo_redo_and_amend() -> None:
+    s0 = fox_tail()
+    doc = Document(s0)
+    s1 = s0.with_weights(Weights(1.0))
+    s2 = s0.with_weights(Weights(2.0))
+    tag = object()
+    doc.amend(s1, "optimize", tag)
+    doc.amend(s2, "optimize", tag)  # the same run again: amends, no new step
+    assert doc.scene is s2 and doc.dirty
+    doc.undo()
+    assert doc.scene is s0 and not doc.dirty
+    doc.redo()
+    assert doc.scene is s2
+    doc.preview(s1)
+    doc.preview(s0.with_weights(Weights(3.0)))
+    doc.end_gesture("drag")
+    doc.undo()
+    assert doc.scene is s2
