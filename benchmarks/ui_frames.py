@@ -52,7 +52,8 @@ def run(display: str, scene: str, frames: int, *extra: str) -> dict[str, float]:
             *extra,
         ]
         subprocess.run(cmd, env=env, check=True, capture_output=True)
-        return json.loads(out.read_text())  # type: ignore[no-any-return]
+        result: dict[str, float] = json.loads(out.read_text())
+        return result
 
 
 def main() -> None:
@@ -63,8 +64,17 @@ def main() -> None:
     display, xvfb = _display()
     try:
         idle = run(display, scene, args.frames)
-        rows = [{"run": "idle", "frames": idle["idle_frames"], "median_ms": idle["idle_ms_median"],
-                 "p99_ms": idle["idle_ms_p99"], "median_ratio": 1.0, "p99_ratio": 1.0, "evaluations": 0}]  # fmt: skip
+        rows = [
+            {
+                "run": "idle",
+                "frames": idle["idle_frames"],
+                "median_ms": idle["idle_ms_median"],
+                "p99_ms": idle["idle_ms_p99"],
+                "median_ratio": 1.0,
+                "p99_ratio": 1.0,
+                "evaluations": 0,
+            }
+        ]
         for name, binding in (
             ("thread + nlopt C API (default)", "ctypes"),
             ("thread + nlopt module", "module"),

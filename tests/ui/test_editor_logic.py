@@ -81,10 +81,9 @@ def test_dragging_a_key_moves_it_between_its_neighbours(gui: HeadlessImGui) -> N
     assert st.document.undo_label() == "move key"
 
 
-def _finished_run(scene, weights: Weights = Weights(), max_evals: int = 300) -> EditorState:  # type: ignore[no-untyped-def]
+def _finished_run(scene, max_evals: int = 300) -> EditorState:  # type: ignore[no-untyped-def]
     st = EditorState(scene)
     st.options = SolverOptions(max_evaluations=max_evals)
-    st.weights = weights
     st.optimize()
     assert st.run is not None
     st.run.session.finished(120)
