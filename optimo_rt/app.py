@@ -8,6 +8,7 @@ implot or GL; the optimizer runs on its worker thread and is read through immuta
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -327,7 +328,15 @@ def run_editor(
     rp.callbacks.post_init = app.post_init
     rp.callbacks.before_exit = app.before_exit
     rp.callbacks.confirm_exit = app.confirm_exit
-    immapp.run(rp, add_ons_params=immapp.AddOnsParams(with_implot=True))
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"):
+        raise InputError(
+            "DISPLAY", "", "no display to open the editor on; run it on a desktop (or under xvfb-run), "
+            "or use the headless commands: optimo-rt optimize | render | info"
+        )  # fmt: skip
+    try:
+        immapp.run(rp, add_ons_params=immapp.AddOnsParams(with_implot=True))
+    except RuntimeError as e:
+        raise InputError("window", "", f"the editor's window could not be opened: {e}") from None
     if script.screenshot is not None:
         shot = hello_imgui.final_app_window_screenshot()
         write_png(script.screenshot, shot)

@@ -66,6 +66,7 @@ def _draw_weight_shading(state: EditorState, lo: float, hi: float) -> None:
     t = np.linspace(limits.x.min, limits.x.max, 160)
     w = state.weights.time_weight(t)
     draw = implot.get_plot_draw_list()
+    implot.push_plot_clip_rect()
     for k in range(len(t) - 1):
         dark = 1.0 - 0.5 * (w[k] + w[k + 1])
         if dark <= 0.01:
@@ -73,13 +74,15 @@ def _draw_weight_shading(state: EditorState, lo: float, hi: float) -> None:
         p0 = implot.plot_to_pixels(t[k], hi)
         p1 = implot.plot_to_pixels(t[k + 1], lo)
         draw.add_rect_filled(p0, p1, _u32((0.0, 0.0, 0.0, 0.55 * dark)))
+    implot.pop_plot_clip_rect()
 
 
 def _draw_heat_band(state: EditorState, lo: float, hi: float) -> None:
     band = state.heat_band()
     if band is None:
         return
-    values = np.clip(band.cost / band.scale, 0.0, 1.0)[None, :].astype(np.float64)
+    # square root: the eye should see moderate costs too, not only the peaks
+    values = np.sqrt(np.clip(band.cost / band.scale, 0.0, 1.0))[None, :].astype(np.float64)
     height = (hi - lo) * HEAT_BAND_FRACTION
     implot.push_colormap(implot.Colormap_.hot)
     implot.plot_heatmap(
@@ -107,6 +110,7 @@ def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
     if not implot.begin_plot("##curves", imgui.ImVec2(-1, -1), implot.Flags_.no_title):
         return
     implot.setup_axes("frame", "value")
+    implot.setup_legend(implot.Location_.north_east, implot.LegendFlags_.outside)
     values = [view.curve(shown, r, times) for r in refs] or [np.zeros(1)]
     lo = float(min(v.min() for v in values))
     hi = float(max(v.max() for v in values))
@@ -136,7 +140,9 @@ def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
             (tin, vin), (tout, vout) = handle_points(keys, k)
             draw = implot.get_plot_draw_list()
             grey = _u32((0.8, 0.8, 0.8, 0.7))
+            implot.push_plot_clip_rect()
             draw.add_line(implot.plot_to_pixels(tin, vin), implot.plot_to_pixels(tout, vout), grey, 1.0)
+            implot.pop_plot_clip_rect()
             for side, (hx, hy), offset in (("in", (tin, vin), 1), ("out", (tout, vout), 2)):
                 moved, nx, ny, _, _, held = implot.drag_point(
                     pid + offset, hx, hy, _vec4((0.9, 0.9, 0.9, 1.0)), 4.0, 0, False, False, False

@@ -83,6 +83,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
         "##cost", imgui.ImVec2(-1, 110), implot.Flags_.no_legend | implot.Flags_.no_title
     ):
         implot.setup_axes("evaluation", "cost", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
+        implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)  # early probes cost far more
         finite = np.isfinite(totals)
         implot.plot_line("probes", idx[finite].astype(np.float64), totals[finite])
         bidx, btot = run.session.history.totals(best_only=True)
