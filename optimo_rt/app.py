@@ -328,7 +328,8 @@ def run_editor(
     rp.callbacks.post_init = app.post_init
     rp.callbacks.before_exit = app.before_exit
     rp.callbacks.confirm_exit = app.confirm_exit
-    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"):
+    headless = not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")
+    if headless and sys.platform.startswith("linux"):
         raise InputError(
             "DISPLAY", "", "no display to open the editor on; run it on a desktop (or under xvfb-run), "
             "or use the headless commands: optimo-rt optimize | render | info"
