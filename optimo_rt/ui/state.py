@@ -237,11 +237,19 @@ class EditorState:
 
     # -- optimizer -------------------------------------------------------------------------------
     def optimize(self) -> None:
+        """Optimize the tangents of the selected joints (the hierarchy's selection) from the document."""
         self.stop_optimization()
         self.document.end_gesture()
+        animated = set(self._animated_owners(self.document.scene))
+        chosen = self.view.selected & animated
+        if not chosen:
+            self.view.message = "select the joints to optimize in the hierarchy first"
+            return
         if self.run is not None:
             self.run.close()
         scene = self.document.scene.with_weights(self.weights)
+        selected = () if chosen == animated else tuple(sorted(chosen))
+        scene = replace(scene, settings=replace(scene.settings, selected=selected))
         self.run = OptimizerRun(scene, self.weights, self.options)
         self.view.scrub = None
 

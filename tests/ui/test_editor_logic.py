@@ -211,3 +211,20 @@ def test_document_undo_redo_and_amend() -> None:
     doc.end_gesture("drag")
     doc.undo()
     assert doc.scene is s2
+
+
+def test_the_selection_chooses_what_the_optimizer_changes() -> None:
+    st = EditorState(waving())
+    st.options = SolverOptions(max_evaluations=200)
+    st.view.selected = {"left_elbow", "spine"}
+    st.optimize()
+    assert st.run is not None
+    assert set(st.run.problem.owner) == {"left_elbow", "spine"}
+    st.run.session.finished(120)
+    st.poll()
+    before, after = _channels(st.run.base), _channels(st.document.scene)
+    changed = {k.split(".")[0] for k in before if not np.array_equal(before[k], after[k])}
+    assert changed == {"left_elbow", "spine"}
+    st.view.selected = set()
+    st.optimize()
+    assert "select the joints" in st.view.message
