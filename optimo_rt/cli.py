@@ -279,7 +279,62 @@ def cmd_gui(args: argparse.Namespace) -> int:
     return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding)
 
 
+EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")
+
+
+def _format_of(path: str, asked: str | None) -> str:
+    if asked:
+        return asked
+    low = path.lower()
+    for ext, fmt in (
+        (".anim", "anim"),
+        (".bvh", "bvh"),
+        (".glb", "gltf"),
+        (".gltf", "gltf"),
+        (".json", "native"),
+    ):
+        if low.endswith(ext):
+            return fmt
+    raise InputError(path, "", "cannot tell the format from the extension: use --format")
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
+    from optimo_rt.io.bvh import save_bvh
+    from optimo_rt.io.gltf_export import save_gltf
+    from optimo_rt.io.maya_anim import import_anim, read_anim, save_anim
+
+    fmt = _format_of(args.output, args.format)
+    if str(args.input).lower().endswith(".anim"):
+        if not args.onto:
+            raise InputError(
+                args.input, "", "a .anim file holds curves, not a rig: give the rig with --onto SCENE"
+            )
+        notes: list[str] = []
+        scene = import_anim(read_anim(args.input), load_scene(args.onto, args.animation, _warn), notes)
+        for n in notes:
+            _warn(n)
+    else:
+        if args.onto:
+            raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
+        scene = load_scene(args.input, args.animation, _warn)
+    if fmt in ("native", "optimo"):
+        save_scene(scene, args.output, fmt)
+    elif fmt == "anim":
+        save_anim(scene, args.output)
+    elif fmt == "gltf":
+        save_gltf(scene, args.output)
+    else:
+        save_bvh(scene, args.output)
+    print(f"wrote {args.output} ({fmt})")
+    return 0
+
+
 def cmd_info(args: argparse.Namespace) -> int:
+    if str(args.scene).lower().endswith(".anim"):
+        from optimo_rt.io.maya_anim import describe, read_anim
+
+        print(describe(read_anim(args.scene)))
+        return 0
     scene = _load(args)
     problem = build_problem(scene)
     rig = scene.rig
@@ -354,6 +409,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--kernel", action="append", metavar="CENTER:SIGMA", help="with --compare: cost kernel")
     r.add_argument("--max-evals", type=int, help="with --compare: evaluation budget")
     r.set_defaults(func=cmd_render)
+    c = sub.add_parser("convert", help="convert between native, OptiMo, Maya .anim, glTF and BVH")
+    c.add_argument("input", help="a scene, builtin:NAME, a glTF file, or a .anim (with --onto)")
+    c.add_argument("output", help="OUT.json | OUT.anim | OUT.glb | OUT.gltf | OUT.bvh")
+    c.add_argument("--format", choices=EXPORT_FORMATS, help="output format (default: from the extension)")
+    c.add_argument("--onto", help="with a .anim input: the scene whose rig receives its curves")
+    c.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    c.set_defaults(func=cmd_convert)
     g = sub.add_parser("gui", help="open the editor (the default command)")
     g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
     g.add_argument("--animation", help="which animation of a glTF file becomes the keys")

@@ -31,6 +31,11 @@ def load_scene(
         return scene
     if animation is not None:
         raise InputError("--animation", animation, "only a glTF file has animations to choose from")
+    if text.lower().endswith(".anim"):
+        raise InputError(
+            text, "", "a .anim file holds curves, not a rig: import it onto a scene with "
+            "'optimo-rt convert FILE.anim OUT --onto SCENE'"
+        )  # fmt: skip
     if text.startswith(BUILTIN_PREFIX):
         name = text[len(BUILTIN_PREFIX) :]
         if name not in BUILTIN:

@@ -1,0 +1,431 @@
+"""Maya .anim (animImportExport ASCII, version 1.1): read, import onto a rig, export.
+
+Mapping of a key's tangent, after Maya's convention: a tangent is a vector T = (x, y) with x in
+seconds and y in the curve's output unit, stored as an angle (in the file's angular unit) and a weight
+|T|; the Bezier control point sits at key + T/3 (forward for the out tangent, backward for the in).
+Non-weighted curves keep handles a third of the neighbouring segment long.
+
+- Export writes weighted curves with ``fixed`` tangents, so each key's ``(theta, t_b, t_f)`` becomes
+  its in/out angle and weight exactly (to float precision, through unit conversions).
+- Import honours time units (game, film, pal, ntsc, show, palf, ntscf, sec, ... and ``Nfps``),
+  angular units (deg, rad, min, sec) and linear units; fixed tangents map back exactly, other tangent
+  types (auto, spline, clamped, plateau, linear, flat, step, ...) become the closest aligned Bezier
+  handles, with a warning each. ``rotate.rotateX|Y|Z`` of a joint map to its rot channels,
+  ``translate.translateX|Y|Z`` of an IK handle to its target; other attributes are reported and skipped.
+
+Problems are :class:`InputError` naming the file and the line.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from optimo_rt.errors import InputError
+from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.model.curves import Channel, FloatArray, validate_keys
+from optimo_rt.model.scene import ChannelRef, Scene
+
+TIME_UNITS = {
+    "game": 15.0, "film": 24.0, "pal": 25.0, "ntsc": 30.0, "show": 48.0, "palf": 50.0, "ntscf": 60.0,
+    "hour": 1.0 / 3600.0, "min": 1.0 / 60.0, "sec": 1.0, "millisec": 1000.0,
+}  # fmt: skip
+ANGULAR_UNITS = {"rad": 1.0, "deg": math.pi / 180.0, "min": math.pi / 10800.0, "sec": math.pi / 648000.0}
+LINEAR_UNITS = {"mm": 0.001, "cm": 0.01, "m": 1.0, "km": 1000.0, "in": 0.0254, "ft": 0.3048, "yd": 0.9144,
+                "mi": 1609.344}  # fmt: skip
+TANGENT_TYPES = {"global", "fixed", "linear", "flat", "step", "stepnext", "slow", "fast", "spline", "clamped",
+                 "plateau", "auto"}  # fmt: skip
+_ROT = {"rotateX": 0, "rotateY": 1, "rotateZ": 2}
+_POS = {"translateX": 0, "translateY": 1, "translateZ": 2}
+
+
+@dataclass
+class AnimKey:
+    time: float  # in the file's time unit
+    value: float  # in the curve's output unit
+    tin: str
+    tout: str
+    in_angle: float | None = None  # the file's angular unit
+    in_weight: float | None = None
+    out_angle: float | None = None
+    out_weight: float | None = None
+    line: int = 0
+
+
+@dataclass
+class AnimCurve:
+    node: str
+    attribute: str  # e.g. "rotateX"
+    path: str  # e.g. "rotate.rotateX"
+    output: str = "unitless"  # linear | angular | unitless
+    weighted: bool = False
+    keys: list[AnimKey] = field(default_factory=list)
+    line: int = 0
+
+
+@dataclass
+class AnimFile:
+    path: str
+    version: str
+    time_unit: str
+    fps: float
+    linear_unit: str
+    angular_unit: str
+    start: float | None
+    end: float | None
+    curves: list[AnimCurve]
+    nodes: list[str]  # every node named, animated or not
+
+
+def _fps_of(unit: str) -> float | None:
+    if unit in TIME_UNITS:
+        return TIME_UNITS[unit]
+    if unit.endswith("fps"):
+        try:
+            v = float(unit[:-3])
+        except ValueError:
+            return None
+        return v if v > 0 else None
+    return None
+
+
+def read_anim(path: str | Path) -> AnimFile:
+    """Parse a .anim file (no rig needed)."""
+    p = Path(path)
+    source = str(p)
+    try:
+        text = p.read_text(encoding="utf-8", errors="strict")
+    except FileNotFoundError:
+        raise InputError(source, "", "no such file") from None
+    except UnicodeDecodeError as e:
+        raise InputError(source, f"byte {e.start}", "not a text file") from None
+    header: dict[str, str] = {}
+    curves: list[AnimCurve] = []
+    nodes: list[str] = []
+    current: AnimCurve | None = None
+    in_data = in_keys = False
+    last_line = 0
+    for n, raw in enumerate(text.splitlines(), start=1):
+        last_line = n
+        line = raw.split("//")[0].split("#")[0].strip()
+        if not line:
+            continue
+        where = f"line {n}"
+        if line.endswith("{"):
+            word = line[:-1].strip()
+            if word == "animData":
+                if current is None or in_data:
+                    raise InputError(source, where, "animData without an anim line before it")
+                in_data = True
+            elif word == "keys":
+                if not in_data or in_keys:
+                    raise InputError(source, where, "keys outside an animData block")
+                in_keys = True
+            else:
+                raise InputError(source, where, f"unexpected block {word!r}")
+            continue
+        if line == "}":
+            if in_keys:
+                in_keys = False
+            elif in_data:
+                in_data = False
+                current = None
+            else:
+                raise InputError(source, where, "unmatched '}'")
+            continue
+        if not line.endswith(";"):
+            raise InputError(source, where, "a line must end with ';'")
+        words = line[:-1].split()
+        if in_keys:
+            assert current is not None
+            current.keys.append(_key(words, source, n))
+            continue
+        if in_data:
+            assert current is not None
+            if words[0] == "output" and len(words) == 2:
+                current.output = words[1]
+            elif words[0] == "weighted" and len(words) == 2:
+                current.weighted = words[1] == "1"
+            continue  # input, pre/postInfinity: constant holds are what optimo-rt draws
+        if words[0] == "anim":
+            if len(words) == 5:  # anim node leaf child attr: a node with no curve here
+                nodes.append(words[1])
+                current = None
+            elif len(words) == 7:
+                nodes.append(words[3])
+                current = AnimCurve(node=words[3], attribute=words[2], path=words[1], line=n)
+                curves.append(current)
+            else:
+                raise InputError(source, where, f"an anim line has 4 or 6 fields, got {len(words) - 1}")
+            continue
+        if len(words) == 2:
+            header[words[0]] = words[1]
+            continue
+        raise InputError(source, where, f"unexpected line {raw.strip()!r}")
+    if in_keys or in_data:
+        raise InputError(source, f"line {last_line}", "the file ends inside a block (truncated?)")
+    if "animVersion" not in header:
+        raise InputError(source, "line 1", "not a .anim file: no animVersion line")
+    time_unit = header.get("timeUnit", "film")
+    fps = _fps_of(time_unit)
+    if fps is None:
+        raise InputError(source, _header_line(text, "timeUnit"), f"unknown time unit {time_unit!r}")
+    angular = header.get("angularUnit", "deg")
+    if angular not in ANGULAR_UNITS:
+        raise InputError(source, _header_line(text, "angularUnit"), f"unknown angular unit {angular!r}")
+    linear = header.get("linearUnit", "cm")
+    if linear not in LINEAR_UNITS:
+        raise InputError(source, _header_line(text, "linearUnit"), f"unknown linear unit {linear!r}")
+    for c in curves:
+        if not c.keys:
+            raise InputError(source, f"line {c.line}", f"{c.node}.{c.attribute} has no keys")
+    start = float(header["startTime"]) if "startTime" in header else None
+    end = float(header["endTime"]) if "endTime" in header else None
+    return AnimFile(source, header["animVersion"], time_unit, fps, linear, angular, start, end, curves, nodes)
+
+
+def _header_line(text: str, word: str) -> str:
+    for n, line in enumerate(text.splitlines(), start=1):
+        if line.strip().startswith(word):
+            return f"line {n}"
+    return ""
+
+
+def _key(words: list[str], source: str, n: int) -> AnimKey:
+    where = f"line {n}"
+    if len(words) < 7:
+        raise InputError(source, where, f"a key needs at least 7 fields, got {len(words)}")
+    try:
+        time, value = float(words[0]), float(words[1])
+    except ValueError:
+        raise InputError(
+            source, where, f"key time and value must be numbers: {words[0]!r} {words[1]!r}"
+        ) from None
+    if not (math.isfinite(time) and math.isfinite(value)):
+        raise InputError(source, where, "key time and value must be finite")
+    tin, tout = words[2], words[3]
+    for t in (tin, tout):
+        if t not in TANGENT_TYPES:
+            raise InputError(source, where, f"unknown tangent type {t!r}")
+    rest = words[7:]
+    key = AnimKey(time, value, tin, tout, line=n)
+    try:
+        if tin == "fixed":
+            key.in_angle, key.in_weight = float(rest[0]), float(rest[1])
+            rest = rest[2:]
+        if tout == "fixed":
+            key.out_angle, key.out_weight = float(rest[0]), float(rest[1])
+    except (IndexError, ValueError):
+        raise InputError(source, where, "a fixed tangent needs its angle and weight") from None
+    return key
+
+
+# -- import -------------------------------------------------------------------------------------------
+def _aligned_slope(
+    k: int, t: FloatArray, v: FloatArray, kind_in: str, kind_out: str
+) -> tuple[float, str | None]:
+    """Slope (value per frame) for a non-fixed tangent pair, and the warning when it is approximate."""
+    n = len(t)
+    prev = (v[k] - v[k - 1]) / (t[k] - t[k - 1]) if k > 0 else None
+    nxt = (v[k + 1] - v[k]) / (t[k + 1] - t[k]) if k + 1 < n else None
+    kinds = {kind_in, kind_out}
+    if kinds <= {"flat", "step", "stepnext"}:
+        note = None if kinds == {"flat"} else "step tangents have no Bezier form: drawn flat"
+        return 0.0, note
+    if kinds <= {"linear"}:
+        slopes = [s for s in (prev, nxt) if s is not None]
+        mean = float(np.mean(slopes)) if slopes else 0.0
+        same = len(slopes) < 2 or abs(slopes[0] - slopes[1]) <= 1e-12 * max(1.0, abs(mean))
+        return mean, None if same else "linear in and out slopes differ: aligned to their mean"
+    # spline, auto, clamped, plateau, slow, fast, global: a smooth slope through the neighbours;
+    # flat at the ends, and for the clamping kinds at a local extremum
+    slope = 0.0
+    if prev is not None and nxt is not None:
+        slope = float((v[k + 1] - v[k - 1]) / (t[k + 1] - t[k - 1]))
+        extreme = (v[k] - v[k - 1]) * (v[k + 1] - v[k]) <= 0
+        if kinds & {"auto", "clamped", "plateau"} and extreme:
+            slope = 0.0
+    exact = kinds <= {"spline"}
+    return (
+        slope,
+        None if exact else f"{'/'.join(sorted(kinds))} tangents approximated by smooth aligned handles",
+    )
+
+
+def curve_keys(
+    curve: AnimCurve, anim: AnimFile, scene_fps: float, value_scale: float
+) -> tuple[FloatArray, list[str]]:
+    """Scene keys (K, 5) of a curve: frames at ``scene_fps``, values times ``value_scale``."""
+    keys = curve.keys
+    sec = np.array([k.time / anim.fps for k in keys])
+    t = sec * scene_fps
+    v = np.array([k.value for k in keys]) * value_scale
+    out = np.zeros((len(keys), 5))
+    out[:, 0], out[:, 1] = t, v
+    notes: list[str] = []
+    ang = ANGULAR_UNITS[anim.angular_unit]
+    for k, key in enumerate(keys):
+        gap_prev = t[k] - t[k - 1] if k > 0 else (t[k + 1] - t[k] if k + 1 < len(t) else 1.0)
+        gap_next = t[k + 1] - t[k] if k + 1 < len(t) else gap_prev
+        theta = None
+        t_b, t_f = -gap_prev / 3.0, gap_next / 3.0
+        if key.tout == "fixed" and key.out_angle is not None and key.out_weight is not None:
+            a = key.out_angle * ang
+            x, y = key.out_weight * math.cos(a), key.out_weight * math.sin(a)  # seconds, file units
+            theta = math.atan2(y * value_scale, x * scene_fps)
+            if curve.weighted:
+                t_f = x * scene_fps / 3.0
+        if key.tin == "fixed" and key.in_angle is not None and key.in_weight is not None:
+            a = key.in_angle * ang
+            x, y = key.in_weight * math.cos(a), key.in_weight * math.sin(a)
+            theta_in = math.atan2(y * value_scale, x * scene_fps)
+            if theta is None:
+                theta = theta_in
+            elif abs(theta_in - theta) > 1e-9:
+                notes.append(
+                    f"line {key.line}: broken tangents (in and out differ): aligned to the out tangent"
+                )
+            if curve.weighted:
+                t_b = -x * scene_fps / 3.0
+        if theta is None:
+            slope, note = _aligned_slope(k, t, v, key.tin, key.tout)
+            theta = math.atan(slope)
+            if note:
+                notes.append(f"line {key.line}: {note}")
+        out[k, 2], out[k, 3], out[k, 4] = theta, t_b, t_f
+    return out, notes
+
+
+def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> Scene:
+    """``scene`` with the curves of ``anim`` on its joints (rotations) and IK handles (translations)."""
+    rig = scene.rig
+    notes = warn if warn is not None else []
+    joints = {j.name: i for i, j in enumerate(rig.joints)}
+    handles = {h.name: i for i, h in enumerate(rig.ik_handles)}
+    unknown = [c for c in anim.curves if c.node not in joints and c.node not in handles]
+    if unknown:
+        names = sorted({c.node for c in unknown})
+        raise InputError(
+            anim.path, f"line {unknown[0].line}",
+            f"node(s) {', '.join(names)} not in the rig (it has {', '.join(rig.names[:12])}"
+            + (", ..." if len(rig.names) > 12 else "") + ")",
+        )  # fmt: skip
+    skipped: dict[str, int] = {}
+    out = scene
+    ang = ANGULAR_UNITS[anim.angular_unit]
+    lin = LINEAR_UNITS[anim.linear_unit] / scene.settings.meters_per_unit
+    for c in anim.curves:
+        if c.node in joints and c.attribute in _ROT:
+            ref = ChannelRef("joint", joints[c.node], _ROT[c.attribute])
+            scale = ang if c.output in ("angular", "unitless") else 1.0
+        elif c.node in handles and c.attribute in _POS:
+            ref = ChannelRef("ik", handles[c.node], _POS[c.attribute])
+            scale = lin
+        else:
+            skipped[c.attribute] = skipped.get(c.attribute, 0) + 1
+            continue
+        keys, key_notes = curve_keys(c, anim, scene.fps, scale)
+        notes.extend(f"{anim.path}: {c.node}.{c.attribute}: {m}" for m in key_notes)
+        if len(keys) == 1:
+            out = out.with_channel(ref, Channel(float(keys[0, 1])))
+            continue
+        validate_keys(keys, anim.path, f"line {c.line}")
+        out = out.with_channel(ref, Channel(0.0, keys))
+    for attr, count in sorted(skipped.items()):
+        notes.append(
+            f"{anim.path}: {count} {attr} curve(s) skipped: optimo-rt rigs animate rotations and IK targets"
+        )
+    return out
+
+
+# -- export -------------------------------------------------------------------------------------------
+def time_unit_for(fps: float) -> str:
+    for name, rate in TIME_UNITS.items():
+        if abs(rate - fps) < 1e-9 and rate >= 1.0:
+            return name
+    return f"{fps:g}fps"
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm") -> str:
+    """Weighted curves with fixed tangents for every animated rotation and IK target of ``scene``."""
+    fps = scene.fps
+    ang = ANGULAR_UNITS[angular_unit]
+    lin = scene.settings.meters_per_unit / LINEAR_UNITS[linear_unit]
+    lines = [
+        "animVersion 1.1;",
+        "mayaVersion optimo-rt;",
+        f"timeUnit {time_unit_for(fps)};",
+        f"linearUnit {linear_unit};",
+        f"angularUnit {angular_unit};",
+        f"startTime {_fmt(scene.min_frame)};",
+        f"endTime {_fmt(scene.max_frame)};",
+    ]
+    rig = scene.rig
+    blocks: list[tuple[str, str, str, str, Channel, float]] = []
+    for i, j in enumerate(rig.joints):
+        for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ")):
+            if j.channels[axis].animated and i not in rig.ik_joints():
+                blocks.append((j.name, f"rotate.{attr}", attr, "angular", j.channels[axis], 1.0 / ang))
+    for h in rig.ik_handles:
+        for axis, attr in enumerate(("translateX", "translateY", "translateZ")):
+            if h.channels[axis].animated:
+                blocks.append((h.name, f"translate.{attr}", attr, "linear", h.channels[axis], lin))
+    animated_nodes = {b[0] for b in blocks}
+    for j in rig.joints:
+        if j.name not in animated_nodes:
+            lines.append(f"anim {j.name} 0 0 0;")
+    for node, path, attr, output, channel, scale in blocks:
+        lines += [f"anim {path} {attr} {node} 0 0 0;", "animData {", "  input time;", f"  output {output};"]
+        lines += ["  weighted 1;", "  preInfinity constant;", "  postInfinity constant;", "  keys {"]
+        for t, v, th, tb, tf in channel.keys:
+            slope = math.tan(th) * scale  # file units per frame
+            in_x, in_y = -tb / fps, -tb * slope  # seconds, file units (the in tangent points forward)
+            out_x, out_y = tf / fps, tf * slope
+            in_a, in_w = math.atan2(in_y, in_x) / ang, 3.0 * math.hypot(in_x, in_y)
+            out_a, out_w = math.atan2(out_y, out_x) / ang, 3.0 * math.hypot(out_x, out_y)
+            lines.append(
+                f"    {_fmt(t)} {_fmt(v * scale)} fixed fixed 1 0 0 "
+                f"{_fmt(in_a)} {_fmt(in_w)} {_fmt(out_a)} {_fmt(out_w)};"
+            )
+        lines += ["  }", "}"]
+    return "\n".join(lines) + "\n"
+
+
+def save_anim(scene: Scene, path: str | Path) -> None:
+    write_text_atomic(path, dumps_anim(scene))
+
+
+def describe(anim: AnimFile) -> str:
+    """What ``optimo-rt info FILE.anim`` prints."""
+    out = [
+        f"{anim.path}: animVersion {anim.version}, time {anim.time_unit} ({anim.fps:g} fps), "
+        f"angles {anim.angular_unit}, lengths {anim.linear_unit}"
+        + (
+            f", frames {anim.start:g}..{anim.end:g}"
+            if anim.start is not None and anim.end is not None
+            else ""
+        ),
+        f"{len(set(anim.nodes))} nodes, {len(anim.curves)} curves, "
+        f"{sum(len(c.keys) for c in anim.curves)} keys",
+    ]
+    for node in dict.fromkeys(anim.nodes):
+        curves = [c for c in anim.curves if c.node == node]
+        if not curves:
+            out.append(f"  {node}: no curves")
+            continue
+        out.append(f"  {node}:")
+        for c in curves:
+            kinds = sorted({k.tin for k in c.keys} | {k.tout for k in c.keys})
+            times = f"{c.keys[0].time:g}..{c.keys[-1].time:g}"
+            weighted = "weighted" if c.weighted else "non-weighted"
+            kind_list = ", ".join(kinds)
+            row = f"    {c.attribute:12s} {len(c.keys):3d} keys  {times:12s} {c.output:9s}"
+            out.append(f"{row} {weighted}, {kind_list}")
+    return "\n".join(out)
