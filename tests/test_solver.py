@@ -92,11 +92,18 @@ def test_stop_from_another_thread_ends_within_one_evaluation() -> None:
         s = ThreadSession(p)
         s.start()
         _wait_for(lambda s=s, k=stop_after: s.status().evaluations >= k)
-        at_stop = s.status().evaluations
-        threading.Thread(target=s.stop).start()
+        at_stop: list[int] = []
+
+        def stop(s: ThreadSession = s, at_stop: list[int] = at_stop) -> None:
+            s.stop()
+            at_stop.append(s.status().evaluations)
+
+        stopper = threading.Thread(target=stop)
+        stopper.start()
         result = s.wait()
+        stopper.join()
         assert result.stopped_reason == "stopped"
-        assert s.status().evaluations <= at_stop + 2  # the one in flight (and the x0 record) at most
+        assert s.status().evaluations <= at_stop[0] + 1  # at most the evaluation in flight
         best = min(s.history.get(int(i)).total for i in s.history.indices(best_only=False))
         assert result.total == best  # the best so far is kept
         adopted = s.adopt()  # the scene with the best tangents

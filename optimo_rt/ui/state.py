@@ -201,12 +201,20 @@ class EditorState:
     # -- edits -----------------------------------------------------------------------------------
     def edit(self, scene: Scene, label: str) -> None:
         """A hand edit: the animator takes over, so a running optimization stops first."""
-        self.stop_optimization()
+        self._take_over()
         self.document.push(scene, label)
 
     def preview_edit(self, scene: Scene) -> None:
-        self.stop_optimization()
+        self._take_over()
         self.document.preview(scene)
+
+    def _take_over(self) -> None:
+        """Stop a running optimization without adopting it: the hand edit wins (Adopt still can)."""
+        run = self.run
+        if run is not None and run.status().state == "running":
+            run.session.stop()
+            run.session.finished(30.0)
+            run.settled = run.status().evaluations
 
     def undo(self) -> None:
         self.stop_optimization()

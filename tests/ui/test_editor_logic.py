@@ -173,9 +173,13 @@ def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
     st.optimize()
     assert st.run is not None
     x, y = view.handle_pixels[("left_elbow.rot_z", 1, "key")]
+    before = st.document.scene
     gui.drag(draw, (x, y), (x, y - 10))  # type: ignore[arg-type]
-    assert st.run.status().state == "finished"
+    assert st.run.status().state == "finished" and st.run.status().stopped_reason == "stopped"
+    st.poll()  # the stopped run is not adopted over the hand edit
     assert st.document.undo_label() == "move key"
+    st.undo()
+    assert st.document.scene is before  # one step, straight back to the scene before the drag
 
 
 def test_autosave_and_recovery(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
