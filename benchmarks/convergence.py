@@ -46,7 +46,7 @@ def measure(spec: str) -> dict[str, object]:
     spent = [0.0]
     inner = session._evaluator.total
 
-    def timed(x: np.ndarray) -> tuple[float, tuple[float, float, float]]:
+    def timed(x: np.ndarray) -> tuple[float, tuple[float, ...]]:
         t0 = time.perf_counter()
         out = inner(x)
         spent[0] += time.perf_counter() - t0

@@ -24,7 +24,7 @@ from optimo_rt.io.scenes import FORMATS, load_scene, save_scene
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
 from optimo_rt.model.scene import Kernel, Scene, Weights
-from optimo_rt.solver.cost import TERMS, Evaluator
+from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession
@@ -81,8 +81,26 @@ def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
     return Weights(reg, joint_reg, kernels)
 
 
-def _terms(values: Sequence[float]) -> dict[str, float]:
-    return {name: float(v) for name, v in zip(TERMS, values, strict=True)}
+def _terms(names: Sequence[str], values: Sequence[float]) -> dict[str, float]:
+    return {name: float(v) for name, v in zip(names, values, strict=True)}
+
+
+def _with_terms(args: argparse.Namespace, scene: Scene) -> Scene:
+    """The scene with the command line's --plugin modules loaded and --term / --torque-weight applied."""
+    from optimo_rt.model.terms import parse_term
+    from optimo_rt.plugins import load_plugin
+
+    for path in getattr(args, "plugin", None) or []:
+        load_plugin(path)
+    settings = scene.settings
+    terms = list(settings.terms)
+    for item in getattr(args, "term", None) or []:
+        spec = parse_term(item)
+        terms = [t for t in terms if t.label != spec.label] + ([spec] if spec.weight > 0 else [])
+    torque_weight = settings.torque_weight
+    if getattr(args, "torque_weight", None) is not None:
+        torque_weight = _non_negative("--torque-weight", str(args.torque_weight), str(args.torque_weight))
+    return replace(scene, settings=replace(settings, terms=tuple(terms), torque_weight=torque_weight))
 
 
 def _progress(session: ThreadSession, stream: TextIO, quiet: bool) -> None:
@@ -120,7 +138,7 @@ def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int) -> Scene:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
-    scene = _load(args)
+    scene = _with_terms(args, _load(args))
     weights = _weights_from_args(args, scene)
     if args.max_evals is not None and args.max_evals < 1:
         raise InputError("--max-evals", str(args.max_evals), "must be at least 1")
@@ -152,8 +170,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         "seconds": result.seconds,
         "cost_before": before.total,
         "cost_after": result.total,
-        "terms_before": _terms(before.terms),
-        "terms_after": _terms(result.terms),
+        "terms_before": _terms(session.term_names, before.terms),
+        "terms_after": _terms(session.term_names, result.terms),
         "stopped_reason": result.stopped_reason,
         "weights": {
             "regularization": weights.regularization,
@@ -168,8 +186,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
         print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
         print(f"cost {before.total:.6g} -> {result.total:.6g}")
-        for name, b, a in zip(TERMS, before.terms, result.terms, strict=True):
-            print(f"  {name:7s} {b:.6g} -> {a:.6g}")
+        width = max(len(n) for n in session.term_names)
+        for name, b, a in zip(session.term_names, before.terms, result.terms, strict=True):
+            print(f"  {name:{width}s} {b:.6g} -> {a:.6g}")
         if args.output:
             print(f"wrote {args.output} ({args.format})")
     return 0
@@ -387,6 +406,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     o.add_argument("--max-evals", type=int, help="evaluation budget")
     o.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="bobyqa")
+    o.add_argument(
+        "--term", action="append", metavar="SPEC",
+        help="add a cost term: range:JOINT.rot_z:LO:HI[:W], jerk[:W], pose:FRAME[:W], plugin:NAME[:W] "
+        "(radians, frames); W=0 removes it",
+    )  # fmt: skip
+    o.add_argument("--torque-weight", type=float, help="weight of the torque cost (1; 0 removes it)")
+    o.add_argument(
+        "--plugin", action="append", metavar="FILE.py", help="load a plugin module of Python cost terms"
+    )
     o.add_argument("--summary-json", help="write a summary of the run as JSON")
     o.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on the terminal")
     o.set_defaults(func=cmd_optimize)

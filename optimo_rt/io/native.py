@@ -17,6 +17,7 @@ from optimo_rt.io.jsondoc import Node
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
 from optimo_rt.model.scene import CharacterRef, Kernel, Scene, Settings, Weights
+from optimo_rt.model.terms import TermSpec
 
 FORMAT = "optimo-rt-scene"
 VERSION = 1
@@ -58,7 +59,39 @@ def settings_doc(s: Settings) -> dict[str, Any]:
         "samples_per_frame": s.samples_per_frame,
         "meters_per_unit": s.meters_per_unit,
         "max_evaluations": s.max_evaluations,
+        "torque_weight": s.torque_weight,
+        "terms": [term_doc(t) for t in s.terms],
     }
+
+
+def term_doc(t: TermSpec) -> dict[str, Any]:
+    d: dict[str, Any] = {"kind": t.kind, "weight": t.weight}
+    if t.kind == "range":
+        d.update(channel=t.channel, lo=t.lo, hi=t.hi)
+    elif t.kind == "pose":
+        d["frame"] = t.frame
+    elif t.kind == "plugin":
+        d["name"] = t.name
+    return d
+
+
+def read_term(node: Node) -> TermSpec:
+    kind = node.get("kind").string()
+    weight = node.get_or("weight", 1.0).number()
+    if weight < 0:
+        raise node.get("weight").fail(f"a term's weight cannot be negative, got {weight}")
+    if kind == "range":
+        lo, hi = node.get("lo").number(), node.get("hi").number()
+        if not lo < hi:
+            raise node.fail(f"lo must be below hi, got {lo} and {hi}")
+        return TermSpec("range", weight, channel=node.get("channel").string(), lo=lo, hi=hi)
+    if kind == "pose":
+        return TermSpec("pose", weight, frame=node.get("frame").number())
+    if kind == "plugin":
+        return TermSpec("plugin", weight, name=node.get("name").string())
+    if kind == "jerk":
+        return TermSpec("jerk", weight)
+    raise node.get("kind").fail(f"unknown term kind {kind!r}")
 
 
 def rig_doc(rig: Rig) -> dict[str, Any]:
@@ -145,6 +178,8 @@ def read_settings(node: Node, names: set[str]) -> Settings:
         samples_per_frame=samples,
         meters_per_unit=node.get_or("meters_per_unit", 1.0).positive(),
         max_evaluations=max_evals,
+        terms=tuple(read_term(t) for t in node.get_or("terms", []).items()),
+        torque_weight=node.get_or("torque_weight", 1.0).number(),
     )
 
 

@@ -107,6 +107,34 @@ def validate_keys(keys: FloatArray, source: str, place: str) -> None:
             )
 
 
+def sample_jerk(keys: FloatArray, start: NDArray[np.intp], t: FloatArray) -> FloatArray:
+    """d3v/dt3 (per frame^3) at times ``t`` inside the segments starting at rows ``start`` of ``keys``.
+
+    With A = v2 x1 - v1 x2 (derivatives by s): d2v/dt2 = A / x1^3 and
+    d3v/dt3 = (A1 x1 - 3 A x2) / x1^5, where A1 = v3 x1 - v1 x3.
+    """
+    k0 = keys[start]
+    k1 = keys[start + 1]
+    width = k1[:, T] - k0[:, T]
+    rise = k1[:, V] - k0[:, V]
+    out_x, in_x = k0[:, T_F], k1[:, T_B]
+    out_v, in_v = out_x * np.tan(k0[:, THETA]), in_x * np.tan(k1[:, THETA])
+    c = 3.0 * out_x
+    b = 3.0 * (width + in_x) - 2.0 * c
+    a = width - c - b
+    cv = 3.0 * out_v
+    bv = 3.0 * (rise + in_v) - 2.0 * cv
+    av = rise - cv - bv
+    s = solve_cubic_time(a, b, c, t - k0[:, T], width)
+    dx = (3.0 * a * s + 2.0 * b) * s + c
+    ddx = 6.0 * a * s + 2.0 * b
+    dv = (3.0 * av * s + 2.0 * bv) * s + cv
+    ddv = 6.0 * av * s + 2.0 * bv
+    big_a = ddv * dx - dv * ddx
+    big_a1 = 6.0 * av * dx - dv * 6.0 * a
+    return (big_a1 * dx - 3.0 * big_a * ddx) / dx**5
+
+
 def sample_segments(
     keys: FloatArray, start: NDArray[np.intp], t: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from optimo_rt.model.curves import FloatArray, T, V, sample_segments, segment_index
+from optimo_rt.model.curves import FloatArray, T, V, sample_jerk, sample_segments, segment_index
 
 
 class CurveBatch:
@@ -49,3 +49,10 @@ class CurveBatch:
             d1.flat[self._flat] = a
             d2.flat[self._flat] = b
         return value, d1, d2
+
+    def jerk(self, keys: FloatArray) -> FloatArray:
+        """d3/dt3 per frame^3, (C, N); zero outside the keyed range."""
+        out = np.zeros_like(self._hold)
+        if len(self._flat):
+            out.flat[self._flat] = sample_jerk(keys, self._start, self._t)
+        return out

@@ -13,6 +13,7 @@ import numpy as np
 
 from optimo_rt.model.curves import Channel, FloatArray
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Rig
+from optimo_rt.model.terms import TermSpec
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,8 @@ class Settings:
     samples_per_frame: int = 1
     meters_per_unit: float = 1.0
     max_evaluations: int = 3000
+    terms: tuple[TermSpec, ...] = ()  # cost terms beyond the torque (range, jerk, pose, plugin)
+    torque_weight: float = 1.0
 
 
 @dataclass(frozen=True)

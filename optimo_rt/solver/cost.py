@@ -30,6 +30,7 @@ from optimo_rt.model.sampling import CurveBatch
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.dynamics import InverseDynamics
 from optimo_rt.solver.problem import Problem
+from optimo_rt.solver.terms import Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
 TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
@@ -50,6 +51,7 @@ class Evaluation:
     sample_cost: FloatArray  # (N,) sum_j |tau_j|^2, unweighted, N^2 m^2
     angles: FloatArray  # (N, J, 3) radians, every joint (IK solved)
     positions: FloatArray  # (N, J, 3) world joint positions, metres
+    density: FloatArray  # (N,) per-second cost of every timed term; its trapezoid integral is their sum
 
     @property
     def joint_torque_norm(self) -> FloatArray:
@@ -146,12 +148,18 @@ class Evaluator:
         self._dof_rows = np.array(dof_rows, dtype=np.intp)
         self._dof_cols = np.array(dof_cols, dtype=np.intp)
         self._size_m = rig.size() * scene.settings.meters_per_unit
+        self.torque_weight = scene.settings.torque_weight
+        self.extras = (
+            TermSet(problem, scene.settings.terms, self.times, self.dt) if scene.settings.terms else None
+        )
         self.set_weights(weights or scene.settings.weights)
         # Reference quantities of the original motion.
         torque0 = self.dynamics.run(*self._dof_motion(problem.x0))
         self._pos0 = self.dynamics.positions().copy()
         self._c0 = float(np.einsum("s,sd->", self.dt, torque0 * torque0))
         self._c0_norm = self._c0 if self._c0 > 1e-300 else 1.0
+        if self.extras is not None:
+            self.extras.calibrate(self.motion(problem.x0))
 
     # -- weights ---------------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:
@@ -231,27 +239,51 @@ class Evaluator:
         return tau, (self.dynamics.positions() if self.traj_weight > 0.0 else None)
 
     # -- cost ------------------------------------------------------------------------------------
+    @property
+    def term_names(self) -> tuple[str, ...]:
+        """Names of the terms, in the order ``total`` returns them."""
+        return TERMS + (self.extras.labels if self.extras is not None else ())
+
+    def motion(self, x: FloatArray) -> Motion:
+        """The sampled motion (SI units) the extra terms read."""
+        ang, vel, acc = self._motion(x)
+        n = len(self.times)
+        jerk = None
+        if self.extras is not None and self.extras.needs_jerk:
+            jerk = self._batch.jerk(self.problem.tangent_table(x))[:, :n] / self.spf**3
+        return Motion(ang[:n], vel[:n] / self.spf, acc[:n] / self.spf**2, jerk)
+
     def _terms(
         self, x: FloatArray, tau: FloatArray, positions: FloatArray | None
-    ) -> tuple[float, float, float, float]:
+    ) -> tuple[list[float], float, list[FloatArray]]:
+        """Term values, the torque integral, and the per-sample densities of the timed terms."""
         per_sample = np.einsum("sd,sd->s", tau, tau)
+        torque_density = self.torque_weight * self.time_weight * per_sample / self._c0_norm
         integral = float(np.dot(self.dt * self.time_weight, per_sample))
-        torque = integral / self._c0_norm
+        torque = self.torque_weight * integral / self._c0_norm
         u = (x - self.problem.x0) / self.problem.scale
         param = float(np.dot(self.param_weight, u * u)) / max(len(u), 1)
         traj = 0.0
+        traj_density = np.zeros_like(per_sample)
         if self.traj_weight > 0.0 and positions is not None:
             diff = positions - self._pos0
             sq = np.einsum("sjk,sjk->s", diff, diff)
             denom = self.duration * positions.shape[1] * (TRAJ_UNIT * self._size_m) ** 2
-            traj = self.traj_weight * float(np.dot(self.dt, sq)) / denom
-        return torque, param, traj, integral
+            traj_density = self.traj_weight * sq / denom
+            traj = float(np.dot(self.dt, traj_density))
+        values = [torque, param, traj]
+        densities = [torque_density, traj_density]
+        if self.extras is not None:
+            extra = self.extras.densities(self.motion(x))
+            values += self.extras.values(extra)
+            densities += extra
+        return values, integral, densities
 
-    def total(self, x: FloatArray) -> tuple[float, tuple[float, float, float]]:
-        """Total cost and its terms (torque, param, traj): the hot path of the optimizer."""
+    def total(self, x: FloatArray) -> tuple[float, tuple[float, ...]]:
+        """Total cost and its terms (named by ``term_names``): the hot path of the optimizer."""
         tau, positions = self._simulate(x)
-        torque, param, traj, _ = self._terms(x, tau, positions)
-        return torque + param + traj, (torque, param, traj)
+        values = self._terms(x, tau, positions)[0]
+        return float(sum(values)), tuple(values)
 
     def evaluate(self, x: FloatArray) -> Evaluation:
         """Everything about x: terms, per-sample torques and costs, angles, positions."""
@@ -259,14 +291,14 @@ class Evaluator:
         ang = self._motion(x)[0][: len(self.times)]
         tau = self.dynamics.run(*self._dof_motion(x))
         positions = self.dynamics.positions()
-        torque, param, traj, integral = self._terms(x, tau, positions)
+        values, integral, densities = self._terms(x, tau, positions)
         n, joints = len(self.times), len(self.problem.scene.rig.joints)
         joint_torque = np.zeros((n, joints, 3))
         joint_torque[:, self._dof_joint, self._dof_axis] = tau
         return Evaluation(
             x=x,
-            total=torque + param + traj,
-            terms={"torque": torque, "param": param, "traj": traj},
+            total=float(sum(values)),
+            terms=dict(zip(self.term_names, values, strict=True)),
             torque_integral=integral,
             times=self.times.copy(),
             weight=self.time_weight.copy(),
@@ -274,4 +306,5 @@ class Evaluator:
             sample_cost=np.einsum("sd,sd->s", tau, tau),
             angles=ang.copy(),
             positions=positions.copy(),
+            density=np.sum(densities, axis=0),
         )

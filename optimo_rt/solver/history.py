@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import FloatArray
 
 DEFAULT_BUDGET_BYTES = 64 * 1024 * 1024
-TERM_COUNT = 3  # torque, param, traj
+TERM_COUNT = 3  # torque, param, traj (scenes with extra terms have more)
 
 
 @dataclass(frozen=True)
@@ -26,17 +26,17 @@ class Iterate:
     index: int
     x: FloatArray
     total: float
-    terms: tuple[float, float, float]
+    terms: tuple[float, ...]
     is_best: bool  # a new best of its generation when it was evaluated
     generation: int  # increments when the weights change (costs of different generations differ)
 
 
 class _Ring:
-    def __init__(self, capacity: int, n: int) -> None:
+    def __init__(self, capacity: int, n: int, term_count: int) -> None:
         self.capacity = max(int(capacity), 1)
         self.x = np.zeros((self.capacity, n))
         self.total = np.zeros(self.capacity)
-        self.terms = np.zeros((self.capacity, TERM_COUNT))
+        self.terms = np.zeros((self.capacity, term_count))
         self.index = np.full(self.capacity, -1, dtype=np.int64)
         self.best = np.zeros(self.capacity, dtype=bool)
         self.generation = np.zeros(self.capacity, dtype=np.int64)
@@ -62,12 +62,11 @@ class _Ring:
     def read(self, slot: int) -> Iterate:
         x = self.x[slot].copy()
         x.setflags(write=False)
-        t = self.terms[slot]
         return Iterate(
             int(self.index[slot]),
             x,
             float(self.total[slot]),
-            (float(t[0]), float(t[1]), float(t[2])),
+            tuple(float(v) for v in self.terms[slot]),
             bool(self.best[slot]),
             int(self.generation[slot]),
         )
@@ -84,15 +83,17 @@ class IterateHistory:
     """Thread-safe record of the iterates of one optimization session."""
 
     @staticmethod
-    def bytes_per_record(n: int) -> int:
-        return 8 * n + 8 * (TERM_COUNT + 1) + 8 + 1 + 8
+    def bytes_per_record(n: int, term_count: int = TERM_COUNT) -> int:
+        return 8 * n + 8 * (term_count + 1) + 8 + 1 + 8
 
-    def __init__(self, n: int, budget_bytes: int = DEFAULT_BUDGET_BYTES) -> None:
+    def __init__(
+        self, n: int, budget_bytes: int = DEFAULT_BUDGET_BYTES, term_count: int = TERM_COUNT
+    ) -> None:
         """Three quarters of the budget hold every probe, one quarter the best-so-far iterates."""
-        capacity = max(budget_bytes // self.bytes_per_record(n), 16)
+        capacity = max(budget_bytes // self.bytes_per_record(n, term_count), 16)
         self.n = n
-        self._all = _Ring(capacity * 3 // 4, n)
-        self._best = _Ring(max(capacity // 4, 4), n)
+        self._all = _Ring(capacity * 3 // 4, n, term_count)
+        self._best = _Ring(max(capacity // 4, 4), n, term_count)
         self._original: Iterate | None = None
         self._lock = threading.Lock()
 

@@ -58,7 +58,7 @@ class SessionStatus:
     evaluations: int
     generation: int
     best_total: float
-    best_terms: tuple[float, float, float]
+    best_terms: tuple[float, ...]
     best_index: int
     elapsed: float  # seconds of optimization so far
     stopped_reason: str  # "", "converged", "stopped", "max_evaluations", "ftol_reached", ..., "error"
@@ -70,7 +70,7 @@ class SessionStatus:
 class SessionResult:
     x: FloatArray
     total: float
-    terms: tuple[float, float, float]
+    terms: tuple[float, ...]
     evaluations: int
     seconds: float
     stopped_reason: str
@@ -82,6 +82,7 @@ class Session(Protocol):
 
     problem: Problem
     history: IterateHistory
+    term_names: tuple[str, ...]
 
     def start(self) -> None: ...
     def stop(self) -> None: ...
@@ -123,7 +124,6 @@ class ThreadSession:
     ) -> None:
         self.problem = problem
         self.options = options or SolverOptions()
-        self.history = IterateHistory(problem.n, self.options.history_budget_bytes)
         self._weights = weights if weights is not None else problem.scene.settings.weights
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -144,6 +144,8 @@ class ThreadSession:
         t0 = time.perf_counter()
         self._evaluator = Evaluator(problem, self._weights)
         self.setup_seconds = time.perf_counter() - t0
+        self.term_names = self._evaluator.term_names
+        self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
 
     # -- controls (any thread) ----------------------------------------------------------------------
     def start(self) -> None:
@@ -199,7 +201,7 @@ class ThreadSession:
                 evaluations=self._evaluations,
                 generation=self._generation,
                 best_total=best.total if best else float("nan"),
-                best_terms=best.terms if best else (float("nan"),) * 3,
+                best_terms=best.terms if best else (float("nan"),) * len(self.term_names),
                 best_index=best.index if best else -1,
                 elapsed=elapsed,
                 stopped_reason=self._reason,

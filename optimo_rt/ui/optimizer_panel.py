@@ -10,7 +10,6 @@ import numpy as np
 from imgui_bundle import imgui, implot
 
 from optimo_rt.model.scene import Kernel
-from optimo_rt.solver.cost import TERMS
 from optimo_rt.ui.state import EditorState
 
 MAX_REGULARIZATION = 10.0
@@ -108,7 +107,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.text(f"{st.state}  {st.stopped_reason}")
     imgui.text(f"evaluations {st.evaluations}   {st.elapsed:.2f} s   generation {st.generation}")
     imgui.text(f"best cost {st.best_total:.5g}")
-    for name, value in zip(TERMS, st.best_terms, strict=True):
+    for name, value in zip(run.session.term_names, st.best_terms, strict=True):
         imgui.text(f"  {name:7s} {value:.5g}")
     if st.error:
         imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])

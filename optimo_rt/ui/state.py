@@ -61,8 +61,8 @@ class OptimizerRun:
         self.session = ThreadSession(self.problem, weights, options)
         self.evaluator = Evaluator(self.problem, weights)  # UI thread's own, for the heat band
         self.original: Evaluation = self.evaluator.evaluate(self.problem.x0)
-        # fixed colour scale while iterates stream in: the original motion's weighted peak
-        peak = float((self.original.sample_cost * self.original.weight).max())
+        # fixed colour scale while iterates stream in: the original motion's peak cost density
+        peak = float(self.original.density.max())
         self.heat_scale = peak if peak > 0 else 1.0
         self.adopted_index: int | None = None
         self.settled = -1  # evaluation count when the UI last took the run's result (or overrode it)
@@ -181,10 +181,8 @@ class EditorState:
             if problem.n == 0:
                 return None
             result = self._evaluator_for(problem).evaluate(problem.x0)
-        scale = (
-            run.heat_scale if run is not None else float((result.sample_cost * result.weight).max()) or 1.0
-        )
-        self._heat = HeatBand(result.times, result.sample_cost * result.weight, result.weight, scale)
+        scale = run.heat_scale if run is not None else float(result.density.max()) or 1.0
+        self._heat = HeatBand(result.times, result.density, result.weight, scale)
         self._heat_for = key
         return self._heat
 

@@ -1,0 +1,121 @@
+"""Evaluating the cost terms animators define (see :mod:`optimo_rt.model.terms`).
+
+Each term gives a per-sample density whose trapezoid integral over the motion is the term's value,
+so the terms add up in the breakdown and in the heat band alike. All are dimensionless.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from optimo_rt.errors import InputError
+from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.pose import pose_angles
+from optimo_rt.model.rig import ROTATION_CHANNELS
+from optimo_rt.model.terms import TermSpec
+from optimo_rt.plugins import TermContext, call_term, registered
+from optimo_rt.solver.problem import Problem
+
+ANGLE_UNIT = 0.1  # radians: a violation or deviation of this size counts 1
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The sampled motion the terms read: per sample (N), joint (J), Euler channel."""
+
+    angles: FloatArray  # (N, J, 3) rad
+    velocities: FloatArray  # (N, J, 3) rad/s
+    accelerations: FloatArray  # (N, J, 3) rad/s^2
+    jerk: FloatArray | None  # (C, N) rad/s^3 of the parametrized channels, when a jerk term asks
+
+
+class TermSet:
+    """The scene's extra terms, resolved against its rig once."""
+
+    def __init__(
+        self, problem: Problem, specs: tuple[TermSpec, ...], times: FloatArray, dt: FloatArray
+    ) -> None:
+        scene = problem.scene
+        self.specs = specs
+        self.times = times
+        self.dt = dt
+        self.duration = float(dt.sum()) or 1.0
+        self.spf = scene.seconds_per_frame
+        self.rig = scene.rig
+        self.needs_jerk = any(s.kind == "jerk" for s in specs)
+        ik = scene.rig.ik_joints()
+        self._fk = np.array([i not in ik for i in range(len(scene.rig.joints))], dtype=bool)
+        self._range: dict[int, tuple[int, int]] = {}
+        self._pose: dict[int, FloatArray] = {}
+        self._plugin = {}
+        self.jerk0: dict[int, float] = {}
+        for k, spec in enumerate(specs):
+            where = f"settings.terms[{k}]"
+            if spec.kind == "range":
+                joint, _, axis = spec.channel.partition(".")
+                if joint not in scene.rig.names or axis not in ROTATION_CHANNELS:
+                    raise InputError(
+                        spec.label,
+                        where,
+                        f"no channel {spec.channel!r} in the rig (joints: {', '.join(scene.rig.names)})",
+                    )
+                self._range[k] = (scene.rig.index(joint), ROTATION_CHANNELS.index(axis))
+            elif spec.kind == "pose":
+                self._pose[k] = pose_angles(scene, np.array([spec.frame]))[0]
+            elif spec.kind == "plugin":
+                fn = registered(spec.name)
+                if fn is None:
+                    raise InputError(
+                        spec.label,
+                        where,
+                        f"plugin term {spec.name!r} is not loaded: load its module with --plugin FILE.py",
+                    )
+                self._plugin[k] = fn
+            elif spec.kind != "jerk":
+                raise InputError(spec.label, where, f"unknown term kind {spec.kind!r}")
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(s.label for s in self.specs)
+
+    def calibrate(self, motion0: Motion) -> None:
+        """Reference values of the original motion (the jerk term is 1 there)."""
+        for k, spec in enumerate(self.specs):
+            if spec.kind == "jerk" and motion0.jerk is not None:
+                j0 = float(np.dot(self.dt, (motion0.jerk**2).sum(axis=0)))
+                self.jerk0[k] = j0 if j0 > 0 else 1.0
+
+    def densities(self, motion: Motion) -> list[FloatArray]:
+        """Per-sample density of each term (weight included); integrate with dt for the values."""
+        out = []
+        for k, spec in enumerate(self.specs):
+            if spec.kind == "range":
+                j, a = self._range[k]
+                q = motion.angles[:, j, a]
+                over = np.maximum(q - spec.hi, 0.0) + np.maximum(spec.lo - q, 0.0)
+                density = (over / ANGLE_UNIT) ** 2 / self.duration
+            elif spec.kind == "pose":
+                diff = (motion.angles - self._pose[k])[:, self._fk]
+                density = (diff**2).sum(axis=(1, 2)) / (
+                    ANGLE_UNIT**2 * max(diff.shape[1] * 3, 1) * self.duration
+                )
+            elif spec.kind == "jerk":
+                jerk = motion.jerk if motion.jerk is not None else np.zeros((0, len(self.times)))
+                density = (jerk**2).sum(axis=0) / self.jerk0.get(k, 1.0)
+            else:
+                ctx = TermContext(
+                    self.times,
+                    self.spf,
+                    tuple(self.rig.names),
+                    motion.angles,
+                    motion.velocities,
+                    motion.accelerations,
+                )
+                density = call_term(spec.name, self._plugin[k], ctx) / self.duration
+            out.append(spec.weight * density)
+        return out
+
+    def values(self, densities: list[FloatArray]) -> list[float]:
+        return [float(np.dot(self.dt, d)) for d in densities]
