@@ -108,13 +108,15 @@ def validate_keys(keys: FloatArray, source: str, place: str) -> None:
 
 
 def sample_jerk(keys: FloatArray, start: NDArray[np.intp], t: FloatArray) -> FloatArray:
-    """d3v/dt3 (per frame^3) at times ``t`` inside the segments starting at rows ``start`` of ``keys``.
+    return sample_jerk_rows(keys[start], keys[start + 1], t)
+
+
+def sample_jerk_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> FloatArray:
+    """d3v/dt3 (per frame^3) at times ``t`` inside the segments given by their keys' rows (M, 5).
 
     With A = v2 x1 - v1 x2 (derivatives by s): d2v/dt2 = A / x1^3 and
     d3v/dt3 = (A1 x1 - 3 A x2) / x1^5, where A1 = v3 x1 - v1 x3.
     """
-    k0 = keys[start]
-    k1 = keys[start + 1]
     width = k1[:, T] - k0[:, T]
     rise = k1[:, V] - k0[:, V]
     out_x, in_x = k0[:, T_F], k1[:, T_B]
@@ -145,8 +147,11 @@ def sample_segments(
     x(s) = a s^3 + b s^2 + c s and v(s) = v0 + av s^3 + bv s^2 + cv s; then x(s) = t is solved for s
     and dv/dt = v'/x', d2v/dt2 = (v'' x' - v' x'') / x'^3.
     """
-    k0 = keys[start]
-    k1 = keys[start + 1]
+    return sample_rows(keys[start], keys[start + 1], t)
+
+
+def sample_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`sample_segments` for segments given by their two keys' rows (M, 5) each."""
     width = k1[:, T] - k0[:, T]
     rise = k1[:, V] - k0[:, V]
     out_x = k0[:, T_F]

@@ -21,16 +21,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.ik import chain_solver
 from optimo_rt.model.rig import forward_kinematics
-from optimo_rt.model.sampling import CurveBatch
+from optimo_rt.model.sampling import CurveBatch, Sensitivity
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.dynamics import InverseDynamics
 from optimo_rt.solver.problem import Problem
-from optimo_rt.solver.terms import Motion, TermSet
+from optimo_rt.solver.terms import ANGLE_UNIT, Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
 TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
@@ -148,6 +150,7 @@ class Evaluator:
         self._dof_rows = np.array(dof_rows, dtype=np.intp)
         self._dof_cols = np.array(dof_cols, dtype=np.intp)
         self._size_m = rig.size() * scene.settings.meters_per_unit
+        self._grad_layout: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
         self.torque_weight = scene.settings.torque_weight
         self.extras = (
             TermSet(problem, scene.settings.terms, self.times, self.dt) if scene.settings.terms else None
@@ -308,3 +311,136 @@ class Evaluator:
             positions=positions.copy(),
             density=np.sum(densities, axis=0),
         )
+
+    # -- gradient --------------------------------------------------------------------------------
+    def _gradient_layout(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """Hinges the parameters move, and each parametrized channel's place among them (-1: none)."""
+        if self._grad_layout is None:
+            cols = np.full(len(self.problem.refs), -1, dtype=np.intp)
+            for c, ref in enumerate(self.problem.refs):
+                if ref.kind == "joint":
+                    cols[c] = self.layout.column[ref.owner, ref.axis]
+            dofs = np.unique(cols[cols >= 0])
+            place = np.array([int(np.searchsorted(dofs, d)) if d >= 0 else -1 for d in cols], dtype=np.intp)
+            self._grad_layout = (dofs, place)
+        return self._grad_layout
+
+    def gradient(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
+        """Total, terms and the gradient d total / d x.
+
+        Inverse dynamics: d torque / d (q, dq/dt) by central differences of one hinge at a time, for
+        all samples in one call each; d torque / d (d2q/dt2) is the mass matrix (``mj_mulM``). Curves:
+        each parameter re-evaluates only the samples of the two segments beside its key. Scenes with
+        IK handles or plugin terms fall back to central differences of the whole cost.
+        """
+        plugin = self.extras is not None and any(s.kind == "plugin" for s in self.extras.specs)
+        if self.chains or plugin:
+            return self._gradient_by_differences(x)
+        p = self.problem
+        n, nv = len(self.times), self.layout.nv
+        q, qd, qdd = self._dof_motion(x)
+        dyn = self.dynamics
+        tau = dyn.run(q, qd, qdd)
+        positions = dyn.positions().copy()
+        values, _, _ = self._terms(x, tau, positions)
+        g = 2.0 * self.torque_weight * (self.dt * self.time_weight)[:, None] * tau / self._c0_norm
+        res = np.zeros(n * nv)
+        mujoco.mj_mulM(dyn.model, dyn.data, res, g.reshape(-1))
+        ua = res.reshape(n, nv)
+        dofs, place = self._gradient_layout()
+        uq = np.zeros((n, len(dofs)))
+        uv = np.zeros((n, len(dofs)))
+        traj = self.traj_weight > 0.0
+        denom = self.duration * len(p.scene.rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
+        hq, hv = 1e-6, 1e-2
+        for k, d in enumerate(dofs):
+            qp, qm = q.copy(), q.copy()
+            qp[:, d] += hq
+            qm[:, d] -= hq
+            tp = dyn.run(qp, qd, qdd)
+            pp = dyn.positions().copy() if traj else None
+            tm = dyn.run(qm, qd, qdd)
+            uq[:, k] = np.einsum("sd,sd->s", g, tp - tm) / (2.0 * hq)
+            if traj and pp is not None:
+                dp = (pp - dyn.positions()) / (2.0 * hq)
+                uq[:, k] += (
+                    self.traj_weight
+                    * self.dt
+                    * 2.0
+                    * np.einsum("sjk,sjk->s", positions - self._pos0, dp)
+                    / denom
+                )
+            vp, vm = qd.copy(), qd.copy()
+            vp[:, d] += hv
+            vm[:, d] -= hv
+            uv[:, k] = np.einsum("sd,sd->s", g, dyn.run(q, vp, qdd) - dyn.run(q, vm, qdd)) / (2.0 * hv)
+        dyn.run(q, qd, qdd)  # leave the model at x
+        needs_jerk = self.extras is not None and self.extras.needs_jerk
+        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
+        s, kd = sens.sample, place[sens.channel]
+        ok = kd >= 0
+        spf = self.spf
+        contrib = np.zeros(len(s))
+        kk = kd[ok]
+        ss = s[ok]
+        contrib[ok] = (
+            uq[ss, kk] * sens.value[ok]
+            + uv[ss, kk] * sens.d1[ok] / spf
+            + (ua[ss, dofs[kk]] * sens.d2[ok] / (spf * spf))
+        )
+        if self.extras is not None:
+            contrib += self._extra_gradient(x, sens)
+        grad = np.asarray(np.bincount(sens.param, weights=contrib, minlength=p.n), dtype=np.float64)
+        u = (x - p.x0) / p.scale
+        grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
+        return float(sum(values)), tuple(values), grad
+
+    def _extra_gradient(self, x: FloatArray, sens: Sensitivity) -> FloatArray:
+        """d (range, pose, jerk terms) / d parameter, per sensitivity pair."""
+        assert self.extras is not None
+        extras = self.extras
+        motion = self.motion(x)
+        out = np.zeros(len(sens.sample))
+        refs = self.problem.refs
+        joint_of = np.array([r.owner if r.kind == "joint" else -1 for r in refs], dtype=np.intp)
+        axis_of = np.array([r.axis for r in refs], dtype=np.intp)
+        j, a, s = joint_of[sens.channel], axis_of[sens.channel], sens.sample
+        dt = self.dt[s]
+        fk = j >= 0
+        for k, spec in enumerate(extras.specs):
+            if spec.kind == "range":
+                rj, ra = extras._range[k]
+                on = fk & (j == rj) & (a == ra)
+                qv = motion.angles[s[on], rj, ra]
+                slope = 2.0 * (np.maximum(qv - spec.hi, 0.0) - np.maximum(spec.lo - qv, 0.0))
+                out[on] += spec.weight * dt[on] * slope * sens.value[on] / (ANGLE_UNIT**2 * extras.duration)
+            elif spec.kind == "pose":
+                ref = extras._pose[k]
+                count = max(int(extras._fk.sum()) * 3, 1)
+                on = fk & extras._fk[np.maximum(j, 0)]
+                diff = motion.angles[s[on], j[on], a[on]] - ref[j[on], a[on]]
+                out[on] += (
+                    spec.weight
+                    * dt[on]
+                    * 2.0
+                    * diff
+                    * sens.value[on]
+                    / (ANGLE_UNIT**2 * count * extras.duration)
+                )
+            elif spec.kind == "jerk" and motion.jerk is not None and sens.jerk is not None:
+                jerk = motion.jerk[sens.channel, s]
+                out += spec.weight * dt * 2.0 * jerk * sens.jerk / self.spf**3 / extras.jerk0.get(k, 1.0)
+        return out
+
+    def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
+        total, terms = self.total(x)
+        p = self.problem
+        grad = np.zeros(p.n)
+        for i in range(p.n):
+            h = 1e-6 * p.scale[i]
+            xp, xm = x.copy(), x.copy()
+            xp[i] += h
+            xm[i] -= h
+            grad[i] = (self.total(xp)[0] - self.total(xm)[0]) / (2.0 * h)
+        self.total(x)
+        return total, terms, grad

@@ -30,8 +30,10 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
-from optimo_rt.solver.nlopt_c import Abort, Tolerances, minimize, minimize_with_module
+from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem
+
+GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
 
 
 @dataclass(frozen=True)
@@ -270,7 +272,8 @@ class ThreadSession:
         evaluator.set_weights(weights)
         lower, upper = problem.to_unit(problem.lower), problem.to_unit(problem.upper)
         step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
-        window = 2 * problem.n + 1
+        # BOBYQA: one full model's worth of evaluations; a gradient method: a handful of iterations
+        window = 2 * problem.n + 1 if opts.algorithm not in GRADIENT_ALGORITHMS else GRADIENT_WINDOW
         u_start = problem.to_unit(start)
         if self.history.original is None:
             self._record(evaluator, problem.x0, new_generation=False)
@@ -282,7 +285,13 @@ class ThreadSession:
                     raise _Interrupt("stopped")
                 if self._pending:
                     raise _Interrupt(self._pending)
-                it = self._record(evaluator, problem.from_unit(u), new_generation=False)
+                x = problem.from_unit(u)
+                if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
+                    total, terms, g = evaluator.gradient(x)
+                    grad[:] = g * problem.scale
+                    it = self._record(evaluator, x, new_generation=False, values=(total, terms))
+                else:
+                    it = self._record(evaluator, x, new_generation=False)
                 best = self._best
                 run_best.append(best.total if best is not None else it.total)
                 if len(run_best) > window and run_best[-1 - window] - run_best[-1] < opts.stall_tolerance:
@@ -320,8 +329,14 @@ class ThreadSession:
                 self._reason = reason
             return
 
-    def _record(self, evaluator: Evaluator, x: FloatArray, new_generation: bool) -> Iterate:
-        total, terms = evaluator.total(x)
+    def _record(
+        self,
+        evaluator: Evaluator,
+        x: FloatArray,
+        new_generation: bool,
+        values: tuple[float, tuple[float, ...]] | None = None,
+    ) -> Iterate:
+        total, terms = values if values is not None else evaluator.total(x)
         with self._lock:
             index = self._evaluations
             self._evaluations += 1
