@@ -31,7 +31,9 @@ def _assert_same_curves(a: Scene, b: Scene) -> None:
     for ca, cb in zip(_all_channels(a), _all_channels(b), strict=True):
         assert ca.animated == cb.animated
         if ca.animated:
-            np.testing.assert_allclose(cb.keys, ca.keys, rtol=1e-12, atol=1e-12)
+            # float precision through the units: an angle near 90 degrees (steep slopes in small
+            # units such as arc minutes) leaves cos(angle) a few ulps of relative precision fewer
+            np.testing.assert_allclose(cb.keys, ca.keys, rtol=1e-10, atol=1e-10)
         else:
             assert cb.value == ca.value
 

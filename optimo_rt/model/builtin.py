@@ -3,6 +3,7 @@
 - ``waving``: a stick figure waves its left arm (FK spine, shoulders, elbows; 26 keys, 78 parameters).
 - ``conductor``: the left arm on an IK handle beats time, keys on the beats and between them.
 - ``fox-tail``: a 3-joint FK tail swings right, left and back to rest.
+- ``skirt``: many bones to tweak (the animators' wish): a twirl with an 8-panel skirt, 375 parameters.
 
 Units: metres, Y up, radians, 24 frames per second. Keys are the animator's blocking pass
 (flat or spline tangents), which the optimizer then improves.
@@ -120,9 +121,34 @@ def fox_tail() -> Scene:
     return Scene(Rig(tuple(b.joints)), 1.0, 36.0, 24.0, name="fox-tail")
 
 
+def skirt(panels: int = 8, segments: int = 3) -> Scene:
+    """A twirl: the hips turn one way and back while a skirt of ``panels`` chains of ``segments`` bones
+    flares out and settles, keyed by hand on every bone (375 tangent parameters with the defaults)."""
+    import math
+
+    b = _RigBuilder("linear")
+    times = [1, 12, 24, 36, 48]
+    b.add("hips", None, (0.0, 1.0, 0.0), rot_y=(times, [0.0, 1.2, 2.2, 1.2, 0.0]))
+    for k in range(panels):
+        phi = 2.0 * math.pi * (k + 0.5) / panels  # never a quarter turn: no gimbal lock at the waist
+        # a fixed joint at the waist turns the panel's frame outwards: its z axis runs along the waist,
+        # so rot_z of the bones below swings the panel out (flare) and back
+        b.add(f"skirt{k}_0", "hips", (0.15 * math.cos(phi), -0.05, -0.15 * math.sin(phi)), rot_y=phi)
+        parent = f"skirt{k}_0"
+        for s in range(1, segments + 1):
+            lag = 0.15 * (s - 1)  # lower bones flare a little more and a little later
+            flare = [0.0, 0.35 + lag, 0.6 + lag, 0.3 + lag / 2, 0.0]
+            keyed = [1, 12 + s, 24 + s, 36 + s, 48]
+            b.add(f"skirt{k}_{s}", parent, (0.0, -0.12, 0.0), rot_z=(keyed, flare))
+            parent = f"skirt{k}_{s}"
+        b.add(f"skirt{k}_tip", parent, (0.0, -0.12, 0.0))
+    return Scene(Rig(tuple(b.joints)), 1.0, 48.0, 24.0, name="skirt")
+
+
 BUILTIN: dict[str, Callable[[], Scene]] = {
     "waving": waving,
     "conductor": conductor,
     "fox-tail": fox_tail,
+    "skirt": skirt,
 }
 DEFAULT = "waving"

@@ -352,28 +352,23 @@ class Evaluator:
         uv = np.zeros((n, len(dofs)))
         traj = self.traj_weight > 0.0
         denom = self.duration * len(p.scene.rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
-        hq, hv = 1e-6, 1e-2
+        # velocities first, reusing the position stage of the run at x: torque is quadratic in the
+        # velocities, so central differences are exact there
+        hv = 1e-2
         for k, d in enumerate(dofs):
-            qp, qm = q.copy(), q.copy()
-            qp[:, d] += hq
-            qm[:, d] -= hq
-            tp = dyn.run(qp, qd, qdd)
-            pp = dyn.positions().copy() if traj else None
-            tm = dyn.run(qm, qd, qdd)
-            uq[:, k] = np.einsum("sd,sd->s", g, tp - tm) / (2.0 * hq)
-            if traj and pp is not None:
-                dp = (pp - dyn.positions()) / (2.0 * hq)
-                uq[:, k] += (
-                    self.traj_weight
-                    * self.dt
-                    * 2.0
-                    * np.einsum("sjk,sjk->s", positions - self._pos0, dp)
-                    / denom
-                )
             vp, vm = qd.copy(), qd.copy()
             vp[:, d] += hv
             vm[:, d] -= hv
-            uv[:, k] = np.einsum("sd,sd->s", g, dyn.run(q, vp, qdd) - dyn.run(q, vm, qdd)) / (2.0 * hv)
+            uv[:, k] = np.einsum("sd,sd->s", g, dyn.run_velocity(vp) - dyn.run_velocity(vm)) / (2.0 * hv)
+        hq = 1e-7
+        rel = positions - self._pos0
+        for k, d in enumerate(dofs):
+            qp = q.copy()
+            qp[:, d] += hq
+            uq[:, k] = np.einsum("sd,sd->s", g, dyn.run(qp, qd, qdd) - tau) / hq
+            if traj:
+                dp = (dyn.positions() - positions) / hq
+                uq[:, k] += self.traj_weight * self.dt * 2.0 * np.einsum("sjk,sjk->s", rel, dp) / denom
         dyn.run(q, qd, qdd)  # leave the model at x
         needs_jerk = self.extras is not None and self.extras.needs_jerk
         sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)

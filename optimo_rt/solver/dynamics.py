@@ -166,6 +166,14 @@ class InverseDynamics:
         mujoco.mj_inverse(self.model, d)
         return np.array(d.qfrc_inverse).reshape(self.samples, self.layout.nv)
 
+    def run_velocity(self, qd: FloatArray) -> FloatArray:
+        """Torques for new velocities at the positions and accelerations of the last ``run`` (its
+        position stage is reused: kinematics and the mass matrix stay)."""
+        d = self.data
+        d.qvel[:] = qd.reshape(-1)
+        mujoco.mj_inverseSkip(self.model, d, mujoco.mjtStage.mjSTAGE_POS, 0)
+        return np.array(d.qfrc_inverse).reshape(self.samples, self.layout.nv)
+
     def positions(self) -> FloatArray:
         return np.asarray(self.data.xpos)[self._body]
 

@@ -34,6 +34,7 @@ from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, min
 from optimo_rt.solver.problem import Problem
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
+GRADIENT_STALL_FACTOR = 1e-3  # of the current cost: what 10 gradient steps must still gain
 
 
 @dataclass(frozen=True)
@@ -273,7 +274,9 @@ class ThreadSession:
         lower, upper = problem.to_unit(problem.lower), problem.to_unit(problem.upper)
         step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
         # BOBYQA: one full model's worth of evaluations; a gradient method: a handful of iterations
-        window = 2 * problem.n + 1 if opts.algorithm not in GRADIENT_ALGORITHMS else GRADIENT_WINDOW
+        gradient = opts.algorithm in GRADIENT_ALGORITHMS
+        window = GRADIENT_WINDOW if gradient else 2 * problem.n + 1
+        stall = opts.stall_tolerance
         u_start = problem.to_unit(start)
         if self.history.original is None:
             self._record(evaluator, problem.x0, new_generation=False)
@@ -294,7 +297,9 @@ class ThreadSession:
                     it = self._record(evaluator, x, new_generation=False)
                 best = self._best
                 run_best.append(best.total if best is not None else it.total)
-                if len(run_best) > window and run_best[-1 - window] - run_best[-1] < opts.stall_tolerance:
+                # gradient steps are few and dear: their runs end on a relative stall (with a floor)
+                limit = max(GRADIENT_STALL_FACTOR * run_best[-1], 1e-6) if gradient else stall
+                if len(run_best) > window and run_best[-1 - window] - run_best[-1] < limit:
                     raise _Converged()
                 if len(run_best) >= opts.max_evaluations:
                     raise _Interrupt("max_evaluations")

@@ -13,6 +13,13 @@ from optimo_rt.model.scene import Kernel
 from optimo_rt.ui.state import EditorState
 
 MAX_REGULARIZATION = 10.0
+ALGORITHM_CHOICES = ["bobyqa", "lbfgs", "mma", "slsqp"]
+ALGORITHM_LABELS = [
+    "BOBYQA (derivative-free, the paper's)",
+    "L-BFGS (gradient; many bones)",
+    "MMA (gradient)",
+    "SLSQP (gradient)",
+]
 
 
 def gui_optimizer_panel(state: EditorState) -> None:
@@ -38,6 +45,12 @@ def gui_optimizer_panel(state: EditorState) -> None:
         state.revert()
     imgui.end_disabled()
 
+    imgui.set_next_item_width(-1)
+    algorithm = state.options.algorithm
+    current = ALGORITHM_CHOICES.index(algorithm) if algorithm in ALGORITHM_CHOICES else 0
+    changed, pick = imgui.combo("##algorithm", current, ALGORITHM_LABELS)
+    if changed:
+        state.options = replace(state.options, algorithm=ALGORITHM_CHOICES[pick])
     imgui.separator_text("regularization")
     imgui.set_next_item_width(-1)
     changed, reg = imgui.slider_float(

@@ -1,0 +1,68 @@
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from optimo_rt.io.scenes import load_scene
+from optimo_rt.model.builtin import BUILTIN
+from optimo_rt.model.scene import Kernel, Weights
+from optimo_rt.model.terms import TermSpec
+from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.session import SolverOptions, optimize_scene
+
+
+def _full_differences(ev: Evaluator, x: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    p = ev.problem
+    out = np.zeros(len(indices))
+    for k, i in enumerate(indices):
+        h = 1e-5 * p.scale[i]
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        out[k] = (ev.total(xp)[0] - ev.total(xm)[0]) / (2.0 * h)
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(BUILTIN))
+def test_gradient_matches_full_finite_differences(name: str) -> None:
+    scene = load_scene(f"builtin:{name}")
+    terms = [TermSpec("jerk", 0.2), TermSpec("pose", 0.3, frame=scene.min_frame + 5)]
+    fk = next((r for r in scene.channel_refs() if scene.channel(r).animated and r.kind == "joint"), None)
+    if fk is not None:  # the conductor animates its IK target only
+        channel = f"{scene.rig.joints[fk.owner].name}.rot_{'xyz'[fk.axis]}"
+        terms.append(TermSpec("range", 2.0, channel=channel, lo=-0.2, hi=0.2))
+    scene = replace(scene, settings=replace(scene.settings, terms=tuple(terms)))
+    owner = build_problem(scene).owner[0]
+    weights = Weights(0.7, {owner: 3.0}, (Kernel(scene.min_frame + 10, 3.0),))
+    p = build_problem(scene)
+    ev = Evaluator(p, weights)
+    rng = np.random.default_rng(7)
+    x = p.from_unit(np.clip(rng.normal(size=p.n) * 0.15, p.to_unit(p.lower), p.to_unit(p.upper)))
+    total, terms_at_x, grad = ev.gradient(x)
+    assert total == pytest.approx(ev.total(x)[0], rel=1e-12) and len(terms_at_x) == 3 + len(terms)
+    indices = rng.choice(p.n, size=min(p.n, 60), replace=False)
+    fd = _full_differences(ev, x, indices)
+    scale = np.abs(fd).max()
+    assert scale > 0
+    np.testing.assert_allclose(grad[indices], fd, atol=2e-6 * scale, rtol=1e-4)
+
+
+def test_the_skirt_has_many_bones_to_tweak() -> None:
+    scene = load_scene("builtin:skirt")
+    assert build_problem(scene).n >= 300 and len(scene.rig.joints) > 30
+
+
+@pytest.mark.parametrize("algorithm", ["lbfgs", "slsqp", "mma"])
+def test_gradient_algorithms_optimize_within_bounds(algorithm: str) -> None:
+    scene = load_scene("builtin:fox-tail")
+    out, result, session = optimize_scene(
+        scene, options=SolverOptions(algorithm=algorithm, max_evaluations=400)
+    )
+    assert result.terms[0] < 0.8  # torque down from 1
+    p = session.problem
+    assert np.all(result.x >= p.lower - 1e-12) and np.all(result.x <= p.upper + 1e-12)
+    for ref in p.refs:
+        np.testing.assert_array_equal(out.channel(ref).keys[:, :2], scene.channel(ref).keys[:, :2])
