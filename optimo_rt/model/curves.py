@@ -111,12 +111,25 @@ def sample_jerk(keys: FloatArray, start: NDArray[np.intp], t: FloatArray) -> Flo
     return sample_jerk_rows(keys[start], keys[start + 1], t)
 
 
-def sample_jerk_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> FloatArray:
-    """d3v/dt3 (per frame^3) at times ``t`` inside the segments given by their keys' rows (M, 5).
+@dataclass(frozen=True)
+class _SegmentAt:
+    """A segment's Bezier in the power basis at curve parameter s, with its s-derivatives.
 
-    With A = v2 x1 - v1 x2 (derivatives by s): d2v/dt2 = A / x1^3 and
-    d3v/dt3 = (A1 x1 - 3 A x2) / x1^5, where A1 = v3 x1 - v1 x3.
+    x(s) - x0 = a s^3 + b s^2 + c s and v(s) - v0 = av s^3 + bv s^2 + cv s; dx, ddx, dv, ddv are the
+    first and second derivatives by s at the solved s.
     """
+
+    a: FloatArray
+    av: FloatArray
+    s: FloatArray
+    value: FloatArray
+    dx: FloatArray
+    ddx: FloatArray
+    dv: FloatArray
+    ddv: FloatArray
+
+
+def _segment_at(k0: FloatArray, k1: FloatArray, t: FloatArray) -> _SegmentAt:
     width = k1[:, T] - k0[:, T]
     rise = k1[:, V] - k0[:, V]
     out_x, in_x = k0[:, T_F], k1[:, T_B]
@@ -128,13 +141,28 @@ def sample_jerk_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> FloatArra
     bv = 3.0 * (rise + in_v) - 2.0 * cv
     av = rise - cv - bv
     s = solve_cubic_time(a, b, c, t - k0[:, T], width)
-    dx = (3.0 * a * s + 2.0 * b) * s + c
-    ddx = 6.0 * a * s + 2.0 * b
-    dv = (3.0 * av * s + 2.0 * bv) * s + cv
-    ddv = 6.0 * av * s + 2.0 * bv
-    big_a = ddv * dx - dv * ddx
-    big_a1 = 6.0 * av * dx - dv * 6.0 * a
-    return (big_a1 * dx - 3.0 * big_a * ddx) / dx**5
+    return _SegmentAt(
+        a=a,
+        av=av,
+        s=s,
+        value=((av * s + bv) * s + cv) * s + k0[:, V],
+        dx=(3.0 * a * s + 2.0 * b) * s + c,
+        ddx=6.0 * a * s + 2.0 * b,
+        dv=(3.0 * av * s + 2.0 * bv) * s + cv,
+        ddv=6.0 * av * s + 2.0 * bv,
+    )
+
+
+def sample_jerk_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> FloatArray:
+    """d3v/dt3 (per frame^3) at times ``t`` inside the segments given by their keys' rows (M, 5).
+
+    With A = v2 x1 - v1 x2 (derivatives by s): d2v/dt2 = A / x1^3 and
+    d3v/dt3 = (A1 x1 - 3 A x2) / x1^5, where A1 = v3 x1 - v1 x3 (v3 = 6 av, x3 = 6 a).
+    """
+    g = _segment_at(k0, k1, t)
+    big_a = g.ddv * g.dx - g.dv * g.ddx
+    big_a1 = 6.0 * g.av * g.dx - g.dv * 6.0 * g.a
+    return (big_a1 * g.dx - 3.0 * big_a * g.ddx) / g.dx**5
 
 
 def sample_segments(
@@ -152,25 +180,8 @@ def sample_segments(
 
 def sample_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """:func:`sample_segments` for segments given by their two keys' rows (M, 5) each."""
-    width = k1[:, T] - k0[:, T]
-    rise = k1[:, V] - k0[:, V]
-    out_x = k0[:, T_F]
-    in_x = k1[:, T_B]
-    out_v = out_x * np.tan(k0[:, THETA])
-    in_v = in_x * np.tan(k1[:, THETA])
-    c = 3.0 * out_x
-    b = 3.0 * (width + in_x) - 2.0 * c
-    a = width - c - b
-    cv = 3.0 * out_v
-    bv = 3.0 * (rise + in_v) - 2.0 * cv
-    av = rise - cv - bv
-    s = solve_cubic_time(a, b, c, t - k0[:, T], width)
-    dx = (3.0 * a * s + 2.0 * b) * s + c
-    ddx = 6.0 * a * s + 2.0 * b
-    value = ((av * s + bv) * s + cv) * s + k0[:, V]
-    dv = (3.0 * av * s + 2.0 * bv) * s + cv
-    ddv = 6.0 * av * s + 2.0 * bv
-    return value, dv / dx, (ddv * dx - dv * ddx) / (dx * dx * dx)
+    g = _segment_at(k0, k1, t)
+    return g.value, g.dv / g.dx, (g.ddv * g.dx - g.dv * g.ddx) / (g.dx * g.dx * g.dx)
 
 
 def solve_cubic_time(
