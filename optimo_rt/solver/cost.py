@@ -28,11 +28,11 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.ik import chain_solver
 from optimo_rt.model.rig import forward_kinematics
-from optimo_rt.model.sampling import CurveBatch, Sensitivity
+from optimo_rt.model.sampling import CurveBatch
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.dynamics import InverseDynamics
 from optimo_rt.solver.problem import Problem
-from optimo_rt.solver.terms import ANGLE_UNIT, Motion, TermSet
+from optimo_rt.solver.terms import Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
 TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
@@ -151,6 +151,11 @@ class Evaluator:
         self._dof_cols = np.array(dof_cols, dtype=np.intp)
         self._size_m = rig.size() * scene.settings.meters_per_unit
         self._grad_layout: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
+        # joint (-1 for IK targets) and Euler axis of each parametrized channel
+        self._ref_joint = np.array(
+            [r.owner if r.kind == "joint" else -1 for r in problem.refs], dtype=np.intp
+        )
+        self._ref_axis = np.array([r.axis for r in problem.refs], dtype=np.intp)
         self.torque_weight = scene.settings.torque_weight
         self.extras = (
             TermSet(problem, scene.settings.terms, self.times, self.dt) if scene.settings.terms else None
@@ -236,9 +241,18 @@ class Evaluator:
             qdd[:, cols] = d2[rows].T / (self.spf * self.spf)
         return q, qd, qdd
 
-    def _simulate(self, x: FloatArray) -> tuple[FloatArray, FloatArray | None]:
-        """Torques (N, nv) and, when the trajectory term needs them, joint positions (N, J, 3) in metres."""
-        tau = self.dynamics.run(*self._dof_motion(x))
+    def _simulate(self, x: FloatArray, motion: Motion | None = None) -> tuple[FloatArray, FloatArray | None]:
+        """Torques (N, nv) and, when the trajectory term needs them, joint positions (N, J, 3) in metres.
+
+        ``motion``: the sampled motion when the caller has it already (the extra terms need it too).
+        """
+        if motion is None:
+            tau = self.dynamics.run(*self._dof_motion(x))
+        else:
+            j, a = self._dof_joint, self._dof_axis
+            tau = self.dynamics.run(
+                motion.angles[:, j, a], motion.velocities[:, j, a], motion.accelerations[:, j, a]
+            )
         return tau, (self.dynamics.positions() if self.traj_weight > 0.0 else None)
 
     # -- cost ------------------------------------------------------------------------------------
@@ -257,7 +271,7 @@ class Evaluator:
         return Motion(ang[:n], vel[:n] / self.spf, acc[:n] / self.spf**2, jerk)
 
     def _terms(
-        self, x: FloatArray, tau: FloatArray, positions: FloatArray | None
+        self, x: FloatArray, tau: FloatArray, positions: FloatArray | None, motion: Motion | None = None
     ) -> tuple[list[float], float, list[FloatArray]]:
         """Term values, the torque integral, and the per-sample densities of the timed terms."""
         per_sample = np.einsum("sd,sd->s", tau, tau)
@@ -277,15 +291,16 @@ class Evaluator:
         values = [torque, param, traj]
         densities = [torque_density, traj_density]
         if self.extras is not None:
-            extra = self.extras.densities(self.motion(x))
+            extra = self.extras.densities(motion if motion is not None else self.motion(x))
             values += self.extras.values(extra)
             densities += extra
         return values, integral, densities
 
     def total(self, x: FloatArray) -> tuple[float, tuple[float, ...]]:
         """Total cost and its terms (named by ``term_names``): the hot path of the optimizer."""
-        tau, positions = self._simulate(x)
-        values = self._terms(x, tau, positions)[0]
+        motion = self.motion(x) if self.extras is not None else None
+        tau, positions = self._simulate(x, motion)
+        values = self._terms(x, tau, positions, motion)[0]
         return float(sum(values)), tuple(values)
 
     def evaluate(self, x: FloatArray) -> Evaluation:
@@ -384,48 +399,11 @@ class Evaluator:
             + (ua[ss, dofs[kk]] * sens.d2[ok] / (spf * spf))
         )
         if self.extras is not None:
-            contrib += self._extra_gradient(x, sens)
+            contrib += self.extras.gradient(self.motion(x), sens, self._ref_joint, self._ref_axis)
         grad = np.asarray(np.bincount(sens.param, weights=contrib, minlength=p.n), dtype=np.float64)
         u = (x - p.x0) / p.scale
         grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
         return float(sum(values)), tuple(values), grad
-
-    def _extra_gradient(self, x: FloatArray, sens: Sensitivity) -> FloatArray:
-        """d (range, pose, jerk terms) / d parameter, per sensitivity pair."""
-        assert self.extras is not None
-        extras = self.extras
-        motion = self.motion(x)
-        out = np.zeros(len(sens.sample))
-        refs = self.problem.refs
-        joint_of = np.array([r.owner if r.kind == "joint" else -1 for r in refs], dtype=np.intp)
-        axis_of = np.array([r.axis for r in refs], dtype=np.intp)
-        j, a, s = joint_of[sens.channel], axis_of[sens.channel], sens.sample
-        dt = self.dt[s]
-        fk = j >= 0
-        for k, spec in enumerate(extras.specs):
-            if spec.kind == "range":
-                rj, ra = extras._range[k]
-                on = fk & (j == rj) & (a == ra)
-                qv = motion.angles[s[on], rj, ra]
-                slope = 2.0 * (np.maximum(qv - spec.hi, 0.0) - np.maximum(spec.lo - qv, 0.0))
-                out[on] += spec.weight * dt[on] * slope * sens.value[on] / (ANGLE_UNIT**2 * extras.duration)
-            elif spec.kind == "pose":
-                ref = extras._pose[k]
-                count = max(int(extras._fk.sum()) * 3, 1)
-                on = fk & extras._fk[np.maximum(j, 0)]
-                diff = motion.angles[s[on], j[on], a[on]] - ref[j[on], a[on]]
-                out[on] += (
-                    spec.weight
-                    * dt[on]
-                    * 2.0
-                    * diff
-                    * sens.value[on]
-                    / (ANGLE_UNIT**2 * count * extras.duration)
-                )
-            elif spec.kind == "jerk" and motion.jerk is not None and sens.jerk is not None:
-                jerk = motion.jerk[sens.channel, s]
-                out += spec.weight * dt * 2.0 * jerk * sens.jerk / self.spf**3 / extras.jerk0.get(k, 1.0)
-        return out
 
     def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
         total, terms = self.total(x)

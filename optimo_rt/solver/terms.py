@@ -6,14 +6,17 @@ so the terms add up in the breakdown and in the heat band alike. All are dimensi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from optimo_rt.errors import InputError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.pose import pose_angles
 from optimo_rt.model.rig import ROTATION_CHANNELS
+from optimo_rt.model.sampling import Sensitivity
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.plugins import TermContext, call_term, registered
 from optimo_rt.solver.problem import Problem
@@ -49,7 +52,7 @@ class TermSet:
         self._fk = np.array([i not in ik for i in range(len(scene.rig.joints))], dtype=bool)
         self._range: dict[int, tuple[int, int]] = {}
         self._pose: dict[int, FloatArray] = {}
-        self._plugin = {}
+        self._plugin: dict[int, Callable[[TermContext], FloatArray]] = {}
         self.jerk0: dict[int, float] = {}
         for k, spec in enumerate(specs):
             where = f"settings.terms[{k}]"
@@ -115,6 +118,36 @@ class TermSet:
                 )
                 density = call_term(spec.name, self._plugin[k], ctx) / self.duration
             out.append(spec.weight * density)
+        return out
+
+    def gradient(
+        self, motion: Motion, sens: Sensitivity, ref_joint: NDArray[np.intp], ref_axis: NDArray[np.intp]
+    ) -> FloatArray:
+        """d (range, pose and jerk terms) / d parameter, one value per sensitivity pair.
+
+        ``ref_joint`` / ``ref_axis``: joint (-1 for IK targets) and Euler axis of each parametrized channel.
+        Plugin terms have no gradient here (the evaluator differentiates the whole cost for them).
+        """
+        out = np.zeros(len(sens.sample))
+        j, a, s = ref_joint[sens.channel], ref_axis[sens.channel], sens.sample
+        dt = self.dt[s]
+        fk = j >= 0
+        for k, spec in enumerate(self.specs):
+            if spec.kind == "range":
+                rj, ra = self._range[k]
+                on = fk & (j == rj) & (a == ra)
+                q = motion.angles[s[on], rj, ra]
+                slope = 2.0 * (np.maximum(q - spec.hi, 0.0) - np.maximum(spec.lo - q, 0.0))
+                out[on] += spec.weight * dt[on] * slope * sens.value[on] / (ANGLE_UNIT**2 * self.duration)
+            elif spec.kind == "pose":
+                count = max(int(self._fk.sum()) * 3, 1)
+                on = fk & self._fk[np.maximum(j, 0)]
+                diff = motion.angles[s[on], j[on], a[on]] - self._pose[k][j[on], a[on]]
+                scale = spec.weight * 2.0 / (ANGLE_UNIT**2 * count * self.duration)
+                out[on] += scale * dt[on] * diff * sens.value[on]
+            elif spec.kind == "jerk" and motion.jerk is not None and sens.jerk is not None:
+                jerk = motion.jerk[sens.channel, s]
+                out += spec.weight * dt * 2.0 * jerk * sens.jerk / self.spf**3 / self.jerk0.get(k, 1.0)
         return out
 
     def values(self, densities: list[FloatArray]) -> list[float]:
