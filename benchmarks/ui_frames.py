@@ -2,8 +2,9 @@
 
 Runs the editor under Xvfb (started here when there is no DISPLAY) on llvmpipe, three ways, each in
 its own process: idle (no optimization), optimizing with the default worker (a thread calling nlopt's
-C API, which releases the GIL), and optimizing through nlopt's Python module (which holds the GIL
-through BOBYQA's bookkeeping). Ratios are against the idle run of the same invocation.
+C API, which releases the GIL), with the solver in a child process, and through nlopt's Python module
+on a thread (which holds the GIL through BOBYQA's bookkeeping). Ratios are against the idle run of the
+same invocation.
 """
 
 from __future__ import annotations
@@ -75,11 +76,14 @@ def main() -> None:
                 "evaluations": 0,
             }
         ]
-        for name, binding in (
-            ("thread + nlopt C API (default)", "ctypes"),
-            ("thread + nlopt module", "module"),
+        for name, binding, worker in (
+            ("thread + nlopt C API (default)", "ctypes", "thread"),
+            ("process + nlopt C API", "ctypes", "process"),
+            ("thread + nlopt module", "module", "thread"),
         ):
-            r = run(display, scene, args.frames, "--optimize", "--solver-binding", binding)
+            r = run(
+                display, scene, args.frames, "--optimize", "--solver-binding", binding, "--worker", worker
+            )
             rows.append({
                 "run": name,
                 "frames": r["solving_frames"],

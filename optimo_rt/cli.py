@@ -295,7 +295,7 @@ def cmd_gui(args: argparse.Namespace) -> int:
     )
     if script.screenshot is not None and script.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
-    return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding)
+    return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding, args.worker)
 
 
 EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")
@@ -456,6 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
+    g.add_argument("--worker", choices=("thread", "process"), default="thread", help="where the solver runs")
     g.set_defaults(func=cmd_gui)
     i = sub.add_parser("info", help="list joints, channels, keys and the parameter count")
     i.add_argument("scene", help="a scene file or builtin:NAME")

@@ -199,3 +199,52 @@ def test_ctypes_bobyqa_finds_a_bounded_minimum() -> None:
     best = min(seen, key=lambda x: float(np.sum((x - target) ** 2)))
     np.testing.assert_allclose(best, [0.3, -0.2, 1.0], atol=1e-5)
     assert all(np.all(x >= lo) and np.all(x <= hi) for x in seen)
+
+
+def test_process_worker_gives_the_thread_workers_result() -> None:
+    from optimo_rt.solver.process import ProcessSession
+
+    p = build_problem(fox_tail())
+    thread = ThreadSession(p)
+    thread.start()
+    expected = thread.wait()
+    proc = ProcessSession(p)
+    try:
+        proc.start()
+        result = proc.wait(timeout=120)
+        assert result.evaluations == expected.evaluations and result.total == expected.total
+        np.testing.assert_array_equal(result.x, expected.x)
+        assert len(proc.history) == result.evaluations  # every iterate crossed the pipe
+        assert proc.history.get(0).total == pytest.approx(1.0)
+        assert proc.term_names == thread.term_names
+    finally:
+        proc.close()
+
+
+def test_process_worker_stops_and_reports_failures() -> None:
+    from dataclasses import replace as _replace
+
+    from optimo_rt.model.terms import TermSpec
+    from optimo_rt.solver.process import ProcessSession
+
+    proc = ProcessSession(build_problem(waving()))
+    try:
+        proc.start()
+        _wait_for(lambda: proc.status().evaluations >= 50, timeout=120)
+        proc.stop()
+        result = proc.wait(timeout=60)
+        assert result.stopped_reason == "stopped" and result.total < 1.0
+    finally:
+        proc.close()
+    scene = waving()
+    scene = _replace(
+        scene, settings=_replace(scene.settings, terms=(TermSpec("plugin", 1.0, name="absent"),))
+    )
+    bad = ProcessSession(build_problem(scene))  # the child has no such plugin: its evaluator cannot be built
+    try:
+        bad.start()
+        with pytest.raises(SolverError, match="absent"):
+            bad.wait(timeout=120)
+        assert bad.status().state == "failed"
+    finally:
+        bad.close()

@@ -69,6 +69,10 @@ class Weights:
     def __hash__(self) -> int:
         return hash((self.regularization, tuple(sorted(self.joint_regularization.items())), self.kernels))
 
+    def __reduce__(self) -> tuple[type, tuple[float, dict[str, float], tuple[Kernel, ...]]]:
+        # a read-only mapping does not pickle; a plain dict does (the worker process gets a copy)
+        return (Weights, (self.regularization, dict(self.joint_regularization), self.kernels))
+
 
 @dataclass(frozen=True)
 class Settings:

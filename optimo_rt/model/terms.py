@@ -34,6 +34,21 @@ class TermSpec:
     name: str = ""  # plugin: the registered name
     params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
 
+    def __reduce__(self) -> tuple[type, tuple[object, ...]]:
+        return (
+            TermSpec,
+            (
+                self.kind,
+                self.weight,
+                self.channel,
+                self.lo,
+                self.hi,
+                self.frame,
+                self.name,
+                dict(self.params),
+            ),
+        )
+
     @property
     def label(self) -> str:
         if self.kind == "range":

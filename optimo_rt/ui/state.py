@@ -25,7 +25,8 @@ from optimo_rt.render.camera import OrbitCamera
 from optimo_rt.solver.cost import Evaluation, Evaluator
 from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.problem import Problem, build_problem
-from optimo_rt.solver.session import SessionStatus, SolverOptions, ThreadSession
+from optimo_rt.solver.process import ProcessSession
+from optimo_rt.solver.session import Session, SessionStatus, SolverOptions, ThreadSession
 
 AUTOSAVE_SECONDS = 20.0
 FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running optimization
@@ -55,10 +56,17 @@ class ViewState:
 class OptimizerRun:
     """One optimization of the document's scene, steerable while it runs."""
 
-    def __init__(self, scene: Scene, weights: Weights, options: SolverOptions | None = None) -> None:
+    def __init__(
+        self, scene: Scene, weights: Weights, options: SolverOptions | None = None, worker: str = "thread"
+    ) -> None:
+        """``worker``: "thread" (nlopt's C API on a thread of this process) or "process" (a child process)."""
         self.base = scene
         self.problem: Problem = build_problem(scene)
-        self.session = ThreadSession(self.problem, weights, options)
+        self.session: Session = (
+            ProcessSession(self.problem, weights, options)
+            if worker == "process"
+            else ThreadSession(self.problem, weights, options)
+        )
         self.evaluator = Evaluator(self.problem, weights)  # UI thread's own, for the heat band
         self.original: Evaluation = self.evaluator.evaluate(self.problem.x0)
         # fixed colour scale while iterates stream in: the original motion's peak cost density
@@ -107,6 +115,7 @@ class EditorState:
         self.run: OptimizerRun | None = None
         self.weights = scene.settings.weights
         self.options = SolverOptions()
+        self.worker = "thread"
         self._heat_for: tuple[object, object] | None = None
         self._heat: HeatBand | None = None
         self._heat_eval: Evaluator | None = None
@@ -256,7 +265,7 @@ class EditorState:
         scene = self.document.scene.with_weights(self.weights)
         selected = () if chosen == animated else tuple(sorted(chosen))
         scene = replace(scene, settings=replace(scene.settings, selected=selected))
-        self.run = OptimizerRun(scene, self.weights, self.options)
+        self.run = OptimizerRun(scene, self.weights, self.options, self.worker)
         self.view.scrub = None
 
     def stop_optimization(self) -> None:

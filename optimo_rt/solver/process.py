@@ -1,0 +1,199 @@
+"""The solver worker as a separate process, behind the same :class:`~optimo_rt.solver.session.Session`
+interface as the thread worker.
+
+The child process (started with ``spawn``: no GL or thread state is inherited) runs a
+:class:`ThreadSession` and streams every new iterate and a status snapshot back through a pipe; the
+parent keeps its own :class:`IterateHistory`, filled whenever it reads the pipe (``status``,
+``finished``, ``wait``), so only immutable records cross. Controls go the other way.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from multiprocessing.connection import Connection
+from typing import Any
+
+import numpy as np
+
+from optimo_rt.errors import SolverError
+from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver.cost import TERMS
+from optimo_rt.solver.history import Iterate, IterateHistory
+from optimo_rt.solver.problem import Problem
+from optimo_rt.solver.session import SessionResult, SessionStatus, SolverOptions, ThreadSession
+
+_REPORT_SECONDS = 0.01
+
+
+def _worker(problem: Problem, weights: Weights | None, options: SolverOptions, conn: Connection) -> None:
+    """Child process: run a ThreadSession, obey commands, report iterates and status."""
+    try:
+        session = ThreadSession(problem, weights, options)
+    except Exception as e:
+        conn.send(("failed", f"{type(e).__name__}: {e}"))
+        return
+    sent = 0
+    processed = 0
+    closing = False
+    while True:
+        while conn.poll(0):
+            command, arg = conn.recv()
+            processed += 1
+            if command == "start":
+                session.start()
+            elif command == "stop":
+                session.stop()
+            elif command == "weights":
+                session.set_weights(arg)
+            elif command == "restart":
+                session.restart()
+            elif command == "close":
+                closing = True
+        total = len(session.history)
+        batch = []
+        for index in range(sent, total):
+            try:
+                it = session.history.get(index)
+            except KeyError:
+                continue
+            batch.append((it.index, it.x, it.total, it.terms, it.is_best, it.generation))
+        sent = total
+        conn.send(("iterates", batch))
+        conn.send(("status", (processed, session.status())))
+        if closing:
+            session.close()
+            conn.send(("closed", None))
+            return
+        time.sleep(_REPORT_SECONDS)
+
+
+class ProcessSession:
+    """The solver in a child process. Any thread of the parent may call it (one at a time)."""
+
+    def __init__(
+        self, problem: Problem, weights: Weights | None = None, options: SolverOptions | None = None
+    ) -> None:
+        self.problem = problem
+        self.options = options or SolverOptions()
+        self.term_names = TERMS + tuple(t.label for t in problem.scene.settings.terms)
+        self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
+        self._weights = weights if weights is not None else problem.scene.settings.weights
+        ctx = mp.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(
+            target=_worker, args=(problem, self._weights, self.options, child), daemon=True
+        )
+        self._proc.start()
+        child.close()
+        self._status: SessionStatus | None = None
+        self._error = ""
+        self._started = False
+        self._commands = 0
+        self._closed = False
+
+    # -- the pipe ----------------------------------------------------------------------------------
+    def _drain(self, timeout: float = 0.0) -> None:
+        """Read what the child sent (waiting up to ``timeout`` for the first message)."""
+        try:
+            if not self._conn.poll(timeout):
+                if not self._proc.is_alive() and not self._error and not self._closed:
+                    self._error = "the solver process ended unexpectedly"
+                return
+            while self._conn.poll(0):
+                self._handle(*self._conn.recv())
+        except (OSError, EOFError):
+            if not self._error and not self._closed:
+                self._error = "the solver process ended unexpectedly"
+
+    def _handle(self, kind: str, payload: Any) -> None:
+        if kind == "iterates":
+            for index, x, total, terms, is_best, generation in payload:
+                it = Iterate(index, np.asarray(x), total, tuple(terms), is_best, generation)
+                self.history.append(it)
+        elif kind == "status":
+            processed, status = payload
+            if processed == self._commands:  # a snapshot taken after every command sent so far
+                self._status = status
+        elif kind == "failed":
+            self._error = payload
+
+    def _send(self, command: str, arg: Any = None) -> None:
+        self._commands += 1
+        if command in ("start", "weights", "restart") and self._status is not None:
+            self._status = None  # stale until the child reports after this command
+        try:
+            self._conn.send((command, arg))
+        except (OSError, BrokenPipeError):
+            self._error = self._error or "the solver process is gone"
+
+    # -- Session -----------------------------------------------------------------------------------
+    def start(self) -> None:
+        self._started = True
+        self._send("start")
+
+    def stop(self) -> None:
+        self._send("stop")
+
+    def set_weights(self, weights: Weights) -> None:
+        self._weights = weights
+        self._send("weights", weights)
+
+    def restart(self) -> None:
+        self._send("restart")
+
+    def status(self) -> SessionStatus:
+        self._drain()
+        st = self._status
+        if self._error:
+            nan = (float("nan"),) * len(self.term_names)
+            return SessionStatus(
+                "failed", 0, 0, float("nan"), nan, -1, 0.0, "error", self._weights, self._error
+            )
+        if st is None:
+            nan = (float("nan"),) * len(self.term_names)
+            state = "running" if self._started else "idle"
+            return SessionStatus(state, 0, 0, float("nan"), nan, -1, 0.0, "", self._weights)
+        return st
+
+    def finished(self, timeout: float = 0.0) -> bool:
+        end = time.monotonic() + timeout
+        while True:
+            self._drain(min(0.05, max(end - time.monotonic(), 0.0)))
+            st = self.status()
+            done = st.state == "failed" or (st.state == "finished" and len(self.history) >= st.evaluations)
+            if done or time.monotonic() >= end:
+                return done
+
+    def wait(self, timeout: float | None = None) -> SessionResult:
+        limit = float("inf") if timeout is None else timeout
+        start = time.monotonic()
+        while not self.finished(0.1):
+            if time.monotonic() - start > limit:
+                raise TimeoutError("the optimization is still running")
+        st = self.status()
+        if st.state == "failed":
+            raise SolverError(st.error)
+        best = self.history.best()
+        if best is None:
+            raise SolverError("the optimization made no evaluation")
+        return SessionResult(
+            best.x, best.total, best.terms, st.evaluations, st.elapsed, st.stopped_reason, best.index
+        )
+
+    def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene:
+        self._drain()
+        it = self.history.get(index) if index is not None else self.history.best()
+        if it is None:
+            raise SolverError("nothing to adopt: the optimization has not evaluated anything yet")
+        return self.problem.apply(it.x, scene)
+
+    def close(self) -> None:
+        self._closed = True
+        if self._proc.is_alive():
+            self._send("close")
+            self._proc.join(10.0)
+            if self._proc.is_alive():
+                self._proc.terminate()
+                self._proc.join(5.0)
+        self._conn.close()
