@@ -10,6 +10,7 @@ import numpy as np
 from imgui_bundle import imgui, implot
 
 from optimo_rt.model.scene import Kernel
+from optimo_rt.model.terms import TermSpec
 from optimo_rt.ui.state import EditorState
 
 MAX_REGULARIZATION = 10.0
@@ -86,6 +87,8 @@ def gui_optimizer_panel(state: EditorState) -> None:
     if imgui.small_button("+ kernel at the current frame"):
         state.add_kernel(state.view.time)
 
+    _gui_terms(state)
+
     imgui.separator_text("iterates")
     if run is None or st is None:
         imgui.text_disabled("no optimization yet")
@@ -124,3 +127,41 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.text(f"  {name:7s} {value:.5g}")
     if st.error:
         imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])
+
+
+def _gui_terms(state: EditorState) -> None:
+    """The scene's own cost terms: weights, removal, a range limit or smoothness added in one click."""
+    imgui.separator_text("cost terms")
+    terms = list(state.document.scene.settings.terms)
+    for k, term in enumerate(terms):
+        imgui.set_next_item_width(80)
+        changed, weight = imgui.drag_float(f"##w{k}", term.weight, 0.05, 0.0, 1000.0, "%.2f")
+        released = imgui.is_item_deactivated_after_edit()
+        imgui.same_line()
+        imgui.text(term.label if term.kind != "range" else f"{term.label} [{term.lo:.2f}, {term.hi:.2f}]")
+        imgui.same_line()
+        if imgui.small_button(f"x##t{k}"):
+            del terms[k]
+            state.set_terms(tuple(terms), "remove cost term")
+            return
+        if changed:  # a drag previews; its release is one undo step
+            terms[k] = replace(term, weight=float(max(weight, 0.0)))
+            scene = state.document.scene
+            state.preview_edit(replace(scene, settings=replace(scene.settings, terms=tuple(terms))))
+        if released:
+            state.document.end_gesture("tune cost term")
+    shown = state.shown_channels()
+    joint_refs = [r for r in shown if r.kind == "joint"]
+    if joint_refs and imgui.small_button("+ range limit (current extent)"):
+        ref = joint_refs[0]
+        scene = state.document.scene
+        values = scene.channel(ref).evaluate(np.linspace(scene.min_frame, scene.max_frame, 200))[0]
+        label = ref.label(scene.rig)
+        terms.append(TermSpec("range", 10.0, channel=label, lo=float(values.min()), hi=float(values.max())))
+        state.set_terms(tuple(terms), "add range limit")
+    if joint_refs:
+        imgui.same_line()
+        imgui.text_disabled(f"on {joint_refs[0].label(state.document.scene.rig)}")
+    if not any(t.kind == "jerk" for t in terms) and imgui.small_button("+ smoothness (jerk)"):
+        terms.append(TermSpec("jerk", 1.0))
+        state.set_terms(tuple(terms), "add smoothness term")

@@ -21,6 +21,7 @@ from optimo_rt.io.scenes import dumps_scene, load_scene, save_scene
 from optimo_rt.model.commands import Document
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
+from optimo_rt.model.terms import TermSpec
 from optimo_rt.render.camera import OrbitCamera
 from optimo_rt.solver.cost import Evaluation, Evaluator
 from optimo_rt.solver.history import Iterate
@@ -249,6 +250,11 @@ class EditorState:
         kernels = list(self.weights.kernels)
         del kernels[k]
         self.set_weights(replace(self.weights, kernels=tuple(kernels)), live=self.view.live_kernels)
+
+    def set_terms(self, terms: tuple[TermSpec, ...], label: str = "edit cost terms") -> None:
+        """The scene's cost terms (an undoable edit; the next optimization uses them)."""
+        scene = self.document.scene
+        self.edit(replace(scene, settings=replace(scene.settings, terms=terms)), label)
 
     # -- optimizer -------------------------------------------------------------------------------
     def optimize(self) -> None:

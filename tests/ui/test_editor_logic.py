@@ -232,3 +232,25 @@ def test_the_selection_chooses_what_the_optimizer_changes() -> None:
     st.view.selected = set()
     st.optimize()
     assert "select the joints" in st.view.message
+
+
+def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui) -> None:
+    from optimo_rt.model.terms import TermSpec
+    from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+
+    st = EditorState(fox_tail())
+    st.options = SolverOptions(max_evaluations=120)
+    for _ in range(2):
+        gui.frame(lambda: gui_optimizer_panel(st))  # the panel draws with no run and no terms
+    st.set_terms((TermSpec("jerk", 2.0), TermSpec("range", 10.0, channel="tail_01.rot_y", lo=-0.4, hi=0.4)))
+    assert st.document.undo_label() == "edit cost terms"
+    st.optimize()
+    assert st.run is not None
+    assert st.run.session.term_names[-2:] == ("jerk", "range(tail_01.rot_y)")
+    st.run.session.finished(120)
+    st.poll()
+    for _ in range(2):
+        gui.frame(lambda: gui_optimizer_panel(st))  # and with a finished run and its terms
+    st.undo()  # the optimization
+    st.undo()  # the terms
+    assert st.document.scene.settings.terms == ()
