@@ -179,8 +179,13 @@ class EditorState:
     def heat_band(self) -> HeatBand | None:
         """The weighted per-sample cost of what is on screen (recomputed only when that changes)."""
         scene, it = self.shown()
-        key = (it.index if it is not None else scene, self.weights)
-        if self._heat_for is not None and self._heat_for[0] == key[0] and self._heat_for[1] == key[1]:
+        what: object = (id(self.run), it.index) if it is not None else scene
+        key = (what, self.weights)
+        # an iterate index or the very scene object (a Scene compares field by field: far too slow here)
+        same = self._heat_for is not None and (
+            self._heat_for[0] is key[0] or (isinstance(key[0], tuple) and self._heat_for[0] == key[0])
+        )
+        if same and self._heat_for is not None and self._heat_for[1] == key[1]:
             return self._heat
         run = self.run
         if it is not None and run is not None:
