@@ -1,10 +1,10 @@
 """UI frame times (median, p99) while the solver runs, against idle, in the real editor at 1280x720.
 
-Runs the editor under Xvfb (started here when there is no DISPLAY) on llvmpipe, three ways, each in
-its own process: idle (no optimization), optimizing with the default worker (a thread calling nlopt's
-C API, which releases the GIL), with the solver in a child process, and through nlopt's Python module
-on a thread (which holds the GIL through BOBYQA's bookkeeping). Ratios are against the idle run of the
-same invocation.
+Runs the editor under Xvfb (started here when there is no DISPLAY) on llvmpipe, four ways, each in
+its own process: idle (no optimization); optimizing with the default worker (a child process); with
+the solver on a thread of the editor calling nlopt's C API (which releases the GIL for nlopt's own
+work); and through nlopt's Python module on a thread (which holds it throughout). Ratios are against
+the idle run of the same invocation.
 """
 
 from __future__ import annotations
@@ -77,8 +77,8 @@ def main() -> None:
             }
         ]
         for name, binding, worker in (
-            ("thread + nlopt C API (default)", "ctypes", "thread"),
-            ("process + nlopt C API", "ctypes", "process"),
+            ("process + nlopt C API (default)", "ctypes", "process"),
+            ("thread + nlopt C API", "ctypes", "thread"),
             ("thread + nlopt module", "module", "thread"),
         ):
             r = run(

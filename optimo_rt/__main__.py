@@ -1,3 +1,4 @@
 from optimo_rt.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # a spawned solver process imports this module too
+    raise SystemExit(main())

@@ -295,7 +295,7 @@ def run_editor(
     script: Script,
     size: tuple[int, int] = (1280, 720),
     binding: str = "ctypes",
-    worker: str = "thread",
+    worker: str = "process",
 ) -> int:
     """Open the editor on ``scene``; returns when its window closes."""
     state = EditorState(scene, path)

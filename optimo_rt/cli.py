@@ -456,7 +456,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
-    g.add_argument("--worker", choices=("thread", "process"), default="thread", help="where the solver runs")
+    g.add_argument(
+        "--worker", choices=("process", "thread"), default="process", help="where the solver runs (process)"
+    )
     g.set_defaults(func=cmd_gui)
     i = sub.add_parser("info", help="list joints, channels, keys and the parameter count")
     i.add_argument("scene", help="a scene file or builtin:NAME")
