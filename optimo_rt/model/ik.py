@@ -238,13 +238,19 @@ class TwoBoneIK:
         r_elbow_new = bend @ r_elbow
         limb = np.einsum("mij,mj->mi", r_shoulder, up + np.einsum("mij,j->mi", r_elbow_new, self.lower))
         limb_dir, _ = _unit(limb, direction)
-        axis, sin_swing = _unit(cross(limb_dir, direction), _perpendicular_rows(limb_dir))
+        raw_axis = cross(limb_dir, direction)
+        sin_swing = np.linalg.norm(raw_axis, axis=1)
+        degenerate = sin_swing <= 1e-12  # limb along (or against) the target: any perpendicular axis
+        if degenerate.any():
+            raw_axis[degenerate] = _perpendicular_rows(limb_dir[degenerate])
+        axis = raw_axis / np.where(degenerate, 1.0, sin_swing)[:, None]
         swing = np.arctan2(sin_swing, np.einsum("mi,mi->m", limb_dir, direction))
         r_shoulder_new = _axis_angle_matrix(axis, swing) @ r_shoulder
-        q = np.empty_like(q_ref)
-        q[:, 0] = euler_xyz_from_matrix(r_shoulder_new, q_ref[:, 0])
-        q[:, 1] = euler_xyz_from_matrix(r_elbow_new, q_ref[:, 1])
-        return q
+        # both joints' Euler angles in one pass
+        both = euler_xyz_from_matrix(
+            np.concatenate([r_shoulder_new, r_elbow_new]), np.concatenate([q_ref[:, 0], q_ref[:, 1]])
+        )
+        return np.stack([both[:m], both[m:]], axis=1)
 
 
 def _perpendicular(v: FloatArray) -> FloatArray:

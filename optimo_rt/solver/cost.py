@@ -115,6 +115,13 @@ class Evaluator:
                 ancestors.add(k)
                 k = rig.joints[k].parent
         self._ancestors = sorted(ancestors)
+        # joints whose angles change with x: optimized FK channels and every IK-solved joint
+        moving = {r.owner for r in problem.refs if r.kind == "joint"} | rig.ik_joints()
+        self._ancestor_frames = (
+            forward_kinematics(rig, self._angles, self._ancestors)
+            if self._ancestors and not (moving & ancestors)
+            else None
+        )
         self._batch = CurveBatch(problem.keys, problem.key_offset, grid)
         kinds = np.array([r.kind == "joint" for r in problem.refs], dtype=bool)
         self._fk_rows = np.nonzero(kinds)[0]
@@ -208,7 +215,9 @@ class Evaluator:
             vel[:, self._fk_owner, self._fk_axis] = d1[self._fk_rows, :n].T
             acc[:, self._fk_owner, self._fk_axis] = d2[self._fk_rows, :n].T
         rig = self.problem.scene.rig
-        if self._ancestors:
+        if self._ancestors and self._ancestor_frames is not None:
+            rot, pos = self._ancestor_frames  # the chains' ancestors do not move with x
+        elif self._ancestors:
             rot, pos = forward_kinematics(rig, ang, self._ancestors)
         for k, chain in enumerate(self.chains):
             m = len(self._grid)
