@@ -296,12 +296,13 @@ def run_editor(
     size: tuple[int, int] = (1280, 720),
     binding: str = "ctypes",
     worker: str = "process",
+    plugins: tuple[str, ...] = (),
 ) -> int:
     """Open the editor on ``scene``; returns when its window closes."""
     state = EditorState(scene, path)
     # The solver thread yields to the UI: nicer, and the GIL changes hands every millisecond
     # (the objective's numpy work holds it; MuJoCo and nlopt's C code release it).
-    state.options = replace(state.options, binding=binding, worker_nice=10)
+    state.options = replace(state.options, binding=binding, worker_nice=10, plugins=plugins)
     state.worker = worker
     sys.setswitchinterval(0.001)
     recovered = recover_autosave() if script.frames is None else None

@@ -277,8 +277,11 @@ def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
 
 def cmd_gui(args: argparse.Namespace) -> int:
     from optimo_rt.app import Script, run_editor
+    from optimo_rt.plugins import load_plugin
 
     scene = _load(args)
+    for plugin in args.plugin or []:
+        load_plugin(plugin)
     if args.frames is not None and args.frames < 1:
         raise InputError("--frames", str(args.frames), "must be at least 1")
     path = (
@@ -295,7 +298,8 @@ def cmd_gui(args: argparse.Namespace) -> int:
     )
     if script.screenshot is not None and script.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
-    return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding, args.worker)
+    plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
+    return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins)
 
 
 EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")
@@ -458,6 +462,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
     g.add_argument(
         "--worker", choices=("process", "thread"), default="process", help="where the solver runs (process)"
+    )
+    g.add_argument(
+        "--plugin", action="append", metavar="FILE.py", help="load a plugin module of Python cost terms"
     )
     g.set_defaults(func=cmd_gui)
     i = sub.add_parser("info", help="list joints, channels, keys and the parameter count")

@@ -248,3 +248,29 @@ def test_process_worker_stops_and_reports_failures() -> None:
         assert bad.status().state == "failed"
     finally:
         bad.close()
+
+
+def test_process_worker_loads_the_plugins_it_is_given(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from dataclasses import replace as _replace
+
+    from optimo_rt.model.terms import TermSpec
+    from optimo_rt.plugins import load_plugin
+    from optimo_rt.solver.process import ProcessSession
+
+    plugin = tmp_path / "bent.py"
+    plugin.write_text(
+        "import numpy as np\nfrom optimo_rt.plugins import register_term\n"
+        "register_term('bent', lambda ctx: np.maximum(ctx.angles[:, ctx.joint('left_elbow'), 2] - 0.5, 0.0) ** 2)\n"
+    )
+    load_plugin(plugin)
+    scene = waving()
+    scene = _replace(scene, settings=_replace(scene.settings, terms=(TermSpec("plugin", 5.0, name="bent"),)))
+    proc = ProcessSession(
+        build_problem(scene), options=SolverOptions(max_evaluations=150, plugins=(str(plugin),))
+    )
+    try:
+        proc.start()
+        result = proc.wait(timeout=120)
+        assert proc.term_names[-1] == "plugin(bent)" and result.terms[-1] < proc.history.get(0).terms[-1]
+    finally:
+        proc.close()

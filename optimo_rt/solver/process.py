@@ -29,6 +29,10 @@ _REPORT_SECONDS = 0.01
 def _worker(problem: Problem, weights: Weights | None, options: SolverOptions, conn: Connection) -> None:
     """Child process: run a ThreadSession, obey commands, report iterates and status."""
     try:
+        from optimo_rt.plugins import load_plugin
+
+        for path in options.plugins:  # the parent's plugin terms, loaded here too
+            load_plugin(path)
         session = ThreadSession(problem, weights, options)
     except Exception as e:
         conn.send(("failed", f"{type(e).__name__}: {e}"))

@@ -53,6 +53,7 @@ class SolverOptions:
     history_budget_bytes: int = DEFAULT_BUDGET_BYTES
     binding: str = "ctypes"  # "ctypes": nlopt's C API, GIL released; "module": nlopt's Python module
     worker_nice: int = 0  # raise the worker thread's niceness (Linux): the editor's UI goes first
+    plugins: tuple[str, ...] = ()  # plugin modules a worker process loads before it starts
 
 
 @dataclass(frozen=True)
