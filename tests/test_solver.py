@@ -271,6 +271,8 @@ def test_process_worker_loads_the_plugins_it_is_given(tmp_path) -> None:  # type
     try:
         proc.start()
         result = proc.wait(timeout=120)
-        assert proc.term_names[-1] == "plugin(bent)" and result.terms[-1] < proc.history.get(0).terms[-1]
+        original = proc.history.get(0)
+        assert proc.term_names[-1] == "plugin(bent)" and original.terms[-1] > 0  # the child ran the plugin
+        assert result.total < original.total
     finally:
         proc.close()
