@@ -27,7 +27,7 @@ from optimo_rt.model.scene import Kernel, Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
 from optimo_rt.solver.problem import build_problem
-from optimo_rt.solver.session import SolverOptions, ThreadSession
+from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
 
 EXIT_INPUT = 2
 
@@ -131,7 +131,9 @@ def _load(args: argparse.Namespace) -> Scene:
 
 def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int) -> Scene:
     problem = build_problem(scene)
-    session = ThreadSession(problem, weights, SolverOptions(max_evaluations=max_evals))
+    options = SolverOptions(max_evaluations=max_evals)
+    check_problem_size(problem, options)
+    session = ThreadSession(problem, weights, options)
     session.start()
     result = session.wait()
     return replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
@@ -147,6 +149,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if problem.n == 0:
         raise InputError(args.scene, "", "nothing to optimize: no selected channel has keys")
     options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
+    check_problem_size(problem, options)
     session = ThreadSession(problem, weights, options)
     session.start()
     try:

@@ -127,3 +127,15 @@ def test_nan_in_a_curve_is_named(tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-m", "optimo_rt", "info", str(p)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "inf.json: line " in proc.stderr and "NaN" in proc.stderr
+
+
+def test_bobyqa_refuses_problems_too_large_for_it(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from optimo_rt.solver import session
+
+    monkeypatch.setattr(session, "BOBYQA_MAX_PARAMETERS", 20)
+    assert main(["optimize", "builtin:fox-tail", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "36 tangent parameters are too many for BOBYQA" in err and "--algorithm lbfgs" in err
+    assert main(["optimize", "builtin:fox-tail", "-q", "--algorithm", "lbfgs", "--max-evals", "20"]) == 0

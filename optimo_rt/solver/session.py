@@ -25,7 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
-from optimo_rt.errors import SolverError
+from optimo_rt.errors import InputError, SolverError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.cost import Evaluator
@@ -97,6 +97,19 @@ class Session(Protocol):
     def wait(self, timeout: float | None = None) -> SessionResult: ...
     def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene: ...
     def close(self) -> None: ...
+
+
+BOBYQA_MAX_PARAMETERS = 1500  # its model holds (n + 2n+1)^2 numbers and needs 2n+1 probes to begin
+
+
+def check_problem_size(problem: Problem, options: SolverOptions) -> None:
+    """Refuse a derivative-free run that could not finish (memory and time grow with n squared)."""
+    if options.algorithm not in GRADIENT_ALGORITHMS and problem.n > BOBYQA_MAX_PARAMETERS:
+        raise InputError(
+            "--algorithm", options.algorithm,
+            f"{problem.n} tangent parameters are too many for BOBYQA (at most {BOBYQA_MAX_PARAMETERS}): "
+            "use a gradient method (--algorithm lbfgs) or select fewer joints",
+        )  # fmt: skip
 
 
 def _lower_priority(nice: int) -> None:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from optimo_rt.errors import InputError
 from optimo_rt.io.scenes import dumps_scene, load_scene, save_scene
 from optimo_rt.model.commands import Document
 from optimo_rt.model.curves import FloatArray
@@ -27,7 +28,7 @@ from optimo_rt.solver.cost import Evaluation, Evaluator
 from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.process import ProcessSession
-from optimo_rt.solver.session import Session, SessionStatus, SolverOptions, ThreadSession
+from optimo_rt.solver.session import Session, SessionStatus, SolverOptions, ThreadSession, check_problem_size
 
 AUTOSAVE_SECONDS = 20.0
 FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running optimization
@@ -276,6 +277,11 @@ class EditorState:
         scene = self.document.scene.with_weights(self.weights)
         selected = () if chosen == animated else tuple(sorted(chosen))
         scene = replace(scene, settings=replace(scene.settings, selected=selected))
+        try:
+            check_problem_size(build_problem(scene), self.options)
+        except InputError as e:
+            self.view.message = e.message
+            return
         self.run = OptimizerRun(scene, self.weights, self.options, self.worker)
         self.view.scrub = None
 
