@@ -31,6 +31,7 @@ from optimo_rt.solver.process import ProcessSession
 from optimo_rt.solver.session import Session, SessionStatus, SolverOptions, ThreadSession, check_problem_size
 
 AUTOSAVE_SECONDS = 20.0
+MAX_DEFAULT_SELECTION = 8
 FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running optimization
 
 
@@ -113,7 +114,7 @@ class EditorState:
 
     def __init__(self, scene: Scene, path: Path | None = None) -> None:
         self.document = Document(scene, path)
-        self.view = ViewState(selected=set(self._animated_owners(scene)), time=scene.min_frame)
+        self.view = ViewState(selected=self._default_selection(scene), time=scene.min_frame)
         self.run: OptimizerRun | None = None
         self.weights = scene.settings.weights
         self.options = SolverOptions()
@@ -128,6 +129,13 @@ class EditorState:
         self._shown_at = 0.0
 
     # -- what is shown ---------------------------------------------------------------------------
+    @classmethod
+    def _default_selection(cls, scene: Scene) -> set[str]:
+        """Every animated joint of a small rig; of a large one (a glTF character), the first only:
+        hundreds of curves with all their handles would bury the curve editor."""
+        owners = cls._animated_owners(scene)
+        return set(owners) if len(owners) <= MAX_DEFAULT_SELECTION else set(owners[:1])
+
     @staticmethod
     def _animated_owners(scene: Scene) -> list[str]:
         return sorted({r.owner_name(scene.rig) for r in scene.channel_refs() if scene.channel(r).animated})
@@ -180,6 +188,8 @@ class EditorState:
     def heat_band(self) -> HeatBand | None:
         """The weighted per-sample cost of what is on screen (recomputed only when that changes)."""
         scene, it = self.shown()
+        if self.document.in_gesture and self._heat is not None:
+            return self._heat  # a drag in progress: the band catches up when it ends
         what: object = (id(self.run), it.index) if it is not None else scene
         key = (what, self.weights)
         # an iterate index or the very scene object (a Scene compares field by field: far too slow here)
@@ -341,7 +351,7 @@ class EditorState:
         self.close_run()
         self.document.replace_all(scene, path if path.suffix == ".json" else None)
         self.weights = scene.settings.weights
-        self.view = ViewState(selected=set(self._animated_owners(scene)), time=scene.min_frame)
+        self.view = ViewState(selected=self._default_selection(scene), time=scene.min_frame)
 
     def save(self, path: Path | None = None) -> Path:
         target = path or self.document.path

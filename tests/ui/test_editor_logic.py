@@ -254,3 +254,11 @@ def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui)
     st.undo()  # the optimization
     st.undo()  # the terms
     assert st.document.scene.settings.terms == ()
+
+
+def test_a_large_rig_opens_with_one_joint_selected() -> None:
+    from optimo_rt.model.builtin import skirt
+
+    assert EditorState(waving()).view.selected == {"spine", "left_shoulder", "left_elbow", "right_shoulder", "right_elbow"}
+    big = EditorState(skirt())
+    assert len(big.view.selected) == 1  # 25 animated joints: curves of one, "all" selects the rest
