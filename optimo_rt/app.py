@@ -240,6 +240,9 @@ class EditorApp:
             s = sorted(ts) or [0.0]
             return 1e3 * s[len(s) // 2], 1e3 * s[min(int(len(s) * 0.99), len(s) - 1)], len(ts)
 
+        if run is not None and run.status().state != "running":
+            run.session.finished(10.0)  # a worker process may still be sending its last iterates
+        evaluations = run.status().evaluations if run is not None else 0  # read before the history's size
         pairs = list(zip(self.frame_times, self.frame_running, strict=True))[5:]
         times = sorted(t for t, _ in pairs) or [0.0]
         solving = stats([t for t, r in pairs if r])
@@ -255,8 +258,8 @@ class EditorApp:
             "script": self.script.done,
             "dirty": st.document.dirty,
             "undo": st.document.undo_label(),
+            "evaluations": evaluations,
             "iterates": len(run.session.history) if run is not None else 0,
-            "evaluations": run.status().evaluations if run is not None else 0,
             "frame_ms_median": 1e3 * times[len(times) // 2],
             "frame_ms_p99": 1e3 * times[min(int(len(times) * 0.99), len(times) - 1)],
             "viewport_warnings": self.viewport.warnings,

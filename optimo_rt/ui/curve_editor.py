@@ -133,7 +133,6 @@ def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
             label, times, view.curve(shown, ref, times), implot.Spec(line_color=_vec4(color), line_weight=2.0)
         )
         keys = shown.channel(ref).keys
-        editable = shown is scene
         for k in range(len(keys)):
             pid = (i * 4096 + k) * 3
             t, v = float(keys[k, 0]), float(keys[k, 1])
@@ -150,20 +149,20 @@ def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
                 px = implot.plot_to_pixels(hx, hy)
                 view.handle_pixels[(label, k, side)] = (px.x, px.y)
                 held_any = held_any or bool(held)
-                if moved and editable:
-                    state.preview_edit(drag_handle(scene, ref, k, side, nx, ny))
+                if moved:  # edits what is on screen: a running optimization stops, its iterate is the base
+                    state.preview_edit(drag_handle(shown, ref, k, side, nx, ny))
                     view.gesture = "drag tangent"
-                    scene = state.document.scene
+                    scene = shown = state.document.scene
             moved, nt, nv, _, _, held = implot.drag_point(
                 pid, t, v, _vec4(color), 6.0, 0, False, False, False
             )
             px = implot.plot_to_pixels(t, v)
             view.handle_pixels[(label, k, "key")] = (px.x, px.y)
             held_any = held_any or bool(held)
-            if moved and editable:
-                state.preview_edit(move_key(scene, ref, k, nt, nv))
+            if moved:
+                state.preview_edit(move_key(shown, ref, k, nt, nv))
                 view.gesture = "move key"
-                scene = state.document.scene
+                scene = shown = state.document.scene
     # kernels of the time-varying weight: centre line and width handle
     kernels = list(state.weights.kernels)
     changed = False

@@ -233,7 +233,12 @@ class EditorState:
         self.document.preview(scene)
 
     def _take_over(self) -> None:
-        """Stop a running optimization without adopting it: the hand edit wins (Adopt still can)."""
+        """Stop a running optimization without adopting it: the hand edit wins (Adopt still can).
+
+        The edit starts from what is on screen (the run's best, or the iterate scrubbed to), so the
+        preview gives way to the document from here on.
+        """
+        self.view.scrub = None
         run = self.run
         if run is not None and run.status().state == "running":
             run.session.stop()

@@ -81,6 +81,13 @@ def test_dragging_a_key_moves_it_between_its_neighbours(gui: HeadlessImGui) -> N
     assert st.document.undo_label() == "move key"
 
 
+def _wait(cond, timeout: float = 60.0) -> None:  # type: ignore[no-untyped-def]
+    end = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < end, "condition not reached"
+        time.sleep(0.005)
+
+
 def _finished_run(scene, max_evals: int = 300) -> EditorState:  # type: ignore[no-untyped-def]
     st = EditorState(scene)
     st.options = SolverOptions(max_evaluations=max_evals)
@@ -169,15 +176,28 @@ def test_regularization_slider_reoptimizes_live() -> None:
 
 
 def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
+    from optimo_rt.ui.state import FOLLOW_SECONDS
+
     st, view, draw = _elbow_editor(gui)
-    st.optimize()
-    assert st.run is not None
-    x, y = view.handle_pixels[("left_elbow.rot_z", 1, "key")]
     before = st.document.scene
+    st.optimize()
+    run = st.run
+    assert run is not None
+    _wait(lambda: run.status().evaluations >= 200)  # the curves on screen now follow the run's best
+    time.sleep(FOLLOW_SECONDS * 1.5)
+    gui.frame(draw)
+    shown, it = st.shown()
+    assert it is not None and shown is not before
+    x, y = view.handle_pixels[("left_elbow.rot_z", 1, "key")]
     gui.drag(draw, (x, y), (x, y - 10))  # type: ignore[arg-type]
-    assert st.run.status().state == "finished" and st.run.status().stopped_reason == "stopped"
+    assert run.status().state == "finished" and run.status().stopped_reason == "stopped"
     st.poll()  # the stopped run is not adopted over the hand edit
     assert st.document.undo_label() == "move key"
+    edited = _channels(st.document.scene)
+    on_screen = _channels(shown)
+    # the edit starts from what was on screen (the run's best): every other channel is the iterate's
+    assert all(np.array_equal(edited[k], on_screen[k]) for k in edited if k != "left_elbow.rot_z")
+    assert not np.array_equal(edited["left_elbow.rot_z"], on_screen["left_elbow.rot_z"])
     st.undo()
     assert st.document.scene is before  # one step, straight back to the scene before the drag
 
@@ -259,6 +279,12 @@ def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui)
 def test_a_large_rig_opens_with_one_joint_selected() -> None:
     from optimo_rt.model.builtin import skirt
 
-    assert EditorState(waving()).view.selected == {"spine", "left_shoulder", "left_elbow", "right_shoulder", "right_elbow"}
+    assert EditorState(waving()).view.selected == {
+        "spine",
+        "left_shoulder",
+        "left_elbow",
+        "right_shoulder",
+        "right_elbow",
+    }
     big = EditorState(skirt())
     assert len(big.view.selected) == 1  # 25 animated joints: curves of one, "all" selects the rest
