@@ -20,7 +20,7 @@ import numpy as np
 
 from optimo_rt.errors import InputError, SolverError
 from optimo_rt.io.atomic import write_text_atomic
-from optimo_rt.io.scenes import FORMATS, load_scene, save_scene
+from optimo_rt.io.scenes import FORMATS, load_scene, native_path, save_scene
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
 from optimo_rt.model.scene import Kernel, Scene, Weights
@@ -287,11 +287,7 @@ def cmd_gui(args: argparse.Namespace) -> int:
         load_plugin(plugin)
     if args.frames is not None and args.frames < 1:
         raise InputError("--frames", str(args.frames), "must be at least 1")
-    path = (
-        Path(args.scene)
-        if not str(args.scene).startswith("builtin:") and str(args.scene).endswith(".json")
-        else None
-    )
+    path = native_path(args.scene)  # Save writes back only to a file in optimo-rt's own format
     script = Script(
         frames=args.frames,
         optimize=args.optimize,

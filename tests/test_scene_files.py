@@ -185,3 +185,14 @@ def test_save_is_atomic(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None
         save_scene(load_scene("builtin:waving"), path)
     assert path.read_bytes() == before
     assert os.listdir(tmp_path) == ["scene.json"]  # no temporary file left behind
+
+
+def test_save_never_overwrites_a_file_in_another_format(tmp_path: Path) -> None:
+    from optimo_rt.io.scenes import native_path
+
+    native, optimo = tmp_path / "n.json", tmp_path / "o.json"
+    save_scene(load_scene("builtin:waving"), native)
+    save_scene(load_scene("builtin:waving"), optimo, "optimo")
+    assert native_path(native) == native
+    assert native_path(optimo) is None and native_path("builtin:waving") is None
+    assert native_path(tmp_path / "missing.json") is None

@@ -69,3 +69,15 @@ def dumps_scene(scene: Scene, fmt: str = "native") -> str:
 def save_scene(scene: Scene, path: str | Path, fmt: str = "native") -> None:
     """Write atomically: the old file stays whole until the new one is complete on disk."""
     write_text_atomic(path, dumps_scene(scene, fmt))
+
+
+def native_path(spec: str | Path) -> Path | None:
+    """``spec`` when it is a file in optimo-rt's own format (Save may write it back), else None:
+    an OptiMo scene, a glTF file or a built-in is never overwritten by Save (it asks for a name)."""
+    text = str(spec)
+    if text.startswith(BUILTIN_PREFIX) or not text.lower().endswith(".json"):
+        return None
+    try:
+        return Path(spec) if looks_like_native(load_json(Path(spec))) else None
+    except InputError:
+        return None

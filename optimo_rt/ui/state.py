@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from optimo_rt.errors import InputError
-from optimo_rt.io.scenes import dumps_scene, load_scene, save_scene
+from optimo_rt.io.scenes import dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model.commands import Document
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
@@ -354,7 +354,7 @@ class EditorState:
     def open(self, path: Path) -> None:
         scene = load_scene(path)
         self.close_run()
-        self.document.replace_all(scene, path if path.suffix == ".json" else None)
+        self.document.replace_all(scene, native_path(path))
         self.weights = scene.settings.weights
         self.view = ViewState(selected=self._default_selection(scene), time=scene.min_frame)
 
