@@ -266,14 +266,12 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
-    ev = Evaluator(build_problem(scene)).evaluate(build_problem(scene).x0)
-    norm = ev.joint_torque_norm
-    peak = norm.max(axis=0)  # each joint red at its own peak: where in time it works hardest
-    peak = np.where(peak > 0, peak, 1.0)
+    problem = build_problem(scene)
+    ev = Evaluator(problem).evaluate(problem.x0)
+    relative = ev.relative_joint_torque()
 
     def at(frame: float) -> np.ndarray:
-        k = int(np.argmin(np.abs(ev.times - frame)))
-        return np.asarray(norm[k] / peak)
+        return np.asarray(relative[int(np.argmin(np.abs(ev.times - frame)))])
 
     return at
 

@@ -140,12 +140,6 @@ class IKChain:
         return q.reshape(m, c, 3)
 
 
-def _rotate(axis: FloatArray, angle: FloatArray, v: FloatArray) -> FloatArray:
-    """Rodrigues: rotate vectors v (M, 3) about unit axes (M, 3) by angles (M,)."""
-    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
-    return v * c + cross(axis, v) * s + axis * np.einsum("mi,mi->m", axis, v)[:, None] * (1.0 - c)
-
-
 def _axis_angle_matrix(axis: FloatArray, angle: FloatArray) -> FloatArray:
     """Rotation matrices (M, 3, 3) about unit axes (M, 3)."""
     m = axis.shape[0]

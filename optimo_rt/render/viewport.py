@@ -7,7 +7,7 @@ GL thread that owns ``ctx`` may call it; ``release`` frees the GL objects on tha
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -62,7 +62,6 @@ class Frame:
     show_mesh: bool = True
     show_skeleton: bool = True
     show_grid: bool = True
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 class Viewport:

@@ -59,6 +59,12 @@ class Evaluation:
     def joint_torque_norm(self) -> FloatArray:
         return np.linalg.norm(self.joint_torque, axis=2)
 
+    def relative_joint_torque(self) -> FloatArray:
+        """(N, J) torque magnitudes with each joint's own peak = 1: where in time each joint works hardest."""
+        norm = self.joint_torque_norm
+        peak = norm.max(axis=0)
+        return np.asarray(norm / np.where(peak > 0, peak, 1.0))
+
 
 def trapezoid_weights(times: FloatArray, seconds_per_frame: float) -> FloatArray:
     dt = np.zeros_like(times)
@@ -186,10 +192,6 @@ class Evaluator:
         )
         self.traj_weight = weights.regularization
 
-    @property
-    def original_torque_integral(self) -> float:
-        return self._c0
-
     # -- motion ----------------------------------------------------------------------------------
     def _motion(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Angles, d/dt and d2/dt2 per frame for every joint on the sample grid (G, J, 3)."""
@@ -315,10 +317,11 @@ class Evaluator:
     def evaluate(self, x: FloatArray) -> Evaluation:
         """Everything about x: terms, per-sample torques and costs, angles, positions."""
         x = np.array(x, dtype=np.float64)
-        ang = self._motion(x)[0][: len(self.times)]
-        tau = self.dynamics.run(*self._dof_motion(x))
+        motion = self.motion(x)  # once: the torques, the terms and the angles all read it
+        tau, _ = self._simulate(x, motion)
         positions = self.dynamics.positions()
-        values, integral, densities = self._terms(x, tau, positions)
+        values, integral, densities = self._terms(x, tau, positions, motion)
+        ang = motion.angles
         n, joints = len(self.times), len(self.problem.scene.rig.joints)
         joint_torque = np.zeros((n, joints, 3))
         joint_torque[:, self._dof_joint, self._dof_axis] = tau

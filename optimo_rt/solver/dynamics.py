@@ -177,9 +177,6 @@ class InverseDynamics:
     def positions(self) -> FloatArray:
         return np.asarray(self.data.xpos)[self._body]
 
-    def bone_masses(self) -> FloatArray:
-        return np.array(self.model.body_mass)
-
 
 def single_sample_model(
     rig: Rig, gravity: tuple[float, float, float], meters_per_unit: float = 1.0

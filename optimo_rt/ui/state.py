@@ -107,6 +107,7 @@ class HeatBand:
     cost: FloatArray  # weighted per-sample cost, N^2 m^2
     weight: FloatArray  # w(t)
     scale: float
+    joint_torque: FloatArray  # (N, J) each joint's torque relative to its own peak (the viewport's tint)
 
 
 class EditorState:
@@ -208,7 +209,9 @@ class EditorState:
                 return None
             result = self._evaluator_for(problem).evaluate(problem.x0)
         scale = run.heat_scale if run is not None else float(result.density.max()) or 1.0
-        self._heat = HeatBand(result.times, result.density, result.weight, scale)
+        self._heat = HeatBand(
+            result.times, result.density, result.weight, scale, result.relative_joint_torque()
+        )
         self._heat_for = key
         return self._heat
 

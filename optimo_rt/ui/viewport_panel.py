@@ -23,7 +23,6 @@ class ViewportPanel:
         self.viewport: Viewport | None = None
         self.rig: Rig | None = None
         self.warnings: list[str] = []
-        self._torque_peak: Any = None
 
     def init_gl(self) -> None:
         """Call once the window's GL context is current (hello_imgui's post_init)."""
@@ -73,8 +72,9 @@ class ViewportPanel:
             ghost = pose_angles(state.run.base, np.array([state.view.time]))[0]
         torque = None
         if state.view.show_torque:
-            band = state.heat_band()
-            torque = self._torque(state) if band is not None else None
+            band = state.heat_band()  # the same evaluation as the heat band: no second evaluator
+            if band is not None:
+                torque = band.joint_torque[int(np.argmin(np.abs(band.times - state.view.time)))]
         vp.draw(Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque), measure=False)
         imgui.image(
             imgui.ImTextureRef(vp.color.glo), imgui.ImVec2(*size), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0)
@@ -91,18 +91,3 @@ class ViewportPanel:
             if io.mouse_wheel:
                 cam = cam.zoom(0.9**io.mouse_wheel)
             state.view.camera = cam
-
-    def _torque(self, state: EditorState) -> Any:
-        """Per-joint torque magnitudes at the current time, each joint's own peak = 1."""
-        from optimo_rt.solver.cost import Evaluator
-        from optimo_rt.solver.problem import build_problem
-
-        scene = state.shown_scene()
-        if self._torque_peak is None or self._torque_peak[0] is not scene:
-            problem = build_problem(scene)
-            ev = Evaluator(problem).evaluate(problem.x0)
-            norm = ev.joint_torque_norm
-            peak = norm.max(axis=0)
-            self._torque_peak = (scene, ev.times, norm / np.where(peak > 0, peak, 1.0))
-        _, times, norm = self._torque_peak
-        return norm[int(np.argmin(np.abs(times - state.view.time)))]

@@ -288,3 +288,12 @@ def test_a_large_rig_opens_with_one_joint_selected() -> None:
     }
     big = EditorState(skirt())
     assert len(big.view.selected) == 1  # 25 animated joints: curves of one, "all" selects the rest
+
+
+def test_the_heat_band_carries_the_viewports_torque_tint() -> None:
+    st = EditorState(waving())
+    band = st.heat_band()
+    assert band is not None
+    n, joints = len(band.times), len(st.document.scene.rig.joints)
+    assert band.joint_torque.shape == (n, joints)
+    np.testing.assert_allclose(band.joint_torque.max(axis=0)[band.joint_torque.max(axis=0) > 0], 1.0)
