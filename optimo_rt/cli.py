@@ -30,6 +30,7 @@ from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
 
 EXIT_INPUT = 2
+COMMANDS = ("optimize", "render", "convert", "gui", "info")
 
 
 def _parse_joint_reg(values: Sequence[str], scene: Scene) -> dict[str, float]:
@@ -474,9 +475,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        args = parser.parse_args(["gui", *(argv or [])])
+    words = list(sys.argv[1:] if argv is None else argv)
+    if not words or (words[0] not in COMMANDS and words[0] not in ("-h", "--help")):
+        words = ["gui", *words]  # the editor is the default command: `optimo-rt [SCENE] [options]`
+    args = parser.parse_args(words)
     try:
         return int(args.func(args))
     except InputError as e:

@@ -139,3 +139,12 @@ def test_bobyqa_refuses_problems_too_large_for_it(
     err = capsys.readouterr().err
     assert "36 tangent parameters are too many for BOBYQA" in err and "--algorithm lbfgs" in err
     assert main(["optimize", "builtin:fox-tail", "-q", "--algorithm", "lbfgs", "--max-evals", "20"]) == 0
+
+
+def test_the_editor_is_the_default_command(monkeypatch: pytest.MonkeyPatch) -> None:
+    from optimo_rt import cli
+
+    seen: list[object] = []
+    monkeypatch.setattr(cli, "cmd_gui", lambda args: seen.append((args.scene, args.frames)) or 0)
+    assert main([]) == 0 and main(["builtin:conductor", "--frames", "3"]) == 0
+    assert seen == [("builtin:waving", None), ("builtin:conductor", 3)]
