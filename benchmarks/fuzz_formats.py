@@ -22,7 +22,6 @@ import base64
 import contextlib
 import io
 import json
-import math
 import os
 import re
 import select
@@ -108,7 +107,10 @@ def seeds(shared: Path = SHARED) -> dict[str, list[Seed]]:
     example = shared / "maya_anim" / "ssbh_editor_fork" / "example.anim"
     if example.is_file():
         out["anim"].append(Seed("anim", "example", ".anim", example.read_bytes(), onto="builtin:waving"))
-    for rel, suffix in (("SimpleSkin/glTF-Embedded/SimpleSkin.gltf", ".gltf"), ("Fox/glTF-Binary/Fox.glb", ".glb")):
+    for rel, suffix in (
+        ("SimpleSkin/glTF-Embedded/SimpleSkin.gltf", ".gltf"),
+        ("Fox/glTF-Binary/Fox.glb", ".glb"),
+    ):
         p = shared / "gltf" / rel
         if p.is_file():
             out["gltf"].append(Seed("gltf", p.name, suffix, p.read_bytes()))
@@ -130,12 +132,34 @@ def _short_bvh(text: str, frames: int) -> str:
 Rng = np.random.Generator
 
 ODD_VALUES: list[Any] = [
-    1e308, -1e308, 1e300, 1e-300, 0, -1, 0.0, 2**31, 2**63, 10**7, "x", "", [], {}, None, True,
-    float("nan"), float("inf"), -float("inf"), [1e308, 1e308, 1e308], [0, 0, 0], "\u00e9\u4e2d\U0001f600",
-]  # fmt: skip
+    1e308,
+    -1e308,
+    1e300,
+    1e-300,
+    0,
+    -1,
+    0.0,
+    2**31,
+    2**63,
+    10**7,
+    "x",
+    "",
+    [],
+    {},
+    None,
+    True,
+    float("nan"),
+    float("inf"),
+    -float("inf"),
+    [1e308, 1e308, 1e308],
+    [0, 0, 0],
+    "\u00e9\u4e2d\U0001f600",
+]
 
 
-def _paths(doc: Any, prefix: tuple[Any, ...] = (), out: list[tuple[Any, ...]] | None = None) -> list[tuple[Any, ...]]:
+def _paths(
+    doc: Any, prefix: tuple[Any, ...] = (), out: list[tuple[Any, ...]] | None = None
+) -> list[tuple[Any, ...]]:
     out = [] if out is None else out
     stack: list[tuple[Any, tuple[Any, ...]]] = [(doc, prefix)]
     while stack:
@@ -212,12 +236,27 @@ def _json_tree_mutation(doc: Any, rng: Rng) -> str:
 
 def _native_special(doc: Any, rng: Rng) -> str:
     joints = doc["joints"]
-    kind = str(rng.choice(["chain", "zero-length", "same-times", "self-parent", "two-roots", "huge-offset",
-                            "dup-name", "frames-huge", "unicode-name"]))  # fmt: skip
+    kind = str(
+        rng.choice(
+            [
+                "chain",
+                "zero-length",
+                "same-times",
+                "self-parent",
+                "two-roots",
+                "huge-offset",
+                "dup-name",
+                "frames-huge",
+                "unicode-name",
+            ]
+        )
+    )
     if kind == "chain":
         base = joints[0]["name"]
         for k in range(1100):
-            joints.append({"name": f"link{k}", "parent": base if k == 0 else f"link{k - 1}", "offset": [0, 0.01, 0]})
+            joints.append(
+                {"name": f"link{k}", "parent": base if k == 0 else f"link{k - 1}", "offset": [0, 0.01, 0]}
+            )
     elif kind == "zero-length":
         for j in joints[1:]:
             j["offset"] = [0.0, 0.0, 0.0]
@@ -238,7 +277,7 @@ def _native_special(doc: Any, rng: Rng) -> str:
     elif kind == "frames-huge":
         doc["frames"]["max"] = 1e7
     else:
-        joints[-1]["name"] = "\u00e9\u4e2d \"<&>\U0001f600"
+        joints[-1]["name"] = '\u00e9\u4e2d "<&>\U0001f600'
     return kind
 
 
@@ -251,7 +290,12 @@ def _optimo_special(doc: Any, rng: Rng) -> str:
             node = node["children"][0]
         template = {c: {"var": 0.0, "curve": []} for c in ("rot_x", "rot_y", "rot_z")}
         for k in range(1100):
-            child = {"name": f"link{k}", "offset": [0, 0.01, 0], **json.loads(json.dumps(template)), "children": []}
+            child = {
+                "name": f"link{k}",
+                "offset": [0, 0.01, 0],
+                **json.loads(json.dumps(template)),
+                "children": [],
+            }
             node["children"] = [child]
             node = child
     elif kind == "zero-length":
@@ -292,8 +336,12 @@ def _mutate_anim(seed: Seed, rng: Rng) -> tuple[str, bytes]:
         lines.insert(i, ";")
         return "empty statement", ("\n".join(lines) + "\n").encode()
     if r < 0.5:
-        word = str(rng.choice(["timeUnit", "animVersion", "startTime", "endTime", "angularUnit", "linearUnit"]))
-        value = str(rng.choice(["infps", "nanfps", "1e309fps", "0fps", "-24fps", "nan", "inf", "-inf", "1e308", "x"]))
+        word = str(
+            rng.choice(["timeUnit", "animVersion", "startTime", "endTime", "angularUnit", "linearUnit"])
+        )
+        value = str(
+            rng.choice(["infps", "nanfps", "1e309fps", "0fps", "-24fps", "nan", "inf", "-inf", "1e308", "x"])
+        )
         lines = [ln for ln in lines if not ln.startswith(word)]
         lines.insert(1, f"{word} {value};")
         return f"{word} {value}", ("\n".join(lines) + "\n").encode()
@@ -337,9 +385,27 @@ def _glb_join(doc: Any, blob: bytes) -> bytes:
 def _gltf_special(doc: Any, blob: bytearray, rng: Rng) -> str:
     nodes = doc["nodes"]
     joints = doc["skins"][0]["joints"]
-    kind = str(rng.choice(["cycle", "self-child", "sampler-index", "matrix-length", "matrix-nan", "rotation-length",
-                            "rotation-zero", "skin-joint-index", "accessor-count", "buffer-index", "huge-translation",
-                            "nan-buffer", "buffer-view-index", "child-index", "dup-names"]))  # fmt: skip
+    kind = str(
+        rng.choice(
+            [
+                "cycle",
+                "self-child",
+                "sampler-index",
+                "matrix-length",
+                "matrix-nan",
+                "rotation-length",
+                "rotation-zero",
+                "skin-joint-index",
+                "accessor-count",
+                "buffer-index",
+                "huge-translation",
+                "nan-buffer",
+                "buffer-view-index",
+                "child-index",
+                "dup-names",
+            ]
+        )
+    )
     j0, j1 = joints[0], joints[-1]
     if kind == "cycle":
         nodes[j1].setdefault("children", []).append(j0)
@@ -371,7 +437,9 @@ def _gltf_special(doc: Any, blob: bytearray, rng: Rng) -> str:
         for n in nodes:
             n["name"] = "same"
     else:
-        floats = [a for a in doc["accessors"] if a.get("componentType") == 5126 and a.get("bufferView") is not None]
+        floats = [
+            a for a in doc["accessors"] if a.get("componentType") == 5126 and a.get("bufferView") is not None
+        ]
         a = floats[int(rng.integers(0, len(floats)))]
         v = doc["bufferViews"][a["bufferView"]]
         start = (v.get("byteOffset", 0) + a.get("byteOffset", 0)) // 4 * 4
@@ -397,8 +465,15 @@ def _mutate_gltf(seed: Seed, rng: Rng) -> tuple[str, bytes]:
     label = _gltf_special(doc, blob, rng) if r < 0.6 else _json_tree_mutation(doc, rng)
     if binary:
         return label, _glb_join(doc, bytes(blob))
-    if raw and isinstance(doc.get("buffers"), list) and doc["buffers"] and isinstance(doc["buffers"][0], dict):
-        doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode()
+    if (
+        raw
+        and isinstance(doc.get("buffers"), list)
+        and doc["buffers"]
+        and isinstance(doc["buffers"][0], dict)
+    ):
+        doc["buffers"][0]["uri"] = (
+            "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode()
+        )
     return label, _dumps(doc)
 
 
@@ -409,17 +484,34 @@ def _mutate_bvh(seed: Seed, rng: Rng) -> tuple[str, bytes]:
         return _text_mutation(seed.data, rng)
     if r < 0.45:
         head, _, tail = text.partition("MOTION")
-        deep = "".join(f"JOINT d{k}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Zrotation Yrotation Xrotation\n" for k in range(1100))
+        deep = "".join(
+            f"JOINT d{k}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Zrotation Yrotation Xrotation\n" for k in range(1100)
+        )
         head = head.replace("End Site", deep + "End Site", 1) + "}\n" * 1100
         return "deep chain", (head + "MOTION" + tail).encode()
     tokens = text.split(" ")
     i = int(rng.integers(0, len(tokens)))
-    tokens[i] = str(rng.choice(["nan", "inf", "1e308", "-1e308", "0", "-1", "1e-300", "x", "{", "}", "99999999"]))
+    tokens[i] = str(
+        rng.choice(["nan", "inf", "1e308", "-1e308", "0", "-1", "1e-300", "x", "{", "}", "99999999"])
+    )
     return f"token {i}", " ".join(tokens).encode()
 
 
-OPTION_VALUES = ["1e308", "-1", "0", "nan", "inf", "1e-300", "2147483648", "x", "1:1e308:1e-300", "1e308:1e308",
-                 "5:1e-300", "-5", "3"]  # fmt: skip
+OPTION_VALUES = [
+    "1e308",
+    "-1",
+    "0",
+    "nan",
+    "inf",
+    "1e-300",
+    "2147483648",
+    "x",
+    "1:1e308:1e-300",
+    "1e308:1e308",
+    "5:1e-300",
+    "-5",
+    "3",
+]
 OPTION_SPECS: list[tuple[str, str, Callable[[str], list[str]]]] = [
     ("optimize", "--max-evals", lambda v: ["--max-evals", v]),
     ("optimize", "--kernel", lambda v: ["--kernel", v if ":" in v else f"10:{v}"]),
@@ -440,14 +532,31 @@ def mutate(seed: Seed, rng: Rng, index: int) -> Case:
     if seed.fmt == "options":
         cmd, label, make = OPTION_SPECS[int(rng.integers(0, len(OPTION_SPECS)))]
         value = OPTION_VALUES[int(rng.integers(0, len(OPTION_VALUES)))]
-        return Case("options", seed.name, f"{label} {value}", seed.suffix, seed.data, options=tuple(make(value)),
-                    command=cmd)  # fmt: skip
+        return Case(
+            "options",
+            seed.name,
+            f"{label} {value}",
+            seed.suffix,
+            seed.data,
+            options=tuple(make(value)),
+            command=cmd,
+        )
     mutators: dict[str, Callable[[Seed, Rng], tuple[str, bytes]]] = {
-        "native": _mutate_json, "optimo": _mutate_json, "anim": _mutate_anim, "gltf": _mutate_gltf, "bvh": _mutate_bvh,
-    }  # fmt: skip
+        "native": _mutate_json,
+        "optimo": _mutate_json,
+        "anim": _mutate_anim,
+        "gltf": _mutate_gltf,
+        "bvh": _mutate_bvh,
+    }
     try:
         label, data = mutators[seed.fmt](seed, rng)
-    except (ValueError, KeyError, IndexError, TypeError, struct.error):  # the seed did not have what it needed
+    except (
+        ValueError,
+        KeyError,
+        IndexError,
+        TypeError,
+        struct.error,
+    ):  # the seed did not have what it needed
         label, data = _text_mutation(seed.data, rng)
     cmds = ("info", "convert", "convert-anim") if seed.fmt == "anim" else ("info", "optimize", "convert")
     return Case(seed.fmt, seed.name, label, seed.suffix, data, onto=seed.onto, command=cmds[index % 3])
@@ -565,7 +674,9 @@ def check_output(path: Path, input_path: Path | None = None) -> str:
     return ""
 
 
-def classify(result: dict[str, Any], argv: list[str], outputs: list[Path], workdir: Path, inp: Path) -> tuple[str, str]:
+def classify(
+    result: dict[str, Any], argv: list[str], outputs: list[Path], workdir: Path, inp: Path
+) -> tuple[str, str]:
     if result.get("traceback"):
         return "c", result["traceback"].strip().splitlines()[-1]
     rc = result["rc"]
@@ -588,7 +699,9 @@ def classify(result: dict[str, Any], argv: list[str], outputs: list[Path], workd
     written = [p.name for p in outputs if p.exists()]
     if rc == 2:
         named = len(lines) == 1 and (
-            str(inp) in lines[0] or " --" in lines[0] or any(str(p) in lines[0] for p in outputs)
+            str(inp) in lines[0]
+            or " --" in lines[0]
+            or any(str(p) in lines[0] for p in outputs)
             or "builtin:" in lines[0]
         )
         if named and not written and not stray:
@@ -598,7 +711,10 @@ def classify(result: dict[str, Any], argv: list[str], outputs: list[Path], workd
 
 
 def run_cases(
-    batch: Sequence[Case], jobs: int = 2, timeout: float = 60.0, progress: Callable[[Outcome], None] | None = None
+    batch: Sequence[Case],
+    jobs: int = 2,
+    timeout: float = 60.0,
+    progress: Callable[[Outcome], None] | None = None,
 ) -> list[Outcome]:
     """Run every case in a forked child (at most ``jobs`` at once); outcomes in the order of ``batch``."""
     outcomes: list[Outcome | None] = [None] * len(batch)
@@ -640,7 +756,9 @@ def run_cases(
                     os.waitpid(pid, 0)
                     os.close(fd)
                     del running[fd]
-                    outcomes[i] = Outcome("e", None, f"no answer after {timeout:g} s", batch[i], argv, timeout)
+                    outcomes[i] = Outcome(
+                        "e", None, f"no answer after {timeout:g} s", batch[i], argv, timeout
+                    )
                     if progress:
                         progress(outcomes[i])  # type: ignore[arg-type]
                     shutil.rmtree(workdir, ignore_errors=True)
@@ -703,8 +821,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     outcomes = run_cases(batch, args.jobs, args.timeout)
     rows = table(outcomes)
     if args.json:
-        print(json.dumps({"seed": args.seed, "count": args.count, "seconds": time.perf_counter() - t0,
-                          "table": rows}, indent=2))  # fmt: skip
+        print(
+            json.dumps(
+                {"seed": args.seed, "count": args.count, "seconds": time.perf_counter() - t0, "table": rows},
+                indent=2,
+            )
+        )
         return 0
     print(f"seed {args.seed}, {args.count} cases per format, {time.perf_counter() - t0:.0f} s")
     print("| format | runs | " + " | ".join(CLASSES) + " |")
@@ -713,7 +835,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"| {r['format']} | {r['runs']} | " + " | ".join(str(r[c]) for c in CLASSES) + " |")
     for o in outcomes:
         if o.cls in args.show:
-            print(f"[{o.cls}] {o.case.fmt} {o.case.seed} {o.case.mutation[:80]!r}: {' '.join(o.argv[:1])}: {o.detail[:200]}")
+            what = f"{o.case.fmt} {o.case.seed} {o.case.mutation[:80]!r}"
+            print(f"[{o.cls}] {what}: {' '.join(o.argv[:1])}: {o.detail[:200]}")
     return 0
 
 

@@ -11,6 +11,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -18,16 +19,18 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from optimo_rt.errors import InputError, SolverError
+from optimo_rt.errors import ExportError, InputError, SolverError
 from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.io.scenes import FORMATS, load_scene, native_path, save_scene
+from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
-from optimo_rt.model.scene import Kernel, Scene, Weights
+from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
-from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
+from optimo_rt.solver.start_check import check_start
 
 EXIT_INPUT = 2
 COMMANDS = ("optimize", "render", "convert", "gui", "info")
@@ -55,8 +58,10 @@ def _non_negative(option: str, item: str, text: str) -> float:
         value = float(text)
     except ValueError:
         raise InputError(option, item, f"{text!r} is not a number") from None
-    if not np.isfinite(value) or value < 0:
-        raise InputError(option, item, f"the weight must be a finite number >= 0, got {text}")
+    if not np.isfinite(value) or not 0 <= value <= limits.MAX_WEIGHT:
+        raise InputError(
+            option, item, f"the weight must be a number from 0 to {limits.MAX_WEIGHT:g}, got {text}"
+        )
     return value
 
 
@@ -68,7 +73,35 @@ def _parse_kernel(item: str) -> Kernel:
         c = s = float("nan")
     if not sep or not np.isfinite(c) or not np.isfinite(s) or s <= 0:
         raise InputError("--kernel", item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
+    if abs(c) > limits.MAX_FRAME or not limits.MIN_SIGMA <= s <= limits.MAX_SIGMA:
+        raise InputError(
+            "--kernel", item,
+            f"CENTER must lie within +-{limits.MAX_FRAME:g} frames and SIGMA from {limits.MIN_SIGMA:g} "
+            f"to {limits.MAX_SIGMA:g} frames",
+        )  # fmt: skip
     return Kernel(c, s)
+
+
+def _max_evals(args: argparse.Namespace, scene: Scene) -> int:
+    """--max-evals, checked (1 .. limits.MAX_EVALUATIONS), or the scene's own budget."""
+    if args.max_evals is None:
+        return scene.settings.max_evaluations
+    if not 1 <= args.max_evals <= limits.MAX_EVALUATIONS:
+        raise InputError(
+            "--max-evals", str(args.max_evals), f"must be a whole number from 1 to {limits.MAX_EVALUATIONS}"
+        )
+    return int(args.max_evals)
+
+
+def _start_session(problem: Problem, weights: Weights, options: SolverOptions, source: str) -> ThreadSession:
+    """A session for the problem; a start whose cost is not finite is an error naming ``source``."""
+    check_problem_size(problem, options)
+    try:
+        return ThreadSession(problem, weights, options)
+    except InputError as e:
+        if e.source == problem.scene.name:
+            raise InputError(source, e.place, e.message) from None
+        raise
 
 
 def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
@@ -126,15 +159,25 @@ def _warn(message: str) -> None:
     sys.stderr.write(f"optimo-rt: warning: {message}\n")
 
 
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: Any = None,
+) -> None:
+    """Python warnings (MuJoCo's among them) as the tool's own one-line warnings."""
+    _warn(str(message))
+
+
 def _load(args: argparse.Namespace) -> Scene:
     return load_scene(args.scene, getattr(args, "animation", None), _warn)
 
 
-def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int) -> Scene:
+def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int, source: str) -> Scene:
     problem = build_problem(scene)
-    options = SolverOptions(max_evaluations=max_evals)
-    check_problem_size(problem, options)
-    session = ThreadSession(problem, weights, options)
+    session = _start_session(problem, weights, SolverOptions(max_evaluations=max_evals), source)
     session.start()
     result = session.wait()
     return replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
@@ -143,15 +186,12 @@ def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int) -> Scene:
 def cmd_optimize(args: argparse.Namespace) -> int:
     scene = _with_terms(args, _load(args))
     weights = _weights_from_args(args, scene)
-    if args.max_evals is not None and args.max_evals < 1:
-        raise InputError("--max-evals", str(args.max_evals), "must be at least 1")
-    max_evals = args.max_evals if args.max_evals is not None else scene.settings.max_evaluations
+    max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
     if problem.n == 0:
         raise InputError(args.scene, "", "nothing to optimize: no selected channel has keys")
     options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
-    check_problem_size(problem, options)
-    session = ThreadSession(problem, weights, options)
+    session = _start_session(problem, weights, options, str(args.scene))
     session.start()
     try:
         _progress(session, sys.stderr, args.quiet)
@@ -214,10 +254,14 @@ def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
     step = values[2] if len(values) == 3 else (b - a) / 7.0
     if step <= 0 or b < a:
         raise InputError("--frames", text, "needs A <= B and a positive STEP")
+    count = (b - a) / step + 1  # before any array is made: 1:1e308:1e-300 would not fit in memory
+    if not count <= MAX_PICTURE_FRAMES:
+        raise InputError("--frames", text, f"{count:.3g} frames: at most {MAX_PICTURE_FRAMES} in one picture")
     frames = np.arange(a, b + 1e-9 * max(1.0, abs(b)), step)
-    if len(frames) > 400:
-        raise InputError("--frames", text, f"{len(frames)} frames: at most 400 in one picture")
-    return frames
+    return frames[:MAX_PICTURE_FRAMES]
+
+
+MAX_PICTURE_FRAMES = 400
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -240,17 +284,22 @@ def cmd_render(args: argparse.Namespace) -> int:
     scene = _load(args)
     frames = _parse_frames(args.frames, scene)
     size = _parse_size(args.size)
+    if args.columns is not None and not 1 <= args.columns <= MAX_PICTURE_FRAMES:
+        raise InputError(
+            "--columns", str(args.columns), f"must be a whole number from 1 to {MAX_PICTURE_FRAMES}"
+        )
     weights = _weights_from_args(args, scene)
+    max_evals = _max_evals(args, scene)
     original = None
     if args.compare:
         original = original_scene(scene)
         if original is None:
             original = scene
-            scene = _optimize_quietly(scene, weights, args.max_evals or scene.settings.max_evaluations)
+            scene = _optimize_quietly(scene, weights, max_evals, str(args.scene))
     character, warnings = load_character(scene)
     for w in warnings:
         _warn(w)
-    torque = _torque_tint(scene) if args.torque else None
+    torque = _torque_tint(scene, str(args.scene)) if args.torque else None
     ctx = standalone_context()
     images = render_frames(ctx, scene, character, frames, size, original, torque=torque)
     tiles = [img if before is None else side_by_side(before, img) for img, before in images]
@@ -266,9 +315,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
+def _torque_tint(scene: Scene, source: str) -> Callable[[float], np.ndarray]:
     problem = build_problem(scene)
-    ev = Evaluator(problem).evaluate(problem.x0)
+    evaluator = Evaluator(problem)
+    check_start(evaluator, problem.x0, source)
+    ev = evaluator.evaluate(problem.x0)
     relative = ev.relative_joint_torque()
 
     def at(frame: float) -> np.ndarray:
@@ -332,6 +383,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
             )
         notes: list[str] = []
         scene = import_anim(read_anim(args.input), load_scene(args.onto, args.animation, _warn), notes)
+        check_scene(scene, str(args.input))
         for n in notes:
             _warn(n)
     else:
@@ -385,7 +437,9 @@ def cmd_info(args: argparse.Namespace) -> int:
         ]
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     if args.cost:
-        ev = Evaluator(problem).evaluate(problem.x0)
+        evaluator = Evaluator(problem)
+        check_start(evaluator, problem.x0, str(args.scene))
+        ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s over {len(ev.times)} samples")
     return 0
 
@@ -479,10 +533,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not words or (words[0] not in COMMANDS and words[0] not in ("-h", "--help")):
         words = ["gui", *words]  # the editor is the default command: `optimo-rt [SCENE] [options]`
     args = parser.parse_args(words)
+    warnings.showwarning = _show_warning
     try:
         return int(args.func(args))
     except InputError as e:
         sys.stderr.write(f"optimo-rt: error: {e.line()}\n")
+        return EXIT_INPUT
+    except ExportError as e:
+        out = getattr(args, "output", None) or ""
+        sys.stderr.write(f"optimo-rt: error: {out}: cannot be written in this format: {e}\n")
         return EXIT_INPUT
     except SolverError as e:
         first = str(e).splitlines()[0] if str(e) else "the optimization failed"

@@ -23,3 +23,8 @@ class InputError(Exception):
 
 class SolverError(Exception):
     """An error raised inside the optimization worker, carried back to the caller."""
+
+
+class ExportError(Exception):
+    """A valid scene that a chosen output format cannot hold (two roots for OptiMo or BVH, ...); the
+    command line reports it as one line naming the output file."""

@@ -73,7 +73,7 @@ def load_plugin(path: str | Path) -> list[str]:
         spec.loader.exec_module(module)
     except SyntaxError as e:
         raise InputError(str(p), f"line {e.lineno}", f"syntax error: {e.msg}") from None
-    except Exception as e:
+    except (Exception, KeyboardInterrupt, SystemExit) as e:  # a plugin may not end the tool at import
         line = ""
         for frame in reversed(traceback.extract_tb(e.__traceback__)):
             if Path(frame.filename).resolve() == p.resolve():
@@ -81,7 +81,10 @@ def load_plugin(path: str | Path) -> list[str]:
                 break
         for n in set(_REGISTRY) - before:
             del _REGISTRY[n]
-        raise InputError(str(p), line, f"the plugin failed to load: {type(e).__name__}: {e}") from None
+        what = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+        if isinstance(e, SystemExit):
+            what = f"it called sys.exit({e.code!r})"
+        raise InputError(str(p), line, f"the plugin failed to load: {what}") from None
     sys.modules[name] = module
     added = sorted(set(_REGISTRY) - before)
     if not added:

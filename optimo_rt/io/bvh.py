@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optimo_rt.errors import InputError
+from optimo_rt.errors import ExportError, InputError
 from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.pose import pose_angles
@@ -30,13 +30,28 @@ def dumps_bvh(scene: Scene, per_frame: int = 1) -> str:
     angles = pose_angles(scene, frames)
     roots = [i for i, j in enumerate(rig.joints) if j.parent < 0]
     if len(roots) != 1:
-        raise ValueError("BVH holds one root joint")
+        raise ExportError(
+            f"BVH holds one root joint; this rig has {len(roots)} "
+            f"({', '.join(rig.joints[i].name for i in roots[:4])})"
+        )
     lines: list[str] = ["HIERARCHY"]
     order: list[int] = []
-
-    def joint(i: int, depth: int) -> None:
-        j = rig.joints[i]
+    kids: list[list[int]] = [[] for _ in rig.joints]
+    for i, j in enumerate(rig.joints):
+        if j.parent >= 0:
+            kids[j.parent].append(i)
+    # depth first without recursion (a rope or a tail can be a chain of thousands of joints):
+    # (joint, depth) opens a joint, (~joint, depth) closes it
+    todo: list[tuple[int, int]] = [(roots[0], 0)]
+    while todo:
+        i, depth = todo.pop()
         pad = "  " * depth
+        if i < 0:
+            if not kids[~i]:
+                lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
+            lines.append(f"{pad}}}")
+            continue
+        j = rig.joints[i]
         kind = "ROOT" if j.parent < 0 else "JOINT"
         lines.append(f"{pad}{kind} {j.name}")
         lines.append(f"{pad}{{")
@@ -46,14 +61,9 @@ def dumps_bvh(scene: Scene, per_frame: int = 1) -> str:
         else:
             lines.append(f"{pad}  CHANNELS 3 Zrotation Yrotation Xrotation")
         order.append(i)
-        kids = rig.children(i)
-        for k in kids:
-            joint(k, depth + 1)
-        if not kids:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
-        lines.append(f"{pad}}}")
+        todo.append((~i, depth))
+        todo.extend((k, depth + 1) for k in reversed(kids[i]))
 
-    joint(roots[0], 0)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {1.0 / (scene.fps * per_frame)!r}"]
     deg = np.degrees(angles)
     root_pos = rig.joints[roots[0]].offset

@@ -5,11 +5,18 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from optimo_rt.errors import InputError
+
+# Nesting is refused past this depth (an OptiMo joint tree nests two levels per joint: a 5,000-joint
+# chain still reads); documents nested deeper than the C parser's recursion allows are read iteratively.
+MAX_DEPTH = 10_000
 
 
 def load_json(path: str | Path, text: str | None = None) -> Any:
@@ -27,7 +34,14 @@ def load_json(path: str | Path, text: str | None = None) -> Any:
         except OSError as e:
             raise InputError(source, "", e.strerror or str(e)) from None
     try:
-        return json.loads(text, parse_constant=_reject_constant)
+        try:
+            return json.loads(text, parse_constant=_reject_constant)
+        except RecursionError:  # deeper than the C parser goes: measure, then read it without recursion
+            depth, deepest = _nesting(text)
+            if depth > MAX_DEPTH:
+                where = _place(text, deepest)
+                raise InputError(source, where, f"nested deeper than {MAX_DEPTH} levels") from None
+            return _loads_deep(text)
     except json.JSONDecodeError as e:
         raise InputError(source, f"line {e.lineno} column {e.colno}", f"malformed JSON: {e.msg}") from None
     except ValueError as e:
@@ -36,15 +50,163 @@ def load_json(path: str | Path, text: str | None = None) -> Any:
 
 def _constant_place(text: str) -> str:
     m = re.search(r"-?\b(NaN|Infinity)\b", text)
-    if m is None:
-        return ""
-    line = text.count("\n", 0, m.start()) + 1
-    column = m.start() - (text.rfind("\n", 0, m.start()) + 1) + 1
+    return "" if m is None else _place(text, m.start())
+
+
+def _place(text: str, at: int) -> str:
+    line = text.count("\n", 0, at) + 1
+    column = at - (text.rfind("\n", 0, at) + 1) + 1
     return f"line {line} column {column}"
+
+
+_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def _nesting(text: str) -> tuple[int, int]:
+    """The deepest nesting of brackets outside strings, and the offset where it is first reached."""
+    if "[" not in text and "{" not in text:
+        return 0, 0
+    blanked = _STRING.sub(lambda m: " " * len(m.group()), text).encode("utf-8")
+    raw = np.frombuffer(blanked, dtype=np.uint8)  # brackets are ASCII: never part of a multi-byte character
+    step = (raw == ord("[")).astype(np.int8) + (raw == ord("{"))
+    step -= (raw == ord("]")).astype(np.int8) + (raw == ord("}"))
+    depth = np.cumsum(step, dtype=np.int32)
+    at = int(np.argmax(depth))
+    return int(depth[at]), len(blanked[:at].decode("utf-8", errors="ignore"))
+
+
+_TOKEN = re.compile(
+    r'\s*(?:(?P<punct>[\[\]{},:])|(?P<string>"(?:[^"\\\x00-\x1f]|\\.)*")'
+    r"|(?P<number>-?(?:0|[1-9]\d*)(?:\.\d+)?(?:[eE][-+]?\d+)?)|(?P<word>true|false|null|NaN|-?Infinity))"
+)
+_WORDS: dict[str, Any] = {"true": True, "false": False, "null": None}
+
+
+def _loads_deep(text: str) -> Any:
+    """``json.loads`` without recursion (for deeply nested documents); same values, same errors."""
+
+    def fail(at: int, msg: str) -> json.JSONDecodeError:
+        return json.JSONDecodeError(msg, text, at)
+
+    def tokens() -> Iterator[tuple[str, Any, int]]:
+        pos, end = 0, len(text)
+        while True:
+            m = _TOKEN.match(text, pos)
+            if m is None:
+                rest = text[pos:].strip()
+                if not rest:
+                    return
+                raise fail(len(text) - len(text[pos:].lstrip()), "Expecting value")
+            pos = m.end()
+            kind = m.lastgroup or ""
+            value = m.group(kind)
+            if kind == "word" and value not in _WORDS:
+                _reject_constant(value.lstrip("-"))
+            yield kind, value, m.start(kind)
+            if pos >= end:
+                return
+
+    stack: list[Any] = []  # open containers
+    keys: list[str | None] = []  # the pending key of each open object
+    result: Any = None
+    have_result = False
+    expect = "value"  # "value", "key", "colon", "comma"
+    for kind, tok, at in tokens():
+        if have_result:
+            raise fail(at, "Extra data")
+        if expect == "colon":
+            if tok != ":" or kind != "punct":
+                raise fail(at, "Expecting ':' delimiter")
+            expect = "value"
+            continue
+        if expect == "comma":
+            top = stack[-1]
+            if kind == "punct" and tok == ",":
+                expect = "key" if isinstance(top, dict) else "value"
+                continue
+            if kind == "punct" and tok == ("}" if isinstance(top, dict) else "]"):
+                value = stack.pop()
+                keys.pop()
+            else:
+                raise fail(at, "Expecting ',' delimiter")
+        elif expect == "key":
+            if kind == "string":
+                keys[-1] = json.loads(tok)
+                expect = "colon"
+                continue
+            if kind == "punct" and tok == "}" and not stack[-1]:
+                value = stack.pop()
+                keys.pop()
+            else:
+                raise fail(at, "Expecting property name enclosed in double quotes")
+        elif kind == "punct" and tok in "[{":
+            stack.append({} if tok == "{" else [])
+            keys.append(None)
+            expect = "key" if tok == "{" else "value"
+            continue
+        elif kind == "punct" and tok == "]" and stack and isinstance(stack[-1], list) and not stack[-1]:
+            value = stack.pop()
+            keys.pop()
+        elif kind == "punct":
+            raise fail(at, "Expecting value")
+        elif kind == "string":
+            value = json.loads(tok)
+        elif kind == "number":
+            value = json.loads(tok)
+        else:
+            value = _WORDS[tok]
+        # a complete value: into its container, or the document
+        if not stack:
+            result, have_result = value, True
+            continue
+        top = stack[-1]
+        if isinstance(top, dict):
+            top[keys[-1]] = value
+        else:
+            top.append(value)
+        expect = "comma"
+    if not have_result:
+        raise fail(len(text), "Expecting value")
+    return result
 
 
 def _reject_constant(name: str) -> float:
     raise ValueError(f"{name} is not a number a scene may hold")
+
+
+def dumps_json(doc: Any, indent: int, sort_keys: bool = False) -> str:
+    """``json.dumps(doc, indent=indent, sort_keys=sort_keys)`` without recursion (a 1,000-joint OptiMo
+    chain nests 2,000 levels deep); the same text."""
+    out: list[str] = []
+    # open containers: [items left, closing bracket, depth, whether an item was written]
+    stack: list[list[Any]] = []
+
+    def begin(value: Any, depth: int) -> None:
+        if isinstance(value, dict) and value:
+            items = sorted(value.items()) if sort_keys else list(value.items())
+            out.append("{")
+            stack.append([iter(items), "}", depth + 1, False])
+        elif isinstance(value, (list, tuple)) and value:
+            out.append("[")
+            stack.append([iter((None, v) for v in value), "]", depth + 1, False])
+        else:
+            out.append(json.dumps(value))
+
+    begin(doc, 0)
+    while stack:
+        top = stack[-1]
+        item = next(top[0], None)
+        if item is None:
+            stack.pop()
+            out.append("\n" + " " * (indent * (top[2] - 1)) + top[1])
+            continue
+        out.append(("," if top[3] else "") + "\n" + " " * (indent * top[2]))
+        top[3] = True
+        key, value = item
+        if key is not None:
+            out.append(json.dumps(key) + ": ")
+        begin(value, top[2])
+    return "".join(out)
 
 
 @dataclass(frozen=True)

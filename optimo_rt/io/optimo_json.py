@@ -7,11 +7,11 @@ A nested joint tree (``joints``: name, offset, rot_x/rot_y/rot_z as ``{var, curv
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
+from optimo_rt.errors import ExportError
 from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
-from optimo_rt.io.jsondoc import Node
+from optimo_rt.io.jsondoc import Node, dumps_json
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
 from optimo_rt.model.scene import Scene
@@ -31,17 +31,15 @@ def scene_from_optimo(doc: Any, source: str, name: str = "untitled") -> Scene:
     root = Node(doc, source)
     root.obj()
     joints: list[Joint] = []
-
-    def visit(node: Node, parent: int) -> None:
+    todo: list[tuple[Node, int]] = [(root.get("joints"), -1)]  # depth first, children in order
+    while todo:
+        node, parent = todo.pop()
         jname = node.get("name").string()
         offset = node.get("offset").vector(3)
         chans = [_channel(node.get(c)) for c in ROTATION_CHANNELS]
         index = len(joints)
         joints.append(joint(jname, parent, offset, chans))
-        for child in node.get_or("children", []).items():
-            visit(child, index)
-
-    visit(root.get("joints"), -1)
+        todo.extend((child, index) for child in reversed(node.get_or("children", []).items()))
     handles = []
     for h in root.get_or("ik_handlers", []).items():
         chans = [_channel(h.get(c)) for c in POSITION_CHANNELS]
@@ -69,18 +67,21 @@ def _channel_doc(c: Channel) -> dict[str, Any]:
 
 def optimo_from_scene(scene: Scene) -> dict[str, Any]:
     rig = scene.rig
-
-    def joint_doc(i: int) -> dict[str, Any]:
-        j = rig.joints[i]
+    roots = [i for i, j in enumerate(rig.joints) if j.parent < 0]
+    if len(roots) != 1:
+        raise ExportError(
+            f"the OptiMo format holds exactly one root joint; this rig has {len(roots)} "
+            f"({', '.join(rig.joints[i].name for i in roots[:4])})"
+        )
+    docs: list[dict[str, Any]] = []
+    for j in rig.joints:  # parents come before children: each joint's doc joins its parent's children
         d: dict[str, Any] = {"name": j.name, "offset": list(j.offset)}
         for axis, c in zip(ROTATION_CHANNELS, j.channels, strict=True):
             d[axis] = _channel_doc(c)
-        d["children"] = [joint_doc(k) for k in rig.children(i)]
-        return d
-
-    roots = [i for i, j in enumerate(rig.joints) if j.parent < 0]
-    if len(roots) != 1:
-        raise ValueError("the OptiMo format holds exactly one root joint")
+        d["children"] = []
+        if j.parent >= 0:
+            docs[j.parent]["children"].append(d)
+        docs.append(d)
     handles = []
     for h in rig.ik_handles:
         hd: dict[str, Any] = {"name": h.name, "root_name": h.root, "end_effector_name": h.end_effector}
@@ -90,11 +91,11 @@ def optimo_from_scene(scene: Scene) -> dict[str, Any]:
     return {
         "frames_per_second": scene.fps,
         "ik_handlers": handles,
-        "joints": joint_doc(roots[0]),
+        "joints": docs[roots[0]],
         "max_frame": scene.max_frame,
         "min_frame": scene.min_frame,
     }
 
 
 def dumps_optimo(scene: Scene) -> str:
-    return json.dumps(optimo_from_scene(scene), indent=3, sort_keys=True) + "\n"
+    return dumps_json(optimo_from_scene(scene), indent=3, sort_keys=True) + "\n"

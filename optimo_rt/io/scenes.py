@@ -12,7 +12,7 @@ from optimo_rt.io.jsondoc import load_json
 from optimo_rt.io.native import dumps_native, looks_like_native, scene_from_native
 from optimo_rt.io.optimo_json import dumps_optimo, looks_like_optimo, scene_from_optimo
 from optimo_rt.model.builtin import BUILTIN
-from optimo_rt.model.scene import Scene
+from optimo_rt.model.scene import Scene, check_scene
 
 BUILTIN_PREFIX = "builtin:"
 FORMATS = ("native", "optimo")
@@ -22,7 +22,14 @@ def load_scene(
     spec: str | Path, animation: str | None = None, warn: Callable[[str], None] | None = None
 ) -> Scene:
     """A scene from ``builtin:NAME``, a JSON scene or a glTF character (its ``animation``, default the
-    first); any problem is an :class:`InputError`, lesser ones go to ``warn``."""
+    first); any problem is an :class:`InputError`, lesser ones go to ``warn``. Every number is checked
+    against the bounds of :mod:`optimo_rt.model.limits` (:func:`check_scene`)."""
+    scene = _read_scene(spec, animation, warn)
+    check_scene(scene, str(spec))
+    return scene
+
+
+def _read_scene(spec: str | Path, animation: str | None, warn: Callable[[str], None] | None) -> Scene:
     text = str(spec)
     if is_gltf_path(text):
         scene, warnings = scene_from_gltf(text, animation)

@@ -11,7 +11,9 @@ from types import MappingProxyType
 
 import numpy as np
 
-from optimo_rt.model.curves import Channel, FloatArray
+from optimo_rt.errors import InputError
+from optimo_rt.model import limits
+from optimo_rt.model.curves import T_B, T_F, Channel, FloatArray, T, V
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Rig
 from optimo_rt.model.terms import TermSpec
 
@@ -175,6 +177,96 @@ class Scene:
 
     def sample_times(self) -> FloatArray:
         """Frames at which the cost integral is sampled: min..max frame, ``samples_per_frame`` per frame."""
-        per = max(int(self.settings.samples_per_frame), 1)
-        count = round((self.max_frame - self.min_frame) * per) + 1
-        return np.linspace(self.min_frame, self.max_frame, max(count, 2))
+        return np.linspace(self.min_frame, self.max_frame, len_samples(self))
+
+
+def _bounded(source: str, place: str, value: float, lo: float, hi: float, unit: str = "") -> None:
+    if not (np.isfinite(value) and lo <= value <= hi):
+        raise InputError(
+            source, place, f"{value:g}{unit} is outside the range this tool takes ({lo:g} to {hi:g})"
+        )
+
+
+def check_weights(weights: Weights, source: str, place: str = "weights") -> None:
+    """Finite weights and kernels within the bounds of :mod:`optimo_rt.model.limits`."""
+    _bounded(source, f"{place}: regularization", weights.regularization, 0.0, limits.MAX_WEIGHT)
+    for name, w in weights.joint_regularization.items():
+        _bounded(source, f"{place}: joint_regularization {name!r}", w, 0.0, limits.MAX_WEIGHT)
+    for k, kernel in enumerate(weights.kernels):
+        _bounded(source, f"{place}: kernel {k} centre", kernel.center, -limits.MAX_FRAME, limits.MAX_FRAME)
+        _bounded(source, f"{place}: kernel {k} sigma", kernel.sigma, limits.MIN_SIGMA, limits.MAX_SIGMA)
+
+
+def check_samples(samples: int, joints: int, source: str, place: str) -> None:
+    """Refuse a sample count whose evaluation would not fit in this machine's memory."""
+    need = float(samples) * max(joints, 1) * limits.BYTES_PER_JOINT_SAMPLE
+    have = limits.machine_memory()
+    if need > have:
+        raise InputError(
+            source, place,
+            f"{samples:.0f} samples x {joints} joints need about {need / 2**30:.3g} GiB to evaluate; "
+            f"this machine has {have / 2**30:.3g} GiB (shorten the frame range or sample less densely)",
+        )  # fmt: skip
+
+
+def check_scene(scene: Scene, source: str) -> None:
+    """Raise :class:`InputError` unless every number of ``scene`` is finite and within the bounds of
+    :mod:`optimo_rt.model.limits`, and its samples fit in memory. Called on every scene read."""
+    big = limits.MAX_FRAME
+    _bounded(source, "frames: min", scene.min_frame, -big, big)
+    _bounded(source, "frames: max", scene.max_frame, -big, big)
+    if not scene.max_frame > scene.min_frame:
+        raise InputError(
+            source, "frames", f"max ({scene.max_frame:g}) must be greater than min ({scene.min_frame:g})"
+        )
+    _bounded(source, "frames: fps", scene.fps, limits.MIN_FPS, limits.MAX_FPS, " fps")
+    s = scene.settings
+    if s.seconds_per_frame is not None:
+        spf = s.seconds_per_frame
+        _bounded(source, "settings: seconds_per_frame", spf, 1 / limits.MAX_FPS, 1 / limits.MIN_FPS)
+    mpu = s.meters_per_unit
+    _bounded(source, "settings: meters_per_unit", mpu, limits.MIN_METERS_PER_UNIT, limits.MAX_METERS_PER_UNIT)
+    for axis, g in zip("xyz", s.gravity, strict=True):
+        _bounded(source, f"settings: gravity {axis}", g, -limits.MAX_GRAVITY, limits.MAX_GRAVITY, " m/s^2")
+    _bounded(source, "settings: samples_per_frame", s.samples_per_frame, 1, limits.MAX_SAMPLES_PER_FRAME)
+    _bounded(source, "settings: max_evaluations", s.max_evaluations, 1, limits.MAX_EVALUATIONS)
+    _bounded(source, "settings: torque_weight", s.torque_weight, 0.0, limits.MAX_WEIGHT)
+    check_weights(s.weights, source, "settings: weights")
+    for t in s.terms:
+        _bounded(source, f"settings: term {t.label} weight", t.weight, 0.0, limits.MAX_WEIGHT)
+        for what, x, bound in (("lo", t.lo, limits.MAX_ANGLE), ("hi", t.hi, limits.MAX_ANGLE)):
+            _bounded(source, f"settings: term {t.label} {what}", x, -bound, bound)
+        _bounded(source, f"settings: term {t.label} frame", t.frame, -big, big)
+    rigs = [("", scene.rig)] + ([("original motion: ", scene.original)] if scene.original is not None else [])
+    for prefix, rig in rigs:
+        metres = limits.MAX_METERS / mpu
+        for j in rig.joints:
+            for axis, x in zip("xyz", j.offset, strict=True):
+                _bounded(source, f"{prefix}joint {j.name!r}: offset {axis}", x, -metres, metres, " units")
+            for name, c in zip(ROTATION_CHANNELS, j.channels, strict=True):
+                _check_channel(c, source, f"{prefix}joint {j.name!r}: {name}", limits.MAX_ANGLE)
+        for h in rig.ik_handles:
+            for name, c in zip(POSITION_CHANNELS, h.channels, strict=True):
+                _check_channel(c, source, f"{prefix}IK handle {h.name!r}: {name}", metres)
+    check_samples(len_samples(scene), len(scene.rig.joints), source, "frames")
+
+
+def len_samples(scene: Scene) -> int:
+    """How many samples :meth:`Scene.sample_times` holds, without making them."""
+    per = max(int(scene.settings.samples_per_frame), 1)
+    return max(round((scene.max_frame - scene.min_frame) * per) + 1, 2)
+
+
+def _check_channel(c: Channel, source: str, place: str, bound: float) -> None:
+    _bounded(source, f"{place} value", c.value, -bound, bound)
+    if len(c.keys) == 0:
+        return
+    k = np.asarray(c.keys)
+    checks = ((T, "key time", limits.MAX_FRAME), (V, "key value", bound), (T_B, "key t_b", limits.MAX_FRAME),
+              (T_F, "key t_f", limits.MAX_FRAME))  # fmt: skip
+    for col, what, b in checks:
+        bad = np.flatnonzero(~(np.abs(k[:, col]) <= b))
+        if len(bad):
+            i = int(bad[0])
+            message = f"{what} {k[i, col]:g} is outside the range this tool takes (+-{b:g})"
+            raise InputError(source, f"{place} key {i}", message)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from optimo_rt.errors import InputError
+from optimo_rt.model.limits import MAX_ANGLE, MAX_FRAME, MAX_WEIGHT
 
 KINDS = ("range", "jerk", "pose", "plugin")
 ROTATIONS = ("rot_x", "rot_y", "rot_z")
@@ -111,6 +112,12 @@ def parse_term(item: str, option: str = "--term") -> TermSpec:
 def _checked(spec: TermSpec, option: str, item: str) -> TermSpec:
     if spec.weight < 0:
         raise InputError(option, item, f"a term's weight cannot be negative, got {spec.weight}")
+    if spec.weight > MAX_WEIGHT:
+        raise InputError(option, item, f"a term's weight must be at most {MAX_WEIGHT:g}, got {spec.weight:g}")
+    if max(abs(spec.lo), abs(spec.hi)) > MAX_ANGLE:
+        raise InputError(option, item, f"LO and HI must lie within +-{MAX_ANGLE:g} radians")
+    if abs(spec.frame) > MAX_FRAME:
+        raise InputError(option, item, f"the frame must lie within +-{MAX_FRAME:g}")
     if spec.kind == "range":
         joint, _, axis = spec.channel.partition(".")
         if not joint or axis not in ROTATIONS:

@@ -25,6 +25,9 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.rig import BONE_WIDTH_M, Rig, bones
 from optimo_rt.model.scene import Scene
+from optimo_rt.solver import mujoco_warnings
+
+mujoco_warnings.install()  # MuJoCo's warnings become Python warnings, not MUJOCO_LOG.TXT in the cwd
 
 # Hinges per body in MJCF order, with the Euler channel (0 = x, 1 = y, 2 = z) each one drives.
 _HINGE_ORDER = ((2, "0 0 1"), (1, "0 1 0"), (0, "1 0 0"))

@@ -32,6 +32,7 @@ from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem
+from optimo_rt.solver.start_check import check_start
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
 GRADIENT_STALL_FACTOR = 1e-3  # of the current cost: what 10 gradient steps must still gain
@@ -160,6 +161,7 @@ class ThreadSession:
         # one run at a time.
         t0 = time.perf_counter()
         self._evaluator = Evaluator(problem, self._weights)
+        check_start(self._evaluator, problem.x0, problem.scene.name)  # a non-finite start is an input error
         self.setup_seconds = time.perf_counter() - t0
         self.term_names = self._evaluator.term_names
         self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
