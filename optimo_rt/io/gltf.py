@@ -55,7 +55,10 @@ class GltfFile:
         return InputError(self.source, place, message)
 
     def buffer(self, index: int) -> bytes:
-        buf = self.doc.buffers[index]
+        buffers = self.doc.buffers or []
+        if not isinstance(index, int) or not 0 <= index < len(buffers):
+            raise self.fail("buffers", f"no buffer {index} (the file has {len(buffers)})")
+        buf = buffers[index]
         uri = buf.uri
         if uri is None:
             blob = self.doc.binary_blob()
@@ -95,6 +98,8 @@ class GltfFile:
             raise self.fail("accessors", f"no accessor {index}")
         a = accessors[index]
         place = f"accessors[{index}]"
+        if not isinstance(a.count, int) or a.count < 0:
+            raise self.fail(place, f"count must be a whole number >= 0, got {a.count!r}")
         if a.sparse is not None:
             raise self.fail(place, "sparse accessors are not supported")
         if a.componentType not in _DTYPES or a.type not in _WIDTH:
@@ -106,6 +111,10 @@ class GltfFile:
         data, offset, length, stride = self.view_bytes(a.bufferView)
         item = dtype.itemsize * width
         stride = stride or item
+        if stride < item:
+            raise self.fail(
+                f"bufferViews[{a.bufferView}]", f"byteStride {stride} is below the element's {item} bytes"
+            )
         start = offset + (a.byteOffset or 0)
         need = (a.count - 1) * stride + item if a.count else 0
         if (a.byteOffset or 0) + need > length:
@@ -120,6 +129,9 @@ class GltfFile:
             out = np.ascontiguousarray(rows).view(dtype).reshape(a.count, width)
         if a.normalized and dtype.kind in "ui":
             out = out.astype(np.float64) / float(2 ** (8 * dtype.itemsize - (dtype.kind == "i")) - 1)
+        if dtype.kind == "f" and not np.isfinite(out).all():
+            row = int(np.argwhere(~np.isfinite(out))[0][0])
+            raise self.fail(place, f"element {row} is not a finite number")
         return out
 
 
@@ -155,17 +167,38 @@ def _quat_matrix(q: FloatArray) -> FloatArray:
     return r
 
 
+def _numbers(g: GltfFile, place: str, field: str, value: Any, count: int) -> FloatArray:
+    """A node's ``field``: ``count`` finite numbers (or an error naming the node and the field)."""
+    try:
+        out = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        out = np.zeros(0)
+    if len(out) != count:
+        raise g.fail(place, f"{field} needs {count} numbers, got {value!r}"[:200])
+    if not np.isfinite(out).all():
+        raise g.fail(place, f"{field} holds a number that is not finite")
+    return out
+
+
+def _unit_quaternions(g: GltfFile, place: str, q: FloatArray) -> FloatArray:
+    norm = np.linalg.norm(q, axis=-1)
+    if not (norm > 1e-6).all():
+        raise g.fail(place, "a rotation quaternion has (nearly) zero length")
+    return q
+
+
 def _local(node: Any, g: GltfFile, place: str) -> FloatArray:
     m = np.eye(4)
     if node.matrix is not None:
-        m = np.array(node.matrix, dtype=np.float64).reshape(4, 4).T
+        m = _numbers(g, place, "matrix", node.matrix, 16).reshape(4, 4).T
         scale = np.linalg.norm(m[:3, :3], axis=0)
     else:
         if node.rotation is not None:
-            m[:3, :3] = _quat_matrix(np.array(node.rotation, dtype=np.float64))
+            q = _numbers(g, place, "rotation", node.rotation, 4)
+            m[:3, :3] = _quat_matrix(_unit_quaternions(g, place, q))
         if node.translation is not None:
-            m[:3, 3] = node.translation
-        scale = np.array(node.scale if node.scale is not None else [1.0, 1.0, 1.0])
+            m[:3, 3] = _numbers(g, place, "translation", node.translation, 3)
+        scale = _numbers(g, place, "scale", node.scale if node.scale is not None else [1.0, 1.0, 1.0], 3)
     if np.abs(scale - 1.0).max() > 1e-5:
         raise g.fail(place, f"scale {np.round(scale, 6).tolist()} on the skeleton is not supported")
     return m
@@ -188,10 +221,13 @@ def _skeleton(g: GltfFile, skin_index: int) -> Skeleton:
     joints = list(doc.skins[skin_index].joints or [])
     if not joints:
         raise g.fail(f"skins[{skin_index}].joints", "the skin has no joints")
-    parent_of: dict[int, int] = {}
-    for i, n in enumerate(doc.nodes):
-        for c in n.children or []:
-            parent_of[c] = i
+    nodes = len(doc.nodes or [])
+    for k, n in enumerate(joints):
+        if not isinstance(n, int) or not 0 <= n < nodes:
+            raise g.fail(f"skins[{skin_index}].joints[{k}]", f"no node {n!r} (the file has {nodes})")
+    if len(set(joints)) != len(joints):
+        raise g.fail(f"skins[{skin_index}].joints", "a node is listed twice")
+    parent_of = _parents(g)
     joint_set = set(joints)
 
     def depth(n: int) -> int:
@@ -224,6 +260,31 @@ def _skeleton(g: GltfFile, skin_index: int) -> Skeleton:
             parents.append(index[a])
         local.append(m)
     return Skeleton(order, parents, local, fold)
+
+
+def _parents(g: GltfFile) -> dict[int, int]:
+    """Each node's parent, checked: children exist, no node has two parents, the hierarchy has no cycle."""
+    nodes = g.doc.nodes or []
+    parent_of: dict[int, int] = {}
+    for i, n in enumerate(nodes):
+        for c in n.children or []:
+            if not isinstance(c, int) or not 0 <= c < len(nodes):
+                raise g.fail(f"nodes[{i}].children", f"no node {c!r} (the file has {len(nodes)})")
+            if c == i:
+                raise g.fail(f"nodes[{i}].children", f"node {i} lists itself as its child")
+            if c in parent_of:
+                raise g.fail(f"nodes[{c}]", f"node {c} is the child of both node {parent_of[c]} and node {i}")
+            parent_of[c] = i
+    for start in parent_of:
+        seen = {start}
+        n = parent_of[start]
+        while n in parent_of:
+            if n in seen:
+                name = nodes[n].name or "unnamed"
+                raise g.fail(f"nodes[{n}]", f"node {n} ({name}) is its own ancestor: a cycle")
+            seen.add(n)
+            n = parent_of[n]
+    return parent_of
 
 
 def _rest_rig(g: GltfFile, skel: Skeleton) -> tuple[list[str], list[tuple[float, float, float]], FloatArray]:
@@ -281,7 +342,10 @@ def scene_from_gltf(
             if ch.target.path != "rotation":
                 ignored.add(ch.target.path)
                 continue
-            sampler = anim.samplers[ch.sampler]
+            samplers = anim.samplers or []
+            if not isinstance(ch.sampler, int) or not 0 <= ch.sampler < len(samplers):
+                raise g.fail(place, f"no sampler {ch.sampler!r} (the animation has {len(samplers)})")
+            sampler = samplers[ch.sampler]
             times = g.accessor(sampler.input)[:, 0].astype(np.float64)
             values = g.accessor(sampler.output).astype(np.float64)
             if sampler.interpolation == "CUBICSPLINE":
@@ -291,7 +355,7 @@ def scene_from_gltf(
             if len(times) and not np.all(np.diff(times) > 0):
                 raise g.fail(place, "key times must increase strictly")
             k = node_to_joint[node]
-            rot = _quat_matrix(values)
+            rot = _quat_matrix(_unit_quaternions(g, place, values))
             if k in skel.fold:
                 rot = skel.fold[k][:3, :3] @ rot
             euler = np.zeros((len(times), 3))

@@ -19,6 +19,7 @@ Problems are :class:`InputError` naming the file and the line.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +28,7 @@ import numpy as np
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.model.curves import Channel, FloatArray, validate_keys
+from optimo_rt.model.limits import MAX_FPS, MIN_FPS
 from optimo_rt.model.scene import ChannelRef, Scene
 
 TIME_UNITS = {
@@ -88,7 +90,7 @@ def _fps_of(unit: str) -> float | None:
             v = float(unit[:-3])
         except ValueError:
             return None
-        return v if v > 0 else None
+        return v if MIN_FPS <= v <= MAX_FPS else None
     return None
 
 
@@ -139,6 +141,8 @@ def read_anim(path: str | Path) -> AnimFile:
         if not line.endswith(";"):
             raise InputError(source, where, "a line must end with ';'")
         words = line[:-1].split()
+        if not words:
+            raise InputError(source, where, "an empty statement (';' alone)")
         if in_keys:
             assert current is not None
             current.keys.append(_key(words, source, n))
@@ -182,9 +186,28 @@ def read_anim(path: str | Path) -> AnimFile:
     for c in curves:
         if not c.keys:
             raise InputError(source, f"line {c.line}", f"{c.node}.{c.attribute} has no keys")
-    start = float(header["startTime"]) if "startTime" in header else None
-    end = float(header["endTime"]) if "endTime" in header else None
-    return AnimFile(source, header["animVersion"], time_unit, fps, linear, angular, start, end, curves, nodes)
+    version = header["animVersion"]
+    if not re.fullmatch(r"\d+(\.\d+)*", version):
+        where = _header_line(text, "animVersion")
+        raise InputError(source, where, f"animVersion must be a version number, got {version!r}")
+    start, end = (_header_time(text, header, word, source) for word in ("startTime", "endTime"))
+    if start is not None and end is not None and start > end:
+        where = _header_line(text, "endTime")
+        raise InputError(source, where, f"endTime {end:g} is before startTime {start:g}")
+    return AnimFile(source, version, time_unit, fps, linear, angular, start, end, curves, nodes)
+
+
+def _header_time(text: str, header: dict[str, str], word: str, source: str) -> float | None:
+    if word not in header:
+        return None
+    try:
+        value = float(header[word])
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        where = _header_line(text, word)
+        raise InputError(source, where, f"{word} must be a finite number, got {header[word]!r}")
+    return value
 
 
 def _header_line(text: str, word: str) -> str:
@@ -220,6 +243,9 @@ def _key(words: list[str], source: str, n: int) -> AnimKey:
             key.out_angle, key.out_weight = float(rest[0]), float(rest[1])
     except (IndexError, ValueError):
         raise InputError(source, where, "a fixed tangent needs its angle and weight") from None
+    for x in (key.in_angle, key.in_weight, key.out_angle, key.out_weight):
+        if x is not None and not math.isfinite(x):
+            raise InputError(source, where, "a tangent's angle and weight must be finite")
     return key
 
 

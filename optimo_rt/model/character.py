@@ -61,6 +61,16 @@ def _smoothstep(x: FloatArray) -> FloatArray:
     return x * x * (3.0 - 2.0 * x)
 
 
+def _ring_triangles(rings: int, sides: int, base: int) -> NDArray[np.uint32]:
+    """Triangles joining ``rings`` consecutive rings of ``sides`` vertices each (vertex ``base`` first)."""
+    r_idx, s_idx = np.meshgrid(np.arange(rings - 1), np.arange(sides), indexing="ij")
+    i0 = base + r_idx * sides + s_idx
+    i1 = base + r_idx * sides + (s_idx + 1) % sides
+    i2 = i0 + sides
+    i3 = i1 + sides
+    return np.stack([i0, i2, i1, i1, i2, i3], axis=-1).reshape(-1).astype(np.uint32)
+
+
 def generated_character(rig: Rig, sides: int = 12, rings: int = 8) -> CharacterMesh:
     """A capsule along every bone of ``rig`` (bind pose: all angles zero), weights blended at the joints.
 
@@ -124,15 +134,23 @@ def generated_character(rig: Rig, sides: int = 12, rings: int = 8) -> CharacterM
         uvs.append(np.stack(np.meshgrid(np.arange(sides) / sides, a.clip(0, 1)), axis=-1).reshape(-1, 2))
         infl.append(np.tile(ring_joints, (n_r * sides, 1)))
         wts.append(np.repeat(ring_weights, sides, axis=0))
-        r_idx, s_idx = np.meshgrid(np.arange(n_r - 1), np.arange(sides), indexing="ij")
-        i0 = base + r_idx * sides + s_idx
-        i1 = base + r_idx * sides + (s_idx + 1) % sides
-        i2 = i0 + sides
-        i3 = i1 + sides
-        tris.append(np.stack([i0, i2, i1, i1, i2, i3], axis=-1).reshape(-1).astype(np.uint32))
+        tris.append(_ring_triangles(n_r, sides, base))
         base += n_r * sides
-    if not verts:
-        raise ValueError("the rig has no bone to draw")
+    if not verts:  # every bone has zero length (all joints at one place): a ball at each joint instead
+        radius = 0.05 * size
+        lat = np.linspace(-np.pi / 2, np.pi / 2, rings)
+        circle = np.stack([np.cos(angles), np.sin(angles), np.zeros(sides)], axis=-1)  # (S, 3)
+        up = np.array([0.0, 0.0, 1.0])
+        normal = np.cos(lat)[:, None, None] * circle[None] + np.sin(lat)[:, None, None] * up  # (R, S, 3)
+        ball_uv = np.stack(np.meshgrid(np.arange(sides) / sides, lat / np.pi + 0.5), axis=-1).reshape(-1, 2)
+        for k in range(joints):
+            verts.append((pos[k] + radius * normal).reshape(-1, 3))
+            norms.append(normal.reshape(-1, 3))
+            uvs.append(ball_uv)
+            infl.append(np.tile(np.array([k, 0, 0, 0], dtype=np.int32), (rings * sides, 1)))
+            wts.append(np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (rings * sides, 1)))
+            tris.append(_ring_triangles(rings, sides, base))
+            base += rings * sides
     world0 = np.zeros((joints, 4, 4))
     world0[:, :3, :3] = rot
     world0[:, :3, 3] = pos
