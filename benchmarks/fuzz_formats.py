@@ -710,6 +710,15 @@ def classify(
     return "x", f"exit {rc}: {' | '.join(lines)[:200]}"
 
 
+def _preload() -> None:
+    """Import what the commands use before forking: each child then starts warm."""
+    import optimo_rt.cli
+    import optimo_rt.io.bvh
+    import optimo_rt.io.gltf_export
+    import optimo_rt.io.maya_anim
+    import optimo_rt.solver.session  # noqa: F401
+
+
 def run_cases(
     batch: Sequence[Case],
     jobs: int = 2,
@@ -717,6 +726,7 @@ def run_cases(
     progress: Callable[[Outcome], None] | None = None,
 ) -> list[Outcome]:
     """Run every case in a forked child (at most ``jobs`` at once); outcomes in the order of ``batch``."""
+    _preload()
     outcomes: list[Outcome | None] = [None] * len(batch)
     running: dict[int, tuple[int, int, float, Path, list[str], list[Path], bytearray, float]] = {}
     pending = list(range(len(batch)))

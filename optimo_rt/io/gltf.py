@@ -147,7 +147,62 @@ def open_gltf(path: str | Path) -> GltfFile:
         raise InputError(str(p), "", f"not a readable glTF file ({type(e).__name__}: {e})") from None
     if doc is None:
         raise InputError(str(p), "", "not a readable glTF file")
-    return GltfFile(p, doc, [])
+    g = GltfFile(p, doc, [])
+    _check_references(g)
+    return g
+
+
+def _check_references(g: GltfFile) -> None:
+    """Every index in the document names an element that exists (else an error naming the field)."""
+    doc = g.doc
+
+    def count(name: str) -> int:
+        return len(getattr(doc, name, None) or [])
+
+    def check(place: str, value: Any, target: str, optional: bool = True) -> None:
+        if value is None and optional:
+            return
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < count(target):
+            raise g.fail(place, f"no {target[:-1]} {value!r} (the file has {count(target)})")
+
+    for i, v in enumerate(doc.bufferViews or []):
+        check(f"bufferViews[{i}].buffer", v.buffer, "buffers", optional=False)
+        end = (v.byteOffset or 0) + (v.byteLength or 0)
+        if end > (doc.buffers[v.buffer].byteLength or 0):
+            raise g.fail(f"bufferViews[{i}]", f"runs past the end of buffer {v.buffer}")
+    for i, a in enumerate(doc.accessors or []):
+        check(f"accessors[{i}].bufferView", a.bufferView, "bufferViews")
+        if a.bufferView is not None and a.componentType in _DTYPES and a.type in _WIDTH:
+            item = np.dtype(_DTYPES[a.componentType]).itemsize * _WIDTH[a.type]
+            view = doc.bufferViews[a.bufferView]
+            n = a.count if isinstance(a.count, int) else 0
+            need = (a.byteOffset or 0) + ((n - 1) * (view.byteStride or item) + item if n > 0 else 0)
+            if need > (view.byteLength or 0):
+                raise g.fail(f"accessors[{i}]", f"{n} elements need {need} bytes; the view has {view.byteLength}")
+    for i, n in enumerate(doc.nodes or []):
+        check(f"nodes[{i}].mesh", n.mesh, "meshes")
+        check(f"nodes[{i}].skin", n.skin, "skins")
+        for k, c in enumerate(n.children or []):
+            check(f"nodes[{i}].children[{k}]", c, "nodes", optional=False)
+    for i, s in enumerate(doc.skins or []):
+        check(f"skins[{i}].inverseBindMatrices", s.inverseBindMatrices, "accessors")
+        for k, j in enumerate(s.joints or []):
+            check(f"skins[{i}].joints[{k}]", j, "nodes", optional=False)
+    for i, m in enumerate(doc.meshes or []):
+        for k, prim in enumerate(m.primitives or []):
+            place = f"meshes[{i}].primitives[{k}]"
+            check(f"{place}.indices", prim.indices, "accessors")
+            for name, value in vars(prim.attributes).items() if prim.attributes is not None else ():
+                check(f"{place}.attributes.{name}", value, "accessors")
+    for i, a in enumerate(doc.animations or []):
+        for k, s in enumerate(a.samplers or []):
+            check(f"animations[{i}].samplers[{k}].input", s.input, "accessors", optional=False)
+            check(f"animations[{i}].samplers[{k}].output", s.output, "accessors", optional=False)
+        for k, c in enumerate(a.channels or []):
+            if c.target is not None:
+                check(f"animations[{i}].channels[{k}].target.node", c.target.node, "nodes")
+    for i, image in enumerate(doc.images or []):
+        check(f"images[{i}].bufferView", image.bufferView, "bufferViews")
 
 
 def _quat_matrix(q: FloatArray) -> FloatArray:

@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_bytes_atomic
-from optimo_rt.io.gltf import _skeleton, open_gltf
+from optimo_rt.io.gltf import _rest_rig, _skeleton, open_gltf
 from optimo_rt.model.character import generated_character
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.pose import pose_angles
@@ -130,8 +131,15 @@ def _source_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatArray
     g = open_gltf(scene.character.path)
     doc = g.doc
     skel = _skeleton(g, scene.character.skin)
-    names = [doc.nodes[n].name for n in skel.nodes]
-    node_of = [skel.nodes[names.index(j.name)] for j in scene.rig.joints]
+    names = _rest_rig(g, skel)[0]  # the joint names the import gave (unnamed and repeated ones made unique)
+    by_name = {name: n for name, n in zip(names, skel.nodes, strict=True)}
+    missing = [j.name for j in scene.rig.joints if j.name not in by_name]
+    if missing:
+        raise InputError(
+            scene.character.path, f"skins[{scene.character.skin}]",
+            f"joint {missing[0]!r} of the scene is not in the character's skin",
+        )  # fmt: skip
+    node_of = [by_name[j.name] for j in scene.rig.joints]
     fold = {scene.rig.index(names[k]): m for k, m in skel.fold.items()}
     blobs = [g.buffer(i) for i in range(len(doc.buffers))]
     offsets = np.cumsum([0] + [(len(b) + 3) // 4 * 4 for b in blobs])
