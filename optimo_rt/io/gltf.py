@@ -175,10 +175,11 @@ def _check_references(g: GltfFile) -> None:
         if a.bufferView is not None and a.componentType in _DTYPES and a.type in _WIDTH:
             item = np.dtype(_DTYPES[a.componentType]).itemsize * _WIDTH[a.type]
             view = doc.bufferViews[a.bufferView]
-            n = a.count if isinstance(a.count, int) else 0
-            need = (a.byteOffset or 0) + ((n - 1) * (view.byteStride or item) + item if n > 0 else 0)
+            size = a.count if isinstance(a.count, int) else 0
+            need = (a.byteOffset or 0) + ((size - 1) * (view.byteStride or item) + item if size > 0 else 0)
             if need > (view.byteLength or 0):
-                raise g.fail(f"accessors[{i}]", f"{n} elements need {need} bytes; the view has {view.byteLength}")
+                message = f"{size} elements need {need} bytes; the view has {view.byteLength}"
+                raise g.fail(f"accessors[{i}]", message)
     for i, n in enumerate(doc.nodes or []):
         check(f"nodes[{i}].mesh", n.mesh, "meshes")
         check(f"nodes[{i}].skin", n.skin, "skins")
