@@ -572,7 +572,7 @@ def cases(fmt: str, count: int, seed: int, pool: dict[str, list[Seed]]) -> list[
 EXPORTS = (".json", ".anim", ".glb", ".bvh", ".gltf")
 
 
-def argv_for(case: Case, index: int, workdir: Path) -> tuple[list[str], list[Path]]:
+def argv_for(case: Case, index: int, workdir: Path, max_evals: int = 20) -> tuple[list[str], list[Path]]:
     """The command line of a case and the output files it may write."""
     inp = workdir / f"input{case.suffix}"
     if case.fmt == "options":
@@ -580,14 +580,14 @@ def argv_for(case: Case, index: int, workdir: Path) -> tuple[list[str], list[Pat
             out = workdir / "out.png"
             return ["render", str(inp), "-o", str(out), "--size", "32x32", *case.options], [out]
         out = workdir / "out.json"
-        return ["optimize", str(inp), "--max-evals", "20", "-o", str(out), *case.options], [out]
+        return ["optimize", str(inp), "--max-evals", str(max_evals), "-o", str(out), *case.options], [out]
     if case.command == "info":
         return ["info", str(inp), "--cost"] if case.fmt != "anim" and index % 2 else ["info", str(inp)], []
     if case.command == "optimize":
         out = workdir / "out.json"
         fmt = ["--format", "optimo"] if index % 2 else []
         algo = ["--algorithm", "lbfgs"] if case.fmt == "gltf" else []
-        return ["optimize", str(inp), "--max-evals", "20", "-q", "-o", str(out), *fmt, *algo], [out]
+        return ["optimize", str(inp), "--max-evals", str(max_evals), "-q", "-o", str(out), *fmt, *algo], [out]
     if case.fmt == "anim":
         out = workdir / ("out.anim" if case.command == "convert-anim" else "out.json")
         return ["convert", str(inp), str(out), "--onto", case.onto], [out]
@@ -724,6 +724,7 @@ def run_cases(
     jobs: int = 2,
     timeout: float = 60.0,
     progress: Callable[[Outcome], None] | None = None,
+    max_evals: int = 20,
 ) -> list[Outcome]:
     """Run every case in a forked child (at most ``jobs`` at once); outcomes in the order of ``batch``."""
     _preload()
@@ -740,7 +741,7 @@ def run_cases(
                 workdir.mkdir()
                 inp = workdir / f"input{case.suffix}"
                 inp.write_bytes(case.data)
-                argv, outputs = argv_for(case, i, workdir)
+                argv, outputs = argv_for(case, i, workdir, max_evals)
                 r, w = os.pipe()
                 pid = os.fork()
                 if pid == 0:

@@ -63,7 +63,8 @@ _STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
 
 
 def _nesting(text: str) -> tuple[int, int]:
-    """The deepest nesting of brackets outside strings, and the offset where it is first reached."""
+    """The deepest nesting of brackets outside strings, and the offset where it first passes
+    ``MAX_DEPTH`` (or, below that, where the deepest level is reached)."""
     if "[" not in text and "{" not in text:
         return 0, 0
     blanked = _STRING.sub(lambda m: " " * len(m.group()), text).encode("utf-8")
@@ -71,8 +72,9 @@ def _nesting(text: str) -> tuple[int, int]:
     step = (raw == ord("[")).astype(np.int8) + (raw == ord("{"))
     step -= (raw == ord("]")).astype(np.int8) + (raw == ord("}"))
     depth = np.cumsum(step, dtype=np.int32)
-    at = int(np.argmax(depth))
-    return int(depth[at]), len(blanked[:at].decode("utf-8", errors="ignore"))
+    deepest = int(np.argmax(depth))
+    at = int(np.argmax(depth > MAX_DEPTH)) if depth[deepest] > MAX_DEPTH else deepest  # where it passes
+    return int(depth[deepest]), len(blanked[:at].decode("utf-8", errors="ignore"))
 
 
 _TOKEN = re.compile(
