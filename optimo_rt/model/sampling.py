@@ -13,6 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optimo_rt.model.curves import (
+    T_B,
+    T_F,
     FloatArray,
     T,
     V,
@@ -22,6 +24,7 @@ from optimo_rt.model.curves import (
     sample_segments,
     segment_index,
 )
+from optimo_rt.model.scene import Scene
 
 
 class CurveBatch:
@@ -126,3 +129,147 @@ class Sensitivity:
     d1: FloatArray
     d2: FloatArray
     jerk: FloatArray | None
+
+
+# -- where the cost integral is evaluated -------------------------------------------------------------
+
+# 6 nodes on pieces of at most 2 frames: within 3e-4 of a 16-node, 1/8-frame reference on every
+# scene's original and on motions inside the bounds, handles at their shortest included
+# (benchmarks/quadrature.py; 4 nodes per frame were off by up to 7e-3)
+GAUSS_ORDER = 6  # Gauss-Legendre nodes per piece
+PIECE_FRAMES = 2.0  # longest piece between break points, frames
+SHORTEST_HANDLE_FRACTION = 1.0 / 6.0  # of its gap: the shortest handle the optimizer may set
+
+
+@dataclass(frozen=True)
+class Quadrature:
+    """Nodes and weights of the cost integral over [min_frame, max_frame], and the display bins.
+
+    Every key time of every channel that drives the motion is a break point: between two consecutive
+    break points each curve is one smooth Bezier piece, so Gauss-Legendre converges there; no node
+    sits on a key, so both one-sided limits at a key are approached and neither is read for the other.
+    Each interval is split into pieces graded towards its ends (:func:`piece_edges`), at most
+    ``PIECE_FRAMES`` long, with ``GAUSS_ORDER`` nodes each; ``refine`` cuts every piece in as many.
+
+    ``display_times`` are the uniform samples the heat band and the torque display read (the scene's
+    ``samples_per_frame``); :meth:`display` turns node values into each display sample's mean over
+    its cell (half-way to its neighbours): the cell's integral divided by its width, so a spike
+    between two display samples still shows where it happens.
+    """
+
+    times: FloatArray  # (N,) frames, increasing
+    weights: FloatArray  # (N,) frames: sum(weights * f(times)) ~ the integral of f over the range
+    breaks: FloatArray  # (B,) the interval ends, min_frame and max_frame included
+    display_times: FloatArray  # (D,) frames
+
+    def display(self, values: FloatArray) -> FloatArray:
+        """Cell means at the display samples of per-node ``values`` (N, ...): (D, ...)."""
+        flat = values.reshape(len(self.times), -1)
+        d = len(self.display_times)
+        edges = np.concatenate([[-np.inf], 0.5 * (self.display_times[1:] + self.display_times[:-1]), [np.inf]])
+        bounds = np.searchsorted(self.times, edges)  # nodes of cell k: bounds[k] .. bounds[k+1]
+        total = np.concatenate([[0.0], np.cumsum(self.weights)])
+        sums = np.concatenate([np.zeros((1, flat.shape[1])), np.cumsum(flat * self.weights[:, None], axis=0)])
+        width = total[bounds[1:]] - total[bounds[:-1]]
+        out = (sums[bounds[1:]] - sums[bounds[:-1]]) / np.where(width > 0, width, 1.0)[:, None]
+        empty = np.nonzero(width <= 0.0)[0]  # a cell without a node reads its nearest node
+        if len(empty):
+            nearest = np.clip(np.searchsorted(self.times, self.display_times[empty]), 0, len(self.times) - 1)
+            out[empty] = flat[nearest]
+        return np.asarray(out.reshape((d,) + values.shape[1:]))
+
+
+def piece_edges(
+    breaks: FloatArray, start_scale: FloatArray, end_scale: FloatArray, piece_frames: float
+) -> FloatArray:
+    """Edges of the pieces: every interval between break points, graded towards its ends.
+
+    ``start_scale[i]`` / ``end_scale[i]``: the width (frames) of the sharpest feature a curve can have
+    just after / before break i (see :func:`feature_scale`). Next to a break the pieces start at half
+    that width and double until they reach ``piece_frames``; the rest of the interval is cut evenly.
+    """
+    edges: list[float] = [float(breaks[0])]
+    for i in range(len(breaks) - 1):
+        a, b = float(breaks[i]), float(breaks[i + 1])
+        length = b - a
+        left = _graded(0.5 * float(start_scale[i]), piece_frames, 0.5 * length)
+        right = _graded(0.5 * float(end_scale[i + 1]), piece_frames, 0.5 * length)
+        lo, hi = a + (left[-1] if left else 0.0), b - (right[-1] if right else 0.0)
+        middle = max(int(np.ceil((hi - lo) / piece_frames - 1e-9)), 1) if hi - lo > 1e-12 else 0
+        edges += [a + d for d in left]
+        edges += list(np.linspace(lo, hi, middle + 1)[1:]) if middle else []
+        edges += [b - d for d in reversed(right[:-1])] + ([b] if right else [])
+    return np.asarray(edges)
+
+
+def _graded(first: float, longest: float, reach: float) -> list[float]:
+    """Distances from a break of the graded pieces' edges: first, 2 first, 4 first ... while the
+    pieces are shorter than ``longest`` and inside ``reach``."""
+    out: list[float] = []
+    d, width = 0.0, first
+    while width < longest and d + width < reach:
+        d += width
+        out.append(d)
+        width *= 2.0
+    return out
+
+
+def gauss_legendre_nodes(edges: FloatArray, refine: int, order: int) -> tuple[FloatArray, FloatArray]:
+    """Nodes and weights of ``order``-point Gauss-Legendre on every piece between ``edges``, each piece
+    cut into ``refine`` equal parts."""
+    x, w = np.polynomial.legendre.leggauss(order)
+    widths = np.repeat(np.diff(edges) / refine, refine)
+    starts = np.repeat(edges[:-1], refine) + np.tile(np.arange(refine), len(edges) - 1) * widths
+    times = (starts[:, None] + 0.5 * widths[:, None] * (x[None, :] + 1.0)).reshape(-1)
+    weights = (0.5 * widths[:, None] * w[None, :]).reshape(-1)
+    return times, weights
+
+
+def break_points(key_times: FloatArray, lo: float, hi: float) -> FloatArray:
+    """The range's ends and every key time strictly inside it, sorted, without repeats."""
+    inner = key_times[(key_times > lo) & (key_times < hi)]
+    return np.unique(np.concatenate([[lo, hi], inner]))
+
+
+def feature_scale(handle: FloatArray, gap: FloatArray, shortest_fraction: float) -> FloatArray:
+    """Width (frames) of the sharpest feature next to a key whose handle into a segment of width
+    ``gap`` may shrink to ``min(handle, shortest_fraction * gap)``.
+
+    Near the key x(s) ~ 3 h s + 3 gap s^2, so the time curve bends over t ~ 6 h^2 / gap: there the
+    acceleration changes by its order of magnitude.
+    """
+    h = np.minimum(np.abs(handle), shortest_fraction * gap)
+    return np.asarray(6.0 * h * h / gap)
+
+
+def scene_quadrature(
+    scene: Scene,
+    refine: int = 1,
+    order: int = GAUSS_ORDER,
+    piece_frames: float = PIECE_FRAMES,
+    shortest_fraction: float = SHORTEST_HANDLE_FRACTION,
+) -> Quadrature:
+    """The cost integral's quadrature for ``scene``: break points at the keys of every channel (joint
+    rotations, IK handles' own joint channels and targets alike), pieces graded to the sharpest
+    feature the handles allow (``shortest_fraction`` of their gap, or the original's, if shorter);
+    display samples per the scene's ``samples_per_frame``. ``refine`` multiplies the nodes."""
+    lo, hi = scene.min_frame, scene.max_frame
+    channels = [c for j in scene.rig.joints for c in j.channels]
+    channels += [c for h in scene.rig.ik_handles for c in h.channels]
+    keyed = [c.keys for c in channels if len(c.keys) >= 2]
+    key_times = np.concatenate([k[:, T] for k in keyed]) if keyed else np.zeros(0)
+    breaks = break_points(key_times, lo, hi)
+    start_scale = np.full(len(breaks), np.inf)
+    end_scale = np.full(len(breaks), np.inf)
+    for keys in keyed:
+        gap = np.diff(keys[:, T])
+        for times, handle, scale in (
+            (keys[:-1, T], keys[:-1, T_F], start_scale),
+            (keys[1:, T], keys[1:, T_B], end_scale),
+        ):
+            at = np.searchsorted(breaks, times)
+            on = (at < len(breaks)) & (breaks[np.minimum(at, len(breaks) - 1)] == times)
+            np.minimum.at(scale, at[on], feature_scale(handle[on], gap[on], shortest_fraction))
+    edges = piece_edges(breaks, start_scale, end_scale, piece_frames)
+    times, weights = gauss_legendre_nodes(edges, refine, order)
+    return Quadrature(times, weights, breaks, np.asarray(scene.sample_times(), dtype=np.float64))

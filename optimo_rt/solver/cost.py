@@ -1,7 +1,7 @@
 """The cost: torques from inverse dynamics under the time-varying weight, plus regularization.
 
-For a parameter vector x (see :mod:`optimo_rt.solver.problem`), with samples t_s and their trapezoid
-weights dt_s (seconds):
+For a parameter vector x (see :mod:`optimo_rt.solver.problem`), with the quadrature's nodes t_s and
+weights dt_s (seconds; Gauss-Legendre between key times, see :func:`optimo_rt.model.sampling.quadrature`):
 
 - ``torque`` = sum_s dt_s w(t_s) sum_j |tau_j(t_s)|^2  /  C0      (paper eq. 5 and 9)
   C0 is the same integral for the original motion with w = 1, so the term is 1 at x0 without kernels.
@@ -12,7 +12,8 @@ weights dt_s (seconds):
   L is the rig's size, so a deviation of a tenth of the character counts 1)
 
 All three are dimensionless, so a slider value means the same trade-off on every scene.
-The total is their sum. Every per-sample quantity is kept for the heat band and the torque display.
+The total is their sum. Every per-node quantity is kept; :meth:`Evaluation.display` gives them at the
+uniform samples the heat band and the torque display read (cell means of the same nodes).
 
 An Evaluator owns MuJoCo state: one per thread.
 """
@@ -21,14 +22,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.ik import chain_solver
 from optimo_rt.model.rig import forward_kinematics
-from optimo_rt.model.sampling import CurveBatch
+from optimo_rt.model.sampling import CurveBatch, Quadrature, scene_quadrature
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.dynamics import InverseDynamics
 from optimo_rt.solver.problem import Problem
@@ -36,62 +36,91 @@ from optimo_rt.solver.terms import Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
 TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
-IK_TIME_STEP = 0.1  # frames: central differences of the solved IK angles
+IK_TIME_STEP = 0.1  # frames: central differences of the solved IK angles ...
+IK_STEP_FRACTION = 0.25  # ... and at most this fraction of the distance to the nearest key time
 
 
 @dataclass(frozen=True)
-class Evaluation:
-    """One evaluated motion. Arrays are per sample (N,) or per sample and joint (N, J, ...)."""
+class DisplaySamples:
+    """An evaluation at the uniform display samples: each value is its cell's mean over the nodes."""
 
-    x: FloatArray
-    total: float
-    terms: dict[str, float]
-    torque_integral: float  # sum_s dt_s w(t_s) sum_j |tau_j|^2 in N^2 m^2 s
-    times: FloatArray  # (N,) frames
-    weight: FloatArray  # (N,) w(t)
-    joint_torque: FloatArray  # (N, J, 3) N*m per Euler channel (x, y, z); 0 where a joint has no hinge
-    sample_cost: FloatArray  # (N,) sum_j |tau_j|^2, unweighted, N^2 m^2
-    angles: FloatArray  # (N, J, 3) radians, every joint (IK solved)
-    positions: FloatArray  # (N, J, 3) world joint positions, metres
-    density: FloatArray  # (N,) per-second cost of every timed term; its trapezoid integral is their sum
-
-    @property
-    def joint_torque_norm(self) -> FloatArray:
-        return np.linalg.norm(self.joint_torque, axis=2)
+    times: FloatArray  # (D,) frames
+    weight: FloatArray  # (D,) w(t)
+    density: FloatArray  # (D,) per-second cost of every timed term
+    sample_cost: FloatArray  # (D,) mean of sum_j |tau_j|^2 over the cell, N^2 m^2
+    joint_torque_norm: FloatArray  # (D, J) RMS torque magnitude per joint over the cell, N*m
 
     def relative_joint_torque(self) -> FloatArray:
-        """(N, J) torque magnitudes with each joint's own peak = 1: where in time each joint works hardest."""
+        """(D, J) torque magnitudes with each joint's own peak = 1: where in time each joint works hardest."""
         norm = self.joint_torque_norm
         peak = norm.max(axis=0)
         return np.asarray(norm / np.where(peak > 0, peak, 1.0))
 
 
-def trapezoid_weights(times: FloatArray, seconds_per_frame: float) -> FloatArray:
-    dt = np.zeros_like(times)
-    gaps = np.diff(times) * seconds_per_frame
-    dt[:-1] += 0.5 * gaps
-    dt[1:] += 0.5 * gaps
-    return dt
+@dataclass(frozen=True)
+class Evaluation:
+    """One evaluated motion. Arrays are per quadrature node (N,) or per node and joint (N, J, ...)."""
+
+    x: FloatArray
+    total: float
+    terms: dict[str, float]
+    torque_integral: float  # sum_s dt_s w(t_s) sum_j |tau_j|^2 in N^2 m^2 s
+    times: FloatArray  # (N,) frames: the quadrature's nodes
+    dt: FloatArray  # (N,) seconds: the quadrature's weights
+    weight: FloatArray  # (N,) w(t)
+    joint_torque: FloatArray  # (N, J, 3) N*m per Euler channel (x, y, z); 0 where a joint has no hinge
+    sample_cost: FloatArray  # (N,) sum_j |tau_j|^2, unweighted, N^2 m^2
+    angles: FloatArray  # (N, J, 3) radians, every joint (IK solved)
+    positions: FloatArray  # (N, J, 3) world joint positions, metres
+    density: FloatArray  # (N,) per-second cost of every timed term; sum(dt * density) is their sum
+    quadrature: Quadrature
+
+    @property
+    def joint_torque_norm(self) -> FloatArray:
+        return np.linalg.norm(self.joint_torque, axis=2)
+
+    def display(self) -> DisplaySamples:
+        """The evaluation at the display samples (the heat band, the viewport's torque tint)."""
+        q = self.quadrature
+        squared = (self.joint_torque * self.joint_torque).sum(axis=2)
+        return DisplaySamples(
+            times=q.display_times.copy(),
+            weight=q.display(self.weight),
+            density=q.display(self.density),
+            sample_cost=q.display(self.sample_cost),
+            joint_torque_norm=np.sqrt(q.display(squared)),
+        )
 
 
 class Evaluator:
     """Evaluates x for one problem. Not thread-safe: each worker thread builds its own."""
 
     def __init__(
-        self, problem: Problem, weights: Weights | None = None, dynamics: InverseDynamics | None = None
+        self,
+        problem: Problem,
+        weights: Weights | None = None,
+        dynamics: InverseDynamics | None = None,
+        refine: int = 1,
+        quadrature: Quadrature | None = None,
     ) -> None:
-        """``dynamics``: a model built for the same rig and samples (see ``InverseDynamics.compatible``)."""
+        """``dynamics``: a model built for the same rig (see ``InverseDynamics.compatible``); ``refine``
+        multiplies the quadrature's nodes (the result check uses 2); ``quadrature``: other nodes."""
         self.problem = problem
         scene = problem.scene
         rig = scene.rig
-        self.times = scene.sample_times()
+        self.quadrature = quadrature if quadrature is not None else scene_quadrature(scene, refine)
+        self.times = self.quadrature.times
         n = len(self.times)
         self.spf = scene.seconds_per_frame
-        self.dt = trapezoid_weights(self.times, self.spf)
+        self.dt = self.quadrature.weights * self.spf
         self.duration = float(self.dt.sum())
         self.chains = [chain_solver(rig, h) for h in rig.ik_handles]
-        h = IK_TIME_STEP
-        # With IK, every channel is also sampled just before and after each sample time.
+        # With IK, every channel is also sampled just before and after each node, never across a key.
+        breaks = self.quadrature.breaks
+        after = np.clip(np.searchsorted(breaks, self.times), 1, len(breaks) - 1)
+        nearest = np.minimum(self.times - breaks[after - 1], breaks[after] - self.times)
+        self._ik_step = np.minimum(IK_TIME_STEP, IK_STEP_FRACTION * nearest)
+        h = self._ik_step
         grid = np.concatenate([self.times, self.times - h, self.times + h]) if self.chains else self.times
         self._grid = grid
         joints = len(rig.joints)
@@ -137,7 +166,7 @@ class Evaluator:
         self._ik_owner = np.array([problem.refs[r].owner for r in self._ik_rows], dtype=np.intp)
         self._ik_axis = np.array([problem.refs[r].axis for r in self._ik_rows], dtype=np.intp)
         if dynamics is None or not dynamics.compatible(scene):
-            dynamics = InverseDynamics(rig, n, scene.settings.gravity, scene.settings.meters_per_unit)
+            dynamics = InverseDynamics(rig, scene.settings.gravity, scene.settings.meters_per_unit)
         self.dynamics = dynamics
         layout = self.dynamics.layout
         self.layout = layout
@@ -231,7 +260,7 @@ class Evaluator:
             self._ik_warm[k] = q
             ang[:, chain.joints] = q
             q0, qm, qp = q[:n], q[n : 2 * n], q[2 * n :]
-            h = IK_TIME_STEP
+            h = self._ik_step[:, None, None]
             vel[:, chain.joints] = (qp - qm) / (2.0 * h)
             acc[:, chain.joints] = (qp - 2.0 * q0 + qm) / (h * h)
         return ang[:n], vel, acc
@@ -331,12 +360,14 @@ class Evaluator:
             terms=dict(zip(self.term_names, values, strict=True)),
             torque_integral=integral,
             times=self.times.copy(),
+            dt=self.dt.copy(),
             weight=self.time_weight.copy(),
             joint_torque=joint_torque,
             sample_cost=np.einsum("sd,sd->s", tau, tau),
             angles=ang.copy(),
             positions=positions.copy(),
             density=np.sum(densities, axis=0),
+            quadrature=self.quadrature,
         )
 
     # -- gradient --------------------------------------------------------------------------------
@@ -364,39 +395,20 @@ class Evaluator:
         if self.chains or plugin:
             return self._gradient_by_differences(x)
         p = self.problem
-        n, nv = len(self.times), self.layout.nv
         q, qd, qdd = self._dof_motion(x)
         dyn = self.dynamics
-        tau = dyn.run(q, qd, qdd)
-        positions = dyn.positions().copy()
-        values, _, _ = self._terms(x, tau, positions)
-        g = 2.0 * self.torque_weight * (self.dt * self.time_weight)[:, None] * tau / self._c0_norm
-        res = np.zeros(n * nv)
-        mujoco.mj_mulM(dyn.model, dyn.data, res, g.reshape(-1))
-        ua = res.reshape(n, nv)
         dofs, place = self._gradient_layout()
-        uq = np.zeros((n, len(dofs)))
-        uv = np.zeros((n, len(dofs)))
         traj = self.traj_weight > 0.0
-        denom = self.duration * len(p.scene.rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
-        # velocities first, reusing the position stage of the run at x: torque is quadratic in the
-        # velocities, so central differences are exact there
-        hv = 1e-2
-        for k, d in enumerate(dofs):
-            vp, vm = qd.copy(), qd.copy()
-            vp[:, d] += hv
-            vm[:, d] -= hv
-            uv[:, k] = np.einsum("sd,sd->s", g, dyn.run_velocity(vp) - dyn.run_velocity(vm)) / (2.0 * hv)
-        hq = 1e-7
-        rel = positions - self._pos0
-        for k, d in enumerate(dofs):
-            qp = q.copy()
-            qp[:, d] += hq
-            uq[:, k] = np.einsum("sd,sd->s", g, dyn.run(qp, qd, qdd) - tau) / hq
-            if traj:
-                dp = (dyn.positions() - positions) / hq
-                uq[:, k] += self.traj_weight * self.dt * 2.0 * np.einsum("sjk,sjk->s", rel, dp) / denom
-        dyn.run(q, qd, qdd)  # leave the model at x
+        # g = d total / d torque: the torques at x come first, then their derivatives chunk by chunk
+        gw = 2.0 * self.torque_weight * (self.dt * self.time_weight)[:, None] / self._c0_norm
+        tau0 = dyn.run(q, qd, qdd)
+        rel = dyn.positions() - self._pos0 if traj else None
+        d = dyn.gradients(q, qd, qdd, gw * tau0, dofs, rel)
+        values, _, _ = self._terms(x, d.torque, d.positions)
+        ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
+        if traj and d.positions_by_position is not None:
+            denom = self.duration * len(p.scene.rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
+            uq = uq + self.traj_weight * self.dt[:, None] * 2.0 * d.positions_by_position / denom
         needs_jerk = self.extras is not None and self.extras.needs_jerk
         sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
         s, kd = sens.sample, place[sens.channel]

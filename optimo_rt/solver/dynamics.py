@@ -7,8 +7,9 @@ springs, limits or contacts, so ``qfrc_inverse`` is the pure rigid-body joint to
 
 Joints without children carry no bone and so need no torque: they get no hinges (their torque is 0).
 
-To keep Python out of the per-sample loop, the evaluation model holds one copy of the character per
-sample (all at the same place, contacts off): one ``mj_inverse`` call computes every sample.
+To keep Python out of the per-sample loop, the evaluation model holds a chunk of copies of the
+character (all at the same place, contacts off): one ``mj_inverse`` call computes a chunk of samples.
+The chunk's size is fixed and MuJoCo's arena sized to it, so memory is linear in the samples.
 
 Each instance owns its MjModel/MjData: create one per thread.
 """
@@ -23,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.rig import BONE_WIDTH_M, Rig, bones
+from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones
 from optimo_rt.model.scene import Scene
 
 # Hinges per body in MJCF order, with the Euler channel (0 = x, 1 = y, 2 = z) each one drives.
@@ -31,6 +32,9 @@ _HINGE_ORDER = ((2, "0 0 1"), (1, "0 1 0"), (0, "1 0 0"))
 # A body whose own bones have no length still needs a (negligible) mass to move in MuJoCo.
 _TINY_MASS = 1e-6
 _TINY_INERTIA = 1e-9
+CHUNK_HINGES = 1024  # hinges per chunk of characters in the evaluation model
+ARENA_FLOOR_BYTES = 1 << 16
+ARENA_BYTES_PER_HINGE = 400
 
 
 @dataclass(frozen=True)
@@ -72,38 +76,51 @@ def _box_quat(direction: FloatArray) -> FloatArray:
 
 
 def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
+    """The bodies of one character, nested as the joint tree (built with an explicit stack: a chain of
+    thousands of joints nests as deep)."""
     offsets = rig.offsets() * meters_per_unit
-    bone_list = bones(rig, meters_per_unit)
+    own: dict[int, list[Bone]] = {}
+    for b in bones(rig, meters_per_unit):
+        own.setdefault(b.joint, []).append(b)
+    children: list[list[int]] = [[] for _ in rig.joints]
+    for i, j in enumerate(rig.joints):
+        if j.parent >= 0:
+            children[j.parent].append(i)
     parts: list[str] = []
-
-    def body(i: int) -> None:
-        name = quoteattr(f"{prefix}{i}")
-        parts.append(f"<body name={name} pos={quoteattr(_fmt(offsets[i]))}>")
-        kids = rig.children(i)
+    half = BONE_WIDTH_M / 2.0
+    # (joint, opening): an opening entry writes the body and queues its close after its children
+    stack: list[tuple[int, bool]] = [(i, True) for i, j in reversed(list(enumerate(rig.joints))) if j.parent < 0]
+    while stack:
+        i, opening = stack.pop()
+        if not opening:
+            parts.append("</body>")
+            continue
+        parts.append(f"<body name={quoteattr(f'{prefix}{i}')} pos={quoteattr(_fmt(offsets[i]))}>")
+        kids = children[i]
         if kids:
             for axis, vec in _HINGE_ORDER:
                 parts.append(f'<joint name={quoteattr(f"{prefix}{i}_{axis}")} type="hinge" axis="{vec}"/>')
-            own = [b for b in bone_list if b.joint == i]
-            if not own:
+            if i not in own:
                 parts.append(
                     f'<inertial pos="0 0 0" mass="{_TINY_MASS}" diaginertia="{_fmt((_TINY_INERTIA,) * 3)}"/>'
                 )
-            half = BONE_WIDTH_M / 2.0
-            for b in own:
+            for b in own.get(i, []):
                 d = offsets[b.child] / b.length
                 parts.append(
                     f'<geom type="box" size="{_fmt((half, half, b.length / 2.0))}" '
                     f'pos="{_fmt(offsets[b.child] / 2.0)}" quat="{_fmt(_box_quat(d))}" '
                     f'mass="{b.mass!r}" contype="0" conaffinity="0"/>'
                 )
-        for k in kids:
-            body(k)
-        parts.append("</body>")
-
-    for i, j in enumerate(rig.joints):
-        if j.parent < 0:
-            body(i)
+        stack.append((i, False))
+        stack.extend((k, True) for k in reversed(kids))
     return "".join(parts)
+
+
+def arena_bytes(hinges: int) -> int:
+    """MuJoCo's arena for a model of ``hinges`` hinges: linear in them (its default grows with their
+    square: 4.5 GB for 256 copies of the waving figure). mj_inverse, mj_mulM and mj_inverseSkip need
+    about 200 bytes per hinge here; this leaves twice that and a floor."""
+    return ARENA_FLOOR_BYTES + ARENA_BYTES_PER_HINGE * hinges
 
 
 def rig_to_mjcf(
@@ -111,9 +128,11 @@ def rig_to_mjcf(
 ) -> str:
     """MJCF text for ``copies`` copies of the character (bodies named ``c{copy}_{joint}``)."""
     bodies = "".join(_character_bodies(rig, meters_per_unit, f"c{c}_") for c in range(copies))
+    hinges = copies * dof_layout(rig).nv
     return (
         '<mujoco model="optimo-rt">'
         '<compiler angle="radian" autolimits="true"/>'
+        f'<size memory="{arena_bytes(hinges)}"/>'
         f'<option gravity="{_fmt(gravity)}">'
         '<flag contact="disable" constraint="disable" limit="disable" equality="disable" '
         'frictionloss="disable" spring="disable" damper="disable" actuation="disable"/>'
@@ -122,60 +141,164 @@ def rig_to_mjcf(
     )
 
 
+def chunk_copies(hinges_per_copy: int) -> int:
+    """Characters per chunk: about ``CHUNK_HINGES`` hinges (compiling grows with the square of the
+    copies, each evaluation pays Python's per-chunk overhead: see benchmarks/long_scene.py)."""
+    return max(1, CHUNK_HINGES // max(hinges_per_copy, 1))
+
+
+@dataclass(frozen=True)
+class TorqueGradients:
+    """What the cost's gradient needs from inverse dynamics at one motion (see ``InverseDynamics.gradients``)."""
+
+    torque: FloatArray  # (N, nv)
+    positions: FloatArray  # (N, J, 3) metres
+    mass_times_g: FloatArray  # (N, nv): M(q) g, i.e. g . d torque / d qdd
+    by_velocity: FloatArray  # (N, D): g . d torque / d qd_d for the hinges D asked for
+    by_position: FloatArray  # (N, D): g . d torque / d q_d
+    positions_by_position: FloatArray | None  # (N, D): rel . d positions / d q_d, when rel was given
+
+
 class InverseDynamics:
-    """Joint torques for N samples of one rig, with a single ``mj_inverse`` call.
+    """Joint torques for any number of samples of one rig.
 
     ``run`` takes angles (rad), angular velocities (rad/s) and accelerations (rad/s^2), each of shape
     (N, nv) in :class:`DofLayout` order, and returns torques (N, nv) in N*m. After ``run``,
     ``positions()`` gives each joint's world position (N, J, 3) in metres.
+
+    The model holds a fixed chunk of characters (:func:`chunk_copies`); N samples take ceil(N / chunk)
+    ``mj_inverse`` calls on it, so memory and compile time do not grow with N, and one instance serves
+    any sample count (a result's check at twice the nodes included).
     """
 
     def __init__(
-        self, rig: Rig, samples: int, gravity: tuple[float, float, float], meters_per_unit: float = 1.0
+        self,
+        rig: Rig,
+        gravity: tuple[float, float, float],
+        meters_per_unit: float = 1.0,
+        copies: int | None = None,
     ) -> None:
         self.rig = rig
-        self.samples = samples
         self.layout = dof_layout(rig)
         self.meters_per_unit = meters_per_unit
         self.gravity = tuple(gravity)
-        self.model = mujoco.MjModel.from_xml_string(rig_to_mjcf(rig, gravity, meters_per_unit, samples))
+        self.copies = copies if copies is not None else chunk_copies(self.layout.nv)
+        xml = rig_to_mjcf(rig, gravity, meters_per_unit, self.copies)
+        self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
-        if self.model.nv != samples * self.layout.nv:
+        if self.model.nv != self.copies * self.layout.nv:
             raise AssertionError("MJCF hinge count does not match the DOF layout")
         joints = len(rig.joints)
         self._body = np.array(
-            [[self.model.body(f"c{c}_{i}").id for i in range(joints)] for c in range(samples)], dtype=np.intp
+            [[self.model.body(f"c{c}_{i}").id for i in range(joints)] for c in range(self.copies)],
+            dtype=np.intp,
         )
+        self._positions = np.zeros((0, joints, 3))
 
     def compatible(self, scene: Scene) -> bool:
-        """Whether this model serves ``scene``: same bones, samples, gravity and units."""
+        """Whether this model serves ``scene``: same bones, gravity and units."""
         s = scene.settings
         return (
-            self.samples == len(scene.sample_times())
-            and self.rig.parents().tolist() == scene.rig.parents().tolist()
+            self.rig.parents().tolist() == scene.rig.parents().tolist()
             and self.rig.offsets().tobytes() == scene.rig.offsets().tobytes()
             and self.gravity == tuple(s.gravity)
             and self.meters_per_unit == s.meters_per_unit
         )
 
-    def run(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
-        d = self.data
-        d.qpos[:] = q.reshape(-1)
-        d.qvel[:] = qd.reshape(-1)
-        d.qacc[:] = qdd.reshape(-1)
-        mujoco.mj_inverse(self.model, d)
-        return np.array(d.qfrc_inverse).reshape(self.samples, self.layout.nv)
+    def _chunks(self, n: int) -> range:
+        return range(0, n, self.copies)
 
-    def run_velocity(self, qd: FloatArray) -> FloatArray:
-        """Torques for new velocities at the positions and accelerations of the last ``run`` (its
-        position stage is reused: kinematics and the mass matrix stay)."""
+    def _load(self, arrays: tuple[FloatArray, ...], start: int) -> int:
+        """Write rows start.. of (q, qd, qdd) into the model's characters; unused ones get zeros."""
         d = self.data
-        d.qvel[:] = qd.reshape(-1)
-        mujoco.mj_inverseSkip(self.model, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-        return np.array(d.qfrc_inverse).reshape(self.samples, self.layout.nv)
+        count = min(self.copies, len(arrays[0]) - start)
+        for target, a in zip((d.qpos, d.qvel, d.qacc), arrays, strict=True):
+            view = target.reshape(self.copies, self.layout.nv)
+            view[:count] = a[start : start + count]
+            view[count:] = 0.0
+        return count
+
+    def _torque(self, count: int) -> FloatArray:
+        return np.array(self.data.qfrc_inverse).reshape(self.copies, self.layout.nv)[:count]
+
+    def _xpos(self, count: int) -> FloatArray:
+        return np.asarray(self.data.xpos)[self._body[:count]]
+
+    def run(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
+        n = len(q)
+        tau = np.empty((n, self.layout.nv))
+        pos = np.empty((n, len(self.rig.joints), 3))
+        for start in self._chunks(n):
+            count = self._load((q, qd, qdd), start)
+            mujoco.mj_inverse(self.model, self.data)
+            tau[start : start + count] = self._torque(count)
+            pos[start : start + count] = self._xpos(count)
+        self._positions = pos
+        return tau
 
     def positions(self) -> FloatArray:
-        return np.asarray(self.data.xpos)[self._body]
+        """World joint positions (N, J, 3) of the last ``run``."""
+        return self._positions
+
+    def gradients(
+        self,
+        q: FloatArray,
+        qd: FloatArray,
+        qdd: FloatArray,
+        g: FloatArray,
+        dofs: NDArray[np.intp],
+        rel: FloatArray | None = None,
+    ) -> TorqueGradients:
+        """Torques at (q, qd, qdd) and their derivatives contracted with ``g`` (N, nv), chunk by chunk.
+
+        d torque / d qdd is the mass matrix (``mj_mulM``); velocities by central differences reusing the
+        position stage (torque is quadratic in them, so those are exact); positions by forward
+        differences of one hinge at a time. ``rel`` (N, J, 3): also rel . d positions / d q_d.
+        """
+        n, nv, k = len(q), self.layout.nv, len(dofs)
+        m, d = self.model, self.data
+        tau = np.empty((n, nv))
+        pos = np.empty((n, len(self.rig.joints), 3))
+        ua = np.empty((n, nv))
+        uv = np.empty((n, k))
+        uq = np.empty((n, k))
+        up = np.empty((n, k)) if rel is not None else None
+        hv, hq = 1e-2, 1e-7
+        res = np.zeros(self.copies * nv)
+        for start in self._chunks(n):
+            count = self._load((q, qd, qdd), start)
+            rows = slice(start, start + count)
+            gc = np.zeros((self.copies, nv))
+            gc[:count] = g[rows]
+            mujoco.mj_inverse(m, d)
+            tau_c = self._torque(count)
+            pos_c = self._xpos(count)
+            tau[rows], pos[rows] = tau_c, pos_c
+            mujoco.mj_mulM(m, d, res, gc.reshape(-1))
+            ua[rows] = res.reshape(self.copies, nv)[:count]
+            qvel = d.qvel.reshape(self.copies, nv)
+            for i, dof in enumerate(dofs):
+                base = qvel[:, dof].copy()
+                qvel[:, dof] = base + hv
+                mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
+                plus = self._torque(count)
+                qvel[:, dof] = base - hv
+                mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
+                minus = self._torque(count)
+                qvel[:, dof] = base
+                uv[rows, i] = np.einsum("sd,sd->s", gc[:count], plus - minus) / (2.0 * hv)
+            qpos = d.qpos.reshape(self.copies, nv)
+            for i, dof in enumerate(dofs):
+                base = qpos[:, dof].copy()
+                qpos[:, dof] = base + hq
+                mujoco.mj_inverse(m, d)
+                uq[rows, i] = np.einsum("sd,sd->s", gc[:count], self._torque(count) - tau_c) / hq
+                if up is not None and rel is not None:
+                    dp = (self._xpos(count) - pos_c) / hq
+                    up[rows, i] = np.einsum("sjk,sjk->s", rel[rows], dp)
+                qpos[:, dof] = base
+        self._positions = pos
+        return TorqueGradients(tau, pos, ua, uv, uq, up)
 
 
 def single_sample_model(

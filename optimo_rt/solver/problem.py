@@ -3,9 +3,14 @@
 x holds ``(theta, t_b, t_f)`` for every key of every animated channel whose joint (or IK handle) is
 selected, channel by channel, key by key. Keys ``(t, v)`` are never part of x, so they never move.
 
-Box bounds keep every segment a function of time: each inner control point stays inside its segment
-(``0 < t_f(i) <= gap``, ``0 < -t_b(i+1) <= gap``) with margins, and ``|theta| < pi/2`` with a margin.
-An original handle already outside those margins widens its own bound to include it.
+Only parameters that shape the motion inside [min_frame, max_frame] are in x, and the tangent angle
+of a first or last key strictly inside the range is held (see :func:`free_columns`).
+
+Box bounds keep every segment a function of time that the cost's quadrature resolves: handle lengths
+between 1/6 and 2/3 of their gap (``gap/6 <= t_f(i), -t_b(i+1) <= 2 gap/3``), which keeps the time
+curve's slope dx/ds at least gap/2 everywhere on the segment (so accelerations stay within 8x of a
+uniform segment's), and ``|theta| <= 0.4 pi`` as in OptiMo. An original handle already outside
+those bounds widens its own bound to include it.
 """
 
 from __future__ import annotations
@@ -15,12 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from optimo_rt.model.curves import T_B, T_F, THETA, FloatArray
+from optimo_rt.model.curves import T, T_B, T_F, THETA, V, FloatArray
+from optimo_rt.model.sampling import SHORTEST_HANDLE_FRACTION
 from optimo_rt.model.scene import ChannelRef, Scene
 
-HANDLE_MIN_FRACTION = 0.02  # of the gap: a handle never collapses to a point
-HANDLE_MAX_FRACTION = 0.9  # of the gap: x'(s) stays well away from 0 mid-segment
-THETA_MARGIN = 0.02  # radians short of vertical
+HANDLE_MIN_FRACTION = SHORTEST_HANDLE_FRACTION  # 1/6 of the gap: dx/ds >= gap/2 at the ends ...
+HANDLE_MAX_FRACTION = 2.0 / 3.0  # ... and in its middle, for every pair of handles in these bounds
+THETA_LIMIT = 0.4 * np.pi  # radians, as OptiMo
+IMPULSE_THETA = 1e-9  # radians: an outer tangent steeper than this makes a velocity jump
 THETA_SCALE_MAX = 0.5
 ROTATION_VALUE_FLOOR = 0.1  # radians: the least value range a rotation channel is measured by
 POSITION_VALUE_FLOOR = 0.02  # of the rig's size
@@ -41,6 +48,7 @@ class Problem:
     owner: tuple[str, ...]  # joint or IK handle name of each parameter
     rows: NDArray[np.intp]  # key row of each parameter in ``keys``
     cols: NDArray[np.intp]  # key column (THETA, T_B or T_F) of each parameter
+    warnings: tuple[str, ...] = ()  # about the original motion (see :func:`impulse_warnings`)
 
     @property
     def n(self) -> int:
@@ -78,45 +86,101 @@ def selected_refs(scene: Scene) -> list[ChannelRef]:
     ]
 
 
+def _live_segments(t: FloatArray, lo: float, hi: float) -> NDArray[np.bool_]:
+    """(K-1,): which segments overlap the range (only those reach the cost)."""
+    return np.asarray((t[:-1] < hi) & (t[1:] > lo))
+
+
+def free_columns(keys: FloatArray, lo: float, hi: float) -> list[tuple[int, int]]:
+    """The (key, column) pairs the optimizer may change.
+
+    Only parameters of segments inside the range count (the first key's backward handle and the
+    last key's forward handle shape nothing). The tangent angle of a first or last key strictly inside
+    the range stays as it is: the curve holds its value beyond that key, so any other angle is a
+    velocity jump there, an impulse (see :func:`impulse_warnings` for originals that have one).
+    """
+    k = len(keys)
+    if k < 2:
+        return []
+    t = keys[:, T]
+    live = _live_segments(t, lo, hi)
+    out: list[tuple[int, int]] = []
+    for i in range(k):
+        before = i > 0 and bool(live[i - 1])
+        after = i < k - 1 and bool(live[i])
+        held = (i == 0 and t[0] > lo) or (i == k - 1 and t[-1] < hi)
+        if (before or after) and not held:
+            out.append((i, THETA))
+        if before:
+            out.append((i, T_B))
+        if after:
+            out.append((i, T_F))
+    return out
+
+
+def impulse_warnings(scene: Scene) -> list[str]:
+    """One line per first or last key strictly inside the range whose tangent is not flat: the curve
+    holds its value beyond that key, so its velocity jumps there (an impulse the torque integral does
+    not count)."""
+    out: list[str] = []
+    for ref in scene.channel_refs():
+        keys = scene.channel(ref).keys
+        if len(keys) < 2:
+            continue
+        for index, inside in ((0, keys[0, T] > scene.min_frame), (len(keys) - 1, keys[-1, T] < scene.max_frame)):
+            theta = float(keys[index, THETA])
+            if inside and abs(theta) > IMPULSE_THETA:
+                side = "first" if index == 0 else "last"
+                out.append(
+                    f"{ref.label(scene.rig)}: the {side} key (key {index}, frame {keys[index, T]:g}) has a "
+                    f"non-flat tangent ({theta:.3g} rad) while the curve holds its value beyond it: the "
+                    "velocity jumps there (an impulse the torque cost cannot count); the optimizer keeps it"
+                )
+    return out
+
+
 def build_problem(scene: Scene) -> Problem:
     refs = selected_refs(scene)
     size = scene.rig.size()
     tables, x0, lo, hi, scale, owner, rows, cols = [], [], [], [], [], [], [], []
+    used: list[ChannelRef] = []
     offset = [0]
     for ref in refs:
         keys = scene.channel(ref).keys
+        free = free_columns(keys, scene.min_frame, scene.max_frame)
+        if not free:
+            continue
+        used.append(ref)
         base = offset[-1]
         tables.append(keys)
         offset.append(base + len(keys))
-        t = keys[:, 0]
-        gaps = np.diff(t) if len(t) > 1 else np.array([1.0])
+        t = keys[:, T]
+        gaps = np.diff(t)
         gap_prev = np.concatenate([[gaps[0]], gaps])
         gap_next = np.concatenate([gaps, [gaps[-1]]])
         floor = ROTATION_VALUE_FLOOR if ref.kind == "joint" else POSITION_VALUE_FLOOR * size
-        value_range = max(float(np.ptp(keys[:, 1])), floor)
+        value_range = max(float(np.ptp(keys[:, V])), floor)
         theta_scale = min(float(np.arctan(value_range / float(np.mean(gaps)))), THETA_SCALE_MAX)
         name = ref.owner_name(scene.rig)
-        for k in range(len(keys)):
-            theta_lim = np.pi / 2 - THETA_MARGIN
+        for k, col in free:
             bounds = {
-                THETA: (-theta_lim, theta_lim, theta_scale),
+                THETA: (-THETA_LIMIT, THETA_LIMIT, theta_scale),
                 T_B: (-HANDLE_MAX_FRACTION * gap_prev[k], -HANDLE_MIN_FRACTION * gap_prev[k], gap_prev[k]),
                 T_F: (HANDLE_MIN_FRACTION * gap_next[k], HANDLE_MAX_FRACTION * gap_next[k], gap_next[k]),
             }
-            for col in (THETA, T_B, T_F):
-                a, b, s = bounds[col]
-                v = float(keys[k, col])
-                x0.append(v)
-                lo.append(min(a, v))
-                hi.append(max(b, v))
-                scale.append(s)
-                owner.append(name)
-                rows.append(base + k)
-                cols.append(col)
+            a, b, s = bounds[col]
+            v = float(keys[k, col])
+            x0.append(v)
+            lo.append(min(a, v))
+            hi.append(max(b, v))
+            scale.append(s)
+            owner.append(name)
+            rows.append(base + k)
+            cols.append(col)
     table = np.concatenate(tables) if tables else np.zeros((0, 5))
     return Problem(
         scene=scene,
-        refs=tuple(refs),
+        refs=tuple(used),
         key_offset=np.array(offset, dtype=np.intp),
         keys=table,
         x0=np.array(x0, dtype=np.float64),
@@ -126,4 +190,5 @@ def build_problem(scene: Scene) -> Problem:
         owner=tuple(owner),
         rows=np.array(rows, dtype=np.intp),
         cols=np.array(cols, dtype=np.intp),
+        warnings=tuple(impulse_warnings(scene)),
     )
