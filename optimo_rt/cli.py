@@ -23,11 +23,18 @@ from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.io.scenes import FORMATS, load_scene, native_path, save_scene
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
+from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
 from optimo_rt.solver.problem import build_problem
-from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
+from optimo_rt.solver.session import (
+    CHECK_REFINE,
+    CHECK_WARNING,
+    SolverOptions,
+    ThreadSession,
+    check_problem_size,
+)
 
 EXIT_INPUT = 2
 COMMANDS = ("optimize", "render", "convert", "gui", "info")
@@ -151,6 +158,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         raise InputError(args.scene, "", "nothing to optimize: no selected channel has keys")
     options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
     check_problem_size(problem, options)
+    for line in problem.warnings:
+        _warn(line)
     session = ThreadSession(problem, weights, options)
     session.start()
     try:
@@ -168,7 +177,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         "scene": str(args.scene),
         "parameters": problem.n,
         "keys": scene.key_count(),
-        "samples": len(scene.sample_times()),
+        "samples": len(scene_quadrature(scene).times),  # the cost integral's quadrature nodes
         "algorithm": args.algorithm,
         "evaluations": result.evaluations,
         "seconds": result.seconds,
@@ -177,6 +186,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         "terms_before": _terms(session.term_names, before.terms),
         "terms_after": _terms(session.term_names, result.terms),
         "stopped_reason": result.stopped_reason,
+        "improved": result.improved,
+        "cost_after_check": result.checked_cost,
+        "check_relative_error": result.check_relative_error,
         "weights": {
             "regularization": weights.regularization,
             "joint_regularization": dict(weights.joint_regularization),
@@ -184,12 +196,23 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         },
         "output": str(args.output) if args.output else None,
     }
+    error = result.check_relative_error
+    if error is not None and error > CHECK_WARNING:
+        _warn(
+            f"the result's cost differs by {100 * error:.1f} % from its check at {CHECK_REFINE}x the "
+            "quadrature's nodes: the reported cost is not converged"
+        )
+    if not result.improved:
+        _warn("the optimization did not improve on the original motion")
     if args.summary_json:
         write_text_atomic(args.summary_json, json.dumps(summary, indent=2) + "\n")
     if not args.quiet:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
         print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
-        print(f"cost {before.total:.6g} -> {result.total:.6g}")
+        checked = (
+            "" if result.checked_cost is None else f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
+        )
+        print(f"cost {before.total:.6g} -> {result.total:.6g}{checked}")
         width = max(len(n) for n in session.term_names)
         for name, b, a in zip(session.term_names, before.terms, result.terms, strict=True):
             print(f"  {name:{width}s} {b:.6g} -> {a:.6g}")
@@ -268,7 +291,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
     problem = build_problem(scene)
-    ev = Evaluator(problem).evaluate(problem.x0)
+    ev = Evaluator(problem).evaluate(problem.x0).display()
     relative = ev.relative_joint_torque()
 
     def at(frame: float) -> np.ndarray:
@@ -362,6 +385,10 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"scene {scene.name}: frames {scene.min_frame:g}..{scene.max_frame:g} at {scene.fps:g} fps")
     print(f"{len(rig.joints)} joints, {len(rig.ik_handles)} IK handles, ", end="")
     print(f"{scene.key_count()} keys, {problem.n} parameters")
+    g = scene.settings.gravity
+    print(f"gravity {g[0]:g} {g[1]:g} {g[2]:g} m/s^2" + (" (none, as in OptiMo)" if not any(g) else ""))
+    for line in problem.warnings:
+        _warn(line)
     ik = rig.ik_joints()
     for i, j in enumerate(rig.joints):
         depth = 0
@@ -386,7 +413,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     if args.cost:
         ev = Evaluator(problem).evaluate(problem.x0)
-        print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s over {len(ev.times)} samples")
+        print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
     return 0
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from optimo_rt.model.builtin import conductor, fox_tail, waving
 from optimo_rt.model.scene import Kernel, Weights
-from optimo_rt.solver.cost import Evaluator, trapezoid_weights
+from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 
 
@@ -66,9 +66,10 @@ def test_kernel_removes_cost_where_it_sits() -> None:
     plain = Evaluator(p).evaluate(p.x0)
     weighted = Evaluator(p, Weights(kernels=(Kernel(18.0, 3.0),))).evaluate(p.x0)
     assert weighted.terms["torque"] < plain.terms["torque"]
-    expected = np.dot(
-        trapezoid_weights(plain.times, p.scene.seconds_per_frame) * weighted.weight, plain.sample_cost
-    )
+    # the weight is Gaussian kernels at the nodes, computed by hand here
+    by_hand = np.maximum(1.0 - np.exp(-((plain.times - 18.0) ** 2) / (2.0 * 3.0**2)), 0.0)
+    np.testing.assert_allclose(weighted.weight, by_hand, rtol=1e-12)
+    expected = np.dot(plain.dt * by_hand, plain.sample_cost)
     assert weighted.torque_integral == pytest.approx(expected)
     np.testing.assert_allclose(weighted.sample_cost, plain.sample_cost)  # per-sample cost is unweighted
 

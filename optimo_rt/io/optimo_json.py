@@ -14,7 +14,9 @@ from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
 from optimo_rt.io.jsondoc import Node
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
-from optimo_rt.model.scene import Scene
+from optimo_rt.model.scene import Scene, Settings
+
+OPTIMO_GRAVITY = (0.0, 0.0, 0.0)
 
 
 def looks_like_optimo(doc: Any) -> bool:
@@ -60,7 +62,10 @@ def scene_from_optimo(doc: Any, source: str, name: str = "untitled") -> Scene:
     if not hi > lo:
         raise root.get("max_frame").fail(f"max_frame ({hi}) must be greater than min_frame ({lo})")
     fps = root.get("frames_per_second").positive()
-    return Scene(rig=rig, min_frame=lo, max_frame=hi, fps=fps, name=name)
+    # OptiMo computed its torques without gravity (its time unit then cancels out of the normalized
+    # cost): its scenes keep that physics, so results compare with the paper's; the user may switch it on
+    settings = Settings(gravity=OPTIMO_GRAVITY)
+    return Scene(rig=rig, min_frame=lo, max_frame=hi, fps=fps, name=name, settings=settings)
 
 
 def _channel_doc(c: Channel) -> dict[str, Any]:

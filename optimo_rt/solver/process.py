@@ -182,8 +182,9 @@ class ProcessSession:
         if best is None:
             raise SolverError("the optimization made no evaluation")
         return SessionResult(
-            best.x, best.total, best.terms, st.evaluations, st.elapsed, st.stopped_reason, best.index
-        )
+            best.x, best.total, best.terms, st.evaluations, st.elapsed, st.stopped_reason, best.index,
+            st.improved, st.checked_cost, st.check_relative_error,
+        )  # fmt: skip
 
     def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene:
         self._drain()

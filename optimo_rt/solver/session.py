@@ -34,14 +34,17 @@ from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, min
 from optimo_rt.solver.problem import Problem
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
-GRADIENT_STALL_FACTOR = 1e-3  # of the current cost: what 10 gradient steps must still gain
+CHECK_REFINE = 2  # the result check evaluates the best at this many times the quadrature's nodes
+CHECK_WARNING = 0.02  # relative difference between the reported and the checked cost worth a warning
 
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """How a run is stopped. ``stall_tolerance``: the run is converged when the best total improved by
-    less than this (the original torque cost being 1) over the last ``2n+1`` evaluations, one full
-    BOBYQA model's worth. ``max_evaluations`` applies to each run (a warm restart gets a fresh budget).
+    """How a run is stopped. ``stall_tolerance`` is relative: the run is converged when the best total
+    improved by less than this fraction of itself over the last ``2n+1`` evaluations (one BOBYQA
+    model's worth; 10 for a gradient method), counted only after BOBYQA's initial ``2n+1`` probes.
+    Scaling the cost changes nothing. ``max_evaluations`` applies to each run (a warm restart gets a
+    fresh budget).
     """
 
     algorithm: str = "bobyqa"
@@ -65,9 +68,12 @@ class SessionStatus:
     best_terms: tuple[float, ...]
     best_index: int
     elapsed: float  # seconds of optimization so far
-    stopped_reason: str  # "", "converged", "stopped", "max_evaluations", "ftol_reached", ..., "error"
+    stopped_reason: str  # "", "converged", "no_improvement", "stopped", "max_evaluations", ..., "error"
     weights: Weights
     error: str = ""
+    improved: bool = False  # the best is better than the start by more than the stop tolerance
+    checked_cost: float | None = None  # the best's total at CHECK_REFINE x the nodes, when a run ended
+    check_relative_error: float | None = None  # |reported - checked| / |checked|
 
 
 @dataclass(frozen=True)
@@ -79,6 +85,9 @@ class SessionResult:
     seconds: float
     stopped_reason: str
     best_index: int
+    improved: bool = False
+    checked_cost: float | None = None
+    check_relative_error: float | None = None
 
 
 class Session(Protocol):
@@ -156,12 +165,15 @@ class ThreadSession:
         self._started_at = 0.0
         self._done = threading.Event()
         self._done.set()
+        self._improved = False
+        self._checked: tuple[float, float] | None = None  # checked cost, relative error
         # Built here (model compilation is setup, not optimization) but used only by the worker thread,
         # one run at a time.
         t0 = time.perf_counter()
         self._evaluator = Evaluator(problem, self._weights)
         self.setup_seconds = time.perf_counter() - t0
         self.term_names = self._evaluator.term_names
+        self._check_evaluator: Evaluator | None = None
         self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
 
     # -- controls (any thread) ----------------------------------------------------------------------
@@ -177,6 +189,8 @@ class ThreadSession:
         self._state = "running"
         self._reason = ""
         self._error = ""
+        self._improved = False
+        self._checked = None
         self._done.clear()
         start = self._best.x if (from_best and self._best is not None) else self.problem.x0
         self._thread = threading.Thread(
@@ -224,6 +238,9 @@ class ThreadSession:
                 stopped_reason=self._reason,
                 weights=self._weights,
                 error=self._error,
+                improved=self._improved,
+                checked_cost=self._checked[0] if self._checked else None,
+                check_relative_error=self._checked[1] if self._checked else None,
             )
 
     def finished(self, timeout: float = 0.0) -> bool:
@@ -239,10 +256,12 @@ class ThreadSession:
                 raise SolverError(self._error)
             best = self._best
             if best is None:
-                raise SolverError("the optimization made no evaluation")
+                raise SolverError("the optimization made no finite evaluation")
+            checked = self._checked
             return SessionResult(
-                best.x, best.total, best.terms, self._evaluations, self._elapsed, self._reason, best.index
-            )
+                best.x, best.total, best.terms, self._evaluations, self._elapsed, self._reason, best.index,
+                self._improved, checked[0] if checked else None, checked[1] if checked else None,
+            )  # fmt: skip
 
     def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene:
         """The scene with the tangents of iterate ``index`` (default: the best). Keys are untouched."""
@@ -265,6 +284,7 @@ class ThreadSession:
             self._started_at = t0
         try:
             self._optimize(start)
+            self._conclude()
         except BaseException as e:
             with self._lock:
                 self._state = "failed"
@@ -287,10 +307,11 @@ class ThreadSession:
         evaluator.set_weights(weights)
         lower, upper = problem.to_unit(problem.lower), problem.to_unit(problem.upper)
         step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
-        # BOBYQA: one full model's worth of evaluations; a gradient method: a handful of iterations
+        # BOBYQA: one full model's worth of evaluations, after the 2n+1 probes of its first model;
+        # a gradient method: a handful of iterations
         gradient = opts.algorithm in GRADIENT_ALGORITHMS
         window = GRADIENT_WINDOW if gradient else 2 * problem.n + 1
-        stall = opts.stall_tolerance
+        probes = 0 if gradient else 2 * problem.n + 1
         u_start = problem.to_unit(start)
         if self.history.original is None:
             self._record(evaluator, problem.x0, new_generation=False)
@@ -310,10 +331,8 @@ class ThreadSession:
                 else:
                     it = self._record(evaluator, x, new_generation=False)
                 best = self._best
-                run_best.append(best.total if best is not None else it.total)
-                # gradient steps are few and dear: their runs end on a relative stall (with a floor)
-                limit = max(GRADIENT_STALL_FACTOR * run_best[-1], 1e-6) if gradient else stall
-                if len(run_best) > window and run_best[-1 - window] - run_best[-1] < limit:
+                run_best.append(best.total if best is not None else float("inf"))
+                if stalled(run_best, window, probes, opts.stall_tolerance):
                     raise _Converged()
                 if len(run_best) >= opts.max_evaluations:
                     raise _Interrupt("max_evaluations")
@@ -348,6 +367,34 @@ class ThreadSession:
                 self._reason = reason
             return
 
+    def _conclude(self) -> None:
+        """After a run: whether it improved on the original motion (under the final weights), and the
+        best re-evaluated at CHECK_REFINE times the quadrature's nodes."""
+        with self._lock:
+            best = self._best
+            weights = self._weights
+            reason = self._reason
+        if best is None:
+            return
+        evaluator = self._evaluator
+        start = evaluator.total(self.problem.x0)[0]
+        improved = improved_on(start, best.total, self.options.stall_tolerance) and not np.array_equal(
+            best.x, self.problem.x0
+        )
+        if self._check_evaluator is None:
+            self._check_evaluator = Evaluator(
+                self.problem, weights, dynamics=evaluator.dynamics, refine=CHECK_REFINE
+            )
+        check = self._check_evaluator
+        check.set_weights(weights)
+        checked = check.total(best.x)[0]
+        error = abs(checked - best.total) / max(abs(checked), 1e-300)
+        with self._lock:
+            self._improved = improved
+            self._checked = (checked, error)
+            if not improved and reason in ("converged", "success", "ftol_reached", "xtol_reached"):
+                self._reason = "no_improvement"
+
     def _record(
         self,
         evaluator: Evaluator,
@@ -360,7 +407,7 @@ class ThreadSession:
             index = self._evaluations
             self._evaluations += 1
             best = self._best
-            is_best = (
+            is_best = bool(np.isfinite(total)) and (
                 new_generation or best is None or best.generation != self._generation or total < best.total
             )
             it = Iterate(index, x.copy(), total, terms, is_best, self._generation)
@@ -368,6 +415,22 @@ class ThreadSession:
                 self._best = it
         self.history.append(it)
         return it
+
+
+def stalled(run_best: list[float], window: int, probes: int, tolerance: float) -> bool:
+    """Whether the best total (after each evaluation of a run) gained less than ``tolerance`` of itself
+    over the last ``window`` evaluations, all of them after the first ``probes``."""
+    if len(run_best) <= probes + window:
+        return False
+    now, then = run_best[-1], run_best[-1 - window]
+    if not np.isfinite(then):
+        return False
+    return bool(then - now <= tolerance * abs(now))
+
+
+def improved_on(start: float, best: float, tolerance: float) -> bool:
+    """Whether ``best`` is better than ``start`` by more than ``tolerance`` of the start (relative)."""
+    return bool(np.isfinite(best) and np.isfinite(start) and start - best > tolerance * abs(start))
 
 
 def optimize_scene(

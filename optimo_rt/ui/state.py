@@ -73,7 +73,7 @@ class OptimizerRun:
         self.evaluator = Evaluator(self.problem, weights)  # UI thread's own, for the heat band
         self.original: Evaluation = self.evaluator.evaluate(self.problem.x0)
         # fixed colour scale while iterates stream in: the original motion's peak cost density
-        peak = float(self.original.density.max())
+        peak = float(self.original.display().density.max())
         self.heat_scale = peak if peak > 0 else 1.0
         self.adopted_index: int | None = None
         self.settled = -1  # evaluation count when the UI last took the run's result (or overrode it)
@@ -208,10 +208,9 @@ class EditorState:
             if problem.n == 0:
                 return None
             result = self._evaluator_for(problem).evaluate(problem.x0)
-        scale = run.heat_scale if run is not None else float(result.density.max()) or 1.0
-        self._heat = HeatBand(
-            result.times, result.density, result.weight, scale, result.relative_joint_torque()
-        )
+        shown = result.display()  # the quadrature's nodes as means over the display cells
+        scale = run.heat_scale if run is not None else float(shown.density.max()) or 1.0
+        self._heat = HeatBand(shown.times, shown.density, shown.weight, scale, shown.relative_joint_torque())
         self._heat_for = key
         return self._heat
 

@@ -1,0 +1,137 @@
+"""An independent evaluator of the torque integral, for tests: its own Bezier evaluation, its own
+Gauss-Legendre quadrature and Pinocchio's recursive Newton-Euler (a rigid-body library nobody here
+wrote) on the same box bones (10 cm x 10 cm, water density, from each joint to its child).
+
+Nothing here comes from optimo_rt's curves, sampling, cost or dynamics modules.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from optimo_rt.model.curves import Channel
+from optimo_rt.model.scene import Scene
+
+WIDTH = 0.1
+DENSITY = 1000.0
+
+
+def bezier(channel: Channel, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Value, d/dt and d2/dt2 (per frame) from the Bernstein form, s found by bisection."""
+    t = np.asarray(t, dtype=np.float64)
+    if not channel.animated:
+        return np.full_like(t, channel.value), np.zeros_like(t), np.zeros_like(t)
+    k = channel.keys
+    v = np.where(t <= k[0, 0], k[0, 1], k[-1, 1]).astype(np.float64)
+    d1, d2 = np.zeros_like(t), np.zeros_like(t)
+    for i in range(len(k) - 1):
+        (t0, v0, th0, _, tf), (t1, v1, th1, tb, _) = k[i], k[i + 1]
+        px = np.array([t0, t0 + tf, t1 + tb, t1])
+        pv = np.array([v0, v0 + tf * np.tan(th0), v1 + tb * np.tan(th1), v1])
+        on = (t > t0) & (t < t1)
+        if not on.any():
+            continue
+        target = t[on]
+        lo, hi = np.zeros_like(target), np.ones_like(target)
+        for _ in range(80):
+            s = 0.5 * (lo + hi)
+            x = ((1 - s) ** 3) * px[0] + 3 * s * (1 - s) ** 2 * px[1] + 3 * s * s * (1 - s) * px[2] + s**3 * px[3]
+            below = x < target
+            lo, hi = np.where(below, s, lo), np.where(below, hi, s)
+        s = 0.5 * (lo + hi)
+
+        def d(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            b = (1 - s) ** 3 * p[0] + 3 * s * (1 - s) ** 2 * p[1] + 3 * s * s * (1 - s) * p[2] + s**3 * p[3]
+            b1 = 3 * ((1 - s) ** 2 * (p[1] - p[0]) + 2 * s * (1 - s) * (p[2] - p[1]) + s * s * (p[3] - p[2]))
+            b2 = 6 * ((1 - s) * (p[2] - 2 * p[1] + p[0]) + s * (p[3] - 2 * p[2] + p[1]))
+            return b, b1, b2
+
+        _, x1, x2 = d(px)
+        vv, v1_, v2_ = d(pv)
+        v[on] = vv
+        d1[on] = v1_ / x1
+        d2[on] = (v2_ * x1 - v1_ * x2) / x1**3
+    return v, d1, d2
+
+
+class PinocchioRig:
+    """The scene's rig as a Pinocchio model: three revolute joints z, y, x per joint with children."""
+
+    def __init__(self, scene: Scene) -> None:
+        import pinocchio as pin
+
+        rig = scene.rig
+        mpu = scene.settings.meters_per_unit
+        self.model = pin.Model()
+        self.model.gravity.linear = np.array(scene.settings.gravity, dtype=np.float64)
+        last: dict[int, int] = {}  # our joint -> its x hinge in Pinocchio
+        self.order: list[tuple[int, int]] = []  # (joint, axis) of each Pinocchio q entry
+        offsets = np.array([j.offset for j in rig.joints], dtype=np.float64) * mpu
+        parents = [j.parent for j in rig.joints]
+        kids = {i: [k for k, p in enumerate(parents) if p == i] for i in range(len(rig.joints))}
+        for i, j in enumerate(rig.joints):
+            if not kids[i]:
+                continue
+            assert j.parent < i, "the reference expects parents before children"
+            parent_id = last[j.parent] if j.parent >= 0 else 0
+            place = pin.SE3(np.eye(3), offsets[i])
+            for axis, jm in ((2, pin.JointModelRZ()), (1, pin.JointModelRY()), (0, pin.JointModelRX())):
+                parent_id = self.model.addJoint(parent_id, jm, place, f"{j.name}_{axis}")
+                place = pin.SE3.Identity()
+                self.order.append((i, axis))
+            last[i] = parent_id
+            for k in kids[i]:
+                length = float(np.linalg.norm(offsets[k]))
+                if length <= 0.0:
+                    continue
+                mass = DENSITY * WIDTH * WIDTH * length
+                d = offsets[k] / length
+                # box inertia about its centre, long axis d: I = a (1 - d d^T) + b d d^T
+                across = mass * (WIDTH**2 + length**2) / 12.0
+                along = mass * (2 * WIDTH**2) / 12.0
+                inertia = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
+                self.model.appendBodyToJoint(
+                    parent_id, pin.Inertia(mass, offsets[k] / 2.0, inertia), pin.SE3.Identity()
+                )
+        self.data = self.model.createData()
+        self.pin = pin
+
+    def torques(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """RNEA per sample; q, v, a (N, J, 3) in rad, rad/s, rad/s^2; torques (N, nq) in ``order``."""
+        idx = tuple(np.array(self.order).T)
+        out = np.empty((len(q), len(self.order)))
+        for s in range(len(q)):
+            out[s] = self.pin.rnea(self.model, self.data, q[s][idx], v[s][idx], a[s][idx])
+        return out
+
+
+def motion(scene: Scene, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Angles, velocities and accelerations (N, J, 3) in SI units at frames t (FK rigs only)."""
+    spf = scene.seconds_per_frame
+    n, joints = len(t), len(scene.rig.joints)
+    q, v, a = np.zeros((n, joints, 3)), np.zeros((n, joints, 3)), np.zeros((n, joints, 3))
+    for i, j in enumerate(scene.rig.joints):
+        for axis, c in enumerate(j.channels):
+            q[:, i, axis], d1, d2 = bezier(c, t)
+            v[:, i, axis], a[:, i, axis] = d1 / spf, d2 / spf**2
+    return q, v, a
+
+
+def torque_integral(scene: Scene, nodes: int = 16, piece: float = 0.25) -> float:
+    """sum_j |tau_j|^2 integrated over [min_frame, max_frame] in N^2 m^2 s: Gauss-Legendre on pieces
+    of at most ``piece`` frames between all key times."""
+    times = [scene.min_frame, scene.max_frame]
+    for j in scene.rig.joints:
+        for c in j.channels:
+            times += [float(x) for x in c.keys[:, 0] if scene.min_frame < x < scene.max_frame]
+    edges = np.array(sorted(set(times)))
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    ts, ws = [], []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        cuts = np.linspace(a, b, int(np.ceil((b - a) / piece)) + 1)
+        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+            ts.append(lo + (hi - lo) * (x + 1) / 2)
+            ws.append(w * (hi - lo) / 2)
+    t, wt = np.concatenate(ts), np.concatenate(ws)
+    tau = PinocchioRig(scene).torques(*motion(scene, t))
+    return float(np.dot(wt * scene.seconds_per_frame, (tau * tau).sum(axis=1)))
