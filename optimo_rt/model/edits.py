@@ -1,4 +1,5 @@
-"""Hand edits of curves, as the curve editor makes them: move a key, drag an aligned tangent handle.
+"""Hand edits of curves, as the curve editor makes them: move a key, drag an aligned tangent handle;
+move, scale, give a tangent preset to, insert and delete keys of a selection.
 
 Each returns a new Scene. Keys stay strictly ordered and handles stay valid (inside their segment),
 so an edited curve is always a function of time.
@@ -6,9 +7,12 @@ so an edited curve is always a function of time.
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Mapping, Sequence
 
-from optimo_rt.model.curves import T_B, T_F, THETA, T, V
+import numpy as np
+from numpy.typing import NDArray
+
+from optimo_rt.model.curves import T_B, T_F, THETA, FloatArray, T, V, solve_cubic_time
 from optimo_rt.model.scene import ChannelRef, Scene
 
 KEY_SPACING = 0.05  # frames kept between a moved key and its neighbours
@@ -63,3 +67,259 @@ def handle_points(keys: np.ndarray, k: int) -> tuple[tuple[float, float], tuple[
     t, v, th, tb, tf = keys[k]
     s = np.tan(th)
     return (float(t + tb), float(v + tb * s)), (float(t + tf), float(v + tf * s))
+
+
+# -- edits of a key selection (the curve editor's move, scale, presets, insert, delete) ----------------
+KeyIndices = Mapping[ChannelRef, Sequence[int]]
+TANGENT_PRESETS = ("flat", "auto", "linear", "optimizer")
+LINEAR_HANDLE = 0.1  # linear-like keys: handles this fraction of their segment (nearly straight segments)
+
+
+def _mask(n: int, indices: Sequence[int]) -> NDArray[np.bool_]:
+    sel = np.zeros(n, dtype=bool)
+    idx = [int(i) for i in indices if 0 <= int(i) < n]
+    sel[idx] = True
+    return sel
+
+
+def _shift_bounds(times: FloatArray, sel: NDArray[np.bool_], min_gap: float) -> tuple[float, float]:
+    """The range of time shifts of the selected keys that keeps them in order with the others
+    (at least ``min_gap`` frames apart, or as close as they already are)."""
+    lo, hi = -np.inf, np.inf
+    n = len(times)
+    for i in np.nonzero(sel)[0]:
+        if i > 0 and not sel[i - 1]:
+            gap = min(min_gap, times[i] - times[i - 1])
+            lo = max(lo, times[i - 1] + gap - times[i])
+        if i + 1 < n and not sel[i + 1]:
+            gap = min(min_gap, times[i + 1] - times[i])
+            hi = min(hi, times[i + 1] - gap - times[i])
+    return min(lo, 0.0), max(hi, 0.0)
+
+
+def move_keys(
+    scene: Scene,
+    selection: KeyIndices,
+    dt: float,
+    dv: Mapping[ChannelRef, float],
+    min_gap: float = KEY_SPACING,
+) -> tuple[Scene, bool]:
+    """Shift the selected keys by ``dt`` frames and, per channel, ``dv`` (the channel's own unit).
+
+    Keys keep their order: a channel's shift stops ``min_gap`` frames before an unselected neighbour.
+    Returns the scene and whether any channel's shift was held back so.
+    """
+    held = False
+    for ref, indices in selection.items():
+        keys = scene.channel(ref).keys.copy()
+        sel = _mask(len(keys), indices)
+        if not sel.any():
+            continue
+        lo, hi = _shift_bounds(keys[:, T], sel, min_gap)
+        shift = float(np.clip(dt, lo, hi))
+        held = held or abs(shift - dt) > 1e-9
+        keys[sel, T] += shift
+        keys[sel, V] += dv.get(ref, 0.0)
+        _fit_handles(keys)
+        scene = scene.with_channel(ref, scene.channel(ref).with_keys(keys))
+    return scene, held
+
+
+def _scaled(
+    keys: FloatArray, sel: NDArray[np.bool_], pivot_t: float, st: float, pivot_v: float, sv: float, snap: bool
+) -> FloatArray:
+    out = keys.copy()
+    out[sel, T] = pivot_t + (keys[sel, T] - pivot_t) * st
+    if snap:
+        out[sel, T] = np.round(out[sel, T])
+    out[sel, V] = pivot_v + (keys[sel, V] - pivot_v) * sv
+    out[sel, T_B] = keys[sel, T_B] * st
+    out[sel, T_F] = keys[sel, T_F] * st
+    out[sel, THETA] = np.clip(np.arctan(np.tan(keys[sel, THETA]) * sv / st), -THETA_LIMIT, THETA_LIMIT)
+    return out
+
+
+def _ordered(before: FloatArray, after: FloatArray, min_gap: float) -> bool:
+    gaps = np.diff(after[:, T])
+    return bool(np.all(gaps >= np.minimum(min_gap, np.diff(before[:, T])) - 1e-9) and np.all(gaps > 0))
+
+
+def scale_keys(
+    scene: Scene,
+    selection: KeyIndices,
+    pivot_t: float,
+    factor_t: float,
+    pivot_v: Mapping[ChannelRef, float],
+    factor_v: float,
+    min_gap: float = KEY_SPACING,
+    snap: bool = False,
+) -> tuple[Scene, bool]:
+    """Scale the selected keys' times about ``pivot_t`` and values about ``pivot_v`` (per channel).
+
+    Handle lengths scale with time and tangent slopes with value over time, so the selected stretch of
+    curve keeps its shape. A time factor that would put keys out of order (or nearer than ``min_gap``)
+    is brought back towards 1 until they fit; returns the scene and whether that happened.
+    """
+    factor_t = max(float(factor_t), 1e-3)
+    held = False
+    for ref, indices in selection.items():
+        keys = scene.channel(ref).keys
+        sel = _mask(len(keys), indices)
+        if not sel.any():
+            continue
+        pv = pivot_v.get(ref, 0.0)
+        out = _scaled(keys, sel, pivot_t, factor_t, pv, factor_v, snap)
+        if not _ordered(keys, out, min_gap):
+            held = True
+            good, bad = 0.0, 1.0  # in log-factor space: 0 is the identity, 1 the asked-for factor
+            for _ in range(30):
+                mid = 0.5 * (good + bad)
+                trial = _scaled(keys, sel, pivot_t, factor_t**mid, pv, factor_v, snap)
+                good, bad = (mid, bad) if _ordered(keys, trial, min_gap) else (good, mid)
+            out = _scaled(keys, sel, pivot_t, factor_t**good, pv, factor_v, snap)
+            if not _ordered(keys, out, min_gap):
+                out = _scaled(keys, sel, pivot_t, 1.0, pv, factor_v, False)
+        _fit_handles(out)
+        scene = scene.with_channel(ref, scene.channel(ref).with_keys(out))
+    return scene, held
+
+
+def set_key_values(scene: Scene, selection: KeyIndices, value: Mapping[ChannelRef, float]) -> Scene:
+    """Give the selected keys of each channel the value ``value[ref]`` (numeric entry)."""
+    for ref, indices in selection.items():
+        keys = scene.channel(ref).keys.copy()
+        sel = _mask(len(keys), indices)
+        if sel.any() and ref in value:
+            keys[sel, V] = float(value[ref])
+            scene = scene.with_channel(ref, scene.channel(ref).with_keys(keys))
+    return scene
+
+
+def _third_handles(keys: FloatArray, k: int, fraction: float) -> tuple[float, float]:
+    """Handle lengths (t_b, t_f) that span ``fraction`` of the neighbouring gaps."""
+    n = len(keys)
+    back = keys[k, T] - keys[k - 1, T] if k > 0 else None
+    fwd = keys[k + 1, T] - keys[k, T] if k + 1 < n else None
+    back = back if back is not None else (fwd if fwd is not None else 3.0)
+    fwd = fwd if fwd is not None else back
+    return -fraction * back, fraction * fwd
+
+
+def _preset_slope(keys: FloatArray, k: int, preset: str) -> float:
+    n = len(keys)
+    if preset == "flat" or n < 2:
+        return 0.0
+    t, v = keys[:, T], keys[:, V]
+    secants = [(v[j + 1] - v[j]) / (t[j + 1] - t[j]) for j in (k - 1, k) if 0 <= j and j + 1 < n]
+    if preset == "linear":
+        return float(np.mean(secants))
+    # auto: the slope through the neighbours (Catmull-Rom), flat at the ends and at extremes
+    if k == 0 or k == n - 1 or secants[0] * secants[1] <= 0.0:
+        return 0.0
+    return float((v[k + 1] - v[k - 1]) / (t[k + 1] - t[k - 1]))
+
+
+def tangent_preset(scene: Scene, selection: KeyIndices, preset: str, source: Scene | None = None) -> Scene:
+    """Give the selected keys a preset tangent.
+
+    ``flat``: zero slope; ``auto``: the slope through the two neighbours, flat at the first and last key
+    and where the key is a peak or a dip (no overshoot); these two take handles a third of their
+    segments. ``linear``: the mean slope of the two segments, with short handles, so that segments
+    between linear-like keys run nearly straight. ``optimizer``: the tangents ``source`` (an
+    optimization's result) has for the same keys, where its keys have the same times and values.
+    """
+    if preset not in TANGENT_PRESETS:
+        raise ValueError(f"unknown tangent preset {preset!r}")
+    for ref, indices in selection.items():
+        keys = scene.channel(ref).keys.copy()
+        sel = _mask(len(keys), indices)
+        if not sel.any():
+            continue
+        if preset == "optimizer":
+            if source is None:
+                continue
+            theirs = source.channel(ref).keys
+            if theirs.shape != keys.shape:
+                continue
+            same = sel & (theirs[:, T] == keys[:, T]) & (theirs[:, V] == keys[:, V])
+            keys[same, THETA:] = theirs[same, THETA:]
+        else:
+            fraction = LINEAR_HANDLE if preset == "linear" else 1.0 / 3.0
+            for k in np.nonzero(sel)[0]:
+                slope = _preset_slope(keys, int(k), preset)
+                keys[k, THETA] = float(np.clip(np.arctan(slope), -THETA_LIMIT, THETA_LIMIT))
+                keys[k, T_B], keys[k, T_F] = _third_handles(keys, int(k), fraction)
+        _fit_handles(keys)
+        scene = scene.with_channel(ref, scene.channel(ref).with_keys(keys))
+    return scene
+
+
+def _split_segment(k0: FloatArray, k1: FloatArray, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Split the Bezier segment k0..k1 at time ``t`` (de Casteljau): the two keys with shortened
+    handles and the new key between them. The curve keeps its exact shape, and the new key's handles
+    are aligned (the split point's two control points are collinear with it)."""
+    width = k1[T] - k0[T]
+    out_x, in_x = k0[T_F], k1[T_B]
+    c = 3.0 * out_x
+    b = 3.0 * (width + in_x) - 2.0 * c
+    a = width - c - b
+    s = float(solve_cubic_time(np.array([a]), np.array([b]), np.array([c]), np.array([t - k0[T]]),
+                               np.array([width]))[0])  # fmt: skip
+    p0 = np.array([k0[T], k0[V]])
+    p1 = p0 + k0[T_F] * np.array([1.0, np.tan(k0[THETA])])
+    p3 = np.array([k1[T], k1[V]])
+    p2 = p3 + k1[T_B] * np.array([1.0, np.tan(k1[THETA])])
+    q0, q1, q2 = p0 + s * (p1 - p0), p1 + s * (p2 - p1), p2 + s * (p3 - p2)
+    r0, r1 = q0 + s * (q1 - q0), q1 + s * (q2 - q1)
+    mid = r0 + s * (r1 - r0)
+    left, right = k0.copy(), k1.copy()
+    left[T_F] = q0[0] - p0[0]
+    right[T_B] = q2[0] - p3[0]
+    new = np.array([t, mid[1], np.arctan2(r1[1] - r0[1], r1[0] - r0[0]), r0[0] - t, r1[0] - t])
+    new[THETA] = float(np.clip(new[THETA], -THETA_LIMIT, THETA_LIMIT))
+    return left, new, right
+
+
+def insert_key(scene: Scene, refs: Sequence[ChannelRef], t: float) -> tuple[Scene, int]:
+    """A key at frame ``t`` on each channel of ``refs`` that has none there, on the curve: inside the
+    keyed range the segment is split so the curve keeps its shape; outside it the key holds the end
+    value with a flat tangent. Returns the scene and the number of keys inserted."""
+    inserted = 0
+    for ref in refs:
+        channel = scene.channel(ref)
+        keys = channel.keys
+        if len(keys) and np.min(np.abs(keys[:, T] - t)) < KEY_SPACING:
+            continue
+        if len(keys) == 0:
+            row = np.array([[t, channel.value, 0.0, -1.0, 1.0]])
+            out = row
+        elif t < keys[0, T] or t > keys[-1, T]:
+            end = 0 if t < keys[0, T] else len(keys) - 1
+            gap = abs(keys[end, T] - t)
+            row = np.array([[t, keys[end, V], 0.0, -gap / 3.0, gap / 3.0]])
+            out = np.vstack([row, keys]) if end == 0 else np.vstack([keys, row])
+        else:
+            i = int(np.searchsorted(keys[:, T], t)) - 1
+            left, new, right = _split_segment(keys[i], keys[i + 1], t)
+            out = np.vstack([keys[:i], left[None], new[None], right[None], keys[i + 2 :]])
+        _fit_handles(out)
+        scene = scene.with_channel(ref, channel.with_keys(out))
+        inserted += 1
+    return scene, inserted
+
+
+def delete_keys(scene: Scene, selection: KeyIndices) -> tuple[Scene, int]:
+    """Remove the selected keys; a channel keeps at least one key (its first selected one stays).
+
+    Returns the scene and the number of keys removed."""
+    removed = 0
+    for ref, indices in selection.items():
+        keys = scene.channel(ref).keys
+        sel = _mask(len(keys), indices)
+        if not sel.any():
+            continue
+        if sel.all():
+            sel[int(np.nonzero(sel)[0][0])] = False
+        removed += int(sel.sum())
+        scene = scene.with_channel(ref, scene.channel(ref).with_keys(keys[~sel]))
+    return scene, removed

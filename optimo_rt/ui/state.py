@@ -29,6 +29,7 @@ from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.process import ProcessSession
 from optimo_rt.solver.session import Session, SessionStatus, SolverOptions, ThreadSession, check_problem_size
+from optimo_rt.ui.curve_view import CurveViewState
 
 AUTOSAVE_SECONDS = 20.0
 MAX_DEFAULT_SELECTION = 8
@@ -54,6 +55,7 @@ class ViewState:
     show_torque: bool = False
     live_kernels: bool = True  # re-optimize while a kernel is dragged
     message: str = ""
+    curves: CurveViewState = field(default_factory=CurveViewState)  # the curve editor: view, key selection
 
 
 class OptimizerRun:

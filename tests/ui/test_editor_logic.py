@@ -50,7 +50,7 @@ def _elbow_editor(gui: HeadlessImGui) -> tuple[EditorState, CurveEditorView, obj
 def test_dragging_a_tangent_handle_changes_only_that_handle(gui: HeadlessImGui) -> None:
     st, view, draw = _elbow_editor(gui)
     before = _channels(st.document.scene)
-    x, y = view.handle_pixels[("left_elbow.rot_z", 2, "out")]
+    x, y = view.pixel_of("left_elbow.rot_z", 2, "out")
     gui.drag(draw, (x, y), (x + 12, y - 25))  # type: ignore[arg-type]
     after = _channels(st.document.scene)
     changed = {k for k in before if not np.array_equal(before[k], after[k])}
@@ -71,8 +71,8 @@ def test_dragging_a_tangent_handle_changes_only_that_handle(gui: HeadlessImGui) 
 def test_dragging_a_key_moves_it_between_its_neighbours(gui: HeadlessImGui) -> None:
     st, view, draw = _elbow_editor(gui)
     b = _channels(st.document.scene)["left_elbow.rot_z"]
-    x, y = view.handle_pixels[("left_elbow.rot_z", 3, "key")]
-    x_next, _ = view.handle_pixels[("left_elbow.rot_z", 4, "key")]
+    x, y = view.pixel_of("left_elbow.rot_z", 3, "key")
+    x_next, _ = view.pixel_of("left_elbow.rot_z", 4, "key")
     gui.drag(draw, (x, y), (x_next + 80, y + 30))  # type: ignore[arg-type]
     a = _channels(st.document.scene)["left_elbow.rot_z"]
     assert a[2, 0] < a[3, 0] < a[4, 0]  # held before the next key
@@ -188,7 +188,7 @@ def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
     gui.frame(draw)
     shown, it = st.shown()
     assert it is not None and shown is not before
-    x, y = view.handle_pixels[("left_elbow.rot_z", 1, "key")]
+    x, y = view.pixel_of("left_elbow.rot_z", 1, "key")
     gui.drag(draw, (x, y), (x, y - 10))  # type: ignore[arg-type]
     assert run.status().state == "finished" and run.status().stopped_reason == "stopped"
     st.poll()  # the stopped run is not adopted over the hand edit

@@ -1,0 +1,154 @@
+"""What the curve editor looks at and how: the visible frame/value ranges (pan, zoom, framing), the
+display unit of values, snapping, the key selection and the active tool. Persistent across frames,
+never saved with the scene. Pure numpy, no imgui: the curve editor draws from it, tests drive it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.scene import ChannelRef, Scene
+from optimo_rt.ui.key_selection import KeySelection
+
+MIN_SPAN_FRAMES = 0.5
+MIN_SPAN_VALUE = 1e-4
+FRAME_PAD = 0.08  # of the framed range, on each side
+TICK_PIXELS = 60.0  # at least this far apart, time ticks when snapping
+
+
+def unit_scale(ref: ChannelRef, degrees: bool) -> float:
+    """Display units per stored unit: rotations are stored in radians and shown in degrees on demand;
+    IK target positions are metres either way."""
+    return 180.0 / math.pi if degrees and ref.kind == "joint" else 1.0
+
+
+def unit_label(refs: list[ChannelRef], degrees: bool) -> str:
+    kinds = {r.kind for r in refs}
+    names = []
+    if "joint" in kinds or not kinds:
+        names.append("deg" if degrees else "rad")
+    if "ik" in kinds:
+        names.append("m")
+    return "value (" + ", ".join(names) + ")"
+
+
+@dataclass
+class PlotRect:
+    """The plot area on screen (pixels) and the ranges it shows: frames across, display values up."""
+
+    x: float
+    y: float
+    w: float
+    h: float
+    t0: float
+    t1: float
+    v0: float
+    v1: float
+
+    def to_px(self, t: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        px = self.x + (np.asarray(t) - self.t0) / (self.t1 - self.t0) * self.w
+        py = self.y + (1.0 - (np.asarray(v) - self.v0) / (self.v1 - self.v0)) * self.h
+        return px, py
+
+    def to_plot(self, px: float, py: float) -> tuple[float, float]:
+        t = self.t0 + (px - self.x) / self.w * (self.t1 - self.t0)
+        v = self.v0 + (1.0 - (py - self.y) / self.h) * (self.v1 - self.v0)
+        return t, v
+
+    def frames_per_pixel(self) -> float:
+        return (self.t1 - self.t0) / max(self.w, 1.0)
+
+    def values_per_pixel(self) -> float:
+        return (self.v1 - self.v0) / max(self.h, 1.0)
+
+
+@dataclass
+class CurveViewState:
+    t_range: tuple[float, float] | None = None  # None: frame everything on the next draw
+    v_range: tuple[float, float] | None = None
+    keys: KeySelection = field(default_factory=KeySelection)
+    active: set[ChannelRef] = field(default_factory=set)  # curves picked in the legend
+    snap: bool = True  # key times and the current time on whole frames
+    degrees: bool = True
+    all_handles: bool = True  # every key's handles (where they can be told apart), or the selected keys'
+    tool: str = "move"  # "move" or "scale": what dragging a selected key does
+    fitted_for: tuple[ChannelRef, ...] = ()  # the curves the value axis was last fitted to
+
+    # -- navigation ------------------------------------------------------------------------------
+    def pan(self, rect: PlotRect, dx_px: float, dy_px: float) -> None:
+        """Move the view with the mouse: the plot follows the pointer."""
+        dt = -dx_px * rect.frames_per_pixel()
+        dv = dy_px * rect.values_per_pixel()
+        self.t_range = (rect.t0 + dt, rect.t1 + dt)
+        self.v_range = (rect.v0 + dv, rect.v1 + dv)
+
+    def zoom(self, rect: PlotRect, at: tuple[float, float], factor_t: float, factor_v: float) -> None:
+        """Zoom about the plot point ``at``: a factor above 1 shows more (zooms out)."""
+        t, v = at
+        t0, t1 = t + (rect.t0 - t) * factor_t, t + (rect.t1 - t) * factor_t
+        v0, v1 = v + (rect.v0 - v) * factor_v, v + (rect.v1 - v) * factor_v
+        if t1 - t0 >= MIN_SPAN_FRAMES:
+            self.t_range = (t0, t1)
+        if v1 - v0 >= MIN_SPAN_VALUE:
+            self.v_range = (v0, v1)
+
+    def frame(self, t: tuple[float, float] | None, v: tuple[float, float] | None) -> None:
+        """Show these ranges with a margin (either may be None: that axis stays)."""
+        if t is not None:
+            lo, hi = t
+            span = max(hi - lo, 4.0)
+            mid = 0.5 * (lo + hi)
+            self.t_range = (mid - span * (0.5 + FRAME_PAD), mid + span * (0.5 + FRAME_PAD))
+        if v is not None:
+            lo, hi = v
+            span = max(hi - lo, 0.1 * max(abs(lo), abs(hi)), 1e-3)
+            mid = 0.5 * (lo + hi)
+            self.v_range = (mid - span * (0.5 + FRAME_PAD), mid + span * (0.5 + FRAME_PAD))
+
+    def frame_curves(self, scene: Scene, refs: list[ChannelRef], time_too: bool = True) -> None:
+        """Frame all of these curves (A; the value axis when the shown curves change)."""
+        times = np.linspace(scene.min_frame, scene.max_frame, 200)
+        lo, hi = np.inf, -np.inf
+        for ref in refs:
+            values = scene.channel(ref).evaluate(times)[0] * unit_scale(ref, self.degrees)
+            lo, hi = min(lo, float(values.min())), max(hi, float(values.max()))
+        v = (lo, hi) if refs else (-1.0, 1.0)
+        self.frame((scene.min_frame, scene.max_frame) if time_too else None, v)
+        self.fitted_for = tuple(refs)
+
+    def frame_selected(self, scene: Scene, refs: list[ChannelRef]) -> None:
+        """Frame the selected keys, or the legend's curves, or all shown curves (F)."""
+        if not self.keys:
+            active = [r for r in refs if r in self.active]
+            self.frame_curves(scene, active or refs)
+            return
+        ts, vs = [], []
+        for ref, idx in self.keys.indices().items():
+            keys = scene.channel(ref).keys[idx]
+            ts.append(keys[:, 0])
+            vs.append(keys[:, 1] * unit_scale(ref, self.degrees))
+        t, v = np.concatenate(ts), np.concatenate(vs)
+        self.frame((float(t.min()), float(t.max())), (float(v.min()), float(v.max())))
+
+    def snap_time(self, t: float) -> float:
+        return float(round(t)) if self.snap else float(t)
+
+    def min_gap(self) -> float:
+        """How near a moved key may come to its neighbour, in frames."""
+        return 1.0 if self.snap else 0.05
+
+
+def frame_ticks(t0: float, t1: float, width_px: float) -> list[float]:
+    """Whole-frame ticks between t0 and t1 at a round step (1, 2, 5, 10, ...) at least TICK_PIXELS apart."""
+    per_px = (t1 - t0) / max(width_px, 1.0)
+    want = TICK_PIXELS * per_px
+    step, k = 1.0, 0
+    while step < want:
+        k += 1
+        step = (1.0, 2.0, 5.0)[k % 3] * 10.0 ** (k // 3)
+    first = math.ceil(t0 / step) * step
+    return [float(x) for x in np.arange(first, t1 + 1e-9, step)]
