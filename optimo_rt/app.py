@@ -24,7 +24,7 @@ from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState, clear_autosave, recover_autosave
-from optimo_rt.ui.timeline import advance, gui_timeline
+from optimo_rt.ui.timeline import advance, frame_label, gui_timeline, timeline_shortcuts
 from optimo_rt.ui.viewport_panel import ViewportPanel
 
 SCENE_FILTERS = ["Scenes", "*.json *.glb *.gltf", "All files", "*"]
@@ -106,8 +106,7 @@ class EditorApp:
             st.redo()
         if ctrl and imgui.is_key_pressed(imgui.Key.s, False):
             self._save(as_new=io.key_shift or st.document.path is None)
-        if not ctrl and imgui.is_key_pressed(imgui.Key.f, False):
-            st.view.frame_request = True
+        timeline_shortcuts(st)  # arrows step frames, `,` `.` step keys; F is the viewport's or the curves'
         if imgui.is_key_pressed(imgui.Key.escape, False) and st.run is not None:
             st.stop_optimization()
 
@@ -211,9 +210,7 @@ class EditorApp:
     def show_status(self) -> None:
         st = self.state
         name = st.document.path.name if st.document.path else st.document.scene.name
-        imgui.text(
-            f"{name}{' *' if st.document.dirty else ''}   frame {st.view.time:.1f}   {st.view.message}"
-        )
+        imgui.text(f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.view.message}")
 
     def confirm_exit(self) -> bool:
         if self.state.document.dirty and self.script.frames is None:

@@ -40,9 +40,18 @@ def gui_hierarchy(state: EditorState) -> None:
     if imgui.small_button("none"):
         state.view.selected = set()
 
-    if not imgui.begin_table("##joints", 2, imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_v):
+    # names whole: the joint column fits its widest name and the table scrolls sideways when narrow
+    table_flags = (
+        imgui.TableFlags_.row_bg
+        | imgui.TableFlags_.borders_inner_v
+        | imgui.TableFlags_.scroll_x
+        | imgui.TableFlags_.scroll_y
+        | imgui.TableFlags_.sizing_fixed_fit
+    )
+    if not imgui.begin_table("##joints", 2, table_flags):
         return
-    imgui.table_setup_column("joint", imgui.TableColumnFlags_.width_stretch)
+    imgui.table_setup_scroll_freeze(0, 1)
+    imgui.table_setup_column("joint", imgui.TableColumnFlags_.width_fixed)
     imgui.table_setup_column("weight", imgui.TableColumnFlags_.width_fixed, 80)
     imgui.table_headers_row()
 
@@ -51,14 +60,19 @@ def gui_hierarchy(state: EditorState) -> None:
         imgui.table_next_row()
         imgui.table_next_column()
         kids = rig.children(i)
-        flags = imgui.TreeNodeFlags_.default_open | imgui.TreeNodeFlags_.span_avail_width
+        # the arrow opens and closes a subtree; a click on the name only selects
+        flags = (
+            imgui.TreeNodeFlags_.default_open
+            | imgui.TreeNodeFlags_.open_on_arrow
+            | imgui.TreeNodeFlags_.span_avail_width
+        )
         if not kids:
             flags |= imgui.TreeNodeFlags_.leaf
         if j.name in state.view.selected:
             flags |= imgui.TreeNodeFlags_.selected
         label = j.name + ("  (IK)" if j.name in ik else "")
         opened = imgui.tree_node_ex(f"{label}##{i}", flags)
-        if imgui.is_item_clicked() and j.name in animated:
+        if imgui.is_item_clicked() and not imgui.is_item_toggled_open() and j.name in animated:
             _toggle(state, j.name)
         if j.name in animated:
             _joint_weight(state, j.name)

@@ -1,5 +1,6 @@
 """The 3D viewport window: the moderngl viewport rendered into a texture and shown as an image;
-orbit (left drag), pan (right or middle drag), zoom (wheel), F frames the character. UI/GL thread only."""
+orbit (left drag), pan (right or middle drag), zoom (wheel), F (over it) frames the character.
+UI/GL thread only."""
 
 from __future__ import annotations
 
@@ -81,6 +82,9 @@ class ViewportPanel:
         )
         if imgui.is_item_hovered():
             io = imgui.get_io()
+            plain = not (io.key_ctrl or io.key_super or io.want_text_input)
+            if plain and imgui.is_key_pressed(imgui.Key.f, False):
+                state.view.frame_request = True  # F over the viewport frames the character
             cam = state.view.camera
             if imgui.is_mouse_dragging(imgui.MouseButton_.left):
                 cam = cam.orbit(-io.mouse_delta.x * 0.01, io.mouse_delta.y * 0.01)
