@@ -103,6 +103,11 @@ class CurveEditorView:
     rect: PlotRect | None = None
     gesture: Gesture | None = None
     held_back: bool = False  # the last move or scale stopped at a neighbour key
+    menu_items: dict[str, tuple[float, float]] = field(
+        default_factory=dict
+    )  # centres, while the menu is open
+    strip: tuple[float, float] = (0.0, 0.0)  # the heat strip's top and bottom (pixels)
+    open_menu: bool = False  # a right-click asked for the key menu (opened at the window's level)
     _samples: dict[tuple[int, ChannelRef], tuple[Scene, tuple[float, float, int], FloatArray]] = field(
         default_factory=dict
     )
@@ -342,7 +347,7 @@ def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
     _plots(state, view, cv, refs, labels, shown)
     if hovered and not imgui.get_io().want_text_input:
         _hotkeys(state, cv, refs, shown)
-    _menu(state, cv, refs, shown)
+    _menu(state, view, cv, refs, shown)
 
 
 def _plots(
@@ -411,6 +416,7 @@ def _heat_strip(state: EditorState, view: CurveEditorView, cv: CurveViewState) -
         )
         implot.pop_colormap()
     draw = implot.get_plot_draw_list()
+    view.strip = (implot.get_plot_pos().y, implot.get_plot_pos().y + implot.get_plot_size().y)
     p = implot.plot_to_pixels(state.view.time, 1.0)
     q = implot.plot_to_pixels(state.view.time, 0.0)
     draw.add_line(p, q, _u32((1.0, 1.0, 1.0, 0.9)), 1.5)
@@ -634,7 +640,7 @@ def _mouse(
                 elif io.key_ctrl:
                     cv.keys.select([item], "remove")
                     return
-                view.gesture = Gesture(cv.tool, (mx, my), at, base=shown, hit=hit)
+                view.gesture = Gesture(cv.tool, (mx, my), at, base=shown, hit=hit, mode=_mode(io))
             elif hit is not None:
                 view.gesture = Gesture("handle", (mx, my), at, base=shown, hit=hit)
             else:
@@ -645,8 +651,7 @@ def _mouse(
             view.gesture = Gesture("zoom", (mx, my), at)
         elif imgui.is_mouse_released(right) and not io.key_alt:
             drag = io.mouse_drag_max_distance_sqr[1] if hasattr(io, "mouse_drag_max_distance_sqr") else 0.0
-            if drag <= DRAG_PX * DRAG_PX:
-                imgui.open_popup("##curve_menu")
+            view.open_menu = drag <= DRAG_PX * DRAG_PX
         if io.mouse_wheel:
             f = WHEEL_ZOOM**io.mouse_wheel
             cv.zoom(rect, at, 1.0 if io.key_shift else f, 1.0 if io.key_ctrl else f)
@@ -672,6 +677,8 @@ def _mouse(
             items = keys_in_box(view.curves, g.start, (mx, my)) if g.dragged else []
             if g.dragged or g.mode == "replace":
                 cv.keys.select(items, g.mode)
+        elif g.kind in ("move", "scale") and not g.dragged and g.mode == "replace" and g.hit is not None:
+            cv.keys.select([(view.curves[g.hit.curve].ref, g.hit.k)], "replace")  # a click: that key alone
         elif g.kind in ("move", "scale", "handle") and state.document.in_gesture:
             label = {
                 "move": "move keys" if len(cv.keys) > 1 else "move key",
@@ -776,29 +783,43 @@ def _hotkeys(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], sho
         remove_keys(state, cv)
 
 
-def _menu(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], shown: Scene) -> None:
+def _menu(
+    state: EditorState, view: CurveEditorView, cv: CurveViewState, refs: list[ChannelRef], shown: Scene
+) -> None:
+    view.menu_items.clear()
+    if view.open_menu:
+        imgui.open_popup("##curve_menu")
+        view.open_menu = False
     if not imgui.begin_popup("##curve_menu"):
         return
+
+    def item(name: str, shortcut: str = "", selected: bool = False, enabled: bool = True) -> bool:
+        clicked = bool(imgui.menu_item(name, shortcut, selected, enabled)[0])
+        a, b = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+        view.menu_items[name.split(" at ")[0]] = (0.5 * (a.x + b.x), 0.5 * (a.y + b.y))
+        return clicked
+
     some = bool(cv.keys)
     imgui.text_disabled(f"tangents of {len(cv.keys)} selected key{'s' if len(cv.keys) != 1 else ''}")
     for preset, name, key in PRESETS:
         enabled = some and (preset != "optimizer" or state.run is not None)
-        if imgui.menu_item(name, key, False, enabled)[0]:
+        if item(name, key, False, enabled):
             apply_preset(state, cv, preset)
     imgui.separator()
-    if imgui.menu_item(f"Insert key at frame {_frame_text(cv, state.view.time)}", "I", False, bool(refs))[0]:
+    if item(f"Insert key at frame {_frame_text(cv, state.view.time)}", "I", False, bool(refs)):
         insert_keys(state, cv, refs)
-    if imgui.menu_item("Delete keys", "Del", False, some)[0]:
+    if item("Delete keys", "Del", False, some):
         remove_keys(state, cv)
     imgui.separator()
-    if imgui.menu_item("Frame all", "A", False)[0]:
+    if item("Frame all", "A"):
         cv.frame_curves(shown, refs)
-    if imgui.menu_item("Frame selected", "F", False)[0]:
+    if item("Frame selected", "F"):
         cv.frame_selected(shown, refs)
     imgui.separator()
-    _, cv.snap = imgui.menu_item("Snap to whole frames", "", cv.snap)
-    changed, degrees = imgui.menu_item("Values in degrees", "", cv.degrees)
-    if changed:
-        _set_degrees(cv, degrees, refs)
-    _, cv.all_handles = imgui.menu_item("Handles of every key", "", cv.all_handles)
+    if item("Snap to whole frames", "", cv.snap):
+        cv.snap = not cv.snap
+    if item("Values in degrees", "", cv.degrees):
+        _set_degrees(cv, not cv.degrees, refs)
+    if item("Handles of every key", "", cv.all_handles):
+        cv.all_handles = not cv.all_handles
     imgui.end_popup()

@@ -34,21 +34,71 @@ class HeadlessImGui:
                 tex.status = imgui.ImTextureStatus.ok
 
     def drag(
-        self, draw: Callable[[], Any], start: tuple[float, float], end: tuple[float, float], steps: int = 6
+        self,
+        draw: Callable[[], Any],
+        start: tuple[float, float],
+        end: tuple[float, float],
+        steps: int = 6,
+        button: int = 0,
+        mods: tuple[str, ...] = (),
     ) -> None:
-        """Press at ``start``, move to ``end`` over a few frames, release: one drag gesture."""
+        """Press at ``start``, move to ``end`` over a few frames, release: one drag gesture (``button``
+        0 left, 1 right, 2 middle; ``mods`` held throughout: "shift", "ctrl", "alt")."""
         io = imgui.get_io()
+        self._mods(mods, True)
         io.add_mouse_pos_event(*start)
         self.frame(draw)
-        io.add_mouse_button_event(0, True)
+        io.add_mouse_button_event(button, True)
         self.frame(draw)
         for k in range(1, steps + 1):
             f = k / steps
             io.add_mouse_pos_event(start[0] + (end[0] - start[0]) * f, start[1] + (end[1] - start[1]) * f)
             self.frame(draw)
-        io.add_mouse_button_event(0, False)
+        io.add_mouse_button_event(button, False)
         self.frame(draw)
+        self._mods(mods, False)
         self.frame(draw)
+
+    def click(
+        self, draw: Callable[[], Any], at: tuple[float, float], button: int = 0, mods: tuple[str, ...] = ()
+    ) -> None:
+        self.drag(draw, at, at, steps=1, button=button, mods=mods)
+
+    def key(self, draw: Callable[[], Any], key: imgui.Key, mods: tuple[str, ...] = ()) -> None:
+        """Press and release a key (with modifiers), a frame each."""
+        io = imgui.get_io()
+        self._mods(mods, True)
+        io.add_key_event(key, True)
+        self.frame(draw)
+        io.add_key_event(key, False)
+        self._mods(mods, False)
+        self.frame(draw)
+
+    def wheel(
+        self, draw: Callable[[], Any], at: tuple[float, float], amount: float, mods: tuple[str, ...] = ()
+    ) -> None:
+        io = imgui.get_io()
+        self._mods(mods, True)
+        io.add_mouse_pos_event(*at)
+        self.frame(draw)
+        io.add_mouse_wheel_event(0.0, amount)
+        self.frame(draw)
+        self._mods(mods, False)
+        self.frame(draw)
+
+    def type_text(self, draw: Callable[[], Any], text: str) -> None:
+        """Type into the focused field, then Enter."""
+        io = imgui.get_io()
+        for ch in text:
+            io.add_input_character(ord(ch))
+            self.frame(draw)
+        self.key(draw, imgui.Key.enter)
+
+    def _mods(self, mods: tuple[str, ...], down: bool) -> None:
+        io = imgui.get_io()
+        keys = {"shift": imgui.Key.mod_shift, "ctrl": imgui.Key.mod_ctrl, "alt": imgui.Key.mod_alt}
+        for m in mods:
+            io.add_key_event(keys[m], down)
 
     def close(self) -> None:
         implot.destroy_context(self.plot_ctx)
