@@ -79,5 +79,7 @@ def test_optimize_scrub_adopt_in_the_real_window(display: str, tmp_path: Path) -
     blue = (lower[:, :, 2] > 200) & (lower[:, :, 0] < 140) & (lower[:, :, 1] < 190)
     assert green.sum() > 100 and blue.sum() > 100
     # the heat band: a long run of "hot" colours (dark red to yellow) across one row of the curve editor
-    hot = (lower[:, :, 0] > 60) & (lower[:, :, 2] < 40) & (lower[:, :, 0] > lower[:, :, 1] + 30)
-    assert hot.sum(axis=1).max() > 0.5 * lower.shape[1]
+    # (in its own strip above the plot, right of the curve editor's legend)
+    strip = lower[:, lower.shape[1] // 3 :]
+    hot = (strip[:, :, 0] > 60) & (strip[:, :, 2] < 40) & (strip[:, :, 0] > strip[:, :, 1] + 30)
+    assert hot.sum(axis=1).max() > 0.5 * strip.shape[1]

@@ -399,7 +399,7 @@ def test_middle_drag_pans_wheel_zooms_about_the_pointer_even_over_a_key(gui: Hea
     ed = Editor(gui, waving(), {"left_elbow"})
     r = ed.view.rect
     assert r is not None
-    t0, t1 = ed.cv.t_range
+    t0 = ed.cv.t_range[0]
     x, y = ed.empty_spot()
     ed.drag((x + 100, y - 50), (x + 200, y - 50), button=2)
     per_px = (r.t1 - r.t0) / r.w
