@@ -1,9 +1,14 @@
 """Maya .anim (animImportExport ASCII, version 1.1): read, import onto a rig, export.
 
-Mapping of a key's tangent, after Maya's convention: a tangent is a vector T = (x, y) with x in
-seconds and y in the curve's output unit, stored as an angle (in the file's angular unit) and a weight
-|T|; the Bezier control point sits at key + T/3 (forward for the out tangent, backward for the in).
-Non-weighted curves keep handles a third of the neighbouring segment long.
+Tangent convention (the reading of Autodesk's devkit evaluator ``animEngine`` and of ``MFnAnimCurve``):
+a fixed tangent is stored as an angle ``a`` (in the file's ``angularUnit``) and a weight ``w``; its handle
+offset from the key is ``w * (cos a, sin a)`` with x in **seconds** and y in the curve's **internal
+unit**: radians for angular curves, centimetres for linear curves, the value itself for unitless ones,
+whatever the file's ``angularUnit`` / ``linearUnit`` say (those convert key values only). The Bezier
+control points of a segment sit at key + offset (out tangent) and next key - offset (in tangent): the
+devkit's tangent vector is ``3 * w * (cos a, sin a)``, a third of which is the control point. On a
+non-weighted curve only the direction counts: the control points lie a third of the segment away in
+time along that direction.
 
 - Export writes weighted curves with ``fixed`` tangents, so each key's ``(theta, t_b, t_f)`` becomes
   its in/out angle and weight exactly (to float precision, through unit conversions).
@@ -12,6 +17,11 @@ Non-weighted curves keep handles a third of the neighbouring segment long.
   types (auto, spline, clamped, plateau, linear, flat, step, ...) become the closest aligned Bezier
   handles, with a warning each. ``rotate.rotateX|Y|Z`` of a joint map to its rot channels,
   ``translate.translateX|Y|Z`` of an IK handle to its target; other attributes are reported and skipped.
+- Time: a file frame F at the file's rate is ``(F - 1) / rate`` seconds, and second s is scene frame
+  ``1 + s * fps`` (frame 1 is time 0 in every format optimo-rt reads or writes); at equal rates frames
+  are kept as they are. Keys that land outside the scene's frame range are reported.
+- ``anim`` lines carry the node's depth in the exported hierarchy, its child count and the attribute's
+  index on the node (as Maya writes them), nodes in depth-first order (what paste by hierarchy walks).
 
 Problems are :class:`InputError` naming the file and the line.
 """
@@ -27,6 +37,7 @@ import numpy as np
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.model.curves import Channel, FloatArray, validate_keys
+from optimo_rt.model.rig import Rig
 from optimo_rt.model.scene import ChannelRef, Scene
 
 TIME_UNITS = {
@@ -255,13 +266,25 @@ def _aligned_slope(
     )
 
 
+def file_frame_to_scene(time: float | FloatArray, file_fps: float, scene_fps: float) -> FloatArray:
+    """Scene frames of file frames: frame 1 is time 0 on both sides."""
+    return np.asarray(1.0 + (np.asarray(time, dtype=np.float64) - 1.0) / file_fps * scene_fps)
+
+
+def internal_scale(output: str, meters_per_unit: float) -> float:
+    """Scene units per internal unit of a curve (tangent y): radians, centimetres, or the value itself."""
+    if output == "linear":
+        return LINEAR_UNITS["cm"] / meters_per_unit
+    return 1.0
+
+
 def curve_keys(
-    curve: AnimCurve, anim: AnimFile, scene_fps: float, value_scale: float
+    curve: AnimCurve, anim: AnimFile, scene_fps: float, value_scale: float, tangent_scale: float = 1.0
 ) -> tuple[FloatArray, list[str]]:
-    """Scene keys (K, 5) of a curve: frames at ``scene_fps``, values times ``value_scale``."""
+    """Scene keys (K, 5) of a curve: frames at ``scene_fps``, values times ``value_scale``, tangent
+    offsets' y (internal units) times ``tangent_scale``."""
     keys = curve.keys
-    sec = np.array([k.time / anim.fps for k in keys])
-    t = sec * scene_fps
+    t = file_frame_to_scene(np.array([k.time for k in keys]), anim.fps, scene_fps)
     v = np.array([k.value for k in keys]) * value_scale
     out = np.zeros((len(keys), 5))
     out[:, 0], out[:, 1] = t, v
@@ -274,14 +297,14 @@ def curve_keys(
         t_b, t_f = -gap_prev / 3.0, gap_next / 3.0
         if key.tout == "fixed" and key.out_angle is not None and key.out_weight is not None:
             a = key.out_angle * ang
-            x, y = key.out_weight * math.cos(a), key.out_weight * math.sin(a)  # seconds, file units
-            theta = math.atan2(y * value_scale, x * scene_fps)
+            x, y = key.out_weight * math.cos(a), key.out_weight * math.sin(a)  # seconds, internal units
+            theta = math.atan2(y * tangent_scale, x * scene_fps)
             if curve.weighted:
-                t_f = x * scene_fps / 3.0
+                t_f = x * scene_fps
         if key.tin == "fixed" and key.in_angle is not None and key.in_weight is not None:
             a = key.in_angle * ang
             x, y = key.in_weight * math.cos(a), key.in_weight * math.sin(a)
-            theta_in = math.atan2(y * value_scale, x * scene_fps)
+            theta_in = math.atan2(y * tangent_scale, x * scene_fps)
             if theta is None:
                 theta = theta_in
             elif abs(theta_in - theta) > 1e-9:
@@ -289,7 +312,7 @@ def curve_keys(
                     f"line {key.line}: broken tangents (in and out differ): aligned to the out tangent"
                 )
             if curve.weighted:
-                t_b = -x * scene_fps / 3.0
+                t_b = -x * scene_fps
         if theta is None:
             slope, note = _aligned_slope(k, t, v, key.tin, key.tout)
             theta = math.atan(slope)
@@ -314,6 +337,7 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
             + (", ..." if len(rig.names) > 12 else "") + ")",
         )  # fmt: skip
     skipped: dict[str, int] = {}
+    late: list[tuple[str, int, int]] = []
     out = scene
     ang = ANGULAR_UNITS[anim.angular_unit]
     lin = LINEAR_UNITS[anim.linear_unit] / scene.settings.meters_per_unit
@@ -321,19 +345,31 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
         if c.node in joints and c.attribute in _ROT:
             ref = ChannelRef("joint", joints[c.node], _ROT[c.attribute])
             scale = ang if c.output in ("angular", "unitless") else 1.0
+            tangent = 1.0  # radians
         elif c.node in handles and c.attribute in _POS:
             ref = ChannelRef("ik", handles[c.node], _POS[c.attribute])
             scale = lin
+            tangent = internal_scale("linear", scene.settings.meters_per_unit)
         else:
             skipped[c.attribute] = skipped.get(c.attribute, 0) + 1
             continue
-        keys, key_notes = curve_keys(c, anim, scene.fps, scale)
+        keys, key_notes = curve_keys(c, anim, scene.fps, scale, tangent)
+        outside = (keys[:, 0] < scene.min_frame - 1e-9) | (keys[:, 0] > scene.max_frame + 1e-9)
+        if outside.any():
+            late.append((f"{c.node}.{c.attribute}", int(outside.sum()), len(keys)))
         notes.extend(f"{anim.path}: {c.node}.{c.attribute}: {m}" for m in key_notes)
         if len(keys) == 1:
             out = out.with_channel(ref, Channel(float(keys[0, 1])))
             continue
         validate_keys(keys, anim.path, f"line {c.line}")
         out = out.with_channel(ref, Channel(0.0, keys))
+    if late:
+        first = ", ".join(f"{name} ({n} of {k})" for name, n, k in late[:4])
+        notes.append(
+            f"{anim.path}: keys outside the scene's frames {scene.min_frame:g}..{scene.max_frame:g} "
+            f"(the file is at {anim.fps:g} fps, the scene at {scene.fps:g}): {first}"
+            + (f" and {len(late) - 4} more curves" if len(late) > 4 else "")
+        )
     for attr, count in sorted(skipped.items()):
         notes.append(
             f"{anim.path}: {count} {attr} curve(s) skipped: optimo-rt rigs animate rotations and IK targets"
@@ -353,6 +389,24 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+def _depth(rig: Rig, i: int) -> int:
+    d = 0
+    while rig.joints[i].parent >= 0:
+        i = rig.joints[i].parent
+        d += 1
+    return d
+
+
+def _depth_first(rig: Rig) -> list[int]:
+    order: list[int] = []
+    stack = [i for i, j in enumerate(rig.joints) if j.parent < 0][::-1]
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(rig.children(i)[::-1])
+    return order
+
+
 def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm") -> str:
     """Weighted curves with fixed tangents for every animated rotation and IK target of ``scene``."""
     fps = scene.fps
@@ -368,33 +422,44 @@ def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm")
         f"endTime {_fmt(scene.max_frame)};",
     ]
     rig = scene.rig
-    blocks: list[tuple[str, str, str, str, Channel, float]] = []
-    for i, j in enumerate(rig.joints):
-        for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ")):
-            if j.channels[axis].animated and i not in rig.ik_joints():
-                blocks.append((j.name, f"rotate.{attr}", attr, "angular", j.channels[axis], 1.0 / ang))
+    ik = rig.ik_joints()
+    # (node, depth, children, [(path, attr, output, channel, value scale, tangent y scale)])
+    Curve = tuple[str, str, str, Channel, float, float]
+    nodes: list[tuple[str, int, int, list[Curve]]] = []
+    to_cm = scene.settings.meters_per_unit / LINEAR_UNITS["cm"]
+    for i in _depth_first(rig):
+        j = rig.joints[i]
+        curves: list[Curve] = [
+            (f"rotate.{attr}", attr, "angular", j.channels[axis], 1.0 / ang, 1.0)
+            for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ"))
+            if j.channels[axis].animated and i not in ik
+        ]
+        nodes.append((j.name, _depth(rig, i), len(rig.children(i)), curves))
     for h in rig.ik_handles:
-        for axis, attr in enumerate(("translateX", "translateY", "translateZ")):
-            if h.channels[axis].animated:
-                blocks.append((h.name, f"translate.{attr}", attr, "linear", h.channels[axis], lin))
-    animated_nodes = {b[0] for b in blocks}
-    for j in rig.joints:
-        if j.name not in animated_nodes:
-            lines.append(f"anim {j.name} 0 0 0;")
-    for node, path, attr, output, channel, scale in blocks:
-        lines += [f"anim {path} {attr} {node} 0 0 0;", "animData {", "  input time;", f"  output {output};"]
-        lines += ["  weighted 1;", "  preInfinity constant;", "  postInfinity constant;", "  keys {"]
-        for t, v, th, tb, tf in channel.keys:
-            slope = math.tan(th) * scale  # file units per frame
-            in_x, in_y = -tb / fps, -tb * slope  # seconds, file units (the in tangent points forward)
-            out_x, out_y = tf / fps, tf * slope
-            in_a, in_w = math.atan2(in_y, in_x) / ang, 3.0 * math.hypot(in_x, in_y)
-            out_a, out_w = math.atan2(out_y, out_x) / ang, 3.0 * math.hypot(out_x, out_y)
-            lines.append(
-                f"    {_fmt(t)} {_fmt(v * scale)} fixed fixed 1 0 0 "
-                f"{_fmt(in_a)} {_fmt(in_w)} {_fmt(out_a)} {_fmt(out_w)};"
-            )
-        lines += ["  }", "}"]
+        curves = [
+            (f"translate.{attr}", attr, "linear", h.channels[axis], lin, to_cm)
+            for axis, attr in enumerate(("translateX", "translateY", "translateZ"))
+            if h.channels[axis].animated
+        ]
+        nodes.append((h.name, 0, 0, curves))
+    for node, depth, children, curves in nodes:
+        if not curves:
+            lines.append(f"anim {node} {depth} {children} 0;")
+        for index, (path, attr, output, channel, scale, tangent) in enumerate(curves):
+            lines += [f"anim {path} {attr} {node} {depth} {children} {index};", "animData {"]
+            lines += ["  input time;", f"  output {output};", "  weighted 1;"]
+            lines += ["  preInfinity constant;", "  postInfinity constant;", "  keys {"]
+            for t, v, th, tb, tf in channel.keys:
+                slope = math.tan(th) * tangent  # internal units per frame
+                in_x, in_y = -tb / fps, -tb * slope  # seconds, internal units (pointing forward)
+                out_x, out_y = tf / fps, tf * slope
+                in_a, in_w = math.atan2(in_y, in_x) / ang, math.hypot(in_x, in_y)
+                out_a, out_w = math.atan2(out_y, out_x) / ang, math.hypot(out_x, out_y)
+                lines.append(
+                    f"    {_fmt(t)} {_fmt(v * scale)} fixed fixed 1 0 0 "
+                    f"{_fmt(in_a)} {_fmt(in_w)} {_fmt(out_a)} {_fmt(out_w)};"
+                )
+            lines += ["  }", "}"]
     return "\n".join(lines) + "\n"
 
 
