@@ -119,8 +119,8 @@ animData {
     keys = out.rig.joints[1].channels[2].keys
     np.testing.assert_allclose(keys[:, 1], np.radians([0, 90, 0, 90]))
     assert keys[0, 2] == pytest.approx(np.arctan(np.radians(90) / 10))  # linear: the secant
-    # fixed 45 degrees in (seconds, degrees): slope = 1 degree per second = 1/24 degree per frame
-    assert keys[1, 2] == pytest.approx(np.arctan(np.radians(1.0) / 24.0))
+    # fixed 45 degrees in (seconds, radians: the internal unit): 1 radian per second = 1/24 per frame
+    assert keys[1, 2] == pytest.approx(np.arctan(1.0 / 24.0))
     assert keys[2, 2] == 0.0  # step: drawn flat
     np.testing.assert_allclose(keys[:, 4], [10 / 3, 10 / 3, 10 / 3, 10 / 3])  # non-weighted: thirds
     assert any("line 14" in n and "step" in n for n in notes)

@@ -1,8 +1,12 @@
-"""BVH export of the sampled motion (skeleton plus per-frame Euler channels), and a reader for checks.
+"""BVH: export of the sampled motion, and import of a BVH file as a scene.
 
-Every joint is written with ``Zrotation Yrotation Xrotation`` channels (BVH applies them in the order
-listed, which is ``R = Rz Ry Rx``, the rig's Euler XYZ) in degrees; the root also carries its (fixed)
-position. A joint with no children ends in an ``End Site`` of zero length.
+Export: every joint is written with ``Zrotation Yrotation Xrotation`` channels (BVH applies them in
+the order listed, which is ``R = Rz Ry Rx``, the rig's Euler XYZ) in degrees; the root also carries
+its position (its translation channels where it has them). A joint with no children ends in an
+``End Site`` of zero length. Samples are ``1 / rate`` s apart (Frame Time), from the first frame on
+(:mod:`optimo_rt.io.timing`); a scene with several roots is refused (BVH holds one skeleton).
+
+Import: see :func:`scene_from_bvh`.
 """
 
 from __future__ import annotations
@@ -14,23 +18,29 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
-from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.pose import pose_angles
-from optimo_rt.model.scene import Scene
+from optimo_rt.io.timing import export_rate, uniform_frames
+from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
+from optimo_rt.model.ik import euler_xyz_from_matrix
+from optimo_rt.model.pose import pose_angles, root_positions
+from optimo_rt.model.rig import Joint, Rig, euler_xyz
+from optimo_rt.model.scene import Scene, Settings
 
 
-def sample_frames(scene: Scene, per_frame: int = 1) -> FloatArray:
-    count = round((scene.max_frame - scene.min_frame) * per_frame) + 1
-    return np.linspace(scene.min_frame, scene.max_frame, max(count, 1))
+def sample_frames(scene: Scene, rate: float | None = None) -> FloatArray:
+    """The frames a BVH export samples: uniform, ``1 / rate`` s apart (see :mod:`optimo_rt.io.timing`)."""
+    return uniform_frames(scene, rate)
 
 
-def dumps_bvh(scene: Scene, per_frame: int = 1) -> str:
+def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> str:
     rig = scene.rig
-    frames = sample_frames(scene, per_frame)
-    angles = pose_angles(scene, frames)
     roots = [i for i, j in enumerate(rig.joints) if j.parent < 0]
     if len(roots) != 1:
-        raise ValueError("BVH holds one root joint")
+        names = ", ".join(rig.joints[i].name for i in roots[:4])
+        raise InputError(
+            source, "", f"BVH holds one skeleton; the scene has {len(roots)} root joints ({names})"
+        )
+    frames = sample_frames(scene, rate)
+    angles = pose_angles(scene, frames)
     lines: list[str] = ["HIERARCHY"]
     order: list[int] = []
 
@@ -54,19 +64,20 @@ def dumps_bvh(scene: Scene, per_frame: int = 1) -> str:
         lines.append(f"{pad}}}")
 
     joint(roots[0], 0)
-    lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {1.0 / (scene.fps * per_frame)!r}"]
+    frame_time = 1.0 / export_rate(scene, rate)
+    lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time!r}"]
     deg = np.degrees(angles)
-    root_pos = rig.joints[roots[0]].offset
+    root_pos = root_positions(scene, frames)[:, roots[0]]
     for f in range(len(frames)):
-        values: list[float] = list(root_pos)
+        values: list[float] = list(root_pos[f])
         for i in order:
             values += [deg[f, i, 2], deg[f, i, 1], deg[f, i, 0]]
         lines.append(" ".join(repr(float(v)) for v in values))
     return "\n".join(lines) + "\n"
 
 
-def save_bvh(scene: Scene, path: str | Path, per_frame: int = 1) -> None:
-    write_text_atomic(path, dumps_bvh(scene, per_frame))
+def save_bvh(scene: Scene, path: str | Path, rate: float | None = None) -> None:
+    write_text_atomic(path, dumps_bvh(scene, rate, str(path)))
 
 
 @dataclass(frozen=True)
@@ -110,12 +121,16 @@ class BvhMotion:
 
 def read_bvh(path: str | Path) -> BvhMotion:
     p = Path(path)
-    tokens = p.read_text(encoding="utf-8").split()
+    try:
+        tokens = p.read_text(encoding="utf-8").split()
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(str(p), "", getattr(e, "strerror", None) or "not a text file") from None
     names: list[str] = []
     parents: list[int] = []
     offsets: list[list[float]] = []
     channels: list[list[str]] = []
     stack: list[int] = []
+    ends: list[bool] = []
     i = 0
     pending_end = False
     try:
@@ -129,17 +144,21 @@ def read_bvh(path: str | Path) -> BvhMotion:
                 i += 2
             elif tok == "End":
                 pending_end = True
+                names.append(f"{names[stack[-1]]}_end")
+                parents.append(stack[-1])
+                offsets.append([0.0, 0.0, 0.0])
+                channels.append([])
                 i += 2
             elif tok == "{":
-                stack.append(-2 if pending_end else len(names) - 1)
+                stack.append(len(names) - 1)
+                ends.append(pending_end)
                 pending_end = False
                 i += 1
             elif tok == "}":
                 stack.pop()
                 i += 1
             elif tok == "OFFSET":
-                if stack and stack[-1] >= 0:
-                    offsets[stack[-1]] = [float(x) for x in tokens[i + 1 : i + 4]]
+                offsets[stack[-1]] = [float(x) for x in tokens[i + 1 : i + 4]]
                 i += 4
             elif tok == "CHANNELS":
                 n = int(tokens[i + 1])
@@ -147,12 +166,108 @@ def read_bvh(path: str | Path) -> BvhMotion:
                 i += 2 + n
             else:
                 i += 1
+        if tokens[i + 1] != "Frames:" or tokens[i + 3] != "Frame" or tokens[i + 4] != "Time:":
+            raise ValueError("expected 'Frames: N' and 'Frame Time: T' after MOTION")
         count = int(tokens[i + 2])
         frame_time = float(tokens[i + 5])
+        if not names or count < 1 or not (np.isfinite(frame_time) and frame_time > 0):
+            raise ValueError("no joints, no frames or a frame time that is not positive")
         data = np.array([float(x) for x in tokens[i + 6 :]])
+    except OSError as e:
+        raise InputError(str(p), "", e.strerror or str(e)) from None
+    except UnicodeDecodeError:
+        raise InputError(str(p), "", "not a text file") from None
     except (IndexError, ValueError) as e:
         raise InputError(str(p), "", f"not a readable BVH file ({e})") from None
     width = sum(len(c) for c in channels)
     if data.size != count * width:
         raise InputError(str(p), "MOTION", f"{data.size} values for {count} frames of {width} channels")
+    if not np.all(np.isfinite(data)):
+        raise InputError(str(p), "MOTION", "a channel value is not a finite number")
+    del ends
     return BvhMotion(names, parents, np.array(offsets), channels, data.reshape(count, width), frame_time)
+
+
+# -- import as a scene ---------------------------------------------------------------------------------
+# BVH has no length unit: the rest pose's height picks the likeliest (a warning says which)
+_UNIT_GUESSES = ((100.0, 0.01, "centimetres"), (40.0, 0.0254, "inches"),
+                 (10.0, 0.0254 / 0.45, "CMU units (1/0.45 inch)"))  # fmt: skip
+
+
+def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
+    """A scene of a BVH file: its joints (End Sites become childless joints ``PARENT_end``), offsets,
+    one key per frame on every rotation channel (converted exactly to the rig's Euler XYZ,
+    ``R = Rz Ry Rx``, whatever the joint's channel order), frame 1 = the file's first frame at
+    1 / Frame Time fps, and the root's translation as channels that play back and export (the dynamics
+    keep the paper's fixed root)."""
+    motion = read_bvh(path)
+    source = str(path)
+    warnings: list[str] = []
+    count = len(motion.frames)
+    frames = 1.0 + np.arange(count, dtype=np.float64)
+    col = 0
+    joints: list[Joint] = []
+    for j, name in enumerate(motion.names):
+        rot = np.broadcast_to(np.eye(3), (count, 3, 3)).copy()
+        pos: list[Channel | None] = [None, None, None]
+        has_rotation = False
+        for channel_name in motion.channels[j]:
+            v = motion.frames[:, col]
+            col += 1
+            axis = "XYZ".index(channel_name[0].upper())
+            if channel_name.lower().endswith("position"):
+                pos[axis] = _keys(frames, v)
+            else:
+                has_rotation = True
+                e = np.zeros((count, 3))
+                e[:, axis] = np.radians(v)
+                rot = rot @ euler_xyz(e)
+        angles = np.zeros((count, 3))
+        near = np.zeros(3)
+        order = [c[0].upper() for c in motion.channels[j] if c.lower().endswith("rotation")]
+        if order == ["Z", "Y", "X"]:  # the rig's own order: the file's angles as they are
+            names_of = [c[0].upper() for c in motion.channels[j]]
+            first = col - len(motion.channels[j])
+            for axis, letter in enumerate("XYZ"):
+                angles[:, axis] = np.radians(motion.frames[:, first + names_of.index(letter)])
+        elif has_rotation:
+            for f in range(count):
+                angles[f] = euler_xyz_from_matrix(rot[f : f + 1], near[None])[0]
+                near = angles[f]
+        rotations = (_keys(frames, angles[:, 0]), _keys(frames, angles[:, 1]), _keys(frames, angles[:, 2]))
+        translation = None
+        if any(c is not None for c in pos):
+            base = motion.offsets[j]
+            # a position channel replaces the offset on its axis (BVH); the others keep it
+            translation = tuple(c if c is not None else Channel(float(base[a])) for a, c in enumerate(pos))
+        offset = motion.offsets[j]
+        moved = None if translation is None else (translation[0], translation[1], translation[2])
+        xyz = (float(offset[0]), float(offset[1]), float(offset[2]))
+        joints.append(Joint(name, motion.parents[j], xyz, rotations, translation=moved))
+    rig = Rig(tuple(joints))
+    seen: set[str] = set()
+    for jt in rig.joints:
+        if jt.name in seen:
+            raise InputError(source, "HIERARCHY", f"joint name {jt.name!r} appears twice")
+        seen.add(jt.name)
+    height = rig.size()
+    meters = 1.0
+    for limit, unit, label in _UNIT_GUESSES:
+        if height > limit:
+            meters = unit
+            warnings.append(f"{source}: the skeleton is {height:.3g} units tall: taking its units as {label}")
+            break
+    fps = 1.0 / motion.frame_time
+    if abs(fps - round(fps)) < 1e-4 * fps:  # Frame Time is written to a few digits (.0083333)
+        fps = float(round(fps))
+    scene = Scene(
+        rig=rig, min_frame=1.0, max_frame=float(max(count, 2)), fps=fps,
+        settings=Settings(meters_per_unit=meters), name=Path(path).stem,
+    )  # fmt: skip
+    return scene, warnings
+
+
+def _keys(frames: FloatArray, values: FloatArray) -> Channel:
+    if len(values) < 2 or np.ptp(values) <= 1e-12:
+        return Channel(float(values[0]))
+    return Channel(0.0, auto_tangents(frames, values, "spline"))

@@ -3,10 +3,14 @@
 - The skin's joints become the rig, named as in the file; non-joint ancestors of a root joint are
   folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
 - The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
-  channel, quaternions turned into continuous Euler XYZ curves, spline tangents through the samples.
+  channel, quaternions turned into continuous Euler XYZ curves. LINEAR samplers stay linear between
+  keys (linear slopes on handles 1 % of the gap long: straight segments but for that corner), STEP
+  and CUBICSPLINE ones get flat / smooth handles (a warning). Time 0 s is frame 1, unless the file
+  names its first frame (``extras.optimo_rt_first_frame`` on the animation, as optimo-rt writes it).
   Only rotations drive optimo-rt's rigs: translation and scale channels are held at rest (a warning).
-- The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). A missing
-  or non-PNG base-colour texture falls back to the material's base colour (a warning).
+- The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). The
+  base-colour texture is read as PNG or JPEG (Pillow); a missing or unreadable one falls back to the
+  material's base colour (a warning).
 - glTF lengths are metres; a skeleton taller than 10 units is taken to be in centimetres (a warning),
   as many exporters (the glTF sample Fox among them) write.
 
@@ -24,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optimo_rt.errors import InputError
-from optimo_rt.io.png import decode_png
+from optimo_rt.io.png import decode_image
 from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
 from optimo_rt.model.ik import euler_xyz_from_matrix
@@ -35,6 +39,8 @@ DEFAULT_FPS = 24.0
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _CONSTANT_TOL = 1e-7
+# glTF interpolation -> the aligned handles closest to it: LINEAR stays (Euler-)linear between keys
+_TANGENTS = {"LINEAR": "polyline", "STEP": "flat", "CUBICSPLINE": "spline"}
 
 
 def is_gltf_path(path: str | Path) -> bool:
@@ -257,6 +263,18 @@ def _animation(g: GltfFile, name: str | None) -> tuple[int, Any] | None:
     raise g.fail("animations", f"no animation {name!r}; the file has {names}")
 
 
+FIRST_FRAME_EXTRA = "optimo_rt_first_frame"
+
+
+def _first_frame(anim: Any) -> float:
+    """The frame at time 0 s: 1, or what optimo-rt wrote in the animation's extras."""
+    extras = anim.extras if isinstance(anim.extras, dict) else {}
+    value = extras.get(FIRST_FRAME_EXTRA, 1.0)
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value):
+        return float(value)
+    return 1.0
+
+
 def scene_from_gltf(
     path: str | Path, animation: str | None = None, fps: float = DEFAULT_FPS, skin: int = 0
 ) -> tuple[Scene, list[str]]:
@@ -266,13 +284,16 @@ def scene_from_gltf(
     names, offsets, rest = _rest_rig(g, skel)
     channels: list[list[Channel]] = [[Channel(float(v)) for v in rest[k]] for k in range(len(names))]
     duration = 0.0
+    first = 1.0
     chosen = _animation(g, animation)
     anim_name = ""
     if chosen is not None:
         ai, anim = chosen
         anim_name = anim.name or f"animation {ai}"
+        first = _first_frame(anim)
         node_to_joint = {n: k for k, n in enumerate(skel.nodes)}
         ignored: set[str] = set()
+        approximated: set[str] = set()
         for ci, ch in enumerate(anim.channels):
             node = ch.target.node
             place = f"animations[{ai}].channels[{ci}]"
@@ -284,8 +305,11 @@ def scene_from_gltf(
             sampler = anim.samplers[ch.sampler]
             times = g.accessor(sampler.input)[:, 0].astype(np.float64)
             values = g.accessor(sampler.output).astype(np.float64)
-            if sampler.interpolation == "CUBICSPLINE":
+            interpolation = sampler.interpolation or "LINEAR"
+            if interpolation == "CUBICSPLINE":
                 values = values[1::3]
+            if interpolation != "LINEAR":
+                approximated.add(interpolation)
             if len(values) != len(times) or values.shape[1] != 4:
                 raise g.fail(place, f"{len(times)} key times but {len(values)} rotations")
             if len(times) and not np.all(np.diff(times) > 0):
@@ -299,14 +323,17 @@ def scene_from_gltf(
             for i in range(len(times)):
                 euler[i] = euler_xyz_from_matrix(rot[i : i + 1], near[None])[0]
                 near = euler[i]
-            frames = 1.0 + times * fps
+            frames = first + times * fps
             duration = max(duration, float(times[-1]) if len(times) else 0.0)
             for axis in range(3):
                 v = euler[:, axis]
                 if len(v) < 2 or np.ptp(v) <= _CONSTANT_TOL:
                     channels[k][axis] = Channel(float(v[0]) if len(v) else float(rest[k, axis]))
                 else:
-                    channels[k][axis] = Channel(0.0, auto_tangents(frames, v, "spline"))
+                    channels[k][axis] = Channel(0.0, auto_tangents(frames, v, _TANGENTS[interpolation]))
+        for kind in sorted(approximated):
+            how = "flat tangents" if kind == "STEP" else "smooth tangents through the keys"
+            g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} rotations drawn with {how}")
         for kind in sorted(ignored):
             g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} channels are held at rest")
     joints = tuple(
@@ -323,8 +350,8 @@ def scene_from_gltf(
         )
     scene = Scene(
         rig=rig,
-        min_frame=1.0,
-        max_frame=1.0 + max(duration * fps, 1.0),
+        min_frame=first,
+        max_frame=first + max(duration * fps, 1.0),
         fps=fps,
         settings=settings,
         name=f"{g.path.stem}" + (f" ({anim_name})" if anim_name else ""),
@@ -464,7 +491,7 @@ def _material(
             raw = (g.path.parent / image.uri).read_bytes()
         else:
             raise ValueError("the image has no data")
-        return color, decode_png(raw, f"{g.source}: {place}")
+        return color, decode_image(raw, f"{g.source}: {place}")
     except (InputError, OSError, ValueError, IndexError, TypeError) as e:
         reason = e.line() if isinstance(e, InputError) else str(e)
         g.warnings.append(f"{g.source}: {place}: texture unusable ({reason}); drawing the base colour")

@@ -1,24 +1,31 @@
-"""glTF 2.0 export of a motion onto its character: rotations as quaternions sampled per frame (LINEAR).
+"""glTF 2.0 export of a motion onto its character: rotations as quaternions sampled (LINEAR).
 
 A scene read from a glTF file keeps that file's meshes, skin, materials and textures; its animations
-are replaced by the scene's motion. A scene with a generated character gets the capsule mesh and a
-skin, so the result opens (and re-imports) as a skinned character anywhere. Sample times are
-``(frame - 1) / fps`` seconds, the inverse of the import's mapping.
+are replaced by the scene's motion (their accessors and bytes are dropped). A scene with a generated
+character gets the capsule mesh and a skin, in metres (``meters_per_unit`` applied), so the result
+opens (and re-imports) as a skinned character anywhere. Samples follow :mod:`optimo_rt.io.timing`
+(frame 1 is 0 s; ``rate`` samples a second, the scene's fps by default). A .glb holds images in its
+binary chunk, a .gltf as data URIs. The output is meant to pass the Khronos glTF-Validator with no
+error and no warning (the tests run it).
 """
 
 from __future__ import annotations
 
+import base64
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_bytes_atomic
-from optimo_rt.io.gltf import _skeleton, open_gltf
+from optimo_rt.io.gltf import FIRST_FRAME_EXTRA, _rest_rig, _skeleton, open_gltf
+from optimo_rt.io.timing import FIRST_FRAME, exact_frames, seconds, time_origin
 from optimo_rt.model.character import generated_character
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.pose import pose_angles
-from optimo_rt.model.rig import euler_xyz
+from optimo_rt.model.rig import Rig, euler_xyz
 from optimo_rt.model.scene import Scene
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -86,10 +93,14 @@ class _Blob:
 
 
 def _generated_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatArray], bytes]:
-    """A new document with the rig as nodes, the generated mesh and a skin."""
+    """A new document with the rig as nodes, the generated mesh and a skin, in metres."""
     import pygltflib
 
-    rig = scene.rig
+    mpu = scene.settings.meters_per_unit
+    scaled = (
+        replace(j, offset=(j.offset[0] * mpu, j.offset[1] * mpu, j.offset[2] * mpu)) for j in scene.rig.joints
+    )
+    rig = Rig(tuple(scaled), scene.rig.ik_handles)
     doc = pygltflib.GLTF2(asset=pygltflib.Asset(generator="optimo-rt", version="2.0"))
     doc.buffers = [pygltflib.Buffer(byteLength=0)]
     doc.bufferViews, doc.accessors = [], []
@@ -104,11 +115,13 @@ def _generated_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatAr
         if j.parent >= 0:
             doc.nodes[j.parent].children = [*(doc.nodes[j.parent].children or []), i]
     mesh = generated_character(rig)
+    # a joint index that carries no weight must be 0 (glTF: unused influences point at joint 0)
+    joints = np.where(mesh.weights > 0, mesh.joints, 0)
     blob = _Blob(doc, b"")
     attrs = pygltflib.Attributes(
         POSITION=blob.add(mesh.positions.astype("f4"), "VEC3", 5126, ARRAY_BUFFER, minmax=True),
         NORMAL=blob.add(mesh.normals.astype("f4"), "VEC3", 5126, ARRAY_BUFFER),
-        JOINTS_0=blob.add(mesh.joints.astype("u2"), "VEC4", 5123, ARRAY_BUFFER),
+        JOINTS_0=blob.add(joints.astype("u2"), "VEC4", 5123, ARRAY_BUFFER),
         WEIGHTS_0=blob.add(mesh.weights.astype("f4"), "VEC4", 5126, ARRAY_BUFFER),
     )
     indices = blob.add(mesh.indices.astype("u4").reshape(-1, 1), "SCALAR", 5125, ELEMENT_ARRAY_BUFFER)
@@ -124,14 +137,31 @@ def _generated_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatAr
     return doc, list(range(len(rig.joints))), {}, bytes(blob.data)
 
 
+def _mime(raw: bytes) -> str | None:
+    if raw.startswith(b"\x89PNG"):
+        return "image/png"
+    if raw.startswith(b"\xff\xd8"):
+        return "image/jpeg"
+    return None
+
+
 def _source_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatArray], bytes]:
     """The character's own document, all of its buffers gathered into one blob, images embedded."""
+    import pygltflib
+
     assert scene.character is not None
     g = open_gltf(scene.character.path)
     doc = g.doc
     skel = _skeleton(g, scene.character.skin)
-    names = [doc.nodes[n].name for n in skel.nodes]
-    node_of = [skel.nodes[names.index(j.name)] for j in scene.rig.joints]
+    names, _, _ = _rest_rig(g, skel)  # the names the import gave (joint_N for unnamed nodes)
+    try:
+        node_of = [skel.nodes[names.index(j.name)] for j in scene.rig.joints]
+    except ValueError:
+        missing = sorted(set(scene.rig.names) - set(names))
+        raise InputError(
+            str(g.path), f"skins[{scene.character.skin}]",
+            f"the scene's joint(s) {', '.join(missing[:6])} are not in its glTF character",
+        ) from None  # fmt: skip
     fold = {scene.rig.index(names[k]): m for k, m in skel.fold.items()}
     blobs = [g.buffer(i) for i in range(len(doc.buffers))]
     offsets = np.cumsum([0] + [(len(b) + 3) // 4 * 4 for b in blobs])
@@ -144,53 +174,172 @@ def _source_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatArray
         v.byteOffset = int((v.byteOffset or 0) + offsets[v.buffer])
         v.buffer = 0
     for image in doc.images or []:
-        if image.uri and not image.uri.startswith("data:"):
-            import pygltflib
-
-            raw = (g.path.parent / image.uri).read_bytes() if (g.path.parent / image.uri).is_file() else None
-            if raw is not None:
-                while len(data) % 4:
-                    data.append(0)
-                doc.bufferViews.append(
-                    pygltflib.BufferView(buffer=0, byteOffset=len(data), byteLength=len(raw))
-                )
-                data += raw
-                image.bufferView = len(doc.bufferViews) - 1
-                image.mimeType = image.mimeType or "image/png"
-                image.uri = None
-    import pygltflib
-
+        raw = None
+        if image.uri and image.uri.startswith("data:"):
+            raw = base64.b64decode(image.uri.split(",", 1)[1])
+        elif image.uri and (g.path.parent / image.uri).is_file():
+            raw = (g.path.parent / image.uri).read_bytes()
+        if raw is not None:
+            while len(data) % 4:
+                data.append(0)
+            doc.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(data), byteLength=len(raw)))
+            data += raw
+            image.bufferView = len(doc.bufferViews) - 1
+            image.mimeType = _mime(raw) or image.mimeType or "image/png"
+            image.uri = None
     doc.buffers = [pygltflib.Buffer(byteLength=len(data))]
     return doc, node_of, fold, bytes(data)
 
 
-def gltf_bytes(scene: Scene, binary: bool = True, per_frame: int = 1) -> bytes:
-    """The scene's motion on its character as .glb (or .gltf with an embedded buffer) bytes."""
-    import base64
+def _attribute_sets(doc: Any) -> list[Any]:
+    out = []
+    for mesh in doc.meshes or []:
+        for prim in mesh.primitives or []:
+            out.append(prim.attributes)
+            out.extend(prim.targets or [])
+    return out
 
+
+def _remap(obj: Any, name: str, table: dict[int, int]) -> None:
+    if isinstance(obj, dict):
+        if obj.get(name) is not None:
+            obj[name] = table[obj[name]]
+    elif getattr(obj, name, None) is not None:
+        setattr(obj, name, table[getattr(obj, name)])
+
+
+def _attribute_names(attrs: Any) -> list[str]:
+    items = attrs.items() if isinstance(attrs, dict) else vars(attrs).items()
+    return [k for k, v in items if isinstance(v, int) and not isinstance(v, bool)]
+
+
+def _prune(doc: Any, data: bytes) -> bytes:
+    """Drop accessors and buffer views nothing refers to, and the bytes only they held."""
+    used_acc: set[int] = set()
+    for attrs in _attribute_sets(doc):
+        used_acc.update(
+            (attrs[k] if isinstance(attrs, dict) else getattr(attrs, k)) for k in _attribute_names(attrs)
+        )
+    for mesh in doc.meshes or []:
+        for prim in mesh.primitives or []:
+            if prim.indices is not None:
+                used_acc.add(prim.indices)
+    for skin in doc.skins or []:
+        if skin.inverseBindMatrices is not None:
+            used_acc.add(skin.inverseBindMatrices)
+    for anim in doc.animations or []:
+        for sampler in anim.samplers:
+            used_acc.update((sampler.input, sampler.output))
+    acc_map = {old: new for new, old in enumerate(sorted(used_acc))}
+    doc.accessors = [doc.accessors[i] for i in sorted(used_acc)]
+    used_views = {a.bufferView for a in doc.accessors if a.bufferView is not None}
+    used_views |= {im.bufferView for im in doc.images or [] if im.bufferView is not None}
+    view_map: dict[int, int] = {}
+    out = bytearray()
+    views: list[Any] = []
+    for old in sorted(used_views):
+        v = doc.bufferViews[old]
+        while len(out) % 4:
+            out.append(0)
+        start = v.byteOffset or 0
+        chunk = data[start : start + v.byteLength]
+        v.byteOffset = len(out)
+        out += chunk
+        view_map[old] = len(views)
+        views.append(v)
+    doc.bufferViews = views
+    for a in doc.accessors:
+        _remap(a, "bufferView", view_map)
+    for im in doc.images or []:
+        _remap(im, "bufferView", view_map)
+    for attrs in _attribute_sets(doc):
+        for k in _attribute_names(attrs):
+            _remap(attrs, k, acc_map)
+    for mesh in doc.meshes or []:
+        for prim in mesh.primitives or []:
+            _remap(prim, "indices", acc_map)
+    for skin in doc.skins or []:
+        _remap(skin, "inverseBindMatrices", acc_map)
+    for anim in doc.animations or []:
+        for sampler in anim.samplers:
+            sampler.input, sampler.output = acc_map[sampler.input], acc_map[sampler.output]
+    while len(out) % 4:
+        out.append(0)
+    return bytes(out)
+
+
+def _clean_vertex_data(doc: Any, data: bytes, source: Path) -> bytes:
+    """What the validator asks of vertex data, applied to a character's own file: joint indices that
+    carry zero weight set to 0 (a corrected copy of the accessor), and the targets of vertex and index
+    buffer views set."""
+    from optimo_rt.io.gltf import GltfFile
+
+    doc.set_binary_blob(data)
+    g = GltfFile(source, doc, [])
+    blob = _Blob(doc, data)
+    for mesh in doc.meshes or []:
+        for prim in mesh.primitives or []:
+            attrs = prim.attributes
+            for n in range(4):
+                ji, wi = getattr(attrs, f"JOINTS_{n}", None), getattr(attrs, f"WEIGHTS_{n}", None)
+                if ji is None or wi is None:
+                    continue
+                joints, weights = g.accessor(ji), g.accessor(wi)
+                unused = (weights == 0) & (joints != 0)
+                if unused.any():
+                    fixed = np.where(unused, 0, joints).astype(joints.dtype)
+                    acc = doc.accessors[ji]
+                    setattr(attrs, f"JOINTS_{n}", blob.add(fixed, acc.type, acc.componentType, ARRAY_BUFFER))
+    for mesh in doc.meshes or []:
+        for prim in mesh.primitives or []:
+            for k in _attribute_names(prim.attributes):
+                view = doc.accessors[getattr(prim.attributes, k)].bufferView
+                if view is not None and doc.bufferViews[view].target is None:
+                    doc.bufferViews[view].target = ARRAY_BUFFER
+            if prim.indices is not None:
+                view = doc.accessors[prim.indices].bufferView
+                if view is not None and doc.bufferViews[view].target is None:
+                    doc.bufferViews[view].target = ELEMENT_ARRAY_BUFFER
+    return bytes(blob.data)
+
+
+def gltf_bytes(scene: Scene, binary: bool = True, rate: float | None = None) -> bytes:
+    """The scene's motion on its character as .glb (or .gltf with an embedded buffer) bytes, sampled
+    ``rate`` times a second (default: the scene's fps) on the grid of :mod:`optimo_rt.io.timing`."""
     import pygltflib
 
     doc, node_of, fold, data = _source_document(scene) if scene.character else _generated_document(scene)
-    frames = np.linspace(
-        scene.min_frame, scene.max_frame, round((scene.max_frame - scene.min_frame) * per_frame) + 1
-    )
+    if scene.character:
+        data = _clean_vertex_data(doc, data, Path(scene.character.path))
+    frames = exact_frames(scene, rate)
     angles = pose_angles(scene, frames)
     local = euler_xyz(angles)  # (F, J, 3, 3)
     for j, m in fold.items():
         local[:, j] = np.linalg.inv(m[:3, :3]) @ local[:, j]
     quats = _continuous(quaternions(local)).astype("f4")
+    doc.animations = []
+    data = _prune(doc, data)  # the file's own animations go: their accessors and bytes too
     blob = _Blob(doc, data)
-    start = 1.0 if scene.min_frame >= 1.0 else scene.min_frame
-    times = blob.add(((frames - start) / scene.fps).astype("f4").reshape(-1, 1), "SCALAR", 5126, minmax=True)
+    times = blob.add(seconds(frames, scene).astype("f4").reshape(-1, 1), "SCALAR", 5126, minmax=True)
     samplers, channels = [], []
     for j in range(len(scene.rig.joints)):
         out = blob.add(quats[:, j], "VEC4", 5126)
         samplers.append(pygltflib.AnimationSampler(input=times, output=out, interpolation="LINEAR"))
         target = pygltflib.AnimationChannelTarget(node=node_of[j], path="rotation")
         channels.append(pygltflib.AnimationChannel(sampler=len(samplers) - 1, target=target))
-    doc.animations = [
-        pygltflib.Animation(name=scene.name or "optimo-rt", samplers=samplers, channels=channels)
-    ]
+    origin = time_origin(scene)
+    extras = {} if origin == FIRST_FRAME else {FIRST_FRAME_EXTRA: origin}
+    name = scene.name or "optimo-rt"
+    doc.animations = [pygltflib.Animation(name=name, samplers=samplers, channels=channels, extras=extras)]
+    if not binary:  # a .gltf embeds images as data URIs (never also as a buffer view)
+        for image in doc.images or []:
+            if image.bufferView is not None:
+                view = doc.bufferViews[image.bufferView]
+                raw = bytes(blob.data[view.byteOffset : view.byteOffset + view.byteLength])
+                image.uri = f"data:{image.mimeType or 'image/png'};base64," + base64.b64encode(raw).decode()
+                image.bufferView = None
+                image.mimeType = None
+        blob.data = bytearray(_prune(doc, bytes(blob.data)))
     while len(blob.data) % 4:
         blob.data.append(0)
     doc.buffers[0].byteLength = len(blob.data)
@@ -199,14 +348,9 @@ def gltf_bytes(scene: Scene, binary: bool = True, per_frame: int = 1) -> bytes:
         doc.set_binary_blob(bytes(blob.data))
         return bytes(b"".join(doc.save_to_bytes()))
     doc.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(bytes(blob.data)).decode()
-    for image in doc.images or []:
-        if image.bufferView is not None:
-            view = doc.bufferViews[image.bufferView]
-            raw = bytes(blob.data[view.byteOffset : view.byteOffset + view.byteLength])
-            image.uri = f"data:{image.mimeType or 'image/png'};base64," + base64.b64encode(raw).decode()
     text: str = doc.gltf_to_json()
     return text.encode("utf-8")
 
 
-def save_gltf(scene: Scene, path: str | Path) -> None:
-    write_bytes_atomic(path, gltf_bytes(scene, binary=str(path).lower().endswith(".glb")))
+def save_gltf(scene: Scene, path: str | Path, rate: float | None = None) -> None:
+    write_bytes_atomic(path, gltf_bytes(scene, binary=str(path).lower().endswith(".glb"), rate=rate))

@@ -42,6 +42,20 @@ def load_scene(
             raise InputError(text, "", f"no such built-in scene; choose from {', '.join(sorted(BUILTIN))}")
         return BUILTIN[name]()
     path = Path(spec)
+    kind = sniff_format(path)
+    if kind == "bvh":
+        from optimo_rt.io.bvh import scene_from_bvh
+
+        scene, warnings = scene_from_bvh(path)
+        for w in warnings:
+            (warn or _ignore)(w)
+        return scene
+    if kind not in ("json", "unknown"):
+        raise InputError(str(path), "", f"{UNSUPPORTED[kind]}; {READABLE}")
+    if kind == "unknown" and path.suffix.lower() != ".json":
+        first = path.read_bytes()[:40].decode("utf-8", "replace").split()
+        start = first[0] if first else "nothing"
+        raise InputError(str(path), "", f"not a scene file (it starts with {start!r}); {READABLE}")
     doc = load_json(path)
     if looks_like_native(doc):
         return scene_from_native(doc, str(path))
@@ -52,6 +66,52 @@ def load_scene(
         "(top level)",
         "not a scene: expected an optimo-rt scene ('format') or an OptiMo scene ('joints')",
     )
+
+
+READABLE = (
+    "optimo-rt reads its own scenes and OptiMo scenes (.json), glTF 2.0 characters (.glb, .gltf), "
+    "BVH motion capture (.bvh) and, onto a scene, Maya .anim curves"
+)
+UNSUPPORTED = {
+    "mjcf": "an MJCF model (MuJoCo XML), not a scene",
+    "xml": "an XML file, not a scene",
+    "fbx": "an FBX file, which optimo-rt does not read (export glTF or BVH from your tool)",
+    "anim": "a Maya .anim file holds curves, not a rig: import it with 'convert FILE.anim OUT --onto SCENE'",
+    "c3d": "a C3D marker file, which optimo-rt does not read",
+    "asf": "an ASF/AMC skeleton, which optimo-rt does not read (convert it to BVH)",
+    "obj": "a Wavefront OBJ mesh, not an animated scene",
+    "binary": "a binary file of an unknown kind, not a scene",
+}
+
+
+def sniff_format(path: Path) -> str:
+    """What a file holds, by its first bytes: json, bvh, mjcf, xml, fbx, anim, c3d, asf, obj, binary or
+    unknown (glTF is told by its extension before this)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError as e:
+        raise InputError(str(path), "", e.strerror or str(e)) from None
+    text = head.lstrip(b"\xef\xbb\xbf").lstrip()
+    if text.startswith((b"{", b"[")):
+        return "json"
+    if text.startswith(b"HIERARCHY"):
+        return "bvh"
+    if text.startswith(b"<"):
+        return "mjcf" if b"<mujoco" in head else "xml"
+    if head.startswith(b"Kaydara FBX Binary") or text.startswith(b"; FBX"):
+        return "fbx"
+    if text.startswith(b"animVersion"):
+        return "anim"
+    if len(head) > 1 and head[1] == 0x50 and b"\x00" in head[:512]:
+        return "c3d"
+    if text.startswith((b"#", b":version", b":name")) and b":bonedata" in head:
+        return "asf"
+    if text.startswith((b"v ", b"# ", b"o ", b"mtllib")) and b"\nv " in head:
+        return "obj"
+    if b"\x00" in head:
+        return "binary"
+    return "unknown"
 
 
 def _ignore(_: str) -> None:

@@ -27,6 +27,7 @@ KEY_FIELDS = ("t", "v", "theta", "t_b", "t_f")
 _NEWTON_ITERATIONS = 60
 _PLAIN_NEWTON_STEPS = 5
 _NEWTON_TOL = 1e-13
+POLYLINE_HANDLE = 0.01  # handle length / gap of "polyline" keys
 
 
 def _readonly(a: FloatArray) -> FloatArray:
@@ -259,7 +260,10 @@ def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> 
     """Keys (K, 5) with tangents an animator's tool would give by default.
 
     ``mode``: ``"flat"`` (zero slope), ``"spline"`` (Catmull-Rom slope, flat at the ends) or
-    ``"linear"`` (slope of the secant). Handles span a third of the neighbouring gap.
+    ``"linear"`` (slope of the secant). Handles span a third of the neighbouring gap, except for
+    ``"polyline"``: linear slopes on handles of :data:`POLYLINE_HANDLE` of the gap, so that each segment
+    is a straight line but for a rounded corner that short at each key (linear interpolation, such as
+    glTF's LINEAR, in aligned handles).
     """
     t = np.asarray(times, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
@@ -273,11 +277,12 @@ def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> 
         return keys
     back = np.concatenate([[gaps[0]], gaps])
     fwd = np.concatenate([gaps, [gaps[-1]]])
-    keys[:, T_B] = -back / 3.0
-    keys[:, T_F] = fwd / 3.0
+    reach = POLYLINE_HANDLE if mode == "polyline" else 1.0 / 3.0
+    keys[:, T_B] = -back * reach
+    keys[:, T_F] = fwd * reach
     if mode == "flat":
         slope = np.zeros(k)
-    elif mode == "linear":
+    elif mode in ("linear", "polyline"):
         secant = np.diff(v) / gaps
         slope = np.concatenate([[secant[0]], 0.5 * (secant[:-1] + secant[1:]), [secant[-1]]])
     elif mode == "spline":

@@ -38,11 +38,38 @@ def pose_angles(scene: Scene, times: FloatArray) -> FloatArray:
     return angles
 
 
-def world_matrices(scene: Scene, angles: FloatArray) -> FloatArray:
-    """4x4 world transforms (T, J, 4, 4) of every joint for angles (T, J, 3), in scene units."""
+def root_positions(scene: Scene, times: FloatArray) -> FloatArray:
+    """Offsets (T, J, 3) at frames ``times``: a root's translation channels where it has them."""
+    t = np.atleast_1d(np.asarray(times, dtype=np.float64))
+    out = np.broadcast_to(scene.rig.offsets(), (len(t), len(scene.rig.joints), 3)).copy()
+    for i, j in enumerate(scene.rig.joints):
+        if j.translation is not None:
+            for axis in range(3):
+                out[:, i, axis] = j.translation[axis].evaluate(t)[0]
+    return out
+
+
+def world_matrices(scene: Scene, angles: FloatArray, times: FloatArray | None = None) -> FloatArray:
+    """4x4 world transforms (T, J, 4, 4) of every joint for angles (T, J, 3), in scene units; with the
+    frames ``times`` (T,), roots with translation channels travel as those say."""
     rot, pos = forward_kinematics(scene.rig, angles)
+    if times is not None:
+        moved = root_positions(scene, times) - scene.rig.offsets()
+        pos = pos.copy()
+        for i, j in enumerate(scene.rig.joints):
+            if j.translation is not None:
+                below = _subtree(scene, i)
+                pos[:, below] += moved[:, i][:, None, :]
     m = np.zeros((*rot.shape[:2], 4, 4))
     m[..., :3, :3] = rot
     m[..., :3, 3] = pos
     m[..., 3, 3] = 1.0
     return m
+
+
+def _subtree(scene: Scene, root: int) -> list[int]:
+    out = [root]
+    for k in range(root + 1, len(scene.rig.joints)):
+        if scene.rig.joints[k].parent in out:
+            out.append(k)
+    return out

@@ -10,7 +10,7 @@ Pure numpy, no threads or GL.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,10 +28,15 @@ BONE_DENSITY = 1000.0
 
 @dataclass(frozen=True)
 class Joint:
+    """``translation``: a root's animated position (pos_x, pos_y, pos_z, scene units), replacing its
+    offset when the motion plays or is exported (mocap roots travel); the dynamics keep the fixed root
+    at ``offset``. None for every other joint."""
+
     name: str
     parent: int  # index into Rig.joints, -1 for the root
     offset: tuple[float, float, float]
     channels: tuple[Channel, Channel, Channel]  # rot_x, rot_y, rot_z
+    translation: tuple[Channel, Channel, Channel] | None = None
 
     def channel(self, name: str) -> Channel:
         return self.channels[ROTATION_CHANNELS.index(name)]
@@ -97,7 +102,7 @@ class Rig:
 
     def with_joint_channels(self, i: int, channels: tuple[Channel, Channel, Channel]) -> Rig:
         joints = list(self.joints)
-        joints[i] = Joint(joints[i].name, joints[i].parent, joints[i].offset, channels)
+        joints[i] = replace(joints[i], channels=channels)
         return Rig(tuple(joints), self.ik_handles)
 
     def with_handle_channels(self, i: int, channels: tuple[Channel, Channel, Channel]) -> Rig:
