@@ -321,8 +321,10 @@ def _format_of(path: str, asked: str | None) -> str:
 
 def cmd_convert(args: argparse.Namespace) -> int:
     from optimo_rt.io.bvh import save_bvh
+    from optimo_rt.io.export_notes import export_losses
     from optimo_rt.io.gltf_export import save_gltf
     from optimo_rt.io.maya_anim import import_anim, read_anim, save_anim
+    from optimo_rt.io.timing import exact_frames, export_rate, sampling_loss, uniform_frames
 
     fmt = _format_of(args.output, args.format)
     if str(args.input).lower().endswith(".anim"):
@@ -338,14 +340,34 @@ def cmd_convert(args: argparse.Namespace) -> int:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
         scene = load_scene(args.input, args.animation, _warn)
+    if args.fps is not None and fmt not in ("gltf", "bvh"):
+        raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
+    rate = export_rate(scene, args.fps)
+    if args.reduce_keys is not None:
+        from optimo_rt.model.key_reduction import reduce_keys_report
+
+        if not (np.isfinite(args.reduce_keys) and args.reduce_keys > 0):
+            raise InputError("--reduce-keys", str(args.reduce_keys), "the tolerance must be degrees > 0")
+        scene, report = reduce_keys_report(scene, args.reduce_keys)
+        print(
+            f"reduced {report.keys_before} keys to {report.keys_after} ({100 * report.ratio:.1f} %) in "
+            f"{report.seconds:.2f} s; worst error {report.worst_rotation_deg:.3g} deg"
+        )
+    for note in export_losses(scene, fmt):
+        _warn(note)
+    if fmt in ("gltf", "bvh"):
+        frames = exact_frames(scene, rate) if fmt == "gltf" else uniform_frames(scene, rate)
+        loss = sampling_loss(scene, frames)
+        if loss:
+            _warn(loss)
     if fmt in ("native", "optimo"):
         save_scene(scene, args.output, fmt)
     elif fmt == "anim":
         save_anim(scene, args.output)
     elif fmt == "gltf":
-        save_gltf(scene, args.output)
+        save_gltf(scene, args.output, rate)
     else:
-        save_bvh(scene, args.output)
+        save_bvh(scene, args.output, rate)
     print(f"wrote {args.output} ({fmt})")
     return 0
 
@@ -445,6 +467,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--format", choices=EXPORT_FORMATS, help="output format (default: from the extension)")
     c.add_argument("--onto", help="with a .anim input: the scene whose rig receives its curves")
     c.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    c.add_argument("--fps", type=float, help="glTF / BVH: samples per second (default: the scene's fps)")
+    c.add_argument(
+        "--reduce-keys", type=float, metavar="DEG",
+        help="refit dense keys (mocap, baked motion) to few keys within DEG degrees at every frame",
+    )  # fmt: skip
     c.set_defaults(func=cmd_convert)
     g = sub.add_parser("gui", help="open the editor (the default command)")
     g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
@@ -484,6 +511,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as e:
         sys.stderr.write(f"optimo-rt: error: {e.line()}\n")
         return EXIT_INPUT
+    except BrokenPipeError:
+        # the reader went away (`optimo-rt info X | head`): stop quietly, as other command-line tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except SolverError as e:
         first = str(e).splitlines()[0] if str(e) else "the optimization failed"
         sys.stderr.write(f"optimo-rt: error: the optimization failed, no output written: {first}\n")

@@ -226,10 +226,12 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
         near = np.zeros(3)
         order = [c[0].upper() for c in motion.channels[j] if c.lower().endswith("rotation")]
         if order == ["Z", "Y", "X"]:  # the rig's own order: the file's angles as they are
-            names_of = [c[0].upper() for c in motion.channels[j]]
             first = col - len(motion.channels[j])
+            column = {
+                c[0].upper(): first + n for n, c in enumerate(motion.channels[j]) if c.lower().endswith("rotation")
+            }
             for axis, letter in enumerate("XYZ"):
-                angles[:, axis] = np.radians(motion.frames[:, first + names_of.index(letter)])
+                angles[:, axis] = np.radians(motion.frames[:, column[letter]])
         elif has_rotation:
             for f in range(count):
                 angles[f] = euler_xyz_from_matrix(rot[f : f + 1], near[None])[0]

@@ -10,6 +10,7 @@ Joints are listed parent before child; ``parent`` is a name or null.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from typing import Any
 
 from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
@@ -102,6 +103,15 @@ def rig_doc(rig: Rig) -> dict[str, Any]:
                 "parent": rig.joints[j.parent].name if j.parent >= 0 else None,
                 "offset": list(j.offset),
                 "channels": {a: _channel_doc(c) for a, c in zip(ROTATION_CHANNELS, j.channels, strict=True)},
+                **(
+                    {}
+                    if j.translation is None
+                    else {
+                        "translation": {
+                            a: _channel_doc(c) for a, c in zip(POSITION_CHANNELS, j.translation, strict=True)
+                        }
+                    }
+                ),
             }
             for j in rig.joints
         ],
@@ -199,6 +209,12 @@ def read_rig(root: Node) -> Rig:
         chans = _channels(jn.get_or("channels", {}), ROTATION_CHANNELS)
         index[name] = len(joints)
         joints.append(joint(name, parent, jn.get("offset").vector(3), chans))
+        moved = jn.get_or("translation", None)
+        if moved.value is not None:
+            if parent != -1:
+                raise moved.fail("only a root joint has translation channels")
+            tr = _channels(moved, POSITION_CHANNELS)
+            joints[-1] = replace(joints[-1], translation=(tr[0], tr[1], tr[2]))
     if not joints:
         raise root.get("joints").fail("a scene needs at least one joint")
     handles = []

@@ -128,6 +128,13 @@ def dumps_scene(scene: Scene, fmt: str = "native") -> str:
 
 def save_scene(scene: Scene, path: str | Path, fmt: str = "native") -> None:
     """Write atomically: the old file stays whole until the new one is complete on disk."""
+    roots = [j.name for j in scene.rig.joints if j.parent < 0]
+    if fmt == "optimo" and len(roots) != 1:
+        raise InputError(
+            str(path),
+            "",
+            f"the OptiMo format holds one root joint; the scene has {len(roots)} ({', '.join(roots[:4])})",
+        )
     write_text_atomic(path, dumps_scene(scene, fmt))
 
 

@@ -19,6 +19,8 @@ from optimo_rt.errors import InputError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene
 
+_VISIBLE_DEG = 0.01  # a difference from the original smaller than this at every sample is not shown
+
 FIRST_FRAME = 1.0  # the frame at time 0 s
 _GRID_TOL = 1e-4  # of a step: a last frame this close to the grid is on it (float32 durations)
 
@@ -55,3 +57,28 @@ def time_origin(scene: Scene) -> float:
 
 def seconds(frames: FloatArray, scene: Scene) -> FloatArray:
     return np.asarray((frames - time_origin(scene)) / scene.fps)
+
+
+def sampling_loss(scene: Scene, frames: FloatArray) -> str | None:
+    """A warning when ``scene`` differs from its original (optimized motion) between the sampled
+    ``frames`` but not at them: the sampled file cannot show what the optimizer changed."""
+    from dataclasses import replace
+
+    from optimo_rt.model.pose import pose_angles
+
+    if scene.original is None:
+        return None
+    before = replace(scene, rig=scene.original)
+    step = float(np.min(np.diff(frames))) if len(frames) > 1 else 1.0
+    fine = np.linspace(frames[0], frames[-1], max(8 * (len(frames) - 1) + 1, 2))
+    at_samples = float(np.degrees(np.max(np.abs(pose_angles(scene, frames) - pose_angles(before, frames)))))
+    between = float(np.degrees(np.max(np.abs(pose_angles(scene, fine) - pose_angles(before, fine)))))
+    if at_samples < _VISIBLE_DEG and between >= 10 * _VISIBLE_DEG:
+        rate = scene.fps / step
+        return (
+            f"the optimized motion differs from the original by up to {between:.3g} deg between the "
+            f"samples ({rate:g} a second) but only {at_samples:.2g} deg at them: the file shows the "
+            f"original; sample faster (--fps {4 * rate:g}) or reduce the keys before optimizing "
+            "(--reduce-keys)"
+        )
+    return None
