@@ -1,17 +1,27 @@
 """The solver worker as a separate process, behind the same :class:`~optimo_rt.solver.session.Session`
 interface as the thread worker.
 
-The child process (started with ``spawn``: no GL or thread state is inherited) runs a
+The child process (a fresh interpreter: no GL or thread state is inherited) runs a
 :class:`ThreadSession` and streams every new iterate and a status snapshot back through a pipe; the
 parent keeps its own :class:`IterateHistory`, filled whenever it reads the pipe (``status``,
 ``finished``, ``wait``), so only immutable records cross. Controls go the other way.
+
+The child imports only the installed package and the plugins the user named: it runs in isolated
+mode (``python -I``: neither the working directory nor ``PYTHONPATH`` nor the user's site directory is
+on its ``sys.path``), loads this very package from the folder the parent imported it from (whether
+installed, editable or a source tree) and receives its work through the pipe after that, so a
+``selectors.py`` or ``numpy.py`` beside a scene never runs. Multiprocessing's ``spawn`` would run the
+child with ``-c`` (the working directory first on the path) and then copy the parent's ``sys.path``.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import subprocess
+import sys
 import time
 from multiprocessing.connection import Connection
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,6 +34,44 @@ from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.session import SessionResult, SessionStatus, SolverOptions, ThreadSession
 
 _REPORT_SECONDS = 0.01
+
+
+# Run by ``python -I -c`` in the child, before anything but the standard library is imported: argv
+# carries the pipe's descriptor and the folder of the parent's ``optimo_rt`` package, which is loaded
+# from there (installed, editable or a source tree on PYTHONPATH alike) without touching sys.path.
+_BOOTSTRAP = """
+import signal, sys
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl+C in the terminal is the parent's to handle
+import importlib.util, os
+folder = sys.argv[2]
+spec = importlib.util.spec_from_file_location(
+    "optimo_rt", os.path.join(folder, "__init__.py"), submodule_search_locations=[folder]
+)
+package = importlib.util.module_from_spec(spec)
+sys.modules["optimo_rt"] = package
+spec.loader.exec_module(package)
+from optimo_rt.solver.process import worker_main
+worker_main(int(sys.argv[1]))
+"""
+PACKAGE_FOLDER = str(Path(__file__).resolve().parents[1])
+
+
+def worker_command(fd: int) -> list[str]:
+    """The child's command line: this interpreter, isolated, running the bootstrap on pipe ``fd``."""
+    return [sys.executable, "-I", "-c", _BOOTSTRAP, str(fd), PACKAGE_FOLDER]
+
+
+def worker_main(fd: int) -> None:
+    """Child process entry: read the work from the pipe, then serve it."""
+    conn = Connection(fd)
+    try:
+        problem, weights, options = conn.recv()
+    except (EOFError, OSError):
+        return
+    try:
+        _worker(problem, weights, options, conn)
+    except (EOFError, OSError):
+        pass  # the parent went away: nothing to report to
 
 
 def _worker(problem: Problem, weights: Weights | None, options: SolverOptions, conn: Connection) -> None:
@@ -83,13 +131,14 @@ class ProcessSession:
         self.term_names = TERMS + tuple(t.label for t in problem.scene.settings.terms)
         self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
         self._weights = weights if weights is not None else problem.scene.settings.weights
-        ctx = mp.get_context("spawn")
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(
-            target=_worker, args=(problem, self._weights, self.options, child), daemon=True
-        )
-        self._proc.start()
-        child.close()
+        self._conn, child = mp.Pipe()
+        try:
+            self._proc = subprocess.Popen(
+                worker_command(child.fileno()), pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL
+            )
+        finally:
+            child.close()
+        self._conn.send((problem, self._weights, self.options))
         self._status: SessionStatus | None = None
         self._error = ""
         self._started = False
@@ -101,7 +150,7 @@ class ProcessSession:
         """Read what the child sent (waiting up to ``timeout`` for the first message)."""
         try:
             if not self._conn.poll(timeout):
-                if not self._proc.is_alive() and not self._error and not self._closed:
+                if self._proc.poll() is not None and not self._error and not self._closed:
                     self._error = "the solver process ended unexpectedly"
                 return
             while self._conn.poll(0):
@@ -194,10 +243,15 @@ class ProcessSession:
 
     def close(self) -> None:
         self._closed = True
-        if self._proc.is_alive():
+        if self._proc.poll() is None:
             self._send("close")
-            self._proc.join(10.0)
-            if self._proc.is_alive():
+            try:
+                self._proc.wait(10.0)
+            except subprocess.TimeoutExpired:
                 self._proc.terminate()
-                self._proc.join(5.0)
+                try:
+                    self._proc.wait(5.0)
+                except subprocess.TimeoutExpired:
+                    self._proc.kill()
+                    self._proc.wait()
         self._conn.close()
