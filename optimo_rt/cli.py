@@ -7,20 +7,23 @@ traceback, and no output file: outputs are written atomically and only after suc
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, NoReturn, TextIO
 
 import numpy as np
 
+from optimo_rt import stopping
 from optimo_rt.errors import InputError, SolverError
-from optimo_rt.io.atomic import write_text_atomic
-from optimo_rt.io.scenes import FORMATS, load_scene, native_path, save_scene
+from optimo_rt.io.outputs import Output, check_outputs, write_outputs
+from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
 from optimo_rt.model.scene import Kernel, Scene, Weights
@@ -104,21 +107,34 @@ def _with_terms(args: argparse.Namespace, scene: Scene) -> Scene:
     return replace(scene, settings=replace(settings, terms=tuple(terms), torque_weight=torque_weight))
 
 
+def _say(stream: TextIO, text: str) -> None:
+    """Write to the terminal; a terminal that is gone (SIGHUP, a closed pipe) loses no result."""
+    with contextlib.suppress(OSError, ValueError):
+        stream.write(text)
+        stream.flush()
+
+
 def _progress(session: ThreadSession, stream: TextIO, quiet: bool) -> None:
+    """Report the run until it ends. A stop signal (Ctrl+C, SIGTERM, SIGHUP; see :mod:`stopping`),
+    also one that came during start-up or a second one at once, stops it; the best result is kept."""
     interactive = stream.isatty()
     last = 0.0
+    stop_sent = False
     while True:
+        if stopping.requested() and not stop_sent:
+            session.stop()
+            stop_sent = True
+            _say(stream, "\nstopping: keeping the best result so far\n")
         done = session.finished(0.1)
         st = session.status()
         now = time.perf_counter()
         if not quiet and (done or interactive or now - last >= 1.0):
             line = f"evaluations {st.evaluations:6d}   best cost {st.best_total:.6g}   {st.elapsed:6.2f} s"
-            stream.write(("\r" + line) if interactive else (line + "\n"))
-            stream.flush()
+            _say(stream, ("\r" + line) if interactive else (line + "\n"))
             last = now
         if done:
             if interactive and not quiet:
-                stream.write("\n")
+                _say(stream, "\n")
             return
 
 
@@ -141,6 +157,9 @@ def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int) -> Scene:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
+    asked = (("-o", args.output), ("--summary-json", args.summary_json))
+    outputs = [Output(option, path) for option, path in asked if path is not None]
+    check_outputs(outputs, [args.scene, *(args.plugin or [])])
     scene = _with_terms(args, _load(args))
     weights = _weights_from_args(args, scene)
     if args.max_evals is not None and args.max_evals < 1:
@@ -153,17 +172,11 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     check_problem_size(problem, options)
     session = ThreadSession(problem, weights, options)
     session.start()
-    try:
-        _progress(session, sys.stderr, args.quiet)
-    except KeyboardInterrupt:
-        session.stop()
-        sys.stderr.write("\nstopping: keeping the best result so far\n")
+    _progress(session, sys.stderr, args.quiet)
     result = session.wait()
     before = session.history.original
     assert before is not None
     out_scene = replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
-    if args.output:
-        save_scene(out_scene, args.output, args.format)
     summary: dict[str, Any] = {
         "scene": str(args.scene),
         "parameters": problem.n,
@@ -184,8 +197,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         },
         "output": str(args.output) if args.output else None,
     }
-    if args.summary_json:
-        write_text_atomic(args.summary_json, json.dumps(summary, indent=2) + "\n")
+    data = {"-o": dumps_scene(out_scene, args.format), "--summary-json": json.dumps(summary, indent=2) + "\n"}
+    write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
     if not args.quiet:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
         print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
@@ -208,6 +221,10 @@ def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
         values = []
     if not 1 <= len(values) <= 3 or not all(np.isfinite(values)):
         raise InputError("--frames", text, "expected A, A:B or A:B:STEP in frames, for example 1:48:6")
+    if not all(scene.min_frame <= v <= scene.max_frame for v in values[:2]):
+        raise InputError(
+            "--frames", text, f"frames must lie in the scene's range {scene.min_frame:g}..{scene.max_frame:g}"
+        )
     if len(values) == 1:
         return np.array(values)
     a, b = values[0], values[1]
@@ -237,6 +254,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     from optimo_rt.render.context import standalone_context
     from optimo_rt.render.offscreen import contact_sheet, original_scene, render_frames, side_by_side
 
+    folder = args.output != "" and (args.output.endswith(("/", os.sep)) or Path(args.output).is_dir())
+    check_outputs([Output("-o", args.output, folder=folder)], [args.scene])
     scene = _load(args)
     frames = _parse_frames(args.frames, scene)
     size = _parse_size(args.size)
@@ -255,7 +274,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     images = render_frames(ctx, scene, character, frames, size, original, torque=torque)
     tiles = [img if before is None else side_by_side(before, img) for img, before in images]
     out = Path(args.output)
-    if args.output.endswith(("/", os.sep)) or out.is_dir():
+    if folder:
         out.mkdir(parents=True, exist_ok=True)
         for f, tile in zip(frames, tiles, strict=True):
             write_png(out / f"frame_{f:07.2f}.png".replace(".", "_", 1).replace("_png", ".png"), tile)
@@ -296,6 +315,8 @@ def cmd_gui(args: argparse.Namespace) -> int:
     )
     if script.screenshot is not None and script.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
+    asked = (("--screenshot", args.screenshot), ("--report", args.report))
+    check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
     return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins)
 
@@ -324,6 +345,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
     from optimo_rt.io.gltf_export import save_gltf
     from optimo_rt.io.maya_anim import import_anim, read_anim, save_anim
 
+    check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
     if str(args.input).lower().endswith(".anim"):
         if not args.onto:
@@ -390,10 +412,43 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors in one line: ``optimo-rt: error: ...`` (exit 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"optimo-rt: error: {message} (see '{self.prog} --help')\n")
+
+
+def _dash_values(parser: argparse.ArgumentParser, words: list[str]) -> list[str]:
+    """``--size -640x360`` read as ``--size=-640x360``: a word after an option that takes one value is that
+    value even when it starts with '-' (a negative number), unless it is one of the command's options.
+    (argparse alone reads ``-1e308`` or ``-640x360`` as an unknown option: "expected one argument".)"""
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    sub = commands.choices.get(words[0]) if words else None
+    if sub is None:
+        return words
+    known = sub._option_string_actions
+    out = words[:1]
+    i = 1
+    while i < len(words):
+        word = words[i]
+        if word == "--":
+            out.extend(words[i:])
+            break
+        action = known.get(word)
+        nxt = words[i + 1] if i + 1 < len(words) else ""
+        dashed = len(nxt) > 1 and nxt[0] == "-" and nxt not in known
+        if action is not None and action.nargs is None and dashed:
+            out.append(f"{word}={nxt}" if word.startswith("--") else word + nxt)
+            i += 2
+            continue
+        out.append(word)
+        i += 1
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="optimo-rt", description="Optimization-guided editing of keyframed character motion."
-    )
+    p = _Parser(prog="optimo-rt", description="Optimization-guided editing of keyframed character motion.")
     sub = p.add_subparsers(dest="command")
     o = sub.add_parser("optimize", help="optimize the tangent handles of a scene (keys never move)")
     o.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
@@ -478,20 +533,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     words = list(sys.argv[1:] if argv is None else argv)
     if not words or (words[0] not in COMMANDS and words[0] not in ("-h", "--help")):
         words = ["gui", *words]  # the editor is the default command: `optimo-rt [SCENE] [options]`
-    args = parser.parse_args(words)
+    # Stop signals are remembered from here on (optimize stops its run on one and keeps the best); the
+    # other commands have nothing to keep and get the usual behaviour back once the command is known.
+    # Warnings are held back: the error line, if any, is the only line; after success each comes once.
+    with stopping.caught(), warnings.catch_warnings(record=True) as held:
+        warnings.simplefilter("default")
+        args = parser.parse_args(_dash_values(parser, words))
+        if args.command != "optimize":
+            stopping.release()
+        code = _run(args)
+        if code == 0:
+            for message in dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in held):
+                _say(sys.stderr, f"optimo-rt: warning: {message}\n")
+        return code
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command, with every expected failure as one line on stderr (exit 2; 1 for a solver error)."""
     try:
         return int(args.func(args))
     except InputError as e:
-        sys.stderr.write(f"optimo-rt: error: {e.line()}\n")
+        _say(sys.stderr, f"optimo-rt: error: {e.line()}\n")
         return EXIT_INPUT
     except SolverError as e:
         first = str(e).splitlines()[0] if str(e) else "the optimization failed"
-        sys.stderr.write(f"optimo-rt: error: the optimization failed, no output written: {first}\n")
+        _say(sys.stderr, f"optimo-rt: error: the optimization failed, no output written: {first}\n")
         return 1
     except OSError as e:
         name = getattr(e, "filename", None) or ""
-        sys.stderr.write(f"optimo-rt: error: {name}: {e.strerror or e}\n")
+        _say(sys.stderr, f"optimo-rt: error: {name}: {e.strerror or e}\n")
         return EXIT_INPUT
+    except KeyboardInterrupt:
+        _say(sys.stderr, "\noptimo-rt: interrupted; nothing was written\n")
+        return 130
 
 
 if __name__ == "__main__":
