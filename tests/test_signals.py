@@ -1,0 +1,134 @@
+"""Ctrl+C, SIGTERM and SIGHUP end ``optimize`` like a first Ctrl+C: best result kept, valid output,
+``stopped_reason: stopped``, no traceback; also at start-up and twice in a row.
+
+Signals at a known moment come from a plugin (loaded during start-up, or a cost term called by the
+solver); signals from outside are sent once the run is seen to be under way (a marker file its cost
+term writes), and that term holds the run open until the signal has arrived, so no timing is assumed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from optimo_rt import stopping
+from optimo_rt.io.scenes import load_scene
+
+PLUGIN = """
+import os, signal, time
+import numpy as np
+from optimo_rt import stopping
+from optimo_rt.plugins import register_term
+
+MODE = os.environ["OPTIMO_TEST_SIGNALS"]
+if MODE == "load":
+    os.kill(os.getpid(), signal.SIGINT)
+if MODE == "load-twice":
+    os.kill(os.getpid(), signal.SIGINT)
+    os.kill(os.getpid(), signal.SIGINT)
+calls = [0]
+
+def term(ctx):
+    calls[0] += 1
+    if MODE == "run-twice" and calls[0] == 5:  # the second once the first was handled, within 20 ms
+        os.kill(os.getpid(), signal.SIGINT)
+        soon = time.monotonic() + 0.02
+        while not stopping.requested() and time.monotonic() < soon:
+            time.sleep(0.001)
+        os.kill(os.getpid(), signal.SIGINT)
+    if MODE == "wait" and calls[0] == 3:
+        open(os.environ["OPTIMO_TEST_MARK"], "w").close()
+        give_up = time.monotonic() + 120  # a guard against a hung test, not a measurement
+        while not stopping.requested() and time.monotonic() < give_up:
+            time.sleep(0.002)
+    return np.zeros(len(ctx.times))
+
+register_term("signals", term)
+"""
+
+
+def _command(tmp_path: Path) -> list[str]:
+    plugin = tmp_path / "signals.py"
+    plugin.write_text(PLUGIN)
+    return [
+        sys.executable, "-m", "optimo_rt", "optimize", "builtin:waving", "--plugin", str(plugin),
+        "--term", "plugin:signals:1", "--max-evals", "100000",
+        "-o", str(tmp_path / "out.json"), "--summary-json", str(tmp_path / "summary.json"),
+    ]  # fmt: skip
+
+
+def _env(mode: str, tmp_path: Path) -> dict[str, str]:
+    return dict(os.environ, OPTIMO_TEST_SIGNALS=mode, OPTIMO_TEST_MARK=str(tmp_path / "running"))
+
+
+def _check_stopped(tmp_path: Path, code: int, stderr: str) -> dict[str, object]:
+    assert code == 0, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    assert "stopping: keeping the best result so far" in stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["stopped_reason"] == "stopped"
+    assert summary["evaluations"] >= 1
+    assert summary["cost_after"] <= summary["cost_before"]  # the best so far, at worst the start
+    scene = load_scene(tmp_path / "out.json")  # a valid scene, the reader's full checks passed
+    assert scene.rig.names == load_scene("builtin:waving").rig.names
+    return summary
+
+
+@pytest.mark.parametrize("mode", ["load", "load-twice"])
+def test_ctrl_c_during_start_up_keeps_the_start_as_the_result(tmp_path: Path, mode: str) -> None:
+    done = subprocess.run(
+        _command(tmp_path), env=_env(mode, tmp_path), capture_output=True, text=True, timeout=300
+    )
+    summary = _check_stopped(tmp_path, done.returncode, done.stderr)
+    assert summary["cost_after"] == summary["cost_before"]  # stopped before the solver moved anything
+
+
+def test_two_ctrl_c_at_once_mid_run_end_like_one(tmp_path: Path) -> None:
+    done = subprocess.run(
+        _command(tmp_path), env=_env("run-twice", tmp_path), capture_output=True, text=True, timeout=300
+    )
+    summary = _check_stopped(tmp_path, done.returncode, done.stderr)
+    assert summary["evaluations"] >= 5
+    assert done.stderr.count("stopping:") == 1
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_from_outside_mid_run_keeps_the_best(tmp_path: Path, name: str) -> None:
+    proc = subprocess.Popen(
+        _command(tmp_path),
+        env=_env("wait", tmp_path),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        give_up = time.monotonic() + 240  # a guard against a hung test, not a measurement
+        while not (tmp_path / "running").exists() and proc.poll() is None and time.monotonic() < give_up:
+            time.sleep(0.01)
+        assert (tmp_path / "running").exists(), proc.communicate()[1]
+        proc.send_signal(getattr(signal, name))
+        _, stderr = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    summary = _check_stopped(tmp_path, proc.returncode, stderr)
+    assert summary["evaluations"] >= 3
+
+
+def test_release_gives_a_pending_ctrl_c_its_usual_effect() -> None:
+    before = signal.getsignal(signal.SIGINT)
+    with stopping.caught():
+        os.kill(os.getpid(), signal.SIGINT)
+        assert stopping.requested() and stopping.received() == (signal.SIGINT,)
+        with pytest.raises(KeyboardInterrupt):
+            stopping.release()
+        assert not stopping.requested()
+    assert signal.getsignal(signal.SIGINT) is before
