@@ -26,6 +26,7 @@ from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
+from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.scene import Kernel, Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
@@ -58,8 +59,9 @@ def _non_negative(option: str, item: str, text: str) -> float:
         value = float(text)
     except ValueError:
         raise InputError(option, item, f"{text!r} is not a number") from None
-    if not np.isfinite(value) or value < 0:
-        raise InputError(option, item, f"the weight must be a finite number >= 0, got {text}")
+    problem = weight_problem(value)
+    if problem:
+        raise InputError(option, item, problem)
     return value
 
 
@@ -69,7 +71,7 @@ def _parse_kernel(item: str) -> Kernel:
         c, s = float(center), float(sigma)
     except ValueError:
         c = s = float("nan")
-    if not sep or not np.isfinite(c) or not np.isfinite(s) or s <= 0:
+    if not sep or kernel_problem(c, s):
         raise InputError("--kernel", item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
     return Kernel(c, s)
 
@@ -162,8 +164,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     check_outputs(outputs, [args.scene, *(args.plugin or [])])
     scene = _with_terms(args, _load(args))
     weights = _weights_from_args(args, scene)
-    if args.max_evals is not None and args.max_evals < 1:
-        raise InputError("--max-evals", str(args.max_evals), "must be at least 1")
+    if args.max_evals is not None and count_problem(args.max_evals):
+        raise InputError("--max-evals", str(args.max_evals), str(count_problem(args.max_evals)))
     max_evals = args.max_evals if args.max_evals is not None else scene.settings.max_evaluations
     problem = build_problem(scene)
     if problem.n == 0:
@@ -340,6 +342,16 @@ def _format_of(path: str, asked: str | None) -> str:
     raise InputError(path, "", "cannot tell the format from the extension: use --format")
 
 
+def _warn_renamed(scene: Scene, fmt: str) -> None:
+    """Names the export format cannot hold are written escaped (see io/names.py): say which."""
+    from optimo_rt.io import names
+
+    if fmt in names.FORMATS:
+        owners = scene.owner_names() if fmt == "anim" else scene.rig.names
+        for name, written in names.changed_names(owners, fmt):
+            _warn(f"{name!r} is written as {written!r}: a {fmt} name cannot hold that")
+
+
 def cmd_convert(args: argparse.Namespace) -> int:
     from optimo_rt.io.bvh import save_bvh
     from optimo_rt.io.gltf_export import save_gltf
@@ -360,6 +372,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
         scene = load_scene(args.input, args.animation, _warn)
+    _warn_renamed(scene, fmt)
     if fmt in ("native", "optimo"):
         save_scene(scene, args.output, fmt)
     elif fmt == "anim":

@@ -39,7 +39,7 @@ def test_parse_terms() -> None:
         ("range:elbow:0:1", "JOINT.rot_x"),
         ("range:a.rot_z:1:0", "below"),
         ("spin:1", "unknown term"),
-        ("jerk:-1", "negative"),
+        ("jerk:-1", "finite number >= 0"),
         ("pose", "pose:FRAME"),
     ]:
         with pytest.raises(InputError) as e:

@@ -14,6 +14,7 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.io.names import export_names
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.pose import pose_angles
 from optimo_rt.model.scene import Scene
@@ -33,12 +34,13 @@ def dumps_bvh(scene: Scene, per_frame: int = 1) -> str:
         raise ValueError("BVH holds one root joint")
     lines: list[str] = ["HIERARCHY"]
     order: list[int] = []
+    name = export_names(rig.names, "bvh")  # a BVH name is one word (see io/names.py)
 
     def joint(i: int, depth: int) -> None:
         j = rig.joints[i]
         pad = "  " * depth
         kind = "ROOT" if j.parent < 0 else "JOINT"
-        lines.append(f"{pad}{kind} {j.name}")
+        lines.append(f"{pad}{kind} {name[j.name]}")
         lines.append(f"{pad}{{")
         lines.append(f"{pad}  OFFSET {' '.join(repr(float(x)) for x in j.offset)}")
         if j.parent < 0:

@@ -26,6 +26,7 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.io.names import export_names
 from optimo_rt.model.curves import Channel, FloatArray, validate_keys
 from optimo_rt.model.scene import ChannelRef, Scene
 
@@ -303,8 +304,13 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
     """``scene`` with the curves of ``anim`` on its joints (rotations) and IK handles (translations)."""
     rig = scene.rig
     notes = warn if warn is not None else []
-    joints = {j.name: i for i, j in enumerate(rig.joints)}
-    handles = {h.name: i for i, h in enumerate(rig.ik_handles)}
+    written = export_names(scene.owner_names(), "anim")  # a name with a space was exported escaped
+    joints: dict[str, int] = {}
+    handles: dict[str, int] = {}
+    for i, j in enumerate(rig.joints):
+        joints[j.name] = joints[written[j.name]] = i
+    for i, h in enumerate(rig.ik_handles):
+        handles[h.name] = handles[written[h.name]] = i
     unknown = [c for c in anim.curves if c.node not in joints and c.node not in handles]
     if unknown:
         names = sorted({c.node for c in unknown})
@@ -368,19 +374,20 @@ def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm")
         f"endTime {_fmt(scene.max_frame)};",
     ]
     rig = scene.rig
+    name = export_names(scene.owner_names(), "anim")  # Maya names hold no space (see io/names.py)
     blocks: list[tuple[str, str, str, str, Channel, float]] = []
     for i, j in enumerate(rig.joints):
         for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ")):
             if j.channels[axis].animated and i not in rig.ik_joints():
-                blocks.append((j.name, f"rotate.{attr}", attr, "angular", j.channels[axis], 1.0 / ang))
+                blocks.append((name[j.name], f"rotate.{attr}", attr, "angular", j.channels[axis], 1.0 / ang))
     for h in rig.ik_handles:
         for axis, attr in enumerate(("translateX", "translateY", "translateZ")):
             if h.channels[axis].animated:
-                blocks.append((h.name, f"translate.{attr}", attr, "linear", h.channels[axis], lin))
+                blocks.append((name[h.name], f"translate.{attr}", attr, "linear", h.channels[axis], lin))
     animated_nodes = {b[0] for b in blocks}
     for j in rig.joints:
-        if j.name not in animated_nodes:
-            lines.append(f"anim {j.name} 0 0 0;")
+        if name[j.name] not in animated_nodes:
+            lines.append(f"anim {name[j.name]} 0 0 0;")
     for node, path, attr, output, channel, scale in blocks:
         lines += [f"anim {path} {attr} {node} 0 0 0;", "animData {", "  input time;", f"  output {output};"]
         lines += ["  weighted 1;", "  preInfinity constant;", "  postInfinity constant;", "  keys {"]

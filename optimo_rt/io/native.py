@@ -16,6 +16,7 @@ from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
 from optimo_rt.io.jsondoc import Node
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
+from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.scene import CharacterRef, Kernel, Scene, Settings, Weights
 from optimo_rt.model.terms import TermSpec
 
@@ -77,9 +78,7 @@ def term_doc(t: TermSpec) -> dict[str, Any]:
 
 def read_term(node: Node) -> TermSpec:
     kind = node.get("kind").string()
-    weight = node.get_or("weight", 1.0).number()
-    if weight < 0:
-        raise node.get("weight").fail(f"a term's weight cannot be negative, got {weight}")
+    weight = _weight(node.get_or("weight", 1.0))
     if kind == "range":
         lo, hi = node.get("lo").number(), node.get("hi").number()
         if not lo < hi:
@@ -142,17 +141,32 @@ def read_weights(node: Node, names: set[str]) -> Weights:
     for key in jr.obj():
         if key not in names:
             raise jr.fail(f"joint_regularization names {key!r}, which is no joint or IK handle of the rig")
-        value = jr.get(key).number()
-        if value < 0:
-            raise jr.get(key).fail(f"a regularization weight cannot be negative, got {value}")
-        joint_reg[key] = value
+        joint_reg[key] = _weight(jr.get(key))
     kernels = []
     for k in node.get_or("kernels", []).items():
-        kernels.append(Kernel(k.get("center").number(), k.get("sigma").positive()))
-    reg = node.get_or("regularization", 0.0)
-    if reg.number() < 0:
-        raise reg.fail(f"the regularization weight cannot be negative, got {reg.number()}")
-    return Weights(reg.number(), joint_reg, tuple(kernels))
+        center, sigma = k.get("center").number(), k.get("sigma").number()
+        problem = kernel_problem(center, sigma)
+        if problem:
+            raise k.fail(problem)
+        kernels.append(Kernel(center, sigma))
+    return Weights(_weight(node.get_or("regularization", 0.0)), joint_reg, tuple(kernels))
+
+
+def _weight(node: Node) -> float:
+    """A weight, held to the command line's rule for the same setting (:mod:`optimo_rt.model.rules`)."""
+    value = node.number()
+    problem = weight_problem(value)
+    if problem:
+        raise node.fail(problem)
+    return value
+
+
+def _count(node: Node) -> int:
+    value = node.number()
+    problem = count_problem(value)
+    if problem:
+        raise node.fail(problem)
+    return int(value)
 
 
 def read_settings(node: Node, names: set[str]) -> Settings:
@@ -163,12 +177,8 @@ def read_settings(node: Node, names: set[str]) -> Settings:
                 f"selected names {s!r}, which is no joint or IK handle of the rig"
             )
     spf = node.get_or("seconds_per_frame", None)
-    samples = node.get_or("samples_per_frame", 1).integer()
-    if samples < 1:
-        raise node.get("samples_per_frame").fail(f"must be at least 1, got {samples}")
-    max_evals = node.get_or("max_evaluations", Settings.max_evaluations).integer()
-    if max_evals < 1:
-        raise node.get("max_evaluations").fail(f"must be at least 1, got {max_evals}")
+    samples = _count(node.get_or("samples_per_frame", 1))
+    max_evals = _count(node.get_or("max_evaluations", Settings.max_evaluations))
     g = node.get_or("gravity", list(Settings.gravity)).vector(3)
     return Settings(
         weights=read_weights(node.get_or("weights", {}), names),
@@ -179,7 +189,7 @@ def read_settings(node: Node, names: set[str]) -> Settings:
         meters_per_unit=node.get_or("meters_per_unit", 1.0).positive(),
         max_evaluations=max_evals,
         terms=tuple(read_term(t) for t in node.get_or("terms", []).items()),
-        torque_weight=node.get_or("torque_weight", 1.0).number(),
+        torque_weight=_weight(node.get_or("torque_weight", 1.0)),
     )
 
 

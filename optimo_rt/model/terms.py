@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from optimo_rt.errors import InputError
+from optimo_rt.model.rules import weight_problem
 
 KINDS = ("range", "jerk", "pose", "plugin")
 ROTATIONS = ("rot_x", "rot_y", "rot_z")
@@ -109,8 +110,9 @@ def parse_term(item: str, option: str = "--term") -> TermSpec:
 
 
 def _checked(spec: TermSpec, option: str, item: str) -> TermSpec:
-    if spec.weight < 0:
-        raise InputError(option, item, f"a term's weight cannot be negative, got {spec.weight}")
+    problem = weight_problem(spec.weight)
+    if problem:
+        raise InputError(option, item, problem)
     if spec.kind == "range":
         joint, _, axis = spec.channel.partition(".")
         if not joint or axis not in ROTATIONS:
