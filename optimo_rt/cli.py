@@ -577,7 +577,7 @@ def _run(args: argparse.Namespace) -> int:
         _say(sys.stderr, f"optimo-rt: error: {name}: {e.strerror or e}\n")
         return EXIT_INPUT
     except KeyboardInterrupt:
-        _say(sys.stderr, "\noptimo-rt: interrupted; nothing was written\n")
+        _say(sys.stderr, "\noptimo-rt: interrupted\n")
         return 130
 
 
