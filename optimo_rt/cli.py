@@ -549,12 +549,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Stop signals are remembered from here on (optimize stops its run on one and keeps the best); the
     # other commands have nothing to keep and get the usual behaviour back once the command is known.
     # Warnings are held back: the error line, if any, is the only line; after success each comes once.
-    with stopping.caught(), warnings.catch_warnings(record=True) as held:
-        warnings.simplefilter("default")
+    # (The editor shows its warnings as they come.)
+    with stopping.caught():
         args = parser.parse_args(_dash_values(parser, words))
         if args.command != "optimize":
-            stopping.release()
-        code = _run(args)
+            try:
+                stopping.release()
+            except KeyboardInterrupt:  # a Ctrl+C came during start-up
+                return _interrupted()
+        if args.command == "gui":
+            return _run(args)
+        with warnings.catch_warnings(record=True) as held:
+            warnings.simplefilter("default")
+            code = _run(args)
         if code == 0:
             for message in dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in held):
                 _say(sys.stderr, f"optimo-rt: warning: {message}\n")
@@ -577,8 +584,12 @@ def _run(args: argparse.Namespace) -> int:
         _say(sys.stderr, f"optimo-rt: error: {name}: {e.strerror or e}\n")
         return EXIT_INPUT
     except KeyboardInterrupt:
-        _say(sys.stderr, "\noptimo-rt: interrupted\n")
-        return 130
+        return _interrupted()
+
+
+def _interrupted() -> int:
+    _say(sys.stderr, "\noptimo-rt: interrupted\n")
+    return 130
 
 
 if __name__ == "__main__":
