@@ -36,6 +36,7 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.io.names import export_names
 from optimo_rt.model.curves import Channel, FloatArray, validate_keys
 from optimo_rt.model.rig import Rig
 from optimo_rt.model.scene import ChannelRef, Scene
@@ -326,8 +327,13 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
     """``scene`` with the curves of ``anim`` on its joints (rotations) and IK handles (translations)."""
     rig = scene.rig
     notes = warn if warn is not None else []
-    joints = {j.name: i for i, j in enumerate(rig.joints)}
-    handles = {h.name: i for i, h in enumerate(rig.ik_handles)}
+    written = export_names(scene.owner_names(), "anim")  # a name with a space was exported escaped
+    joints: dict[str, int] = {}
+    handles: dict[str, int] = {}
+    for i, j in enumerate(rig.joints):
+        joints[j.name] = joints[written[j.name]] = i
+    for i, h in enumerate(rig.ik_handles):
+        handles[h.name] = handles[written[h.name]] = i
     unknown = [c for c in anim.curves if c.node not in joints and c.node not in handles]
     if unknown:
         names = sorted({c.node for c in unknown})
@@ -423,6 +429,7 @@ def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm")
     ]
     rig = scene.rig
     ik = rig.ik_joints()
+    name = export_names(scene.owner_names(), "anim")  # Maya names hold no space (see io/names.py)
     # (node, depth, children, [(path, attr, output, channel, value scale, tangent y scale)])
     Curve = tuple[str, str, str, Channel, float, float]
     nodes: list[tuple[str, int, int, list[Curve]]] = []
@@ -434,14 +441,14 @@ def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm")
             for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ"))
             if j.channels[axis].animated and i not in ik
         ]
-        nodes.append((j.name, _depth(rig, i), len(rig.children(i)), curves))
+        nodes.append((name[j.name], _depth(rig, i), len(rig.children(i)), curves))
     for h in rig.ik_handles:
         curves = [
             (f"translate.{attr}", attr, "linear", h.channels[axis], lin, to_cm)
             for axis, attr in enumerate(("translateX", "translateY", "translateZ"))
             if h.channels[axis].animated
         ]
-        nodes.append((h.name, 0, 0, curves))
+        nodes.append((name[h.name], 0, 0, curves))
     for node, depth, children, curves in nodes:
         if not curves:
             lines.append(f"anim {node} {depth} {children} 0;")
