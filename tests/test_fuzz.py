@@ -32,7 +32,7 @@ from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.builtin import BUILTIN
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from benchmarks import fuzz_formats as fz  # noqa: E402
+from benchmarks import fuzz_formats as fz
 
 SEED = int(os.environ.get("OPTIMO_FUZZ_SEED", "12"))
 COUNT = int(os.environ.get("OPTIMO_FUZZ_COUNT", "100"))

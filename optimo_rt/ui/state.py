@@ -29,6 +29,7 @@ from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.process import ProcessSession
 from optimo_rt.solver.session import Session, SessionStatus, SolverOptions, ThreadSession, check_problem_size
+from optimo_rt.ui.curve_view import CurveViewState
 
 AUTOSAVE_SECONDS = 20.0
 MAX_DEFAULT_SELECTION = 8
@@ -54,6 +55,7 @@ class ViewState:
     show_torque: bool = False
     live_kernels: bool = True  # re-optimize while a kernel is dragged
     message: str = ""
+    curves: CurveViewState = field(default_factory=CurveViewState)  # the curve editor: view, key selection
 
 
 class OptimizerRun:
@@ -73,7 +75,7 @@ class OptimizerRun:
         self.evaluator = Evaluator(self.problem, weights)  # UI thread's own, for the heat band
         self.original: Evaluation = self.evaluator.evaluate(self.problem.x0)
         # fixed colour scale while iterates stream in: the original motion's peak cost density
-        peak = float(self.original.density.max())
+        peak = float(self.original.display().density.max())
         self.heat_scale = peak if peak > 0 else 1.0
         self.adopted_index: int | None = None
         self.settled = -1  # evaluation count when the UI last took the run's result (or overrode it)
@@ -208,10 +210,9 @@ class EditorState:
             if problem.n == 0:
                 return None
             result = self._evaluator_for(problem).evaluate(problem.x0)
-        scale = run.heat_scale if run is not None else float(result.density.max()) or 1.0
-        self._heat = HeatBand(
-            result.times, result.density, result.weight, scale, result.relative_joint_torque()
-        )
+        shown = result.display()  # the quadrature's nodes as means over the display cells
+        scale = run.heat_scale if run is not None else float(shown.density.max()) or 1.0
+        self._heat = HeatBand(shown.times, shown.density, shown.weight, scale, shown.relative_joint_torque())
         self._heat_for = key
         return self._heat
 
