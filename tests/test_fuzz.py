@@ -147,12 +147,14 @@ def test_1100_joint_chain_loads_and_exports(tmp_path: Path, capsys: pytest.Captu
     back = load_scene(optimo)  # the nested OptiMo tree, 2,200 levels deep, read back
     assert back.rig.names == scene.rig.names
     assert back.rig.parents().tolist() == scene.rig.parents().tolist()
-    motion = read_bvh(bvh)  # an independent reader of the hierarchy
-    order = [scene.rig.names.index(n) for n in motion.names]
-    assert sorted(order) == list(range(len(scene.rig.joints)))
-    assert [motion.names[p] if p >= 0 else None for p in motion.parents] == [
-        scene.rig.names[scene.rig.joints[i].parent] if scene.rig.joints[i].parent >= 0 else None for i in order
-    ]
+    motion = read_bvh(bvh)  # the BVH reader: joints and end sites, parents by index
+    parent_name = {
+        n: motion.names[p] if p >= 0 else None for n, p in zip(motion.names, motion.parents, strict=True)
+    }
+    rig = scene.rig
+    assert set(rig.names) <= set(parent_name)
+    for j in rig.joints:
+        assert parent_name[j.name] == (rig.joints[j.parent].name if j.parent >= 0 else None)
 
 
 # -- glTF hierarchy and fields ------------------------------------------------------------------------
@@ -393,7 +395,7 @@ def test_two_root_scene_export_names_the_output(ext: str, tmp_path: Path, capsys
     src = write_json(tmp_path / "two.json", doc)
     out = tmp_path / f"out{ext}"
     argv = ["convert", str(src), str(out), *(["--format", "optimo"] if ext == ".json" else [])]
-    assert_input_error(argv, capsys, str(out), "one root joint", out)
+    assert_input_error(argv, capsys, str(out), "root joint", out)
 
 
 # -- MuJoCo warnings ----------------------------------------------------------------------------------

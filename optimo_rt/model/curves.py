@@ -23,6 +23,7 @@ FloatArray = NDArray[np.float64]
 T, V, THETA, T_B, T_F = 0, 1, 2, 3, 4
 TANGENT_COLUMNS = (THETA, T_B, T_F)
 KEY_FIELDS = ("t", "v", "theta", "t_b", "t_f")
+_MAX_THETA = float(np.nextafter(np.pi / 2, 0.0))
 
 _NEWTON_ITERATIONS = 60
 _PLAIN_NEWTON_STEPS = 5
@@ -291,5 +292,6 @@ def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> 
             slope[1:-1] = (v[2:] - v[:-2]) / (t[2:] - t[:-2])
     else:
         raise ValueError(f"unknown tangent mode {mode!r}")
-    keys[:, THETA] = np.arctan(slope)
+    # a near-vertical slope rounds to pi/2, which no curve may hold: keep it just inside
+    keys[:, THETA] = np.clip(np.arctan(slope), -_MAX_THETA, _MAX_THETA)
     return keys
