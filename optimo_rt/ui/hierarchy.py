@@ -55,11 +55,22 @@ def gui_hierarchy(state: EditorState) -> None:
     imgui.table_setup_column("weight", imgui.TableColumnFlags_.width_fixed, 80)
     imgui.table_headers_row()
 
-    def node(i: int) -> None:
+    children: list[list[int]] = [[] for _ in rig.joints]
+    for i, j in enumerate(rig.joints):
+        if j.parent >= 0:
+            children[j.parent].append(i)
+    # depth first without recursion (a rope or a tail can be a chain of thousands of joints):
+    # a joint index draws its row, -1 closes the tree node opened before its children
+    todo = [i for i in reversed(range(len(rig.joints))) if rig.joints[i].parent < 0]
+    while todo:
+        i = todo.pop()
+        if i < 0:
+            imgui.tree_pop()
+            continue
         j = rig.joints[i]
         imgui.table_next_row()
         imgui.table_next_column()
-        kids = rig.children(i)
+        kids = children[i]
         # the arrow opens and closes a subtree; a click on the name only selects
         flags = (
             imgui.TreeNodeFlags_.default_open
@@ -77,13 +88,9 @@ def gui_hierarchy(state: EditorState) -> None:
         if j.name in animated:
             _joint_weight(state, j.name)
         if opened:
-            for k in kids:
-                node(k)
-            imgui.tree_pop()
+            todo.append(-1)
+            todo.extend(reversed(kids))
 
-    for i, j in enumerate(rig.joints):
-        if j.parent < 0:
-            node(i)
     for h in rig.ik_handles:
         imgui.table_next_row()
         imgui.table_next_column()
