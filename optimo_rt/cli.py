@@ -246,7 +246,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
         print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
         checked = (
-            "" if result.checked_cost is None else f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
+            ""
+            if result.checked_cost is None
+            else f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
         )
         print(f"cost {before.total:.6g} -> {result.total:.6g}{checked}")
         width = max(len(n) for n in session.term_names)
@@ -558,7 +560,10 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument(
         "--kernel", action="append", metavar="CENTER:SIGMA", help="Gaussian cost-weight kernel, frames"
     )
-    o.add_argument("--max-evals", type=int, help="evaluation budget")
+    o.add_argument(
+        "--max-evals", type=int,
+        help=f"evaluations the optimizer may make, 1 to {limits.MAX_EVALUATIONS} (plus the start's own)",
+    )  # fmt: skip
     o.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="bobyqa")
     o.add_argument(
         "--term", action="append", metavar="SPEC",

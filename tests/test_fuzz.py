@@ -133,7 +133,8 @@ def test_deep_but_bounded_json_reads_like_json_loads() -> None:
 def test_iterative_json_writer_matches_json_dumps() -> None:
     doc = {"b": [1, 2.5, {"x": [], "é": "\u4e2d"}], "a": {}, "c": [[]], "d": None, "e": True, "f": -0.0}
     for sort_keys in (False, True):
-        assert dumps_json(doc, 3, sort_keys) == json.dumps(doc, indent=3, sort_keys=sort_keys)
+        for indent in (None, 3):
+            assert dumps_json(doc, indent, sort_keys) == json.dumps(doc, indent=indent, sort_keys=sort_keys)
 
 
 def test_1100_joint_chain_loads_and_exports(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -144,6 +145,7 @@ def test_1100_joint_chain_loads_and_exports(tmp_path: Path, capsys: pytest.Captu
     assert run(["convert", str(src), str(optimo), "--format", "optimo"], capsys)[0] == 0
     assert run(["convert", str(src), str(bvh)], capsys)[0] == 0
     assert run(["convert", str(src), str(anim)], capsys)[0] == 0
+    assert optimo.stat().st_size < 5 * src.stat().st_size  # no indentation growing with the depth
     back = load_scene(optimo)  # the nested OptiMo tree, 2,200 levels deep, read back
     assert back.rig.names == scene.rig.names
     assert back.rig.parents().tolist() == scene.rig.parents().tolist()

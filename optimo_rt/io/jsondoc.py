@@ -176,7 +176,7 @@ def _reject_constant(name: str) -> float:
     raise ValueError(f"{name} is not a number a scene may hold")
 
 
-def dumps_json(doc: Any, indent: int, sort_keys: bool = False) -> str:
+def dumps_json(doc: Any, indent: int | None, sort_keys: bool = False) -> str:
     """``json.dumps(doc, indent=indent, sort_keys=sort_keys)`` without recursion (a 1,000-joint OptiMo
     chain nests 2,000 levels deep); the same text."""
     out: list[str] = []
@@ -200,9 +200,12 @@ def dumps_json(doc: Any, indent: int, sort_keys: bool = False) -> str:
         item = next(top[0], None)
         if item is None:
             stack.pop()
-            out.append("\n" + " " * (indent * (top[2] - 1)) + top[1])
+            out.append(top[1] if indent is None else "\n" + " " * (indent * (top[2] - 1)) + top[1])
             continue
-        out.append(("," if top[3] else "") + "\n" + " " * (indent * top[2]))
+        if indent is None:
+            out.append(", " if top[3] else "")
+        else:
+            out.append(("," if top[3] else "") + "\n" + " " * (indent * top[2]))
         top[3] = True
         key, value = item
         if key is not None:

@@ -103,4 +103,18 @@ def optimo_from_scene(scene: Scene) -> dict[str, Any]:
 
 
 def dumps_optimo(scene: Scene) -> str:
-    return dumps_json(optimo_from_scene(scene), indent=3, sort_keys=True) + "\n"
+    # indented as the original system writes, unless the tree is so deep that the indentation would
+    # grow the file with the square of the depth (a 1,000-joint chain: 130 MB instead of 0.6 MB)
+    depth = max(_depths(scene), default=0)
+    indent = 3 if depth <= MAX_INDENTED_DEPTH else None
+    return dumps_json(optimo_from_scene(scene), indent=indent, sort_keys=True) + "\n"
+
+
+MAX_INDENTED_DEPTH = 64
+
+
+def _depths(scene: Scene) -> list[int]:
+    depth: list[int] = []
+    for j in scene.rig.joints:  # parents first
+        depth.append(depth[j.parent] + 1 if j.parent >= 0 else 1)
+    return depth
