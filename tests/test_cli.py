@@ -78,7 +78,9 @@ def test_optimize_writes_optimo_format(tmp_path: Path) -> None:
 def test_info_lists_the_scene(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["info", "builtin:conductor", "--cost"]) == 0
     text = capsys.readouterr().out
-    assert "54 parameters" in text and "IK left_arm_ik: left_shoulder -> left_hand" in text
+    # 3 target channels x 6 keys x 3, less per channel the outer handles (nothing lies beyond them) and
+    # the last key's angle (key 31 < frame 36: the curve holds beyond it)
+    assert f"{3 * 6 * 3 - 3 * 3} parameters" in text and "IK left_arm_ik: left_shoulder -> left_hand" in text
     assert "left_elbow (IK)" in text and "torque integral" in text
 
 
@@ -139,7 +141,7 @@ def test_bobyqa_refuses_problems_too_large_for_it(
     monkeypatch.setattr(session, "BOBYQA_MAX_PARAMETERS", 20)
     assert main(["optimize", "builtin:fox-tail", "-q"]) == 2
     err = capsys.readouterr().err
-    assert "36 tangent parameters are too many for BOBYQA" in err and "--algorithm lbfgs" in err
+    assert f"{3 * 4 * 3 - 3 * 2} tangent parameters are too many for BOBYQA" in err and "--algorithm lbfgs" in err
     assert main(["optimize", "builtin:fox-tail", "-q", "--algorithm", "lbfgs", "--max-evals", "20"]) == 0
 
 

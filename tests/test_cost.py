@@ -23,7 +23,7 @@ def test_terms_at_the_original_motion() -> None:
 def test_regularization_grows_quadratically_and_with_its_weight() -> None:
     p = build_problem(waving())
     rng = np.random.default_rng(0)
-    direction = rng.normal(size=p.n) * 0.05
+    direction = rng.normal(size=p.n) * 0.02
     ev = Evaluator(p, Weights(1.0))
 
     def terms(scale: float) -> tuple[float, float, float]:

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import mujoco
+import pytest
 import numpy as np
 
 from optimo_rt.model.builtin import waving
@@ -27,7 +28,7 @@ def _arm(angle_z: float = 0.0) -> Rig:
 
 def test_static_torques_match_a_hand_computation() -> None:
     rig = _arm()
-    dyn = InverseDynamics(rig, 1, (0.0, -G, 0.0))
+    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
     lay = dyn.layout
     for angle in (0.0, 0.4, -1.0):
         q = np.zeros((1, lay.nv))
@@ -46,7 +47,7 @@ def test_static_torques_match_a_hand_computation() -> None:
 
 def test_hinge_order_reproduces_euler_xyz_kinematics() -> None:
     rig = waving().rig
-    dyn = InverseDynamics(rig, 5, (0.0, -G, 0.0))
+    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
     rng = np.random.default_rng(1)
     angles = rng.normal(size=(5, len(rig.joints), 3))
     lay = dyn.layout
@@ -64,7 +65,7 @@ def test_hinge_order_reproduces_euler_xyz_kinematics() -> None:
 def test_batched_model_matches_a_per_sample_loop() -> None:
     rig = waving().rig
     n = 7
-    dyn = InverseDynamics(rig, n, (0.0, -G, 0.0))
+    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
     rng = np.random.default_rng(2)
     q, qd, qdd = (rng.normal(size=(n, dyn.layout.nv)) for _ in range(3))
     batched = dyn.run(q, qd, qdd)
@@ -129,3 +130,46 @@ def test_torques_match_a_finite_difference_reference_trajectory() -> None:
         np.testing.assert_allclose(ours, ref, rtol=2e-4, atol=1e-3)
         checked += 1
     assert checked > 10
+
+
+def _chain(n: int, bone: float = 0.1) -> Rig:
+    still = (Channel(), Channel(), Channel())
+    return Rig(tuple(Joint(f"j{i}", i - 1, (0.0 if i == 0 else bone, 0.0, 0.0), still) for i in range(n)))
+
+
+def test_a_long_chain_builds_without_recursion_and_matches_a_hand_computation() -> None:
+    n, bone = 120, 0.1
+    rig = _chain(n, bone)
+    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
+    q = np.zeros((2, dyn.layout.nv))
+    tau = dyn.run(q, q, q)
+    mass = 1000.0 * 0.1 * 0.1 * bone
+    for k in (0, n // 2, n - 2):
+        # a straight horizontal chain: joint k holds the bones k..n-2, centres at (j - k + 0.5) bones out
+        lever = sum((j - k + 0.5) * bone for j in range(k, n - 1))
+        np.testing.assert_allclose(tau[:, dyn.layout.column[k, 2]], G * mass * lever, rtol=1e-9)
+
+
+def test_a_chain_deeper_than_mujoco_takes_is_a_one_line_error() -> None:
+    from optimo_rt.errors import InputError
+    from optimo_rt.solver.dynamics import rig_to_mjcf
+
+    rig = _chain(1100)
+    text = rig_to_mjcf(rig, (0.0, -G, 0.0))  # built iteratively: no RecursionError
+    assert text.count("<body ") == 1100 and text.count("</body>") == 1100
+    with pytest.raises(InputError) as err:
+        InverseDynamics(rig, (0.0, -G, 0.0))
+    assert "1100 joints deep" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_memory_does_not_grow_with_the_samples() -> None:
+    """One fixed chunk of characters serves any number of samples: same model for 10 and 10,000."""
+    rig = waving().rig
+    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
+    rng = np.random.default_rng(2)
+    for n in (10, 10_000):
+        q = rng.normal(size=(n, dyn.layout.nv)) * 0.3
+        tau = dyn.run(q, q, q)
+        assert tau.shape == (n, dyn.layout.nv)
+    assert dyn.model.nv == dyn.copies * dyn.layout.nv
+    assert dyn.model.narena < 64 * 2**20  # MuJoCo's default arena for this many hinges is ~400 MB

@@ -47,7 +47,9 @@ def test_gradient_matches_full_finite_differences(name: str) -> None:
     fd = _full_differences(ev, x, indices)
     scale = np.abs(fd).max()
     assert scale > 0
-    np.testing.assert_allclose(grad[indices], fd, atol=2e-6 * scale, rtol=1e-4)
+    # with IK the gradient is itself by central differences (of another step): they agree to 1e-3
+    rtol = 1e-3 if scene.rig.ik_handles else 1e-4
+    np.testing.assert_allclose(grad[indices], fd, atol=2e-6 * scale, rtol=rtol)
 
 
 def test_the_skirt_has_many_bones_to_tweak() -> None:

@@ -23,10 +23,14 @@ def _channels(scene):  # type: ignore[no-untyped-def]
     ]
 
 
-def test_optimo_stick_figure_loads_with_26_keys_and_78_parameters(stick_figure_path: Path) -> None:
+def test_optimo_stick_figure_loads_with_26_keys_and_54_parameters(stick_figure_path: Path) -> None:
     scene = load_scene(stick_figure_path)
     assert scene.key_count() == 26
-    assert build_problem(scene).n == 78
+    # 3 per key (OptiMo's 78), less per channel (6) the first key's backward and the last key's forward
+    # handle (nothing lies beyond them) and both outer keys' angles (keys 4 and 36 lie inside 1..40: the
+    # curve holds beyond them, so an angle there would be a velocity jump)
+    assert build_problem(scene).n == 3 * 26 - 6 * 2 - 6 * 2
+    assert scene.settings.gravity == (0.0, 0.0, 0.0)  # OptiMo's physics
     assert len(scene.rig.joints) == 18
     assert scene.fps == 24 and scene.min_frame == 1 and scene.max_frame == 40
 

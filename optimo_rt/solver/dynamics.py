@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from optimo_rt.errors import InputError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones
 from optimo_rt.model.scene import Scene
@@ -32,6 +33,7 @@ _HINGE_ORDER = ((2, "0 0 1"), (1, "0 1 0"), (0, "1 0 0"))
 # A body whose own bones have no length still needs a (negligible) mass to move in MuJoCo.
 _TINY_MASS = 1e-6
 _TINY_INERTIA = 1e-9
+MUJOCO_MAX_DEPTH = 480  # bodies nested in MJCF: tinyxml2 stops at 500 elements (compiling grows fast too)
 CHUNK_HINGES = 1024  # hinges per chunk of characters in the evaluation model
 ARENA_FLOOR_BYTES = 1 << 16
 ARENA_BYTES_PER_HINGE = 400
@@ -49,9 +51,12 @@ class DofLayout:
 def dof_layout(rig: Rig) -> DofLayout:
     column = np.full((len(rig.joints), 3), -1, dtype=np.intp)
     joint_of_dof = []
+    has_children = np.zeros(len(rig.joints), dtype=bool)
+    parents = rig.parents()
+    has_children[parents[parents >= 0]] = True
     k = 0
     for i in range(len(rig.joints)):
-        if not rig.children(i):
+        if not has_children[i]:
             continue
         for axis, _ in _HINGE_ORDER:
             column[i, axis] = k
@@ -114,6 +119,30 @@ def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
         stack.append((i, False))
         stack.extend((k, True) for k in reversed(kids))
     return "".join(parts)
+
+
+def rig_depth(rig: Rig) -> int:
+    """Joints on the longest root-to-leaf chain."""
+    depth = np.zeros(len(rig.joints), dtype=np.intp)
+    for i, _ in _tree_order(rig):
+        p = rig.joints[i].parent
+        depth[i] = depth[p] + 1 if p >= 0 else 1
+    return int(depth.max()) if len(depth) else 0
+
+
+def _tree_order(rig: Rig) -> list[tuple[int, int]]:
+    """(joint, parent) pairs, every parent before its children (an explicit stack)."""
+    children: list[list[int]] = [[] for _ in rig.joints]
+    roots = []
+    for i, j in enumerate(rig.joints):
+        (children[j.parent] if j.parent >= 0 else roots).append(i)
+    out: list[tuple[int, int]] = []
+    stack = [(i, -1) for i in reversed(roots)]
+    while stack:
+        i, parent = stack.pop()
+        out.append((i, parent))
+        stack.extend((k, i) for k in reversed(children[i]))
+    return out
 
 
 def arena_bytes(hinges: int) -> int:
@@ -182,6 +211,13 @@ class InverseDynamics:
         self.layout = dof_layout(rig)
         self.meters_per_unit = meters_per_unit
         self.gravity = tuple(gravity)
+        depth = rig_depth(rig)
+        if depth > MUJOCO_MAX_DEPTH:
+            raise InputError(
+                "rig", f"{depth} joints deep",
+                f"MuJoCo's inverse dynamics takes joint chains at most {MUJOCO_MAX_DEPTH} joints deep "
+                "(its MJCF reader's nesting limit)",
+            )  # fmt: skip
         self.copies = copies if copies is not None else chunk_copies(self.layout.nv)
         xml = rig_to_mjcf(rig, gravity, meters_per_unit, self.copies)
         self.model = mujoco.MjModel.from_xml_string(xml)

@@ -315,6 +315,10 @@ class ThreadSession:
         u_start = problem.to_unit(start)
         if self.history.original is None:
             self._record(evaluator, problem.x0, new_generation=False)
+        elif self._best is None or self._best.generation != self._generation:
+            # a new generation (restart or new weights after the end) begins where it starts, costed
+            # with its weights (BOBYQA may move its first probe off a start too near a bound)
+            self._record(evaluator, start, new_generation=True)
         while True:
             run_best: list[float] = []  # best total after each evaluation of this run
 
