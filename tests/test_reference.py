@@ -55,3 +55,12 @@ def test_converged_integral_agrees_with_the_reference(spec: str) -> None:
         p = build_problem(motion)
         ours = Evaluator(p).evaluate(p.x0).torque_integral
         assert ours == pytest.approx(reference.torque_integral(motion), rel=0.01)
+
+
+def test_naive_waving_truly_lowers_the_torque_integral_by_more_than_60_percent() -> None:
+    scene = load_scene("builtin:waving")
+    optimized, result, _ = optimize_scene(scene, options=SolverOptions(max_evaluations=2500))
+    assert result.improved
+    true_ratio = reference.torque_integral(optimized) / reference.torque_integral(scene)
+    assert true_ratio < 0.4
+    assert result.checked_cost == pytest.approx(true_ratio, rel=0.01)  # with --reg 0 the cost is the torque

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -38,25 +39,61 @@ def waving_runs() -> dict[str, object]:
     return out
 
 
+def _checked_torque(p, x) -> float:  # type: ignore[no-untyped-def]
+    """The torque term at twice the quadrature's nodes (the result check's density)."""
+    return Evaluator(p, Weights(), refine=2).total(x)[1][0]
+
+
 def test_naive_optimization_lowers_torque_and_bends_the_elbow(waving_runs) -> None:  # type: ignore[no-untyped-def]
     p, naive = waving_runs["problem"], waving_runs["naive"]
-    assert naive.terms[0] < 0.25  # torque cost down by more than 75 %
+    assert naive.improved and naive.checked_cost is not None
+    assert naive.check_relative_error < 0.02
+    assert _checked_torque(p, naive.x) < 0.4  # the torque integral down by more than 60 %
     assert _rms_change(p, naive.x, "left_elbow") > 0.3  # in units of the handles' natural scale
 
 
 def test_elbow_regularization_keeps_the_elbow(waving_runs) -> None:  # type: ignore[no-untyped-def]
     p, naive, elbow = waving_runs["problem"], waving_runs["naive"], waving_runs["elbow"]
     assert _rms_change(p, elbow.x, "left_elbow") < 0.3 * _rms_change(p, naive.x, "left_elbow")
-    assert elbow.terms[0] < 0.5  # the rest still improves
+    assert _checked_torque(p, elbow.x) < 0.6  # the rest still improves
     assert _rms_change(p, elbow.x, "spine") > 0.3
 
 
 def test_kernel_leaves_larger_torques_in_its_window(waving_runs) -> None:  # type: ignore[no-untyped-def]
     p, naive, kernel = waving_runs["problem"], waving_runs["naive"], waving_runs["kernel"]
-    ev = Evaluator(p)
+    ev = Evaluator(p, refine=2)
     a, b = ev.evaluate(naive.x), ev.evaluate(kernel.x)
     window = (a.times >= 15) & (a.times <= 21)
-    assert b.sample_cost[window].sum() > 1.3 * a.sample_cost[window].sum()
+    inside = [float(np.dot(e.dt[window], e.sample_cost[window])) for e in (a, b)]
+    assert inside[1] > 1.3 * inside[0]
+
+
+def _lag(scene, parent: int, child: int) -> float:  # type: ignore[no-untyped-def]
+    """Frames by which joint ``child``'s rot_y velocity follows ``parent``'s: the peak of their
+    cross-correlation (sampled every 0.05 frame, lags within +-12 frames)."""
+    step = 0.05
+    t = np.arange(scene.min_frame, scene.max_frame, step)
+    a = scene.rig.joints[child].channels[1].evaluate(t)[1]
+    b = scene.rig.joints[parent].channels[1].evaluate(t)[1]
+    cc = np.correlate(a - a.mean(), b - b.mean(), mode="full")
+    lags = (np.arange(len(cc)) - (len(t) - 1)) * step
+    near = np.abs(lags) <= 12.0
+    return float(lags[near][np.argmax(cc[near])])
+
+
+def test_fox_tail_follows_through_under_optimos_physics() -> None:
+    """Without gravity (OptiMo's physics) a naive optimization delays the tail's middle joint behind
+    its root: the paper's follow-through."""
+    scene = fox_tail()
+    scene = replace(scene, settings=replace(scene.settings, gravity=(0.0, 0.0, 0.0)))
+    p = build_problem(scene)
+    s = ThreadSession(p, Weights(), SolverOptions(max_evaluations=3000))
+    s.start()
+    r = s.wait()
+    assert r.improved and r.check_relative_error is not None and r.check_relative_error < 0.02
+    before = _lag(scene, 0, 1)
+    after = _lag(p.apply(r.x), 0, 1)
+    assert after >= before + 3.0
 
 
 def test_keys_never_move(waving_runs) -> None:  # type: ignore[no-untyped-def]

@@ -113,10 +113,13 @@ def conductor() -> Scene:
 
 def fox_tail() -> Scene:
     b = _RigBuilder("spline")
-    times = [1, 12, 24, 36]  # rest, right, left, rest
-    b.add("tail_01", None, (0.0, 0.5, -0.25), rot_x=0.3, rot_y=(times, [0.0, 0.6, -0.6, 0.0]))
-    b.add("tail_02", "tail_01", (0.0, 0.0, -0.25), rot_x=-0.1, rot_y=(times, [0.0, 0.35, -0.35, 0.0]))
-    b.add("tail_03", "tail_02", (0.0, 0.0, -0.22), rot_x=-0.1, rot_y=(times, [0.0, 0.25, -0.25, 0.0]))
+    # rest, right, left, rest; each joint keyed a frame after its parent, as in OptiMo's fox scene
+    def times(k: int) -> list[float]:
+        return [1, 12 + k, 24 + k, 36]
+
+    b.add("tail_01", None, (0.0, 0.5, -0.25), rot_x=0.3, rot_y=(times(0), [0.0, 0.6, -0.6, 0.0]))
+    b.add("tail_02", "tail_01", (0.0, 0.0, -0.25), rot_x=-0.1, rot_y=(times(1), [0.0, 0.35, -0.35, 0.0]))
+    b.add("tail_03", "tail_02", (0.0, 0.0, -0.22), rot_x=-0.1, rot_y=(times(2), [0.0, 0.25, -0.25, 0.0]))
     b.add("tail_tip", "tail_03", (0.0, 0.0, -0.2))
     return Scene(Rig(tuple(b.joints)), 1.0, 36.0, 24.0, name="fox-tail")
 
