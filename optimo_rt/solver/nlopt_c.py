@@ -112,6 +112,8 @@ def minimize_with_module(
     raised: list[BaseException] = []
 
     def f(x: FloatArray, grad: FloatArray) -> float:
+        if raised:  # stopped: some algorithms call again before they see the forced stop
+            raise nlopt.ForcedStop()
         try:
             value = float(objective(np.array(x), grad if grad.size else None))
             return value if np.isfinite(value) else float(np.finfo(np.float64).max)
@@ -168,6 +170,9 @@ def minimize(
         grad_ptr: ctypes._Pointer[ctypes.c_double],
         _: object,
     ) -> float:
+        if raised:  # stopped: some algorithms (L-BFGS) call again before they see the forced stop
+            lib.nlopt_force_stop(opt)
+            return float("nan")
         try:
             x = np.ctypeslib.as_array(x_ptr, shape=(count,)).copy()  # nlopt reuses its buffer
             grad = np.ctypeslib.as_array(grad_ptr, shape=(count,)) if (wants_grad and grad_ptr) else None
