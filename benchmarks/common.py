@@ -44,10 +44,14 @@ def report(rows: list[dict[str, Any]], as_json: bool, columns: list[tuple[str, s
     if as_json:
         print(json.dumps(rows, indent=2))
         return
+
+    def cell(fmt: str, value: Any) -> str:
+        return "n/a" if value is None else fmt.format(value)
+
     widths = [
-        max(len(title), *(len(fmt.format(r[key])) for r in rows))
+        max(len(title), *(len(cell(fmt, r[key])) for r in rows))
         for key, fmt, title in [(k, f, k) for k, f in columns]
     ]
     print("  ".join(k.ljust(w) for (k, _), w in zip(columns, widths, strict=True)))
     for r in rows:
-        print("  ".join(fmt.format(r[k]).ljust(w) for (k, fmt), w in zip(columns, widths, strict=True)))
+        print("  ".join(cell(fmt, r[k]).ljust(w) for (k, fmt), w in zip(columns, widths, strict=True)))

@@ -1,9 +1,11 @@
-"""Time and evaluations to convergence for each built-in scene and the OptiMo stick figure.
+"""From Optimize to a checked, converged result: every built-in scene and the OptiMo stick figure,
+each algorithm, the naive optimization (--reg 0) under the scene's own physics.
 
-Runs the default optimization (naive, BOBYQA, default stopping rule) through the session, as the CLI
-does, and splits the wall time into cost evaluation and nlopt's own bookkeeping. Side by side, the
-same run through the ``nlopt`` Python module (which holds the GIL) gives the ratio of the two paths.
-Target: under 1 s for the 78-parameter stick figure on the 2-core machine.
+Per run: evaluations, seconds (the run and its check at twice the quadrature's nodes; the setup,
+model compilation included, apart), the reported cost, the checked cost and their relative
+difference, and the true reduction of the torque integral by an independent evaluator
+(tests/reference.py: its own curves and Gauss-Legendre, Pinocchio's RNEA; FK scenes, when Pinocchio is
+installed). Targets: the stick figure under 1 s with the fastest algorithm, under 3 s with BOBYQA.
 """
 
 from __future__ import annotations
@@ -14,80 +16,80 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import nlopt
-import numpy as np
-
 from benchmarks.common import parser, report, scenes
 from optimo_rt.io.scenes import load_scene
-from optimo_rt.solver.cost import Evaluator
+from optimo_rt.model.scene import Scene
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession
 
+ALGORITHMS = ("bobyqa", "lbfgs", "mma", "slsqp")
 
-def python_module_run(spec: str, evaluations: int, step: float) -> float:
-    """The same number of BOBYQA evaluations through nlopt's Python module (the GIL-holding path)."""
-    problem = build_problem(load_scene(spec))
-    ev = Evaluator(problem)
-    opt = nlopt.opt(nlopt.LN_BOBYQA, problem.n)
-    lo, hi = problem.to_unit(problem.lower), problem.to_unit(problem.upper)
-    opt.set_lower_bounds(lo)
-    opt.set_upper_bounds(hi)
-    opt.set_initial_step(np.minimum(step, 0.45 * (hi - lo)))
-    opt.set_maxeval(evaluations)
-    opt.set_min_objective(lambda u, g: ev.total(problem.from_unit(u))[0])
+
+def _reference() -> object | None:
+    try:
+        import pinocchio  # noqa: F401
+
+        from tests import reference
+    except ImportError:
+        return None
+    return reference
+
+
+def true_reduction(before: Scene, after: Scene) -> float | None:
+    ref = _reference()
+    if ref is None or before.rig.ik_handles:
+        return None
+    return 1.0 - ref.torque_integral(after) / ref.torque_integral(before)  # type: ignore[attr-defined]
+
+
+def measure(spec: str, algorithm: str) -> dict[str, object]:
+    scene = load_scene(spec)
+    problem = build_problem(scene)
     t0 = time.perf_counter()
-    opt.optimize(np.zeros(problem.n))
-    return time.perf_counter() - t0
-
-
-def measure(spec: str) -> dict[str, object]:
-    problem = build_problem(load_scene(spec))
-    session = ThreadSession(problem, options=SolverOptions())
-    spent = [0.0]
-    inner = session._evaluator.total
-
-    def timed(x: np.ndarray) -> tuple[float, tuple[float, ...]]:
-        t0 = time.perf_counter()
-        out = inner(x)
-        spent[0] += time.perf_counter() - t0
-        return out
-
-    session._evaluator.total = timed  # type: ignore[method-assign]
+    session = ThreadSession(problem, options=SolverOptions(algorithm=algorithm))
+    setup = time.perf_counter() - t0
     session.start()
     result = session.wait()
-    module_seconds = python_module_run(spec, result.evaluations, SolverOptions().initial_step)
+    wall = time.perf_counter() - t0 - setup
+    reduction = true_reduction(scene, problem.apply(result.x))
     return {
         "scene": Path(spec).name if not spec.startswith("builtin:") else spec,
+        "algorithm": algorithm,
         "parameters": problem.n,
         "evaluations": result.evaluations,
-        "seconds": result.seconds,
-        "setup_seconds": session.setup_seconds,
-        "cost_share": spent[0] / result.seconds,
-        "ms_per_evaluation": 1e3 * result.seconds / result.evaluations,
-        "torque_after": result.terms[0],
+        "seconds": wall,
+        "setup_seconds": setup,
+        "reported_cost": result.total,
+        "checked_cost": result.checked_cost,
+        "check_relative_error": result.check_relative_error,
+        "true_reduction": reduction,
         "stopped": result.stopped_reason,
-        "nlopt_module_seconds": module_seconds,
-        "ratio_to_module": result.seconds / module_seconds,
     }
 
 
 def main() -> None:
-    args = parser(__doc__ or "").parse_args()
-    rows = [measure(s) for s in scenes()]
+    p = parser(__doc__ or "")
+    p.add_argument("--algorithms", nargs="*", default=list(ALGORITHMS))
+    p.add_argument("--scenes", nargs="*", default=None)
+    args = p.parse_args()
+    specs = args.scenes or [*scenes(), "builtin:skirt"]
+    rows = [measure(s, a) for s in specs for a in args.algorithms]
+    pct = "{:.1%}"
     report(
         rows,
         args.json,
         [
             ("scene", "{}"),
+            ("algorithm", "{}"),
             ("parameters", "{}"),
             ("evaluations", "{}"),
             ("seconds", "{:.2f}"),
             ("setup_seconds", "{:.2f}"),
-            ("cost_share", "{:.0%}"),
-            ("ms_per_evaluation", "{:.2f}"),
-            ("torque_after", "{:.4f}"),
+            ("reported_cost", "{:.4f}"),
+            ("checked_cost", "{:.4f}"),
+            ("check_relative_error", "{:.1e}"),
+            ("true_reduction", pct),
             ("stopped", "{}"),
-            ("ratio_to_module", "{:.2f}"),
         ],
     )
 

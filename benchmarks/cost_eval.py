@@ -3,7 +3,7 @@
 The baseline sets qpos/qvel/qacc and calls mj_inverse once per sample on the one-character model
 (the least any per-sample cost evaluation must do). Ours samples the curves analytically, solves IK,
 runs inverse dynamics (one call on the all-samples model) and sums the cost terms.
-Target: ratio at most 1.5.
+Target: ratio at most 1.3 (IK scenes 2). The samples are the cost quadrature's nodes.
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ import numpy as np
 
 from benchmarks.common import parser, report, scenes
 from optimo_rt.io.scenes import load_scene
-from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.curves import T_B, T_F
+from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 
@@ -31,7 +31,6 @@ def _integral(problem, x, order: int, piece: float) -> tuple[float, int]:  # typ
     quad = scene_quadrature(problem.scene, order=order, piece_frames=piece)
     ev = Evaluator(problem, quadrature=quad)
     return ev.evaluate(x).torque_integral, len(ev.times)
-
 
 
 def motions(problem, seed: int = 0) -> dict[str, np.ndarray]:  # type: ignore[no-untyped-def]
@@ -60,7 +59,7 @@ def measure(spec: str) -> list[dict[str, object]]:
 
 def main() -> None:
     args = parser(__doc__ or "").parse_args()
-    rows = [r for s in scenes() + ["builtin:skirt"] for r in measure(s)]
+    rows = [r for s in [*scenes(), "builtin:skirt"] for r in measure(s)]
     cols = [("scene", "{}"), ("motion", "{}")]
     for order, piece in DENSITIES:
         cols += [(f"nodes {order}@{piece:g}", "{}"), (f"{order}@{piece:g}", "{:.1e}")]

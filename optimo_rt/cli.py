@@ -210,7 +210,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
         print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
         checked = (
-            "" if result.checked_cost is None else f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
+            ""
+            if result.checked_cost is None
+            else f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
         )
         print(f"cost {before.total:.6g} -> {result.total:.6g}{checked}")
         width = max(len(n) for n in session.term_names)

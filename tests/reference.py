@@ -7,6 +7,8 @@ Nothing here comes from optimo_rt's curves, sampling, cost or dynamics modules.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from optimo_rt.model.curves import Channel
@@ -35,12 +37,17 @@ def bezier(channel: Channel, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
         lo, hi = np.zeros_like(target), np.ones_like(target)
         for _ in range(80):
             s = 0.5 * (lo + hi)
-            x = ((1 - s) ** 3) * px[0] + 3 * s * (1 - s) ** 2 * px[1] + 3 * s * s * (1 - s) * px[2] + s**3 * px[3]
+            x = (
+                ((1 - s) ** 3) * px[0]
+                + 3 * s * (1 - s) ** 2 * px[1]
+                + 3 * s * s * (1 - s) * px[2]
+                + s**3 * px[3]
+            )
             below = x < target
             lo, hi = np.where(below, s, lo), np.where(below, hi, s)
         s = 0.5 * (lo + hi)
 
-        def d(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def d(p: np.ndarray, s: np.ndarray = s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             b = (1 - s) ** 3 * p[0] + 3 * s * (1 - s) ** 2 * p[1] + 3 * s * s * (1 - s) * p[2] + s**3 * p[3]
             b1 = 3 * ((1 - s) ** 2 * (p[1] - p[0]) + 2 * s * (1 - s) * (p[2] - p[1]) + s * s * (p[3] - p[2]))
             b2 = 6 * ((1 - s) * (p[2] - 2 * p[1] + p[0]) + s * (p[3] - 2 * p[2] + p[1]))
@@ -127,9 +134,9 @@ def torque_integral(scene: Scene, nodes: int = 16, piece: float = 0.25) -> float
     edges = np.array(sorted(set(times)))
     x, w = np.polynomial.legendre.leggauss(nodes)
     ts, ws = [], []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
+    for a, b in itertools.pairwise(edges):
         cuts = np.linspace(a, b, int(np.ceil((b - a) / piece)) + 1)
-        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+        for lo, hi in itertools.pairwise(cuts):
             ts.append(lo + (hi - lo) * (x + 1) / 2)
             ws.append(w * (hi - lo) / 2)
     t, wt = np.concatenate(ts), np.concatenate(ws)

@@ -141,7 +141,10 @@ def test_bobyqa_refuses_problems_too_large_for_it(
     monkeypatch.setattr(session, "BOBYQA_MAX_PARAMETERS", 20)
     assert main(["optimize", "builtin:fox-tail", "-q"]) == 2
     err = capsys.readouterr().err
-    assert f"{3 * 4 * 3 - 3 * 2} tangent parameters are too many for BOBYQA" in err and "--algorithm lbfgs" in err
+    assert (
+        f"{3 * 4 * 3 - 3 * 2} tangent parameters are too many for BOBYQA" in err
+        and "--algorithm lbfgs" in err
+    )
     assert main(["optimize", "builtin:fox-tail", "-q", "--algorithm", "lbfgs", "--max-evals", "20"]) == 0
 
 

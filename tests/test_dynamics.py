@@ -1,8 +1,8 @@
 from __future__ import annotations
 
 import mujoco
-import pytest
 import numpy as np
+import pytest
 
 from optimo_rt.model.builtin import waving
 from optimo_rt.model.curves import Channel, auto_tangents

@@ -17,14 +17,19 @@ from tests.conftest import shared_file
 
 pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pip install pin, in the test extra)")
 
-from tests import reference  # noqa: E402
+from tests import reference
 
 
 def _scene(spec: str) -> Scene:
     return load_scene(str(shared_file(spec[7:])) if spec.startswith("shared:") else spec)
 
 
-FK_SCENES = ["builtin:waving", "builtin:fox-tail", "builtin:skirt", "shared:optimo-scenes/scene-stick-figure.json"]
+FK_SCENES = [
+    "builtin:waving",
+    "builtin:fox-tail",
+    "builtin:skirt",
+    "shared:optimo-scenes/scene-stick-figure.json",
+]
 
 
 @pytest.mark.parametrize("spec", FK_SCENES)
@@ -47,7 +52,9 @@ def test_torques_agree_with_pinocchio(spec: str) -> None:
     np.testing.assert_allclose(ours, expected, atol=1e-7 * scale, rtol=1e-6)
 
 
-@pytest.mark.parametrize("spec", ["builtin:waving", "builtin:fox-tail", "shared:optimo-scenes/scene-stick-figure.json"])
+@pytest.mark.parametrize(
+    "spec", ["builtin:waving", "builtin:fox-tail", "shared:optimo-scenes/scene-stick-figure.json"]
+)
 def test_converged_integral_agrees_with_the_reference(spec: str) -> None:
     scene = _scene(spec)
     optimized, _, _ = optimize_scene(scene, options=SolverOptions(max_evaluations=300))

@@ -33,7 +33,12 @@ def _session(objective: Objective, problem: Problem, options: SolverOptions, mon
 
         def gradient(self, x: np.ndarray) -> tuple[float, tuple[float, ...], np.ndarray]:
             h = 1e-6 * problem.scale
-            g = np.array([(objective(x + h[i] * e) - objective(x - h[i] * e)) / (2 * h[i]) for i, e in enumerate(np.eye(len(x)))])
+            g = np.array(
+                [
+                    (objective(x + h[i] * e) - objective(x - h[i] * e)) / (2 * h[i])
+                    for i, e in enumerate(np.eye(len(x)))
+                ]
+            )
             v = objective(x)
             return v, (v, 0.0, 0.0), g
 
@@ -81,7 +86,9 @@ def test_a_cost_scaled_by_1e_2_or_1e2_takes_the_same_evaluations(problem: Proble
 
 @pytest.mark.parametrize("algorithm", ["bobyqa", "lbfgs"])
 def test_a_flat_start_is_not_called_converged(problem: Problem, algorithm: str, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    s = _session(lambda x: 1.0, problem, SolverOptions(algorithm=algorithm, max_evaluations=2000), monkeypatch)
+    s = _session(
+        lambda x: 1.0, problem, SolverOptions(algorithm=algorithm, max_evaluations=2000), monkeypatch
+    )
     r = s.wait()
     assert not r.improved
     assert r.stopped_reason not in ("converged", "success", "ftol_reached", "xtol_reached")
@@ -105,7 +112,7 @@ def test_the_rule_by_hand() -> None:
     assert stalled([10.0] * 8, window=2, probes=5, tolerance=1e-3)
     best = [10.0] * 5 + [9.0, 8.0, 7.99999, 7.99998]
     assert not stalled(best, window=3, probes=5, tolerance=1e-3)  # 9 -> 7.99998 over the window
-    assert stalled(best + [7.99997], window=3, probes=5, tolerance=1e-3)  # 8 -> 7.99997: stalled
+    assert stalled([*best, 7.99997], window=3, probes=5, tolerance=1e-3)  # 8 -> 7.99997: stalled
     assert not stalled([1.0, 0.5, 0.25, 0.1], window=2, probes=0, tolerance=1e-3)
     assert improved_on(1.0, 0.99, 1e-3) and not improved_on(1.0, 0.9995, 1e-3)
     assert not improved_on(1.0, float("nan"), 1e-3)

@@ -113,6 +113,7 @@ def conductor() -> Scene:
 
 def fox_tail() -> Scene:
     b = _RigBuilder("spline")
+
     # rest, right, left, rest; each joint keyed a frame after its parent, as in OptiMo's fox scene
     def times(k: int) -> list[float]:
         return [1, 12 + k, 24 + k, 36]

@@ -166,7 +166,9 @@ class Quadrature:
         """Cell means at the display samples of per-node ``values`` (N, ...): (D, ...)."""
         flat = values.reshape(len(self.times), -1)
         d = len(self.display_times)
-        edges = np.concatenate([[-np.inf], 0.5 * (self.display_times[1:] + self.display_times[:-1]), [np.inf]])
+        edges = np.concatenate(
+            [[-np.inf], 0.5 * (self.display_times[1:] + self.display_times[:-1]), [np.inf]]
+        )
         bounds = np.searchsorted(self.times, edges)  # nodes of cell k: bounds[k] .. bounds[k+1]
         total = np.concatenate([[0.0], np.cumsum(self.weights)])
         sums = np.concatenate([np.zeros((1, flat.shape[1])), np.cumsum(flat * self.weights[:, None], axis=0)])
@@ -176,7 +178,7 @@ class Quadrature:
         if len(empty):
             nearest = np.clip(np.searchsorted(self.times, self.display_times[empty]), 0, len(self.times) - 1)
             out[empty] = flat[nearest]
-        return np.asarray(out.reshape((d,) + values.shape[1:]))
+        return np.asarray(out.reshape((d, *values.shape[1:])))
 
 
 def piece_edges(

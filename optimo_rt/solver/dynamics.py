@@ -94,7 +94,9 @@ def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
     parts: list[str] = []
     half = BONE_WIDTH_M / 2.0
     # (joint, opening): an opening entry writes the body and queues its close after its children
-    stack: list[tuple[int, bool]] = [(i, True) for i, j in reversed(list(enumerate(rig.joints))) if j.parent < 0]
+    stack: list[tuple[int, bool]] = [
+        (i, True) for i, j in reversed(list(enumerate(rig.joints))) if j.parent < 0
+    ]
     while stack:
         i, opening = stack.pop()
         if not opening:
@@ -133,7 +135,7 @@ def rig_depth(rig: Rig) -> int:
 def _tree_order(rig: Rig) -> list[tuple[int, int]]:
     """(joint, parent) pairs, every parent before its children (an explicit stack)."""
     children: list[list[int]] = [[] for _ in rig.joints]
-    roots = []
+    roots: list[int] = []
     for i, j in enumerate(rig.joints):
         (children[j.parent] if j.parent >= 0 else roots).append(i)
     out: list[tuple[int, int]] = []
@@ -178,7 +180,7 @@ def chunk_copies(hinges_per_copy: int) -> int:
 
 @dataclass(frozen=True)
 class TorqueGradients:
-    """What the cost's gradient needs from inverse dynamics at one motion (see ``InverseDynamics.gradients``)."""
+    """What the cost's gradient needs from inverse dynamics at one motion (``InverseDynamics.gradients``)."""
 
     torque: FloatArray  # (N, nv)
     positions: FloatArray  # (N, J, 3) metres

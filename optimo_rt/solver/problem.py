@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from optimo_rt.model.curves import T, T_B, T_F, THETA, V, FloatArray
+from optimo_rt.model.curves import T_B, T_F, THETA, FloatArray, T, V
 from optimo_rt.model.sampling import SHORTEST_HANDLE_FRACTION
 from optimo_rt.model.scene import ChannelRef, Scene
 
@@ -127,7 +127,10 @@ def impulse_warnings(scene: Scene) -> list[str]:
         keys = scene.channel(ref).keys
         if len(keys) < 2:
             continue
-        for index, inside in ((0, keys[0, T] > scene.min_frame), (len(keys) - 1, keys[-1, T] < scene.max_frame)):
+        for index, inside in (
+            (0, keys[0, T] > scene.min_frame),
+            (len(keys) - 1, keys[-1, T] < scene.max_frame),
+        ):
             theta = float(keys[index, THETA])
             if inside and abs(theta) > IMPULSE_THETA:
                 side = "first" if index == 0 else "last"
