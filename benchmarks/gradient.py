@@ -1,6 +1,6 @@
 """BOBYQA against the gradient path, side by side: time to reach BOBYQA's final cost.
 
-For ``builtin:skirt`` (375 parameters) and the OptiMo stick figure (78; when ../shared/data is there).
+For ``builtin:skirt`` (325 parameters) and the OptiMo stick figure (54; when ../shared/data is there).
 Each algorithm runs through the session as the CLI does; every evaluation's time and best-so-far cost
 is recorded, and ``speedup`` is BOBYQA's time to its final cost over the gradient method's time to
 the same cost. Target: at least 10x on the skirt.

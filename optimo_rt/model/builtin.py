@@ -1,9 +1,9 @@
 """Scenes embedded in the package, named ``builtin:NAME``: the paper's three scenarios.
 
-- ``waving``: a stick figure waves its left arm (FK spine, shoulders, elbows; 26 keys, 78 parameters).
+- ``waving``: a stick figure waves its left arm (FK spine, shoulders, elbows; 26 keys, 66 parameters).
 - ``conductor``: the left arm on an IK handle beats time, keys on the beats and between them.
 - ``fox-tail``: a 3-joint FK tail swings right, left and back to rest.
-- ``skirt``: many bones to tweak (the animators' wish): a twirl with an 8-panel skirt, 375 parameters.
+- ``skirt``: many bones to tweak (the animators' wish): a twirl with an 8-panel skirt, 325 parameters.
 
 Units: metres, Y up, radians, 24 frames per second. Keys are the animator's blocking pass
 (flat or spline tangents), which the optimizer then improves.
@@ -127,7 +127,7 @@ def fox_tail() -> Scene:
 
 def skirt(panels: int = 8, segments: int = 3) -> Scene:
     """A twirl: the hips turn one way and back while a skirt of ``panels`` chains of ``segments`` bones
-    flares out and settles, keyed by hand on every bone (375 tangent parameters with the defaults)."""
+    flares out and settles, keyed by hand on every bone (325 tangent parameters with the defaults)."""
     import math
 
     b = _RigBuilder("linear")

@@ -289,9 +289,10 @@ class InverseDynamics:
     ) -> TorqueGradients:
         """Torques at (q, qd, qdd) and their derivatives contracted with ``g`` (N, nv), chunk by chunk.
 
-        d torque / d qdd is the mass matrix (``mj_mulM``); velocities by central differences reusing the
-        position stage (torque is quadratic in them, so those are exact); positions by forward
-        differences of one hinge at a time. ``rel`` (N, J, 3): also rel . d positions / d q_d.
+        d torque / d qdd is the mass matrix (``mj_mulM``); velocities by forward differences reusing the
+        position stage (torque is quadratic in them: the step's error is step x the Coriolis terms);
+        positions by forward differences of one hinge at a time. ``rel`` (N, J, 3): also
+        rel . d positions / d q_d.
         """
         n, nv, k = len(q), self.layout.nv, len(dofs)
         m, d = self.model, self.data
@@ -301,7 +302,7 @@ class InverseDynamics:
         uv = np.empty((n, k))
         uq = np.empty((n, k))
         up = np.empty((n, k)) if rel is not None else None
-        hv, hq = 1e-2, 1e-7
+        hv, hq = 1e-6, 1e-7
         res = np.zeros(self.copies * nv)
         for start in self._chunks(n):
             count = self._load((q, qd, qdd), start)
@@ -319,12 +320,8 @@ class InverseDynamics:
                 base = qvel[:, dof].copy()
                 qvel[:, dof] = base + hv
                 mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-                plus = self._torque(count)
-                qvel[:, dof] = base - hv
-                mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-                minus = self._torque(count)
+                uv[rows, i] = np.einsum("sd,sd->s", gc[:count], self._torque(count) - tau_c) / hv
                 qvel[:, dof] = base
-                uv[rows, i] = np.einsum("sd,sd->s", gc[:count], plus - minus) / (2.0 * hv)
             qpos = d.qpos.reshape(self.copies, nv)
             for i, dof in enumerate(dofs):
                 base = qpos[:, dof].copy()
