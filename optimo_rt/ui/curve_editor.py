@@ -67,6 +67,7 @@ class DrawnCurve:
     label: str
     color: tuple[float, float, float, float]
     scale: float  # display units per stored unit
+    keys: FloatArray  # the channel's keys these pixels were computed from
     kx: FloatArray
     ky: FloatArray
     with_handles: curve_lod.Indices  # key indices whose handles are drawn (and can be grabbed)
@@ -108,7 +109,10 @@ class CurveEditorView:
     )  # centres, while the menu is open
     strip: tuple[float, float] = (0.0, 0.0)  # the heat strip's top and bottom (pixels)
     open_menu: bool = False  # a right-click asked for the key menu (opened at the window's level)
-    _samples: dict[tuple[int, ChannelRef], tuple[Scene, tuple[float, float, int], FloatArray]] = field(
+    _samples: dict[tuple[int, ChannelRef], tuple[FloatArray, tuple[float, float, int], FloatArray]] = field(
+        default_factory=dict
+    )
+    _layouts: dict[ChannelRef, tuple[tuple[object, ...], DrawnCurve, FloatArray, FloatArray]] = field(
         default_factory=dict
     )
 
@@ -124,17 +128,37 @@ class CurveEditorView:
             return float(c.hx[row, col]), float(c.hy[row, col])
         raise KeyError(label)
 
-    def curve(self, scene: Scene, ref: ChannelRef, times: FloatArray) -> FloatArray:
-        key = (id(scene), ref)
+    def curve(self, scene: Scene, ref: ChannelRef, times: FloatArray, slot: int = 0) -> FloatArray:
+        """The channel's values at ``times``, kept while its keys (the very array) and the times stay."""
+        keys = scene.channel(ref).keys
         span = (float(times[0]), float(times[-1]), len(times))
-        hit = self._samples.get(key)
-        if hit is not None and hit[0] is scene and hit[1] == span:
+        hit = self._samples.get((slot, ref))
+        if hit is not None and hit[0] is keys and hit[1] == span:
             return hit[2]
         values = scene.channel(ref).evaluate(times)[0]
-        if len(self._samples) > 512:
+        if len(self._samples) > 1024:
             self._samples.clear()
-        self._samples[key] = (scene, span, values)
+        self._samples[(slot, ref)] = (keys, span, values)
         return values
+
+    def layout(
+        self, ref: ChannelRef, label: str, color: tuple[float, float, float, float], keys: FloatArray,
+        scale: float, rect: PlotRect, all_handles: bool, selected: frozenset[int],
+    ) -> tuple[DrawnCurve, FloatArray, FloatArray]:  # fmt: skip
+        """The curve's key and handle pixels and the keys to draw (times, display values), kept while
+        the keys, the view and the selection stay."""
+        what = (rect.x, rect.y, rect.w, rect.h, rect.t0, rect.t1, rect.v0, rect.v1, scale, all_handles,
+                selected, label, color)  # fmt: skip
+        hit = self._layouts.get(ref)
+        if hit is not None and hit[1].keys is keys and hit[0] == what:
+            return hit[1], hit[2], hit[3]
+        c = _layout_curve(ref, label, color, keys, scale, rect, all_handles, selected)
+        drawn = curve_lod.drawn_keys(c.kx, rect.x, rect.x + rect.w)
+        out = (c, np.ascontiguousarray(keys[drawn, 0]), np.ascontiguousarray(keys[drawn, 1] * scale))
+        if len(self._layouts) > 1024:
+            self._layouts.clear()
+        self._layouts[ref] = (what, *out)
+        return out
 
 
 def _vec4(c: tuple[float, float, float, float], alpha: float | None = None) -> imgui.ImVec4:
@@ -479,7 +503,7 @@ def _layout_curve(
     clear = np.stack(
         [curve_lod.clear_of_key(hx[:, s], hy[:, s], kx[with_h], ky[with_h]) for s in (0, 1)], axis=1
     )
-    return DrawnCurve(ref, label, color, scale, kx, ky, with_h, hx, hy, clear.reshape(-1, 2))
+    return DrawnCurve(ref, label, color, scale, keys, kx, ky, with_h, hx, hy, clear.reshape(-1, 2))
 
 
 def _curve_plot(
@@ -494,7 +518,7 @@ def _curve_plot(
     _draw_weight_shading(state, rect)
     scene = state.document.scene
     times = np.linspace(
-        max(rect.t0, scene.min_frame - 1), min(rect.t1, scene.max_frame + 1), max(int(rect.w / 2), 32)
+        max(rect.t0, scene.min_frame - 1), min(rect.t1, scene.max_frame + 1), max(int(rect.w / 3), 32)
     )
     run = state.run
     view.curves = []
@@ -508,7 +532,7 @@ def _curve_plot(
             implot.plot_line(
                 f"##ghost{i}",
                 times,
-                view.curve(run.base, ref, times) * scale,
+                view.curve(run.base, ref, times, slot=1) * scale,
                 implot.Spec(line_color=_vec4(color, 0.3), line_weight=1.0),
             )
         implot.plot_line(
@@ -519,20 +543,19 @@ def _curve_plot(
         )
         keys = shown.channel(ref).keys
         selected = cv.keys.keys.get(ref, frozenset())
-        c = _layout_curve(ref, label, color, keys, scale, rect, cv.all_handles, selected)
+        c, drawn_t, drawn_v = view.layout(ref, label, color, keys, scale, rect, cv.all_handles, selected)
         view.curves.append(c)
         _draw_handles(draw, c)
-        drawn = curve_lod.drawn_keys(c.kx, rect.x, rect.x + rect.w)
-        if len(drawn):
+        if len(drawn_t):
             implot.plot_scatter(
                 f"##keys{i}",
-                keys[drawn, 0],
-                keys[drawn, 1] * scale,
+                drawn_t,
+                drawn_v,
                 implot.Spec(
                     marker=implot.Marker_.circle,
                     marker_size=3.5,
                     marker_fill_color=_vec4(color),
-                    marker_line_color=_vec4((0.05, 0.05, 0.05, 1.0)),
+                    marker_line_color=_vec4(color, 0.0),  # no outline: half the vertices per key
                 ),
             )
         if selected:

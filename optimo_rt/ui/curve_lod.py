@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
 
-KEY_MIN_PX = 5.0
+KEY_MIN_PX = 10.0  # a key marker is 7 px across: nearer keys cannot be told apart
 HANDLE_MIN_PX = 28.0
 HANDLE_CLEAR_PX = 9.0  # a handle point nearer its key than this is not drawn (nor picked): the key wins
 MARGIN_PX = 12.0
