@@ -134,12 +134,29 @@ class CurveViewState:
         t, v = np.concatenate(ts), np.concatenate(vs)
         self.frame((float(t.min()), float(t.max())), (float(v.min()), float(v.max())))
 
+    def set_degrees(self, degrees: bool, refs: list[ChannelRef]) -> None:
+        """Switch the display unit, keeping the same stretch of rotation curves in view."""
+        if (
+            self.v_range is not None
+            and refs
+            and all(r.kind == "joint" for r in refs)
+            and degrees != self.degrees
+        ):
+            f = 180.0 / math.pi if degrees else math.pi / 180.0
+            self.v_range = (self.v_range[0] * f, self.v_range[1] * f)
+        self.degrees = degrees
+
     def snap_time(self, t: float) -> float:
         return float(round(t)) if self.snap else float(t)
 
     def min_gap(self) -> float:
         """How near a moved key may come to its neighbour, in frames."""
         return 1.0 if self.snap else 0.05
+
+
+def frame_text(snap: bool, t: float) -> str:
+    """A time as the animator reads it: whole frames when snapping is on."""
+    return f"{round(t):d}" if snap else f"{t:.1f}"
 
 
 def frame_ticks(t0: float, t1: float, width_px: float) -> list[float]:

@@ -48,7 +48,9 @@ def gui_hierarchy(state: EditorState) -> None:
         | imgui.TableFlags_.scroll_y
         | imgui.TableFlags_.sizing_fixed_fit
     )
+    imgui.push_style_var(imgui.StyleVar_.indent_spacing, 12.0)  # deep rigs (the Fox: 12 levels) fit
     if not imgui.begin_table("##joints", 2, table_flags):
+        imgui.pop_style_var()
         return
     imgui.table_setup_scroll_freeze(0, 1)
     imgui.table_setup_column("joint", imgui.TableColumnFlags_.width_fixed)
@@ -72,6 +74,8 @@ def gui_hierarchy(state: EditorState) -> None:
             flags |= imgui.TreeNodeFlags_.selected
         label = j.name + ("  (IK)" if j.name in ik else "")
         opened = imgui.tree_node_ex(f"{label}##{i}", flags)
+        if imgui.is_item_hovered():
+            imgui.set_tooltip(label)
         if imgui.is_item_clicked() and not imgui.is_item_toggled_open() and j.name in animated:
             _toggle(state, j.name)
         if j.name in animated:
@@ -93,6 +97,7 @@ def gui_hierarchy(state: EditorState) -> None:
             _toggle(state, h.name)
         _joint_weight(state, h.name)
     imgui.end_table()
+    imgui.pop_style_var()
 
 
 def _toggle(state: EditorState, name: str) -> None:

@@ -10,6 +10,7 @@ import numpy as np
 from imgui_bundle import imgui
 
 from optimo_rt.model.curves import FloatArray
+from optimo_rt.ui.curve_view import frame_text
 from optimo_rt.ui.state import EditorState
 
 
@@ -30,8 +31,7 @@ def advance(state: EditorState, seconds: float) -> None:
 
 def frame_label(state: EditorState) -> str:
     """The current frame as the animator reads it: whole frames when snapping is on."""
-    t = state.view.time
-    return f"frame {round(t):d}" if state.view.curves.snap else f"frame {t:.1f}"
+    return "frame " + frame_text(state.view.curves.snap, state.view.time)
 
 
 def key_times(state: EditorState) -> FloatArray:
