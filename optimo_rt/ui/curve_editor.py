@@ -314,7 +314,9 @@ def _curve_plot(
     implot.pop_plot_clip_rect()
     io = imgui.get_io()
     mx, my = io.mouse_pos.x, io.mouse_pos.y
-    inside = implot.is_plot_hovered()
+    # the pointer over the plot area (ImPlot's own hover test gives way to its drag tools: not here)
+    over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
+    inside = over and rect.x <= mx <= rect.x + rect.w and rect.y <= my <= rect.y + rect.h
     hit = pick(view.curves, mx, my) if inside and view.gesture is None else None
     busy = hit is not None or view.gesture is not None
     tool_busy = _kernels_and_cursor(state, cv, rect, busy)
@@ -375,4 +377,4 @@ def _kernels_and_cursor(state: EditorState, cv: CurveViewState, rect: PlotRect, 
     if moved:
         scene = state.document.scene
         state.view.time = float(np.clip(cv.snap_time(t), scene.min_frame, scene.max_frame))
-    return taken or bool(hov or held)
+    return not busy and (taken or bool(hov or held))  # a locked tool may still say it is hovered

@@ -519,3 +519,44 @@ def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessI
     ed.cv.frame((20.0, 26.0), None)
     ed.frames(2)
     assert all(len(c.with_handles) > 0 for c in ed.view.curves)  # zoomed in: handles appear
+
+
+def test_kernels_and_the_time_line_still_drag_and_give_way_to_keys(gui: HeadlessImGui) -> None:
+    ed = Editor(gui, waving(), {"left_elbow"})
+    ed.st.add_kernel(20.0, 3.0)
+    ed.frames(1)
+    r = ed.view.rect
+    assert r is not None
+    per_frame = r.w / (r.t1 - r.t0)
+    x = r.x + (20.0 - r.t0) * per_frame
+    y = r.y + 0.3 * r.h
+    assert ed.view.curves and all(abs(c.ky - y).min() > 10 for c in ed.view.curves)  # no key there
+    ed.drag((x, y), (x + 4 * per_frame, y))
+    assert ed.st.weights.kernels[0].center == pytest.approx(24.0, abs=0.2)
+    ed.st.view.time = 24.0
+    ed.frames(1)
+    before = ed.keys(ELBOW)
+    kx, ky = ed.px(ELBOW, 3)  # the key at frame 24 sits on the time line (and the kernel's centre)
+    ed.drag((kx, ky), (kx, ky + 30))
+    assert ed.keys(ELBOW)[3, 1] < before[3, 1]  # the key won
+    assert ed.st.view.time == 24.0
+    ed.st.view.time = 26.0
+    ed.frames(1)
+    x = r.x + (26.0 - r.t0) * per_frame
+    ed.drag((x, r.y + r.h - 8), (x + 3 * per_frame, r.y + r.h - 8))  # the time line, away from keys
+    assert ed.st.view.time == 29.0
+
+
+def test_values_show_in_degrees_or_radians(gui: HeadlessImGui) -> None:
+    ed = Editor(gui, waving(), {"left_elbow"})
+    r = ed.view.rect
+    assert r is not None
+    x, y = ed.px(ELBOW, 2)
+    assert r.to_plot(x, y)[1] == pytest.approx(np.degrees(1.1), rel=1e-6)
+    ed.cv.set_degrees(False, ed.st.shown_channels())
+    ed.frames(2)
+    r = ed.view.rect
+    assert r is not None
+    x, y = ed.px(ELBOW, 2)
+    assert r.to_plot(x, y)[1] == pytest.approx(1.1, rel=1e-6)
+    assert ed.cv.v_range[0] < 0.1 < 1.1 < ed.cv.v_range[1]  # the same stretch of curve stays in view
