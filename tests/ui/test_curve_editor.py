@@ -414,7 +414,9 @@ def test_middle_drag_pans_wheel_zooms_about_the_pointer_even_over_a_key(gui: Hea
     ed.frames(1)
     r = ed.view.rect
     assert r is not None  # the point under the pointer stays there (to a pixel: the axis labels resize)
-    assert r.to_plot(kx, ky) == pytest.approx((t_at, v_at), abs=2 * max(r.frames_per_pixel(), r.values_per_pixel()))
+    assert r.to_plot(kx, ky) == pytest.approx(
+        (t_at, v_at), abs=2 * max(r.frames_per_pixel(), r.values_per_pixel())
+    )
     v_span = ed.cv.v_range
     gui.wheel(ed.draw, (kx, ky), 1.0, mods=("ctrl",))  # ctrl+wheel: time only
     assert ed.cv.v_range == v_span
