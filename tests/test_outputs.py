@@ -66,7 +66,9 @@ def test_an_output_that_is_the_input_is_refused(
     out = _alias(scene_file, how)
     args = [w.format(scene=scene_file, out=out) for w in command]
     assert main(args) == 2
-    assert "is the input" in _error_line(capsys)
+    line = _error_line(capsys)
+    assert "would destroy the input" in line
+    assert ("is an input" if how == "same" else f"is the same file as the input {scene_file}") in line
     assert scene_file.read_bytes() == before
     assert os.readlink(out) == "w.json" if how == "symlink" else not out.is_symlink()
 

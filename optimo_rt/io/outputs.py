@@ -49,7 +49,8 @@ def check_outputs(outputs: Sequence[Output], inputs: Sequence[str | os.PathLike[
             raise InputError(out.option, '""', "an empty path: name the file to write")
         for given in files:
             if same_file(out.path, given):
-                message = f"is the input {given}: writing it would destroy it; choose another name"
+                what = "an input" if out.path == given else f"the same file as the input {given}"
+                message = f"is {what}: writing it would destroy the input; choose another name"
                 raise InputError(out.option, out.path, message)
         for other in outputs[:n]:
             if same_file(out.path, other.path):

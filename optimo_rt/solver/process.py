@@ -138,9 +138,12 @@ class ProcessSession:
             )
         finally:
             child.close()
-        self._conn.send((problem, self._weights, self.options))
         self._status: SessionStatus | None = None
         self._error = ""
+        try:
+            self._conn.send((problem, self._weights, self.options))
+        except OSError:  # the child ended before reading its work (it could not start)
+            self._error = "the solver process could not start"
         self._started = False
         self._commands = 0
         self._closed = False
