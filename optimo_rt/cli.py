@@ -163,6 +163,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     outputs = [Output(option, path) for option, path in asked if path is not None]
     check_outputs(outputs, [args.scene, *(args.plugin or [])])
     scene = _with_terms(args, _load(args))
+    if scene.character is not None:
+        check_outputs(outputs, [scene.character.path])
     weights = _weights_from_args(args, scene)
     if args.max_evals is not None and count_problem(args.max_evals):
         raise InputError("--max-evals", str(args.max_evals), str(count_problem(args.max_evals)))
@@ -372,6 +374,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
         scene = load_scene(args.input, args.animation, _warn)
+    if scene.character is not None:  # a glTF export reads the character's file: it is an input too
+        check_outputs([Output("OUTPUT", args.output)], [scene.character.path])
     _warn_renamed(scene, fmt)
     if fmt in ("native", "optimo"):
         save_scene(scene, args.output, fmt)

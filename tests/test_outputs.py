@@ -231,3 +231,17 @@ def test_temporaries_left_by_a_killed_process_are_cleaned_on_the_next_write(tmp_
     write_bytes_atomic(out, b"whole")
     assert sorted(os.listdir(tmp_path)) == sorted([mine.name, other.name, "out.json"])
     assert out.read_bytes() == b"whole"
+
+
+def test_a_gltf_export_over_the_scenes_own_character_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    character = tmp_path / "character.glb"
+    assert main(["convert", "builtin:waving", str(character)]) == 0
+    scene = tmp_path / "scene.json"
+    assert main(["convert", str(character), str(scene)]) == 0  # the scene refers to character.glb
+    capsys.readouterr()
+    before = character.read_bytes()
+    assert main(["convert", str(scene), str(character)]) == 2
+    assert "would destroy the input" in _error_line(capsys)
+    assert character.read_bytes() == before
