@@ -454,7 +454,7 @@ def _dash_values(parser: argparse.ArgumentParser, words: list[str]) -> list[str]
             break
         action = known.get(word)
         nxt = words[i + 1] if i + 1 < len(words) else ""
-        dashed = len(nxt) > 1 and nxt[0] == "-" and nxt not in known
+        dashed = len(nxt) > 1 and nxt[0] == "-" and nxt not in known and nxt != "--"
         if action is not None and action.nargs is None and dashed:
             out.append(f"{word}={nxt}" if word.startswith("--") else word + nxt)
             i += 2
