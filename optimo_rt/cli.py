@@ -553,7 +553,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Stop signals are remembered from here on (optimize stops its run on one and keeps the best); the
     # other commands have nothing to keep and get the usual behaviour back once the command is known.
     # Warnings are held back: the error line, if any, is the only line; after success each comes once.
-    # (The editor shows its warnings as they come.)
     with stopping.caught():
         args = parser.parse_args(_dash_values(parser, words))
         if args.command != "optimize":
@@ -561,8 +560,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                 stopping.release()
             except KeyboardInterrupt:  # a Ctrl+C came during start-up
                 return _interrupted()
-        if args.command == "gui":
-            return _run(args)
         with warnings.catch_warnings(record=True) as held:
             warnings.simplefilter("default")
             code = _run(args)
