@@ -245,3 +245,12 @@ def test_a_gltf_export_over_the_scenes_own_character_is_refused(
     assert main(["convert", str(scene), str(character)]) == 2
     assert "would destroy the input" in _error_line(capsys)
     assert character.read_bytes() == before
+
+
+def test_a_directory_is_no_output_file_and_a_file_is_no_frame_folder(
+    scene_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([*OPTIMIZE, str(scene_file), "-o", str(tmp_path)]) == 2
+    assert "is a directory: name a file" in _error_line(capsys)
+    assert main(["render", str(scene_file), "-o", f"{scene_file}/"]) == 2
+    assert "is a file, not a directory" in _error_line(capsys)
