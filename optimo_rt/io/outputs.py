@@ -47,7 +47,7 @@ def check_outputs(outputs: Sequence[Output], inputs: Sequence[str | os.PathLike[
     for n, out in enumerate(outputs):
         if out.path == "":
             raise InputError(out.option, '""', "an empty path: name the file to write")
-        for given in files:
+        for given in [] if out.folder else files:  # a folder's files are new ones (frame_....png)
             if same_file(out.path, given):
                 what = "an input" if out.path == given else f"the same file as the input {given}"
                 message = f"is {what}: writing it would destroy the input; choose another name"
