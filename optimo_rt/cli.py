@@ -27,11 +27,18 @@ from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, s
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
+from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
 from optimo_rt.solver.problem import build_problem
-from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
+from optimo_rt.solver.session import (
+    CHECK_REFINE,
+    CHECK_WARNING,
+    SolverOptions,
+    ThreadSession,
+    check_problem_size,
+)
 
 EXIT_INPUT = 2
 COMMANDS = ("optimize", "render", "convert", "gui", "info")
@@ -174,6 +181,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         raise InputError(args.scene, "", "nothing to optimize: no selected channel has keys")
     options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
     check_problem_size(problem, options)
+    for line in problem.warnings:
+        _warn(line)
     session = ThreadSession(problem, weights, options)
     session.start()
     _progress(session, sys.stderr, args.quiet)
@@ -185,7 +194,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         "scene": str(args.scene),
         "parameters": problem.n,
         "keys": scene.key_count(),
-        "samples": len(scene.sample_times()),
+        "samples": len(scene_quadrature(scene).times),  # the cost integral's quadrature nodes
         "algorithm": args.algorithm,
         "evaluations": result.evaluations,
         "seconds": result.seconds,
@@ -194,6 +203,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         "terms_before": _terms(session.term_names, before.terms),
         "terms_after": _terms(session.term_names, result.terms),
         "stopped_reason": result.stopped_reason,
+        "improved": result.improved,
+        "cost_after_check": result.checked_cost,
+        "check_relative_error": result.check_relative_error,
         "weights": {
             "regularization": weights.regularization,
             "joint_regularization": dict(weights.joint_regularization),
@@ -201,12 +213,23 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         },
         "output": str(args.output) if args.output else None,
     }
+    error = result.check_relative_error
+    if error is not None and error > CHECK_WARNING:
+        _warn(
+            f"the result's cost differs by {100 * error:.1f} % from its check at {CHECK_REFINE}x the "
+            "quadrature's nodes: the reported cost is not converged"
+        )
+    if not result.improved:
+        _warn("the optimization did not improve on the original motion")
     data = {"-o": dumps_scene(out_scene, args.format), "--summary-json": json.dumps(summary, indent=2) + "\n"}
     write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
     if not args.quiet:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
         print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
-        print(f"cost {before.total:.6g} -> {result.total:.6g}")
+        checked = ""
+        if result.checked_cost is not None:
+            checked = f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
+        print(f"cost {before.total:.6g} -> {result.total:.6g}{checked}")
         width = max(len(n) for n in session.term_names)
         for name, b, a in zip(session.term_names, before.terms, result.terms, strict=True):
             print(f"  {name:{width}s} {b:.6g} -> {a:.6g}")
@@ -291,7 +314,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
     problem = build_problem(scene)
-    ev = Evaluator(problem).evaluate(problem.x0)
+    ev = Evaluator(problem).evaluate(problem.x0).display()
     relative = ev.relative_joint_torque()
 
     def at(frame: float) -> np.ndarray:
@@ -356,8 +379,10 @@ def _warn_renamed(scene: Scene, fmt: str) -> None:
 
 def cmd_convert(args: argparse.Namespace) -> int:
     from optimo_rt.io.bvh import save_bvh
+    from optimo_rt.io.export_notes import export_losses
     from optimo_rt.io.gltf_export import save_gltf
     from optimo_rt.io.maya_anim import import_anim, read_anim, save_anim
+    from optimo_rt.io.timing import exact_frames, export_rate, sampling_loss, uniform_frames
 
     check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
@@ -376,15 +401,35 @@ def cmd_convert(args: argparse.Namespace) -> int:
         scene = load_scene(args.input, args.animation, _warn)
     if scene.character is not None:  # a glTF export reads the character's file: it is an input too
         check_outputs([Output("OUTPUT", args.output)], [scene.character.path])
+    if args.fps is not None and fmt not in ("gltf", "bvh"):
+        raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
+    rate = export_rate(scene, args.fps)
+    if args.reduce_keys is not None:
+        from optimo_rt.model.key_reduction import reduce_keys_report
+
+        if not (np.isfinite(args.reduce_keys) and args.reduce_keys > 0):
+            raise InputError("--reduce-keys", str(args.reduce_keys), "the tolerance must be degrees > 0")
+        scene, report = reduce_keys_report(scene, args.reduce_keys)
+        print(
+            f"reduced {report.keys_before} keys to {report.keys_after} ({100 * report.ratio:.1f} %) in "
+            f"{report.seconds:.2f} s; worst error {report.worst_rotation_deg:.3g} deg"
+        )
+    for note in export_losses(scene, fmt):
+        _warn(note)
+    if fmt in ("gltf", "bvh"):
+        frames = exact_frames(scene, rate) if fmt == "gltf" else uniform_frames(scene, rate)
+        loss = sampling_loss(scene, frames)
+        if loss:
+            _warn(loss)
     _warn_renamed(scene, fmt)
     if fmt in ("native", "optimo"):
         save_scene(scene, args.output, fmt)
     elif fmt == "anim":
         save_anim(scene, args.output)
     elif fmt == "gltf":
-        save_gltf(scene, args.output)
+        save_gltf(scene, args.output, rate)
     else:
-        save_bvh(scene, args.output)
+        save_bvh(scene, args.output, rate)
     print(f"wrote {args.output} ({fmt})")
     return 0
 
@@ -401,6 +446,10 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"scene {scene.name}: frames {scene.min_frame:g}..{scene.max_frame:g} at {scene.fps:g} fps")
     print(f"{len(rig.joints)} joints, {len(rig.ik_handles)} IK handles, ", end="")
     print(f"{scene.key_count()} keys, {problem.n} parameters")
+    g = scene.settings.gravity
+    print(f"gravity {g[0]:g} {g[1]:g} {g[2]:g} m/s^2" + (" (none, as in OptiMo)" if not any(g) else ""))
+    for line in problem.warnings:
+        _warn(line)
     ik = rig.ik_joints()
     for i, j in enumerate(rig.joints):
         depth = 0
@@ -425,7 +474,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     if args.cost:
         ev = Evaluator(problem).evaluate(problem.x0)
-        print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s over {len(ev.times)} samples")
+        print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
     return 0
 
 
@@ -517,6 +566,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--format", choices=EXPORT_FORMATS, help="output format (default: from the extension)")
     c.add_argument("--onto", help="with a .anim input: the scene whose rig receives its curves")
     c.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    c.add_argument("--fps", type=float, help="glTF / BVH: samples per second (default: the scene's fps)")
+    c.add_argument(
+        "--reduce-keys", type=float, metavar="DEG",
+        help="refit dense keys (mocap, baked motion) to few keys within DEG degrees at every frame",
+    )  # fmt: skip
     c.set_defaults(func=cmd_convert)
     g = sub.add_parser("gui", help="open the editor (the default command)")
     g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
@@ -576,6 +630,11 @@ def _run(args: argparse.Namespace) -> int:
     except InputError as e:
         _say(sys.stderr, f"optimo-rt: error: {e.line()}\n")
         return EXIT_INPUT
+    except BrokenPipeError:
+        # the reader went away (`optimo-rt info X | head`): stop quietly, as other command-line tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except SolverError as e:
         first = str(e).splitlines()[0] if str(e) else "the optimization failed"
         _say(sys.stderr, f"optimo-rt: error: the optimization failed, no output written: {first}\n")
