@@ -123,7 +123,8 @@ def test_gltf_linear_rotations_stay_linear(source: str, animation: str | None, l
 
     What is left is Euler-linear against quaternion-linear: up to 2.1 deg where the Fox's Run turns a
     joint by 85 deg in one key (the spline tangents were 6.6 and 5.6 deg off)."""
-    from scipy.spatial.transform import Rotation, Slerp
+    transform = pytest.importorskip("scipy.spatial.transform", reason="scipy (test extra) is the slerp reference")
+    Rotation, Slerp = transform.Rotation, transform.Slerp
 
     from optimo_rt.io.gltf import _skeleton
     from optimo_rt.model.rig import euler_xyz
@@ -205,7 +206,7 @@ def test_fps_option_and_the_warning_when_samples_cannot_show_the_change(
 
 def test_bvh_frame_time_is_exact_when_the_range_is_not_whole(tmp_path: Path) -> None:
     """Fox Run spans frames 1..28.8: samples were 0.99286 frames apart under a 1/24 s Frame Time."""
-    import bvhio
+    bvhio = pytest.importorskip("bvhio", reason="the bvhio BVH parser (test extra) is the reference")
 
     run = load_scene(shared_file(FOX), "Run")
     out = tmp_path / "run.bvh"
@@ -227,7 +228,7 @@ def test_bvh_frame_time_is_exact_when_the_range_is_not_whole(tmp_path: Path) -> 
 
 # -- BVH import: bvhio is the reference ------------------------------------------------------------------
 def test_cmu_bvh_imports_as_the_reference_parser_reads_it() -> None:
-    import bvhio
+    bvhio = pytest.importorskip("bvhio", reason="the bvhio BVH parser (test extra) is the reference")
 
     path = shared_file(CMU)
     scene, warnings = scene_from_bvh(path)
@@ -294,10 +295,9 @@ def test_two_roots_give_one_line_errors(tmp_path: Path) -> None:
 
 def test_info_into_a_closed_pipe_is_quiet() -> None:
     proc = subprocess.run(
-        f"{sys.executable} -m optimo_rt info {shared_file(CMU)} | head -1", shell=True, capture_output=True,
-        text=True,
-    )  # fmt: skip
-    assert proc.stdout.startswith("scene 131_01") and "Broken pipe" not in proc.stderr
+        f"{sys.executable} -m optimo_rt info builtin:skirt | head -1", shell=True, capture_output=True, text=True
+    )
+    assert proc.stdout.startswith("scene ") and proc.stderr == ""
 
 
 # -- key reduction ---------------------------------------------------------------------------------------

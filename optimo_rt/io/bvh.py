@@ -20,7 +20,7 @@ from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.io.timing import export_rate, uniform_frames
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
-from optimo_rt.model.ik import euler_xyz_from_matrix
+from optimo_rt.model.ik import euler_xyz_track
 from optimo_rt.model.pose import pose_angles, root_positions
 from optimo_rt.model.rig import Joint, Rig, euler_xyz
 from optimo_rt.model.scene import Scene, Settings
@@ -223,19 +223,15 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
                 e[:, axis] = np.radians(v)
                 rot = rot @ euler_xyz(e)
         angles = np.zeros((count, 3))
-        near = np.zeros(3)
         order = [c[0].upper() for c in motion.channels[j] if c.lower().endswith("rotation")]
         if order == ["Z", "Y", "X"]:  # the rig's own order: the file's angles as they are
             first = col - len(motion.channels[j])
-            column = {
-                c[0].upper(): first + n for n, c in enumerate(motion.channels[j]) if c.lower().endswith("rotation")
-            }
+            rotation_columns = [(c, first + n) for n, c in enumerate(motion.channels[j])]
+            column = {c[0].upper(): n for c, n in rotation_columns if c.lower().endswith("rotation")}
             for axis, letter in enumerate("XYZ"):
                 angles[:, axis] = np.radians(motion.frames[:, column[letter]])
         elif has_rotation:
-            for f in range(count):
-                angles[f] = euler_xyz_from_matrix(rot[f : f + 1], near[None])[0]
-                near = angles[f]
+            angles = euler_xyz_track(rot, np.zeros(3))
         rotations = (_keys(frames, angles[:, 0]), _keys(frames, angles[:, 1]), _keys(frames, angles[:, 2]))
         translation = None
         if any(c is not None for c in pos):

@@ -31,7 +31,7 @@ from optimo_rt.errors import InputError
 from optimo_rt.io.png import decode_image
 from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
-from optimo_rt.model.ik import euler_xyz_from_matrix
+from optimo_rt.model.ik import euler_xyz_from_matrix, euler_xyz_track
 from optimo_rt.model.rig import Joint, Rig
 from optimo_rt.model.scene import CharacterRef, Scene, Settings
 
@@ -318,11 +318,7 @@ def scene_from_gltf(
             rot = _quat_matrix(values)
             if k in skel.fold:
                 rot = skel.fold[k][:3, :3] @ rot
-            euler = np.zeros((len(times), 3))
-            near = rest[k]
-            for i in range(len(times)):
-                euler[i] = euler_xyz_from_matrix(rot[i : i + 1], near[None])[0]
-                near = euler[i]
+            euler = euler_xyz_track(rot, rest[k])
             frames = first + times * fps
             duration = max(duration, float(times[-1]) if len(times) else 0.0)
             for axis in range(3):

@@ -171,6 +171,28 @@ def euler_xyz_from_matrix(r: FloatArray, near: FloatArray) -> FloatArray:
     return np.where(closer[:, None], first, second)
 
 
+def euler_xyz_track(r: FloatArray, start: FloatArray) -> FloatArray:
+    """Euler angles (F, 3) of rotations (F, 3, 3) in sequence, each solution the nearest to the one
+    before (the first: nearest ``start``): :func:`euler_xyz_from_matrix` along a track, both solutions
+    computed at once and only the choice made frame by frame."""
+    rx = np.arctan2(r[:, 2, 1], r[:, 2, 2])
+    ry = np.arctan2(-r[:, 2, 0], np.hypot(r[:, 2, 1], r[:, 2, 2]))
+    rz = np.arctan2(r[:, 1, 0], r[:, 0, 0])
+    candidates = (np.stack([rx, ry, rz], axis=-1), np.stack([rx + np.pi, np.pi - ry, rz + np.pi], axis=-1))
+    first, second = candidates[0].tolist(), candidates[1].tolist()
+    out = np.empty((len(r), 3))
+    near = [float(x) for x in start]
+    two_pi = 2.0 * np.pi
+    for f in range(len(r)):  # plain floats: a Python loop over numpy scalars is ten times slower
+        a = [n + (c - n + np.pi) % two_pi - np.pi for c, n in zip(first[f], near, strict=True)]
+        b = [n + (c - n + np.pi) % two_pi - np.pi for c, n in zip(second[f], near, strict=True)]
+        da = sum((x - n) ** 2 for x, n in zip(a, near, strict=True))
+        db = sum((x - n) ** 2 for x, n in zip(b, near, strict=True))
+        near = a if da <= db else b
+        out[f] = near
+    return out
+
+
 class TwoBoneIK:
     """Closed-form IK for a chain of two joints (shoulder and elbow, hip and knee).
 
