@@ -268,3 +268,25 @@ def test_anim_lines_carry_depth_children_and_attribute_index() -> None:
             descendants.add(rig.joints[k].name)
             todo += rig.children(k)
         assert below == descendants
+
+
+def test_a_travelling_root_goes_out_and_back_as_translate_curves(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from optimo_rt.model.curves import auto_tangents
+
+    waving = load_scene("builtin:waving")
+    walk = Channel(0.0, auto_tangents([1.0, 20.0, 48.0], [0.0, 0.8, 2.0], "spline"))
+    root = replace(waving.rig.joints[0], translation=(walk, Channel(1.0), Channel(0.0)))
+    scene = replace(waving, rig=Rig((root, *waving.rig.joints[1:]), waving.rig.ik_handles))
+    text = dumps_anim(scene)
+    header, curves = parse(text)
+    tx = next(c for c in curves if c.node == root.name and c.attr == "translateX")
+    frames = np.linspace(1.0, 48.0, 95)
+    ref_cm = reference_evaluate(header, tx, frames / scene.fps)
+    np.testing.assert_allclose(ref_cm / 100.0, walk.evaluate(frames)[0], atol=1e-12)  # metres
+    path = tmp_path / "walk.anim"
+    path.write_text(text)
+    back = import_anim(read_anim(path), waving)
+    assert back.rig.joints[0].translation is not None
+    np.testing.assert_allclose(back.rig.joints[0].translation[0].keys, walk.keys, atol=1e-12)

@@ -16,7 +16,7 @@ _DEFAULT = Settings()
 _HOLDS = {
     "native": {"settings", "weights", "terms", "character", "keys", "ik", "translation", "units"},
     "optimo": {"keys", "ik"},
-    "anim": {"keys", "ik"},
+    "anim": {"keys", "ik", "translation"},
     "gltf": {"character", "translation", "units"},
     "bvh": {"translation"},
 }

@@ -16,7 +16,8 @@ time along that direction.
   angular units (deg, rad, min, sec) and linear units; fixed tangents map back exactly, other tangent
   types (auto, spline, clamped, plateau, linear, flat, step, ...) become the closest aligned Bezier
   handles, with a warning each. ``rotate.rotateX|Y|Z`` of a joint map to its rot channels,
-  ``translate.translateX|Y|Z`` of an IK handle to its target; other attributes are reported and skipped.
+  ``translate.translateX|Y|Z`` of an IK handle to its target and of a root joint to its translation
+  channels (a travelling root, both ways); other attributes are reported and skipped.
 - Time: a file frame F at the file's rate is ``(F - 1) / rate`` seconds, and second s is scene frame
   ``1 + s * fps`` (frame 1 is time 0 in every format optimo-rt reads or writes); at equal rates frames
   are kept as they are. Keys that land outside the scene's frame range are reported.
@@ -29,7 +30,7 @@ Problems are :class:`InputError` naming the file and the line.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -342,12 +343,17 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
     ang = ANGULAR_UNITS[anim.angular_unit]
     lin = LINEAR_UNITS[anim.linear_unit] / scene.settings.meters_per_unit
     for c in anim.curves:
+        moving_root = c.node in joints and rig.joints[joints[c.node]].parent < 0
+        ref: ChannelRef | None = None
         if c.node in joints and c.attribute in _ROT:
             ref = ChannelRef("joint", joints[c.node], _ROT[c.attribute])
             scale = ang if c.output in ("angular", "unitless") else 1.0
             tangent = 1.0  # radians
         elif c.node in handles and c.attribute in _POS:
             ref = ChannelRef("ik", handles[c.node], _POS[c.attribute])
+            scale = lin
+            tangent = internal_scale("linear", scene.settings.meters_per_unit)
+        elif moving_root and c.attribute in _POS:  # a root's translation: channels that travel
             scale = lin
             tangent = internal_scale("linear", scene.settings.meters_per_unit)
         else:
@@ -358,11 +364,13 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
         if outside.any():
             late.append((f"{c.node}.{c.attribute}", int(outside.sum()), len(keys)))
         notes.extend(f"{anim.path}: {c.node}.{c.attribute}: {m}" for m in key_notes)
-        if len(keys) == 1:
-            out = out.with_channel(ref, Channel(float(keys[0, 1])))
-            continue
-        validate_keys(keys, anim.path, f"line {c.line}")
-        out = out.with_channel(ref, Channel(0.0, keys))
+        if len(keys) > 1:
+            validate_keys(keys, anim.path, f"line {c.line}")
+        channel = Channel(float(keys[0, 1])) if len(keys) == 1 else Channel(0.0, keys)
+        if ref is None:
+            out = _with_translation(out, joints[c.node], _POS[c.attribute], channel)
+        else:
+            out = out.with_channel(ref, channel)
     if late:
         first = ", ".join(f"{name} ({n} of {k})" for name, n, k in late[:4])
         notes.append(
@@ -375,6 +383,15 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
             f"{anim.path}: {count} {attr} curve(s) skipped: optimo-rt rigs animate rotations and IK targets"
         )
     return out
+
+
+def _with_translation(scene: Scene, joint: int, axis: int, channel: Channel) -> Scene:
+    j = scene.rig.joints[joint]
+    moved = list(j.translation or (Channel(j.offset[0]), Channel(j.offset[1]), Channel(j.offset[2])))
+    moved[axis] = channel
+    joints = list(scene.rig.joints)
+    joints[joint] = replace(j, translation=(moved[0], moved[1], moved[2]))
+    return replace(scene, rig=Rig(tuple(joints), scene.rig.ik_handles))
 
 
 # -- export -------------------------------------------------------------------------------------------
@@ -434,6 +451,12 @@ def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm")
             for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ"))
             if j.channels[axis].animated and i not in ik
         ]
+        if j.translation is not None:  # a travelling root (mocap)
+            curves += [
+                (f"translate.{attr}", attr, "linear", j.translation[axis], lin, to_cm)
+                for axis, attr in enumerate(("translateX", "translateY", "translateZ"))
+                if j.translation[axis].animated
+            ]
         nodes.append((j.name, _depth(rig, i), len(rig.children(i)), curves))
     for h in rig.ik_handles:
         curves = [

@@ -23,7 +23,7 @@ Image = NDArray[np.uint8]
 def framing_camera(scene: Scene, character: CharacterMesh, frames: FloatArray) -> OrbitCamera:
     """A camera that keeps the skinned character in view over ``frames``."""
     angles = pose_angles(scene, frames)
-    world = world_matrices(scene, angles)
+    world = world_matrices(scene, angles, frames)
     pts = [world[:, :, :3, 3].reshape(-1, 3)]
     for k in range(0, len(frames), max(len(frames) // 4, 1)):
         pts.append(character.skin_cpu(character.skin_matrices(world[k])))
@@ -49,13 +49,12 @@ def render_frames(
         out: list[tuple[Image, Image | None]] = []
         for k, f in enumerate(frames):
             tint = torque(float(f)) if torque is not None else None
-            viewport.draw(
-                Frame(angles[k], cam, ghost_angles=None if ghost is None else ghost[k], torque=tint)
-            )
+            before_angles = None if ghost is None else ghost[k]
+            viewport.draw(Frame(angles[k], cam, ghost_angles=before_angles, torque=tint, time=float(f)))
             main = viewport.read()
             before = None
             if ghost is not None:
-                viewport.draw(Frame(ghost[k], cam))
+                viewport.draw(Frame(ghost[k], cam, time=float(f)))
                 before = viewport.read()
             out.append((main, before))
         return out

@@ -62,6 +62,7 @@ class Frame:
     show_mesh: bool = True
     show_skeleton: bool = True
     show_grid: bool = True
+    time: float | None = None  # the frame shown: roots with translation channels travel (mocap)
 
 
 class Viewport:
@@ -153,8 +154,9 @@ class Viewport:
         return np.array(rows, dtype=np.float32)
 
     # -- drawing ---------------------------------------------------------------------------------
-    def _skin_bytes(self, angles: FloatArray) -> tuple[bytes, FloatArray]:
-        world = world_matrices(self.scene, angles[None])[0]
+    def _skin_bytes(self, angles: FloatArray, time: float | None = None) -> tuple[bytes, FloatArray]:
+        times = None if time is None else np.array([time])
+        world = world_matrices(self.scene, angles[None], times)[0]
         skin = self.character.skin_matrices(world)
         # std140 mat4 is column-major: write each matrix transposed
         return np.ascontiguousarray(skin.transpose(0, 2, 1), dtype="f4").tobytes(), world
@@ -192,12 +194,12 @@ class Viewport:
         mgl = self._mgl
         ctx = self.ctx
         t0 = time.perf_counter()
-        skin, world = self._skin_bytes(frame.angles)
+        skin, world = self._skin_bytes(frame.angles, frame.time)
         self._bones.write(skin)
         if frame.torque is not None:
             self._tints.write(np.ascontiguousarray(torque_colors(frame.torque), dtype="f4").tobytes())
         if frame.ghost_angles is not None:
-            self._ghost_bones.write(self._skin_bytes(frame.ghost_angles)[0])
+            self._ghost_bones.write(self._skin_bytes(frame.ghost_angles, frame.time)[0])
         if measure:
             ctx.finish()
         t1 = time.perf_counter()

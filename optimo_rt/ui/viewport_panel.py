@@ -75,7 +75,8 @@ class ViewportPanel:
             band = state.heat_band()  # the same evaluation as the heat band: no second evaluator
             if band is not None:
                 torque = band.joint_torque[int(np.argmin(np.abs(band.times - state.view.time)))]
-        vp.draw(Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque), measure=False)
+        frame = Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque, time=state.view.time)
+        vp.draw(frame, measure=False)
         imgui.image(
             imgui.ImTextureRef(vp.color.glo), imgui.ImVec2(*size), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0)
         )
