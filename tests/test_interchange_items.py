@@ -340,3 +340,40 @@ def test_convert_reduce_keys(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert main(["convert", str(shared_file(FOX)), str(out), "--reduce-keys", "0.5"]) == 0
     assert "reduced" in capsys.readouterr().out
     assert load_scene(out).key_count() < load_scene(shared_file(FOX)).key_count() / 10
+
+
+# -- time origins and silent loss --------------------------------------------------------------------------
+def test_anim_keys_onto_a_scene_of_another_rate_are_reported(tmp_path: Path) -> None:
+    """A 24 fps .anim onto a 120 fps scene lands its frame 48 on frame 236: outside a 1..100 scene."""
+    from optimo_rt.io.maya_anim import dumps_anim, import_anim, read_anim
+
+    waving = load_scene("builtin:waving")  # 24 fps, frames 1..48
+    p = tmp_path / "w.anim"
+    p.write_text(dumps_anim(waving))
+    fast = replace(waving, fps=120.0, max_frame=100.0)
+    notes: list[str] = []
+    out = import_anim(read_anim(p), fast, notes)
+    keys = out.rig.joints[out.rig.index("left_elbow")].channels[2].keys
+    src = waving.rig.joints[waving.rig.index("left_elbow")].channels[2].keys
+    np.testing.assert_allclose(keys[:, 0], 1.0 + (src[:, 0] - 1.0) * 5.0)  # frame 1 is 0 s on both sides
+    assert any("outside the scene's frames 1..100" in n and "24 fps" in n for n in notes)
+
+
+def test_exports_say_what_they_cannot_hold(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    fox = load_scene(shared_file(FOX))
+    weights = replace(fox.settings.weights, regularization=2.0, kernels=(), joint_regularization={"b_Hip_01": 3.0})
+    from optimo_rt.model.terms import parse_term
+
+    settings = replace(fox.settings, weights=weights, terms=(parse_term("jerk:0.5"),))
+    scene = replace(fox, settings=settings)
+    src = tmp_path / "fox.json"
+    from optimo_rt.io.scenes import save_scene
+
+    save_scene(scene, src)
+    capsys.readouterr()
+    assert main(["convert", str(src), str(tmp_path / "o.json"), "--format", "optimo"]) == 0
+    err = capsys.readouterr().err
+    for needle in ("length unit (0.01 m", "regularization 2", "1 per-joint weight", "cost terms (jerk", "character"):
+        assert needle in err, needle
+    assert main(["convert", str(src), str(tmp_path / "o.json")]) == 0  # optimo-rt's own format holds all
+    assert "cannot hold" not in capsys.readouterr().err

@@ -90,6 +90,8 @@ def sniff_format(path: Path) -> str:
     try:
         with open(path, "rb") as f:
             head = f.read(4096)
+    except FileNotFoundError:
+        raise InputError(str(path), "", "no such file") from None
     except OSError as e:
         raise InputError(str(path), "", e.strerror or str(e)) from None
     text = head.lstrip(b"\xef\xbb\xbf").lstrip()
