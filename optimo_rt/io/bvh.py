@@ -24,6 +24,7 @@ from optimo_rt.model.ik import euler_xyz_track
 from optimo_rt.model.pose import pose_angles, root_positions
 from optimo_rt.model.rig import Joint, Rig, euler_xyz
 from optimo_rt.model.scene import Scene, Settings
+from optimo_rt.io.names import export_names
 
 
 def sample_frames(scene: Scene, rate: float | None = None) -> FloatArray:
@@ -43,12 +44,13 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
     angles = pose_angles(scene, frames)
     lines: list[str] = ["HIERARCHY"]
     order: list[int] = []
+    name = export_names(rig.names, "bvh")  # a BVH name is one word (see io/names.py)
 
     def joint(i: int, depth: int) -> None:
         j = rig.joints[i]
         pad = "  " * depth
         kind = "ROOT" if j.parent < 0 else "JOINT"
-        lines.append(f"{pad}{kind} {j.name}")
+        lines.append(f"{pad}{kind} {name[j.name]}")
         lines.append(f"{pad}{{")
         lines.append(f"{pad}  OFFSET {' '.join(repr(float(x)) for x in j.offset)}")
         if j.parent < 0:
