@@ -21,17 +21,18 @@ from typing import Any, NoReturn, TextIO
 import numpy as np
 
 from optimo_rt import stopping
-from optimo_rt.errors import InputError, SolverError
+from optimo_rt.errors import ExportError, InputError, SolverError
 from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
+from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
-from optimo_rt.model.scene import Kernel, Scene, Weights
+from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
-from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.session import (
     CHECK_REFINE,
     CHECK_WARNING,
@@ -39,6 +40,7 @@ from optimo_rt.solver.session import (
     ThreadSession,
     check_problem_size,
 )
+from optimo_rt.solver.start_check import check_start
 
 EXIT_INPUT = 2
 COMMANDS = ("optimize", "render", "convert", "gui", "info")
@@ -78,9 +80,33 @@ def _parse_kernel(item: str) -> Kernel:
         c, s = float(center), float(sigma)
     except ValueError:
         c = s = float("nan")
-    if not sep or kernel_problem(c, s):
+    if not sep or not np.isfinite(c) or not np.isfinite(s) or s <= 0:
         raise InputError("--kernel", item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
+    problem = kernel_problem(c, s)
+    if problem:
+        raise InputError("--kernel", item, problem)
     return Kernel(c, s)
+
+
+def _max_evals(args: argparse.Namespace, scene: Scene) -> int:
+    """--max-evals, checked (1 .. limits.MAX_EVALUATIONS), or the scene's own budget."""
+    if args.max_evals is None:
+        return scene.settings.max_evaluations
+    problem = count_problem(args.max_evals, limits.MAX_EVALUATIONS)
+    if problem:
+        raise InputError("--max-evals", str(args.max_evals), problem)
+    return int(args.max_evals)
+
+
+def _start_session(problem: Problem, weights: Weights, options: SolverOptions, source: str) -> ThreadSession:
+    """A session for the problem; a start whose cost is not finite is an error naming ``source``."""
+    check_problem_size(problem, options)
+    try:
+        return ThreadSession(problem, weights, options)
+    except InputError as e:
+        if e.source == problem.scene.name:
+            raise InputError(source, e.place, e.message) from None
+        raise
 
 
 def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
@@ -155,11 +181,9 @@ def _load(args: argparse.Namespace) -> Scene:
     return load_scene(args.scene, getattr(args, "animation", None), _warn)
 
 
-def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int) -> Scene:
+def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int, source: str) -> Scene:
     problem = build_problem(scene)
-    options = SolverOptions(max_evaluations=max_evals)
-    check_problem_size(problem, options)
-    session = ThreadSession(problem, weights, options)
+    session = _start_session(problem, weights, SolverOptions(max_evaluations=max_evals), source)
     session.start()
     result = session.wait()
     return replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
@@ -173,17 +197,14 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if scene.character is not None:
         check_outputs(outputs, [scene.character.path])
     weights = _weights_from_args(args, scene)
-    if args.max_evals is not None and count_problem(args.max_evals):
-        raise InputError("--max-evals", str(args.max_evals), str(count_problem(args.max_evals)))
-    max_evals = args.max_evals if args.max_evals is not None else scene.settings.max_evaluations
+    max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
     if problem.n == 0:
         raise InputError(args.scene, "", "nothing to optimize: no selected channel has keys")
     options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
-    check_problem_size(problem, options)
     for line in problem.warnings:
         _warn(line)
-    session = ThreadSession(problem, weights, options)
+    session = _start_session(problem, weights, options, str(args.scene))
     session.start()
     _progress(session, sys.stderr, args.quiet)
     result = session.wait()
@@ -258,10 +279,14 @@ def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
     step = values[2] if len(values) == 3 else (b - a) / 7.0
     if step <= 0 or b < a:
         raise InputError("--frames", text, "needs A <= B and a positive STEP")
+    count = (b - a) / step + 1  # before any array is made: 1:1e308:1e-300 would not fit in memory
+    if not count <= MAX_PICTURE_FRAMES:
+        raise InputError("--frames", text, f"{count:.3g} frames: at most {MAX_PICTURE_FRAMES} in one picture")
     frames = np.arange(a, b + 1e-9 * max(1.0, abs(b)), step)
-    if len(frames) > 400:
-        raise InputError("--frames", text, f"{len(frames)} frames: at most 400 in one picture")
-    return frames
+    return frames[:MAX_PICTURE_FRAMES]
+
+
+MAX_PICTURE_FRAMES = 400
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -286,17 +311,22 @@ def cmd_render(args: argparse.Namespace) -> int:
     scene = _load(args)
     frames = _parse_frames(args.frames, scene)
     size = _parse_size(args.size)
+    if args.columns is not None and not 1 <= args.columns <= MAX_PICTURE_FRAMES:
+        raise InputError(
+            "--columns", str(args.columns), f"must be a whole number from 1 to {MAX_PICTURE_FRAMES}"
+        )
     weights = _weights_from_args(args, scene)
+    max_evals = _max_evals(args, scene)
     original = None
     if args.compare:
         original = original_scene(scene)
         if original is None:
             original = scene
-            scene = _optimize_quietly(scene, weights, args.max_evals or scene.settings.max_evaluations)
+            scene = _optimize_quietly(scene, weights, max_evals, str(args.scene))
     character, warnings = load_character(scene)
     for w in warnings:
         _warn(w)
-    torque = _torque_tint(scene) if args.torque else None
+    torque = _torque_tint(scene, str(args.scene)) if args.torque else None
     ctx = standalone_context()
     images = render_frames(ctx, scene, character, frames, size, original, torque=torque)
     tiles = [img if before is None else side_by_side(before, img) for img, before in images]
@@ -312,9 +342,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
+def _torque_tint(scene: Scene, source: str) -> Callable[[float], np.ndarray]:
     problem = build_problem(scene)
-    ev = Evaluator(problem).evaluate(problem.x0).display()
+    evaluator = Evaluator(problem)
+    check_start(evaluator, problem.x0, source)
+    ev = evaluator.evaluate(problem.x0).display()
     relative = ev.relative_joint_torque()
 
     def at(frame: float) -> np.ndarray:
@@ -393,6 +425,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
             )
         notes: list[str] = []
         scene = import_anim(read_anim(args.input), load_scene(args.onto, args.animation, _warn), notes)
+        check_scene(scene, str(args.input))
         for n in notes:
             _warn(n)
     else:
@@ -473,7 +506,9 @@ def cmd_info(args: argparse.Namespace) -> int:
         ]
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     if args.cost:
-        ev = Evaluator(problem).evaluate(problem.x0)
+        evaluator = Evaluator(problem)
+        check_start(evaluator, problem.x0, str(args.scene))
+        ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
     return 0
 
@@ -629,6 +664,10 @@ def _run(args: argparse.Namespace) -> int:
         return int(args.func(args))
     except InputError as e:
         _say(sys.stderr, f"optimo-rt: error: {e.line()}\n")
+        return EXIT_INPUT
+    except ExportError as e:
+        out = getattr(args, "output", None) or ""
+        sys.stderr.write(f"optimo-rt: error: {out}: cannot be written in this format: {e}\n")
         return EXIT_INPUT
     except BrokenPipeError:
         # the reader went away (`optimo-rt info X | head`): stop quietly, as other command-line tools do

@@ -61,7 +61,10 @@ class GltfFile:
         return InputError(self.source, place, message)
 
     def buffer(self, index: int) -> bytes:
-        buf = self.doc.buffers[index]
+        buffers = self.doc.buffers or []
+        if not isinstance(index, int) or not 0 <= index < len(buffers):
+            raise self.fail("buffers", f"no buffer {index} (the file has {len(buffers)})")
+        buf = buffers[index]
         uri = buf.uri
         if uri is None:
             blob = self.doc.binary_blob()
@@ -101,6 +104,8 @@ class GltfFile:
             raise self.fail("accessors", f"no accessor {index}")
         a = accessors[index]
         place = f"accessors[{index}]"
+        if not isinstance(a.count, int) or a.count < 0:
+            raise self.fail(place, f"count must be a whole number >= 0, got {a.count!r}")
         if a.sparse is not None:
             raise self.fail(place, "sparse accessors are not supported")
         if a.componentType not in _DTYPES or a.type not in _WIDTH:
@@ -112,6 +117,10 @@ class GltfFile:
         data, offset, length, stride = self.view_bytes(a.bufferView)
         item = dtype.itemsize * width
         stride = stride or item
+        if stride < item:
+            raise self.fail(
+                f"bufferViews[{a.bufferView}]", f"byteStride {stride} is below the element's {item} bytes"
+            )
         start = offset + (a.byteOffset or 0)
         need = (a.count - 1) * stride + item if a.count else 0
         if (a.byteOffset or 0) + need > length:
@@ -126,6 +135,9 @@ class GltfFile:
             out = np.ascontiguousarray(rows).view(dtype).reshape(a.count, width)
         if a.normalized and dtype.kind in "ui":
             out = out.astype(np.float64) / float(2 ** (8 * dtype.itemsize - (dtype.kind == "i")) - 1)
+        if dtype.kind == "f" and not np.isfinite(out).all():
+            row = int(np.argwhere(~np.isfinite(out))[0][0])
+            raise self.fail(place, f"element {row} is not a finite number")
         return out
 
 
@@ -141,7 +153,63 @@ def open_gltf(path: str | Path) -> GltfFile:
         raise InputError(str(p), "", f"not a readable glTF file ({type(e).__name__}: {e})") from None
     if doc is None:
         raise InputError(str(p), "", "not a readable glTF file")
-    return GltfFile(p, doc, [])
+    g = GltfFile(p, doc, [])
+    _check_references(g)
+    return g
+
+
+def _check_references(g: GltfFile) -> None:
+    """Every index in the document names an element that exists (else an error naming the field)."""
+    doc = g.doc
+
+    def count(name: str) -> int:
+        return len(getattr(doc, name, None) or [])
+
+    def check(place: str, value: Any, target: str, optional: bool = True) -> None:
+        if value is None and optional:
+            return
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < count(target):
+            raise g.fail(place, f"no {target[:-1]} {value!r} (the file has {count(target)})")
+
+    for i, v in enumerate(doc.bufferViews or []):
+        check(f"bufferViews[{i}].buffer", v.buffer, "buffers", optional=False)
+        end = (v.byteOffset or 0) + (v.byteLength or 0)
+        if end > (doc.buffers[v.buffer].byteLength or 0):
+            raise g.fail(f"bufferViews[{i}]", f"runs past the end of buffer {v.buffer}")
+    for i, a in enumerate(doc.accessors or []):
+        check(f"accessors[{i}].bufferView", a.bufferView, "bufferViews")
+        if a.bufferView is not None and a.componentType in _DTYPES and a.type in _WIDTH:
+            item = np.dtype(_DTYPES[a.componentType]).itemsize * _WIDTH[a.type]
+            view = doc.bufferViews[a.bufferView]
+            size = a.count if isinstance(a.count, int) else 0
+            need = (a.byteOffset or 0) + ((size - 1) * (view.byteStride or item) + item if size > 0 else 0)
+            if need > (view.byteLength or 0):
+                message = f"{size} elements need {need} bytes; the view has {view.byteLength}"
+                raise g.fail(f"accessors[{i}]", message)
+    for i, n in enumerate(doc.nodes or []):
+        check(f"nodes[{i}].mesh", n.mesh, "meshes")
+        check(f"nodes[{i}].skin", n.skin, "skins")
+        for k, c in enumerate(n.children or []):
+            check(f"nodes[{i}].children[{k}]", c, "nodes", optional=False)
+    for i, s in enumerate(doc.skins or []):
+        check(f"skins[{i}].inverseBindMatrices", s.inverseBindMatrices, "accessors")
+        for k, j in enumerate(s.joints or []):
+            check(f"skins[{i}].joints[{k}]", j, "nodes", optional=False)
+    for i, m in enumerate(doc.meshes or []):
+        for k, prim in enumerate(m.primitives or []):
+            place = f"meshes[{i}].primitives[{k}]"
+            check(f"{place}.indices", prim.indices, "accessors")
+            for name, value in vars(prim.attributes).items() if prim.attributes is not None else ():
+                check(f"{place}.attributes.{name}", value, "accessors")
+    for i, a in enumerate(doc.animations or []):
+        for k, s in enumerate(a.samplers or []):
+            check(f"animations[{i}].samplers[{k}].input", s.input, "accessors", optional=False)
+            check(f"animations[{i}].samplers[{k}].output", s.output, "accessors", optional=False)
+        for k, c in enumerate(a.channels or []):
+            if c.target is not None:
+                check(f"animations[{i}].channels[{k}].target.node", c.target.node, "nodes")
+    for i, image in enumerate(doc.images or []):
+        check(f"images[{i}].bufferView", image.bufferView, "bufferViews")
 
 
 def _quat_matrix(q: FloatArray) -> FloatArray:
@@ -161,17 +229,38 @@ def _quat_matrix(q: FloatArray) -> FloatArray:
     return r
 
 
+def _numbers(g: GltfFile, place: str, field: str, value: Any, count: int) -> FloatArray:
+    """A node's ``field``: ``count`` finite numbers (or an error naming the node and the field)."""
+    try:
+        out = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        out = np.zeros(0)
+    if len(out) != count:
+        raise g.fail(place, f"{field} needs {count} numbers, got {value!r}"[:200])
+    if not np.isfinite(out).all():
+        raise g.fail(place, f"{field} holds a number that is not finite")
+    return out
+
+
+def _unit_quaternions(g: GltfFile, place: str, q: FloatArray) -> FloatArray:
+    norm = np.linalg.norm(q, axis=-1)
+    if not (norm > 1e-6).all():
+        raise g.fail(place, "a rotation quaternion has (nearly) zero length")
+    return q
+
+
 def _local(node: Any, g: GltfFile, place: str) -> FloatArray:
     m = np.eye(4)
     if node.matrix is not None:
-        m = np.array(node.matrix, dtype=np.float64).reshape(4, 4).T
+        m = _numbers(g, place, "matrix", node.matrix, 16).reshape(4, 4).T
         scale = np.linalg.norm(m[:3, :3], axis=0)
     else:
         if node.rotation is not None:
-            m[:3, :3] = _quat_matrix(np.array(node.rotation, dtype=np.float64))
+            q = _numbers(g, place, "rotation", node.rotation, 4)
+            m[:3, :3] = _quat_matrix(_unit_quaternions(g, place, q))
         if node.translation is not None:
-            m[:3, 3] = node.translation
-        scale = np.array(node.scale if node.scale is not None else [1.0, 1.0, 1.0])
+            m[:3, 3] = _numbers(g, place, "translation", node.translation, 3)
+        scale = _numbers(g, place, "scale", node.scale if node.scale is not None else [1.0, 1.0, 1.0], 3)
     if np.abs(scale - 1.0).max() > 1e-5:
         raise g.fail(place, f"scale {np.round(scale, 6).tolist()} on the skeleton is not supported")
     return m
@@ -194,10 +283,13 @@ def _skeleton(g: GltfFile, skin_index: int) -> Skeleton:
     joints = list(doc.skins[skin_index].joints or [])
     if not joints:
         raise g.fail(f"skins[{skin_index}].joints", "the skin has no joints")
-    parent_of: dict[int, int] = {}
-    for i, n in enumerate(doc.nodes):
-        for c in n.children or []:
-            parent_of[c] = i
+    nodes = len(doc.nodes or [])
+    for k, n in enumerate(joints):
+        if not isinstance(n, int) or not 0 <= n < nodes:
+            raise g.fail(f"skins[{skin_index}].joints[{k}]", f"no node {n!r} (the file has {nodes})")
+    if len(set(joints)) != len(joints):
+        raise g.fail(f"skins[{skin_index}].joints", "a node is listed twice")
+    parent_of = _parents(g)
     joint_set = set(joints)
 
     def depth(n: int) -> int:
@@ -230,6 +322,31 @@ def _skeleton(g: GltfFile, skin_index: int) -> Skeleton:
             parents.append(index[a])
         local.append(m)
     return Skeleton(order, parents, local, fold)
+
+
+def _parents(g: GltfFile) -> dict[int, int]:
+    """Each node's parent, checked: children exist, no node has two parents, the hierarchy has no cycle."""
+    nodes = g.doc.nodes or []
+    parent_of: dict[int, int] = {}
+    for i, n in enumerate(nodes):
+        for c in n.children or []:
+            if not isinstance(c, int) or not 0 <= c < len(nodes):
+                raise g.fail(f"nodes[{i}].children", f"no node {c!r} (the file has {len(nodes)})")
+            if c == i:
+                raise g.fail(f"nodes[{i}].children", f"node {i} lists itself as its child")
+            if c in parent_of:
+                raise g.fail(f"nodes[{c}]", f"node {c} is the child of both node {parent_of[c]} and node {i}")
+            parent_of[c] = i
+    for start in parent_of:
+        seen = {start}
+        n = parent_of[start]
+        while n in parent_of:
+            if n in seen:
+                name = nodes[n].name or "unnamed"
+                raise g.fail(f"nodes[{n}]", f"node {n} ({name}) is its own ancestor: a cycle")
+            seen.add(n)
+            n = parent_of[n]
+    return parent_of
 
 
 def _rest_rig(g: GltfFile, skel: Skeleton) -> tuple[list[str], list[tuple[float, float, float]], FloatArray]:
@@ -302,7 +419,10 @@ def scene_from_gltf(
             if ch.target.path != "rotation":
                 ignored.add(ch.target.path)
                 continue
-            sampler = anim.samplers[ch.sampler]
+            samplers = anim.samplers or []
+            if not isinstance(ch.sampler, int) or not 0 <= ch.sampler < len(samplers):
+                raise g.fail(place, f"no sampler {ch.sampler!r} (the animation has {len(samplers)})")
+            sampler = samplers[ch.sampler]
             times = g.accessor(sampler.input)[:, 0].astype(np.float64)
             values = g.accessor(sampler.output).astype(np.float64)
             interpolation = sampler.interpolation or "LINEAR"
@@ -315,7 +435,7 @@ def scene_from_gltf(
             if len(times) and not np.all(np.diff(times) > 0):
                 raise g.fail(place, "key times must increase strictly")
             k = node_to_joint[node]
-            rot = _quat_matrix(values)
+            rot = _quat_matrix(_unit_quaternions(g, place, values))
             if k in skel.fold:
                 rot = skel.fold[k][:3, :3] @ rot
             euler = euler_xyz_track(rot, rest[k])
