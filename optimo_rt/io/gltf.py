@@ -3,10 +3,14 @@
 - The skin's joints become the rig, named as in the file; non-joint ancestors of a root joint are
   folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
 - The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
-  channel, quaternions turned into continuous Euler XYZ curves, spline tangents through the samples.
+  channel, quaternions turned into continuous Euler XYZ curves. LINEAR samplers stay linear between
+  keys (linear slopes on handles 1 % of the gap long: straight segments but for that corner), STEP
+  and CUBICSPLINE ones get flat / smooth handles (a warning). Time 0 s is frame 1, unless the file
+  names its first frame (``extras.optimo_rt_first_frame`` on the animation, as optimo-rt writes it).
   Only rotations drive optimo-rt's rigs: translation and scale channels are held at rest (a warning).
-- The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). A missing
-  or non-PNG base-colour texture falls back to the material's base colour (a warning).
+- The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). The
+  base-colour texture is read as PNG or JPEG (Pillow); a missing or unreadable one falls back to the
+  material's base colour (a warning).
 - glTF lengths are metres; a skeleton taller than 10 units is taken to be in centimetres (a warning),
   as many exporters (the glTF sample Fox among them) write.
 
@@ -24,10 +28,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optimo_rt.errors import InputError
-from optimo_rt.io.png import decode_png
+from optimo_rt.io.png import decode_image
 from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
-from optimo_rt.model.ik import euler_xyz_from_matrix
+from optimo_rt.model.ik import euler_xyz_from_matrix, euler_xyz_track
 from optimo_rt.model.rig import Joint, Rig
 from optimo_rt.model.scene import CharacterRef, Scene, Settings
 
@@ -35,6 +39,8 @@ DEFAULT_FPS = 24.0
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _CONSTANT_TOL = 1e-7
+# glTF interpolation -> the aligned handles closest to it: LINEAR stays (Euler-)linear between keys
+_TANGENTS = {"LINEAR": "polyline", "STEP": "flat", "CUBICSPLINE": "spline"}
 
 
 def is_gltf_path(path: str | Path) -> bool:
@@ -55,7 +61,10 @@ class GltfFile:
         return InputError(self.source, place, message)
 
     def buffer(self, index: int) -> bytes:
-        buf = self.doc.buffers[index]
+        buffers = self.doc.buffers or []
+        if not isinstance(index, int) or not 0 <= index < len(buffers):
+            raise self.fail("buffers", f"no buffer {index} (the file has {len(buffers)})")
+        buf = buffers[index]
         uri = buf.uri
         if uri is None:
             blob = self.doc.binary_blob()
@@ -95,6 +104,8 @@ class GltfFile:
             raise self.fail("accessors", f"no accessor {index}")
         a = accessors[index]
         place = f"accessors[{index}]"
+        if not isinstance(a.count, int) or a.count < 0:
+            raise self.fail(place, f"count must be a whole number >= 0, got {a.count!r}")
         if a.sparse is not None:
             raise self.fail(place, "sparse accessors are not supported")
         if a.componentType not in _DTYPES or a.type not in _WIDTH:
@@ -106,6 +117,10 @@ class GltfFile:
         data, offset, length, stride = self.view_bytes(a.bufferView)
         item = dtype.itemsize * width
         stride = stride or item
+        if stride < item:
+            raise self.fail(
+                f"bufferViews[{a.bufferView}]", f"byteStride {stride} is below the element's {item} bytes"
+            )
         start = offset + (a.byteOffset or 0)
         need = (a.count - 1) * stride + item if a.count else 0
         if (a.byteOffset or 0) + need > length:
@@ -120,6 +135,9 @@ class GltfFile:
             out = np.ascontiguousarray(rows).view(dtype).reshape(a.count, width)
         if a.normalized and dtype.kind in "ui":
             out = out.astype(np.float64) / float(2 ** (8 * dtype.itemsize - (dtype.kind == "i")) - 1)
+        if dtype.kind == "f" and not np.isfinite(out).all():
+            row = int(np.argwhere(~np.isfinite(out))[0][0])
+            raise self.fail(place, f"element {row} is not a finite number")
         return out
 
 
@@ -135,7 +153,63 @@ def open_gltf(path: str | Path) -> GltfFile:
         raise InputError(str(p), "", f"not a readable glTF file ({type(e).__name__}: {e})") from None
     if doc is None:
         raise InputError(str(p), "", "not a readable glTF file")
-    return GltfFile(p, doc, [])
+    g = GltfFile(p, doc, [])
+    _check_references(g)
+    return g
+
+
+def _check_references(g: GltfFile) -> None:
+    """Every index in the document names an element that exists (else an error naming the field)."""
+    doc = g.doc
+
+    def count(name: str) -> int:
+        return len(getattr(doc, name, None) or [])
+
+    def check(place: str, value: Any, target: str, optional: bool = True) -> None:
+        if value is None and optional:
+            return
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < count(target):
+            raise g.fail(place, f"no {target[:-1]} {value!r} (the file has {count(target)})")
+
+    for i, v in enumerate(doc.bufferViews or []):
+        check(f"bufferViews[{i}].buffer", v.buffer, "buffers", optional=False)
+        end = (v.byteOffset or 0) + (v.byteLength or 0)
+        if end > (doc.buffers[v.buffer].byteLength or 0):
+            raise g.fail(f"bufferViews[{i}]", f"runs past the end of buffer {v.buffer}")
+    for i, a in enumerate(doc.accessors or []):
+        check(f"accessors[{i}].bufferView", a.bufferView, "bufferViews")
+        if a.bufferView is not None and a.componentType in _DTYPES and a.type in _WIDTH:
+            item = np.dtype(_DTYPES[a.componentType]).itemsize * _WIDTH[a.type]
+            view = doc.bufferViews[a.bufferView]
+            size = a.count if isinstance(a.count, int) else 0
+            need = (a.byteOffset or 0) + ((size - 1) * (view.byteStride or item) + item if size > 0 else 0)
+            if need > (view.byteLength or 0):
+                message = f"{size} elements need {need} bytes; the view has {view.byteLength}"
+                raise g.fail(f"accessors[{i}]", message)
+    for i, n in enumerate(doc.nodes or []):
+        check(f"nodes[{i}].mesh", n.mesh, "meshes")
+        check(f"nodes[{i}].skin", n.skin, "skins")
+        for k, c in enumerate(n.children or []):
+            check(f"nodes[{i}].children[{k}]", c, "nodes", optional=False)
+    for i, s in enumerate(doc.skins or []):
+        check(f"skins[{i}].inverseBindMatrices", s.inverseBindMatrices, "accessors")
+        for k, j in enumerate(s.joints or []):
+            check(f"skins[{i}].joints[{k}]", j, "nodes", optional=False)
+    for i, m in enumerate(doc.meshes or []):
+        for k, prim in enumerate(m.primitives or []):
+            place = f"meshes[{i}].primitives[{k}]"
+            check(f"{place}.indices", prim.indices, "accessors")
+            for name, value in vars(prim.attributes).items() if prim.attributes is not None else ():
+                check(f"{place}.attributes.{name}", value, "accessors")
+    for i, a in enumerate(doc.animations or []):
+        for k, s in enumerate(a.samplers or []):
+            check(f"animations[{i}].samplers[{k}].input", s.input, "accessors", optional=False)
+            check(f"animations[{i}].samplers[{k}].output", s.output, "accessors", optional=False)
+        for k, c in enumerate(a.channels or []):
+            if c.target is not None:
+                check(f"animations[{i}].channels[{k}].target.node", c.target.node, "nodes")
+    for i, image in enumerate(doc.images or []):
+        check(f"images[{i}].bufferView", image.bufferView, "bufferViews")
 
 
 def _quat_matrix(q: FloatArray) -> FloatArray:
@@ -155,17 +229,38 @@ def _quat_matrix(q: FloatArray) -> FloatArray:
     return r
 
 
+def _numbers(g: GltfFile, place: str, field: str, value: Any, count: int) -> FloatArray:
+    """A node's ``field``: ``count`` finite numbers (or an error naming the node and the field)."""
+    try:
+        out = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        out = np.zeros(0)
+    if len(out) != count:
+        raise g.fail(place, f"{field} needs {count} numbers, got {value!r}"[:200])
+    if not np.isfinite(out).all():
+        raise g.fail(place, f"{field} holds a number that is not finite")
+    return out
+
+
+def _unit_quaternions(g: GltfFile, place: str, q: FloatArray) -> FloatArray:
+    norm = np.linalg.norm(q, axis=-1)
+    if not (norm > 1e-6).all():
+        raise g.fail(place, "a rotation quaternion has (nearly) zero length")
+    return q
+
+
 def _local(node: Any, g: GltfFile, place: str) -> FloatArray:
     m = np.eye(4)
     if node.matrix is not None:
-        m = np.array(node.matrix, dtype=np.float64).reshape(4, 4).T
+        m = _numbers(g, place, "matrix", node.matrix, 16).reshape(4, 4).T
         scale = np.linalg.norm(m[:3, :3], axis=0)
     else:
         if node.rotation is not None:
-            m[:3, :3] = _quat_matrix(np.array(node.rotation, dtype=np.float64))
+            q = _numbers(g, place, "rotation", node.rotation, 4)
+            m[:3, :3] = _quat_matrix(_unit_quaternions(g, place, q))
         if node.translation is not None:
-            m[:3, 3] = node.translation
-        scale = np.array(node.scale if node.scale is not None else [1.0, 1.0, 1.0])
+            m[:3, 3] = _numbers(g, place, "translation", node.translation, 3)
+        scale = _numbers(g, place, "scale", node.scale if node.scale is not None else [1.0, 1.0, 1.0], 3)
     if np.abs(scale - 1.0).max() > 1e-5:
         raise g.fail(place, f"scale {np.round(scale, 6).tolist()} on the skeleton is not supported")
     return m
@@ -188,10 +283,13 @@ def _skeleton(g: GltfFile, skin_index: int) -> Skeleton:
     joints = list(doc.skins[skin_index].joints or [])
     if not joints:
         raise g.fail(f"skins[{skin_index}].joints", "the skin has no joints")
-    parent_of: dict[int, int] = {}
-    for i, n in enumerate(doc.nodes):
-        for c in n.children or []:
-            parent_of[c] = i
+    nodes = len(doc.nodes or [])
+    for k, n in enumerate(joints):
+        if not isinstance(n, int) or not 0 <= n < nodes:
+            raise g.fail(f"skins[{skin_index}].joints[{k}]", f"no node {n!r} (the file has {nodes})")
+    if len(set(joints)) != len(joints):
+        raise g.fail(f"skins[{skin_index}].joints", "a node is listed twice")
+    parent_of = _parents(g)
     joint_set = set(joints)
 
     def depth(n: int) -> int:
@@ -226,6 +324,31 @@ def _skeleton(g: GltfFile, skin_index: int) -> Skeleton:
     return Skeleton(order, parents, local, fold)
 
 
+def _parents(g: GltfFile) -> dict[int, int]:
+    """Each node's parent, checked: children exist, no node has two parents, the hierarchy has no cycle."""
+    nodes = g.doc.nodes or []
+    parent_of: dict[int, int] = {}
+    for i, n in enumerate(nodes):
+        for c in n.children or []:
+            if not isinstance(c, int) or not 0 <= c < len(nodes):
+                raise g.fail(f"nodes[{i}].children", f"no node {c!r} (the file has {len(nodes)})")
+            if c == i:
+                raise g.fail(f"nodes[{i}].children", f"node {i} lists itself as its child")
+            if c in parent_of:
+                raise g.fail(f"nodes[{c}]", f"node {c} is the child of both node {parent_of[c]} and node {i}")
+            parent_of[c] = i
+    for start in parent_of:
+        seen = {start}
+        n = parent_of[start]
+        while n in parent_of:
+            if n in seen:
+                name = nodes[n].name or "unnamed"
+                raise g.fail(f"nodes[{n}]", f"node {n} ({name}) is its own ancestor: a cycle")
+            seen.add(n)
+            n = parent_of[n]
+    return parent_of
+
+
 def _rest_rig(g: GltfFile, skel: Skeleton) -> tuple[list[str], list[tuple[float, float, float]], FloatArray]:
     names, offsets = [], []
     rest = np.zeros((len(skel.nodes), 3))
@@ -257,6 +380,18 @@ def _animation(g: GltfFile, name: str | None) -> tuple[int, Any] | None:
     raise g.fail("animations", f"no animation {name!r}; the file has {names}")
 
 
+FIRST_FRAME_EXTRA = "optimo_rt_first_frame"
+
+
+def _first_frame(anim: Any) -> float:
+    """The frame at time 0 s: 1, or what optimo-rt wrote in the animation's extras."""
+    extras = anim.extras if isinstance(anim.extras, dict) else {}
+    value = extras.get(FIRST_FRAME_EXTRA, 1.0)
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value):
+        return float(value)
+    return 1.0
+
+
 def scene_from_gltf(
     path: str | Path, animation: str | None = None, fps: float = DEFAULT_FPS, skin: int = 0
 ) -> tuple[Scene, list[str]]:
@@ -266,13 +401,16 @@ def scene_from_gltf(
     names, offsets, rest = _rest_rig(g, skel)
     channels: list[list[Channel]] = [[Channel(float(v)) for v in rest[k]] for k in range(len(names))]
     duration = 0.0
+    first = 1.0
     chosen = _animation(g, animation)
     anim_name = ""
     if chosen is not None:
         ai, anim = chosen
         anim_name = anim.name or f"animation {ai}"
+        first = _first_frame(anim)
         node_to_joint = {n: k for k, n in enumerate(skel.nodes)}
         ignored: set[str] = set()
+        approximated: set[str] = set()
         for ci, ch in enumerate(anim.channels):
             node = ch.target.node
             place = f"animations[{ai}].channels[{ci}]"
@@ -281,32 +419,37 @@ def scene_from_gltf(
             if ch.target.path != "rotation":
                 ignored.add(ch.target.path)
                 continue
-            sampler = anim.samplers[ch.sampler]
+            samplers = anim.samplers or []
+            if not isinstance(ch.sampler, int) or not 0 <= ch.sampler < len(samplers):
+                raise g.fail(place, f"no sampler {ch.sampler!r} (the animation has {len(samplers)})")
+            sampler = samplers[ch.sampler]
             times = g.accessor(sampler.input)[:, 0].astype(np.float64)
             values = g.accessor(sampler.output).astype(np.float64)
-            if sampler.interpolation == "CUBICSPLINE":
+            interpolation = sampler.interpolation or "LINEAR"
+            if interpolation == "CUBICSPLINE":
                 values = values[1::3]
+            if interpolation != "LINEAR":
+                approximated.add(interpolation)
             if len(values) != len(times) or values.shape[1] != 4:
                 raise g.fail(place, f"{len(times)} key times but {len(values)} rotations")
             if len(times) and not np.all(np.diff(times) > 0):
                 raise g.fail(place, "key times must increase strictly")
             k = node_to_joint[node]
-            rot = _quat_matrix(values)
+            rot = _quat_matrix(_unit_quaternions(g, place, values))
             if k in skel.fold:
                 rot = skel.fold[k][:3, :3] @ rot
-            euler = np.zeros((len(times), 3))
-            near = rest[k]
-            for i in range(len(times)):
-                euler[i] = euler_xyz_from_matrix(rot[i : i + 1], near[None])[0]
-                near = euler[i]
-            frames = 1.0 + times * fps
+            euler = euler_xyz_track(rot, rest[k])
+            frames = first + times * fps
             duration = max(duration, float(times[-1]) if len(times) else 0.0)
             for axis in range(3):
                 v = euler[:, axis]
                 if len(v) < 2 or np.ptp(v) <= _CONSTANT_TOL:
                     channels[k][axis] = Channel(float(v[0]) if len(v) else float(rest[k, axis]))
                 else:
-                    channels[k][axis] = Channel(0.0, auto_tangents(frames, v, "spline"))
+                    channels[k][axis] = Channel(0.0, auto_tangents(frames, v, _TANGENTS[interpolation]))
+        for kind in sorted(approximated):
+            how = "flat tangents" if kind == "STEP" else "smooth tangents through the keys"
+            g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} rotations drawn with {how}")
         for kind in sorted(ignored):
             g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} channels are held at rest")
     joints = tuple(
@@ -323,8 +466,8 @@ def scene_from_gltf(
         )
     scene = Scene(
         rig=rig,
-        min_frame=1.0,
-        max_frame=1.0 + max(duration * fps, 1.0),
+        min_frame=first,
+        max_frame=first + max(duration * fps, 1.0),
         fps=fps,
         settings=settings,
         name=f"{g.path.stem}" + (f" ({anim_name})" if anim_name else ""),
@@ -464,7 +607,7 @@ def _material(
             raw = (g.path.parent / image.uri).read_bytes()
         else:
             raise ValueError("the image has no data")
-        return color, decode_png(raw, f"{g.source}: {place}")
+        return color, decode_image(raw, f"{g.source}: {place}")
     except (InputError, OSError, ValueError, IndexError, TypeError) as e:
         reason = e.line() if isinstance(e, InputError) else str(e)
         g.warnings.append(f"{g.source}: {place}: texture unusable ({reason}); drawing the base colour")
