@@ -216,7 +216,10 @@ def _heat_strip(state: EditorState, view: CurveEditorView, cv: CurveViewState) -
     )
     io = imgui.get_io()
     g = view.gesture
-    if g is None and implot.is_plot_hovered() and imgui.is_mouse_clicked(imgui.MouseButton_.left):
+    pos, size = implot.get_plot_pos(), implot.get_plot_size()
+    over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
+    inside = over and pos.x <= io.mouse_pos.x <= pos.x + size.x and pos.y <= io.mouse_pos.y <= pos.y + size.y
+    if g is None and inside and imgui.is_mouse_clicked(imgui.MouseButton_.left):
         view.gesture = g = Gesture("scrub", (io.mouse_pos.x, io.mouse_pos.y), (0.0, 0.0))
     if g is not None and g.kind == "scrub":
         if imgui.is_mouse_down(imgui.MouseButton_.left):

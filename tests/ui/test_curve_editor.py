@@ -267,12 +267,12 @@ def test_a_key_dragged_past_its_neighbour_stops_and_says_so(gui: HeadlessImGui) 
     ed = Editor(gui, waving(), {"left_elbow"})
     x, y = ed.px(ELBOW, 3)
     x_next, _ = ed.px(ELBOW, 4)
-    gui.io = imgui.get_io()
     ed.drag((x, y), (x_next + 80, y), steps=6)
     keys = ed.keys(ELBOW)
     assert np.all(np.diff(keys[:, 0]) > 0)
     assert keys[3, 0] == keys[4, 0] - 1  # one whole frame before its neighbour (snapping on)
     assert ed.view.held_back  # the feedback: the toolbar says so and the key is drawn in orange
+    assert "keep their order" in ed.st.view.message  # and the status bar
 
 
 def test_scaling_a_selection_about_the_current_frame(gui: HeadlessImGui) -> None:
