@@ -18,13 +18,13 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.io.names import export_names
 from optimo_rt.io.timing import export_rate, uniform_frames
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
 from optimo_rt.model.ik import euler_xyz_track
 from optimo_rt.model.pose import pose_angles, root_positions
 from optimo_rt.model.rig import Joint, Rig, euler_xyz
 from optimo_rt.model.scene import Scene, Settings
-from optimo_rt.io.names import export_names
 
 
 def sample_frames(scene: Scene, rate: float | None = None) -> FloatArray:

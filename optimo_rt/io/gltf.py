@@ -4,7 +4,8 @@
   folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
 - The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
   channel, quaternions turned into continuous Euler XYZ curves. LINEAR samplers stay linear between
-  keys (linear slopes on handles 1 % of the gap long: straight segments but for that corner), STEP
+  keys as closely as aligned handles can (linear slopes on handles a sixth of the gap, the shortest
+  the cost's quadrature resolves: straighter than spline tangents, rounded at the keys), STEP
   and CUBICSPLINE ones get flat / smooth handles (a warning). Time 0 s is frame 1, unless the file
   names its first frame (``extras.optimo_rt_first_frame`` on the animation, as optimo-rt writes it).
   Only rotations drive optimo-rt's rigs: translation and scale channels are held at rest (a warning).

@@ -27,7 +27,9 @@ KEY_FIELDS = ("t", "v", "theta", "t_b", "t_f")
 _NEWTON_ITERATIONS = 60
 _PLAIN_NEWTON_STEPS = 5
 _NEWTON_TOL = 1e-13
-POLYLINE_HANDLE = 0.01  # handle length / gap of "polyline" keys
+# handle length / gap of "polyline" keys: the shortest handle the cost's quadrature resolves
+# (model.sampling.SHORTEST_HANDLE_FRACTION); shorter corners make accelerations it cannot integrate
+POLYLINE_HANDLE = 1.0 / 6.0
 
 
 def _readonly(a: FloatArray) -> FloatArray:
@@ -261,9 +263,8 @@ def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> 
 
     ``mode``: ``"flat"`` (zero slope), ``"spline"`` (Catmull-Rom slope, flat at the ends) or
     ``"linear"`` (slope of the secant). Handles span a third of the neighbouring gap, except for
-    ``"polyline"``: linear slopes on handles of :data:`POLYLINE_HANDLE` of the gap, so that each segment
-    is a straight line but for a rounded corner that short at each key (linear interpolation, such as
-    glTF's LINEAR, in aligned handles).
+    ``"polyline"``: linear slopes on handles of :data:`POLYLINE_HANDLE` of the gap, the nearest aligned
+    handles come to linear interpolation (glTF's LINEAR) while the cost can still integrate the corners.
     """
     t = np.asarray(times, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
