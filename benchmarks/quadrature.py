@@ -18,8 +18,8 @@ import numpy as np
 
 from benchmarks.common import parser, report, scenes
 from optimo_rt.io.scenes import load_scene
-from optimo_rt.model.curves import T_B, T_F
 from optimo_rt.model.sampling import scene_quadrature
+from optimo_rt.model.curves import T_B, T_F
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 

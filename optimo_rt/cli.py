@@ -26,8 +26,8 @@ from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
-from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
+from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.scene import Kernel, Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS

@@ -17,7 +17,7 @@ from tests.conftest import shared_file
 
 pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pip install pin, in the test extra)")
 
-from tests import reference
+from tests import reference  # noqa: E402
 
 
 def _scene(spec: str) -> Scene:

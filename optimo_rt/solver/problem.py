@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from optimo_rt.model.curves import T_B, T_F, THETA, FloatArray, T, V
+from optimo_rt.model.curves import T, T_B, T_F, THETA, V, FloatArray
 from optimo_rt.model.sampling import SHORTEST_HANDLE_FRACTION
 from optimo_rt.model.scene import ChannelRef, Scene
 
