@@ -45,10 +45,22 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
     lines: list[str] = ["HIERARCHY"]
     order: list[int] = []
     name = export_names(rig.names, "bvh")  # a BVH name is one word (see io/names.py)
-
-    def joint(i: int, depth: int) -> None:
-        j = rig.joints[i]
+    kids: list[list[int]] = [[] for _ in rig.joints]
+    for i, j in enumerate(rig.joints):
+        if j.parent >= 0:
+            kids[j.parent].append(i)
+    # depth first without recursion (a rope or a tail can be a chain of thousands of joints):
+    # (joint, depth) opens a joint, (~joint, depth) closes it
+    todo: list[tuple[int, int]] = [(roots[0], 0)]
+    while todo:
+        i, depth = todo.pop()
         pad = "  " * depth
+        if i < 0:
+            if not kids[~i]:
+                lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
+            lines.append(f"{pad}}}")
+            continue
+        j = rig.joints[i]
         kind = "ROOT" if j.parent < 0 else "JOINT"
         lines.append(f"{pad}{kind} {name[j.name]}")
         lines.append(f"{pad}{{")
@@ -58,14 +70,9 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
         else:
             lines.append(f"{pad}  CHANNELS 3 Zrotation Yrotation Xrotation")
         order.append(i)
-        kids = rig.children(i)
-        for k in kids:
-            joint(k, depth + 1)
-        if not kids:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
-        lines.append(f"{pad}}}")
+        todo.append((~i, depth))
+        todo.extend((k, depth + 1) for k in reversed(kids[i]))
 
-    joint(roots[0], 0)
     frame_time = 1.0 / export_rate(scene, rate)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time!r}"]
     deg = np.degrees(angles)
