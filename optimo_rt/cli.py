@@ -7,27 +7,32 @@ traceback, and no output file: outputs are written atomically and only after suc
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, NoReturn, TextIO
 
 import numpy as np
 
-from optimo_rt.errors import InputError, SolverError
-from optimo_rt.io.atomic import write_text_atomic
-from optimo_rt.io.scenes import FORMATS, load_scene, native_path, save_scene
+from optimo_rt import stopping
+from optimo_rt.errors import ExportError, InputError, SolverError
+from optimo_rt.io.outputs import Output, check_outputs, write_outputs
+from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
+from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
+from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
-from optimo_rt.model.scene import Kernel, Scene, Weights
+from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
-from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.session import (
     CHECK_REFINE,
     CHECK_WARNING,
@@ -35,6 +40,7 @@ from optimo_rt.solver.session import (
     ThreadSession,
     check_problem_size,
 )
+from optimo_rt.solver.start_check import check_start
 
 EXIT_INPUT = 2
 COMMANDS = ("optimize", "render", "convert", "gui", "info")
@@ -62,8 +68,9 @@ def _non_negative(option: str, item: str, text: str) -> float:
         value = float(text)
     except ValueError:
         raise InputError(option, item, f"{text!r} is not a number") from None
-    if not np.isfinite(value) or value < 0:
-        raise InputError(option, item, f"the weight must be a finite number >= 0, got {text}")
+    problem = weight_problem(value)
+    if problem:
+        raise InputError(option, item, problem)
     return value
 
 
@@ -75,7 +82,31 @@ def _parse_kernel(item: str) -> Kernel:
         c = s = float("nan")
     if not sep or not np.isfinite(c) or not np.isfinite(s) or s <= 0:
         raise InputError("--kernel", item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
+    problem = kernel_problem(c, s)
+    if problem:
+        raise InputError("--kernel", item, problem)
     return Kernel(c, s)
+
+
+def _max_evals(args: argparse.Namespace, scene: Scene) -> int:
+    """--max-evals, checked (1 .. limits.MAX_EVALUATIONS), or the scene's own budget."""
+    if args.max_evals is None:
+        return scene.settings.max_evaluations
+    problem = count_problem(args.max_evals, limits.MAX_EVALUATIONS)
+    if problem:
+        raise InputError("--max-evals", str(args.max_evals), problem)
+    return int(args.max_evals)
+
+
+def _start_session(problem: Problem, weights: Weights, options: SolverOptions, source: str) -> ThreadSession:
+    """A session for the problem; a start whose cost is not finite is an error naming ``source``."""
+    check_problem_size(problem, options)
+    try:
+        return ThreadSession(problem, weights, options)
+    except InputError as e:
+        if e.source == problem.scene.name:
+            raise InputError(source, e.place, e.message) from None
+        raise
 
 
 def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
@@ -111,21 +142,34 @@ def _with_terms(args: argparse.Namespace, scene: Scene) -> Scene:
     return replace(scene, settings=replace(settings, terms=tuple(terms), torque_weight=torque_weight))
 
 
+def _say(stream: TextIO, text: str) -> None:
+    """Write to the terminal; a terminal that is gone (SIGHUP, a closed pipe) loses no result."""
+    with contextlib.suppress(OSError, ValueError):
+        stream.write(text)
+        stream.flush()
+
+
 def _progress(session: ThreadSession, stream: TextIO, quiet: bool) -> None:
+    """Report the run until it ends. A stop signal (Ctrl+C, SIGTERM, SIGHUP; see :mod:`stopping`),
+    also one that came during start-up or a second one at once, stops it; the best result is kept."""
     interactive = stream.isatty()
     last = 0.0
+    stop_sent = False
     while True:
+        if stopping.requested() and not stop_sent:
+            session.stop()
+            stop_sent = True
+            _say(stream, "\nstopping: keeping the best result so far\n")
         done = session.finished(0.1)
         st = session.status()
         now = time.perf_counter()
         if not quiet and (done or interactive or now - last >= 1.0):
             line = f"evaluations {st.evaluations:6d}   best cost {st.best_total:.6g}   {st.elapsed:6.2f} s"
-            stream.write(("\r" + line) if interactive else (line + "\n"))
-            stream.flush()
+            _say(stream, ("\r" + line) if interactive else (line + "\n"))
             last = now
         if done:
             if interactive and not quiet:
-                stream.write("\n")
+                _say(stream, "\n")
             return
 
 
@@ -137,42 +181,36 @@ def _load(args: argparse.Namespace) -> Scene:
     return load_scene(args.scene, getattr(args, "animation", None), _warn)
 
 
-def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int) -> Scene:
+def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int, source: str) -> Scene:
     problem = build_problem(scene)
-    options = SolverOptions(max_evaluations=max_evals)
-    check_problem_size(problem, options)
-    session = ThreadSession(problem, weights, options)
+    session = _start_session(problem, weights, SolverOptions(max_evaluations=max_evals), source)
     session.start()
     result = session.wait()
     return replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
+    asked = (("-o", args.output), ("--summary-json", args.summary_json))
+    outputs = [Output(option, path) for option, path in asked if path is not None]
+    check_outputs(outputs, [args.scene, *(args.plugin or [])])
     scene = _with_terms(args, _load(args))
+    if scene.character is not None:
+        check_outputs(outputs, [scene.character.path])
     weights = _weights_from_args(args, scene)
-    if args.max_evals is not None and args.max_evals < 1:
-        raise InputError("--max-evals", str(args.max_evals), "must be at least 1")
-    max_evals = args.max_evals if args.max_evals is not None else scene.settings.max_evaluations
+    max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
     if problem.n == 0:
         raise InputError(args.scene, "", "nothing to optimize: no selected channel has keys")
     options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
-    check_problem_size(problem, options)
     for line in problem.warnings:
         _warn(line)
-    session = ThreadSession(problem, weights, options)
+    session = _start_session(problem, weights, options, str(args.scene))
     session.start()
-    try:
-        _progress(session, sys.stderr, args.quiet)
-    except KeyboardInterrupt:
-        session.stop()
-        sys.stderr.write("\nstopping: keeping the best result so far\n")
+    _progress(session, sys.stderr, args.quiet)
     result = session.wait()
     before = session.history.original
     assert before is not None
     out_scene = replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
-    if args.output:
-        save_scene(out_scene, args.output, args.format)
     summary: dict[str, Any] = {
         "scene": str(args.scene),
         "parameters": problem.n,
@@ -204,16 +242,14 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         )
     if not result.improved:
         _warn("the optimization did not improve on the original motion")
-    if args.summary_json:
-        write_text_atomic(args.summary_json, json.dumps(summary, indent=2) + "\n")
+    data = {"-o": dumps_scene(out_scene, args.format), "--summary-json": json.dumps(summary, indent=2) + "\n"}
+    write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
     if not args.quiet:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
         print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
-        checked = (
-            ""
-            if result.checked_cost is None
-            else f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
-        )
+        checked = ""
+        if result.checked_cost is not None:
+            checked = f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
         print(f"cost {before.total:.6g} -> {result.total:.6g}{checked}")
         width = max(len(n) for n in session.term_names)
         for name, b, a in zip(session.term_names, before.terms, result.terms, strict=True):
@@ -233,16 +269,24 @@ def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
         values = []
     if not 1 <= len(values) <= 3 or not all(np.isfinite(values)):
         raise InputError("--frames", text, "expected A, A:B or A:B:STEP in frames, for example 1:48:6")
+    if not all(scene.min_frame <= v <= scene.max_frame for v in values[:2]):
+        raise InputError(
+            "--frames", text, f"frames must lie in the scene's range {scene.min_frame:g}..{scene.max_frame:g}"
+        )
     if len(values) == 1:
         return np.array(values)
     a, b = values[0], values[1]
     step = values[2] if len(values) == 3 else (b - a) / 7.0
     if step <= 0 or b < a:
         raise InputError("--frames", text, "needs A <= B and a positive STEP")
+    count = (b - a) / step + 1  # before any array is made: 1:1e308:1e-300 would not fit in memory
+    if not count <= MAX_PICTURE_FRAMES:
+        raise InputError("--frames", text, f"{count:.3g} frames: at most {MAX_PICTURE_FRAMES} in one picture")
     frames = np.arange(a, b + 1e-9 * max(1.0, abs(b)), step)
-    if len(frames) > 400:
-        raise InputError("--frames", text, f"{len(frames)} frames: at most 400 in one picture")
-    return frames
+    return frames[:MAX_PICTURE_FRAMES]
+
+
+MAX_PICTURE_FRAMES = 400
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -262,25 +306,32 @@ def cmd_render(args: argparse.Namespace) -> int:
     from optimo_rt.render.context import standalone_context
     from optimo_rt.render.offscreen import contact_sheet, original_scene, render_frames, side_by_side
 
+    folder = args.output != "" and (args.output.endswith(("/", os.sep)) or Path(args.output).is_dir())
+    check_outputs([Output("-o", args.output, folder=folder)], [args.scene])
     scene = _load(args)
     frames = _parse_frames(args.frames, scene)
     size = _parse_size(args.size)
+    if args.columns is not None and not 1 <= args.columns <= MAX_PICTURE_FRAMES:
+        raise InputError(
+            "--columns", str(args.columns), f"must be a whole number from 1 to {MAX_PICTURE_FRAMES}"
+        )
     weights = _weights_from_args(args, scene)
+    max_evals = _max_evals(args, scene)
     original = None
     if args.compare:
         original = original_scene(scene)
         if original is None:
             original = scene
-            scene = _optimize_quietly(scene, weights, args.max_evals or scene.settings.max_evaluations)
+            scene = _optimize_quietly(scene, weights, max_evals, str(args.scene))
     character, warnings = load_character(scene)
     for w in warnings:
         _warn(w)
-    torque = _torque_tint(scene) if args.torque else None
+    torque = _torque_tint(scene, str(args.scene)) if args.torque else None
     ctx = standalone_context()
     images = render_frames(ctx, scene, character, frames, size, original, torque=torque)
     tiles = [img if before is None else side_by_side(before, img) for img, before in images]
     out = Path(args.output)
-    if args.output.endswith(("/", os.sep)) or out.is_dir():
+    if folder:
         out.mkdir(parents=True, exist_ok=True)
         for f, tile in zip(frames, tiles, strict=True):
             write_png(out / f"frame_{f:07.2f}.png".replace(".", "_", 1).replace("_png", ".png"), tile)
@@ -291,9 +342,11 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def _torque_tint(scene: Scene) -> Callable[[float], np.ndarray]:
+def _torque_tint(scene: Scene, source: str) -> Callable[[float], np.ndarray]:
     problem = build_problem(scene)
-    ev = Evaluator(problem).evaluate(problem.x0).display()
+    evaluator = Evaluator(problem)
+    check_start(evaluator, problem.x0, source)
+    ev = evaluator.evaluate(problem.x0).display()
     relative = ev.relative_joint_torque()
 
     def at(frame: float) -> np.ndarray:
@@ -321,6 +374,8 @@ def cmd_gui(args: argparse.Namespace) -> int:
     )
     if script.screenshot is not None and script.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
+    asked = (("--screenshot", args.screenshot), ("--report", args.report))
+    check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
     return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins)
 
@@ -344,11 +399,24 @@ def _format_of(path: str, asked: str | None) -> str:
     raise InputError(path, "", "cannot tell the format from the extension: use --format")
 
 
+def _warn_renamed(scene: Scene, fmt: str) -> None:
+    """Names the export format cannot hold are written escaped (see io/names.py): say which."""
+    from optimo_rt.io import names
+
+    if fmt in names.FORMATS:
+        owners = scene.owner_names() if fmt == "anim" else scene.rig.names
+        for name, written in names.changed_names(owners, fmt):
+            _warn(f"{name!r} is written as {written!r}: a {fmt} name cannot hold that")
+
+
 def cmd_convert(args: argparse.Namespace) -> int:
     from optimo_rt.io.bvh import save_bvh
+    from optimo_rt.io.export_notes import export_losses
     from optimo_rt.io.gltf_export import save_gltf
     from optimo_rt.io.maya_anim import import_anim, read_anim, save_anim
+    from optimo_rt.io.timing import exact_frames, export_rate, sampling_loss, uniform_frames
 
+    check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
     if str(args.input).lower().endswith(".anim"):
         if not args.onto:
@@ -357,20 +425,44 @@ def cmd_convert(args: argparse.Namespace) -> int:
             )
         notes: list[str] = []
         scene = import_anim(read_anim(args.input), load_scene(args.onto, args.animation, _warn), notes)
+        check_scene(scene, str(args.input))
         for n in notes:
             _warn(n)
     else:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
         scene = load_scene(args.input, args.animation, _warn)
+    if scene.character is not None:  # a glTF export reads the character's file: it is an input too
+        check_outputs([Output("OUTPUT", args.output)], [scene.character.path])
+    if args.fps is not None and fmt not in ("gltf", "bvh"):
+        raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
+    rate = export_rate(scene, args.fps)
+    if args.reduce_keys is not None:
+        from optimo_rt.model.key_reduction import reduce_keys_report
+
+        if not (np.isfinite(args.reduce_keys) and args.reduce_keys > 0):
+            raise InputError("--reduce-keys", str(args.reduce_keys), "the tolerance must be degrees > 0")
+        scene, report = reduce_keys_report(scene, args.reduce_keys)
+        print(
+            f"reduced {report.keys_before} keys to {report.keys_after} ({100 * report.ratio:.1f} %) in "
+            f"{report.seconds:.2f} s; worst error {report.worst_rotation_deg:.3g} deg"
+        )
+    for note in export_losses(scene, fmt):
+        _warn(note)
+    if fmt in ("gltf", "bvh"):
+        frames = exact_frames(scene, rate) if fmt == "gltf" else uniform_frames(scene, rate)
+        loss = sampling_loss(scene, frames)
+        if loss:
+            _warn(loss)
+    _warn_renamed(scene, fmt)
     if fmt in ("native", "optimo"):
         save_scene(scene, args.output, fmt)
     elif fmt == "anim":
         save_anim(scene, args.output)
     elif fmt == "gltf":
-        save_gltf(scene, args.output)
+        save_gltf(scene, args.output, rate)
     else:
-        save_bvh(scene, args.output)
+        save_bvh(scene, args.output, rate)
     print(f"wrote {args.output} ({fmt})")
     return 0
 
@@ -414,15 +506,50 @@ def cmd_info(args: argparse.Namespace) -> int:
         ]
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     if args.cost:
-        ev = Evaluator(problem).evaluate(problem.x0)
+        evaluator = Evaluator(problem)
+        check_start(evaluator, problem.x0, str(args.scene))
+        ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors in one line: ``optimo-rt: error: ...`` (exit 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"optimo-rt: error: {message} (see '{self.prog} --help')\n")
+
+
+def _dash_values(parser: argparse.ArgumentParser, words: list[str]) -> list[str]:
+    """``--size -640x360`` read as ``--size=-640x360``: a word after an option that takes one value is that
+    value even when it starts with '-' (a negative number), unless it is one of the command's options.
+    (argparse alone reads ``-1e308`` or ``-640x360`` as an unknown option: "expected one argument".)"""
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    sub = commands.choices.get(words[0]) if words else None
+    if sub is None:
+        return words
+    known = sub._option_string_actions
+    out = words[:1]
+    i = 1
+    while i < len(words):
+        word = words[i]
+        if word == "--":
+            out.extend(words[i:])
+            break
+        action = known.get(word)
+        nxt = words[i + 1] if i + 1 < len(words) else ""
+        dashed = len(nxt) > 1 and nxt[0] == "-" and nxt not in known and nxt != "--"
+        if action is not None and action.nargs is None and dashed:
+            out.append(f"{word}={nxt}" if word.startswith("--") else word + nxt)
+            i += 2
+            continue
+        out.append(word)
+        i += 1
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="optimo-rt", description="Optimization-guided editing of keyframed character motion."
-    )
+    p = _Parser(prog="optimo-rt", description="Optimization-guided editing of keyframed character motion.")
     sub = p.add_subparsers(dest="command")
     o = sub.add_parser("optimize", help="optimize the tangent handles of a scene (keys never move)")
     o.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
@@ -474,6 +601,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--format", choices=EXPORT_FORMATS, help="output format (default: from the extension)")
     c.add_argument("--onto", help="with a .anim input: the scene whose rig receives its curves")
     c.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    c.add_argument("--fps", type=float, help="glTF / BVH: samples per second (default: the scene's fps)")
+    c.add_argument(
+        "--reduce-keys", type=float, metavar="DEG",
+        help="refit dense keys (mocap, baked motion) to few keys within DEG degrees at every frame",
+    )  # fmt: skip
     c.set_defaults(func=cmd_convert)
     g = sub.add_parser("gui", help="open the editor (the default command)")
     g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
@@ -507,20 +639,56 @@ def main(argv: Sequence[str] | None = None) -> int:
     words = list(sys.argv[1:] if argv is None else argv)
     if not words or (words[0] not in COMMANDS and words[0] not in ("-h", "--help")):
         words = ["gui", *words]  # the editor is the default command: `optimo-rt [SCENE] [options]`
-    args = parser.parse_args(words)
+    # Stop signals are remembered from here on (optimize stops its run on one and keeps the best); the
+    # other commands have nothing to keep and get the usual behaviour back once the command is known.
+    # Warnings are held back: the error line, if any, is the only line; after success each comes once.
+    with stopping.caught():
+        args = parser.parse_args(_dash_values(parser, words))
+        if args.command != "optimize":
+            try:
+                stopping.release()
+            except KeyboardInterrupt:  # a Ctrl+C came during start-up
+                return _interrupted()
+        with warnings.catch_warnings(record=True) as held:
+            warnings.simplefilter("default")
+            code = _run(args)
+        if code == 0:
+            for message in dict.fromkeys(f"{w.category.__name__}: {w.message}" for w in held):
+                _say(sys.stderr, f"optimo-rt: warning: {message}\n")
+        return code
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command, with every expected failure as one line on stderr (exit 2; 1 for a solver error)."""
     try:
         return int(args.func(args))
     except InputError as e:
-        sys.stderr.write(f"optimo-rt: error: {e.line()}\n")
+        _say(sys.stderr, f"optimo-rt: error: {e.line()}\n")
         return EXIT_INPUT
+    except ExportError as e:
+        out = getattr(args, "output", None) or ""
+        sys.stderr.write(f"optimo-rt: error: {out}: cannot be written in this format: {e}\n")
+        return EXIT_INPUT
+    except BrokenPipeError:
+        # the reader went away (`optimo-rt info X | head`): stop quietly, as other command-line tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except SolverError as e:
         first = str(e).splitlines()[0] if str(e) else "the optimization failed"
-        sys.stderr.write(f"optimo-rt: error: the optimization failed, no output written: {first}\n")
+        _say(sys.stderr, f"optimo-rt: error: the optimization failed, no output written: {first}\n")
         return 1
     except OSError as e:
         name = getattr(e, "filename", None) or ""
-        sys.stderr.write(f"optimo-rt: error: {name}: {e.strerror or e}\n")
+        _say(sys.stderr, f"optimo-rt: error: {name}: {e.strerror or e}\n")
         return EXIT_INPUT
+    except KeyboardInterrupt:
+        return _interrupted()
+
+
+def _interrupted() -> int:
+    _say(sys.stderr, "\noptimo-rt: interrupted\n")
+    return 130
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem
+from optimo_rt.solver.start_check import check_start
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
 CHECK_REFINE = 2  # the result check evaluates the best at this many times the quadrature's nodes
@@ -171,6 +172,7 @@ class ThreadSession:
         # one run at a time.
         t0 = time.perf_counter()
         self._evaluator = Evaluator(problem, self._weights)
+        check_start(self._evaluator, problem.x0, problem.scene.name)  # a non-finite start is an input error
         self.setup_seconds = time.perf_counter() - t0
         self.term_names = self._evaluator.term_names
         self._check_evaluator: Evaluator | None = None

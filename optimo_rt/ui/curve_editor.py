@@ -1,20 +1,28 @@
-"""The curve editor window (ImPlot): curves of the selected joints, keys and aligned tangent handles,
-the original curves as a ghost, the cost heat band, the time-varying weight and its kernels, the
-current-time cursor.
+"""The curve editor window (ImPlot), after the habits of Maya's and Blender's graph editors: curves of
+the selected joints, keys and aligned tangent handles, the original curves as a ghost, the cost heat
+band in its own strip above the plot, the time-varying weight and its kernels, the current-time cursor,
+a scrollable legend.
 
-One function draws the window each frame from the editor state; edits go back through the state
-(a drag previews, its release is one undo step). UI thread only.
+Mouse: left on a key selects and moves it (the key always wins over handles near it), left on a handle
+turns the tangent, left-drag on empty space box-selects (shift adds, ctrl removes), middle-drag (or
+alt+middle) pans, the wheel zooms about the pointer (ctrl+wheel: time only, shift+wheel: values only),
+alt+right-drag zooms one axis, right-click opens the key menu. Keys (over the editor): F frames the
+selection, A frames all, W/R move/scale tool, 1-4 tangent presets, I inserts keys, Delete removes them.
+
+Every edit is one undo step: a drag previews and its release commits. UI thread only.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from optimo_rt.model.edits import drag_handle, handle_points, move_key
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene
+from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
+from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
+from optimo_rt.ui.curve_view import CurveViewState, PlotRect, frame_text, frame_ticks, unit_label, unit_scale
 from optimo_rt.ui.state import EditorState
 
 COLORS = [
@@ -25,29 +33,9 @@ COLORS = [
     (0.8, 0.45, 0.95, 1.0),
     (0.3, 0.85, 0.9, 1.0),
 ]
-HEAT_BAND_FRACTION = 0.06  # of the plot height, along its top
-
-
-@dataclass
-class CurveEditorView:
-    """What the last frame drew where (screen pixels), for hit tests and the UI tests, and the sampled
-    curves of the scenes on screen (kept while those scenes stay the same)."""
-
-    handle_pixels: dict[tuple[str, int, str], tuple[float, float]] = field(default_factory=dict)
-    held: bool = False
-    gesture: str = ""
-    _samples: dict[tuple[int, str], tuple[Scene, np.ndarray]] = field(default_factory=dict)
-
-    def curve(self, scene: Scene, ref: ChannelRef, times: np.ndarray) -> np.ndarray:
-        key = (id(scene), ref.label(scene.rig))
-        hit = self._samples.get(key)
-        if hit is not None and hit[0] is scene and len(hit[1]) == len(times):
-            return hit[1]
-        values = scene.channel(ref).evaluate(times)[0]
-        if len(self._samples) > 256:
-            self._samples.clear()
-        self._samples[key] = (scene, values)
-        return values
+SELECTED = (1.0, 0.85, 0.2, 1.0)
+HELD = (1.0, 0.35, 0.1, 1.0)
+HEAT_STRIP_PX = 22.0
 
 
 def _vec4(c: tuple[float, float, float, float], alpha: float | None = None) -> imgui.ImVec4:
@@ -58,12 +46,195 @@ def _u32(c: tuple[float, float, float, float]) -> int:
     return imgui.get_color_u32(imgui.ImVec4(*c))
 
 
-def _draw_weight_shading(state: EditorState, lo: float, hi: float) -> None:
+# -- picking ---------------------------------------------------------------------------------------
+def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], view: CurveEditorView) -> None:
+    """One row that keeps its layout whatever is selected (the plot below never jumps)."""
+    for tool, name in (("move", "Move (W)"), ("scale", "Scale (R)")):
+        if imgui.radio_button(name, cv.tool == tool):
+            cv.tool = tool
+        imgui.same_line()
+    _, cv.snap = imgui.checkbox("snap", cv.snap)
+    imgui.same_line()
+    changed, degrees = imgui.checkbox("deg", cv.degrees)
+    if changed:
+        cv.set_degrees(degrees, refs)
+    imgui.same_line()
+    _, cv.all_handles = imgui.checkbox("handles", cv.all_handles)
+    imgui.same_line()
+    imgui.text("|")
+    imgui.same_line()
+    scene = state.shown_scene()
+    n = len(cv.keys)
+    first = next(iter(cv.keys), None)
+    key = scene.channel(first[0]).keys[first[1]] if first is not None else np.zeros(5)
+    unit = unit_scale(first[0], cv.degrees) if first is not None else 1.0
+    enter = imgui.InputTextFlags_.enter_returns_true
+    imgui.text("frame")
+    imgui.same_line()
+    imgui.set_next_item_width(56)
+    imgui.begin_disabled(n != 1)  # a frame for one key; several keep their spacing (drag them)
+    done, frame = imgui.input_float("##frame", float(key[0]), 0.0, 0.0, "%.0f" if cv.snap else "%.2f", enter)
+    imgui.end_disabled()
+    if done and n == 1:
+        set_selected_frame(state, cv, frame)
+    imgui.same_line()
+    imgui.text("value")
+    imgui.same_line()
+    imgui.set_next_item_width(72)
+    imgui.begin_disabled(n == 0)
+    done, value = imgui.input_float("##value", float(key[1]) * unit, 0.0, 0.0, "%.3f", enter)
+    imgui.end_disabled()
+    if done and n:
+        set_selected_value(state, cv, value)
+    imgui.same_line()
+    if view.held_back:
+        imgui.text_colored(_vec4(HELD), "held at the neighbour key")
+    else:
+        imgui.text_disabled(f"{n} key{'' if n == 1 else 's'}")
+
+
+def _legend(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], labels: list[str]) -> None:
+    """Every shown curve, scrollable, names whole; clicking picks curves (ctrl/shift: several)."""
+    for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
+        color = COLORS[i % len(COLORS)]
+        imgui.color_button(f"##c{i}", _vec4(color), imgui.ColorEditFlags_.no_tooltip, imgui.ImVec2(10, 10))
+        imgui.same_line()
+        clicked, _ = imgui.selectable(f"{label}##legend", ref in cv.active)
+        if clicked:
+            io = imgui.get_io()
+            if io.key_ctrl or io.key_shift:
+                cv.active ^= {ref}
+            else:
+                cv.active = set() if cv.active == {ref} else {ref}
+
+
+def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
+    """Draw the curve editor into the current window."""
+    cv = state.view.curves
+    shown = state.shown_scene()
+    refs = state.shown_channels()
+    rig = state.document.scene.rig
+    labels = [r.label(rig) for r in refs]
+    cv.keys.prune(shown, refs)
+    cv.active &= set(refs)
+    if cv.t_range is None or cv.v_range is None:
+        cv.frame_curves(shown, refs)
+    elif tuple(refs) != cv.fitted_for:
+        cv.frame_curves(shown, refs, time_too=False)  # the value axis refits to the selection
+    hovered = imgui.is_window_hovered(imgui.HoveredFlags_.child_windows)
+    _toolbar(state, cv, refs, view)
+    avail = imgui.get_content_region_avail()
+    widest = max((imgui.calc_text_size(s).x for s in labels), default=60.0)
+    legend_w = float(min(widest + 48.0, max(avail.x * 0.35, 120.0)))
+    imgui.begin_child(
+        "##legend",
+        imgui.ImVec2(legend_w, 0),
+        imgui.ChildFlags_.borders,
+        imgui.WindowFlags_.horizontal_scrollbar,
+    )
+    _legend(state, cv, refs, labels)
+    imgui.end_child()
+    imgui.same_line()
+    _plots(state, view, cv, refs, labels, shown)
+    if hovered and not imgui.get_io().want_text_input:
+        hotkeys(state, cv, refs, shown)
+    key_menu(state, view, cv, refs, shown)
+
+
+def _plots(
+    state: EditorState,
+    view: CurveEditorView,
+    cv: CurveViewState,
+    refs: list[ChannelRef],
+    labels: list[str],
+    shown: Scene,
+) -> None:
+    avail = imgui.get_content_region_avail()
+    height = max(avail.y, 80.0)
+    ratios = implot.SubplotsRowColRatios([HEAT_STRIP_PX / height, 1.0 - HEAT_STRIP_PX / height], [1.0])
+    flags = implot.SubplotFlags_.no_resize | implot.SubplotFlags_.no_menus | implot.SubplotFlags_.no_title
+    if not implot.begin_subplots("##curve_plots", 2, 1, imgui.ImVec2(-1, height), flags, ratios):
+        return
+    assert cv.t_range is not None and cv.v_range is not None
+    plot_flags = (
+        implot.Flags_.no_title
+        | implot.Flags_.no_legend
+        | implot.Flags_.no_menus
+        | implot.Flags_.no_box_select
+        | implot.Flags_.no_mouse_text
+    )
+    if implot.begin_plot("##heat", imgui.ImVec2(-1, -1), plot_flags):
+        none = (
+            implot.AxisFlags_.no_tick_labels
+            | implot.AxisFlags_.no_tick_marks
+            | implot.AxisFlags_.no_grid_lines
+        )
+        implot.setup_axes("", "", none, none)
+        implot.setup_axes_limits(cv.t_range[0], cv.t_range[1], 0.0, 1.0, implot.Cond_.always)
+        _heat_strip(state, view, cv)
+        implot.end_plot()
+    if implot.begin_plot("##curves", imgui.ImVec2(-1, -1), plot_flags):
+        implot.setup_axes("frame", unit_label(refs, cv.degrees))
+        implot.setup_axes_limits(
+            cv.t_range[0], cv.t_range[1], cv.v_range[0], cv.v_range[1], implot.Cond_.always
+        )
+        if cv.snap:  # whole-frame ticks (the width is last frame's: asking for this one ends setup)
+            width = view.rect.w if view.rect is not None else avail.x
+            implot.setup_axis_ticks(implot.ImAxis_.x1, frame_ticks(*cv.t_range, width))
+        pos, size = implot.get_plot_pos(), implot.get_plot_size()
+        rect = PlotRect(pos.x, pos.y, size.x, size.y, *cv.t_range, *cv.v_range)
+        view.rect = rect
+        _curve_plot(state, view, cv, refs, labels, shown, rect)
+        implot.end_plot()
+    implot.end_subplots()
+
+
+def _heat_strip(state: EditorState, view: CurveEditorView, cv: CurveViewState) -> None:
+    """The cost heat band in its own strip; a press (and drag) in it scrubs the current time."""
+    band = state.heat_band()
+    if band is not None:
+        # square root: the eye should see moderate costs too, not only the peaks
+        values = np.sqrt(np.clip(band.cost / band.scale, 0.0, 1.0))[None, :].astype(np.float64)
+        implot.push_colormap(implot.Colormap_.hot)
+        implot.plot_heatmap(
+            "##heat",
+            np.ascontiguousarray(values),
+            0.0,
+            1.0,
+            "",
+            implot.Point(float(band.times[0]), 0.0),
+            implot.Point(float(band.times[-1]), 1.0),
+        )
+        implot.pop_colormap()
+    draw = implot.get_plot_draw_list()
+    view.strip = (implot.get_plot_pos().y, implot.get_plot_pos().y + implot.get_plot_size().y)
+    p = implot.plot_to_pixels(state.view.time, 1.0)
+    q = implot.plot_to_pixels(state.view.time, 0.0)
+    draw.add_line(p, q, _u32((1.0, 1.0, 1.0, 0.9)), 1.5)
+    draw.add_text(
+        imgui.ImVec2(p.x + 3, p.y), _u32((1.0, 1.0, 1.0, 1.0)), frame_text(cv.snap, state.view.time)
+    )
+    io = imgui.get_io()
+    g = view.gesture
+    pos, size = implot.get_plot_pos(), implot.get_plot_size()
+    over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
+    inside = over and pos.x <= io.mouse_pos.x <= pos.x + size.x and pos.y <= io.mouse_pos.y <= pos.y + size.y
+    if g is None and inside and imgui.is_mouse_clicked(imgui.MouseButton_.left):
+        view.gesture = g = Gesture("scrub", (io.mouse_pos.x, io.mouse_pos.y), (0.0, 0.0))
+    if g is not None and g.kind == "scrub":
+        if imgui.is_mouse_down(imgui.MouseButton_.left):
+            t = implot.get_plot_mouse_pos().x
+            scene = state.document.scene
+            state.view.time = float(np.clip(cv.snap_time(t), scene.min_frame, scene.max_frame))
+        else:
+            view.gesture = None
+
+
+def _draw_weight_shading(state: EditorState, rect: PlotRect) -> None:
     """Darken where the time-varying weight is low (paper, Fig. 8)."""
     if not state.weights.kernels:
         return
-    limits = implot.get_plot_limits()
-    t = np.linspace(limits.x.min, limits.x.max, 160)
+    t = np.linspace(rect.t0, rect.t1, 160)
     w = state.weights.time_weight(t)
     draw = implot.get_plot_draw_list()
     implot.push_plot_clip_rect()
@@ -71,111 +242,130 @@ def _draw_weight_shading(state: EditorState, lo: float, hi: float) -> None:
         dark = 1.0 - 0.5 * (w[k] + w[k + 1])
         if dark <= 0.01:
             continue
-        p0 = implot.plot_to_pixels(t[k], hi)
-        p1 = implot.plot_to_pixels(t[k + 1], lo)
+        p0 = implot.plot_to_pixels(t[k], rect.v1)
+        p1 = implot.plot_to_pixels(t[k + 1], rect.v0)
         draw.add_rect_filled(p0, p1, _u32((0.0, 0.0, 0.0, 0.55 * dark)))
     implot.pop_plot_clip_rect()
 
 
-def _draw_heat_band(state: EditorState, lo: float, hi: float) -> None:
-    band = state.heat_band()
-    if band is None:
-        return
-    # square root: the eye should see moderate costs too, not only the peaks
-    values = np.sqrt(np.clip(band.cost / band.scale, 0.0, 1.0))[None, :].astype(np.float64)
-    height = (hi - lo) * HEAT_BAND_FRACTION
-    implot.push_colormap(implot.Colormap_.hot)
-    implot.plot_heatmap(
-        "##heat",
-        np.ascontiguousarray(values),
-        0.0,
-        1.0,
-        "",
-        implot.Point(float(band.times[0]), hi - height),
-        implot.Point(float(band.times[-1]), hi),
-    )
-    implot.pop_colormap()
-
-
-def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
-    """Draw the curve editor into the current window."""
+def _curve_plot(
+    state: EditorState,
+    view: CurveEditorView,
+    cv: CurveViewState,
+    refs: list[ChannelRef],
+    labels: list[str],
+    shown: Scene,
+    rect: PlotRect,
+) -> None:
+    _draw_weight_shading(state, rect)
     scene = state.document.scene
-    shown = state.shown_scene()
-    refs = state.shown_channels()
-    view.handle_pixels.clear()
-    held_any = False
     times = np.linspace(
-        scene.min_frame, scene.max_frame, max(int((scene.max_frame - scene.min_frame) * 4), 64)
+        max(rect.t0, scene.min_frame - 1), min(rect.t1, scene.max_frame + 1), max(int(rect.w / 3), 32)
     )
-    if not implot.begin_plot("##curves", imgui.ImVec2(-1, -1), implot.Flags_.no_title):
-        return
-    implot.setup_axes("frame", "value")
-    implot.setup_legend(implot.Location_.north_east, implot.LegendFlags_.outside)
-    values = [view.curve(shown, r, times) for r in refs] or [np.zeros(1)]
-    lo = float(min(v.min() for v in values))
-    hi = float(max(v.max() for v in values))
-    pad = max((hi - lo) * 0.15, 0.1)
-    implot.setup_axes_limits(
-        scene.min_frame - 1, scene.max_frame + 1, lo - pad, hi + pad * 2.0, implot.Cond_.once
-    )
-    limits = implot.get_plot_limits()
-    ylo, yhi = limits.y.min, limits.y.max
-    _draw_weight_shading(state, ylo, yhi)
-    _draw_heat_band(state, ylo, yhi)
     run = state.run
-    for i, ref in enumerate(refs):
+    view.curves = []
+    draw = implot.get_plot_draw_list()
+    implot.push_plot_clip_rect()
+    for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
         color = COLORS[i % len(COLORS)]
-        label = ref.label(scene.rig)
+        scale = unit_scale(ref, cv.degrees)
+        weight = 3.0 if ref in cv.active else 2.0
         if run is not None and state.view.show_ghost:
-            implot.plot_line(f"##ghost{i}", times, view.curve(run.base, ref, times), implot.Spec(
-                line_color=_vec4(color, 0.3), line_weight=1.0))  # fmt: skip
+            implot.plot_line(
+                f"##ghost{i}",
+                times,
+                view.curve(run.base, ref, times, slot=1) * scale,
+                implot.Spec(line_color=_vec4(color, 0.3), line_weight=1.0),
+            )
         implot.plot_line(
-            label, times, view.curve(shown, ref, times), implot.Spec(line_color=_vec4(color), line_weight=2.0)
+            f"##{label}",
+            times,
+            view.curve(shown, ref, times) * scale,
+            implot.Spec(line_color=_vec4(color), line_weight=weight),
         )
         keys = shown.channel(ref).keys
-        for k in range(len(keys)):
-            pid = (i * 4096 + k) * 3
-            t, v = float(keys[k, 0]), float(keys[k, 1])
-            (tin, vin), (tout, vout) = handle_points(keys, k)
-            draw = implot.get_plot_draw_list()
-            grey = _u32((0.8, 0.8, 0.8, 0.7))
-            implot.push_plot_clip_rect()
-            draw.add_line(implot.plot_to_pixels(tin, vin), implot.plot_to_pixels(tout, vout), grey, 1.0)
-            implot.pop_plot_clip_rect()
-            for side, (hx, hy), offset in (("in", (tin, vin), 1), ("out", (tout, vout), 2)):
-                moved, nx, ny, _, _, held = implot.drag_point(
-                    pid + offset, hx, hy, _vec4((0.9, 0.9, 0.9, 1.0)), 4.0, 0, False, False, False
-                )
-                px = implot.plot_to_pixels(hx, hy)
-                view.handle_pixels[(label, k, side)] = (px.x, px.y)
-                held_any = held_any or bool(held)
-                if moved:  # edits what is on screen: a running optimization stops, its iterate is the base
-                    state.preview_edit(drag_handle(shown, ref, k, side, nx, ny))
-                    view.gesture = "drag tangent"
-                    scene = shown = state.document.scene
-            moved, nt, nv, _, _, held = implot.drag_point(
-                pid, t, v, _vec4(color), 6.0, 0, False, False, False
+        selected = cv.keys.keys.get(ref, frozenset())
+        c, drawn_t, drawn_v = view.layout(ref, label, color, keys, scale, rect, cv.all_handles, selected)
+        view.curves.append(c)
+        _draw_handles(draw, c)
+        if len(drawn_t):
+            implot.plot_scatter(
+                f"##keys{i}",
+                drawn_t,
+                drawn_v,
+                implot.Spec(
+                    marker=implot.Marker_.circle,
+                    marker_size=3.5,
+                    marker_fill_color=_vec4(color),
+                    marker_line_color=_vec4(color, 0.0),  # no outline: half the vertices per key
+                ),
             )
-            px = implot.plot_to_pixels(t, v)
-            view.handle_pixels[(label, k, "key")] = (px.x, px.y)
-            held_any = held_any or bool(held)
-            if moved:
-                state.preview_edit(move_key(shown, ref, k, nt, nv))
-                view.gesture = "move key"
-                scene = shown = state.document.scene
-    # kernels of the time-varying weight: centre line and width handle
+        if selected:
+            idx = sorted(k for k in selected if k < len(keys))
+            mark = HELD if view.held_back and view.gesture is not None else SELECTED
+            implot.plot_scatter(
+                f"##sel{i}",
+                keys[idx, 0],
+                keys[idx, 1] * scale,
+                implot.Spec(
+                    marker=implot.Marker_.square,
+                    marker_size=4.5,
+                    marker_fill_color=_vec4(mark),
+                    marker_line_color=_vec4((0.0, 0.0, 0.0, 1.0)),
+                ),
+            )
+    implot.pop_plot_clip_rect()
+    io = imgui.get_io()
+    mx, my = io.mouse_pos.x, io.mouse_pos.y
+    # the pointer over the plot area (ImPlot's own hover test gives way to its drag tools: not here)
+    over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
+    inside = over and rect.x <= mx <= rect.x + rect.w and rect.y <= my <= rect.y + rect.h
+    hit = pick(view.curves, mx, my) if inside and view.gesture is None else None
+    busy = hit is not None or view.gesture is not None
+    tool_busy = _kernels_and_cursor(state, cv, rect, busy)
+    handle_mouse(state, view, cv, refs, shown, rect, hit if not tool_busy else None, inside and not tool_busy)
+    g = view.gesture
+    if g is not None and g.kind == "box" and g.dragged:
+        draw.add_rect_filled(imgui.ImVec2(*g.start), imgui.ImVec2(mx, my), _u32((0.4, 0.6, 1.0, 0.15)))
+        draw.add_rect(imgui.ImVec2(*g.start), imgui.ImVec2(mx, my), _u32((0.4, 0.6, 1.0, 0.8)))
+
+
+def _draw_handles(draw: imgui.ImDrawList, c: DrawnCurve) -> None:
+    grey = _u32((0.8, 0.8, 0.8, 0.7))
+    point = _u32((0.92, 0.92, 0.92, 1.0))
+    kx, ky = c.kx[c.with_handles], c.ky[c.with_handles]
+    for r in range(len(c.with_handles)):
+        for s in (0, 1):
+            if c.clear[r, s]:
+                h = imgui.ImVec2(float(c.hx[r, s]), float(c.hy[r, s]))
+                draw.add_line(imgui.ImVec2(float(kx[r]), float(ky[r])), h, grey, 1.0)
+                draw.add_circle_filled(h, 3.0, point)
+
+
+def _kernels_and_cursor(state: EditorState, cv: CurveViewState, rect: PlotRect, busy: bool) -> bool:
+    """Kernels of the time-varying weight (centre line, width handle) and the current-time cursor.
+    They give way to a key or handle under the pointer. Returns whether one of them has the mouse."""
+    lock = implot.DragToolFlags_.no_inputs if busy else 0
     kernels = list(state.weights.kernels)
     changed = False
+    taken = False
     for k, kern in enumerate(kernels):
-        moved, c, _, _, held = implot.drag_line_x(
-            900000 + k, kern.center, _vec4((0.6, 0.6, 0.6, 1.0)), 1.0, 0, False, False, False
+        moved, c, _, hov, held = implot.drag_line_x(
+            900000 + k, kern.center, _vec4((0.6, 0.6, 0.6, 1.0)), 1.0, lock, False, False, False
         )
-        held_any = held_any or bool(held)
-        y = ylo + (yhi - ylo) * 0.08
-        moved_w, sx, _, _, _, held_w = implot.drag_point(
-            910000 + k, kern.center + kern.sigma, y, _vec4((0.7, 0.7, 0.7, 1.0)), 5.0, 0, False, False, False
+        y = rect.v0 + (rect.v1 - rect.v0) * 0.08
+        moved_w, sx, _, _, hov_w, held_w = implot.drag_point(
+            910000 + k,
+            kern.center + kern.sigma,
+            y,
+            _vec4((0.7, 0.7, 0.7, 1.0)),
+            5.0,
+            lock,
+            False,
+            False,
+            False,
         )
-        held_any = held_any or bool(held_w)
+        taken = taken or bool(hov or held or hov_w or held_w)
         if moved:
             kernels[k] = replace(kern, center=float(c))
             changed = True
@@ -184,13 +374,10 @@ def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
             changed = True
     if changed:
         state.set_weights(replace(state.weights, kernels=tuple(kernels)), live=state.view.live_kernels)
-    # the current-time cursor
-    moved, t, _, _, held = implot.drag_line_x(
-        999999, state.view.time, _vec4((1.0, 1.0, 1.0, 0.8)), 1.5, 0, False, False, False
+    moved, t, _, hov, held = implot.drag_line_x(
+        999999, state.view.time, _vec4((1.0, 1.0, 1.0, 0.8)), 1.5, lock, False, False, False
     )
     if moved:
-        state.view.time = float(np.clip(t, scene.min_frame, scene.max_frame))
-    implot.end_plot()
-    if view.held and not held_any and state.document.in_gesture:
-        state.document.end_gesture(view.gesture or "drag")
-    view.held = held_any
+        scene = state.document.scene
+        state.view.time = float(np.clip(cv.snap_time(t), scene.min_frame, scene.max_frame))
+    return not busy and (taken or bool(hov or held))  # a locked tool may still say it is hovered
