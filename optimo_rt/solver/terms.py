@@ -1,7 +1,8 @@
 """Evaluating the cost terms animators define (see :mod:`optimo_rt.model.terms`).
 
-Each term gives a per-sample density whose trapezoid integral over the motion is the term's value,
-so the terms add up in the breakdown and in the heat band alike. All are dimensionless.
+Each term gives a density per quadrature node whose integral over the motion (the cost's nodes and
+weights) is the term's value, so the terms add up in the breakdown and in the heat band alike. All are
+dimensionless.
 """
 
 from __future__ import annotations
