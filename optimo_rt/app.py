@@ -7,10 +7,13 @@ implot or GL; the optimizer runs on its worker thread and is read through immuta
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -21,41 +24,53 @@ from optimo_rt.errors import InputError
 from optimo_rt.io.png import write_png
 from optimo_rt.model.scene import Scene
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
+from optimo_rt.ui.file_browser import FileBrowser
+from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
-from optimo_rt.ui.state import EditorState, clear_autosave, recover_autosave
+from optimo_rt.ui.state import EditorState
 from optimo_rt.ui.timeline import advance, gui_timeline
 from optimo_rt.ui.viewport_panel import ViewportPanel
-
-SCENE_FILTERS = ["Scenes", "*.json *.glb *.gltf", "All files", "*"]
 
 
 @dataclass
 class Script:
     """Scripted frames for tests and screenshots: run ``frames`` frames, optionally optimizing from the
-    second, scrubbing back and adopting near the end; then exit (and screenshot)."""
+    second, scrubbing back and adopting near the end; or play ``steps`` (see :data:`STEPS`) one after
+    the other, each when the one before has taken effect. Then exit (and screenshot)."""
 
     frames: int | None = None
     optimize: bool = False
     scrub_and_adopt: bool = False
     screenshot: Path | None = None
     report: Path | None = None
+    steps: list[str] = field(default_factory=list)
     done: list[str] = field(default_factory=list)
 
 
+# what a scripted session can do, as "name" or "name:argument"
+STEPS = ("open:PATH", "optimize", "evaluations:N", "stop", "finished", "scrub:FRACTION", "adopt",
+         "save-as:PATH", "save", "reopen", "frames:N")  # fmt: skip
+
+
 class EditorApp:
-    def __init__(self, state: EditorState, script: Script, recovered: Scene | None = None) -> None:
+    def __init__(self, state: EditorState, script: Script, recovered: list[Autosave] | None = None) -> None:
         self.state = state
         self.script = script
         self.viewport = ViewportPanel()
         self.curves = CurveEditorView()
+        self.browser = FileBrowser(
+            directory=state.document.path.parent.resolve() if state.document.path else Path.cwd()
+        )
         self.frame = 0
         self.last = time.perf_counter()
         self.frame_times: list[float] = []
         self.frame_running: list[bool] = []
-        self.recovered = recovered
+        self.recovered = recovered or []
         self.error = ""
+        self.unsaved_then: Callable[[], None] | None = None  # what the unsaved-changes prompt guards
         self.final_report: dict[str, Any] = {}
+        self._step_since = 0
 
     # -- per frame -------------------------------------------------------------------------------
     def show_gui(self) -> None:
@@ -66,10 +81,13 @@ class EditorApp:
         self.frame_running.append(self.state.run is not None and self.state.run.status().state == "running")
         self.frame += 1
         st = self.state
+        # a gesture whose widget was let go last frame becomes its undo step (before anything reads it)
+        st.end_frame(imgui.is_any_item_active())
         st.poll()
         advance(st, dt)
         self._shortcuts()
         self._popups()
+        self.browser.gui()
         st.autosave()
         self._run_script()
 
@@ -84,18 +102,58 @@ class EditorApp:
         if s.scrub_and_adopt and st.run is not None:
             if self.frame == s.frames - 6:
                 st.stop_optimization()
-                st.view.scrub = max(len(st.run.iterate_indices(False)) // 2, 0)
+                st.runs.scrub = max(len(st.run.iterate_indices(False)) // 2, 0)
                 s.done.append("scrub")
             if self.frame == s.frames - 3:
                 st.adopt()
                 s.done.append("adopt")
-        if self.frame >= s.frames:
+        if s.steps and self.frame > 2 and self._step(s.steps[0]):
+            s.done.append(s.steps.pop(0))
+            self._step_since = self.frame
+        if self.frame >= s.frames or (not s.steps and s.done and self.frame - self._step_since > 8
+                                      and not s.optimize and not s.scrub_and_adopt):  # fmt: skip
             hello_imgui.get_runner_params().app_shall_exit = True
+
+    def _step(self, step: str) -> bool:
+        """Play one scripted step; False while what it waits for has not happened yet."""
+        st = self.state
+        name, _, arg = step.partition(":")
+        run = st.run
+        if name == "open":
+            self._open_path(Path(arg))
+        elif name == "optimize":
+            st.optimize()
+        elif name == "evaluations":
+            return run is None or run.status().evaluations >= int(arg) or run.status().state != "running"
+        elif name == "stop":
+            st.stop_optimization()
+        elif name == "finished":
+            return run is None or (
+                run.status().state != "running" and (run.session is None or run.session.finished())
+            )
+        elif name == "scrub" and run is not None:
+            indices = run.iterate_indices(st.runs.all_probes)
+            st.runs.scrub = round(float(arg) * max(len(indices) - 1, 0))
+        elif name == "adopt":
+            st.adopt()
+        elif name == "save-as":
+            if not self.browser.active:  # through the file browser, as the animator would
+                self._save(as_new=True)
+                self.browser.text = arg
+                return False
+            self.browser.submit()
+        elif name == "save":
+            self._save(as_new=st.document.path is None)
+        elif name == "reopen" and st.document.path is not None:
+            self._open_path(st.document.path)
+        elif name == "frames":
+            return self.frame - self._step_since >= int(arg)
+        return True
 
     def _shortcuts(self) -> None:
         io = imgui.get_io()
         st = self.state
-        if io.want_text_input:
+        if io.want_text_input or self.browser.active:
             return
         ctrl = io.key_ctrl or io.key_super
         if imgui.is_key_pressed(imgui.Key.space, False):
@@ -106,39 +164,43 @@ class EditorApp:
             st.redo()
         if ctrl and imgui.is_key_pressed(imgui.Key.s, False):
             self._save(as_new=io.key_shift or st.document.path is None)
+        if ctrl and imgui.is_key_pressed(imgui.Key.o, False):
+            self._open()
         if not ctrl and imgui.is_key_pressed(imgui.Key.f, False):
             st.view.frame_request = True
-        if imgui.is_key_pressed(imgui.Key.escape, False) and st.run is not None:
+        if (
+            imgui.is_key_pressed(imgui.Key.escape, False)
+            and st.run is not None
+            and not imgui.is_any_item_active()
+        ):
             st.stop_optimization()
 
     def _popups(self) -> None:
         st = self.state
-        if self.recovered is not None:
-            imgui.open_popup("Recover work")
-        if imgui.begin_popup_modal("Recover work", None, imgui.WindowFlags_.always_auto_resize)[0]:
-            imgui.text("optimo-rt did not close cleanly last time.\nRecover the autosaved scene?")
-            if imgui.button("Recover") and self.recovered is not None:
-                st.document.push(self.recovered, "recover autosave")
-                self.recovered = None
-                imgui.close_current_popup()
-            imgui.same_line()
-            if imgui.button("Discard"):
-                self.recovered = None
-                clear_autosave()
-                imgui.close_current_popup()
-            imgui.end_popup()
+        self._recovery_popup()
         if st.pending_close:
-            imgui.open_popup("Unsaved changes")
             st.pending_close = False
+            self._ask_unsaved(self._quit)
+        if self.unsaved_then is not None:
+            imgui.open_popup("Unsaved changes")
         if imgui.begin_popup_modal("Unsaved changes", None, imgui.WindowFlags_.always_auto_resize)[0]:
-            imgui.text("The scene has unsaved changes.")
-            if imgui.button("Save") and self._save(as_new=st.document.path is None):
-                self._quit()
+            name = str(st.document.path) if st.document.path else st.document.scene.name
+            imgui.text(f"{name} has unsaved changes.")
+            then = self.unsaved_then
+            if imgui.button("Save"):
+                self.unsaved_then = None
+                imgui.close_current_popup()
+                self._save(as_new=st.document.path is None, then=then)
             imgui.same_line()
             if imgui.button("Discard changes"):
-                self._quit()
+                self.unsaved_then = None
+                imgui.close_current_popup()
+                st.files.discard_autosave()
+                if then is not None:
+                    then()
             imgui.same_line()
             if imgui.button("Cancel"):
+                self.unsaved_then = None
                 imgui.close_current_popup()
             imgui.end_popup()
         if self.error:
@@ -149,45 +211,100 @@ class EditorApp:
                 self.error = ""
                 imgui.close_current_popup()
             imgui.end_popup()
+        if st.notes and not self.error:
+            imgui.open_popup("Notes")
+        if imgui.begin_popup_modal("Notes", None, imgui.WindowFlags_.always_auto_resize)[0]:
+            for note in st.notes[:20]:
+                imgui.bullet_text(note)
+            if len(st.notes) > 20:
+                imgui.text_disabled(f"... and {len(st.notes) - 20} more")
+            if imgui.button("OK"):
+                st.notes.clear()
+                imgui.close_current_popup()
+            imgui.end_popup()
+
+    def _recovery_popup(self) -> None:
+        """Autosaves of editors that did not close cleanly, each named by its document."""
+        if self.recovered:
+            imgui.open_popup("Recover work")
+        if not imgui.begin_popup_modal("Recover work", None, imgui.WindowFlags_.always_auto_resize)[0]:
+            return
+        imgui.text("optimo-rt did not close cleanly; these autosaves were left:")
+        for k, found in enumerate(list(self.recovered)):
+            imgui.separator()
+            imgui.text(f"{found.title}\n  autosaved {found.written}")
+            if found.scene is None:
+                imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.45, 1.0), f"  cannot be read: {found.error}")
+                imgui.text_disabled(f"  kept at {found.file}")
+                continue
+            if imgui.button(f"Recover##{k}"):
+                self._ask_unsaved(functools.partial(self._recover, found))
+                self.recovered.remove(found)
+            imgui.same_line()
+            if imgui.button(f"Discard##{k}"):
+                with contextlib.suppress(OSError):
+                    found.file.unlink()
+                self.recovered.remove(found)
+        imgui.separator()
+        if imgui.button("Later (keep them)") or not self.recovered:
+            self.recovered = []
+            imgui.close_current_popup()
+        imgui.end_popup()
+
+    def _recover(self, found: Autosave) -> None:
+        self.state.files.recover(found)
+        self.state.new_document()
+        self.state.message = f"recovered {found.title}"
+
+    def _ask_unsaved(self, then: Callable[[], None]) -> None:
+        """Run ``then`` now if the document is saved, else once the animator saved or discarded it."""
+        if self.state.document.dirty and self.script.frames is None:
+            self.unsaved_then = then
+        else:
+            then()
 
     def _quit(self) -> None:
-        clear_autosave()
-        self.state.document.mark_saved()
+        self.state.files.discard_autosave()
         hello_imgui.get_runner_params().app_shall_exit = True
+        self._quitting = True
 
     # -- files -----------------------------------------------------------------------------------
     def _open(self) -> None:
-        from imgui_bundle import portable_file_dialogs as pfd
+        """File > Open: asks about unsaved changes first, then for the file."""
+        self._ask_unsaved(lambda: self.browser.ask("open", "Open a scene", self._open_path))
 
-        picked = pfd.open_file("Open a scene", "", SCENE_FILTERS).result()
-        if not picked:
-            return
+    def _open_path(self, path: Path) -> None:
         try:
-            self.state.open(Path(picked[0]))
+            self.state.open(path)
         except InputError as e:
             self.error = e.line()
-
-    def _save(self, as_new: bool) -> bool:
-        path = self.state.document.path
-        if as_new or path is None:
-            from imgui_bundle import portable_file_dialogs as pfd
-
-            chosen = pfd.save_file("Save the scene", "scene.json", ["optimo-rt scene", "*.json"]).result()
-            if not chosen:
-                return False
-            path = Path(chosen)
-        try:
-            self.state.save(path)
-            clear_autosave()
-            return True
         except OSError as e:
             self.error = f"{path}: {e.strerror or e}"
-            return False
+
+    def _save(self, as_new: bool, then: Callable[[], None] | None = None) -> None:
+        """Save (or Save as, through the file dialog); ``then`` runs once the scene is on disk."""
+        st = self.state
+        path = st.document.path
+        if as_new or path is None:
+            suggested = path or Path(f"{st.document.scene.name or 'scene'}.json")
+            self.browser.ask("save", "Save the scene", lambda p: self._write(p, then), suggested)
+            return
+        self._write(path, then)
+
+    def _write(self, path: Path, then: Callable[[], None] | None) -> None:
+        try:
+            saved = self.state.save(path)
+        except (OSError, ValueError, InputError) as e:
+            self.error = f"{path}: {getattr(e, 'strerror', None) or e}"
+            return
+        self.state.message = f"saved {saved}"
+        if then is not None:
+            then()
 
     def show_menus(self) -> None:
         st = self.state
         if imgui.begin_menu("File"):
-            if imgui.menu_item("Open / import...", "", False)[0]:
+            if imgui.menu_item("Open / import...", "Ctrl+O", False)[0]:
                 self._open()
             if imgui.menu_item("Save", "Ctrl+S", False)[0]:
                 self._save(as_new=st.document.path is None)
@@ -211,12 +328,10 @@ class EditorApp:
     def show_status(self) -> None:
         st = self.state
         name = st.document.path.name if st.document.path else st.document.scene.name
-        imgui.text(
-            f"{name}{' *' if st.document.dirty else ''}   frame {st.view.time:.1f}   {st.view.message}"
-        )
+        imgui.text(f"{name}{' *' if st.document.dirty else ''}   frame {st.view.time:.1f}   {st.message}")
 
     def confirm_exit(self) -> bool:
-        if self.state.document.dirty and self.script.frames is None:
+        if self.state.document.dirty and self.script.frames is None and not getattr(self, "_quitting", False):
             self.state.pending_close = True
             return False
         return True
@@ -230,7 +345,8 @@ class EditorApp:
         self.state.close_run()
         self.viewport.release()
         if self.script.frames is None and not self.state.document.dirty:
-            clear_autosave()
+            self.state.files.discard_autosave()
+        self.state.files.close()
 
     def report(self) -> dict[str, Any]:
         st = self.state
@@ -240,8 +356,9 @@ class EditorApp:
             s = sorted(ts) or [0.0]
             return 1e3 * s[len(s) // 2], 1e3 * s[min(int(len(s) * 0.99), len(s) - 1)], len(ts)
 
-        if run is not None and run.status().state != "running":
-            run.session.finished(10.0)  # a worker process may still be sending its last iterates
+        session = run.session if run is not None else None
+        if run is not None and session is not None and run.status().state != "running":
+            session.finished(10.0)  # a worker process may still be sending its last iterates
         evaluations = run.status().evaluations if run is not None else 0  # read before the history's size
         pairs = list(zip(self.frame_times, self.frame_running, strict=True))[5:]
         times = sorted(t for t, _ in pairs) or [0.0]
@@ -258,8 +375,11 @@ class EditorApp:
             "script": self.script.done,
             "dirty": st.document.dirty,
             "undo": st.document.undo_label(),
+            "path": str(st.document.path) if st.document.path else None,
+            "message": st.message,
+            "notes": list(st.notes),
             "evaluations": evaluations,
-            "iterates": len(run.session.history) if run is not None else 0,
+            "iterates": len(session.history) if session is not None else 0,
             "frame_ms_median": 1e3 * times[len(times) // 2],
             "frame_ms_p99": 1e3 * times[min(int(len(times) * 0.99), len(times) - 1)],
             "viewport_warnings": self.viewport.warnings,
@@ -300,15 +420,18 @@ def run_editor(
     binding: str = "ctypes",
     worker: str = "process",
     plugins: tuple[str, ...] = (),
+    notes: tuple[str, ...] = (),
 ) -> int:
-    """Open the editor on ``scene``; returns when its window closes."""
+    """Open the editor on ``scene`` (``notes``: its import's warnings, shown in the window); returns
+    when its window closes."""
     state = EditorState(scene, path)
+    state.notes.extend(notes)
     # The solver thread yields to the UI: nicer, and the GIL changes hands every millisecond
     # (the objective's numpy work holds it; MuJoCo and nlopt's C code release it).
     state.options = replace(state.options, binding=binding, worker_nice=10, plugins=plugins)
     state.worker = worker
     sys.setswitchinterval(0.001)
-    recovered = recover_autosave() if script.frames is None else None
+    recovered = find_autosaves() if script.frames is None else None
     app = EditorApp(state, script, recovered)
     rp = hello_imgui.RunnerParams()
     rp.app_window_params.window_title = "optimo-rt"

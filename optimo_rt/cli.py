@@ -281,7 +281,13 @@ def cmd_gui(args: argparse.Namespace) -> int:
     from optimo_rt.app import Script, run_editor
     from optimo_rt.plugins import load_plugin
 
-    scene = _load(args)
+    notes: list[str] = []
+
+    def note(line: str) -> None:  # an import warning: on stderr, and in the editor's window
+        _warn(line)
+        notes.append(f"{Path(args.scene).name}: {line}")
+
+    scene = load_scene(args.scene, args.animation, note)
     for plugin in args.plugin or []:
         load_plugin(plugin)
     if args.frames is not None and args.frames < 1:
@@ -293,11 +299,16 @@ def cmd_gui(args: argparse.Namespace) -> int:
         scrub_and_adopt=args.scrub_and_adopt,
         screenshot=Path(args.screenshot) if args.screenshot else None,
         report=Path(args.report) if args.report else None,
+        steps=[step for step in (args.session or "").split(";") if step],
     )
+    if script.steps and script.frames is None:
+        raise InputError("--session", args.session, "needs --frames N (the most frames it may take)")
     if script.screenshot is not None and script.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
-    return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins)
+    return run_editor(
+        scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins, tuple(notes)
+    )
 
 
 EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")
@@ -457,6 +468,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--scrub-and-adopt", action="store_true", help="with --frames: scrub back and adopt at the end"
     )
     g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
+    g.add_argument(
+        "--session", metavar="STEPS", help="with --frames: a scripted session, steps separated by ';' "
+        "(open:PATH optimize evaluations:N stop finished scrub:FRACTION adopt save-as:PATH save reopen "
+        "frames:N)"
+    )  # fmt: skip
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
     g.add_argument(
         "--worker", choices=("process", "thread"), default="process", help="where the solver runs (process)"

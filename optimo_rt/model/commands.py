@@ -30,6 +30,7 @@ class Document:
     _redo: list[Step] = field(default_factory=list)
     _saved: Scene | None = None
     _gesture: Scene | None = None  # the scene before the drag in progress
+    _gesture_label: str = ""  # what the gesture does, when the code that started it named it
 
     def __post_init__(self) -> None:
         self._saved = self.scene
@@ -42,6 +43,10 @@ class Document:
         if path is not None:
             self.path = path
         self._saved = self.scene
+
+    def mark_unsaved(self) -> None:
+        """The file on disk (if any) does not hold this scene (a recovered autosave)."""
+        self._saved = None
 
     def push(self, scene: Scene, label: str, tag: object = None) -> None:
         """Make ``scene`` the document, undoable as one step named ``label``."""
@@ -59,10 +64,12 @@ class Document:
             return
         self.push(scene, label, tag)
 
-    def preview(self, scene: Scene) -> None:
-        """Show an edit in progress (a drag): one step when :meth:`end_gesture` comes."""
+    def preview(self, scene: Scene, label: str = "") -> None:
+        """Show an edit in progress (a drag): one step when :meth:`end_gesture` comes. ``label`` names
+        the step (else :meth:`end_gesture`'s label does)."""
         if self._gesture is None:
             self._gesture = self.scene
+            self._gesture_label = label
         self.scene = scene
 
     def end_gesture(self, label: str = "drag") -> None:
@@ -70,7 +77,7 @@ class Document:
             return
         before, self._gesture = self._gesture, None
         if before is not self.scene:
-            self._undo.append(Step(before, label))
+            self._undo.append(Step(before, self._gesture_label or label))
             self._redo.clear()
 
     @property

@@ -107,7 +107,9 @@ def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
     times = np.linspace(
         scene.min_frame, scene.max_frame, max(int((scene.max_frame - scene.min_frame) * 4), 64)
     )
-    if not implot.begin_plot("##curves", imgui.ImVec2(-1, -1), implot.Flags_.no_title):
+    # one plot per document: a newly opened scene starts with its own axis range
+    plot_id = f"##curves{state.view.document_epoch}"
+    if not implot.begin_plot(plot_id, imgui.ImVec2(-1, -1), implot.Flags_.no_title):
         return
     implot.setup_axes("frame", "value")
     implot.setup_legend(implot.Location_.north_east, implot.LegendFlags_.outside)

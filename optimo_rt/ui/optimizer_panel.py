@@ -11,6 +11,8 @@ from imgui_bundle import imgui, implot
 
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
+from optimo_rt.solver.session import SessionStatus
+from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
 
 MAX_REGULARIZATION = 10.0
@@ -29,7 +31,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
     running = st is not None and st.state == "running"
     if imgui.button("Optimize" if not running else "Restart"):
         if running and run is not None:
-            run.session.restart()
+            run.restart()
         else:
             state.optimize()
     imgui.same_line()
@@ -62,10 +64,13 @@ def gui_optimizer_panel(state: EditorState) -> None:
         "global %.3f",
         imgui.SliderFlags_.logarithmic,
     )
-    if changed:
+    released = imgui.is_item_deactivated()
+    if changed:  # the drag previews (and steers a run live); its release is one undo step
         state.set_weights(replace(state.weights, regularization=float(reg)), live=True)
         if state.run is None:
             state.optimize()
+    if released:
+        state.doc.end_gesture()
     imgui.text_disabled("0 = naive; per-joint weights in the hierarchy")
 
     imgui.separator_text("time-varying weight")
@@ -74,9 +79,11 @@ def gui_optimizer_panel(state: EditorState) -> None:
     for k, kern in enumerate(kernels):
         imgui.set_next_item_width(90)
         c_changed, c = imgui.drag_float(f"centre##k{k}", kern.center, 0.1)
+        c_released = imgui.is_item_deactivated()
         imgui.same_line()
         imgui.set_next_item_width(70)
         s_changed, s = imgui.drag_float(f"sigma##k{k}", kern.sigma, 0.05, 0.25, 100.0)
+        s_released = imgui.is_item_deactivated()
         imgui.same_line()
         if imgui.small_button(f"x##k{k}"):
             state.remove_kernel(k)
@@ -84,6 +91,8 @@ def gui_optimizer_panel(state: EditorState) -> None:
         if c_changed or s_changed:
             kernels[k] = Kernel(float(c), float(max(s, 0.25)))
             state.set_weights(replace(state.weights, kernels=tuple(kernels)), live=state.view.live_kernels)
+        if c_released or s_released:
+            state.doc.end_gesture()
     if imgui.small_button("+ kernel at the current frame"):
         state.add_kernel(state.view.time)
 
@@ -93,7 +102,15 @@ def gui_optimizer_panel(state: EditorState) -> None:
     if run is None or st is None:
         imgui.text_disabled("no optimization yet")
         return
-    idx, totals = run.session.history.totals(best_only=False)
+    _gui_progress(state, run, st)
+    history = run.history
+    if history is None:
+        return
+    runs = state.runs
+    shown_index = runs.scrubbed_index()
+    if shown_index is None and not run.live:
+        shown_index = run.adopted_index
+    idx, totals = history.totals(best_only=False)
     if len(idx) and implot.begin_plot(
         "##cost", imgui.ImVec2(-1, 110), implot.Flags_.no_legend | implot.Flags_.no_title
     ):
@@ -101,30 +118,60 @@ def gui_optimizer_panel(state: EditorState) -> None:
         implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)  # early probes cost far more
         finite = np.isfinite(totals)
         implot.plot_line("probes", idx[finite].astype(np.float64), totals[finite])
-        bidx, btot = run.session.history.totals(best_only=True)
+        bidx, btot = history.totals(best_only=True)
         if len(bidx):
             implot.plot_stairs("best", bidx.astype(np.float64), btot)
+        if shown_index is not None:  # the iterate on screen (previewed or adopted)
+            marker = implot.Spec(line_color=imgui.ImVec4(1.0, 0.85, 0.2, 1.0), line_weight=2.0)
+            implot.plot_inf_lines("shown", np.array([float(shown_index)]), marker)
         implot.end_plot()
-    _, state.view.all_probes = imgui.checkbox("every probe (not only the best so far)", state.view.all_probes)
-    indices = run.iterate_indices(state.view.all_probes)
+    _, runs.all_probes = imgui.checkbox("every probe (not only the best so far)", runs.all_probes)
+    indices = run.iterate_indices(runs.all_probes)
     if len(indices):
-        pos = state.view.scrub if state.view.scrub is not None else len(indices) - 1
-        imgui.set_next_item_width(-1)
-        changed, pos = imgui.slider_int(
-            "##scrub", int(pos), 0, len(indices) - 1, f"iterate {indices[min(pos, len(indices) - 1)]}"
-        )
+        if runs.scrub is not None:
+            pos = int(np.clip(runs.scrub, 0, len(indices) - 1))
+        elif shown_index is not None and shown_index in indices:
+            pos = int(np.searchsorted(indices, shown_index))  # after Adopt: the adopted iterate
+        else:
+            pos = len(indices) - 1
+        live_width = imgui.calc_text_size("live").x + 2 * imgui.get_style().frame_padding.x
+        imgui.set_next_item_width(-(live_width + imgui.get_style().item_spacing.x))
+        changed, pos = imgui.slider_int("##scrub", pos, 0, len(indices) - 1, f"iterate {indices[pos]}")
         if changed:
             state.stop_optimization()
-            state.view.scrub = int(pos)
-        if state.view.scrub is not None:
-            imgui.same_line()
-            if imgui.small_button("live"):
-                state.view.scrub = None
-    imgui.text(f"{st.state}  {st.stopped_reason}")
-    imgui.text(f"evaluations {st.evaluations}   {st.elapsed:.2f} s   generation {st.generation}")
+            runs.scrub = int(pos)
+        imgui.same_line()
+        imgui.begin_disabled(runs.scrub is None)
+        if imgui.small_button("live"):
+            runs.scrub = None
+        imgui.end_disabled()
+    if shown_index is not None:
+        try:
+            it = run.iterate(shown_index)
+            what = "previewing" if runs.scrub is not None else "adopted"
+            imgui.text(f"{what} iterate {it.index}: cost {it.total:.5g}")
+        except KeyError:
+            pass
     imgui.text(f"best cost {st.best_total:.5g}")
-    for name, value in zip(run.session.term_names, st.best_terms, strict=True):
+    for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
+
+
+def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> None:
+    """Evaluations against the budget, elapsed time, and once the run ends its reason and checked cost."""
+    budget = max(state.options.max_evaluations, 1)
+    if not run.ready and st.state == "running":
+        imgui.progress_bar(0.0, imgui.ImVec2(-1, 0), "setting up the physics model...")
+    else:
+        done = min(st.evaluations / budget, 1.0) if st.state == "running" else 1.0
+        imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
+    reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
+    imgui.text(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
+    checked = getattr(st, "checked_cost", None)
+    if isinstance(checked, float) and st.state == "finished":
+        error = getattr(st, "check_relative_error", None)
+        rel = f" (relative error {error:.2g})" if isinstance(error, float) else ""
+        imgui.text(f"checked cost {checked:.5g}{rel}")
     if st.error:
         imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])
 
@@ -147,7 +194,9 @@ def _gui_terms(state: EditorState) -> None:
         if changed:  # a drag previews; its release is one undo step
             terms[k] = replace(term, weight=float(max(weight, 0.0)))
             scene = state.document.scene
-            state.preview_edit(replace(scene, settings=replace(scene.settings, terms=tuple(terms))))
+            state.preview_edit(
+                replace(scene, settings=replace(scene.settings, terms=tuple(terms))), "tune cost term"
+            )
         if released:
             state.document.end_gesture("tune cost term")
     shown = state.shown_channels()

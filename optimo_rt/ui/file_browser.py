@@ -1,0 +1,240 @@
+"""Choosing files: the desktop's own dialog where one exists (zenity, kdialog...), else an in-app file
+browser (a path field, the folder's listing, filters for the formats the tool reads), so Open and
+Save always work. Neither blocks a frame: a native dialog is polled, the browser is a modal window.
+Errors (no such folder, a folder that cannot be read, a missing file) are shown in the browser.
+UI thread only.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from imgui_bundle import imgui
+
+# (label, extensions); an empty tuple shows every file
+Filter = tuple[str, tuple[str, ...]]
+OPEN_FILTERS: list[Filter] = [
+    ("Scenes and characters (*.json *.glb *.gltf)", (".json", ".glb", ".gltf")),
+    ("optimo-rt and OptiMo scenes (*.json)", (".json",)),
+    ("glTF characters (*.glb *.gltf)", (".glb", ".gltf")),
+    ("All files", ()),
+]
+SAVE_FILTERS: list[Filter] = [("optimo-rt scene (*.json)", (".json",))]
+NATIVE_BACKENDS = ("zenity", "kdialog", "matedialog", "qarma")  # what portable-file-dialogs drives
+
+
+def native_dialogs_available() -> bool:
+    """Whether the desktop offers a file dialog portable-file-dialogs can drive (Linux: a helper
+    program; elsewhere the system's own)."""
+    if os.environ.get("OPTIMO_RT_NO_NATIVE_DIALOGS"):
+        return False
+    if not sys.platform.startswith("linux"):
+        return True
+    return any(shutil.which(b) for b in NATIVE_BACKENDS)
+
+
+def _native_filters(filters: list[Filter]) -> list[str]:
+    out: list[str] = []
+    for label, exts in filters:
+        out += [label, " ".join(f"*{e}" for e in exts) or "*"]
+    return out
+
+
+@dataclass
+class Request:
+    mode: str  # "open" or "save"
+    title: str
+    filters: list[Filter]
+    on_chosen: Callable[[Path], None]
+    native: Any = None  # a pending portable-file-dialogs dialog
+
+
+@dataclass
+class FileBrowser:
+    """Asks for a file name; calls the request's ``on_chosen`` with it (nothing when cancelled)."""
+
+    directory: Path = field(default_factory=Path.cwd)
+    use_native: bool = field(default_factory=native_dialogs_available)
+    request: Request | None = None
+    text: str = ""  # the path field
+    filter_index: int = 0
+    error: str = ""
+    rects: dict[str, tuple[float, float]] = field(default_factory=dict)  # widget centres (tests)
+    _opened: bool = False
+
+    def ask(
+        self, mode: str, title: str, on_chosen: Callable[[Path], None], suggested: Path | None = None
+    ) -> None:
+        filters = OPEN_FILTERS if mode == "open" else SAVE_FILTERS
+        self.request = Request(mode, title, filters, on_chosen)
+        if suggested is not None:
+            if suggested.parent.is_dir() and str(suggested.parent) not in ("", "."):
+                self.directory = suggested.parent.resolve()
+            self.text = suggested.name if mode == "save" else ""
+        else:
+            self.text = "scene.json" if mode == "save" else ""
+        self.filter_index = 0
+        self.error = ""
+        self._opened = False
+        if self.use_native:
+            from imgui_bundle import portable_file_dialogs as pfd
+
+            start = str(self.directory / self.text)
+            native = _native_filters(filters)
+            self.request.native = (
+                pfd.open_file(title, start, native) if mode == "open" else pfd.save_file(title, start, native)
+            )
+
+    @property
+    def active(self) -> bool:
+        return self.request is not None
+
+    def gui(self) -> None:
+        """Each frame: poll a native dialog, or draw the browser while a request is open."""
+        req = self.request
+        if req is None:
+            return
+        if req.native is not None:
+            if not req.native.ready(0):
+                return
+            picked = req.native.result()
+            self.request = None
+            path = picked[0] if isinstance(picked, list) and picked else picked
+            if path:
+                req.on_chosen(Path(path))
+            return
+        popup = req.title + "##file-browser"
+        if not self._opened:
+            imgui.open_popup(popup)
+            self._opened = True
+        imgui.set_next_window_size(imgui.ImVec2(640, 440), imgui.Cond_.appearing)
+        if not imgui.begin_popup_modal(popup, None)[0]:
+            return
+        self.rects.clear()
+        self._folder_line()
+        entries = self._listing()
+        imgui.begin_child("##listing", imgui.ImVec2(-1, -110), imgui.ChildFlags_.borders)
+        for name, is_dir in entries:
+            label = f"[{name}]" if is_dir else name
+            clicked = imgui.selectable(
+                f"{label}##e", self.text == name, imgui.SelectableFlags_.allow_double_click
+            )[0]
+            self._rect(f"entry:{name}")
+            if clicked:
+                if is_dir and (imgui.is_mouse_double_clicked(0) or name == ".."):
+                    self._enter(self.directory / name)
+                elif not is_dir:
+                    self.text = name
+                    if imgui.is_mouse_double_clicked(0):
+                        self.submit()
+        imgui.end_child()
+        imgui.set_next_item_width(-1)
+        entered, self.text = imgui.input_text("##path", self.text, imgui.InputTextFlags_.enter_returns_true)
+        self._rect("path")
+        if entered:
+            self.submit()
+        imgui.set_next_item_width(-1)
+        labels = [label for label, _ in req.filters]
+        _, self.filter_index = imgui.combo("##filter", self.filter_index, labels)
+        if self.error:
+            imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.45, 1.0), self.error)
+        else:
+            imgui.text_disabled("a name, a path relative to this folder, or an absolute path")
+        if imgui.button("Open" if req.mode == "open" else "Save", imgui.ImVec2(100, 0)):
+            self.submit()
+        self._rect("ok")
+        imgui.same_line()
+        if imgui.button("Cancel", imgui.ImVec2(100, 0)) or imgui.is_key_pressed(imgui.Key.escape, False):
+            self.request = None
+        self._rect("cancel")
+        if self.request is None:
+            imgui.close_current_popup()
+        imgui.end_popup()
+
+    def _folder_line(self) -> None:
+        if imgui.small_button("up"):
+            self._enter(self.directory.parent)
+        self._rect("up")
+        imgui.same_line()
+        imgui.text(str(self.directory))
+
+    def _rect(self, name: str) -> None:
+        lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+        self.rects[name] = ((lo.x + hi.x) / 2, (lo.y + hi.y) / 2)
+
+    def _listing(self) -> list[tuple[str, bool]]:
+        """The folder's sub-folders, then its files that pass the filter (hidden ones left out)."""
+        req = self.request
+        exts = req.filters[min(self.filter_index, len(req.filters) - 1)][1] if req is not None else ()
+        try:
+            items = list(os.scandir(self.directory))
+        except OSError as e:
+            self.error = f"{self.directory}: {e.strerror or e}"
+            return [("..", True)]
+        dirs, files = [], []
+        for item in items:
+            if item.name.startswith("."):
+                continue
+            try:
+                is_dir = item.is_dir()
+            except OSError:
+                continue
+            if is_dir:
+                dirs.append(item.name)
+            elif not exts or item.name.lower().endswith(exts):
+                files.append(item.name)
+        return (
+            [("..", True)]
+            + [(d, True) for d in sorted(dirs, key=str.lower)]
+            + [(f, False) for f in sorted(files, key=str.lower)]
+        )
+
+    def _enter(self, directory: Path) -> None:
+        directory = directory.resolve()
+        if not directory.is_dir():
+            self.error = f"{directory}: no such folder"
+            return
+        if not os.access(directory, os.R_OK | os.X_OK):
+            self.error = f"{directory}: permission denied"
+            return
+        self.directory, self.error = directory, ""
+
+    def submit(self) -> None:
+        """Take the path field: a folder is entered; a file is checked, then handed to the request."""
+        req = self.request
+        if req is None:
+            return
+        text = self.text.strip()
+        if not text:
+            self.error = "type a file name or pick one from the list"
+            return
+        path = Path(os.path.expanduser(text))
+        if not path.is_absolute():
+            path = self.directory / path
+        if path.is_dir():
+            self._enter(path)
+            self.text = ""
+            return
+        if req.mode == "open":
+            if not path.is_file():
+                self.error = f"{path}: no such file"
+                return
+        else:
+            if not path.suffix:
+                path = path.with_suffix(".json")
+            if not path.parent.is_dir():
+                self.error = f"{path.parent}: no such folder"
+                return
+            if not os.access(path.parent, os.W_OK):
+                self.error = f"{path.parent}: permission denied (the folder is read-only)"
+                return
+        self.request = None
+        self.error = ""
+        self.directory = path.parent
+        req.on_chosen(path)

@@ -1,0 +1,360 @@
+"""The optimizer run as the editor sees it: the run itself, what is on screen, and when its result
+becomes the document.
+
+- ``OptimizerRun``: one solver session of the document's scene. Its problem, MuJoCo models and the
+  worker (thread or process) are built on a thread of their own; the UI asks, never waits.
+- ``RunView``: which iterate is on screen (the run's best while it runs, or the one scrubbed to),
+  and the run's lifecycle against the document: a finished run that improved the cost is one undo
+  step; a run that changed nothing adds none; Adopt, Revert and hand edits take over from it.
+
+UI thread only (the run's own worker writes only the session's state); nothing here calls imgui.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from optimo_rt.errors import InputError
+from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver.history import Iterate, IterateHistory
+from optimo_rt.solver.problem import Problem, build_problem
+from optimo_rt.solver.process import ProcessSession
+from optimo_rt.solver.session import Session, SessionStatus, SolverOptions, ThreadSession, check_problem_size
+from optimo_rt.ui.document_controller import DocumentController
+
+FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running optimization
+
+
+class OptimizerRun:
+    """One optimization of ``scene`` (its settings' weights), steerable while it runs."""
+
+    def __init__(self, scene: Scene, options: SolverOptions, worker: str = "thread") -> None:
+        """``worker``: "thread" (nlopt's C API on a thread of this process) or "process" (a child process)."""
+        self.base = scene
+        self.options = options
+        self.worker = worker
+        self.problem: Problem | None = None
+        self.session: Session | None = None
+        self.error = ""
+        self.live = True  # the view follows the run and its result becomes the document when it ends
+        self.adopted_index: int | None = None
+        self.settled = -1  # evaluation count when the UI last took the run's result
+        self._lock = threading.Lock()
+        self._stop = False
+        self._weights: Weights | None = None  # asked for before the session existed
+        self._created = time.monotonic()
+        self._thread = threading.Thread(target=self._prepare, name="optimo-run-setup", daemon=True)
+        self._thread.start()
+
+    def _prepare(self) -> None:
+        """Build the problem, the MuJoCo models and the worker; then start it (unless stopped already)."""
+        try:
+            problem = build_problem(self.base)
+            check_problem_size(problem, self.options)
+            weights = self.base.settings.weights
+            session: Session = (
+                ProcessSession(problem, weights, self.options)
+                if self.worker == "process"
+                else ThreadSession(problem, weights, self.options)
+            )
+        except InputError as e:
+            self.error = e.message
+            return
+        except Exception as e:  # a failure to set up is the run's failure, shown to the animator
+            self.error = f"{type(e).__name__}: {e}"
+            return
+        with self._lock:
+            self.problem, self.session = problem, session
+            if self._weights is not None:
+                session.set_weights(self._weights)
+            if not self._stop:
+                session.start()
+
+    @property
+    def ready(self) -> bool:
+        return self.session is not None
+
+    def status(self) -> SessionStatus:
+        session = self.session
+        if session is not None:
+            return session.status()
+        weights = self._weights or self.base.settings.weights
+        state, reason = ("failed", "error") if self.error else (("finished", "stopped") if self._stop else
+                                                                ("running", ""))  # fmt: skip
+        return SessionStatus(state, 0, 0, float("nan"), (), -1, 0.0, reason, weights, self.error)
+
+    def stop(self) -> None:
+        """Ask the run to stop (it keeps its best); returns at once."""
+        with self._lock:
+            self._stop = True
+            if self.session is not None:
+                self.session.stop()
+
+    def restart(self) -> None:
+        with self._lock:
+            if self.session is not None:
+                self.session.restart()
+
+    def set_weights(self, weights: Weights) -> None:
+        with self._lock:
+            self._weights = weights
+            if self.session is not None:
+                self._stop = False
+                self.session.set_weights(weights)
+
+    @property
+    def history(self) -> IterateHistory | None:
+        return self.session.history if self.session is not None else None
+
+    def iterate_indices(self, all_probes: bool) -> np.ndarray:
+        h = self.history
+        return h.indices(best_only=not all_probes) if h is not None else np.zeros(0, dtype=np.int64)
+
+    def iterate(self, index: int) -> Iterate:
+        h = self.history
+        if h is None:
+            raise KeyError(index)
+        return h.get(index)
+
+    def best(self) -> Iterate | None:
+        h = self.history
+        return h.best() if h is not None else None
+
+    def improved(self, st: SessionStatus) -> bool:
+        """Whether the run's best is better than the motion it started from (a no-op run is not)."""
+        flag = getattr(st, "improved", None)  # the session's own verdict, where it gives one
+        if isinstance(flag, bool):
+            return flag
+        h, best, problem = self.history, self.best(), self.problem
+        if h is None or best is None or problem is None or np.array_equal(best.x, problem.x0):
+            return False
+        start = h.original
+        if start is None or not np.isfinite(best.total):
+            return False
+        return start.total - best.total > self.options.stall_tolerance * max(abs(start.total), 1e-12)
+
+    def scene_of(self, index: int | None, weights: Weights) -> Scene:
+        """The base scene with an iterate's tangents (default: the best so far) under ``weights``, the
+        motion before the run kept as the scene's original."""
+        it = self.best() if index is None else self.iterate(index)
+        if it is None or self.problem is None:
+            return self.base
+        scene = self.problem.apply(it.x).with_weights(weights)
+        return replace(scene, original=self.base.original or self.base.rig)
+
+    def close(self) -> None:
+        """End the run (waits for its worker: call it off the UI thread, see :func:`dispose`)."""
+        self.stop()
+        self._thread.join()
+        if self.session is not None:
+            self.session.close()
+
+
+def dispose(run: OptimizerRun) -> None:
+    """Close ``run`` on a thread of its own: the UI never waits for a worker to end."""
+    threading.Thread(target=run.close, name="optimo-run-close", daemon=True).start()
+
+
+@dataclass
+class Shown:
+    """What the view shows of a run: the iterate on screen and its scene (cached per weights)."""
+
+    run: OptimizerRun
+    index: int
+    weights: Weights
+    scene: Scene
+    at: float
+
+
+class RunView:
+    """The run and the document: what is on screen, and which of the run's results the document takes."""
+
+    def __init__(self, doc: DocumentController) -> None:
+        self.doc = doc
+        self.run: OptimizerRun | None = None
+        self.scrub: int | None = None  # position in the iterate list being previewed; None = follow
+        self.all_probes = False
+        self.message = ""
+        self._shown: Shown | None = None
+
+    # -- what is on screen -------------------------------------------------------------------------
+    def scrubbed_index(self) -> int | None:
+        """The iterate index the scrub position points at (None: not scrubbing, or nothing yet)."""
+        run = self.run
+        if run is None or self.scrub is None:
+            return None
+        indices = run.iterate_indices(self.all_probes)
+        if not len(indices):
+            return None
+        return int(indices[int(np.clip(self.scrub, 0, len(indices) - 1))])
+
+    def shown(self) -> tuple[Scene, Iterate | None]:
+        """The document, or the iterate on screen: the one scrubbed to, or the run's best while it runs.
+
+        Scrubbing previews without touching the document.
+        """
+        run = self.run
+        document = self.doc.scene
+        if run is None:
+            return document, None
+        it: Iterate | None = None
+        index = self.scrubbed_index()
+        weights = self.doc.weights
+        cached = self._shown
+        if index is not None:
+            try:
+                it = run.iterate(index)
+            except KeyError:
+                it = None
+        elif run.live and run.status().state == "running":
+            # the curves and the character follow the optimizer, refreshed at a pace the eye can follow
+            # (every new best would mean re-sampling curves and re-costing the motion every frame)
+            now = time.monotonic()
+            if (
+                cached is not None
+                and cached.run is run
+                and cached.weights is weights
+                and (now - cached.at < FOLLOW_SECONDS)
+            ):
+                return cached.scene, run.iterate(cached.index)
+            it = run.best()
+        if it is None or run.problem is None:
+            return document, None
+        if (
+            cached is None
+            or cached.run is not run
+            or cached.index != it.index
+            or cached.weights is not weights
+        ):
+            scene = run.problem.apply(it.x).with_weights(weights)
+            cached = Shown(run, it.index, weights, scene, time.monotonic())
+            self._shown = cached
+        return cached.scene, it
+
+    # -- the run's lifecycle -----------------------------------------------------------------------
+    def start(self, scene: Scene, options: SolverOptions, worker: str) -> None:
+        self.cancel()
+        if self.run is not None:
+            dispose(self.run)
+        self.run = OptimizerRun(scene, options, worker)
+        self.scrub = None
+        self.message = "optimizing..."
+
+    def running(self) -> bool:
+        return self.run is not None and self.run.status().state == "running"
+
+    def stop(self) -> None:
+        """Stop the run; it keeps its best, which becomes the document when the worker reports the end."""
+        if self.run is not None:
+            self.run.stop()
+
+    def cancel(self) -> bool:
+        """Stop following a live run without taking its result (the document stays as it is)."""
+        run = self.run
+        self.scrub = None
+        if run is None or not run.live:
+            return False
+        run.live = False
+        run.stop()
+        return True
+
+    def take_over(self) -> None:
+        """A hand edit is coming: what is on screen (the run's best, or the iterate scrubbed to) becomes
+        the document first, as the run's own undo step; the run stops and is never adopted after this.
+        """
+        run = self.run
+        if run is None:
+            return
+        shown, it = self.shown()
+        was_live = run.live
+        run.live = False
+        run.stop()
+        if it is not None and shown is not self.doc.scene and (was_live or self.scrub is not None):
+            label = "optimize" if self.scrub is None else f"adopt iterate {it.index}"
+            self.doc.amend(replace(shown, original=run.base.original or run.base.rig), label, tag=run)
+            run.adopted_index = it.index
+        self.scrub = None
+
+    def set_weights(self, weights: Weights) -> None:
+        """Steer a run: it re-optimizes from its best under the new weights (its result is taken again)."""
+        run = self.run
+        if run is None:
+            return
+        self.scrub = None
+        run.live = True
+        run.set_weights(weights)
+
+    def poll(self) -> None:
+        """Called every frame: a finished live run's best becomes the document (one undo step) when it
+        improved on the motion it started from; a run that changed nothing leaves the document alone."""
+        run = self.run
+        if run is None:
+            return
+        st = run.status()
+        if st.state == "failed":
+            self.message = "optimization failed: " + (st.error.splitlines() or ["unknown error"])[0]
+            dispose(run)
+            self.run = None
+            return
+        if st.state != "finished" or not run.live or run.settled == st.evaluations or self.scrub is not None:
+            return
+        if self.doc.document.in_gesture:
+            return  # a weight is being dragged: the result lands after the drag's own step
+        if run.session is not None and not run.session.finished(0.0):
+            return  # the worker is still sending its last iterates
+        run.settled = st.evaluations
+        if not run.improved(st):
+            run.live = False
+            self.message = f"no improvement after {st.evaluations} evaluations: the motion is unchanged"
+            return
+        run.adopted_index = st.best_index
+        self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
+        self.message = self._result_line(st)
+
+    @staticmethod
+    def _result_line(st: SessionStatus) -> str:
+        checked = getattr(st, "checked_cost", None)
+        check = f", checked {checked:.4g}" if isinstance(checked, float) else ""
+        return (
+            f"optimized: cost {st.best_total:.4g}{check}, {st.evaluations} evaluations ({st.stopped_reason})"
+        )
+
+    def adopt(self) -> None:
+        """Make the previewed iterate (or the best) the document: one undo step."""
+        run = self.run
+        if run is None or not run.ready:
+            return
+        index = self.scrubbed_index()
+        run.stop()
+        run.live = False
+        it = run.best() if index is None else run.iterate(index)
+        if it is None:
+            return
+        run.adopted_index = it.index
+        run.settled = run.status().evaluations
+        self.doc.push(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}")
+        self.scrub = None
+        self.message = f"adopted iterate {it.index}: cost {it.total:.4g}"
+
+    def revert(self) -> None:
+        """Back to the motion before the optimization (undoable)."""
+        run = self.run
+        if run is None:
+            return
+        run.stop()
+        run.live = False
+        run.adopted_index = None
+        self.doc.push(run.base.with_weights(self.doc.weights), "revert optimization")
+        self.scrub = None
+        self.message = "reverted to the motion before the optimization"
+
+    def close(self) -> None:
+        if self.run is not None:
+            dispose(self.run)
+            self.run = None
+        self._shown = None
+        self.scrub = None
