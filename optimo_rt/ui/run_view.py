@@ -258,6 +258,9 @@ class RunView:
         self.scrub = None
         if run is None or not run.live:
             return False
+        st = run.status()
+        if st.state != "running" and run.settled == st.evaluations:
+            return False  # its result is in the document already
         run.live = False
         run.stop()
         return True

@@ -15,7 +15,8 @@ from optimo_rt.model.scene import ChannelRef, Weights
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
-from optimo_rt.ui.state import EditorState, autosave_path, recover_autosave
+from optimo_rt.ui.files import autosave_dir, find_autosaves
+from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui
 
 
@@ -92,10 +93,18 @@ def _finished_run(scene, max_evals: int = 300) -> EditorState:  # type: ignore[n
     st = EditorState(scene)
     st.options = SolverOptions(max_evaluations=max_evals)
     st.optimize()
-    assert st.run is not None
-    st.run.session.finished(120)
-    st.poll()
+    settle(st)
     return st
+
+
+def settle(st: EditorState) -> None:
+    """Wait for the run to end and the editor to take its result (as the next frames would)."""
+    run = st.run
+    assert run is not None
+    _wait(lambda: run.ready or bool(run.error), 120)
+    assert run.session is not None
+    run.session.finished(120)
+    st.poll()
 
 
 def test_a_finished_optimization_is_one_undo_step() -> None:
@@ -112,14 +121,14 @@ def test_scrubbing_previews_without_touching_the_document() -> None:
     st = _finished_run(fox_tail())
     doc = st.document.scene
     undo = st.document.undo_label()
-    st.view.scrub = 3
+    st.runs.scrub = 3
     shown, it = st.shown()
     assert it is not None and shown is not doc
     assert st.document.scene is doc and st.document.undo_label() == undo
     ref = ChannelRef("joint", doc.rig.index("tail_01"), 1)
     assert not np.array_equal(shown.channel(ref).keys, doc.channel(ref).keys)
     band = st.heat_band()
-    assert band is not None and band.scale == st.run.heat_scale  # type: ignore[union-attr]
+    assert band is not None and band.scale == st.heat.scale
     st.poll()  # a scrub position holds: nothing adopted behind the animator's back
     assert st.document.scene is doc
 
@@ -127,7 +136,7 @@ def test_scrubbing_previews_without_touching_the_document() -> None:
 def test_adopt_is_one_undo_step_and_takes_the_scrubbed_iterate() -> None:
     st = _finished_run(fox_tail())
     before = st.document.scene
-    st.view.scrub = 2
+    st.runs.scrub = 2
     preview, it = st.shown()
     assert it is not None
     st.adopt()
@@ -148,10 +157,9 @@ def test_stop_keeps_the_best() -> None:
     st.optimize()
     run = st.run
     assert run is not None
-    deadline = time.monotonic() + 60
-    while run.status().evaluations < 200 and time.monotonic() < deadline:
-        time.sleep(0.01)
+    _wait(lambda: run.status().evaluations >= 200)
     st.stop_optimization()
+    settle(st)
     status = run.status()
     assert status.state == "finished" and status.stopped_reason == "stopped"
     best = run.session.history.best()
@@ -165,14 +173,14 @@ def test_regularization_slider_reoptimizes_live() -> None:
     st.optimize()
     run = st.run
     assert run is not None
-    while run.status().evaluations < 100:
-        time.sleep(0.01)
+    _wait(lambda: run.status().evaluations >= 100)
     st.set_weights(Weights(2.0))
     deadline = time.monotonic() + 60
     while run.status().generation < 1 and time.monotonic() < deadline:
         time.sleep(0.01)
     assert run.status().generation == 1 and run.status().weights == Weights(2.0)
     st.stop_optimization()
+    st.close_run()
 
 
 def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
@@ -190,7 +198,8 @@ def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
     assert it is not None and shown is not before
     x, y = view.handle_pixels[("left_elbow.rot_z", 1, "key")]
     gui.drag(draw, (x, y), (x, y - 10))  # type: ignore[arg-type]
-    assert run.status().state == "finished" and run.status().stopped_reason == "stopped"
+    assert run.session is not None and run.session.finished(60)
+    assert run.status().stopped_reason == "stopped"
     st.poll()  # the stopped run is not adopted over the hand edit
     assert st.document.undo_label() == "move key"
     edited = _channels(st.document.scene)
@@ -198,8 +207,12 @@ def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
     # the edit starts from what was on screen (the run's best): every other channel is the iterate's
     assert all(np.array_equal(edited[k], on_screen[k]) for k in edited if k != "left_elbow.rot_z")
     assert not np.array_equal(edited["left_elbow.rot_z"], on_screen["left_elbow.rot_z"])
+    st.undo()  # the edit is a step of its own
+    assert _channels(st.document.scene) .keys() == on_screen.keys()
+    assert all(np.array_equal(_channels(st.document.scene)[k], v) for k, v in on_screen.items())
+    assert st.document.undo_label() == "optimize"  # and before it, the run's result (what was on screen)
     st.undo()
-    assert st.document.scene is before  # one step, straight back to the scene before the drag
+    assert st.document.scene is before
 
 
 def test_autosave_and_recovery(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -211,10 +224,12 @@ def test_autosave_and_recovery(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     keys[1, 1] += 0.2
     st.edit(st.document.scene.with_channel(ref, st.document.scene.channel(ref).with_keys(keys)), "edit")
     assert st.autosave(force=True)
-    assert autosave_path().parent == tmp_path / "optimo-rt"
-    recovered = recover_autosave()
-    assert recovered is not None
-    np.testing.assert_array_equal(recovered.channel(ref).keys, keys)
+    assert st.files.autosave_file().parent == autosave_dir() == tmp_path / "optimo-rt" / "autosave"
+    monkeypatch.setattr("optimo_rt.ui.files._pid_alive", lambda pid: False)  # as if this editor had crashed
+    monkeypatch.setattr("os.getpid", lambda: 1)
+    (found,) = find_autosaves()
+    assert found.scene is not None
+    np.testing.assert_array_equal(found.scene.channel(ref).keys, keys)
 
 
 def test_document_undo_redo_and_amend() -> None:
@@ -242,16 +257,16 @@ def test_the_selection_chooses_what_the_optimizer_changes() -> None:
     st.options = SolverOptions(max_evaluations=200)
     st.view.selected = {"left_elbow", "spine"}
     st.optimize()
-    assert st.run is not None
-    assert set(st.run.problem.owner) == {"left_elbow", "spine"}
-    st.run.session.finished(120)
-    st.poll()
-    before, after = _channels(st.run.base), _channels(st.document.scene)
+    run = st.run
+    assert run is not None
+    settle(st)
+    assert run.problem is not None and set(run.problem.owner) == {"left_elbow", "spine"}
+    before, after = _channels(run.base), _channels(st.document.scene)
     changed = {k.split(".")[0] for k in before if not np.array_equal(before[k], after[k])}
     assert changed == {"left_elbow", "spine"}
     st.view.selected = set()
     st.optimize()
-    assert "select the joints" in st.view.message
+    assert "select the joints" in st.message
 
 
 def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui) -> None:
@@ -265,10 +280,9 @@ def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui)
     st.set_terms((TermSpec("jerk", 2.0), TermSpec("range", 10.0, channel="tail_01.rot_y", lo=-0.4, hi=0.4)))
     assert st.document.undo_label() == "edit cost terms"
     st.optimize()
-    assert st.run is not None
+    settle(st)
+    assert st.run is not None and st.run.session is not None
     assert st.run.session.term_names[-2:] == ("jerk", "range(tail_01.rot_y)")
-    st.run.session.finished(120)
-    st.poll()
     for _ in range(2):
         gui.frame(lambda: gui_optimizer_panel(st))  # and with a finished run and its terms
     st.undo()  # the optimization
