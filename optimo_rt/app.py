@@ -24,7 +24,7 @@ from optimo_rt.errors import InputError
 from optimo_rt.io.png import write_png
 from optimo_rt.model.scene import Scene
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
-from optimo_rt.ui.file_browser import FileBrowser
+from optimo_rt.ui.file_browser import FileBrowser, item_centre
 from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
@@ -71,6 +71,8 @@ class EditorApp:
         self.unsaved_then: Callable[[], None] | None = None  # what the unsaved-changes prompt guards
         self.final_report: dict[str, Any] = {}
         self._step_since = 0
+        self.quitting = False
+        self.rects: dict[str, tuple[float, float]] = {}  # where the last frame drew its prompts' buttons
 
     # -- per frame -------------------------------------------------------------------------------
     def show_gui(self) -> None:
@@ -187,19 +189,25 @@ class EditorApp:
             name = str(st.document.path) if st.document.path else st.document.scene.name
             imgui.text(f"{name} has unsaved changes.")
             then = self.unsaved_then
-            if imgui.button("Save"):
+            save = imgui.button("Save")
+            self.rects["unsaved:save"] = item_centre()
+            if save:
                 self.unsaved_then = None
                 imgui.close_current_popup()
                 self._save(as_new=st.document.path is None, then=then)
             imgui.same_line()
-            if imgui.button("Discard changes"):
+            discard = imgui.button("Discard changes")
+            self.rects["unsaved:discard"] = item_centre()
+            if discard:
                 self.unsaved_then = None
                 imgui.close_current_popup()
                 st.files.discard_autosave()
                 if then is not None:
                     then()
             imgui.same_line()
-            if imgui.button("Cancel"):
+            cancel = imgui.button("Cancel")
+            self.rects["unsaved:cancel"] = item_centre()
+            if cancel:
                 self.unsaved_then = None
                 imgui.close_current_popup()
             imgui.end_popup()
@@ -237,7 +245,9 @@ class EditorApp:
                 imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.45, 1.0), f"  cannot be read: {found.error}")
                 imgui.text_disabled(f"  kept at {found.file}")
                 continue
-            if imgui.button(f"Recover##{k}"):
+            recover = imgui.button(f"Recover##{k}")
+            self.rects[f"recover:{found.file.name}"] = item_centre()
+            if recover:
                 self._ask_unsaved(functools.partial(self._recover, found))
                 self.recovered.remove(found)
             imgui.same_line()
@@ -265,8 +275,11 @@ class EditorApp:
 
     def _quit(self) -> None:
         self.state.files.discard_autosave()
+        self.quitting = True
+        self.exit_app()
+
+    def exit_app(self) -> None:
         hello_imgui.get_runner_params().app_shall_exit = True
-        self._quitting = True
 
     # -- files -----------------------------------------------------------------------------------
     def _open(self) -> None:
@@ -331,7 +344,7 @@ class EditorApp:
         imgui.text(f"{name}{' *' if st.document.dirty else ''}   frame {st.view.time:.1f}   {st.message}")
 
     def confirm_exit(self) -> bool:
-        if self.state.document.dirty and self.script.frames is None and not getattr(self, "_quitting", False):
+        if self.state.document.dirty and self.script.frames is None and not self.quitting:
             self.state.pending_close = True
             return False
         return True

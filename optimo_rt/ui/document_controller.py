@@ -30,6 +30,7 @@ def weights_label(old: Weights, new: Weights) -> str:
 class DocumentController:
     def __init__(self, scene: Scene, path: Path | None = None) -> None:
         self.document = Document(scene, path)
+        self.opened = scene  # the document as it was opened (its motion sets the heat band's scale)
         self.epoch = 0  # counts documents: a new one (open, recover) resets the views
 
     @property
@@ -86,6 +87,7 @@ class DocumentController:
     def replace_document(self, scene: Scene, path: Path | None, saved: bool = True) -> None:
         """A new document (no history). ``saved``: it equals its file (False: recovered work)."""
         self.document.replace_all(scene, path)
+        self.opened = scene
         if not saved:
             self.document.mark_unsaved()
         self.epoch += 1

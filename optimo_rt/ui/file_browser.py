@@ -39,6 +39,12 @@ def native_dialogs_available() -> bool:
     return any(shutil.which(b) for b in NATIVE_BACKENDS)
 
 
+def item_centre() -> tuple[float, float]:
+    """The last widget's centre in screen pixels (where the UI tests click)."""
+    lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+    return ((lo.x + hi.x) / 2, (lo.y + hi.y) / 2)
+
+
 def _native_filters(filters: list[Filter]) -> list[str]:
     out: list[str] = []
     for label, exts in filters:
@@ -165,8 +171,7 @@ class FileBrowser:
         imgui.text(str(self.directory))
 
     def _rect(self, name: str) -> None:
-        lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
-        self.rects[name] = ((lo.x + hi.x) / 2, (lo.y + hi.y) / 2)
+        self.rects[name] = item_centre()
 
     def _listing(self) -> list[tuple[str, bool]]:
         """The folder's sub-folders, then its files that pass the filter (hidden ones left out)."""

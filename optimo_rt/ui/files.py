@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import itertools
 import json
 import os
 import re
@@ -36,6 +37,7 @@ from optimo_rt.ui.document_controller import DocumentController
 AUTOSAVE_FORMAT = "optimo-rt-autosave"
 AUTOSAVE_DELAY = 1.5  # seconds after the last change: the autosave follows the document closely
 AUTOSAVE_SUFFIX = ".autosave.json"
+_SERIALS = itertools.count(1)
 
 
 def autosave_dir() -> Path:
@@ -74,6 +76,7 @@ class FileController:
         self.doc = doc
         self.warn = warn or (lambda _: None)
         self.began = time.time()
+        self.serial = next(_SERIALS)  # tells apart untitled documents begun in one second
         self._autosave_file: Path | None = None
         self._autosaved: Scene | None = doc.scene  # what the autosave holds (or the file, when clean)
         self._changed_at = time.monotonic()
@@ -118,7 +121,8 @@ class FileController:
             stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(path).stem)[:40] or "scene"
             name = f"{stem}-{digest}"
         else:
-            name = "untitled-" + time.strftime("%Y%m%d-%H%M%S", time.localtime(self.began))
+            began = time.strftime("%Y%m%d-%H%M%S", time.localtime(self.began))
+            name = f"untitled-{began}-{self.serial}"
         return autosave_dir() / f"{name}-{os.getpid()}{AUTOSAVE_SUFFIX}"
 
     def autosave(self, force: bool = False) -> bool:

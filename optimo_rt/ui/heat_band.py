@@ -1,6 +1,8 @@
 """The heat band's data: the weighted per-sample cost of the motion on screen, on one colour scale.
 
-The scale is fixed per document: the peak cost density of its original motion (the scene's stored
+The band shows the weighted torque cost per sample, w(t) |tau(t)|^2 in N^2 m^2: an absolute quantity
+(the optimizer's own densities are relative to the motion each run starts from, so they cannot be
+compared across runs). The scale is fixed per document: the peak cost density of its original motion (the scene's stored
 ``original`` rig when it has one, else the motion as opened). A previewed iterate, the adopted
 result and later hand edits are all drawn on that scale, so a cooler band means a lower cost.
 
@@ -11,6 +13,8 @@ weights; the MuJoCo model is reused while the rig stays the same. UI thread only
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+
+import numpy as np
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
@@ -24,10 +28,15 @@ class HeatBand:
     """Per-sample cost of the scene on screen, for the band over the curve editor."""
 
     times: FloatArray
-    cost: FloatArray  # weighted per-sample cost, N^2 m^2
+    cost: FloatArray  # weighted per-sample torque cost w(t) |tau|^2, N^2 m^2
     weight: FloatArray  # w(t)
     scale: float  # the document's fixed colour scale: its original motion's peak cost density
     joint_torque: FloatArray  # (N, J) each joint's torque relative to its own peak (the viewport's tint)
+
+
+def weighted_cost(result: Evaluation) -> FloatArray:
+    """w(t) |tau(t)|^2 per sample, N^2 m^2: the torque cost as the animator weighted it."""
+    return np.asarray(result.weight * result.sample_cost)
 
 
 def original_motion(scene: Scene) -> Scene:
@@ -57,8 +66,8 @@ class HeatBandCache:
             problem = build_problem(original_motion(self._origin))
             peak = 0.0
             if problem.n:
-                peak = float(self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
-                             .density.max())  # fmt: skip
+                result = self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
+                peak = float(weighted_cost(result).max())
             self._scale = peak if peak > 0 else 1.0
         return self._scale
 
@@ -90,7 +99,7 @@ class HeatBandCache:
 
     def _make(self, result: Evaluation) -> HeatBand:
         return HeatBand(
-            result.times, result.density, result.weight, self.scale, result.relative_joint_torque()
+            result.times, weighted_cost(result), result.weight, self.scale, result.relative_joint_torque()
         )
 
     def _evaluator(self, problem: Problem, weights: Weights) -> Evaluator:

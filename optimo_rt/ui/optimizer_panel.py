@@ -12,11 +12,13 @@ from imgui_bundle import imgui, implot
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.session import SessionStatus
+from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
 
 MAX_REGULARIZATION = 10.0
 ALGORITHM_CHOICES = ["bobyqa", "lbfgs", "mma", "slsqp"]
+WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
 ALGORITHM_LABELS = [
     "BOBYQA (derivative-free, the paper's)",
     "L-BFGS (gradient; many bones)",
@@ -29,7 +31,9 @@ def gui_optimizer_panel(state: EditorState) -> None:
     run = state.run
     st = run.status() if run is not None else None
     running = st is not None and st.state == "running"
-    if imgui.button("Optimize" if not running else "Restart"):
+    optimize = imgui.button("Optimize" if not running else "Restart")
+    WIDGETS["optimize"] = item_centre()
+    if optimize:
         if running and run is not None:
             run.restart()
         else:
@@ -65,6 +69,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.SliderFlags_.logarithmic,
     )
     released = imgui.is_item_deactivated()
+    WIDGETS["regularization"] = item_centre()
     if changed:  # the drag previews (and steers a run live); its release is one undo step
         state.set_weights(replace(state.weights, regularization=float(reg)), live=True)
         if state.run is None:
@@ -80,12 +85,15 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.set_next_item_width(90)
         c_changed, c = imgui.drag_float(f"centre##k{k}", kern.center, 0.1)
         c_released = imgui.is_item_deactivated()
+        WIDGETS[f"kernel {k} centre"] = item_centre()
         imgui.same_line()
         imgui.set_next_item_width(70)
         s_changed, s = imgui.drag_float(f"sigma##k{k}", kern.sigma, 0.05, 0.25, 100.0)
         s_released = imgui.is_item_deactivated()
         imgui.same_line()
-        if imgui.small_button(f"x##k{k}"):
+        remove = imgui.small_button(f"x##k{k}")
+        WIDGETS[f"kernel {k} remove"] = item_centre()
+        if remove:
             state.remove_kernel(k)
             break
         if c_changed or s_changed:
@@ -93,7 +101,9 @@ def gui_optimizer_panel(state: EditorState) -> None:
             state.set_weights(replace(state.weights, kernels=tuple(kernels)), live=state.view.live_kernels)
         if c_released or s_released:
             state.doc.end_gesture()
-    if imgui.small_button("+ kernel at the current frame"):
+    add = imgui.small_button("+ kernel at the current frame")
+    WIDGETS["add kernel"] = item_centre()
+    if add:
         state.add_kernel(state.view.time)
 
     _gui_terms(state)
@@ -137,6 +147,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
         live_width = imgui.calc_text_size("live").x + 2 * imgui.get_style().frame_padding.x
         imgui.set_next_item_width(-(live_width + imgui.get_style().item_spacing.x))
         changed, pos = imgui.slider_int("##scrub", pos, 0, len(indices) - 1, f"iterate {indices[pos]}")
+        WIDGETS["scrub"] = item_centre()
         if changed:
             state.stop_optimization()
             runs.scrub = int(pos)
@@ -144,6 +155,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.begin_disabled(runs.scrub is None)
         if imgui.small_button("live"):
             runs.scrub = None
+        WIDGETS["live"] = item_centre()
         imgui.end_disabled()
     if shown_index is not None:
         try:

@@ -92,7 +92,7 @@ class EditorState:
         """After open or recovery: every panel shows the new document (range, selection, band)."""
         scene = self.doc.scene
         self.runs.close()
-        self.heat.reset(scene)
+        self.heat.reset(self.doc.opened)
         self.view = self._fresh_view(scene)
 
     # -- what is shown ---------------------------------------------------------------------------

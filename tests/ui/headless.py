@@ -50,6 +50,39 @@ class HeadlessImGui:
         self.frame(draw)
         self.frame(draw)
 
+    def click(self, draw: Callable[[], Any], at: tuple[float, float], frames_after: int = 2) -> None:
+        """Move to ``at``, press and release the left button: one click."""
+        io = imgui.get_io()
+        io.add_mouse_pos_event(*at)
+        self.frame(draw)
+        io.add_mouse_button_event(0, True)
+        self.frame(draw)
+        io.add_mouse_button_event(0, False)
+        for _ in range(frames_after):
+            self.frame(draw)
+
+    def type_text(self, draw: Callable[[], Any], text: str, select_all: bool = True) -> None:
+        """Type ``text`` into the focused text field (replacing what it held with ``select_all``)."""
+        io = imgui.get_io()
+        if select_all:
+            self.key(draw, imgui.Key.a, ctrl=True)
+        io.add_input_characters_utf8(text)
+        self.frame(draw)
+
+    def key(self, draw: Callable[[], Any], key: imgui.Key, ctrl: bool = False, shift: bool = False) -> None:
+        """Press and release ``key`` (with ctrl / shift held)."""
+        io = imgui.get_io()
+        for mod, down in ((imgui.Key.mod_ctrl, ctrl), (imgui.Key.mod_shift, shift)):
+            if down:
+                io.add_key_event(mod, True)
+        io.add_key_event(key, True)
+        self.frame(draw)
+        io.add_key_event(key, False)
+        for mod, down in ((imgui.Key.mod_ctrl, ctrl), (imgui.Key.mod_shift, shift)):
+            if down:
+                io.add_key_event(mod, False)
+        self.frame(draw)
+
     def close(self) -> None:
         implot.destroy_context(self.plot_ctx)
         imgui.destroy_context(self.ctx)

@@ -1,0 +1,341 @@
+"""The document side of the editor with no window: steering settings as document commands, files,
+the in-app file browser, runs that change nothing, the heat band's scale, autosave and recovery."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from imgui_bundle import imgui
+
+from optimo_rt.app import EditorApp, Script
+from optimo_rt.io.scenes import load_scene, save_scene
+from optimo_rt.model.builtin import fox_tail, waving
+from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
+from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.session import SolverOptions
+from optimo_rt.ui import files
+from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
+from optimo_rt.ui.state import EditorState
+from tests.ui.headless import HeadlessImGui
+
+
+@pytest.fixture
+def gui() -> Iterator[HeadlessImGui]:
+    h = HeadlessImGui()
+    yield h
+    h.close()
+
+
+@pytest.fixture
+def state_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    home = tmp_path / "state"
+    monkeypatch.setenv("XDG_STATE_HOME", str(home))
+    return home
+
+
+def _wait(cond, timeout: float = 120.0) -> None:  # type: ignore[no-untyped-def]
+    end = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < end, "condition not reached"
+        time.sleep(0.005)
+
+
+def _settle(st: EditorState) -> None:
+    """Wait for the run to end and the editor to take (or refuse) its result."""
+    run = st.run
+    assert run is not None
+    _wait(lambda: run.ready or bool(run.error))
+    assert run.session is not None and run.session.finished(120)
+    st.poll()
+
+
+def _crashed(monkeypatch: pytest.MonkeyPatch) -> None:
+    """From here on the editors that wrote the autosaves count as gone (as after a crash)."""
+    monkeypatch.setattr(files, "_pid_alive", lambda pid: False)
+    monkeypatch.setattr(files.os, "getpid", lambda: 999_999_999)
+
+
+def _panel(gui: HeadlessImGui, st: EditorState):  # type: ignore[no-untyped-def]
+    def draw() -> None:
+        gui_optimizer_panel(st)
+        st.end_frame(imgui.is_any_item_active())
+
+    for _ in range(3):
+        gui.frame(draw)
+    return draw
+
+
+def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "tail.json"
+    save_scene(fox_tail(), path)
+    st = EditorState(load_scene(path), path)
+    draw = _panel(gui, st)
+    st.view.time = 12.0
+    gui.click(draw, WIDGETS["add kernel"])
+    assert st.weights.kernels == (Kernel(12.0, 3.0),)
+    assert st.document.undo_label() == "add kernel" and st.document.dirty
+    # drag the kernel's centre: the drag previews, its release is one undo step
+    x, y = WIDGETS["kernel 0 centre"]
+    gui.drag(draw, (x, y), (x + 60, y), steps=8)
+    moved = st.weights.kernels[0].center
+    assert moved > 12.0 + 1.0  # 60 px at 0.1 frame per px
+    assert st.document.undo_label() == "move kernel"
+    st.undo()
+    assert st.weights.kernels == (Kernel(12.0, 3.0),)  # the whole drag was one step
+    st.redo()
+    assert st.weights.kernels[0].center == moved
+    gui.frame(draw)
+    gui.click(draw, WIDGETS["kernel 0 remove"])
+    assert st.weights.kernels == () and st.document.undo_label() == "remove kernel"
+    st.undo()
+    assert st.weights.kernels[0].center == moved
+    # the autosave holds the steering settings; recovering brings them back with the document
+    assert st.autosave(force=True)
+    _crashed(monkeypatch)
+    (found,) = files.find_autosaves()
+    assert found.document == path.resolve() and str(path.resolve()) in found.title
+    assert found.scene is not None and found.scene.settings.weights == st.weights
+    fresh = EditorState(waving())
+    fresh.files.recover(found)
+    fresh.new_document()
+    assert fresh.document.path == path.resolve() and fresh.document.dirty
+    assert fresh.weights.kernels[0].center == moved
+    fresh.undo()  # recovery is one step on top of the file as it is on disk
+    assert fresh.weights.kernels == ()
+
+
+def test_a_joint_weight_drag_is_one_step_committed_on_release() -> None:
+    st = EditorState(waving())
+    for value in (1.0, 2.0, 4.0):  # what the hierarchy's slider sends while it is dragged
+        st.set_weights(Weights(joint_regularization={"left_elbow": value}))
+        st.end_frame(any_item_active=True)
+    assert st.document.undo_label() is None and st.document.in_gesture
+    st.end_frame(any_item_active=False)  # released
+    assert st.document.undo_label() == "joint weight" and st.document.dirty
+    assert dict(st.weights.joint_regularization) == {"left_elbow": 4.0}
+    st.undo()
+    assert dict(st.weights.joint_regularization) == {} and not st.document.dirty
+
+
+def test_the_regularization_slider_steers_a_run_and_is_its_own_step(gui: HeadlessImGui) -> None:
+    st = EditorState(fox_tail())
+    st.options = SolverOptions(max_evaluations=150)
+    draw = _panel(gui, st)
+    x, y = WIDGETS["regularization"]
+    gui.drag(draw, (x - 200, y), (x - 120, y))  # no run yet: moving the slider starts one
+    reg = st.weights.regularization
+    assert reg > 0 and st.run is not None
+    _settle(st)
+    assert st.document.undo_label() == "optimize"
+    assert st.document.scene.settings.weights.regularization == reg  # the result keeps the steering
+    st.undo()
+    assert st.document.undo_label() == "regularization" and st.weights.regularization == reg
+    st.undo()
+    assert st.weights.regularization == 0.0 and not st.document.dirty
+
+
+def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
+    st = EditorState(fox_tail())
+    st.options = SolverOptions(max_evaluations=1)  # the start is all it evaluates: no improvement
+    st.optimize()
+    _settle(st)
+    run = st.run
+    assert run is not None and run.status().evaluations >= 1
+    assert st.document.undo_label() is None and not st.document.dirty
+    assert "no improvement" in st.message
+
+
+def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
+    scene = waving()
+    st = EditorState(scene)
+    before = st.heat_band()
+    # the scale: the original motion's peak torque cost per sample
+    peak = _peak_torque_cost(scene)
+    assert before is not None and before.scale == pytest.approx(peak)
+    st.options = SolverOptions(max_evaluations=400)
+    st.optimize()
+    _settle(st)
+    indices = st.run.iterate_indices(False)  # type: ignore[union-attr]
+    st.runs.scrub = len(indices) - 2
+    previewed = st.heat_band()
+    assert previewed is not None and previewed.scale == pytest.approx(peak)
+    assert previewed.cost.max() < 0.9 * peak  # the optimizer's work shows: a cooler band
+    st.adopt()
+    adopted = st.heat_band()
+    assert adopted is not None and adopted is not previewed  # evaluated again, from the document
+    assert adopted.scale == previewed.scale
+    np.testing.assert_allclose(adopted.cost, previewed.cost, rtol=1e-9, atol=1e-12)
+    # and a saved, optimized scene reopened keeps the scale of its original motion
+    reopened = EditorState(st.document.scene)
+    assert reopened.heat.scale == pytest.approx(peak)
+
+
+def _peak_torque_cost(scene: Scene) -> float:
+    """max over samples of w(t) |tau(t)|^2 for the scene's own motion, from an evaluator of its own."""
+    problem = build_problem(scene)
+    result = Evaluator(problem, scene.settings.weights).evaluate(problem.x0)
+    return float((result.weight * result.sample_cost).max())
+
+
+def _app(st: EditorState, directory: Path) -> EditorApp:
+    app = EditorApp(st, Script())
+    app.browser.use_native = False  # as on a desktop with no zenity / kdialog
+    app.browser.directory = directory
+    app.exit_app = lambda: None  # type: ignore[method-assign]
+    return app
+
+
+def _ref(scene: Scene) -> ChannelRef:
+    """The scene's first animated channel."""
+    return next(r for r in scene.channel_refs() if len(scene.channel(r).keys) >= 2)
+
+
+def _edited(scene: Scene) -> Scene:
+    ref = _ref(scene)
+    keys = scene.channel(ref).keys.copy()
+    keys[1, 1] += 0.3
+    return scene.with_channel(ref, scene.channel(ref).with_keys(keys))
+
+
+def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+    other = tmp_path / "waving.json"
+    save_scene(waving(), other)
+    st = EditorState(fox_tail())
+    st.edit(_edited(st.document.scene), "edit")
+    app = _app(st, tmp_path)
+    draw = app.show_gui
+    gui.frame(draw)
+    gui.key(draw, imgui.Key.o, ctrl=True)  # Ctrl+O
+    assert app.unsaved_then is not None and not app.browser.active  # it asks before it browses
+    gui.frame(draw)
+    gui.click(draw, app.rects["unsaved:cancel"])
+    assert st.document.undo_label() == "edit" and not app.browser.active  # nothing lost
+    gui.key(draw, imgui.Key.o, ctrl=True)
+    gui.frame(draw)
+    gui.click(draw, app.rects["unsaved:discard"])
+    assert app.browser.active and app.browser.request is not None and app.browser.request.mode == "open"
+    epoch = st.view.document_epoch
+    gui.click(draw, app.browser.rects["entry:waving.json"])
+    gui.click(draw, app.browser.rects["ok"])
+    assert not app.browser.active
+    assert st.document.path == other and st.document.scene.name == waving().name
+    assert st.document.undo_label() is None and not st.document.dirty  # its own history
+    assert st.view.document_epoch == epoch + 1  # the curve view starts afresh on the new scene
+    assert st.view.time == st.document.scene.min_frame
+
+
+def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    st = EditorState(fox_tail())  # untitled
+    st.edit(_edited(st.document.scene), "edit")
+    app = _app(st, tmp_path)
+    draw = app.show_gui
+    gui.frame(draw)
+    gui.key(draw, imgui.Key.s, ctrl=True)
+    assert app.browser.active and app.browser.request is not None and app.browser.request.mode == "save"
+    gui.frame(draw)
+    gui.click(draw, app.browser.rects["path"])
+    gui.type_text(draw, "missing/take.json")
+    gui.click(draw, app.browser.rects["ok"])
+    assert app.browser.active and "no such folder" in app.browser.error  # shown, not swallowed
+    gui.click(draw, app.browser.rects["path"])
+    gui.type_text(draw, "take2")
+    gui.click(draw, app.browser.rects["ok"])
+    target = tmp_path / "take2.json"
+    assert not app.browser.active and target.is_file()
+    assert st.document.path == target and not st.document.dirty
+    saved = json.loads(target.read_text())  # a third party's view of the file: plain JSON
+    assert saved["format"] == "optimo-rt-scene"
+    reread = load_scene(target)
+    ref = ChannelRef("joint", 0, 1)
+    np.testing.assert_array_equal(reread.channel(ref).keys, st.document.scene.channel(ref).keys)
+
+
+def test_the_close_prompts_save_saves_then_quits(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+    st = EditorState(fox_tail())
+    st.edit(_edited(st.document.scene), "edit")
+    app = _app(st, tmp_path)
+    draw = app.show_gui
+    gui.frame(draw)
+    assert app.confirm_exit() is False  # the window stays: the prompt asks
+    gui.frame(draw)
+    gui.frame(draw)
+    gui.click(draw, app.rects["unsaved:save"])
+    assert app.browser.active and not app.quitting
+    gui.click(draw, app.browser.rects["path"])
+    gui.type_text(draw, "closing.json")
+    gui.click(draw, app.browser.rects["ok"])
+    assert (tmp_path / "closing.json").is_file() and app.quitting and app.confirm_exit()
+
+
+def test_recovery_with_two_scenes_and_two_editors(
+    tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    save_scene(fox_tail(), a)
+    save_scene(waving(), b)
+    editor_a = EditorState(load_scene(a), a)
+    editor_b = EditorState(load_scene(b), b)
+    editor_a.edit(_edited(editor_a.document.scene), "edit a")
+    editor_b.edit(_edited(editor_b.document.scene), "edit b")
+    editor_b.edit(_edited(editor_b.document.scene), "edit b again")
+    assert editor_a.autosave(force=True) and editor_b.autosave(force=True)
+    # side by side: one autosave each, and neither is offered while its editor runs
+    assert len(list(files.autosave_dir().glob("*" + files.AUTOSAVE_SUFFIX))) == 2
+    assert files.find_autosaves() == []
+    # an undo reaches the autosave: it holds the document as it is now
+    editor_b.undo()
+    editor_b.autosave(force=True)
+    wanted_b = editor_b.document.scene
+    # a third file, unreadable, is reported and kept
+    broken = files.autosave_dir() / f"c-0123456789-12345{files.AUTOSAVE_SUFFIX}"
+    broken.write_text('{"format": "optimo-rt-autosave", "scene": {"format": "optimo-rt"')
+    _crashed(monkeypatch)
+    found = {f.file.name: f for f in files.find_autosaves()}
+    assert len(found) == 3
+    by_doc = {f.document: f for f in found.values() if f.scene is not None}
+    assert set(by_doc) == {a.resolve(), b.resolve()}
+    assert str(a.resolve()) in by_doc[a.resolve()].title and str(b.resolve()) in by_doc[b.resolve()].title
+    bad = found[broken.name]
+    assert bad.scene is None and "malformed JSON" in bad.error and broken.exists()
+    ref = _ref(wanted_b)
+    got_b = by_doc[b.resolve()].scene
+    assert got_b is not None
+    np.testing.assert_array_equal(got_b.channel(ref).keys, wanted_b.channel(ref).keys)
+    # open B, recover A's autosave: the editor now holds A (its path), so Save writes A, never B
+    editor = EditorState(load_scene(b), b)
+    b_before = b.read_text()
+    editor.view.time = 30.0
+    editor.files.recover(by_doc[a.resolve()])
+    editor.new_document()
+    assert editor.document.path == a.resolve() and editor.document.dirty
+    assert editor.view.time == editor.document.scene.min_frame  # every panel shows the recovered scene
+    assert editor.view.selected == {"tail_01", "tail_02", "tail_03"}  # the recovered rig's joints
+    assert editor.heat.scale == EditorState(fox_tail()).heat.scale
+    editor.save()
+    assert b.read_text() == b_before
+    ref_a = _ref(fox_tail())
+    np.testing.assert_array_equal(load_scene(a).channel(ref_a).keys, _edited(fox_tail()).channel(ref_a).keys)
+    assert broken.exists()  # never deleted
+
+
+def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(tmp_path: Path, state_home: Path) -> None:
+    path = tmp_path / "tail.json"
+    save_scene(fox_tail(), path)
+    st = EditorState(load_scene(path), path)
+    st.edit(_edited(st.document.scene), "edit")
+    assert st.autosave(force=True)
+    own = st.files.autosave_file()
+    assert own.exists()
+    st.undo()  # back to the file on disk: nothing to recover
+    st.autosave(force=True)
+    assert not own.exists()
