@@ -2,9 +2,9 @@
 
 The band shows the weighted torque cost per sample, w(t) |tau(t)|^2 in N^2 m^2: an absolute quantity
 (the optimizer's own densities are relative to the motion each run starts from, so they cannot be
-compared across runs). The scale is fixed per document: the peak cost density of its original motion (the scene's stored
-``original`` rig when it has one, else the motion as opened). A previewed iterate, the adopted
-result and later hand edits are all drawn on that scale, so a cooler band means a lower cost.
+compared across runs). The scale is fixed per document: the peak of that cost for its original
+motion (the scene's stored ``original`` rig when it has one, else the motion as opened). A previewed
+iterate, the adopted result and later hand edits are all drawn on that scale: cooler is cheaper.
 
 Results are cached by what is on screen (the very scene object, or a run's iterate index) and the
 weights; the MuJoCo model is reused while the rig stays the same. UI thread only; no imgui here.
