@@ -45,10 +45,10 @@ def display() -> Iterator[str]:
         proc.wait(10)
 
 
-def _run_app(display: str, tmp_path: Path, *args: str) -> tuple[dict, np.ndarray]:  # type: ignore[type-arg]
-    shot, report = tmp_path / "shot.png", tmp_path / "report.json"
+def _run_app(display: str, tmp_path: Path, *args: str, name: str = "shot") -> tuple[dict, np.ndarray]:  # type: ignore[type-arg]
+    shot, report = tmp_path / f"{name}.png", tmp_path / f"{name}.json"
     env = dict(os.environ, DISPLAY=display, HOME=str(tmp_path), XDG_STATE_HOME=str(tmp_path / "state"),
-               PYTHONPATH=str(ROOT))  # fmt: skip
+               PYTHONPATH=str(ROOT), OPTIMO_RT_NO_NATIVE_DIALOGS="1")  # fmt: skip
     proc = subprocess.run(
         [sys.executable, "-m", "optimo_rt", "gui", *args, "--screenshot", str(shot), "--report", str(report)],
         env=env, capture_output=True, text=True, timeout=600,
@@ -81,3 +81,49 @@ def test_optimize_scrub_adopt_in_the_real_window(display: str, tmp_path: Path) -
     # the heat band: a long run of "hot" colours (dark red to yellow) across one row of the curve editor
     hot = (lower[:, :, 0] > 60) & (lower[:, :, 2] < 40) & (lower[:, :, 0] > lower[:, :, 1] + 30)
     assert hot.sum(axis=1).max() > 0.5 * lower.shape[1]
+
+
+def _heat_row(img: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+    """The heat band's pixels: the row of the curve editor with the longest run of hot colours."""
+    h, w = img.shape[:2]
+    lower = img[h // 2 :, w // 5 : 4 * w // 5].astype(int)
+    hot = (lower[:, :, 0] > 60) & (lower[:, :, 2] < 40) & (lower[:, :, 0] > lower[:, :, 1] + 30)
+    row = int(np.argmax(hot.sum(axis=1)))
+    assert hot[row].sum() > 0.5 * lower.shape[1]
+    return lower[row][hot[row]]
+
+
+def test_a_scripted_session_open_optimize_stop_scrub_adopt_save_reopen(display: str, tmp_path: Path) -> None:
+    from optimo_rt.io.scenes import load_scene, save_scene
+    from optimo_rt.model.builtin import waving
+    from optimo_rt.solver.problem import build_problem
+
+    scene_file, saved = tmp_path / "waving.json", tmp_path / "take.json"
+    save_scene(waving(), scene_file)
+    steps = [f"open:{scene_file}", "optimize", "evaluations:250", "stop", "finished", "scrub:0.6", "frames:3",
+             "adopt", f"save-as:{saved}", "frames:3"]  # fmt: skip
+    report, img = _run_app(
+        display, tmp_path, "builtin:fox-tail", "--frames", "1500", "--session", ";".join(steps), name="session"
+    )
+    assert report["script"] == steps  # every step took effect, in order, before the frame limit
+    assert report["path"] == str(saved) and not report["dirty"]  # saved through the in-app browser
+    assert report["undo"].startswith("adopt iterate ")
+    assert 0 < report["evaluations"] <= 300  # stopped soon after the 250th
+    original, adopted = load_scene(scene_file), load_scene(saved)
+    x0, x1 = build_problem(original).x0, build_problem(adopted.with_weights(original.settings.weights)).x0
+    assert x0.shape == x1.shape and not np.allclose(x0, x1)  # the file holds the adopted tangents
+    px = img.astype(int)
+    h, w = px.shape[:2]
+    # the optimizer panel (right quarter) marks the adopted iterate on its cost plot in yellow
+    right = px[: h * 2 // 3, 3 * w // 4 :]
+    marker = (right[:, :, 0] > 200) & (right[:, :, 1] > 170) & (right[:, :, 2] < 110)
+    assert np.any(marker.sum(axis=0) > 20)  # a vertical line, not a speck
+    band_before = _heat_row(img)
+    # reopen the saved file in a new editor: the document, its band and its scale come back as they were
+    report2, img2 = _run_app(display, tmp_path, str(saved), "--frames", "30", name="reopened")
+    assert report2["path"] == str(saved) and not report2["dirty"] and report2["undo"] is None
+    band_after = _heat_row(img2)
+    n = min(len(band_before), len(band_after))
+    assert n > 0.5 * w * 0.6
+    # one scale per scene (its original motion's): the same colours after the reopen
+    assert np.abs(band_before[:n] - band_after[:n]).mean() < 12
