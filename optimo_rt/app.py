@@ -53,6 +53,18 @@ STEPS = ("open:PATH", "optimize", "evaluations:N", "stop", "finished", "scrub:FR
          "save-as:PATH", "save", "reopen", "frames:N")  # fmt: skip
 
 
+def _close_menus() -> bool:
+    """Close the open menus and context menus (not modal prompts); whether there were any.
+
+    With keyboard navigation off (hello_imgui's default), Esc would leave a menu open, and the next
+    click, meant for a button, would only close it."""
+    any_popup = imgui.PopupFlags_.any_popup_id | imgui.PopupFlags_.any_popup_level
+    if not imgui.is_popup_open("", any_popup) or imgui.internal.get_top_most_popup_modal() is not None:
+        return False
+    imgui.internal.close_popups_except_modals()
+    return True
+
+
 class EditorApp:
     def __init__(self, state: EditorState, script: Script, recovered: list[Autosave] | None = None) -> None:
         self.state = state
@@ -155,6 +167,8 @@ class EditorApp:
     def _shortcuts(self) -> None:
         io = imgui.get_io()
         st = self.state
+        if imgui.is_key_pressed(imgui.Key.escape, False) and _close_menus():
+            return  # Esc closes an open menu (and does nothing else), so the next click is not swallowed
         if io.want_text_input or self.browser.active:
             return
         ctrl = io.key_ctrl or io.key_super

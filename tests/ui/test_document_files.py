@@ -339,3 +339,46 @@ def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(tmp_path: 
     st.undo()  # back to the file on disk: nothing to recover
     st.autosave(force=True)
     assert not own.exists()
+
+
+def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    st = EditorState(fox_tail())
+    app = _app(st, tmp_path)
+    menu: dict[str, tuple[float, float]] = {}
+
+    def draw() -> None:
+        gui_optimizer_panel(st)
+        imgui.set_next_window_pos(imgui.ImVec2(500, 300))
+        imgui.set_next_window_size(imgui.ImVec2(400, 300))
+        imgui.begin("menus", None, imgui.WindowFlags_.menu_bar)  # the menus, as the editor's menu bar
+        if imgui.begin_menu_bar():
+            app.show_menus()
+            lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()  # the last menu: Display
+            menu["display"] = ((lo.x + hi.x) / 2, (lo.y + hi.y) / 2)
+            imgui.end_menu_bar()
+        imgui.end()
+        app.show_gui()
+
+    for _ in range(3):
+        gui.frame(draw)
+    any_popup = imgui.PopupFlags_.any_popup_id | imgui.PopupFlags_.any_popup_level
+
+    def menu_open() -> bool:
+        flag = False
+
+        def probe() -> None:
+            nonlocal flag
+            draw()
+            flag = imgui.is_popup_open("", any_popup)
+
+        gui.frame(probe)
+        return flag
+
+    gui.click(draw, menu["display"])
+    assert menu_open()
+    gui.key(draw, imgui.Key.escape)
+    assert not menu_open()
+    gui.click(draw, WIDGETS["add kernel"])
+    assert len(st.weights.kernels) == 1  # the first click did its job
