@@ -117,9 +117,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
     if history is None:
         return
     runs = state.runs
-    shown_index = runs.scrubbed_index()
-    if shown_index is None and not run.live:
-        shown_index = run.adopted_index
+    shown_index = runs.shown_index()
     idx, totals = history.totals(best_only=False)
     if len(idx) and implot.begin_plot(
         "##cost", imgui.ImVec2(-1, 110), implot.Flags_.no_legend | implot.Flags_.no_title
@@ -138,12 +136,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
     _, runs.all_probes = imgui.checkbox("every probe (not only the best so far)", runs.all_probes)
     indices = run.iterate_indices(runs.all_probes)
     if len(indices):
-        if runs.scrub is not None:
-            pos = int(np.clip(runs.scrub, 0, len(indices) - 1))
-        elif shown_index is not None and shown_index in indices:
-            pos = int(np.searchsorted(indices, shown_index))  # after Adopt: the adopted iterate
-        else:
-            pos = len(indices) - 1
+        pos = runs.slider_position(indices)
         live_width = imgui.calc_text_size("live").x + 2 * imgui.get_style().frame_padding.x
         imgui.set_next_item_width(-(live_width + imgui.get_style().item_spacing.x))
         changed, pos = imgui.slider_int("##scrub", pos, 0, len(indices) - 1, f"iterate {indices[pos]}")

@@ -192,6 +192,24 @@ class RunView:
             return None
         return int(indices[int(np.clip(self.scrub, 0, len(indices) - 1))])
 
+    def shown_index(self) -> int | None:
+        """The iterate the panel points at: the one previewed, else the one the document took."""
+        index = self.scrubbed_index()
+        if index is None and self.run is not None and not self.run.live:
+            index = self.run.adopted_index
+        return index
+
+    def slider_position(self, indices: np.ndarray) -> int:
+        """Where the scrub slider stands: the previewed iterate, the adopted one, else the latest."""
+        if self.scrub is not None:
+            return int(np.clip(self.scrub, 0, len(indices) - 1))
+        index = self.shown_index()
+        if index is not None:
+            k = int(np.searchsorted(indices, index))
+            if k < len(indices) and indices[k] == index:
+                return k
+        return len(indices) - 1
+
     def shown(self) -> tuple[Scene, Iterate | None]:
         """The document, or the iterate on screen: the one scrubbed to, or the run's best while it runs.
 

@@ -382,3 +382,96 @@ def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
     assert not menu_open()
     gui.click(draw, WIDGETS["add kernel"])
     assert len(st.weights.kernels) == 1  # the first click did its job
+
+
+def test_the_ui_thread_never_waits_for_the_worker(gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch) -> None:
+    import threading
+
+    from optimo_rt.ui import run_view
+
+    gate = threading.Event()
+    waits: list[float] = []
+    real = run_view.ThreadSession
+
+    class HeldSession(real):  # type: ignore[misc, valid-type]
+        """A worker whose MuJoCo setup takes as long as the test wants; records every wait on it."""
+
+        def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+            assert threading.current_thread() is not threading.main_thread()  # built off the UI thread
+            gate.wait(60)
+            super().__init__(*args, **kwargs)
+
+        def finished(self, timeout: float = 0.0) -> bool:
+            if threading.current_thread() is threading.main_thread():
+                waits.append(timeout)
+            return bool(super().finished(timeout))
+
+    monkeypatch.setattr(run_view, "ThreadSession", HeldSession)
+    st = EditorState(waving())
+    draw = _panel(gui, st)
+    st.optimize()  # returns while the run is still being set up
+    run = st.run
+    assert run is not None and not run.ready and run.status().state == "running"
+    gui.frame(draw)  # the panel draws meanwhile ("setting up")
+    st.poll()
+    gate.set()
+    _wait(lambda: run.ready)
+    _wait(lambda: run.status().evaluations >= 50)
+    st.stop_optimization()  # returns at once; the result lands on a later frame
+    _wait(lambda: run.session is not None and run.session.finished())
+    st.poll()
+    assert st.document.undo_label() == "optimize"
+    st.optimize()  # the old run closes on its own thread
+    st.undo()  # cancels the new, live one
+    st.close_run()
+    assert waits and all(t == 0.0 for t in waits)  # the editor only ever asked, never waited
+
+
+def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: HeadlessImGui) -> None:
+    st = EditorState(fox_tail())
+    st.options = SolverOptions(max_evaluations=200)
+    st.optimize()
+    _settle(st)
+    run = st.run
+    assert run is not None
+    indices = run.iterate_indices(False)
+    st.runs.scrub = 1
+    chosen = int(indices[1])
+    st.adopt()
+    assert st.runs.scrub is None and run.adopted_index == chosen
+    assert st.runs.slider_position(indices) == 1  # not the latest: the one the document holds
+    assert st.message.startswith(f"adopted iterate {chosen}")
+
+    def draw() -> None:  # a narrow panel: the "live" button stays beside the slider, inside it
+        imgui.begin_child("narrow", imgui.ImVec2(280, 680))
+        gui_optimizer_panel(st)
+        imgui.end_child()
+
+    for _ in range(3):
+        gui.frame(draw)
+    live_x, live_y = WIDGETS["live"]
+    scrub_x, scrub_y = WIDGETS["scrub"]
+    assert scrub_x < live_x < 280 and abs(live_y - scrub_y) < 4
+
+
+def test_import_warnings_are_shown_in_the_window(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+    from optimo_rt.io.gltf import scene_from_gltf
+    from tests.conftest import shared_file
+
+    fox = shared_file("gltf/Fox/glTF-Binary/Fox.glb")
+    _, expected = scene_from_gltf(str(fox), None)  # what the importer itself reports
+    assert expected
+    st = EditorState(fox_tail())
+    app = _app(st, tmp_path)
+    st.open(fox)
+    assert st.notes == [f"Fox.glb: {w}" for w in expected]
+    assert "import warning" in st.message
+    shown: list[bool] = []
+
+    def draw() -> None:
+        app.show_gui()
+        shown.append(imgui.is_popup_open("Notes"))
+
+    for _ in range(3):
+        gui.frame(draw)
+    assert shown[-1]  # a prompt lists them until the animator dismisses it
