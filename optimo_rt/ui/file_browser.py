@@ -73,6 +73,7 @@ class FileBrowser:
     error: str = ""
     rects: dict[str, tuple[float, float]] = field(default_factory=dict)  # widget centres (tests)
     _opened: bool = False
+    _focus_path: bool = False
 
     def ask(
         self, mode: str, title: str, on_chosen: Callable[[Path], None], suggested: Path | None = None
@@ -88,6 +89,7 @@ class FileBrowser:
         self.filter_index = 0
         self.error = ""
         self._opened = False
+        self._focus_path = True
         if self.use_native:
             from imgui_bundle import portable_file_dialogs as pfd
 
@@ -127,7 +129,7 @@ class FileBrowser:
         entries = self._listing()
         imgui.begin_child("##listing", imgui.ImVec2(-1, -110), imgui.ChildFlags_.borders)
         for name, is_dir in entries:
-            label = f"[{name}]" if is_dir else name
+            label = ".. (parent folder)" if name == ".." else f"{name}/" if is_dir else name
             clicked = imgui.selectable(
                 f"{label}##e", self.text == name, imgui.SelectableFlags_.allow_double_click
             )[0]
@@ -141,6 +143,9 @@ class FileBrowser:
                         self.submit()
         imgui.end_child()
         imgui.set_next_item_width(-1)
+        if self._focus_path:  # typing goes to the path field as soon as the browser opens
+            imgui.set_keyboard_focus_here()
+            self._focus_path = False
         entered, self.text = imgui.input_text("##path", self.text, imgui.InputTextFlags_.enter_returns_true)
         self._rect("path")
         if entered:

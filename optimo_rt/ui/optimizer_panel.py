@@ -119,7 +119,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
     runs = state.runs
     shown_index = runs.shown_index()
     idx, totals = history.totals(best_only=False)
-    if len(idx) and implot.begin_plot(
+    if len(idx) > 1 and implot.begin_plot(
         "##cost", imgui.ImVec2(-1, 110), implot.Flags_.no_legend | implot.Flags_.no_title
     ):
         implot.setup_axes("evaluation", "cost", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)

@@ -180,6 +180,7 @@ class RunView:
         self.all_probes = False
         self.message = ""
         self._shown: Shown | None = None
+        self.started_from: Scene | None = None
 
     # -- what is on screen -------------------------------------------------------------------------
     def scrubbed_index(self) -> int | None:
@@ -259,6 +260,7 @@ class RunView:
         if self.run is not None:
             dispose(self.run)
         self.run = OptimizerRun(scene, options, worker)
+        self.started_from = self.doc.scene  # the document the run began from
         self.scrub = None
         self.message = "optimizing..."
 
@@ -357,8 +359,12 @@ class RunView:
             return
         run.adopted_index = it.index
         run.settled = run.status().evaluations
-        self.doc.push(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}")
         self.scrub = None
+        unchanged = self.doc.scene is self.started_from and run.problem is not None
+        if unchanged and np.array_equal(it.x, run.problem.x0):  # type: ignore[union-attr]
+            self.message = f"iterate {it.index} is the motion as it was: nothing changed"
+            return
+        self.doc.push(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}")
         self.message = f"adopted iterate {it.index}: cost {it.total:.4g}"
 
     def revert(self) -> None:

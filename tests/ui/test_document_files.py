@@ -153,6 +153,18 @@ def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
     assert "no improvement" in st.message
 
 
+def test_adopting_the_start_adds_no_undo_step() -> None:
+    st = EditorState(fox_tail())
+    st.options = SolverOptions(max_evaluations=100)
+    st.optimize()
+    _settle(st)
+    st.undo()  # back to the motion the run began from
+    assert st.document.undo_label() is None
+    st.runs.scrub = 0  # iterate 0: the start itself
+    st.adopt()
+    assert st.document.undo_label() is None and not st.document.dirty and "nothing changed" in st.message
+
+
 def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
     scene = waving()
     st = EditorState(scene)
