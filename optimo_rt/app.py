@@ -29,7 +29,7 @@ from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
-from optimo_rt.ui.timeline import advance, gui_timeline
+from optimo_rt.ui.timeline import advance, frame_label, gui_timeline, timeline_shortcuts
 from optimo_rt.ui.viewport_panel import ViewportPanel
 
 
@@ -182,8 +182,7 @@ class EditorApp:
             self._save(as_new=io.key_shift or st.document.path is None)
         if ctrl and imgui.is_key_pressed(imgui.Key.o, False):
             self._open()
-        if not ctrl and imgui.is_key_pressed(imgui.Key.f, False):
-            st.view.frame_request = True
+        timeline_shortcuts(st)  # arrows step frames, `,` `.` step keys; F is the viewport's or the curves'
         if (
             imgui.is_key_pressed(imgui.Key.escape, False)
             and st.run is not None
@@ -355,7 +354,7 @@ class EditorApp:
     def show_status(self) -> None:
         st = self.state
         name = st.document.path.name if st.document.path else st.document.scene.name
-        imgui.text(f"{name}{' *' if st.document.dirty else ''}   frame {st.view.time:.1f}   {st.message}")
+        imgui.text(f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.message}")
 
     def confirm_exit(self) -> bool:
         if self.state.document.dirty and self.script.frames is None and not self.quitting:

@@ -85,8 +85,8 @@ def test_the_real_example_anim_reads_and_imports() -> None:
     notes: list[str] = []
     out = import_anim(anim, scene, notes)
     rz = out.rig.joints[4].channels[2]
-    # 60 fps keys at 1, 2, 3, 4 land on 24 fps frames 0.4, 0.8, 1.2, 1.6
-    np.testing.assert_allclose(rz.keys[:, 0], [0.4, 0.8, 1.2, 1.6])
+    # 60 fps keys at 1, 2, 3, 4 (0, 1/60, 2/60, 3/60 s; frame 1 is 0 s) land on 24 fps frames 1, 1.4, 1.8, 2.2
+    np.testing.assert_allclose(rz.keys[:, 0], [1.0, 1.4, 1.8, 2.2])
     np.testing.assert_array_equal(rz.keys[:, 1], 0.0)
     np.testing.assert_allclose(rz.keys[:, 3:], [[-0.4 / 3, 0.4 / 3]] * 4)
     assert any("translateX curve(s) skipped" in n for n in notes)
@@ -119,8 +119,8 @@ animData {
     keys = out.rig.joints[1].channels[2].keys
     np.testing.assert_allclose(keys[:, 1], np.radians([0, 90, 0, 90]))
     assert keys[0, 2] == pytest.approx(np.arctan(np.radians(90) / 10))  # linear: the secant
-    # fixed 45 degrees in (seconds, degrees): slope = 1 degree per second = 1/24 degree per frame
-    assert keys[1, 2] == pytest.approx(np.arctan(np.radians(1.0) / 24.0))
+    # fixed 45 degrees in (seconds, radians: the internal unit): 1 radian per second = 1/24 per frame
+    assert keys[1, 2] == pytest.approx(np.arctan(1.0 / 24.0))
     assert keys[2, 2] == 0.0  # step: drawn flat
     np.testing.assert_allclose(keys[:, 4], [10 / 3, 10 / 3, 10 / 3, 10 / 3])  # non-weighted: thirds
     assert any("line 14" in n and "step" in n for n in notes)

@@ -35,8 +35,9 @@ class HeatBand:
 
 
 def weighted_cost(result: Evaluation) -> FloatArray:
-    """w(t) |tau(t)|^2 per sample, N^2 m^2: the torque cost as the animator weighted it."""
-    return np.asarray(result.weight * result.sample_cost)
+    """w(t) |tau(t)|^2 at the display samples (each its cell's mean over the quadrature's nodes),
+    N^2 m^2: the torque cost as the animator weighted it."""
+    return np.asarray(result.quadrature.display(result.weight * result.sample_cost))
 
 
 def original_motion(scene: Scene) -> Scene:
@@ -98,8 +99,9 @@ class HeatBandCache:
         return self._band
 
     def _make(self, result: Evaluation) -> HeatBand:
+        shown = result.display()
         return HeatBand(
-            result.times, weighted_cost(result), result.weight, self.scale, result.relative_joint_torque()
+            shown.times, weighted_cost(result), shown.weight, self.scale, shown.relative_joint_torque()
         )
 
     def _evaluator(self, problem: Problem, weights: Weights) -> Evaluator:

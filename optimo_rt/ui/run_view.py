@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -106,6 +107,18 @@ class OptimizerRun:
                 self._stop = False
                 self.session.set_weights(weights)
 
+    def finished(self, timeout: float = 0.0) -> bool:
+        """Whether the run has ended (set up, run and reported), waiting up to ``timeout`` seconds for
+        it: for scripts and tests; the editor itself only asks (``timeout`` 0)."""
+        end = time.monotonic() + timeout
+        self._thread.join(timeout)
+        if self.error:
+            return True
+        session = self.session
+        if session is None:
+            return self._stop and not self._thread.is_alive()
+        return session.finished(max(end - time.monotonic(), 0.0))
+
     @property
     def history(self) -> IterateHistory | None:
         return self.session.history if self.session is not None else None
@@ -137,13 +150,13 @@ class OptimizerRun:
             return False
         return start.total - best.total > self.options.stall_tolerance * max(abs(start.total), 1e-12)
 
-    def scene_of(self, index: int | None, weights: Weights) -> Scene:
-        """The base scene with an iterate's tangents (default: the best so far) under ``weights``, the
-        motion before the run kept as the scene's original."""
+    def scene_of(self, index: int | None = None, weights: Weights | None = None) -> Scene:
+        """The base scene with an iterate's tangents (default: the best so far) under ``weights``
+        (default: the run's own), the motion before the run kept as the scene's original."""
         it = self.best() if index is None else self.iterate(index)
         if it is None or self.problem is None:
             return self.base
-        scene = self.problem.apply(it.x).with_weights(weights)
+        scene = self.problem.apply(it.x).with_weights(weights or self.status().weights)
         return replace(scene, original=self.base.original or self.base.rig)
 
     def close(self) -> None:
@@ -173,12 +186,13 @@ class Shown:
 class RunView:
     """The run and the document: what is on screen, and which of the run's results the document takes."""
 
-    def __init__(self, doc: DocumentController) -> None:
+    def __init__(self, doc: DocumentController, say: Callable[[str], None]) -> None:
+        """``say``: shows a line to the animator (the status bar)."""
         self.doc = doc
+        self.say = say
         self.run: OptimizerRun | None = None
         self.scrub: int | None = None  # position in the iterate list being previewed; None = follow
         self.all_probes = False
-        self.message = ""
         self._shown: Shown | None = None
         self.started_from: Scene | None = None
 
@@ -262,7 +276,7 @@ class RunView:
         self.run = OptimizerRun(scene, options, worker)
         self.started_from = self.doc.scene  # the document the run began from
         self.scrub = None
-        self.message = "optimizing..."
+        self.say("optimizing...")
 
     def running(self) -> bool:
         return self.run is not None and self.run.status().state == "running"
@@ -319,7 +333,7 @@ class RunView:
             return
         st = run.status()
         if st.state == "failed":
-            self.message = "optimization failed: " + (st.error.splitlines() or ["unknown error"])[0]
+            self.say("optimization failed: " + (st.error.splitlines() or ["unknown error"])[0])
             dispose(run)
             self.run = None
             return
@@ -332,11 +346,11 @@ class RunView:
         run.settled = st.evaluations
         if not run.improved(st):
             run.live = False
-            self.message = f"no improvement after {st.evaluations} evaluations: the motion is unchanged"
+            self.say(f"no improvement after {st.evaluations} evaluations: the motion is unchanged")
             return
         run.adopted_index = st.best_index
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
-        self.message = self._result_line(st)
+        self.say(self._result_line(st))
 
     @staticmethod
     def _result_line(st: SessionStatus) -> str:
@@ -362,10 +376,10 @@ class RunView:
         self.scrub = None
         unchanged = self.doc.scene is self.started_from and run.problem is not None
         if unchanged and np.array_equal(it.x, run.problem.x0):  # type: ignore[union-attr]
-            self.message = f"iterate {it.index} is the motion as it was: nothing changed"
+            self.say(f"iterate {it.index} is the motion as it was: nothing changed")
             return
         self.doc.push(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}")
-        self.message = f"adopted iterate {it.index}: cost {it.total:.4g}"
+        self.say(f"adopted iterate {it.index}: cost {it.total:.4g}")
 
     def revert(self) -> None:
         """Back to the motion before the optimization (undoable)."""
@@ -377,7 +391,7 @@ class RunView:
         run.adopted_index = None
         self.doc.push(run.base.with_weights(self.doc.weights), "revert optimization")
         self.scrub = None
-        self.message = "reverted to the motion before the optimization"
+        self.say("reverted to the motion before the optimization")
 
     def close(self) -> None:
         if self.run is not None:

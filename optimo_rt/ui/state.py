@@ -21,6 +21,7 @@ from optimo_rt.model.terms import TermSpec
 from optimo_rt.render.camera import OrbitCamera
 from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.session import SolverOptions
+from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.files import FileController
 from optimo_rt.ui.heat_band import HeatBand, HeatBandCache
@@ -42,7 +43,9 @@ class ViewState:
     show_ghost: bool = True
     show_torque: bool = False
     live_kernels: bool = True  # re-optimize while a kernel is dragged
-    document_epoch: int = 0  # which document the views show (a new one resets the curve view)
+    message: str = ""  # the status bar's line
+    curves: CurveViewState = field(default_factory=CurveViewState)  # the curve editor: view, key selection
+    document_epoch: int = 0  # which document the views show (a new one starts them afresh)
 
 
 class EditorState:
@@ -50,7 +53,7 @@ class EditorState:
 
     def __init__(self, scene: Scene, path: Path | None = None) -> None:
         self.doc = DocumentController(scene, path)
-        self.runs = RunView(self.doc)
+        self.runs = RunView(self.doc, self._say)
         self.heat = HeatBandCache(scene)
         self.notes: list[str] = []  # warnings for the animator (an import's, an autosave's)
         self.files = FileController(self.doc, self.notes.append)
@@ -75,11 +78,14 @@ class EditorState:
 
     @property
     def message(self) -> str:
-        return self.runs.message
+        return self.view.message
 
     @message.setter
     def message(self, text: str) -> None:
-        self.runs.message = text
+        self.view.message = text
+
+    def _say(self, text: str) -> None:
+        self.view.message = text
 
     def _fresh_view(self, scene: Scene) -> ViewState:
         chosen = set(scene.settings.selected) & set(self._animated_owners(scene))

@@ -79,18 +79,21 @@ def test_optimize_scrub_adopt_in_the_real_window(display: str, tmp_path: Path) -
     blue = (lower[:, :, 2] > 200) & (lower[:, :, 0] < 140) & (lower[:, :, 1] < 190)
     assert green.sum() > 100 and blue.sum() > 100
     # the heat band: a long run of "hot" colours (dark red to yellow) across one row of the curve editor
-    hot = (lower[:, :, 0] > 60) & (lower[:, :, 2] < 40) & (lower[:, :, 0] > lower[:, :, 1] + 30)
-    assert hot.sum(axis=1).max() > 0.5 * lower.shape[1]
+    # (in its own strip above the plot, right of the curve editor's legend)
+    strip = lower[:, lower.shape[1] // 3 :]
+    hot = (strip[:, :, 0] > 60) & (strip[:, :, 2] < 40) & (strip[:, :, 0] > strip[:, :, 1] + 30)
+    assert hot.sum(axis=1).max() > 0.5 * strip.shape[1]
 
 
 def _heat_row(img: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
     """The heat band's pixels: the row of the curve editor with the longest run of hot colours."""
     h, w = img.shape[:2]
     lower = img[h // 2 :, w // 5 : 4 * w // 5].astype(int)
-    hot = (lower[:, :, 0] > 60) & (lower[:, :, 2] < 40) & (lower[:, :, 0] > lower[:, :, 1] + 30)
+    strip = lower[:, lower.shape[1] // 3 :]  # its own strip above the plot, right of the legend
+    hot = (strip[:, :, 0] > 60) & (strip[:, :, 2] < 40) & (strip[:, :, 0] > strip[:, :, 1] + 30)
     row = int(np.argmax(hot.sum(axis=1)))
-    assert hot[row].sum() > 0.5 * lower.shape[1]
-    return lower[row][hot[row]]
+    assert hot[row].sum() > 0.5 * strip.shape[1]
+    return strip[row][hot[row]]
 
 
 def test_a_scripted_session_open_optimize_stop_scrub_adopt_save_reopen(display: str, tmp_path: Path) -> None:
@@ -124,6 +127,6 @@ def test_a_scripted_session_open_optimize_stop_scrub_adopt_save_reopen(display: 
     assert report2["path"] == str(saved) and not report2["dirty"] and report2["undo"] is None
     band_after = _heat_row(img2)
     n = min(len(band_before), len(band_after))
-    assert n > 0.5 * w * 0.6
+    assert n > 0.5 * w * 0.4
     # one scale per scene (its original motion's): the same colours after the reopen
     assert np.abs(band_before[:n] - band_after[:n]).mean() < 12

@@ -191,10 +191,11 @@ def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
 
 
 def _peak_torque_cost(scene: Scene) -> float:
-    """max over samples of w(t) |tau(t)|^2 for the scene's own motion, from an evaluator of its own."""
+    """max over the display cells of the mean of w(t) |tau(t)|^2 for the scene's own motion, from an
+    evaluator of its own."""
     problem = build_problem(scene)
     result = Evaluator(problem, scene.settings.weights).evaluate(problem.x0)
-    return float((result.weight * result.sample_cost).max())
+    return float(result.quadrature.display(result.weight * result.sample_cost).max())
 
 
 def _app(st: EditorState, directory: Path) -> EditorApp:
@@ -225,22 +226,24 @@ def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path
     app = _app(st, tmp_path)
     draw = app.show_gui
     gui.frame(draw)
-    gui.key(draw, imgui.Key.o, ctrl=True)  # Ctrl+O
+    gui.key(draw, imgui.Key.o, mods=("ctrl",))  # Ctrl+O
     assert app.unsaved_then is not None and not app.browser.active  # it asks before it browses
     gui.frame(draw)
     gui.click(draw, app.rects["unsaved:cancel"])
     assert st.document.undo_label() == "edit" and not app.browser.active  # nothing lost
-    gui.key(draw, imgui.Key.o, ctrl=True)
+    gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.frame(draw)
     gui.click(draw, app.rects["unsaved:discard"])
     assert app.browser.active and app.browser.request is not None and app.browser.request.mode == "open"
     epoch = st.view.document_epoch
+    st.view.curves.t_range = (100.0, 200.0)  # the animator had zoomed the old scene's curves
     gui.click(draw, app.browser.rects["entry:waving.json"])
     gui.click(draw, app.browser.rects["ok"])
     assert not app.browser.active
     assert st.document.path == other and st.document.scene.name == waving().name
     assert st.document.undo_label() is None and not st.document.dirty  # its own history
-    assert st.view.document_epoch == epoch + 1  # the curve view starts afresh on the new scene
+    assert st.view.document_epoch == epoch + 1
+    assert st.view.curves.t_range is None  # the curve view frames the new scene on its next draw
     assert st.view.time == st.document.scene.min_frame
 
 
@@ -252,16 +255,15 @@ def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
     app = _app(st, tmp_path)
     draw = app.show_gui
     gui.frame(draw)
-    gui.key(draw, imgui.Key.s, ctrl=True)
+    gui.key(draw, imgui.Key.s, mods=("ctrl",))
     assert app.browser.active and app.browser.request is not None and app.browser.request.mode == "save"
     gui.frame(draw)
-    gui.click(draw, app.browser.rects["path"])
-    gui.type_text(draw, "missing/take.json")
-    gui.click(draw, app.browser.rects["ok"])
+    gui.key(draw, imgui.Key.a, mods=("ctrl",))  # the field has focus and the suggested name: replace it
+    gui.type_text(draw, "missing/take.json")  # then Enter
     assert app.browser.active and "no such folder" in app.browser.error  # shown, not swallowed
     gui.click(draw, app.browser.rects["path"])
-    gui.type_text(draw, "take2")
-    gui.click(draw, app.browser.rects["ok"])
+    gui.key(draw, imgui.Key.a, mods=("ctrl",))
+    gui.type_text(draw, "take2")  # no extension: the scene format's is added
     target = tmp_path / "take2.json"
     assert not app.browser.active and target.is_file()
     assert st.document.path == target and not st.document.dirty
@@ -283,9 +285,8 @@ def test_the_close_prompts_save_saves_then_quits(gui: HeadlessImGui, tmp_path: P
     gui.frame(draw)
     gui.click(draw, app.rects["unsaved:save"])
     assert app.browser.active and not app.quitting
-    gui.click(draw, app.browser.rects["path"])
-    gui.type_text(draw, "closing.json")
-    gui.click(draw, app.browser.rects["ok"])
+    gui.key(draw, imgui.Key.a, mods=("ctrl",))
+    gui.type_text(draw, "closing.json")  # and Enter
     assert (tmp_path / "closing.json").is_file() and app.quitting and app.confirm_exit()
 
 
