@@ -172,11 +172,10 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
         imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
     imgui.text(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
-    checked = getattr(st, "checked_cost", None)
-    if isinstance(checked, float) and st.state == "finished":
-        error = getattr(st, "check_relative_error", None)
-        rel = f" (relative error {error:.2g})" if isinstance(error, float) else ""
-        imgui.text(f"checked cost {checked:.5g}{rel}")
+    if st.checked_cost is not None and st.state == "finished":
+        error = st.check_relative_error
+        rel = f" (relative error {error:.2g})" if error is not None else ""
+        imgui.text(f"checked cost {st.checked_cost:.5g}{rel}")
     if st.error:
         imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])
 

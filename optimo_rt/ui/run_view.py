@@ -137,19 +137,6 @@ class OptimizerRun:
         h = self.history
         return h.best() if h is not None else None
 
-    def improved(self, st: SessionStatus) -> bool:
-        """Whether the run's best is better than the motion it started from (a no-op run is not)."""
-        flag = getattr(st, "improved", None)  # the session's own verdict, where it gives one
-        if isinstance(flag, bool):
-            return flag
-        h, best, problem = self.history, self.best(), self.problem
-        if h is None or best is None or problem is None or np.array_equal(best.x, problem.x0):
-            return False
-        start = h.original
-        if start is None or not np.isfinite(best.total):
-            return False
-        return start.total - best.total > self.options.stall_tolerance * max(abs(start.total), 1e-12)
-
     def scene_of(self, index: int | None = None, weights: Weights | None = None) -> Scene:
         """The base scene with an iterate's tangents (default: the best so far) under ``weights``
         (default: the run's own), the motion before the run kept as the scene's original."""
@@ -344,7 +331,7 @@ class RunView:
         if run.session is not None and not run.session.finished(0.0):
             return  # the worker is still sending its last iterates
         run.settled = st.evaluations
-        if not run.improved(st):
+        if not st.improved:  # the session's verdict: better than the start by more than the tolerance
             run.live = False
             self.say(f"no improvement after {st.evaluations} evaluations: the motion is unchanged")
             return
@@ -354,8 +341,7 @@ class RunView:
 
     @staticmethod
     def _result_line(st: SessionStatus) -> str:
-        checked = getattr(st, "checked_cost", None)
-        check = f", checked {checked:.4g}" if isinstance(checked, float) else ""
+        check = f", checked {st.checked_cost:.4g}" if st.checked_cost is not None else ""
         return (
             f"optimized: cost {st.best_total:.4g}{check}, {st.evaluations} evaluations ({st.stopped_reason})"
         )

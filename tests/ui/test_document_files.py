@@ -153,6 +153,22 @@ def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
     assert "no improvement" in st.message
 
 
+def test_optimizing_a_converged_result_again_adds_no_undo_step() -> None:
+    st = EditorState(fox_tail())
+    st.optimize()
+    _settle(st)
+    assert st.document.undo_label() == "optimize" and st.run is not None and st.run.status().improved
+    result = st.document.scene
+    st.document.mark_saved()  # as if saved: the second run must leave it clean
+    st.optimize()  # from the optimum: the session finds nothing better than the stop tolerance
+    _settle(st)
+    status = st.run.status()
+    assert status.stopped_reason == "no_improvement" and not status.improved
+    assert st.document.scene is result and not st.document.dirty
+    st.undo()
+    assert st.document.undo_label() is None  # one step only: the first run's
+
+
 def test_adopting_the_start_adds_no_undo_step() -> None:
     st = EditorState(fox_tail())
     st.options = SolverOptions(max_evaluations=100)
