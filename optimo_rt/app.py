@@ -370,8 +370,8 @@ class EditorApp:
         self.final_report = self.report()
         self.state.close_run()
         self.viewport.release()
-        if self.script.frames is None and not self.state.document.dirty:
-            self.state.files.discard_autosave()
+        if self.script.frames is not None or not self.state.document.dirty:
+            self.state.files.discard_autosave()  # nothing to recover (a scripted session is no crash)
         self.state.files.close()
 
     def report(self) -> dict[str, Any]:

@@ -31,7 +31,6 @@ class DocumentController:
     def __init__(self, scene: Scene, path: Path | None = None) -> None:
         self.document = Document(scene, path)
         self.opened = scene  # the document as it was opened (its motion sets the heat band's scale)
-        self.epoch = 0  # counts documents: a new one (open, recover) resets the views
 
     @property
     def scene(self) -> Scene:
@@ -90,7 +89,6 @@ class DocumentController:
         self.opened = scene
         if not saved:
             self.document.mark_unsaved()
-        self.epoch += 1
 
     def saved_as(self, scene: Scene, path: Path) -> None:
         """The document was written to ``path`` (``scene`` is what was written: the current one)."""

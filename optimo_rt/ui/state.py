@@ -45,7 +45,6 @@ class ViewState:
     live_kernels: bool = True  # re-optimize while a kernel is dragged
     message: str = ""  # the status bar's line
     curves: CurveViewState = field(default_factory=CurveViewState)  # the curve editor: view, key selection
-    document_epoch: int = 0  # which document the views show (a new one starts them afresh)
 
 
 class EditorState:
@@ -88,11 +87,9 @@ class EditorState:
         self.view.message = text
 
     def _fresh_view(self, scene: Scene) -> ViewState:
+        """The views of a new document: its own range, time, selection (the joints it optimized)."""
         chosen = set(scene.settings.selected) & set(self._animated_owners(scene))
-        return ViewState(
-            selected=chosen or self._default_selection(scene), time=scene.min_frame,
-            document_epoch=self.doc.epoch,
-        )  # fmt: skip
+        return ViewState(selected=chosen or self._default_selection(scene), time=scene.min_frame)
 
     def new_document(self) -> None:
         """After open or recovery: every panel shows the new document (range, selection, band)."""

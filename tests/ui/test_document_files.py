@@ -251,14 +251,12 @@ def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path
     gui.frame(draw)
     gui.click(draw, app.rects["unsaved:discard"])
     assert app.browser.active and app.browser.request is not None and app.browser.request.mode == "open"
-    epoch = st.view.document_epoch
     st.view.curves.t_range = (100.0, 200.0)  # the animator had zoomed the old scene's curves
     gui.click(draw, app.browser.rects["entry:waving.json"])
     gui.click(draw, app.browser.rects["ok"])
     assert not app.browser.active
     assert st.document.path == other and st.document.scene.name == waving().name
     assert st.document.undo_label() is None and not st.document.dirty  # its own history
-    assert st.view.document_epoch == epoch + 1
     assert st.view.curves.t_range is None  # the curve view frames the new scene on its next draw
     assert st.view.time == st.document.scene.min_frame
 
