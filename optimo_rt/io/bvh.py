@@ -18,13 +18,13 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
+from optimo_rt.io.names import export_names
 from optimo_rt.io.timing import export_rate, uniform_frames
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
-from optimo_rt.model.ik import euler_xyz_from_matrix
+from optimo_rt.model.ik import euler_xyz_track
 from optimo_rt.model.pose import pose_angles, root_positions
 from optimo_rt.model.rig import Joint, Rig, euler_xyz
 from optimo_rt.model.scene import Scene, Settings
-from optimo_rt.io.names import export_names
 
 
 def sample_frames(scene: Scene, rate: float | None = None) -> FloatArray:
@@ -45,10 +45,22 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
     lines: list[str] = ["HIERARCHY"]
     order: list[int] = []
     name = export_names(rig.names, "bvh")  # a BVH name is one word (see io/names.py)
-
-    def joint(i: int, depth: int) -> None:
-        j = rig.joints[i]
+    kids: list[list[int]] = [[] for _ in rig.joints]
+    for i, j in enumerate(rig.joints):
+        if j.parent >= 0:
+            kids[j.parent].append(i)
+    # depth first without recursion (a rope or a tail can be a chain of thousands of joints):
+    # (joint, depth) opens a joint, (~joint, depth) closes it
+    todo: list[tuple[int, int]] = [(roots[0], 0)]
+    while todo:
+        i, depth = todo.pop()
         pad = "  " * depth
+        if i < 0:
+            if not kids[~i]:
+                lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
+            lines.append(f"{pad}}}")
+            continue
+        j = rig.joints[i]
         kind = "ROOT" if j.parent < 0 else "JOINT"
         lines.append(f"{pad}{kind} {name[j.name]}")
         lines.append(f"{pad}{{")
@@ -58,14 +70,9 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
         else:
             lines.append(f"{pad}  CHANNELS 3 Zrotation Yrotation Xrotation")
         order.append(i)
-        kids = rig.children(i)
-        for k in kids:
-            joint(k, depth + 1)
-        if not kids:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
-        lines.append(f"{pad}}}")
+        todo.append((~i, depth))
+        todo.extend((k, depth + 1) for k in reversed(kids[i]))
 
-    joint(roots[0], 0)
     frame_time = 1.0 / export_rate(scene, rate)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time!r}"]
     deg = np.degrees(angles)
@@ -225,19 +232,15 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
                 e[:, axis] = np.radians(v)
                 rot = rot @ euler_xyz(e)
         angles = np.zeros((count, 3))
-        near = np.zeros(3)
         order = [c[0].upper() for c in motion.channels[j] if c.lower().endswith("rotation")]
         if order == ["Z", "Y", "X"]:  # the rig's own order: the file's angles as they are
             first = col - len(motion.channels[j])
-            column = {
-                c[0].upper(): first + n for n, c in enumerate(motion.channels[j]) if c.lower().endswith("rotation")
-            }
+            rotation_columns = [(c, first + n) for n, c in enumerate(motion.channels[j])]
+            column = {c[0].upper(): n for c, n in rotation_columns if c.lower().endswith("rotation")}
             for axis, letter in enumerate("XYZ"):
                 angles[:, axis] = np.radians(motion.frames[:, column[letter]])
         elif has_rotation:
-            for f in range(count):
-                angles[f] = euler_xyz_from_matrix(rot[f : f + 1], near[None])[0]
-                near = angles[f]
+            angles = euler_xyz_track(rot, np.zeros(3))
         rotations = (_keys(frames, angles[:, 0]), _keys(frames, angles[:, 1]), _keys(frames, angles[:, 2]))
         translation = None
         if any(c is not None for c in pos):

@@ -16,7 +16,8 @@ time along that direction.
   angular units (deg, rad, min, sec) and linear units; fixed tangents map back exactly, other tangent
   types (auto, spline, clamped, plateau, linear, flat, step, ...) become the closest aligned Bezier
   handles, with a warning each. ``rotate.rotateX|Y|Z`` of a joint map to its rot channels,
-  ``translate.translateX|Y|Z`` of an IK handle to its target; other attributes are reported and skipped.
+  ``translate.translateX|Y|Z`` of an IK handle to its target and of a root joint to its translation
+  channels (a travelling root, both ways); other attributes are reported and skipped.
 - Time: a file frame F at the file's rate is ``(F - 1) / rate`` seconds, and second s is scene frame
   ``1 + s * fps`` (frame 1 is time 0 in every format optimo-rt reads or writes); at equal rates frames
   are kept as they are. Keys that land outside the scene's frame range are reported.
@@ -29,7 +30,8 @@ Problems are :class:`InputError` naming the file and the line.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import re
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +40,7 @@ from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.io.names import export_names
 from optimo_rt.model.curves import Channel, FloatArray, validate_keys
+from optimo_rt.model.limits import MAX_FPS, MIN_FPS
 from optimo_rt.model.rig import Rig
 from optimo_rt.model.scene import ChannelRef, Scene
 
@@ -100,7 +103,7 @@ def _fps_of(unit: str) -> float | None:
             v = float(unit[:-3])
         except ValueError:
             return None
-        return v if v > 0 else None
+        return v if MIN_FPS <= v <= MAX_FPS else None
     return None
 
 
@@ -151,6 +154,8 @@ def read_anim(path: str | Path) -> AnimFile:
         if not line.endswith(";"):
             raise InputError(source, where, "a line must end with ';'")
         words = line[:-1].split()
+        if not words:
+            raise InputError(source, where, "an empty statement (';' alone)")
         if in_keys:
             assert current is not None
             current.keys.append(_key(words, source, n))
@@ -194,9 +199,28 @@ def read_anim(path: str | Path) -> AnimFile:
     for c in curves:
         if not c.keys:
             raise InputError(source, f"line {c.line}", f"{c.node}.{c.attribute} has no keys")
-    start = float(header["startTime"]) if "startTime" in header else None
-    end = float(header["endTime"]) if "endTime" in header else None
-    return AnimFile(source, header["animVersion"], time_unit, fps, linear, angular, start, end, curves, nodes)
+    version = header["animVersion"]
+    if not re.fullmatch(r"\d+(\.\d+)*", version):
+        where = _header_line(text, "animVersion")
+        raise InputError(source, where, f"animVersion must be a version number, got {version!r}")
+    start, end = (_header_time(text, header, word, source) for word in ("startTime", "endTime"))
+    if start is not None and end is not None and start > end:
+        where = _header_line(text, "endTime")
+        raise InputError(source, where, f"endTime {end:g} is before startTime {start:g}")
+    return AnimFile(source, version, time_unit, fps, linear, angular, start, end, curves, nodes)
+
+
+def _header_time(text: str, header: dict[str, str], word: str, source: str) -> float | None:
+    if word not in header:
+        return None
+    try:
+        value = float(header[word])
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        where = _header_line(text, word)
+        raise InputError(source, where, f"{word} must be a finite number, got {header[word]!r}")
+    return value
 
 
 def _header_line(text: str, word: str) -> str:
@@ -232,6 +256,9 @@ def _key(words: list[str], source: str, n: int) -> AnimKey:
             key.out_angle, key.out_weight = float(rest[0]), float(rest[1])
     except (IndexError, ValueError):
         raise InputError(source, where, "a fixed tangent needs its angle and weight") from None
+    for x in (key.in_angle, key.in_weight, key.out_angle, key.out_weight):
+        if x is not None and not math.isfinite(x):
+            raise InputError(source, where, "a tangent's angle and weight must be finite")
     return key
 
 
@@ -348,12 +375,17 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
     ang = ANGULAR_UNITS[anim.angular_unit]
     lin = LINEAR_UNITS[anim.linear_unit] / scene.settings.meters_per_unit
     for c in anim.curves:
+        moving_root = c.node in joints and rig.joints[joints[c.node]].parent < 0
+        ref: ChannelRef | None = None
         if c.node in joints and c.attribute in _ROT:
             ref = ChannelRef("joint", joints[c.node], _ROT[c.attribute])
             scale = ang if c.output in ("angular", "unitless") else 1.0
             tangent = 1.0  # radians
         elif c.node in handles and c.attribute in _POS:
             ref = ChannelRef("ik", handles[c.node], _POS[c.attribute])
+            scale = lin
+            tangent = internal_scale("linear", scene.settings.meters_per_unit)
+        elif moving_root and c.attribute in _POS:  # a root's translation: channels that travel
             scale = lin
             tangent = internal_scale("linear", scene.settings.meters_per_unit)
         else:
@@ -364,11 +396,13 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
         if outside.any():
             late.append((f"{c.node}.{c.attribute}", int(outside.sum()), len(keys)))
         notes.extend(f"{anim.path}: {c.node}.{c.attribute}: {m}" for m in key_notes)
-        if len(keys) == 1:
-            out = out.with_channel(ref, Channel(float(keys[0, 1])))
-            continue
-        validate_keys(keys, anim.path, f"line {c.line}")
-        out = out.with_channel(ref, Channel(0.0, keys))
+        if len(keys) > 1:
+            validate_keys(keys, anim.path, f"line {c.line}")
+        channel = Channel(float(keys[0, 1])) if len(keys) == 1 else Channel(0.0, keys)
+        if ref is None:
+            out = _with_translation(out, joints[c.node], _POS[c.attribute], channel)
+        else:
+            out = out.with_channel(ref, channel)
     if late:
         first = ", ".join(f"{name} ({n} of {k})" for name, n, k in late[:4])
         notes.append(
@@ -381,6 +415,15 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
             f"{anim.path}: {count} {attr} curve(s) skipped: optimo-rt rigs animate rotations and IK targets"
         )
     return out
+
+
+def _with_translation(scene: Scene, joint: int, axis: int, channel: Channel) -> Scene:
+    j = scene.rig.joints[joint]
+    moved = list(j.translation or (Channel(j.offset[0]), Channel(j.offset[1]), Channel(j.offset[2])))
+    moved[axis] = channel
+    joints = list(scene.rig.joints)
+    joints[joint] = replace(j, translation=(moved[0], moved[1], moved[2]))
+    return replace(scene, rig=Rig(tuple(joints), scene.rig.ik_handles))
 
 
 # -- export -------------------------------------------------------------------------------------------
@@ -441,6 +484,12 @@ def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm")
             for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ"))
             if j.channels[axis].animated and i not in ik
         ]
+        if j.translation is not None:  # a travelling root (mocap)
+            curves += [
+                (f"translate.{attr}", attr, "linear", j.translation[axis], lin, to_cm)
+                for axis, attr in enumerate(("translateX", "translateY", "translateZ"))
+                if j.translation[axis].animated
+            ]
         nodes.append((name[j.name], _depth(rig, i), len(rig.children(i)), curves))
     for h in rig.ik_handles:
         curves = [

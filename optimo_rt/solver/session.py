@@ -32,6 +32,7 @@ from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem
+from optimo_rt.solver.start_check import check_start
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
 CHECK_REFINE = 2  # the result check evaluates the best at this many times the quadrature's nodes
@@ -171,6 +172,7 @@ class ThreadSession:
         # one run at a time.
         t0 = time.perf_counter()
         self._evaluator = Evaluator(problem, self._weights)
+        check_start(self._evaluator, problem.x0, problem.scene.name)  # a non-finite start is an input error
         self.setup_seconds = time.perf_counter() - t0
         self.term_names = self._evaluator.term_names
         self._check_evaluator: Evaluator | None = None
@@ -315,6 +317,10 @@ class ThreadSession:
         u_start = problem.to_unit(start)
         if self.history.original is None:
             self._record(evaluator, problem.x0, new_generation=False)
+        elif self._best is None or self._best.generation != self._generation:
+            # a new generation (restart or new weights after the end) begins where it starts, costed
+            # with its weights (BOBYQA may move its first probe off a start too near a bound)
+            self._record(evaluator, start, new_generation=True)
         while True:
             run_best: list[float] = []  # best total after each evaluation of this run
 

@@ -267,12 +267,12 @@ def test_a_key_dragged_past_its_neighbour_stops_and_says_so(gui: HeadlessImGui) 
     ed = Editor(gui, waving(), {"left_elbow"})
     x, y = ed.px(ELBOW, 3)
     x_next, _ = ed.px(ELBOW, 4)
-    gui.io = imgui.get_io()
     ed.drag((x, y), (x_next + 80, y), steps=6)
     keys = ed.keys(ELBOW)
     assert np.all(np.diff(keys[:, 0]) > 0)
     assert keys[3, 0] == keys[4, 0] - 1  # one whole frame before its neighbour (snapping on)
     assert ed.view.held_back  # the feedback: the toolbar says so and the key is drawn in orange
+    assert "keep their order" in ed.st.view.message  # and the status bar
 
 
 def test_scaling_a_selection_about_the_current_frame(gui: HeadlessImGui) -> None:
@@ -302,13 +302,13 @@ def test_numeric_entry_of_a_keys_frame_and_value_in_degrees(gui: HeadlessImGui) 
     ed = Editor(gui, waving(), {"left_elbow"})
     gui.click(ed.draw, ed.px(ELBOW, 3))
     ed.frames(1)
-    a, b = _item_rect(ed, "value##key")
+    a, b = _item_rect(ed, "##value")
     gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
     gui.key(ed.draw, imgui.Key.a, ("ctrl",))
     gui.type_text(ed.draw, "45")
     assert ed.keys(ELBOW)[3, 1] == pytest.approx(np.pi / 4)  # shown in degrees, stored in radians
     assert ed.st.document.undo_label() == "set key value"
-    a, b = _item_rect(ed, "frame##key")
+    a, b = _item_rect(ed, "##frame")
     gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
     gui.key(ed.draw, imgui.Key.a, ("ctrl",))
     gui.type_text(ed.draw, "21")
@@ -414,7 +414,9 @@ def test_middle_drag_pans_wheel_zooms_about_the_pointer_even_over_a_key(gui: Hea
     ed.frames(1)
     r = ed.view.rect
     assert r is not None  # the point under the pointer stays there (to a pixel: the axis labels resize)
-    assert r.to_plot(kx, ky) == pytest.approx((t_at, v_at), abs=2 * max(r.frames_per_pixel(), r.values_per_pixel()))
+    assert r.to_plot(kx, ky) == pytest.approx(
+        (t_at, v_at), abs=2 * max(r.frames_per_pixel(), r.values_per_pixel())
+    )
     v_span = ed.cv.v_range
     gui.wheel(ed.draw, (kx, ky), 1.0, mods=("ctrl",))  # ctrl+wheel: time only
     assert ed.cv.v_range == v_span
@@ -519,3 +521,44 @@ def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessI
     ed.cv.frame((20.0, 26.0), None)
     ed.frames(2)
     assert all(len(c.with_handles) > 0 for c in ed.view.curves)  # zoomed in: handles appear
+
+
+def test_kernels_and_the_time_line_still_drag_and_give_way_to_keys(gui: HeadlessImGui) -> None:
+    ed = Editor(gui, waving(), {"left_elbow"})
+    ed.st.add_kernel(20.0, 3.0)
+    ed.frames(1)
+    r = ed.view.rect
+    assert r is not None
+    per_frame = r.w / (r.t1 - r.t0)
+    x = r.x + (20.0 - r.t0) * per_frame
+    y = r.y + 0.3 * r.h
+    assert ed.view.curves and all(abs(c.ky - y).min() > 10 for c in ed.view.curves)  # no key there
+    ed.drag((x, y), (x + 4 * per_frame, y))
+    assert ed.st.weights.kernels[0].center == pytest.approx(24.0, abs=0.2)
+    ed.st.view.time = 24.0
+    ed.frames(1)
+    before = ed.keys(ELBOW)
+    kx, ky = ed.px(ELBOW, 3)  # the key at frame 24 sits on the time line (and the kernel's centre)
+    ed.drag((kx, ky), (kx, ky + 30))
+    assert ed.keys(ELBOW)[3, 1] < before[3, 1]  # the key won
+    assert ed.st.view.time == 24.0
+    ed.st.view.time = 26.0
+    ed.frames(1)
+    x = r.x + (26.0 - r.t0) * per_frame
+    ed.drag((x, r.y + r.h - 8), (x + 3 * per_frame, r.y + r.h - 8))  # the time line, away from keys
+    assert ed.st.view.time == 29.0
+
+
+def test_values_show_in_degrees_or_radians(gui: HeadlessImGui) -> None:
+    ed = Editor(gui, waving(), {"left_elbow"})
+    r = ed.view.rect
+    assert r is not None
+    x, y = ed.px(ELBOW, 2)
+    assert r.to_plot(x, y)[1] == pytest.approx(np.degrees(1.1), rel=1e-6)
+    ed.cv.set_degrees(False, ed.st.shown_channels())
+    ed.frames(2)
+    r = ed.view.rect
+    assert r is not None
+    x, y = ed.px(ELBOW, 2)
+    assert r.to_plot(x, y)[1] == pytest.approx(1.1, rel=1e-6)
+    assert ed.cv.v_range[0] < 0.1 < 1.1 < ed.cv.v_range[1]  # the same stretch of curve stays in view
