@@ -24,6 +24,14 @@ ELBOW = "left_elbow.rot_z"
 SHOULDER = "left_shoulder.rot_z"
 
 
+@pytest.fixture(scope="module")
+def fox() -> Scene:
+    """The glTF Fox (loaded once: scenes are immutable)."""
+    from optimo_rt.io.scenes import load_scene
+
+    return load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
+
+
 @pytest.fixture
 def gui() -> Iterator[HeadlessImGui]:
     h = HeadlessImGui()
@@ -34,9 +42,11 @@ def gui() -> Iterator[HeadlessImGui]:
 class Editor:
     """An editor state with the curve editor drawn headless."""
 
-    def __init__(self, gui: HeadlessImGui, scene: Scene, joints: set[str]) -> None:
+    def __init__(self, gui: HeadlessImGui, scene: Scene, joints: set[str], heat: bool = True) -> None:
         self.gui = gui
         self.st = EditorState(scene)
+        if not heat:  # the Fox's cost band takes seconds of inverse dynamics; those tests are about keys
+            self.st.heat_band = lambda: None  # type: ignore[method-assign]
         self.st.view.selected = set(joints)
         self.view = CurveEditorView()
         self.frames(3)
@@ -116,11 +126,8 @@ def test_grabbing_a_key_with_short_handles_moves_the_key(gui: HeadlessImGui) -> 
     assert ed.st.document.undo_label() == "move key"
 
 
-def test_the_fox_rot_x_key_at_frame_31_can_be_grabbed(gui: HeadlessImGui) -> None:
-    from optimo_rt.io.scenes import load_scene
-
-    scene = load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
-    ed = Editor(gui, scene, {"b_Head_05"})
+def test_the_fox_rot_x_key_at_frame_31_can_be_grabbed(gui: HeadlessImGui, fox: Scene) -> None:
+    ed = Editor(gui, fox, {"b_Head_05"}, heat=False)
     label = "b_Head_05.rot_x"
     k = int(np.argmin(np.abs(ed.keys(label)[:, 0] - 31.0)))
     ed.cv.frame((27.0, 35.0), None)
@@ -502,15 +509,11 @@ def test_the_value_axis_refits_to_the_selection(gui: HeadlessImGui) -> None:
     assert v0 < np.degrees(-1.3) and v1 > np.degrees(1.1)
 
 
-def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessImGui) -> None:
-    from optimo_rt.io.scenes import load_scene
+def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessImGui, fox: Scene) -> None:
     from optimo_rt.ui import curve_lod
 
-    scene = load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
-    st = EditorState(scene)
-    owners = {r.owner_name(scene.rig) for r in scene.channel_refs() if scene.channel(r).animated}
-    ed = Editor(gui, scene, owners)
-    del st
+    owners = {r.owner_name(fox.rig) for r in fox.channel_refs() if fox.channel(r).animated}
+    ed = Editor(gui, fox, owners, heat=False)
     assert len(ed.view.curves) == len(ed.st.shown_channels()) > 40
     r = ed.view.rect
     assert r is not None
