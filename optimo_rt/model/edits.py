@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from optimo_rt.model.curves import T_B, T_F, THETA, FloatArray, T, V, solve_cubic_time
+from optimo_rt.model.curves import T_B, T_F, THETA, FloatArray, T, V, auto_tangents, solve_cubic_time
 from optimo_rt.model.scene import ChannelRef, Scene
 
 KEY_SPACING = 0.05  # frames kept between a moved key and its neighbours
@@ -72,7 +72,6 @@ def handle_points(keys: np.ndarray, k: int) -> tuple[tuple[float, float], tuple[
 # -- edits of a key selection (the curve editor's move, scale, presets, insert, delete) ----------------
 KeyIndices = Mapping[ChannelRef, Sequence[int]]
 TANGENT_PRESETS = ("flat", "auto", "linear", "optimizer")
-LINEAR_HANDLE = 0.1  # linear-like keys: handles this fraction of their segment (nearly straight segments)
 
 
 def _mask(n: int, indices: Sequence[int]) -> NDArray[np.bool_]:
@@ -195,28 +194,17 @@ def set_key_values(scene: Scene, selection: KeyIndices, value: Mapping[ChannelRe
     return scene
 
 
-def _third_handles(keys: FloatArray, k: int, fraction: float) -> tuple[float, float]:
-    """Handle lengths (t_b, t_f) that span ``fraction`` of the neighbouring gaps."""
-    n = len(keys)
-    back = keys[k, T] - keys[k - 1, T] if k > 0 else None
-    fwd = keys[k + 1, T] - keys[k, T] if k + 1 < n else None
-    back = back if back is not None else (fwd if fwd is not None else 3.0)
-    fwd = fwd if fwd is not None else back
-    return -fraction * back, fraction * fwd
+_PRESET_MODES = {"flat": "flat", "auto": "spline", "linear": "polyline"}  # presets -> auto_tangents modes
 
 
-def _preset_slope(keys: FloatArray, k: int, preset: str) -> float:
-    n = len(keys)
-    if preset == "flat" or n < 2:
-        return 0.0
-    t, v = keys[:, T], keys[:, V]
-    secants = [(v[j + 1] - v[j]) / (t[j + 1] - t[j]) for j in (k - 1, k) if 0 <= j and j + 1 < n]
-    if preset == "linear":
-        return float(np.mean(secants))
-    # auto: the slope through the neighbours (Catmull-Rom), flat at the ends and at extremes
-    if k == 0 or k == n - 1 or secants[0] * secants[1] <= 0.0:
-        return 0.0
-    return float((v[k + 1] - v[k - 1]) / (t[k + 1] - t[k - 1]))
+def _preset_tangents(keys: FloatArray, preset: str) -> FloatArray:
+    """(theta, t_b, t_f) of every key under a preset; "auto" flattens peaks and dips (no overshoot)."""
+    out = auto_tangents(keys[:, T], keys[:, V], _PRESET_MODES[preset])
+    if preset == "auto" and len(keys) > 2:
+        rise = np.diff(keys[:, V])
+        extreme = np.concatenate([[False], rise[:-1] * rise[1:] <= 0.0, [False]])
+        out[extreme, THETA] = 0.0
+    return out[:, THETA:]
 
 
 def tangent_preset(scene: Scene, selection: KeyIndices, preset: str, source: Scene | None = None) -> Scene:
@@ -224,9 +212,10 @@ def tangent_preset(scene: Scene, selection: KeyIndices, preset: str, source: Sce
 
     ``flat``: zero slope; ``auto``: the slope through the two neighbours, flat at the first and last key
     and where the key is a peak or a dip (no overshoot); these two take handles a third of their
-    segments. ``linear``: the mean slope of the two segments, with short handles, so that segments
-    between linear-like keys run nearly straight. ``optimizer``: the tangents ``source`` (an
-    optimization's result) has for the same keys, where its keys have the same times and values.
+    segments. ``linear``: the mean slope of the two segments on handles of POLYLINE_HANDLE of them (the
+    shortest the cost resolves), so that segments between linear-like keys run nearly straight.
+    ``optimizer``: the tangents ``source`` (an optimization's result) has for the same keys, where its
+    keys have the same times and values.
     """
     if preset not in TANGENT_PRESETS:
         raise ValueError(f"unknown tangent preset {preset!r}")
@@ -244,11 +233,7 @@ def tangent_preset(scene: Scene, selection: KeyIndices, preset: str, source: Sce
             same = sel & (theirs[:, T] == keys[:, T]) & (theirs[:, V] == keys[:, V])
             keys[same, THETA:] = theirs[same, THETA:]
         else:
-            fraction = LINEAR_HANDLE if preset == "linear" else 1.0 / 3.0
-            for k in np.nonzero(sel)[0]:
-                slope = _preset_slope(keys, int(k), preset)
-                keys[k, THETA] = float(np.clip(np.arctan(slope), -THETA_LIMIT, THETA_LIMIT))
-                keys[k, T_B], keys[k, T_F] = _third_handles(keys, int(k), fraction)
+            keys[sel, THETA:] = _preset_tangents(keys, preset)[sel]
         _fit_handles(keys)
         scene = scene.with_channel(ref, scene.channel(ref).with_keys(keys))
     return scene
