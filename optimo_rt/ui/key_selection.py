@@ -1,7 +1,7 @@
 """The curve editor's key selection: which keys of which channels are selected.
 
-Keys are named by channel and index; an edit that adds or removes keys says how the indices move
-(:meth:`KeySelection.prune` drops those that no longer exist). Pure data, no imgui.
+Keys are named by channel and index; :meth:`KeySelection.prune` drops those that no longer exist
+(after an undo, a deletion) or whose curves are no longer shown. Pure data, no imgui.
 """
 
 from __future__ import annotations
@@ -66,9 +66,3 @@ class KeySelection:
             for ref, ks in self.keys.items()
             if ref in keep
         }
-
-    def shift(self, ref: ChannelRef, at: int, by: int) -> None:
-        """Indices ``>= at`` of ``ref`` move by ``by`` (a key was inserted there, or removed)."""
-        ks = self.keys.get(ref)
-        if ks:
-            self.keys[ref] = frozenset(k + by if k >= at else k for k in ks if not (by < 0 and k == at))
