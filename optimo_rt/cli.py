@@ -194,6 +194,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     outputs = [Output(option, path) for option, path in asked if path is not None]
     check_outputs(outputs, [args.scene, *(args.plugin or [])])
     scene = _with_terms(args, _load(args))
+    if scene.character is not None:
+        check_outputs(outputs, [scene.character.path])
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
@@ -245,11 +247,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
         print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
-        checked = (
-            ""
-            if result.checked_cost is None
-            else f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
-        )
+        checked = ""
+        if result.checked_cost is not None:
+            checked = f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
         print(f"cost {before.total:.6g} -> {result.total:.6g}{checked}")
         width = max(len(n) for n in session.term_names)
         for name, b, a in zip(session.term_names, before.terms, result.terms, strict=True):
@@ -359,7 +359,13 @@ def cmd_gui(args: argparse.Namespace) -> int:
     from optimo_rt.app import Script, run_editor
     from optimo_rt.plugins import load_plugin
 
-    scene = _load(args)
+    notes: list[str] = []
+
+    def note(line: str) -> None:  # an import warning: on stderr, and in the editor's window
+        _warn(line)
+        notes.append(f"{Path(args.scene).name}: {line}")
+
+    scene = load_scene(args.scene, args.animation, note)
     for plugin in args.plugin or []:
         load_plugin(plugin)
     if args.frames is not None and args.frames < 1:
@@ -371,13 +377,18 @@ def cmd_gui(args: argparse.Namespace) -> int:
         scrub_and_adopt=args.scrub_and_adopt,
         screenshot=Path(args.screenshot) if args.screenshot else None,
         report=Path(args.report) if args.report else None,
+        steps=[step for step in (args.session or "").split(";") if step],
     )
+    if script.steps and script.frames is None:
+        raise InputError("--session", args.session, "needs --frames N (the most frames it may take)")
     if script.screenshot is not None and script.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
     asked = (("--screenshot", args.screenshot), ("--report", args.report))
     check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
-    return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins)
+    return run_editor(
+        scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins, tuple(notes)
+    )
 
 
 EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")
@@ -432,6 +443,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
         scene = load_scene(args.input, args.animation, _warn)
+    if scene.character is not None:  # a glTF export reads the character's file: it is an input too
+        check_outputs([Output("OUTPUT", args.output)], [scene.character.path])
     if args.fps is not None and fmt not in ("gltf", "bvh"):
         raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
     rate = export_rate(scene, args.fps)
@@ -536,7 +549,7 @@ def _dash_values(parser: argparse.ArgumentParser, words: list[str]) -> list[str]
             break
         action = known.get(word)
         nxt = words[i + 1] if i + 1 < len(words) else ""
-        dashed = len(nxt) > 1 and nxt[0] == "-" and nxt not in known
+        dashed = len(nxt) > 1 and nxt[0] == "-" and nxt not in known and nxt != "--"
         if action is not None and action.nargs is None and dashed:
             out.append(f"{word}={nxt}" if word.startswith("--") else word + nxt)
             i += 2
@@ -619,6 +632,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--scrub-and-adopt", action="store_true", help="with --frames: scrub back and adopt at the end"
     )
     g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
+    g.add_argument(
+        "--session", metavar="STEPS", help="with --frames: a scripted session, steps separated by ';' "
+        "(open:PATH optimize evaluations:N stop finished scrub:FRACTION adopt save-as:PATH save reopen "
+        "frames:N)"
+    )  # fmt: skip
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
     g.add_argument(
         "--worker", choices=("process", "thread"), default="process", help="where the solver runs (process)"
@@ -643,7 +661,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Stop signals are remembered from here on (optimize stops its run on one and keeps the best); the
     # other commands have nothing to keep and get the usual behaviour back once the command is known.
     # Warnings are held back: the error line, if any, is the only line; after success each comes once.
-    # (The editor shows its warnings as they come.)
     with stopping.caught():
         args = parser.parse_args(_dash_values(parser, words))
         if args.command != "optimize":
@@ -651,8 +668,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                 stopping.release()
             except KeyboardInterrupt:  # a Ctrl+C came during start-up
                 return _interrupted()
-        if args.command == "gui":
-            return _run(args)
         with warnings.catch_warnings(record=True) as held:
             warnings.simplefilter("default")
             code = _run(args)

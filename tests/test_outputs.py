@@ -66,7 +66,9 @@ def test_an_output_that_is_the_input_is_refused(
     out = _alias(scene_file, how)
     args = [w.format(scene=scene_file, out=out) for w in command]
     assert main(args) == 2
-    assert "is the input" in _error_line(capsys)
+    line = _error_line(capsys)
+    assert "would destroy the input" in line
+    assert ("is an input" if how == "same" else f"is the same file as the input {scene_file}") in line
     assert scene_file.read_bytes() == before
     assert os.readlink(out) == "w.json" if how == "symlink" else not out.is_symlink()
 
@@ -229,3 +231,26 @@ def test_temporaries_left_by_a_killed_process_are_cleaned_on_the_next_write(tmp_
     write_bytes_atomic(out, b"whole")
     assert sorted(os.listdir(tmp_path)) == sorted([mine.name, other.name, "out.json"])
     assert out.read_bytes() == b"whole"
+
+
+def test_a_gltf_export_over_the_scenes_own_character_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    character = tmp_path / "character.glb"
+    assert main(["convert", "builtin:waving", str(character)]) == 0
+    scene = tmp_path / "scene.json"
+    assert main(["convert", str(character), str(scene)]) == 0  # the scene refers to character.glb
+    capsys.readouterr()
+    before = character.read_bytes()
+    assert main(["convert", str(scene), str(character)]) == 2
+    assert "would destroy the input" in _error_line(capsys)
+    assert character.read_bytes() == before
+
+
+def test_a_directory_is_no_output_file_and_a_file_is_no_frame_folder(
+    scene_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([*OPTIMIZE, str(scene_file), "-o", str(tmp_path)]) == 2
+    assert "is a directory: name a file" in _error_line(capsys)
+    assert main(["render", str(scene_file), "-o", f"{scene_file}/"]) == 2
+    assert "is a file, not a directory" in _error_line(capsys)

@@ -24,7 +24,12 @@ def _scene(spec: str) -> Scene:
     return load_scene(str(shared_file(spec[7:])) if spec.startswith("shared:") else spec)
 
 
-FK_SCENES = ["builtin:waving", "builtin:fox-tail", "builtin:skirt", "shared:optimo-scenes/scene-stick-figure.json"]
+FK_SCENES = [
+    "builtin:waving",
+    "builtin:fox-tail",
+    "builtin:skirt",
+    "shared:optimo-scenes/scene-stick-figure.json",
+]
 
 
 @pytest.mark.parametrize("spec", FK_SCENES)
@@ -47,7 +52,9 @@ def test_torques_agree_with_pinocchio(spec: str) -> None:
     np.testing.assert_allclose(ours, expected, atol=1e-7 * scale, rtol=1e-6)
 
 
-@pytest.mark.parametrize("spec", ["builtin:waving", "builtin:fox-tail", "shared:optimo-scenes/scene-stick-figure.json"])
+@pytest.mark.parametrize(
+    "spec", ["builtin:waving", "builtin:fox-tail", "shared:optimo-scenes/scene-stick-figure.json"]
+)
 def test_converged_integral_agrees_with_the_reference(spec: str) -> None:
     scene = _scene(spec)
     optimized, _, _ = optimize_scene(scene, options=SolverOptions(max_evaluations=300))
@@ -55,3 +62,12 @@ def test_converged_integral_agrees_with_the_reference(spec: str) -> None:
         p = build_problem(motion)
         ours = Evaluator(p).evaluate(p.x0).torque_integral
         assert ours == pytest.approx(reference.torque_integral(motion), rel=0.01)
+
+
+def test_naive_waving_truly_lowers_the_torque_integral_by_more_than_60_percent() -> None:
+    scene = load_scene("builtin:waving")
+    optimized, result, _ = optimize_scene(scene, options=SolverOptions(max_evaluations=2500))
+    assert result.improved
+    true_ratio = reference.torque_integral(optimized) / reference.torque_integral(scene)
+    assert true_ratio < 0.4
+    assert result.checked_cost == pytest.approx(true_ratio, rel=0.01)  # with --reg 0 the cost is the torque

@@ -4,7 +4,8 @@
   folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
 - The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
   channel, quaternions turned into continuous Euler XYZ curves. LINEAR samplers stay linear between
-  keys (linear slopes on handles 1 % of the gap long: straight segments but for that corner), STEP
+  keys as closely as aligned handles can (linear slopes on handles a sixth of the gap, the shortest
+  the cost's quadrature resolves: straighter than spline tangents, rounded at the keys), STEP
   and CUBICSPLINE ones get flat / smooth handles (a warning). Time 0 s is frame 1, unless the file
   names its first frame (``extras.optimo_rt_first_frame`` on the animation, as optimo-rt writes it).
   Only rotations drive optimo-rt's rigs: translation and scale channels are held at rest (a warning).
@@ -31,7 +32,7 @@ from optimo_rt.errors import InputError
 from optimo_rt.io.png import decode_image
 from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
-from optimo_rt.model.ik import euler_xyz_from_matrix
+from optimo_rt.model.ik import euler_xyz_from_matrix, euler_xyz_track
 from optimo_rt.model.rig import Joint, Rig
 from optimo_rt.model.scene import CharacterRef, Scene, Settings
 
@@ -438,11 +439,7 @@ def scene_from_gltf(
             rot = _quat_matrix(_unit_quaternions(g, place, values))
             if k in skel.fold:
                 rot = skel.fold[k][:3, :3] @ rot
-            euler = np.zeros((len(times), 3))
-            near = rest[k]
-            for i in range(len(times)):
-                euler[i] = euler_xyz_from_matrix(rot[i : i + 1], near[None])[0]
-                near = euler[i]
+            euler = euler_xyz_track(rot, rest[k])
             frames = first + times * fps
             duration = max(duration, float(times[-1]) if len(times) else 0.0)
             for axis in range(3):

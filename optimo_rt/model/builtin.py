@@ -1,9 +1,9 @@
 """Scenes embedded in the package, named ``builtin:NAME``: the paper's three scenarios.
 
-- ``waving``: a stick figure waves its left arm (FK spine, shoulders, elbows; 26 keys, 78 parameters).
+- ``waving``: a stick figure waves its left arm (FK spine, shoulders, elbows; 26 keys, 66 parameters).
 - ``conductor``: the left arm on an IK handle beats time, keys on the beats and between them.
 - ``fox-tail``: a 3-joint FK tail swings right, left and back to rest.
-- ``skirt``: many bones to tweak (the animators' wish): a twirl with an 8-panel skirt, 375 parameters.
+- ``skirt``: many bones to tweak (the animators' wish): a twirl with an 8-panel skirt, 325 parameters.
 
 Units: metres, Y up, radians, 24 frames per second. Keys are the animator's blocking pass
 (flat or spline tangents), which the optimizer then improves.
@@ -113,17 +113,21 @@ def conductor() -> Scene:
 
 def fox_tail() -> Scene:
     b = _RigBuilder("spline")
-    times = [1, 12, 24, 36]  # rest, right, left, rest
-    b.add("tail_01", None, (0.0, 0.5, -0.25), rot_x=0.3, rot_y=(times, [0.0, 0.6, -0.6, 0.0]))
-    b.add("tail_02", "tail_01", (0.0, 0.0, -0.25), rot_x=-0.1, rot_y=(times, [0.0, 0.35, -0.35, 0.0]))
-    b.add("tail_03", "tail_02", (0.0, 0.0, -0.22), rot_x=-0.1, rot_y=(times, [0.0, 0.25, -0.25, 0.0]))
+
+    # rest, right, left, rest; each joint keyed a frame after its parent, as in OptiMo's fox scene
+    def times(k: int) -> list[float]:
+        return [1, 12 + k, 24 + k, 36]
+
+    b.add("tail_01", None, (0.0, 0.5, -0.25), rot_x=0.3, rot_y=(times(0), [0.0, 0.6, -0.6, 0.0]))
+    b.add("tail_02", "tail_01", (0.0, 0.0, -0.25), rot_x=-0.1, rot_y=(times(1), [0.0, 0.35, -0.35, 0.0]))
+    b.add("tail_03", "tail_02", (0.0, 0.0, -0.22), rot_x=-0.1, rot_y=(times(2), [0.0, 0.25, -0.25, 0.0]))
     b.add("tail_tip", "tail_03", (0.0, 0.0, -0.2))
     return Scene(Rig(tuple(b.joints)), 1.0, 36.0, 24.0, name="fox-tail")
 
 
 def skirt(panels: int = 8, segments: int = 3) -> Scene:
     """A twirl: the hips turn one way and back while a skirt of ``panels`` chains of ``segments`` bones
-    flares out and settles, keyed by hand on every bone (375 tangent parameters with the defaults)."""
+    flares out and settles, keyed by hand on every bone (325 tangent parameters with the defaults)."""
     import math
 
     b = _RigBuilder("linear")

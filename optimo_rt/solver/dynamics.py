@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from optimo_rt.errors import InputError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones
 from optimo_rt.model.scene import Scene
@@ -35,6 +36,7 @@ _HINGE_ORDER = ((2, "0 0 1"), (1, "0 1 0"), (0, "1 0 0"))
 # A body whose own bones have no length still needs a (negligible) mass to move in MuJoCo.
 _TINY_MASS = 1e-6
 _TINY_INERTIA = 1e-9
+MUJOCO_MAX_DEPTH = 480  # bodies nested in MJCF: tinyxml2 stops at 500 elements (compiling grows fast too)
 CHUNK_HINGES = 1024  # hinges per chunk of characters in the evaluation model
 ARENA_FLOOR_BYTES = 1 << 16
 ARENA_BYTES_PER_HINGE = 400
@@ -52,9 +54,12 @@ class DofLayout:
 def dof_layout(rig: Rig) -> DofLayout:
     column = np.full((len(rig.joints), 3), -1, dtype=np.intp)
     joint_of_dof = []
+    has_children = np.zeros(len(rig.joints), dtype=bool)
+    parents = rig.parents()
+    has_children[parents[parents >= 0]] = True
     k = 0
     for i in range(len(rig.joints)):
-        if not rig.children(i):
+        if not has_children[i]:
             continue
         for axis, _ in _HINGE_ORDER:
             column[i, axis] = k
@@ -92,7 +97,9 @@ def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
     parts: list[str] = []
     half = BONE_WIDTH_M / 2.0
     # (joint, opening): an opening entry writes the body and queues its close after its children
-    stack: list[tuple[int, bool]] = [(i, True) for i, j in reversed(list(enumerate(rig.joints))) if j.parent < 0]
+    stack: list[tuple[int, bool]] = [
+        (i, True) for i, j in reversed(list(enumerate(rig.joints))) if j.parent < 0
+    ]
     while stack:
         i, opening = stack.pop()
         if not opening:
@@ -117,6 +124,30 @@ def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
         stack.append((i, False))
         stack.extend((k, True) for k in reversed(kids))
     return "".join(parts)
+
+
+def rig_depth(rig: Rig) -> int:
+    """Joints on the longest root-to-leaf chain."""
+    depth = np.zeros(len(rig.joints), dtype=np.intp)
+    for i, _ in _tree_order(rig):
+        p = rig.joints[i].parent
+        depth[i] = depth[p] + 1 if p >= 0 else 1
+    return int(depth.max()) if len(depth) else 0
+
+
+def _tree_order(rig: Rig) -> list[tuple[int, int]]:
+    """(joint, parent) pairs, every parent before its children (an explicit stack)."""
+    children: list[list[int]] = [[] for _ in rig.joints]
+    roots: list[int] = []
+    for i, j in enumerate(rig.joints):
+        (children[j.parent] if j.parent >= 0 else roots).append(i)
+    out: list[tuple[int, int]] = []
+    stack = [(i, -1) for i in reversed(roots)]
+    while stack:
+        i, parent = stack.pop()
+        out.append((i, parent))
+        stack.extend((k, i) for k in reversed(children[i]))
+    return out
 
 
 def arena_bytes(hinges: int) -> int:
@@ -152,7 +183,7 @@ def chunk_copies(hinges_per_copy: int) -> int:
 
 @dataclass(frozen=True)
 class TorqueGradients:
-    """What the cost's gradient needs from inverse dynamics at one motion (see ``InverseDynamics.gradients``)."""
+    """What the cost's gradient needs from inverse dynamics at one motion (``InverseDynamics.gradients``)."""
 
     torque: FloatArray  # (N, nv)
     positions: FloatArray  # (N, J, 3) metres
@@ -185,6 +216,13 @@ class InverseDynamics:
         self.layout = dof_layout(rig)
         self.meters_per_unit = meters_per_unit
         self.gravity = tuple(gravity)
+        depth = rig_depth(rig)
+        if depth > MUJOCO_MAX_DEPTH:
+            raise InputError(
+                "rig", f"{depth} joints deep",
+                f"MuJoCo's inverse dynamics takes joint chains at most {MUJOCO_MAX_DEPTH} joints deep "
+                "(its MJCF reader's nesting limit)",
+            )  # fmt: skip
         self.copies = copies if copies is not None else chunk_copies(self.layout.nv)
         xml = rig_to_mjcf(rig, gravity, meters_per_unit, self.copies)
         self.model = mujoco.MjModel.from_xml_string(xml)
@@ -254,9 +292,10 @@ class InverseDynamics:
     ) -> TorqueGradients:
         """Torques at (q, qd, qdd) and their derivatives contracted with ``g`` (N, nv), chunk by chunk.
 
-        d torque / d qdd is the mass matrix (``mj_mulM``); velocities by central differences reusing the
-        position stage (torque is quadratic in them, so those are exact); positions by forward
-        differences of one hinge at a time. ``rel`` (N, J, 3): also rel . d positions / d q_d.
+        d torque / d qdd is the mass matrix (``mj_mulM``); velocities by forward differences reusing the
+        position stage (torque is quadratic in them: the step's error is step x the Coriolis terms);
+        positions by forward differences of one hinge at a time. ``rel`` (N, J, 3): also
+        rel . d positions / d q_d.
         """
         n, nv, k = len(q), self.layout.nv, len(dofs)
         m, d = self.model, self.data
@@ -266,7 +305,7 @@ class InverseDynamics:
         uv = np.empty((n, k))
         uq = np.empty((n, k))
         up = np.empty((n, k)) if rel is not None else None
-        hv, hq = 1e-2, 1e-7
+        hv, hq = 1e-6, 1e-7
         res = np.zeros(self.copies * nv)
         for start in self._chunks(n):
             count = self._load((q, qd, qdd), start)
@@ -284,12 +323,8 @@ class InverseDynamics:
                 base = qvel[:, dof].copy()
                 qvel[:, dof] = base + hv
                 mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-                plus = self._torque(count)
-                qvel[:, dof] = base - hv
-                mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-                minus = self._torque(count)
+                uv[rows, i] = np.einsum("sd,sd->s", gc[:count], self._torque(count) - tau_c) / hv
                 qvel[:, dof] = base
-                uv[rows, i] = np.einsum("sd,sd->s", gc[:count], plus - minus) / (2.0 * hv)
             qpos = d.qpos.reshape(self.copies, nv)
             for i, dof in enumerate(dofs):
                 base = qpos[:, dof].copy()

@@ -24,6 +24,14 @@ ELBOW = "left_elbow.rot_z"
 SHOULDER = "left_shoulder.rot_z"
 
 
+@pytest.fixture(scope="module")
+def fox() -> Scene:
+    """The glTF Fox (loaded once: scenes are immutable)."""
+    from optimo_rt.io.scenes import load_scene
+
+    return load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
+
+
 @pytest.fixture
 def gui() -> Iterator[HeadlessImGui]:
     h = HeadlessImGui()
@@ -34,9 +42,11 @@ def gui() -> Iterator[HeadlessImGui]:
 class Editor:
     """An editor state with the curve editor drawn headless."""
 
-    def __init__(self, gui: HeadlessImGui, scene: Scene, joints: set[str]) -> None:
+    def __init__(self, gui: HeadlessImGui, scene: Scene, joints: set[str], heat: bool = True) -> None:
         self.gui = gui
         self.st = EditorState(scene)
+        if not heat:  # the Fox's cost band takes seconds of inverse dynamics; those tests are about keys
+            self.st.heat_band = lambda: None  # type: ignore[method-assign]
         self.st.view.selected = set(joints)
         self.view = CurveEditorView()
         self.frames(3)
@@ -116,11 +126,8 @@ def test_grabbing_a_key_with_short_handles_moves_the_key(gui: HeadlessImGui) -> 
     assert ed.st.document.undo_label() == "move key"
 
 
-def test_the_fox_rot_x_key_at_frame_31_can_be_grabbed(gui: HeadlessImGui) -> None:
-    from optimo_rt.io.scenes import load_scene
-
-    scene = load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
-    ed = Editor(gui, scene, {"b_Head_05"})
+def test_the_fox_rot_x_key_at_frame_31_can_be_grabbed(gui: HeadlessImGui, fox: Scene) -> None:
+    ed = Editor(gui, fox, {"b_Head_05"}, heat=False)
     label = "b_Head_05.rot_x"
     k = int(np.argmin(np.abs(ed.keys(label)[:, 0] - 31.0)))
     ed.cv.frame((27.0, 35.0), None)
@@ -141,7 +148,7 @@ def test_the_waving_elbow_key_at_frame_24_after_an_optimization(gui: HeadlessImG
     ed.st.options = SolverOptions(max_evaluations=150)
     ed.st.optimize()
     assert ed.st.run is not None
-    ed.st.run.session.finished(120)
+    ed.st.run.finished(120)
     ed.st.poll()
     ed.cv.frame((16.0, 32.0), None)
     ed.frames(2)
@@ -214,7 +221,7 @@ def test_the_optimizer_preset_takes_back_the_runs_tangents(gui: HeadlessImGui) -
     ed.st.options = SolverOptions(max_evaluations=150)
     ed.st.optimize()
     assert ed.st.run is not None
-    ed.st.run.session.finished(120)
+    ed.st.run.finished(120)
     ed.st.poll()
     optimized = ed.keys(ELBOW)
     ed.frames(2)
@@ -267,12 +274,12 @@ def test_a_key_dragged_past_its_neighbour_stops_and_says_so(gui: HeadlessImGui) 
     ed = Editor(gui, waving(), {"left_elbow"})
     x, y = ed.px(ELBOW, 3)
     x_next, _ = ed.px(ELBOW, 4)
-    gui.io = imgui.get_io()
     ed.drag((x, y), (x_next + 80, y), steps=6)
     keys = ed.keys(ELBOW)
     assert np.all(np.diff(keys[:, 0]) > 0)
     assert keys[3, 0] == keys[4, 0] - 1  # one whole frame before its neighbour (snapping on)
     assert ed.view.held_back  # the feedback: the toolbar says so and the key is drawn in orange
+    assert "keep their order" in ed.st.view.message  # and the status bar
 
 
 def test_scaling_a_selection_about_the_current_frame(gui: HeadlessImGui) -> None:
@@ -302,13 +309,13 @@ def test_numeric_entry_of_a_keys_frame_and_value_in_degrees(gui: HeadlessImGui) 
     ed = Editor(gui, waving(), {"left_elbow"})
     gui.click(ed.draw, ed.px(ELBOW, 3))
     ed.frames(1)
-    a, b = _item_rect(ed, "value##key")
+    a, b = _item_rect(ed, "##value")
     gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
     gui.key(ed.draw, imgui.Key.a, ("ctrl",))
     gui.type_text(ed.draw, "45")
     assert ed.keys(ELBOW)[3, 1] == pytest.approx(np.pi / 4)  # shown in degrees, stored in radians
     assert ed.st.document.undo_label() == "set key value"
-    a, b = _item_rect(ed, "frame##key")
+    a, b = _item_rect(ed, "##frame")
     gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
     gui.key(ed.draw, imgui.Key.a, ("ctrl",))
     gui.type_text(ed.draw, "21")
@@ -414,7 +421,9 @@ def test_middle_drag_pans_wheel_zooms_about_the_pointer_even_over_a_key(gui: Hea
     ed.frames(1)
     r = ed.view.rect
     assert r is not None  # the point under the pointer stays there (to a pixel: the axis labels resize)
-    assert r.to_plot(kx, ky) == pytest.approx((t_at, v_at), abs=2 * max(r.frames_per_pixel(), r.values_per_pixel()))
+    assert r.to_plot(kx, ky) == pytest.approx(
+        (t_at, v_at), abs=2 * max(r.frames_per_pixel(), r.values_per_pixel())
+    )
     v_span = ed.cv.v_range
     gui.wheel(ed.draw, (kx, ky), 1.0, mods=("ctrl",))  # ctrl+wheel: time only
     assert ed.cv.v_range == v_span
@@ -500,15 +509,11 @@ def test_the_value_axis_refits_to_the_selection(gui: HeadlessImGui) -> None:
     assert v0 < np.degrees(-1.3) and v1 > np.degrees(1.1)
 
 
-def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessImGui) -> None:
-    from optimo_rt.io.scenes import load_scene
+def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessImGui, fox: Scene) -> None:
     from optimo_rt.ui import curve_lod
 
-    scene = load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
-    st = EditorState(scene)
-    owners = {r.owner_name(scene.rig) for r in scene.channel_refs() if scene.channel(r).animated}
-    ed = Editor(gui, scene, owners)
-    del st
+    owners = {r.owner_name(fox.rig) for r in fox.channel_refs() if fox.channel(r).animated}
+    ed = Editor(gui, fox, owners, heat=False)
     assert len(ed.view.curves) == len(ed.st.shown_channels()) > 40
     r = ed.view.rect
     assert r is not None
@@ -519,3 +524,44 @@ def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessI
     ed.cv.frame((20.0, 26.0), None)
     ed.frames(2)
     assert all(len(c.with_handles) > 0 for c in ed.view.curves)  # zoomed in: handles appear
+
+
+def test_kernels_and_the_time_line_still_drag_and_give_way_to_keys(gui: HeadlessImGui) -> None:
+    ed = Editor(gui, waving(), {"left_elbow"})
+    ed.st.add_kernel(20.0, 3.0)
+    ed.frames(1)
+    r = ed.view.rect
+    assert r is not None
+    per_frame = r.w / (r.t1 - r.t0)
+    x = r.x + (20.0 - r.t0) * per_frame
+    y = r.y + 0.3 * r.h
+    assert ed.view.curves and all(abs(c.ky - y).min() > 10 for c in ed.view.curves)  # no key there
+    ed.drag((x, y), (x + 4 * per_frame, y))
+    assert ed.st.weights.kernels[0].center == pytest.approx(24.0, abs=0.2)
+    ed.st.view.time = 24.0
+    ed.frames(1)
+    before = ed.keys(ELBOW)
+    kx, ky = ed.px(ELBOW, 3)  # the key at frame 24 sits on the time line (and the kernel's centre)
+    ed.drag((kx, ky), (kx, ky + 30))
+    assert ed.keys(ELBOW)[3, 1] < before[3, 1]  # the key won
+    assert ed.st.view.time == 24.0
+    ed.st.view.time = 26.0
+    ed.frames(1)
+    x = r.x + (26.0 - r.t0) * per_frame
+    ed.drag((x, r.y + r.h - 8), (x + 3 * per_frame, r.y + r.h - 8))  # the time line, away from keys
+    assert ed.st.view.time == 29.0
+
+
+def test_values_show_in_degrees_or_radians(gui: HeadlessImGui) -> None:
+    ed = Editor(gui, waving(), {"left_elbow"})
+    r = ed.view.rect
+    assert r is not None
+    x, y = ed.px(ELBOW, 2)
+    assert r.to_plot(x, y)[1] == pytest.approx(np.degrees(1.1), rel=1e-6)
+    ed.cv.set_degrees(False, ed.st.shown_channels())
+    ed.frames(2)
+    r = ed.view.rect
+    assert r is not None
+    x, y = ed.px(ELBOW, 2)
+    assert r.to_plot(x, y)[1] == pytest.approx(1.1, rel=1e-6)
+    assert ed.cv.v_range[0] < 0.1 < 1.1 < ed.cv.v_range[1]  # the same stretch of curve stays in view
