@@ -13,7 +13,7 @@ import os
 import sys
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
@@ -101,12 +101,20 @@ def _max_evals(args: argparse.Namespace, scene: Scene) -> int:
 def _start_session(problem: Problem, weights: Weights, options: SolverOptions, source: str) -> ThreadSession:
     """A session for the problem; a start whose cost is not finite is an error naming ``source``."""
     check_problem_size(problem, options)
-    try:
+    with _from_file(source, problem.scene.name):
         return ThreadSession(problem, weights, options)
+
+
+@contextlib.contextmanager
+def _from_file(source: str, scene_name: str) -> Iterator[None]:
+    """Errors found while building the physics of a scene (the rig, the start's cost) name its file."""
+    try:
+        yield
     except InputError as e:
-        if e.source == problem.scene.name:
-            raise InputError(source, e.place, e.message) from None
-        raise
+        if e.source.startswith("-") or e.source == source:
+            raise
+        place = e.place if e.source == scene_name else ": ".join(p for p in (e.source, e.place) if p)
+        raise InputError(source, place, e.message) from None
 
 
 def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
@@ -344,7 +352,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def _torque_tint(scene: Scene, source: str) -> Callable[[float], np.ndarray]:
     problem = build_problem(scene)
-    evaluator = Evaluator(problem)
+    with _from_file(source, scene.name):
+        evaluator = Evaluator(problem)
     check_start(evaluator, problem.x0, source)
     ev = evaluator.evaluate(problem.x0).display()
     relative = ev.relative_joint_torque()
@@ -517,7 +526,8 @@ def cmd_info(args: argparse.Namespace) -> int:
         ]
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     if args.cost:
-        evaluator = Evaluator(problem)
+        with _from_file(str(args.scene), scene.name):
+            evaluator = Evaluator(problem)
         check_start(evaluator, problem.x0, str(args.scene))
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
