@@ -28,6 +28,7 @@ import select
 import shutil
 import signal
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -602,20 +603,31 @@ def _child(argv: list[str], workdir: Path, write_fd: int) -> None:
     result: dict[str, Any] = {"rc": None, "stdout": "", "stderr": "", "traceback": ""}
     out, err = io.StringIO(), io.StringIO()
     try:
-        import resource
-
-        resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
+        os.setpgid(0, 0)  # a timeout kills the case and anything it started
         os.chdir(workdir)
-        from optimo_rt.cli import main
+        if argv[0] == "render":  # a GL context in a forked process can hang: render in a fresh one
+            done = subprocess.run(
+                [sys.executable, "-m", "optimo_rt", *argv], capture_output=True, text=True, check=False
+            )
+            out.write(done.stdout)
+            err.write(done.stderr)
+            result["rc"] = done.returncode
+            if "Traceback (most recent call last)" in done.stderr:
+                result["traceback"] = done.stderr[-3000:]
+        else:
+            import resource
 
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                result["rc"] = main(argv)
-            except SystemExit as e:  # argparse
-                result["rc"] = e.code if isinstance(e.code, int) else 1
+            resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 1)
+            os.dup2(devnull, 2)
+            from optimo_rt.cli import main
+
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                try:
+                    result["rc"] = main(argv)
+                except SystemExit as e:  # argparse
+                    result["rc"] = e.code if isinstance(e.code, int) else 1
     except BaseException:
         result["traceback"] = traceback.format_exc()[-3000:]
     result["stdout"], result["stderr"] = out.getvalue()[-20000:], err.getvalue()[-5000:]
@@ -762,6 +774,8 @@ def run_cases(
                     else:
                         done = True
                 elif time.monotonic() > deadline:
+                    with contextlib.suppress(ProcessLookupError, PermissionError):
+                        os.killpg(pid, signal.SIGKILL)
                     with contextlib.suppress(ProcessLookupError):
                         os.kill(pid, signal.SIGKILL)
                     os.waitpid(pid, 0)
@@ -794,6 +808,8 @@ def run_cases(
                 shutil.rmtree(workdir, ignore_errors=True)
     finally:
         for fd, (_, pid, *_rest) in running.items():
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(pid, signal.SIGKILL)
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
             with contextlib.suppress(ChildProcessError):

@@ -11,14 +11,17 @@ import math
 
 import numpy as np
 
-from optimo_rt.errors import InputError
+from optimo_rt.errors import InputError, SolverError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.solver.cost import Evaluator
 
 
 def check_start(evaluator: Evaluator, x0: FloatArray, source: str) -> None:
     """Raise :class:`InputError` (naming ``source``) unless the cost at ``x0`` is finite."""
-    total, terms = evaluator.total(x0)
+    try:
+        total, terms = evaluator.total(x0)
+    except Exception as e:  # a plugin term that raises: the run's failure, as if the worker had met it
+        raise SolverError(f"{type(e).__name__}: {e}") from None
     if math.isfinite(total):
         return
     names = evaluator.term_names
