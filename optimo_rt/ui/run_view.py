@@ -212,8 +212,9 @@ class RunView:
                 return k
         return len(indices) - 1
 
-    def shown(self) -> tuple[Scene, Iterate | None]:
-        """The document, or the iterate on screen: the one scrubbed to, or the run's best while it runs.
+    def shown(self, refresh: bool = True) -> tuple[Scene, Iterate | None]:
+        """The document, or the iterate on screen: the one scrubbed to, or the run's best while it runs
+        (``refresh``: catching up with the run when it is time to; else exactly what was drawn last).
 
         Scrubbing previews without touching the document.
         """
@@ -238,7 +239,7 @@ class RunView:
                 cached is not None
                 and cached.run is run
                 and cached.weights is weights
-                and (now - cached.at < FOLLOW_SECONDS)
+                and (not refresh or now - cached.at < FOLLOW_SECONDS)
             ):
                 return cached.scene, run.iterate(cached.index)
             it = run.best()
@@ -293,7 +294,7 @@ class RunView:
         run = self.run
         if run is None:
             return
-        shown, it = self.shown()
+        shown, it = self.shown(refresh=False)  # the very scene the edit was made on
         was_live = run.live
         run.live = False
         run.stop()

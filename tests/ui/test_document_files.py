@@ -502,3 +502,33 @@ def test_import_warnings_are_shown_in_the_window(gui: HeadlessImGui, tmp_path: P
     for _ in range(3):
         gui.frame(draw)
     assert shown[-1]  # a prompt lists them until the animator dismisses it
+
+
+def test_an_edit_during_a_run_is_two_steps_the_run_as_drawn_then_the_edit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from optimo_rt.ui import run_view
+
+    monkeypatch.setattr(run_view, "FOLLOW_SECONDS", 0.0)  # the view catches up with every new best
+    st = EditorState(waving())
+    before = st.document.scene
+    st.optimize()
+    run = st.run
+    assert run is not None
+    _wait(lambda: run.status().evaluations >= 150)
+    drawn = st.shown_scene()  # what the curve editor drew this frame, and edits
+    drawn_index = st.shown()[1]
+    assert drawn_index is not None
+    _wait(lambda: (b := run.best()) is not None and b.index != drawn_index.index)  # the run moved on
+    st.preview_edit(_edited(drawn), "move key")
+    st.end_frame(any_item_active=False)
+    assert st.document.undo_label() == "move key"
+    st.undo()
+    assert st.document.undo_label() == "optimize"
+    for r in st.document.scene.channel_refs():  # the run's step is the motion that was on screen
+        np.testing.assert_array_equal(st.document.scene.channel(r).keys, drawn.channel(r).keys)
+    st.undo()
+    assert st.document.scene is before
+    assert run.finished(60)
+    st.poll()
+    assert st.document.scene is before  # the stopped run is not adopted over the animator's choice
