@@ -183,7 +183,8 @@ def test_regularization_slider_reoptimizes_live() -> None:
     st.close_run()
 
 
-def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
+def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch) -> None:
+    from optimo_rt.ui import run_view
     from optimo_rt.ui.state import FOLLOW_SECONDS
 
     st, view, draw = _elbow_editor(gui)
@@ -196,6 +197,7 @@ def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui) -> None:
     gui.frame(draw)
     shown, it = st.shown()
     assert it is not None and shown is not before
+    monkeypatch.setattr(run_view, "FOLLOW_SECONDS", 1e9)  # the view holds this iterate through the drag
     x, y = view.pixel_of("left_elbow.rot_z", 1, "key")
     gui.drag(draw, (x, y), (x, y - 10))  # type: ignore[arg-type]
     assert run.session is not None and run.session.finished(60)
