@@ -4,6 +4,7 @@ the in-app file browser, runs that change nothing, the heat band's scale, autosa
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -532,3 +533,27 @@ def test_an_edit_during_a_run_is_two_steps_the_run_as_drawn_then_the_edit(
     assert run.finished(60)
     st.poll()
     assert st.document.scene is before  # the stopped run is not adopted over the animator's choice
+
+
+def test_a_native_dialog_is_used_where_one_exists_and_never_blocks_a_frame(
+    gui: HeadlessImGui, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from optimo_rt.ui.file_browser import FileBrowser, native_dialogs_available
+
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    answer = tmp_path / "picked.json"
+    fake = bin_dir / "zenity"  # a stand-in for the desktop's dialog: answers after a while
+    fake.write_text(f"#!/bin/sh\nsleep 0.3\necho {answer}\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ.get('PATH', '')}")
+    monkeypatch.delenv("OPTIMO_RT_NO_NATIVE_DIALOGS", raising=False)
+    assert native_dialogs_available()
+    browser = FileBrowser()
+    chosen: list[Path] = []
+    browser.ask("save", "Save the scene", chosen.append, tmp_path / "scene.json")
+    frames = 0
+    while browser.active and frames < 5_000_000:  # (a bound, not a time limit: a broken dialog ends it)
+        gui.frame(browser.gui)  # the editor keeps drawing while the dialog is up
+        frames += 1
+    assert chosen == [answer] and frames > 1
