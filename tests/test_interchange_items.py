@@ -253,13 +253,13 @@ def test_bvh_round_trip_keeps_the_travelling_root(tmp_path: Path) -> None:
     save_bvh(scene, out)
     back, _ = scene_from_bvh(out)
     frames = np.arange(1.0, scene.max_frame + 1.0, 7.0)
-    idx = [back.rig.index(n) for n in scene.rig.names if not n.endswith("_end")]
-    ours = [scene.rig.index(n) for n in scene.rig.names if not n.endswith("_end")]
+    assert back.rig.names == scene.rig.names  # End Sites go out as End Sites and come back as joints
     np.testing.assert_allclose(
-        world_matrices(back, pose_angles(back, frames), frames)[:, idx],
-        world_matrices(scene, pose_angles(scene, frames), frames)[:, ours],
+        world_matrices(back, pose_angles(back, frames), frames),
+        world_matrices(scene, pose_angles(scene, frames), frames),
         atol=1e-9,
     )
+    assert out.read_text().count("End Site") == open(shared_file("bvh/cmu_via_bvh11/131_03.bvh")).read().count("End Site")
 
 
 @pytest.mark.parametrize(
@@ -331,7 +331,7 @@ def test_reduced_keys_are_valid_and_reduce_keys_is_the_scene_form() -> None:
         c = reduced.channel(r)
         if c.animated:
             validate_keys(c.keys, "reduced", r.label(reduced.rig))
-    assert build_problem(reduced).n == 3 * reduced.key_count() < 3 * scene.key_count()
+    assert build_problem(reduced).n < build_problem(scene).n / 10  # the optimizer's parameters shrink too
     with pytest.raises(ValueError):
         reduce_keys(scene, 0.0)
 

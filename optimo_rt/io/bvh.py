@@ -37,18 +37,20 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
     roots = [i for i, j in enumerate(rig.joints) if j.parent < 0]
     if len(roots) != 1:
         names = ", ".join(rig.joints[i].name for i in roots[:4])
-        raise InputError(
-            source, "", f"BVH holds one skeleton; the scene has {len(roots)} root joints ({names})"
-        )
+        raise InputError(source, "", f"BVH holds one root joint; the scene has {len(roots)} ({names})")
     frames = sample_frames(scene, rate)
     angles = pose_angles(scene, frames)
     lines: list[str] = ["HIERARCHY"]
     order: list[int] = []
     name = export_names(rig.names, "bvh")  # a BVH name is one word (see io/names.py)
     kids: list[list[int]] = [[] for _ in rig.joints]
+    end_site: dict[int, int] = {}  # joint -> its End Site joint (as the import names them: PARENT_end)
     for i, j in enumerate(rig.joints):
         if j.parent >= 0:
-            kids[j.parent].append(i)
+            if _is_end_site(rig, i):
+                end_site[j.parent] = i
+            else:
+                kids[j.parent].append(i)
     # depth first without recursion (a rope or a tail can be a chain of thousands of joints):
     # (joint, depth) opens a joint, (~joint, depth) closes it
     todo: list[tuple[int, int]] = [(roots[0], 0)]
@@ -57,7 +59,11 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
         pad = "  " * depth
         if i < 0:
             if not kids[~i]:
-                lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0.0 0.0 0.0", f"{pad}  }}"])
+                end = rig.joints[end_site[~i]].offset if ~i in end_site else (0.0, 0.0, 0.0)
+                offset = " ".join(repr(float(x)) for x in end)
+                lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {offset}", f"{pad}  }}"])
+            elif ~i in end_site:  # a joint with children keeps its end site as a still joint
+                kids[~i].append(end_site.pop(~i))
             lines.append(f"{pad}}}")
             continue
         j = rig.joints[i]
@@ -83,6 +89,18 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
             values += [deg[f, i, 2], deg[f, i, 1], deg[f, i, 0]]
         lines.append(" ".join(repr(float(v)) for v in values))
     return "\n".join(lines) + "\n"
+
+
+def _is_end_site(rig: Rig, i: int) -> bool:
+    """A still leaf named ``PARENT_end``: an End Site read from a BVH file, written back as one."""
+    j = rig.joints[i]
+    return (
+        j.parent >= 0
+        and j.name == f"{rig.joints[j.parent].name}_end"
+        and not rig.children(i)
+        and j.translation is None
+        and all(not c.animated and c.value == 0.0 for c in j.channels)
+    )
 
 
 def save_bvh(scene: Scene, path: str | Path, rate: float | None = None) -> None:
@@ -139,9 +157,8 @@ def read_bvh(path: str | Path) -> BvhMotion:
     offsets: list[list[float]] = []
     channels: list[list[str]] = []
     stack: list[int] = []
-    ends: list[bool] = []
+    ends: list[int] = []  # End Sites, kept as still joints PARENT_end where they have a length
     i = 0
-    pending_end = False
     try:
         while tokens[i] != "MOTION":
             tok = tokens[i]
@@ -152,7 +169,7 @@ def read_bvh(path: str | Path) -> BvhMotion:
                 channels.append([])
                 i += 2
             elif tok == "End":
-                pending_end = True
+                ends.append(len(names))
                 names.append(f"{names[stack[-1]]}_end")
                 parents.append(stack[-1])
                 offsets.append([0.0, 0.0, 0.0])
@@ -160,8 +177,6 @@ def read_bvh(path: str | Path) -> BvhMotion:
                 i += 2
             elif tok == "{":
                 stack.append(len(names) - 1)
-                ends.append(pending_end)
-                pending_end = False
                 i += 1
             elif tok == "}":
                 stack.pop()
@@ -193,8 +208,17 @@ def read_bvh(path: str | Path) -> BvhMotion:
         raise InputError(str(p), "MOTION", f"{data.size} values for {count} frames of {width} channels")
     if not np.all(np.isfinite(data)):
         raise InputError(str(p), "MOTION", "a channel value is not a finite number")
-    del ends
-    return BvhMotion(names, parents, np.array(offsets), channels, data.reshape(count, width), frame_time)
+    drop = {e for e in ends if not any(offsets[e])}  # a zero End Site carries no bone
+    keep = [k for k in range(len(names)) if k not in drop]
+    new_index = {old: new for new, old in enumerate(keep)}
+    return BvhMotion(
+        [names[k] for k in keep],
+        [new_index[parents[k]] if parents[k] >= 0 else -1 for k in keep],
+        np.array([offsets[k] for k in keep]).reshape(-1, 3),
+        [channels[k] for k in keep],
+        data.reshape(count, width),
+        frame_time,
+    )
 
 
 # -- import as a scene ---------------------------------------------------------------------------------
@@ -204,7 +228,8 @@ _UNIT_GUESSES = ((100.0, 0.01, "centimetres"), (40.0, 0.0254, "inches"),
 
 
 def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
-    """A scene of a BVH file: its joints (End Sites become childless joints ``PARENT_end``), offsets,
+    """A scene of a BVH file: its joints (End Sites with a length become still joints ``PARENT_end``,
+    written back as End Sites), offsets,
     one key per frame on every rotation channel (converted exactly to the rig's Euler XYZ,
     ``R = Rz Ry Rx``, whatever the joint's channel order), frame 1 = the file's first frame at
     1 / Frame Time fps, and the root's translation as channels that play back and export (the dynamics

@@ -245,6 +245,8 @@ def check_scene(scene: Scene, source: str) -> None:
                 _bounded(source, f"{prefix}joint {j.name!r}: offset {axis}", x, -metres, metres, " units")
             for name, c in zip(ROTATION_CHANNELS, j.channels, strict=True):
                 _check_channel(c, source, f"{prefix}joint {j.name!r}: {name}", limits.MAX_ANGLE)
+            for name, c in zip(POSITION_CHANNELS, j.translation or (), strict=False):
+                _check_channel(c, source, f"{prefix}joint {j.name!r}: translation {name}", metres)
         for h in rig.ik_handles:
             for name, c in zip(POSITION_CHANNELS, h.channels, strict=True):
                 _check_channel(c, source, f"{prefix}IK handle {h.name!r}: {name}", metres)
