@@ -97,7 +97,9 @@ def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
     parts: list[str] = []
     half = BONE_WIDTH_M / 2.0
     # (joint, opening): an opening entry writes the body and queues its close after its children
-    stack: list[tuple[int, bool]] = [(i, True) for i, j in reversed(list(enumerate(rig.joints))) if j.parent < 0]
+    stack: list[tuple[int, bool]] = [
+        (i, True) for i, j in reversed(list(enumerate(rig.joints))) if j.parent < 0
+    ]
     while stack:
         i, opening = stack.pop()
         if not opening:
@@ -136,7 +138,7 @@ def rig_depth(rig: Rig) -> int:
 def _tree_order(rig: Rig) -> list[tuple[int, int]]:
     """(joint, parent) pairs, every parent before its children (an explicit stack)."""
     children: list[list[int]] = [[] for _ in rig.joints]
-    roots = []
+    roots: list[int] = []
     for i, j in enumerate(rig.joints):
         (children[j.parent] if j.parent >= 0 else roots).append(i)
     out: list[tuple[int, int]] = []
@@ -181,7 +183,7 @@ def chunk_copies(hinges_per_copy: int) -> int:
 
 @dataclass(frozen=True)
 class TorqueGradients:
-    """What the cost's gradient needs from inverse dynamics at one motion (see ``InverseDynamics.gradients``)."""
+    """What the cost's gradient needs from inverse dynamics at one motion (``InverseDynamics.gradients``)."""
 
     torque: FloatArray  # (N, nv)
     positions: FloatArray  # (N, J, 3) metres
@@ -290,9 +292,10 @@ class InverseDynamics:
     ) -> TorqueGradients:
         """Torques at (q, qd, qdd) and their derivatives contracted with ``g`` (N, nv), chunk by chunk.
 
-        d torque / d qdd is the mass matrix (``mj_mulM``); velocities by central differences reusing the
-        position stage (torque is quadratic in them, so those are exact); positions by forward
-        differences of one hinge at a time. ``rel`` (N, J, 3): also rel . d positions / d q_d.
+        d torque / d qdd is the mass matrix (``mj_mulM``); velocities by forward differences reusing the
+        position stage (torque is quadratic in them: the step's error is step x the Coriolis terms);
+        positions by forward differences of one hinge at a time. ``rel`` (N, J, 3): also
+        rel . d positions / d q_d.
         """
         n, nv, k = len(q), self.layout.nv, len(dofs)
         m, d = self.model, self.data
@@ -302,7 +305,7 @@ class InverseDynamics:
         uv = np.empty((n, k))
         uq = np.empty((n, k))
         up = np.empty((n, k)) if rel is not None else None
-        hv, hq = 1e-2, 1e-7
+        hv, hq = 1e-6, 1e-7
         res = np.zeros(self.copies * nv)
         for start in self._chunks(n):
             count = self._load((q, qd, qdd), start)
@@ -320,12 +323,8 @@ class InverseDynamics:
                 base = qvel[:, dof].copy()
                 qvel[:, dof] = base + hv
                 mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-                plus = self._torque(count)
-                qvel[:, dof] = base - hv
-                mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-                minus = self._torque(count)
+                uv[rows, i] = np.einsum("sd,sd->s", gc[:count], self._torque(count) - tau_c) / hv
                 qvel[:, dof] = base
-                uv[rows, i] = np.einsum("sd,sd->s", gc[:count], plus - minus) / (2.0 * hv)
             qpos = d.qpos.reshape(self.copies, nv)
             for i, dof in enumerate(dofs):
                 base = qpos[:, dof].copy()

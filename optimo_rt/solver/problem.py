@@ -127,7 +127,10 @@ def impulse_warnings(scene: Scene) -> list[str]:
         keys = scene.channel(ref).keys
         if len(keys) < 2:
             continue
-        for index, inside in ((0, keys[0, T] > scene.min_frame), (len(keys) - 1, keys[-1, T] < scene.max_frame)):
+        for index, inside in (
+            (0, keys[0, T] > scene.min_frame),
+            (len(keys) - 1, keys[-1, T] < scene.max_frame),
+        ):
             theta = float(keys[index, THETA])
             if inside and abs(theta) > IMPULSE_THETA:
                 side = "first" if index == 0 else "last"
