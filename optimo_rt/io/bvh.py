@@ -146,6 +146,9 @@ class BvhMotion:
         return out
 
 
+_CHANNEL_NAMES = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
+
+
 def read_bvh(path: str | Path) -> BvhMotion:
     p = Path(path)
     try:
@@ -187,6 +190,10 @@ def read_bvh(path: str | Path) -> BvhMotion:
             elif tok == "CHANNELS":
                 n = int(tokens[i + 1])
                 channels[stack[-1]] = tokens[i + 2 : i + 2 + n]
+                for name in channels[stack[-1]]:
+                    if name.lower() not in _CHANNEL_NAMES:
+                        message = f"unknown channel {name!r} (Xposition .. Zrotation)"
+                        raise InputError(str(p), "CHANNELS", message)
                 i += 2 + n
             else:
                 i += 1

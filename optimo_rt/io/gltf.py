@@ -413,6 +413,8 @@ def scene_from_gltf(
         ignored: set[str] = set()
         approximated: set[str] = set()
         for ci, ch in enumerate(anim.channels):
+            if ch.target is None:
+                raise g.fail(f"animations[{ai}].channels[{ci}]", "the channel has no target")
             node = ch.target.node
             place = f"animations[{ai}].channels[{ci}]"
             if node not in node_to_joint:
@@ -427,6 +429,8 @@ def scene_from_gltf(
             times = g.accessor(sampler.input)[:, 0].astype(np.float64)
             values = g.accessor(sampler.output).astype(np.float64)
             interpolation = sampler.interpolation or "LINEAR"
+            if not isinstance(interpolation, str) or interpolation not in _TANGENTS:
+                raise g.fail(place, f"unknown interpolation {interpolation!r} (LINEAR, STEP or CUBICSPLINE)")
             if interpolation == "CUBICSPLINE":
                 values = values[1::3]
             if interpolation != "LINEAR":
