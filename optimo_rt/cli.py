@@ -102,7 +102,10 @@ def _start_session(problem: Problem, weights: Weights, options: SolverOptions, s
     """A session for the problem; a start whose cost is not finite is an error naming ``source``."""
     check_problem_size(problem, options)
     with _from_file(source, problem.scene.name):
-        return ThreadSession(problem, weights, options)
+        try:
+            return ThreadSession(problem, weights, options)
+        except RuntimeError as e:  # a plugin term that raises on the start's cost: one line, not a traceback
+            raise SolverError(str(e)) from None
 
 
 @contextlib.contextmanager
