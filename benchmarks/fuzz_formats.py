@@ -28,6 +28,7 @@ import select
 import shutil
 import signal
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -609,13 +610,21 @@ def _child(argv: list[str], workdir: Path, write_fd: int) -> None:
         os.dup2(devnull, 1)
         os.dup2(devnull, 2)
         os.chdir(workdir)
-        from optimo_rt.cli import main
+        if argv[0] == "render":  # a GL context must not be made in a fork of a process that made one
+            done = subprocess.run([sys.executable, "-m", "optimo_rt", *argv], capture_output=True, text=True)
+            result["rc"] = done.returncode
+            out.write(done.stdout)
+            err.write(done.stderr)
+            if "Traceback (most recent call last)" in done.stderr:
+                result["traceback"] = done.stderr[-3000:]
+        else:
+            from optimo_rt.cli import main
 
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                result["rc"] = main(argv)
-            except SystemExit as e:  # argparse
-                result["rc"] = e.code if isinstance(e.code, int) else 1
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                try:
+                    result["rc"] = main(argv)
+                except SystemExit as e:  # argparse
+                    result["rc"] = e.code if isinstance(e.code, int) else 1
     except BaseException:
         result["traceback"] = traceback.format_exc()[-3000:]
     result["stdout"], result["stderr"] = out.getvalue()[-20000:], err.getvalue()[-5000:]
