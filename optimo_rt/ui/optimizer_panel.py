@@ -11,6 +11,7 @@ from imgui_bundle import imgui, implot
 
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
+from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING
 from optimo_rt.ui.state import EditorState
 
 MAX_REGULARIZATION = 10.0
@@ -123,6 +124,13 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.text(f"{st.state}  {st.stopped_reason}")
     imgui.text(f"evaluations {st.evaluations}   {st.elapsed:.2f} s   generation {st.generation}")
     imgui.text(f"best cost {st.best_total:.5g}")
+    if st.checked_cost is not None and st.check_relative_error is not None:
+        imgui.text(f"checked at {CHECK_REFINE}x the nodes: {st.checked_cost:.5g}")
+        if st.check_relative_error > CHECK_WARNING:
+            imgui.text_colored(
+                imgui.ImVec4(1.0, 0.7, 0.3, 1.0),
+                f"differs by {100 * st.check_relative_error:.1f} %: the cost is not converged",
+            )
     for name, value in zip(run.session.term_names, st.best_terms, strict=True):
         imgui.text(f"  {name:7s} {value:.5g}")
     if st.error:
