@@ -1,7 +1,7 @@
 """The cost: torques from inverse dynamics under the time-varying weight, plus regularization.
 
 For a parameter vector x (see :mod:`optimo_rt.solver.problem`), with the quadrature's nodes t_s and
-weights dt_s (seconds; Gauss-Legendre between key times, see :func:`optimo_rt.model.sampling.quadrature`):
+weights dt_s (seconds; Gauss-Legendre between key times, :func:`optimo_rt.model.sampling.scene_quadrature`):
 
 - ``torque`` = sum_s dt_s w(t_s) sum_j |tau_j(t_s)|^2  /  C0      (paper eq. 5 and 9)
   C0 is the same integral for the original motion with w = 1, so the term is 1 at x0 without kernels.
