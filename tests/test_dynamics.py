@@ -150,16 +150,38 @@ def test_a_long_chain_builds_without_recursion_and_matches_a_hand_computation() 
         np.testing.assert_allclose(tau[:, dyn.layout.column[k, 2]], G * mass * lever, rtol=1e-9)
 
 
-def test_a_chain_deeper_than_mujoco_takes_is_a_one_line_error() -> None:
+def test_a_chain_deeper_than_mujoco_takes_is_evaluated_by_the_recursion() -> None:
     from optimo_rt.errors import InputError
-    from optimo_rt.solver.dynamics import rig_to_mjcf
+    from optimo_rt.solver.dynamics import DeepInverseDynamics, inverse_dynamics, rig_to_mjcf
 
-    rig = _chain(1100)
+    n, bone = 1100, 0.01
+    rig = _chain(n, bone)
     text = rig_to_mjcf(rig, (0.0, -G, 0.0))  # built iteratively: no RecursionError
-    assert text.count("<body ") == 1100 and text.count("</body>") == 1100
-    with pytest.raises(InputError) as err:
+    assert text.count("<body ") == n and text.count("</body>") == n
+    with pytest.raises(InputError) as err:  # MuJoCo's reader stops at 500 levels: a one-line refusal
         InverseDynamics(rig, (0.0, -G, 0.0))
     assert "1100 joints deep" in str(err.value) and "\n" not in str(err.value)
+    dyn = inverse_dynamics(rig, (0.0, -G, 0.0))
+    assert isinstance(dyn, DeepInverseDynamics)
+    q = np.zeros((2, dyn.layout.nv))
+    tau = dyn.run(q, q, q)
+    mass = 1000.0 * 0.1 * 0.1 * bone
+    for k in (0, n // 2, n - 2):
+        lever = sum((j - k + 0.5) * bone for j in range(k, n - 1))
+        np.testing.assert_allclose(tau[:, dyn.layout.column[k, 2]], G * mass * lever, rtol=1e-9)
+
+
+def test_the_recursion_matches_mujoco_on_moving_rigs() -> None:
+    from optimo_rt.model.builtin import fox_tail
+    from optimo_rt.solver.dynamics import DeepInverseDynamics
+
+    rng = np.random.default_rng(4)
+    for rig in (waving().rig, fox_tail().rig):
+        a, b = InverseDynamics(rig, (0.0, -G, 0.0)), DeepInverseDynamics(rig, (0.0, -G, 0.0))
+        q, qd, qdd = (rng.normal(size=(9, a.layout.nv)) for _ in range(3))
+        ta, tb = a.run(q, qd, qdd), b.run(q, qd, qdd)
+        np.testing.assert_allclose(tb, ta, atol=1e-9 * np.abs(ta).max())
+        np.testing.assert_allclose(b.positions(), a.positions(), atol=1e-12)
 
 
 def test_memory_does_not_grow_with_the_samples() -> None:

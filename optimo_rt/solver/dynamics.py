@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 
 from optimo_rt.errors import InputError
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones
+from optimo_rt.model.ik import cross
+from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones, euler_xyz
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver import mujoco_warnings
 
@@ -337,6 +338,152 @@ class InverseDynamics:
                 qpos[:, dof] = base
         self._positions = pos
         return TorqueGradients(tau, pos, ua, uv, uq, up)
+
+
+class DeepInverseDynamics:
+    """The same interface as :class:`InverseDynamics` for rigs deeper than MuJoCo takes: recursive
+    Newton-Euler in numpy, vectorized over the samples, one joint at a time (a loop, so any depth).
+
+    The same physics: a body per joint carrying the boxes of its bones, three hinges z, y, x at its
+    origin, the root fixed; gravity as an acceleration of the world.
+    """
+
+    def __init__(self, rig: Rig, gravity: tuple[float, float, float], meters_per_unit: float = 1.0) -> None:
+        self.rig = rig
+        self.layout = dof_layout(rig)
+        self.meters_per_unit = meters_per_unit
+        self.gravity = tuple(gravity)
+        self._order = _tree_order(rig)
+        self._offsets = rig.offsets() * meters_per_unit
+        joints = len(rig.joints)
+        self._mass = np.zeros(joints)
+        self._com = np.zeros((joints, 3))  # in the body's frame
+        self._inertia = np.zeros((joints, 3, 3))  # about the body's centre of mass, body frame
+        half = BONE_WIDTH_M / 2.0
+        parts: dict[int, list[tuple[float, FloatArray, FloatArray]]] = {}
+        for b in bones(rig, meters_per_unit):
+            d = self._offsets[b.child] / b.length
+            across = b.mass * ((2 * half) ** 2 + b.length**2) / 12.0
+            along = b.mass * 2 * (2 * half) ** 2 / 12.0
+            box = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
+            parts.setdefault(b.joint, []).append((b.mass, self._offsets[b.child] / 2.0, box))
+        for i, items in parts.items():
+            m = sum(p[0] for p in items)
+            c = sum(p[0] * p[1] for p in items) / m
+            inertia = np.zeros((3, 3))
+            for mass, centre, box in items:
+                r = centre - c
+                inertia += box + mass * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
+            self._mass[i], self._com[i], self._inertia[i] = m, c, inertia
+        self._positions = np.zeros((0, joints, 3))
+
+    def compatible(self, scene: Scene) -> bool:
+        s = scene.settings
+        return (
+            self.rig.parents().tolist() == scene.rig.parents().tolist()
+            and self.rig.offsets().tobytes() == scene.rig.offsets().tobytes()
+            and self.gravity == tuple(s.gravity)
+            and self.meters_per_unit == s.meters_per_unit
+        )
+
+    def run(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
+        n, joints = len(q), len(self.rig.joints)
+        col = self.layout.column
+        rot = np.zeros((joints, n, 3, 3))
+        pos = np.zeros((joints, n, 3))
+        omega = np.zeros((joints, n, 3))
+        alpha = np.zeros((joints, n, 3))
+        acc = np.zeros((joints, n, 3))  # linear acceleration of the body's origin
+        axes = np.zeros((joints, 3, n, 3))  # world axes of the hinges z, y, x
+        force = np.zeros((joints, n, 3))
+        moment = np.zeros((joints, n, 3))  # about the body's origin
+        world_acc = -np.asarray(self.gravity, dtype=np.float64)
+        eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+        for i, parent in self._order:
+            if parent >= 0:
+                r = np.einsum("nij,j->ni", rot[parent], self._offsets[i])
+                pr, w, a = rot[parent], omega[parent], alpha[parent]
+                pos[i] = pos[parent] + r
+                acc[i] = acc[parent] + cross(a, r) + cross(w, cross(w, r))
+            else:
+                pr, w, a = eye, np.zeros((n, 3)), np.zeros((n, 3))
+                pos[i] = self._offsets[i]
+                acc[i] = world_acc
+            frame = pr
+            for k, (axis, _) in enumerate(_HINGE_ORDER):
+                c = col[i, axis]
+                if c < 0:
+                    continue
+                ax = frame[:, :, axis]  # the hinge's axis (x, y or z of the frame before it turns)
+                axes[i, k] = ax
+                a = a + ax * qdd[:, c, None] + cross(w, ax * qd[:, c, None])
+                w = w + ax * qd[:, c, None]
+                angles = np.zeros((n, 3))
+                angles[:, axis] = q[:, c]
+                frame = frame @ euler_xyz(angles)
+            rot[i], omega[i], alpha[i] = frame, w, a
+            if self._mass[i] > 0.0:
+                rc = np.einsum("nij,j->ni", frame, self._com[i])
+                a_com = acc[i] + cross(a, rc) + cross(w, cross(w, rc))
+                inertia = frame @ self._inertia[i] @ np.swapaxes(frame, 1, 2)
+                f = self._mass[i] * a_com
+                iw = np.einsum("nij,nj->ni", inertia, w)
+                torque = np.einsum("nij,nj->ni", inertia, a) + cross(w, iw)
+                force[i] = f
+                moment[i] = torque + cross(rc, f)
+        tau = np.zeros((n, self.layout.nv))
+        for i, parent in reversed(self._order):
+            for k, (axis, _) in enumerate(_HINGE_ORDER):
+                c = col[i, axis]
+                if c >= 0:
+                    tau[:, c] = np.einsum("ni,ni->n", axes[i, k], moment[i])
+            if parent >= 0:
+                force[parent] += force[i]
+                moment[parent] += moment[i] + cross(pos[i] - pos[parent], force[i])
+        self._positions = np.swapaxes(pos, 0, 1).copy()
+        return tau
+
+    def positions(self) -> FloatArray:
+        return self._positions
+
+    def gradients(
+        self,
+        q: FloatArray,
+        qd: FloatArray,
+        qdd: FloatArray,
+        g: FloatArray,
+        dofs: NDArray[np.intp],
+        rel: FloatArray | None = None,
+    ) -> TorqueGradients:
+        """As :meth:`InverseDynamics.gradients`, by differences of whole passes (torque is linear in
+        the accelerations, so M g is one exact difference)."""
+        tau = self.run(q, qd, qdd)
+        pos = self.positions()
+        ua = self.run(q, qd, qdd + g) - tau
+        n, k = len(q), len(dofs)
+        uv, uq = np.empty((n, k)), np.empty((n, k))
+        up = np.empty((n, k)) if rel is not None else None
+        hv, hq = 1e-6, 1e-7
+        for i, dof in enumerate(dofs):
+            v = qd.copy()
+            v[:, dof] += hv
+            uv[:, i] = np.einsum("sd,sd->s", g, self.run(q, v, qdd) - tau) / hv
+            p = q.copy()
+            p[:, dof] += hq
+            uq[:, i] = np.einsum("sd,sd->s", g, self.run(p, qd, qdd) - tau) / hq
+            if up is not None and rel is not None:
+                up[:, i] = np.einsum("sjk,sjk->s", rel, (self.positions() - pos) / hq)
+        self.run(q, qd, qdd)
+        return TorqueGradients(tau, pos, ua, uv, uq, up)
+
+
+def inverse_dynamics(
+    rig: Rig, gravity: tuple[float, float, float], meters_per_unit: float = 1.0
+) -> InverseDynamics | DeepInverseDynamics:
+    """MuJoCo's chunked model, or the numpy recursion for a rig deeper than MuJoCo takes."""
+    if rig_depth(rig) > MUJOCO_MAX_DEPTH:
+        return DeepInverseDynamics(rig, gravity, meters_per_unit)
+    return InverseDynamics(rig, gravity, meters_per_unit)
 
 
 def single_sample_model(
