@@ -329,7 +329,8 @@ class ThreadSession:
                     raise _Interrupt("stopped")
                 if self._pending:
                     raise _Interrupt(self._pending)
-                x = problem.from_unit(u)
+                # inside the bounds in x too: rounding in x0 + u * scale may step an ulp past one
+                x = np.clip(problem.from_unit(u), problem.lower, problem.upper)
                 if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
                     total, terms, g = evaluator.gradient(x)
                     grad[:] = g * problem.scale
