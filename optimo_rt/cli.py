@@ -13,7 +13,7 @@ import os
 import sys
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
@@ -101,12 +101,20 @@ def _max_evals(args: argparse.Namespace, scene: Scene) -> int:
 def _start_session(problem: Problem, weights: Weights, options: SolverOptions, source: str) -> ThreadSession:
     """A session for the problem; a start whose cost is not finite is an error naming ``source``."""
     check_problem_size(problem, options)
-    try:
+    with _from_file(source, problem.scene.name):
         return ThreadSession(problem, weights, options)
+
+
+@contextlib.contextmanager
+def _from_file(source: str, scene_name: str) -> Iterator[None]:
+    """Errors found while building the physics of a scene (the rig, the start's cost) name its file."""
+    try:
+        yield
     except InputError as e:
-        if e.source == problem.scene.name:
-            raise InputError(source, e.place, e.message) from None
-        raise
+        if e.source.startswith("-") or e.source == source:
+            raise
+        place = e.place if e.source == scene_name else ": ".join(p for p in (e.source, e.place) if p)
+        raise InputError(source, place, e.message) from None
 
 
 def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
@@ -344,7 +352,8 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def _torque_tint(scene: Scene, source: str) -> Callable[[float], np.ndarray]:
     problem = build_problem(scene)
-    evaluator = Evaluator(problem)
+    with _from_file(source, scene.name):
+        evaluator = Evaluator(problem)
     check_start(evaluator, problem.x0, source)
     ev = evaluator.evaluate(problem.x0).display()
     relative = ev.relative_joint_torque()
@@ -359,7 +368,13 @@ def cmd_gui(args: argparse.Namespace) -> int:
     from optimo_rt.app import Script, run_editor
     from optimo_rt.plugins import load_plugin
 
-    scene = _load(args)
+    notes: list[str] = []
+
+    def note(line: str) -> None:  # an import warning: on stderr, and in the editor's window
+        _warn(line)
+        notes.append(f"{Path(args.scene).name}: {line}")
+
+    scene = load_scene(args.scene, args.animation, note)
     for plugin in args.plugin or []:
         load_plugin(plugin)
     if args.frames is not None and args.frames < 1:
@@ -371,13 +386,18 @@ def cmd_gui(args: argparse.Namespace) -> int:
         scrub_and_adopt=args.scrub_and_adopt,
         screenshot=Path(args.screenshot) if args.screenshot else None,
         report=Path(args.report) if args.report else None,
+        steps=[step for step in (args.session or "").split(";") if step],
     )
+    if script.steps and script.frames is None:
+        raise InputError("--session", args.session, "needs --frames N (the most frames it may take)")
     if script.screenshot is not None and script.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
     asked = (("--screenshot", args.screenshot), ("--report", args.report))
     check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
-    return run_editor(scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins)
+    return run_editor(
+        scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins, tuple(notes)
+    )
 
 
 EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")
@@ -506,7 +526,8 @@ def cmd_info(args: argparse.Namespace) -> int:
         ]
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     if args.cost:
-        evaluator = Evaluator(problem)
+        with _from_file(str(args.scene), scene.name):
+            evaluator = Evaluator(problem)
         check_start(evaluator, problem.x0, str(args.scene))
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
@@ -562,7 +583,10 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument(
         "--kernel", action="append", metavar="CENTER:SIGMA", help="Gaussian cost-weight kernel, frames"
     )
-    o.add_argument("--max-evals", type=int, help="evaluation budget")
+    o.add_argument(
+        "--max-evals", type=int,
+        help=f"evaluations the optimizer may make, 1 to {limits.MAX_EVALUATIONS} (plus the start's own)",
+    )  # fmt: skip
     o.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="bobyqa")
     o.add_argument(
         "--term", action="append", metavar="SPEC",
@@ -618,6 +642,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--scrub-and-adopt", action="store_true", help="with --frames: scrub back and adopt at the end"
     )
     g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
+    g.add_argument(
+        "--session", metavar="STEPS", help="with --frames: a scripted session, steps separated by ';' "
+        "(open:PATH optimize evaluations:N stop finished scrub:FRACTION adopt save-as:PATH save reopen "
+        "frames:N)"
+    )  # fmt: skip
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
     g.add_argument(
         "--worker", choices=("process", "thread"), default="process", help="where the solver runs (process)"

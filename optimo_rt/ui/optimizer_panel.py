@@ -11,11 +11,14 @@ from imgui_bundle import imgui, implot
 
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
-from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING
+from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING, SessionStatus
+from optimo_rt.ui.file_browser import item_centre
+from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
 
 MAX_REGULARIZATION = 10.0
 ALGORITHM_CHOICES = ["bobyqa", "lbfgs", "mma", "slsqp"]
+WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
 ALGORITHM_LABELS = [
     "BOBYQA (derivative-free, the paper's)",
     "L-BFGS (gradient; many bones)",
@@ -28,9 +31,11 @@ def gui_optimizer_panel(state: EditorState) -> None:
     run = state.run
     st = run.status() if run is not None else None
     running = st is not None and st.state == "running"
-    if imgui.button("Optimize" if not running else "Restart"):
+    optimize = imgui.button("Optimize" if not running else "Restart")
+    WIDGETS["optimize"] = item_centre()
+    if optimize:
         if running and run is not None:
-            run.session.restart()
+            run.restart()
         else:
             state.optimize()
     imgui.same_line()
@@ -63,10 +68,14 @@ def gui_optimizer_panel(state: EditorState) -> None:
         "global %.3f",
         imgui.SliderFlags_.logarithmic,
     )
-    if changed:
+    released = imgui.is_item_deactivated()
+    WIDGETS["regularization"] = item_centre()
+    if changed:  # the drag previews (and steers a run live); its release is one undo step
         state.set_weights(replace(state.weights, regularization=float(reg)), live=True)
         if state.run is None:
             state.optimize()
+    if released:
+        state.doc.end_gesture()
     imgui.text_disabled("0 = naive; per-joint weights in the hierarchy")
 
     imgui.separator_text("time-varying weight")
@@ -75,17 +84,26 @@ def gui_optimizer_panel(state: EditorState) -> None:
     for k, kern in enumerate(kernels):
         imgui.set_next_item_width(90)
         c_changed, c = imgui.drag_float(f"centre##k{k}", kern.center, 0.1)
+        c_released = imgui.is_item_deactivated()
+        WIDGETS[f"kernel {k} centre"] = item_centre()
         imgui.same_line()
         imgui.set_next_item_width(70)
         s_changed, s = imgui.drag_float(f"sigma##k{k}", kern.sigma, 0.05, 0.25, 100.0)
+        s_released = imgui.is_item_deactivated()
         imgui.same_line()
-        if imgui.small_button(f"x##k{k}"):
+        remove = imgui.small_button(f"x##k{k}")
+        WIDGETS[f"kernel {k} remove"] = item_centre()
+        if remove:
             state.remove_kernel(k)
             break
         if c_changed or s_changed:
             kernels[k] = Kernel(float(c), float(max(s, 0.25)))
             state.set_weights(replace(state.weights, kernels=tuple(kernels)), live=state.view.live_kernels)
-    if imgui.small_button("+ kernel at the current frame"):
+        if c_released or s_released:
+            state.doc.end_gesture()
+    add = imgui.small_button("+ kernel at the current frame")
+    WIDGETS["add kernel"] = item_centre()
+    if add:
         state.add_kernel(state.view.time)
 
     _gui_terms(state)
@@ -94,45 +112,75 @@ def gui_optimizer_panel(state: EditorState) -> None:
     if run is None or st is None:
         imgui.text_disabled("no optimization yet")
         return
-    idx, totals = run.session.history.totals(best_only=False)
-    if len(idx) and implot.begin_plot(
+    _gui_progress(state, run, st)
+    history = run.history
+    if history is None:
+        return
+    runs = state.runs
+    shown_index = runs.shown_index()
+    idx, totals = history.totals(best_only=False)
+    if len(idx) > 1 and implot.begin_plot(
         "##cost", imgui.ImVec2(-1, 110), implot.Flags_.no_legend | implot.Flags_.no_title
     ):
         implot.setup_axes("evaluation", "cost", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
         implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)  # early probes cost far more
         finite = np.isfinite(totals)
         implot.plot_line("probes", idx[finite].astype(np.float64), totals[finite])
-        bidx, btot = run.session.history.totals(best_only=True)
+        bidx, btot = history.totals(best_only=True)
         if len(bidx):
             implot.plot_stairs("best", bidx.astype(np.float64), btot)
+        if shown_index is not None:  # the iterate on screen (previewed or adopted)
+            marker = implot.Spec(line_color=imgui.ImVec4(1.0, 0.85, 0.2, 1.0), line_weight=2.0)
+            implot.plot_inf_lines("shown", np.array([float(shown_index)]), marker)
         implot.end_plot()
-    _, state.view.all_probes = imgui.checkbox("every probe (not only the best so far)", state.view.all_probes)
-    indices = run.iterate_indices(state.view.all_probes)
+    _, runs.all_probes = imgui.checkbox("every probe (not only the best so far)", runs.all_probes)
+    indices = run.iterate_indices(runs.all_probes)
     if len(indices):
-        pos = state.view.scrub if state.view.scrub is not None else len(indices) - 1
-        imgui.set_next_item_width(-1)
-        changed, pos = imgui.slider_int(
-            "##scrub", int(pos), 0, len(indices) - 1, f"iterate {indices[min(pos, len(indices) - 1)]}"
-        )
+        pos = runs.slider_position(indices)
+        live_width = imgui.calc_text_size("live").x + 2 * imgui.get_style().frame_padding.x
+        imgui.set_next_item_width(-(live_width + imgui.get_style().item_spacing.x))
+        changed, pos = imgui.slider_int("##scrub", pos, 0, len(indices) - 1, f"iterate {indices[pos]}")
+        WIDGETS["scrub"] = item_centre()
         if changed:
             state.stop_optimization()
-            state.view.scrub = int(pos)
-        if state.view.scrub is not None:
-            imgui.same_line()
-            if imgui.small_button("live"):
-                state.view.scrub = None
-    imgui.text(f"{st.state}  {st.stopped_reason}")
-    imgui.text(f"evaluations {st.evaluations}   {st.elapsed:.2f} s   generation {st.generation}")
+            runs.scrub = int(pos)
+        imgui.same_line()
+        imgui.begin_disabled(runs.scrub is None)
+        if imgui.small_button("live"):
+            runs.scrub = None
+        WIDGETS["live"] = item_centre()
+        imgui.end_disabled()
+    if shown_index is not None:
+        try:
+            it = run.iterate(shown_index)
+            what = "previewing" if runs.scrub is not None else "adopted"
+            imgui.text(f"{what} iterate {it.index}: cost {it.total:.5g}")
+        except KeyError:
+            pass
     imgui.text(f"best cost {st.best_total:.5g}")
-    if st.checked_cost is not None and st.check_relative_error is not None:
-        imgui.text(f"checked at {CHECK_REFINE}x the nodes: {st.checked_cost:.5g}")
-        if st.check_relative_error > CHECK_WARNING:
+    for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
+        imgui.text(f"  {name:7s} {value:.5g}")
+
+
+def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> None:
+    """Evaluations against the budget, elapsed time, and once the run ends its reason and checked cost."""
+    budget = max(state.options.max_evaluations, 1)
+    if not run.ready and st.state == "running":
+        imgui.progress_bar(0.0, imgui.ImVec2(-1, 0), "setting up the physics model...")
+    else:
+        done = min(st.evaluations / budget, 1.0) if st.state == "running" else 1.0
+        imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
+    reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
+    imgui.text(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
+    if st.checked_cost is not None and st.state == "finished":
+        error = st.check_relative_error
+        rel = f" (relative error {error:.2g})" if error is not None else ""
+        imgui.text(f"checked cost {st.checked_cost:.5g}{rel}")
+        if error is not None and error > CHECK_WARNING:  # the reported cost is not converged
             imgui.text_colored(
                 imgui.ImVec4(1.0, 0.7, 0.3, 1.0),
-                f"differs by {100 * st.check_relative_error:.1f} %: the cost is not converged",
+                f"the check at {CHECK_REFINE}x the nodes differs by {100 * error:.1f} %",
             )
-    for name, value in zip(run.session.term_names, st.best_terms, strict=True):
-        imgui.text(f"  {name:7s} {value:.5g}")
     if st.error:
         imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])
 
@@ -155,7 +203,9 @@ def _gui_terms(state: EditorState) -> None:
         if changed:  # a drag previews; its release is one undo step
             terms[k] = replace(term, weight=float(max(weight, 0.0)))
             scene = state.document.scene
-            state.preview_edit(replace(scene, settings=replace(scene.settings, terms=tuple(terms))))
+            state.preview_edit(
+                replace(scene, settings=replace(scene.settings, terms=tuple(terms))), "tune cost term"
+            )
         if released:
             state.document.end_gesture("tune cost term")
     shown = state.shown_channels()
