@@ -30,7 +30,7 @@ from optimo_rt.model.ik import chain_solver
 from optimo_rt.model.rig import forward_kinematics
 from optimo_rt.model.sampling import CurveBatch, Quadrature, scene_quadrature
 from optimo_rt.model.scene import Weights
-from optimo_rt.solver.dynamics import DeepInverseDynamics, InverseDynamics, inverse_dynamics
+from optimo_rt.solver.dynamics import Dynamics, inverse_dynamics
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.terms import Motion, TermSet
 
@@ -99,7 +99,7 @@ class Evaluator:
         self,
         problem: Problem,
         weights: Weights | None = None,
-        dynamics: InverseDynamics | DeepInverseDynamics | None = None,
+        dynamics: Dynamics | None = None,
         refine: int = 1,
         quadrature: Quadrature | None = None,
     ) -> None:
@@ -167,7 +167,7 @@ class Evaluator:
         self._ik_axis = np.array([problem.refs[r].axis for r in self._ik_rows], dtype=np.intp)
         if dynamics is None or not dynamics.compatible(scene):
             dynamics = inverse_dynamics(rig, scene.settings.gravity, scene.settings.meters_per_unit)
-        self.dynamics: InverseDynamics | DeepInverseDynamics = dynamics
+        self.dynamics: Dynamics = dynamics
         layout = self.dynamics.layout
         self.layout = layout
         self._dof_joint = layout.joint_of_dof

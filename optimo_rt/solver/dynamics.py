@@ -477,9 +477,10 @@ class DeepInverseDynamics:
         return TorqueGradients(tau, pos, ua, uv, uq, up)
 
 
-def inverse_dynamics(
-    rig: Rig, gravity: tuple[float, float, float], meters_per_unit: float = 1.0
-) -> InverseDynamics | DeepInverseDynamics:
+Dynamics = InverseDynamics | DeepInverseDynamics
+
+
+def inverse_dynamics(rig: Rig, gravity: tuple[float, float, float], meters_per_unit: float = 1.0) -> Dynamics:
     """MuJoCo's chunked model, or the numpy recursion for a rig deeper than MuJoCo takes."""
     if rig_depth(rig) > MUJOCO_MAX_DEPTH:
         return DeepInverseDynamics(rig, gravity, meters_per_unit)

@@ -19,7 +19,7 @@ import numpy as np
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.cost import Evaluation, Evaluator
-from optimo_rt.solver.dynamics import InverseDynamics
+from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.problem import Problem, build_problem
 
 
@@ -49,7 +49,7 @@ class HeatBandCache:
     """One owner for the band: its fixed scale, the last band and the evaluators that made it."""
 
     def __init__(self, document: Scene) -> None:
-        self._dynamics: InverseDynamics | None = None  # the last MuJoCo model, kept across documents
+        self._dynamics: Dynamics | None = None  # the last physics model, kept across documents
         self._evaluators: dict[int, tuple[Problem, Evaluator]] = {}  # by problem, held with it
         self.reset(document)
 
