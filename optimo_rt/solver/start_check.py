@@ -17,8 +17,12 @@ from optimo_rt.solver.cost import Evaluator
 
 
 def check_start(evaluator: Evaluator, x0: FloatArray, source: str) -> None:
-    """Raise :class:`InputError` (naming ``source``) unless the cost at ``x0`` is finite."""
-    total, terms = evaluator.total(x0)
+    """Raise :class:`InputError` (naming ``source``) unless the cost at ``x0`` is finite (a plugin term
+    that raises on the original motion is one too)."""
+    try:
+        total, terms = evaluator.total(x0)
+    except RuntimeError as e:  # plugins.call_term: "plugin term NAME raised ..."
+        raise InputError(source, "the original motion", str(e)) from None
     if math.isfinite(total):
         return
     names = evaluator.term_names
