@@ -565,3 +565,34 @@ def test_values_show_in_degrees_or_radians(gui: HeadlessImGui) -> None:
     x, y = ed.px(ELBOW, 2)
     assert r.to_plot(x, y)[1] == pytest.approx(1.1, rel=1e-6)
     assert ed.cv.v_range[0] < 0.1 < 1.1 < ed.cv.v_range[1]  # the same stretch of curve stays in view
+
+
+def test_the_hierarchy_shows_whole_names_of_a_deep_rig(gui: HeadlessImGui, fox: Scene) -> None:
+    from optimo_rt.ui.hierarchy import gui_hierarchy
+
+    st = EditorState(fox)
+    widths: dict[str, tuple[float, float]] = {}
+    original = imgui.tree_node_ex
+
+    def probe(label: str, flags: int = 0) -> bool:
+        opened = bool(original(label, flags))
+        a, b = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+        name = label.split("##")[0]
+        widths[name] = (b.x - a.x, imgui.calc_text_size(name).x + imgui.get_tree_node_to_label_spacing())
+        return opened
+
+    imgui.tree_node_ex = probe  # type: ignore[assignment]
+    try:
+
+        def narrow() -> None:  # the docked panel's width at 1280x720
+            imgui.begin_child("##panel", imgui.ImVec2(240, 600))
+            gui_hierarchy(st)
+            imgui.end_child()
+
+        for _ in range(3):
+            gui.frame(narrow)
+    finally:
+        imgui.tree_node_ex = original  # type: ignore[assignment]
+    assert len(widths) == len(fox.rig.joints)
+    for name, (room, text) in widths.items():
+        assert room >= text, name  # the row holds the whole name (the table scrolls sideways if need be)
