@@ -193,7 +193,7 @@ def _mode(io: imgui.IO) -> str:
     return "remove" if io.key_ctrl else ("add" if io.key_shift else "replace")
 
 
-# -- commands on the selection (menu, hotkeys, toolbar) -------------------------------------------
+# -- the gestures ----------------------------------------------------------------------------------
 def handle_mouse(
     state: EditorState,
     view: CurveEditorView,
