@@ -33,7 +33,6 @@ def _integral(problem, x, order: int, piece: float) -> tuple[float, int]:  # typ
     return ev.evaluate(x).torque_integral, len(ev.times)
 
 
-
 def motions(problem, seed: int = 0) -> dict[str, np.ndarray]:  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(seed)
     uniform = problem.lower + rng.random(problem.n) * (problem.upper - problem.lower)
@@ -60,7 +59,7 @@ def measure(spec: str) -> list[dict[str, object]]:
 
 def main() -> None:
     args = parser(__doc__ or "").parse_args()
-    rows = [r for s in scenes() + ["builtin:skirt"] for r in measure(s)]
+    rows = [r for s in [*scenes(), "builtin:skirt"] for r in measure(s)]
     cols = [("scene", "{}"), ("motion", "{}")]
     for order, piece in DENSITIES:
         cols += [(f"nodes {order}@{piece:g}", "{}"), (f"{order}@{piece:g}", "{:.1e}")]

@@ -148,7 +148,7 @@ def test_the_waving_elbow_key_at_frame_24_after_an_optimization(gui: HeadlessImG
     ed.st.options = SolverOptions(max_evaluations=150)
     ed.st.optimize()
     assert ed.st.run is not None
-    ed.st.run.session.finished(120)
+    ed.st.run.finished(120)
     ed.st.poll()
     ed.cv.frame((16.0, 32.0), None)
     ed.frames(2)
@@ -221,7 +221,7 @@ def test_the_optimizer_preset_takes_back_the_runs_tangents(gui: HeadlessImGui) -
     ed.st.options = SolverOptions(max_evaluations=150)
     ed.st.optimize()
     assert ed.st.run is not None
-    ed.st.run.session.finished(120)
+    ed.st.run.finished(120)
     ed.st.poll()
     optimized = ed.keys(ELBOW)
     ed.frames(2)
