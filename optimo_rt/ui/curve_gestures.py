@@ -258,12 +258,7 @@ def handle_mouse(
         elif g.kind in ("move", "scale") and not g.dragged and g.mode == "replace" and g.hit is not None:
             cv.keys.select([(view.curves[g.hit.curve].ref, g.hit.k)], "replace")  # a click: that key alone
         elif g.kind in ("move", "scale", "handle") and state.document.in_gesture:
-            label = {
-                "move": "move keys" if len(cv.keys) > 1 else "move key",
-                "scale": "scale keys",
-                "handle": "drag tangent",
-            }[g.kind]
-            state.document.end_gesture(label)
+            state.document.end_gesture(_label(g, cv))
         view.gesture = None
         view.held_back = view.held_back and g.kind in ("move", "scale")
         if view.held_back:
@@ -307,7 +302,14 @@ def _drag(
     else:
         scene, held = _scaled(g, cv, rect, mouse, c, state.view.time)
         view.held_back = held
-    state.preview_edit(scene)
+    state.preview_edit(scene, _label(g, cv))
+
+
+def _label(g: Gesture, cv: CurveViewState) -> str:
+    """The undo step's name of an edit gesture."""
+    if g.kind == "handle":
+        return "drag tangent"
+    return "scale keys" if g.kind == "scale" else ("move keys" if len(cv.keys) > 1 else "move key")
 
 
 def _scaled(
