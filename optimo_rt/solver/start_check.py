@@ -17,11 +17,12 @@ from optimo_rt.solver.cost import Evaluator
 
 
 def check_start(evaluator: Evaluator, x0: FloatArray, source: str) -> None:
-    """Raise :class:`InputError` (naming ``source``) unless the cost at ``x0`` is finite."""
+    """Raise :class:`InputError` (naming ``source``) unless the cost at ``x0`` is finite (a plugin term
+    that raises on the original motion is one too)."""
     try:
         total, terms = evaluator.total(x0)
-    except Exception as e:  # a plugin term that raises: the run's failure, as if the worker had met it
-        raise SolverError(f"{type(e).__name__}: {e}") from None
+    except RuntimeError as e:  # plugins.call_term: "plugin term NAME raised ..."
+        raise InputError(source, "the original motion", str(e)) from None
     if math.isfinite(total):
         return
     names = evaluator.term_names

@@ -11,7 +11,7 @@ from imgui_bundle import imgui, implot
 
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
-from optimo_rt.solver.session import SessionStatus
+from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING, SessionStatus
 from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
@@ -176,6 +176,11 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
         error = st.check_relative_error
         rel = f" (relative error {error:.2g})" if error is not None else ""
         imgui.text(f"checked cost {st.checked_cost:.5g}{rel}")
+        if error is not None and error > CHECK_WARNING:  # the reported cost is not converged
+            imgui.text_colored(
+                imgui.ImVec4(1.0, 0.7, 0.3, 1.0),
+                f"the check at {CHECK_REFINE}x the nodes differs by {100 * error:.1f} %",
+            )
     if st.error:
         imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])
 
