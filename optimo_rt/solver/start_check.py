@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from optimo_rt.errors import InputError, SolverError
+from optimo_rt.errors import InputError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.solver.cost import Evaluator
 
