@@ -80,6 +80,7 @@ class EditorApp:
         self.frame_running: list[bool] = []
         self.recovered = recovered or []
         self.error = ""
+        self.reduce_tolerance = 0.5  # degrees, Edit > Reduce keys
         self.unsaved_then: Callable[[], None] | None = None  # what the unsaved-changes prompt guards
         self.final_report: dict[str, Any] = {}
         self._step_since = 0
@@ -343,6 +344,14 @@ class EditorApp:
                 st.undo()
             if imgui.menu_item(f"Redo {redo or ''}", "Ctrl+Shift+Z", False, redo is not None)[0]:
                 st.redo()
+            imgui.separator()
+            if imgui.begin_menu("Reduce keys"):
+                _, self.reduce_tolerance = imgui.slider_float(
+                    "tolerance (deg)", self.reduce_tolerance, 0.05, 5.0, "%.2f"
+                )
+                if imgui.menu_item("Reduce keys on every curve", "", False)[0]:
+                    self._reduce_keys()
+                imgui.end_menu()
             imgui.end_menu()
         if imgui.begin_menu("Display"):
             _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
@@ -350,6 +359,16 @@ class EditorApp:
             if imgui.menu_item("Frame the character", "F", False)[0]:
                 st.view.frame_request = True
             imgui.end_menu()
+
+    def _reduce_keys(self) -> None:
+        r = self.state.reduce_keys(self.reduce_tolerance)
+        if r.keys_after < r.keys_before:
+            self.state.message = (
+                f"reduced {r.keys_before} keys to {r.keys_after} ({100 * r.ratio:.1f} %); "
+                f"worst error {r.worst_rotation_deg:.3g} deg"
+            )
+        else:
+            self.state.message = f"no key could go within {self.reduce_tolerance:g} deg"
 
     def show_status(self) -> None:
         st = self.state

@@ -378,6 +378,11 @@ def cmd_gui(args: argparse.Namespace) -> int:
         notes.append(f"{Path(args.scene).name}: {line}")
 
     scene = load_scene(args.scene, args.animation, note)
+    from optimo_rt.model.key_reduction import reduction_hint
+
+    hint = reduction_hint(scene)
+    if hint:
+        notes.append(f"{Path(args.scene).name}: {hint}")
     for plugin in args.plugin or []:
         load_plugin(plugin)
     if args.frames is not None and args.frames < 1:

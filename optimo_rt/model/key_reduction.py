@@ -159,3 +159,29 @@ def reduce_keys(scene: Scene, tolerance_deg: float) -> Scene:
     """``scene`` with every animated channel refit to few keys, each frame within ``tolerance_deg``
     degrees of the original (positions: see the module's note)."""
     return reduce_keys_report(scene, tolerance_deg)[0]
+
+
+DENSE_FRACTION = 0.8  # keys on at least this share of the frames: baked or captured motion
+DENSE_MIN_KEYS = 12
+
+
+def dense_curves(scene: Scene) -> int:
+    """How many joint curves carry a key on (nearly) every frame of the scene's range."""
+    frames = max(scene.max_frame - scene.min_frame, 0.0) + 1.0
+    return sum(
+        1
+        for j in scene.rig.joints
+        for c in j.channels
+        if len(c.keys) >= max(DENSE_MIN_KEYS, DENSE_FRACTION * frames)
+    )
+
+
+def reduction_hint(scene: Scene) -> str | None:
+    """What the editor tells the animator when an import is baked or captured motion (None otherwise)."""
+    dense = dense_curves(scene)
+    if not dense:
+        return None
+    return (
+        f"{dense} curves have a key on nearly every frame (baked or captured motion): the optimizer can only "
+        "change what happens between keys. Edit > Reduce keys fits few keys within a tolerance."
+    )

@@ -31,6 +31,7 @@ from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.io.jsondoc import load_json
 from optimo_rt.io.native import native_from_scene, scene_from_native
 from optimo_rt.io.scenes import load_scene, native_path, save_scene
+from optimo_rt.model.key_reduction import reduction_hint
 from optimo_rt.model.scene import Scene
 from optimo_rt.ui.document_controller import DocumentController
 
@@ -88,6 +89,9 @@ class FileController:
         """Read a scene (InputError on failure); its warnings; the path Save may write back to."""
         warnings: list[str] = []
         scene = load_scene(path, warn=warnings.append)
+        hint = reduction_hint(scene)
+        if hint:
+            warnings.append(hint)
         return scene, native_path(path), warnings
 
     def open(self, path: Path) -> list[str]:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from optimo_rt.model.commands import Document
+from optimo_rt.model.key_reduction import ReductionReport, reduce_keys_report
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.render.camera import OrbitCamera
@@ -139,6 +140,14 @@ class EditorState:
         """A hand edit: what is on screen becomes the document first (a running run's own undo step)."""
         self.runs.take_over()
         self.doc.push(scene, label)
+
+    def reduce_keys(self, tolerance_deg: float) -> ReductionReport:
+        """Refit every curve on screen to few keys within ``tolerance_deg`` (one undo step; none when no
+        key could go): for baked or captured motion, whose key on every frame leaves the optimizer nothing."""
+        scene, report = reduce_keys_report(self.shown_scene(), tolerance_deg)
+        if report.keys_after < report.keys_before:
+            self.edit(scene, f"reduce keys ({tolerance_deg:g} deg)")
+        return report
 
     def preview_edit(self, scene: Scene, label: str = "") -> None:
         self.runs.take_over()
