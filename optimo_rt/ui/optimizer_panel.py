@@ -150,14 +150,17 @@ def gui_optimizer_panel(state: EditorState) -> None:
             runs.scrub = None
         WIDGETS["live"] = item_centre()
         imgui.end_disabled()
-    if shown_index is not None:
+    note = runs.document_note()
+    if note is not None:  # the document against the run: what the run made of it, or edited since
+        imgui.text(note)
+    elif runs.scrub is not None and shown_index is not None:
         try:
             it = run.iterate(shown_index)
-            what = "previewing" if runs.scrub is not None else "adopted"
-            imgui.text(f"{what} iterate {it.index}: cost {it.total:.5g}")
+            imgui.text(f"previewing iterate {it.index}: cost {it.total:.5g}")
         except KeyError:
             pass
-    imgui.text(f"best cost {st.best_total:.5g}")
+    WIDGETS["document note"] = item_centre()
+    imgui.text(f"the run's best cost {st.best_total:.5g}")
     for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
 

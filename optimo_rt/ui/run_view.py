@@ -79,6 +79,11 @@ class OptimizerRun:
     def ready(self) -> bool:
         return self.session is not None
 
+    @property
+    def stopped(self) -> bool:
+        """Whether the animator stopped the run (steering no longer restarts it)."""
+        return self._stop
+
     def status(self) -> SessionStatus:
         session = self.session
         if session is not None:
@@ -182,6 +187,23 @@ class RunView:
         self.all_probes = False
         self._shown: Shown | None = None
         self.started_from: Scene | None = None
+        self.result: tuple[Scene, str] | None = None  # the document the run made, and what it is
+
+    def _took(self, line: str) -> None:
+        """The document as it is now is the run's doing (``line``: what the panel says of it)."""
+        self.result = (self.doc.scene, line)
+
+    def document_note(self) -> str | None:
+        """What the panel says of the document against the run; None while the view follows a running
+        run or previews an iterate (the panel then describes the iterate on screen)."""
+        run = self.run
+        if run is None or self.scrub is not None or (run.live and self.running()):
+            return None
+        if self.result is not None and self.doc.scene is self.result[0]:
+            return self.result[1]
+        if self.doc.scene is self.started_from:
+            return "the document is the motion before the run"
+        return "edited since the run"
 
     # -- what is on screen -------------------------------------------------------------------------
     def scrubbed_index(self) -> int | None:
@@ -197,9 +219,14 @@ class RunView:
     def shown_index(self) -> int | None:
         """The iterate the panel points at: the one previewed, else the one the document took."""
         index = self.scrubbed_index()
-        if index is None and self.run is not None and not self.run.live:
-            index = self.run.adopted_index
+        run = self.run
+        if index is None and run is not None and not run.live and self._holds_result():
+            index = run.adopted_index
         return index
+
+    def _holds_result(self) -> bool:
+        """Whether the document is (still) what the run made of it."""
+        return self.result is not None and self.doc.scene is self.result[0]
 
     def slider_position(self, indices: np.ndarray) -> int:
         """Where the scrub slider stands: the previewed iterate, the adopted one, else the latest."""
@@ -263,6 +290,7 @@ class RunView:
             dispose(self.run)
         self.run = OptimizerRun(scene, options, worker)
         self.started_from = self.doc.scene  # the document the run began from
+        self.result = None
         self.scrub = None
         self.say("optimizing...")
 
@@ -302,12 +330,14 @@ class RunView:
             label = "optimize" if self.scrub is None else f"adopt iterate {it.index}"
             self.doc.amend(replace(shown, original=run.base.original or run.base.rig), label, tag=run)
             run.adopted_index = it.index
+            self._took(f"adopted iterate {it.index}: cost {it.total:.5g}")
         self.scrub = None
 
     def set_weights(self, weights: Weights) -> None:
-        """Steer a run: it re-optimizes from its best under the new weights (its result is taken again)."""
+        """Steer a running run: it re-optimizes from its best under the new weights (its result is taken
+        again). A run that ended or was stopped stays so: the weights then only change the document."""
         run = self.run
-        if run is None:
+        if run is None or run.stopped or not self.running():
             return
         self.scrub = None
         run.live = True
@@ -335,9 +365,11 @@ class RunView:
         if not st.improved:  # the session's verdict: better than the start by more than the tolerance
             run.live = False
             self.say(f"no improvement after {st.evaluations} evaluations: the motion is unchanged")
+            self._took(f"no improvement after {st.evaluations} evaluations: the motion is as it was")
             return
         run.adopted_index = st.best_index
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
+        self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}")
         self.say(self._result_line(st))
 
     @staticmethod
@@ -364,8 +396,10 @@ class RunView:
         unchanged = self.doc.scene is self.started_from and run.problem is not None
         if unchanged and np.array_equal(it.x, run.problem.x0):  # type: ignore[union-attr]
             self.say(f"iterate {it.index} is the motion as it was: nothing changed")
+            self._took(f"iterate {it.index} is the motion as it was")
             return
         self.doc.push(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}")
+        self._took(f"adopted iterate {it.index}: cost {it.total:.5g}")
         self.say(f"adopted iterate {it.index}: cost {it.total:.4g}")
 
     def revert(self) -> None:
@@ -377,6 +411,7 @@ class RunView:
         run.live = False
         run.adopted_index = None
         self.doc.push(run.base.with_weights(self.doc.weights), "revert optimization")
+        self._took("reverted to the motion before the run")
         self.scrub = None
         self.say("reverted to the motion before the optimization")
 
@@ -386,3 +421,4 @@ class RunView:
             self.run = None
         self._shown = None
         self.scrub = None
+        self.result = None

@@ -1,0 +1,123 @@
+"""The optimizer panel and the run against the document: what the panel says after hand edits, undo
+and Stop, and how a run's failure is worded for the editor."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import pytest
+from imgui_bundle import imgui
+
+from optimo_rt.model.builtin import fox_tail
+from optimo_rt.model.scene import Weights
+from optimo_rt.solver.session import SolverOptions
+from optimo_rt.ui import optimizer_panel
+from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+from optimo_rt.ui.state import EditorState
+from tests.ui.headless import HeadlessImGui
+
+
+@pytest.fixture
+def gui() -> Iterator[HeadlessImGui]:
+    h = HeadlessImGui()
+    yield h
+    h.close()
+
+
+def _wait(cond, timeout: float = 120.0) -> None:  # type: ignore[no-untyped-def]
+    end = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < end, "condition not reached"
+        time.sleep(0.005)
+
+
+def _settle(st: EditorState) -> None:
+    run = st.run
+    assert run is not None
+    _wait(lambda: run.ready or bool(run.error))
+    assert run.session is not None and run.session.finished(120)
+    st.poll()
+
+
+def _panel_lines(gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """The lines the optimizer panel draws (imgui.text and its coloured form) in one frame."""
+    lines: list[str] = []
+    text, coloured = imgui.text, imgui.text_colored
+
+    def record(s: str) -> None:
+        lines.append(s)
+        text(s)
+
+    def record_coloured(col: imgui.ImVec4, s: str) -> None:
+        lines.append(s)
+        coloured(col, s)
+
+    monkeypatch.setattr(optimizer_panel.imgui, "text", record)
+    monkeypatch.setattr(optimizer_panel.imgui, "text_colored", record_coloured)
+    gui.frame(lambda: gui_optimizer_panel(st))
+    monkeypatch.setattr(optimizer_panel.imgui, "text", text)
+    monkeypatch.setattr(optimizer_panel.imgui, "text_colored", coloured)
+    return lines
+
+
+def _edited(st: EditorState) -> None:
+    scene = st.document.scene
+    ref = next(r for r in scene.channel_refs() if len(scene.channel(r).keys) >= 3)
+    keys = scene.channel(ref).keys.copy()
+    keys[1, 1] += 0.25
+    st.edit(scene.with_channel(ref, scene.channel(ref).with_keys(keys)), "flat")
+
+
+def test_the_panel_describes_the_document_after_an_edit_and_undo(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    st = EditorState(fox_tail())
+    st.options = SolverOptions(max_evaluations=150)
+    st.optimize()
+    _settle(st)
+    run = st.run
+    assert run is not None and st.document.undo_label() == "optimize"
+    best = run.best()
+    assert best is not None
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert f"adopted iterate {best.index}: cost {best.total:.5g}" in lines  # the document is the result
+    _edited(st)  # a hand edit after the run
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert "edited since the run" in lines
+    assert not any(s.startswith("adopted iterate") for s in lines)
+    assert st.runs.shown_index() is None  # the cost plot marks no iterate as the document
+    st.undo()  # back to the run's result: the panel says so again
+    assert f"adopted iterate {best.index}: cost {best.total:.5g}" in _panel_lines(gui, st, monkeypatch)
+    st.undo()  # back to the motion before the run
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert "the document is the motion before the run" in lines
+    assert not any(s.startswith("adopted iterate") for s in lines)
+    st.redo()
+    assert f"adopted iterate {best.index}: cost {best.total:.5g}" in _panel_lines(gui, st, monkeypatch)
+    st.revert()
+    assert "reverted to the motion before the run" in _panel_lines(gui, st, monkeypatch)
+
+
+def test_a_stopped_run_stays_stopped_when_a_joint_weight_changes() -> None:
+    st = EditorState(fox_tail())
+    st.options = SolverOptions(max_evaluations=100_000)
+    st.optimize()
+    run = st.run
+    assert run is not None
+    _wait(lambda: run.ready and run.status().evaluations > 0)
+    st.stop_optimization()
+    _settle(st)
+    assert run.status().state == "finished"
+    evaluations = run.status().evaluations
+    joint = sorted(st.view.selected)[0]
+    for value in (1.0, 2.0, 4.0):  # the hierarchy's weight slider, dragged
+        st.set_weights(Weights(joint_regularization={joint: value}))
+        st.end_frame(any_item_active=True)
+    st.end_frame(any_item_active=False)
+    assert dict(st.weights.joint_regularization) == {joint: 4.0}  # the document took the weight
+    assert st.document.undo_label() == "joint weight"
+    time.sleep(0.2)  # a restarted run would be evaluating by now
+    st.poll()
+    assert st.run is run and run.status().state == "finished" and run.status().evaluations == evaluations
+    assert st.runs.document_note() == "edited since the run"
