@@ -22,6 +22,8 @@ from imgui_bundle import hello_imgui, imgui, immapp
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.png import write_png
+from optimo_rt.io.scenes import BUILTIN_PREFIX
+from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Scene
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.file_browser import FileBrowser, item_centre
@@ -299,6 +301,10 @@ class EditorApp:
         """File > Open: asks about unsaved changes first, then for the file."""
         self._ask_unsaved(lambda: self.browser.ask("open", "Open a scene", self._open_path))
 
+    def open_builtin(self, name: str) -> None:
+        """File > Open built-in > NAME: asks about unsaved changes first, as Open does."""
+        self._ask_unsaved(lambda: self._open_path(Path(f"{BUILTIN_PREFIX}{name}")))
+
     def _open_path(self, path: Path) -> None:
         try:
             self.state.open(path)
@@ -329,9 +335,20 @@ class EditorApp:
 
     def show_menus(self) -> None:
         st = self.state
-        if imgui.begin_menu("File"):
+        file_menu = imgui.begin_menu("File")
+        self.rects["menu:File"] = item_centre()
+        if file_menu:
             if imgui.menu_item("Open / import...", "Ctrl+O", False)[0]:
                 self._open()
+            builtin_menu = imgui.begin_menu("Open built-in")
+            self.rects["menu:Open built-in"] = item_centre()
+            if builtin_menu:
+                for name in BUILTIN:
+                    chosen = imgui.menu_item(name, "", False)[0]
+                    self.rects[f"builtin:{name}"] = item_centre()
+                    if chosen:
+                        self.open_builtin(name)
+                imgui.end_menu()
             if imgui.menu_item("Save", "Ctrl+S", False)[0]:
                 self._save(as_new=st.document.path is None)
             if imgui.menu_item("Save as...", "Ctrl+Shift+S", False)[0]:

@@ -17,6 +17,9 @@ from typing import Any
 
 from imgui_bundle import imgui
 
+from optimo_rt.io.scenes import BUILTIN_PREFIX
+from optimo_rt.model.builtin import BUILTIN
+
 # (label, extensions); an empty tuple shows every file
 Filter = tuple[str, tuple[str, ...]]
 OPEN_FILTERS: list[Filter] = [
@@ -156,7 +159,8 @@ class FileBrowser:
         if self.error:
             imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.45, 1.0), self.error)
         else:
-            imgui.text_disabled("a name, a path relative to this folder, or an absolute path")
+            builtin = f", or {BUILTIN_PREFIX}NAME ({', '.join(BUILTIN)})" if req.mode == "open" else ""
+            imgui.text_disabled(f"a name, a path relative to this folder, or an absolute path{builtin}")
         if imgui.button("Open" if req.mode == "open" else "Save", imgui.ImVec2(100, 0)):
             self.submit()
         self._rect("ok")
@@ -223,6 +227,13 @@ class FileBrowser:
         text = self.text.strip()
         if not text:
             self.error = "type a file name or pick one from the list"
+            return
+        if req.mode == "open" and text.startswith(BUILTIN_PREFIX):  # a scene embedded in the package
+            if text[len(BUILTIN_PREFIX) :] not in BUILTIN:
+                self.error = f"{text}: no such built-in scene; choose from {', '.join(sorted(BUILTIN))}"
+                return
+            self.request, self.error = None, ""
+            req.on_chosen(Path(text))
             return
         path = Path(os.path.expanduser(text))
         if not path.is_absolute():

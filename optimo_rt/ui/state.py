@@ -220,6 +220,7 @@ class EditorState:
         warnings = self.files.open(path)
         self.new_document()
         self.notes.extend(f"{path.name}: {w}" for w in warnings)
+        self.message = f"opened {path.name}"
         if warnings:
             self.message = f"opened {path.name} with {len(warnings)} import warning(s)"
 

@@ -557,3 +557,65 @@ def test_a_native_dialog_is_used_where_one_exists_and_never_blocks_a_frame(
         gui.frame(browser.gui)  # the editor keeps drawing while the dialog is up
         frames += 1
     assert chosen == [answer] and frames > 1
+
+
+def _menus(app: EditorApp):  # type: ignore[no-untyped-def]
+    """The editor's menu bar in a window of its own, then the app's windows and prompts."""
+
+    def draw() -> None:
+        imgui.set_next_window_pos(imgui.ImVec2(0, 0))
+        imgui.set_next_window_size(imgui.ImVec2(400, 300))
+        imgui.begin("menus", None, imgui.WindowFlags_.menu_bar)
+        if imgui.begin_menu_bar():
+            app.show_menus()
+            imgui.end_menu_bar()
+        imgui.end()
+        app.show_gui()
+
+    return draw
+
+
+def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    from optimo_rt.model.builtin import conductor
+
+    st = EditorState(fox_tail())
+    st.edit(_edited(st.document.scene), "edit")
+    app = _app(st, tmp_path)
+    draw = _menus(app)
+    for _ in range(3):
+        gui.frame(draw)
+    gui.click(draw, app.rects["menu:File"])
+    gui.frame(draw)
+    gui.click(draw, app.rects["menu:Open built-in"])
+    gui.frame(draw)
+    gui.click(draw, app.rects["builtin:conductor"])
+    assert app.unsaved_then is not None and st.document.undo_label() == "edit"  # it asks first
+    gui.frame(draw)
+    gui.click(draw, app.rects["unsaved:discard"])
+    expected = conductor()
+    assert st.document.scene.name == expected.name and st.document.path is None  # Save asks for a name
+    assert sorted(r.label(expected.rig) for r in expected.channel_refs()) == sorted(
+        r.label(st.document.scene.rig) for r in st.document.scene.channel_refs()
+    )
+    assert st.document.undo_label() is None and not st.document.dirty
+
+
+def test_the_in_app_open_browser_takes_a_builtin_name(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+    from optimo_rt.model.builtin import skirt
+
+    st = EditorState(fox_tail())
+    app = _app(st, tmp_path)
+    draw = app.show_gui
+    gui.frame(draw)
+    gui.key(draw, imgui.Key.o, mods=("ctrl",))
+    assert app.browser.active
+    gui.type_text(draw, "builtin:nosuch")
+    assert app.browser.active and "no such built-in scene" in app.browser.error
+    gui.click(draw, app.browser.rects["cancel"])
+    assert not app.browser.active
+    gui.key(draw, imgui.Key.o, mods=("ctrl",))
+    gui.type_text(draw, "builtin:skirt")
+    assert not app.browser.active and not app.error
+    assert st.document.scene.name == skirt().name and st.document.path is None
