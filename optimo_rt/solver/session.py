@@ -110,15 +110,18 @@ class Session(Protocol):
 
 
 BOBYQA_MAX_PARAMETERS = 1500  # its model holds (n + 2n+1)^2 numbers and needs 2n+1 probes to begin
+CLI_REMEDY = "use a gradient method (--algorithm lbfgs) or select fewer joints"
+EDITOR_REMEDY = "choose L-BFGS in Algorithm, or select fewer joints in the hierarchy"
 
 
-def check_problem_size(problem: Problem, options: SolverOptions) -> None:
-    """Refuse a derivative-free run that could not finish (memory and time grow with n squared)."""
+def check_problem_size(problem: Problem, options: SolverOptions, remedy: str = CLI_REMEDY) -> None:
+    """Refuse a derivative-free run that could not finish (memory and time grow with n squared);
+    ``remedy``: what the animator can do, worded for where they are (the CLI's options, the editor's)."""
     if options.algorithm not in GRADIENT_ALGORITHMS and problem.n > BOBYQA_MAX_PARAMETERS:
         raise InputError(
             "--algorithm", options.algorithm,
             f"{problem.n} tangent parameters are too many for BOBYQA (at most {BOBYQA_MAX_PARAMETERS}): "
-            "use a gradient method (--algorithm lbfgs) or select fewer joints",
+            f"{remedy}",
         )  # fmt: skip
 
 

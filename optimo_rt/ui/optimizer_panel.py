@@ -110,7 +110,11 @@ def gui_optimizer_panel(state: EditorState) -> None:
 
     imgui.separator_text("iterates")
     if run is None or st is None:
-        imgui.text_disabled("no optimization yet")
+        if state.runs.failure:  # the last run could not run: why, and what to do
+            imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), "optimization failed:")
+            imgui.text_wrapped(state.runs.failure)
+        else:
+            imgui.text_disabled("no optimization yet")
         return
     _gui_progress(state, run, st)
     history = run.history

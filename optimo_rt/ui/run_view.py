@@ -24,7 +24,14 @@ from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.process import ProcessSession
-from optimo_rt.solver.session import Session, SessionStatus, SolverOptions, ThreadSession, check_problem_size
+from optimo_rt.solver.session import (
+    EDITOR_REMEDY,
+    Session,
+    SessionStatus,
+    SolverOptions,
+    ThreadSession,
+    check_problem_size,
+)
 from optimo_rt.ui.document_controller import DocumentController
 
 FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running optimization
@@ -55,7 +62,7 @@ class OptimizerRun:
         """Build the problem, the MuJoCo models and the worker; then start it (unless stopped already)."""
         try:
             problem = build_problem(self.base)
-            check_problem_size(problem, self.options)
+            check_problem_size(problem, self.options, EDITOR_REMEDY)
             weights = self.base.settings.weights
             session: Session = (
                 ProcessSession(problem, weights, self.options)
@@ -188,6 +195,7 @@ class RunView:
         self._shown: Shown | None = None
         self.started_from: Scene | None = None
         self.result: tuple[Scene, str] | None = None  # the document the run made, and what it is
+        self.failure = ""  # why the last run failed (the panel shows it until the next run)
 
     def _took(self, line: str) -> None:
         """The document as it is now is the run's doing (``line``: what the panel says of it)."""
@@ -291,6 +299,7 @@ class RunView:
         self.run = OptimizerRun(scene, options, worker)
         self.started_from = self.doc.scene  # the document the run began from
         self.result = None
+        self.failure = ""
         self.scrub = None
         self.say("optimizing...")
 
@@ -351,7 +360,8 @@ class RunView:
             return
         st = run.status()
         if st.state == "failed":
-            self.say("optimization failed: " + (st.error.splitlines() or ["unknown error"])[0])
+            self.failure = (st.error.splitlines() or ["unknown error"])[0]
+            self.say("optimization failed: " + self.failure)
             dispose(run)
             self.run = None
             return
@@ -422,3 +432,4 @@ class RunView:
         self._shown = None
         self.scrub = None
         self.result = None
+        self.failure = ""

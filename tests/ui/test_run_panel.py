@@ -9,9 +9,12 @@ from collections.abc import Iterator
 import pytest
 from imgui_bundle import imgui
 
+from optimo_rt.errors import InputError
 from optimo_rt.model.builtin import fox_tail
 from optimo_rt.model.scene import Weights
-from optimo_rt.solver.session import SolverOptions
+from optimo_rt.solver import session
+from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.session import SolverOptions, check_problem_size
 from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
@@ -41,23 +44,18 @@ def _settle(st: EditorState) -> None:
 
 
 def _panel_lines(gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """The lines the optimizer panel draws (imgui.text and its coloured form) in one frame."""
+    """The lines the optimizer panel draws (imgui.text, its wrapped and coloured forms) in one frame."""
     lines: list[str] = []
-    text, coloured = imgui.text, imgui.text_colored
+    with monkeypatch.context() as m:
+        for name in ("text", "text_wrapped", "text_colored"):
+            draw = getattr(imgui, name)
 
-    def record(s: str) -> None:
-        lines.append(s)
-        text(s)
+            def record(*args: object, draw: object = draw) -> None:
+                lines.append(str(args[-1]))
+                draw(*args)  # type: ignore[operator]
 
-    def record_coloured(col: imgui.ImVec4, s: str) -> None:
-        lines.append(s)
-        coloured(col, s)
-
-    monkeypatch.setattr(optimizer_panel.imgui, "text", record)
-    monkeypatch.setattr(optimizer_panel.imgui, "text_colored", record_coloured)
-    gui.frame(lambda: gui_optimizer_panel(st))
-    monkeypatch.setattr(optimizer_panel.imgui, "text", text)
-    monkeypatch.setattr(optimizer_panel.imgui, "text_colored", coloured)
+            m.setattr(optimizer_panel.imgui, name, record)
+        gui.frame(lambda: gui_optimizer_panel(st))
     return lines
 
 
@@ -121,3 +119,31 @@ def test_a_stopped_run_stays_stopped_when_a_joint_weight_changes() -> None:
     st.poll()
     assert st.run is run and run.status().state == "finished" and run.status().evaluations == evaluations
     assert st.runs.document_note() == "edited since the run"
+
+
+def test_a_run_too_large_for_bobyqa_says_so_in_the_panel_in_the_editors_words(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    scene = fox_tail()
+    n = build_problem(scene).n
+    monkeypatch.setattr(session, "BOBYQA_MAX_PARAMETERS", n - 1)  # the Fox's case, on a small rig
+    st = EditorState(scene)
+    st.options = SolverOptions(algorithm="bobyqa")
+    st.optimize()
+    run = st.run
+    assert run is not None
+    _wait(lambda: run.finished())
+    st.poll()
+    assert st.run is None and "optimization failed" in st.message
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert "no optimization yet" not in lines
+    failure = next(s for s in lines if "too many for BOBYQA" in s)
+    assert f"{n} tangent parameters" in failure and "choose L-BFGS in Algorithm" in failure
+    assert "--algorithm" not in failure  # no command-line option in the editor
+    with pytest.raises(InputError) as e:  # the command line keeps its own wording
+        check_problem_size(build_problem(scene), SolverOptions(algorithm="bobyqa"))
+    assert "--algorithm lbfgs" in e.value.message
+    st.options = SolverOptions(algorithm="lbfgs", max_evaluations=5)
+    st.optimize()  # the next run clears the failure
+    assert not any("too many for BOBYQA" in s for s in _panel_lines(gui, st, monkeypatch))
+    st.close_run()
