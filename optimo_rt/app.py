@@ -241,7 +241,9 @@ class EditorApp:
                 imgui.bullet_text(note)
             if len(st.notes) > 20:
                 imgui.text_disabled(f"... and {len(st.notes) - 20} more")
-            if imgui.button("OK"):
+            ok = imgui.button("OK")
+            self.rects["notes:ok"] = item_centre()
+            if ok:
                 st.notes.clear()
                 imgui.close_current_popup()
             imgui.end_popup()
@@ -361,17 +363,30 @@ class EditorApp:
             if imgui.menu_item(f"Redo {redo or ''}", "Ctrl+Shift+Z", False, redo is not None)[0]:
                 st.redo()
             imgui.end_menu()
-        if imgui.begin_menu("Display"):
+        display_menu = imgui.begin_menu("Display")
+        self.rects["menu:Display"] = item_centre()
+        if display_menu:
             _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
             _, st.view.show_torque = imgui.menu_item("Torque colours", "", st.view.show_torque)
             if imgui.menu_item("Frame the character", "F", False)[0]:
                 st.view.frame_request = True
+            count = len(st.import_notes)
+            notes = imgui.menu_item(f"Import notes ({count})", "", False, count > 0)[0]
+            self.rects["menu:import notes"] = item_centre()
+            if notes:
+                st.show_import_notes()
             imgui.end_menu()
 
     def show_status(self) -> None:
         st = self.state
         name = st.document.path.name if st.document.path else st.document.scene.name
         imgui.text(f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.message}")
+        if st.import_notes:  # the import's warnings stay one click away
+            imgui.same_line()
+            notes = imgui.small_button(f"{len(st.import_notes)} import note(s)")
+            self.rects["status:import notes"] = item_centre()
+            if notes:
+                st.show_import_notes()
 
     def confirm_exit(self) -> bool:
         if self.state.document.dirty and self.script.frames is None and not self.quitting:
@@ -469,6 +484,7 @@ def run_editor(
     when its window closes."""
     state = EditorState(scene, path)
     state.notes.extend(notes)
+    state.import_notes = list(notes)
     # The solver thread yields to the UI: nicer, and the GIL changes hands every millisecond
     # (the objective's numpy work holds it; MuJoCo and nlopt's C code release it).
     state.options = replace(state.options, binding=binding, worker_nice=10, plugins=plugins)

@@ -54,7 +54,8 @@ class EditorState:
         self.doc = DocumentController(scene, path)
         self.runs = RunView(self.doc, self._say)
         self.heat = HeatBandCache(scene)
-        self.notes: list[str] = []  # warnings for the animator (an import's, an autosave's)
+        self.notes: list[str] = []  # warnings for the animator not yet dismissed (an import's, an autosave's)
+        self.import_notes: list[str] = []  # the document's import warnings, kept to be read again
         self.files = FileController(self.doc, self.notes.append)
         self.view = self._fresh_view(scene)
         self.options = SolverOptions()
@@ -95,6 +96,7 @@ class EditorState:
         """After open or recovery: every panel shows the new document (range, selection, band)."""
         scene = self.doc.scene
         self.runs.close()
+        self.import_notes = []
         self.heat.reset(self.doc.opened)
         self.view = self._fresh_view(scene)
 
@@ -219,10 +221,15 @@ class EditorState:
         """Open ``path`` as the document (InputError when it cannot be read; the old one stays)."""
         warnings = self.files.open(path)
         self.new_document()
-        self.notes.extend(f"{path.name}: {w}" for w in warnings)
+        self.import_notes = [f"{path.name}: {w}" for w in warnings]
+        self.notes.extend(self.import_notes)
         self.message = f"opened {path.name}"
         if warnings:
             self.message = f"opened {path.name} with {len(warnings)} import warning(s)"
+
+    def show_import_notes(self) -> None:
+        """Show the document's import warnings again (the prompt that lists them)."""
+        self.notes = [*self.import_notes, *(n for n in self.notes if n not in self.import_notes)]
 
     def save(self, path: Path | None = None) -> Path:
         return self.files.save(path)

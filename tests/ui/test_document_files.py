@@ -619,3 +619,50 @@ def test_the_in_app_open_browser_takes_a_builtin_name(gui: HeadlessImGui, tmp_pa
     gui.type_text(draw, "builtin:skirt")
     assert not app.browser.active and not app.error
     assert st.document.scene.name == skirt().name and st.document.path is None
+
+
+def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    from optimo_rt.io.gltf import scene_from_gltf
+    from tests.conftest import shared_file
+
+    fox = shared_file("gltf/Fox/glTF-Binary/Fox.glb")
+    _, warnings = scene_from_gltf(str(fox), None)  # what the importer itself reports
+    expected = [f"Fox.glb: {w}" for w in warnings]
+    assert any("held at rest" in w for w in expected) and any("centimetres" in w for w in expected)
+    st = EditorState(fox_tail())
+    app = _app(st, tmp_path)
+    st.open(fox)
+    menus = _menus(app)
+
+    def draw() -> None:
+        menus()
+        imgui.set_next_window_pos(imgui.ImVec2(0, 650))
+        imgui.set_next_window_size(imgui.ImVec2(1000, 50))
+        imgui.begin("status")  # the status bar's line
+        app.show_status()
+        imgui.end()
+
+    def notes_open() -> bool:
+        seen: list[bool] = []
+        gui.frame(lambda: (draw(), seen.append(imgui.is_popup_open("Notes"))))
+        return seen[0]
+
+    for _ in range(3):
+        gui.frame(draw)
+    assert notes_open()
+    gui.click(draw, app.rects["notes:ok"])
+    assert not notes_open() and st.notes == []  # dismissed...
+    assert st.import_notes == expected  # ...but kept
+    gui.click(draw, app.rects["menu:Display"])
+    gui.frame(draw)
+    gui.click(draw, app.rects["menu:import notes"])
+    assert notes_open() and st.notes == expected  # Display > Import notes shows them again
+    gui.click(draw, app.rects["notes:ok"])
+    assert not notes_open()
+    gui.click(draw, app.rects["status:import notes"])
+    assert notes_open() and st.notes == expected  # and so does the status bar's notes button
+    gui.click(draw, app.rects["notes:ok"])
+    app.open_builtin("waving")  # a document's notes are its own: opening another drops them
+    assert st.document.scene.name == waving().name and st.import_notes == []
