@@ -1,5 +1,5 @@
-"""The optimizer panel: Optimize, Stop, Adopt, Revert; the global regularization slider (re-optimizes
-live while dragged); kernels; cost against evaluation; the scrub slider over the iterate history;
+"""The optimizer panel: Optimize, Stop, Adopt, Revert; the global regularization slider (steers a
+running run live while dragged); kernels; cost against evaluation; the scrub slider over the iterate history;
 status, evaluations, elapsed time and each cost term. UI thread only."""
 
 from __future__ import annotations
@@ -79,7 +79,8 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.text_disabled("0 = naive; per-joint weights in the hierarchy")
 
     imgui.separator_text("time-varying weight")
-    _, state.view.live_kernels = imgui.checkbox("re-optimize while a kernel moves", state.view.live_kernels)
+    live_label = "re-optimize while a kernel moves (during a run)"
+    _, state.view.live_kernels = imgui.checkbox(live_label, state.view.live_kernels)
     kernels = list(state.weights.kernels)
     for k, kern in enumerate(kernels):
         imgui.set_next_item_width(90)
