@@ -22,6 +22,8 @@ from imgui_bundle import hello_imgui, imgui, immapp
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.png import write_png
+from optimo_rt.io.scenes import BUILTIN_PREFIX
+from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Scene
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.file_browser import FileBrowser, item_centre
@@ -240,7 +242,9 @@ class EditorApp:
                 imgui.bullet_text(note)
             if len(st.notes) > 20:
                 imgui.text_disabled(f"... and {len(st.notes) - 20} more")
-            if imgui.button("OK"):
+            ok = imgui.button("OK")
+            self.rects["notes:ok"] = item_centre()
+            if ok:
                 st.notes.clear()
                 imgui.close_current_popup()
             imgui.end_popup()
@@ -300,6 +304,10 @@ class EditorApp:
         """File > Open: asks about unsaved changes first, then for the file."""
         self._ask_unsaved(lambda: self.browser.ask("open", "Open a scene", self._open_path))
 
+    def open_builtin(self, name: str) -> None:
+        """File > Open built-in > NAME: asks about unsaved changes first, as Open does."""
+        self._ask_unsaved(lambda: self._open_path(Path(f"{BUILTIN_PREFIX}{name}")))
+
     def _open_path(self, path: Path) -> None:
         try:
             self.state.open(path)
@@ -330,9 +338,20 @@ class EditorApp:
 
     def show_menus(self) -> None:
         st = self.state
-        if imgui.begin_menu("File"):
+        file_menu = imgui.begin_menu("File")
+        self.rects["menu:File"] = item_centre()
+        if file_menu:
             if imgui.menu_item("Open / import...", "Ctrl+O", False)[0]:
                 self._open()
+            builtin_menu = imgui.begin_menu("Open built-in")
+            self.rects["menu:Open built-in"] = item_centre()
+            if builtin_menu:
+                for name in BUILTIN:
+                    chosen = imgui.menu_item(name, "", False)[0]
+                    self.rects[f"builtin:{name}"] = item_centre()
+                    if chosen:
+                        self.open_builtin(name)
+                imgui.end_menu()
             if imgui.menu_item("Save", "Ctrl+S", False)[0]:
                 self._save(as_new=st.document.path is None)
             if imgui.menu_item("Save as...", "Ctrl+Shift+S", False)[0]:
@@ -353,11 +372,18 @@ class EditorApp:
                     self._reduce_keys()
                 imgui.end_menu()
             imgui.end_menu()
-        if imgui.begin_menu("Display"):
+        display_menu = imgui.begin_menu("Display")
+        self.rects["menu:Display"] = item_centre()
+        if display_menu:
             _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
             _, st.view.show_torque = imgui.menu_item("Torque colours", "", st.view.show_torque)
             if imgui.menu_item("Frame the character", "F", False)[0]:
                 st.view.frame_request = True
+            count = len(st.import_notes)
+            notes = imgui.menu_item(f"Import notes ({count})", "", False, count > 0)[0]
+            self.rects["menu:import notes"] = item_centre()
+            if notes:
+                st.show_import_notes()
             imgui.end_menu()
 
     def _reduce_keys(self) -> None:
@@ -374,6 +400,12 @@ class EditorApp:
         st = self.state
         name = st.document.path.name if st.document.path else st.document.scene.name
         imgui.text(f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.message}")
+        if st.import_notes:  # the import's warnings stay one click away
+            imgui.same_line()
+            notes = imgui.small_button(f"{len(st.import_notes)} import note(s)")
+            self.rects["status:import notes"] = item_centre()
+            if notes:
+                st.show_import_notes()
 
     def confirm_exit(self) -> bool:
         if self.state.document.dirty and self.script.frames is None and not self.quitting:
@@ -471,6 +503,7 @@ def run_editor(
     when its window closes."""
     state = EditorState(scene, path)
     state.notes.extend(notes)
+    state.import_notes = list(notes)
     # The solver thread yields to the UI: nicer, and the GIL changes hands every millisecond
     # (the objective's numpy work holds it; MuJoCo and nlopt's C code release it).
     state.options = replace(state.options, binding=binding, worker_nice=10, plugins=plugins)

@@ -1,5 +1,5 @@
-"""The optimizer panel: Optimize, Stop, Adopt, Revert; the global regularization slider (re-optimizes
-live while dragged); kernels; cost against evaluation; the scrub slider over the iterate history;
+"""The optimizer panel: Optimize, Stop, Adopt, Revert; the global regularization slider (steers a
+running run live while dragged); kernels; cost against evaluation; the scrub slider over the iterate history;
 status, evaluations, elapsed time and each cost term. UI thread only."""
 
 from __future__ import annotations
@@ -79,7 +79,8 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.text_disabled("0 = naive; per-joint weights in the hierarchy")
 
     imgui.separator_text("time-varying weight")
-    _, state.view.live_kernels = imgui.checkbox("re-optimize while a kernel moves", state.view.live_kernels)
+    live_label = "re-optimize while a kernel moves (during a run)"
+    _, state.view.live_kernels = imgui.checkbox(live_label, state.view.live_kernels)
     kernels = list(state.weights.kernels)
     for k, kern in enumerate(kernels):
         imgui.set_next_item_width(90)
@@ -110,7 +111,11 @@ def gui_optimizer_panel(state: EditorState) -> None:
 
     imgui.separator_text("iterates")
     if run is None or st is None:
-        imgui.text_disabled("no optimization yet")
+        if state.runs.failure:  # the last run could not run: why, and what to do
+            imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), "optimization failed:")
+            imgui.text_wrapped(state.runs.failure)
+        else:
+            imgui.text_disabled("no optimization yet")
         return
     _gui_progress(state, run, st)
     history = run.history
@@ -150,14 +155,17 @@ def gui_optimizer_panel(state: EditorState) -> None:
             runs.scrub = None
         WIDGETS["live"] = item_centre()
         imgui.end_disabled()
-    if shown_index is not None:
+    note = runs.document_note()
+    if note is not None:  # the document against the run: what the run made of it, or edited since
+        imgui.text(note)
+    elif runs.scrub is not None and shown_index is not None:
         try:
             it = run.iterate(shown_index)
-            what = "previewing" if runs.scrub is not None else "adopted"
-            imgui.text(f"{what} iterate {it.index}: cost {it.total:.5g}")
+            imgui.text(f"previewing iterate {it.index}: cost {it.total:.5g}")
         except KeyError:
             pass
-    imgui.text(f"best cost {st.best_total:.5g}")
+    WIDGETS["document note"] = item_centre()
+    imgui.text(f"the run's best cost {st.best_total:.5g}")
     for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
 
