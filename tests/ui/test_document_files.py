@@ -492,7 +492,8 @@ def test_import_warnings_are_shown_in_the_window(gui: HeadlessImGui, tmp_path: P
     st = EditorState(fox_tail())
     app = _app(st, tmp_path)
     st.open(fox)
-    assert st.notes == [f"Fox.glb: {w}" for w in expected]
+    assert st.notes[: len(expected)] == [f"Fox.glb: {w}" for w in expected]
+    assert len(st.notes) == len(expected) + 1 and "Edit > Reduce keys" in st.notes[-1]  # a key every frame
     assert "import warning" in st.message
     shown: list[bool] = []
 
@@ -535,10 +536,27 @@ def test_an_edit_during_a_run_is_two_steps_the_run_as_drawn_then_the_edit(
     assert st.document.scene is before  # the stopped run is not adopted over the animator's choice
 
 
-def test_a_native_dialog_is_used_where_one_exists_and_never_blocks_a_frame(
-    gui: HeadlessImGui, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    from optimo_rt.ui.file_browser import FileBrowser, native_dialogs_available
+_NATIVE_DIALOG_SCRIPT = """
+import json, sys
+from pathlib import Path
+from optimo_rt.ui.file_browser import FileBrowser, native_dialogs_available
+from tests.ui.headless import HeadlessImGui
+assert native_dialogs_available()
+gui = HeadlessImGui()
+browser = FileBrowser()
+chosen = []
+browser.ask("save", "Save the scene", chosen.append, Path(sys.argv[1]) / "scene.json")
+frames = 0
+while browser.active and frames < 5_000_000:  # (a bound, not a time limit: a broken dialog ends it)
+    gui.frame(browser.gui)  # the editor keeps drawing while the dialog is up
+    frames += 1
+print(json.dumps({"chosen": [str(c) for c in chosen], "frames": frames}))
+"""
+
+
+def test_a_native_dialog_is_used_where_one_exists_and_never_blocks_a_frame(tmp_path: Path) -> None:
+    import subprocess
+    import sys
 
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
@@ -546,17 +564,18 @@ def test_a_native_dialog_is_used_where_one_exists_and_never_blocks_a_frame(
     fake = bin_dir / "zenity"  # a stand-in for the desktop's dialog: answers after a while
     fake.write_text(f"#!/bin/sh\nsleep 0.3\necho {answer}\n")
     fake.chmod(0o755)
-    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ.get('PATH', '')}")
-    monkeypatch.delenv("OPTIMO_RT_NO_NATIVE_DIALOGS", raising=False)
-    assert native_dialogs_available()
-    browser = FileBrowser()
-    chosen: list[Path] = []
-    browser.ask("save", "Save the scene", chosen.append, tmp_path / "scene.json")
-    frames = 0
-    while browser.active and frames < 5_000_000:  # (a bound, not a time limit: a broken dialog ends it)
-        gui.frame(browser.gui)  # the editor keeps drawing while the dialog is up
-        frames += 1
-    assert chosen == [answer] and frames > 1
+    root = Path(__file__).resolve().parents[2]
+    env = {k: v for k, v in os.environ.items() if k != "OPTIMO_RT_NO_NATIVE_DIALOGS"}
+    env.update(PATH=f"{bin_dir}:{os.environ.get('PATH', '')}", PYTHONPATH=str(root))
+    # its own process: the dialog library looks for zenity once per process, so an earlier test's
+    # search (without the stand-in on PATH) must not decide this one
+    proc = subprocess.run(
+        [sys.executable, "-c", _NATIVE_DIALOG_SCRIPT, str(tmp_path)],
+        capture_output=True, text=True, env=env, cwd=root, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["chosen"] == [str(answer)] and out["frames"] > 1
 
 
 def _menus(app: EditorApp):  # type: ignore[no-untyped-def]
@@ -628,8 +647,10 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     from tests.conftest import shared_file
 
     fox = shared_file("gltf/Fox/glTF-Binary/Fox.glb")
-    _, warnings = scene_from_gltf(str(fox), None)  # what the importer itself reports
-    expected = [f"Fox.glb: {w}" for w in warnings]
+    from optimo_rt.model.key_reduction import reduction_hint
+
+    imported, warnings = scene_from_gltf(str(fox), None)  # what the importer itself reports
+    expected = [f"Fox.glb: {w}" for w in [*warnings, reduction_hint(imported)]]  # and Edit > Reduce keys
     assert any("held at rest" in w for w in expected) and any("centimetres" in w for w in expected)
     st = EditorState(fox_tail())
     app = _app(st, tmp_path)
