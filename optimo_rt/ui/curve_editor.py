@@ -36,6 +36,8 @@ COLORS = [
 SELECTED = (1.0, 0.85, 0.2, 1.0)
 HELD = (1.0, 0.35, 0.1, 1.0)
 HEAT_STRIP_PX = 22.0
+BOX_FILL = (0.4, 0.6, 1.0, 0.15)
+BOX_EDGE = (0.4, 0.6, 1.0, 0.8)
 
 
 def _vec4(c: tuple[float, float, float, float], alpha: float | None = None) -> imgui.ImVec4:
@@ -326,8 +328,19 @@ def _curve_plot(
     handle_mouse(state, view, cv, refs, shown, rect, hit if not tool_busy else None, inside and not tool_busy)
     g = view.gesture
     if g is not None and g.kind == "box" and g.dragged:
-        draw.add_rect_filled(imgui.ImVec2(*g.start), imgui.ImVec2(mx, my), _u32((0.4, 0.6, 1.0, 0.15)))
-        draw.add_rect(imgui.ImVec2(*g.start), imgui.ImVec2(mx, my), _u32((0.4, 0.6, 1.0, 0.8)))
+        _draw_box(g.start, (mx, my))
+
+
+def _draw_box(a: tuple[float, float], b: tuple[float, float]) -> None:
+    """The rubber band of a box selection, whichever way it was dragged (ImGui draws no rectangle whose
+    corners come in the wrong order)."""
+    lo = imgui.ImVec2(min(a[0], b[0]), min(a[1], b[1]))
+    hi = imgui.ImVec2(max(a[0], b[0]), max(a[1], b[1]))
+    draw = implot.get_plot_draw_list()
+    implot.push_plot_clip_rect()
+    draw.add_rect_filled(lo, hi, _u32(BOX_FILL))
+    draw.add_rect(lo, hi, _u32(BOX_EDGE))
+    implot.pop_plot_clip_rect()
 
 
 def _draw_handles(draw: imgui.ImDrawList, c: DrawnCurve) -> None:

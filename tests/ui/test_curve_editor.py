@@ -596,3 +596,42 @@ def test_the_hierarchy_shows_whole_names_of_a_deep_rig(gui: HeadlessImGui, fox: 
     assert len(widths) == len(fox.rig.joints)
     for name, (room, text) in widths.items():
         assert room >= text, name  # the row holds the whole name (the table scrolls sideways if need be)
+
+
+# -- tester's defects: the rubber band, selected keys, kernels and snap, several keys' fields ---------
+def _drawn_vertices(color: tuple[float, float, float, float]) -> np.ndarray:
+    """The positions of every vertex of the last rendered frame drawn in ``color``."""
+    want = imgui.get_color_u32(imgui.ImVec4(*color))
+    out = []
+    for cl in imgui.get_draw_data().cmd_lists:
+        vb = cl.vtx_buffer
+        for i in range(vb.size()):
+            if vb[i].col == want:
+                out.append((vb[i].pos.x, vb[i].pos.y))
+    return np.array(out).reshape(-1, 2)
+
+
+@pytest.mark.parametrize("way", [(1, 1), (1, -1), (-1, 1), (-1, -1)])
+def test_the_box_is_drawn_while_dragging_whichever_way(gui: HeadlessImGui, way: tuple[int, int]) -> None:
+    from optimo_rt.ui.curve_editor import BOX_FILL
+
+    ed = Editor(gui, waving(), {"left_elbow"})
+    r = ed.view.rect
+    assert r is not None
+    a = (r.x + r.w / 2, r.y + r.h / 2)
+    b = (a[0] + way[0] * 80.0, a[1] + way[1] * 60.0)
+    io = imgui.get_io()
+    io.add_mouse_pos_event(*a)
+    ed.frames(1)
+    io.add_mouse_button_event(0, True)
+    ed.frames(1)
+    for f in (0.5, 1.0):
+        io.add_mouse_pos_event(a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f)
+        ed.frames(1)
+    v = _drawn_vertices(BOX_FILL)  # the button is still down: the band is on screen now
+    assert len(v) >= 4
+    np.testing.assert_allclose(v.min(axis=0), (min(a[0], b[0]), min(a[1], b[1])), atol=1.0)
+    np.testing.assert_allclose(v.max(axis=0), (max(a[0], b[0]), max(a[1], b[1])), atol=1.0)
+    io.add_mouse_button_event(0, False)
+    ed.frames(2)
+    assert len(_drawn_vertices(BOX_FILL)) == 0  # and gone once released
