@@ -1,5 +1,6 @@
 """The curve editor window (ImPlot), after the habits of Maya's and Blender's graph editors: curves of
-the selected joints, keys and aligned tangent handles, the original curves as a ghost, the cost heat
+the selected joints, keys and the selected keys' aligned tangent handles (every key's
+on demand), the original curves as a ghost, the cost heat
 band in its own strip above the plot, the time-varying weight and its kernels, the current-time cursor,
 a scrollable legend.
 
@@ -33,7 +34,10 @@ COLORS = [
     (0.8, 0.45, 0.95, 1.0),
     (0.3, 0.85, 0.9, 1.0),
 ]
-SELECTED = (1.0, 0.85, 0.2, 1.0)
+SELECTED = (1.0, 0.96, 0.7, 1.0)  # a selected key: pale white, larger, outlined dark (no curve colour)
+SELECTED_EDGE = (0.05, 0.05, 0.05, 1.0)
+KEY_PX = 3.5  # marker radius of a key, and of a selected one
+SELECTED_PX = 7.0
 HELD = (1.0, 0.35, 0.1, 1.0)
 HEAT_STRIP_PX = 22.0
 BOX_FILL = (0.4, 0.6, 1.0, 0.15)
@@ -61,7 +65,8 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
     if changed:
         cv.set_degrees(degrees, refs)
     imgui.same_line()
-    _, cv.all_handles = imgui.checkbox("handles", cv.all_handles)
+    _, cv.all_handles = imgui.checkbox("all handles", cv.all_handles)
+    imgui.set_item_tooltip("tangent handles of every key (else of the selected keys only)")
     imgui.same_line()
     imgui.text("|")
     imgui.same_line()
@@ -297,7 +302,7 @@ def _curve_plot(
                 drawn_v,
                 implot.Spec(
                     marker=implot.Marker_.circle,
-                    marker_size=3.5,
+                    marker_size=KEY_PX,
                     marker_fill_color=_vec4(color),
                     marker_line_color=_vec4(color, 0.0),  # no outline: half the vertices per key
                 ),
@@ -311,9 +316,10 @@ def _curve_plot(
                 keys[idx, 1] * scale,
                 implot.Spec(
                     marker=implot.Marker_.square,
-                    marker_size=4.5,
+                    marker_size=SELECTED_PX,
                     marker_fill_color=_vec4(mark),
-                    marker_line_color=_vec4((0.0, 0.0, 0.0, 1.0)),
+                    marker_line_color=_vec4(SELECTED_EDGE),
+                    line_weight=2.0,
                 ),
             )
     implot.pop_plot_clip_rect()

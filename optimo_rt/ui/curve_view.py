@@ -74,7 +74,7 @@ class CurveViewState:
     active: set[ChannelRef] = field(default_factory=set)  # curves picked in the legend
     snap: bool = True  # key times and the current time on whole frames
     degrees: bool = True
-    all_handles: bool = True  # every key's handles (where they can be told apart), or the selected keys'
+    all_handles: bool = False  # every key's handles (where they can be told apart), or the selected keys'
     tool: str = "move"  # "move" or "scale": what dragging a selected key does
     fitted_for: tuple[ChannelRef, ...] = ()  # the curves the value axis was last fitted to
 

@@ -111,6 +111,7 @@ def _slope(scene: Scene, ref: ChannelRef, t: float, h: float = 1e-4) -> tuple[fl
 def test_grabbing_a_key_with_short_handles_moves_the_key(gui: HeadlessImGui) -> None:
     scene = _with_tangents(waving(), ELBOW, 0.02, length=0.3)  # short handles, as baked or optimized keys
     ed = Editor(gui, scene, {"left_elbow"})
+    ed.cv.all_handles = True  # every key's handles, as the toolbar's "handles" shows them
     ed.cv.frame((14.0, 34.0), None)  # zoomed in: the handles are drawn, a few pixels off their key
     ed.frames(2)
     before = ed.keys(ELBOW)
@@ -514,6 +515,8 @@ def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessI
 
     owners = {r.owner_name(fox.rig) for r in fox.channel_refs() if fox.channel(r).animated}
     ed = Editor(gui, fox, owners, heat=False)
+    ed.cv.all_handles = True  # every key's handles where they can be told apart
+    ed.frames(1)
     assert len(ed.view.curves) == len(ed.st.shown_channels()) > 40
     r = ed.view.rect
     assert r is not None
@@ -635,3 +638,28 @@ def test_the_box_is_drawn_while_dragging_whichever_way(gui: HeadlessImGui, way: 
     io.add_mouse_button_event(0, False)
     ed.frames(2)
     assert len(_drawn_vertices(BOX_FILL)) == 0  # and gone once released
+
+
+def test_a_selected_key_stands_out_and_alone_shows_its_handles(gui: HeadlessImGui) -> None:
+    from optimo_rt.ui.curve_editor import COLORS, SELECTED
+
+    assert SELECTED not in COLORS
+    ed = Editor(gui, waving(), {"left_elbow"})
+    ed.cv.frame((14.0, 34.0), None)  # zoomed in: handles could be told apart from their keys
+    ed.frames(2)
+    (c,) = ed.view.curves
+    assert len(c.with_handles) == 0  # nothing selected: no handles cluttering the curves
+    gui.click(ed.draw, ed.px(ELBOW, 3))
+    ed.frames(1)
+    (c,) = ed.view.curves
+    assert c.with_handles.tolist() == [3]  # the selected key's handles only
+    kx, ky = ed.px(ELBOW, 3)
+    white = _drawn_vertices(SELECTED)
+    assert len(white) >= 4
+    assert np.all(np.hypot(white[:, 0] - kx, white[:, 1] - ky) < 12)  # on the selected key only...
+    extent = white.max(axis=0) - white.min(axis=0)
+    assert extent.min() >= 1.3 * 2 * 3.5  # ...and larger than a plain key (a disc of radius 3.5 px)
+    ed.cv.all_handles = True  # the toolbar's "all handles"
+    ed.frames(1)
+    (c,) = ed.view.curves
+    assert set(c.with_handles.tolist()) > {3}

@@ -50,8 +50,9 @@ def _elbow_editor(gui: HeadlessImGui) -> tuple[EditorState, CurveEditorView, obj
 
 def test_dragging_a_tangent_handle_changes_only_that_handle(gui: HeadlessImGui) -> None:
     st, view, draw = _elbow_editor(gui)
+    gui.click(draw, view.pixel_of("left_elbow.rot_z", 2))  # type: ignore[arg-type]
     before = _channels(st.document.scene)
-    x, y = view.pixel_of("left_elbow.rot_z", 2, "out")
+    x, y = view.pixel_of("left_elbow.rot_z", 2, "out")  # a selected key shows its handles
     gui.drag(draw, (x, y), (x + 12, y - 25))  # type: ignore[arg-type]
     after = _channels(st.document.scene)
     changed = {k for k in before if not np.array_equal(before[k], after[k])}
