@@ -10,11 +10,11 @@ from imgui_bundle import imgui
 from optimo_rt.ui.state import EditorState
 
 MAX_JOINT_WEIGHT = 100.0
+WEIGHT_PX = 64.0  # the weight column, always in view
 
 
 def _joint_weight(state: EditorState, name: str) -> None:
     w = state.weights.joint_regularization.get(name, 0.0)
-    imgui.table_next_column()
     imgui.set_next_item_width(-1)
     changed, value = imgui.slider_float(
         f"##reg_{name}", w, 0.0, MAX_JOINT_WEIGHT, "%.1f", imgui.SliderFlags_.logarithmic
@@ -40,7 +40,8 @@ def gui_hierarchy(state: EditorState) -> None:
     if imgui.small_button("none"):
         state.view.selected = set()
 
-    # names whole: the joint column fits its widest name and the table scrolls sideways when narrow
+    # the weight column first and frozen, so long names never push it out of sight; names whole: the
+    # joint column fits its widest name and scrolls sideways under the weights when the panel is narrow
     table_flags = (
         imgui.TableFlags_.row_bg
         | imgui.TableFlags_.borders_inner_v
@@ -52,9 +53,13 @@ def gui_hierarchy(state: EditorState) -> None:
     if not imgui.begin_table("##joints", 2, table_flags):
         imgui.pop_style_var()
         return
-    imgui.table_setup_scroll_freeze(0, 1)
-    imgui.table_setup_column("joint", imgui.TableColumnFlags_.width_fixed)
-    imgui.table_setup_column("weight", imgui.TableColumnFlags_.width_fixed, 80)
+    imgui.table_setup_scroll_freeze(1, 1)
+    imgui.table_setup_column(
+        "weight", imgui.TableColumnFlags_.width_fixed | imgui.TableColumnFlags_.indent_disable, WEIGHT_PX
+    )
+    imgui.table_setup_column(
+        "joint", imgui.TableColumnFlags_.width_fixed | imgui.TableColumnFlags_.indent_enable
+    )
     imgui.table_headers_row()
 
     children: list[list[int]] = [[] for _ in rig.joints]
@@ -71,6 +76,9 @@ def gui_hierarchy(state: EditorState) -> None:
             continue
         j = rig.joints[i]
         imgui.table_next_row()
+        imgui.table_next_column()
+        if j.name in animated:
+            _joint_weight(state, j.name)
         imgui.table_next_column()
         kids = children[i]
         # the arrow opens and closes a subtree; a click on the name only selects
@@ -89,8 +97,6 @@ def gui_hierarchy(state: EditorState) -> None:
             imgui.set_tooltip(label)
         if imgui.is_item_clicked() and not imgui.is_item_toggled_open() and j.name in animated:
             _toggle(state, j.name)
-        if j.name in animated:
-            _joint_weight(state, j.name)
         if opened:
             todo.append(-1)
             todo.extend(reversed(kids))
@@ -98,11 +104,12 @@ def gui_hierarchy(state: EditorState) -> None:
     for h in rig.ik_handles:
         imgui.table_next_row()
         imgui.table_next_column()
+        _joint_weight(state, h.name)
+        imgui.table_next_column()
         selected = h.name in state.view.selected
         clicked, _ = imgui.selectable(f"IK {h.name}: {h.root} -> {h.end_effector}", selected)
         if clicked:
             _toggle(state, h.name)
-        _joint_weight(state, h.name)
     imgui.end_table()
     imgui.pop_style_var()
 

@@ -663,3 +663,37 @@ def test_a_selected_key_stands_out_and_alone_shows_its_handles(gui: HeadlessImGu
     ed.frames(1)
     (c,) = ed.view.curves
     assert set(c.with_handles.tolist()) > {3}
+
+
+def test_the_hierarchy_keeps_every_weight_in_view_beside_long_names(gui: HeadlessImGui, fox: Scene) -> None:
+    from optimo_rt.ui.hierarchy import gui_hierarchy
+
+    st = EditorState(fox)
+    sliders: dict[str, tuple[float, float]] = {}
+    panel: list[tuple[float, float]] = []
+    original = imgui.slider_float
+
+    def probe(label: str, *args: object, **kw: object):  # type: ignore[no-untyped-def]
+        out = original(label, *args, **kw)  # type: ignore[arg-type]
+        sliders[label] = (imgui.get_item_rect_min().x, imgui.get_item_rect_max().x)
+        return out
+
+    imgui.slider_float = probe  # type: ignore[assignment]
+    try:
+
+        def narrow() -> None:  # the docked panel's width at 1280x720
+            imgui.begin_child("##panel", imgui.ImVec2(240, 600))
+            panel[:] = [(imgui.get_window_pos().x, imgui.get_window_pos().x + imgui.get_window_width())]
+            gui_hierarchy(st)
+            imgui.end_child()
+
+        for _ in range(3):
+            gui.frame(narrow)
+    finally:
+        imgui.slider_float = original  # type: ignore[assignment]
+    animated = {r.owner_name(fox.rig) for r in fox.channel_refs() if fox.channel(r).animated}
+    assert {k.removeprefix("##reg_") for k in sliders} == animated  # a weight for every animated joint
+    left, right = panel[0]
+    for label, (a, b) in sliders.items():
+        assert left <= a and b <= right, label  # the whole slider inside the panel
+        assert b - a >= 40.0, label  # wide enough to read and drag
