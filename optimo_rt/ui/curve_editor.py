@@ -40,6 +40,7 @@ KEY_PX = 3.5  # marker radius of a key, and of a selected one
 SELECTED_PX = 7.0
 HELD = (1.0, 0.35, 0.1, 1.0)
 HEAT_STRIP_PX = 22.0
+KERNEL_GRAB_AT = 0.16  # of the plot's height: a kernel's centre grab point (its width handle: 0.08)
 BOX_FILL = (0.4, 0.6, 1.0, 0.15)
 BOX_EDGE = (0.4, 0.6, 1.0, 0.8)
 
@@ -384,9 +385,21 @@ def _kernels_and_cursor(state: EditorState, cv: CurveViewState, rect: PlotRect, 
             False,
             False,
         )
-        taken = taken or bool(hov or held or hov_w or held_w)
-        if moved:
-            kernels[k] = replace(kern, center=float(c))
+        # a grab point on the centre line too: a new kernel's line lies on the time cursor's
+        moved_c, cx, _, _, hov_c, held_c = implot.drag_point(
+            920000 + k,
+            kern.center,
+            rect.v0 + (rect.v1 - rect.v0) * KERNEL_GRAB_AT,
+            _vec4((0.85, 0.85, 0.85, 1.0)),
+            5.0,
+            lock,
+            False,
+            False,
+            False,
+        )
+        taken = taken or bool(hov or held or hov_w or held_w or hov_c or held_c)
+        if moved or moved_c:
+            kernels[k] = replace(kern, center=cv.snap_time(float(cx if moved_c else c)))
             changed = True
         if moved_w:
             kernels[k] = Kernel(kernels[k].center, float(max(sx - kernels[k].center, 0.25)))

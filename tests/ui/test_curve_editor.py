@@ -697,3 +697,27 @@ def test_the_hierarchy_keeps_every_weight_in_view_beside_long_names(gui: Headles
     for label, (a, b) in sliders.items():
         assert left <= a and b <= right, label  # the whole slider inside the panel
         assert b - a >= 40.0, label  # wide enough to read and drag
+
+
+@pytest.mark.parametrize("snap", [True, False])
+def test_a_kernel_moved_by_its_centre_snaps_and_leaves_the_time_line(gui: HeadlessImGui, snap: bool) -> None:
+    from optimo_rt.ui.curve_editor import KERNEL_GRAB_AT
+
+    ed = Editor(gui, waving(), {"left_elbow"}, heat=False)
+    ed.cv.snap = snap
+    ed.st.view.time = 20.0
+    ed.st.add_kernel(20.0, 3.0)  # a new kernel: its centre line on the time cursor
+    ed.frames(1)
+    r = ed.view.rect
+    assert r is not None
+    per_frame = r.w / (r.t1 - r.t0)
+    x = r.x + (20.0 - r.t0) * per_frame
+    y = r.y + (1.0 - KERNEL_GRAB_AT) * r.h  # the centre's grab point
+    assert all(np.hypot(c.kx - x, c.ky - y).min() > 12 for c in ed.view.curves)  # no key there
+    ed.drag((x, y), (x + 4.4 * per_frame, y))
+    center = ed.st.weights.kernels[0].center
+    if snap:
+        assert center == 24.0  # whole frames, as keys and the time cursor
+    else:
+        assert center == pytest.approx(24.4, abs=0.15)
+    assert ed.st.view.time == 20.0  # the time cursor stayed
