@@ -63,13 +63,20 @@ def remove_keys(state: EditorState, cv: CurveViewState) -> None:
 
 
 def set_selected_frame(state: EditorState, cv: CurveViewState, frame: float) -> None:
-    """Numeric entry: the one selected key to ``frame`` (kept between its neighbours)."""
-    (ref, k), *_ = list(cv.keys)
+    """Numeric entry: the selected keys to ``frame``, one key a curve (each kept between its neighbours);
+    several keys of one curve keep their spacing (drag them), so that is refused with a message."""
+    chosen = cv.keys.indices()
+    if any(len(ks) > 1 for ks in chosen.values()):
+        state.view.message = "several keys of one curve cannot share a frame: drag them instead"
+        return
     scene = _edit_target(state)
-    t0 = float(scene.channel(ref).keys[k, 0])
-    moved, held = move_keys(scene, {ref: [k]}, cv.snap_time(frame) - t0, {}, cv.min_gap())
-    state.edit(moved, "set key frame")
-    if held:
+    held_any = False
+    for ref, (k,) in chosen.items():
+        t0 = float(scene.channel(ref).keys[k, 0])
+        scene, held = move_keys(scene, {ref: [k]}, cv.snap_time(frame) - t0, {}, cv.min_gap())
+        held_any = held_any or held
+    state.edit(scene, "set key frame" if len(chosen) == 1 else "set key frames")
+    if held_any:
         state.view.message = "keys keep their order: held next to the neighbour key"
 
 

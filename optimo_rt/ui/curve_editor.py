@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 from imgui_bundle import imgui, implot
 
+from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
@@ -40,6 +41,7 @@ KEY_PX = 3.5  # marker radius of a key, and of a selected one
 SELECTED_PX = 7.0
 HELD = (1.0, 0.35, 0.1, 1.0)
 HEAT_STRIP_PX = 22.0
+MIXED = "— mixed"  # the hint of a field whose selected keys differ
 KERNEL_GRAB_AT = 0.16  # of the plot's height: a kernel's centre grab point (its width handle: 0.08)
 BOX_FILL = (0.4, 0.6, 1.0, 0.15)
 BOX_EDGE = (0.4, 0.6, 1.0, 0.8)
@@ -73,32 +75,46 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
     imgui.same_line()
     scene = state.shown_scene()
     n = len(cv.keys)
-    first = next(iter(cv.keys), None)
-    key = scene.channel(first[0]).keys[first[1]] if first is not None else np.zeros(5)
-    unit = unit_scale(first[0], cv.degrees) if first is not None else 1.0
-    enter = imgui.InputTextFlags_.enter_returns_true
+    frames = np.array([scene.channel(r).keys[k, 0] for r, k in cv.keys])
+    values = np.array([scene.channel(r).keys[k, 1] * unit_scale(r, cv.degrees) for r, k in cv.keys])
     imgui.text("frame")
     imgui.same_line()
-    imgui.set_next_item_width(56)
-    imgui.begin_disabled(n != 1)  # a frame for one key; several keep their spacing (drag them)
-    done, frame = imgui.input_float("##frame", float(key[0]), 0.0, 0.0, "%.0f" if cv.snap else "%.2f", enter)
-    imgui.end_disabled()
-    if done and n == 1:
+    frame = _numeric_field(state, "##frame", frames, 56, "%.0f" if cv.snap else "%.2f")
+    if frame is not None:
         set_selected_frame(state, cv, frame)
     imgui.same_line()
     imgui.text("value")
     imgui.same_line()
-    imgui.set_next_item_width(72)
-    imgui.begin_disabled(n == 0)
-    done, value = imgui.input_float("##value", float(key[1]) * unit, 0.0, 0.0, "%.3f", enter)
-    imgui.end_disabled()
-    if done and n:
+    value = _numeric_field(state, "##value", values, 72, "%.3f")
+    if value is not None:
         set_selected_value(state, cv, value)
     imgui.same_line()
     if view.held_back:
         imgui.text_colored(_vec4(HELD), "held at the neighbour key")
     else:
         imgui.text_disabled(f"{n} key{'' if n == 1 else 's'}")
+
+
+def _numeric_field(
+    state: EditorState, label: str, numbers: FloatArray, width: float, fmt: str
+) -> float | None:
+    """A toolbar field of the selected keys' frames or values: their number when they agree, empty with
+    a "mixed" hint when they differ; what is entered (Enter) is returned, for every selected key."""
+    imgui.set_next_item_width(width)
+    enter = imgui.InputTextFlags_.enter_returns_true
+    if len(numbers) and float(np.ptp(numbers)) > 1e-9:
+        done, text = imgui.input_text_with_hint(label, MIXED, "", enter)
+        if not done or not text.strip():
+            return None
+        try:
+            return float(text)
+        except ValueError:
+            state.view.message = f"not a number: {text.strip()!r}"
+            return None
+    imgui.begin_disabled(len(numbers) == 0)
+    done, number = imgui.input_float(label, float(numbers[0]) if len(numbers) else 0.0, 0.0, 0.0, fmt, enter)
+    imgui.end_disabled()
+    return float(number) if done and len(numbers) else None
 
 
 def _legend(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], labels: list[str]) -> None:

@@ -324,10 +324,12 @@ def test_numeric_entry_of_a_keys_frame_and_value_in_degrees(gui: HeadlessImGui) 
     assert ed.st.document.undo_label() == "set key frame"
 
 
-def _item_rect(ed: Editor, label: str) -> tuple[tuple[float, float], tuple[float, float]]:
+def _item_rect(
+    ed: Editor, label: str, widget: str = "input_float"
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """Where an input field of the toolbar is, found by drawing with a probe after it."""
     found: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {}
-    original = imgui.input_float
+    original = getattr(imgui, widget)
 
     def probe(name: str, *args: object, **kw: object):  # type: ignore[no-untyped-def]
         out = original(name, *args, **kw)  # type: ignore[arg-type]
@@ -335,11 +337,11 @@ def _item_rect(ed: Editor, label: str) -> tuple[tuple[float, float], tuple[float
         found[name] = ((a.x, a.y), (b.x, b.y))
         return out
 
-    imgui.input_float = probe  # type: ignore[assignment]
+    setattr(imgui, widget, probe)
     try:
         ed.frames(1)
     finally:
-        imgui.input_float = original  # type: ignore[assignment]
+        setattr(imgui, widget, original)
     return found[label]
 
 
@@ -721,3 +723,40 @@ def test_a_kernel_moved_by_its_centre_snaps_and_leaves_the_time_line(gui: Headle
     else:
         assert center == pytest.approx(24.4, abs=0.15)
     assert ed.st.view.time == 20.0  # the time cursor stayed
+
+
+def test_several_keys_show_mixed_fields_and_take_a_value_together(gui: HeadlessImGui) -> None:
+    from optimo_rt.ui.curve_editor import MIXED
+
+    ed = Editor(gui, waving(), {"left_elbow", "left_shoulder"})
+    (x2, y2), (x3, y3) = ed.px(ELBOW, 2), ed.px(ELBOW, 3)
+    ed.box((x2 - 6, min(y2, y3) - 6), (x3 + 6, max(y2, y3) + 6))
+    assert set(ed.cv.keys) == {(ed.ref(ELBOW), 2), (ed.ref(ELBOW), 3)}
+    before = ed.keys(ELBOW)
+    assert before[2, 1] != before[3, 1] and before[2, 0] != before[3, 0]
+    shown: dict[str, tuple[str, str]] = {}
+    original = imgui.input_text_with_hint
+
+    def probe(label: str, hint: str, text: str, *args: object):  # type: ignore[no-untyped-def]
+        shown[label] = (hint, text)
+        return original(label, hint, text, *args)  # type: ignore[arg-type]
+
+    imgui.input_text_with_hint = probe  # type: ignore[assignment]
+    try:
+        ed.frames(1)
+    finally:
+        imgui.input_text_with_hint = original  # type: ignore[assignment]
+    assert shown == {"##frame": (MIXED, ""), "##value": (MIXED, "")}  # no one key's numbers shown
+    a, b = _item_rect(ed, "##value", "input_text_with_hint")
+    gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
+    gui.type_text(ed.draw, "45")
+    after = ed.keys(ELBOW)
+    np.testing.assert_allclose(after[[2, 3], 1], np.pi / 4)  # both keys, degrees shown, radians stored
+    np.testing.assert_array_equal(np.delete(after, [2, 3], axis=0), np.delete(before, [2, 3], axis=0))
+    assert ed.st.document.undo_label() == "set key value"
+    a, b = _item_rect(ed, "##frame", "input_text_with_hint")  # the values agree now, the frames do not
+    gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
+    gui.type_text(ed.draw, "21")
+    np.testing.assert_array_equal(ed.keys(ELBOW)[:, 0], before[:, 0])  # two keys of one curve: refused
+    assert "cannot share a frame" in ed.st.view.message
+    assert ed.st.document.undo_label() == "set key value"
