@@ -760,3 +760,22 @@ def test_several_keys_show_mixed_fields_and_take_a_value_together(gui: HeadlessI
     np.testing.assert_array_equal(ed.keys(ELBOW)[:, 0], before[:, 0])  # two keys of one curve: refused
     assert "cannot share a frame" in ed.st.view.message
     assert ed.st.document.undo_label() == "set key value"
+
+
+def test_a_frame_entered_for_keys_of_several_curves_moves_each(gui: HeadlessImGui) -> None:
+    ed = Editor(gui, waving(), {"left_elbow", "left_shoulder"})
+    gui.click(ed.draw, ed.px(ELBOW, 1))  # frame 12
+    gui.click(ed.draw, ed.px(SHOULDER, 2), mods=("shift",))  # frame 36
+    assert set(ed.cv.keys) == {(ed.ref(ELBOW), 1), (ed.ref(SHOULDER), 2)}
+    elbow, shoulder = ed.keys(ELBOW), ed.keys(SHOULDER)
+    a, b = _item_rect(ed, "##frame", "input_text_with_hint")  # 12 and 36: mixed
+    gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
+    gui.type_text(ed.draw, "15")
+    assert ed.keys(ELBOW)[1, 0] == 15.0 and ed.keys(SHOULDER)[2, 0] == 15.0
+    # values and tangent angles stay (handles may shorten to fit the new spacing, as in a drag)
+    np.testing.assert_array_equal(ed.keys(ELBOW)[:, 1:3], elbow[:, 1:3])
+    np.testing.assert_array_equal(ed.keys(SHOULDER)[:, 1:3], shoulder[:, 1:3])
+    assert ed.st.document.undo_label() == "set key frames"
+    ed.st.undo()
+    np.testing.assert_array_equal(ed.keys(ELBOW), elbow)  # one undo step for both
+    np.testing.assert_array_equal(ed.keys(SHOULDER), shoulder)
