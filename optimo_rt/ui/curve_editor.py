@@ -1,5 +1,6 @@
 """The curve editor window (ImPlot), after the habits of Maya's and Blender's graph editors: curves of
-the selected joints, keys and aligned tangent handles, the original curves as a ghost, the cost heat
+the selected joints, keys and the selected keys' aligned tangent handles (every key's
+on demand), the original curves as a ghost, the cost heat
 band in its own strip above the plot, the time-varying weight and its kernels, the current-time cursor,
 a scrollable legend.
 
@@ -19,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 from imgui_bundle import imgui, implot
 
+from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
@@ -33,9 +35,16 @@ COLORS = [
     (0.8, 0.45, 0.95, 1.0),
     (0.3, 0.85, 0.9, 1.0),
 ]
-SELECTED = (1.0, 0.85, 0.2, 1.0)
+SELECTED = (1.0, 0.96, 0.7, 1.0)  # a selected key: pale white, larger, outlined dark (no curve colour)
+SELECTED_EDGE = (0.05, 0.05, 0.05, 1.0)
+KEY_PX = 3.5  # marker radius of a key, and of a selected one
+SELECTED_PX = 7.0
 HELD = (1.0, 0.35, 0.1, 1.0)
 HEAT_STRIP_PX = 22.0
+MIXED = "— mixed"  # the hint of a field whose selected keys differ
+KERNEL_GRAB_AT = 0.16  # of the plot's height: a kernel's centre grab point (its width handle: 0.08)
+BOX_FILL = (0.4, 0.6, 1.0, 0.15)
+BOX_EDGE = (0.4, 0.6, 1.0, 0.8)
 
 
 def _vec4(c: tuple[float, float, float, float], alpha: float | None = None) -> imgui.ImVec4:
@@ -59,38 +68,53 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
     if changed:
         cv.set_degrees(degrees, refs)
     imgui.same_line()
-    _, cv.all_handles = imgui.checkbox("handles", cv.all_handles)
+    _, cv.all_handles = imgui.checkbox("all handles", cv.all_handles)
+    imgui.set_item_tooltip("tangent handles of every key (else of the selected keys only)")
     imgui.same_line()
     imgui.text("|")
     imgui.same_line()
     scene = state.shown_scene()
     n = len(cv.keys)
-    first = next(iter(cv.keys), None)
-    key = scene.channel(first[0]).keys[first[1]] if first is not None else np.zeros(5)
-    unit = unit_scale(first[0], cv.degrees) if first is not None else 1.0
-    enter = imgui.InputTextFlags_.enter_returns_true
+    frames = np.array([scene.channel(r).keys[k, 0] for r, k in cv.keys])
+    values = np.array([scene.channel(r).keys[k, 1] * unit_scale(r, cv.degrees) for r, k in cv.keys])
     imgui.text("frame")
     imgui.same_line()
-    imgui.set_next_item_width(56)
-    imgui.begin_disabled(n != 1)  # a frame for one key; several keep their spacing (drag them)
-    done, frame = imgui.input_float("##frame", float(key[0]), 0.0, 0.0, "%.0f" if cv.snap else "%.2f", enter)
-    imgui.end_disabled()
-    if done and n == 1:
+    frame = _numeric_field(state, "##frame", frames, 56, "%.0f" if cv.snap else "%.2f")
+    if frame is not None:
         set_selected_frame(state, cv, frame)
     imgui.same_line()
     imgui.text("value")
     imgui.same_line()
-    imgui.set_next_item_width(72)
-    imgui.begin_disabled(n == 0)
-    done, value = imgui.input_float("##value", float(key[1]) * unit, 0.0, 0.0, "%.3f", enter)
-    imgui.end_disabled()
-    if done and n:
+    value = _numeric_field(state, "##value", values, 72, "%.3f")
+    if value is not None:
         set_selected_value(state, cv, value)
     imgui.same_line()
     if view.held_back:
         imgui.text_colored(_vec4(HELD), "held at the neighbour key")
     else:
         imgui.text_disabled(f"{n} key{'' if n == 1 else 's'}")
+
+
+def _numeric_field(
+    state: EditorState, label: str, numbers: FloatArray, width: float, fmt: str
+) -> float | None:
+    """A toolbar field of the selected keys' frames or values: their number when they agree, empty with
+    a "mixed" hint when they differ; what is entered (Enter) is returned, for every selected key."""
+    imgui.set_next_item_width(width)
+    enter = imgui.InputTextFlags_.enter_returns_true
+    if len(numbers) and float(np.ptp(numbers)) > 1e-9:
+        done, text = imgui.input_text_with_hint(label, MIXED, "", enter)
+        if not done or not text.strip():
+            return None
+        try:
+            return float(text)
+        except ValueError:
+            state.view.message = f"not a number: {text.strip()!r}"
+            return None
+    imgui.begin_disabled(len(numbers) == 0)
+    done, number = imgui.input_float(label, float(numbers[0]) if len(numbers) else 0.0, 0.0, 0.0, fmt, enter)
+    imgui.end_disabled()
+    return float(number) if done and len(numbers) else None
 
 
 def _legend(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], labels: list[str]) -> None:
@@ -295,7 +319,7 @@ def _curve_plot(
                 drawn_v,
                 implot.Spec(
                     marker=implot.Marker_.circle,
-                    marker_size=3.5,
+                    marker_size=KEY_PX,
                     marker_fill_color=_vec4(color),
                     marker_line_color=_vec4(color, 0.0),  # no outline: half the vertices per key
                 ),
@@ -309,9 +333,10 @@ def _curve_plot(
                 keys[idx, 1] * scale,
                 implot.Spec(
                     marker=implot.Marker_.square,
-                    marker_size=4.5,
+                    marker_size=SELECTED_PX,
                     marker_fill_color=_vec4(mark),
-                    marker_line_color=_vec4((0.0, 0.0, 0.0, 1.0)),
+                    marker_line_color=_vec4(SELECTED_EDGE),
+                    line_weight=2.0,
                 ),
             )
     implot.pop_plot_clip_rect()
@@ -326,8 +351,19 @@ def _curve_plot(
     handle_mouse(state, view, cv, refs, shown, rect, hit if not tool_busy else None, inside and not tool_busy)
     g = view.gesture
     if g is not None and g.kind == "box" and g.dragged:
-        draw.add_rect_filled(imgui.ImVec2(*g.start), imgui.ImVec2(mx, my), _u32((0.4, 0.6, 1.0, 0.15)))
-        draw.add_rect(imgui.ImVec2(*g.start), imgui.ImVec2(mx, my), _u32((0.4, 0.6, 1.0, 0.8)))
+        _draw_box(g.start, (mx, my))
+
+
+def _draw_box(a: tuple[float, float], b: tuple[float, float]) -> None:
+    """The rubber band of a box selection, whichever way it was dragged (ImGui draws no rectangle whose
+    corners come in the wrong order)."""
+    lo = imgui.ImVec2(min(a[0], b[0]), min(a[1], b[1]))
+    hi = imgui.ImVec2(max(a[0], b[0]), max(a[1], b[1]))
+    draw = implot.get_plot_draw_list()
+    implot.push_plot_clip_rect()
+    draw.add_rect_filled(lo, hi, _u32(BOX_FILL))
+    draw.add_rect(lo, hi, _u32(BOX_EDGE))
+    implot.pop_plot_clip_rect()
 
 
 def _draw_handles(draw: imgui.ImDrawList, c: DrawnCurve) -> None:
@@ -365,9 +401,21 @@ def _kernels_and_cursor(state: EditorState, cv: CurveViewState, rect: PlotRect, 
             False,
             False,
         )
-        taken = taken or bool(hov or held or hov_w or held_w)
-        if moved:
-            kernels[k] = replace(kern, center=float(c))
+        # a grab point on the centre line too: a new kernel's line lies on the time cursor's
+        moved_c, cx, _, _, hov_c, held_c = implot.drag_point(
+            920000 + k,
+            kern.center,
+            rect.v0 + (rect.v1 - rect.v0) * KERNEL_GRAB_AT,
+            _vec4((0.85, 0.85, 0.85, 1.0)),
+            5.0,
+            lock,
+            False,
+            False,
+            False,
+        )
+        taken = taken or bool(hov or held or hov_w or held_w or hov_c or held_c)
+        if moved or moved_c:
+            kernels[k] = replace(kern, center=cv.snap_time(float(cx if moved_c else c)))
             changed = True
         if moved_w:
             kernels[k] = Kernel(kernels[k].center, float(max(sx - kernels[k].center, 0.25)))

@@ -111,6 +111,7 @@ def _slope(scene: Scene, ref: ChannelRef, t: float, h: float = 1e-4) -> tuple[fl
 def test_grabbing_a_key_with_short_handles_moves_the_key(gui: HeadlessImGui) -> None:
     scene = _with_tangents(waving(), ELBOW, 0.02, length=0.3)  # short handles, as baked or optimized keys
     ed = Editor(gui, scene, {"left_elbow"})
+    ed.cv.all_handles = True  # every key's handles, as the toolbar's "handles" shows them
     ed.cv.frame((14.0, 34.0), None)  # zoomed in: the handles are drawn, a few pixels off their key
     ed.frames(2)
     before = ed.keys(ELBOW)
@@ -323,10 +324,12 @@ def test_numeric_entry_of_a_keys_frame_and_value_in_degrees(gui: HeadlessImGui) 
     assert ed.st.document.undo_label() == "set key frame"
 
 
-def _item_rect(ed: Editor, label: str) -> tuple[tuple[float, float], tuple[float, float]]:
+def _item_rect(
+    ed: Editor, label: str, widget: str = "input_float"
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """Where an input field of the toolbar is, found by drawing with a probe after it."""
     found: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {}
-    original = imgui.input_float
+    original = getattr(imgui, widget)
 
     def probe(name: str, *args: object, **kw: object):  # type: ignore[no-untyped-def]
         out = original(name, *args, **kw)  # type: ignore[arg-type]
@@ -334,11 +337,11 @@ def _item_rect(ed: Editor, label: str) -> tuple[tuple[float, float], tuple[float
         found[name] = ((a.x, a.y), (b.x, b.y))
         return out
 
-    imgui.input_float = probe  # type: ignore[assignment]
+    setattr(imgui, widget, probe)
     try:
         ed.frames(1)
     finally:
-        imgui.input_float = original  # type: ignore[assignment]
+        setattr(imgui, widget, original)
     return found[label]
 
 
@@ -514,6 +517,8 @@ def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessI
 
     owners = {r.owner_name(fox.rig) for r in fox.channel_refs() if fox.channel(r).animated}
     ed = Editor(gui, fox, owners, heat=False)
+    ed.cv.all_handles = True  # every key's handles where they can be told apart
+    ed.frames(1)
     assert len(ed.view.curves) == len(ed.st.shown_channels()) > 40
     r = ed.view.rect
     assert r is not None
@@ -596,3 +601,181 @@ def test_the_hierarchy_shows_whole_names_of_a_deep_rig(gui: HeadlessImGui, fox: 
     assert len(widths) == len(fox.rig.joints)
     for name, (room, text) in widths.items():
         assert room >= text, name  # the row holds the whole name (the table scrolls sideways if need be)
+
+
+# -- tester's defects: the rubber band, selected keys, kernels and snap, several keys' fields ---------
+def _drawn_vertices(color: tuple[float, float, float, float]) -> np.ndarray:
+    """The positions of every vertex of the last rendered frame drawn in ``color``."""
+    want = imgui.get_color_u32(imgui.ImVec4(*color))
+    out = []
+    for cl in imgui.get_draw_data().cmd_lists:
+        vb = cl.vtx_buffer
+        for i in range(vb.size()):
+            if vb[i].col == want:
+                out.append((vb[i].pos.x, vb[i].pos.y))
+    return np.array(out).reshape(-1, 2)
+
+
+@pytest.mark.parametrize("way", [(1, 1), (1, -1), (-1, 1), (-1, -1)])
+def test_the_box_is_drawn_while_dragging_whichever_way(gui: HeadlessImGui, way: tuple[int, int]) -> None:
+    from optimo_rt.ui.curve_editor import BOX_FILL
+
+    ed = Editor(gui, waving(), {"left_elbow"})
+    r = ed.view.rect
+    assert r is not None
+    a = (r.x + r.w / 2, r.y + r.h / 2)
+    b = (a[0] + way[0] * 80.0, a[1] + way[1] * 60.0)
+    io = imgui.get_io()
+    io.add_mouse_pos_event(*a)
+    ed.frames(1)
+    io.add_mouse_button_event(0, True)
+    ed.frames(1)
+    for f in (0.5, 1.0):
+        io.add_mouse_pos_event(a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f)
+        ed.frames(1)
+    v = _drawn_vertices(BOX_FILL)  # the button is still down: the band is on screen now
+    assert len(v) >= 4
+    np.testing.assert_allclose(v.min(axis=0), (min(a[0], b[0]), min(a[1], b[1])), atol=1.0)
+    np.testing.assert_allclose(v.max(axis=0), (max(a[0], b[0]), max(a[1], b[1])), atol=1.0)
+    io.add_mouse_button_event(0, False)
+    ed.frames(2)
+    assert len(_drawn_vertices(BOX_FILL)) == 0  # and gone once released
+
+
+def test_a_selected_key_stands_out_and_alone_shows_its_handles(gui: HeadlessImGui) -> None:
+    from optimo_rt.ui.curve_editor import COLORS, SELECTED
+
+    assert SELECTED not in COLORS
+    ed = Editor(gui, waving(), {"left_elbow"})
+    ed.cv.frame((14.0, 34.0), None)  # zoomed in: handles could be told apart from their keys
+    ed.frames(2)
+    (c,) = ed.view.curves
+    assert len(c.with_handles) == 0  # nothing selected: no handles cluttering the curves
+    gui.click(ed.draw, ed.px(ELBOW, 3))
+    ed.frames(1)
+    (c,) = ed.view.curves
+    assert c.with_handles.tolist() == [3]  # the selected key's handles only
+    kx, ky = ed.px(ELBOW, 3)
+    white = _drawn_vertices(SELECTED)
+    assert len(white) >= 4
+    assert np.all(np.hypot(white[:, 0] - kx, white[:, 1] - ky) < 12)  # on the selected key only...
+    extent = white.max(axis=0) - white.min(axis=0)
+    assert extent.min() >= 1.3 * 2 * 3.5  # ...and larger than a plain key (a disc of radius 3.5 px)
+    ed.cv.all_handles = True  # the toolbar's "all handles"
+    ed.frames(1)
+    (c,) = ed.view.curves
+    assert set(c.with_handles.tolist()) > {3}
+
+
+def test_the_hierarchy_keeps_every_weight_in_view_beside_long_names(gui: HeadlessImGui, fox: Scene) -> None:
+    from optimo_rt.ui.hierarchy import gui_hierarchy
+
+    st = EditorState(fox)
+    sliders: dict[str, tuple[float, float]] = {}
+    panel: list[tuple[float, float]] = []
+    original = imgui.slider_float
+
+    def probe(label: str, *args: object, **kw: object):  # type: ignore[no-untyped-def]
+        out = original(label, *args, **kw)  # type: ignore[arg-type]
+        sliders[label] = (imgui.get_item_rect_min().x, imgui.get_item_rect_max().x)
+        return out
+
+    imgui.slider_float = probe  # type: ignore[assignment]
+    try:
+
+        def narrow() -> None:  # the docked panel's width at 1280x720
+            imgui.begin_child("##panel", imgui.ImVec2(240, 600))
+            panel[:] = [(imgui.get_window_pos().x, imgui.get_window_pos().x + imgui.get_window_width())]
+            gui_hierarchy(st)
+            imgui.end_child()
+
+        for _ in range(3):
+            gui.frame(narrow)
+    finally:
+        imgui.slider_float = original  # type: ignore[assignment]
+    animated = {r.owner_name(fox.rig) for r in fox.channel_refs() if fox.channel(r).animated}
+    assert {k.removeprefix("##reg_") for k in sliders} == animated  # a weight for every animated joint
+    left, right = panel[0]
+    for label, (a, b) in sliders.items():
+        assert left <= a and b <= right, label  # the whole slider inside the panel
+        assert b - a >= 40.0, label  # wide enough to read and drag
+
+
+@pytest.mark.parametrize("snap", [True, False])
+def test_a_kernel_moved_by_its_centre_snaps_and_leaves_the_time_line(gui: HeadlessImGui, snap: bool) -> None:
+    from optimo_rt.ui.curve_editor import KERNEL_GRAB_AT
+
+    ed = Editor(gui, waving(), {"left_elbow"}, heat=False)
+    ed.cv.snap = snap
+    ed.st.view.time = 20.0
+    ed.st.add_kernel(20.0, 3.0)  # a new kernel: its centre line on the time cursor
+    ed.frames(1)
+    r = ed.view.rect
+    assert r is not None
+    per_frame = r.w / (r.t1 - r.t0)
+    x = r.x + (20.0 - r.t0) * per_frame
+    y = r.y + (1.0 - KERNEL_GRAB_AT) * r.h  # the centre's grab point
+    assert all(np.hypot(c.kx - x, c.ky - y).min() > 12 for c in ed.view.curves)  # no key there
+    ed.drag((x, y), (x + 4.4 * per_frame, y))
+    center = ed.st.weights.kernels[0].center
+    if snap:
+        assert center == 24.0  # whole frames, as keys and the time cursor
+    else:
+        assert center == pytest.approx(24.4, abs=0.15)
+    assert ed.st.view.time == 20.0  # the time cursor stayed
+
+
+def test_several_keys_show_mixed_fields_and_take_a_value_together(gui: HeadlessImGui) -> None:
+    from optimo_rt.ui.curve_editor import MIXED
+
+    ed = Editor(gui, waving(), {"left_elbow", "left_shoulder"})
+    (x2, y2), (x3, y3) = ed.px(ELBOW, 2), ed.px(ELBOW, 3)
+    ed.box((x2 - 6, min(y2, y3) - 6), (x3 + 6, max(y2, y3) + 6))
+    assert set(ed.cv.keys) == {(ed.ref(ELBOW), 2), (ed.ref(ELBOW), 3)}
+    before = ed.keys(ELBOW)
+    assert before[2, 1] != before[3, 1] and before[2, 0] != before[3, 0]
+    shown: dict[str, tuple[str, str]] = {}
+    original = imgui.input_text_with_hint
+
+    def probe(label: str, hint: str, text: str, *args: object):  # type: ignore[no-untyped-def]
+        shown[label] = (hint, text)
+        return original(label, hint, text, *args)  # type: ignore[arg-type]
+
+    imgui.input_text_with_hint = probe  # type: ignore[assignment]
+    try:
+        ed.frames(1)
+    finally:
+        imgui.input_text_with_hint = original  # type: ignore[assignment]
+    assert shown == {"##frame": (MIXED, ""), "##value": (MIXED, "")}  # no one key's numbers shown
+    a, b = _item_rect(ed, "##value", "input_text_with_hint")
+    gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
+    gui.type_text(ed.draw, "45")
+    after = ed.keys(ELBOW)
+    np.testing.assert_allclose(after[[2, 3], 1], np.pi / 4)  # both keys, degrees shown, radians stored
+    np.testing.assert_array_equal(np.delete(after, [2, 3], axis=0), np.delete(before, [2, 3], axis=0))
+    assert ed.st.document.undo_label() == "set key value"
+    a, b = _item_rect(ed, "##frame", "input_text_with_hint")  # the values agree now, the frames do not
+    gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
+    gui.type_text(ed.draw, "21")
+    np.testing.assert_array_equal(ed.keys(ELBOW)[:, 0], before[:, 0])  # two keys of one curve: refused
+    assert "cannot share a frame" in ed.st.view.message
+    assert ed.st.document.undo_label() == "set key value"
+
+
+def test_a_frame_entered_for_keys_of_several_curves_moves_each(gui: HeadlessImGui) -> None:
+    ed = Editor(gui, waving(), {"left_elbow", "left_shoulder"})
+    gui.click(ed.draw, ed.px(ELBOW, 1))  # frame 12
+    gui.click(ed.draw, ed.px(SHOULDER, 2), mods=("shift",))  # frame 36
+    assert set(ed.cv.keys) == {(ed.ref(ELBOW), 1), (ed.ref(SHOULDER), 2)}
+    elbow, shoulder = ed.keys(ELBOW), ed.keys(SHOULDER)
+    a, b = _item_rect(ed, "##frame", "input_text_with_hint")  # 12 and 36: mixed
+    gui.click(ed.draw, ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2))
+    gui.type_text(ed.draw, "15")
+    assert ed.keys(ELBOW)[1, 0] == 15.0 and ed.keys(SHOULDER)[2, 0] == 15.0
+    # values and tangent angles stay (handles may shorten to fit the new spacing, as in a drag)
+    np.testing.assert_array_equal(ed.keys(ELBOW)[:, 1:3], elbow[:, 1:3])
+    np.testing.assert_array_equal(ed.keys(SHOULDER)[:, 1:3], shoulder[:, 1:3])
+    assert ed.st.document.undo_label() == "set key frames"
+    ed.st.undo()
+    np.testing.assert_array_equal(ed.keys(ELBOW), elbow)  # one undo step for both
+    np.testing.assert_array_equal(ed.keys(SHOULDER), shoulder)
