@@ -28,6 +28,7 @@ from optimo_rt.model.rig import Joint, Rig
 from optimo_rt.model.scene import Scene
 
 _MAX_ROUNDS = 200
+Channels = tuple[Channel, Channel, Channel]
 
 
 @dataclass(frozen=True)
@@ -119,30 +120,25 @@ def reduce_keys_report(scene: Scene, tolerance_deg: float) -> tuple[Scene, Reduc
         after += len(out.keys)
         return out, err
 
+    def reduce_xyz(channels: tuple[Channel, Channel, Channel], tol: float) -> tuple[Channels, float]:
+        """The three channels of a joint's rotation or a position, refit; their worst error."""
+        (x, ex), (y, ey), (z, ez) = (reduce(c, tol) for c in channels)
+        return (x, y, z), max(ex, ey, ez)
+
     joints: list[Joint] = []
     for j in scene.rig.joints:
-        rot = []
-        for c in j.channels:
-            out, err = reduce(c, rot_tol)
-            rot.append(out)
-            worst_rot = max(worst_rot, err)
+        rot, err = reduce_xyz(j.channels, rot_tol)
+        worst_rot = max(worst_rot, err)
         translation = None
         if j.translation is not None:
-            tr = []
-            for c in j.translation:
-                out, err = reduce(c, pos_tol)
-                tr.append(out)
-                worst_pos = max(worst_pos, err)
-            translation = (tr[0], tr[1], tr[2])
-        joints.append(replace(j, channels=(rot[0], rot[1], rot[2]), translation=translation))
+            translation, err = reduce_xyz(j.translation, pos_tol)
+            worst_pos = max(worst_pos, err)
+        joints.append(replace(j, channels=rot, translation=translation))
     handles = []
     for h in scene.rig.ik_handles:
-        tr = []
-        for c in h.channels:
-            out, err = reduce(c, pos_tol)
-            tr.append(out)
-            worst_pos = max(worst_pos, err)
-        handles.append(replace(h, channels=(tr[0], tr[1], tr[2])))
+        moved, err = reduce_xyz(h.channels, pos_tol)
+        worst_pos = max(worst_pos, err)
+        handles.append(replace(h, channels=moved))
     rig = Rig(tuple(joints), tuple(handles))
     report = ReductionReport(
         keys_before=before,

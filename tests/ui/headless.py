@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
 from imgui_bundle import imgui, implot
+
+from optimo_rt.ui.state import EditorState
 
 SIZE = (1000.0, 700.0)
 
@@ -103,3 +106,20 @@ class HeadlessImGui:
     def close(self) -> None:
         implot.destroy_context(self.plot_ctx)
         imgui.destroy_context(self.ctx)
+
+
+def wait_until(cond: Callable[[], Any], timeout: float = 120.0) -> None:
+    """Poll ``cond`` until it holds (a bound against a broken run, not a timing assertion)."""
+    end = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < end, "condition not reached"
+        time.sleep(0.005)
+
+
+def settle_run(st: EditorState) -> None:
+    """Wait for the editor's run to end and the editor to take (or refuse) its result."""
+    run = st.run
+    assert run is not None
+    wait_until(lambda: run.ready or bool(run.error))
+    assert run.session is not None and run.session.finished(120)
+    st.poll()

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui import files
 from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
-from tests.ui.headless import HeadlessImGui
+from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
 
 @pytest.fixture
@@ -38,22 +37,6 @@ def state_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     home = tmp_path / "state"
     monkeypatch.setenv("XDG_STATE_HOME", str(home))
     return home
-
-
-def _wait(cond, timeout: float = 120.0) -> None:  # type: ignore[no-untyped-def]
-    end = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < end, "condition not reached"
-        time.sleep(0.005)
-
-
-def _settle(st: EditorState) -> None:
-    """Wait for the run to end and the editor to take (or refuse) its result."""
-    run = st.run
-    assert run is not None
-    _wait(lambda: run.ready or bool(run.error))
-    assert run.session is not None and run.session.finished(120)
-    st.poll()
 
 
 def _crashed(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -134,7 +117,7 @@ def test_the_regularization_slider_steers_a_run_and_is_its_own_step(gui: Headles
     gui.drag(draw, (x - 200, y), (x - 120, y))  # no run yet: moving the slider starts one
     reg = st.weights.regularization
     assert reg > 0 and st.run is not None
-    _settle(st)
+    settle_run(st)
     assert st.document.undo_label() == "optimize"
     assert st.document.scene.settings.weights.regularization == reg  # the result keeps the steering
     st.undo()
@@ -147,7 +130,7 @@ def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
     st = EditorState(fox_tail())
     st.options = SolverOptions(max_evaluations=1)  # the start is all it evaluates: no improvement
     st.optimize()
-    _settle(st)
+    settle_run(st)
     run = st.run
     assert run is not None and run.status().evaluations >= 1
     assert st.document.undo_label() is None and not st.document.dirty
@@ -157,12 +140,12 @@ def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
 def test_optimizing_a_converged_result_again_adds_no_undo_step() -> None:
     st = EditorState(fox_tail())
     st.optimize()
-    _settle(st)
+    settle_run(st)
     assert st.document.undo_label() == "optimize" and st.run is not None and st.run.status().improved
     result = st.document.scene
     st.document.mark_saved()  # as if saved: the second run must leave it clean
     st.optimize()  # from the optimum: the session finds nothing better than the stop tolerance
-    _settle(st)
+    settle_run(st)
     status = st.run.status()
     assert status.stopped_reason == "no_improvement" and not status.improved
     assert st.document.scene is result and not st.document.dirty
@@ -174,7 +157,7 @@ def test_adopting_the_start_adds_no_undo_step() -> None:
     st = EditorState(fox_tail())
     st.options = SolverOptions(max_evaluations=100)
     st.optimize()
-    _settle(st)
+    settle_run(st)
     st.undo()  # back to the motion the run began from
     assert st.document.undo_label() is None
     st.runs.scrub = 0  # iterate 0: the start itself
@@ -191,7 +174,7 @@ def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
     assert before is not None and before.scale == pytest.approx(peak)
     st.options = SolverOptions(max_evaluations=400)
     st.optimize()
-    _settle(st)
+    settle_run(st)
     indices = st.run.iterate_indices(False)  # type: ignore[union-attr]
     st.runs.scrub = len(indices) - 2
     previewed = st.heat_band()
@@ -443,10 +426,10 @@ def test_the_ui_thread_never_waits_for_the_worker(gui: HeadlessImGui, monkeypatc
     gui.frame(draw)  # the panel draws meanwhile ("setting up")
     st.poll()
     gate.set()
-    _wait(lambda: run.ready)
-    _wait(lambda: run.status().evaluations >= 50)
+    wait_until(lambda: run.ready)
+    wait_until(lambda: run.status().evaluations >= 50)
     st.stop_optimization()  # returns at once; the result lands on a later frame
-    _wait(lambda: run.session is not None and run.session.finished())
+    wait_until(lambda: run.session is not None and run.session.finished())
     st.poll()
     assert st.document.undo_label() == "optimize"
     st.optimize()  # the old run closes on its own thread
@@ -459,7 +442,7 @@ def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: Headles
     st = EditorState(fox_tail())
     st.options = SolverOptions(max_evaluations=200)
     st.optimize()
-    _settle(st)
+    settle_run(st)
     run = st.run
     assert run is not None
     indices = run.iterate_indices(False)
@@ -517,11 +500,11 @@ def test_an_edit_during_a_run_is_two_steps_the_run_as_drawn_then_the_edit(
     st.optimize()
     run = st.run
     assert run is not None
-    _wait(lambda: run.status().evaluations >= 150)
+    wait_until(lambda: run.status().evaluations >= 150)
     drawn = st.shown_scene()  # what the curve editor drew this frame, and edits
     drawn_index = st.shown()[1]
     assert drawn_index is not None
-    _wait(lambda: (b := run.best()) is not None and b.index != drawn_index.index)  # the run moved on
+    wait_until(lambda: (b := run.best()) is not None and b.index != drawn_index.index)  # the run moved on
     st.preview_edit(_edited(drawn), "move key")
     st.end_frame(any_item_active=False)
     assert st.document.undo_label() == "move key"
@@ -540,7 +523,7 @@ _NATIVE_DIALOG_SCRIPT = """
 import json, sys
 from pathlib import Path
 from optimo_rt.ui.file_browser import FileBrowser, native_dialogs_available
-from tests.ui.headless import HeadlessImGui
+from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 assert native_dialogs_available()
 gui = HeadlessImGui()
 browser = FileBrowser()

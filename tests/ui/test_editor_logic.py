@@ -17,7 +17,7 @@ from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.files import autosave_dir, find_autosaves
 from optimo_rt.ui.state import EditorState
-from tests.ui.headless import HeadlessImGui
+from tests.ui.headless import HeadlessImGui, wait_until
 
 
 @pytest.fixture
@@ -83,13 +83,6 @@ def test_dragging_a_key_moves_it_between_its_neighbours(gui: HeadlessImGui) -> N
     assert st.document.undo_label() == "move key"
 
 
-def _wait(cond, timeout: float = 60.0) -> None:  # type: ignore[no-untyped-def]
-    end = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < end, "condition not reached"
-        time.sleep(0.005)
-
-
 def _finished_run(scene, max_evals: int = 300) -> EditorState:  # type: ignore[no-untyped-def]
     st = EditorState(scene)
     st.options = SolverOptions(max_evaluations=max_evals)
@@ -102,7 +95,7 @@ def settle(st: EditorState) -> None:
     """Wait for the run to end and the editor to take its result (as the next frames would)."""
     run = st.run
     assert run is not None
-    _wait(lambda: run.ready or bool(run.error), 120)
+    wait_until(lambda: run.ready or bool(run.error), 120)
     assert run.session is not None
     run.session.finished(120)
     st.poll()
@@ -158,7 +151,7 @@ def test_stop_keeps_the_best() -> None:
     st.optimize()
     run = st.run
     assert run is not None
-    _wait(lambda: run.status().evaluations >= 200)
+    wait_until(lambda: run.status().evaluations >= 200)
     st.stop_optimization()
     settle(st)
     status = run.status()
@@ -174,7 +167,7 @@ def test_regularization_slider_reoptimizes_live() -> None:
     st.optimize()
     run = st.run
     assert run is not None
-    _wait(lambda: run.status().evaluations >= 100)
+    wait_until(lambda: run.status().evaluations >= 100)
     st.set_weights(Weights(2.0))
     deadline = time.monotonic() + 60
     while run.status().generation < 1 and time.monotonic() < deadline:
@@ -193,7 +186,7 @@ def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui, monkeypatc
     st.optimize()
     run = st.run
     assert run is not None
-    _wait(lambda: run.status().evaluations >= 200)  # the curves on screen now follow the run's best
+    wait_until(lambda: run.status().evaluations >= 200)  # the curves on screen now follow the run's best
     time.sleep(FOLLOW_SECONDS * 1.5)
     gui.frame(draw)
     shown, it = st.shown()

@@ -18,7 +18,7 @@ from optimo_rt.solver.session import SolverOptions, check_problem_size
 from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
-from tests.ui.headless import HeadlessImGui
+from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
 
 @pytest.fixture
@@ -26,21 +26,6 @@ def gui() -> Iterator[HeadlessImGui]:
     h = HeadlessImGui()
     yield h
     h.close()
-
-
-def _wait(cond, timeout: float = 120.0) -> None:  # type: ignore[no-untyped-def]
-    end = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < end, "condition not reached"
-        time.sleep(0.005)
-
-
-def _settle(st: EditorState) -> None:
-    run = st.run
-    assert run is not None
-    _wait(lambda: run.ready or bool(run.error))
-    assert run.session is not None and run.session.finished(120)
-    st.poll()
 
 
 def _panel_lines(gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch) -> list[str]:
@@ -73,7 +58,7 @@ def test_the_panel_describes_the_document_after_an_edit_and_undo(
     st = EditorState(fox_tail())
     st.options = SolverOptions(max_evaluations=150)
     st.optimize()
-    _settle(st)
+    settle_run(st)
     run = st.run
     assert run is not None and st.document.undo_label() == "optimize"
     best = run.best()
@@ -103,9 +88,9 @@ def test_a_stopped_run_stays_stopped_when_a_joint_weight_changes() -> None:
     st.optimize()
     run = st.run
     assert run is not None
-    _wait(lambda: run.ready and run.status().evaluations > 0)
+    wait_until(lambda: run.ready and run.status().evaluations > 0)
     st.stop_optimization()
-    _settle(st)
+    settle_run(st)
     assert run.status().state == "finished"
     evaluations = run.status().evaluations
     joint = sorted(st.view.selected)[0]
@@ -132,7 +117,7 @@ def test_a_run_too_large_for_bobyqa_says_so_in_the_panel_in_the_editors_words(
     st.optimize()
     run = st.run
     assert run is not None
-    _wait(lambda: run.finished())
+    wait_until(lambda: run.finished())
     st.poll()
     assert st.run is None and "optimization failed" in st.message
     lines = _panel_lines(gui, st, monkeypatch)
