@@ -29,17 +29,6 @@ def _fit_handles(keys: np.ndarray) -> None:
     keys[1:, T_B] = np.maximum(keys[1:, T_B], -HANDLE_LIMIT * gaps)
 
 
-def move_key(scene: Scene, ref: ChannelRef, k: int, t: float, v: float) -> Scene:
-    """Key ``k`` of the channel to time ``t`` (kept between its neighbours) and value ``v``."""
-    keys = scene.channel(ref).keys.copy()
-    lo = keys[k - 1, T] + KEY_SPACING if k > 0 else -np.inf
-    hi = keys[k + 1, T] - KEY_SPACING if k + 1 < len(keys) else np.inf
-    keys[k, T] = float(np.clip(t, lo, hi))
-    keys[k, V] = float(v)
-    _fit_handles(keys)
-    return scene.with_channel(ref, scene.channel(ref).with_keys(keys))
-
-
 def drag_handle(scene: Scene, ref: ChannelRef, k: int, side: str, x: float, y: float) -> Scene:
     """Drag key ``k``'s ``side`` ("in" or "out") handle to (x frames, y value).
 
@@ -62,11 +51,13 @@ def drag_handle(scene: Scene, ref: ChannelRef, k: int, side: str, x: float, y: f
     return scene.with_channel(ref, scene.channel(ref).with_keys(keys))
 
 
-def handle_points(keys: np.ndarray, k: int) -> tuple[tuple[float, float], tuple[float, float]]:
-    """The in and out handle points of key ``k``."""
-    t, v, th, tb, tf = keys[k]
-    s = np.tan(th)
-    return (float(t + tb), float(v + tb * s)), (float(t + tf), float(v + tf * s))
+def handle_points(
+    keys: FloatArray, k: NDArray[np.intp]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The in and out handle points ``(t_in, v_in, t_out, v_out)`` of keys ``k`` (frames, values)."""
+    t, v, th, tb, tf = (keys[k, c] for c in range(5))
+    slope = np.tan(th)
+    return t + tb, v + tb * slope, t + tf, v + tf * slope
 
 
 # -- edits of a key selection (the curve editor's move, scale, presets, insert, delete) ----------------

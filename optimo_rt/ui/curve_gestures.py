@@ -13,7 +13,7 @@ import numpy as np
 from imgui_bundle import imgui
 
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.edits import drag_handle, move_keys, scale_keys
+from optimo_rt.model.edits import drag_handle, handle_points, move_keys, scale_keys
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui import curve_lod
 from optimo_rt.ui.curve_view import CurveViewState, PlotRect, unit_scale
@@ -143,10 +143,9 @@ def _layout_curve(
     with_h = curve_lod.keys_with_handles(kx, x0, x1)
     if not all_handles:
         with_h = with_h[np.isin(with_h, list(selected))]
-    t, v, th, tb, tf = (keys[with_h, c] for c in range(5))
-    slope = np.tan(th)
-    hx_in, hy_in = rect.to_px(t + tb, (v + tb * slope) * scale)
-    hx_out, hy_out = rect.to_px(t + tf, (v + tf * slope) * scale)
+    t_in, v_in, t_out, v_out = handle_points(keys, with_h)
+    hx_in, hy_in = rect.to_px(t_in, v_in * scale)
+    hx_out, hy_out = rect.to_px(t_out, v_out * scale)
     hx, hy = np.stack([hx_in, hx_out], axis=1), np.stack([hy_in, hy_out], axis=1)
     clear = np.stack(
         [curve_lod.clear_of_key(hx[:, s], hy[:, s], kx[with_h], ky[with_h]) for s in (0, 1)], axis=1
