@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -55,6 +56,34 @@ def _native_filters(filters: list[Filter]) -> list[str]:
     return out
 
 
+class HelperDialog:
+    """A Linux desktop's file dialog run as its helper program (zenity and its clones, or kdialog), polled
+    each frame. Run here rather than through portable-file-dialogs, whose poll can close the pipe of a
+    helper that printed its answer and exited between two reads, losing the answer (seen in the tests)."""
+
+    def __init__(self, mode: str, title: str, start: str, filters: list[Filter]) -> None:
+        backend = next(b for b in NATIVE_BACKENDS if shutil.which(b))
+        patterns = [(label, " ".join(f"*{e}" for e in exts) or "*") for label, exts in filters]
+        if backend == "kdialog":
+            kind = "--getopenfilename" if mode == "open" else "--getsavefilename"
+            argv = [backend, "--title", title, kind, start, "\n".join(f"{p}|{lb}" for lb, p in patterns)]
+        else:
+            argv = [backend, "--file-selection", f"--title={title}", f"--filename={start}"]
+            argv += ["--save", "--confirm-overwrite"] if mode == "save" else []
+            argv += [f"--file-filter={lb} | {p}" for lb, p in patterns]
+        self._proc = subprocess.Popen(
+            argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True
+        )
+
+    def ready(self, _timeout: int = 0) -> bool:
+        return self._proc.poll() is not None
+
+    def result(self) -> str:
+        """The chosen path ("" when cancelled); the pipe is read to its end after the helper exited."""
+        out = self._proc.stdout.read() if self._proc.stdout is not None else ""
+        return out.strip() if self._proc.returncode == 0 else ""
+
+
 @dataclass
 class Request:
     mode: str  # "open" or "save"
@@ -98,9 +127,11 @@ class FileBrowser:
 
             start = str(self.directory / self.text)
             native = _native_filters(filters)
-            self.request.native = (
-                pfd.open_file(title, start, native) if mode == "open" else pfd.save_file(title, start, native)
-            )
+            if sys.platform.startswith("linux"):
+                self.request.native = HelperDialog(mode, title, start, filters)
+            else:
+                ask = pfd.open_file if mode == "open" else pfd.save_file
+                self.request.native = ask(title, start, native)
 
     @property
     def active(self) -> bool:
