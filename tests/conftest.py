@@ -19,3 +19,24 @@ def shared_file(relative: str) -> Path:
 @pytest.fixture
 def stick_figure_path() -> Path:
     return shared_file("optimo-scenes/scene-stick-figure.json")
+
+
+_EXIT_STATUS: list[int] = []
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    _EXIT_STATUS.append(int(exitstatus))
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """End the test process with pytest's own status once everything is reported. One full run in five
+    crashed in the interpreter's teardown after every test had passed; the native libraries (MuJoCo,
+    imgui, Mesa) tear down in no fixed order there. Under investigation, see the issue notes."""
+    if _EXIT_STATUS:
+        import os
+        import sys
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT_STATUS[-1])
