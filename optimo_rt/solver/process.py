@@ -6,6 +6,11 @@ The child process (a fresh interpreter: no GL or thread state is inherited) runs
 parent keeps its own :class:`IterateHistory`, filled whenever it reads the pipe (``status``,
 ``finished``, ``wait``), so only immutable records cross. Controls go the other way.
 
+Starting an interpreter and importing numpy, MuJoCo and nlopt takes most of a second, longer than a
+run on a small scene needs to show its first iterate: :func:`prestart` starts a spare child ahead of
+the next run (the editor keeps one while no run is running), which waits for its work with every
+import done; a run takes it, or starts its own when there is none.
+
 The child imports only the installed package and the plugins the user named: it runs in isolated
 mode (``python -I``: neither the working directory nor ``PYTHONPATH`` nor the user's site directory is
 on its ``sys.path``), loads this very package from the folder the parent imported it from (whether
@@ -16,9 +21,12 @@ child with ``-c`` (the working directory first on the path) and then copy the pa
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import multiprocessing as mp
 import subprocess
 import sys
+import threading
 import time
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -29,6 +37,7 @@ import numpy as np
 from optimo_rt.errors import SolverError
 from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.cost import TERMS
+from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.session import SessionResult, SessionStatus, SolverOptions, ThreadSession
@@ -65,23 +74,29 @@ def worker_main(fd: int) -> None:
     """Child process entry: read the work from the pipe, then serve it."""
     conn = Connection(fd)
     try:
-        problem, weights, options = conn.recv()
+        problem, weights, options, dynamics = conn.recv()
     except (EOFError, OSError):
-        return
+        return  # a spare the parent never used
     try:
-        _worker(problem, weights, options, conn)
+        _worker(problem, weights, options, dynamics, conn)
     except (EOFError, OSError):
         pass  # the parent went away: nothing to report to
 
 
-def _worker(problem: Problem, weights: Weights | None, options: SolverOptions, conn: Connection) -> None:
+def _worker(
+    problem: Problem,
+    weights: Weights | None,
+    options: SolverOptions,
+    dynamics: Dynamics | None,
+    conn: Connection,
+) -> None:
     """Child process: run a ThreadSession, obey commands, report iterates and status."""
     try:
         from optimo_rt.plugins import load_plugin
 
         for path in options.plugins:  # the parent's plugin terms, loaded here too
             load_plugin(path)
-        session = ThreadSession(problem, weights, options)
+        session = ThreadSession(problem, weights, options, dynamics)
     except Exception as e:
         conn.send(("failed", f"{type(e).__name__}: {e}"))
         return
@@ -120,28 +135,88 @@ def _worker(problem: Problem, weights: Weights | None, options: SolverOptions, c
         time.sleep(_REPORT_SECONDS)
 
 
+class WorkerProcess:
+    """A solver child process, started and waiting for its work on a pipe."""
+
+    def __init__(self) -> None:
+        self.conn, child = mp.Pipe()
+        try:
+            self.proc = subprocess.Popen(
+                worker_command(child.fileno()), pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL
+            )
+        finally:
+            child.close()
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def discard(self) -> None:
+        """End an unused child: its pipe closes, it reads the end and exits."""
+        self.conn.close()
+        try:
+            self.proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+
+
+_spare: WorkerProcess | None = None
+_spare_lock = threading.Lock()
+
+
+def prestart() -> None:
+    """Have a solver process started and waiting for the next run (cheap when one is: call it often)."""
+    global _spare
+    with _spare_lock:
+        if _spare is None or not _spare.alive():
+            _spare = WorkerProcess()
+
+
+def _take_worker() -> WorkerProcess:
+    """The spare process when there is a live one, else a new one."""
+    global _spare
+    with _spare_lock:
+        spare, _spare = _spare, None
+    if spare is not None and spare.alive():
+        return spare
+    if spare is not None:
+        spare.discard()
+    return WorkerProcess()
+
+
+@atexit.register
+def discard_spare() -> None:
+    """End the spare process (at exit, and wherever no more runs will come)."""
+    global _spare
+    with _spare_lock:
+        spare, _spare = _spare, None
+    if spare is not None:
+        with contextlib.suppress(OSError):
+            spare.discard()
+
+
 class ProcessSession:
     """The solver in a child process. Any thread of the parent may call it (one at a time)."""
 
     def __init__(
-        self, problem: Problem, weights: Weights | None = None, options: SolverOptions | None = None
+        self,
+        problem: Problem,
+        weights: Weights | None = None,
+        options: SolverOptions | None = None,
+        dynamics: Dynamics | None = None,
     ) -> None:
+        """``dynamics``: a physics model of the scene's rig, sent to the child (which then compiles none)."""
         self.problem = problem
         self.options = options or SolverOptions()
         self.term_names = TERMS + tuple(t.label for t in problem.scene.settings.terms)
         self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
         self._weights = weights if weights is not None else problem.scene.settings.weights
-        self._conn, child = mp.Pipe()
-        try:
-            self._proc = subprocess.Popen(
-                worker_command(child.fileno()), pass_fds=(child.fileno(),), stdin=subprocess.DEVNULL
-            )
-        finally:
-            child.close()
+        worker = _take_worker()
+        self._conn, self._proc = worker.conn, worker.proc
         self._status: SessionStatus | None = None
         self._error = ""
         try:
-            self._conn.send((problem, self._weights, self.options))
+            self._conn.send((problem, self._weights, self.options, dynamics))
         except OSError:  # the child ended before reading its work (it could not start)
             self._error = "the solver process could not start"
         self._started = False

@@ -7,7 +7,8 @@ its C API, which releases the GIL for nlopt's own bookkeeping (see :mod:`optimo_
 so the UI thread keeps its pace; a process worker could stand behind the same interface.
 
 Controls while it runs:
-- ``stop``: ends the run within one evaluation; the best so far is kept.
+- ``stop``: ends the run within one evaluation, or within a slice of a gradient's samples (see
+  :mod:`optimo_rt.solver.cancellation`); the best so far is kept.
 - ``set_weights``: ends the current nlopt run and continues from the current best under the new
   weights (warm restart). On a finished session it starts a new run from the best.
 - ``restart``: continues from the original motion under the current weights.
@@ -16,19 +17,22 @@ A failure inside the worker comes back from ``wait`` as :class:`SolverError` and
 
 from __future__ import annotations
 
+import copy
 import os
 import threading
 import time
 import traceback
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, cast
 
 import numpy as np
 
 from optimo_rt.errors import InputError, SolverError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver.cancellation import EvaluationCancelled, StopAwareDynamics
 from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.dynamics import Dynamics, inverse_dynamics
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem
@@ -37,6 +41,7 @@ from optimo_rt.solver.start_check import check_start
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
 CHECK_REFINE = 2  # the result check evaluates the best at this many times the quadrature's nodes
 CHECK_WARNING = 0.02  # relative difference between the reported and the checked cost worth a warning
+CHECK_SETUP_DELAY = 0.5  # seconds into a session before the check's evaluator is built beside the run
 
 
 @dataclass(frozen=True)
@@ -125,6 +130,17 @@ def check_problem_size(problem: Problem, options: SolverOptions, remedy: str = C
         )  # fmt: skip
 
 
+def private_dynamics(dynamics: Dynamics | None) -> Dynamics | None:
+    """A copy of ``dynamics`` (its compiled MuJoCo model and its own data) for another thread to use,
+    in milliseconds where compiling takes a tenth of a second and more; None where it cannot be copied."""
+    if dynamics is None:
+        return None
+    try:
+        return copy.deepcopy(dynamics)
+    except Exception:  # a model that does not copy is compiled again by whoever needs one
+        return None
+
+
 def _lower_priority(nice: int) -> None:
     """Make the calling thread nicer by ``nice`` where the OS allows per-thread priorities (Linux)."""
     if nice <= 0 or not hasattr(os, "setpriority"):
@@ -150,8 +166,14 @@ class ThreadSession:
     """The solver worker as a background thread of this process."""
 
     def __init__(
-        self, problem: Problem, weights: Weights | None = None, options: SolverOptions | None = None
+        self,
+        problem: Problem,
+        weights: Weights | None = None,
+        options: SolverOptions | None = None,
+        dynamics: Dynamics | None = None,
     ) -> None:
+        """``dynamics``: a physics model built for the scene's rig already, this session's to use (the
+        editor hands over a private copy of its own, so a run does not compile MuJoCo again)."""
         self.problem = problem
         self.options = options or SolverOptions()
         self._weights = weights if weights is not None else problem.scene.settings.weights
@@ -174,12 +196,38 @@ class ThreadSession:
         # Built here (model compilation is setup, not optimization) but used only by the worker thread,
         # one run at a time.
         t0 = time.perf_counter()
-        self._evaluator = Evaluator(problem, self._weights)
-        check_start(self._evaluator, problem.x0, problem.scene.name)  # a non-finite start is an input error
+        scene = problem.scene
+        if dynamics is None or not dynamics.compatible(scene):
+            dynamics = inverse_dynamics(scene.rig, scene.settings.gravity, scene.settings.meters_per_unit)
+        # the evaluations give up a gradient in flight once the run is stopped or re-steered
+        stop_aware = cast(Dynamics, StopAwareDynamics(dynamics, self._interrupted))
+        self._evaluator = Evaluator(problem, self._weights, dynamics=stop_aware)
+        # a non-finite start is an input error; a finite one is the run's first iterate (not evaluated twice)
+        self._start: tuple[Weights, tuple[float, tuple[float, ...]]] = (
+            self._weights, check_start(self._evaluator, problem.x0, scene.name)
+        )  # fmt: skip
         self.setup_seconds = time.perf_counter() - t0
         self.term_names = self._evaluator.term_names
+        # the result check's evaluator, built beside the run (a Stop then waits for the check only)
         self._check_evaluator: Evaluator | None = None
         self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
+        self._check_setup = threading.Thread(
+            target=self._build_check,
+            args=(private_dynamics(dynamics),),
+            name="optimo-check-setup",
+            daemon=True,
+        )
+        self._check_setup.start()
+
+    def _build_check(self, dynamics: Dynamics | None) -> None:
+        _lower_priority(self.options.worker_nice + 5)
+        self._stop.wait(CHECK_SETUP_DELAY)  # the run's first iterates come first (sooner on a Stop)
+        try:
+            self._check_evaluator = Evaluator(
+                self.problem, self._weights, dynamics=dynamics, refine=CHECK_REFINE
+            )
+        except Exception:  # built again where it is needed, and fails there for all to see
+            self._check_evaluator = None
 
     # -- controls (any thread) ----------------------------------------------------------------------
     def start(self) -> None:
@@ -205,6 +253,15 @@ class ThreadSession:
 
     def stop(self) -> None:
         self._stop.set()
+
+    def _interrupted(self) -> bool:
+        """Whether the evaluation in flight may be given up: the run was stopped or re-steered."""
+        return self._stop.is_set() or bool(self._pending)
+
+    def _start_values(self, weights: Weights) -> tuple[float, tuple[float, ...]] | None:
+        """The start's total and terms under ``weights`` when they are known already."""
+        known, values = self._start
+        return values if known == weights else None
 
     def set_weights(self, weights: Weights) -> None:
         with self._lock:
@@ -319,7 +376,7 @@ class ThreadSession:
         probes = 0 if gradient else 2 * problem.n + 1
         u_start = problem.to_unit(start)
         if self.history.original is None:
-            self._record(evaluator, problem.x0, new_generation=False)
+            self._record(evaluator, problem.x0, new_generation=False, values=self._start_values(weights))
         elif self._best is None or self._best.generation != self._generation:
             # a new generation (restart or new weights after the end) begins where it starts, costed
             # with its weights (BOBYQA may move its first probe off a start too near a bound)
@@ -334,12 +391,15 @@ class ThreadSession:
                     raise _Interrupt(self._pending)
                 # inside the bounds in x too: rounding in x0 + u * scale may step an ulp past one
                 x = np.clip(problem.from_unit(u), problem.lower, problem.upper)
-                if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
-                    total, terms, g = evaluator.gradient(x)
-                    grad[:] = g * problem.scale
-                    it = self._record(evaluator, x, new_generation=False, values=(total, terms))
-                else:
-                    it = self._record(evaluator, x, new_generation=False)
+                try:
+                    if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
+                        total, terms, g = evaluator.gradient(x)
+                        grad[:] = g * problem.scale
+                        it = self._record(evaluator, x, new_generation=False, values=(total, terms))
+                    else:
+                        it = self._record(evaluator, x, new_generation=False)
+                except EvaluationCancelled:  # stopped or re-steered while it ran: given up, not recorded
+                    raise _Interrupt("stopped" if self._stop.is_set() else self._pending) from None
                 best = self._best
                 run_best.append(best.total if best is not None else float("inf"))
                 if stalled(run_best, window, probes, opts.stall_tolerance):
@@ -387,10 +447,12 @@ class ThreadSession:
         if best is None:
             return
         evaluator = self._evaluator
-        start = evaluator.total(self.problem.x0)[0]
+        known = self._start_values(weights)
+        start = known[0] if known is not None else evaluator.total(self.problem.x0)[0]
         improved = improved_on(start, best.total, self.options.stall_tolerance) and not np.array_equal(
             best.x, self.problem.x0
         )
+        self._check_setup.join()
         if self._check_evaluator is None:
             self._check_evaluator = Evaluator(
                 self.problem, weights, dynamics=evaluator.dynamics, refine=CHECK_REFINE

@@ -2,7 +2,8 @@
 
 A non-finite cost of the original motion (a huge offset or key value, a degenerate frame rate, an
 extreme weight that slipped past the bounds) is an input error naming what made it: the term, and for
-the torque the joint and the frame where it stops being finite. The session calls it before a run.
+the torque the joint and the frame where it stops being finite. The session calls it before a run
+and keeps the start's evaluation as the run's first iterate.
 """
 
 from __future__ import annotations
@@ -16,15 +17,16 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.solver.cost import Evaluator
 
 
-def check_start(evaluator: Evaluator, x0: FloatArray, source: str) -> None:
+def check_start(evaluator: Evaluator, x0: FloatArray, source: str) -> tuple[float, tuple[float, ...]]:
     """Raise :class:`InputError` (naming ``source``) unless the cost at ``x0`` is finite (a plugin term
-    that raises on the original motion is one too)."""
+    that raises on the original motion is one too); else the start's total and terms, which a session
+    records as its first iterate instead of evaluating the start again."""
     try:
         total, terms = evaluator.total(x0)
     except RuntimeError as e:  # plugins.call_term: "plugin term NAME raised ..."
         raise InputError(source, "the original motion", str(e)) from None
     if math.isfinite(total):
-        return
+        return total, terms
     names = evaluator.term_names
     bad = [(n, v) for n, v in zip(names, terms, strict=True) if not math.isfinite(v)]
     detail = ", ".join(f"{n} = {v:g}" for n, v in bad) if bad else f"the terms overflow their sum ({total:g})"

@@ -21,6 +21,7 @@ from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.cost import Evaluation, Evaluator
 from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.problem import Problem, build_problem
+from optimo_rt.solver.session import private_dynamics
 
 
 @dataclass
@@ -93,6 +94,14 @@ class HeatBandCache:
         self._band = self._make(result)
         self._key = (what, index, weights)
         return self._band
+
+    def physics_copy(self, scene: Scene) -> Dynamics | None:
+        """A copy of the band's physics model for ``scene``'s rig, another thread's to keep (an
+        optimization then compiles none); None when the band has none for that rig."""
+        dynamics = self._dynamics
+        if dynamics is None or not dynamics.compatible(scene):
+            return None
+        return private_dynamics(dynamics)
 
     def last(self) -> HeatBand | None:
         """The band drawn last (kept while a drag is in progress)."""

@@ -21,6 +21,7 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.process import ProcessSession
@@ -40,9 +41,13 @@ FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running opti
 class OptimizerRun:
     """One optimization of ``scene`` (its settings' weights), steerable while it runs."""
 
-    def __init__(self, scene: Scene, options: SolverOptions, worker: str = "thread") -> None:
-        """``worker``: "thread" (nlopt's C API on a thread of this process) or "process" (a child process)."""
+    def __init__(
+        self, scene: Scene, options: SolverOptions, worker: str = "thread", dynamics: Dynamics | None = None
+    ) -> None:
+        """``worker``: "thread" (nlopt's C API on a thread of this process) or "process" (a child process);
+        ``dynamics``: a physics model of the scene's rig, the run's own (it then compiles none)."""
         self.base = scene
+        self._dynamics = dynamics
         self.options = options
         self.worker = worker
         self.problem: Problem | None = None
@@ -64,10 +69,11 @@ class OptimizerRun:
             problem = build_problem(self.base)
             check_problem_size(problem, self.options, EDITOR_REMEDY)
             weights = self.base.settings.weights
+            dynamics, self._dynamics = self._dynamics, None
             session: Session = (
-                ProcessSession(problem, weights, self.options)
+                ProcessSession(problem, weights, self.options, dynamics)
                 if self.worker == "process"
-                else ThreadSession(problem, weights, self.options)
+                else ThreadSession(problem, weights, self.options, dynamics)
             )
         except InputError as e:
             self.error = e.message
@@ -148,6 +154,19 @@ class OptimizerRun:
     def best(self) -> Iterate | None:
         h = self.history
         return h.best() if h is not None else None
+
+    def latest(self) -> Iterate | None:
+        h = self.history
+        return h.latest() if h is not None else None
+
+    def following(self) -> Iterate | None:
+        """The iterate a live view shows: the best so far; while that is still the motion the run
+        started from, the optimizer's latest probe (BOBYQA's first probes, a gradient method's first
+        step), so the animator sees the run at work from its first evaluation on."""
+        best = self.best()
+        if best is None or self.problem is None or not np.array_equal(best.x, self.problem.x0):
+            return best
+        return self.latest() or best
 
     def scene_of(self, index: int | None = None, weights: Weights | None = None) -> Scene:
         """The base scene with an iterate's tangents (default: the best so far) under ``weights``
@@ -274,10 +293,11 @@ class RunView:
                 cached is not None
                 and cached.run is run
                 and cached.weights is weights
+                and cached.index > 0  # the start on screen waits for nothing: the first move shows at once
                 and (not refresh or now - cached.at < FOLLOW_SECONDS)
             ):
                 return cached.scene, run.iterate(cached.index)
-            it = run.best()
+            it = run.following()
         if it is None or run.problem is None:
             return document, None
         if (
@@ -292,11 +312,14 @@ class RunView:
         return cached.scene, it
 
     # -- the run's lifecycle -----------------------------------------------------------------------
-    def start(self, scene: Scene, options: SolverOptions, worker: str) -> None:
+    def start(
+        self, scene: Scene, options: SolverOptions, worker: str, dynamics: Dynamics | None = None
+    ) -> None:
+        """A run of ``scene`` (``dynamics``: a physics model of its rig for the run to keep)."""
         self.cancel()
         if self.run is not None:
             dispose(self.run)
-        self.run = OptimizerRun(scene, options, worker)
+        self.run = OptimizerRun(scene, options, worker, dynamics)
         self.started_from = self.doc.scene  # the document the run began from
         self.result = None
         self.failure = ""

@@ -21,6 +21,7 @@ from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.render.camera import OrbitCamera
 from optimo_rt.solver.history import Iterate
+from optimo_rt.solver.process import prestart as prestart_worker
 from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
@@ -206,15 +207,18 @@ class EditorState:
         scene = self.document.scene
         selected = () if chosen == animated else tuple(sorted(chosen))
         scene = replace(scene, settings=replace(scene.settings, selected=selected))
-        self.runs.start(scene, self.options, self.worker)
+        self.runs.start(scene, self.options, self.worker, self.heat.physics_copy(scene))
 
     def stop_optimization(self) -> None:
         """Stop the run (returns at once); its best becomes the document when the worker has ended."""
         self.runs.stop()
 
     def poll(self) -> None:
-        """Called every frame: adopt a finished run's best into the document (one undo step)."""
+        """Called every frame: adopt a finished run's best into the document (one undo step); with the
+        solver in a child process, one is kept started for the next run while none runs."""
         self.runs.poll()
+        if self.worker == "process" and not self.runs.running():
+            prestart_worker()
 
     def adopt(self) -> None:
         self.runs.adopt()

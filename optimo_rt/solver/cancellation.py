@@ -1,0 +1,87 @@
+"""Giving up an evaluation in flight when its run is stopped or re-steered.
+
+A cost gradient of a large rig (the Fox with every joint: 11,000 tangents, 2,460 quadrature nodes)
+takes seconds; a Stop that waited for it would keep the animator waiting as long. The session hands
+its evaluator a :class:`StopAwareDynamics`, which computes the inverse-dynamics gradients in slices of
+samples (whole chunks of the model's characters, so every number is the one the unsliced call gives)
+and asks the session's ``cancelled`` callable between slices; when it says yes the evaluation raises
+:class:`EvaluationCancelled`, which the session's objective turns into the run's stop (or warm
+restart), keeping the best iterate so far.
+
+The hook is this one callable, ``cancelled() -> bool``: an evaluator that loops over chunks itself can
+ask it between chunks just as well (and then need not be wrapped).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from optimo_rt.model.curves import FloatArray
+from optimo_rt.solver.dynamics import Dynamics, TorqueGradients
+
+SLICE_SAMPLES = 128  # about how many samples go between two questions (rounded to whole chunks)
+
+
+class EvaluationCancelled(Exception):
+    """An evaluation given up because its run was stopped or re-steered while it ran."""
+
+
+class StopAwareDynamics:
+    """``inner`` (any :data:`~optimo_rt.solver.dynamics.Dynamics`) whose ``gradients`` ask
+    ``cancelled()`` between slices of samples; everything else is ``inner``'s own."""
+
+    def __init__(self, inner: Dynamics, cancelled: Callable[[], bool], slice_samples: int | None = None):
+        self.inner = inner
+        self.cancelled = cancelled
+        chunk = int(getattr(inner, "copies", 1))  # MuJoCo's batched model: whole chunks per slice
+        wanted = SLICE_SAMPLES if slice_samples is None else slice_samples
+        self.slice_samples = chunk * max(1, round(wanted / chunk))
+        self._positions: FloatArray | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def compatible(self, scene: Any) -> bool:
+        return bool(self.inner.compatible(scene))
+
+    def run(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
+        self._positions = None
+        return self.inner.run(q, qd, qdd)
+
+    def positions(self) -> FloatArray:
+        return self._positions if self._positions is not None else self.inner.positions()
+
+    def gradients(
+        self,
+        q: FloatArray,
+        qd: FloatArray,
+        qdd: FloatArray,
+        g: FloatArray,
+        dofs: NDArray[np.intp],
+        rel: FloatArray | None = None,
+    ) -> TorqueGradients:
+        """``inner.gradients`` slice by slice of samples (each sample's numbers depend on its own row
+        only), raising :class:`EvaluationCancelled` between slices once ``cancelled()`` holds."""
+        n, step = len(q), self.slice_samples
+        parts: list[TorqueGradients] = []
+        for start in range(0, max(n, 1), step):
+            if self.cancelled():
+                raise EvaluationCancelled()
+            rows = slice(start, start + step)
+            part_rel = None if rel is None else rel[rows]
+            parts.append(self.inner.gradients(q[rows], qd[rows], qdd[rows], g[rows], dofs, part_rel))
+        if len(parts) == 1:
+            out = parts[0]
+        else:
+            joined: dict[str, Any] = {}
+            for f in fields(TorqueGradients):
+                values = [getattr(p, f.name) for p in parts]
+                joined[f.name] = None if values[0] is None else np.concatenate(values)
+            out = TorqueGradients(**joined)
+        self._positions = out.positions
+        return out
