@@ -185,8 +185,7 @@ class FileBrowser:
         if entered:
             self.submit()
         imgui.set_next_item_width(-1)
-        labels = [label for label, _ in req.filters]
-        _, self.filter_index = imgui.combo("##filter", self.filter_index, labels)
+        dropdown_esc = self._filter_combo([label for label, _ in req.filters])
         if self.error:
             imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.45, 1.0), self.error)
         else:
@@ -196,12 +195,30 @@ class FileBrowser:
             self.submit()
         self._rect("ok")
         imgui.same_line()
-        if imgui.button("Cancel", imgui.ImVec2(100, 0)) or imgui.is_key_pressed(imgui.Key.escape, False):
+        escape = imgui.is_key_pressed(imgui.Key.escape, False) and not dropdown_esc
+        if imgui.button("Cancel", imgui.ImVec2(100, 0)) or escape:
             self.request = None
         self._rect("cancel")
         if self.request is None:
             imgui.close_current_popup()
         imgui.end_popup()
+
+    def _filter_combo(self, labels: list[str]) -> bool:
+        """The file-type filter; whether Esc closed its open dropdown (and only that) this frame."""
+        current = labels[min(self.filter_index, len(labels) - 1)] if labels else ""
+        opened = imgui.begin_combo("##filter", current)
+        self._rect("filter")
+        if not opened:
+            return False
+        for k, label in enumerate(labels):
+            if imgui.selectable(label, k == self.filter_index)[0]:
+                self.filter_index = k
+            self._rect(f"filter:{label}")
+        escaped = imgui.is_key_pressed(imgui.Key.escape, False)
+        if escaped:
+            imgui.close_current_popup()
+        imgui.end_combo()
+        return escaped
 
     def _folder_line(self) -> None:
         if imgui.small_button("up"):

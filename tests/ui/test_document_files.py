@@ -670,3 +670,24 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     gui.click(draw, app.rects["notes:ok"])
     app.open_builtin("waving")  # a document's notes are its own: opening another drops them
     assert st.document.scene.name == waving().name and st.import_notes == []
+
+
+def test_esc_in_the_filter_dropdown_closes_only_the_dropdown(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    st = EditorState(fox_tail())
+    app = _app(st, tmp_path)
+    draw = app.show_gui
+    gui.frame(draw)
+    gui.key(draw, imgui.Key.o, mods=("ctrl",))
+    gui.frame(draw)
+    assert app.browser.active
+    gui.click(draw, app.browser.rects["filter"])
+    gui.frame(draw)
+    assert any(k.startswith("filter:") for k in app.browser.rects)  # the dropdown lists the filters
+    gui.key(draw, imgui.Key.escape)
+    gui.frame(draw)
+    assert app.browser.active  # the dialog stays
+    assert not any(k.startswith("filter:") for k in app.browser.rects)  # the dropdown went
+    gui.key(draw, imgui.Key.escape)  # a second Esc cancels the dialog
+    assert not app.browser.active
