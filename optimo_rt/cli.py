@@ -370,19 +370,20 @@ def _torque_tint(scene: Scene, source: str) -> Callable[[float], np.ndarray]:
 def cmd_gui(args: argparse.Namespace) -> int:
     from optimo_rt.app import Script, run_editor
     from optimo_rt.plugins import load_plugin
+    from optimo_rt.ui.files import import_note
 
     notes: list[str] = []
 
     def note(line: str) -> None:  # an import warning: on stderr, and in the editor's window
         _warn(line)
-        notes.append(f"{Path(args.scene).name}: {line}")
+        notes.append(import_note(args.scene, line))
 
     scene = load_scene(args.scene, args.animation, note)
     from optimo_rt.model.key_reduction import reduction_hint
 
     hint = reduction_hint(scene)
     if hint:
-        notes.append(f"{Path(args.scene).name}: {hint}")
+        notes.append(import_note(args.scene, hint))
     for plugin in args.plugin or []:
         load_plugin(plugin)
     if args.frames is not None and args.frames < 1:

@@ -25,7 +25,9 @@ def _exit_code(argv: list[str]) -> int:
         return int(e.code or 0)
 
 
-def test_numpy_warnings_do_not_print_before_the_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_numpy_warnings_do_not_print_before_the_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Non-weighted spline keys, two at one time: the slope computation divides by zero on the way to
     the error (numpy prints a RuntimeWarning, with its source line, for each)."""
     lines, in_keys, n = [], False, 0
@@ -53,7 +55,9 @@ def test_a_warning_is_held_back_behind_an_error_and_shown_after_success(
     assert _exit_code(["optimize", "--plugin", str(failing), "-q"]) == 2
     assert "registered no term" in _one_line(capsys)
     working = tmp_path / "working.py"
-    working.write_text(warns + "from optimo_rt.plugins import register_term\nregister_term('w', lambda c: 0 * c.times)\n")
+    working.write_text(
+        warns + "from optimo_rt.plugins import register_term\nregister_term('w', lambda c: 0 * c.times)\n"
+    )
     assert _exit_code(["optimize", "--plugin", str(working), "-q", "--max-evals", "5"]) == 0
     assert capsys.readouterr().err.splitlines() == ["optimo-rt: warning: RuntimeWarning: plugin overflow"]
 
@@ -76,7 +80,10 @@ def test_usage_errors_take_one_line(argv: list[str], needle: str, capsys: pytest
 @pytest.mark.parametrize(
     ("argv", "line"),
     [
-        (["render", "--frames", "-1e308", "-o", "x.png"], "--frames: -1e308: frames must lie in the scene's range"),
+        (
+            ["render", "--frames", "-1e308", "-o", "x.png"],
+            "--frames: -1e308: frames must lie in the scene's range",
+        ),
         (["render", "--size", "-640x360", "-o", "x.png"], "--size: -640x360: expected WIDTHxHEIGHT"),
         (["optimize", "--reg", "-1e308"], "--reg: -1e+308: a weight must be a finite number >= 0"),
         (["optimize", "--kernel", "-5:-1"], "--kernel: -5:-1: expected CENTER:SIGMA"),

@@ -58,7 +58,9 @@ def _kill_at(mode: str, argv: list[str], tmp_path: Path) -> None:
     driver.write_text(DRIVER)
     mark = tmp_path / "mark"
     env = dict(os.environ, FAULT_MODE=mode, FAULT_MARK=str(mark))
-    proc = subprocess.Popen([sys.executable, str(driver), *argv], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, str(driver), *argv], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     try:
         give_up = time.monotonic() + 240  # a guard against a hung test, not a measurement
         while not mark.exists() and proc.poll() is None and time.monotonic() < give_up:

@@ -97,7 +97,9 @@ def chain_doc(links: int) -> dict:
     doc = native_doc("fox-tail")
     base = doc["joints"][0]["name"]
     for k in range(links):
-        doc["joints"].append({"name": f"link{k}", "parent": base if k == 0 else f"link{k - 1}", "offset": [0, 0.01, 0]})
+        doc["joints"].append(
+            {"name": f"link{k}", "parent": base if k == 0 else f"link{k - 1}", "offset": [0, 0.01, 0]}
+        )
     return doc
 
 
@@ -218,7 +220,9 @@ def test_gltf_field_out_of_range_is_one_line_error(
     assert_input_error(["convert", str(path), str(out)], capsys, str(path), says, out)
 
 
-def test_gltf_export_of_unicode_and_repeated_names(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_gltf_export_of_unicode_and_repeated_names(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     doc = native_doc()
     doc["joints"][-1]["name"] = 'é中 "<&>😀'
     src = write_json(tmp_path / "unicode.json", doc)
@@ -265,7 +269,9 @@ def test_non_finite_scene_numbers_are_refused_before_any_output(
     change(doc)  # type: ignore[operator]
     src = write_json(tmp_path / f"{name}.json", doc)
     out = tmp_path / "out.json"
-    assert_input_error(["optimize", str(src), "--max-evals", "3", "-o", str(out)], capsys, str(src), says, out)
+    assert_input_error(
+        ["optimize", str(src), "--max-evals", "3", "-o", str(out)], capsys, str(src), says, out
+    )
     for ext in (".anim", ".glb", ".bvh"):
         out = tmp_path / f"out{ext}"
         assert_input_error(["convert", str(src), str(out)], capsys, str(src), says, out)
@@ -311,7 +317,9 @@ def test_a_non_finite_start_cost_names_what_made_it() -> None:
 
 
 # -- sizes --------------------------------------------------------------------------------------------
-def test_huge_frame_range_is_refused_before_allocating(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_huge_frame_range_is_refused_before_allocating(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     doc = native_doc()
     doc["frames"]["max"] = 1e7
     doc["settings"]["samples_per_frame"] = 100
@@ -361,8 +369,14 @@ def test_huge_offset_is_our_error_not_mujocos(tmp_path: Path, capsys: pytest.Cap
         (lambda lines: [*lines[:3], ";", *lines[3:]], "empty statement"),
         (lambda lines: [ln.replace("timeUnit film", "timeUnit infps") for ln in lines], "unknown time unit"),
         (lambda lines: [ln.replace("animVersion 1.1", "animVersion nan") for ln in lines], "animVersion"),
-        (lambda lines: [ln if not ln.startswith("startTime") else "startTime inf;" for ln in lines], "startTime"),
-        (lambda lines: [ln if not ln.startswith("endTime") else "endTime 1e309fps;" for ln in lines], "endTime"),
+        (
+            lambda lines: [ln if not ln.startswith("startTime") else "startTime inf;" for ln in lines],
+            "startTime",
+        ),
+        (
+            lambda lines: [ln if not ln.startswith("endTime") else "endTime 1e309fps;" for ln in lines],
+            "endTime",
+        ),
     ],
 )
 def test_anim_empty_statements_and_garbage_headers(
@@ -375,7 +389,9 @@ def test_anim_empty_statements_and_garbage_headers(
     line = assert_input_error(["info", str(path)], capsys, str(path), says)
     assert "line " in line
     out = tmp_path / "out.json"
-    assert_input_error(["convert", str(path), str(out), "--onto", "builtin:waving"], capsys, str(path), says, out)
+    assert_input_error(
+        ["convert", str(path), str(out), "--onto", "builtin:waving"], capsys, str(path), says, out
+    )
 
 
 # -- options, plugins, two roots ----------------------------------------------------------------------
@@ -391,7 +407,9 @@ def test_plugin_ending_the_tool_at_import_is_an_error(
 
 
 @pytest.mark.parametrize("ext", [".bvh", ".json"])
-def test_two_root_scene_export_names_the_output(ext: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_two_root_scene_export_names_the_output(
+    ext: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     doc = native_doc()
     doc["joints"][-1]["parent"] = None
     src = write_json(tmp_path / "two.json", doc)

@@ -59,7 +59,12 @@ def test_the_fox_as_gltf_stores_its_texture_once_and_no_unused_accessor(tmp_path
     save_gltf(load_scene(shared_file(FOX)), out)
     doc = json.loads(out.read_text())
     assert all("bufferView" not in im and im["uri"].startswith("data:image/png") for im in doc["images"])
-    used = {a for m in doc["meshes"] for p in m["primitives"] for a in [*p["attributes"].values(), p.get("indices")]} - {None}
+    used = {
+        a
+        for m in doc["meshes"]
+        for p in m["primitives"]
+        for a in [*p["attributes"].values(), p.get("indices")]
+    } - {None}
     used |= {s["inverseBindMatrices"] for s in doc["skins"]}
     used |= {x for a in doc["animations"] for s in a["samplers"] for x in (s["input"], s["output"])}
     assert used == set(range(len(doc["accessors"])))
@@ -124,7 +129,9 @@ def test_gltf_linear_rotations_stay_linear(source: str, animation: str | None, l
     Aligned handles a sixth of the gap long come as close as the cost can integrate: 2.8 deg on
     SimpleSkin and 5.3 deg on the Fox's Run (85 deg turns in one key), where spline tangents were 6.6
     and 5.6 deg off."""
-    transform = pytest.importorskip("scipy.spatial.transform", reason="scipy (test extra) is the slerp reference")
+    transform = pytest.importorskip(
+        "scipy.spatial.transform", reason="scipy (test extra) is the slerp reference"
+    )
     Rotation, Slerp = transform.Rotation, transform.Slerp
 
     from optimo_rt.io.gltf import _skeleton
@@ -134,7 +141,9 @@ def test_gltf_linear_rotations_stay_linear(source: str, animation: str | None, l
     scene, _ = scene_from_gltf(path, animation)
     g = open_gltf(path)
     skel = _skeleton(g, 0)
-    anim = g.doc.animations[0] if animation is None else next(a for a in g.doc.animations if a.name == animation)
+    anim = (
+        g.doc.animations[0] if animation is None else next(a for a in g.doc.animations if a.name == animation)
+    )
     worst = 0.0
     for ch in anim.channels:
         k = skel.nodes.index(ch.target.node) if ch.target.node in skel.nodes else -1
@@ -190,7 +199,9 @@ def test_fps_option_and_the_warning_when_samples_cannot_show_the_change(
     keys = c.keys.copy()
     keys[:, 2] = np.clip(keys[:, 2] + 0.6, -1.4, 1.4)
     rx, ry, _ = fox.rig.joints[tail].channels
-    changed = replace(fox, rig=fox.rig.with_joint_channels(tail, (rx, ry, Channel(c.value, keys))), original=fox.rig)
+    changed = replace(
+        fox, rig=fox.rig.with_joint_channels(tail, (rx, ry, Channel(c.value, keys))), original=fox.rig
+    )
     path = tmp_path / "opt.json"
     from optimo_rt.io.scenes import save_scene
 
@@ -243,7 +254,9 @@ def test_cmu_bvh_imports_as_the_reference_parser_reads_it() -> None:
         t = np.array([1.0 + f])
         ours = world_matrices(scene, pose_angles(scene, t), t)[0]
         for joint, _, _ in layout:
-            worst = max(worst, float(np.abs(ours[scene.rig.index(joint.Name), :3, 3] - joint.PositionWorld).max()))
+            worst = max(
+                worst, float(np.abs(ours[scene.rig.index(joint.Name), :3, 3] - joint.PositionWorld).max())
+            )
     assert worst < 1e-4  # every joint, ZYX and ZXY channel orders alike, root travelling
 
 
@@ -259,16 +272,23 @@ def test_bvh_round_trip_keeps_the_travelling_root(tmp_path: Path) -> None:
         world_matrices(scene, pose_angles(scene, frames), frames),
         atol=1e-9,
     )
-    assert out.read_text().count("End Site") == open(shared_file("bvh/cmu_via_bvh11/131_03.bvh")).read().count("End Site")
+    assert out.read_text().count("End Site") == open(
+        shared_file("bvh/cmu_via_bvh11/131_03.bvh")
+    ).read().count("End Site")
 
 
 @pytest.mark.parametrize(
     ("relative", "needle"),
-    [("mjcf/mujoco_humanoid/humanoid.xml", "MJCF model"), ("maya_anim/ssbh_editor_fork/example.anim", "curves")],
+    [
+        ("mjcf/mujoco_humanoid/humanoid.xml", "MJCF model"),
+        ("maya_anim/ssbh_editor_fork/example.anim", "curves"),
+    ],
 )
 def test_unsupported_inputs_name_the_format_seen(relative: str, needle: str) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "optimo_rt", "info", str(shared_file(relative))], capture_output=True, text=True
+        [sys.executable, "-m", "optimo_rt", "info", str(shared_file(relative))],
+        capture_output=True,
+        text=True,
     )
     if relative.endswith(".anim"):
         assert proc.returncode == 0  # info reads a .anim on its own
@@ -296,7 +316,10 @@ def test_two_roots_give_one_line_errors(tmp_path: Path) -> None:
 
 def test_info_into_a_closed_pipe_is_quiet() -> None:
     proc = subprocess.run(
-        f"{sys.executable} -m optimo_rt info builtin:skirt | head -1", shell=True, capture_output=True, text=True
+        f"{sys.executable} -m optimo_rt info builtin:skirt | head -1",
+        shell=True,
+        capture_output=True,
+        text=True,
     )
     assert proc.stdout.startswith("scene ") and proc.stderr == ""
 
@@ -362,7 +385,9 @@ def test_anim_keys_onto_a_scene_of_another_rate_are_reported(tmp_path: Path) -> 
 
 def test_exports_say_what_they_cannot_hold(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     fox = load_scene(shared_file(FOX))
-    weights = replace(fox.settings.weights, regularization=2.0, kernels=(), joint_regularization={"b_Hip_01": 3.0})
+    weights = replace(
+        fox.settings.weights, regularization=2.0, kernels=(), joint_regularization={"b_Hip_01": 3.0}
+    )
     from optimo_rt.model.terms import parse_term
 
     settings = replace(fox.settings, weights=weights, terms=(parse_term("jerk:0.5"),))
@@ -374,7 +399,13 @@ def test_exports_say_what_they_cannot_hold(tmp_path: Path, capsys: pytest.Captur
     capsys.readouterr()
     assert main(["convert", str(src), str(tmp_path / "o.json"), "--format", "optimo"]) == 0
     err = capsys.readouterr().err
-    for needle in ("length unit (0.01 m", "regularization 2", "1 per-joint weight", "cost terms (jerk", "character"):
+    for needle in (
+        "length unit (0.01 m",
+        "regularization 2",
+        "1 per-joint weight",
+        "cost terms (jerk",
+        "character",
+    ):
         assert needle in err, needle
     assert main(["convert", str(src), str(tmp_path / "o.json")]) == 0  # optimo-rt's own format holds all
     assert "cannot hold" not in capsys.readouterr().err

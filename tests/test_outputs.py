@@ -135,7 +135,9 @@ def test_a_read_only_directory_is_found_before_the_run(
         locked.chmod(0o755)
 
 
-def test_a_summary_that_fails_late_leaves_no_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_summary_that_fails_late_leaves_no_output(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """The summary's directory vanishes after the checks (a plugin removes it while loading): the run
     ends with the one-line error and neither file, nor a temporary file, is left."""
     late = tmp_path / "late"
@@ -157,15 +159,15 @@ def test_write_outputs_writes_all_or_none(tmp_path: Path) -> None:
     first = tmp_path / "first.json"
     first.write_text("old")
     with pytest.raises(InputError, match="missing"):
-        write_outputs([(Output("-o", str(first)), b"new"), (Output("--x", str(tmp_path / "missing" / "y")), b"")])
+        write_outputs(
+            [(Output("-o", str(first)), b"new"), (Output("--x", str(tmp_path / "missing" / "y")), b"")]
+        )
     assert first.read_text() == "old" and sorted(os.listdir(tmp_path)) == ["first.json"]
     write_outputs([(Output("-o", str(first)), b"new"), (Output("--x", str(tmp_path / "y")), b"why")])
     assert first.read_text() == "new" and (tmp_path / "y").read_text() == "why"
 
 
-def test_a_symlinked_output_writes_its_target_and_keeps_the_link(
-    scene_file: Path, tmp_path: Path
-) -> None:
+def test_a_symlinked_output_writes_its_target_and_keeps_the_link(scene_file: Path, tmp_path: Path) -> None:
     real = tmp_path / "real"
     real.mkdir()
     target = real / "target.json"

@@ -58,6 +58,17 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def import_note(path: Path | str, line: str) -> str:
+    """An import warning as the editor lists it: the file's name once, then what was found (a reader's
+    warning that begins with the path it read is not prefixed again)."""
+    path = Path(path)
+    for named in (str(path), str(path.resolve()), path.name):
+        if line.startswith(named + ": "):
+            line = line[len(named) + 2 :]
+            break
+    return f"{path.name}: {line}"
+
+
 @dataclass(frozen=True)
 class Autosave:
     """An autosave left by an editor that did not close cleanly."""

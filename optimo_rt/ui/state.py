@@ -25,7 +25,7 @@ from optimo_rt.solver.process import prestart as prestart_worker
 from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
-from optimo_rt.ui.files import FileController
+from optimo_rt.ui.files import FileController, import_note
 from optimo_rt.ui.heat_band import HeatBand, HeatBandCache
 from optimo_rt.ui.run_view import FOLLOW_SECONDS, OptimizerRun, RunView
 
@@ -234,7 +234,7 @@ class EditorState:
         """Open ``path`` as the document (InputError when it cannot be read; the old one stays)."""
         warnings = self.files.open(path)
         self.new_document()
-        self.import_notes = [f"{path.name}: {w}" for w in warnings]
+        self.import_notes = [import_note(path, w) for w in warnings]
         self.notes.extend(self.import_notes)
         self.message = f"opened {path.name}"
         if warnings:

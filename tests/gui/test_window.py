@@ -106,7 +106,14 @@ def test_a_scripted_session_open_optimize_stop_scrub_adopt_save_reopen(display: 
     steps = [f"open:{scene_file}", "optimize", "evaluations:250", "stop", "finished", "scrub:0.6", "frames:3",
              "adopt", f"save-as:{saved}", "frames:3"]  # fmt: skip
     report, img = _run_app(
-        display, tmp_path, "builtin:fox-tail", "--frames", "1500", "--session", ";".join(steps), name="session"
+        display,
+        tmp_path,
+        "builtin:fox-tail",
+        "--frames",
+        "1500",
+        "--session",
+        ";".join(steps),
+        name="session",
     )
     assert report["script"] == steps  # every step took effect, in order, before the frame limit
     assert report["path"] == str(saved) and not report["dirty"]  # saved through the in-app browser

@@ -272,7 +272,9 @@ def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
     np.testing.assert_array_equal(reread.channel(ref).keys, st.document.scene.channel(ref).keys)
 
 
-def test_the_close_prompts_save_saves_then_quits(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+def test_the_close_prompts_save_saves_then_quits(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
     st = EditorState(fox_tail())
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
@@ -339,7 +341,9 @@ def test_recovery_with_two_scenes_and_two_editors(
     assert broken.exists()  # never deleted
 
 
-def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(tmp_path: Path, state_home: Path) -> None:
+def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(
+    tmp_path: Path, state_home: Path
+) -> None:
     path = tmp_path / "tail.json"
     save_scene(fox_tail(), path)
     st = EditorState(load_scene(path), path)
@@ -395,7 +399,9 @@ def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
     assert len(st.weights.kernels) == 1  # the first click did its job
 
 
-def test_the_ui_thread_never_waits_for_the_worker(gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_ui_thread_never_waits_for_the_worker(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import threading
 
     from optimo_rt.ui import run_view
@@ -465,7 +471,9 @@ def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: Headles
     assert scrub_x < live_x < 280 and abs(live_y - scrub_y) < 4
 
 
-def test_import_warnings_are_shown_in_the_window(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+def test_import_warnings_are_shown_in_the_window(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
     from optimo_rt.io.gltf import scene_from_gltf
     from tests.conftest import shared_file
 
@@ -475,7 +483,9 @@ def test_import_warnings_are_shown_in_the_window(gui: HeadlessImGui, tmp_path: P
     st = EditorState(fox_tail())
     app = _app(st, tmp_path)
     st.open(fox)
-    assert st.notes[: len(expected)] == [f"Fox.glb: {w}" for w in expected]
+    # each note names the file once (the importer's own lines begin with the path it read)
+    assert st.notes[: len(expected)] == [f"Fox.glb: {w.removeprefix(f'{fox}: ')}" for w in expected]
+    assert all(note.count("Fox.glb") == 1 for note in st.notes)
     assert len(st.notes) == len(expected) + 1 and "Edit > Reduce keys" in st.notes[-1]  # a key every frame
     assert "import warning" in st.message
     shown: list[bool] = []
@@ -604,7 +614,9 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
     assert st.document.undo_label() is None and not st.document.dirty
 
 
-def test_the_in_app_open_browser_takes_a_builtin_name(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+def test_the_in_app_open_browser_takes_a_builtin_name(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
     from optimo_rt.model.builtin import skirt
 
     st = EditorState(fox_tail())
@@ -633,7 +645,7 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     from optimo_rt.model.key_reduction import reduction_hint
 
     imported, warnings = scene_from_gltf(str(fox), None)  # what the importer itself reports
-    expected = [f"Fox.glb: {w}" for w in [*warnings, reduction_hint(imported)]]  # and Edit > Reduce keys
+    expected = [f"Fox.glb: {w.removeprefix(f'{fox}: ')}" for w in [*warnings, reduction_hint(imported)]]
     assert any("held at rest" in w for w in expected) and any("centimetres" in w for w in expected)
     st = EditorState(fox_tail())
     app = _app(st, tmp_path)

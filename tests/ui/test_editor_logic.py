@@ -177,7 +177,9 @@ def test_regularization_slider_reoptimizes_live() -> None:
     st.close_run()
 
 
-def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_hand_edit_stops_a_running_optimization(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from optimo_rt.ui import run_view
     from optimo_rt.ui.state import FOLLOW_SECONDS
 
@@ -204,7 +206,7 @@ def test_a_hand_edit_stops_a_running_optimization(gui: HeadlessImGui, monkeypatc
     assert all(np.array_equal(edited[k], on_screen[k]) for k in edited if k != "left_elbow.rot_z")
     assert not np.array_equal(edited["left_elbow.rot_z"], on_screen["left_elbow.rot_z"])
     st.undo()  # the edit is a step of its own
-    assert _channels(st.document.scene) .keys() == on_screen.keys()
+    assert _channels(st.document.scene).keys() == on_screen.keys()
     assert all(np.array_equal(_channels(st.document.scene)[k], v) for k, v in on_screen.items())
     assert st.document.undo_label() == "optimize"  # and before it, the run's result (what was on screen)
     st.undo()

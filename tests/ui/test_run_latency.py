@@ -57,7 +57,9 @@ def test_a_session_evaluates_the_start_once(monkeypatch: pytest.MonkeyPatch) -> 
     assert first.total == pytest.approx(1.0) and np.array_equal(first.x, problem.x0)
 
 
-def test_the_run_reuses_the_editors_physics_model(gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_run_reuses_the_editors_physics_model(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The heat band's MuJoCo model is copied to the run (milliseconds) instead of compiled again."""
     st = EditorState(waving())
     gui.frame(lambda: gui_curve_editor(st, CurveEditorView()))  # the band: the model exists now
