@@ -25,6 +25,7 @@ from optimo_rt.model.scene import ChannelRef, Kernel, Scene
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
 from optimo_rt.ui.curve_view import CurveViewState, PlotRect, frame_text, frame_ticks, unit_label, unit_scale
+from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
 
 COLORS = [
@@ -156,6 +157,7 @@ def gui_curve_editor(state: EditorState, view: CurveEditorView) -> None:
         imgui.ChildFlags_.borders,
         imgui.WindowFlags_.horizontal_scrollbar,
     )
+    _heat_legend(state.heat.last())
     _legend(state, cv, refs, labels)
     imgui.end_child()
     imgui.same_line()
@@ -217,8 +219,8 @@ def _heat_strip(state: EditorState, view: CurveEditorView, cv: CurveViewState) -
     """The cost heat band in its own strip; a press (and drag) in it scrubs the current time."""
     band = state.heat_band()
     if band is not None:
-        # square root: the eye should see moderate costs too, not only the peaks
-        values = np.sqrt(np.clip(band.cost / band.scale, 0.0, 1.0))[None, :].astype(np.float64)
+        # the document's fixed log scale (the original's 5th percentile to its peak): see ui/heat_band.py
+        values = band.levels()[None, :].astype(np.float64)
         implot.push_colormap(implot.Colormap_.hot)
         implot.plot_heatmap(
             "##heat",
@@ -252,6 +254,33 @@ def _heat_strip(state: EditorState, view: CurveEditorView, cv: CurveViewState) -
             state.view.time = float(np.clip(cv.snap_time(t), scene.min_frame, scene.max_frame))
         else:
             view.gesture = None
+
+
+def _heat_legend(band: HeatBand | None) -> None:
+    """The heat band's scale, atop the curve legend beside the strip: the original motion's minimum,
+    median and peak cost (N^2 m^2) over a colour ramp (fixed per document, see ui/heat_band.py)."""
+    if band is None:
+        return
+    knots = band.knots
+    if len(knots) < 12:
+        return
+    imgui.text_disabled(f"heat {knots[1]:.3g} | {knots[6]:.3g} | {knots[-1]:.3g}")
+    if imgui.is_item_hovered():
+        imgui.set_tooltip(
+            "w(t)|tau|^2 in N^2 m^2, one scale per document, set by its original motion: its minimum,\n"
+            "median and peak are shown (its deciles are evenly spaced colours, a tenth of its minimum\n"
+            "is black), so a cooler band is a cheaper motion"
+        )
+    draw = imgui.get_window_draw_list()
+    origin = imgui.get_cursor_screen_pos()
+    width, height, steps = max(imgui.get_content_region_avail().x, 40.0), 8.0, 16
+    for k in range(steps):
+        c = implot.sample_colormap((k + 0.5) / steps, implot.Colormap_.hot)
+        a = imgui.ImVec2(origin.x + width * k / steps, origin.y)
+        b = imgui.ImVec2(origin.x + width * (k + 1) / steps, origin.y + height)
+        draw.add_rect_filled(a, b, _u32((c.x, c.y, c.z, 1.0)))
+    imgui.dummy(imgui.ImVec2(width, height))
+    imgui.separator()
 
 
 def _draw_weight_shading(state: EditorState, rect: PlotRect) -> None:

@@ -2,9 +2,13 @@
 
 The band shows the weighted torque cost per sample, w(t) |tau(t)|^2 in N^2 m^2: an absolute quantity
 (the optimizer's own densities are relative to the motion each run starts from, so they cannot be
-compared across runs). The scale is fixed per document: the peak of that cost for its original
-motion (the scene's stored ``original`` rig when it has one, else the motion as opened). A previewed
-iterate, the adopted result and later hand edits are all drawn on that scale: cooler is cheaper.
+compared across runs). The scale is fixed per document, set by its original motion (the scene's stored
+``original`` rig when it has one, else the motion as opened): its deciles of the cost are evenly spaced
+colours (its minimum at 10 %, its median at 55 %, its peak white), log-interpolated between them, and
+the darkest tenth runs down to a tenth of its minimum. A motion whose torque is spread evenly (the Fox's
+walk cycles) still shows where it is highest, one with a sharp peak keeps its quieter stretches visible,
+and a cheaper motion keeps its gradations below the original's. A previewed iterate, the adopted result
+and later hand edits are all drawn on that scale: cooler is cheaper.
 
 Results are cached by what is on screen (the very scene object, or a run's iterate index) and the
 weights; the MuJoCo model is reused while the rig stays the same. UI thread only; no imgui here.
@@ -12,7 +16,7 @@ weights; the MuJoCo model is reused while the rig stays the same. UI thread only
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,6 +37,32 @@ class HeatBand:
     weight: FloatArray  # w(t)
     scale: float  # the document's fixed colour scale: its original motion's peak cost density
     joint_torque: FloatArray  # (N, J) each joint's torque relative to its own peak (the viewport's tint)
+    knots: FloatArray = field(default_factory=lambda: np.zeros(0))  # the scale's costs (see scale_knots)
+
+    def levels(self) -> FloatArray:
+        """Each sample's colour in [0, 1] on the document's scale."""
+        return heat_levels(self.cost, self.knots if len(self.knots) else scale_knots(np.array([self.scale])))
+
+
+KNOT_LEVELS = np.concatenate([[0.0], np.linspace(0.1, 1.0, 11)])  # colours of the knots below
+MAX_DECADES = 4.0  # the scale spans at most this many decades below the original's peak
+
+
+def scale_knots(original_cost: FloatArray) -> FloatArray:
+    """The costs that get the colours KNOT_LEVELS: a tenth of the original's minimum, then its deciles
+    (minimum, 10th, ..., 90th percentile, peak), increasing."""
+    peak = max(float(np.max(original_cost)), 1e-300)
+    deciles = np.percentile(original_cost, np.linspace(0.0, 100.0, 11))
+    knots = np.concatenate([[deciles[0] / 10.0], deciles])
+    knots = np.maximum(knots, peak * 10.0**-MAX_DECADES)
+    # strictly increasing (equal deciles: a motion at rest part of the time), by a hair
+    return np.asarray(np.maximum.accumulate(knots) * (1.0 + 1e-9 * np.arange(len(knots))))
+
+
+def heat_levels(cost: FloatArray, knots: FloatArray) -> FloatArray:
+    """Colours in [0, 1]: log(cost) interpolated between the knots' logs (clipped at both ends)."""
+    tiny = float(knots[0])
+    return np.asarray(np.interp(np.log(np.maximum(cost, tiny)), np.log(knots), KNOT_LEVELS))
 
 
 def weighted_cost(result: Evaluation) -> FloatArray:
@@ -58,20 +88,30 @@ class HeatBandCache:
         """A new document (opened or recovered): a new scale, nothing cached."""
         self._origin = document
         self._scale: float | None = None
+        self._knots = scale_knots(np.array([1.0]))
         self._key: tuple[object, object, Weights] | None = None
         self._band: HeatBand | None = None
         self._evaluators.clear()
 
     @property
     def scale(self) -> float:
+        """The colour scale's top: the original motion's peak cost."""
         if self._scale is None:
             problem = build_problem(original_motion(self._origin))
-            peak = 0.0
+            cost = np.zeros(1)
             if problem.n:
                 result = self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
-                peak = float(weighted_cost(result).max())
+                cost = weighted_cost(result)
+            peak = float(cost.max())
             self._scale = peak if peak > 0 else 1.0
+            self._knots = scale_knots(cost if peak > 0 else np.array([1.0]))
         return self._scale
+
+    @property
+    def knots(self) -> FloatArray:
+        """The colour scale: the costs at KNOT_LEVELS, from the original motion (see scale_knots)."""
+        _ = self.scale
+        return self._knots
 
     def band(
         self, scene: Scene, weights: Weights, iterate: tuple[object, int, Problem, FloatArray] | None = None
@@ -110,8 +150,9 @@ class HeatBandCache:
     def _make(self, result: Evaluation) -> HeatBand:
         shown = result.display()
         return HeatBand(
-            shown.times, weighted_cost(result), shown.weight, self.scale, shown.relative_joint_torque()
-        )
+            shown.times, weighted_cost(result), shown.weight, self.scale, shown.relative_joint_torque(),
+            self.knots,
+        )  # fmt: skip
 
     def _evaluator(self, problem: Problem, weights: Weights) -> Evaluator:
         """An evaluator of ``problem``, reusing a MuJoCo model built for the same rig and samples."""
