@@ -3,8 +3,10 @@ a key on every frame) against the small waving scene, in the real editor at 1280
 llvmpipe, each run in its own process, no optimization running.
 
 Rows: builtin:waving (the reference, ratio 1), the Fox with its default selection (one joint), the Fox
-with every joint, and the Fox with every joint drawn without level of detail (every key and handle
-in view, as the editor drew them before). Needs ../shared/data (the Fox) and a DISPLAY or Xvfb.
+with every joint, the same with the 3D viewport rendered every frame (as the editor did before it
+reused the texture while nothing it shows changed), and the Fox with every joint drawn without level
+of detail (every key and handle in view, as the editor drew them before). Needs ../shared/data (the
+Fox) and a DISPLAY or Xvfb.
 
 A second table times the curve editor's own frame (imgui with no window, the same four cases
 interleaved in this process): the editor's share of a frame, free of the GL and X server's.
@@ -28,20 +30,23 @@ from benchmarks.ui_frames import _display
 FOX = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 CHILD = """
 import sys
-from optimo_rt.ui import curve_lod, state
+from optimo_rt.ui import curve_lod, state, viewport_panel
 if {all_joints}:
     state.MAX_DEFAULT_SELECTION = 10**9  # every animated joint's curves shown
 curve_lod.LEVEL_OF_DETAIL = {lod}
+viewport_panel.RENDER_EVERY_FRAME = {every_frame}
 from optimo_rt.cli import main
 sys.exit(main(sys.argv[1:]))
 """
 
 
-def run(display: str, scene: str, frames: int, all_joints: bool, lod: bool) -> dict[str, float]:
+def run(
+    display: str, scene: str, frames: int, all_joints: bool, lod: bool, every_frame: bool = False
+) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "report.json"
         env = dict(os.environ, DISPLAY=display, PYTHONPATH=str(ROOT), HOME=tmp)
-        code = CHILD.format(all_joints=all_joints, lod=lod)
+        code = CHILD.format(all_joints=all_joints, lod=lod, every_frame=every_frame)
         cmd = [sys.executable, "-c", code, "gui", scene, "--frames", str(frames), "--report", str(out)]
         subprocess.run(cmd, env=env, check=True, capture_output=True)
         result: dict[str, float] = json.loads(out.read_text())
@@ -101,16 +106,17 @@ def main() -> None:
         return
     display, xvfb = _display()
     cases = [
-        ("builtin:waving (reference)", "builtin:waving", False, True),
-        ("Fox, one joint", str(FOX), False, True),
-        ("Fox, every joint", str(FOX), True, True),
-        ("Fox, every joint, no level of detail", str(FOX), True, False),
+        ("builtin:waving (reference)", "builtin:waving", False, True, False),
+        ("Fox, one joint", str(FOX), False, True, False),
+        ("Fox, every joint", str(FOX), True, True, False),
+        ("Fox, every joint, viewport rendered every frame (before)", str(FOX), True, True, True),
+        ("Fox, every joint, no level of detail", str(FOX), True, False, False),
     ]
     rows = []
     try:
         reference = None
-        for name, scene, all_joints, lod in cases:
-            r = run(display, scene, args.frames, all_joints, lod)
+        for name, scene, all_joints, lod, every_frame in cases:
+            r = run(display, scene, args.frames, all_joints, lod, every_frame)
             median, p99 = r["idle_ms_median"], r["idle_ms_p99"]
             reference = reference or median
             rows.append({

@@ -460,6 +460,7 @@ class EditorApp:
             "frame_ms_median": 1e3 * times[len(times) // 2],
             "frame_ms_p99": 1e3 * times[min(int(len(times) * 0.99), len(times) - 1)],
             "viewport_warnings": self.viewport.warnings,
+            "viewport_renders": self.viewport.renders,
         }
 
 

@@ -48,9 +48,12 @@ def gui_optimizer_panel(state: EditorState) -> None:
     if imgui.button("Adopt"):
         state.adopt()
     imgui.same_line()
-    if imgui.button("Revert"):
+    revert = imgui.button("Revert")
+    WIDGETS["revert"] = item_centre()
+    if revert:
         state.revert()
     imgui.end_disabled()
+    _revert_prompt(state)
 
     imgui.set_next_item_width(-1)
     algorithm = state.options.algorithm
@@ -168,6 +171,44 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.text(f"the run's best cost {st.best_total:.5g}")
     for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
+
+
+def _revert_prompt(state: EditorState) -> None:
+    """Revert met keys whose handles the run changed and the animator edited since: ask what to do."""
+    plan = state.runs.pending_revert
+    if plan is None:
+        return
+    title = "Revert optimization"
+    if not imgui.is_popup_open(title):
+        imgui.open_popup(title)
+    if not imgui.begin_popup_modal(title, None, imgui.WindowFlags_.always_auto_resize)[0]:
+        return
+    rig = state.document.scene.rig
+    imgui.text(
+        f"You edited {len(plan.conflicts)} key(s) by hand since the run, whose handles it had changed:"
+    )
+    for ref, k in plan.conflicts[:8]:
+        imgui.bullet_text(f"{ref.label(rig)}, key {k + 1}")
+    if len(plan.conflicts) > 8:
+        imgui.text_disabled(f"... and {len(plan.conflicts) - 8} more")
+    imgui.text(f"The run's tangents go back on {plan.restored} other key(s) either way (one undo step).")
+    answer: bool | None = None
+    chosen = imgui.button("Revert them too (discard those edits)")
+    WIDGETS["revert:discard"] = item_centre()
+    if chosen:
+        answer = True
+    imgui.same_line()
+    if imgui.button("Keep my edits on them"):
+        answer = False
+        chosen = True
+    WIDGETS["revert:keep"] = item_centre()
+    imgui.same_line()
+    cancel = imgui.button("Cancel") or imgui.is_key_pressed(imgui.Key.escape, False)
+    WIDGETS["revert:cancel"] = item_centre()
+    if chosen or cancel:
+        state.runs.resolve_revert(answer if chosen else None)
+        imgui.close_current_popup()
+    imgui.end_popup()
 
 
 def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> None:

@@ -34,6 +34,7 @@ from optimo_rt.solver.session import (
     check_problem_size,
 )
 from optimo_rt.ui.document_controller import DocumentController
+from optimo_rt.ui.revert import RevertPlan, plan_revert
 
 FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running optimization
 
@@ -215,10 +216,15 @@ class RunView:
         self.started_from: Scene | None = None
         self.result: tuple[Scene, str] | None = None  # the document the run made, and what it is
         self.failure = ""  # why the last run failed (the panel shows it until the next run)
+        self.made: Scene | None = None  # the document as the run's result made it (Revert's reference)
+        self.pending_revert: RevertPlan | None = None  # a Revert waiting for the animator's answer
 
-    def _took(self, line: str) -> None:
-        """The document as it is now is the run's doing (``line``: what the panel says of it)."""
+    def _took(self, line: str, made: bool = False) -> None:
+        """The document as it is now is the run's doing (``line``: what the panel says of it; ``made``:
+        it holds the run's tangents, which Revert takes back)."""
         self.result = (self.doc.scene, line)
+        if made:
+            self.made = self.doc.scene
 
     def document_note(self) -> str | None:
         """What the panel says of the document against the run; None while the view follows a running
@@ -322,6 +328,8 @@ class RunView:
         self.run = OptimizerRun(scene, options, worker, dynamics)
         self.started_from = self.doc.scene  # the document the run began from
         self.result = None
+        self.made = None
+        self.pending_revert = None
         self.failure = ""
         self.scrub = None
         self.say("optimizing...")
@@ -362,7 +370,7 @@ class RunView:
             label = "optimize" if self.scrub is None else f"adopt iterate {it.index}"
             self.doc.amend(replace(shown, original=run.base.original or run.base.rig), label, tag=run)
             run.adopted_index = it.index
-            self._took(f"adopted iterate {it.index}: cost {it.total:.5g}")
+            self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", made=True)
         self.scrub = None
 
     def set_weights(self, weights: Weights) -> None:
@@ -402,7 +410,7 @@ class RunView:
             return
         run.adopted_index = st.best_index
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
-        self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}")
+        self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}", made=True)
         self.say(self._result_line(st))
 
     @staticmethod
@@ -432,21 +440,56 @@ class RunView:
             self._took(f"iterate {it.index} is the motion as it was")
             return
         self.doc.push(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}")
-        self._took(f"adopted iterate {it.index}: cost {it.total:.5g}")
+        self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", made=True)
         self.say(f"adopted iterate {it.index}: cost {it.total:.4g}")
 
     def revert(self) -> None:
-        """Back to the motion before the optimization (undoable)."""
+        """Back to the tangents before the optimization, one undo step. Hand edits made after the run
+        stay; where one touched handles the run had changed, the animator is asked first
+        (``pending_revert``, answered by :meth:`resolve_revert`)."""
         run = self.run
         if run is None:
             return
         run.stop()
         run.live = False
-        run.adopted_index = None
-        self.doc.push(run.base.with_weights(self.doc.weights), "revert optimization")
-        self._took("reverted to the motion before the run")
         self.scrub = None
-        self.say("reverted to the motion before the optimization")
+        made, now = self.made, self.doc.scene
+        if made is None or now is made:
+            self._reverted(run.base.with_weights(self.doc.weights), "reverted to the motion before the run")
+            return
+        plan = plan_revert(run.base, made, now)
+        if plan.conflicts:
+            self.pending_revert = plan
+            self.say(
+                f"revert: {len(plan.conflicts)} key(s) edited since the run: keep or discard those edits?"
+            )
+            return
+        self._reverted(plan.keep_edits, "reverted the run's tangents; the edits since are kept")
+
+    def resolve_revert(self, discard_edits: bool | None) -> None:
+        """The animator's answer to a Revert that meets later edits: discard them too (True), keep them
+        (False), or cancel (None)."""
+        plan, self.pending_revert = self.pending_revert, None
+        if plan is None or discard_edits is None:
+            self.say("revert cancelled")
+            return
+        if discard_edits:
+            self._reverted(
+                plan.discard_edits, "reverted the run's tangents, and the edits of those keys since"
+            )
+        else:
+            edited = len(plan.conflicts)
+            self._reverted(
+                plan.keep_edits, f"reverted the run's tangents but on {edited} key(s) edited since"
+            )
+
+    def _reverted(self, scene: Scene, line: str) -> None:
+        run = self.run
+        if run is not None:
+            run.adopted_index = None
+        self.doc.push(scene, "revert optimization")
+        self._took(line)
+        self.say(line)
 
     def close(self) -> None:
         if self.run is not None:
@@ -455,4 +498,6 @@ class RunView:
         self._shown = None
         self.scrub = None
         self.result = None
+        self.made = None
+        self.pending_revert = None
         self.failure = ""

@@ -17,6 +17,8 @@ from optimo_rt.render.offscreen import framing_camera
 from optimo_rt.render.viewport import Frame, Viewport
 from optimo_rt.ui.state import EditorState
 
+RENDER_EVERY_FRAME = False  # render the texture even when nothing changed (as before; benchmarks)
+
 
 class ViewportPanel:
     def __init__(self) -> None:
@@ -24,6 +26,8 @@ class ViewportPanel:
         self.viewport: Viewport | None = None
         self.rig: Rig | None = None
         self.warnings: list[str] = []
+        self.renders = 0  # frames rendered into the viewport's texture (the rest reused it)
+        self._drawn: tuple[object, ...] | None = None  # what the texture holds now
 
     def init_gl(self) -> None:
         """Call once the window's GL context is current (hello_imgui's post_init)."""
@@ -44,6 +48,7 @@ class ViewportPanel:
             and self.rig.offsets().tobytes() == scene.rig.offsets().tobytes()
         )
         if self.viewport is None or not same:
+            self._drawn = None
             if self.viewport is not None:
                 self.viewport.release()
             character, self.warnings = load_character(scene)
@@ -77,7 +82,16 @@ class ViewportPanel:
             if band is not None:
                 torque = band.joint_torque[int(np.argmin(np.abs(band.times - state.view.time)))]
         frame = Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque, time=state.view.time)
-        vp.draw(frame, measure=False)
+        # the texture is rendered again only when what it shows changed (pose, ghost, tint, camera,
+        # size, time): an idle editor's frame then costs no 3D work (llvmpipe renders on the CPU)
+        shows = (
+            id(vp), id(scene), size, angles.tobytes(), None if ghost is None else ghost.tobytes(),
+            None if torque is None else torque.tobytes(), state.view.camera, state.view.time,
+        )  # fmt: skip
+        if shows != self._drawn or RENDER_EVERY_FRAME:
+            vp.draw(frame, measure=False)
+            self._drawn = shows
+            self.renders += 1
         imgui.image(
             imgui.ImTextureRef(vp.color.glo), imgui.ImVec2(*size), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0)
         )
