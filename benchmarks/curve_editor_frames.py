@@ -3,9 +3,10 @@ a key on every frame) against the small waving scene, in the real editor at 1280
 llvmpipe, each run in its own process, no optimization running.
 
 Rows: builtin:waving (the reference, ratio 1), the Fox with its default selection (one joint), the Fox
-with every joint, the same with the 3D viewport rendered every frame (as the editor did before it
-reused the texture while nothing it shows changed), and the Fox with every joint drawn without level
-of detail (every key and handle in view, as the editor drew them before). Needs ../shared/data (the
+with every joint, the same as the editor drew it before (the 3D viewport rendered every frame even
+when nothing it shows changed, and lines and key markers drawn under later curves that cover them
+exactly), and the Fox with every joint drawn without level of detail (every key and handle in view).
+The import notes' prompt is dismissed (it dims the window while open). Needs ../shared/data (the
 Fox) and a DISPLAY or Xvfb.
 
 A second table times the curve editor's own frame (imgui with no window, the same four cases
@@ -35,6 +36,13 @@ if {all_joints}:
     state.MAX_DEFAULT_SELECTION = 10**9  # every animated joint's curves shown
 curve_lod.LEVEL_OF_DETAIL = {lod}
 viewport_panel.RENDER_EVERY_FRAME = {every_frame}
+curve_lod.SKIP_COVERED = not {every_frame}
+from optimo_rt import app
+show = app.EditorApp.show_gui
+def dismissed(self):  # the import notes read and dismissed, as the animator does: the editor's frame
+    self.state.notes.clear()
+    show(self)
+app.EditorApp.show_gui = dismissed
 from optimo_rt.cli import main
 sys.exit(main(sys.argv[1:]))
 """
@@ -109,7 +117,13 @@ def main() -> None:
         ("builtin:waving (reference)", "builtin:waving", False, True, False),
         ("Fox, one joint", str(FOX), False, True, False),
         ("Fox, every joint", str(FOX), True, True, False),
-        ("Fox, every joint, viewport rendered every frame (before)", str(FOX), True, True, True),
+        (
+            "Fox, every joint, as before (viewport every frame, covered curves drawn)",
+            str(FOX),
+            True,
+            True,
+            True,
+        ),
         ("Fox, every joint, no level of detail", str(FOX), True, False, False),
     ]
     rows = []

@@ -24,6 +24,7 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
+from optimo_rt.ui.curve_lod import covered_lines, covered_markers
 from optimo_rt.ui.curve_view import CurveViewState, PlotRect, frame_text, frame_ticks, unit_label, unit_scale
 from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
@@ -319,10 +320,21 @@ def _curve_plot(
     view.curves = []
     draw = implot.get_plot_draw_list()
     implot.push_plot_clip_rect()
+    laid = []  # every curve laid out first: what a later curve covers exactly is not drawn
     for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
         color = COLORS[i % len(COLORS)]
         scale = unit_scale(ref, cv.degrees)
-        weight = 3.0 if ref in cv.active else 2.0
+        values = view.curve(shown, ref, times) * scale
+        keys = shown.channel(ref).keys
+        selected = cv.keys.keys.get(ref, frozenset())
+        c, drawn_t, drawn_v = view.layout(ref, label, color, keys, scale, rect, cv.all_handles, selected)
+        view.curves.append(c)
+        laid.append((i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v))
+    weights = [3.0 if ref in cv.active else 2.0 for ref in refs]
+    hidden_lines = covered_lines([rect.to_px(times, x[5])[1] for x in laid], weights)
+    hidden_keys = covered_markers([rect.to_px(x[9], x[10]) for x in laid])
+    for drawn, weight, line_hidden, keys_hidden in zip(laid, weights, hidden_lines, hidden_keys, strict=True):
+        i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v = drawn
         if run is not None and state.view.show_ghost:
             implot.plot_line(
                 f"##ghost{i}",
@@ -330,22 +342,17 @@ def _curve_plot(
                 view.curve(run.base, ref, times, slot=1) * scale,
                 implot.Spec(line_color=_vec4(color, 0.3), line_weight=1.0),
             )
-        implot.plot_line(
-            f"##{label}",
-            times,
-            view.curve(shown, ref, times) * scale,
-            implot.Spec(line_color=_vec4(color), line_weight=weight),
-        )
-        keys = shown.channel(ref).keys
-        selected = cv.keys.keys.get(ref, frozenset())
-        c, drawn_t, drawn_v = view.layout(ref, label, color, keys, scale, rect, cv.all_handles, selected)
-        view.curves.append(c)
+        if not line_hidden:
+            implot.plot_line(
+                f"##{label}", times, values, implot.Spec(line_color=_vec4(color), line_weight=weight)
+            )
         _draw_handles(draw, c)
-        if len(drawn_t):
+        visible = ~keys_hidden
+        if visible.any():
             implot.plot_scatter(
                 f"##keys{i}",
-                drawn_t,
-                drawn_v,
+                np.ascontiguousarray(drawn_t[visible]),
+                np.ascontiguousarray(drawn_v[visible]),
                 implot.Spec(
                     marker=implot.Marker_.circle,
                     marker_size=KEY_PX,

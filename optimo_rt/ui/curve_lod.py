@@ -2,10 +2,15 @@
 told apart (a baked glTF curve has a key on every frame; the Fox has 72 such curves).
 
 Keys nearer than KEY_MIN_PX on screen are drawn as one marker; handles are drawn only on keys at least
-HANDLE_MIN_PX from both neighbours, and a handle point only where it lies clear of its key. Pure numpy.
+HANDLE_MIN_PX from both neighbours, and a handle point only where it lies clear of its key. A curve's
+line or key marker that a curve drawn after it covers exactly (the same pixels, to half a pixel) is not
+drawn at all: what is on screen is the same, and llvmpipe, which rasterizes on the CPU, is spared
+most of the Fox's 45 curves (15 distinct lines, 248 distinct key markers out of 2790). Pure numpy.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,6 +22,7 @@ HANDLE_MIN_PX = 28.0
 HANDLE_CLEAR_PX = 9.0  # a handle point nearer its key than this is not drawn (nor picked): the key wins
 MARGIN_PX = 12.0
 LEVEL_OF_DETAIL = True  # False draws every key and handle in view (the benchmark's reference)
+SKIP_COVERED = True  # False draws lines and markers that later curves cover exactly (the benchmark's)
 
 Indices = NDArray[np.intp]
 
@@ -49,3 +55,38 @@ def clear_of_key(hx: FloatArray, hy: FloatArray, kx: FloatArray, ky: FloatArray)
     if not LEVEL_OF_DETAIL:
         return np.ones(len(hx), dtype=bool)
     return np.hypot(hx - kx, hy - ky) >= HANDLE_CLEAR_PX
+
+
+def covered_lines(paths: list[FloatArray], weights: list[float]) -> list[bool]:
+    """Which lines (screen y at the same x samples, in draw order) lie under a line drawn after them
+    along their whole length (to half a pixel), at least as wide: drawing them changes no pixel."""
+    seen: dict[bytes, float] = {}
+    out = [False] * len(paths)
+    for i in reversed(range(len(paths))):
+        if not (LEVEL_OF_DETAIL and SKIP_COVERED):
+            break
+        key = np.round(np.asarray(paths[i]) * 2.0).astype(np.int64).tobytes()
+        wider = seen.get(key)
+        out[i] = wider is not None and wider >= weights[i]
+        seen[key] = max(wider or 0.0, weights[i])
+    return out
+
+
+def covered_markers(points: list[tuple[FloatArray, FloatArray]]) -> list[NDArray[np.bool_]]:
+    """For each curve's key markers (screen x, y; in draw order, all the same size), which lie on the
+    very pixel of a marker of a curve drawn after it (so they are hidden under it)."""
+    out = [np.zeros(len(px), dtype=bool) for px, _ in points]
+    if not (LEVEL_OF_DETAIL and SKIP_COVERED) or not points:
+        return out
+    px = np.concatenate([np.asarray(p[0]) for p in points])
+    py = np.concatenate([np.asarray(p[1]) for p in points])
+    owner = np.repeat(np.arange(len(points)), [len(p[0]) for p in points])
+    if not len(px):
+        return out
+    cells = np.round(px).astype(np.int64) * (1 << 32) + np.round(py).astype(np.int64)
+    _, group = np.unique(cells, return_inverse=True)
+    last = np.full(int(group.max()) + 1, -1, dtype=np.int64)
+    np.maximum.at(last, group, owner)  # the curve drawn last on each pixel
+    hidden = owner < last[group]
+    bounds = np.cumsum([0, *(len(p[0]) for p in points)])
+    return [hidden[a:b] for a, b in itertools.pairwise(bounds)]
