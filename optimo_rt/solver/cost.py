@@ -386,8 +386,8 @@ class Evaluator:
     def gradient(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
         """Total, terms and the gradient d total / d x.
 
-        Inverse dynamics: d torque / d (q, dq/dt) by central differences of one hinge at a time, for
-        all samples in one call each; d torque / d (d2q/dt2) is the mass matrix (``mj_mulM``). Curves:
+        Inverse dynamics: the seeded derivatives of ``InverseDynamics.gradients`` (a reverse sweep, or
+        differences of one moved hinge at a time with the mass matrix for accelerations). Curves:
         each parameter re-evaluates only the samples of the two segments beside its key. Scenes with
         IK handles or plugin terms fall back to central differences of the whole cost.
         """
@@ -399,16 +399,19 @@ class Evaluator:
         dyn = self.dynamics
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
-        # g = d total / d torque: the torques at x come first, then their derivatives chunk by chunk
+        # the seeds: g = d total / d torque and d total / d positions, from each chunk's own torques
         gw = 2.0 * self.torque_weight * (self.dt * self.time_weight)[:, None] / self._c0_norm
-        tau0 = dyn.run(q, qd, qdd)
-        rel = dyn.positions() - self._pos0 if traj else None
-        d = dyn.gradients(q, qd, qdd, gw * tau0, dofs, rel)
-        values, _, _ = self._terms(x, d.torque, d.positions)
-        ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
-        if traj and d.positions_by_position is not None:
+        pw = None
+        if traj:
             denom = self.duration * len(p.scene.rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
-            uq = uq + self.traj_weight * self.dt[:, None] * 2.0 * d.positions_by_position / denom
+            pw = 2.0 * self.traj_weight * self.dt[:, None, None] / denom
+
+        def seeds(rows: slice, tau: FloatArray, pos: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+            return gw[rows] * tau, None if pw is None else pw[rows] * (pos - self._pos0[rows])
+
+        d = dyn.gradients(q, qd, qdd, seeds, dofs)
+        values, _, _ = self._terms(x, d.torque, d.positions if traj else None)
+        ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
         needs_jerk = self.extras is not None and self.extras.needs_jerk
         sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
         s, kd = sens.sample, place[sens.channel]

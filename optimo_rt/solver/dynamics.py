@@ -25,10 +25,10 @@ from numpy.typing import NDArray
 
 from optimo_rt.errors import InputError
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.ik import cross
-from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones, euler_xyz
+from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver import mujoco_warnings
+from optimo_rt.solver.rnea import RecursiveNewtonEuler, SeedFunction
 
 mujoco_warnings.install()  # MuJoCo's warnings become Python warnings, not MUJOCO_LOG.TXT in the cwd
 
@@ -41,6 +41,9 @@ MUJOCO_MAX_DEPTH = 480  # bodies nested in MJCF: tinyxml2 stops at 500 elements 
 CHUNK_HINGES = 1024  # hinges per chunk of characters in the evaluation model
 ARENA_FLOOR_BYTES = 1 << 16
 ARENA_BYTES_PER_HINGE = 400
+# Above this many moved hinges a gradient takes the reverse sweep (about as costly as 2 x 6 + 1 passes of
+# the MuJoCo model on the OptiMo stick figure: benchmarks/gradient_paths.py).
+ADJOINT_AFTER_HINGES = 6
 
 
 @dataclass(frozen=True)
@@ -190,8 +193,7 @@ class TorqueGradients:
     positions: FloatArray  # (N, J, 3) metres
     mass_times_g: FloatArray  # (N, nv): M(q) g, i.e. g . d torque / d qdd
     by_velocity: FloatArray  # (N, D): g . d torque / d qd_d for the hinges D asked for
-    by_position: FloatArray  # (N, D): g . d torque / d q_d
-    positions_by_position: FloatArray | None  # (N, D): rel . d positions / d q_d, when rel was given
+    by_position: FloatArray  # (N, D): g . d torque / d q_d + p . d positions / d q_d (p: the position seed)
 
 
 class InverseDynamics:
@@ -236,16 +238,11 @@ class InverseDynamics:
             dtype=np.intp,
         )
         self._positions = np.zeros((0, joints, 3))
+        self._reverse: RecursiveNewtonEuler | None = None
 
     def compatible(self, scene: Scene) -> bool:
         """Whether this model serves ``scene``: same bones, gravity and units."""
-        s = scene.settings
-        return (
-            self.rig.parents().tolist() == scene.rig.parents().tolist()
-            and self.rig.offsets().tobytes() == scene.rig.offsets().tobytes()
-            and self.gravity == tuple(s.gravity)
-            and self.meters_per_unit == s.meters_per_unit
-        )
+        return _same_physics(self.rig, self.gravity, self.meters_per_unit, scene)
 
     def _chunks(self, n: int) -> range:
         return range(0, n, self.copies)
@@ -283,21 +280,19 @@ class InverseDynamics:
         return self._positions
 
     def gradients(
-        self,
-        q: FloatArray,
-        qd: FloatArray,
-        qdd: FloatArray,
-        g: FloatArray,
-        dofs: NDArray[np.intp],
-        rel: FloatArray | None = None,
+        self, q: FloatArray, qd: FloatArray, qdd: FloatArray, seeds: SeedFunction, dofs: NDArray[np.intp]
     ) -> TorqueGradients:
-        """Torques at (q, qd, qdd) and their derivatives contracted with ``g`` (N, nv), chunk by chunk.
+        """Torques and positions at (q, qd, qdd) and the derivatives of the seeded sum
+        ``g . torque + p . positions``, where ``(g, p) = seeds(rows, torque, positions)`` (p may be None).
 
+        Rigs where more than ``ADJOINT_AFTER_HINGES`` hinges move take the reverse sweep of
+        :class:`RecursiveNewtonEuler` (its cost does not grow with the hinges); otherwise, chunk by chunk:
         d torque / d qdd is the mass matrix (``mj_mulM``); velocities by forward differences reusing the
         position stage (torque is quadratic in them: the step's error is step x the Coriolis terms);
-        positions by forward differences of one hinge at a time. ``rel`` (N, J, 3): also
-        rel . d positions / d q_d.
+        positions by forward differences of one hinge at a time.
         """
+        if len(dofs) > ADJOINT_AFTER_HINGES:
+            return _adjoint_gradients(self._adjoint(), q, qd, qdd, seeds, dofs)
         n, nv, k = len(q), self.layout.nv, len(dofs)
         m, d = self.model, self.data
         tau = np.empty((n, nv))
@@ -305,18 +300,18 @@ class InverseDynamics:
         ua = np.empty((n, nv))
         uv = np.empty((n, k))
         uq = np.empty((n, k))
-        up = np.empty((n, k)) if rel is not None else None
         hv, hq = 1e-6, 1e-7
         res = np.zeros(self.copies * nv)
         for start in self._chunks(n):
             count = self._load((q, qd, qdd), start)
             rows = slice(start, start + count)
-            gc = np.zeros((self.copies, nv))
-            gc[:count] = g[rows]
             mujoco.mj_inverse(m, d)
             tau_c = self._torque(count)
             pos_c = self._xpos(count)
             tau[rows], pos[rows] = tau_c, pos_c
+            g, p = seeds(rows, tau_c, pos_c)
+            gc = np.zeros((self.copies, nv))
+            gc[:count] = g
             mujoco.mj_mulM(m, d, res, gc.reshape(-1))
             ua[rows] = res.reshape(self.copies, nv)[:count]
             qvel = d.qvel.reshape(self.copies, nv)
@@ -324,157 +319,77 @@ class InverseDynamics:
                 base = qvel[:, dof].copy()
                 qvel[:, dof] = base + hv
                 mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-                uv[rows, i] = np.einsum("sd,sd->s", gc[:count], self._torque(count) - tau_c) / hv
+                uv[rows, i] = np.einsum("sd,sd->s", g, self._torque(count) - tau_c) / hv
                 qvel[:, dof] = base
             qpos = d.qpos.reshape(self.copies, nv)
             for i, dof in enumerate(dofs):
                 base = qpos[:, dof].copy()
                 qpos[:, dof] = base + hq
                 mujoco.mj_inverse(m, d)
-                uq[rows, i] = np.einsum("sd,sd->s", gc[:count], self._torque(count) - tau_c) / hq
-                if up is not None and rel is not None:
-                    dp = (self._xpos(count) - pos_c) / hq
-                    up[rows, i] = np.einsum("sjk,sjk->s", rel[rows], dp)
+                uq[rows, i] = np.einsum("sd,sd->s", g, self._torque(count) - tau_c) / hq
+                if p is not None:
+                    uq[rows, i] += np.einsum("sjk,sjk->s", p, self._xpos(count) - pos_c) / hq
                 qpos[:, dof] = base
         self._positions = pos
-        return TorqueGradients(tau, pos, ua, uv, uq, up)
+        return TorqueGradients(tau, pos, ua, uv, uq)
+
+    def _adjoint(self) -> RecursiveNewtonEuler:
+        if self._reverse is None:
+            self._reverse = RecursiveNewtonEuler(
+                self.rig, self.gravity, self.meters_per_unit, self.layout.column, self.layout.nv
+            )
+        return self._reverse
 
 
 class DeepInverseDynamics:
-    """The same interface as :class:`InverseDynamics` for rigs deeper than MuJoCo takes: recursive
-    Newton-Euler in numpy, vectorized over the samples, one joint at a time (a loop, so any depth).
-
-    The same physics: a body per joint carrying the boxes of its bones, three hinges z, y, x at its
-    origin, the root fixed; gravity as an acceleration of the world.
-    """
+    """The same interface as :class:`InverseDynamics` for rigs deeper than MuJoCo takes: the recursive
+    Newton-Euler of :mod:`optimo_rt.solver.rnea` (numpy, any depth, the same physics)."""
 
     def __init__(self, rig: Rig, gravity: tuple[float, float, float], meters_per_unit: float = 1.0) -> None:
         self.rig = rig
         self.layout = dof_layout(rig)
         self.meters_per_unit = meters_per_unit
         self.gravity = tuple(gravity)
-        self._order = _tree_order(rig)
-        self._offsets = rig.offsets() * meters_per_unit
-        joints = len(rig.joints)
-        self._mass = np.zeros(joints)
-        self._com = np.zeros((joints, 3))  # in the body's frame
-        self._inertia = np.zeros((joints, 3, 3))  # about the body's centre of mass, body frame
-        half = BONE_WIDTH_M / 2.0
-        parts: dict[int, list[tuple[float, FloatArray, FloatArray]]] = {}
-        for b in bones(rig, meters_per_unit):
-            d = self._offsets[b.child] / b.length
-            across = b.mass * ((2 * half) ** 2 + b.length**2) / 12.0
-            along = b.mass * 2 * (2 * half) ** 2 / 12.0
-            box = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
-            parts.setdefault(b.joint, []).append((b.mass, self._offsets[b.child] / 2.0, box))
-        for i, items in parts.items():
-            m = sum(p[0] for p in items)
-            c = sum(p[0] * p[1] for p in items) / m
-            inertia = np.zeros((3, 3))
-            for mass, centre, box in items:
-                r = centre - c
-                inertia += box + mass * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
-            self._mass[i], self._com[i], self._inertia[i] = m, c, inertia
-        self._positions = np.zeros((0, joints, 3))
+        layout = self.layout
+        self._rnea = RecursiveNewtonEuler(rig, self.gravity, meters_per_unit, layout.column, layout.nv)
 
     def compatible(self, scene: Scene) -> bool:
-        s = scene.settings
-        return (
-            self.rig.parents().tolist() == scene.rig.parents().tolist()
-            and self.rig.offsets().tobytes() == scene.rig.offsets().tobytes()
-            and self.gravity == tuple(s.gravity)
-            and self.meters_per_unit == s.meters_per_unit
-        )
+        return _same_physics(self.rig, self.gravity, self.meters_per_unit, scene)
 
     def run(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
-        n, joints = len(q), len(self.rig.joints)
-        col = self.layout.column
-        rot = np.zeros((joints, n, 3, 3))
-        pos = np.zeros((joints, n, 3))
-        omega = np.zeros((joints, n, 3))
-        alpha = np.zeros((joints, n, 3))
-        acc = np.zeros((joints, n, 3))  # linear acceleration of the body's origin
-        axes = np.zeros((joints, 3, n, 3))  # world axes of the hinges z, y, x
-        force = np.zeros((joints, n, 3))
-        moment = np.zeros((joints, n, 3))  # about the body's origin
-        world_acc = -np.asarray(self.gravity, dtype=np.float64)
-        eye = np.broadcast_to(np.eye(3), (n, 3, 3))
-        for i, parent in self._order:
-            if parent >= 0:
-                r = np.einsum("nij,j->ni", rot[parent], self._offsets[i])
-                pr, w, a = rot[parent], omega[parent], alpha[parent]
-                pos[i] = pos[parent] + r
-                acc[i] = acc[parent] + cross(a, r) + cross(w, cross(w, r))
-            else:
-                pr, w, a = eye, np.zeros((n, 3)), np.zeros((n, 3))
-                pos[i] = self._offsets[i]
-                acc[i] = world_acc
-            frame = pr
-            for k, (axis, _) in enumerate(_HINGE_ORDER):
-                c = col[i, axis]
-                if c < 0:
-                    continue
-                ax = frame[:, :, axis]  # the hinge's axis (x, y or z of the frame before it turns)
-                axes[i, k] = ax
-                a = a + ax * qdd[:, c, None] + cross(w, ax * qd[:, c, None])
-                w = w + ax * qd[:, c, None]
-                angles = np.zeros((n, 3))
-                angles[:, axis] = q[:, c]
-                frame = frame @ euler_xyz(angles)
-            rot[i], omega[i], alpha[i] = frame, w, a
-            if self._mass[i] > 0.0:
-                rc = np.einsum("nij,j->ni", frame, self._com[i])
-                a_com = acc[i] + cross(a, rc) + cross(w, cross(w, rc))
-                inertia = frame @ self._inertia[i] @ np.swapaxes(frame, 1, 2)
-                f = self._mass[i] * a_com
-                iw = np.einsum("nij,nj->ni", inertia, w)
-                torque = np.einsum("nij,nj->ni", inertia, a) + cross(w, iw)
-                force[i] = f
-                moment[i] = torque + cross(rc, f)
-        tau = np.zeros((n, self.layout.nv))
-        for i, parent in reversed(self._order):
-            for k, (axis, _) in enumerate(_HINGE_ORDER):
-                c = col[i, axis]
-                if c >= 0:
-                    tau[:, c] = np.einsum("ni,ni->n", axes[i, k], moment[i])
-            if parent >= 0:
-                force[parent] += force[i]
-                moment[parent] += moment[i] + cross(pos[i] - pos[parent], force[i])
-        self._positions = np.swapaxes(pos, 0, 1).copy()
-        return tau
+        return self._rnea.torques(q, qd, qdd)
 
     def positions(self) -> FloatArray:
-        return self._positions
+        return self._rnea.positions()
 
     def gradients(
-        self,
-        q: FloatArray,
-        qd: FloatArray,
-        qdd: FloatArray,
-        g: FloatArray,
-        dofs: NDArray[np.intp],
-        rel: FloatArray | None = None,
+        self, q: FloatArray, qd: FloatArray, qdd: FloatArray, seeds: SeedFunction, dofs: NDArray[np.intp]
     ) -> TorqueGradients:
-        """As :meth:`InverseDynamics.gradients`, by differences of whole passes (torque is linear in
-        the accelerations, so M g is one exact difference)."""
-        tau = self.run(q, qd, qdd)
-        pos = self.positions()
-        ua = self.run(q, qd, qdd + g) - tau
-        n, k = len(q), len(dofs)
-        uv, uq = np.empty((n, k)), np.empty((n, k))
-        up = np.empty((n, k)) if rel is not None else None
-        hv, hq = 1e-6, 1e-7
-        for i, dof in enumerate(dofs):
-            v = qd.copy()
-            v[:, dof] += hv
-            uv[:, i] = np.einsum("sd,sd->s", g, self.run(q, v, qdd) - tau) / hv
-            p = q.copy()
-            p[:, dof] += hq
-            uq[:, i] = np.einsum("sd,sd->s", g, self.run(p, qd, qdd) - tau) / hq
-            if up is not None and rel is not None:
-                up[:, i] = np.einsum("sjk,sjk->s", rel, (self.positions() - pos) / hq)
-        self.run(q, qd, qdd)
-        return TorqueGradients(tau, pos, ua, uv, uq, up)
+        """As :meth:`InverseDynamics.gradients`, always by the reverse sweep."""
+        return _adjoint_gradients(self._rnea, q, qd, qdd, seeds, dofs)
+
+
+def _adjoint_gradients(
+    rnea: RecursiveNewtonEuler,
+    q: FloatArray,
+    qd: FloatArray,
+    qdd: FloatArray,
+    seeds: SeedFunction,
+    dofs: NDArray[np.intp],
+) -> TorqueGradients:
+    tau, pos, q_bar, qd_bar, qdd_bar = rnea.torque_vjp(q, qd, qdd, seeds)
+    return TorqueGradients(tau, pos, qdd_bar, qd_bar[:, dofs], q_bar[:, dofs])
+
+
+def _same_physics(rig: Rig, gravity: tuple[float, ...], meters_per_unit: float, scene: Scene) -> bool:
+    """Whether a model built for ``rig`` serves ``scene``: same bones, gravity and units."""
+    s = scene.settings
+    return (
+        rig.parents().tolist() == scene.rig.parents().tolist()
+        and rig.offsets().tobytes() == scene.rig.offsets().tobytes()
+        and gravity == tuple(s.gravity)
+        and meters_per_unit == s.meters_per_unit
+    )
 
 
 Dynamics = InverseDynamics | DeepInverseDynamics
