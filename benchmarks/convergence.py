@@ -22,7 +22,7 @@ from optimo_rt.model.scene import Scene
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession
 
-ALGORITHMS = ("bobyqa", "lbfgs", "mma", "slsqp")
+ALGORITHMS = ("bobyqa", "lm", "lbfgs", "mma", "slsqp")
 
 
 def _reference() -> object | None:

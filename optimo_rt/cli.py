@@ -31,9 +31,9 @@ from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
-from optimo_rt.solver.nlopt_c import ALGORITHMS
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.session import (
+    ALGORITHM_NAMES,
     CHECK_REFINE,
     CHECK_WARNING,
     SolverOptions,
@@ -595,7 +595,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-evals", type=int,
         help=f"evaluations the optimizer may make, 1 to {limits.MAX_EVALUATIONS} (plus the start's own)",
     )  # fmt: skip
-    o.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="bobyqa")
+    o.add_argument("--algorithm", choices=ALGORITHM_NAMES, default="bobyqa")
     o.add_argument(
         "--term", action="append", metavar="SPEC",
         help="add a cost term: range:JOINT.rot_z:LO:HI[:W], jerk[:W], pose:FRAME[:W], plugin:NAME[:W] "

@@ -42,6 +42,18 @@ def _session(objective: Objective, problem: Problem, options: SolverOptions, mon
             v = objective(x)
             return v, (v, 0.0, 0.0), g
 
+        def gauss_newton(self, x: np.ndarray) -> tuple[float, tuple[float, ...], np.ndarray, np.ndarray]:
+            """The exact Hessian by differences of the gradient (a quadratic's Gauss-Newton matrix)."""
+            h = 1e-4 * problem.scale
+            hess = np.array(
+                [
+                    (self.gradient(x + h[i] * e)[2] - self.gradient(x - h[i] * e)[2]) / (2 * h[i])
+                    for i, e in enumerate(np.eye(len(x)))
+                ]
+            )
+            v, terms, g = self.gradient(x)
+            return v, terms, g, 0.5 * (hess + hess.T)
+
     monkeypatch.setattr(session_module, "Evaluator", Synthetic)
     s = ThreadSession(problem, Weights(), options)
     s.start()
@@ -64,7 +76,7 @@ def _quadratic(problem: Problem, scale: float) -> Objective:
     return f
 
 
-@pytest.mark.parametrize("algorithm", ["bobyqa", "lbfgs"])
+@pytest.mark.parametrize("algorithm", ["bobyqa", "lbfgs", "lm"])
 def test_a_quadratic_converges_and_improves(problem: Problem, algorithm: str, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     f = _quadratic(problem, 1.0)
     s = _session(f, problem, SolverOptions(algorithm=algorithm, max_evaluations=5000), monkeypatch)
@@ -74,17 +86,23 @@ def test_a_quadratic_converges_and_improves(problem: Problem, algorithm: str, mo
     assert r.total - 1.0 < 1e-3 * (start - 1.0)  # the minimum is 1: almost all the way there
     if algorithm == "bobyqa":
         assert r.evaluations > 2 * problem.n + 1  # never decided during the initial probes
+    if algorithm == "lm":
+        assert r.evaluations < 30  # Newton's step solves a quadratic at once: the rest is the stop's window
 
 
-def test_a_cost_scaled_by_1e_2_or_1e2_takes_the_same_evaluations(problem: Problem, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("algorithm", ["bobyqa", "lm"])
+def test_a_cost_scaled_by_1e_2_or_1e2_takes_the_same_evaluations(
+    problem: Problem, algorithm: str, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
     counts = []
     for scale in (1e-2, 1.0, 1e2):
-        s = _session(_quadratic(problem, scale), problem, SolverOptions(max_evaluations=5000), monkeypatch)
+        options = SolverOptions(algorithm=algorithm, max_evaluations=5000)
+        s = _session(_quadratic(problem, scale), problem, options, monkeypatch)
         counts.append(s.wait().evaluations)
     assert counts[0] == counts[1] == counts[2]
 
 
-@pytest.mark.parametrize("algorithm", ["bobyqa", "lbfgs"])
+@pytest.mark.parametrize("algorithm", ["bobyqa", "lbfgs", "lm"])
 def test_a_flat_start_is_not_called_converged(problem: Problem, algorithm: str, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     s = _session(
         lambda x: 1.0, problem, SolverOptions(algorithm=algorithm, max_evaluations=2000), monkeypatch

@@ -30,11 +30,13 @@ from optimo_rt.model.ik import chain_solver
 from optimo_rt.model.rig import forward_kinematics
 from optimo_rt.model.sampling import CurveBatch, Quadrature, scene_quadrature
 from optimo_rt.model.scene import Weights
-from optimo_rt.solver.dynamics import Dynamics, inverse_dynamics
+from optimo_rt.solver.blas import limit_blas_threads
+from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.terms import Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
+GAUSS_NEWTON_BLOCK_BYTES = 64 << 20  # the residuals' Jacobian of one block of nodes
 TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
 IK_TIME_STEP = 0.1  # frames: central differences of the solved IK angles ...
 IK_STEP_FRACTION = 0.25  # ... and at most this fraction of the distance to the nearest key time
@@ -92,6 +94,18 @@ class Evaluation:
         )
 
 
+def gauss_newton_refusal(problem: Problem) -> str:
+    """Why the cost of ``problem`` has no Gauss-Newton model ("" when it has one)."""
+    scene = problem.scene
+    if scene.rig.ik_handles:
+        return "the scene has IK handles (their solved angles have no derivatives here)"
+    if any(t.kind == "plugin" for t in scene.settings.terms):
+        return "a plugin cost term has no least-squares form"
+    if rig_depth(scene.rig) > MUJOCO_MAX_DEPTH:
+        return f"the rig is deeper than MuJoCo takes ({MUJOCO_MAX_DEPTH} joints)"
+    return ""
+
+
 class Evaluator:
     """Evaluates x for one problem. Not thread-safe: each worker thread builds its own."""
 
@@ -105,6 +119,7 @@ class Evaluator:
     ) -> None:
         """``dynamics``: a model built for the same rig (see ``InverseDynamics.compatible``); ``refine``
         multiplies the quadrature's nodes (the result check uses 2); ``quadrature``: other nodes."""
+        limit_blas_threads()
         self.problem = problem
         scene = problem.scene
         rig = scene.rig
@@ -431,6 +446,71 @@ class Evaluator:
         u = (x - p.x0) / p.scale
         grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
         return float(sum(values)), tuple(values), grad
+
+    def gauss_newton(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray, FloatArray]:
+        """Total, terms, gradient and the Gauss-Newton matrix H ~ d2 total / dx2 (n, n).
+
+        The torque and trajectory terms are weighted sums of squares of residuals r(x) (torques,
+        position differences at the nodes), so H = 2 J^T W J with J = dr/dx, exact for the
+        regularization; the extra terms (joint ranges, jerk) add their gradient and no curvature.
+        J comes from the torques' derivatives by each moved hinge (``InverseDynamics.jacobians``)
+        times the curves' sensitivities, node block by node block.
+        """
+        why = gauss_newton_refusal(self.problem)
+        if why or not isinstance(self.dynamics, InverseDynamics):
+            raise ValueError(f"no Gauss-Newton model: {why or 'not a MuJoCo model'}")
+        p = self.problem
+        q, qd, qdd = self._dof_motion(x)
+        dofs, place = self._gradient_layout()
+        traj = self.traj_weight > 0.0
+        jac = self.dynamics.jacobians(q, qd, qdd, dofs, positions=traj)
+        values, _, _ = self._terms(x, jac.torque, jac.positions)
+        needs_jerk = self.extras is not None and self.extras.needs_jerk
+        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
+        kd = place[sens.channel]
+        ok = kd >= 0
+        ss, kk, pp = sens.sample[ok], kd[ok], sens.param[ok]
+        dv, d1, d2 = sens.value[ok], sens.d1[ok] / self.spf, sens.d2[ok] / (self.spf * self.spf)
+        w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
+        denom = self.duration * len(p.scene.rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
+        w_traj = self.traj_weight * self.dt / denom
+        grad, hess = np.zeros(p.n), np.zeros((p.n, p.n))
+        nodes, k = len(self.times), len(dofs)
+        # per node: d residuals / d (q, qd, qdd of the moved hinges) (nv, 3D), and the curves'
+        # d (q, qd, qdd) / dx (3D, n); their product is the node's block of J
+        by_state = np.concatenate([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=2)
+        width = by_state.shape[1] + (jac.positions.shape[1] * 3 if traj else 0)
+        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * p.n * max(width, 3 * k)))
+        for start in range(0, nodes, block):
+            stop = min(start + block, nodes)
+            on = (ss >= start) & (ss < stop)
+            s_, k_, p_ = ss[on] - start, kk[on], pp[on]
+            rows = slice(start, stop)
+            curves = np.zeros((stop - start, 3 * k, p.n))
+            np.add.at(curves, (s_, k_, p_), dv[on])
+            np.add.at(curves, (s_, k + k_, p_), d1[on])
+            np.add.at(curves, (s_, 2 * k + k_, p_), d2[on])
+            root_w = np.sqrt(w_torque[rows])[:, None]
+            jt = (by_state[rows] @ curves) * root_w[..., None]  # (B, nv, n)
+            jt2 = jt.reshape(-1, p.n)
+            grad += 2.0 * jt2.T @ (jac.torque[rows] * root_w).reshape(-1)
+            hess += 2.0 * jt2.T @ jt2
+            if traj and jac.positions_by_position is not None:
+                root_p = np.sqrt(w_traj[rows])[:, None]
+                dpos = jac.positions_by_position[rows].reshape(stop - start, -1, k)
+                jp = (dpos @ curves[:, :k]) * root_p[..., None]  # (B, 3J, n)
+                rel = (jac.positions[rows] - self._pos0[rows]).reshape(stop - start, -1) * root_p
+                jp2 = jp.reshape(-1, p.n)
+                grad += 2.0 * jp2.T @ rel.reshape(-1)
+                hess += 2.0 * jp2.T @ jp2
+        if self.extras is not None:
+            contrib = self.extras.gradient(self.motion(x), sens, self._ref_joint, self._ref_axis)
+            grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
+        u = (x - p.x0) / p.scale
+        scale = max(p.n, 1)
+        grad += 2.0 * self.param_weight * u / p.scale / scale
+        hess[np.diag_indices(p.n)] += 2.0 * self.param_weight / (p.scale * p.scale) / scale
+        return float(sum(values)), tuple(values), grad, hess
 
     def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
         total, terms = self.total(x)

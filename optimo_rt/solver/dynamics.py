@@ -196,6 +196,18 @@ class TorqueGradients:
     by_position: FloatArray  # (N, D): g . d torque / d q_d + p . d positions / d q_d (p: the position seed)
 
 
+@dataclass(frozen=True)
+class TorqueJacobians:
+    """Torques, positions and their derivatives by the moved hinges D (``InverseDynamics.jacobians``)."""
+
+    torque: FloatArray  # (N, nv)
+    positions: FloatArray  # (N, J, 3) metres
+    by_position: FloatArray  # (N, nv, D): d torque / d q_d
+    by_velocity: FloatArray  # (N, nv, D): d torque / d qd_d
+    by_acceleration: FloatArray  # (N, nv, D): d torque / d qdd_d (columns of the mass matrix)
+    positions_by_position: FloatArray | None  # (N, J, 3, D): d positions / d q_d, when asked for
+
+
 class InverseDynamics:
     """Joint torques for any number of samples of one rig.
 
@@ -239,6 +251,7 @@ class InverseDynamics:
         )
         self._positions = np.zeros((0, joints, 3))
         self._reverse: RecursiveNewtonEuler | None = None
+        self._rne = np.zeros(self.model.nv)
 
     def compatible(self, scene: Scene) -> bool:
         """Whether this model serves ``scene``: same bones, gravity and units."""
@@ -260,6 +273,19 @@ class InverseDynamics:
     def _torque(self, count: int) -> FloatArray:
         return np.array(self.data.qfrc_inverse).reshape(self.copies, self.layout.nv)[:count]
 
+    def _rigid_torque(self, count: int, positions_changed: bool = True) -> FloatArray:
+        """The torques of the loaded state by MuJoCo's recursive Newton-Euler alone (kinematics, com,
+        velocities, ``mj_rne`` with accelerations): ``qfrc_inverse`` without the mass matrix and its
+        factorization, which the model's disabled passive and constraint forces make equal (about a
+        third cheaper than ``mj_inverse``). ``positions_changed``: False reuses the position stage."""
+        m, d = self.model, self.data
+        if positions_changed:
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_rne(m, d, 1, self._rne)
+        return self._rne.reshape(self.copies, self.layout.nv)[:count].copy()
+
     def _xpos(self, count: int) -> FloatArray:
         return np.asarray(self.data.xpos)[self._body[:count]]
 
@@ -269,8 +295,7 @@ class InverseDynamics:
         pos = np.empty((n, len(self.rig.joints), 3))
         for start in self._chunks(n):
             count = self._load((q, qd, qdd), start)
-            mujoco.mj_inverse(self.model, self.data)
-            tau[start : start + count] = self._torque(count)
+            tau[start : start + count] = self._rigid_torque(count)
             pos[start : start + count] = self._xpos(count)
         self._positions = pos
         return tau
@@ -318,20 +343,60 @@ class InverseDynamics:
             for i, dof in enumerate(dofs):
                 base = qvel[:, dof].copy()
                 qvel[:, dof] = base + hv
-                mujoco.mj_inverseSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)
-                uv[rows, i] = np.einsum("sd,sd->s", g, self._torque(count) - tau_c) / hv
+                uv[rows, i] = np.einsum("sd,sd->s", g, self._rigid_torque(count, False) - tau_c) / hv
                 qvel[:, dof] = base
             qpos = d.qpos.reshape(self.copies, nv)
             for i, dof in enumerate(dofs):
                 base = qpos[:, dof].copy()
                 qpos[:, dof] = base + hq
-                mujoco.mj_inverse(m, d)
-                uq[rows, i] = np.einsum("sd,sd->s", g, self._torque(count) - tau_c) / hq
+                uq[rows, i] = np.einsum("sd,sd->s", g, self._rigid_torque(count) - tau_c) / hq
                 if p is not None:
                     uq[rows, i] += np.einsum("sjk,sjk->s", p, self._xpos(count) - pos_c) / hq
                 qpos[:, dof] = base
         self._positions = pos
         return TorqueGradients(tau, pos, ua, uv, uq)
+
+    def jacobians(
+        self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool = False
+    ) -> TorqueJacobians:
+        """Torques and positions at (q, qd, qdd) and their derivatives by each hinge of ``dofs`` (for
+        the Gauss-Newton model of the cost): the mass matrix's columns for accelerations, forward
+        differences of one hinge at a time for velocities and angles (as :meth:`gradients`)."""
+        n, nv, k, joints = len(q), self.layout.nv, len(dofs), len(self.rig.joints)
+        m, d = self.model, self.data
+        tau, pos = np.empty((n, nv)), np.empty((n, joints, 3))
+        by_q, by_qd, by_qdd = np.empty((n, nv, k)), np.empty((n, nv, k)), np.empty((n, nv, k))
+        pos_by_q = np.empty((n, joints, 3, k)) if positions else None
+        hv, hq = 1e-6, 1e-7
+        res = np.zeros(self.copies * nv)
+        unit = np.zeros((self.copies, nv))
+        for start in self._chunks(n):
+            count = self._load((q, qd, qdd), start)
+            rows = slice(start, start + count)
+            mujoco.mj_inverse(m, d)
+            tau_c, pos_c = self._torque(count), self._xpos(count)
+            tau[rows], pos[rows] = tau_c, pos_c
+            for i, dof in enumerate(dofs):
+                unit[:] = 0.0
+                unit[:, dof] = 1.0
+                mujoco.mj_mulM(m, d, res, unit.reshape(-1))
+                by_qdd[rows, :, i] = res.reshape(self.copies, nv)[:count]
+            qvel = d.qvel.reshape(self.copies, nv)
+            for i, dof in enumerate(dofs):
+                base = qvel[:, dof].copy()
+                qvel[:, dof] = base + hv
+                by_qd[rows, :, i] = (self._rigid_torque(count, False) - tau_c) / hv
+                qvel[:, dof] = base
+            qpos = d.qpos.reshape(self.copies, nv)
+            for i, dof in enumerate(dofs):
+                base = qpos[:, dof].copy()
+                qpos[:, dof] = base + hq
+                by_q[rows, :, i] = (self._rigid_torque(count) - tau_c) / hq
+                if pos_by_q is not None:
+                    pos_by_q[rows, :, :, i] = (self._xpos(count) - pos_c) / hq
+                qpos[:, dof] = base
+        self._positions = pos
+        return TorqueJacobians(tau, pos, by_q, by_qd, by_qdd, pos_by_q)
 
     def _adjoint(self) -> RecursiveNewtonEuler:
         if self._reverse is None:

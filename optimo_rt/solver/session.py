@@ -28,8 +28,9 @@ import numpy as np
 from optimo_rt.errors import InputError, SolverError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
-from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.cost import Evaluator, gauss_newton_refusal
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
+from optimo_rt.solver.least_squares import minimize_lm
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.start_check import check_start
@@ -109,14 +110,31 @@ class Session(Protocol):
     def close(self) -> None: ...
 
 
+LEAST_SQUARES = "lm"  # Levenberg-Marquardt on the Gauss-Newton model (solver/least_squares.py)
+ALGORITHM_NAMES = ("bobyqa", LEAST_SQUARES, *sorted(GRADIENT_ALGORITHMS))
+LM_MAX_PARAMETERS = 800  # its model is a dense n x n matrix, solved at every step
 BOBYQA_MAX_PARAMETERS = 1500  # its model holds (n + 2n+1)^2 numbers and needs 2n+1 probes to begin
-CLI_REMEDY = "use a gradient method (--algorithm lbfgs) or select fewer joints"
-EDITOR_REMEDY = "choose L-BFGS in Algorithm, or select fewer joints in the hierarchy"
+CLI_REMEDY = "use --algorithm lbfgs (or select fewer joints)"
+EDITOR_REMEDY = "choose L-BFGS in Algorithm (or select fewer joints in the hierarchy)"
 
 
 def check_problem_size(problem: Problem, options: SolverOptions, remedy: str = CLI_REMEDY) -> None:
     """Refuse a derivative-free run that could not finish (memory and time grow with n squared);
     ``remedy``: what the animator can do, worded for where they are (the CLI's options, the editor's)."""
+    if options.algorithm == LEAST_SQUARES:
+        why = gauss_newton_refusal(problem)
+        if why:
+            raise InputError(
+                "--algorithm", options.algorithm,
+                f"Levenberg-Marquardt needs a least-squares cost, and {why}: {remedy}",
+            )  # fmt: skip
+        if problem.n > LM_MAX_PARAMETERS:
+            raise InputError(
+                "--algorithm", options.algorithm,
+                f"{problem.n} tangent parameters are too many for Levenberg-Marquardt (at most "
+                f"{LM_MAX_PARAMETERS}): {remedy}",
+            )  # fmt: skip
+        return
     if options.algorithm not in GRADIENT_ALGORITHMS and problem.n > BOBYQA_MAX_PARAMETERS:
         raise InputError(
             "--algorithm", options.algorithm,
@@ -314,7 +332,7 @@ class ThreadSession:
         step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
         # BOBYQA: one full model's worth of evaluations, after the 2n+1 probes of its first model;
         # a gradient method: a handful of iterations
-        gradient = opts.algorithm in GRADIENT_ALGORITHMS
+        gradient = opts.algorithm in GRADIENT_ALGORITHMS or opts.algorithm == LEAST_SQUARES
         window = GRADIENT_WINDOW if gradient else 2 * problem.n + 1
         probes = 0 if gradient else 2 * problem.n + 1
         u_start = problem.to_unit(start)
@@ -351,8 +369,24 @@ class ThreadSession:
             tol = Tolerances(
                 ftol_rel=opts.ftol_rel, xtol_abs=opts.xtol_abs, max_evaluations=opts.max_evaluations + 1
             )
-            run = minimize if opts.binding == "ctypes" else minimize_with_module
-            result, raised = run(opts.algorithm, objective, u_start, lower, upper, step, tol)
+            if opts.algorithm == LEAST_SQUARES:
+
+                def gauss_newton(u: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+                    if self._stop.is_set():
+                        raise _Interrupt("stopped")
+                    if self._pending:
+                        raise _Interrupt(self._pending)
+                    x = np.clip(problem.from_unit(u), problem.lower, problem.upper)
+                    total, _, g, h = evaluator.gauss_newton(x)
+                    s = problem.scale
+                    return total, g * s, h * s[:, None] * s[None, :]
+
+                result, raised = minimize_lm(
+                    lambda u: objective(u, None), gauss_newton, u_start, lower, upper, opts.ftol_rel
+                )
+            else:
+                run = minimize if opts.binding == "ctypes" else minimize_with_module
+                result, raised = run(opts.algorithm, objective, u_start, lower, upper, step, tol)
             if isinstance(raised, _Converged):
                 reason = "converged"
             elif isinstance(raised, _Interrupt):

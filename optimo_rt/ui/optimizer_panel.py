@@ -17,10 +17,11 @@ from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
 
 MAX_REGULARIZATION = 10.0
-ALGORITHM_CHOICES = ["bobyqa", "lbfgs", "mma", "slsqp"]
+ALGORITHM_CHOICES = ["bobyqa", "lm", "lbfgs", "mma", "slsqp"]
 WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
 ALGORITHM_LABELS = [
     "BOBYQA (derivative-free, the paper's)",
+    "Levenberg-Marquardt (fastest; no IK)",
     "L-BFGS (gradient; many bones)",
     "MMA (gradient)",
     "SLSQP (gradient)",

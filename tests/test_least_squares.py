@@ -1,0 +1,75 @@
+"""Levenberg-Marquardt on the Gauss-Newton model: the model against differences of the torques and
+positions, the run against Pinocchio's independent torque integral, and its refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from optimo_rt.cli import main
+from optimo_rt.errors import InputError
+from optimo_rt.io.scenes import load_scene
+from optimo_rt.model.scene import Weights
+from optimo_rt.solver.cost import TRAJ_UNIT, Evaluator
+from optimo_rt.solver.problem import build_problem
+from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
+
+
+def test_the_gauss_newton_matrix_is_the_squared_differences_of_the_residuals() -> None:
+    """v . H v = 2 sum_s w_s |d tau_s(v)|^2 + the trajectory's and the regularization's share, with the
+    changes of the torques and positions along v taken by central differences of full evaluations."""
+    scene = load_scene("builtin:waving")
+    problem = build_problem(scene)
+    ev = Evaluator(problem, Weights(regularization=0.5))
+    rng = np.random.default_rng(3)
+    x = np.clip(problem.x0 + 0.05 * problem.scale * rng.normal(size=problem.n), problem.lower, problem.upper)
+    total, _, grad, hess = ev.gauss_newton(x)
+    assert total == pytest.approx(ev.total(x)[0], rel=1e-12)
+    np.testing.assert_allclose(grad, ev.gradient(x)[2], rtol=1e-9, atol=1e-12 * np.abs(grad).max())
+    for _ in range(3):
+        v = 1e-4 * problem.scale * rng.normal(size=problem.n)
+        up, down = ev.evaluate(x + v), ev.evaluate(x - v)
+        d_tau = (up.joint_torque - down.joint_torque) / 2.0
+        d_pos = (up.positions - down.positions) / 2.0
+        w = ev.torque_weight * ev.dt * ev.time_weight / ev._c0_norm
+        size = scene.rig.size() * scene.settings.meters_per_unit
+        w_traj = 0.5 * ev.dt / (ev.duration * len(scene.rig.joints) * (TRAJ_UNIT * size) ** 2)
+        expected = (
+            2.0 * np.einsum("s,sjk->", w, d_tau * d_tau)
+            + 2.0 * np.einsum("s,sjk->", w_traj, d_pos * d_pos)
+            + 2.0 * np.sum(ev.param_weight * (v / problem.scale) ** 2) / problem.n
+        )
+        assert float(v @ hess @ v) == pytest.approx(expected, rel=1e-4)
+
+
+def test_levenberg_marquardt_truly_lowers_the_waving_torque() -> None:
+    """Checked against Pinocchio's torque integral (tests/reference.py), not the tool's own cost."""
+    pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pin, in the test extra)")
+    from tests.reference import torque_integral
+
+    scene = load_scene("builtin:waving")
+    problem = build_problem(scene)
+    session = ThreadSession(problem, options=SolverOptions(algorithm="lm"))
+    session.start()
+    result = session.wait()
+    assert result.stopped_reason == "converged" and result.improved
+    assert result.check_relative_error is not None and result.check_relative_error < 0.02
+    after = problem.apply(result.x)
+    assert 1.0 - torque_integral(after) / torque_integral(scene) > 0.6
+    for ref in problem.refs:  # keys never move
+        np.testing.assert_array_equal(after.channel(ref).keys[:, :2], scene.channel(ref).keys[:, :2])
+    assert np.all(result.x >= problem.lower) and np.all(result.x <= problem.upper)
+
+
+def test_ik_scenes_are_refused_with_the_remedy() -> None:
+    problem = build_problem(load_scene("builtin:conductor"))
+    with pytest.raises(InputError) as err:
+        check_problem_size(problem, SolverOptions(algorithm="lm"))
+    assert "IK handles" in str(err.value) and "--algorithm lbfgs" in str(err.value)
+
+
+def test_the_cli_offers_it(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["optimize", "builtin:fox-tail", "-q", "--algorithm", "lm", "--max-evals", "30"]) == 0
+    assert main(["optimize", "builtin:conductor", "-q", "--algorithm", "lm"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "IK handles" in err[0]
