@@ -7,6 +7,7 @@ for the curve parameter, all channels and samples in one vectorized pass.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,8 @@ from optimo_rt.model.curves import (
     segment_index,
 )
 from optimo_rt.model.scene import Scene
+
+SENSITIVITY_CHUNK = 200_000  # (parameter, sample) pairs a gradient differentiates at once
 
 
 class CurveBatch:
@@ -78,14 +81,51 @@ class CurveBatch:
         """How each parameter (key row ``rows[i]``, column ``cols[i]`` of ``keys``) moves the samples it
         reaches: only those of the two segments beside its key are re-evaluated (central differences).
         """
-        starts = self._start
+        pairs, param = self._reach(rows)
+        return self._sensitivity(keys, rows, cols, pairs, param, jerk)
+
+    def sensitivity_chunks(
+        self,
+        keys: FloatArray,
+        rows: NDArray[np.intp],
+        cols: NDArray[np.intp],
+        jerk: bool = False,
+        chunk: int = SENSITIVITY_CHUNK,
+    ) -> Iterator[Sensitivity]:
+        """:meth:`sensitivity` in pieces of at most ``chunk`` (parameter, sample) pairs, so that its
+        temporaries (about 350 bytes a pair) stay bounded on long scenes."""
+        pairs, param = self._reach(rows)
+        for start in range(0, max(len(pairs), 1), chunk):
+            part = slice(start, start + chunk)
+            yield self._sensitivity(keys, rows, cols, pairs[part], param[part], jerk)
+
+    def _reach(self, rows: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The (segment sample, parameter) pairs: each parameter reaches the samples of the segments
+        that start at its key or end there."""
         key = rows.tobytes()
         if self._pairs is None or self._pairs[0] != key:
-            pair_lists = [np.nonzero((starts == r) | (starts == r - 1))[0] for r in rows]
+            starts = self._start
+            order = np.argsort(starts, kind="stable")
+            sorted_starts = starts[order]
+            pair_lists = []
+            for r in rows:
+                lo, hi = np.searchsorted(sorted_starts, [r - 1, r + 1])
+                pair_lists.append(np.sort(order[lo:hi]))
             pairs = np.concatenate(pair_lists) if pair_lists else np.zeros(0, dtype=np.intp)
             param = np.repeat(np.arange(len(rows)), [len(p) for p in pair_lists])
             self._pairs = (key, pairs, param)
-        _, pairs, param = self._pairs
+        return self._pairs[1], self._pairs[2]
+
+    def _sensitivity(
+        self,
+        keys: FloatArray,
+        rows: NDArray[np.intp],
+        cols: NDArray[np.intp],
+        pairs: NDArray[np.intp],
+        param: NDArray[np.intp],
+        jerk: bool,
+    ) -> Sensitivity:
+        starts = self._start
         k0 = keys[starts[pairs]]
         k1 = keys[starts[pairs] + 1]
         t = self._t[pairs]

@@ -428,21 +428,22 @@ class Evaluator:
         values, _, _ = self._terms(x, d.torque, d.positions if traj else None)
         ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
         needs_jerk = self.extras is not None and self.extras.needs_jerk
-        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
-        s, kd = sens.sample, place[sens.channel]
-        ok = kd >= 0
+        motion = self.motion(x) if self.extras is not None else None
         spf = self.spf
-        contrib = np.zeros(len(s))
-        kk = kd[ok]
-        ss = s[ok]
-        contrib[ok] = (
-            uq[ss, kk] * sens.value[ok]
-            + uv[ss, kk] * sens.d1[ok] / spf
-            + (ua[ss, dofs[kk]] * sens.d2[ok] / (spf * spf))
-        )
-        if self.extras is not None:
-            contrib += self.extras.gradient(self.motion(x), sens, self._ref_joint, self._ref_axis)
-        grad = np.asarray(np.bincount(sens.param, weights=contrib, minlength=p.n), dtype=np.float64)
+        grad = np.zeros(p.n)
+        for sens in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
+            s, kd = sens.sample, place[sens.channel]
+            ok = kd >= 0
+            contrib = np.zeros(len(s))
+            kk, ss = kd[ok], s[ok]
+            contrib[ok] = (
+                uq[ss, kk] * sens.value[ok]
+                + uv[ss, kk] * sens.d1[ok] / spf
+                + (ua[ss, dofs[kk]] * sens.d2[ok] / (spf * spf))
+            )
+            if self.extras is not None and motion is not None:
+                contrib += self.extras.gradient(motion, sens, self._ref_joint, self._ref_axis)
+            grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
         u = (x - p.x0) / p.scale
         grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
         return float(sum(values)), tuple(values), grad

@@ -35,8 +35,8 @@ HINGE_AXES = (2, 1, 0)
 # The two other columns of a frame turned about each axis:
 # col_i' = c col_i + s col_j, col_j' = c col_j - s col_i.
 _PLANE = {2: (0, 1), 1: (2, 0), 0: (1, 2)}
-BLOCK_BYTES = 192 << 20  # stored intermediates of one block of samples
-_DOUBLES_PER_JOINT_SAMPLE = 110  # what the forward sweep keeps per joint and sample for the reverse
+BLOCK_BYTES = 128 << 20  # a block of samples: its stored intermediates and the sweeps' temporaries
+_DOUBLES_PER_JOINT_SAMPLE = 220  # kept and temporary per joint and sample (measured peak: tracemalloc)
 
 
 @dataclass(frozen=True)
