@@ -76,10 +76,17 @@ class PinocchioRig:
         offsets = np.array([j.offset for j in rig.joints], dtype=np.float64) * mpu
         parents = [j.parent for j in rig.joints]
         kids = {i: [k for k, p in enumerate(parents) if p == i] for i in range(len(rig.joints))}
-        for i, j in enumerate(rig.joints):
+        # depth first: Pinocchio's derivative algorithms take a subtree's joints to be consecutive
+        depth_first: list[int] = []
+        stack = [i for i in reversed(range(len(parents))) if parents[i] < 0]
+        while stack:
+            i = stack.pop()
+            depth_first.append(i)
+            stack.extend(reversed(kids[i]))
+        for i in depth_first:
+            j = rig.joints[i]
             if not kids[i]:
                 continue
-            assert j.parent < i, "the reference expects parents before children"
             parent_id = last[j.parent] if j.parent >= 0 else 0
             place = pin.SE3(np.eye(3), offsets[i])
             for axis, jm in ((2, pin.JointModelRZ()), (1, pin.JointModelRY()), (0, pin.JointModelRX())):

@@ -29,6 +29,7 @@ FK_SCENES = [
     "builtin:fox-tail",
     "builtin:skirt",
     "shared:optimo-scenes/scene-stick-figure.json",
+    "shared:gltf/Fox/glTF-Binary/Fox.glb",  # joint indices not in depth-first order, centimetres
 ]
 
 

@@ -43,7 +43,44 @@ def _branched() -> Scene:
     return replace(waving(), rig=Rig(tuple(joints)))
 
 
-@pytest.mark.parametrize("make", [waving, fox_tail, _branched], ids=["waving", "fox-tail", "branched"])
+def _breadth_first() -> Scene:
+    """The branched figure with its joints listed level by level, not depth first (as glTF files such
+    as the Fox list them): MuJoCo numbers its hinges depth first."""
+    joints = [
+        _joint("root", -1, (0.0, 0.0, 0.0)),
+        _joint("a", 0, (0.3, 0.1, 0.0)),
+        _joint("b", 0, (-0.2, 0.3, 0.1)),
+        _joint("c", 0, (0.0, -0.5, 0.2)),
+        _joint("a_end", 1, (0.0, -0.4, 0.1)),
+        _joint("b2", 2, (0.1, 0.2, -0.3)),
+        _joint("c_end", 3, (0.2, 0.0, 0.0)),
+        _joint("b_end", 5, (0.0, 0.25, 0.0)),
+    ]
+    return replace(waving(), rig=Rig(tuple(joints)))
+
+
+def test_mujoco_torques_are_pinocchios_when_joints_are_not_listed_depth_first() -> None:
+    pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pin, in the test extra)")
+    import pinocchio as pin
+
+    from tests.reference import PinocchioRig
+
+    scene = _breadth_first()
+    model = InverseDynamics(scene.rig, (0.0, -G, 0.0))
+    ref = PinocchioRig(replace(scene, settings=replace(scene.settings, gravity=(0.0, -G, 0.0))))
+    cols = np.array([model.layout.column[i, a] for i, a in ref.order])
+    q, qd, qdd = _random_state(model.layout.nv, 4, seed=11)
+    tau = model.run(q, qd, qdd)
+    for s in range(len(q)):
+        expected = pin.rnea(ref.model, ref.data, q[s, cols], qd[s, cols], qdd[s, cols])
+        np.testing.assert_allclose(tau[s, cols], expected, atol=1e-9 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize(
+    "make",
+    [waving, fox_tail, _branched, _breadth_first],
+    ids=["waving", "fox-tail", "branched", "breadth-first"],
+)
 def test_the_reverse_sweep_is_pinocchios_derivative(make: object) -> None:
     pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pin, in the test extra)")
     import pinocchio as pin

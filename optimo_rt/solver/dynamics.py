@@ -56,13 +56,15 @@ class DofLayout:
 
 
 def dof_layout(rig: Rig) -> DofLayout:
+    """Hinge columns in MuJoCo's qpos order: the joint tree depth first, as the MJCF nests the bodies
+    (not the joints' index order, which differs for rigs such as the glTF Fox)."""
     column = np.full((len(rig.joints), 3), -1, dtype=np.intp)
     joint_of_dof = []
     has_children = np.zeros(len(rig.joints), dtype=bool)
     parents = rig.parents()
     has_children[parents[parents >= 0]] = True
     k = 0
-    for i in range(len(rig.joints)):
+    for i, _ in _tree_order(rig):
         if not has_children[i]:
             continue
         for axis, _ in _HINGE_ORDER:
@@ -244,6 +246,9 @@ class InverseDynamics:
         self.data = mujoco.MjData(self.model)
         if self.model.nv != self.copies * self.layout.nv:
             raise AssertionError("MJCF hinge count does not match the DOF layout")
+        for i, axis in zip(*np.nonzero(self.layout.column >= 0), strict=True):
+            if self.model.joint(f"c0_{i}_{axis}").qposadr[0] != self.layout.column[i, axis]:
+                raise AssertionError("MuJoCo's qpos order does not match the DOF layout")
         joints = len(rig.joints)
         self._body = np.array(
             [[self.model.body(f"c{c}_{i}").id for i in range(joints)] for c in range(self.copies)],
