@@ -68,3 +68,22 @@ def test_gradient_algorithms_optimize_within_bounds(algorithm: str) -> None:
     assert np.all(result.x >= p.lower - 1e-12) and np.all(result.x <= p.upper + 1e-12)
     for ref in p.refs:
         np.testing.assert_array_equal(out.channel(ref).keys[:, :2], scene.channel(ref).keys[:, :2])
+
+
+@pytest.mark.parametrize("name", ["builtin:waving", "builtin:skirt"])
+def test_closed_form_curve_sensitivities_match_central_differences(name: str) -> None:
+    """The gradient's closed-form d(value, slope, curvature)/d(parameter) against central differences
+    of re-evaluated segments, at a motion away from the original."""
+    from optimo_rt.solver.cost import Evaluator
+
+    p = build_problem(load_scene(name))
+    batch = Evaluator(p)._batch
+    rng = np.random.default_rng(2)
+    x = p.from_unit(np.clip(rng.normal(size=p.n) * 0.3, p.to_unit(p.lower), p.to_unit(p.upper)))
+    table = p.tangent_table(x)
+    pairs, param = batch._reach(p.rows)
+    exact = batch._exact_sensitivity(table, p.rows, p.cols, pairs, param)
+    differences = batch._sensitivity_by_differences(table, p.rows, p.cols, pairs, param, jerk=False)
+    for field in ("value", "d1", "d2"):
+        a, b = getattr(exact, field), getattr(differences, field)
+        np.testing.assert_allclose(a, b, atol=1e-6 * np.abs(b).max())

@@ -16,9 +16,11 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import (
     T_B,
     T_F,
+    THETA,
     FloatArray,
     T,
     V,
+    _segment_at,
     sample_jerk,
     sample_jerk_rows,
     sample_rows,
@@ -55,6 +57,7 @@ class CurveBatch:
         self._t = np.tile(self.times, self.channels)[self._flat] if self.channels else np.zeros(0)
         self._hold = hold
         self._pairs: tuple[bytes, NDArray[np.intp], NDArray[np.intp]] | None = None
+        self._at: tuple[bytes, tuple[FloatArray, ...]] | None = None
 
     def evaluate(self, keys: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Values, d/dt and d2/dt2 per frame, each (C, N), for the key table ``keys`` (same layout)."""
@@ -125,6 +128,70 @@ class CurveBatch:
         param: NDArray[np.intp],
         jerk: bool,
     ) -> Sensitivity:
+        if not jerk:
+            return self._exact_sensitivity(keys, rows, cols, pairs, param)
+        return self._sensitivity_by_differences(keys, rows, cols, pairs, param, jerk)
+
+    def _exact_sensitivity(
+        self,
+        keys: FloatArray,
+        rows: NDArray[np.intp],
+        cols: NDArray[np.intp],
+        pairs: NDArray[np.intp],
+        param: NDArray[np.intp],
+    ) -> Sensitivity:
+        """The derivatives in closed form. A handle moves the power-basis coefficients of x(s) and v(s)
+        by fixed multiples (out handle (3, -6, 3), in handle (-3, 3, 0) for (a, b, c)); with the node's
+        time fixed, x(s) = t moves s by ds = -dx(s) / x'(s), and value, v'/x' and (v'' x' - v' x'') / x'^3
+        follow by the chain rule."""
+        starts = self._start
+        at = self._segments_at(keys)  # once per (channel, node); each pair reads its own
+        k0 = keys[starts[pairs]]
+        k1 = keys[starts[pairs] + 1]
+        s, x1, x2, v1, v2, a, av = (q[pairs] for q in at)
+        on0 = starts[pairs] == rows[param]
+        col = cols[param]
+        tan0, tan1 = np.tan(k0[:, THETA]), np.tan(k1[:, THETA])
+        # the parameter's change of the out handle (k0's forward) and the in handle (k1's backward)
+        d_out_x = np.where(on0 & (col == T_F), 1.0, 0.0)
+        d_in_x = np.where(~on0 & (col == T_B), 1.0, 0.0)
+        d_out_v = d_out_x * tan0 + np.where(on0 & (col == THETA), k0[:, T_F] * (1.0 + tan0 * tan0), 0.0)
+        d_in_v = d_in_x * tan1 + np.where(~on0 & (col == THETA), k1[:, T_B] * (1.0 + tan1 * tan1), 0.0)
+        da, db, dc = 3.0 * (d_out_x - d_in_x), 3.0 * d_in_x - 6.0 * d_out_x, 3.0 * d_out_x
+        dav, dbv, dcv = 3.0 * (d_out_v - d_in_v), 3.0 * d_in_v - 6.0 * d_out_v, 3.0 * d_out_v
+        ds = -((da * s + db) * s + dc) * s / x1
+        dx1 = (3.0 * da * s + 2.0 * db) * s + dc + x2 * ds
+        dv1 = (3.0 * dav * s + 2.0 * dbv) * s + dcv + v2 * ds
+        dx2 = 6.0 * da * s + 2.0 * db + 6.0 * a * ds
+        dv2 = 6.0 * dav * s + 2.0 * dbv + 6.0 * av * ds
+        value = ((dav * s + dbv) * s + dcv) * s + v1 * ds
+        d1 = (dv1 * x1 - v1 * dx1) / (x1 * x1)
+        big_a = v2 * x1 - v1 * x2
+        d_big_a = dv2 * x1 + v2 * dx1 - dv1 * x2 - v1 * dx2
+        d2 = d_big_a / x1**3 - 3.0 * big_a * dx1 / x1**4
+        n = len(self.times)
+        flat = self._flat[pairs]
+        return Sensitivity(param, flat // n, flat % n, value, d1, d2, None)
+
+    def _segments_at(self, keys: FloatArray) -> tuple[FloatArray, ...]:
+        """s, x', x'', v', v'', a, av of every (channel, node) inside a segment, for ``keys`` (the last
+        table's are kept: the chunks of one gradient share them)."""
+        stamp = keys.tobytes()
+        if self._at is None or self._at[0] != stamp:
+            g = _segment_at(keys[self._start], keys[self._start + 1], self._t)
+            self._at = (stamp, (g.s, g.dx, g.ddx, g.dv, g.ddv, g.a, g.av))
+        return self._at[1]
+
+    def _sensitivity_by_differences(
+        self,
+        keys: FloatArray,
+        rows: NDArray[np.intp],
+        cols: NDArray[np.intp],
+        pairs: NDArray[np.intp],
+        param: NDArray[np.intp],
+        jerk: bool,
+    ) -> Sensitivity:
+        """Central differences of re-evaluated segments (the jerk's derivative needs them)."""
         starts = self._start
         k0 = keys[starts[pairs]]
         k1 = keys[starts[pairs] + 1]
