@@ -17,10 +17,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.common import parser, report, scenes
+from optimo_rt.errors import InputError
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver.problem import build_problem
-from optimo_rt.solver.session import SolverOptions, ThreadSession
+from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
 
 ALGORITHMS = ("bobyqa", "lm", "lbfgs", "mma", "slsqp")
 
@@ -42,9 +43,15 @@ def true_reduction(before: Scene, after: Scene) -> float | None:
     return 1.0 - ref.torque_integral(after) / ref.torque_integral(before)  # type: ignore[attr-defined]
 
 
-def measure(spec: str, algorithm: str) -> dict[str, object]:
+def measure(spec: str, algorithm: str) -> dict[str, object] | None:
+    """One run, or None where the tool refuses the algorithm for the scene (lm with IK handles)."""
     scene = load_scene(spec)
     problem = build_problem(scene)
+    try:
+        check_problem_size(problem, SolverOptions(algorithm=algorithm))
+    except InputError as e:
+        print(f"{spec} {algorithm}: refused: {e}", file=sys.stderr)
+        return None
     t0 = time.perf_counter()
     session = ThreadSession(problem, options=SolverOptions(algorithm=algorithm))
     setup = time.perf_counter() - t0
@@ -73,7 +80,7 @@ def main() -> None:
     p.add_argument("--scenes", nargs="*", default=None)
     args = p.parse_args()
     specs = args.scenes or [*scenes(), "builtin:skirt"]
-    rows = [measure(s, a) for s in specs for a in args.algorithms]
+    rows = [r for s in specs for a in args.algorithms if (r := measure(s, a)) is not None]
     pct = "{:.1%}"
     report(
         rows,
