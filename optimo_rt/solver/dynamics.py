@@ -41,9 +41,9 @@ MUJOCO_MAX_DEPTH = 480  # bodies nested in MJCF: tinyxml2 stops at 500 elements 
 CHUNK_HINGES = 1024  # hinges per chunk of characters in the evaluation model
 ARENA_FLOOR_BYTES = 1 << 16
 ARENA_BYTES_PER_HINGE = 400
-# Above this many moved hinges a gradient takes the reverse sweep (about as costly as 2 x 6 + 1 passes of
-# the MuJoCo model on the OptiMo stick figure: benchmarks/gradient_paths.py).
-ADJOINT_AFTER_HINGES = 6
+# Above this many moved hinges a gradient takes the reverse sweep (about as costly as 17 passes of
+# the MuJoCo model, i.e. differences by 8 hinges: benchmarks/gradient_paths.py).
+ADJOINT_AFTER_HINGES = 8
 
 
 @dataclass(frozen=True)
