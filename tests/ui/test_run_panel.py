@@ -132,3 +132,38 @@ def test_a_run_too_large_for_bobyqa_says_so_in_the_panel_in_the_editors_words(
     st.optimize()  # the next run clears the failure
     assert not any("too many for BOBYQA" in s for s in _panel_lines(gui, st, monkeypatch))
     st.close_run()
+
+
+def test_levenberg_marquardt_from_the_panel_lands_one_undo_step(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tests.reference import torque_integral
+
+    pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pin, in the test extra)")
+    scene = fox_tail()
+    st = EditorState(scene)
+    st.options = SolverOptions(algorithm="lm")
+    st.optimize()
+    settle_run(st)
+    assert st.document.undo_label() is not None and st.document.dirty
+    after = st.document.scene
+    assert torque_integral(after) < 0.9 * torque_integral(scene)  # the independent integral went down
+    st.document.undo()
+    assert st.document.undo_label() is None  # one step: the run
+
+
+def test_levenberg_marquardt_on_an_ik_scene_is_refused_in_the_editors_words(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from optimo_rt.model.builtin import conductor
+
+    st = EditorState(conductor())
+    st.options = SolverOptions(algorithm="lm")
+    st.optimize()
+    run = st.run
+    if run is not None:
+        wait_until(lambda: run.finished())
+        st.poll()
+    lines = _panel_lines(gui, st, monkeypatch)
+    refusal = next(s for s in lines if "IK handles" in s)
+    assert "choose L-BFGS in Algorithm" in refusal and "--algorithm" not in refusal
