@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.solver.dynamics import Dynamics, TorqueGradients
+from optimo_rt.solver.rnea import SeedFunction
 
 SLICE_SAMPLES = 128  # about how many samples go between two questions (rounded to whole chunks)
 
@@ -57,24 +58,24 @@ class StopAwareDynamics:
         return self._positions if self._positions is not None else self.inner.positions()
 
     def gradients(
-        self,
-        q: FloatArray,
-        qd: FloatArray,
-        qdd: FloatArray,
-        g: FloatArray,
-        dofs: NDArray[np.intp],
-        rel: FloatArray | None = None,
+        self, q: FloatArray, qd: FloatArray, qdd: FloatArray, seeds: SeedFunction, dofs: NDArray[np.intp]
     ) -> TorqueGradients:
         """``inner.gradients`` slice by slice of samples (each sample's numbers depend on its own row
-        only), raising :class:`EvaluationCancelled` between slices once ``cancelled()`` holds."""
+        only; the seeds are asked with the rows of the whole), raising :class:`EvaluationCancelled`
+        between slices once ``cancelled()`` holds."""
         n, step = len(q), self.slice_samples
         parts: list[TorqueGradients] = []
         for start in range(0, max(n, 1), step):
             if self.cancelled():
                 raise EvaluationCancelled()
             rows = slice(start, start + step)
-            part_rel = None if rel is None else rel[rows]
-            parts.append(self.inner.gradients(q[rows], qd[rows], qdd[rows], g[rows], dofs, part_rel))
+
+            def shifted(
+                block: slice, tau: FloatArray, pos: FloatArray, start: int = start
+            ) -> tuple[FloatArray, FloatArray | None]:
+                return seeds(slice(start + (block.start or 0), start + block.stop), tau, pos)
+
+            parts.append(self.inner.gradients(q[rows], qd[rows], qdd[rows], shifted, dofs))
         if len(parts) == 1:
             out = parts[0]
         else:

@@ -77,9 +77,10 @@ def test_the_run_reuses_the_editors_physics_model(
     assert compiled == []
     run = st.run
     assert run is not None and isinstance(run.session, ThreadSession)
-    model = run.session._evaluator.dynamics
-    assert isinstance(model, StopAwareDynamics)
-    assert model.inner is not st.heat._dynamics  # the run's own copy: MuJoCo data is one thread's
+    model = run.session._evaluator.dynamics  # BOBYQA's: MuJoCo's model itself (no gradients to give up)
+    assert not isinstance(model, StopAwareDynamics) and st.heat._dynamics is not None
+    assert model is not st.heat._dynamics  # the run's own copy: MuJoCo data is one thread's
+    assert model.model.nbody == st.heat._dynamics.model.nbody  # type: ignore[union-attr]
     assert run.status().evaluations == 21 and run.status().improved
 
 
@@ -187,9 +188,13 @@ def test_slices_give_the_gradient_of_one_piece() -> None:
     parts = sliced.gradient(problem.x0 + 0.01)
     assert parts[0] == whole[0] and parts[1] == whole[1]
     np.testing.assert_array_equal(parts[2], whole[2])
+
+    def seeds(rows: slice, tau: np.ndarray, pos: np.ndarray) -> tuple[np.ndarray, None]:
+        return np.ones_like(tau), None
+
     with pytest.raises(EvaluationCancelled):
         StopAwareDynamics(ev.dynamics, lambda: True).gradients(
-            *ev._dof_motion(problem.x0), np.zeros((len(ev.times), ev.layout.nv)), np.arange(2)
+            *ev._dof_motion(problem.x0), seeds, np.arange(2)
         )
 
 
