@@ -11,11 +11,16 @@ and a cheaper motion keeps its gradations below the original's. A previewed iter
 and later hand edits are all drawn on that scale: cooler is cheaper.
 
 Results are cached by what is on screen (the very scene object, or a run's iterate index) and the
-weights; the MuJoCo model is reused while the rig stays the same. UI thread only; no imgui here.
+weights; the MuJoCo model is reused while the rig stays the same. While a run is followed, the band of
+each new iterate is evaluated on a thread of its own (``wait=False``: the band on screen stays until
+the new one is ready), so the UI thread never evaluates a large rig's motion (the Fox with every
+joint: a fifth of a second) every time the curves catch up with the optimizer. The cache's methods
+are the UI thread's; no imgui here.
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -82,6 +87,10 @@ class HeatBandCache:
     def __init__(self, document: Scene) -> None:
         self._dynamics: Dynamics | None = None  # the last physics model, kept across documents
         self._evaluators: dict[int, tuple[Problem, Evaluator]] = {}  # by problem, held with it
+        self._lock = threading.RLock()  # held while an evaluator (and its MuJoCo data) is in use
+        self._wanted: tuple[tuple[object, object, Weights], Problem, FloatArray, Weights] | None = None
+        self._ready: tuple[tuple[object, object, Weights], HeatBand] | None = None
+        self._worker: threading.Thread | None = None
         self.reset(document)
 
     def reset(self, document: Scene) -> None:
@@ -91,7 +100,9 @@ class HeatBandCache:
         self._knots = scale_knots(np.array([1.0]))
         self._key: tuple[object, object, Weights] | None = None
         self._band: HeatBand | None = None
-        self._evaluators.clear()
+        with self._lock:
+            self._evaluators.clear()
+            self._wanted = self._ready = None
 
     @property
     def scale(self) -> float:
@@ -100,7 +111,8 @@ class HeatBandCache:
             problem = build_problem(original_motion(self._origin))
             cost = np.zeros(1)
             if problem.n:
-                result = self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
+                with self._lock:
+                    result = self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
                 cost = weighted_cost(result)
             peak = float(cost.max())
             self._scale = peak if peak > 0 else 1.0
@@ -114,14 +126,24 @@ class HeatBandCache:
         return self._knots
 
     def band(
-        self, scene: Scene, weights: Weights, iterate: tuple[object, int, Problem, FloatArray] | None = None
+        self,
+        scene: Scene,
+        weights: Weights,
+        iterate: tuple[object, int, Problem, FloatArray] | None = None,
+        wait: bool = True,
     ) -> HeatBand | None:
         """The band of ``scene`` under ``weights``; ``iterate`` = (run, index, problem, x) when the scene
-        is a run's iterate (cached by run and index, evaluated from its parameters)."""
+        is a run's iterate (cached by run and index, evaluated from its parameters). ``wait=False``:
+        an iterate's band is evaluated on the cache's thread; the last band is returned until then."""
         what: object = scene if iterate is None else iterate[0]
         index: object = None if iterate is None else iterate[1]
+        key = (what, index, weights)
         k = self._key
         if k is not None and k[0] is what and k[1] == index and k[2] == weights:
+            return self._band
+        ready = self._ready
+        if ready is not None and ready[0][0] is what and ready[0][1:] == key[1:]:
+            self._band, self._key, self._ready = ready[1], key, None
             return self._band
         if iterate is not None:
             problem, x = iterate[2], iterate[3]
@@ -130,18 +152,46 @@ class HeatBandCache:
             x = problem.x0
         if problem.n == 0:
             return None
-        result = self._evaluator(problem, weights).evaluate(x)
+        if not wait and iterate is not None:
+            _ = self.scale  # the scale first, here: the thread then only evaluates iterates
+            self._want(key, problem, x, weights)
+            return self._band
+        with self._lock:
+            result = self._evaluator(problem, weights).evaluate(x)
         self._band = self._make(result)
-        self._key = (what, index, weights)
+        self._key = key
         return self._band
+
+    def _want(
+        self, key: tuple[object, object, Weights], problem: Problem, x: FloatArray, weights: Weights
+    ) -> None:
+        """Have the band of ``x`` evaluated on the cache's thread (the latest wish replaces older ones)."""
+        with self._lock:
+            self._wanted = (key, problem, x, weights)
+            if self._worker is None or not self._worker.is_alive():
+                self._worker = threading.Thread(target=self._evaluate_wanted, name="optimo-heat", daemon=True)
+                self._worker.start()
+
+    def _evaluate_wanted(self) -> None:
+        while True:
+            with self._lock:
+                wanted, self._wanted = self._wanted, None
+                if wanted is None:
+                    return
+                key, problem, x, weights = wanted
+                result = self._evaluator(problem, weights).evaluate(x)
+                band = self._make(result)
+                if self._wanted is None:
+                    self._ready = (key, band)
 
     def physics_copy(self, scene: Scene) -> Dynamics | None:
         """A copy of the band's physics model for ``scene``'s rig, another thread's to keep (an
         optimization then compiles none); None when the band has none for that rig."""
-        dynamics = self._dynamics
-        if dynamics is None or not dynamics.compatible(scene):
-            return None
-        return private_dynamics(dynamics)
+        with self._lock:
+            dynamics = self._dynamics
+            if dynamics is None or not dynamics.compatible(scene):
+                return None
+            return private_dynamics(dynamics)
 
     def last(self) -> HeatBand | None:
         """The band drawn last (kept while a drag is in progress)."""

@@ -135,7 +135,9 @@ class EditorState:
         scene, it = self.shown()
         run = self.run
         if it is not None and run is not None and run.problem is not None:
-            return self.heat.band(scene, self.weights, (run, it.index, run.problem, it.x))
+            # following a running run: each new iterate's band comes from the cache's own thread
+            following = self.runs.scrub is None and run.live and self.runs.running()
+            return self.heat.band(scene, self.weights, (run, it.index, run.problem, it.x), wait=not following)
         return self.heat.band(scene, self.weights)
 
     # -- edits -----------------------------------------------------------------------------------

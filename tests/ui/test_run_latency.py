@@ -218,3 +218,31 @@ def test_a_run_may_start_from_a_scene_with_weights_changed(monkeypatch: pytest.M
     s.wait()
     s.close()
     assert s.history.get(0).total == pytest.approx(Evaluator(problem, heavier).total(problem.x0)[0])
+
+
+def test_a_followed_runs_heat_band_is_evaluated_off_the_ui_thread(monkeypatch: pytest.MonkeyPatch) -> None:
+    import threading
+
+    st = EditorState(waving())
+    assert st.heat_band() is not None  # the document's band (and the scale): evaluated here, at once
+    threads: list[str] = []
+    evaluate = Evaluator.evaluate
+
+    def recording(self: Evaluator, x: Any) -> Any:
+        threads.append(threading.current_thread().name)
+        return evaluate(self, x)
+
+    monkeypatch.setattr(Evaluator, "evaluate", recording)
+    st.options = SolverOptions(max_evaluations=100_000)
+    st.optimize()
+    run = st.run
+    assert run is not None
+    wait_until(lambda: run.history is not None and len(run.history) >= 20)
+    first = st.runs.shown()[1]
+    assert first is not None
+    band = st.heat_band()  # the band on screen stays until the iterate's is ready...
+    wait_until(lambda: st.heat_band() is not band)  # ...which the cache's thread made
+    st.stop_optimization()
+    during = list(threads)
+    settle_run(st)
+    assert during and set(during) == {"optimo-heat"}  # no band of the followed run evaluated here
