@@ -241,7 +241,7 @@ class ThreadSession:
         self._check_setup.start()
 
     def _build_check(self, dynamics: Dynamics | None) -> None:
-        _lower_priority(self.options.worker_nice + 5)
+        _lower_priority(self.options.worker_nice)  # no nicer than the worker: a Stop's conclusion waits on it
         self._stop.wait(CHECK_SETUP_DELAY)  # the run's first iterates come first (sooner on a Stop)
         try:
             self._check_evaluator = Evaluator(
@@ -265,6 +265,7 @@ class ThreadSession:
         self._error = ""
         self._improved = False
         self._checked = None
+        self._started_at = time.perf_counter()  # the elapsed time counts from here (the thread resets it)
         self._done.clear()
         start = self._best.x if (from_best and self._best is not None) else self.problem.x0
         self._thread = threading.Thread(

@@ -246,3 +246,18 @@ def test_a_followed_runs_heat_band_is_evaluated_off_the_ui_thread(monkeypatch: p
     during = list(threads)
     settle_run(st)
     assert during and set(during) == {"optimo-heat"}  # no band of the followed run evaluated here
+
+
+def test_the_elapsed_time_counts_from_the_start_of_the_run() -> None:
+    """Asked between start() and its thread's first step, the elapsed time was the machine's uptime."""
+    scene = waving()
+    problem = build_problem(scene)
+    s = ThreadSession(problem, scene.settings.weights, SolverOptions(max_evaluations=50))
+    import time
+
+    before = time.perf_counter()
+    s.start()
+    elapsed = s.status().elapsed
+    assert 0.0 <= elapsed <= time.perf_counter() - before
+    s.wait()
+    s.close()
