@@ -63,7 +63,9 @@ def _evaluation_seconds(scene: Any) -> tuple[float, int]:
     return statistics.median(times), problem.n
 
 
-def first_iterate(scene: Any, every_joint: bool, algorithm: str, worker: str) -> dict[str, Any]:
+def first_iterate(
+    scene: Any, every_joint: bool, algorithm: str, worker: str, limit: float = LIMIT_SECONDS
+) -> dict[str, Any]:
     """Press Optimize in a headless editor; the seconds until a frame drew an iterate off the start."""
     import numpy as np
     from imgui_bundle import imgui
@@ -126,7 +128,7 @@ def first_iterate(scene: Any, every_joint: bool, algorithm: str, worker: str) ->
     seconds = float("nan")
     ready = first = float("nan")
     ended = ""
-    while time.perf_counter() - pressed < LIMIT_SECONDS:
+    while time.perf_counter() - pressed < limit:
         drawn.clear()
         frame()
         now = time.perf_counter() - pressed
@@ -154,10 +156,12 @@ def main() -> None:
     p = parser(__doc__ or "")
     p.add_argument("--repeats", type=int, default=3, help="presses per case (the median is reported)")
     p.add_argument("--quick", action="store_true", help="builtin:waving and the stick figure only")
+    p.add_argument("--only", default="", help="only the scenes whose label contains this")
+    p.add_argument("--limit", type=float, default=LIMIT_SECONDS, help="seconds to wait for a first iterate")
     args = p.parse_args()
     rows = []
     for label, scene, every in _scenes():
-        if args.quick and label.startswith("Fox"):
+        if (args.quick and label.startswith("Fox")) or args.only not in label:
             continue
         if every:
             from optimo_rt.ui.state import EditorState
@@ -176,7 +180,9 @@ def main() -> None:
         algorithms = ("lbfgs",) if every else ("bobyqa", "lbfgs")
         for algorithm in algorithms:
             for worker in ("process",) if every else ("process", "thread"):
-                runs = [first_iterate(scene, every, algorithm, worker) for _ in range(args.repeats)]
+                runs = [
+                    first_iterate(scene, every, algorithm, worker, args.limit) for _ in range(args.repeats)
+                ]
                 visible = statistics.median(r["visible_s"] for r in runs)
                 rows.append({
                     "scene": label,
