@@ -72,46 +72,76 @@ def rigid_bodies(rig: Rig, meters_per_unit: float) -> RigidBodies:
     return RigidBodies(mass, com, inertia)
 
 
+# Vectors are stored components first, (..., 3, B), and frames (..., 3, 3, B) (row, column): the
+# arithmetic then runs on contiguous rows of samples (2-5x faster than (..., B, 3) in numpy).
+
+
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Cross product over the last axis of two arrays of one shape."""
+    """Cross product over the component axis (-2) of (..., 3, B) arrays."""
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    np.subtract(a1 * b2, a2 * b1, out=out[..., 0])
-    np.subtract(a2 * b0, a0 * b2, out=out[..., 1])
-    np.subtract(a0 * b1, a1 * b0, out=out[..., 2])
+    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    np.multiply(a1, b2, out=out[..., 0, :])
+    out[..., 0, :] -= a2 * b1
+    np.multiply(a2, b0, out=out[..., 1, :])
+    out[..., 1, :] -= a0 * b2
+    np.multiply(a0, b1, out=out[..., 2, :])
+    out[..., 2, :] -= a1 * b0
     return out
 
 
 def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
-    return np.einsum("...i,...i->...", a, b)[..., None]
+    """a . b over the component axis, kept as a length-1 axis for broadcasting."""
+    return np.einsum("mib,mib->mb", a, b)[:, None, :]
+
+
+def _mv(frame: FloatArray, v: FloatArray) -> FloatArray:
+    return np.einsum("mijb,mjb->mib", frame, v)
+
+
+def _mtv(frame: FloatArray, v: FloatArray) -> FloatArray:
+    return np.einsum("mjib,mjb->mib", frame, v)
+
+
+def _place(frame: FloatArray, local: FloatArray) -> FloatArray:
+    """A constant body-frame vector per joint (m, 3) in the world: (m, 3, B)."""
+    return np.einsum("mijb,mj->mib", frame, local)
+
+
+def _outer(u: FloatArray, v: FloatArray) -> FloatArray:
+    return u[:, :, None, :] * v[:, None, :, :]
 
 
 def _turn(frame: FloatArray, axis: int, c: FloatArray, s: FloatArray) -> FloatArray:
-    """``frame @ E_axis(q)`` for frames (..., 3, 3) and cos, sin (...)."""
+    """``frame @ E_axis(q)`` for frames (m, 3, 3, B) and cos, sin (m, B)."""
     i, j = _PLANE[axis]
     out = frame.copy()
-    fi, fj = frame[..., :, i], frame[..., :, j]
-    cc, ss = c[..., None], s[..., None]
-    out[..., :, i] = cc * fi + ss * fj
-    out[..., :, j] = cc * fj - ss * fi
+    fi, fj = frame[:, :, i, :], frame[:, :, j, :]
+    cc, ss = c[:, None, :], s[:, None, :]
+    out[:, :, i, :] = cc * fi + ss * fj
+    out[:, :, j, :] = cc * fj - ss * fi
     return out
+
+
+def _world_inertia(frame: FloatArray, inertia: FloatArray) -> Callable[[FloatArray], FloatArray]:
+    """v -> R I R^T v, without forming the world inertia."""
+    return lambda v: _mv(frame, np.einsum("mij,mjb->mib", inertia, _mtv(frame, v)))
 
 
 @dataclass
 class _Forward:
     """What the forward sweep keeps of one block for the reverse sweep (joints first; slot J = world)."""
 
-    rot: FloatArray  # (J+1, B, 3, 3) final frame of each joint
-    omega: FloatArray  # (J+1, B, 3)
-    alpha: FloatArray  # (J+1, B, 3)
-    acc: FloatArray  # (J+1, B, 3) linear acceleration of the joint's origin
-    pos: FloatArray  # (J+1, B, 3)
-    frames: FloatArray  # (J, 3, B, 3, 3) frame before each hinge
-    omegas: FloatArray  # (J, 3, B, 3) angular velocity before each hinge
-    reach: FloatArray  # (J, B, 3) parent origin -> joint origin, world
-    force: FloatArray  # (J+1, B, 3) total force on the subtree
-    moment: FloatArray  # (J+1, B, 3) total moment about the joint's origin
+    rot: FloatArray  # (J+1, 3, 3, B) final frame of each joint
+    omega: FloatArray  # (J+1, 3, B)
+    alpha: FloatArray  # (J+1, 3, B)
+    acc: FloatArray  # (J+1, 3, B) linear acceleration of the joint's origin
+    pos: FloatArray  # (J+1, 3, B)
+    frames: FloatArray  # (J, 3, 3, 3, B) frame before each hinge
+    omegas: FloatArray  # (J, 3, 3, B) angular velocity before each hinge
+    reach: FloatArray  # (J, 3, B) parent origin -> joint origin, world
+    force: FloatArray  # (J+1, 3, B) total force on the subtree
+    moment: FloatArray  # (J+1, 3, B) total moment about the joint's origin
     cos: FloatArray  # (J, 3, B)
     sin: FloatArray  # (J, 3, B)
 
@@ -179,48 +209,51 @@ class RecursiveNewtonEuler:
         n, joints, world = len(q), self.joints, self.joints
         qh, vh, ah = self._per_hinge(q), self._per_hinge(qd), self._per_hinge(qdd)
         cos, sin = np.cos(qh), np.sin(qh)
-        rot = np.empty((joints + 1, n, 3, 3))
-        rot[world] = np.eye(3)
-        omega, alpha = np.zeros((joints + 1, n, 3)), np.zeros((joints + 1, n, 3))
-        acc, pos = np.zeros((joints + 1, n, 3)), np.zeros((joints + 1, n, 3))
-        acc[world] = -self.gravity
-        frames = np.empty((joints, 3, n, 3, 3))
-        omegas = np.empty((joints, 3, n, 3))
-        reach = np.empty((joints, n, 3))
-        force, moment = np.zeros((joints + 1, n, 3)), np.zeros((joints + 1, n, 3))
+        rot = np.empty((joints + 1, 3, 3, n))
+        rot[world] = np.eye(3)[:, :, None]
+        omega, alpha = np.zeros((joints + 1, 3, n)), np.zeros((joints + 1, 3, n))
+        acc, pos = np.zeros((joints + 1, 3, n)), np.zeros((joints + 1, 3, n))
+        acc[world] = -self.gravity[:, None]
+        frames = np.empty((joints, 3, 3, 3, n))
+        omegas = np.empty((joints, 3, 3, n))
+        reach = np.empty((joints, 3, n))
+        force, moment = np.zeros((joints + 1, 3, n)), np.zeros((joints + 1, 3, n))
         b = self.bodies
         for idx in self.levels:
             p = self.parent[idx]
             frame, w, a = rot[p], omega[p], alpha[p]
-            r = np.einsum("mbij,mj->mbi", frame, self.offsets[idx])
+            r = _place(frame, self.offsets[idx])
             reach[idx] = r
             pos[idx] = pos[p] + r
             acc[idx] = acc[p] + cross(a, r) + cross(w, cross(w, r))
             for k, axis in enumerate(HINGE_AXES):
                 frames[idx, k] = frame
                 omegas[idx, k] = w
-                ax = frame[..., :, axis]
-                v = vh[idx, k][..., None]
-                a = a + ax * ah[idx, k][..., None] + cross(w, ax) * v
+                ax = frame[:, :, axis, :]
+                v = vh[idx, k][:, None, :]
+                a = a + ax * ah[idx, k][:, None, :] + cross(w, ax) * v
                 w = w + ax * v
                 frame = _turn(frame, axis, cos[idx, k], sin[idx, k])
             rot[idx], omega[idx], alpha[idx] = frame, w, a
-            rc = np.einsum("mbij,mj->mbi", frame, b.com[idx])
+            rc = _place(frame, b.com[idx])
             a_com = acc[idx] + cross(a, rc) + cross(w, cross(w, rc))
-            inertia = frame @ b.inertia[idx][:, None] @ np.swapaxes(frame, -1, -2)
+            world_inertia = _world_inertia(frame, b.inertia[idx])
             f = b.mass[idx][:, None, None] * a_com
-            iw = np.einsum("mbij,mbj->mbi", inertia, w)
             force[idx] = f
-            moment[idx] = np.einsum("mbij,mbj->mbi", inertia, a) + cross(w, iw) + cross(rc, f)
+            moment[idx] = world_inertia(a) + cross(w, world_inertia(w)) + cross(rc, f)
         for level in range(len(self.levels) - 1, -1, -1):
             idx = self.levels[level]
             _add_to_parents(force, self._groups[level], force[idx])
             _add_to_parents(moment, self._groups[level], moment[idx] + cross(reach[idx], force[idx]))
         return _Forward(rot, omega, alpha, acc, pos, frames, omegas, reach, force, moment, cos, sin)
 
+    def _axes(self, fw: _Forward) -> FloatArray:
+        """World axis of every hinge (J, 3, 3, B): hinge k turns about column HINGE_AXES[k] of the frame
+        before it."""
+        return np.stack([fw.frames[:, k, :, a, :] for k, a in enumerate(HINGE_AXES)], axis=1)
+
     def _torques(self, fw: _Forward) -> FloatArray:
-        axes = np.stack([fw.frames[:, k, :, :, a] for k, a in enumerate(HINGE_AXES)], axis=1)  # (J,3,B,3)
-        return self._per_column(np.einsum("jkbi,jbi->jkb", axes, fw.moment[: self.joints]))
+        return self._per_column(np.einsum("jkib,jib->jkb", self._axes(fw), fw.moment[: self.joints]))
 
     def _reverse(
         self,
@@ -236,13 +269,13 @@ class RecursiveNewtonEuler:
         gh = self._per_hinge(g)
         vh, ah = self._per_hinge(qd), self._per_hinge(qdd)
         b = self.bodies
-        axes = np.stack([fw.frames[:, k, :, :, a] for k, a in enumerate(HINGE_AXES)], axis=1)
+        axes = self._axes(fw)
         # torque readout tau = axis . moment
-        moment_bar = np.zeros((joints + 1, n, 3))
-        force_bar = np.zeros((joints + 1, n, 3))
-        moment_bar[:joints] = np.einsum("jkb,jkbi->jbi", gh, axes)
-        axis_bar = gh[..., None] * fw.moment[:joints, None]
-        reach_bar = np.zeros((joints, n, 3))
+        moment_bar = np.zeros((joints + 1, 3, n))
+        force_bar = np.zeros((joints + 1, 3, n))
+        moment_bar[:joints] = np.einsum("jkb,jkib->jib", gh, axes)
+        axis_bar = gh[:, :, None, :] * fw.moment[:joints, None]
+        reach_bar = np.zeros((joints, 3, n))
         # subtree totals: F_p += F_i, M_p += M_i + r_i x F_i (reversed: parents first)
         for idx in self.levels[1:]:
             p = self.parent[idx]
@@ -250,63 +283,64 @@ class RecursiveNewtonEuler:
             moment_bar[idx] += mp
             force_bar[idx] += force_bar[p] + cross(mp, fw.reach[idx])
             reach_bar[idx] += cross(fw.force[idx], mp)
-        rot_bar = np.zeros((joints + 1, n, 3, 3))
-        omega_bar, alpha_bar = np.zeros((joints + 1, n, 3)), np.zeros((joints + 1, n, 3))
-        acc_bar, pos_bar = np.zeros((joints + 1, n, 3)), np.zeros((joints + 1, n, 3))
+        rot_bar = np.zeros((joints + 1, 3, 3, n))
+        omega_bar, alpha_bar = np.zeros((joints + 1, 3, n)), np.zeros((joints + 1, 3, n))
+        acc_bar, pos_bar = np.zeros((joints + 1, 3, n)), np.zeros((joints + 1, 3, n))
         if position_seed is not None:
-            pos_bar[:joints] = np.swapaxes(position_seed[:, self.order], 0, 1)
+            pos_bar[:joints] = np.transpose(position_seed[:, self.order], (1, 2, 0))
         q_bar, qd_bar, qdd_bar = np.zeros((joints, 3, n)), np.zeros((joints, 3, n)), np.zeros((joints, 3, n))
         for level in range(len(self.levels) - 1, -1, -1):
             idx = self.levels[level]
             p = self.parent[idx]
             frame, w, a, r = fw.rot[idx], fw.omega[idx], fw.alpha[idx], fw.reach[idx]
             mass = b.mass[idx][:, None, None]
+            inertia = b.inertia[idx]
+            world_inertia = _world_inertia(frame, inertia)
             # the body: moment = I a + w x (I w) + rc x f, f = m a_com
-            rc = np.einsum("mbij,mj->mbi", frame, b.com[idx])
+            rc = _place(frame, b.com[idx])
             a_com = fw.acc[idx] + cross(a, rc) + cross(w, cross(w, rc))
             f = mass * a_com
-            inertia = frame @ b.inertia[idx][:, None] @ np.swapaxes(frame, -1, -2)
             mu = moment_bar[idx]
             f_bar = force_bar[idx] + cross(mu, rc)
             rc_bar = cross(f, mu)
-            iw = np.einsum("mbij,mbj->mbi", inertia, w)
-            a_bar = alpha_bar[idx] + np.einsum("mbij,mbj->mbi", inertia, mu)
+            iw = world_inertia(w)
+            a_bar = alpha_bar[idx] + world_inertia(mu)
             mu_w = cross(mu, w)
-            w_bar = omega_bar[idx] + cross(iw, mu) + np.einsum("mbij,mbj->mbi", inertia, mu_w)
-            inertia_bar = mu[..., :, None] * a[..., None, :] + mu_w[..., :, None] * w[..., None, :]
+            w_bar = omega_bar[idx] + cross(iw, mu) + world_inertia(mu_w)
             a_com_bar = mass * f_bar
             acc_bar_i = acc_bar[idx] + a_com_bar
             a_bar = a_bar + cross(rc, a_com_bar)
             rc_bar = rc_bar + cross(a_com_bar, a)
             w_bar = w_bar + _centripetal_bar_w(w, rc, a_com_bar)
             rc_bar = rc_bar + _centripetal_bar_r(w, a_com_bar)
-            frame_bar = (
-                rot_bar[idx]
-                + (inertia_bar + np.swapaxes(inertia_bar, -1, -2)) @ frame @ b.inertia[idx][:, None]
-                + rc_bar[..., :, None] * b.com[idx][:, None, None, :]
-            )
+            # the world inertia's adjoint mu a^T + (mu x w) w^T, through R I R^T: for each rank-one
+            # u v^T, R_bar += u (I R^T v)^T + v (I R^T u)^T
+            frame_bar = rot_bar[idx] + _outer(rc_bar, b.com[idx][:, :, None])
+            for u, v in ((mu, a), (mu_w, w)):
+                frame_bar += _outer(u, np.einsum("mij,mjb->mib", inertia, _mtv(frame, v)))
+                frame_bar += _outer(v, np.einsum("mij,mjb->mib", inertia, _mtv(frame, u)))
             # the hinges, last first
             for k in (2, 1, 0):
                 axis = HINGE_AXES[k]
                 before = fw.frames[idx, k]
-                c, s = fw.cos[idx, k][..., None], fw.sin[idx, k][..., None]
+                c, s = fw.cos[idx, k][:, None, :], fw.sin[idx, k][:, None, :]
                 i, j = _PLANE[axis]
-                after_i = c * before[..., :, i] + s * before[..., :, j]
-                after_j = c * before[..., :, j] - s * before[..., :, i]
-                bi, bj = frame_bar[..., :, i], frame_bar[..., :, j]
-                q_bar[idx, k] = np.einsum("mbi,mbi->mb", bi, after_j) - np.einsum("mbi,mbi->mb", bj, after_i)
+                after_i = c * before[:, :, i, :] + s * before[:, :, j, :]
+                after_j = c * before[:, :, j, :] - s * before[:, :, i, :]
+                bi, bj = frame_bar[:, :, i, :], frame_bar[:, :, j, :]
+                q_bar[idx, k] = np.einsum("mib,mib->mb", bi, after_j) - np.einsum("mib,mib->mb", bj, after_i)
                 turned = frame_bar.copy()
-                turned[..., :, i] = c * bi - s * bj
-                turned[..., :, j] = s * bi + c * bj
+                turned[:, :, i, :] = c * bi - s * bj
+                turned[:, :, j, :] = s * bi + c * bj
                 ax, wk = axes[idx, k], fw.omegas[idx, k]
-                v, acc_k = vh[idx, k][..., None], ah[idx, k][..., None]
+                v, acc_k = vh[idx, k][:, None, :], ah[idx, k][:, None, :]
                 ax_bar = axis_bar[idx, k] + w_bar * v + a_bar * acc_k + v * cross(a_bar, wk)
-                qd_bar[idx, k] = np.einsum("mbi,mbi->mb", w_bar, ax) + np.einsum(
-                    "mbi,mbi->mb", cross(wk, ax), a_bar
+                qd_bar[idx, k] = np.einsum("mib,mib->mb", w_bar, ax) + np.einsum(
+                    "mib,mib->mb", cross(wk, ax), a_bar
                 )
-                qdd_bar[idx, k] = np.einsum("mbi,mbi->mb", a_bar, ax)
+                qdd_bar[idx, k] = np.einsum("mib,mib->mb", a_bar, ax)
                 w_bar = w_bar + v * cross(ax, a_bar)
-                turned[..., :, axis] += ax_bar
+                turned[:, :, axis, :] += ax_bar
                 frame_bar = turned
             # the joint's origin: r = R_p o, pos = pos_p + r, acc = acc_p + a_p x r + w_p x (w_p x r)
             wp, ap = fw.omega[p], fw.alpha[p]
@@ -316,9 +350,7 @@ class RecursiveNewtonEuler:
             _add_to_parents(pos_bar, group, pos_bar[idx])
             _add_to_parents(alpha_bar, group, a_bar + cross(r, acc_bar_i))
             _add_to_parents(omega_bar, group, w_bar + _centripetal_bar_w(wp, r, acc_bar_i))
-            _add_to_parents(
-                rot_bar, group, frame_bar + r_bar[..., :, None] * self.offsets[idx][:, None, None, :]
-            )
+            _add_to_parents(rot_bar, group, frame_bar + _outer(r_bar, self.offsets[idx][:, :, None]))
         return self._per_column(q_bar), self._per_column(qd_bar), self._per_column(qdd_bar)
 
     # -- interface ----------------------------------------------------------------------------------
@@ -334,7 +366,7 @@ class RecursiveNewtonEuler:
             rows = slice(s, s + self.block)
             fw = self._forward(q[rows], qd[rows], qdd[rows])
             tau[rows] = self._torques(fw)
-            pos[rows][:, self.order] = np.swapaxes(fw.pos[: self.joints], 0, 1)
+            pos[rows][:, self.order] = np.transpose(fw.pos[: self.joints], (2, 0, 1))
         self._positions = pos
         return tau
 
@@ -359,7 +391,7 @@ class RecursiveNewtonEuler:
             rows = slice(s, min(s + self.block, n))
             fw = self._forward(q[rows], qd[rows], qdd[rows])
             tau[rows] = self._torques(fw)
-            pos[rows][:, self.order] = np.swapaxes(fw.pos[: self.joints], 0, 1)
+            pos[rows][:, self.order] = np.transpose(fw.pos[: self.joints], (2, 0, 1))
             g, ps = seeds(rows, tau[rows], pos[rows])
             q_bar[rows], qd_bar[rows], qdd_bar[rows] = self._reverse(fw, qd[rows], qdd[rows], g, ps)
         self._positions = pos
