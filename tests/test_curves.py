@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 from optimo_rt.errors import InputError
-from optimo_rt.model.curves import Channel, auto_tangents, evaluate_keys, validate_keys
+from optimo_rt.model.curves import (
+    BROKEN,
+    THETA_IN,
+    Channel,
+    auto_tangents,
+    evaluate_keys,
+    full_keys,
+    validate_keys,
+)
 from optimo_rt.model.sampling import CurveBatch
 
 
@@ -63,7 +71,8 @@ def test_time_inversion_is_exact_even_for_extreme_handles() -> None:
 
 
 def test_batch_matches_per_channel_evaluation() -> None:
-    a = _keys()
+    a = full_keys(_keys())
+    a[1, THETA_IN], a[1, BROKEN] = 0.5, 1.0  # a broken key: the batch reads its in angle too
     b = auto_tangents([2.0, 7.0, 9.0], [0.5, -0.5, 0.1], "spline")
     c = auto_tangents([4.0], [0.7], "flat")
     table = np.concatenate([a, b, c])

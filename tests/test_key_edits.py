@@ -40,7 +40,7 @@ def test_scaling_times_about_a_pivot_keeps_the_shape_of_the_selection() -> None:
     np.testing.assert_allclose(k[2:5, 1], 0.4 + (before[2:5, 1] - 0.4) * 2.0)
     np.testing.assert_allclose(k[2:5, T_F], before[2:5, T_F] * 0.5)
     # a slope scales by value factor over time factor: tan(theta') = tan(theta) * 2 / 0.5
-    tilted = s.with_channel(ELBOW, s.channel(ELBOW).with_keys(np.where(np.arange(5) == THETA, 0.1, before)))
+    tilted = s.with_channel(ELBOW, s.channel(ELBOW).with_keys(np.where(np.arange(before.shape[1]) == THETA, 0.1, before)))
     k = _keys(scale_keys(tilted, {ELBOW: [3]}, 24.0, 0.5, {ELBOW: 0.4}, 2.0)[0])
     assert np.tan(k[3, THETA]) == pytest.approx(np.tan(0.1) * 4.0)
 

@@ -1,8 +1,12 @@
 """Animation curves: keys with tangent handles, cubic Bezier segments in time and value.
 
-A key is one row ``(t, v, theta, t_b, t_f)``: time (frames), value, tangent angle (radians in the
-frame/value plane), backward handle length (< 0, frames) and forward handle length (> 0, frames).
-Handle points are ``(t + t_b, v + t_b*tan(theta))`` and ``(t + t_f, v + t_f*tan(theta))``.
+A key is one row ``(t, v, theta, t_b, t_f, theta_in, broken)``: time (frames), value, tangent angle
+(radians in the frame/value plane), backward handle length (< 0, frames), forward handle length (> 0,
+frames), and for a key with broken tangents (Maya's "break tangents", ``broken`` 1) the in side's own
+angle ``theta_in``; ``theta`` is then the out side's. An aligned key (``broken`` 0, the default, the
+optimizer's parametrization) has one angle for both sides and ``theta_in == theta``. Handle points are
+``(t + t_b, v + t_b*tan(theta_in))`` and ``(t + t_f, v + t_f*tan(theta))``. Rows of 5 numbers (an
+aligned key) are accepted wherever keys are made and widened.
 Segment i..i+1 is the cubic Bezier through key i, its forward handle, the backward handle of key
 i+1 and key i+1; outside the first and last key the curve holds the end value.
 
@@ -20,9 +24,11 @@ from optimo_rt.errors import InputError
 
 FloatArray = NDArray[np.float64]
 
-T, V, THETA, T_B, T_F = 0, 1, 2, 3, 4
+T, V, THETA, T_B, T_F, THETA_IN, BROKEN = 0, 1, 2, 3, 4, 5, 6
+KEY_WIDTH = 7
+ALIGNED_WIDTH = 5  # (t, v, theta, t_b, t_f): an aligned key as files and callers write it
 TANGENT_COLUMNS = (THETA, T_B, T_F)
-KEY_FIELDS = ("t", "v", "theta", "t_b", "t_f")
+KEY_FIELDS = ("t", "v", "theta", "t_b", "t_f", "theta_in", "broken")
 _MAX_THETA = float(np.nextafter(np.pi / 2, 0.0))
 
 _NEWTON_ITERATIONS = 60
@@ -42,16 +48,15 @@ def _readonly(a: FloatArray) -> FloatArray:
 class Channel:
     """One animated scalar (a joint's ``rot_x``, an IK target's ``pos_y`` ...).
 
-    ``keys`` has shape (K, 5); with K == 0 the channel holds ``value`` everywhere.
-    The arrays are read-only: edits make new channels.
+    ``keys`` has shape (K, 7) (given as (K, 5) rows of aligned keys, it is widened); with K == 0 the
+    channel holds ``value`` everywhere. The arrays are read-only: edits make new channels.
     """
 
     value: float = 0.0
-    keys: FloatArray = field(default_factory=lambda: _readonly(np.zeros((0, 5))))
+    keys: FloatArray = field(default_factory=lambda: _readonly(np.zeros((0, KEY_WIDTH))))
 
     def __post_init__(self) -> None:
-        keys = np.array(self.keys, dtype=np.float64, copy=True).reshape(-1, 5)
-        object.__setattr__(self, "keys", _readonly(keys))
+        object.__setattr__(self, "keys", _readonly(full_keys(self.keys)))
         object.__setattr__(self, "value", float(self.value))
 
     def __eq__(self, other: object) -> bool:
@@ -66,10 +71,16 @@ class Channel:
     def animated(self) -> bool:
         return len(self.keys) > 0
 
+    @property
+    def broken(self) -> NDArray[np.bool_]:
+        """(K,): which keys have broken tangents."""
+        return np.asarray(self.keys[:, BROKEN] != 0.0)
+
     def with_tangents(self, tangents: FloatArray) -> Channel:
-        """A copy whose ``(theta, t_b, t_f)`` columns are ``tangents`` (K, 3); t and v kept bit for bit."""
+        """A copy whose ``(theta, t_b, t_f)`` columns are ``tangents`` (K, 3); t and v kept bit for bit
+        (on a broken key ``theta`` is the out angle; its in angle is kept)."""
         keys = self.keys.copy()
-        keys[:, THETA:] = tangents
+        keys[:, THETA : T_F + 1] = tangents
         return Channel(self.value, keys)
 
     def with_keys(self, keys: FloatArray) -> Channel:
@@ -83,28 +94,61 @@ class Channel:
         return evaluate_keys(self.keys, t)
 
 
-def validate_keys(keys: FloatArray, source: str, place: str) -> None:
-    """Raise :class:`InputError` unless ``keys`` (K, 5) make a valid curve.
+def full_keys(keys: ArrayLike) -> FloatArray:
+    """``keys`` as (K, 7) rows, a fresh array: rows of 5 numbers become aligned keys; on aligned keys
+    ``theta_in`` is set to ``theta`` and ``broken`` to 0, on broken ones ``broken`` to 1."""
+    a = np.array(keys, dtype=np.float64, copy=True)
+    if a.size == 0:
+        return np.zeros((0, KEY_WIDTH))
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] not in (ALIGNED_WIDTH, KEY_WIDTH):
+        raise ValueError(f"keys need rows of {ALIGNED_WIDTH} or {KEY_WIDTH} numbers, got shape {a.shape}")
+    if a.shape[1] == ALIGNED_WIDTH:
+        a = np.concatenate([a, a[:, THETA : THETA + 1], np.zeros((len(a), 1))], axis=1)
+    broken = a[:, BROKEN] != 0.0
+    a[:, BROKEN] = broken
+    a[~broken, THETA_IN] = a[~broken, THETA]
+    return a
 
-    Valid: finite numbers, strictly increasing key times, ``t_b < 0 < t_f``, ``|theta| < pi/2``.
+
+def in_angle(rows: FloatArray) -> FloatArray:
+    """The in side's tangent angle of key rows (..., 5 or 7): ``theta_in`` on broken keys, else ``theta``.
+
+    Read through the ``broken`` flag, so a key table whose aligned keys had only ``theta`` written (the
+    optimizer's) is read right."""
+    if rows.shape[-1] < KEY_WIDTH:
+        return np.asarray(rows[..., THETA])
+    return np.asarray(np.where(rows[..., BROKEN] != 0.0, rows[..., THETA_IN], rows[..., THETA]))
+
+
+def validate_keys(keys: FloatArray, source: str, place: str) -> None:
+    """Raise :class:`InputError` unless ``keys`` (K, 5 or 7) make a valid curve.
+
+    Valid: finite numbers, strictly increasing key times, ``t_b < 0 < t_f``, ``|theta| < pi/2`` (and
+    ``|theta_in|`` on broken keys).
     """
-    if keys.ndim != 2 or keys.shape[1] != 5:
+    if keys.ndim != 2 or keys.shape[1] not in (ALIGNED_WIDTH, KEY_WIDTH):
         raise InputError(
             source, place, f"a key needs 5 numbers (t, v, theta, t_b, t_f), got shape {keys.shape}"
         )
     for i, row in enumerate(keys):
         where = f"{place}[{i}]"
-        for name, x in zip(KEY_FIELDS, row, strict=True):
+        for name, x in zip(KEY_FIELDS, row, strict=False):
             if not np.isfinite(x):
                 raise InputError(source, where, f"{name} is not a finite number ({x})")
         if not row[T_B] < 0.0:
             raise InputError(source, where, f"backward handle t_b must be negative, got {row[T_B]}")
         if not row[T_F] > 0.0:
             raise InputError(source, where, f"forward handle t_f must be positive, got {row[T_F]}")
-        if not abs(row[THETA]) < np.pi / 2:
-            raise InputError(
-                source, where, f"tangent angle theta must lie inside (-pi/2, pi/2), got {row[THETA]}"
-            )
+        angles = [("theta", row[THETA])]
+        if len(row) > BROKEN and row[BROKEN]:
+            angles.append(("theta_in", row[THETA_IN]))
+        for name, angle in angles:
+            if not abs(angle) < np.pi / 2:
+                raise InputError(
+                    source, where, f"tangent angle {name} must lie inside (-pi/2, pi/2), got {angle}"
+                )
         if i > 0 and not row[T] > keys[i - 1, T]:
             raise InputError(
                 source, where, f"key times must increase strictly: {row[T]} follows {keys[i - 1, T]}"
@@ -137,7 +181,7 @@ def _segment_at(k0: FloatArray, k1: FloatArray, t: FloatArray) -> _SegmentAt:
     width = k1[:, T] - k0[:, T]
     rise = k1[:, V] - k0[:, V]
     out_x, in_x = k0[:, T_F], k1[:, T_B]
-    out_v, in_v = out_x * np.tan(k0[:, THETA]), in_x * np.tan(k1[:, THETA])
+    out_v, in_v = out_x * np.tan(k0[:, THETA]), in_x * np.tan(in_angle(k1))
     c = 3.0 * out_x
     b = 3.0 * (width + in_x) - 2.0 * c
     a = width - c - b
@@ -158,7 +202,7 @@ def _segment_at(k0: FloatArray, k1: FloatArray, t: FloatArray) -> _SegmentAt:
 
 
 def sample_jerk_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> FloatArray:
-    """d3v/dt3 (per frame^3) at times ``t`` inside the segments given by their keys' rows (M, 5).
+    """d3v/dt3 (per frame^3) at times ``t`` inside the segments given by their keys' rows (M, 7).
 
     With A = v2 x1 - v1 x2 (derivatives by s): d2v/dt2 = A / x1^3 and
     d3v/dt3 = (A1 x1 - 3 A x2) / x1^5, where A1 = v3 x1 - v1 x3 (v3 = 6 av, x3 = 6 a).
@@ -183,7 +227,7 @@ def sample_segments(
 
 
 def sample_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`sample_segments` for segments given by their two keys' rows (M, 5) each."""
+    """:func:`sample_segments` for segments given by their two keys' rows (M, 7 or 5) each."""
     g = _segment_at(k0, k1, t)
     return g.value, g.dv / g.dx, (g.ddv * g.dx - g.dv * g.ddx) / (g.dx * g.dx * g.dx)
 
@@ -242,7 +286,7 @@ def segment_index(key_times: FloatArray, t: FloatArray) -> tuple[NDArray[np.intp
 
 
 def evaluate_keys(keys: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Evaluate a keyed curve (K, 5) at frames ``t`` (M,): value, dv/dt, d2v/dt2 per frame."""
+    """Evaluate a keyed curve (K, 7 or 5) at frames ``t`` (M,): value, dv/dt, d2v/dt2 per frame."""
     value = np.empty_like(t)
     d1 = np.zeros_like(t)
     d2 = np.zeros_like(t)
@@ -260,17 +304,18 @@ def evaluate_keys(keys: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArr
 
 
 def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> FloatArray:
-    """Keys (K, 5) with tangents an animator's tool would give by default.
+    """Keys (K, 7), aligned, with tangents an animator's tool would give by default.
 
     ``mode``: ``"flat"`` (zero slope), ``"spline"`` (Catmull-Rom slope, flat at the ends) or
     ``"linear"`` (slope of the secant). Handles span a third of the neighbouring gap, except for
     ``"polyline"``: linear slopes on handles of :data:`POLYLINE_HANDLE` of the gap, the nearest aligned
-    handles come to linear interpolation (glTF's LINEAR) while the cost can still integrate the corners.
+    handles come to linear interpolation while the cost can still integrate the corners (exactly
+    linear segments need broken keys: :func:`linear_keys`).
     """
     t = np.asarray(times, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     k = len(t)
-    keys = np.zeros((k, 5))
+    keys = np.zeros((k, KEY_WIDTH))
     keys[:, T] = t
     keys[:, V] = v
     gaps = np.diff(t)
@@ -293,6 +338,30 @@ def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> 
             slope[1:-1] = (v[2:] - v[:-2]) / (t[2:] - t[:-2])
     else:
         raise ValueError(f"unknown tangent mode {mode!r}")
-    # a near-vertical slope rounds to pi/2, which no curve may hold: keep it just inside
-    keys[:, THETA] = np.clip(np.arctan(slope), -_MAX_THETA, _MAX_THETA)
+    keys[:, THETA] = keys[:, THETA_IN] = slope_angle(slope)
+    return keys
+
+
+def slope_angle(slope: ArrayLike) -> FloatArray:
+    """Tangent angles of slopes (value per frame); a near-vertical slope, which would round to pi/2
+    (no curve may hold it), is kept just inside."""
+    return np.asarray(np.clip(np.arctan(np.asarray(slope, dtype=np.float64)), -_MAX_THETA, _MAX_THETA))
+
+
+def linear_keys(times: ArrayLike, values: ArrayLike) -> FloatArray:
+    """Keys (K, 7) whose segments are exactly linear between the values (glTF's LINEAR, Maya's linear
+    tangents): handles a third of each gap along the segment, so each key's in side takes the slope of
+    the segment before it and its out side the slope of the one after (the end keys' outer sides
+    repeat their one segment's). Every key has broken tangents, also where the two slopes agree (a
+    still stretch, the end keys): the optimizer holds broken keys, so no segment the source says is
+    linear bends until the animator unifies its keys.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    keys = auto_tangents(t, values, "linear")
+    if len(t) < 2:
+        return keys
+    secant = np.diff(keys[:, V]) / np.diff(t)
+    keys[:, THETA] = slope_angle(np.concatenate([secant, secant[-1:]]))
+    keys[:, THETA_IN] = slope_angle(np.concatenate([secant[:1], secant]))
+    keys[:, BROKEN] = 1.0
     return keys

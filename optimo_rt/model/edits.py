@@ -1,5 +1,6 @@
-"""Hand edits of curves, as the curve editor makes them: move a key, drag an aligned tangent handle;
-move, scale, give a tangent preset to, insert and delete keys of a selection.
+"""Hand edits of curves, as the curve editor makes them: move a key, drag a tangent handle (both sides
+of an aligned key turn, one side of a broken key); move, scale, give a tangent preset to (break and
+unify tangents among them), insert and delete keys of a selection.
 
 Each returns a new Scene. Keys stay strictly ordered and handles stay valid (inside their segment),
 so an edited curve is always a function of time.
@@ -12,7 +13,20 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from optimo_rt.model.curves import T_B, T_F, THETA, FloatArray, T, V, auto_tangents, solve_cubic_time
+from optimo_rt.model.curves import (
+    BROKEN,
+    T_B,
+    T_F,
+    THETA,
+    THETA_IN,
+    FloatArray,
+    T,
+    V,
+    auto_tangents,
+    full_keys,
+    in_angle,
+    solve_cubic_time,
+)
 from optimo_rt.model.scene import ChannelRef, Scene
 
 KEY_SPACING = 0.05  # frames kept between a moved key and its neighbours
@@ -32,9 +46,11 @@ def _fit_handles(keys: np.ndarray) -> None:
 def drag_handle(scene: Scene, ref: ChannelRef, k: int, side: str, x: float, y: float) -> Scene:
     """Drag key ``k``'s ``side`` ("in" or "out") handle to (x frames, y value).
 
-    The handles stay aligned: the angle follows the dragged handle, the other handle keeps its length.
+    On an aligned key both handles turn with the dragged one (the other keeps its length); on a key
+    with broken tangents only the dragged side moves.
     """
     keys = scene.channel(ref).keys.copy()
+    broken = bool(keys[k, BROKEN])
     t, v = keys[k, T], keys[k, V]
     if side == "out":
         gap = keys[k + 1, T] - t if k + 1 < len(keys) else max(keys[k, T_F] * 4.0, 1.0)
@@ -45,7 +61,8 @@ def drag_handle(scene: Scene, ref: ChannelRef, k: int, side: str, x: float, y: f
         gap = t - keys[k - 1, T] if k > 0 else max(-keys[k, T_B] * 4.0, 1.0)
         extent = float(np.clip(t - x, 1e-3 * gap, HANDLE_LIMIT * gap))
         keys[k, T_B] = -extent
-        keys[k, THETA] = float(np.clip(np.arctan2(v - y, extent), -THETA_LIMIT, THETA_LIMIT))
+        angle = float(np.clip(np.arctan2(v - y, extent), -THETA_LIMIT, THETA_LIMIT))
+        keys[k, THETA_IN if broken else THETA] = angle
     else:
         raise ValueError(f"side must be 'in' or 'out', got {side!r}")
     return scene.with_channel(ref, scene.channel(ref).with_keys(keys))
@@ -55,14 +72,14 @@ def handle_points(
     keys: FloatArray, k: NDArray[np.intp]
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """The in and out handle points ``(t_in, v_in, t_out, v_out)`` of keys ``k`` (frames, values)."""
-    t, v, th, tb, tf = (keys[k, c] for c in range(5))
-    slope = np.tan(th)
-    return t + tb, v + tb * slope, t + tf, v + tf * slope
+    rows = keys[k]
+    t, v, tb, tf = rows[:, T], rows[:, V], rows[:, T_B], rows[:, T_F]
+    return t + tb, v + tb * np.tan(in_angle(rows)), t + tf, v + tf * np.tan(rows[:, THETA])
 
 
 # -- edits of a key selection (the curve editor's move, scale, presets, insert, delete) ----------------
 KeyIndices = Mapping[ChannelRef, Sequence[int]]
-TANGENT_PRESETS = ("flat", "auto", "linear", "optimizer")
+TANGENT_PRESETS = ("flat", "auto", "linear", "optimizer", "break", "unify")
 
 
 def _mask(n: int, indices: Sequence[int]) -> NDArray[np.bool_]:
@@ -125,7 +142,8 @@ def _scaled(
     out[sel, V] = pivot_v + (keys[sel, V] - pivot_v) * sv
     out[sel, T_B] = keys[sel, T_B] * st
     out[sel, T_F] = keys[sel, T_F] * st
-    out[sel, THETA] = np.clip(np.arctan(np.tan(keys[sel, THETA]) * sv / st), -THETA_LIMIT, THETA_LIMIT)
+    for col in (THETA, THETA_IN):
+        out[sel, col] = np.clip(np.arctan(np.tan(keys[sel, col]) * sv / st), -THETA_LIMIT, THETA_LIMIT)
     return out
 
 
@@ -194,7 +212,7 @@ def _preset_tangents(keys: FloatArray, preset: str) -> FloatArray:
     if preset == "auto" and len(keys) > 2:
         rise = np.diff(keys[:, V])
         extreme = np.concatenate([[False], rise[:-1] * rise[1:] <= 0.0, [False]])
-        out[extreme, THETA] = 0.0
+        out[extreme, THETA] = out[extreme, THETA_IN] = 0.0
     return out[:, THETA:]
 
 
@@ -206,7 +224,10 @@ def tangent_preset(scene: Scene, selection: KeyIndices, preset: str, source: Sce
     segments. ``linear``: the mean slope of the two segments on handles of POLYLINE_HANDLE of them (the
     shortest the cost resolves), so that segments between linear-like keys run nearly straight.
     ``optimizer``: the tangents ``source`` (an optimization's result) has for the same keys, where its
-    keys have the same times and values.
+    keys have the same times and values. These presets unify broken tangents (the optimizer may then
+    move the key). ``break``: the keys' in and out tangents come apart (the curve is unchanged; each
+    side then moves alone and the optimizer holds the key); ``unify``: one angle for both sides, the
+    mean of the two sides' slopes (the curve changes only where they differed).
     """
     if preset not in TANGENT_PRESETS:
         raise ValueError(f"unknown tangent preset {preset!r}")
@@ -223,6 +244,12 @@ def tangent_preset(scene: Scene, selection: KeyIndices, preset: str, source: Sce
                 continue
             same = sel & (theirs[:, T] == keys[:, T]) & (theirs[:, V] == keys[:, V])
             keys[same, THETA:] = theirs[same, THETA:]
+        elif preset == "break":
+            keys[sel, BROKEN] = 1.0
+        elif preset == "unify":
+            slope = 0.5 * (np.tan(keys[sel, THETA]) + np.tan(keys[sel, THETA_IN]))
+            keys[sel, THETA] = np.clip(np.arctan(slope), -THETA_LIMIT, THETA_LIMIT)
+            keys[sel, BROKEN] = 0.0
         else:
             keys[sel, THETA:] = _preset_tangents(keys, preset)[sel]
         _fit_handles(keys)
@@ -233,7 +260,8 @@ def tangent_preset(scene: Scene, selection: KeyIndices, preset: str, source: Sce
 def _split_segment(k0: FloatArray, k1: FloatArray, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Split the Bezier segment k0..k1 at time ``t`` (de Casteljau): the two keys with shortened
     handles and the new key between them. The curve keeps its exact shape, and the new key's handles
-    are aligned (the split point's two control points are collinear with it)."""
+    are aligned (the split point's two control points are collinear with it); between two broken keys
+    (a held segment) the new key is broken too, so the optimizer keeps holding both halves."""
     width = k1[T] - k0[T]
     out_x, in_x = k0[T_F], k1[T_B]
     c = 3.0 * out_x
@@ -244,15 +272,16 @@ def _split_segment(k0: FloatArray, k1: FloatArray, t: float) -> tuple[FloatArray
     p0 = np.array([k0[T], k0[V]])
     p1 = p0 + k0[T_F] * np.array([1.0, np.tan(k0[THETA])])
     p3 = np.array([k1[T], k1[V]])
-    p2 = p3 + k1[T_B] * np.array([1.0, np.tan(k1[THETA])])
+    p2 = p3 + k1[T_B] * np.array([1.0, np.tan(float(in_angle(k1)))])
     q0, q1, q2 = p0 + s * (p1 - p0), p1 + s * (p2 - p1), p2 + s * (p3 - p2)
     r0, r1 = q0 + s * (q1 - q0), q1 + s * (q2 - q1)
     mid = r0 + s * (r1 - r0)
     left, right = k0.copy(), k1.copy()
     left[T_F] = q0[0] - p0[0]
     right[T_B] = q2[0] - p3[0]
-    new = np.array([t, mid[1], np.arctan2(r1[1] - r0[1], r1[0] - r0[0]), r0[0] - t, r1[0] - t])
-    new[THETA] = float(np.clip(new[THETA], -THETA_LIMIT, THETA_LIMIT))
+    theta = float(np.clip(np.arctan2(r1[1] - r0[1], r1[0] - r0[0]), -THETA_LIMIT, THETA_LIMIT))
+    held = float(k0[BROKEN] != 0.0 and k1[BROKEN] != 0.0)
+    new = full_keys([t, mid[1], theta, r0[0] - t, r1[0] - t, theta, held])[0]
     return left, new, right
 
 
@@ -267,12 +296,11 @@ def insert_key(scene: Scene, refs: Sequence[ChannelRef], t: float) -> tuple[Scen
         if len(keys) and np.min(np.abs(keys[:, T] - t)) < KEY_SPACING:
             continue
         if len(keys) == 0:
-            row = np.array([[t, channel.value, 0.0, -1.0, 1.0]])
-            out = row
+            out = full_keys([t, channel.value, 0.0, -1.0, 1.0])
         elif t < keys[0, T] or t > keys[-1, T]:
             end = 0 if t < keys[0, T] else len(keys) - 1
             gap = abs(keys[end, T] - t)
-            row = np.array([[t, keys[end, V], 0.0, -gap / 3.0, gap / 3.0]])
+            row = full_keys([t, keys[end, V], 0.0, -gap / 3.0, gap / 3.0])
             out = np.vstack([row, keys]) if end == 0 else np.vstack([keys, row])
         else:
             i = int(np.searchsorted(keys[:, T], t)) - 1

@@ -28,7 +28,7 @@ from optimo_rt.model.scene import Scene
 
 
 class CurveBatch:
-    """C channels sampled at ``times`` (N,): one key table (Ktot, 5) split by ``key_offset`` (C+1,)."""
+    """C channels sampled at ``times`` (N,): one key table (Ktot, 7) split by ``key_offset`` (C+1,)."""
 
     def __init__(self, keys: FloatArray, key_offset: NDArray[np.intp], times: FloatArray) -> None:
         self.times = np.asarray(times, dtype=np.float64)

@@ -4,7 +4,11 @@ x holds ``(theta, t_b, t_f)`` for every key of every animated channel whose join
 selected, channel by channel, key by key. Keys ``(t, v)`` are never part of x, so they never move.
 
 Only parameters that shape the motion inside [min_frame, max_frame] are in x, and the tangent angle
-of a first or last key strictly inside the range is held (see :func:`free_columns`).
+of a first or last key strictly inside the range is held (see :func:`free_columns`). A key with broken
+tangents (an imported linear segment, or the animator's "break tangents") is held too: its angles are
+never in x, nor is anything of a segment between two broken keys (its handle lengths included: on a
+linear segment they would change nothing, elsewhere they are the animator's shape); only a broken
+key's handle into a segment whose other key is aligned stays free, that segment being the optimizer's.
 
 Box bounds keep every segment a function of time that the cost's quadrature resolves: handle lengths
 between 1/6 and 2/3 of their gap (``gap/6 <= t_f(i), -t_b(i+1) <= 2 gap/3``), which keeps the time
@@ -20,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from optimo_rt.model.curves import T_B, T_F, THETA, FloatArray, T, V
+from optimo_rt.model.curves import BROKEN, KEY_WIDTH, T_B, T_F, THETA, FloatArray, T, V, in_angle
 from optimo_rt.model.sampling import SHORTEST_HANDLE_FRACTION
 from optimo_rt.model.scene import ChannelRef, Scene
 
@@ -40,7 +44,7 @@ class Problem:
     scene: Scene
     refs: tuple[ChannelRef, ...]  # parametrized channels, in x order
     key_offset: NDArray[np.intp]  # (C+1,): first key row of each channel in the concatenated key table
-    keys: FloatArray  # (Ktot, 5) concatenated keys of the parametrized channels (original values)
+    keys: FloatArray  # (Ktot, 7) concatenated keys of the parametrized channels (original values)
     x0: FloatArray
     lower: FloatArray
     upper: FloatArray
@@ -66,7 +70,7 @@ class Problem:
         table = self.tangent_table(np.asarray(x, dtype=np.float64))
         for c, ref in enumerate(self.refs):
             lo, hi = self.key_offset[c], self.key_offset[c + 1]
-            out = out.with_channel(ref, out.channel(ref).with_tangents(table[lo:hi, THETA:]))
+            out = out.with_channel(ref, out.channel(ref).with_tangents(table[lo:hi, THETA : T_F + 1]))
         return out
 
     def to_unit(self, x: FloatArray) -> FloatArray:
@@ -98,17 +102,19 @@ def free_columns(keys: FloatArray, lo: float, hi: float) -> list[tuple[int, int]
     last key's forward handle shape nothing). The tangent angle of a first or last key strictly inside
     the range stays as it is: the curve holds its value beyond that key, so any other angle is a
     velocity jump there, an impulse (see :func:`impulse_warnings` for originals that have one).
+    A broken key's angles are held, and a segment between two broken keys is held whole.
     """
     k = len(keys)
     if k < 2:
         return []
     t = keys[:, T]
-    live = _live_segments(t, lo, hi)
+    broken = keys[:, BROKEN] != 0.0 if keys.shape[1] > BROKEN else np.zeros(k, dtype=bool)
+    live = _live_segments(t, lo, hi) & ~(broken[:-1] & broken[1:])
     out: list[tuple[int, int]] = []
     for i in range(k):
         before = i > 0 and bool(live[i - 1])
         after = i < k - 1 and bool(live[i])
-        held = (i == 0 and t[0] > lo) or (i == k - 1 and t[-1] < hi)
+        held = (i == 0 and t[0] > lo) or (i == k - 1 and t[-1] < hi) or bool(broken[i])
         if (before or after) and not held:
             out.append((i, THETA))
         if before:
@@ -127,11 +133,10 @@ def impulse_warnings(scene: Scene) -> list[str]:
         keys = scene.channel(ref).keys
         if len(keys) < 2:
             continue
-        for index, inside in (
-            (0, keys[0, T] > scene.min_frame),
-            (len(keys) - 1, keys[-1, T] < scene.max_frame),
+        for index, inside, theta in (
+            (0, keys[0, T] > scene.min_frame, float(keys[0, THETA])),
+            (len(keys) - 1, keys[-1, T] < scene.max_frame, float(in_angle(keys[-1]))),
         ):
-            theta = float(keys[index, THETA])
             if inside and abs(theta) > IMPULSE_THETA:
                 side = "first" if index == 0 else "last"
                 out.append(
@@ -180,7 +185,7 @@ def build_problem(scene: Scene) -> Problem:
             owner.append(name)
             rows.append(base + k)
             cols.append(col)
-    table = np.concatenate(tables) if tables else np.zeros((0, 5))
+    table = np.concatenate(tables) if tables else np.zeros((0, KEY_WIDTH))
     return Problem(
         scene=scene,
         refs=tuple(used),
