@@ -88,7 +88,7 @@ def test_the_real_example_anim_reads_and_imports() -> None:
     # 60 fps keys at 1, 2, 3, 4 (0, 1/60, 2/60, 3/60 s; frame 1 is 0 s) land on 24 fps frames 1, 1.4, 1.8, 2.2
     np.testing.assert_allclose(rz.keys[:, 0], [1.0, 1.4, 1.8, 2.2])
     np.testing.assert_array_equal(rz.keys[:, 1], 0.0)
-    np.testing.assert_allclose(rz.keys[:, 3:], [[-0.4 / 3, 0.4 / 3]] * 4)
+    np.testing.assert_allclose(rz.keys[:, 3:5], [[-0.4 / 3, 0.4 / 3]] * 4)
     assert any("translateX curve(s) skipped" in n for n in notes)
     assert any("auto tangents approximated" in n for n in notes)
 

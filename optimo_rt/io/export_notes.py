@@ -1,7 +1,8 @@
 """What an export format cannot hold of a scene, said before it is lost (one warning per item).
 
 optimo-rt's own format holds everything. The others hold:
-- ``optimo`` (the original OptiMo JSON): the rig, keys and tangents, IK handles, frame range and rate.
+- ``optimo`` (the original OptiMo JSON): the rig, keys and aligned tangents, IK handles, frame range
+  and rate (broken tangents are written aligned, to their out side).
 - ``anim`` (Maya .anim): the curves (keys and tangents) of rotations and IK targets, by node name.
 - ``gltf``: the character and the motion sampled as rotations (and a root's translation).
 - ``bvh``: the skeleton and the motion sampled as Euler angles (and the root's position).
@@ -14,9 +15,9 @@ from optimo_rt.model.scene import Scene, Settings, Weights
 _DEFAULT = Settings()
 
 _HOLDS = {
-    "native": {"settings", "weights", "terms", "character", "keys", "ik", "translation", "units"},
+    "native": {"settings", "weights", "terms", "character", "keys", "broken", "ik", "translation", "units"},
     "optimo": {"keys", "ik"},
-    "anim": {"keys", "ik", "translation"},
+    "anim": {"keys", "broken", "ik", "translation"},
     "gltf": {"character", "translation", "units"},
     "bvh": {"translation"},
 }
@@ -56,6 +57,9 @@ def export_losses(scene: Scene, fmt: str) -> list[str]:
         out.append(f"the character ({scene.character.path})")
     if "keys" not in holds:
         out.append(f"the keys and tangents ({scene.key_count()} keys): the motion is sampled")
+    broken = sum(int(scene.channel(r).broken.sum()) for r in scene.channel_refs())
+    if "keys" in holds and "broken" not in holds and broken:
+        out.append(f"broken tangents ({broken} keys): each is written with its out tangent on both sides")
     if "ik" not in holds and scene.rig.ik_handles:
         names = ", ".join(h.name for h in scene.rig.ik_handles)
         out.append(f"the IK handles ({names}): their joints' solved rotations are written instead")

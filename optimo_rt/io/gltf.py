@@ -3,12 +3,11 @@
 - The skin's joints become the rig, named as in the file; non-joint ancestors of a root joint are
   folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
 - The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
-  channel, quaternions turned into continuous Euler XYZ curves. LINEAR samplers stay linear between
-  keys as closely as aligned handles can (linear slopes on handles a sixth of the gap, the shortest
-  the cost's quadrature resolves: straighter than spline tangents, rounded at the keys), STEP
-  and CUBICSPLINE ones get flat / smooth handles (a warning). Time 0 s is frame 1, unless the file
-  names its first frame (``extras.optimo_rt_first_frame`` on the animation, as optimo-rt writes it).
-  Only rotations drive optimo-rt's rigs: translation and scale channels are held at rest (a warning).
+  channel, quaternions turned into continuous Euler XYZ curves, a root joint's translation into its
+  translation channels (see :mod:`optimo_rt.io.gltf_samplers` for what LINEAR, STEP and CUBICSPLINE
+  become: LINEAR exactly linear segments on broken keys, which the optimizer holds). Time 0 s is
+  frame 1, unless the file names its first frame (``extras.optimo_rt_first_frame`` on the animation,
+  as optimo-rt writes it). Other joints' translations and scales are held at rest (a warning).
 - The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). The
   base-colour texture is read as PNG or JPEG (Pillow); a missing or unreadable one falls back to the
   material's base colour (a warning).
@@ -29,9 +28,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optimo_rt.errors import InputError
+from optimo_rt.io.gltf_samplers import (
+    INTERPOLATIONS,
+    REPORT_DEG,
+    Sampler,
+    cubic_rotation_keys,
+    translation_keys,
+    value_keys,
+)
 from optimo_rt.io.png import decode_image
 from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
-from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
+from optimo_rt.model.curves import Channel, FloatArray, V
 from optimo_rt.model.ik import euler_xyz_from_matrix, euler_xyz_track
 from optimo_rt.model.rig import Joint, Rig
 from optimo_rt.model.scene import CharacterRef, Scene, Settings
@@ -40,8 +47,6 @@ DEFAULT_FPS = 24.0
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _CONSTANT_TOL = 1e-7
-# glTF interpolation -> the aligned handles closest to it: LINEAR stays (Euler-)linear between keys
-_TANGENTS = {"LINEAR": "polyline", "STEP": "flat", "CUBICSPLINE": "spline"}
 
 
 def is_gltf_path(path: str | Path) -> bool:
@@ -393,6 +398,50 @@ def _first_frame(anim: Any) -> float:
     return 1.0
 
 
+def _sampler(g: GltfFile, anim: Any, ch: Any, place: str, width: int) -> Sampler:
+    """The sampler of animation channel ``ch``, read and checked (``width`` numbers a key)."""
+    samplers = anim.samplers or []
+    if not isinstance(ch.sampler, int) or not 0 <= ch.sampler < len(samplers):
+        raise g.fail(place, f"no sampler {ch.sampler!r} (the animation has {len(samplers)})")
+    sampler = samplers[ch.sampler]
+    interpolation = sampler.interpolation or "LINEAR"
+    if not isinstance(interpolation, str) or interpolation not in INTERPOLATIONS:
+        raise g.fail(place, f"unknown interpolation {interpolation!r} (LINEAR, STEP or CUBICSPLINE)")
+    times = g.accessor(sampler.input)[:, 0].astype(np.float64)
+    output = g.accessor(sampler.output).astype(np.float64)
+    per_key = 3 if interpolation == "CUBICSPLINE" else 1
+    what = "rotations" if width == 4 else "translations"
+    if len(output) != per_key * len(times) or output.shape[1] != width:
+        raise g.fail(place, f"{len(times)} key times but {len(output) // per_key} {what}")
+    if len(times) and not np.all(np.diff(times) > 0):
+        raise g.fail(place, "key times must increase strictly")
+    return Sampler.of(times, output, interpolation)
+
+
+def _still_or_keyed(keyed: list[FloatArray], frames: FloatArray) -> list[Channel | None]:
+    """Channels of keys; one that does not move holds its value (None: no key at all)."""
+    out: list[Channel | None] = []
+    for keys in keyed:
+        v = keys[:, V]
+        if len(frames) == 0:
+            out.append(None)
+        elif len(v) < 2 or np.ptp(v) <= _CONSTANT_TOL:
+            out.append(Channel(float(v[0])))
+        else:
+            out.append(Channel(0.0, keys))
+    return out
+
+
+def _translation(
+    moved: list[Channel | None] | None, offset: tuple[float, float, float]
+) -> tuple[Channel, Channel, Channel] | None:
+    """A root's translation channels (its offset where an axis has none); None when nothing moves."""
+    if moved is None or not any(c is not None and c.animated for c in moved):
+        return None
+    full = [c if c is not None else Channel(offset[a]) for a, c in enumerate(moved)]
+    return (full[0], full[1], full[2])
+
+
 def scene_from_gltf(
     path: str | Path, animation: str | None = None, fps: float = DEFAULT_FPS, skin: int = 0
 ) -> tuple[Scene, list[str]]:
@@ -401,6 +450,7 @@ def scene_from_gltf(
     skel = _skeleton(g, skin)
     names, offsets, rest = _rest_rig(g, skel)
     channels: list[list[Channel]] = [[Channel(float(v)) for v in rest[k]] for k in range(len(names))]
+    translations: dict[int, list[Channel | None]] = {}
     duration = 0.0
     first = 1.0
     chosen = _animation(g, animation)
@@ -411,7 +461,8 @@ def scene_from_gltf(
         first = _first_frame(anim)
         node_to_joint = {n: k for k, n in enumerate(skel.nodes)}
         ignored: set[str] = set()
-        approximated: set[str] = set()
+        stepped = False
+        worst_cubic = 0.0
         for ci, ch in enumerate(anim.channels):
             if ch.target is None:
                 raise g.fail(f"animations[{ai}].channels[{ci}]", "the channel has no target")
@@ -419,48 +470,50 @@ def scene_from_gltf(
             place = f"animations[{ai}].channels[{ci}]"
             if node not in node_to_joint:
                 continue
-            if ch.target.path != "rotation":
-                ignored.add(ch.target.path)
-                continue
-            samplers = anim.samplers or []
-            if not isinstance(ch.sampler, int) or not 0 <= ch.sampler < len(samplers):
-                raise g.fail(place, f"no sampler {ch.sampler!r} (the animation has {len(samplers)})")
-            sampler = samplers[ch.sampler]
-            times = g.accessor(sampler.input)[:, 0].astype(np.float64)
-            values = g.accessor(sampler.output).astype(np.float64)
-            interpolation = sampler.interpolation or "LINEAR"
-            if not isinstance(interpolation, str) or interpolation not in _TANGENTS:
-                raise g.fail(place, f"unknown interpolation {interpolation!r} (LINEAR, STEP or CUBICSPLINE)")
-            if interpolation == "CUBICSPLINE":
-                values = values[1::3]
-            if interpolation != "LINEAR":
-                approximated.add(interpolation)
-            if len(values) != len(times) or values.shape[1] != 4:
-                raise g.fail(place, f"{len(times)} key times but {len(values)} rotations")
-            if len(times) and not np.all(np.diff(times) > 0):
-                raise g.fail(place, "key times must increase strictly")
             k = node_to_joint[node]
-            rot = _quat_matrix(_unit_quaternions(g, place, values))
-            if k in skel.fold:
-                rot = skel.fold[k][:3, :3] @ rot
-            euler = euler_xyz_track(rot, rest[k])
-            frames = first + times * fps
-            duration = max(duration, float(times[-1]) if len(times) else 0.0)
-            for axis in range(3):
-                v = euler[:, axis]
-                if len(v) < 2 or np.ptp(v) <= _CONSTANT_TOL:
-                    channels[k][axis] = Channel(float(v[0]) if len(v) else float(rest[k, axis]))
-                else:
-                    channels[k][axis] = Channel(0.0, auto_tangents(frames, v, _TANGENTS[interpolation]))
-        for kind in sorted(approximated):
-            how = "flat tangents" if kind == "STEP" else "smooth tangents through the keys"
-            g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} rotations drawn with {how}")
+            target = ch.target.path
+            if target not in ("rotation", "translation") or (
+                target == "translation" and skel.parents[k] >= 0
+            ):
+                ignored.add(target if target != "translation" else "translation (other than a root's)")
+                continue
+            s = _sampler(g, anim, ch, place, 4 if target == "rotation" else 3)
+            stepped = stepped or s.interpolation == "STEP"
+            frames = first + s.times * fps
+            duration = max(duration, float(s.times[-1]) if len(s.times) else 0.0)
+            fold = skel.fold.get(k, np.eye(4))
+            if target == "translation":
+                translations[k] = _still_or_keyed(translation_keys(s, frames, fps, fold), frames)
+                continue
+            place_q = place
+
+            def matrices(q: FloatArray, fold: FloatArray = fold, place_q: str = place_q) -> FloatArray:
+                return np.asarray(fold[:3, :3] @ _quat_matrix(_unit_quaternions(g, place_q, q)))
+
+            if s.interpolation == "CUBICSPLINE" and len(s.times) > 1:
+                keyed, worst = cubic_rotation_keys(s, frames, matrices, rest[k])
+                worst_cubic = max(worst_cubic, worst)
+            else:
+                euler = euler_xyz_track(matrices(s.values), rest[k])
+                keyed = [value_keys(frames, euler[:, a], s.interpolation) for a in range(3)]
+            still = _still_or_keyed(keyed, frames)
+            channels[k] = [c if c is not None else Channel(float(rest[k, a])) for a, c in enumerate(still)]
+        if stepped:
+            g.warnings.append(f"{g.source}: animation {anim_name!r}: STEP channels drawn with flat tangents")
+        if worst_cubic > REPORT_DEG:
+            g.warnings.append(
+                f"{g.source}: animation {anim_name!r}: CUBICSPLINE rotations (a spline on quaternion "
+                f"components) drawn as Euler Bezier segments, within {worst_cubic:.3g} deg of the file's"
+            )
         for kind in sorted(ignored):
             g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} channels are held at rest")
     joints = tuple(
-        Joint(names[k], skel.parents[k], offsets[k], (channels[k][0], channels[k][1], channels[k][2]))
+        Joint(
+            names[k], skel.parents[k], offsets[k], (channels[k][0], channels[k][1], channels[k][2]),
+            translation=_translation(translations.get(k), offsets[k]),
+        )
         for k in range(len(names))
-    )
+    )  # fmt: skip
     rig = Rig(joints)
     height = rig.size()
     settings = Settings()

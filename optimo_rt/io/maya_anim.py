@@ -11,11 +11,16 @@ non-weighted curve only the direction counts: the control points lie a third of 
 time along that direction.
 
 - Export writes weighted curves with ``fixed`` tangents, so each key's ``(theta, t_b, t_f)`` becomes
-  its in/out angle and weight exactly (to float precision, through unit conversions).
+  its in/out angle and weight exactly (to float precision, through unit conversions); a key with
+  broken tangents writes its own in and out angles and the tangents unlocked (``tanLock`` 0), an
+  aligned key locked (1).
 - Import honours time units (game, film, pal, ntsc, show, palf, ntscf, sec, ... and ``Nfps``),
-  angular units (deg, rad, min, sec) and linear units; fixed tangents map back exactly, other tangent
-  types (auto, spline, clamped, plateau, linear, flat, step, ...) become the closest aligned Bezier
-  handles, with a warning each. ``rotate.rotateX|Y|Z`` of a joint map to its rot channels,
+  angular units (deg, rad, min, sec) and linear units; fixed tangents map back exactly, and each side
+  of a key is read on its own: ``linear`` takes the slope towards its neighbour, ``flat`` zero, the
+  smooth kinds (auto, spline, clamped, plateau, ...) the closest smooth slope (a warning; step ones
+  are drawn flat, a warning). A key whose tangents are unlocked (``tanLock`` 0), or whose two sides
+  differ (linear tangents between segments of different slope), keeps them broken.
+  ``rotate.rotateX|Y|Z`` of a joint map to its rot channels,
   ``translate.translateX|Y|Z`` of an IK handle to its target and of a root joint to its translation
   channels (a travelling root, both ways); other attributes are reported and skipped.
 - Time: a file frame F at the file's rate is ``(F - 1) / rate`` seconds, and second s is scene frame
@@ -39,7 +44,21 @@ import numpy as np
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
 from optimo_rt.io.names import export_names
-from optimo_rt.model.curves import Channel, FloatArray, validate_keys
+from optimo_rt.model.curves import (
+    BROKEN,
+    KEY_WIDTH,
+    T_B,
+    T_F,
+    THETA,
+    THETA_IN,
+    Channel,
+    FloatArray,
+    T,
+    V,
+    in_angle,
+    slope_angle,
+    validate_keys,
+)
 from optimo_rt.model.limits import MAX_FPS, MIN_FPS
 from optimo_rt.model.rig import Rig
 from optimo_rt.model.scene import ChannelRef, Scene
@@ -53,6 +72,7 @@ LINEAR_UNITS = {"mm": 0.001, "cm": 0.01, "m": 1.0, "km": 1000.0, "in": 0.0254, "
                 "mi": 1609.344}  # fmt: skip
 TANGENT_TYPES = {"global", "fixed", "linear", "flat", "step", "stepnext", "slow", "fast", "spline", "clamped",
                  "plateau", "auto"}  # fmt: skip
+_SAME_ANGLE = 1e-9  # radians: a locked key's two sides closer than this are one angle
 _ROT = {"rotateX": 0, "rotateY": 1, "rotateZ": 2}
 _POS = {"translateX": 0, "translateY": 1, "translateZ": 2}
 
@@ -67,6 +87,7 @@ class AnimKey:
     in_weight: float | None = None
     out_angle: float | None = None
     out_weight: float | None = None
+    locked: bool = True  # tanLock: in and out tangents turn together (0: broken tangents)
     line: int = 0
 
 
@@ -247,7 +268,7 @@ def _key(words: list[str], source: str, n: int) -> AnimKey:
         if t not in TANGENT_TYPES:
             raise InputError(source, where, f"unknown tangent type {t!r}")
     rest = words[7:]
-    key = AnimKey(time, value, tin, tout, line=n)
+    key = AnimKey(time, value, tin, tout, locked=words[4] != "0", line=n)
     try:
         if tin == "fixed":
             key.in_angle, key.in_weight = float(rest[0]), float(rest[1])
@@ -263,35 +284,25 @@ def _key(words: list[str], source: str, n: int) -> AnimKey:
 
 
 # -- import -------------------------------------------------------------------------------------------
-def _aligned_slope(
-    k: int, t: FloatArray, v: FloatArray, kind_in: str, kind_out: str
-) -> tuple[float, str | None]:
-    """Slope (value per frame) for a non-fixed tangent pair, and the warning when it is approximate."""
+def _side_slope(k: int, t: FloatArray, v: FloatArray, kind: str, side: str) -> tuple[float, str | None]:
+    """Slope (value per frame) of one side (``"in"`` or ``"out"``) of key ``k`` whose tangent there is
+    of the non-fixed ``kind``, and the warning when it is approximate."""
     n = len(t)
-    prev = (v[k] - v[k - 1]) / (t[k] - t[k - 1]) if k > 0 else None
-    nxt = (v[k + 1] - v[k]) / (t[k + 1] - t[k]) if k + 1 < n else None
-    kinds = {kind_in, kind_out}
-    if kinds <= {"flat", "step", "stepnext"}:
-        note = None if kinds == {"flat"} else "step tangents have no Bezier form: drawn flat"
-        return 0.0, note
-    if kinds <= {"linear"}:
-        slopes = [s for s in (prev, nxt) if s is not None]
-        mean = float(np.mean(slopes)) if slopes else 0.0
-        same = len(slopes) < 2 or abs(slopes[0] - slopes[1]) <= 1e-12 * max(1.0, abs(mean))
-        return mean, None if same else "linear in and out slopes differ: aligned to their mean"
+    prev = float((v[k] - v[k - 1]) / (t[k] - t[k - 1])) if k > 0 else None
+    nxt = float((v[k + 1] - v[k]) / (t[k + 1] - t[k])) if k + 1 < n else None
+    if kind in ("flat", "step", "stepnext"):
+        return 0.0, None if kind == "flat" else "step tangents have no Bezier form: drawn flat"
+    if kind == "linear":  # towards the neighbour on this side (the one there is, at an end)
+        near, far = (prev, nxt) if side == "in" else (nxt, prev)
+        return (near if near is not None else far if far is not None else 0.0), None
     # spline, auto, clamped, plateau, slow, fast, global: a smooth slope through the neighbours;
     # flat at the ends, and for the clamping kinds at a local extremum
     slope = 0.0
     if prev is not None and nxt is not None:
         slope = float((v[k + 1] - v[k - 1]) / (t[k + 1] - t[k - 1]))
-        extreme = (v[k] - v[k - 1]) * (v[k + 1] - v[k]) <= 0
-        if kinds & {"auto", "clamped", "plateau"} and extreme:
+        if kind in ("auto", "clamped", "plateau") and prev * nxt <= 0:
             slope = 0.0
-    exact = kinds <= {"spline"}
-    return (
-        slope,
-        None if exact else f"{'/'.join(sorted(kinds))} tangents approximated by smooth aligned handles",
-    )
+    return slope, None if kind == "spline" else f"{kind} tangents approximated by smooth handles"
 
 
 def file_frame_to_scene(time: float | FloatArray, file_fps: float, scene_fps: float) -> FloatArray:
@@ -309,44 +320,40 @@ def internal_scale(output: str, meters_per_unit: float) -> float:
 def curve_keys(
     curve: AnimCurve, anim: AnimFile, scene_fps: float, value_scale: float, tangent_scale: float = 1.0
 ) -> tuple[FloatArray, list[str]]:
-    """Scene keys (K, 5) of a curve: frames at ``scene_fps``, values times ``value_scale``, tangent
-    offsets' y (internal units) times ``tangent_scale``."""
+    """Scene keys (K, 7) of a curve: frames at ``scene_fps``, values times ``value_scale``, tangent
+    offsets' y (internal units) times ``tangent_scale``; broken where the file's tangents are unlocked
+    or its two sides differ."""
     keys = curve.keys
     t = file_frame_to_scene(np.array([k.time for k in keys]), anim.fps, scene_fps)
     v = np.array([k.value for k in keys]) * value_scale
-    out = np.zeros((len(keys), 5))
-    out[:, 0], out[:, 1] = t, v
+    out = np.zeros((len(keys), KEY_WIDTH))
+    out[:, T], out[:, V] = t, v
     notes: list[str] = []
     ang = ANGULAR_UNITS[anim.angular_unit]
     for k, key in enumerate(keys):
         gap_prev = t[k] - t[k - 1] if k > 0 else (t[k + 1] - t[k] if k + 1 < len(t) else 1.0)
         gap_next = t[k + 1] - t[k] if k + 1 < len(t) else gap_prev
-        theta = None
-        t_b, t_f = -gap_prev / 3.0, gap_next / 3.0
-        if key.tout == "fixed" and key.out_angle is not None and key.out_weight is not None:
-            a = key.out_angle * ang
-            x, y = key.out_weight * math.cos(a), key.out_weight * math.sin(a)  # seconds, internal units
-            theta = math.atan2(y * tangent_scale, x * scene_fps)
-            if curve.weighted:
-                t_f = x * scene_fps
-        if key.tin == "fixed" and key.in_angle is not None and key.in_weight is not None:
-            a = key.in_angle * ang
-            x, y = key.in_weight * math.cos(a), key.in_weight * math.sin(a)
-            theta_in = math.atan2(y * tangent_scale, x * scene_fps)
-            if theta is None:
-                theta = theta_in
-            elif abs(theta_in - theta) > 1e-9:
-                notes.append(
-                    f"line {key.line}: broken tangents (in and out differ): aligned to the out tangent"
-                )
-            if curve.weighted:
-                t_b = -x * scene_fps
-        if theta is None:
-            slope, note = _aligned_slope(k, t, v, key.tin, key.tout)
-            theta = math.atan(slope)
-            if note:
-                notes.append(f"line {key.line}: {note}")
-        out[k, 2], out[k, 3], out[k, 4] = theta, t_b, t_f
+        lengths = {"in": gap_prev / 3.0, "out": gap_next / 3.0}
+        angles: dict[str, float] = {}
+        for side, kind, angle, weight in (
+            ("in", key.tin, key.in_angle, key.in_weight),
+            ("out", key.tout, key.out_angle, key.out_weight),
+        ):
+            if kind == "fixed" and angle is not None and weight is not None:
+                a = angle * ang
+                x, y = weight * math.cos(a), weight * math.sin(a)  # seconds, internal units
+                angles[side] = math.atan2(y * tangent_scale, x * scene_fps)
+                if curve.weighted:
+                    lengths[side] = x * scene_fps
+            else:
+                slope, note = _side_slope(k, t, v, kind, side)
+                angles[side] = float(slope_angle(slope))
+                if note and f"line {key.line}: {note}" not in notes:
+                    notes.append(f"line {key.line}: {note}")
+        out[k, THETA], out[k, THETA_IN] = angles["out"], angles["in"]
+        out[k, T_B], out[k, T_F] = -lengths["in"], lengths["out"]
+        # locked tangents written through unit conversions differ by rounding only: one angle
+        out[k, BROKEN] = float(not key.locked or abs(angles["in"] - angles["out"]) > _SAME_ANGLE)
     return out, notes
 
 
@@ -505,14 +512,17 @@ def dumps_anim(scene: Scene, angular_unit: str = "deg", linear_unit: str = "cm")
             lines += [f"anim {path} {attr} {node} {depth} {children} {index};", "animData {"]
             lines += ["  input time;", f"  output {output};", "  weighted 1;"]
             lines += ["  preInfinity constant;", "  postInfinity constant;", "  keys {"]
-            for t, v, th, tb, tf in channel.keys:
-                slope = math.tan(th) * tangent  # internal units per frame
-                in_x, in_y = -tb / fps, -tb * slope  # seconds, internal units (pointing forward)
-                out_x, out_y = tf / fps, tf * slope
+            for row in channel.keys:
+                t, v, tb, tf = row[T], row[V], row[T_B], row[T_F]
+                # slopes in internal units per frame; offsets in seconds, internal units (pointing forward)
+                in_slope, out_slope = math.tan(float(in_angle(row))) * tangent, math.tan(row[THETA]) * tangent
+                in_x, in_y = -tb / fps, -tb * in_slope
+                out_x, out_y = tf / fps, tf * out_slope
                 in_a, in_w = math.atan2(in_y, in_x) / ang, math.hypot(in_x, in_y)
                 out_a, out_w = math.atan2(out_y, out_x) / ang, math.hypot(out_x, out_y)
+                lock = 0 if row[BROKEN] else 1
                 lines.append(
-                    f"    {_fmt(t)} {_fmt(v * scale)} fixed fixed 1 0 0 "
+                    f"    {_fmt(t)} {_fmt(v * scale)} fixed fixed {lock} 0 0 "
                     f"{_fmt(in_a)} {_fmt(in_w)} {_fmt(out_a)} {_fmt(out_w)};"
                 )
             lines += ["  }", "}"]

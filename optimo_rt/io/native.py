@@ -2,6 +2,7 @@
 
 {"format": "optimo-rt-scene", "version": 1, "name", "frames": {"min", "max", "fps"},
  "joints": [{"name", "parent", "offset", "channels": {"rot_x": {"value", "keys"}, ...}}],
+ (a key: [t, v, theta, t_b, t_f], or [t, v, theta_out, t_b, t_f, theta_in] with broken tangents)
  "ik_handles": [{"name", "root", "end_effector", "channels": {"pos_x": ...}}],
  "settings": {...}}
 Joints are listed parent before child; ``parent`` is a name or null.
@@ -13,7 +14,7 @@ import json
 from dataclasses import replace
 from typing import Any
 
-from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
+from optimo_rt.io.channels import check_rig, ik_handle, joint, key_rows, read_keys
 from optimo_rt.io.jsondoc import Node
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
@@ -30,7 +31,7 @@ def looks_like_native(doc: Any) -> bool:
 
 
 def _channel_doc(c: Channel) -> dict[str, Any]:
-    return {"value": c.value, "keys": [[float(x) for x in row] for row in c.keys]}
+    return {"value": c.value, "keys": key_rows(c)}
 
 
 def _channels(node: Node, names: tuple[str, ...]) -> list[Channel]:
@@ -38,7 +39,7 @@ def _channels(node: Node, names: tuple[str, ...]) -> list[Channel]:
     for axis in names:
         if node.has(axis):
             c = node.get(axis)
-            out.append(Channel(c.get_or("value", 0.0).number(), read_keys(c.get_or("keys", []))))
+            out.append(Channel(c.get_or("value", 0.0).number(), read_keys(c.get_or("keys", []), broken=True)))
         else:
             out.append(Channel())
     return out

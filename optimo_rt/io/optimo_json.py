@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from optimo_rt.errors import ExportError
-from optimo_rt.io.channels import check_rig, ik_handle, joint, read_keys
+from optimo_rt.io.channels import check_rig, ik_handle, joint, key_rows, read_keys
 from optimo_rt.io.jsondoc import Node, dumps_json
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
@@ -67,7 +67,7 @@ def scene_from_optimo(doc: Any, source: str, name: str = "untitled") -> Scene:
 
 
 def _channel_doc(c: Channel) -> dict[str, Any]:
-    return {"var": c.value, "curve": [[float(x) for x in row] for row in c.keys]}
+    return {"var": c.value, "curve": key_rows(c, broken=False)}
 
 
 def optimo_from_scene(scene: Scene) -> dict[str, Any]:

@@ -348,20 +348,41 @@ def slope_angle(slope: ArrayLike) -> FloatArray:
     return np.asarray(np.clip(np.arctan(np.asarray(slope, dtype=np.float64)), -_MAX_THETA, _MAX_THETA))
 
 
+def hermite_keys(
+    times: ArrayLike,
+    values: ArrayLike,
+    in_slopes: ArrayLike,
+    out_slopes: ArrayLike,
+    same_angle: float = 0.0,
+) -> FloatArray:
+    """Keys (K, 7) of the cubic Hermite spline through ``values`` with these one-sided slopes (value
+    per frame) at each key: handles a third of each gap, which makes each Bezier segment that Hermite
+    exactly (time runs uniformly along it). A key whose two angles differ by more than ``same_angle``
+    (radians) has broken tangents; the in side of the first key and the out side of the last shape
+    nothing and are taken from the other side.
+    """
+    keys = auto_tangents(times, values, "linear")
+    if len(keys) < 2:
+        return keys
+    theta_in, theta = slope_angle(in_slopes), slope_angle(out_slopes)
+    theta_in[0], theta[-1] = theta[0], theta_in[-1]
+    keys[:, THETA], keys[:, THETA_IN] = theta, theta_in
+    keys[:, BROKEN] = np.abs(theta - theta_in) > same_angle
+    return full_keys(keys)
+
+
 def linear_keys(times: ArrayLike, values: ArrayLike) -> FloatArray:
     """Keys (K, 7) whose segments are exactly linear between the values (glTF's LINEAR, Maya's linear
     tangents): handles a third of each gap along the segment, so each key's in side takes the slope of
-    the segment before it and its out side the slope of the one after (the end keys' outer sides
-    repeat their one segment's). Every key has broken tangents, also where the two slopes agree (a
-    still stretch, the end keys): the optimizer holds broken keys, so no segment the source says is
-    linear bends until the animator unifies its keys.
+    the segment before it and its out side the slope of the one after. Every key has broken tangents,
+    also where the two slopes agree (a still stretch, the end keys): the optimizer holds broken keys,
+    so no segment the source says is linear bends until the animator unifies its keys.
     """
     t = np.asarray(times, dtype=np.float64)
-    keys = auto_tangents(t, values, "linear")
+    v = np.asarray(values, dtype=np.float64)
     if len(t) < 2:
-        return keys
-    secant = np.diff(keys[:, V]) / np.diff(t)
-    keys[:, THETA] = slope_angle(np.concatenate([secant, secant[-1:]]))
-    keys[:, THETA_IN] = slope_angle(np.concatenate([secant[:1], secant]))
+        return auto_tangents(t, v, "linear")
+    secant = np.diff(v) / np.diff(t)
+    keys = hermite_keys(t, v, np.concatenate([secant[:1], secant]), np.concatenate([secant, secant[-1:]]))
     keys[:, BROKEN] = 1.0
     return keys
