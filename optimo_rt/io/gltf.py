@@ -30,7 +30,6 @@ from numpy.typing import NDArray
 from optimo_rt.errors import InputError
 from optimo_rt.io.gltf_samplers import (
     INTERPOLATIONS,
-    REPORT_DEG,
     Sampler,
     cubic_rotation_keys,
     translation_keys,
@@ -462,7 +461,7 @@ def scene_from_gltf(
         node_to_joint = {n: k for k, n in enumerate(skel.nodes)}
         ignored: set[str] = set()
         stepped = False
-        worst_cubic = 0.0
+        worst_cubic, added = -1.0, 0
         for ci, ch in enumerate(anim.channels):
             if ch.target is None:
                 raise g.fail(f"animations[{ai}].channels[{ci}]", "the channel has no target")
@@ -491,8 +490,8 @@ def scene_from_gltf(
                 return np.asarray(fold[:3, :3] @ _quat_matrix(_unit_quaternions(g, place_q, q)))
 
             if s.interpolation == "CUBICSPLINE" and len(s.times) > 1:
-                keyed, worst = cubic_rotation_keys(s, frames, matrices, rest[k])
-                worst_cubic = max(worst_cubic, worst)
+                keyed, worst, more = cubic_rotation_keys(s, first, fps, matrices, rest[k])
+                worst_cubic, added = max(worst_cubic, worst), added + more
             else:
                 euler = euler_xyz_track(matrices(s.values), rest[k])
                 keyed = [value_keys(frames, euler[:, a], s.interpolation) for a in range(3)]
@@ -500,10 +499,11 @@ def scene_from_gltf(
             channels[k] = [c if c is not None else Channel(float(rest[k, a])) for a, c in enumerate(still)]
         if stepped:
             g.warnings.append(f"{g.source}: animation {anim_name!r}: STEP channels drawn with flat tangents")
-        if worst_cubic > REPORT_DEG:
+        if worst_cubic >= 0.0:
             g.warnings.append(
                 f"{g.source}: animation {anim_name!r}: CUBICSPLINE rotations (a spline on quaternion "
-                f"components) drawn as Euler Bezier segments, within {worst_cubic:.3g} deg of the file's"
+                f"components) drawn as Euler Bezier segments with {added} key(s) added, within "
+                f"{worst_cubic:.3g} deg of the file's"
             )
         for kind in sorted(ignored):
             g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} channels are held at rest")

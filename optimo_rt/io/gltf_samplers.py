@@ -11,9 +11,9 @@
   (rotations: the quaternion so made, normalized). For translations that Hermite is a Bezier with
   handles at thirds, kept exactly (:func:`hermite_keys`). For rotations the file's spline lives on
   quaternion components: its Euler angles are sampled, and each key takes them and their one-sided
-  rates there, the segment between becoming the Euler Hermite with those end values and slopes; the
-  worst rotation between that and the file's spline is measured and reported when above
-  ``REPORT_DEG``.
+  rates there, the segment between becoming the Euler Hermite with those end values and slopes; a
+  segment further than ``FIT_DEG`` from the file's spline gets a key in its middle, until all are
+  within it (the keys added and the worst angle are reported).
 """
 
 from __future__ import annotations
@@ -28,7 +28,9 @@ from optimo_rt.model.ik import euler_xyz_track
 from optimo_rt.model.rig import euler_xyz
 
 INTERPOLATIONS = ("LINEAR", "STEP", "CUBICSPLINE")
-REPORT_DEG = 0.01  # a CUBICSPLINE rotation fitted less closely than this is reported
+FIT_DEG = 0.05  # a CUBICSPLINE rotation segment off by more than this gets a key in its middle
+_SPLITS = 6  # rounds of splitting at most
+_MAX_KEYS_FACTOR = 8  # ... and at most this many keys per key of the file
 _RATE_STEP = 1e-4  # of the gap: the one-sided differences that measure a key's Euler rates
 _INNER = 16  # samples inside each segment where a fitted rotation is measured
 _SAME_RATE = 1e-6  # radians: two sides of a fitted key closer than this are one (aligned) tangent
@@ -89,21 +91,42 @@ Matrices = Callable[[FloatArray], FloatArray]
 
 
 def cubic_rotation_keys(
-    s: Sampler, frames: FloatArray, to_matrices: Matrices, start: FloatArray
-) -> tuple[list[FloatArray], float]:
-    """Euler XYZ keys (three channels) fitted to a CUBICSPLINE rotation sampler, and the worst angle
-    (degrees) between them and the file's spline at the samples inside the segments.
+    s: Sampler, first: float, fps: float, to_matrices: Matrices, start: FloatArray
+) -> tuple[list[FloatArray], float, int]:
+    """Euler XYZ keys (three channels) fitted to a CUBICSPLINE rotation sampler, the worst angle
+    (degrees) between them and the file's spline at the samples inside the segments, and how many
+    keys were added: a segment off by more than ``FIT_DEG`` is split at its middle (at most
+    ``_SPLITS`` times over), the file's keys always kept.
 
-    ``to_matrices``: quaternions (M, 4) -> the rotations (M, 3, 3) the joint takes (normalized, the
-    skeleton's fold applied); ``start``: the Euler angles the track starts nearest (the rest pose).
+    ``first``: the frame at 0 s; ``to_matrices``: quaternions (M, 4) -> the rotations (M, 3, 3) the
+    joint takes (normalized, the skeleton's fold applied); ``start``: the Euler angles the track starts
+    nearest (the rest pose).
     """
-    k = len(s.times)
+    seconds = s.times.copy()
+    for _ in range(_SPLITS + 1):
+        channels, errors = _fit_rotation(s, seconds, first, fps, to_matrices, start)
+        bad = np.nonzero(errors > FIT_DEG)[0]
+        if not len(bad) or len(seconds) > _MAX_KEYS_FACTOR * len(s.times):
+            break
+        seconds = np.sort(np.concatenate([seconds, 0.5 * (seconds[bad] + seconds[bad + 1])]))
+    return channels, float(errors.max()), len(seconds) - len(s.times)
+
+
+def _fit_rotation(
+    s: Sampler, seconds: FloatArray, first: float, fps: float, to_matrices: Matrices, start: FloatArray
+) -> tuple[list[FloatArray], FloatArray]:
+    """Keys at ``seconds`` (within the sampler's range) on the file's spline with its one-sided Euler
+    rates there, and each segment's worst angle (degrees) to the spline."""
+    k = len(seconds)
     h = _RATE_STEP
     inner = list(np.arange(1, _INNER + 1) / (_INNER + 1))
     u_row = np.array([0.0, h, 2 * h, *inner, 1 - 2 * h, 1 - h, 1.0])
-    seg = np.repeat(np.arange(k - 1), len(u_row))
-    euler = euler_xyz_track(to_matrices(s.hermite(seg, np.tile(u_row, k - 1))), start)
-    euler = euler.reshape(k - 1, len(u_row), 3)
+    gaps_s = np.diff(seconds)
+    when = (seconds[:-1, None] + u_row[None, :] * gaps_s[:, None]).reshape(-1)
+    seg = np.clip(np.searchsorted(s.times, when, side="right") - 1, 0, len(s.times) - 2)
+    u = np.clip((when - s.times[seg]) / (s.times[seg + 1] - s.times[seg]), 0.0, 1.0)
+    euler = euler_xyz_track(to_matrices(s.hermite(seg, u)), start).reshape(k - 1, len(u_row), 3)
+    frames = first + seconds * fps
     gaps = np.diff(frames)[:, None]
     values = np.concatenate([euler[:, 0], euler[-1:, -1]])
     out_rate = (-3 * euler[:, 0] + 4 * euler[:, 1] - euler[:, 2]) / (2 * h * gaps)  # per frame
@@ -119,4 +142,4 @@ def cubic_rotation_keys(
     theirs = euler[:, inside].reshape(-1, 3)
     rel = np.einsum("nji,njk->nik", euler_xyz(theirs), euler_xyz(ours))
     cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    return channels, float(np.degrees(np.arccos(cos)).max())
+    return channels, np.degrees(np.arccos(cos)).reshape(k - 1, _INNER).max(axis=1)

@@ -5,10 +5,10 @@ selected, channel by channel, key by key. Keys ``(t, v)`` are never part of x, s
 
 Only parameters that shape the motion inside [min_frame, max_frame] are in x, and the tangent angle
 of a first or last key strictly inside the range is held (see :func:`free_columns`). A key with broken
-tangents (an imported linear segment, or the animator's "break tangents") is held too: its angles are
-never in x, nor is anything of a segment between two broken keys (its handle lengths included: on a
-linear segment they would change nothing, elsewhere they are the animator's shape); only a broken
-key's handle into a segment whose other key is aligned stays free, that segment being the optimizer's.
+tangents (an imported linear segment, or the animator's "break tangents") is held whole, bit for bit:
+its angles and its handle lengths are never in x (on a linear segment the lengths would change
+nothing; elsewhere the broken key's shape is the animator's). A segment between an aligned and a broken
+key is shaped by the aligned key's parameters only.
 
 Box bounds keep every segment a function of time that the cost's quadrature resolves: handle lengths
 between 1/6 and 2/3 of their gap (``gap/6 <= t_f(i), -t_b(i+1) <= 2 gap/3``), which keeps the time
@@ -102,19 +102,21 @@ def free_columns(keys: FloatArray, lo: float, hi: float) -> list[tuple[int, int]
     last key's forward handle shape nothing). The tangent angle of a first or last key strictly inside
     the range stays as it is: the curve holds its value beyond that key, so any other angle is a
     velocity jump there, an impulse (see :func:`impulse_warnings` for originals that have one).
-    A broken key's angles are held, and a segment between two broken keys is held whole.
+    A key with broken tangents is held whole (none of its columns).
     """
     k = len(keys)
     if k < 2:
         return []
     t = keys[:, T]
     broken = keys[:, BROKEN] != 0.0 if keys.shape[1] > BROKEN else np.zeros(k, dtype=bool)
-    live = _live_segments(t, lo, hi) & ~(broken[:-1] & broken[1:])
+    live = _live_segments(t, lo, hi)
     out: list[tuple[int, int]] = []
     for i in range(k):
+        if broken[i]:
+            continue
         before = i > 0 and bool(live[i - 1])
         after = i < k - 1 and bool(live[i])
-        held = (i == 0 and t[0] > lo) or (i == k - 1 and t[-1] < hi) or bool(broken[i])
+        held = (i == 0 and t[0] > lo) or (i == k - 1 and t[-1] < hi)
         if (before or after) and not held:
             out.append((i, THETA))
         if before:

@@ -19,6 +19,8 @@ PRESETS = (
     ("auto", "Auto (smooth)", "2"),
     ("linear", "Linear-like", "3"),
     ("optimizer", "Optimizer's result", "4"),
+    ("break", "Break tangents", ""),
+    ("unify", "Unify tangents", ""),
 )
 
 
@@ -107,7 +109,7 @@ def hotkeys(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], show
     if pressed(imgui.Key.r):
         cv.tool = "scale"
     for (preset, _, _), key in zip(
-        PRESETS, (imgui.Key._1, imgui.Key._2, imgui.Key._3, imgui.Key._4), strict=True
+        PRESETS[:4], (imgui.Key._1, imgui.Key._2, imgui.Key._3, imgui.Key._4), strict=True
     ):
         if pressed(key):
             apply_preset(state, cv, preset)
