@@ -32,7 +32,7 @@ from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.nlopt_c import ALGORITHMS
-from optimo_rt.solver.problem import Problem, build_problem
+from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free
 from optimo_rt.solver.session import (
     CHECK_REFINE,
     CHECK_WARNING,
@@ -210,8 +210,9 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
-    if problem.n == 0:
-        raise InputError(args.scene, "", "nothing to optimize: no selected channel has keys")
+    why = nothing_free(problem)
+    if why:
+        raise InputError(args.scene, "", why)
     options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
     for line in problem.warnings:
         _warn(line)
@@ -506,7 +507,11 @@ def cmd_info(args: argparse.Namespace) -> int:
     rig = scene.rig
     print(f"scene {scene.name}: frames {scene.min_frame:g}..{scene.max_frame:g} at {scene.fps:g} fps")
     print(f"{len(rig.joints)} joints, {len(rig.ik_handles)} IK handles, ", end="")
-    print(f"{scene.key_count()} keys, {problem.n} parameters")
+    held = held_keys(scene)
+    print(
+        f"{scene.key_count()} keys, {problem.n} parameters"
+        + (f" ({held} keys held: broken tangents)" if held else "")
+    )
     g = scene.settings.gravity
     print(f"gravity {g[0]:g} {g[1]:g} {g[2]:g} m/s^2" + (" (none, as in OptiMo)" if not any(g) else ""))
     for line in problem.warnings:

@@ -27,7 +27,9 @@ def bezier(channel: Channel, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
     v = np.where(t <= k[0, 0], k[0, 1], k[-1, 1]).astype(np.float64)
     d1, d2 = np.zeros_like(t), np.zeros_like(t)
     for i in range(len(k) - 1):
-        (t0, v0, th0, _, tf), (t1, v1, th1, tb, _) = k[i], k[i + 1]
+        (t0, v0, th0, _, tf), (t1, v1, th1, tb, _) = k[i, :5], k[i + 1, :5]
+        if k[i + 1, 6]:  # broken tangents: the next key's in side has its own angle (column 5)
+            th1 = k[i + 1, 5]
         px = np.array([t0, t0 + tf, t1 + tb, t1])
         pv = np.array([v0, v0 + tf * np.tan(th0), v1 + tb * np.tan(th1), v1])
         on = (t > t0) & (t < t1)

@@ -331,3 +331,23 @@ def test_key_rows_in_optimo_files_are_aligned() -> None:
     scene, _ = _one_curve_scene(linear_keys([1.0, 5.0, 9.0], [0.0, 1.0, 0.0]))
     assert any("broken tangents (3 keys)" in line for line in export_losses(scene, "optimo"))
     assert not any("broken" in line for line in export_losses(replace(scene), "native"))
+
+
+def test_gltf_round_trip_keeps_a_travelling_root(tmp_path: Path) -> None:
+    """A root's translation goes out as glTF translation and comes back as translation channels (it
+    was held at rest before): every joint's world path within a millimetre (export samples each frame,
+    import is linear between the samples)."""
+    from optimo_rt.io.bvh import scene_from_bvh
+    from optimo_rt.io.gltf_export import save_gltf
+    from optimo_rt.model.pose import world_matrices
+
+    scene, _ = scene_from_bvh(shared_file("bvh/cmu_via_bvh11/131_03.bvh"))
+    scene = replace(scene, max_frame=min(scene.max_frame, 60.0))
+    save_gltf(scene, tmp_path / "walk.glb")
+    back, _ = scene_from_gltf(tmp_path / "walk.glb", fps=scene.fps)
+    t = np.linspace(scene.min_frame, scene.max_frame, 177)
+    before = world_matrices(scene, pose_angles(scene, t), t)[:, :, :3, 3] * scene.settings.meters_per_unit
+    after = world_matrices(back, pose_angles(back, t), t)[:, :, :3, 3] * back.settings.meters_per_unit
+    order = [back.rig.index(j.name) for j in scene.rig.joints]
+    assert np.ptp(before[:, 0], axis=0).max() > 0.01  # the root does travel
+    assert np.abs(before - after[:, order]).max() < 1e-3

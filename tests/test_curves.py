@@ -73,8 +73,8 @@ def test_time_inversion_is_exact_even_for_extreme_handles() -> None:
 def test_batch_matches_per_channel_evaluation() -> None:
     a = full_keys(_keys())
     a[1, THETA_IN], a[1, BROKEN] = 0.5, 1.0  # a broken key: the batch reads its in angle too
-    b = auto_tangents([2.0, 7.0, 9.0], [0.5, -0.5, 0.1], "spline")
-    c = auto_tangents([4.0], [0.7], "flat")
+    b = full_keys(auto_tangents([2.0, 7.0, 9.0], [0.5, -0.5, 0.1], "spline"))
+    c = full_keys(auto_tangents([4.0], [0.7], "flat"))
     table = np.concatenate([a, b, c])
     offsets = np.array([0, 4, 7, 8])
     times = np.linspace(-2, 32, 137)

@@ -117,37 +117,7 @@ def _shift_keys(rig: Rig, by: float) -> Rig:
     return Rig(joints, rig.ik_handles)
 
 
-@pytest.mark.parametrize(("source", "animation", "limit_deg"), [(SIMPLE, None, 3.0), (FOX, "Run", 5.4)])
-def test_gltf_linear_rotations_stay_linear(source: str, animation: str | None, limit_deg: float) -> None:
-    """Between keys the imported curves follow the file's LINEAR (slerp) rotations, by scipy's Slerp.
-
-    Aligned handles a sixth of the gap long come as close as the cost can integrate: 2.8 deg on
-    SimpleSkin and 5.3 deg on the Fox's Run (85 deg turns in one key), where spline tangents were 6.6
-    and 5.6 deg off."""
-    transform = pytest.importorskip("scipy.spatial.transform", reason="scipy (test extra) is the slerp reference")
-    Rotation, Slerp = transform.Rotation, transform.Slerp
-
-    from optimo_rt.io.gltf import _skeleton
-    from optimo_rt.model.rig import euler_xyz
-
-    path = shared_file(source)
-    scene, _ = scene_from_gltf(path, animation)
-    g = open_gltf(path)
-    skel = _skeleton(g, 0)
-    anim = g.doc.animations[0] if animation is None else next(a for a in g.doc.animations if a.name == animation)
-    worst = 0.0
-    for ch in anim.channels:
-        k = skel.nodes.index(ch.target.node) if ch.target.node in skel.nodes else -1
-        if ch.target.path != "rotation" or k < 0 or k in skel.fold:
-            continue
-        sampler = anim.samplers[ch.sampler]
-        t = g.accessor(sampler.input)[:, 0].astype(float)
-        q = g.accessor(sampler.output).astype(float)
-        fine = np.linspace(t[0], t[-1], 10 * len(t))
-        ref = Slerp(t, Rotation.from_quat(q))(fine)
-        ours = Rotation.from_matrix(euler_xyz(pose_angles(scene, 1.0 + fine * scene.fps)[:, k]))
-        worst = max(worst, float(np.degrees((ref.inv() * ours).magnitude()).max()))
-    assert worst < limit_deg
+# glTF LINEAR rotations against scipy's Slerp: tests/test_broken_tangents.py
 
 
 def test_jpeg_textures_are_read(tmp_path: Path) -> None:
@@ -331,7 +301,9 @@ def test_reduced_keys_are_valid_and_reduce_keys_is_the_scene_form() -> None:
         c = reduced.channel(r)
         if c.animated:
             validate_keys(c.keys, "reduced", r.label(reduced.rig))
-    assert build_problem(reduced).n < build_problem(scene).n / 10  # the optimizer's parameters shrink too
+    # the file's linear keys are held (broken tangents): reduction gives the optimizer aligned keys
+    assert build_problem(scene).n == 0 and build_problem(reduced).n > 0
+    assert reduced.key_count() < scene.key_count() / 10
     with pytest.raises(ValueError):
         reduce_keys(scene, 0.0)
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from optimo_rt.model.curves import Channel, FloatArray, auto_tangents, hermite_keys, linear_keys
+from optimo_rt.model.curves import Channel, FloatArray, auto_tangents, full_keys, hermite_keys, linear_keys
 from optimo_rt.model.ik import euler_xyz_track
 from optimo_rt.model.rig import euler_xyz
 
@@ -84,7 +84,7 @@ def value_keys(frames: FloatArray, values: FloatArray, interpolation: str) -> Fl
     """Keys of one channel with ``values`` at ``frames`` under LINEAR (exactly linear) or STEP (flat)."""
     if interpolation == "LINEAR":
         return linear_keys(frames, values)
-    return auto_tangents(frames, values, "flat")
+    return full_keys(auto_tangents(frames, values, "flat"))
 
 
 Matrices = Callable[[FloatArray], FloatArray]

@@ -304,7 +304,7 @@ def evaluate_keys(keys: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArr
 
 
 def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> FloatArray:
-    """Keys (K, 7), aligned, with tangents an animator's tool would give by default.
+    """Keys (K, 5), aligned, with tangents an animator's tool would give by default.
 
     ``mode``: ``"flat"`` (zero slope), ``"spline"`` (Catmull-Rom slope, flat at the ends) or
     ``"linear"`` (slope of the secant). Handles span a third of the neighbouring gap, except for
@@ -315,7 +315,7 @@ def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> 
     t = np.asarray(times, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     k = len(t)
-    keys = np.zeros((k, KEY_WIDTH))
+    keys = np.zeros((k, ALIGNED_WIDTH))
     keys[:, T] = t
     keys[:, V] = v
     gaps = np.diff(t)
@@ -338,7 +338,7 @@ def auto_tangents(times: ArrayLike, values: ArrayLike, mode: str = "spline") -> 
             slope[1:-1] = (v[2:] - v[:-2]) / (t[2:] - t[:-2])
     else:
         raise ValueError(f"unknown tangent mode {mode!r}")
-    keys[:, THETA] = keys[:, THETA_IN] = slope_angle(slope)
+    keys[:, THETA] = slope_angle(slope)
     return keys
 
 
@@ -361,7 +361,7 @@ def hermite_keys(
     (radians) has broken tangents; the in side of the first key and the out side of the last shape
     nothing and are taken from the other side.
     """
-    keys = auto_tangents(times, values, "linear")
+    keys = full_keys(auto_tangents(times, values, "linear"))
     if len(keys) < 2:
         return keys
     theta_in, theta = slope_angle(in_slopes), slope_angle(out_slopes)
@@ -381,7 +381,7 @@ def linear_keys(times: ArrayLike, values: ArrayLike) -> FloatArray:
     t = np.asarray(times, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     if len(t) < 2:
-        return auto_tangents(t, v, "linear")
+        return full_keys(auto_tangents(t, v, "linear"))
     secant = np.diff(v) / np.diff(t)
     keys = hermite_keys(t, v, np.concatenate([secant[:1], secant]), np.concatenate([secant, secant[-1:]]))
     keys[:, BROKEN] = 1.0

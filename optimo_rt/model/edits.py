@@ -208,7 +208,7 @@ _PRESET_MODES = {"flat": "flat", "auto": "spline", "linear": "polyline"}  # pres
 
 def _preset_tangents(keys: FloatArray, preset: str) -> FloatArray:
     """(theta, t_b, t_f) of every key under a preset; "auto" flattens peaks and dips (no overshoot)."""
-    out = auto_tangents(keys[:, T], keys[:, V], _PRESET_MODES[preset])
+    out = full_keys(auto_tangents(keys[:, T], keys[:, V], _PRESET_MODES[preset]))
     if preset == "auto" and len(keys) > 2:
         rise = np.diff(keys[:, V])
         extreme = np.concatenate([[False], rise[:-1] * rise[1:] <= 0.0, [False]])

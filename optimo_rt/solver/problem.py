@@ -149,6 +149,24 @@ def impulse_warnings(scene: Scene) -> list[str]:
     return out
 
 
+def held_keys(scene: Scene) -> int:
+    """How many keys of the selected channels have broken tangents (held by the optimizer)."""
+    return sum(int(scene.channel(r).broken.sum()) for r in selected_refs(scene))
+
+
+def nothing_free(problem: Problem) -> str | None:
+    """Why x is empty, in the animator's words; None when it is not."""
+    if problem.n:
+        return None
+    held = held_keys(problem.scene)
+    if held:
+        return (
+            f"nothing to optimize: the selected keys' tangents are held ({held} keys have broken tangents, "
+            "as imported linear keys do): unify tangents on the keys to optimize, or reduce the keys"
+        )
+    return "nothing to optimize: no selected channel has keys"
+
+
 def build_problem(scene: Scene) -> Problem:
     refs = selected_refs(scene)
     size = scene.rig.size()

@@ -31,7 +31,7 @@ from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
-from optimo_rt.solver.problem import Problem
+from optimo_rt.solver.problem import Problem, nothing_free
 from optimo_rt.solver.start_check import check_start
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
@@ -116,7 +116,11 @@ EDITOR_REMEDY = "choose L-BFGS in Algorithm, or select fewer joints in the hiera
 
 def check_problem_size(problem: Problem, options: SolverOptions, remedy: str = CLI_REMEDY) -> None:
     """Refuse a derivative-free run that could not finish (memory and time grow with n squared);
-    ``remedy``: what the animator can do, worded for where they are (the CLI's options, the editor's)."""
+    ``remedy``: what the animator can do, worded for where they are (the CLI's options, the editor's).
+    A problem with nothing to optimize (every selected key held, or none) is refused with the reason."""
+    why = nothing_free(problem)
+    if why:
+        raise InputError(problem.scene.name, "", why)
     if options.algorithm not in GRADIENT_ALGORITHMS and problem.n > BOBYQA_MAX_PARAMETERS:
         raise InputError(
             "--algorithm", options.algorithm,
