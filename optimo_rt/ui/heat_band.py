@@ -66,7 +66,7 @@ class HeatBandCache:
         if self._scale is None:
             problem = build_problem(original_motion(self._origin))
             peak = 0.0
-            if problem.n:
+            if problem.scene.key_count():  # held keys (broken tangents) leave n at 0: still a torque
                 result = self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
                 peak = float(weighted_cost(result).max())
             self._scale = peak if peak > 0 else 1.0
@@ -87,7 +87,7 @@ class HeatBandCache:
         else:
             problem = build_problem(scene)
             x = problem.x0
-        if problem.n == 0:
+        if problem.scene.key_count() == 0:
             return None
         result = self._evaluator(problem, weights).evaluate(x)
         self._band = self._make(result)
