@@ -82,6 +82,8 @@ def translation_keys(s: Sampler, frames: FloatArray, fps: float, fold: FloatArra
 
 def value_keys(frames: FloatArray, values: FloatArray, interpolation: str) -> FloatArray:
     """Keys of one channel with ``values`` at ``frames`` under LINEAR (exactly linear) or STEP (flat)."""
+    if len(frames) == 0:
+        return full_keys([])
     if interpolation == "LINEAR":
         return linear_keys(frames, values)
     return full_keys(auto_tangents(frames, values, "flat"))
