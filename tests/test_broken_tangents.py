@@ -351,3 +351,46 @@ def test_gltf_round_trip_keeps_a_travelling_root(tmp_path: Path) -> None:
     order = [back.rig.index(j.name) for j in scene.rig.joints]
     assert np.ptp(before[:, 0], axis=0).max() > 0.01  # the root does travel
     assert np.abs(before - after[:, order]).max() < 1e-3
+
+
+def test_optimizing_a_scene_whose_keys_are_all_held_says_why(capsys: pytest.CaptureFixture[str]) -> None:
+    from optimo_rt.cli import main
+
+    path = shared_file(SIMPLE)
+    assert main(["optimize", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and "broken tangents" in err[0] and "unify" in err[0]
+    assert main(["info", str(path)]) == 0
+    # the file: 12 keyframes turning one joint about one axis (the other two channels stand still)
+    assert "12 keys, 0 parameters (12 keys held: broken tangents)" in capsys.readouterr().out
+
+
+def test_break_tangents_from_the_menu_then_drag_one_side_in_the_curve_editor() -> None:
+    """As the animator does it: select a key, right-click, Break tangents, drag its out handle: the
+    curve's slope changes after the key only (finite differences of the curve on both sides)."""
+    from tests.ui.headless import HeadlessImGui
+    from tests.ui.test_curve_editor import ELBOW, Editor, _slope
+
+    gui = HeadlessImGui()
+    try:
+        ed = Editor(gui, waving(), {"left_elbow"}, heat=False)
+        gui.click(ed.draw, ed.px(ELBOW, 1))
+        gui.click(ed.draw, ed.px(ELBOW, 1), button=1)
+        assert "Break tangents" in ed.view.menu_items and "Unify tangents" in ed.view.menu_items
+        gui.click(ed.draw, ed.view.menu_items["Break tangents"])
+        assert ed.st.document.undo_label() == "tangents: break"
+        scene = ed.st.document.scene
+        t = float(ed.keys(ELBOW)[1, 0])
+        before = _slope(scene, ed.ref(ELBOW), t)
+        ed.frames(2)
+        hx, hy = ed.px(ELBOW, 1, "out")
+        ed.drag((hx, hy), (hx, hy - 40))  # up: a steeper out tangent
+        after = _slope(ed.st.document.scene, ed.ref(ELBOW), t)
+        assert after[0] == pytest.approx(before[0], abs=1e-6)  # the in side stayed
+        assert after[1] > before[1] + 1e-3  # the out side turned up
+        gui.click(ed.draw, ed.px(ELBOW, 1), button=1)
+        gui.click(ed.draw, ed.view.menu_items["Unify tangents"])
+        left, right = _slope(ed.st.document.scene, ed.ref(ELBOW), t)
+        assert left == pytest.approx(right, abs=1e-3)  # one tangent again
+    finally:
+        gui.close()
