@@ -477,33 +477,29 @@ class Evaluator:
         w_traj = self.traj_weight * self.dt / denom
         grad, hess = np.zeros(p.n), np.zeros((p.n, p.n))
         nodes, k = len(self.times), len(dofs)
-        # per node: d residuals / d (q, qd, qdd of the moved hinges) (nv, 3D), and the curves'
-        # d (q, qd, qdd) / dx (3D, n); their product is the node's block of J
+        # per node s: A_s = d residuals / d (q, qd, qdd of the moved hinges) (nv, 3D) and the curves'
+        # S_s = d (q, qd, qdd) / dx (3D, n); J_s = A_s S_s, so H = sum_s S_s^T (A_s^T A_s) S_s: the
+        # small (3D, 3D) products first, then one matrix product over all nodes of a block
         by_state = np.concatenate([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=2)
-        width = by_state.shape[1] + (jac.positions.shape[1] * 3 if traj else 0)
-        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * p.n * max(width, 3 * k)))
+        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * 3 * k * (p.n + 3 * k)))
         for start in range(0, nodes, block):
             stop = min(start + block, nodes)
             on = (ss >= start) & (ss < stop)
             s_, k_, p_ = ss[on] - start, kk[on], pp[on]
             rows = slice(start, stop)
-            curves = np.zeros((stop - start, 3 * k, p.n))
-            np.add.at(curves, (s_, k_, p_), dv[on])
-            np.add.at(curves, (s_, k + k_, p_), d1[on])
-            np.add.at(curves, (s_, 2 * k + k_, p_), d2[on])
-            root_w = np.sqrt(w_torque[rows])[:, None]
-            jt = (by_state[rows] @ curves) * root_w[..., None]  # (B, nv, n)
-            jt2 = jt.reshape(-1, p.n)
-            grad += 2.0 * jt2.T @ (jac.torque[rows] * root_w).reshape(-1)
-            hess += 2.0 * jt2.T @ jt2
+            shape = (stop - start, 3 * k, p.n)
+            flat = np.concatenate([np.ravel_multi_index((s_, k_ + m * k, p_), shape) for m in range(3)])
+            weights = np.concatenate([dv[on], d1[on], d2[on]])
+            curves = np.bincount(flat, weights, minlength=int(np.prod(shape))).reshape(shape)
+            root_w = np.sqrt(w_torque[rows])
+            a = by_state[rows] * root_w[:, None, None]  # (B, nv, 3D)
+            residual = jac.torque[rows] * root_w[:, None]
+            self._add_normal_equations(grad, hess, a, residual, curves)
             if traj and jac.positions_by_position is not None:
-                root_p = np.sqrt(w_traj[rows])[:, None]
-                dpos = jac.positions_by_position[rows].reshape(stop - start, -1, k)
-                jp = (dpos @ curves[:, :k]) * root_p[..., None]  # (B, 3J, n)
-                rel = (jac.positions[rows] - self._pos0[rows]).reshape(stop - start, -1) * root_p
-                jp2 = jp.reshape(-1, p.n)
-                grad += 2.0 * jp2.T @ rel.reshape(-1)
-                hess += 2.0 * jp2.T @ jp2
+                root_p = np.sqrt(w_traj[rows])
+                dpos = jac.positions_by_position[rows].reshape(stop - start, -1, k) * root_p[:, None, None]
+                rel = (jac.positions[rows] - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
+                self._add_normal_equations(grad, hess, dpos, rel, np.ascontiguousarray(curves[:, :k]))
         if self.extras is not None:
             contrib = self.extras.gradient(self.motion(x), sens, self._ref_joint, self._ref_axis)
             grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
@@ -512,6 +508,20 @@ class Evaluator:
         grad += 2.0 * self.param_weight * u / p.scale / scale
         hess[np.diag_indices(p.n)] += 2.0 * self.param_weight / (p.scale * p.scale) / scale
         return float(sum(values)), tuple(values), grad, hess
+
+    @staticmethod
+    def _add_normal_equations(
+        grad: FloatArray, hess: FloatArray, a: FloatArray, residual: FloatArray, curves: FloatArray
+    ) -> None:
+        """grad += 2 J^T r and hess += 2 J^T J for J_s = a_s curves_s over the nodes s of a block
+        (a (B, R, K), residual (B, R), curves (B, K, n))."""
+        n = curves.shape[2]
+        at = np.swapaxes(a, 1, 2)
+        gram = at @ a  # (B, K, K)
+        moved = np.einsum("bkr,br->bk", at, residual)  # (B, K)
+        flat = curves.reshape(-1, n)
+        hess += 2.0 * flat.T @ (gram @ curves).reshape(-1, n)
+        grad += 2.0 * flat.T @ moved.reshape(-1)
 
     def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
         total, terms = self.total(x)
