@@ -490,7 +490,8 @@ class Evaluator:
             shape = (stop - start, 3 * k, p.n)
             flat = np.concatenate([np.ravel_multi_index((s_, k_ + m * k, p_), shape) for m in range(3)])
             weights = np.concatenate([dv[on], d1[on], d2[on]])
-            curves: FloatArray = np.bincount(flat, weights, minlength=int(np.prod(shape))).reshape(shape)
+            counts = np.bincount(flat, weights, minlength=int(np.prod(shape)))
+            curves = np.asarray(counts, dtype=np.float64).reshape(shape)
             root_w = np.sqrt(w_torque[rows])
             a = by_state[rows] * root_w[:, None, None]  # (B, nv, 3D)
             residual = jac.torque[rows] * root_w[:, None]
