@@ -8,7 +8,9 @@ iterate whose tangents differ from the start's (the character is posed from the 
 
 Baseline, in the same process: one cost evaluation of that scene (``Evaluator.total`` at the start,
 median of several), so each figure also reads as a number of evaluations. Cases: builtin:waving, the
-OptiMo stick figure and the glTF Fox (its default selection: one joint; and every joint, L-BFGS only),
+OptiMo stick figure and the glTF Fox (its default selection: one joint; and every joint, L-BFGS only;
+its LINEAR keys import with broken tangents, which the optimizer holds: they are unified first, as an
+animator does from the curve editor's menu, so that every key's tangents are parameters),
 BOBYQA and L-BFGS, each with the solver in a child process (the editor's default) and on a thread.
 Needs ../shared/data for the stick figure and the Fox (skipped without it).
 """
@@ -32,6 +34,16 @@ WARMUP_SECONDS = 2.0  # frames drawn before the press: the editor open for a mom
 LIMIT_SECONDS = 120.0  # a run that shows nothing by then is reported as such
 
 
+def fox_unified() -> Any:
+    """The glTF Fox with every key's tangents unified (the curve editor's "unify" preset)."""
+    from optimo_rt.io.scenes import load_scene
+    from optimo_rt.model.edits import tangent_preset
+
+    fox = load_scene(FOX)
+    every = {r: range(len(fox.channel(r).keys)) for r in fox.channel_refs() if fox.channel(r).animated}
+    return tangent_preset(fox, every, "unify")
+
+
 def _scenes() -> list[tuple[str, Any, bool]]:
     """(label, scene, every joint selected)."""
     from optimo_rt.io.scenes import load_scene
@@ -41,7 +53,7 @@ def _scenes() -> list[tuple[str, Any, bool]]:
     if STICK_FIGURE.exists():
         out.append(("stick figure", load_scene(STICK_FIGURE), False))
     if FOX.exists():
-        fox = load_scene(FOX)
+        fox = fox_unified()
         out.append(("Fox (one joint)", fox, False))
         out.append(("Fox (every joint)", fox, True))
     return out

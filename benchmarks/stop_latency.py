@@ -7,7 +7,8 @@ has ended and the editor has taken its best (the panel shows it finished). Rows:
 gradients asked between slices of samples (now), and in one slice (as before: a stop waits for the
 whole gradient), both with the solver on a thread of this process so they run side by side; and the
 editor's default, the solver in a child process. Baseline: one gradient evaluation of the same
-problem in this process. Needs ../shared/data (the Fox).
+problem in this process. The Fox's keys get unified tangents first (its LINEAR keys import broken,
+and the optimizer holds broken keys). Needs ../shared/data (the Fox).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.common import parser, report
-from benchmarks.first_iterate import FOX, FRAME_SECONDS
+from benchmarks.first_iterate import FOX, FRAME_SECONDS, fox_unified
 
 
 def _gradient_seconds(scene: Any) -> float:
@@ -102,9 +103,7 @@ def main() -> None:
     args = p.parse_args()
     if not FOX.exists():
         raise SystemExit(f"needs the shared test data {FOX}")
-    from optimo_rt.io.scenes import load_scene
-
-    fox = load_scene(FOX)
+    fox = fox_unified()
     gradient = _gradient_seconds(fox)
     rows = []
     for label, worker, sliced in (

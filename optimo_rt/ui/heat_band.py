@@ -88,6 +88,7 @@ class HeatBandCache:
         self._dynamics: Dynamics | None = None  # the last physics model, kept across documents
         self._evaluators: dict[int, tuple[Problem, Evaluator]] = {}  # by problem, held with it
         self._lock = threading.RLock()  # held while an evaluator (and its MuJoCo data) is in use
+        self._slot = threading.Lock()  # guards the wish and the result below (never held for long)
         self._wanted: tuple[tuple[object, object, Weights], Problem, FloatArray, Weights] | None = None
         self._ready: tuple[tuple[object, object, Weights], HeatBand] | None = None
         self._worker: threading.Thread | None = None
@@ -100,7 +101,7 @@ class HeatBandCache:
         self._knots = scale_knots(np.array([1.0]))
         self._key: tuple[object, object, Weights] | None = None
         self._band: HeatBand | None = None
-        with self._lock:
+        with self._lock, self._slot:
             self._evaluators.clear()
             self._wanted = self._ready = None
 
@@ -110,7 +111,7 @@ class HeatBandCache:
         if self._scale is None:
             problem = build_problem(original_motion(self._origin))
             cost = np.zeros(1)
-            if problem.n:
+            if problem.scene.key_count():  # held keys (broken tangents) leave n at 0: still a torque
                 with self._lock:
                     result = self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
                 cost = weighted_cost(result)
@@ -150,7 +151,7 @@ class HeatBandCache:
         else:
             problem = build_problem(scene)
             x = problem.x0
-        if problem.n == 0:
+        if problem.scene.key_count() == 0:
             return None
         if not wait and iterate is not None:
             _ = self.scale  # the scale first, here: the thread then only evaluates iterates
@@ -166,7 +167,7 @@ class HeatBandCache:
         self, key: tuple[object, object, Weights], problem: Problem, x: FloatArray, weights: Weights
     ) -> None:
         """Have the band of ``x`` evaluated on the cache's thread (the latest wish replaces older ones)."""
-        with self._lock:
+        with self._slot:
             self._wanted = (key, problem, x, weights)
             if self._worker is None or not self._worker.is_alive():
                 self._worker = threading.Thread(target=self._evaluate_wanted, name="optimo-heat", daemon=True)
@@ -174,13 +175,16 @@ class HeatBandCache:
 
     def _evaluate_wanted(self) -> None:
         while True:
-            with self._lock:
+            with self._slot:
                 wanted, self._wanted = self._wanted, None
                 if wanted is None:
+                    self._worker = None
                     return
-                key, problem, x, weights = wanted
+            key, problem, x, weights = wanted
+            with self._lock:
                 result = self._evaluator(problem, weights).evaluate(x)
                 band = self._make(result)
+            with self._slot:
                 if self._wanted is None:
                     self._ready = (key, band)
 

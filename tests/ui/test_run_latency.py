@@ -11,7 +11,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.builtin import waving
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver import cancellation, process, session
@@ -22,7 +21,6 @@ from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.state import EditorState
-from tests.conftest import shared_file
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
 
@@ -104,22 +102,22 @@ def test_a_process_run_takes_the_spare_solver_process() -> None:
     assert process._spare is None
 
 
-def _fox_one_joint() -> Scene:
-    return load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
-
-
 def test_the_first_probe_is_on_screen_while_the_start_is_still_the_best(gui: HeadlessImGui) -> None:
-    """On the Fox's first joint BOBYQA's probes cost more than the start for hundreds of evaluations:
-    the curves show the probes meanwhile (they showed the start until the first better one)."""
-    st = EditorState(_fox_one_joint())
+    """From a converged motion BOBYQA's first probes cost more than the start: the curves show the
+    probes meanwhile (they showed the start until a better one came, if ever)."""
+    st = EditorState(waving())
+    st.options = SolverOptions(max_evaluations=3000)
+    st.optimize()
+    settle_run(st)  # converged: the document is the optimized motion
+    assert st.document.undo_label() == "optimize"
     view = CurveEditorView()
     gui.frame(lambda: gui_curve_editor(st, view))
-    st.optimize()
+    st.optimize()  # again, from the converged motion
     run = st.run
     assert run is not None
     wait_until(lambda: run.history is not None and len(run.history) >= 1)
     gui.frame(lambda: gui_curve_editor(st, view))  # the start on screen, cached
-    wait_until(lambda: run.history is not None and len(run.history) >= 3)
+    wait_until(lambda: run.history is not None and len(run.history) >= 4)
     drawn: list[Any] = []
     shown = st.runs.shown
 
@@ -135,10 +133,10 @@ def test_the_first_probe_is_on_screen_while_the_start_is_still_the_best(gui: Hea
     best = run.best()
     it = drawn[-1]
     if best is not None and not np.array_equal(best.x, run.problem.x0):
-        pytest.skip("a probe improved on the start this early: nothing to tell apart")
+        pytest.skip("a probe improved on the converged start: nothing to tell apart")
     assert it is not None and it.index >= 1 and not it.is_best
     assert not np.array_equal(it.x, run.problem.x0)  # the curve editor drew a probe, not the start
-    run.close()
+    settle_run(st)
 
 
 def _slices_seen(monkeypatch: pytest.MonkeyPatch, stop_after: int | None) -> tuple[list[int], Any]:
