@@ -25,7 +25,7 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.solver.dynamics import Dynamics, TorqueGradients
 from optimo_rt.solver.rnea import SeedFunction
 
-SLICE_SAMPLES = 128  # about how many samples go between two questions (rounded to whole chunks)
+SLICE_SAMPLES = 512  # about how many samples go between two questions (rounded to whole chunks)
 
 
 class EvaluationCancelled(Exception):

@@ -163,7 +163,7 @@ def private_dynamics(dynamics: Dynamics | None) -> Dynamics | None:
         return None
 
 
-def _lower_priority(nice: int) -> None:
+def lower_thread_priority(nice: int) -> None:
     """Make the calling thread nicer by ``nice`` where the OS allows per-thread priorities (Linux)."""
     if nice <= 0 or not hasattr(os, "setpriority"):
         return
@@ -245,7 +245,7 @@ class ThreadSession:
         self._check_setup.start()
 
     def _build_check(self, dynamics: Dynamics | None) -> None:
-        _lower_priority(self.options.worker_nice)  # no nicer than the worker: a Stop's conclusion waits on it
+        lower_thread_priority(self.options.worker_nice)  # no nicer than the worker: a Stop waits for it
         self._stop.wait(CHECK_SETUP_DELAY)  # the run's first iterates come first (sooner on a Stop)
         try:
             self._check_evaluator = Evaluator(
@@ -366,7 +366,7 @@ class ThreadSession:
 
     # -- worker -------------------------------------------------------------------------------------
     def _work(self, start: FloatArray) -> None:
-        _lower_priority(self.options.worker_nice)
+        lower_thread_priority(self.options.worker_nice)
         t0 = time.perf_counter()
         with self._lock:
             self._started_at = t0

@@ -30,7 +30,7 @@ from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver.cost import Evaluation, Evaluator
 from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.problem import Problem, build_problem
-from optimo_rt.solver.session import private_dynamics
+from optimo_rt.solver.session import lower_thread_priority, private_dynamics
 
 
 @dataclass
@@ -79,6 +79,9 @@ def weighted_cost(result: Evaluation) -> FloatArray:
 def original_motion(scene: Scene) -> Scene:
     """The motion before any optimization: the scene's stored original rig, else the scene itself."""
     return scene if scene.original is None else replace(scene, rig=scene.original)
+
+
+HEAT_NICE = 10  # the band's thread is as nice as the editor's solver worker
 
 
 class HeatBandCache:
@@ -174,6 +177,7 @@ class HeatBandCache:
                 self._worker.start()
 
     def _evaluate_wanted(self) -> None:
+        lower_thread_priority(HEAT_NICE)  # background work, as the solver's: the UI thread goes first
         while True:
             with self._slot:
                 wanted, self._wanted = self._wanted, None
