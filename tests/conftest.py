@@ -30,11 +30,10 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
-    """End the test process with pytest's own status once everything is reported. One full run in five
-    crashed in the interpreter's teardown after every test had passed; the native libraries (MuJoCo,
-    imgui, Mesa) tear down in no fixed order there. Under investigation, see the issue notes."""
-    if _EXIT_STATUS:
-        import os
+    """INVESTIGATION ONLY: with OPTIMO_TEST_HARD_EXIT=1 end with os._exit(status)."""
+    import os
+
+    if _EXIT_STATUS and os.environ.get("OPTIMO_TEST_HARD_EXIT") == "1":
         import sys
 
         sys.stdout.flush()

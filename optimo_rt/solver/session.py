@@ -28,6 +28,7 @@ import numpy as np
 from optimo_rt.errors import InputError, SolverError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver import workers
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
@@ -198,10 +199,8 @@ class ThreadSession:
         self._checked = None
         self._done.clear()
         start = self._best.x if (from_best and self._best is not None) else self.problem.x0
-        self._thread = threading.Thread(
-            target=self._work, args=(np.array(start),), name="optimo-solver", daemon=True
-        )
-        self._thread.start()
+        begin = np.array(start)
+        self._thread = workers.spawn("optimo-solver", lambda: self._work(begin), self.stop)
 
     def stop(self) -> None:
         self._stop.set()

@@ -21,6 +21,7 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver import workers
 from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.process import ProcessSession
@@ -55,8 +56,7 @@ class OptimizerRun:
         self._stop = False
         self._weights: Weights | None = None  # asked for before the session existed
         self._created = time.monotonic()
-        self._thread = threading.Thread(target=self._prepare, name="optimo-run-setup", daemon=True)
-        self._thread.start()
+        self._thread = workers.spawn("optimo-run-setup", self._prepare, self.stop)
 
     def _prepare(self) -> None:
         """Build the problem, the MuJoCo models and the worker; then start it (unless stopped already)."""
@@ -168,7 +168,7 @@ class OptimizerRun:
 
 def dispose(run: OptimizerRun) -> None:
     """Close ``run`` on a thread of its own: the UI never waits for a worker to end."""
-    threading.Thread(target=run.close, name="optimo-run-close", daemon=True).start()
+    workers.spawn("optimo-run-close", run.close, run.stop)
 
 
 @dataclass
