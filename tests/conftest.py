@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -16,26 +17,19 @@ def shared_file(relative: str) -> Path:
     return path
 
 
+@pytest.fixture(autouse=True)
+def _workers_end_with_their_test() -> Iterator[None]:
+    """A test's solver threads (a run it closed, a session it left running) end with the test, as they
+    end at the process's exit: none runs on into the next test or into pytest's own report (where a
+    thread importing alongside pytest's assertion rewriter hits CPython 3.11's shared AST depth counter:
+    "SystemError: AST constructor recursion depth mismatch", python/cpython#106905)."""
+    yield
+    from optimo_rt.solver import workers
+
+    workers.end_all()
+
+
 @pytest.fixture
 def stick_figure_path() -> Path:
     return shared_file("optimo-scenes/scene-stick-figure.json")
 
-
-_EXIT_STATUS: list[int] = []
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    _EXIT_STATUS.append(int(exitstatus))
-
-
-def pytest_unconfigure(config: pytest.Config) -> None:
-    """INVESTIGATION ONLY: with OPTIMO_TEST_HARD_EXIT=1 end with os._exit(status)."""
-    import os
-
-    if _EXIT_STATUS and os.environ.get("OPTIMO_TEST_HARD_EXIT") == "1":
-        import sys
-
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS[-1])
