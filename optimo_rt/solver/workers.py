@@ -1,10 +1,12 @@
 """Threads that call into MuJoCo or nlopt end before the interpreter does.
 
 A worker is a daemon thread (the UI never waits for one), but a daemon thread still inside native code
-when Python finalizes crashes the process (SIGSEGV, exit status 139, after all output): on its way back
-from ``mujoco.mj_inverse`` (which releases the GIL) it asks for the GIL, CPython 3.11 ends the thread
-with ``pthread_exit``, and the forced unwind runs through MuJoCo's pybind11 frames, which cannot be
-unwound that way::
+when Python finalizes crashes the process with SIGSEGV (exit status 139 instead of the process's own,
+output still buffered lost): on its way back from a MuJoCo call that releases the GIL (``mj_inverse``,
+``mj_comVel``...) it asks for the GIL, CPython 3.11 ends the thread with ``pthread_exit``, and the forced
+unwind runs through MuJoCo's pybind11 frames, which cannot be unwound that way. The core dump of a
+script that exited while its ThreadSession ran (the editor quitting mid-run and the solver process
+losing its parent crashed the same way)::
 
     #4  ?? (a jump into libpython's data)
     #5-#8  mujoco/_functions.cpython-311-x86_64-linux-gnu.so
@@ -13,8 +15,8 @@ unwound that way::
     #14 PyThread_exit_thread () at Python/thread_pthread.h:366
     #15 take_gil () at Python/ceval_gil.h:289
     #16 PyEval_RestoreThread ()
-    #17 mujoco/_functions...so (the GIL taken back after mj_inverse)
-        Python: dynamics.py run -> mujoco.mj_inverse, under nlopt_optimize's objective
+    #17 mujoco/_functions...so (the GIL taken back after the MuJoCo call)
+        Python: dynamics.py -> mujoco.mj_inverse, cost.py total, session.py objective, nlopt_c.py minimize
 
 So every such thread is started through :func:`spawn`, and an :mod:`atexit` hook (atexit runs before
 finalization, while daemon threads still run normally) stops each one and joins it. A thread ends
