@@ -33,7 +33,7 @@ SENSITIVITY_CHUNK = 200_000  # (parameter, sample) pairs a gradient differentiat
 
 
 class CurveBatch:
-    """C channels sampled at ``times`` (N,): one key table (Ktot, 5) split by ``key_offset`` (C+1,)."""
+    """C channels sampled at ``times`` (N,): one key table (Ktot, 7) split by ``key_offset`` (C+1,)."""
 
     def __init__(self, keys: FloatArray, key_offset: NDArray[np.intp], times: FloatArray) -> None:
         self.times = np.asarray(times, dtype=np.float64)
