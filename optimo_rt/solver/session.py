@@ -30,6 +30,7 @@ import numpy as np
 from optimo_rt.errors import InputError, SolverError
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver import workers
 from optimo_rt.solver.cancellation import EvaluationCancelled, StopAwareDynamics
 from optimo_rt.solver.cost import Evaluator, gauss_newton_refusal
 from optimo_rt.solver.dynamics import Dynamics, inverse_dynamics
@@ -236,17 +237,15 @@ class ThreadSession:
         # the result check's evaluator, built beside the run (a Stop then waits for the check only)
         self._check_evaluator: Evaluator | None = None
         self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
-        self._check_setup = threading.Thread(
-            target=self._build_check,
-            args=(private_dynamics(dynamics),),
-            name="optimo-check-setup",
-            daemon=True,
+        check_model = private_dynamics(dynamics)
+        self._check_setup = workers.spawn(
+            "optimo-check-setup", lambda: self._build_check(check_model), self.stop
         )
-        self._check_setup.start()
 
     def _build_check(self, dynamics: Dynamics | None) -> None:
         lower_thread_priority(self.options.worker_nice)  # no nicer than the worker: a Stop waits for it
-        self._stop.wait(CHECK_SETUP_DELAY)  # the run's first iterates come first (sooner on a Stop)
+        if self._stop.wait(CHECK_SETUP_DELAY):  # the run's first iterates come first
+            return  # stopped before: the conclusion builds it (and no thread outlives a closed session)
         try:
             self._check_evaluator = Evaluator(
                 self.problem, self._weights, dynamics=dynamics, refine=CHECK_REFINE
@@ -272,10 +271,8 @@ class ThreadSession:
         self._started_at = time.perf_counter()  # the elapsed time counts from here (the thread resets it)
         self._done.clear()
         start = self._best.x if (from_best and self._best is not None) else self.problem.x0
-        self._thread = threading.Thread(
-            target=self._work, args=(np.array(start),), name="optimo-solver", daemon=True
-        )
-        self._thread.start()
+        begin = np.array(start)
+        self._thread = workers.spawn("optimo-solver", lambda: self._work(begin), self.stop)
 
     def stop(self) -> None:
         self._stop.set()

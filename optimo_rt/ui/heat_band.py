@@ -27,6 +27,7 @@ import numpy as np
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.solver import workers
 from optimo_rt.solver.cost import Evaluation, Evaluator
 from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.problem import Problem, build_problem
@@ -173,8 +174,12 @@ class HeatBandCache:
         with self._slot:
             self._wanted = (key, problem, x, weights)
             if self._worker is None or not self._worker.is_alive():
-                self._worker = threading.Thread(target=self._evaluate_wanted, name="optimo-heat", daemon=True)
-                self._worker.start()
+                self._worker = workers.spawn("optimo-heat", self._evaluate_wanted, self._drop_wishes)
+
+    def _drop_wishes(self) -> None:
+        """The thread ends after the evaluation in hand (at exit)."""
+        with self._slot:
+            self._wanted = None
 
     def _evaluate_wanted(self) -> None:
         lower_thread_priority(HEAT_NICE)  # background work, as the solver's: the UI thread goes first
