@@ -199,7 +199,10 @@ class EditorApp:
         if st.pending_close:
             st.pending_close = False
             self._ask_unsaved(self._quit)
-        if self.unsaved_then is not None:
+        # One modal at a time, by priority (recovery, unsaved changes, error, notes): two modals opened at
+        # the same level in one frame displace each other every frame and leave a window that takes no
+        # input (a crash's autosave with a glTF's import notes did).
+        if self.unsaved_then is not None and not self.recovered:
             imgui.open_popup("Unsaved changes")
         if imgui.begin_popup_modal("Unsaved changes", None, imgui.WindowFlags_.always_auto_resize)[0]:
             name = str(st.document.path) if st.document.path else st.document.scene.name
@@ -227,7 +230,7 @@ class EditorApp:
                 self.unsaved_then = None
                 imgui.close_current_popup()
             imgui.end_popup()
-        if self.error:
+        if self.error and not self.recovered and self.unsaved_then is None:
             imgui.open_popup("Error")
         if imgui.begin_popup_modal("Error", None, imgui.WindowFlags_.always_auto_resize)[0]:
             imgui.text(self.error)
@@ -235,7 +238,7 @@ class EditorApp:
                 self.error = ""
                 imgui.close_current_popup()
             imgui.end_popup()
-        if st.notes and not self.error:
+        if st.notes and not self.error and not self.recovered and self.unsaved_then is None:
             imgui.open_popup("Notes")
         if imgui.begin_popup_modal("Notes", None, imgui.WindowFlags_.always_auto_resize)[0]:
             for note in st.notes[:20]:
@@ -274,7 +277,9 @@ class EditorApp:
                     found.file.unlink()
                 self.recovered.remove(found)
         imgui.separator()
-        if imgui.button("Later (keep them)") or not self.recovered:
+        later = imgui.button("Later (keep them)")
+        self.rects["recover:later"] = item_centre()
+        if later or not self.recovered:
             self.recovered = []
             imgui.close_current_popup()
         imgui.end_popup()

@@ -272,7 +272,9 @@ def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
     np.testing.assert_array_equal(reread.channel(ref).keys, st.document.scene.channel(ref).keys)
 
 
-def test_the_close_prompts_save_saves_then_quits(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+def test_the_close_prompts_save_saves_then_quits(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
     st = EditorState(fox_tail())
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
@@ -339,7 +341,9 @@ def test_recovery_with_two_scenes_and_two_editors(
     assert broken.exists()  # never deleted
 
 
-def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(tmp_path: Path, state_home: Path) -> None:
+def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(
+    tmp_path: Path, state_home: Path
+) -> None:
     path = tmp_path / "tail.json"
     save_scene(fox_tail(), path)
     st = EditorState(load_scene(path), path)
@@ -395,7 +399,9 @@ def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
     assert len(st.weights.kernels) == 1  # the first click did its job
 
 
-def test_the_ui_thread_never_waits_for_the_worker(gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_ui_thread_never_waits_for_the_worker(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import threading
 
     from optimo_rt.ui import run_view
@@ -465,7 +471,9 @@ def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: Headles
     assert scrub_x < live_x < 280 and abs(live_y - scrub_y) < 4
 
 
-def test_import_warnings_are_shown_in_the_window(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+def test_import_warnings_are_shown_in_the_window(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
     from optimo_rt.io.gltf import scene_from_gltf
     from tests.conftest import shared_file
 
@@ -604,7 +612,9 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
     assert st.document.undo_label() is None and not st.document.dirty
 
 
-def test_the_in_app_open_browser_takes_a_builtin_name(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+def test_the_in_app_open_browser_takes_a_builtin_name(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
     from optimo_rt.model.builtin import skirt
 
     st = EditorState(fox_tail())
@@ -670,3 +680,33 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     gui.click(draw, app.rects["notes:ok"])
     app.open_builtin("waving")  # a document's notes are its own: opening another drops them
     assert st.document.scene.name == waving().name and st.import_notes == []
+
+
+def test_a_recovery_prompt_and_import_notes_come_one_after_the_other(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    """A crash's autosave and a file's import notes at start-up: the recovery prompt first, then the
+    notes; each takes its clicks (both opened in one frame, they displaced each other and the window
+    took no input)."""
+    st = EditorState(fox_tail())
+    app = _app(st, tmp_path)
+    left = tmp_path / "left.optimo-autosave"
+    app.recovered = [files.Autosave(left, None, "untitled (started earlier)", "12:00", waving())]
+    st.notes = ["Fox.glb: translation channels held at rest"]
+    draw = app.show_gui
+
+    def open_popups() -> list[str]:
+        seen: list[str] = []
+        gui.frame(
+            lambda: (draw(), seen.extend(n for n in ("Recover work", "Notes") if imgui.is_popup_open(n)))
+        )
+        return seen
+
+    for _ in range(3):
+        assert open_popups() == ["Recover work"]
+    gui.click(draw, app.rects["recover:later"])
+    assert app.recovered == []
+    gui.frame(draw)
+    assert open_popups() == ["Notes"]
+    gui.click(draw, app.rects["notes:ok"])
+    assert open_popups() == [] and st.notes == []
