@@ -32,4 +32,3 @@ def _workers_end_with_their_test() -> Iterator[None]:
 @pytest.fixture
 def stick_figure_path() -> Path:
     return shared_file("optimo-scenes/scene-stick-figure.json")
-

@@ -703,3 +703,33 @@ def test_esc_in_the_filter_dropdown_closes_only_the_dropdown(
     assert not any(k.startswith("filter:") for k in app.browser.rects)  # the dropdown went
     gui.key(draw, imgui.Key.escape)  # a second Esc cancels the dialog
     assert not app.browser.active
+
+
+def test_a_recovery_prompt_and_import_notes_come_one_after_the_other(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    """A crash's autosave and a file's import notes at start-up: the recovery prompt first, then the
+    notes; each takes its clicks (both opened in one frame, they displaced each other and the window
+    took no input)."""
+    st = EditorState(fox_tail())
+    app = _app(st, tmp_path)
+    left = tmp_path / "left.optimo-autosave"
+    app.recovered = [files.Autosave(left, None, "untitled (started earlier)", "12:00", waving())]
+    st.notes = ["Fox.glb: translation channels held at rest"]
+    draw = app.show_gui
+
+    def open_popups() -> list[str]:
+        seen: list[str] = []
+        gui.frame(
+            lambda: (draw(), seen.extend(n for n in ("Recover work", "Notes") if imgui.is_popup_open(n)))
+        )
+        return seen
+
+    for _ in range(3):
+        assert open_popups() == ["Recover work"]
+    gui.click(draw, app.rects["recover:later"])
+    assert app.recovered == []
+    gui.frame(draw)
+    assert open_popups() == ["Notes"]
+    gui.click(draw, app.rects["notes:ok"])
+    assert open_popups() == [] and st.notes == []
