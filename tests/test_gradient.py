@@ -82,8 +82,8 @@ def test_closed_form_curve_sensitivities_match_central_differences(name: str) ->
     x = p.from_unit(np.clip(rng.normal(size=p.n) * 0.3, p.to_unit(p.lower), p.to_unit(p.upper)))
     table = p.tangent_table(x)
     pairs, param = batch._reach(p.rows)
-    exact = batch._exact_sensitivity(table, p.rows, p.cols, pairs, param)
-    differences = batch._sensitivity_by_differences(table, p.rows, p.cols, pairs, param, jerk=False)
+    exact = batch._sensitivity(table, p.rows, p.cols, pairs, param, jerk=False)
+    differences = batch._sensitivity(table, p.rows, p.cols, pairs, param, jerk=False, exact=False)
     for field in ("value", "d1", "d2"):
         a, b = getattr(exact, field), getattr(differences, field)
         np.testing.assert_allclose(a, b, atol=1e-6 * np.abs(b).max())

@@ -127,30 +127,39 @@ class CurveBatch:
         pairs: NDArray[np.intp],
         param: NDArray[np.intp],
         jerk: bool,
+        exact: bool = True,
     ) -> Sensitivity:
-        if not jerk:
-            return self._exact_sensitivity(keys, rows, cols, pairs, param)
-        return self._sensitivity_by_differences(keys, rows, cols, pairs, param, jerk)
+        """Each pair's derivatives: in closed form, or (for the jerk, or ``exact=False``) by central
+        differences of re-evaluated segments."""
+        starts = self._start
+        k0, k1 = keys[starts[pairs]], keys[starts[pairs] + 1]
+        on0 = starts[pairs] == rows[param]  # the parameter belongs to the segment's first key
+        col = cols[param]
+        if exact and not jerk:
+            deriv = self._exact(pairs, k0, k1, on0, col, self._segments_at(keys))
+        else:
+            h = np.where(col == 2, 1e-7, 1e-6 * np.maximum(np.abs(keys[rows[param], col]), 1.0))
+            deriv = self._by_differences(self._t[pairs], k0, k1, on0, col, h, jerk)
+        n = len(self.times)
+        flat = self._flat[pairs]
+        return Sensitivity(
+            param, flat // n, flat % n, deriv[0], deriv[1], deriv[2], deriv[3] if jerk else None
+        )
 
-    def _exact_sensitivity(
-        self,
-        keys: FloatArray,
-        rows: NDArray[np.intp],
-        cols: NDArray[np.intp],
+    @staticmethod
+    def _exact(
         pairs: NDArray[np.intp],
-        param: NDArray[np.intp],
-    ) -> Sensitivity:
+        k0: FloatArray,
+        k1: FloatArray,
+        on0: NDArray[np.bool_],
+        col: NDArray[np.intp],
+        at: tuple[FloatArray, ...],
+    ) -> list[FloatArray]:
         """The derivatives in closed form. A handle moves the power-basis coefficients of x(s) and v(s)
         by fixed multiples (out handle (3, -6, 3), in handle (-3, 3, 0) for (a, b, c)); with the node's
         time fixed, x(s) = t moves s by ds = -dx(s) / x'(s), and value, v'/x' and (v'' x' - v' x'') / x'^3
-        follow by the chain rule."""
-        starts = self._start
-        at = self._segments_at(keys)  # once per (channel, node); each pair reads its own
-        k0 = keys[starts[pairs]]
-        k1 = keys[starts[pairs] + 1]
+        follow by the chain rule. ``at``: each (channel, node)'s segment, once per gradient."""
         s, x1, x2, v1, v2, a, av = (q[pairs] for q in at)
-        on0 = starts[pairs] == rows[param]
-        col = cols[param]
         tan0, tan1 = np.tan(k0[:, THETA]), np.tan(k1[:, THETA])
         # the parameter's change of the out handle (k0's forward) and the in handle (k1's backward)
         d_out_x = np.where(on0 & (col == T_F), 1.0, 0.0)
@@ -169,9 +178,7 @@ class CurveBatch:
         big_a = v2 * x1 - v1 * x2
         d_big_a = dv2 * x1 + v2 * dx1 - dv1 * x2 - v1 * dx2
         d2 = d_big_a / x1**3 - 3.0 * big_a * dx1 / x1**4
-        n = len(self.times)
-        flat = self._flat[pairs]
-        return Sensitivity(param, flat // n, flat % n, value, d1, d2, None)
+        return [value, d1, d2]
 
     def _segments_at(self, keys: FloatArray) -> tuple[FloatArray, ...]:
         """s, x', x'', v', v'', a, av of every (channel, node) inside a segment, for ``keys`` (the last
@@ -182,27 +189,21 @@ class CurveBatch:
             self._at = (stamp, (g.s, g.dx, g.ddx, g.dv, g.ddv, g.a, g.av))
         return self._at[1]
 
-    def _sensitivity_by_differences(
-        self,
-        keys: FloatArray,
-        rows: NDArray[np.intp],
-        cols: NDArray[np.intp],
-        pairs: NDArray[np.intp],
-        param: NDArray[np.intp],
+    @staticmethod
+    def _by_differences(
+        t: FloatArray,
+        k0: FloatArray,
+        k1: FloatArray,
+        on0: NDArray[np.bool_],
+        col: NDArray[np.intp],
+        h: FloatArray,
         jerk: bool,
-    ) -> Sensitivity:
+    ) -> list[FloatArray]:
         """Central differences of re-evaluated segments (the jerk's derivative needs them)."""
-        starts = self._start
-        k0 = keys[starts[pairs]]
-        k1 = keys[starts[pairs] + 1]
-        t = self._t[pairs]
-        on0 = starts[pairs] == rows[param]
-        col = cols[param]
-        h = np.where(col == 2, 1e-7, 1e-6 * np.maximum(np.abs(keys[rows[param], col]), 1.0))
         out: list[FloatArray] = []
+        idx = np.arange(len(t))
         for sign in (1.0, -1.0):
             a, b = k0.copy(), k1.copy()
-            idx = np.arange(len(pairs))
             a[idx[on0], col[on0]] += sign * h[on0]
             b[idx[~on0], col[~on0]] += sign * h[~on0]
             v, d1, d2 = sample_rows(a, b, t)
@@ -211,18 +212,7 @@ class CurveBatch:
                 out.append(sample_jerk_rows(a, b, t))
         width = 4 if jerk else 3
         plus, minus = out[:width], out[width:]
-        deriv = [(p - m) / (2.0 * h) for p, m in zip(plus, minus, strict=True)]
-        n = len(self.times)
-        flat = self._flat[pairs]
-        return Sensitivity(
-            param=param,
-            channel=flat // n,
-            sample=flat % n,
-            value=deriv[0],
-            d1=deriv[1],
-            d2=deriv[2],
-            jerk=deriv[3] if jerk else None,
-        )
+        return [(p - m) / (2.0 * h) for p, m in zip(plus, minus, strict=True)]
 
 
 @dataclass(frozen=True)

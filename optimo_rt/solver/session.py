@@ -408,12 +408,7 @@ class ThreadSession:
             run_best: list[float] = []  # best total after each evaluation of this run
 
             def objective(u: FloatArray, grad: FloatArray | None, run_best: list[float] = run_best) -> float:
-                if self._stop.is_set():
-                    raise _Interrupt("stopped")
-                if self._pending:
-                    raise _Interrupt(self._pending)
-                # inside the bounds in x too: rounding in x0 + u * scale may step an ulp past one
-                x = np.clip(problem.from_unit(u), problem.lower, problem.upper)
+                x = self._steered_point(u)
                 try:
                     if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
                         total, terms, g = evaluator.gradient(x)
@@ -422,7 +417,7 @@ class ThreadSession:
                     else:
                         it = self._record(evaluator, x, new_generation=False)
                 except EvaluationCancelled:  # stopped or re-steered while it ran: given up, not recorded
-                    raise _Interrupt("stopped" if self._stop.is_set() else self._pending) from None
+                    raise self._interruption() from None
                 best = self._best
                 run_best.append(best.total if best is not None else float("inf"))
                 if stalled(run_best, window, probes, opts.stall_tolerance):
@@ -437,15 +432,11 @@ class ThreadSession:
             if opts.algorithm == LEAST_SQUARES:
 
                 def gauss_newton(u: FloatArray) -> tuple[float, FloatArray, FloatArray]:
-                    if self._stop.is_set():
-                        raise _Interrupt("stopped")
-                    if self._pending:
-                        raise _Interrupt(self._pending)
-                    x = np.clip(problem.from_unit(u), problem.lower, problem.upper)
+                    x = self._steered_point(u)
                     try:
                         total, _, g, h = evaluator.gauss_newton(x)
                     except EvaluationCancelled:  # stopped or re-steered while it ran
-                        raise _Interrupt("stopped" if self._stop.is_set() else self._pending) from None
+                        raise self._interruption() from None
                     s = problem.scale
                     return total, g * s, h * s[:, None] * s[None, :]
 
@@ -478,6 +469,16 @@ class ThreadSession:
             with self._lock:
                 self._reason = reason
             return
+
+    def _interruption(self) -> _Interrupt:
+        return _Interrupt("stopped" if self._stop.is_set() else self._pending)
+
+    def _steered_point(self, u: FloatArray) -> FloatArray:
+        """x for the optimizer's point u, unless the run was stopped or re-steered (then it ends here)."""
+        if self._stop.is_set() or self._pending:
+            raise self._interruption()
+        # inside the bounds in x too: rounding in x0 + u * scale may step an ulp past one
+        return np.clip(self.problem.from_unit(u), self.problem.lower, self.problem.upper)
 
     def _conclude(self) -> None:
         """After a run: whether it improved on the original motion (under the final weights), and the
