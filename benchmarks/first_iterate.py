@@ -30,6 +30,35 @@ from benchmarks.common import ROOT, STICK_FIGURE, parser, report
 
 FOX = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 FRAME_SECONDS = 1.0 / 60.0
+
+
+def editor_frames(gui: Any, st: Any, view: Any) -> tuple[Any, Any]:
+    """The optimizer panel beside the curve editor, headless: ``draw`` one frame's widgets and
+    ``frame`` one editor frame at 60 Hz (end of frame, poll the run, draw, sleep the rest)."""
+    from imgui_bundle import imgui
+
+    from optimo_rt.ui.curve_editor import gui_curve_editor
+    from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+
+    def draw() -> None:
+        imgui.begin_child("##panel", imgui.ImVec2(320, 0))
+        gui_optimizer_panel(st)
+        imgui.end_child()
+        imgui.same_line()
+        imgui.begin_child("##curves", imgui.ImVec2(0, 0))
+        gui_curve_editor(st, view)
+        imgui.end_child()
+
+    def frame() -> None:
+        t0 = time.perf_counter()
+        st.end_frame(imgui.is_any_item_active())
+        st.poll()
+        gui.frame(draw)
+        rest = FRAME_SECONDS - (time.perf_counter() - t0)
+        if rest > 0:
+            time.sleep(rest)
+
+    return draw, frame
 WARMUP_SECONDS = 2.0  # frames drawn before the press: the editor open for a moment, as an animator has it
 LIMIT_SECONDS = 120.0  # a run that shows nothing by then is reported as such
 
@@ -84,8 +113,7 @@ def first_iterate(
 
     from optimo_rt.solver.history import Iterate
     from optimo_rt.ui import optimizer_panel
-    from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
-    from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+    from optimo_rt.ui.curve_editor import CurveEditorView
     from optimo_rt.ui.state import EditorState
     from tests.ui.headless import HeadlessImGui
 
@@ -106,23 +134,7 @@ def first_iterate(
 
     st.shown_scene = record  # type: ignore[method-assign]  # what the curve editor draws, recorded
 
-    def draw() -> None:
-        imgui.begin_child("##panel", imgui.ImVec2(320, 0))
-        gui_optimizer_panel(st)
-        imgui.end_child()
-        imgui.same_line()
-        imgui.begin_child("##curves", imgui.ImVec2(0, 0))
-        gui_curve_editor(st, view)
-        imgui.end_child()
-
-    def frame() -> None:
-        t0 = time.perf_counter()
-        st.end_frame(imgui.is_any_item_active())
-        st.poll()
-        gui.frame(draw)
-        rest = FRAME_SECONDS - (time.perf_counter() - t0)
-        if rest > 0:
-            time.sleep(rest)
+    _, frame = editor_frames(gui, st, view)
 
     io = imgui.get_io()
     opened = time.perf_counter()

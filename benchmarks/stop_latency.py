@@ -23,7 +23,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.common import parser, report
-from benchmarks.first_iterate import FOX, FRAME_SECONDS, fox_unified
+from benchmarks.first_iterate import FOX, editor_frames, fox_unified
 
 
 def _gradient_seconds(scene: Any) -> float:
@@ -39,11 +39,9 @@ def _gradient_seconds(scene: Any) -> float:
 
 def stop_latency(scene: Any, worker: str, into: float, sliced: bool) -> float:
     """Press Optimize, then Stop ``into`` s into the second gradient; seconds until the run has ended."""
-    from imgui_bundle import imgui
 
     from optimo_rt.solver import cancellation
-    from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
-    from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+    from optimo_rt.ui.curve_editor import CurveEditorView
     from optimo_rt.ui.state import EditorState
     from tests.ui.headless import HeadlessImGui
 
@@ -56,23 +54,7 @@ def stop_latency(scene: Any, worker: str, into: float, sliced: bool) -> float:
     st.view.selected = set(st._animated_owners(scene))
     view = CurveEditorView()
 
-    def draw() -> None:
-        imgui.begin_child("##panel", imgui.ImVec2(320, 0))
-        gui_optimizer_panel(st)
-        imgui.end_child()
-        imgui.same_line()
-        imgui.begin_child("##curves", imgui.ImVec2(0, 0))
-        gui_curve_editor(st, view)
-        imgui.end_child()
-
-    def frame() -> None:
-        t0 = time.perf_counter()
-        st.end_frame(imgui.is_any_item_active())
-        st.poll()
-        gui.frame(draw)
-        rest = FRAME_SECONDS - (time.perf_counter() - t0)
-        if rest > 0:
-            time.sleep(rest)
+    _, frame = editor_frames(gui, st, view)
 
     try:
         frame()
