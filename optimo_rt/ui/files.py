@@ -75,7 +75,7 @@ class Autosave:
 
     file: Path  # the autosave itself
     document: Path | None  # the document it belongs to (None: untitled)
-    title: str  # how the prompt names it: the document's path, or "untitled (started ...)"
+    title: str  # how the prompt names it: the document's path, or "untitled: SCENE (started ...)"
     written: str  # when it was last written (local time)
     scene: Scene | None  # None: it cannot be read (see error)
     error: str = ""
@@ -166,7 +166,8 @@ class FileController:
             return False
         started = time.strftime("%Y-%m-%d %H:%M", time.localtime(self.began))
         absolute = str(Path(document.path).resolve()) if document.path is not None else None
-        title = absolute or f"untitled (started {started})"
+        # an unsaved document (a new one, or an import that has no native file yet) is named by its scene
+        title = absolute or f"untitled: {scene.name} (started {started})"
         meta = {
             "format": AUTOSAVE_FORMAT,
             "version": 1,

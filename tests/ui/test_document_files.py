@@ -733,3 +733,20 @@ def test_a_recovery_prompt_and_import_notes_come_one_after_the_other(
     assert open_popups() == ["Notes"]
     gui.click(draw, app.rects["notes:ok"])
     assert open_popups() == [] and st.notes == []
+
+
+def test_autosaves_of_unsaved_imports_are_named_by_their_scenes(
+    tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two documents without a native file (an import, a new scene): the recovery prompt tells them
+    apart by their scenes' names (both were "untitled (started ...)")."""
+    editors = [EditorState(fox_tail()), EditorState(waving())]
+    for editor in editors:
+        editor.edit(_edited(editor.document.scene), "edit")
+        assert editor.autosave(force=True)
+    _crashed(monkeypatch)
+    titles = sorted(f.title for f in files.find_autosaves())
+    assert len(titles) == 2 and titles[0] != titles[1]
+    for editor in editors:
+        assert sum(editor.document.scene.name in t for t in titles) == 1
+    assert all(t.startswith("untitled: ") for t in titles)
