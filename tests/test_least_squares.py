@@ -68,6 +68,18 @@ def test_ik_scenes_are_refused_with_the_remedy() -> None:
     assert "IK handles" in str(err.value) and "--algorithm lbfgs" in str(err.value)
 
 
+def test_scenes_with_extra_cost_terms_are_refused_with_the_remedy() -> None:
+    from dataclasses import replace
+
+    from optimo_rt.model.terms import TermSpec
+
+    scene = load_scene("builtin:waving")
+    scene = replace(scene, settings=replace(scene.settings, terms=(TermSpec("jerk", 0.5),)))
+    with pytest.raises(InputError) as err:
+        check_problem_size(build_problem(scene), SolverOptions(algorithm="lm"))
+    assert "cost terms (jerk)" in str(err.value) and "--algorithm lbfgs" in str(err.value)
+
+
 def test_the_cli_offers_it(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["optimize", "builtin:fox-tail", "-q", "--algorithm", "lm", "--max-evals", "30"]) == 0
     assert main(["optimize", "builtin:conductor", "-q", "--algorithm", "lm"]) == 2

@@ -101,6 +101,11 @@ def gauss_newton_refusal(problem: Problem) -> str:
         return "the scene has IK handles (their solved angles have no derivatives here)"
     if any(t.kind == "plugin" for t in scene.settings.terms):
         return "a plugin cost term has no least-squares form"
+    if scene.settings.terms:
+        # their gradients are exact but their curvature is not in the model: measured on waving with a
+        # range and a jerk term, 366 evaluations (23 s) against L-BFGS's 61 (3 s) to the same cost
+        kinds = ", ".join(sorted({t.kind for t in scene.settings.terms}))
+        return f"the scene's cost terms ({kinds}) are not in its Gauss-Newton model"
     if rig_depth(scene.rig) > MUJOCO_MAX_DEPTH:
         return f"the rig is deeper than MuJoCo takes ({MUJOCO_MAX_DEPTH} joints)"
     return ""
@@ -453,7 +458,7 @@ class Evaluator:
 
         The torque and trajectory terms are weighted sums of squares of residuals r(x) (torques,
         position differences at the nodes), so H = 2 J^T W J with J = dr/dx, exact for the
-        regularization; the extra terms (joint ranges, jerk) add their gradient and no curvature.
+        regularization (scenes with extra cost terms have no such model: ``gauss_newton_refusal``).
         J comes from the torques' derivatives by each moved hinge (``InverseDynamics.jacobians``)
         times the curves' sensitivities, node block by node block.
         """
@@ -466,8 +471,7 @@ class Evaluator:
         traj = self.traj_weight > 0.0
         jac = self.dynamics.jacobians(q, qd, qdd, dofs, positions=traj)
         values, _, _ = self._terms(x, jac.torque, jac.positions)
-        needs_jerk = self.extras is not None and self.extras.needs_jerk
-        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
+        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols)
         kd = place[sens.channel]
         ok = kd >= 0
         ss, kk, pp = sens.sample[ok], kd[ok], sens.param[ok]
@@ -501,9 +505,6 @@ class Evaluator:
                 dpos = jac.positions_by_position[rows].reshape(stop - start, -1, k) * root_p[:, None, None]
                 rel = (jac.positions[rows] - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
                 self._add_normal_equations(grad, hess, dpos, rel, np.ascontiguousarray(curves[:, :k]))
-        if self.extras is not None:
-            contrib = self.extras.gradient(self.motion(x), sens, self._ref_joint, self._ref_axis)
-            grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
         u = (x - p.x0) / p.scale
         scale = max(p.n, 1)
         grad += 2.0 * self.param_weight * u / p.scale / scale
