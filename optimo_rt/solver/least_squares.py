@@ -19,6 +19,7 @@ from optimo_rt.model.curves import FloatArray
 
 Total = Callable[[FloatArray], float]
 Model = Callable[[FloatArray], tuple[float, FloatArray, FloatArray]]  # total, gradient, H
+INITIAL_DAMPING = 1e-3
 MAX_DAMPING = 1e12  # times the curvature: no step the model trusts is left
 
 
@@ -44,7 +45,7 @@ def _run(
     f = total(u)
     _, g, h = model(u)
     span = np.maximum(upper - lower, 1e-300)
-    damping = 1e-3  # times each variable's own curvature (Marquardt's scaling)
+    damping = INITIAL_DAMPING  # times each variable's own curvature (Marquardt's scaling)
     grow = 2.0
     while True:
         at_lower = u <= lower + 1e-12 * span

@@ -405,8 +405,10 @@ class RunView:
         run.settled = st.evaluations
         if not st.improved:  # the session's verdict: better than the start by more than the tolerance
             run.live = False
-            self.say(f"no improvement after {st.evaluations} evaluations: the motion is unchanged")
-            self._took(f"no improvement after {st.evaluations} evaluations: the motion is as it was")
+            tolerance = 100.0 * run.options.stall_tolerance
+            gain = f"best {st.best_total:.5g}, within the {tolerance:g} % tolerance of the start"
+            self.say(f"no improvement after {st.evaluations} evaluations ({gain}): the motion is unchanged")
+            self._took(f"no improvement after {st.evaluations} evaluations ({gain}): the motion is as it was")
             return
         run.adopted_index = st.best_index
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)

@@ -98,6 +98,8 @@ class EditorState:
         """After open or recovery: every panel shows the new document (range, selection, band)."""
         scene = self.doc.scene
         self.runs.close()
+        # the replaced document's import notes go with it (unread ones too: a recovery replaced the file)
+        self.notes = [n for n in self.notes if n not in self.import_notes]
         self.import_notes = []
         self.heat.reset(self.doc.opened)
         self.view = self._fresh_view(scene)

@@ -750,3 +750,17 @@ def test_autosaves_of_unsaved_imports_are_named_by_their_scenes(
     for editor in editors:
         assert sum(editor.document.scene.name in t for t in titles) == 1
     assert all(t.startswith("untitled: ") for t in titles)
+
+
+def test_recovery_drops_the_import_notes_of_the_file_it_replaces(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    """Open a file with import notes, then recover another document: the notes were the replaced file's
+    (the tester saw the Fox's warnings over the recovered stick figure)."""
+    st = EditorState(fox_tail())
+    app = _app(st, tmp_path)
+    st.import_notes = ["Fox.glb: translation channels held at rest"]
+    st.notes = [*st.import_notes, "another message"]
+    app._recover(files.Autosave(tmp_path / "w.optimo-autosave", None, "untitled: waving", "12:00", waving()))
+    assert st.document.scene.name == waving().name
+    assert st.import_notes == [] and st.notes == ["another message"]
