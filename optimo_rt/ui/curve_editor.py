@@ -257,6 +257,15 @@ def _heat_strip(state: EditorState, view: CurveEditorView, cv: CurveViewState) -
             view.gesture = None
 
 
+def heat_scale_label(low: float, median: float, peak: float) -> str:
+    """The heat legend's words: "heat min 1.27e4, median 1.28e4, peak 5.91e4"."""
+
+    def compact(v: float) -> str:
+        return f"{v:.3g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+
+    return f"heat min {compact(low)}, median {compact(median)}, peak {compact(peak)}"
+
+
 def _heat_legend(band: HeatBand | None) -> None:
     """The heat band's scale, atop the curve legend beside the strip: the original motion's minimum,
     median and peak cost (N^2 m^2) over a colour ramp (fixed per document, see ui/heat_band.py)."""
@@ -265,7 +274,10 @@ def _heat_legend(band: HeatBand | None) -> None:
     knots = band.knots
     if len(knots) < 12:
         return
-    imgui.text_disabled(f"heat {knots[1]:.3g} | {knots[6]:.3g} | {knots[-1]:.3g}")
+    # wrapped, labelled and compact: a narrow curve list cut "heat 1.27e+04 | 1.28e+0..." short
+    imgui.push_style_color(imgui.Col_.text, imgui.get_style_color_vec4(imgui.Col_.text_disabled))
+    imgui.text_wrapped(heat_scale_label(knots[1], knots[6], knots[-1]))
+    imgui.pop_style_color()
     if imgui.is_item_hovered():
         imgui.set_tooltip(
             "w(t)|tau|^2 in N^2 m^2, one scale per document, set by its original motion: its minimum,\n"

@@ -53,3 +53,11 @@ def test_the_scale_stays_the_documents_after_an_edit() -> None:
     assert first is not None and second is not None
     assert second.scale == first.scale and np.array_equal(second.knots, first.knots)
     assert not np.array_equal(second.levels(), first.levels())
+
+
+def test_the_heat_legend_names_its_three_numbers_compactly() -> None:
+    from optimo_rt.ui.curve_editor import heat_scale_label
+
+    label = heat_scale_label(12_700.0, 12_834.0, 59_123.0)
+    assert label == "heat min 1.27e4, median 1.28e4, peak 5.91e4"
+    assert float(label.split("peak ")[1]) == pytest.approx(59_100.0)  # still a number a reader parses
