@@ -444,7 +444,7 @@ class Evaluator:
             contrib[ok] = (
                 uq[ss, kk] * sens.value[ok]
                 + uv[ss, kk] * sens.d1[ok] / spf
-                + (ua[ss, dofs[kk]] * sens.d2[ok] / (spf * spf))
+                + (ua[ss, kk] * sens.d2[ok] / (spf * spf))
             )
             if self.extras is not None and motion is not None:
                 contrib += self.extras.gradient(motion, sens, self._ref_joint, self._ref_axis)

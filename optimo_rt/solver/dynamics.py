@@ -16,6 +16,7 @@ Each instance owns its MjModel/MjData: create one per thread.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
@@ -193,7 +194,7 @@ class TorqueGradients:
 
     torque: FloatArray  # (N, nv)
     positions: FloatArray  # (N, J, 3) metres
-    mass_times_g: FloatArray  # (N, nv): M(q) g, i.e. g . d torque / d qdd
+    mass_times_g: FloatArray  # (N, D): g . d torque / d qdd_d, i.e. (M(q) g)_d
     by_velocity: FloatArray  # (N, D): g . d torque / d qd_d for the hinges D asked for
     by_position: FloatArray  # (N, D): g . d torque / d q_d + p . d positions / d q_d (p: the position seed)
 
@@ -316,48 +317,22 @@ class InverseDynamics:
         ``g . torque + p . positions``, where ``(g, p) = seeds(rows, torque, positions)`` (p may be None).
 
         Rigs where more than ``ADJOINT_AFTER_HINGES`` hinges move take the reverse sweep of
-        :class:`RecursiveNewtonEuler` (its cost does not grow with the hinges); otherwise, chunk by chunk:
-        d torque / d qdd is the mass matrix (``mj_mulM``); velocities by forward differences reusing the
-        position stage (torque is quadratic in them: the step's error is step x the Coriolis terms);
-        positions by forward differences of one hinge at a time.
+        :class:`RecursiveNewtonEuler` (its cost does not grow with the hinges); otherwise each chunk's
+        derivatives by the moved hinges (:meth:`_chunk_derivatives`) contracted with its seeds.
         """
         if len(dofs) > ADJOINT_AFTER_HINGES:
             return _adjoint_gradients(self._adjoint(), q, qd, qdd, seeds, dofs)
-        n, nv, k = len(q), self.layout.nv, len(dofs)
-        m, d = self.model, self.data
-        tau = np.empty((n, nv))
-        pos = np.empty((n, len(self.rig.joints), 3))
-        ua = np.empty((n, nv))
-        uv = np.empty((n, k))
-        uq = np.empty((n, k))
-        hv, hq = 1e-6, 1e-7
-        res = np.zeros(self.copies * nv)
-        for start in self._chunks(n):
-            count = self._load((q, qd, qdd), start)
-            rows = slice(start, start + count)
-            mujoco.mj_inverse(m, d)
-            tau_c = self._torque(count)
-            pos_c = self._xpos(count)
-            tau[rows], pos[rows] = tau_c, pos_c
-            g, p = seeds(rows, tau_c, pos_c)
-            gc = np.zeros((self.copies, nv))
-            gc[:count] = g
-            mujoco.mj_mulM(m, d, res, gc.reshape(-1))
-            ua[rows] = res.reshape(self.copies, nv)[:count]
-            qvel = d.qvel.reshape(self.copies, nv)
-            for i, dof in enumerate(dofs):
-                base = qvel[:, dof].copy()
-                qvel[:, dof] = base + hv
-                uv[rows, i] = np.einsum("sd,sd->s", g, self._rigid_torque(count, False) - tau_c) / hv
-                qvel[:, dof] = base
-            qpos = d.qpos.reshape(self.copies, nv)
-            for i, dof in enumerate(dofs):
-                base = qpos[:, dof].copy()
-                qpos[:, dof] = base + hq
-                uq[rows, i] = np.einsum("sd,sd->s", g, self._rigid_torque(count) - tau_c) / hq
-                if p is not None:
-                    uq[rows, i] += np.einsum("sjk,sjk->s", p, self._xpos(count) - pos_c) / hq
-                qpos[:, dof] = base
+        n, k = len(q), len(dofs)
+        tau, pos = np.empty((n, self.layout.nv)), np.empty((n, len(self.rig.joints), 3))
+        ua, uv, uq = np.empty((n, k)), np.empty((n, k)), np.empty((n, k))
+        for rows, c in self._chunk_derivatives(q, qd, qdd, dofs, positions=True):
+            tau[rows], pos[rows] = c.torque, c.positions
+            g, p = seeds(rows, c.torque, c.positions)
+            ua[rows] = np.einsum("sdk,sd->sk", c.by_acceleration, g)  # M symmetric: (M g)_d
+            uv[rows] = np.einsum("sdk,sd->sk", c.by_velocity, g)
+            uq[rows] = np.einsum("sdk,sd->sk", c.by_position, g)
+            if p is not None and c.positions_by_position is not None:
+                uq[rows] += np.einsum("sjik,sji->sk", c.positions_by_position, p)
         self._positions = pos
         return TorqueGradients(tau, pos, ua, uv, uq)
 
@@ -365,43 +340,57 @@ class InverseDynamics:
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool = False
     ) -> TorqueJacobians:
         """Torques and positions at (q, qd, qdd) and their derivatives by each hinge of ``dofs`` (for
-        the Gauss-Newton model of the cost): the mass matrix's columns for accelerations, forward
-        differences of one hinge at a time for velocities and angles (as :meth:`gradients`)."""
+        the Gauss-Newton model of the cost), all chunks of :meth:`_chunk_derivatives` together."""
         n, nv, k, joints = len(q), self.layout.nv, len(dofs), len(self.rig.joints)
-        m, d = self.model, self.data
         tau, pos = np.empty((n, nv)), np.empty((n, joints, 3))
         by_q, by_qd, by_qdd = np.empty((n, nv, k)), np.empty((n, nv, k)), np.empty((n, nv, k))
         pos_by_q = np.empty((n, joints, 3, k)) if positions else None
+        for rows, c in self._chunk_derivatives(q, qd, qdd, dofs, positions):
+            tau[rows], pos[rows] = c.torque, c.positions
+            by_q[rows], by_qd[rows], by_qdd[rows] = c.by_position, c.by_velocity, c.by_acceleration
+            if pos_by_q is not None and c.positions_by_position is not None:
+                pos_by_q[rows] = c.positions_by_position
+        self._positions = pos
+        return TorqueJacobians(tau, pos, by_q, by_qd, by_qdd, pos_by_q)
+
+    def _chunk_derivatives(
+        self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool
+    ) -> Iterator[tuple[slice, TorqueJacobians]]:
+        """Chunk by chunk: torques, positions and their derivatives by each hinge of ``dofs``. The mass
+        matrix's columns for accelerations (``mj_mulM``); forward differences of one hinge at a time
+        for velocities (reusing the position stage; torque is quadratic in them: the step's error is
+        step x the Coriolis terms) and for angles."""
+        nv, k, joints = self.layout.nv, len(dofs), len(self.rig.joints)
+        m, d = self.model, self.data
         hv, hq = 1e-6, 1e-7
         res = np.zeros(self.copies * nv)
         unit = np.zeros((self.copies, nv))
-        for start in self._chunks(n):
+        for start in self._chunks(len(q)):
             count = self._load((q, qd, qdd), start)
-            rows = slice(start, start + count)
             mujoco.mj_inverse(m, d)
             tau_c, pos_c = self._torque(count), self._xpos(count)
-            tau[rows], pos[rows] = tau_c, pos_c
+            by_q, by_qd, by_qdd = np.empty((count, nv, k)), np.empty((count, nv, k)), np.empty((count, nv, k))
+            pos_by_q = np.empty((count, joints, 3, k)) if positions else None
             for i, dof in enumerate(dofs):
                 unit[:] = 0.0
                 unit[:, dof] = 1.0
                 mujoco.mj_mulM(m, d, res, unit.reshape(-1))
-                by_qdd[rows, :, i] = res.reshape(self.copies, nv)[:count]
+                by_qdd[:, :, i] = res.reshape(self.copies, nv)[:count]
             qvel = d.qvel.reshape(self.copies, nv)
             for i, dof in enumerate(dofs):
                 base = qvel[:, dof].copy()
                 qvel[:, dof] = base + hv
-                by_qd[rows, :, i] = (self._rigid_torque(count, False) - tau_c) / hv
+                by_qd[:, :, i] = (self._rigid_torque(count, False) - tau_c) / hv
                 qvel[:, dof] = base
             qpos = d.qpos.reshape(self.copies, nv)
             for i, dof in enumerate(dofs):
                 base = qpos[:, dof].copy()
                 qpos[:, dof] = base + hq
-                by_q[rows, :, i] = (self._rigid_torque(count) - tau_c) / hq
+                by_q[:, :, i] = (self._rigid_torque(count) - tau_c) / hq
                 if pos_by_q is not None:
-                    pos_by_q[rows, :, :, i] = (self._xpos(count) - pos_c) / hq
+                    pos_by_q[:, :, :, i] = (self._xpos(count) - pos_c) / hq
                 qpos[:, dof] = base
-        self._positions = pos
-        return TorqueJacobians(tau, pos, by_q, by_qd, by_qdd, pos_by_q)
+            yield slice(start, start + count), TorqueJacobians(tau_c, pos_c, by_q, by_qd, by_qdd, pos_by_q)
 
     def _adjoint(self) -> RecursiveNewtonEuler:
         if self._reverse is None:
@@ -448,7 +437,7 @@ def _adjoint_gradients(
     dofs: NDArray[np.intp],
 ) -> TorqueGradients:
     tau, pos, q_bar, qd_bar, qdd_bar = rnea.torque_vjp(q, qd, qdd, seeds)
-    return TorqueGradients(tau, pos, qdd_bar, qd_bar[:, dofs], q_bar[:, dofs])
+    return TorqueGradients(tau, pos, qdd_bar[:, dofs], qd_bar[:, dofs], q_bar[:, dofs])
 
 
 def _same_physics(rig: Rig, gravity: tuple[float, ...], meters_per_unit: float, scene: Scene) -> bool:
