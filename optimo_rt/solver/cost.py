@@ -212,6 +212,8 @@ class Evaluator:
         self._dof_rows = np.array(dof_rows, dtype=np.intp)
         self._dof_cols = np.array(dof_cols, dtype=np.intp)
         self._size_m = rig.size() * scene.settings.meters_per_unit
+        # the trajectory term's normalizer: duration x joints x (a tenth of the character's size)^2
+        self._traj_norm = self.duration * len(rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
         self._grad_layout: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
         # joint (-1 for IK targets) and Euler axis of each parametrized channel
         self._ref_joint = np.array(
@@ -285,6 +287,11 @@ class Evaluator:
             acc[:, chain.joints] = (qp - 2.0 * q0 + qm) / (h * h)
         return ang[:n], vel, acc
 
+    def _dof_of(self, motion: Motion) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The hinges' angles, velocities and accelerations (N, nv) of a sampled motion (SI units)."""
+        j, a = self._dof_joint, self._dof_axis
+        return motion.angles[:, j, a], motion.velocities[:, j, a], motion.accelerations[:, j, a]
+
     def _dof_motion(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Hinge angles (rad), velocities (rad/s) and accelerations (rad/s^2), each (N, nv)."""
         if self.chains:
@@ -306,13 +313,7 @@ class Evaluator:
 
         ``motion``: the sampled motion when the caller has it already (the extra terms need it too).
         """
-        if motion is None:
-            tau = self.dynamics.run(*self._dof_motion(x))
-        else:
-            j, a = self._dof_joint, self._dof_axis
-            tau = self.dynamics.run(
-                motion.angles[:, j, a], motion.velocities[:, j, a], motion.accelerations[:, j, a]
-            )
+        tau = self.dynamics.run(*(self._dof_motion(x) if motion is None else self._dof_of(motion)))
         return tau, (self.dynamics.positions() if self.traj_weight > 0.0 else None)
 
     # -- cost ------------------------------------------------------------------------------------
@@ -345,8 +346,7 @@ class Evaluator:
         if self.traj_weight > 0.0 and positions is not None:
             diff = positions - self._pos0
             sq = np.einsum("sjk,sjk->s", diff, diff)
-            denom = self.duration * positions.shape[1] * (TRAJ_UNIT * self._size_m) ** 2
-            traj_density = self.traj_weight * sq / denom
+            traj_density = self.traj_weight * sq / self._traj_norm
             traj = float(np.dot(self.dt, traj_density))
         values = [torque, param, traj]
         densities = [torque_density, traj_density]
@@ -415,25 +415,23 @@ class Evaluator:
         if self.chains or plugin:
             return self._gradient_by_differences(x)
         p = self.problem
-        q, qd, qdd = self._dof_motion(x)
+        # the extra terms read the sampled motion: sampled once, the hinges' motion taken from it
+        motion = self.motion(x) if self.extras is not None else None
+        q, qd, qdd = self._dof_motion(x) if motion is None else self._dof_of(motion)
         dyn = self.dynamics
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
         # the seeds: g = d total / d torque and d total / d positions, from each chunk's own torques
         gw = 2.0 * self.torque_weight * (self.dt * self.time_weight)[:, None] / self._c0_norm
-        pw = None
-        if traj:
-            denom = self.duration * len(p.scene.rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
-            pw = 2.0 * self.traj_weight * self.dt[:, None, None] / denom
+        pw = 2.0 * self.traj_weight * self.dt[:, None, None] / self._traj_norm if traj else None
 
         def seeds(rows: slice, tau: FloatArray, pos: FloatArray) -> tuple[FloatArray, FloatArray | None]:
             return gw[rows] * tau, None if pw is None else pw[rows] * (pos - self._pos0[rows])
 
         d = dyn.gradients(q, qd, qdd, seeds, dofs)
-        values, _, _ = self._terms(x, d.torque, d.positions if traj else None)
+        values, _, _ = self._terms(x, d.torque, d.positions if traj else None, motion)
         ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
         needs_jerk = self.extras is not None and self.extras.needs_jerk
-        motion = self.motion(x) if self.extras is not None else None
         spf = self.spf
         grad = np.zeros(p.n)
         for sens in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
@@ -477,8 +475,7 @@ class Evaluator:
         ss, kk, pp = sens.sample[ok], kd[ok], sens.param[ok]
         dv, d1, d2 = sens.value[ok], sens.d1[ok] / self.spf, sens.d2[ok] / (self.spf * self.spf)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
-        denom = self.duration * len(p.scene.rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
-        w_traj = self.traj_weight * self.dt / denom
+        w_traj = self.traj_weight * self.dt / self._traj_norm
         grad, hess = np.zeros(p.n), np.zeros((p.n, p.n))
         nodes, k = len(self.times), len(dofs)
         # per node s: A_s = d residuals / d (q, qd, qdd of the moved hinges) (nv, 3D) and the curves'
