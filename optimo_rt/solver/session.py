@@ -432,11 +432,8 @@ class ThreadSession:
             if opts.algorithm == LEAST_SQUARES:
 
                 def gauss_newton(u: FloatArray) -> tuple[float, FloatArray, FloatArray]:
-                    x = self._steered_point(u)
-                    try:
-                        total, _, g, h = evaluator.gauss_newton(x)
-                    except EvaluationCancelled:  # stopped or re-steered while it ran
-                        raise self._interruption() from None
+                    # not wrapped for cancellation (its model needs MuJoCo's own): it ends at the next one
+                    total, _, g, h = evaluator.gauss_newton(self._steered_point(u))
                     s = problem.scale
                     return total, g * s, h * s[:, None] * s[None, :]
 
@@ -475,7 +472,7 @@ class ThreadSession:
 
     def _steered_point(self, u: FloatArray) -> FloatArray:
         """x for the optimizer's point u, unless the run was stopped or re-steered (then it ends here)."""
-        if self._stop.is_set() or self._pending:
+        if self._interrupted():
             raise self._interruption()
         # inside the bounds in x too: rounding in x0 + u * scale may step an ulp past one
         return np.clip(self.problem.from_unit(u), self.problem.lower, self.problem.upper)
