@@ -144,6 +144,8 @@ class _Forward:
     moment: FloatArray  # (J+1, 3, B) total moment about the joint's origin
     cos: FloatArray  # (J, 3, B)
     sin: FloatArray  # (J, 3, B)
+    com: FloatArray  # (J, 3, B) origin -> centre of mass of each body, world
+    body_force: FloatArray  # (J, 3, B) m a_com of each body alone
 
 
 class RecursiveNewtonEuler:
@@ -217,6 +219,7 @@ class RecursiveNewtonEuler:
         frames = np.empty((joints, 3, 3, 3, n))
         omegas = np.empty((joints, 3, 3, n))
         reach = np.empty((joints, 3, n))
+        com, body_force = np.empty((joints, 3, n)), np.empty((joints, 3, n))
         force, moment = np.zeros((joints + 1, 3, n)), np.zeros((joints + 1, 3, n))
         b = self.bodies
         for idx in self.levels:
@@ -236,16 +239,20 @@ class RecursiveNewtonEuler:
                 frame = _turn(frame, axis, cos[idx, k], sin[idx, k])
             rot[idx], omega[idx], alpha[idx] = frame, w, a
             rc = _place(frame, b.com[idx])
+            com[idx] = rc
             a_com = acc[idx] + cross(a, rc) + cross(w, cross(w, rc))
             world_inertia = _world_inertia(frame, b.inertia[idx])
             f = b.mass[idx][:, None, None] * a_com
+            body_force[idx] = f
             force[idx] = f
             moment[idx] = world_inertia(a) + cross(w, world_inertia(w)) + cross(rc, f)
         for level in range(len(self.levels) - 1, -1, -1):
             idx = self.levels[level]
             _add_to_parents(force, self._groups[level], force[idx])
             _add_to_parents(moment, self._groups[level], moment[idx] + cross(reach[idx], force[idx]))
-        return _Forward(rot, omega, alpha, acc, pos, frames, omegas, reach, force, moment, cos, sin)
+        return _Forward(
+            rot, omega, alpha, acc, pos, frames, omegas, reach, force, moment, cos, sin, com, body_force
+        )
 
     def _axes(self, fw: _Forward) -> FloatArray:
         """World axis of every hinge (J, 3, 3, B): hinge k turns about column HINGE_AXES[k] of the frame
@@ -297,9 +304,7 @@ class RecursiveNewtonEuler:
             inertia = b.inertia[idx]
             world_inertia = _world_inertia(frame, inertia)
             # the body: moment = I a + w x (I w) + rc x f, f = m a_com
-            rc = _place(frame, b.com[idx])
-            a_com = fw.acc[idx] + cross(a, rc) + cross(w, cross(w, rc))
-            f = mass * a_com
+            rc, f = fw.com[idx], fw.body_force[idx]
             mu = moment_bar[idx]
             f_bar = force_bar[idx] + cross(mu, rc)
             rc_bar = cross(f, mu)
