@@ -228,7 +228,11 @@ def sample_segments(
 
 def sample_rows(k0: FloatArray, k1: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """:func:`sample_segments` for segments given by their two keys' rows (M, 7 or 5) each."""
-    g = _segment_at(k0, k1, t)
+    return segment_rates(_segment_at(k0, k1, t))
+
+
+def segment_rates(g: _SegmentAt) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Value, dv/dt = v'/x' and d2v/dt2 = (v'' x' - v' x'') / x'^3 of segments solved at their times."""
     return g.value, g.dv / g.dx, (g.ddv * g.dx - g.dv * g.ddx) / (g.dx * g.dx * g.dx)
 
 

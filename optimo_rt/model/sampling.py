@@ -21,11 +21,12 @@ from optimo_rt.model.curves import (
     T,
     V,
     _segment_at,
+    _SegmentAt,
     sample_jerk,
     sample_jerk_rows,
     sample_rows,
-    sample_segments,
     segment_index,
+    segment_rates,
 )
 from optimo_rt.model.scene import Scene
 
@@ -57,15 +58,23 @@ class CurveBatch:
         self._t = np.tile(self.times, self.channels)[self._flat] if self.channels else np.zeros(0)
         self._hold = hold
         self._pairs: tuple[bytes, NDArray[np.intp], NDArray[np.intp]] | None = None
-        self._at: tuple[bytes, tuple[FloatArray, ...]] | None = None
+        self._at: tuple[bytes, _SegmentAt] | None = None
 
-    def evaluate(self, keys: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Values, d/dt and d2/dt2 per frame, each (C, N), for the key table ``keys`` (same layout)."""
+    def evaluate(self, keys: FloatArray, keep: bool = False) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Values, d/dt and d2/dt2 per frame, each (C, N), for the key table ``keys`` (same layout).
+        ``keep``: keep the solved segments for the sensitivities of the same table (a gradient's); a
+        plain evaluation leaves no such copy behind (it is as large as the nodes x channels)."""
         value = self._hold.copy()
         d1 = np.zeros_like(value)
         d2 = np.zeros_like(value)
         if len(self._flat):
-            v, a, b = sample_segments(keys, self._start, self._t)
+            cached = keep or (self._at is not None and self._at[0] == keys.tobytes())
+            solved = (
+                self._segments_at(keys)
+                if cached
+                else _segment_at(keys[self._start], keys[self._start + 1], self._t)
+            )
+            v, a, b = segment_rates(solved)
             value.flat[self._flat] = v
             d1.flat[self._flat] = a
             d2.flat[self._flat] = b
@@ -138,7 +147,7 @@ class CurveBatch:
         if exact and not jerk:
             deriv = self._exact(pairs, k0, k1, on0, col, self._segments_at(keys))
         else:
-            h = np.where(col == 2, 1e-7, 1e-6 * np.maximum(np.abs(keys[rows[param], col]), 1.0))
+            h = np.where(col == THETA, 1e-7, 1e-6 * np.maximum(np.abs(keys[rows[param], col]), 1.0))
             deriv = self._by_differences(self._t[pairs], k0, k1, on0, col, h, jerk)
         n = len(self.times)
         flat = self._flat[pairs]
@@ -153,13 +162,13 @@ class CurveBatch:
         k1: FloatArray,
         on0: NDArray[np.bool_],
         col: NDArray[np.intp],
-        at: tuple[FloatArray, ...],
+        at: _SegmentAt,
     ) -> list[FloatArray]:
         """The derivatives in closed form. A handle moves the power-basis coefficients of x(s) and v(s)
         by fixed multiples (out handle (3, -6, 3), in handle (-3, 3, 0) for (a, b, c)); with the node's
         time fixed, x(s) = t moves s by ds = -dx(s) / x'(s), and value, v'/x' and (v'' x' - v' x'') / x'^3
         follow by the chain rule. ``at``: each (channel, node)'s segment, once per gradient."""
-        s, x1, x2, v1, v2, a, av = (q[pairs] for q in at)
+        s, x1, x2, v1, v2, a, av = (q[pairs] for q in (at.s, at.dx, at.ddx, at.dv, at.ddv, at.a, at.av))
         tan0, tan1 = np.tan(k0[:, THETA]), np.tan(k1[:, THETA])
         # the parameter's change of the out handle (k0's forward) and the in handle (k1's backward)
         d_out_x = np.where(on0 & (col == T_F), 1.0, 0.0)
@@ -180,13 +189,12 @@ class CurveBatch:
         d2 = d_big_a / x1**3 - 3.0 * big_a * dx1 / x1**4
         return [value, d1, d2]
 
-    def _segments_at(self, keys: FloatArray) -> tuple[FloatArray, ...]:
-        """s, x', x'', v', v'', a, av of every (channel, node) inside a segment, for ``keys`` (the last
-        table's are kept: the chunks of one gradient share them)."""
+    def _segments_at(self, keys: FloatArray) -> _SegmentAt:
+        """Every (channel, node) inside a segment solved for ``keys``: kept for the last table, which an
+        evaluation and the sensitivities of its gradient (all their chunks) share."""
         stamp = keys.tobytes()
         if self._at is None or self._at[0] != stamp:
-            g = _segment_at(keys[self._start], keys[self._start + 1], self._t)
-            self._at = (stamp, (g.s, g.dx, g.ddx, g.dv, g.ddv, g.a, g.av))
+            self._at = (stamp, _segment_at(keys[self._start], keys[self._start + 1], self._t))
         return self._at[1]
 
     @staticmethod

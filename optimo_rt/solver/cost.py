@@ -292,14 +292,15 @@ class Evaluator:
         j, a = self._dof_joint, self._dof_axis
         return motion.angles[:, j, a], motion.velocities[:, j, a], motion.accelerations[:, j, a]
 
-    def _dof_motion(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Hinge angles (rad), velocities (rad/s) and accelerations (rad/s^2), each (N, nv)."""
+    def _dof_motion(self, x: FloatArray, keep: bool = False) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Hinge angles (rad), velocities (rad/s) and accelerations (rad/s^2), each (N, nv); ``keep``:
+        the curves keep their solved segments for a gradient's sensitivities."""
         if self.chains:
             ang, vel, acc = self._motion(x)
             n = len(self.times)
             j, a = self._dof_joint, self._dof_axis
             return ang[:n][:, j, a], vel[:, j, a] / self.spf, acc[:, j, a] / (self.spf * self.spf)
-        v, d1, d2 = self._batch.evaluate(self.problem.tangent_table(x))
+        v, d1, d2 = self._batch.evaluate(self.problem.tangent_table(x), keep)
         q, qd, qdd = (b.copy() for b in self._base_dof)
         rows, cols = self._dof_rows, self._dof_cols
         if len(rows):
@@ -417,7 +418,7 @@ class Evaluator:
         p = self.problem
         # the extra terms read the sampled motion: sampled once, the hinges' motion taken from it
         motion = self.motion(x) if self.extras is not None else None
-        q, qd, qdd = self._dof_motion(x) if motion is None else self._dof_of(motion)
+        q, qd, qdd = self._dof_motion(x, keep=True) if motion is None else self._dof_of(motion)
         dyn = self.dynamics
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
@@ -464,7 +465,7 @@ class Evaluator:
         if why or not isinstance(self.dynamics, InverseDynamics):
             raise ValueError(f"no Gauss-Newton model: {why or 'not a MuJoCo model'}")
         p = self.problem
-        q, qd, qdd = self._dof_motion(x)
+        q, qd, qdd = self._dof_motion(x, keep=True)
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
         jac = self.dynamics.jacobians(q, qd, qdd, dofs, positions=traj)
