@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 import pytest
@@ -137,17 +139,22 @@ def _chain(n: int, bone: float = 0.1) -> Rig:
     return Rig(tuple(Joint(f"j{i}", i - 1, (0.0 if i == 0 else bone, 0.0, 0.0), still) for i in range(n)))
 
 
-def test_a_long_chain_builds_without_recursion_and_matches_a_hand_computation() -> None:
-    n, bone = 120, 0.1
-    rig = _chain(n, bone)
-    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
+def _assert_holds_a_straight_chain(dyn: Any, n: int, bone: float) -> None:
+    """At rest, a straight horizontal chain: joint k holds the bones k..n-2 (10 cm x 10 cm of water,
+    ``bone`` long), their centres (j - k + 0.5) bones out (a hand computation)."""
     q = np.zeros((2, dyn.layout.nv))
     tau = dyn.run(q, q, q)
     mass = 1000.0 * 0.1 * 0.1 * bone
     for k in (0, n // 2, n - 2):
-        # a straight horizontal chain: joint k holds the bones k..n-2, centres at (j - k + 0.5) bones out
         lever = sum((j - k + 0.5) * bone for j in range(k, n - 1))
         np.testing.assert_allclose(tau[:, dyn.layout.column[k, 2]], G * mass * lever, rtol=1e-9)
+
+
+def test_a_long_chain_builds_without_recursion_and_matches_a_hand_computation() -> None:
+    n, bone = 120, 0.1
+    rig = _chain(n, bone)
+    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
+    _assert_holds_a_straight_chain(dyn, n, bone)
 
 
 def test_a_chain_deeper_than_mujoco_takes_is_evaluated_by_the_recursion() -> None:
@@ -163,12 +170,7 @@ def test_a_chain_deeper_than_mujoco_takes_is_evaluated_by_the_recursion() -> Non
     assert "1100 joints deep" in str(err.value) and "\n" not in str(err.value)
     dyn = inverse_dynamics(rig, (0.0, -G, 0.0))
     assert isinstance(dyn, DeepInverseDynamics)
-    q = np.zeros((2, dyn.layout.nv))
-    tau = dyn.run(q, q, q)
-    mass = 1000.0 * 0.1 * 0.1 * bone
-    for k in (0, n // 2, n - 2):
-        lever = sum((j - k + 0.5) * bone for j in range(k, n - 1))
-        np.testing.assert_allclose(tau[:, dyn.layout.column[k, 2]], G * mass * lever, rtol=1e-9)
+    _assert_holds_a_straight_chain(dyn, n, bone)
 
 
 def test_the_recursion_matches_mujoco_on_moving_rigs() -> None:

@@ -153,11 +153,7 @@ class WorkerProcess:
     def discard(self) -> None:
         """End an unused child: its pipe closes, it reads the end and exits."""
         self.conn.close()
-        try:
-            self.proc.wait(5.0)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        _reap(self.proc, 5.0)
 
 
 _spare: WorkerProcess | None = None
@@ -324,13 +320,20 @@ class ProcessSession:
         self._closed = True
         if self._proc.poll() is None:
             self._send("close")
-            try:
-                self._proc.wait(10.0)
-            except subprocess.TimeoutExpired:
+            if not _reap(self._proc, 10.0, kill=False):
                 self._proc.terminate()
-                try:
-                    self._proc.wait(5.0)
-                except subprocess.TimeoutExpired:
-                    self._proc.kill()
-                    self._proc.wait()
+                _reap(self._proc, 5.0)
         self._conn.close()
+
+
+def _reap(proc: subprocess.Popen[bytes], grace: float, kill: bool = True) -> bool:
+    """Wait up to ``grace`` seconds for ``proc`` to exit; past that, kill it (with ``kill``) and wait.
+    Whether it exited by itself."""
+    try:
+        proc.wait(grace)
+        return True
+    except subprocess.TimeoutExpired:
+        if kill:
+            proc.kill()
+            proc.wait()
+        return False
