@@ -42,7 +42,9 @@ def _session(objective: Objective, problem: Problem, options: SolverOptions, mon
             v = objective(x)
             return v, (v, 0.0, 0.0), g
 
-        def gauss_newton(self, x: np.ndarray) -> tuple[float, tuple[float, ...], np.ndarray, np.ndarray]:
+        def gauss_newton(
+            self, x: np.ndarray, checkpoint: object = None
+        ) -> tuple[float, tuple[float, ...], np.ndarray, np.ndarray]:
             """The exact Hessian by differences of the gradient (a quadratic's Gauss-Newton matrix)."""
             h = 1e-4 * problem.scale
             hess = np.array(

@@ -20,6 +20,7 @@ An Evaluator owns MuJoCo state: one per thread.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -452,14 +453,17 @@ class Evaluator:
         grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
         return float(sum(values)), tuple(values), grad
 
-    def gauss_newton(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray, FloatArray]:
+    def gauss_newton(
+        self, x: FloatArray, checkpoint: Callable[[], None] | None = None
+    ) -> tuple[float, tuple[float, ...], FloatArray, FloatArray]:
         """Total, terms, gradient and the Gauss-Newton matrix H ~ d2 total / dx2 (n, n).
 
         The torque and trajectory terms are weighted sums of squares of residuals r(x) (torques,
         position differences at the nodes), so H = 2 J^T W J with J = dr/dx, exact for the
         regularization (scenes with extra cost terms have no such model: ``gauss_newton_refusal``).
         J comes from the torques' derivatives by each moved hinge (``InverseDynamics.jacobians``)
-        times the curves' sensitivities, node block by node block.
+        times the curves' sensitivities, node block by node block. ``checkpoint``: called between
+        chunks and blocks; it may raise to give the evaluation up (a Stop).
         """
         why = gauss_newton_refusal(self.problem)
         if why or not isinstance(self.dynamics, InverseDynamics):
@@ -468,7 +472,7 @@ class Evaluator:
         q, qd, qdd = self._dof_motion(x, keep=True)
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
-        jac = self.dynamics.jacobians(q, qd, qdd, dofs, positions=traj)
+        jac = self.dynamics.jacobians(q, qd, qdd, dofs, positions=traj, checkpoint=checkpoint)
         values, _, _ = self._terms(x, jac.torque, jac.positions)
         sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols)
         kd = place[sens.channel]
@@ -485,6 +489,8 @@ class Evaluator:
         by_state = np.concatenate([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=2)
         block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * 3 * k * (p.n + 3 * k)))
         for start in range(0, nodes, block):
+            if checkpoint is not None:
+                checkpoint()
             stop = min(start + block, nodes)
             on = (ss >= start) & (ss < stop)
             s_, k_, p_ = ss[on] - start, kk[on], pp[on]

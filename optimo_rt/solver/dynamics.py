@@ -16,7 +16,7 @@ Each instance owns its MjModel/MjData: create one per thread.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
@@ -337,15 +337,22 @@ class InverseDynamics:
         return TorqueGradients(tau, pos, ua, uv, uq)
 
     def jacobians(
-        self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool = False
+        self,
+        q: FloatArray,
+        qd: FloatArray,
+        qdd: FloatArray,
+        dofs: NDArray[np.intp],
+        positions: bool = False,
+        checkpoint: Callable[[], None] | None = None,
     ) -> TorqueJacobians:
         """Torques and positions at (q, qd, qdd) and their derivatives by each hinge of ``dofs`` (for
-        the Gauss-Newton model of the cost), all chunks of :meth:`_chunk_derivatives` together."""
+        the Gauss-Newton model of the cost), all chunks of :meth:`_chunk_derivatives` together.
+        ``checkpoint``: called before each chunk; it may raise to give the evaluation up (a Stop)."""
         n, nv, k, joints = len(q), self.layout.nv, len(dofs), len(self.rig.joints)
         tau, pos = np.empty((n, nv)), np.empty((n, joints, 3))
         by_q, by_qd, by_qdd = np.empty((n, nv, k)), np.empty((n, nv, k)), np.empty((n, nv, k))
         pos_by_q = np.empty((n, joints, 3, k)) if positions else None
-        for rows, c in self._chunk_derivatives(q, qd, qdd, dofs, positions):
+        for rows, c in self._chunk_derivatives(q, qd, qdd, dofs, positions, checkpoint):
             tau[rows], pos[rows] = c.torque, c.positions
             by_q[rows], by_qd[rows], by_qdd[rows] = c.by_position, c.by_velocity, c.by_acceleration
             if pos_by_q is not None and c.positions_by_position is not None:
@@ -354,7 +361,13 @@ class InverseDynamics:
         return TorqueJacobians(tau, pos, by_q, by_qd, by_qdd, pos_by_q)
 
     def _chunk_derivatives(
-        self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool
+        self,
+        q: FloatArray,
+        qd: FloatArray,
+        qdd: FloatArray,
+        dofs: NDArray[np.intp],
+        positions: bool,
+        checkpoint: Callable[[], None] | None = None,
     ) -> Iterator[tuple[slice, TorqueJacobians]]:
         """Chunk by chunk: torques, positions and their derivatives by each hinge of ``dofs``. The mass
         matrix's columns for accelerations (``mj_mulM``); forward differences of one hinge at a time
@@ -366,6 +379,8 @@ class InverseDynamics:
         res = np.zeros(self.copies * nv)
         unit = np.zeros((self.copies, nv))
         for start in self._chunks(len(q)):
+            if checkpoint is not None:
+                checkpoint()
             count = self._load((q, qd, qdd), start)
             mujoco.mj_inverse(m, d)
             tau_c, pos_c = self._torque(count), self._xpos(count)

@@ -28,6 +28,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -284,11 +285,23 @@ class ProcessSession:
         return st
 
     def finished(self, timeout: float = 0.0) -> bool:
+        """Whether the run and its result check have ended and every iterate has arrived."""
+        return self._until(lambda st: not st.checking, timeout)
+
+    def ended(self, timeout: float = 0.0) -> bool:
+        """Whether the run's optimization has ended and every iterate has arrived (the check may run)."""
+        return self._until(lambda st: True, timeout)
+
+    def _until(self, also: Callable[[SessionStatus], bool], timeout: float) -> bool:
+        """Whether the run failed, or ended with every iterate here and ``also(status)``, waiting up to
+        ``timeout`` seconds."""
         end = time.monotonic() + timeout
         while True:
             self._drain(min(0.05, max(end - time.monotonic(), 0.0)))
             st = self.status()
-            done = st.state == "failed" or (st.state == "finished" and len(self.history) >= st.evaluations)
+            done = st.state == "failed" or (
+                st.state == "finished" and len(self.history) >= st.evaluations and also(st)
+            )
             if done or time.monotonic() >= end:
                 return done
 

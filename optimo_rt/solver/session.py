@@ -7,8 +7,13 @@ its C API, which releases the GIL for nlopt's own bookkeeping (see :mod:`optimo_
 so the UI thread keeps its pace; a process worker could stand behind the same interface.
 
 Controls while it runs:
-- ``stop``: ends the run within one evaluation, or within a slice of a gradient's samples (see
-  :mod:`optimo_rt.solver.cancellation`); the best so far is kept.
+- ``stop``: ends the run within one evaluation, or within a slice of a gradient's samples or a chunk
+  of Levenberg-Marquardt's model (see :mod:`optimo_rt.solver.cancellation`); the best so far is kept.
+
+When a run ends its best is published at once (``status().state`` "finished", ``ended()`` true) and
+the result check (the best re-evaluated at CHECK_REFINE x the quadrature's nodes) follows on a thread
+of its own: ``status().checking`` until its figure is in ``checked_cost``; ``finished`` and ``wait``
+wait for it too (the CLI reports it), an editor need not.
 - ``set_weights``: ends the current nlopt run and continues from the current best under the new
   weights (warm restart). On a finished session it starts a new run from the best.
 - ``restart``: continues from the original motion under the current weights.
@@ -82,6 +87,7 @@ class SessionStatus:
     improved: bool = False  # the best is better than the start by more than the stop tolerance
     checked_cost: float | None = None  # the best's total at CHECK_REFINE x the nodes, when a run ended
     check_relative_error: float | None = None  # |reported - checked| / |checked|
+    checking: bool = False  # the run ended and its result check is still being evaluated
 
 
 @dataclass(frozen=True)
@@ -107,6 +113,7 @@ class Session(Protocol):
 
     def start(self) -> None: ...
     def stop(self) -> None: ...
+    def ended(self, timeout: float = 0.0) -> bool: ...
     def set_weights(self, weights: Weights) -> None: ...
     def restart(self) -> None: ...
     def status(self) -> SessionStatus: ...
@@ -216,6 +223,13 @@ class ThreadSession:
         self._done.set()
         self._improved = False
         self._checked: tuple[float, float] | None = None  # checked cost, relative error
+        self._checking = False  # the run ended, its check is under way
+        self._check_error = ""
+        self._ended = threading.Event()  # the run's optimization is over (its check may still run)
+        self._ended.set()
+        self._run = 0  # counts the runs begun: a check reports only to the run it checks
+        self._checks: list[threading.Thread] = []
+        self._check_lock = threading.Lock()  # one check at a time uses the check's evaluator
         # Built here (model compilation is setup, not optimization) but used only by the worker thread,
         # one run at a time.
         t0 = time.perf_counter()
@@ -234,24 +248,25 @@ class ThreadSession:
         )  # fmt: skip
         self.setup_seconds = time.perf_counter() - t0
         self.term_names = self._evaluator.term_names
-        # the result check's evaluator, built beside the run (a Stop then waits for the check only)
+        # the result check's evaluator, built beside the run on a model of its own (the check runs
+        # beside the next run when one begins before it is done)
         self._check_evaluator: Evaluator | None = None
+        self._check_model = private_dynamics(dynamics)  # None: the check compiles its own
         self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
-        check_model = private_dynamics(dynamics)
-        self._check_setup = workers.spawn(
-            "optimo-check-setup", lambda: self._build_check(check_model), self.stop
-        )
+        self._check_setup = workers.spawn("optimo-check-setup", self._build_check, self.stop)
 
-    def _build_check(self, dynamics: Dynamics | None) -> None:
-        lower_thread_priority(self.options.worker_nice)  # no nicer than the worker: a Stop waits for it
+    def _build_check(self) -> None:
+        lower_thread_priority(self.options.worker_nice)
         if self._stop.wait(CHECK_SETUP_DELAY):  # the run's first iterates come first
-            return  # stopped before: the conclusion builds it (and no thread outlives a closed session)
-        try:
-            self._check_evaluator = Evaluator(
-                self.problem, self._weights, dynamics=dynamics, refine=CHECK_REFINE
-            )
-        except Exception:  # built again where it is needed, and fails there for all to see
-            self._check_evaluator = None
+            return  # stopped before: the check builds it (and no thread outlives a closed session)
+        with self._check_lock:
+            try:
+                self._check_evaluator = self._check_evaluator or self._new_check_evaluator()
+            except Exception:  # built again where it is needed, and fails there for all to see
+                self._check_evaluator = None
+
+    def _new_check_evaluator(self) -> Evaluator:
+        return Evaluator(self.problem, self._weights, dynamics=self._check_model, refine=CHECK_REFINE)
 
     # -- controls (any thread) ----------------------------------------------------------------------
     def start(self) -> None:
@@ -268,7 +283,11 @@ class ThreadSession:
         self._error = ""
         self._improved = False
         self._checked = None
+        self._checking = False
+        self._check_error = ""
+        self._run += 1
         self._started_at = time.perf_counter()  # the elapsed time counts from here (the thread resets it)
+        self._ended.clear()
         self._done.clear()
         start = self._best.x if (from_best and self._best is not None) else self.problem.x0
         begin = np.array(start)
@@ -322,15 +341,21 @@ class ThreadSession:
                 elapsed=elapsed,
                 stopped_reason=self._reason,
                 weights=self._weights,
-                error=self._error,
+                error=self._error or self._check_error,
                 improved=self._improved,
                 checked_cost=self._checked[0] if self._checked else None,
                 check_relative_error=self._checked[1] if self._checked else None,
+                checking=self._checking,
             )
 
     def finished(self, timeout: float = 0.0) -> bool:
-        """Whether the run has ended, waiting up to ``timeout`` seconds for it."""
+        """Whether the run and its result check have ended, waiting up to ``timeout`` seconds."""
         return self._done.wait(timeout)
+
+    def ended(self, timeout: float = 0.0) -> bool:
+        """Whether the run's optimization has ended with every iterate in ``history`` (its result check
+        may still run), waiting up to ``timeout`` seconds for it."""
+        return self._ended.wait(timeout)
 
     def wait(self, timeout: float | None = None) -> SessionResult:
         """Block until the run ends; raise :class:`SolverError` if the worker failed."""
@@ -357,9 +382,9 @@ class ThreadSession:
 
     def close(self) -> None:
         self.stop()
-        t = self._thread
-        if t is not None:
-            t.join()
+        for t in (self._thread, self._check_setup, *self._checks):
+            if t is not None:
+                t.join()
 
     # -- worker -------------------------------------------------------------------------------------
     def _work(self, start: FloatArray) -> None:
@@ -367,10 +392,13 @@ class ThreadSession:
         t0 = time.perf_counter()
         with self._lock:
             self._started_at = t0
+            run = self._run
+        best: Iterate | None = None
         try:
             self._optimize(start)
-            self._conclude()
+            best = self._conclude()
         except BaseException as e:
+            best = None
             with self._lock:
                 self._state = "failed"
                 self._reason = "error"
@@ -378,10 +406,19 @@ class ThreadSession:
         else:
             with self._lock:
                 self._state = "finished"
+                self._checking = best is not None
         finally:
             with self._lock:
                 self._elapsed += time.perf_counter() - t0
-            self._done.set()
+                weights = self._weights
+            self._ended.set()  # the best is out: the editor takes it now, the check's figure later
+            if best is None:
+                self._done.set()
+            else:
+                self._checks = [t for t in self._checks if t.is_alive()]
+                self._checks.append(workers.spawn(
+                    "optimo-check", lambda: self._check(run, best, weights), lambda: None
+                ))  # fmt: skip
 
     def _optimize(self, start: FloatArray) -> None:
         opts = self.options
@@ -432,8 +469,8 @@ class ThreadSession:
             if opts.algorithm == LEAST_SQUARES:
 
                 def gauss_newton(u: FloatArray) -> tuple[float, FloatArray, FloatArray]:
-                    # not wrapped for cancellation (its model needs MuJoCo's own): it ends at the next one
-                    total, _, g, h = evaluator.gauss_newton(self._steered_point(u))
+                    # its model (MuJoCo's own, not wrapped) asks between chunks whether the run goes on
+                    total, _, g, h = evaluator.gauss_newton(self._steered_point(u), self._go_on)
                     s = problem.scale
                     return total, g * s, h * s[:, None] * s[None, :]
 
@@ -467,45 +504,61 @@ class ThreadSession:
                 self._reason = reason
             return
 
+    def _go_on(self) -> None:
+        """Between chunks of an evaluation: ends it (and the run, or the generation) once interrupted."""
+        if self._interrupted():
+            raise self._interruption()
+
     def _interruption(self) -> _Interrupt:
         return _Interrupt("stopped" if self._stop.is_set() else self._pending)
 
     def _steered_point(self, u: FloatArray) -> FloatArray:
         """x for the optimizer's point u, unless the run was stopped or re-steered (then it ends here)."""
-        if self._interrupted():
-            raise self._interruption()
+        self._go_on()
         # inside the bounds in x too: rounding in x0 + u * scale may step an ulp past one
         return np.clip(self.problem.from_unit(u), self.problem.lower, self.problem.upper)
 
-    def _conclude(self) -> None:
-        """After a run: whether it improved on the original motion (under the final weights), and the
-        best re-evaluated at CHECK_REFINE times the quadrature's nodes."""
+    def _conclude(self) -> Iterate | None:
+        """After a run: whether it improved on the original motion (under the final weights); the best,
+        for the check (None when there is none)."""
         with self._lock:
             best = self._best
             weights = self._weights
             reason = self._reason
         if best is None:
-            return
-        evaluator = self._evaluator
+            return None
         known = self._start_values(weights)
-        start = known[0] if known is not None else evaluator.total(self.problem.x0)[0]
+        start = known[0] if known is not None else self._evaluator.total(self.problem.x0)[0]
         improved = improved_on(start, best.total, self.options.stall_tolerance) and not np.array_equal(
             best.x, self.problem.x0
         )
-        self._check_setup.join()
-        if self._check_evaluator is None:
-            self._check_evaluator = Evaluator(
-                self.problem, weights, dynamics=evaluator.dynamics, refine=CHECK_REFINE
-            )
-        check = self._check_evaluator
-        check.set_weights(weights)
-        checked = check.total(best.x)[0]
-        error = abs(checked - best.total) / max(abs(checked), 1e-300)
         with self._lock:
             self._improved = improved
-            self._checked = (checked, error)
             if not improved and reason in ("converged", "success", "ftol_reached", "xtol_reached"):
                 self._reason = "no_improvement"
+        return best
+
+    def _check(self, run: int, best: Iterate, weights: Weights) -> None:
+        """The result check of run ``run``: ``best`` re-evaluated at CHECK_REFINE times the quadrature's
+        nodes (on the check's own thread and model); reported unless a later run has begun."""
+        lower_thread_priority(self.options.worker_nice)
+        checked: tuple[float, float] | None = None
+        failure = ""
+        try:
+            self._check_setup.join()
+            with self._check_lock:
+                check = self._check_evaluator = self._check_evaluator or self._new_check_evaluator()
+                check.set_weights(weights)
+                total = check.total(best.x)[0]
+            checked = (total, abs(total - best.total) / max(abs(total), 1e-300))
+        except Exception as e:  # the result stands; the check's failure is shown beside it
+            failure = f"the result check failed: {type(e).__name__}: {e}"
+        with self._lock:
+            current = run == self._run
+            if current:
+                self._checked, self._check_error, self._checking = checked, failure, False
+        if current:
+            self._done.set()
 
     def _record(
         self,

@@ -222,6 +222,8 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
         imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
     imgui.text(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
+    if st.checking:
+        imgui.text_disabled(f"checking the result at {CHECK_REFINE}x the nodes...")
     if st.checked_cost is not None and st.state == "finished":
         error = st.check_relative_error
         rel = f" (relative error {error:.2g})" if error is not None else ""

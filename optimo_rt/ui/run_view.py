@@ -27,6 +27,7 @@ from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.process import ProcessSession
 from optimo_rt.solver.session import (
+    CHECK_WARNING,
     EDITOR_REMEDY,
     Session,
     SessionStatus,
@@ -218,6 +219,7 @@ class RunView:
         self.failure = ""  # why the last run failed (the panel shows it until the next run)
         self.made: Scene | None = None  # the document as the run's result made it (Revert's reference)
         self.pending_revert: RevertPlan | None = None  # a Revert waiting for the animator's answer
+        self._awaiting_check: OptimizerRun | None = None  # a landed run whose check's figure is to come
 
     def _took(self, line: str, made: bool = False) -> None:
         """The document as it is now is the run's doing (``line``: what the panel says of it; ``made``:
@@ -256,6 +258,16 @@ class RunView:
         if index is None and run is not None and not run.live and self._holds_result():
             index = run.adopted_index
         return index
+
+    def landed(self) -> Iterate | None:
+        """The run's iterate the document holds (its landed or adopted result, untouched since)."""
+        run = self.run
+        if run is None or run.adopted_index is None or self.made is None or self.doc.scene is not self.made:
+            return None
+        try:
+            return run.iterate(run.adopted_index)
+        except KeyError:
+            return None
 
     def _holds_result(self) -> bool:
         """Whether the document is (still) what the run made of it."""
@@ -330,6 +342,7 @@ class RunView:
         self.result = None
         self.made = None
         self.pending_revert = None
+        self._awaiting_check = None
         self.failure = ""
         self.scrub = None
         self.say("optimizing...")
@@ -385,11 +398,17 @@ class RunView:
 
     def poll(self) -> None:
         """Called every frame: a finished live run's best becomes the document (one undo step) when it
-        improved on the motion it started from; a run that changed nothing leaves the document alone."""
+        improved on the motion it started from; a run that changed nothing leaves the document alone.
+        The result lands as soon as the optimization ends; its check's figure follows in the status bar
+        when the check has been evaluated (the document and the undo stack are not touched again)."""
         run = self.run
         if run is None:
             return
         st = run.status()
+        if self._awaiting_check is run and not st.checking and st.state == "finished":
+            self._awaiting_check = None
+            if self.result is not None and self.doc.scene is self.result[0]:
+                self.say(self._result_line(st))
         if st.state == "failed":
             self.failure = (st.error.splitlines() or ["unknown error"])[0]
             self.say("optimization failed: " + self.failure)
@@ -400,7 +419,7 @@ class RunView:
             return
         if self.doc.document.in_gesture:
             return  # a weight is being dragged: the result lands after the drag's own step
-        if run.session is not None and not run.session.finished(0.0):
+        if run.session is not None and not run.session.ended(0.0):
             return  # the worker is still sending its last iterates
         run.settled = st.evaluations
         if not st.improved:  # the session's verdict: better than the start by more than the tolerance
@@ -414,10 +433,18 @@ class RunView:
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
         self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}", made=True)
         self.say(self._result_line(st))
+        self._awaiting_check = run if st.checking else None
 
     @staticmethod
     def _result_line(st: SessionStatus) -> str:
-        check = f", checked {st.checked_cost:.4g}" if st.checked_cost is not None else ""
+        if st.checking:
+            check = ", checking"
+        elif st.checked_cost is not None:
+            error = st.check_relative_error or 0.0
+            warn = f" (differs by {100 * error:.1f} %)" if error > CHECK_WARNING else ""
+            check = f", checked {st.checked_cost:.4g}{warn}"
+        else:
+            check = ""
         return (
             f"optimized: cost {st.best_total:.4g}{check}, {st.evaluations} evaluations ({st.stopped_reason})"
         )
@@ -502,4 +529,5 @@ class RunView:
         self.result = None
         self.made = None
         self.pending_revert = None
+        self._awaiting_check = None
         self.failure = ""

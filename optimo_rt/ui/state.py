@@ -136,9 +136,13 @@ class EditorState:
             return self.heat.last()  # a drag in progress: the band catches up when it ends
         scene, it = self.shown()
         run = self.run
+        landed = self.runs.landed() if it is None else None
+        if landed is not None:
+            it = landed  # the document is that iterate of the run: its band, and from the cache's thread
         if it is not None and run is not None and run.problem is not None:
-            # following a running run: each new iterate's band comes from the cache's own thread
-            following = self.runs.scrub is None and run.live and self.runs.running()
+            # following a running run (or a result just landed): each new iterate's band comes from the
+            # cache's own thread, the band on screen stays until it is ready
+            following = landed is not None or (self.runs.scrub is None and run.live and self.runs.running())
             return self.heat.band(scene, self.weights, (run, it.index, run.problem, it.x), wait=not following)
         return self.heat.band(scene, self.weights)
 
