@@ -7,7 +7,7 @@ live re-optimization of the same run amends that step instead of piling up new o
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from optimo_rt.model.scene import Scene
@@ -58,8 +58,10 @@ class Document:
         self.scene = scene
 
     def amend(self, scene: Scene, label: str, tag: object) -> None:
-        """Replace the last step's result if it came from ``tag``; else push a new step."""
-        if self._undo and self._undo[-1].tag is tag and tag is not None and not self._redo:
+        """Replace the last step's result (and name) if it came from ``tag``; else push a new step."""
+        self.end_gesture()
+        if self.undo_tag() is tag and tag is not None and not self._redo:
+            self._undo[-1] = replace(self._undo[-1], label=label)
             self.scene = scene
             return
         self.push(scene, label, tag)
@@ -104,6 +106,10 @@ class Document:
 
     def undo_label(self) -> str | None:
         return self._undo[-1].label if self._undo else None
+
+    def undo_tag(self) -> object:
+        """What made the last step (see :meth:`amend`), None for a plain edit or no step."""
+        return self._undo[-1].tag if self._undo else None
 
     def redo_label(self) -> str | None:
         return self._redo[-1].label if self._redo else None

@@ -41,12 +41,16 @@ def gui_optimizer_panel(state: EditorState) -> None:
             state.optimize()
     imgui.same_line()
     imgui.begin_disabled(not running)
-    if imgui.button("Stop"):
+    stop = imgui.button("Stop")
+    WIDGETS["stop"] = item_centre()
+    if stop:
         state.stop_optimization()
     imgui.end_disabled()
     imgui.same_line()
     imgui.begin_disabled(run is None)
-    if imgui.button("Adopt"):
+    adopt = imgui.button("Adopt")
+    WIDGETS["adopt"] = item_centre()
+    if adopt:
         state.adopt()
     imgui.same_line()
     revert = imgui.button("Revert")

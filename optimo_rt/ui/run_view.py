@@ -192,6 +192,16 @@ def dispose(run: OptimizerRun) -> None:
     workers.spawn("optimo-run-close", run.close, run.stop)
 
 
+@dataclass(frozen=True)
+class Taken:
+    """A document the run made: the scene, what the panel says of it, the run's iterate it holds
+    (None: the motion before the run, as a Revert or a run that changed nothing left it)."""
+
+    scene: Scene
+    line: str
+    index: int | None = None
+
+
 @dataclass
 class Shown:
     """What the view shows of a run: the iterate on screen and its scene (cached per weights)."""
@@ -215,18 +225,24 @@ class RunView:
         self.all_probes = False
         self._shown: Shown | None = None
         self.started_from: Scene | None = None
-        self.result: tuple[Scene, str] | None = None  # the document the run made, and what it is
+        self._taken: list[Taken] = []  # the documents the run made (results, adoptions, reverts)
         self.failure = ""  # why the last run failed (the panel shows it until the next run)
         self.made: Scene | None = None  # the document as the run's result made it (Revert's reference)
         self.pending_revert: RevertPlan | None = None  # a Revert waiting for the animator's answer
         self._awaiting_check: OptimizerRun | None = None  # a landed run whose check's figure is to come
 
-    def _took(self, line: str, made: bool = False) -> None:
-        """The document as it is now is the run's doing (``line``: what the panel says of it; ``made``:
-        it holds the run's tangents, which Revert takes back)."""
-        self.result = (self.doc.scene, line)
-        if made:
+    def _took(self, line: str, index: int | None = None) -> None:
+        """The document as it is now is the run's doing (``line``: what the panel says of it; ``index``:
+        the run's iterate it holds, whose tangents Revert takes back)."""
+        self._taken.append(Taken(self.doc.scene, line, index))
+        if index is not None:
             self.made = self.doc.scene
+
+    def _held(self) -> Taken | None:
+        """What the run made of the document, when the document is (again, after undo or redo) one of
+        the run's own results; None once it holds anything else."""
+        scene = self.doc.scene
+        return next((t for t in reversed(self._taken) if t.scene is scene), None)
 
     def document_note(self) -> str | None:
         """What the panel says of the document against the run; None while the view follows a running
@@ -234,8 +250,9 @@ class RunView:
         run = self.run
         if run is None or self.scrub is not None or (run.live and self.running()):
             return None
-        if self.result is not None and self.doc.scene is self.result[0]:
-            return self.result[1]
+        held = self._held()
+        if held is not None:
+            return held.line
         if self.doc.scene is self.started_from:
             return "the document is the motion before the run"
         return "edited since the run"
@@ -255,23 +272,20 @@ class RunView:
         """The iterate the panel points at: the one previewed, else the one the document took."""
         index = self.scrubbed_index()
         run = self.run
-        if index is None and run is not None and not run.live and self._holds_result():
-            index = run.adopted_index
+        held = self._held()
+        if index is None and run is not None and not run.live and held is not None:
+            index = held.index
         return index
 
     def landed(self) -> Iterate | None:
         """The run's iterate the document holds (its landed or adopted result, untouched since)."""
-        run = self.run
-        if run is None or run.adopted_index is None or self.made is None or self.doc.scene is not self.made:
+        run, held = self.run, self._held()
+        if run is None or held is None or held.index is None:
             return None
         try:
-            return run.iterate(run.adopted_index)
+            return run.iterate(held.index)
         except KeyError:
             return None
-
-    def _holds_result(self) -> bool:
-        """Whether the document is (still) what the run made of it."""
-        return self.result is not None and self.doc.scene is self.result[0]
 
     def slider_position(self, indices: np.ndarray) -> int:
         """Where the scrub slider stands: the previewed iterate, the adopted one, else the latest."""
@@ -339,7 +353,7 @@ class RunView:
             dispose(self.run)
         self.run = OptimizerRun(scene, options, worker, dynamics)
         self.started_from = self.doc.scene  # the document the run began from
-        self.result = None
+        self._taken = []
         self.made = None
         self.pending_revert = None
         self._awaiting_check = None
@@ -383,7 +397,7 @@ class RunView:
             label = "optimize" if self.scrub is None else f"adopt iterate {it.index}"
             self.doc.amend(replace(shown, original=run.base.original or run.base.rig), label, tag=run)
             run.adopted_index = it.index
-            self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", made=True)
+            self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", it.index)
         self.scrub = None
 
     def set_weights(self, weights: Weights) -> None:
@@ -407,7 +421,7 @@ class RunView:
         st = run.status()
         if self._awaiting_check is run and not st.checking and st.state == "finished":
             self._awaiting_check = None
-            if self.result is not None and self.doc.scene is self.result[0]:
+            if self._held() is not None:
                 self.say(self._result_line(st))
         if st.state == "failed":
             self.failure = (st.error.splitlines() or ["unknown error"])[0]
@@ -431,7 +445,7 @@ class RunView:
             return
         run.adopted_index = st.best_index
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
-        self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}", made=True)
+        self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}", st.best_index)
         self.say(self._result_line(st))
         self._awaiting_check = run if st.checking else None
 
@@ -450,9 +464,12 @@ class RunView:
         )
 
     def adopt(self) -> None:
-        """Make the previewed iterate (or the best) the document: one undo step."""
+        """Make the previewed iterate (or the best) the document: one undo step. Where the document
+        holds this run's own result (the iterate it landed, or one adopted before) and nothing came
+        after it, Adopt replaces that step, as a graph editor's "adjust last operation" does: one
+        Optimize and its Adopt are one undo step, and Undo returns to the motion before Optimize."""
         run = self.run
-        if run is None or not run.ready:
+        if run is None or not run.ready or run.problem is None:
             return
         index = self.scrubbed_index()
         run.stop()
@@ -463,13 +480,19 @@ class RunView:
         run.adopted_index = it.index
         run.settled = run.status().evaluations
         self.scrub = None
-        unchanged = self.doc.scene is self.started_from and run.problem is not None
-        if unchanged and np.array_equal(it.x, run.problem.x0):  # type: ignore[union-attr]
+        held = self._held()
+        own_step = self.doc.document.undo_tag() is run and held is not None and held.index is not None
+        if held is not None and held.index == it.index:
+            self.say(f"iterate {it.index} is the document already")
+            return
+        if np.array_equal(it.x, run.problem.x0) and (own_step or self.doc.scene is self.started_from):
+            if own_step:
+                self.doc.undo()  # the run's step goes: the motion before Optimize (redo brings it back)
             self.say(f"iterate {it.index} is the motion as it was: nothing changed")
             self._took(f"iterate {it.index} is the motion as it was")
             return
-        self.doc.push(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}")
-        self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", made=True)
+        self.doc.amend(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}", tag=run)
+        self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", it.index)
         self.say(f"adopted iterate {it.index}: cost {it.total:.4g}")
 
     def revert(self) -> None:
@@ -526,7 +549,7 @@ class RunView:
             self.run = None
         self._shown = None
         self.scrub = None
-        self.result = None
+        self._taken = []
         self.made = None
         self.pending_revert = None
         self._awaiting_check = None

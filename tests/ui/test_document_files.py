@@ -21,6 +21,7 @@ from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui import files
 from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
+from optimo_rt.ui.heat_band import HeatBandCache
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
@@ -182,9 +183,12 @@ def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
     assert previewed.cost.max() < 0.9 * peak  # the optimizer's work shows: a cooler band
     st.adopt()
     adopted = st.heat_band()
-    assert adopted is not None and adopted is not previewed  # evaluated again, from the document
-    assert adopted.scale == previewed.scale
+    assert adopted is not None and adopted.scale == previewed.scale
     np.testing.assert_allclose(adopted.cost, previewed.cost, rtol=1e-9, atol=1e-12)
+    # the document's band, evaluated from the adopted scene by a cache of its own: the same numbers
+    document = HeatBandCache(scene).band(st.document.scene, st.weights)
+    assert document is not None
+    np.testing.assert_allclose(adopted.cost, document.cost, rtol=1e-9, atol=1e-12)
     # and a saved, optimized scene reopened keeps the scale of its original motion
     reopened = EditorState(st.document.scene)
     assert reopened.heat.scale == pytest.approx(peak)

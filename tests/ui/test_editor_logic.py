@@ -129,16 +129,17 @@ def test_scrubbing_previews_without_touching_the_document() -> None:
 
 def test_adopt_is_one_undo_step_and_takes_the_scrubbed_iterate() -> None:
     st = _finished_run(fox_tail())
-    before = st.document.scene
+    before = st.runs.started_from  # the motion before Optimize (the run's result landed on it)
+    assert before is not None and st.document.scene is not before
     st.runs.scrub = 2
     preview, it = st.shown()
     assert it is not None
-    st.adopt()
+    st.adopt()  # replaces the run's own step: Optimize and its Adopt are one step
     assert st.document.undo_label() == f"adopt iterate {it.index}"
     for k, v in _channels(preview).items():
         np.testing.assert_array_equal(_channels(st.document.scene)[k], v)
     st.undo()
-    assert st.document.scene is before
+    assert st.document.scene is before and st.document.undo_label() is None
     st.redo()
     st.revert()
     assert st.document.undo_label() == "revert optimization"

@@ -167,3 +167,42 @@ def test_levenberg_marquardt_on_an_ik_scene_is_refused_in_the_editors_words(
     lines = _panel_lines(gui, st, monkeypatch)
     refusal = next(s for s in lines if "IK handles" in s)
     assert "choose L-BFGS in Algorithm" in refusal and "--algorithm" not in refusal
+
+
+def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Maya's and Blender's habit: adopting another iterate of the run adjusts the run's own step (as
+    Blender's "adjust last operation"), so one Undo is the motion before Optimize; the panel never
+    calls the run's own result or adoption an edit."""
+    st = EditorState(fox_tail())
+    before = st.document.scene
+    st.options = SolverOptions(max_evaluations=200)
+
+    def draw() -> None:
+        gui_optimizer_panel(st)
+
+    gui.frame(draw)
+    gui.click(draw, optimizer_panel.WIDGETS["optimize"])
+    settle_run(st)
+    run = st.run
+    assert run is not None and st.document.undo_label() == "optimize"
+    gui.frame(draw)
+    x, y = optimizer_panel.WIDGETS["scrub"]
+    gui.drag(draw, (x, y), (x - 400.0, y))  # the scrub slider to its first iterates
+    index = st.runs.scrubbed_index()
+    best = run.best()
+    assert index is not None and best is not None and index != best.index
+    it = run.iterate(index)
+    gui.click(draw, optimizer_panel.WIDGETS["adopt"])
+    assert st.document.undo_label() == f"adopt iterate {index}"
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert f"adopted iterate {index}: cost {it.total:.5g}" in lines
+    st.undo()  # one step back: before Optimize
+    assert st.document.scene is before and st.document.undo_label() is None
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert "the document is the motion before the run" in lines
+    assert "edited since the run" not in lines
+    st.redo()  # the adopted iterate again, and the panel says so
+    assert f"adopted iterate {index}: cost {it.total:.5g}" in _panel_lines(gui, st, monkeypatch)
+    st.close_run()
