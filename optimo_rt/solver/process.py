@@ -29,6 +29,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -248,7 +249,11 @@ class ProcessSession:
 
     def _send(self, command: str, arg: Any = None) -> None:
         self._commands += 1
-        if command in ("start", "weights", "restart") and self._status is not None:
+        st = self._status
+        if command == "weights" and st is not None and st.state == "running":
+            # a running run keeps its generation and best until the child starts the next generation
+            self._status = replace(st, weights=arg)
+        elif command in ("start", "weights", "restart") and st is not None:
             self._status = None  # stale until the child reports after this command
         try:
             self._conn.send((command, arg))

@@ -334,7 +334,9 @@ class ThreadSession:
             return SessionStatus(
                 state=self._state,
                 evaluations=self._evaluations,
-                generation=self._generation,
+                # the generation of the numbers shown: a re-steered run's new generation shows with the
+                # first best of its objective, never beside the last one's
+                generation=best.generation if best is not None else self._generation,
                 best_total=best.total if best else float("nan"),
                 best_terms=best.terms if best else (float("nan"),) * len(self.term_names),
                 best_index=best.index if best else -1,

@@ -225,7 +225,9 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
         done = min(st.evaluations / budget, 1.0) if st.state == "running" else 1.0
         imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
-    imgui.text(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
+    imgui.text_wrapped(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
+    if st.state == "running" and st.weights != state.weights:
+        imgui.text_disabled("(the run keeps its weights: the document's changes apply to the next run)")
     if st.checking:
         imgui.text_disabled(f"checking the result at {CHECK_REFINE}x the nodes...")
     if st.checked_cost is not None and st.state == "finished":

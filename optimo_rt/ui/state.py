@@ -188,8 +188,10 @@ class EditorState:
             self.runs.set_weights(weights)
 
     def add_kernel(self, center: float, sigma: float = 3.0) -> None:
+        """One undo step; a running run re-optimizes under it (a new generation) when kernels steer live,
+        as moving or removing one does: the panel's numbers are then all of the document's objective."""
         kernels = (*self.weights.kernels, Kernel(center, sigma))
-        self.set_weights(replace(self.weights, kernels=kernels), live=False, gesture=False)
+        self.set_weights(replace(self.weights, kernels=kernels), live=self.view.live_kernels, gesture=False)
 
     def remove_kernel(self, k: int) -> None:
         kernels = list(self.weights.kernels)

@@ -206,3 +206,52 @@ def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
     st.redo()  # the adopted iterate again, and the panel says so
     assert f"adopted iterate {index}: cost {it.total:.5g}" in _panel_lines(gui, st, monkeypatch)
     st.close_run()
+
+
+@pytest.mark.parametrize("worker", ["thread", "process"])
+def test_a_kernel_added_mid_run_starts_a_new_generation_and_the_numbers_stay_of_one_objective(
+    worker: str,
+) -> None:
+    from itertools import pairwise
+
+    from optimo_rt.model.builtin import waving
+    from optimo_rt.solver.cost import Evaluator
+
+    st = EditorState(waving())
+    st.worker = worker
+    st.options = SolverOptions(max_evaluations=100_000)
+    st.optimize()
+    run = st.run
+    assert run is not None
+    wait_until(lambda: run.ready and run.status().evaluations > 20)
+    seen: list[tuple[int, float]] = []
+
+    def sample() -> int:
+        st.poll()
+        status = run.status()
+        seen.append((status.generation, status.best_total))
+        return status.generation
+
+    for _ in range(5):
+        sample()
+        time.sleep(0.005)
+    before = seen[-1][0]
+    st.add_kernel(20.0)  # "+ kernel at the current frame", kernels steering live (the default)
+    assert st.document.undo_label() == "add kernel"
+    wait_until(lambda: sample() > before)
+    for _ in range(20):
+        sample()
+        time.sleep(0.005)
+    st.stop_optimization()
+    settle_run(st)
+    # within a generation the best shown only falls: a new objective's numbers come with a new number
+    for (g1, b1), (g2, b2) in pairwise(seen):
+        assert g2 >= g1
+        if g1 == g2:
+            assert b2 <= b1
+    best = run.best()
+    assert best is not None and best.generation > before
+    assert st.weights.kernels and run.status().weights == st.weights
+    # its cost is the document's objective (the kernel's weights), by an evaluator of this test's own
+    assert best.total == pytest.approx(Evaluator(run.problem, st.weights).total(best.x)[0], rel=1e-9)
+    st.close_run()
