@@ -31,6 +31,7 @@ from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
+from optimo_rt.ui.text_fit import fitted_text
 from optimo_rt.ui.timeline import advance, frame_label, gui_timeline, timeline_shortcuts
 from optimo_rt.ui.viewport_panel import ViewportPanel
 
@@ -402,15 +403,29 @@ class EditorApp:
             self.state.message = f"no key could go within {self.reduce_tolerance:g} deg"
 
     def show_status(self) -> None:
+        """The status bar: the document, the frame and the last message, clipped before the notes
+        button and the frame rate at the right end (a clipped line's full text is its tooltip)."""
         st = self.state
         name = st.document.path.name if st.document.path else st.document.scene.name
-        imgui.text(f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.message}")
+        style = imgui.get_style()
+        fps = f"{imgui.get_io().framerate:5.1f} fps"
+        fps_x = imgui.get_window_width() - imgui.calc_text_size(fps).x - style.window_padding.x
+        notes = f"{len(st.import_notes)} import note(s)"
+        notes_w = imgui.calc_text_size(notes).x + 2 * style.frame_padding.x + style.item_spacing.x
+        room = fps_x - style.item_spacing.x - imgui.get_cursor_pos_x() - (notes_w if st.import_notes else 0)
+        line = f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.message}"
+        fitted_text(line, max(room, 0.0))
+        self.rects["status:message"] = item_centre()
+        self.rects["status:message right"] = (imgui.get_item_rect_max().x, item_centre()[1])
         if st.import_notes:  # the import's warnings stay one click away
             imgui.same_line()
-            notes = imgui.small_button(f"{len(st.import_notes)} import note(s)")
+            clicked = imgui.small_button(notes)
             self.rects["status:import notes"] = item_centre()
-            if notes:
+            if clicked:
                 st.show_import_notes()
+        imgui.same_line(fps_x)
+        imgui.text_disabled(fps)
+        self.rects["status:fps left"] = (imgui.get_item_rect_min().x, item_centre()[1])
 
     def confirm_exit(self) -> bool:
         if self.state.document.dirty and self.script.frames is None and not self.quitting:
@@ -525,6 +540,7 @@ def run_editor(
     )
     rp.imgui_window_params.show_menu_bar = True
     rp.imgui_window_params.show_status_bar = True
+    rp.imgui_window_params.show_status_fps = False  # the status line draws its own, after the message
     rp.imgui_window_params.enable_viewports = False
     rp.fps_idling.enable_idling = False
     rp.renderer_backend_options.open_gl_options.anti_aliasing_samples = 0

@@ -15,6 +15,7 @@ from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING, SessionStatus
 from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
+from optimo_rt.ui.text_fit import checkbox_wrapped, wrapped_colored, wrapped_disabled
 
 MAX_REGULARIZATION = 10.0
 ALGORITHM_CHOICES = ["bobyqa", "lm", "lbfgs", "mma", "slsqp"]
@@ -84,11 +85,11 @@ def gui_optimizer_panel(state: EditorState) -> None:
             state.optimize()
     if released:
         state.doc.end_gesture()
-    imgui.text_disabled("0 = naive; per-joint weights in the hierarchy")
+    wrapped_disabled("0 = naive; per-joint weights in the hierarchy")
 
     imgui.separator_text("time-varying weight")
     live_label = "re-optimize while a kernel moves (during a run)"
-    _, state.view.live_kernels = imgui.checkbox(live_label, state.view.live_kernels)
+    _, state.view.live_kernels = checkbox_wrapped(live_label, state.view.live_kernels)
     kernels = list(state.weights.kernels)
     for k, kern in enumerate(kernels):
         imgui.set_next_item_width(90)
@@ -146,7 +147,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
             marker = implot.Spec(line_color=imgui.ImVec4(1.0, 0.85, 0.2, 1.0), line_weight=2.0)
             implot.plot_inf_lines("shown", np.array([float(shown_index)]), marker)
         implot.end_plot()
-    _, runs.all_probes = imgui.checkbox("every probe (not only the best so far)", runs.all_probes)
+    _, runs.all_probes = checkbox_wrapped("every probe (not only the best so far)", runs.all_probes)
     indices = run.iterate_indices(runs.all_probes)
     if len(indices):
         pos = runs.slider_position(indices)
@@ -165,15 +166,15 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.end_disabled()
     note = runs.document_note()
     if note is not None:  # the document against the run: what the run made of it, or edited since
-        imgui.text(note)
+        imgui.text_wrapped(note)
     elif runs.scrub is not None and shown_index is not None:
         try:
             it = run.iterate(shown_index)
-            imgui.text(f"previewing iterate {it.index}: cost {it.total:.5g}")
+            imgui.text_wrapped(f"previewing iterate {it.index}: cost {it.total:.5g}")
         except KeyError:
             pass
     WIDGETS["document note"] = item_centre()
-    imgui.text(f"the run's best cost {st.best_total:.5g}")
+    imgui.text_wrapped(f"the run's best cost {st.best_total:.5g}")
     for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
 
@@ -227,20 +228,20 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
     imgui.text_wrapped(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
     if st.state == "running" and st.weights != state.weights:
-        imgui.text_disabled("(the run keeps its weights: the document's changes apply to the next run)")
+        wrapped_disabled("(the run keeps its weights: the document's changes apply to the next run)")
     if st.checking:
-        imgui.text_disabled(f"checking the result at {CHECK_REFINE}x the nodes...")
+        wrapped_disabled(f"checking the result at {CHECK_REFINE}x the nodes...")
     if st.checked_cost is not None and st.state == "finished":
         error = st.check_relative_error
         rel = f" (relative error {error:.2g})" if error is not None else ""
-        imgui.text(f"checked cost {st.checked_cost:.5g}{rel}")
+        imgui.text_wrapped(f"checked cost {st.checked_cost:.5g}{rel}")
         if error is not None and error > CHECK_WARNING:  # the reported cost is not converged
-            imgui.text_colored(
+            wrapped_colored(
                 imgui.ImVec4(1.0, 0.7, 0.3, 1.0),
                 f"the check at {CHECK_REFINE}x the nodes differs by {100 * error:.1f} %",
             )
     if st.error:
-        imgui.text_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])
+        wrapped_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])
 
 
 def _gui_terms(state: EditorState) -> None:
@@ -248,16 +249,17 @@ def _gui_terms(state: EditorState) -> None:
     imgui.separator_text("cost terms")
     terms = list(state.document.scene.settings.terms)
     for k, term in enumerate(terms):
+        if imgui.small_button(f"x##t{k}"):  # first: the row's label wraps in what the panel leaves
+            del terms[k]
+            state.set_terms(tuple(terms), "remove cost term")
+            return
+        imgui.same_line()
         imgui.set_next_item_width(80)
         changed, weight = imgui.drag_float(f"##w{k}", term.weight, 0.05, 0.0, 1000.0, "%.2f")
         released = imgui.is_item_deactivated_after_edit()
         imgui.same_line()
-        imgui.text(term.label if term.kind != "range" else f"{term.label} [{term.lo:.2f}, {term.hi:.2f}]")
-        imgui.same_line()
-        if imgui.small_button(f"x##t{k}"):
-            del terms[k]
-            state.set_terms(tuple(terms), "remove cost term")
-            return
+        label = term.label if term.kind != "range" else f"{term.label} [{term.lo:.2f}, {term.hi:.2f}]"
+        imgui.text_wrapped(label)
         if changed:  # a drag previews; its release is one undo step
             terms[k] = replace(term, weight=float(max(weight, 0.0)))
             scene = state.document.scene
@@ -277,7 +279,7 @@ def _gui_terms(state: EditorState) -> None:
         state.set_terms(tuple(terms), "add range limit")
     if joint_refs:
         imgui.same_line()
-        imgui.text_disabled(f"on {joint_refs[0].label(state.document.scene.rig)}")
+        wrapped_disabled(f"on {joint_refs[0].label(state.document.scene.rig)}")
     if not any(t.kind == "jerk" for t in terms) and imgui.small_button("+ smoothness (jerk)"):
         terms.append(TermSpec("jerk", 1.0))
         state.set_terms(tuple(terms), "add smoothness term")

@@ -1,0 +1,131 @@
+"""Text that fits where it is drawn: the status bar's message stops before the frame rate (its full
+text on hover), and the optimizer panel's lines stay inside the panel's width (wrapped)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from imgui_bundle import imgui
+
+from optimo_rt.app import EditorApp, Script
+from optimo_rt.model.builtin import fox_tail
+from optimo_rt.model.terms import TermSpec
+from optimo_rt.solver.session import SolverOptions
+from optimo_rt.ui import optimizer_panel
+from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+from optimo_rt.ui.state import EditorState
+from tests.ui.headless import HeadlessImGui, settle_run
+
+PANEL_WIDTH = 300.0  # the docked panel's width in a 1600 px window (0.24 of what the hierarchy leaves)
+DRAWN = ("text", "text_wrapped", "text_colored", "text_disabled", "checkbox", "button", "small_button",
+         "combo", "slider_float", "slider_int", "drag_float", "progress_bar", "bullet_text")  # fmt: skip
+
+
+@pytest.fixture
+def gui() -> Iterator[HeadlessImGui]:
+    h = HeadlessImGui()
+    yield h
+    h.close()
+
+
+def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_hover(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    st = EditorState(fox_tail())
+    app = EditorApp(st, Script())
+    message = "optimization failed: " + "a very long error from deep inside the solver, " * 6
+    st.message = message
+    tips: list[str] = []
+    drawn: list[str] = []
+    for name, into in (("set_item_tooltip", tips), ("text", drawn), ("text_disabled", drawn)):
+        real = getattr(imgui, name)
+
+        def record(text: str, real: Any = real, into: list[str] = into, name: str = name) -> None:
+            # a tooltip shows while its item is hovered (set_item_tooltip's own condition)
+            if name != "set_item_tooltip" or imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+                into.append(text)
+            real(text)
+
+        monkeypatch.setattr(imgui, name, record)
+
+    def draw() -> None:
+        imgui.set_next_window_pos(imgui.ImVec2(0, 650))
+        imgui.set_next_window_size(imgui.ImVec2(700, 40))
+        imgui.begin("status", None, imgui.WindowFlags_.no_decoration)
+        app.show_status()
+        imgui.end()
+
+    for _ in range(2):
+        gui.frame(draw)
+    message_right = app.rects["status:message right"][0]
+    fps_left = app.rects["status:fps left"][0]
+    assert message_right < fps_left < 700  # the message ends before the frame rate begins
+    assert any(t.endswith(" fps") for t in drawn)
+    line = next(t for t in drawn if t.startswith(st.document.scene.name))
+    assert line.endswith("...") and len(line) < len(message)
+    tips.clear()
+    gui.frame(draw)
+    assert tips == []  # no tooltip until hovered
+    imgui.get_io().add_mouse_pos_event(*app.rects["status:message"])
+    for _ in range(60):  # a second of frames: past the tooltip's hover delay
+        gui.frame(draw)
+    assert any(message in t for t in tips)  # hovering shows the whole line
+    st.message = "saved"  # a short line is drawn whole, with no tooltip
+    tips.clear()
+    gui.frame(draw)
+    assert not tips and any(t.endswith("saved") for t in drawn)
+
+
+def _rightmost(
+    gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch
+) -> list[tuple[float, str]]:
+    """Each item the panel drew in one frame: its right edge (screen x) and what it was."""
+    items: list[tuple[float, str]] = []
+    with monkeypatch.context() as m:
+        for name in DRAWN:
+            real = getattr(imgui, name)
+
+            def record(*args: Any, real: Any = real, name: str = name, **kwargs: Any) -> Any:
+                out = real(*args, **kwargs)
+                items.append((imgui.get_item_rect_max().x, f"{name}: {args[0] if args else ''}"))
+                return out
+
+            m.setattr(optimizer_panel.imgui, name, record)
+
+        def draw() -> None:
+            imgui.begin_child("panel", imgui.ImVec2(PANEL_WIDTH, 680))
+            gui_optimizer_panel(st)
+            imgui.end_child()
+
+        gui.frame(draw)
+    return items
+
+
+def test_the_optimizer_panel_keeps_its_text_inside_the_panel(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    st = EditorState(fox_tail())
+    st.add_kernel(20.0)
+    st.set_terms(
+        (TermSpec("jerk", 1.0), TermSpec("range", 10.0, channel="tail_01.rot_y", lo=-0.123, hi=0.456))
+    )
+    st.runs.failure = "InputError: " + "a reason that goes on and on " * 4
+    checks = [_rightmost(gui, st, monkeypatch)]  # no run yet, a failure shown
+    st.options = SolverOptions(max_evaluations=60)
+    st.optimize()
+    settle_run(st)  # a run that ended (its note, checked cost, terms)
+    for _ in range(2):
+        checks.append(_rightmost(gui, st, monkeypatch))
+    st.options = SolverOptions(max_evaluations=3)
+    st.optimize()
+    settle_run(st)  # a run too short to improve: the panel's longest note
+    checks.append(_rightmost(gui, st, monkeypatch))
+    right = 8.0 + PANEL_WIDTH  # the test window's padding, then the panel
+    for items in checks:
+        assert items
+        over = [(x, what) for x, what in items if x > right + 0.5]
+        assert over == [], over
+    st.close_run()
