@@ -327,7 +327,7 @@ class EditorApp:
         st = self.state
         path = st.document.path
         if as_new or path is None:
-            suggested = path or Path(f"{st.document.scene.name or 'scene'}.json")
+            suggested = st.doc.save_suggestion()  # an import's (recovered or not): beside its file
             self.browser.ask("save", "Save the scene", lambda p: self._write(p, then), suggested)
             return
         self._write(path, then)
@@ -519,10 +519,11 @@ def run_editor(
     worker: str = "process",
     plugins: tuple[str, ...] = (),
     notes: tuple[str, ...] = (),
+    source: Path | None = None,
 ) -> int:
-    """Open the editor on ``scene`` (``notes``: its import's warnings, shown in the window); returns
-    when its window closes."""
-    state = EditorState(scene, path)
+    """Open the editor on ``scene`` (``notes``: its import's warnings, shown in the window; ``source``:
+    the file it was read from); returns when its window closes."""
+    state = EditorState(scene, path, source)
     state.notes.extend(notes)
     state.import_notes = list(notes)
     # The solver thread yields to the UI: nicer, and the GIL changes hands every millisecond

@@ -405,9 +405,11 @@ def cmd_gui(args: argparse.Namespace) -> int:
     asked = (("--screenshot", args.screenshot), ("--report", args.report))
     check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
+    source = Path(args.scene).resolve() if Path(args.scene).is_file() else None  # Save as starts beside it
     return run_editor(
-        scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins, tuple(notes)
-    )
+        scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins, tuple(notes),
+        source,
+    )  # fmt: skip
 
 
 EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")

@@ -28,9 +28,11 @@ def weights_label(old: Weights, new: Weights) -> str:
 
 
 class DocumentController:
-    def __init__(self, scene: Scene, path: Path | None = None) -> None:
+    def __init__(self, scene: Scene, path: Path | None = None, source: Path | None = None) -> None:
+        """``source``: the file the scene was read from when that is not its own file (an import)."""
         self.document = Document(scene, path)
         self.opened = scene  # the document as it was opened (its motion sets the heat band's scale)
+        self.source = source or path  # where it came from: Save as starts beside it
 
     @property
     def scene(self) -> Scene:
@@ -83,10 +85,14 @@ class DocumentController:
         return self.document.redo()
 
     # -- documents ---------------------------------------------------------------------------------
-    def replace_document(self, scene: Scene, path: Path | None, saved: bool = True) -> None:
-        """A new document (no history). ``saved``: it equals its file (False: recovered work)."""
+    def replace_document(
+        self, scene: Scene, path: Path | None, saved: bool = True, source: Path | None = None
+    ) -> None:
+        """A new document (no history). ``saved``: it equals its file (False: recovered work);
+        ``source``: the file it was read from, when not ``path`` (an import)."""
         self.document.replace_all(scene, path)
         self.opened = scene
+        self.source = source or path
         if not saved:
             self.document.mark_unsaved()
 
@@ -94,3 +100,14 @@ class DocumentController:
         """The document was written to ``path`` (``scene`` is what was written: the current one)."""
         if scene is self.document.scene:
             self.document.mark_saved(path)
+            self.source = path
+
+    def save_suggestion(self) -> Path:
+        """The name Save as proposes: the document's own file; else, beside the file it was imported
+        from, that file's name as a scene; else the scene's name (in the folder the browser is in)."""
+        path, source = self.document.path, self.source
+        if path is not None:
+            return path
+        if source is not None:
+            return source.with_suffix(".json")
+        return Path(f"{self.scene.name or 'scene'}.json")

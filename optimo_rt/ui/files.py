@@ -79,6 +79,7 @@ class Autosave:
     written: str  # when it was last written (local time)
     scene: Scene | None  # None: it cannot be read (see error)
     error: str = ""
+    source: Path | None = None  # the file an untitled document was imported from
 
 
 class FileController:
@@ -109,7 +110,7 @@ class FileController:
         """Make the scene in ``path`` the document (its own history); returns the import's warnings."""
         scene, target, warnings = self.load(path)
         self.discard_autosave()
-        self.doc.replace_document(scene, target)
+        self.doc.replace_document(scene, target, source=path.resolve())
         self.began = time.time()
         self._autosaved = scene
         return warnings
@@ -168,10 +169,12 @@ class FileController:
         absolute = str(Path(document.path).resolve()) if document.path is not None else None
         # an unsaved document (a new one, or an import that has no native file yet) is named by its scene
         title = absolute or f"untitled: {scene.name} (started {started})"
+        source = self.doc.source
         meta = {
             "format": AUTOSAVE_FORMAT,
             "version": 1,
             "document": absolute,
+            "source": str(Path(source).resolve()) if source is not None else None,  # an import's file
             "title": title,
             "pid": os.getpid(),
             "written": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -207,7 +210,7 @@ class FileController:
             self.doc.replace_document(on_disk, found.document)
             self.doc.push(found.scene, "recover autosave")
         else:
-            self.doc.replace_document(found.scene, found.document, saved=False)
+            self.doc.replace_document(found.scene, found.document, saved=False, source=found.source)
         self._autosaved = None  # the recovered work is autosaved under this editor's name at once
         self.autosave(force=True)
         with contextlib.suppress(OSError):
@@ -234,10 +237,13 @@ def read_autosave(f: Path) -> Autosave:
         doc = load_json(f)
         if not isinstance(doc, dict) or doc.get("format") != AUTOSAVE_FORMAT:
             raise InputError(str(f), "(top level)", "not an optimo-rt autosave")
-        document = doc.get("document")
+        document, source = doc.get("document"), doc.get("source")
         title = doc.get("title") if isinstance(doc.get("title"), str) else f.name
         scene = scene_from_native(doc.get("scene"), str(f))
-        return Autosave(f, Path(document) if isinstance(document, str) else None, str(title), written, scene)
+        return Autosave(
+            f, Path(document) if isinstance(document, str) else None, str(title), written, scene,
+            source=Path(source) if isinstance(source, str) else None,
+        )  # fmt: skip
     except InputError as e:
         return Autosave(f, None, f.name, written, None, e.line())
 

@@ -52,8 +52,9 @@ class ViewState:
 class EditorState:
     """Everything the editor's windows read and change. UI thread only."""
 
-    def __init__(self, scene: Scene, path: Path | None = None) -> None:
-        self.doc = DocumentController(scene, path)
+    def __init__(self, scene: Scene, path: Path | None = None, source: Path | None = None) -> None:
+        """``path``: the document's own file; ``source``: the file it was imported from (if another)."""
+        self.doc = DocumentController(scene, path, source)
         self.runs = RunView(self.doc, self._say)
         self.heat = HeatBandCache(scene)
         self.notes: list[str] = []  # warnings for the animator not yet dismissed (an import's, an autosave's)

@@ -768,3 +768,37 @@ def test_recovery_drops_the_import_notes_of_the_file_it_replaces(
     app._recover(files.Autosave(tmp_path / "w.optimo-autosave", None, "untitled: waving", "12:00", waving()))
     assert st.document.scene.name == waving().name
     assert st.import_notes == [] and st.notes == ["another message"]
+
+
+def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An import has no file of its own: Save as proposes its name as a scene, in its folder; after a
+    crash, the recovered work still knows where it was imported from (not the working folder)."""
+    from tests.conftest import shared_file
+
+    stick = shared_file("optimo-scenes/scene-stick-figure.json")  # OptiMo's format: an import
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    st = EditorState(fox_tail())
+    st.open(stick)
+    assert st.document.path is None  # Save never overwrites the imported file
+    app = _app(st, work)
+    app._save(as_new=True)
+    assert app.browser.directory == stick.parent.resolve() and app.browser.text == "scene-stick-figure.json"
+    app.browser.request = None
+    st.edit(_edited(st.document.scene), "edit")
+    assert st.autosave(force=True)
+    _crashed(monkeypatch)
+    found = [
+        f for f in files.find_autosaves() if f.scene is not None and f.scene.name == st.document.scene.name
+    ]
+    assert len(found) == 1
+    again = EditorState(waving())  # a new editor, its browser in the working folder
+    app = _app(again, work)
+    app._recover(found[0])
+    assert again.document.scene.name == st.document.scene.name and again.document.dirty
+    app._save(as_new=True)
+    assert app.browser.directory == stick.parent.resolve()
+    assert app.browser.text == "scene-stick-figure.json"
