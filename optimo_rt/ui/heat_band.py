@@ -5,9 +5,12 @@ The band shows the weighted torque cost per sample, w(t) |tau(t)|^2 in N^2 m^2: 
 compared across runs). The scale is fixed per document, set by its original motion (the scene's stored
 ``original`` rig when it has one, else the motion as opened): its deciles of the cost are evenly spaced
 colours (its minimum at 10 %, its median at 55 %, its peak white), log-interpolated between them, and
-the darkest tenth runs down to a tenth of its minimum. A motion whose torque is spread evenly (the Fox's
-walk cycles) still shows where it is highest, one with a sharp peak keeps its quieter stretches visible,
-and a cheaper motion keeps its gradations below the original's. A previewed iterate, the adopted result
+the darkest tenth runs down to a tenth of its minimum; but the ramp is never steeper than
+MAX_LEVEL_PER_DOUBLING (deciles closer than that are spread from the median outwards). A motion whose
+torque rises and falls (the Fox's walk peaks at 4.6 times its minimum) still shows where it is
+highest, one with a sharp peak keeps its quieter stretches visible, a near-uniform load reads
+near-uniform (a tiny change of torque, as Reduce keys makes, no longer flips colours), and a cheaper
+motion keeps its gradations below the original's. A previewed iterate, the adopted result
 and later hand edits are all drawn on that scale: cooler is cheaper.
 
 Results are cached by what is on screen (the very scene object, or a run's iterate index) and the
@@ -51,16 +54,27 @@ class HeatBand:
 
 
 KNOT_LEVELS = np.concatenate([[0.0], np.linspace(0.1, 1.0, 11)])  # colours of the knots below
+MEDIAN_KNOT = 6  # KNOT_LEVELS[6] = 0.55: the original's median
 MAX_DECADES = 4.0  # the scale spans at most this many decades below the original's peak
+MAX_LEVEL_PER_DOUBLING = 0.45  # the ramp's steepest: a cost twice another is at most this much hotter
 
 
 def scale_knots(original_cost: FloatArray) -> FloatArray:
     """The costs that get the colours KNOT_LEVELS: a tenth of the original's minimum, then its deciles
-    (minimum, 10th, ..., 90th percentile, peak), increasing."""
+    (minimum, 10th, ..., 90th percentile, peak), increasing; where deciles lie closer together than
+    MAX_LEVEL_PER_DOUBLING allows (a near-uniform load: the Fox's walk, minimum 1.27e4 and median
+    1.28e4), the knots are spread from the median outwards until it holds, so a small change of torque
+    is a small change of colour and a near-uniform motion reads near-uniform."""
     peak = max(float(np.max(original_cost)), 1e-300)
+    floor = peak * 10.0**-MAX_DECADES
     deciles = np.percentile(original_cost, np.linspace(0.0, 100.0, 11))
-    knots = np.concatenate([[deciles[0] / 10.0], deciles])
-    knots = np.maximum(knots, peak * 10.0**-MAX_DECADES)
+    logs = np.log(np.maximum(np.concatenate([[deciles[0] / 10.0], deciles]), floor))
+    widths = np.diff(KNOT_LEVELS) * np.log(2.0) / MAX_LEVEL_PER_DOUBLING  # each step's least log-span
+    for k in range(MEDIAN_KNOT, len(logs) - 1):  # above the median: hotter knots pushed up
+        logs[k + 1] = max(logs[k + 1], logs[k] + widths[k])
+    for k in range(MEDIAN_KNOT, 0, -1):  # below it: cooler knots pushed down
+        logs[k - 1] = min(logs[k - 1], logs[k] - widths[k - 1])
+    knots = np.maximum(np.exp(logs), floor)
     # strictly increasing (equal deciles: a motion at rest part of the time), by a hair
     return np.asarray(np.maximum.accumulate(knots) * (1.0 + 1e-9 * np.arange(len(knots))))
 
