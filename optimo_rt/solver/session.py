@@ -384,9 +384,10 @@ class ThreadSession:
 
     def close(self) -> None:
         self.stop()
-        for t in (self._thread, self._check_setup, *self._checks):
-            if t is not None:
-                t.join()
+        if self._thread is not None:
+            self._thread.join()  # first: a run that ends starts its check
+        for t in (self._check_setup, *self._checks):
+            t.join()
 
     # -- worker -------------------------------------------------------------------------------------
     def _work(self, start: FloatArray) -> None:

@@ -64,9 +64,13 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.set_next_item_width(-1)
     algorithm = state.options.algorithm
     current = ALGORITHM_CHOICES.index(algorithm) if algorithm in ALGORITHM_CHOICES else 0
-    changed, pick = imgui.combo("##algorithm", current, ALGORITHM_LABELS)
-    if changed:
-        state.options = replace(state.options, algorithm=ALGORITHM_CHOICES[pick])
+    # the box shows the short name (the panel is narrow); the list, what each is for
+    if imgui.begin_combo("##algorithm", ALGORITHM_LABELS[current].split(" (")[0]):
+        for k, label in enumerate(ALGORITHM_LABELS):
+            if imgui.selectable(label, k == current)[0]:
+                state.options = replace(state.options, algorithm=ALGORITHM_CHOICES[k])
+        imgui.end_combo()
+    WIDGETS["algorithm"] = item_centre()
     imgui.separator_text("regularization")
     imgui.set_next_item_width(-1)
     changed, reg = imgui.slider_float(
@@ -277,9 +281,8 @@ def _gui_terms(state: EditorState) -> None:
         label = ref.label(scene.rig)
         terms.append(TermSpec("range", 10.0, channel=label, lo=float(values.min()), hi=float(values.max())))
         state.set_terms(tuple(terms), "add range limit")
-    if joint_refs:
-        imgui.same_line()
-        wrapped_disabled(f"on {joint_refs[0].label(state.document.scene.rig)}")
+    if joint_refs:  # on a line of its own: a long channel name wraps in the panel's whole width
+        wrapped_disabled(f"(on {joint_refs[0].label(state.document.scene.rig)}, the first curve shown)")
     if not any(t.kind == "jerk" for t in terms) and imgui.small_button("+ smoothness (jerk)"):
         terms.append(TermSpec("jerk", 1.0))
         state.set_terms(tuple(terms), "add smoothness term")

@@ -125,7 +125,7 @@ def test_a_scripted_session_open_optimize_stop_scrub_adopt_save_reopen(display: 
     px = img.astype(int)
     h, w = px.shape[:2]
     # the optimizer panel (right quarter) marks the adopted iterate on its cost plot in yellow
-    right = px[: h * 2 // 3, 3 * w // 4 :]
+    right = px[: h * 5 // 6, 3 * w // 4 :]  # above the status bar (the panel's lines wrap to its width)
     marker = (right[:, :, 0] > 200) & (right[:, :, 1] > 170) & (right[:, :, 2] < 110)
     assert np.any(marker.sum(axis=0) > 20)  # a vertical line, not a speck
     band_before = _heat_row(img)

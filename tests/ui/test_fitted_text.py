@@ -21,7 +21,7 @@ from tests.ui.headless import HeadlessImGui, settle_run
 
 PANEL_WIDTH = 300.0  # the docked panel's width in a 1600 px window (0.24 of what the hierarchy leaves)
 DRAWN = ("text", "text_wrapped", "text_colored", "text_disabled", "checkbox", "button", "small_button",
-         "combo", "slider_float", "slider_int", "drag_float", "progress_bar", "bullet_text")  # fmt: skip
+         "begin_combo", "slider_float", "slider_int", "drag_float", "progress_bar", "bullet_text")  # fmt: skip
 
 
 @pytest.fixture
