@@ -104,10 +104,12 @@ class DocumentController:
 
     def save_suggestion(self) -> Path:
         """The name Save as proposes: the document's own file; else, beside the file it was imported
-        from, that file's name as a scene; else the scene's name (in the folder the browser is in)."""
+        from, that file's name as a scene (never the imported file itself: an OptiMo .json gets a
+        suffix); else the scene's name (in the folder the browser is in)."""
         path, source = self.document.path, self.source
         if path is not None:
             return path
         if source is not None:
-            return source.with_suffix(".json")
+            named = source.with_suffix(".json")
+            return named if named != source else source.with_name(f"{source.stem}-optimo-rt.json")
         return Path(f"{self.scene.name or 'scene'}.json")

@@ -489,8 +489,7 @@ class RunView:
             if own_step:
                 self.doc.undo()  # the run's step goes: the motion before Optimize (redo brings it back)
             self.say(f"iterate {it.index} is the motion as it was: nothing changed")
-            self._took(f"iterate {it.index} is the motion as it was")
-            return
+            return  # the panel says the document is the motion before the run
         self.doc.amend(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}", tag=run)
         self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", it.index)
         self.say(f"adopted iterate {it.index}: cost {it.total:.4g}")

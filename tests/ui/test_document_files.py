@@ -786,7 +786,10 @@ def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
     assert st.document.path is None  # Save never overwrites the imported file
     app = _app(st, work)
     app._save(as_new=True)
-    assert app.browser.directory == stick.parent.resolve() and app.browser.text == "scene-stick-figure.json"
+    assert (
+        app.browser.directory == stick.parent.resolve()
+        and app.browser.text == "scene-stick-figure-optimo-rt.json"
+    )  # not the import itself
     app.browser.request = None
     st.edit(_edited(st.document.scene), "edit")
     assert st.autosave(force=True)
@@ -801,4 +804,14 @@ def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
     assert again.document.scene.name == st.document.scene.name and again.document.dirty
     app._save(as_new=True)
     assert app.browser.directory == stick.parent.resolve()
-    assert app.browser.text == "scene-stick-figure.json"
+    assert app.browser.text == "scene-stick-figure-optimo-rt.json"  # not the import itself
+
+
+def test_save_as_suggests_an_imports_name_as_a_scene_beside_it(tmp_path: Path) -> None:
+    from optimo_rt.ui.document_controller import DocumentController
+
+    glb, optimo, own = tmp_path / "Fox.glb", tmp_path / "take.json", tmp_path / "mine.json"
+    assert DocumentController(waving(), None, glb).save_suggestion() == tmp_path / "Fox.json"
+    assert DocumentController(waving(), None, optimo).save_suggestion() == tmp_path / "take-optimo-rt.json"
+    assert DocumentController(waving(), own).save_suggestion() == own  # its own file
+    assert DocumentController(waving()).save_suggestion() == Path(f"{waving().name}.json")
