@@ -276,13 +276,14 @@ def _heat_legend(band: HeatBand | None) -> None:
         return
     # wrapped, labelled and compact: a narrow curve list cut "heat 1.27e+04 | 1.28e+0..." short
     imgui.push_style_color(imgui.Col_.text, imgui.get_style_color_vec4(imgui.Col_.text_disabled))
-    imgui.text_wrapped(heat_scale_label(knots[1], knots[6], knots[-1]))
+    imgui.text_wrapped(heat_scale_label(*band.original))  # the original motion's own numbers
     imgui.pop_style_color()
     if imgui.is_item_hovered():
         imgui.set_tooltip(
             "w(t)|tau|^2 in N^2 m^2, one scale per document, set by its original motion: its minimum,\n"
             "median and peak are shown (its deciles are evenly spaced colours, a tenth of its minimum\n"
-            "is black), so a cooler band is a cheaper motion"
+            "is black; no steeper than 0.45 of the ramp per doubling: a near-uniform load reads\n"
+            "near-uniform), so a cooler band is a cheaper motion"
         )
     draw = imgui.get_window_draw_list()
     origin = imgui.get_cursor_screen_pos()

@@ -47,6 +47,7 @@ class HeatBand:
     scale: float  # the document's fixed colour scale: its original motion's peak cost density
     joint_torque: FloatArray  # (N, J) each joint's torque relative to its own peak (the viewport's tint)
     knots: FloatArray = field(default_factory=lambda: np.zeros(0))  # the scale's costs (see scale_knots)
+    original: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the original motion's min, median, peak cost
 
     def levels(self) -> FloatArray:
         """Each sample's colour in [0, 1] on the document's scale."""
@@ -117,6 +118,7 @@ class HeatBandCache:
         self._origin = document
         self._scale: float | None = None
         self._knots = scale_knots(np.array([1.0]))
+        self._original: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._key: tuple[object, object, Weights] | None = None
         self._band: HeatBand | None = None
         with self._lock, self._slot:
@@ -136,6 +138,7 @@ class HeatBandCache:
             peak = float(cost.max())
             self._scale = peak if peak > 0 else 1.0
             self._knots = scale_knots(cost if peak > 0 else np.array([1.0]))
+            self._original = (float(cost.min()), float(np.median(cost)), peak)
         return self._scale
 
     @property
@@ -228,7 +231,7 @@ class HeatBandCache:
         shown = result.display()
         return HeatBand(
             shown.times, weighted_cost(result), shown.weight, self.scale, shown.relative_joint_torque(),
-            self.knots,
+            self.knots, self._original,
         )  # fmt: skip
 
     def _evaluator(self, problem: Problem, weights: Weights) -> Evaluator:

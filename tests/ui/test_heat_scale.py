@@ -46,6 +46,9 @@ def test_the_fox_reads_near_uniform_and_reduce_keys_makes_no_stripes() -> None:
     # the colour spread, bounded by hand from the two extreme costs
     assert levels.max() - levels.min() <= MAX_LEVEL_PER_DOUBLING * np.log2(cost.max() / cost.min()) + 1e-9
     assert abs(float(np.median(levels)) - 0.55) < 0.01  # around the median's colour
+    # the legend names the motion's own minimum, median and peak (not the spread scale's knots)
+    np.testing.assert_allclose(band.original, [cost.min(), np.median(cost), cost.max()], rtol=1e-12)
+    assert band.knots[1] < 0.9 * cost.min()  # the scale's 10 % knot lies below the minimum
     report = st.reduce_keys(0.5)
     assert report.keys_after < report.keys_before
     reduced = st.heat_band()
