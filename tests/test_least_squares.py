@@ -10,14 +10,21 @@ from optimo_rt.cli import main
 from optimo_rt.errors import InputError
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.scene import Weights
+from optimo_rt.solver import cost
 from optimo_rt.solver.cost import TRAJ_UNIT, Evaluator
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
 
 
-def test_the_gauss_newton_matrix_is_the_squared_differences_of_the_residuals() -> None:
+@pytest.mark.parametrize("block_bytes", [None, 1], ids=["one block", "a node a block"])
+def test_the_gauss_newton_matrix_is_the_squared_differences_of_the_residuals(
+    block_bytes: int | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """v . H v = 2 sum_s w_s |d tau_s(v)|^2 + the trajectory's and the regularization's share, with the
-    changes of the torques and positions along v taken by central differences of full evaluations."""
+    changes of the torques and positions along v taken by central differences of full evaluations.
+    Also with the nodes taken one at a time (the nodes of one piece then fall into different blocks)."""
+    if block_bytes is not None:
+        monkeypatch.setattr(cost, "GAUSS_NEWTON_BLOCK_BYTES", block_bytes)
     scene = load_scene("builtin:waving")
     problem = build_problem(scene)
     ev = Evaluator(problem, Weights(regularization=0.5))

@@ -215,6 +215,7 @@ class Evaluator:
         # the trajectory term's normalizer: duration x joints x (a tenth of the character's size)^2
         self._traj_norm = self.duration * len(rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
         self._grad_layout: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
+        self._node_columns: NodeColumns | None = None  # the Gauss-Newton model's node structure
         # joint (-1 for IK targets) and Euler axis of each parametrized channel
         self._ref_joint = np.array(
             [r.owner if r.kind == "joint" else -1 for r in problem.refs], dtype=np.intp
@@ -477,51 +478,44 @@ class Evaluator:
         dv, d1, d2 = sens.value[ok], sens.d1[ok] / self.spf, sens.d2[ok] / (self.spf * self.spf)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
-        grad, hess = np.zeros(p.n), np.zeros((p.n, p.n))
         nodes, k = len(self.times), len(dofs)
-        # per node s: A_s = d residuals / d (q, qd, qdd of the moved hinges) (nv, 3D) and the curves'
-        # S_s = d (q, qd, qdd) / dx (3D, n); J_s = A_s S_s, so H = sum_s S_s^T (A_s^T A_s) S_s: the
-        # small (3D, 3D) products first, then one matrix product over all nodes of a block
+        # a node sees only the few parameters of the keys around it on each channel: S_s (3D, n) has
+        # those columns alone, so J_s = A_s S_s and J_s^T J_s are formed on them and added in place
+        layout = self._node_columns
+        if layout is None or not layout.fits(ss, pp):
+            layout = self._node_columns = NodeColumns.of(ss, pp, nodes, p.n)
+        slot, width = layout.slot, layout.width
+        grad, hess = np.zeros(p.n), np.zeros((p.n, p.n))
+        # per node s: A_s = d residuals / d (q, qd, qdd of the moved hinges) (nv, 3D), then the small
+        # (3D, 3D) products, then the node's columns of S_s
         by_state = np.concatenate([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=2)
-        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * 3 * k * (p.n + 3 * k)))
+        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * 3 * k * (width + 3 * k)))
         for start in range(0, nodes, block):
             stop = min(start + block, nodes)
             on = (ss >= start) & (ss < stop)
-            s_, k_, p_ = ss[on] - start, kk[on], pp[on]
+            s_, k_, c_ = ss[on] - start, kk[on], slot[on]
             rows = slice(start, stop)
-            shape = (stop - start, 3 * k, p.n)
-            flat = np.concatenate([np.ravel_multi_index((s_, k_ + m * k, p_), shape) for m in range(3)])
+            shape = (stop - start, 3 * k, width)
+            flat = np.concatenate([np.ravel_multi_index((s_, k_ + m * k, c_), shape) for m in range(3)])
             weights = np.concatenate([dv[on], d1[on], d2[on]])
             counts = np.bincount(flat, weights, minlength=int(np.prod(shape)))
             curves = np.asarray(counts, dtype=np.float64).reshape(shape)
             root_w = np.sqrt(w_torque[rows])
             a = by_state[rows] * root_w[:, None, None]  # (B, nv, 3D)
             residual = jac.torque[rows] * root_w[:, None]
-            self._add_normal_equations(grad, hess, a, residual, curves)
+            _add_normal_equations(grad, hess, a, residual, curves, layout.in_block(start, stop))
             if traj and jac.positions_by_position is not None:
                 root_p = np.sqrt(w_traj[rows])
                 dpos = jac.positions_by_position[rows].reshape(stop - start, -1, k) * root_p[:, None, None]
                 rel = (jac.positions[rows] - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
-                self._add_normal_equations(grad, hess, dpos, rel, np.ascontiguousarray(curves[:, :k]))
+                _add_normal_equations(
+                    grad, hess, dpos, rel, np.ascontiguousarray(curves[:, :k]), layout.in_block(start, stop)
+                )
         u = (x - p.x0) / p.scale
         scale = max(p.n, 1)
         grad += 2.0 * self.param_weight * u / p.scale / scale
         hess[np.diag_indices(p.n)] += 2.0 * self.param_weight / (p.scale * p.scale) / scale
         return float(sum(values)), tuple(values), grad, hess
-
-    @staticmethod
-    def _add_normal_equations(
-        grad: FloatArray, hess: FloatArray, a: FloatArray, residual: FloatArray, curves: FloatArray
-    ) -> None:
-        """grad += 2 J^T r and hess += 2 J^T J for J_s = a_s curves_s over the nodes s of a block
-        (a (B, R, K), residual (B, R), curves (B, K, n))."""
-        n = curves.shape[2]
-        at = np.swapaxes(a, 1, 2)
-        gram = at @ a  # (B, K, K)
-        moved = np.einsum("bkr,br->bk", at, residual)  # (B, K)
-        flat = curves.reshape(-1, n)
-        hess += 2.0 * flat.T @ (gram @ curves).reshape(-1, n)
-        grad += 2.0 * flat.T @ moved.reshape(-1)
 
     def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
         total, terms = self.total(x)
@@ -535,3 +529,63 @@ class Evaluator:
             grad[i] = (self.total(xp)[0] - self.total(xm)[0]) / (2.0 * h)
         self.total(x)
         return total, terms, grad
+
+
+@dataclass(frozen=True)
+class NodeColumns:
+    """Which parameters each quadrature node depends on (those of the keys around it on each channel):
+    the slot of each (sample, param) sensitivity entry among its node's parameters, and the groups of
+    nodes with the same parameters (the nodes of one piece between keys). Fixed for a problem: keys do
+    not move, so which segment a node lies on does not change."""
+
+    sample: NDArray[np.intp]
+    param: NDArray[np.intp]
+    slot: NDArray[np.intp]
+    width: int  # the most parameters of one node
+    groups: tuple[tuple[NDArray[np.intp], NDArray[np.intp]], ...]  # (nodes, their parameters)
+
+    @staticmethod
+    def of(sample: NDArray[np.intp], param: NDArray[np.intp], nodes: int, n: int) -> NodeColumns:
+        pairs = sample * n + param
+        unique, inverse = np.unique(pairs, return_inverse=True)
+        node, column = unique // n, unique % n
+        rank = np.arange(len(unique)) - np.searchsorted(node, np.arange(nodes))[node]
+        width = int(rank.max()) + 1 if len(unique) else 1
+        columns = np.full((nodes, width), n, dtype=np.intp)
+        columns[node, rank] = column
+        sets, group = np.unique(columns, axis=0, return_inverse=True)
+        group = group.reshape(-1)
+        groups = tuple(
+            (np.nonzero(group == g)[0], cols[cols < n]) for g, cols in enumerate(sets) if np.any(cols < n)
+        )
+        return NodeColumns(sample.copy(), param.copy(), rank[inverse.reshape(-1)], width, groups)
+
+    def fits(self, sample: NDArray[np.intp], param: NDArray[np.intp]) -> bool:
+        return np.array_equal(sample, self.sample) and np.array_equal(param, self.param)
+
+    def in_block(self, start: int, stop: int) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
+        """The groups' nodes within [start, stop), numbered from start."""
+        inside = ((nodes[(nodes >= start) & (nodes < stop)] - start, cols) for nodes, cols in self.groups)
+        return [(nodes, cols) for nodes, cols in inside if len(nodes)]
+
+
+def _add_normal_equations(
+    grad: FloatArray,
+    hess: FloatArray,
+    a: FloatArray,
+    residual: FloatArray,
+    curves: FloatArray,
+    groups: list[tuple[NDArray[np.intp], NDArray[np.intp]]],
+) -> None:
+    """grad += 2 J^T r and hess += 2 J^T J for J_s = a_s curves_s over the nodes s of a block (a (B, R, K),
+    residual (B, R), curves (B, K, W) on each node's parameters in slot order). The nodes of a group
+    share their parameters: summed together, then added to those rows and columns."""
+    at = np.swapaxes(a, 1, 2)
+    gram = at @ a  # (B, K, K)
+    moved = np.einsum("bkr,br->bk", at, residual)  # (B, K)
+    for nodes, cols in groups:
+        width = len(cols)
+        c = curves[nodes, :, :width]
+        flat = c.reshape(-1, width)
+        hess[np.ix_(cols, cols)] += 2.0 * flat.T @ (gram[nodes] @ c).reshape(-1, width)
+        grad[cols] += 2.0 * flat.T @ moved[nodes].reshape(-1)
