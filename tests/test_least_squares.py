@@ -92,3 +92,35 @@ def test_the_cli_offers_it(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["optimize", "builtin:conductor", "-q", "--algorithm", "lm"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "IK handles" in err[0]
+
+
+def test_it_ends_when_its_model_has_less_than_the_tolerance_left_to_give() -> None:
+    """Rosenbrock's residuals plus a constant one: the minimum is 0.25 at (1, 1), by hand. With the
+    tolerance the run ends "converged" within it of the minimum; without, only by nlopt's ftol."""
+    from optimo_rt.solver.least_squares import minimize_lm
+
+    def residuals(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = np.array([10.0 * (u[1] - u[0] ** 2), 1.0 - u[0], 0.5])
+        return r, np.array([[-20.0 * u[0], 10.0], [-1.0, 0.0], [0.0, 0.0]])
+
+    def run(gain_tol: float) -> tuple[str, float, int]:
+        seen: list[float] = []
+
+        def total(u: np.ndarray) -> float:
+            r, _ = residuals(u)
+            seen.append(float(r @ r))
+            return seen[-1]
+
+        def model(u: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+            r, j = residuals(u)
+            return float(r @ r), 2.0 * j.T @ r, 2.0 * j.T @ j
+
+        box = np.full(2, 5.0)
+        reason, raised = minimize_lm(total, model, np.array([-1.2, 1.0]), -box, box, 1e-12, gain_tol=gain_tol)
+        assert raised is None
+        return reason, min(seen), len(seen)
+
+    reason, best, evaluations = run(1e-3)
+    assert reason == "converged" and best < 0.25 * (1.0 + 1e-3)
+    reason_off, best_off, evaluations_off = run(0.0)
+    assert reason_off != "converged" and best_off <= best and evaluations_off > evaluations

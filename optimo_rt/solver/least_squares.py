@@ -6,7 +6,8 @@ models its curvature well, so a damped Newton step converges in tens of iteratio
 hundreds of gradients. Bounds: variables at a bound whose gradient points outward are held (an active
 set); the step of the others is clipped into the box. The damping follows Nielsen's rule (Madsen,
 Nielsen & Tingleff, "Methods for non-linear least squares problems", 2004, section 3.2): the gain
-ratio of actual to predicted decrease shrinks or grows it.
+ratio of actual to predicted decrease shrinks or grows it. It ends once a step gains less than the
+session's tolerance and the model promises less than that from there on.
 """
 
 from __future__ import annotations
@@ -24,51 +25,85 @@ MAX_DAMPING = 1e12  # times the curvature: no step the model trusts is left
 
 
 def minimize_lm(
-    total: Total, model: Model, u_start: FloatArray, lower: FloatArray, upper: FloatArray, ftol_rel: float
+    total: Total,
+    model: Model,
+    u_start: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    ftol_rel: float,
+    gain_tol: float = 0.0,
 ) -> tuple[str, BaseException | None]:
     """Minimize inside [lower, upper]. ``total(u)`` costs a trial point (the caller records it);
     ``model(u)`` gives the total, gradient and Gauss-Newton matrix at an accepted point.
 
-    Returns the stop's name (as nlopt's: "ftol_reached", "xtol_reached", "success") and the exception
-    a callback raised, if any (the caller's stop signals end the run that way).
+    ``gain_tol``: "converged" once the last accepted step gained less than this fraction of the cost
+    and the model's own minimum in the box (its undamped step) promises less than that fraction too:
+    what is left to gain, by the model, is below the tolerance (0: never).
+
+    Returns the stop's name (as nlopt's: "ftol_reached", "xtol_reached", "success", or "converged") and
+    the exception a callback raised, if any (the caller's stop signals end the run that way).
     """
     try:
-        return _run(total, model, u_start, lower, upper, ftol_rel), None
+        return _run(total, model, u_start, lower, upper, ftol_rel, gain_tol), None
     except BaseException as e:  # the caller's Abort (stop, new weights) or a real error
         return "forced_stop", e
 
 
+def _step(
+    u: FloatArray, g: FloatArray, h: FloatArray, lower: FloatArray, upper: FloatArray, damping: float
+) -> tuple[FloatArray, float] | None:
+    """The damped step from u inside the box and the model's decrease along it; None where the free
+    variables' damped matrix is singular. Variables at a bound whose gradient points outward are held."""
+    span = np.maximum(upper - lower, 1e-300)
+    at_lower = u <= lower + 1e-12 * span
+    at_upper = u >= upper - 1e-12 * span
+    free = ~((at_lower & (g > 0)) | (at_upper & (g < 0)))
+    diag = np.diag(h)
+    scale = np.maximum(diag, 1e-12 * max(float(diag.max(initial=0.0)), 1e-300))
+    hf = h[np.ix_(free, free)] + damping * np.diag(scale[free])
+    try:
+        step_free = -np.linalg.solve(hf, g[free])
+    except np.linalg.LinAlgError:
+        return None
+    trial = u.copy()
+    trial[free] += step_free
+    step = np.clip(trial, lower, upper) - u
+    return step, -(float(g @ step) + 0.5 * float(step @ h @ step))
+
+
+def _stationary(u: FloatArray, g: FloatArray, lower: FloatArray, upper: FloatArray) -> bool:
+    """No variable can move downhill: every non-zero gradient points out of the box at its bound."""
+    span = np.maximum(upper - lower, 1e-300)
+    out = ((u <= lower + 1e-12 * span) & (g > 0)) | ((u >= upper - 1e-12 * span) & (g < 0))
+    return not np.any(g[~out])
+
+
 def _run(
-    total: Total, model: Model, u0: FloatArray, lower: FloatArray, upper: FloatArray, ftol_rel: float
+    total: Total,
+    model: Model,
+    u0: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    ftol_rel: float,
+    gain_tol: float,
 ) -> str:
     u = np.clip(np.asarray(u0, dtype=np.float64), lower, upper)
     f = total(u)
     _, g, h = model(u)
-    span = np.maximum(upper - lower, 1e-300)
     damping = INITIAL_DAMPING  # times each variable's own curvature (Marquardt's scaling)
     grow = 2.0
     while True:
-        at_lower = u <= lower + 1e-12 * span
-        at_upper = u >= upper - 1e-12 * span
-        free = ~((at_lower & (g > 0)) | (at_upper & (g < 0)))
-        if not free.any() or not np.any(g[free]):
+        if _stationary(u, g, lower, upper):
             return "success"  # a stationary point of the box
-        diag = np.diag(h)
-        scale = np.maximum(diag, 1e-12 * max(float(diag.max(initial=0.0)), 1e-300))
-        hf = h[np.ix_(free, free)] + damping * np.diag(scale[free])
-        try:
-            step_free = -np.linalg.solve(hf, g[free])
-        except np.linalg.LinAlgError:
+        proposal = _step(u, g, h, lower, upper, damping)
+        if proposal is None:
             damping *= grow
             grow *= 2.0
             continue
-        trial = u.copy()
-        trial[free] += step_free
-        trial = np.clip(trial, lower, upper)
-        step = trial - u
+        step, predicted = proposal
         if not np.any(step):
             return "xtol_reached"
-        predicted = -(float(g @ step) + 0.5 * float(step @ h @ step))
+        trial = u + step
         f_trial = total(trial)
         if np.isfinite(f_trial) and f_trial < f:
             gain = (f - f_trial) / predicted if predicted > 0.0 else 0.0
@@ -79,8 +114,20 @@ def _run(
             grow = 2.0
             if relative < ftol_rel:
                 return "ftol_reached"
+            if relative < gain_tol and _left_to_gain(u, g, h, lower, upper, damping) < gain_tol * abs(f):
+                return "converged"
         else:
             damping *= grow
             grow *= 2.0
             if damping > MAX_DAMPING:
                 return "xtol_reached"  # no step the model trusts lowers the cost: converged
+
+
+def _left_to_gain(
+    u: FloatArray, g: FloatArray, h: FloatArray, lower: FloatArray, upper: FloatArray, damping: float
+) -> float:
+    """What the model promises from u: the larger decrease of its undamped step (a hair of damping
+    keeps a singular matrix solvable) and of the next damped one, both clipped into the box (a clipped
+    step can promise less than the box's minimum; the two together seldom both do)."""
+    promised = [p[1] for d in (1e-9, damping) if (p := _step(u, g, h, lower, upper, d)) is not None]
+    return max(promised) if promised else float("inf")

@@ -51,7 +51,10 @@ class SolverOptions:
     """How a run is stopped. ``stall_tolerance`` is relative: the run is converged when the best total
     improved by less than this fraction of itself over the last ``2n+1`` evaluations (one BOBYQA
     model's worth; 10 for a gradient method), counted only after BOBYQA's initial ``2n+1`` probes.
-    Scaling the cost changes nothing. ``max_evaluations`` applies to each run (a warm restart gets a
+    Levenberg-Marquardt also ends "converged" as soon as its last step gained less than that fraction
+    and its Gauss-Newton model promises less than that fraction more (what is left, by the model, is
+    within the tolerance; the window would spend ten more models to see it). Scaling the cost changes
+    nothing. ``max_evaluations`` applies to each run (a warm restart gets a
     fresh budget).
     """
 
@@ -438,7 +441,13 @@ class ThreadSession:
                     return total, g * s, h * s[:, None] * s[None, :]
 
                 result, raised = minimize_lm(
-                    lambda u: objective(u, None), gauss_newton, u_start, lower, upper, opts.ftol_rel
+                    lambda u: objective(u, None),
+                    gauss_newton,
+                    u_start,
+                    lower,
+                    upper,
+                    opts.ftol_rel,
+                    gain_tol=opts.stall_tolerance,
                 )
             else:
                 run = minimize if opts.binding == "ctypes" else minimize_with_module
