@@ -3,13 +3,16 @@ positions, the run against Pinocchio's independent torque integral, and its refu
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from optimo_rt.cli import main
 from optimo_rt.errors import InputError
 from optimo_rt.io.scenes import load_scene
-from optimo_rt.model.scene import Weights
+from optimo_rt.model.scene import Scene, Weights
+from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver import cost
 from optimo_rt.solver.cost import TRAJ_UNIT, Evaluator
 from optimo_rt.solver.problem import build_problem
@@ -75,16 +78,82 @@ def test_ik_scenes_are_refused_with_the_remedy() -> None:
     assert "IK handles" in str(err.value) and "--algorithm lbfgs" in str(err.value)
 
 
-def test_scenes_with_extra_cost_terms_are_refused_with_the_remedy() -> None:
-    from dataclasses import replace
+def _with_terms(scene: Scene) -> Scene:
+    """A jerk term, a pose held at frame 5 and a range the motion leaves, on its first animated joint."""
+    ref = next(r for r in scene.channel_refs() if scene.channel(r).animated and r.kind == "joint")
+    channel = f"{scene.rig.joints[ref.owner].name}.rot_{'xyz'[ref.axis]}"
+    q = scene.channel(ref).keys[:, 1]
+    middle, half = float(q.mean()), 0.25 * float(np.ptp(q))
+    terms = (
+        TermSpec("jerk", 0.5),
+        TermSpec("range", 2.0, channel=channel, lo=middle - half, hi=middle + half),
+        TermSpec("pose", 0.3, frame=scene.min_frame + 5),
+    )
+    return replace(scene, settings=replace(scene.settings, terms=terms))
 
-    from optimo_rt.model.terms import TermSpec
 
+def test_the_extra_terms_curvature_is_the_squared_differences_of_their_deviations() -> None:
+    """Range, pose and jerk terms are weighted squares of deviations (the terms' definitions:
+    ``optimo_rt.model.terms``): v . H v gains 2 sum w (d e(v))^2 for each, d e by central differences
+    of the sampled angles and jerks; the range counts only at nodes outside it."""
+    scene = _with_terms(load_scene("builtin:waving"))
+    problem = build_problem(scene)
+    with_terms = Evaluator(problem, Weights(regularization=0.5))
+    plain = Evaluator(build_problem(replace(scene, settings=replace(scene.settings, terms=()))), Weights(0.5))
+    rng = np.random.default_rng(5)
+    x = np.clip(problem.x0 + 0.05 * problem.scale * rng.normal(size=problem.n), problem.lower, problem.upper)
+    total, _, grad, hess = with_terms.gauss_newton(x)
+    assert total == pytest.approx(with_terms.total(x)[0], rel=1e-12)
+    np.testing.assert_allclose(grad, with_terms.gradient(x)[2], rtol=1e-8, atol=1e-10 * np.abs(grad).max())
+    jerk_spec, range_spec, pose_spec = scene.settings.terms
+    dt, duration, unit = with_terms.dt, float(with_terms.dt.sum()), 0.1  # ANGLE_UNIT: 0.1 rad counts 1
+    jerk0 = float(np.dot(dt, (with_terms.motion(problem.x0).jerk ** 2).sum(axis=0)))  # type: ignore[operator]
+    joint, _, axis = range_spec.channel.partition(".")
+    j, a = scene.rig.index(joint), "xyz".index(axis[-1])
+    q = with_terms.motion(x).angles[:, j, a]
+    outside = (q > range_spec.hi) | (q < range_spec.lo)
+    assert 0 < outside.sum() < len(q)  # the range is left at some nodes only
+    joints = len(scene.rig.joints)
+    for _ in range(3):
+        v = 1e-4 * problem.scale * rng.normal(size=problem.n)
+        up, down = with_terms.motion(x + v), with_terms.motion(x - v)
+        d_angles = (up.angles - down.angles) / 2.0
+        d_jerk = (up.jerk - down.jerk) / 2.0  # type: ignore[operator]
+        expected = float(v @ plain.gauss_newton(x)[3] @ v)
+        expected += (
+            2.0 * range_spec.weight * np.sum((dt * outside) * d_angles[:, j, a] ** 2) / (unit**2 * duration)
+        )
+        expected += (
+            2.0
+            * pose_spec.weight
+            * np.sum(dt * (d_angles**2).sum(axis=(1, 2)))
+            / (unit**2 * 3 * joints * duration)
+        )
+        expected += 2.0 * jerk_spec.weight * np.sum(dt * (d_jerk**2).sum(axis=0)) / jerk0
+        assert float(v @ hess @ v) == pytest.approx(expected, rel=1e-4)
+
+
+def test_it_takes_scenes_with_extra_terms_and_lowers_their_cost() -> None:
+    """On waving with a jerk, a range and a pose term the run converges below where it starts, at no more
+    than L-BFGS's cost on the same scene (what the gradient method reaches, for comparison)."""
+    problem = build_problem(_with_terms(load_scene("builtin:waving")))
+    check_problem_size(problem, SolverOptions(algorithm="lm"))  # not refused
+    results = {}
+    for algorithm in ("lm", "lbfgs"):
+        session = ThreadSession(problem, options=SolverOptions(algorithm=algorithm))
+        session.start()
+        results[algorithm] = session.wait()
+    lm = results["lm"]
+    assert lm.stopped_reason == "converged" and lm.improved
+    assert lm.total <= results["lbfgs"].total * (1.0 + 1e-3)
+
+
+def test_plugin_terms_are_refused_with_the_remedy() -> None:
     scene = load_scene("builtin:waving")
-    scene = replace(scene, settings=replace(scene.settings, terms=(TermSpec("jerk", 0.5),)))
+    scene = replace(scene, settings=replace(scene.settings, terms=(TermSpec("plugin", 1.0, name="bent"),)))
     with pytest.raises(InputError) as err:
         check_problem_size(build_problem(scene), SolverOptions(algorithm="lm"))
-    assert "cost terms (jerk)" in str(err.value) and "--algorithm lbfgs" in str(err.value)
+    assert "plugin cost term" in str(err.value) and "--algorithm lbfgs" in str(err.value)
 
 
 def test_the_cli_offers_it(capsys: pytest.CaptureFixture[str]) -> None:

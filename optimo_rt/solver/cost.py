@@ -101,11 +101,6 @@ def gauss_newton_refusal(problem: Problem) -> str:
         return "the scene has IK handles (their solved angles have no derivatives here)"
     if any(t.kind == "plugin" for t in scene.settings.terms):
         return "a plugin cost term has no least-squares form"
-    if scene.settings.terms:
-        # their gradients are exact but their curvature is not in the model: measured on waving with a
-        # range and a jerk term, 366 evaluations (23 s) against L-BFGS's 61 (3 s) to the same cost
-        kinds = ", ".join(sorted({t.kind for t in scene.settings.terms}))
-        return f"the scene's cost terms ({kinds}) are not in its Gauss-Newton model"
     if rig_depth(scene.rig) > MUJOCO_MAX_DEPTH:
         return f"the rig is deeper than MuJoCo takes ({MUJOCO_MAX_DEPTH} joints)"
     return ""
@@ -436,6 +431,9 @@ class Evaluator:
         needs_jerk = self.extras is not None and self.extras.needs_jerk
         spf = self.spf
         grad = np.zeros(p.n)
+        squares = None
+        if self.extras is not None and motion is not None:
+            squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
         for sens in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
             s, kd = sens.sample, place[sens.channel]
             ok = kd >= 0
@@ -446,8 +444,8 @@ class Evaluator:
                 + uv[ss, kk] * sens.d1[ok] / spf
                 + (ua[ss, kk] * sens.d2[ok] / (spf * spf))
             )
-            if self.extras is not None and motion is not None:
-                contrib += self.extras.gradient(motion, sens, self._ref_joint, self._ref_axis)
+            if self.extras is not None and squares is not None:
+                contrib += self.extras.gradient(squares, sens)
             grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
         u = (x - p.x0) / p.scale
         grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
@@ -466,51 +464,66 @@ class Evaluator:
         if why or not isinstance(self.dynamics, InverseDynamics):
             raise ValueError(f"no Gauss-Newton model: {why or 'not a MuJoCo model'}")
         p = self.problem
-        q, qd, qdd = self._dof_motion(x, keep=True)
+        # the extra terms read the sampled motion: sampled once, the hinges' motion taken from it
+        motion = self.motion(x) if self.extras is not None else None
+        q, qd, qdd = self._dof_motion(x, keep=True) if motion is None else self._dof_of(motion)
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
         jac = self.dynamics.jacobians(q, qd, qdd, dofs, positions=traj)
-        values, _, _ = self._terms(x, jac.torque, jac.positions)
-        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols)
-        kd = place[sens.channel]
-        ok = kd >= 0
-        ss, kk, pp = sens.sample[ok], kd[ok], sens.param[ok]
-        dv, d1, d2 = sens.value[ok], sens.d1[ok] / self.spf, sens.d2[ok] / (self.spf * self.spf)
-        w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
-        w_traj = self.traj_weight * self.dt / self._traj_norm
-        nodes, k = len(self.times), len(dofs)
+        values, _, _ = self._terms(x, jac.torque, jac.positions, motion)
+        needs_jerk = self.extras is not None and self.extras.needs_jerk
+        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
+        nodes, k, channels = len(self.times), len(dofs), len(p.refs)
         # a node sees only the few parameters of the keys around it on each channel: S_s (3D, n) has
         # those columns alone, so J_s = A_s S_s and J_s^T J_s are formed on them and added in place
         layout = self._node_columns
-        if layout is None or not layout.fits(ss, pp):
-            layout = self._node_columns = NodeColumns.of(ss, pp, nodes, p.n)
-        slot, width = layout.slot, layout.width
+        if layout is None or not layout.fits(sens.sample, sens.param):
+            layout = self._node_columns = NodeColumns.of(sens.sample, sens.param, nodes, p.n)
+        width = layout.width
+        kd = place[sens.channel]
+        ok = kd >= 0
+        ss, kk, slot = sens.sample[ok], kd[ok], layout.slot[ok]
+        dv, d1, d2 = sens.value[ok], sens.d1[ok] / self.spf, sens.d2[ok] / (self.spf * self.spf)
+        w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
+        w_traj = self.traj_weight * self.dt / self._traj_norm
+        squares = None
+        if self.extras is not None and motion is not None:
+            squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
         grad, hess = np.zeros(p.n), np.zeros((p.n, p.n))
         # per node s: A_s = d residuals / d (q, qd, qdd of the moved hinges) (nv, 3D), then the small
         # (3D, 3D) products, then the node's columns of S_s
         by_state = np.concatenate([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=2)
-        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * 3 * k * (width + 3 * k)))
+        rows_per_node = 3 * k * (width + 3 * k) + 2 * channels * width
+        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * rows_per_node))
         for start in range(0, nodes, block):
             stop = min(start + block, nodes)
-            on = (ss >= start) & (ss < stop)
-            s_, k_, c_ = ss[on] - start, kk[on], slot[on]
             rows = slice(start, stop)
-            shape = (stop - start, 3 * k, width)
-            flat = np.concatenate([np.ravel_multi_index((s_, k_ + m * k, c_), shape) for m in range(3)])
-            weights = np.concatenate([dv[on], d1[on], d2[on]])
-            counts = np.bincount(flat, weights, minlength=int(np.prod(shape)))
-            curves = np.asarray(counts, dtype=np.float64).reshape(shape)
+            groups = layout.in_block(start, stop)
+            on = (ss >= start) & (ss < stop)
+            curves = _curve_rows(
+                stop - start, 3 * k, width, ss[on] - start, [kk[on], kk[on] + k, kk[on] + 2 * k],
+                slot[on], [dv[on], d1[on], d2[on]],
+            )  # fmt: skip
             root_w = np.sqrt(w_torque[rows])
             a = by_state[rows] * root_w[:, None, None]  # (B, nv, 3D)
             residual = jac.torque[rows] * root_w[:, None]
-            _add_normal_equations(grad, hess, a, residual, curves, layout.in_block(start, stop))
+            _add_normal_equations(grad, hess, a, residual, curves, groups)
             if traj and jac.positions_by_position is not None:
                 root_p = np.sqrt(w_traj[rows])
                 dpos = jac.positions_by_position[rows].reshape(stop - start, -1, k) * root_p[:, None, None]
                 rel = (jac.positions[rows] - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
-                _add_normal_equations(
-                    grad, hess, dpos, rel, np.ascontiguousarray(curves[:, :k]), layout.in_block(start, stop)
-                )
+                _add_normal_equations(grad, hess, dpos, rel, np.ascontiguousarray(curves[:, :k]), groups)
+            if squares is not None:  # the extra terms: one deviation per node and channel
+                w_value, we_value, w_jerk, we_jerk = (t[rows] for t in squares)
+                inside = (sens.sample >= start) & (sens.sample < stop)
+                s_, c_, slot_ = sens.sample[inside] - start, sens.channel[inside], layout.slot[inside]
+                values_ = _curve_rows(stop - start, channels, width, s_, [c_], slot_, [sens.value[inside]])
+                _add_diagonal_equations(grad, hess, w_value, we_value, values_, groups)
+                if sens.jerk is not None:
+                    jerks = _curve_rows(
+                        stop - start, channels, width, s_, [c_], slot_, [sens.jerk[inside] / self.spf**3]
+                    )
+                    _add_diagonal_equations(grad, hess, w_jerk, we_jerk, jerks, groups)
         u = (x - p.x0) / p.scale
         scale = max(p.n, 1)
         grad += 2.0 * self.param_weight * u / p.scale / scale
@@ -569,6 +582,23 @@ class NodeColumns:
         return [(nodes, cols) for nodes, cols in inside if len(nodes)]
 
 
+def _curve_rows(
+    nodes: int,
+    rows: int,
+    width: int,
+    sample: NDArray[np.intp],
+    row: list[NDArray[np.intp]],
+    slot: NDArray[np.intp],
+    weight: list[FloatArray],
+) -> FloatArray:
+    """The curves' sensitivities of a block of nodes as (nodes, rows, width) on each node's parameters:
+    entry (sample, row[m], slot) gets weight[m] for each m."""
+    shape = (nodes, rows, width)
+    flat = np.concatenate([np.ravel_multi_index((sample, r, slot), shape) for r in row])
+    counts = np.bincount(flat, np.concatenate(weight), minlength=nodes * rows * width)
+    return np.asarray(counts, dtype=np.float64).reshape(shape)
+
+
 def _add_normal_equations(
     grad: FloatArray,
     hess: FloatArray,
@@ -589,3 +619,21 @@ def _add_normal_equations(
         flat = c.reshape(-1, width)
         hess[np.ix_(cols, cols)] += 2.0 * flat.T @ (gram[nodes] @ c).reshape(-1, width)
         grad[cols] += 2.0 * flat.T @ moved[nodes].reshape(-1)
+
+
+def _add_diagonal_equations(
+    grad: FloatArray,
+    hess: FloatArray,
+    w: FloatArray,
+    we: FloatArray,
+    curves: FloatArray,
+    groups: list[tuple[NDArray[np.intp], NDArray[np.intp]]],
+) -> None:
+    """The same for terms sum_s sum_k w[s, k] e[s, k]^2 whose deviation e[s, k] moves with row k of the
+    curves alone: grad += 2 curves^T (w e), hess += 2 curves^T diag(w) curves."""
+    for nodes, cols in groups:
+        width = len(cols)
+        c = curves[nodes, :, :width]
+        flat = c.reshape(-1, width)
+        hess[np.ix_(cols, cols)] += 2.0 * flat.T @ (c * w[nodes][:, :, None]).reshape(-1, width)
+        grad[cols] += 2.0 * flat.T @ we[nodes].reshape(-1)

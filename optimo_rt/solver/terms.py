@@ -23,6 +23,8 @@ from optimo_rt.plugins import TermContext, call_term, registered
 from optimo_rt.solver.problem import Problem
 
 ANGLE_UNIT = 0.1  # radians: a violation or deviation of this size counts 1
+# (w, w e) per node and parametrized channel for the values, then for the jerks: TermSet.least_squares
+Squares = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
 
 @dataclass(frozen=True)
@@ -121,34 +123,54 @@ class TermSet:
             out.append(spec.weight * density)
         return out
 
-    def gradient(
-        self, motion: Motion, sens: Sensitivity, ref_joint: NDArray[np.intp], ref_axis: NDArray[np.intp]
-    ) -> FloatArray:
-        """d (range, pose and jerk terms) / d parameter, one value per sensitivity pair.
+    def least_squares(
+        self, motion: Motion, ref_joint: NDArray[np.intp], ref_axis: NDArray[np.intp]
+    ) -> Squares:
+        """The range, pose and jerk terms as sums over nodes s and parametrized channels c of
+        ``w[s, c] * e[s, c]^2``, each deviation e linear in one channel's value (range, pose) or jerk at
+        one node: ``(w, w e)`` for values and for jerks, each (N, C), summed over the terms. Their
+        gradient is ``2 sum w e de/dx`` and their Gauss-Newton matrix ``2 sum w de/dx de/dx^T`` (exact
+        but for the curves' own curvature; a range's is zero inside it). Plugin terms are not here.
 
         ``ref_joint`` / ``ref_axis``: joint (-1 for IK targets) and Euler axis of each parametrized channel.
-        Plugin terms have no gradient here (the evaluator differentiates the whole cost for them).
         """
-        out = np.zeros(len(sens.sample))
-        j, a, s = ref_joint[sens.channel], ref_axis[sens.channel], sens.sample
-        dt = self.dt[s]
-        fk = j >= 0
+        n, channels = len(self.times), len(ref_joint)
+        w_value, we_value = np.zeros((n, channels)), np.zeros((n, channels))
+        w_jerk, we_jerk = np.zeros((n, channels)), np.zeros((n, channels))
+        fk = ref_joint >= 0
+        angles = np.zeros((n, channels))
+        angles[:, fk] = motion.angles[:, ref_joint[fk], ref_axis[fk]]
+        per_time = self.dt[:, None] / self.duration
         for k, spec in enumerate(self.specs):
             if spec.kind == "range":
                 rj, ra = self._range[k]
-                on = fk & (j == rj) & (a == ra)
-                q = motion.angles[s[on], rj, ra]
-                slope = 2.0 * (np.maximum(q - spec.hi, 0.0) - np.maximum(spec.lo - q, 0.0))
-                out[on] += spec.weight * dt[on] * slope * sens.value[on] / (ANGLE_UNIT**2 * self.duration)
+                on = fk & (ref_joint == rj) & (ref_axis == ra)
+                q = angles[:, on]
+                e = np.maximum(q - spec.hi, 0.0) - np.maximum(spec.lo - q, 0.0)
+                w = np.where(e != 0.0, spec.weight * per_time / ANGLE_UNIT**2, 0.0)
+                w_value[:, on] += w
+                we_value[:, on] += w * e
             elif spec.kind == "pose":
                 count = max(int(self._fk.sum()) * 3, 1)
-                on = fk & self._fk[np.maximum(j, 0)]
-                diff = motion.angles[s[on], j[on], a[on]] - self._pose[k][j[on], a[on]]
-                scale = spec.weight * 2.0 / (ANGLE_UNIT**2 * count * self.duration)
-                out[on] += scale * dt[on] * diff * sens.value[on]
-            elif spec.kind == "jerk" and motion.jerk is not None and sens.jerk is not None:
-                jerk = motion.jerk[sens.channel, s]
-                out += spec.weight * dt * 2.0 * jerk * sens.jerk / self.spf**3 / self.jerk0.get(k, 1.0)
+                on = fk & self._fk[np.maximum(ref_joint, 0)]
+                e = angles[:, on] - self._pose[k][ref_joint[on], ref_axis[on]]
+                w = spec.weight * per_time / (ANGLE_UNIT**2 * count)
+                w_value[:, on] += w
+                we_value[:, on] += w * e
+            elif spec.kind == "jerk" and motion.jerk is not None:
+                w = spec.weight * self.dt[:, None] / self.jerk0.get(k, 1.0)
+                w_jerk += w
+                we_jerk += w * motion.jerk.T
+        return w_value, we_value, w_jerk, we_jerk
+
+    def gradient(self, squares: Squares, sens: Sensitivity) -> FloatArray:
+        """d (range, pose and jerk terms) / d parameter, one value per sensitivity pair, from their
+        :meth:`least_squares` form. Plugin terms have no gradient here (the evaluator differentiates
+        the whole cost for them)."""
+        _, we_value, _, we_jerk = squares
+        out = 2.0 * we_value[sens.sample, sens.channel] * sens.value
+        if sens.jerk is not None:
+            out += 2.0 * we_jerk[sens.sample, sens.channel] * sens.jerk / self.spf**3
         return out
 
     def values(self, densities: list[FloatArray]) -> list[float]:

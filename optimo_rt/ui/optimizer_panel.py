@@ -21,7 +21,7 @@ ALGORITHM_CHOICES = ["bobyqa", "lm", "lbfgs", "mma", "slsqp"]
 WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
 ALGORITHM_LABELS = [
     "BOBYQA (derivative-free, the paper's)",
-    "Levenberg-Marquardt (fastest; no IK, no extra terms)",
+    "Levenberg-Marquardt (fastest; no IK, no plugin terms)",
     "L-BFGS (gradient; many bones)",
     "MMA (gradient)",
     "SLSQP (gradient)",
