@@ -38,6 +38,7 @@ from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHisto
 from optimo_rt.solver.least_squares import minimize_lm
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem, nothing_free
+from optimo_rt.solver.scaling import curvature_steps
 from optimo_rt.solver.start_check import check_start
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
@@ -394,7 +395,10 @@ class ThreadSession:
         evaluator = self._evaluator
         evaluator.set_weights(weights)
         lower, upper = problem.to_unit(problem.lower), problem.to_unit(problem.upper)
-        step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
+        if opts.algorithm in GRADIENT_ALGORITHMS or opts.algorithm == LEAST_SQUARES:
+            step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
+        else:  # BOBYQA: a step per parameter from the cost's curvature where it starts
+            step = curvature_steps(evaluator, start, opts.initial_step, upper - lower)
         # BOBYQA: one full model's worth of evaluations, after the 2n+1 probes of its first model;
         # a gradient method: a handful of iterations
         gradient = opts.algorithm in GRADIENT_ALGORITHMS or opts.algorithm == LEAST_SQUARES
