@@ -174,11 +174,15 @@ class EditorState:
         if self.runs.cancel():
             self.message = "optimization cancelled: the motion is as before it"
             return
-        self.doc.undo()
+        label = self.document.undo_label()
+        if self.doc.undo():
+            self.message = f"undo: {label}"  # as a graph editor's command line names what it undid
 
     def redo(self) -> None:
         self.runs.cancel()
-        self.doc.redo()
+        label = self.document.redo_label()
+        if self.doc.redo():
+            self.message = f"redo: {label}"
 
     def set_weights(self, weights: Weights, live: bool = True, gesture: bool = True) -> None:
         """New steering settings (a document command; ``gesture``: part of a drag, one step on release).

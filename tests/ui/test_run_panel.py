@@ -200,6 +200,7 @@ def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
     assert f"adopted iterate {index}: cost {it.total:.5g}" in lines
     st.undo()  # one step back: before Optimize
     assert st.document.scene is before and st.document.undo_label() is None
+    assert st.message == f"undo: adopt iterate {index}"  # the status bar names what went
     lines = _panel_lines(gui, st, monkeypatch)
     assert "the document is the motion before the run" in lines
     assert "edited since the run" not in lines
