@@ -5,7 +5,10 @@ becomes the document.
   worker (thread or process) are built on a thread of their own; the UI asks, never waits.
 - ``RunView``: which iterate is on screen (the run's best while it runs, or the one scrubbed to),
   and the run's lifecycle against the document: a finished run that improved the cost is one undo
-  step; a run that changed nothing adds none; Adopt, Revert and hand edits take over from it.
+  step, taken as soon as the optimization ends (its result check fills in later); a run that changed
+  nothing adds none; Adopt right after adjusts that step (Optimize + Adopt is one undo step, as
+  Blender's "adjust last operation"); Revert and hand edits take over from it. Every document the run
+  made is remembered, so the panel names it again after undo and redo.
 
 UI thread only (the run's own worker writes only the session's state); nothing here calls imgui.
 """
