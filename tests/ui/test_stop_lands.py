@@ -77,8 +77,8 @@ def test_stop_lands_the_best_before_the_check_and_the_check_fills_in_later(
     gate = _gated(monkeypatch)
     st = EditorState(fox_tail())
     before = st.document.scene
-    run = _stopped_run(st)
     try:
+        run = _stopped_run(st)
         # the frames go on while the check waits: the best lands without it
         wait_until(lambda: (st.poll(), st.document.undo_label() == "optimize")[1])
         status = run.status()
@@ -119,10 +119,12 @@ def test_a_check_that_differs_by_more_than_two_percent_warns_when_it_arrives(
 ) -> None:
     gate = _gated(monkeypatch, factor=1.05)  # the check reads 5 % above the true refined cost
     st = EditorState(fox_tail())
-    run = _stopped_run(st)
-    wait_until(lambda: (st.poll(), st.document.undo_label() == "optimize")[1])
-    assert not any("differs by" in s for s in _panel_lines(gui, st, monkeypatch))
-    gate.set()
+    try:
+        run = _stopped_run(st)
+        wait_until(lambda: (st.poll(), st.document.undo_label() == "optimize")[1])
+        assert not any("differs by" in s for s in _panel_lines(gui, st, monkeypatch))
+    finally:
+        gate.set()  # never leave the check waiting (the test process would wait for it at exit)
     wait_until(lambda: run.finished())
     st.poll()
     best = run.best()
