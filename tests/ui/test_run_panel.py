@@ -256,3 +256,29 @@ def test_a_kernel_added_mid_run_starts_a_new_generation_and_the_numbers_stay_of_
     # its cost is the document's objective (the kernel's weights), by an evaluator of this test's own
     assert best.total == pytest.approx(Evaluator(run.problem, st.weights).total(best.x)[0], rel=1e-9)
     st.close_run()
+
+
+def test_a_process_run_keeps_its_numbers_while_a_steering_command_is_on_its_way() -> None:
+    """Between a weights (or restart) command and the child's next report, the status shown is the
+    run's last one (its generation, best and evaluations), not a blank of generation 0."""
+    from optimo_rt.model.builtin import waving
+    from optimo_rt.solver.process import ProcessSession
+
+    scene = waving()
+    s = ProcessSession(build_problem(scene), scene.settings.weights, SolverOptions(max_evaluations=100_000))
+    try:
+        s.start()
+        wait_until(lambda: s.status().evaluations > 20)
+        before = s.status()
+        heavier = Weights(regularization=1.0)
+        s.set_weights(heavier)
+        now = s.status()  # read before the child can have answered
+        assert now.state == "running" and now.weights == heavier
+        assert now.generation >= before.generation and now.evaluations >= before.evaluations
+        assert now.best_total == now.best_total  # a number, not NaN
+        wait_until(lambda: s.status().generation > before.generation)
+        s.restart()
+        assert s.status().evaluations > 0 and s.status().state == "running"
+    finally:
+        s.stop()
+        s.close()
