@@ -250,9 +250,9 @@ class ProcessSession:
     def _send(self, command: str, arg: Any = None) -> None:
         self._commands += 1
         st = self._status
-        if command == "weights" and st is not None and st.state == "running":
+        if command in ("weights", "restart") and st is not None and st.state == "running":
             # a running run keeps its generation and best until the child starts the next generation
-            self._status = replace(st, weights=arg)
+            self._status = replace(st, weights=arg) if command == "weights" else st
         elif command in ("start", "weights", "restart") and st is not None:
             self._status = None  # stale until the child reports after this command
         try:
