@@ -9,15 +9,15 @@ so the UI thread keeps its pace; a process worker could stand behind the same in
 Controls while it runs:
 - ``stop``: ends the run within one evaluation, or within a slice of a gradient's samples or a chunk
   of Levenberg-Marquardt's model (see :mod:`optimo_rt.solver.cancellation`); the best so far is kept.
+- ``set_weights``: ends the current nlopt run and continues from the current best under the new
+  weights (warm restart). On a finished session it starts a new run from the best.
+- ``restart``: continues from the original motion under the current weights.
+A failure inside the worker comes back from ``wait`` as :class:`SolverError` and in ``status().error``.
 
 When a run ends its best is published at once (``status().state`` "finished", ``ended()`` true) and
 the result check (the best re-evaluated at CHECK_REFINE x the quadrature's nodes) follows on a thread
 of its own: ``status().checking`` until its figure is in ``checked_cost``; ``finished`` and ``wait``
 wait for it too (the CLI reports it), an editor need not.
-- ``set_weights``: ends the current nlopt run and continues from the current best under the new
-  weights (warm restart). On a finished session it starts a new run from the best.
-- ``restart``: continues from the original motion under the current weights.
-A failure inside the worker comes back from ``wait`` as :class:`SolverError` and in ``status().error``.
 """
 
 from __future__ import annotations
