@@ -9,7 +9,10 @@ and asks the session's ``cancelled`` callable between slices; when it says yes t
 restart), keeping the best iterate so far.
 
 The hook is this one callable, ``cancelled() -> bool``: an evaluator that loops over chunks itself can
-ask it between chunks just as well (and then need not be wrapped).
+ask it between chunks just as well (and then need not be wrapped). Levenberg-Marquardt's Gauss-Newton
+model does: ``Evaluator.gauss_newton(x, checkpoint)`` calls the session's checkpoint (which raises
+once the run is stopped or re-steered) before each chunk of MuJoCo's characters
+(``InverseDynamics.jacobians``) and each block of nodes of its normal equations.
 """
 
 from __future__ import annotations
