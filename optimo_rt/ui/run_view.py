@@ -276,8 +276,11 @@ class RunView:
         index = self.scrubbed_index()
         run = self.run
         held = self._held()
-        if index is None and run is not None and not run.live and held is not None:
-            index = held.index
+        if index is None and run is not None and not run.live:
+            if held is not None:
+                index = held.index
+            elif self.doc.scene is self.started_from and run.history is not None and len(run.history):
+                index = 0  # the document is the motion the run began from: its iterate 0
         return index
 
     def landed(self) -> Iterate | None:

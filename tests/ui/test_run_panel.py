@@ -201,6 +201,7 @@ def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
     st.undo()  # one step back: before Optimize
     assert st.document.scene is before and st.document.undo_label() is None
     assert st.message == f"undo: adopt iterate {index}"  # the status bar names what went
+    assert st.runs.shown_index() == 0  # the slider and the cost plot point at the start: the document
     lines = _panel_lines(gui, st, monkeypatch)
     assert "the document is the motion before the run" in lines
     assert "edited since the run" not in lines
