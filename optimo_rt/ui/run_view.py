@@ -219,10 +219,13 @@ class Shown:
 class RunView:
     """The run and the document: what is on screen, and which of the run's results the document takes."""
 
-    def __init__(self, doc: DocumentController, say: Callable[[str], None]) -> None:
-        """``say``: shows a line to the animator (the status bar)."""
+    def __init__(
+        self, doc: DocumentController, say: Callable[[str], None], said: Callable[[], str] = lambda: ""
+    ) -> None:
+        """``say``: shows a line to the animator (the status bar); ``said``: the line shown now."""
         self.doc = doc
         self.say = say
+        self.said = said
         self.run: OptimizerRun | None = None
         self.scrub: int | None = None  # position in the iterate list being previewed; None = follow
         self.all_probes = False
@@ -233,6 +236,7 @@ class RunView:
         self.made: Scene | None = None  # the document as the run's result made it (Revert's reference)
         self.pending_revert: RevertPlan | None = None  # a Revert waiting for the animator's answer
         self._awaiting_check: OptimizerRun | None = None  # a landed run whose check's figure is to come
+        self._landed_line = ""  # what the status bar said when the result landed
 
     def _took(self, line: str, index: int | None = None) -> None:
         """The document as it is now is the run's doing (``line``: what the panel says of it; ``index``:
@@ -427,7 +431,7 @@ class RunView:
         st = run.status()
         if self._awaiting_check is run and not st.checking and st.state == "finished":
             self._awaiting_check = None
-            if self._held() is not None:
+            if self._held() is not None and self.said() == self._landed_line:  # nothing said since
                 self.say(self._result_line(st))
         if st.state == "failed":
             self.failure = (st.error.splitlines() or ["unknown error"])[0]
@@ -452,7 +456,8 @@ class RunView:
         run.adopted_index = st.best_index
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
         self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}", st.best_index)
-        self.say(self._result_line(st))
+        self._landed_line = self._result_line(st)
+        self.say(self._landed_line)
         self._awaiting_check = run if st.checking else None
 
     @staticmethod

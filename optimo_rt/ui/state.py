@@ -55,7 +55,7 @@ class EditorState:
     def __init__(self, scene: Scene, path: Path | None = None, source: Path | None = None) -> None:
         """``path``: the document's own file; ``source``: the file it was imported from (if another)."""
         self.doc = DocumentController(scene, path, source)
-        self.runs = RunView(self.doc, self._say)
+        self.runs = RunView(self.doc, self._say, lambda: self.view.message)
         self.heat = HeatBandCache(scene)
         self.notes: list[str] = []  # warnings for the animator not yet dismissed (an import's, an autosave's)
         self.import_notes: list[str] = []  # the document's import warnings, kept to be read again

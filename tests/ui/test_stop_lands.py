@@ -168,3 +168,21 @@ def test_levenberg_marquardt_gives_up_its_model_between_chunks(monkeypatch: pyte
     assert result.evaluations == 2  # the start, and Levenberg-Marquardt's own cost of it: no model step
     assert result.best_index == 0
     assert result.checked_cost is not None
+
+
+def test_the_checks_figure_does_not_overwrite_a_later_status_line(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    gate = _gated(monkeypatch)
+    st = EditorState(fox_tail())
+    try:
+        run = _stopped_run(st)
+        wait_until(lambda: (st.poll(), st.document.undo_label() == "optimize")[1])
+        st.message = "saved take.json"  # the animator saved while the check ran
+    finally:
+        gate.set()
+    wait_until(lambda: run.finished())
+    st.poll()
+    assert st.message == "saved take.json"
+    assert any(s.startswith("checked cost") for s in _panel_lines(gui, st, monkeypatch))  # the panel has it
+    st.close_run()
