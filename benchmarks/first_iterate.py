@@ -59,6 +59,8 @@ def editor_frames(gui: Any, st: Any, view: Any) -> tuple[Any, Any]:
             time.sleep(rest)
 
     return draw, frame
+
+
 WARMUP_SECONDS = 2.0  # frames drawn before the press: the editor open for a moment, as an animator has it
 LIMIT_SECONDS = 120.0  # a run that shows nothing by then is reported as such
 
