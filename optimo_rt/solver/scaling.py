@@ -9,9 +9,10 @@ step, at least 1 % of it and at most 45 % of the parameter's range. Measured by
 ``benchmarks/convergence.py`` (reported cost, the true torque reduction by Pinocchio's integral): the
 stick figure 0.205 -> 0.170 (79.5 % -> 83.0 %; 2,480 evaluations, was the 3,000 budget), waving
 0.076 -> 0.053 (92.4 % -> 94.7 %; the 3,000 budget, was 1,980), the fox tail 0.522 -> 0.457
-(47.8 % -> 54.3 %; 1,193 evaluations, was 1,420). Scenes without the model (IK handles, plugin
-terms, deep rigs) and large ones, where one model costs more than the probes it saves, keep the
-uniform step.
+(47.8 % -> 54.3 %; 1,193 evaluations, was 1,420); but the skirt (325 parameters) ended worse at the
+budget, 0.571 -> 0.639, so scenes over 100 parameters keep the uniform step, as do scenes without the
+model (IK handles, plugin terms, deep rigs). Shrinking only the stiff parameters' steps (none larger
+than the uniform one) was worse on all four: 0.203, 0.066, 0.512, 0.640.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.solver.cost import Evaluator, gauss_newton_refusal
 from optimo_rt.solver.dynamics import InverseDynamics
 
-SCALED_MAX_PARAMETERS = 400  # above it, one Gauss-Newton model takes longer than BOBYQA's first probes
+SCALED_MAX_PARAMETERS = 100  # measured better at 30-66 parameters, worse at the skirt's 325
 SMALLEST_STEP = 0.01  # of the uniform step
 
 
