@@ -159,8 +159,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.set_next_item_width(-(live_width + imgui.get_style().item_spacing.x))
         changed, pos = imgui.slider_int("##scrub", pos, 0, len(indices) - 1, f"iterate {indices[pos]}")
         WIDGETS["scrub"] = item_centre()
-        if changed:
-            state.stop_optimization()
+        if changed:  # a preview: a running run goes on, its result waits for "live" or Adopt
             runs.scrub = int(pos)
         imgui.same_line()
         imgui.begin_disabled(runs.scrub is None)
