@@ -96,20 +96,26 @@ def gui_optimizer_panel(state: EditorState) -> None:
     _, state.view.live_kernels = checkbox_wrapped(live_label, state.view.live_kernels)
     kernels = list(state.weights.kernels)
     for k, kern in enumerate(kernels):
-        imgui.set_next_item_width(90)
-        c_changed, c = imgui.drag_float(f"centre##k{k}", kern.center, 0.1)
-        c_released = imgui.is_item_deactivated()
-        WIDGETS[f"kernel {k} centre"] = item_centre()
-        imgui.same_line()
-        imgui.set_next_item_width(70)
-        s_changed, s = imgui.drag_float(f"sigma##k{k}", kern.sigma, 0.05, 0.25, 100.0)
-        s_released = imgui.is_item_deactivated()
-        imgui.same_line()
+        # the remove button first, then the two fields share what the panel leaves (their names inside
+        # them): the row fits any panel width, as the cost terms' rows do
         remove = imgui.small_button(f"x##k{k}")
         WIDGETS[f"kernel {k} remove"] = item_centre()
         if remove:
             state.remove_kernel(k)
             break
+        imgui.same_line()
+        field = max((imgui.get_content_region_avail().x - imgui.get_style().item_spacing.x) / 2, 1.0)
+        imgui.set_next_item_width(field)
+        c_changed, c = imgui.drag_float(f"##centre{k}", kern.center, 0.1, 0.0, 0.0, "centre %.1f")
+        c_released = imgui.is_item_deactivated()
+        WIDGETS[f"kernel {k} centre"] = item_centre()
+        imgui.set_item_tooltip("the kernel's centre frame (drag, or Ctrl+click to type)")
+        imgui.same_line()
+        imgui.set_next_item_width(-1)
+        s_changed, s = imgui.drag_float(f"##sigma{k}", kern.sigma, 0.05, 0.25, 100.0, "sigma %.2f")
+        s_released = imgui.is_item_deactivated()
+        WIDGETS[f"kernel {k} sigma"] = item_centre()
+        imgui.set_item_tooltip("the kernel's width in frames (its standard deviation)")
         if c_changed or s_changed:
             kernels[k] = Kernel(float(c), float(max(s, 0.25)))
             state.set_weights(replace(state.weights, kernels=tuple(kernels)), live=state.view.live_kernels)

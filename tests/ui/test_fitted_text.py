@@ -129,3 +129,52 @@ def test_the_optimizer_panel_keeps_its_text_inside_the_panel(
         over = [(x, what) for x, what in items if x > right + 0.5]
         assert over == [], over
     st.close_run()
+
+
+@pytest.mark.parametrize(("width", "font_scale"), [(PANEL_WIDTH, 1.0), (PANEL_WIDTH, 1.3), (230.0, 1.0)])
+def test_kernel_rows_fit_the_panel_with_their_remove_button_and_whole_values(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, width: float, font_scale: float
+) -> None:
+    """Each kernel's row (remove, centre, sigma) inside the docked width, at the default font and at
+    hello_imgui's larger one (scale 1.3), and in a panel docked narrower; each field wide enough for
+    what it shows."""
+    st = EditorState(fox_tail())
+    st.add_kernel(123.5, 12.25)
+    st.add_kernel(7.0)
+    imgui.get_style().font_scale_main = font_scale
+    rows: list[tuple[float, float, str]] = []
+    with monkeypatch.context() as m:
+        for name in ("drag_float", "small_button"):
+            real = getattr(imgui, name)
+
+            def record(*args: Any, real: Any = real, **kwargs: Any) -> Any:
+                out = real(*args, **kwargs)
+                label = str(args[0])
+                if label.startswith("x##k") or "centre" in label or "sigma" in label:
+                    lo, hi = imgui.get_item_rect_min().x, imgui.get_item_rect_max().x
+                    rows.append((lo, hi, str(args[0])))
+                return out
+
+            m.setattr(optimizer_panel.imgui, name, record)
+
+        def draw() -> None:
+            imgui.begin_child("panel", imgui.ImVec2(width, 680))
+            gui_optimizer_panel(st)
+            imgui.end_child()
+
+        gui.frame(draw)
+        gui.frame(draw)
+        rows.clear()
+        gui.frame(draw)
+        shown = [t for c in st.weights.kernels for t in (f"centre {c.center:.1f}", f"sigma {c.sigma:.2f}")]
+        needed = {label: imgui.calc_text_size(label).x for label in shown}
+    imgui.get_style().font_scale_main = 1.0
+    assert len(rows) == 6  # per kernel: remove, centre, sigma
+    removes = [r for r in rows if r[2].startswith("x##")]
+    assert len(removes) == 2
+    right = 8.0 + width
+    for lo, hi, what in rows:
+        assert 8.0 <= lo < hi <= right + 0.5, (what, lo, hi, right)
+    fields = [r for r in rows if not r[2].startswith("x##")]
+    for (lo, hi, _), label in zip(fields, shown, strict=True):
+        assert hi - lo >= needed[label], (label, hi - lo, needed[label])  # the value is not cut
