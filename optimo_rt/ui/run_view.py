@@ -251,17 +251,35 @@ class RunView:
         scene = self.doc.scene
         return next((t for t in reversed(self._taken) if t.scene is scene), None)
 
+    def _motion(self) -> tuple[Taken | None, bool, bool]:
+        """The document's motion against the run: the run's document whose motion it has (None: none
+        of them), whether it is the motion the run began from, and whether only its steering settings
+        (weights, kernels, cost terms) differ from that document's. A steering change keeps the rig
+        (the motion) itself, so the motion is compared by identity."""
+        scene = self.doc.scene
+        held = self._held()
+        if held is not None:
+            return held, False, False
+        if scene is self.started_from:
+            return None, True, False
+        held = next((t for t in reversed(self._taken) if t.scene.rig is scene.rig), None)
+        if held is not None:
+            return held, False, True
+        start = self.started_from
+        return None, start is not None and scene.rig is start.rig, True
+
     def document_note(self) -> str | None:
         """What the panel says of the document against the run; None while the view follows a running
         run or previews an iterate (the panel then describes the iterate on screen)."""
         run = self.run
         if run is None or self.scrub is not None or (run.live and self.running()):
             return None
-        held = self._held()
+        held, before, steered = self._motion()
+        since = "; its steering settings changed since" if steered else ""
         if held is not None:
-            return held.line
-        if self.doc.scene is self.started_from:
-            return "the document is the motion before the run"
+            return held.line + since
+        if before:
+            return "the document is the motion before the run" + since
         return "edited since the run"
 
     # -- what is on screen -------------------------------------------------------------------------
@@ -279,11 +297,11 @@ class RunView:
         """The iterate the panel points at: the one previewed, else the one the document took."""
         index = self.scrubbed_index()
         run = self.run
-        held = self._held()
-        if index is None and run is not None and not run.live:
+        if index is None and run is not None and not (run.live and self.running()):
+            held, before, _ = self._motion()
             if held is not None:
                 index = held.index
-            elif self.doc.scene is self.started_from and run.history is not None and len(run.history):
+            elif before and run.history is not None and len(run.history):
                 index = 0  # the document is the motion the run began from: its iterate 0
         return index
 

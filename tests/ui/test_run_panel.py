@@ -17,6 +17,7 @@ from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, check_problem_size
 from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
@@ -103,7 +104,55 @@ def test_a_stopped_run_stays_stopped_when_a_joint_weight_changes() -> None:
     time.sleep(0.2)  # a restarted run would be evaluating by now
     st.poll()
     assert st.run is run and run.status().state == "finished" and run.status().evaluations == evaluations
-    assert st.runs.document_note() == "edited since the run"
+    note = st.runs.document_note()
+    assert note is not None and note.endswith("; its steering settings changed since")  # not a hand edit
+    assert not note.startswith("edited since the run")
+
+
+def _stopped_mid_run(st: EditorState, kernel: bool) -> OptimizerRun:
+    st.options = SolverOptions(max_evaluations=1_000_000)  # runs until stopped
+    st.optimize()
+    run = st.run
+    assert run is not None
+    wait_until(lambda: run.ready and len(run.iterate_indices(False)) >= 3)
+    if kernel:  # a kernel added mid-run: one undo step of its own, and the run's new generation
+        st.add_kernel(st.document.scene.min_frame + 5.0)
+        wait_until(lambda: run.status().generation >= 1 and run.status().evaluations > 40)
+    st.stop_optimization()
+    settle_run(st)
+    assert st.document.undo_label() == "optimize"
+    return run
+
+
+def test_stop_then_undo_points_the_slider_at_the_motion_before_the_run(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    st = EditorState(fox_tail())
+    before = st.document.scene
+    run = _stopped_mid_run(st, kernel=False)
+    st.undo()
+    assert st.document.scene is before
+    indices = run.iterate_indices(st.runs.all_probes)
+    assert len(indices) > 2 and indices[0] == 0
+    assert st.runs.shown_index() == 0 and st.runs.slider_position(indices) == 0  # iterate 0: the start
+    assert "the document is the motion before the run" in _panel_lines(gui, st, monkeypatch)
+    st.close_run()
+
+
+def test_a_kernel_added_mid_run_then_stop_and_undo_is_the_motion_before_the_run_newly_steered(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    st = EditorState(fox_tail())
+    before = st.document.scene
+    run = _stopped_mid_run(st, kernel=True)
+    st.undo()  # the run goes; the kernel stays
+    assert st.document.scene.rig is before.rig and len(st.weights.kernels) == 1
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert "the document is the motion before the run; its steering settings changed since" in lines
+    assert "edited since the run" not in lines
+    indices = run.iterate_indices(st.runs.all_probes)
+    assert st.runs.shown_index() == 0 and st.runs.slider_position(indices) == 0
+    st.close_run()
 
 
 def test_a_run_too_large_for_bobyqa_says_so_in_the_panel_in_the_editors_words(
