@@ -147,6 +147,15 @@ class IterateHistory:
             order = ring.order()
             return ring.index[order].copy(), ring.total[order].copy()
 
+    def generation_starts(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Where each generation after the first begins among the probes still readable: the index of
+        its first probe, and its number (the weights changed there: a new objective)."""
+        with self._lock:
+            order = self._all.order()
+            index, generation = self._all.index[order], self._all.generation[order]
+            first = np.flatnonzero(np.diff(generation) != 0) + 1
+            return index[first].astype(np.int64), generation[first].astype(np.int64)
+
     def get(self, index: int) -> Iterate:
         """The iterate with this index; KeyError when it has left the ring."""
         with self._lock:

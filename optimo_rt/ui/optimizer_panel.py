@@ -19,6 +19,9 @@ from optimo_rt.ui.text_fit import checkbox_wrapped, wrapped_colored, wrapped_dis
 
 MAX_REGULARIZATION = 10.0
 ALGORITHM_CHOICES = ["bobyqa", "lm", "lbfgs", "mma", "slsqp"]
+GENERATIONS_NOTE = (
+    "a line marks where a generation begins: its costs are of another objective (the weights changed)"
+)
 WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
 ALGORITHM_LABELS = [
     "BOBYQA (derivative-free, the paper's)",
@@ -156,7 +159,10 @@ def gui_optimizer_panel(state: EditorState) -> None:
         if shown_index is not None:  # the iterate on screen (previewed or adopted)
             marker = implot.Spec(line_color=imgui.ImVec4(1.0, 0.85, 0.2, 1.0), line_weight=2.0)
             implot.plot_inf_lines("shown", np.array([float(shown_index)]), marker)
+        _generation_marks(history.generation_starts())
         implot.end_plot()
+        if st.generation > 0:
+            wrapped_disabled(GENERATIONS_NOTE)
     _, runs.all_probes = checkbox_wrapped("every probe (not only the best so far)", runs.all_probes)
     indices = run.iterate_indices(runs.all_probes)
     if len(indices):
@@ -186,6 +192,21 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.text_wrapped(f"the run's best cost {st.best_total:.5g}")
     for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
+
+
+def _generation_marks(starts: tuple[np.ndarray, np.ndarray]) -> None:
+    """A vertical line and "gen N" where each generation begins (the weights changed: a new objective,
+    so the cost may step up or down there without the motion getting worse or better)."""
+    index, generation = starts
+    if not len(index):
+        return
+    mark = implot.Spec(line_color=imgui.ImVec4(0.7, 0.7, 0.75, 0.9), line_weight=1.0)
+    implot.plot_inf_lines("generation", index.astype(np.float64), mark)
+    top = implot.get_plot_limits().y.max
+    for i, g in zip(index, generation, strict=True):
+        implot.plot_text(f"gen {g}", float(i), top, imgui.ImVec2(18.0, 8.0))
+    if implot.is_plot_hovered():
+        imgui.set_tooltip(GENERATIONS_NOTE)
 
 
 def _revert_prompt(state: EditorState) -> None:
