@@ -10,7 +10,7 @@ from imgui_bundle import imgui
 
 from optimo_rt.model.edits import delete_keys, insert_key, move_keys, set_key_values, tangent_preset
 from optimo_rt.model.scene import ChannelRef, Scene
-from optimo_rt.ui.curve_gestures import CurveEditorView
+from optimo_rt.ui.curve_gestures import HELD_MESSAGE, CurveEditorView
 from optimo_rt.ui.curve_view import CurveViewState, frame_text, unit_scale
 from optimo_rt.ui.state import EditorState
 
@@ -79,7 +79,7 @@ def set_selected_frame(state: EditorState, cv: CurveViewState, frame: float) -> 
         held_any = held_any or held
     state.edit(scene, "set key frame" if len(chosen) == 1 else "set key frames")
     if held_any:
-        state.view.message = "keys keep their order: held next to the neighbour key"
+        state.view.message = HELD_MESSAGE
 
 
 def set_selected_value(state: EditorState, cv: CurveViewState, value: float) -> None:

@@ -91,7 +91,7 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
     if value is not None:
         set_selected_value(state, cv, value)
     imgui.same_line()
-    if view.held_back:
+    if view.holding(state.document.scene):
         imgui.text_colored(_vec4(HELD), "held at the neighbour key")
     else:
         imgui.text_disabled(f"{n} key{'' if n == 1 else 's'}")

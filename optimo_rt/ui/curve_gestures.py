@@ -70,7 +70,8 @@ class CurveEditorView:
     curves: list[DrawnCurve] = field(default_factory=list)
     rect: PlotRect | None = None
     gesture: Gesture | None = None
-    held_back: bool = False  # the last move or scale stopped at a neighbour key
+    held_back: bool = False  # the move or scale in progress stopped at a neighbour key
+    held_in: Scene | None = None  # the document a move or scale that stopped at a neighbour key made
     menu_items: dict[str, tuple[float, float]] = field(
         default_factory=dict
     )  # centres, while the menu is open
@@ -82,6 +83,11 @@ class CurveEditorView:
     _layouts: dict[ChannelRef, tuple[tuple[object, ...], DrawnCurve, FloatArray, FloatArray]] = field(
         default_factory=dict
     )
+
+    def holding(self, document: Scene) -> bool:
+        """Whether to say a key is held at its neighbour: during the move that holds it, and after it
+        while the document is still the one that move made (not after undo, a run, another edit)."""
+        return (self.gesture is not None and self.held_back) or self.held_in is document
 
     def pixel_of(self, label: str, k: int, side: str = "key") -> tuple[float, float]:
         """Where key ``k`` (side "key") or its "in"/"out" handle of the curve ``label`` was drawn."""
@@ -192,6 +198,9 @@ def _mode(io: imgui.IO) -> str:
     return "remove" if io.key_ctrl else ("add" if io.key_shift else "replace")
 
 
+HELD_MESSAGE = "keys keep their order: held next to the neighbour key"
+
+
 # -- the gestures ----------------------------------------------------------------------------------
 def handle_mouse(
     state: EditorState,
@@ -208,6 +217,7 @@ def handle_mouse(
     left, middle, right = imgui.MouseButton_.left, imgui.MouseButton_.middle, imgui.MouseButton_.right
     g = view.gesture
     if g is None and inside:
+        view.held_back = False  # a new gesture holds nothing yet
         at = rect.to_plot(mx, my)
         if imgui.is_mouse_clicked(left) and not io.key_alt:
             if hit is not None and hit.side == "key":
@@ -259,9 +269,11 @@ def handle_mouse(
         elif g.kind in ("move", "scale", "handle") and state.document.in_gesture:
             state.document.end_gesture(_label(g, cv))
         view.gesture = None
-        view.held_back = view.held_back and g.kind in ("move", "scale")
-        if view.held_back:
-            state.view.message = "keys keep their order: held next to the neighbour key"
+        held = view.held_back and g.dragged and g.kind in ("move", "scale")  # a key was actually held
+        view.held_back = False
+        view.held_in = state.document.scene if held else None
+        if held:
+            state.view.message = HELD_MESSAGE
 
 
 def _drag(

@@ -279,8 +279,46 @@ def test_a_key_dragged_past_its_neighbour_stops_and_says_so(gui: HeadlessImGui) 
     keys = ed.keys(ELBOW)
     assert np.all(np.diff(keys[:, 0]) > 0)
     assert keys[3, 0] == keys[4, 0] - 1  # one whole frame before its neighbour (snapping on)
-    assert ed.view.held_back  # the feedback: the toolbar says so and the key is drawn in orange
+    assert ed.view.holding(ed.st.document.scene)  # the feedback: the toolbar says so
     assert "keep their order" in ed.st.view.message  # and the status bar
+
+
+def _toolbar_says_held(ed: Editor, monkeypatch: pytest.MonkeyPatch) -> bool:
+    """Whether the curve toolbar draws its "held at the neighbour key" note this frame."""
+    from optimo_rt.ui import curve_editor
+
+    said: list[str] = []
+    real = curve_editor.imgui.text_colored
+    with monkeypatch.context() as m:
+        m.setattr(curve_editor.imgui, "text_colored", lambda c, t: (said.append(t), real(c, t)))
+        ed.frames(1)
+    return "held at the neighbour key" in said
+
+
+def test_the_held_note_goes_with_its_document_and_a_tangent_drag_never_says_it(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    ed = Editor(gui, waving(), {"left_elbow"})
+    x, y = ed.px(ELBOW, 3)
+    x_next, _ = ed.px(ELBOW, 4)
+    ed.drag((x, y), (x_next + 80, y), steps=6)  # held at key 4
+    assert _toolbar_says_held(ed, monkeypatch)  # said after the drag, while its document stays
+    ed.st.undo()
+    assert not _toolbar_says_held(ed, monkeypatch)  # the document changed: the note goes
+    ed.st.redo()
+    ed.st.view.message = ""
+    ed.cv.all_handles = True
+    ed.frames(2)
+    kx, ky = ed.px(ELBOW, 2)
+    ed.drag((kx, ky), (kx, ky), steps=1)  # a click on a key: selects it, moves nothing
+    hx, hy = ed.px(ELBOW, 2, "out")
+    before = ed.keys(ELBOW)
+    ed.drag((hx, hy), (hx + 10, hy - 30), steps=4)  # a tangent handle dragged: no key moved
+    after = ed.keys(ELBOW)
+    assert ed.st.document.undo_label() == "drag tangent" and not np.array_equal(after, before)
+    np.testing.assert_array_equal(after[:, :2], before[:, :2])  # no key moved
+    assert "keep their order" not in ed.st.view.message
+    assert not _toolbar_says_held(ed, monkeypatch)
 
 
 def test_scaling_a_selection_about_the_current_frame(gui: HeadlessImGui) -> None:
