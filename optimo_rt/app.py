@@ -89,6 +89,7 @@ class EditorApp:
         self._step_since = 0
         self.quitting = False
         self.rects: dict[str, tuple[float, float]] = {}  # where the last frame drew its prompts' buttons
+        self.runner: hello_imgui.RunnerParams | None = None  # the window's runner (None: headless tests)
 
     # -- per frame -------------------------------------------------------------------------------
     def show_gui(self) -> None:
@@ -406,6 +407,8 @@ class EditorApp:
         """The status bar: the document, the frame and the last message, clipped before the notes
         button and the frame rate at the right end (a clipped line's full text is its tooltip)."""
         st = self.state
+        if self.runner is not None:  # hello_imgui's own readout (View > FPS) would print over this line:
+            self.runner.imgui_window_params.show_status_fps = False  # it draws after this, so never
         name = st.document.path.name if st.document.path else st.document.scene.name
         style = imgui.get_style()
         fps = f"{imgui.get_io().framerate:5.1f} fps"
@@ -542,6 +545,7 @@ def run_editor(
     rp.imgui_window_params.show_menu_bar = True
     rp.imgui_window_params.show_status_bar = True
     rp.imgui_window_params.show_status_fps = False  # the status line draws its own, after the message
+    rp.imgui_window_params.remember_status_bar_settings = False  # not turned on again by a saved ShowFps
     rp.imgui_window_params.enable_viewports = False
     rp.fps_idling.enable_idling = False
     rp.renderer_backend_options.open_gl_options.anti_aliasing_samples = 0
@@ -549,6 +553,7 @@ def run_editor(
     rp.ini_filename = "optimo-rt/layout.ini"
     if script.frames is not None:
         rp.ini_disable = True
+    app.runner = rp
     splits, windows = _layout(app)
     rp.docking_params.docking_splits = splits
     rp.docking_params.dockable_windows = windows

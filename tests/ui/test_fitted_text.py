@@ -79,6 +79,29 @@ def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_
     assert not tips and any(t.endswith("saved") for t in drawn)
 
 
+def test_hello_imgui_s_own_fps_readout_is_kept_off_so_it_never_prints_over_the_status_line(
+    gui: HeadlessImGui,
+) -> None:
+    """View > FPS (or a layout.ini saved with ShowFps=true) turns hello_imgui's readout on; it is drawn
+    after the app's status callback wherever the line ends, so the status bar turns it off again each
+    frame (the app's own frame rate stays at the line's right end)."""
+    from imgui_bundle import hello_imgui
+
+    st = EditorState(fox_tail())
+    app = EditorApp(st, Script())
+    app.runner = hello_imgui.RunnerParams()
+    app.runner.imgui_window_params.show_status_fps = True  # as the View menu's item sets it
+
+    def draw() -> None:
+        imgui.begin("status", None, imgui.WindowFlags_.no_decoration)
+        app.show_status()
+        imgui.end()
+
+    gui.frame(draw)
+    assert app.runner.imgui_window_params.show_status_fps is False  # hello_imgui then draws none
+    assert "status:fps left" in app.rects
+
+
 def _rightmost(
     gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch
 ) -> list[tuple[float, str]]:
