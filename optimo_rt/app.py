@@ -74,9 +74,7 @@ class EditorApp:
         self.script = script
         self.viewport = ViewportPanel()
         self.curves = CurveEditorView()
-        self.browser = FileBrowser(
-            directory=state.document.path.parent.resolve() if state.document.path else Path.cwd()
-        )
+        self.browser = FileBrowser(directory=state.doc.folder() or Path.cwd())
         self.frame = 0
         self.last = time.perf_counter()
         self.frame_times: list[float] = []
@@ -309,7 +307,9 @@ class EditorApp:
     # -- files -----------------------------------------------------------------------------------
     def _open(self) -> None:
         """File > Open: asks about unsaved changes first, then for the file."""
-        self._ask_unsaved(lambda: self.browser.ask("open", "Open a scene", self._open_path))
+        self._ask_unsaved(
+            lambda: self.browser.ask("open", "Open a scene", self._open_path, folder=self.state.doc.folder())
+        )
 
     def open_builtin(self, name: str) -> None:
         """File > Open built-in > NAME: asks about unsaved changes first, as Open does."""

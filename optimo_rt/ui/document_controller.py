@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from optimo_rt.io.scenes import BUILTIN_PREFIX
 from optimo_rt.model.commands import Document
 from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.model.terms import TermSpec
@@ -101,6 +102,14 @@ class DocumentController:
         if scene is self.document.scene:
             self.document.mark_saved(path)
             self.source = path
+
+    def folder(self) -> Path | None:
+        """The folder of the document's file, else of the file it was imported from (where Open and
+        Save as start); None for a new or built-in scene."""
+        for p in (self.document.path, self.source):
+            if p is not None and not str(p).startswith(BUILTIN_PREFIX) and p.parent.is_dir():
+                return p.parent.resolve()
+        return None
 
     def save_suggestion(self) -> Path:
         """The name Save as proposes: the document's own file; else, beside the file it was imported

@@ -84,6 +84,21 @@ class HelperDialog:
         return out.strip() if self._proc.returncode == 0 else ""
 
 
+def writable(folder: Path) -> bool:
+    """Whether new files can be made in ``folder`` (its permissions, as the system reports them)."""
+    return os.access(folder, os.W_OK)
+
+
+def documents_folder() -> Path:
+    """Where a save goes when the document's own folder is read-only: the user's Documents (or the
+    XDG documents directory), else the home folder."""
+    xdg = os.environ.get("XDG_DOCUMENTS_DIR")
+    for candidate in (Path(xdg) if xdg else None, Path.home() / "Documents"):
+        if candidate is not None and candidate.is_dir() and writable(candidate):
+            return candidate.resolve()
+    return Path.home().resolve()
+
+
 @dataclass
 class Request:
     mode: str  # "open" or "save"
@@ -103,15 +118,25 @@ class FileBrowser:
     text: str = ""  # the path field
     filter_index: int = 0
     error: str = ""
+    notice: str = ""  # why the browser starts where it does (a read-only folder for Save as)
     rects: dict[str, tuple[float, float]] = field(default_factory=dict)  # widget centres (tests)
     _opened: bool = False
     _focus_path: bool = False
 
     def ask(
-        self, mode: str, title: str, on_chosen: Callable[[Path], None], suggested: Path | None = None
+        self,
+        mode: str,
+        title: str,
+        on_chosen: Callable[[Path], None],
+        suggested: Path | None = None,
+        folder: Path | None = None,
     ) -> None:
+        """``suggested``: the file proposed (Save as: its name, in its folder); ``folder``: where to start
+        otherwise (the open document's folder)."""
         filters = OPEN_FILTERS if mode == "open" else SAVE_FILTERS
         self.request = Request(mode, title, filters, on_chosen)
+        if folder is not None and folder.is_dir():
+            self.directory = folder.resolve()
         if suggested is not None:
             if suggested.parent.is_dir() and str(suggested.parent) not in ("", "."):
                 self.directory = suggested.parent.resolve()
@@ -120,6 +145,11 @@ class FileBrowser:
             self.text = "scene.json" if mode == "save" else ""
         self.filter_index = 0
         self.error = ""
+        self.notice = ""
+        if mode == "save" and not writable(self.directory):  # said before a name is typed
+            fallback = documents_folder()
+            self.notice = f"{self.directory} is read-only: this saves in {fallback} (or choose a folder)"
+            self.directory = fallback
         self._opened = False
         self._focus_path = True
         if self.use_native:
@@ -162,10 +192,11 @@ class FileBrowser:
         self._folder_line()
         entries = self._listing()
         imgui.begin_child("##listing", imgui.ImVec2(-1, -110), imgui.ChildFlags_.borders)
+        imgui.push_id(str(self.directory))  # each folder's rows are its own (no highlight carried over)
         for name, is_dir in entries:
             label = ".. (parent folder)" if name == ".." else f"{name}/" if is_dir else name
             clicked = imgui.selectable(
-                f"{label}##e", self.text == name, imgui.SelectableFlags_.allow_double_click
+                f"{label}##e", not is_dir and self.text == name, imgui.SelectableFlags_.allow_double_click
             )[0]
             self._rect(f"entry:{name}")
             if clicked:
@@ -175,6 +206,7 @@ class FileBrowser:
                     self.text = name
                     if imgui.is_mouse_double_clicked(0):
                         self.submit()
+        imgui.pop_id()
         imgui.end_child()
         imgui.set_next_item_width(-1)
         if self._focus_path:  # typing goes to the path field as soon as the browser opens
@@ -188,6 +220,8 @@ class FileBrowser:
         dropdown_esc = self._filter_combo([label for label, _ in req.filters])
         if self.error:
             imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.45, 1.0), self.error)
+        elif self.notice:
+            imgui.text_colored(imgui.ImVec4(1.0, 0.75, 0.35, 1.0), self.notice)
         else:
             builtin = f", or {BUILTIN_PREFIX}NAME ({', '.join(BUILTIN)})" if req.mode == "open" else ""
             imgui.text_disabled(f"a name, a path relative to this folder, or an absolute path{builtin}")
@@ -265,7 +299,9 @@ class FileBrowser:
         if not os.access(directory, os.R_OK | os.X_OK):
             self.error = f"{directory}: permission denied"
             return
-        self.directory, self.error = directory, ""
+        if directory != self.directory and self.request is not None and self.request.mode == "open":
+            self.text = ""  # a file picked in the folder left is not one of this folder's
+        self.directory, self.error, self.notice = directory, "", ""
 
     def submit(self) -> None:
         """Take the path field: a folder is entered; a file is checked, then handed to the request."""
@@ -300,7 +336,7 @@ class FileBrowser:
             if not path.parent.is_dir():
                 self.error = f"{path.parent}: no such folder"
                 return
-            if not os.access(path.parent, os.W_OK):
+            if not writable(path.parent):
                 self.error = f"{path.parent}: permission denied (the folder is read-only)"
                 return
         self.request = None

@@ -12,6 +12,7 @@ from imgui_bundle import imgui, implot
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING, SessionStatus
+from optimo_rt.ui.curve_view import unit_scale
 from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
@@ -274,6 +275,17 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
         wrapped_colored(imgui.ImVec4(1.0, 0.4, 0.4, 1.0), st.error.splitlines()[0])
 
 
+def _range_bounds(state: EditorState, term: TermSpec) -> str:
+    """A range limit's bounds in the curve editor's display unit (degrees for rotations when it shows
+    degrees; stored in radians)."""
+    scene = state.document.scene
+    ref = next((r for r in scene.channel_refs() if r.label(scene.rig) == term.channel), None)
+    scale = unit_scale(ref, state.view.curves.degrees) if ref is not None else 1.0
+    unit = " deg" if scale != 1.0 else (" rad" if ref is not None and ref.kind == "joint" else "")
+    digits = 1 if scale != 1.0 else 2
+    return f"[{term.lo * scale:.{digits}f}, {term.hi * scale:.{digits}f}]{unit}"
+
+
 def _gui_terms(state: EditorState) -> None:
     """The scene's own cost terms: weights, removal, a range limit or smoothness added in one click."""
     imgui.separator_text("cost terms")
@@ -288,7 +300,7 @@ def _gui_terms(state: EditorState) -> None:
         changed, weight = imgui.drag_float(f"##w{k}", term.weight, 0.05, 0.0, 1000.0, "%.2f")
         released = imgui.is_item_deactivated_after_edit()
         imgui.same_line()
-        label = term.label if term.kind != "range" else f"{term.label} [{term.lo:.2f}, {term.hi:.2f}]"
+        label = term.label if term.kind != "range" else f"{term.label} {_range_bounds(state, term)}"
         imgui.text_wrapped(label)
         if changed:  # a drag previews; its release is one undo step
             terms[k] = replace(term, weight=float(max(weight, 0.0)))
