@@ -52,8 +52,10 @@ class Script:
 
 
 # what a scripted session can do, as "name" or "name:argument"
-STEPS = ("open:PATH", "optimize", "evaluations:N", "stop", "finished", "scrub:FRACTION", "adopt",
-         "save-as:PATH", "save", "reopen", "frames:N")  # fmt: skip
+STEPS = ("open:PATH", "algorithm:NAME", "optimize", "evaluations:N", "stop", "finished", "scrub:FRACTION",
+         "adopt", "save-as:PATH", "save", "reopen", "frames:N")  # fmt: skip
+# the editor's solver worker runs this much nicer than the UI (benchmarks/solver_share.py chose it)
+EDITOR_WORKER_NICE = 5  # 10 starved it behind llvmpipe's UI: twice the run's time for 8 % of p95 frame
 
 
 def _close_menus() -> bool:
@@ -140,6 +142,8 @@ class EditorApp:
             self._open_path(Path(arg))
         elif name == "optimize":
             st.optimize()
+        elif name == "algorithm":
+            st.options = replace(st.options, algorithm=arg)
         elif name == "evaluations":
             return run is None or run.status().evaluations >= int(arg) or run.status().state != "running"
         elif name == "stop":
@@ -479,12 +483,20 @@ class EditorApp:
             "message": st.message,
             "notes": list(st.notes),
             "evaluations": evaluations,
+            "run_seconds": run.status().elapsed if run is not None else 0.0,
+            "solving_ms_p95": _percentile([t for t, r in pairs if r], 0.95),
             "iterates": len(session.history) if session is not None else 0,
             "frame_ms_median": 1e3 * times[len(times) // 2],
             "frame_ms_p99": 1e3 * times[min(int(len(times) * 0.99), len(times) - 1)],
             "viewport_warnings": self.viewport.warnings,
             "viewport_renders": self.viewport.renders,
         }
+
+
+def _percentile(times: list[float], q: float) -> float:
+    """The ``q`` quantile of frame times, in milliseconds (0 with none)."""
+    s = sorted(times) or [0.0]
+    return 1e3 * s[min(int(len(s) * q), len(s) - 1)]
 
 
 def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
@@ -523,6 +535,7 @@ def run_editor(
     plugins: tuple[str, ...] = (),
     notes: tuple[str, ...] = (),
     source: Path | None = None,
+    worker_nice: int = EDITOR_WORKER_NICE,
 ) -> int:
     """Open the editor on ``scene`` (``notes``: its import's warnings, shown in the window; ``source``:
     the file it was read from); returns when its window closes."""
@@ -531,7 +544,7 @@ def run_editor(
     state.import_notes = list(notes)
     # The solver thread yields to the UI: nicer, and the GIL changes hands every millisecond
     # (the objective's numpy work holds it; MuJoCo and nlopt's C code release it).
-    state.options = replace(state.options, binding=binding, worker_nice=10, plugins=plugins)
+    state.options = replace(state.options, binding=binding, worker_nice=worker_nice, plugins=plugins)
     state.worker = worker
     sys.setswitchinterval(0.001)
     recovered = find_autosaves() if script.frames is None else None

@@ -408,7 +408,7 @@ def cmd_gui(args: argparse.Namespace) -> int:
     source = Path(args.scene).resolve() if Path(args.scene).is_file() else None  # Save as starts beside it
     return run_editor(
         scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins, tuple(notes),
-        source,
+        source, *(() if args.worker_nice is None else (args.worker_nice,)),
     )  # fmt: skip
 
 
@@ -660,10 +660,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
     g.add_argument(
         "--session", metavar="STEPS", help="with --frames: a scripted session, steps separated by ';' "
-        "(open:PATH optimize evaluations:N stop finished scrub:FRACTION adopt save-as:PATH save reopen "
-        "frames:N)"
+        "(open:PATH algorithm:NAME optimize evaluations:N stop finished scrub:FRACTION adopt save-as:PATH "
+        "save reopen frames:N)"
     )  # fmt: skip
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
+    g.add_argument("--worker-nice", type=int, help=argparse.SUPPRESS)  # benchmarks/solver_share.py
     g.add_argument(
         "--worker", choices=("process", "thread"), default="process", help="where the solver runs (process)"
     )

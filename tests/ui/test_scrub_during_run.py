@@ -3,7 +3,7 @@ the run again; Adopt during a run stops it and lands the iterate on screen."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -23,7 +23,7 @@ def gui() -> Iterator[HeadlessImGui]:
     h.close()
 
 
-def _running(gui: HeadlessImGui) -> tuple[EditorState, object]:
+def _running(gui: HeadlessImGui) -> tuple[EditorState, Callable[[], None]]:
     st = EditorState(fox_tail())
     st.options = SolverOptions(max_evaluations=1_000_000)  # runs until stopped
 
@@ -45,7 +45,7 @@ def test_scrubbing_a_running_run_previews_and_live_follows_it_again(gui: Headles
     assert run is not None and run.problem is not None
     before = st.document.scene
     x, y = optimizer_panel.WIDGETS["scrub"]
-    gui.drag(draw, (x, y), (x - 400.0, y))  # type: ignore[arg-type]  # to the first iterates
+    gui.drag(draw, (x, y), (x - 400.0, y))  # to the first iterates
     index = st.runs.scrubbed_index()
     assert index is not None
     evaluations = run.status().evaluations
@@ -57,7 +57,7 @@ def test_scrubbing_a_running_run_previews_and_live_follows_it_again(gui: Headles
     ref = next(r for r in scene.channel_refs() if scene.channel(r).animated)
     np.testing.assert_array_equal(shown.channel(ref).keys, scene.channel(ref).keys)
     assert st.document.scene is before  # a preview: the document untouched
-    gui.click(draw, optimizer_panel.WIDGETS["live"])  # type: ignore[arg-type]
+    gui.click(draw, optimizer_panel.WIDGETS["live"])
     assert st.runs.scrub is None and run.live and run.status().state == "running"
     best = run.best()
     assert best is not None
@@ -65,7 +65,7 @@ def test_scrubbing_a_running_run_previews_and_live_follows_it_again(gui: Headles
     _, it = st.shown()
     following = run.following()
     assert it is not None and following is not None and it.index >= best.index  # the view follows the run
-    gui.click(draw, optimizer_panel.WIDGETS["stop"])  # type: ignore[arg-type]
+    gui.click(draw, optimizer_panel.WIDGETS["stop"])
     settle_run(st)
     assert st.document.undo_label() == "optimize"  # the run's best landed, as a Stop does
     st.close_run()
@@ -76,13 +76,14 @@ def test_adopt_during_a_run_stops_it_and_lands_the_previewed_iterate(gui: Headle
     run = st.run
     assert run is not None
     x, y = optimizer_panel.WIDGETS["scrub"]
-    gui.drag(draw, (x, y), (x * 0.6, y))  # type: ignore[arg-type]  # an iterate between start and best
+    gui.drag(draw, (x, y), (x * 0.6, y))  # an iterate between start and best
     index = st.runs.scrubbed_index()
     assert index is not None and index > 0 and run.status().state == "running"
     it = run.iterate(index)
-    gui.click(draw, optimizer_panel.WIDGETS["adopt"])  # type: ignore[arg-type]
+    gui.click(draw, optimizer_panel.WIDGETS["adopt"])
     assert run.stopped and st.document.undo_label() == f"adopt iterate {index}"
     settle_run(st)
     assert st.document.undo_label() == f"adopt iterate {index}"  # the run's end does not replace it
-    assert st.runs.landed() is not None and st.runs.landed().index == it.index  # type: ignore[union-attr]
+    landed = st.runs.landed()
+    assert landed is not None and landed.index == it.index
     st.close_run()
