@@ -25,6 +25,7 @@ from optimo_rt.io.png import write_png
 from optimo_rt.io.scenes import BUILTIN_PREFIX
 from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Scene
+from optimo_rt.ui.backdrop import Backdrop
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.file_browser import FileBrowser, item_centre
 from optimo_rt.ui.files import Autosave, find_autosaves
@@ -72,6 +73,7 @@ class EditorApp:
         self.state = state
         self.script = script
         self.viewport = ViewportPanel()
+        self.backdrop = Backdrop()  # the docked area's background is the frame's clear
         self.curves = CurveEditorView()
         self.browser = FileBrowser(
             directory=state.document.path.parent.resolve() if state.document.path else Path.cwd()
@@ -91,6 +93,7 @@ class EditorApp:
 
     # -- per frame -------------------------------------------------------------------------------
     def show_gui(self) -> None:
+        self.backdrop.begin_frame()  # the first of the frame's callbacks after the dock space
         now = time.perf_counter()
         dt = now - self.last
         self.last = now
@@ -482,7 +485,7 @@ def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
         w = hello_imgui.DockableWindow()
         w.label = label
         w.dock_space_name = space
-        w.gui_function = fn
+        w.gui_function = app.backdrop.window(label, fn)
         return w
 
     windows = [
@@ -541,6 +544,7 @@ def run_editor(
     rp.callbacks.post_init = app.post_init
     rp.callbacks.before_exit = app.before_exit
     rp.callbacks.confirm_exit = app.confirm_exit
+    rp.callbacks.before_imgui_render = app.backdrop.end_frame
     headless = not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")
     if headless and sys.platform.startswith("linux"):
         raise InputError(
