@@ -4,6 +4,7 @@ UI/GL thread only."""
 
 from __future__ import annotations
 
+import operator
 from typing import Any
 
 import numpy as np
@@ -11,10 +12,12 @@ from imgui_bundle import imgui
 
 from optimo_rt.model.pose import pose_angles
 from optimo_rt.model.rig import Rig
+from optimo_rt.model.scene import Scene
 from optimo_rt.render.characters import load_character
 from optimo_rt.render.context import collect_garbage, window_context
 from optimo_rt.render.offscreen import framing_camera
 from optimo_rt.render.viewport import Frame, Viewport
+from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
 
 RENDER_EVERY_FRAME = False  # render the texture even when nothing changed (as before; benchmarks)
@@ -28,6 +31,8 @@ class ViewportPanel:
         self.warnings: list[str] = []
         self.renders = 0  # frames rendered into the viewport's texture (the rest reused it)
         self._drawn: tuple[object, ...] | None = None  # what the texture holds now
+        self._inputs: tuple[tuple[object, ...], tuple[object, ...]] | None = None  # rendered from (held)
+        self.reused = 0  # frames that did not evaluate the pose: the same inputs as the texture's
 
     def init_gl(self) -> None:
         """Call once the window's GL context is current (hello_imgui's post_init)."""
@@ -57,6 +62,27 @@ class ViewportPanel:
         self.rig = scene.rig
         return self.viewport
 
+    def _render(
+        self, vp: Viewport, scene: Scene, base: Scene | None, band: HeatBand | None, size: tuple[int, int],
+        state: EditorState,
+    ) -> None:  # fmt: skip
+        angles = pose_angles(scene, np.array([state.view.time]))[0]
+        ghost = None if base is None else pose_angles(base, np.array([state.view.time]))[0]
+        torque = None
+        if band is not None:
+            torque = band.joint_torque[int(np.argmin(np.abs(band.times - state.view.time)))]
+        frame = Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque, time=state.view.time)
+        # the texture is rendered again only when what it shows changed (pose, ghost, tint, camera,
+        # size, time): an idle editor's frame then costs no 3D work (llvmpipe renders on the CPU)
+        shows = (
+            id(vp), id(scene), size, angles.tobytes(), None if ghost is None else ghost.tobytes(),
+            None if torque is None else torque.tobytes(), state.view.camera, state.view.time,
+        )  # fmt: skip
+        if shows != self._drawn or RENDER_EVERY_FRAME:
+            vp.draw(frame, measure=False)
+            self._drawn = shows
+            self.renders += 1
+
     def gui(self, state: EditorState) -> None:
         if self.ctx is None:
             imgui.text_disabled("no GL context")
@@ -72,26 +98,19 @@ class ViewportPanel:
             times = np.linspace(scene.min_frame, scene.max_frame, 12)
             state.view.camera = framing_camera(scene, vp.character, times)
             state.view.frame_request = False
-        angles = pose_angles(scene, np.array([state.view.time]))[0]
-        ghost = None
-        if state.run is not None and state.view.show_ghost:
-            ghost = pose_angles(state.run.base, np.array([state.view.time]))[0]
-        torque = None
-        if state.view.show_torque:
-            band = state.heat_band()  # the same evaluation as the heat band: no second evaluator
-            if band is not None:
-                torque = band.joint_torque[int(np.argmin(np.abs(band.times - state.view.time)))]
-        frame = Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque, time=state.view.time)
-        # the texture is rendered again only when what it shows changed (pose, ghost, tint, camera,
-        # size, time): an idle editor's frame then costs no 3D work (llvmpipe renders on the CPU)
-        shows = (
-            id(vp), id(scene), size, angles.tobytes(), None if ghost is None else ghost.tobytes(),
-            None if torque is None else torque.tobytes(), state.view.camera, state.view.time,
-        )  # fmt: skip
-        if shows != self._drawn or RENDER_EVERY_FRAME:
-            vp.draw(frame, measure=False)
-            self._drawn = shows
-            self.renders += 1
+        base = state.run.base if state.run is not None and state.view.show_ghost else None
+        band = state.heat_band() if state.view.show_torque else None  # the heat band's evaluation
+        # what the texture was rendered from: while the very same scenes and band and the same camera,
+        # size and time are shown, the pose is the same and nothing is evaluated (the Fox's 72
+        # channels cost ~2.5 ms a frame in Python); objects are held, so identity is not reused
+        held, values = (vp, scene, base, band), (size, state.view.camera, state.view.time)
+        last = self._inputs
+        same = last is not None and values == last[1] and all(map(operator.is_, held, last[0]))
+        if same and not RENDER_EVERY_FRAME:
+            self.reused += 1
+        else:
+            self._inputs = (held, values)
+            self._render(vp, scene, base, band, size, state)
         imgui.image(
             imgui.ImTextureRef(vp.color.glo), imgui.ImVec2(*size), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0)
         )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from optimo_rt.model.builtin import waving
@@ -38,6 +39,45 @@ def test_the_viewport_renders_only_when_pose_time_or_camera_change(gl: Any) -> N
         assert panel.renders == 5
         assert panel.viewport is not None and image is not None
         assert (panel.viewport.read() == image).all()  # the same frame as the first, rendered again
+    finally:
+        gui.close()
+        panel.release()
+
+
+def test_the_pose_is_evaluated_only_when_a_scene_time_camera_or_size_changes(gl: Any, monkeypatch: Any) -> None:
+    from optimo_rt.ui import viewport_panel
+
+    evaluated: list[float] = []
+    real = viewport_panel.pose_angles
+
+    def counted(scene: Any, times: Any) -> Any:
+        evaluated.append(float(times[0]))
+        return real(scene, times)
+
+    monkeypatch.setattr(viewport_panel, "pose_angles", counted)
+    st = EditorState(waving())
+    panel = ViewportPanel()
+    panel.ctx = gl
+    gui = HeadlessImGui()
+    try:
+        draw = lambda: panel.gui(st)  # noqa: E731
+        for _ in range(6):
+            gui.frame(draw)
+        assert len(evaluated) == 1 and panel.reused == 5  # nothing changed: no evaluation, no render
+        st.view.time += 2.0
+        gui.frame(draw)
+        gui.frame(draw)
+        assert evaluated[-1] == st.view.time and len(evaluated) == 2 and panel.renders == 2
+        # an edit: a new scene object (here one with the very same keys) is evaluated again
+        scene = st.document.scene
+        st.document.push(dataclasses.replace(scene, name=scene.name + " (copy)"), "rename")
+        gui.frame(draw)
+        gui.frame(draw)
+        assert len(evaluated) == 3
+        st.view.camera = st.view.camera.orbit(0.2, 0.0)
+        gui.frame(draw)
+        gui.frame(draw)
+        assert len(evaluated) == 4 and panel.reused == 5 + 1 + 1 + 1
     finally:
         gui.close()
         panel.release()
