@@ -2,12 +2,16 @@
 a key on every frame) against the small waving scene, in the real editor at 1280x720 under Xvfb on
 llvmpipe, each run in its own process, no optimization running.
 
-Rows: builtin:waving (the reference, ratio 1), the Fox with its default selection (one joint), the Fox
-with every joint, the same as the editor drew it before (the 3D viewport rendered every frame even
-when nothing it shows changed, and lines and key markers drawn under later curves that cover them
-exactly), and the Fox with every joint drawn without level of detail (every key and handle in view).
-The import notes' prompt is dismissed (it dims the window while open). Needs ../shared/data (the
-Fox) and a DISPLAY or Xvfb.
+Rows: builtin:waving (the reference, ratio 1); the Fox with its default selection (one joint); the Fox
+with every joint: still, playing (the current time moves every frame: a new pose in the viewport, the
+cursor across the curves), and panning the curve view every frame (every curve laid out again); then
+the same still editor as it drew before: with the docked area's background blended by ImGui twice
+(before this session: see ui/backdrop.py), and further back (the 3D viewport rendered every frame, lines
+and key markers drawn under later curves that cover them exactly, and the pose evaluated every frame),
+and drawn without level of detail (every key and handle in view). The whole table is run --repeat
+times, interleaved, and each row's median over the runs is printed, with the machine's load average
+before and after. The import notes' prompt is dismissed (it dims the window while open). Needs
+../shared/data (the Fox) and a DISPLAY or Xvfb.
 
 A second table times the curve editor's own frame (imgui with no window, the same four cases
 interleaved in this process): the editor's share of a frame, free of the GL and X server's.
@@ -17,10 +21,12 @@ from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -30,17 +36,25 @@ from benchmarks.ui_frames import _display
 
 FOX = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 CHILD = """
-import sys
-from optimo_rt.ui import curve_lod, state, viewport_panel
+import math, sys
+from optimo_rt.ui import backdrop, curve_lod, state, viewport_panel
 if {all_joints}:
     state.MAX_DEFAULT_SELECTION = 10**9  # every animated joint's curves shown
 curve_lod.LEVEL_OF_DETAIL = {lod}
 viewport_panel.RENDER_EVERY_FRAME = {every_frame}
 curve_lod.SKIP_COVERED = not {every_frame}
+backdrop.CLEAR_PAINTS = {clear_paints}
 from optimo_rt import app
 show = app.EditorApp.show_gui
 def dismissed(self):  # the import notes read and dismissed, as the animator does: the editor's frame
     self.state.notes.clear()
+    view = self.state.view
+    if "{interaction}" == "play":
+        view.playing = True
+    if "{interaction}" == "pan" and view.curves.t_range is not None:  # a middle-drag back and forth
+        t0, t1 = view.curves.t_range
+        step = 0.004 * (t1 - t0) * (1 if (self.frame // 40) % 2 == 0 else -1)
+        view.curves.t_range = (t0 + step, t1 + step)
     show(self)
 app.EditorApp.show_gui = dismissed
 from optimo_rt.cli import main
@@ -48,13 +62,24 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def run(
-    display: str, scene: str, frames: int, all_joints: bool, lod: bool, every_frame: bool = False
-) -> dict[str, float]:
+@dataclass(frozen=True)
+class Case:
+    name: str
+    scene: str
+    all_joints: bool = False
+    lod: bool = True
+    every_frame: bool = False  # the viewport rendered every frame, covered curves drawn (as before)
+    clear_paints: bool = True  # False: ImGui blends the docked background twice (as before)
+    interaction: str = "none"  # "play": the time moves every frame; "pan": the curve view moves
+
+
+def run(display: str, case: Case, frames: int) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "report.json"
         env = dict(os.environ, DISPLAY=display, PYTHONPATH=str(ROOT), HOME=tmp)
-        code = CHILD.format(all_joints=all_joints, lod=lod, every_frame=every_frame)
+        code = CHILD.format(all_joints=case.all_joints, lod=case.lod, every_frame=case.every_frame,
+                            clear_paints=case.clear_paints, interaction=case.interaction)  # fmt: skip
+        scene = case.scene
         cmd = [sys.executable, "-c", code, "gui", scene, "--frames", str(frames), "--report", str(out)]
         subprocess.run(cmd, env=env, check=True, capture_output=True)
         result: dict[str, float] = json.loads(out.read_text())
@@ -105,6 +130,7 @@ def main() -> None:
     p = parser(__doc__ or "")
     p.add_argument("--frames", type=int, default=200)
     p.add_argument("--headless-only", action="store_true", help="only the curve editor's own frame")
+    p.add_argument("--repeat", type=int, default=3, help="runs of the window table (median of each row)")
     args = p.parse_args()
     if not FOX.exists():
         raise SystemExit(f"needs the shared test data {FOX}")
@@ -113,43 +139,58 @@ def main() -> None:
         report(drawn, args.json, [("run", "{}"), ("draw_ms", "{:.2f}"), ("ratio", "{:.2f}")])
         return
     display, xvfb = _display()
+    fox, every = str(FOX), "Fox, every joint"
     cases = [
-        ("builtin:waving (reference)", "builtin:waving", False, True, False),
-        ("Fox, one joint", str(FOX), False, True, False),
-        ("Fox, every joint", str(FOX), True, True, False),
-        (
-            "Fox, every joint, as before (viewport every frame, covered curves drawn)",
-            str(FOX),
-            True,
-            True,
-            True,
-        ),
-        ("Fox, every joint, no level of detail", str(FOX), True, False, False),
+        Case("builtin:waving (reference)", "builtin:waving"),
+        Case("Fox, one joint", fox),
+        Case(every, fox, all_joints=True),
+        Case(f"{every}, playing", fox, all_joints=True, interaction="play"),
+        Case(f"{every}, panning the curves", fox, all_joints=True, interaction="pan"),
+        Case(f"{every}, background blended by ImGui (as before)", fox, all_joints=True, clear_paints=False),
+        Case(f"{every}, playing, background blended by ImGui (as before)", fox, all_joints=True,
+             clear_paints=False, interaction="play"),
+        Case(f"{every}, as further back (+ viewport every frame, covered curves drawn)", fox,
+             all_joints=True, clear_paints=False, every_frame=True),
+        Case(f"{every}, no level of detail", fox, all_joints=True, lod=False),
     ]
-    rows = []
+    load_before = os.getloadavg()
+    medians: dict[str, list[float]] = {c.name: [] for c in cases}
+    p99s: dict[str, list[float]] = {c.name: [] for c in cases}
+    frames: dict[str, int] = {}
     try:
-        reference = None
-        for name, scene, all_joints, lod, every_frame in cases:
-            r = run(display, scene, args.frames, all_joints, lod, every_frame)
-            median, p99 = r["idle_ms_median"], r["idle_ms_p99"]
-            reference = reference or median
-            rows.append({
-                "run": name,
-                "frames": r["idle_frames"],
-                "median_ms": median,
-                "p99_ms": p99,
-                "fps": 1e3 / median,
-                "median_ratio": median / reference,
-            })  # fmt: skip
+        for _ in range(max(args.repeat, 1)):
+            for case in cases:
+                r = run(display, case, args.frames)
+                medians[case.name].append(r["idle_ms_median"])
+                p99s[case.name].append(r["idle_ms_p99"])
+                frames[case.name] = int(r["idle_frames"])
     finally:
         if xvfb is not None:
             xvfb.terminate()
+    load_after = os.getloadavg()
+    reference = statistics.median(medians[cases[0].name])
+    rows = []
+    for case in cases:
+        median = statistics.median(medians[case.name])
+        rows.append({
+            "run": case.name,
+            "frames": frames[case.name],
+            "median_ms": median,
+            "p99_ms": statistics.median(p99s[case.name]),
+            "fps": 1e3 / median,
+            "median_ratio": median / reference,
+            "runs_ms": [round(m, 1) for m in medians[case.name]],
+        })  # fmt: skip
+    load = {"before": list(load_before), "after": list(load_after), "cores": os.cpu_count()}
     if args.json:
-        print(json.dumps({"window": rows, "curve_editor_headless": drawn}, indent=2))
+        print(json.dumps({"window": rows, "load_average": load, "curve_editor_headless": drawn}, indent=2))
         return
-    print("editor frames, 1280x720, llvmpipe under Xvfb; ratio against builtin:waving in this run")
+    print(f"editor frames, 1280x720, llvmpipe under Xvfb; median of {args.repeat} runs of each row; ratio "
+          "against builtin:waving in this run")  # fmt: skip
+    before, after = (" ".join(f"{x:.2f}" for x in la) for la in (load_before, load_after))
+    print(f"load average (1, 5, 15 min) before {before}, after {after}, on {os.cpu_count()} cores")
     fmt = [("run", "{}"), ("frames", "{}"), ("median_ms", "{:.1f}"), ("p99_ms", "{:.1f}"), ("fps", "{:.1f}"),
-           ("median_ratio", "{:.2f}")]  # fmt: skip
+           ("median_ratio", "{:.2f}"), ("runs_ms", "{}")]  # fmt: skip
     report(rows, False, fmt)
     print("\nthe curve editor's own frame, no window (imgui + implot on the CPU), interleaved")
     report(drawn, False, [("run", "{}"), ("draw_ms", "{:.2f}"), ("ratio", "{:.2f}")])

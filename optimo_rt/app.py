@@ -545,6 +545,7 @@ def run_editor(
     rp.callbacks.before_exit = app.before_exit
     rp.callbacks.confirm_exit = app.confirm_exit
     rp.callbacks.before_imgui_render = app.backdrop.end_frame
+    app.backdrop.active = True
     headless = not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")
     if headless and sys.platform.startswith("linux"):
         raise InputError(

@@ -22,6 +22,7 @@ Rgba = tuple[float, float, float, float]
 CLEAR: Rgba = (0.0, 0.0, 0.0, 0.0)  # hello_imgui's default clear colour, under everything ImGui draws
 TRANSPARENT = imgui.ImVec4(0.0, 0.0, 0.0, 0.0)
 LAYERS = 2  # the dock space's background, then the docked window's
+CLEAR_PAINTS = True  # False: ImGui blends both layers, as before (the frame benchmark's reference)
 
 
 def composite(color: Rgba, layers: int, under: Rgba = CLEAR) -> Rgba:
@@ -50,21 +51,25 @@ def docked_in_dock_space() -> bool:
 class Backdrop:
     def __init__(self) -> None:
         self.window_bg: Rgba | None = None  # the theme's WindowBg while end_frame made it transparent
+        self.active = False  # set once hello_imgui runs the frames (headless tests draw without it)
 
     def window(self, label: str, gui: Callable[[], None]) -> Callable[[], None]:
         """``gui`` of the dockable window ``label``, which draws no background while it is docked."""
 
         def framed() -> None:
-            docked = docked_in_dock_space()
-            w = hello_imgui.get_runner_params().docking_params.dockable_window_of_name(label)
-            if w is not None:
-                w.imgui_window_flags = imgui.WindowFlags_.no_background if docked else 0
+            if self.active:
+                docked = CLEAR_PAINTS and docked_in_dock_space()
+                w = hello_imgui.get_runner_params().docking_params.dockable_window_of_name(label)
+                if w is not None:
+                    w.imgui_window_flags = imgui.WindowFlags_.no_background if docked else 0
             gui()
 
         return framed
 
     def begin_frame(self) -> None:
         """WindowBg back (unless a theme replaced it meanwhile); the clear paints the docked area."""
+        if not (self.active and CLEAR_PAINTS):
+            return
         style = imgui.get_style()
         c = style.color_(imgui.Col_.window_bg)
         if self.window_bg is not None and (c.x, c.y, c.z, c.w) == CLEAR:
@@ -76,6 +81,8 @@ class Backdrop:
 
     def end_frame(self) -> None:
         """Every window of this frame is submitted: WindowBg transparent until :meth:`begin_frame`."""
+        if not (self.active and CLEAR_PAINTS):
+            return
         style = imgui.get_style()
         c = style.color_(imgui.Col_.window_bg)
         self.window_bg = (c.x, c.y, c.z, c.w)

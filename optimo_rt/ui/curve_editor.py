@@ -25,7 +25,15 @@ from optimo_rt.model.scene import ChannelRef, Kernel, Scene
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
 from optimo_rt.ui.curve_lod import covered_lines, covered_markers
-from optimo_rt.ui.curve_view import CurveViewState, PlotRect, frame_text, frame_ticks, unit_label, unit_scale
+from optimo_rt.ui.curve_view import (
+    CurveViewState,
+    PlotRect,
+    SampleGrid,
+    frame_text,
+    frame_ticks,
+    unit_label,
+    unit_scale,
+)
 from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
 
@@ -325,9 +333,8 @@ def _curve_plot(
 ) -> None:
     _draw_weight_shading(state, rect)
     scene = state.document.scene
-    times = np.linspace(
-        max(rect.t0, scene.min_frame - 1), min(rect.t1, scene.max_frame + 1), max(int(rect.w / 3), 32)
-    )
+    grid = SampleGrid.over(rect, scene.min_frame - 1, scene.max_frame + 1)
+    times = grid.times()
     run = state.run
     view.curves = []
     draw = implot.get_plot_draw_list()
@@ -336,7 +343,7 @@ def _curve_plot(
     for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
         color = COLORS[i % len(COLORS)]
         scale = unit_scale(ref, cv.degrees)
-        values = view.curve(shown, ref, times) * scale
+        values = view.curve(shown, ref, grid) * scale
         keys = shown.channel(ref).keys
         selected = cv.keys.keys.get(ref, frozenset())
         c, drawn_t, drawn_v = view.layout(ref, label, color, keys, scale, rect, cv.all_handles, selected)
@@ -351,7 +358,7 @@ def _curve_plot(
             implot.plot_line(
                 f"##ghost{i}",
                 times,
-                view.curve(run.base, ref, times, slot=1) * scale,
+                view.curve(run.base, ref, grid, slot=1) * scale,
                 implot.Spec(line_color=_vec4(color, 0.3), line_weight=1.0),
             )
         if not line_hidden:

@@ -16,7 +16,7 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.edits import drag_handle, handle_points, move_keys, scale_keys
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui import curve_lod
-from optimo_rt.ui.curve_view import CurveViewState, PlotRect, unit_scale
+from optimo_rt.ui.curve_view import SAMPLE_CHUNK, CurveViewState, PlotRect, SampleGrid, unit_scale
 from optimo_rt.ui.state import EditorState
 
 KEY_PICK_PX = 8.0
@@ -76,7 +76,7 @@ class CurveEditorView:
     )  # centres, while the menu is open
     strip: tuple[float, float] = (0.0, 0.0)  # the heat strip's top and bottom (pixels)
     open_menu: bool = False  # a right-click asked for the key menu (opened at the window's level)
-    _samples: dict[tuple[int, ChannelRef], tuple[FloatArray, tuple[float, float, int], FloatArray]] = field(
+    _samples: dict[tuple[int, ChannelRef, float, int], tuple[FloatArray, FloatArray]] = field(
         default_factory=dict
     )
     _layouts: dict[ChannelRef, tuple[tuple[object, ...], DrawnCurve, FloatArray, FloatArray]] = field(
@@ -95,18 +95,24 @@ class CurveEditorView:
             return float(c.hx[row, col]), float(c.hy[row, col])
         raise KeyError(label)
 
-    def curve(self, scene: Scene, ref: ChannelRef, times: FloatArray, slot: int = 0) -> FloatArray:
-        """The channel's values at ``times``, kept while its keys (the very array) and the times stay."""
+    def curve(self, scene: Scene, ref: ChannelRef, grid: SampleGrid, slot: int = 0) -> FloatArray:
+        """The channel's values at the grid's times, evaluated SAMPLE_CHUNK grid points at a time and
+        kept while its keys (the very array) stay: panning evaluates only the chunks it uncovers,
+        and the samples stay put on the curve (they are anchored to frame 0, not to the view)."""
         keys = scene.channel(ref).keys
-        span = (float(times[0]), float(times[-1]), len(times))
-        hit = self._samples.get((slot, ref))
-        if hit is not None and hit[0] is keys and hit[1] == span:
-            return hit[2]
-        values = scene.channel(ref).evaluate(times)[0]
-        if len(self._samples) > 1024:
-            self._samples.clear()
-        self._samples[(slot, ref)] = (keys, span, values)
-        return values
+        first, last = grid.k0 // SAMPLE_CHUNK, grid.k1 // SAMPLE_CHUNK
+        parts = []
+        for chunk in range(first, last + 1):
+            hit = self._samples.get((slot, ref, grid.step, chunk))
+            if hit is None or hit[0] is not keys:
+                k = np.arange(chunk * SAMPLE_CHUNK, (chunk + 1) * SAMPLE_CHUNK, dtype=np.float64)
+                if len(self._samples) > 4096:
+                    self._samples.clear()
+                hit = (keys, scene.channel(ref).evaluate(k * grid.step)[0])
+                self._samples[(slot, ref, grid.step, chunk)] = hit
+            parts.append(hit[1])
+        start = grid.k0 - first * SAMPLE_CHUNK
+        return np.concatenate(parts)[start : start + grid.k1 - grid.k0 + 1]
 
     def layout(
         self, ref: ChannelRef, label: str, color: tuple[float, float, float, float], keys: FloatArray,

@@ -18,6 +18,8 @@ MIN_SPAN_FRAMES = 0.5
 MIN_SPAN_VALUE = 1e-4
 FRAME_PAD = 0.08  # of the framed range, on each side
 TICK_PIXELS = 60.0  # at least this far apart, time ticks when snapping
+SAMPLE_PX = 3.0  # a drawn curve's samples are at most this far apart on screen (and over half of it)
+SAMPLE_CHUNK = 256  # grid points evaluated (and kept) at a time
 
 
 def unit_scale(ref: ChannelRef, degrees: bool) -> float:
@@ -64,6 +66,29 @@ class PlotRect:
 
     def values_per_pixel(self) -> float:
         return (self.v1 - self.v0) / max(self.h, 1.0)
+
+
+@dataclass(frozen=True)
+class SampleGrid:
+    """Where a curve is sampled to be drawn: frames k * step for k0 <= k <= k1. The step is a power of
+    two of frames, SAMPLE_PX/2 to SAMPLE_PX on screen, so the grid is anchored to frame 0 (panning
+    keeps the samples where they were on the curve, only zooming by 2x changes them) and holds every
+    whole frame once a frame spans SAMPLE_PX (baked keys, a key on every frame: the line meets them)."""
+
+    step: float
+    k0: int
+    k1: int
+
+    @staticmethod
+    def over(rect: PlotRect, lo: float, hi: float) -> SampleGrid:
+        """The grid across the plot, within [lo, hi] (frames), one point beyond each edge of the plot."""
+        step = 2.0 ** math.floor(math.log2(SAMPLE_PX * rect.frames_per_pixel()))
+        k0 = max(math.floor(rect.t0 / step), math.ceil(lo / step))
+        k1 = min(math.ceil(rect.t1 / step), math.floor(hi / step))
+        return SampleGrid(step, k0, max(k1, k0 + 1))
+
+    def times(self) -> FloatArray:
+        return np.arange(self.k0, self.k1 + 1, dtype=np.float64) * self.step
 
 
 @dataclass
