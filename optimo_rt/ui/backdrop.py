@@ -49,7 +49,8 @@ def docked_in_dock_space() -> bool:
 
 
 class Backdrop:
-    def __init__(self) -> None:
+    def __init__(self, params: Callable[[], hello_imgui.RunnerParams] = hello_imgui.get_runner_params) -> None:
+        self.params = params  # the running app's (tests: their own)
         self.window_bg: Rgba | None = None  # the theme's WindowBg while end_frame made it transparent
         self.active = False  # set once hello_imgui runs the frames (headless tests draw without it)
 
@@ -59,7 +60,7 @@ class Backdrop:
         def framed() -> None:
             if self.active:
                 docked = CLEAR_PAINTS and docked_in_dock_space()
-                w = hello_imgui.get_runner_params().docking_params.dockable_window_of_name(label)
+                w = self.params().docking_params.dockable_window_of_name(label)
                 if w is not None:
                     w.imgui_window_flags = imgui.WindowFlags_.no_background if docked else 0
             gui()
@@ -76,7 +77,7 @@ class Backdrop:
             style.set_color_(imgui.Col_.window_bg, imgui.ImVec4(*self.window_bg))
             c = style.color_(imgui.Col_.window_bg)
         self.window_bg = None
-        params = hello_imgui.get_runner_params().imgui_window_params
+        params = self.params().imgui_window_params
         params.background_color = imgui.ImVec4(*composite((c.x, c.y, c.z, c.w), LAYERS))
 
     def end_frame(self) -> None:

@@ -41,6 +41,7 @@ class DrawnCurve:
     hx: FloatArray  # (len(with_handles), 2): in and out handle pixels
     hy: FloatArray
     clear: np.ndarray  # (len(with_handles), 2) bool: handle point visible apart from its key
+    drawn: curve_lod.Indices  # key indices drawn as markers (the level of detail's, in view)
 
 
 @dataclass
@@ -79,9 +80,7 @@ class CurveEditorView:
     _samples: dict[tuple[int, ChannelRef, float, int], tuple[FloatArray, FloatArray]] = field(
         default_factory=dict
     )
-    _layouts: dict[ChannelRef, tuple[tuple[object, ...], DrawnCurve, FloatArray, FloatArray]] = field(
-        default_factory=dict
-    )
+    _layouts: dict[ChannelRef, _Laid] = field(default_factory=dict)
 
     def pixel_of(self, label: str, k: int, side: str = "key") -> tuple[float, float]:
         """Where key ``k`` (side "key") or its "in"/"out" handle of the curve ``label`` was drawn."""
@@ -118,45 +117,73 @@ class CurveEditorView:
         self, ref: ChannelRef, label: str, color: tuple[float, float, float, float], keys: FloatArray,
         scale: float, rect: PlotRect, all_handles: bool, selected: frozenset[int],
     ) -> tuple[DrawnCurve, FloatArray, FloatArray]:  # fmt: skip
-        """The curve's key and handle pixels and the keys to draw (times, display values), kept while
-        the keys, the view and the selection stay."""
-        what = (rect.x, rect.y, rect.w, rect.h, rect.t0, rect.t1, rect.v0, rect.v1, scale, all_handles,
-                selected, label, color)  # fmt: skip
-        hit = self._layouts.get(ref)
-        if hit is not None and hit[1].keys is keys and hit[0] == what:
-            return hit[1], hit[2], hit[3]
-        c = _layout_curve(ref, label, color, keys, scale, rect, all_handles, selected)
-        drawn = curve_lod.drawn_keys(c.kx, rect.x, rect.x + rect.w)
-        out = (c, np.ascontiguousarray(keys[drawn, 0]), np.ascontiguousarray(keys[drawn, 1] * scale))
-        if len(self._layouts) > 1024:
-            self._layouts.clear()
-        self._layouts[ref] = (what, *out)
-        return out
+        """The curve's key and handle pixels and the keys to draw (times, display values). What the
+        zoom decides (level of detail, handles, their pixels from the view's origin) is kept while the
+        keys, the zoom and the selection stay; panning only moves it (and cuts it to the view)."""
+        ppf, ppv = rect.pixels_per_frame(), rect.pixels_per_value()
+        zoom = (scale, all_handles, selected, label, color)
+        laid = self._layouts.get(ref)
+        if laid is None or laid.keys is not keys or laid.zoom != zoom or not laid.same_scale(ppf, ppv):
+            if len(self._layouts) > 1024:
+                self._layouts.clear()
+            laid = _Laid.of(keys, zoom, ppf, ppv, all_handles, selected)
+            self._layouts[ref] = laid
+        where = (*rect.origin(), rect.x, rect.x + rect.w)
+        if laid.placed is None or laid.placed[0] != where:
+            laid.placed = (where, laid.place(ref, label, color, scale, *where))
+        return laid.placed[1]
 
 
-def _layout_curve(
-    ref: ChannelRef,
-    label: str,
-    color: tuple[float, float, float, float],
-    keys: FloatArray,
-    scale: float,
-    rect: PlotRect,
-    all_handles: bool,
-    selected: frozenset[int],
-) -> DrawnCurve:
-    kx, ky = rect.to_px(keys[:, 0], keys[:, 1] * scale)
-    x0, x1 = rect.x, rect.x + rect.w
-    with_h = curve_lod.keys_with_handles(kx, x0, x1)
-    if not all_handles:
-        with_h = with_h[np.isin(with_h, list(selected))]
-    t_in, v_in, t_out, v_out = handle_points(keys, with_h)
-    hx_in, hy_in = rect.to_px(t_in, v_in * scale)
-    hx_out, hy_out = rect.to_px(t_out, v_out * scale)
-    hx, hy = np.stack([hx_in, hx_out], axis=1), np.stack([hy_in, hy_out], axis=1)
-    clear = np.stack(
-        [curve_lod.clear_of_key(hx[:, s], hy[:, s], kx[with_h], ky[with_h]) for s in (0, 1)], axis=1
-    )
-    return DrawnCurve(ref, label, color, scale, keys, kx, ky, with_h, hx, hy, clear.reshape(-1, 2))
+@dataclass
+class _Laid:
+    """A curve laid out at one zoom, in pixels from the view's origin (frame 0, value 0): what
+    panning does not change. :meth:`place` puts it on screen."""
+
+    keys: FloatArray
+    zoom: tuple[object, ...]
+    ppf: float  # pixels per frame, per display value
+    ppv: float
+    x: FloatArray  # the keys' pixels from the origin
+    y: FloatArray
+    lod: curve_lod.Indices  # the keys drawn as markers (one per KEY_MIN_PX column), all of them
+    roomy: curve_lod.Indices  # the keys whose handles are drawn, all of them
+    hx: FloatArray  # (len(roomy), 2): their in and out handle pixels from the origin
+    hy: FloatArray
+    clear: np.ndarray  # (len(roomy), 2) bool: handle point visible apart from its key
+    placed: tuple[tuple[float, ...], tuple[DrawnCurve, FloatArray, FloatArray]] | None = None
+
+    @staticmethod
+    def of(
+        keys: FloatArray, zoom: tuple[object, ...], ppf: float, ppv: float, all_handles: bool,
+        selected: frozenset[int],
+    ) -> _Laid:  # fmt: skip
+        scale = float(zoom[0])  # type: ignore[arg-type]
+        x, y = keys[:, 0] * ppf, -keys[:, 1] * scale * ppv
+        roomy = curve_lod.keys_with_handles(x)
+        if not all_handles:
+            roomy = roomy[np.isin(roomy, list(selected))]
+        t_in, v_in, t_out, v_out = handle_points(keys, roomy)
+        hx = np.stack([t_in * ppf, t_out * ppf], axis=1)
+        hy = np.stack([-v_in * scale * ppv, -v_out * scale * ppv], axis=1)
+        kx, ky = x[roomy], y[roomy]
+        clear = np.stack([curve_lod.clear_of_key(hx[:, s], hy[:, s], kx, ky) for s in (0, 1)], axis=1)
+        return _Laid(keys, zoom, ppf, ppv, x, y, curve_lod.drawn_keys(x), roomy, hx, hy, clear.reshape(-1, 2))
+
+    def same_scale(self, ppf: float, ppv: float) -> bool:
+        """The same zoom, to rounding (a pan moves both ends of the range by the same amount)."""
+        return abs(ppf - self.ppf) <= 1e-9 * abs(ppf) and abs(ppv - self.ppv) <= 1e-9 * abs(ppv)
+
+    def place(
+        self, ref: ChannelRef, label: str, color: tuple[float, float, float, float], scale: float,
+        ox: float, oy: float, x0: float, x1: float,
+    ) -> tuple[DrawnCurve, FloatArray, FloatArray]:  # fmt: skip
+        kx, ky = self.x + ox, self.y + oy
+        inside = curve_lod.in_view(kx, x0, x1)
+        drawn = self.lod[inside[self.lod]]
+        h = inside[self.roomy]
+        c = DrawnCurve(ref, label, color, scale, self.keys, kx, ky, self.roomy[h], self.hx[h] + ox,
+                       self.hy[h] + oy, self.clear[h], drawn)  # fmt: skip
+        return c, np.ascontiguousarray(self.keys[drawn, 0]), np.ascontiguousarray(self.keys[drawn, 1] * scale)
 
 
 def pick(curves: list[DrawnCurve], mx: float, my: float) -> Hit | None:

@@ -27,27 +27,28 @@ SKIP_COVERED = True  # False draws lines and markers that later curves cover exa
 Indices = NDArray[np.intp]
 
 
-def in_view(px: FloatArray, x0: float, x1: float) -> Indices:
-    return np.nonzero((px >= x0 - MARGIN_PX) & (px <= x1 + MARGIN_PX))[0]
+def in_view(px: FloatArray, x0: float, x1: float) -> NDArray[np.bool_]:
+    """Which keys (screen x) lie in the plot's columns, or within MARGIN_PX of them."""
+    return (px >= x0 - MARGIN_PX) & (px <= x1 + MARGIN_PX)
 
 
-def drawn_keys(px: FloatArray, x0: float, x1: float) -> Indices:
-    """Indices of the keys to draw: those in view, one per KEY_MIN_PX column of the screen."""
-    inside = in_view(px, x0, x1)
-    if not LEVEL_OF_DETAIL or len(inside) < 2:
-        return inside
-    _, first = np.unique(np.floor(px[inside] / KEY_MIN_PX), return_index=True)
-    return inside[np.sort(first)]
+def drawn_keys(x: FloatArray) -> Indices:
+    """Indices of the keys to draw, one per KEY_MIN_PX column (``x``: pixels from frame 0, so that the
+    columns, hence the keys drawn, stay put while the view pans)."""
+    if not LEVEL_OF_DETAIL or len(x) < 2:
+        return np.arange(len(x))
+    _, first = np.unique(np.floor(x / KEY_MIN_PX), return_index=True)
+    return np.sort(first)
 
 
-def keys_with_handles(px: FloatArray, x0: float, x1: float) -> Indices:
-    """Indices of the keys in view whose handles can be told apart from their neighbours'."""
-    inside = in_view(px, x0, x1)
+def keys_with_handles(px: FloatArray) -> Indices:
+    """Indices of the keys whose handles can be told apart from their neighbours' (at least
+    HANDLE_MIN_PX from both)."""
     if not LEVEL_OF_DETAIL or len(px) < 2:
-        return inside
+        return np.arange(len(px))
     gaps = np.diff(px)
     room = np.minimum(np.concatenate([[np.inf], gaps]), np.concatenate([gaps, [np.inf]]))
-    return inside[room[inside] >= HANDLE_MIN_PX]
+    return np.nonzero(room >= HANDLE_MIN_PX)[0]
 
 
 def clear_of_key(hx: FloatArray, hy: FloatArray, kx: FloatArray, ky: FloatArray) -> NDArray[np.bool_]:

@@ -61,6 +61,17 @@ class PlotRect:
         v = self.v0 + (1.0 - (py - self.y) / self.h) * (self.v1 - self.v0)
         return t, v
 
+    def pixels_per_frame(self) -> float:
+        return self.w / (self.t1 - self.t0)
+
+    def pixels_per_value(self) -> float:
+        return self.h / (self.v1 - self.v0)
+
+    def origin(self) -> tuple[float, float]:
+        """Where frame 0, value 0 is on screen: a point's pixels are the origin's plus (t * px per
+        frame, -v * px per value)."""
+        return self.x - self.t0 * self.pixels_per_frame(), self.y + self.h + self.v0 * self.pixels_per_value()
+
     def frames_per_pixel(self) -> float:
         return (self.t1 - self.t0) / max(self.w, 1.0)
 

@@ -522,9 +522,12 @@ def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessI
     assert len(ed.view.curves) == len(ed.st.shown_channels()) > 40
     r = ed.view.rect
     assert r is not None
+    ox, _ = r.origin()
     for c in ed.view.curves:
-        drawn = curve_lod.drawn_keys(c.kx, r.x, r.x + r.w)
-        assert np.all(np.diff(np.floor(c.kx[drawn] / curve_lod.KEY_MIN_PX)) > 0)  # told apart
+        assert len(c.drawn) > 5
+        # told apart: one marker per KEY_MIN_PX column at most (columns counted from frame 0)
+        assert np.all(np.diff(np.floor((c.kx[c.drawn] - ox) / curve_lod.KEY_MIN_PX)) > 0)
+        assert np.all(np.diff(c.kx[c.drawn]) > 0.5 * curve_lod.KEY_MIN_PX)
         assert len(c.with_handles) == 0  # a key a frame, frames a few pixels apart: no handles
     ed.cv.frame((20.0, 26.0), None)
     ed.frames(2)
