@@ -19,6 +19,7 @@ from collections.abc import Callable
 from imgui_bundle import hello_imgui, imgui
 
 Rgba = tuple[float, float, float, float]
+Params = hello_imgui.RunnerParams
 CLEAR: Rgba = (0.0, 0.0, 0.0, 0.0)  # hello_imgui's default clear colour, under everything ImGui draws
 TRANSPARENT = imgui.ImVec4(0.0, 0.0, 0.0, 0.0)
 LAYERS = 2  # the dock space's background, then the docked window's
@@ -49,7 +50,7 @@ def docked_in_dock_space() -> bool:
 
 
 class Backdrop:
-    def __init__(self, params: Callable[[], hello_imgui.RunnerParams] = hello_imgui.get_runner_params) -> None:
+    def __init__(self, params: Callable[[], Params] = hello_imgui.get_runner_params) -> None:
         self.params = params  # the running app's (tests: their own)
         self.window_bg: Rgba | None = None  # the theme's WindowBg while end_frame made it transparent
         self.active = False  # set once hello_imgui runs the frames (headless tests draw without it)
