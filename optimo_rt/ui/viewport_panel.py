@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from imgui_bundle import imgui
 
-from optimo_rt.model.pose import pose_angles
+from optimo_rt.model.pose import JointSampler, pose_angles
 from optimo_rt.model.rig import Rig
 from optimo_rt.model.scene import Scene
 from optimo_rt.render.characters import load_character
@@ -33,6 +33,7 @@ class ViewportPanel:
         self._drawn: tuple[object, ...] | None = None  # what the texture holds now
         self._inputs: tuple[tuple[object, ...], tuple[object, ...]] | None = None  # rendered from (held)
         self.reused = 0  # frames that did not evaluate the pose: the same inputs as the texture's
+        self._samplers: list[JointSampler] = []  # of the scene and the ghost's, while they are shown
 
     def init_gl(self) -> None:
         """Call once the window's GL context is current (hello_imgui's post_init)."""
@@ -62,12 +63,22 @@ class ViewportPanel:
         self.rig = scene.rig
         return self.viewport
 
+    def _sampler(self, scene: Scene) -> JointSampler:
+        """The scene's channels gathered for one-pass poses (kept for the scene and the ghost's)."""
+        for s in self._samplers:
+            if s.scene is scene:
+                return s
+        s = JointSampler(scene)
+        self._samplers = [s, *self._samplers[:1]]
+        return s
+
     def _render(
         self, vp: Viewport, scene: Scene, base: Scene | None, band: HeatBand | None, size: tuple[int, int],
         state: EditorState,
     ) -> None:  # fmt: skip
-        angles = pose_angles(scene, np.array([state.view.time]))[0]
-        ghost = None if base is None else pose_angles(base, np.array([state.view.time]))[0]
+        now = np.array([state.view.time])
+        angles = pose_angles(scene, now, self._sampler(scene))[0]
+        ghost = None if base is None else pose_angles(base, now, self._sampler(base))[0]
         torque = None
         if band is not None:
             torque = band.joint_torque[int(np.argmin(np.abs(band.times - state.view.time)))]

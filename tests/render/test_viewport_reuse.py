@@ -50,9 +50,9 @@ def test_the_pose_is_evaluated_only_when_a_scene_time_camera_or_size_changes(gl:
     evaluated: list[float] = []
     real = viewport_panel.pose_angles
 
-    def counted(scene: Any, times: Any) -> Any:
+    def counted(scene: Any, times: Any, sampler: Any = None) -> Any:
         evaluated.append(float(times[0]))
-        return real(scene, times)
+        return real(scene, times, sampler)
 
     monkeypatch.setattr(viewport_panel, "pose_angles", counted)
     st = EditorState(waving())
