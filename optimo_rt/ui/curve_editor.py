@@ -22,6 +22,7 @@ from imgui_bundle import imgui, implot
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene
+from optimo_rt.ui import curve_lod
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
 from optimo_rt.ui.curve_lod import covered_lines, covered_markers
@@ -343,17 +344,28 @@ def _curve_plot(
     for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
         color = COLORS[i % len(COLORS)]
         scale = unit_scale(ref, cv.degrees)
-        values = view.curve(shown, ref, grid) * scale
+        samples = view.curve(shown, ref, grid)  # the same array while the curve and the grid stay
+        values = samples * scale
         keys = shown.channel(ref).keys
         selected = cv.keys.keys.get(ref, frozenset())
         c, drawn_t, drawn_v = view.layout(ref, label, color, keys, scale, rect, cv.all_handles, selected)
         view.curves.append(c)
-        laid.append((i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v))
+        laid.append((i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v, samples))
     weights = [3.0 if ref in cv.active else 2.0 for ref in refs]
-    hidden_lines = covered_lines([rect.to_px(times, x[5])[1] for x in laid], weights)
-    hidden_keys = covered_markers([rect.to_px(x[9], x[10]) for x in laid])
+    # what covers what changes only with the view, the samples or the layouts (the same objects
+    # while they stay): a still or playing frame reuses the last frame's answer
+    inputs = ((rect.x, rect.y, rect.w, rect.h, rect.t0, rect.t1, rect.v0, rect.v1, curve_lod.SKIP_COVERED,
+               curve_lod.LEVEL_OF_DETAIL), tuple(weights),
+              *((x[11], x[8], x[4]) for x in laid))  # fmt: skip
+    last = view.covered
+    if last is not None and len(last[0]) == len(inputs) and _same_inputs(last[0], inputs):
+        hidden_lines, hidden_keys = last[1], last[2]
+    else:
+        hidden_lines = covered_lines([rect.to_px(times, x[5])[1] for x in laid], weights)
+        hidden_keys = covered_markers([rect.to_px(x[9], x[10]) for x in laid])
+        view.covered = (inputs, hidden_lines, hidden_keys)
     for drawn, weight, line_hidden, keys_hidden in zip(laid, weights, hidden_lines, hidden_keys, strict=True):
-        i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v = drawn
+        i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v, _ = drawn
         if run is not None and state.view.show_ghost:
             implot.plot_line(
                 f"##ghost{i}",
@@ -407,6 +419,14 @@ def _curve_plot(
     g = view.gesture
     if g is not None and g.kind == "box" and g.dragged:
         _draw_box(g.start, (mx, my))
+
+
+def _same_inputs(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
+    """The same view and weights, and per curve the very same samples and layout, the same scale."""
+    return a[:2] == b[:2] and all(
+        x[0] is y[0] and x[1] is y[1] and x[2] == y[2]  # type: ignore[index]
+        for x, y in zip(a[2:], b[2:], strict=True)
+    )
 
 
 def _draw_box(a: tuple[float, float], b: tuple[float, float]) -> None:

@@ -81,6 +81,11 @@ class CurveEditorView:
         default_factory=dict
     )
     _layouts: dict[ChannelRef, _Laid] = field(default_factory=dict)
+    _slices: dict[tuple[int, ChannelRef], tuple[SampleGrid, FloatArray, FloatArray]] = field(
+        default_factory=dict
+    )
+    # what the last frame found covered: (its inputs, hidden lines, hidden key markers); see curve_editor
+    covered: tuple[tuple[object, ...], list[bool], list[np.ndarray]] | None = None
 
     def pixel_of(self, label: str, k: int, side: str = "key") -> tuple[float, float]:
         """Where key ``k`` (side "key") or its "in"/"out" handle of the curve ``label`` was drawn."""
@@ -99,6 +104,9 @@ class CurveEditorView:
         kept while its keys (the very array) stay: panning evaluates only the chunks it uncovers,
         and the samples stay put on the curve (they are anchored to frame 0, not to the view)."""
         keys = scene.channel(ref).keys
+        kept = self._slices.get((slot, ref))
+        if kept is not None and kept[0] == grid and kept[1] is keys:
+            return kept[2]  # the very array of the last frame (the covered curves' cache holds it)
         first, last = grid.k0 // SAMPLE_CHUNK, grid.k1 // SAMPLE_CHUNK
         parts = []
         for chunk in range(first, last + 1):
@@ -111,7 +119,11 @@ class CurveEditorView:
                 self._samples[(slot, ref, grid.step, chunk)] = hit
             parts.append(hit[1])
         start = grid.k0 - first * SAMPLE_CHUNK
-        return np.concatenate(parts)[start : start + grid.k1 - grid.k0 + 1]
+        values = np.concatenate(parts)[start : start + grid.k1 - grid.k0 + 1]
+        if len(self._slices) > 1024:
+            self._slices.clear()
+        self._slices[(slot, ref)] = (grid, keys, values)
+        return values
 
     def layout(
         self, ref: ChannelRef, label: str, color: tuple[float, float, float, float], keys: FloatArray,

@@ -110,3 +110,45 @@ def test_a_pan_moves_the_samples_and_the_drawn_keys_with_the_curve(
         assert np.allclose(c.kx, kx - shift * ppf)  # every key moved by the pan's pixels
         kept = np.intersect1d(drawn, c.drawn)
         assert len(kept) >= len(drawn) - 2  # the same keys drawn, bar one at each edge
+
+
+def test_what_covers_what_is_found_again_only_when_the_view_or_a_curve_changes(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    st, view = _editor(gui)
+    calls: list[int] = []
+    real = curve_editor.covered_lines
+
+    def counted(paths: Any, weights: Any) -> Any:
+        calls.append(len(paths))
+        return real(paths, weights)
+
+    monkeypatch.setattr(curve_editor, "covered_lines", counted)
+
+    def frame() -> None:
+        gui.frame(lambda: gui_curve_editor(st, view))
+
+    for _ in range(3):
+        frame()
+    assert calls == []  # nothing changed since the editor's first frames
+    st.view.time += 5.0  # playing: the cursor moves, the curves stay
+    frame()
+    assert calls == []
+    cv = st.view.curves
+    assert cv.t_range is not None
+    cv.t_range = (cv.t_range[0] + 0.7, cv.t_range[1] + 0.7)  # a pan
+    frame()
+    frame()
+    assert len(calls) == 1
+    cv.degrees = not cv.degrees  # the display unit: every value scaled
+    frame()
+    assert len(calls) == 2
+    scene = st.document.scene
+    ref = st.shown_channels()[0]
+    keys = scene.channel(ref).keys.copy()
+    keys[1, 1] += 0.3  # an edit of one curve: new keys, new samples
+    st.document.push(scene.with_channel(ref, scene.channel(ref).with_keys(keys)), "edit")
+    frame()
+    assert len(calls) == 3
+    frame()
+    assert len(calls) == 3
