@@ -38,6 +38,7 @@ from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHisto
 from optimo_rt.solver.least_squares import minimize_lm
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem, nothing_free
+from optimo_rt.solver.scaling import curvature_steps
 from optimo_rt.solver.start_check import check_start
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
@@ -51,7 +52,10 @@ class SolverOptions:
     """How a run is stopped. ``stall_tolerance`` is relative: the run is converged when the best total
     improved by less than this fraction of itself over the last ``2n+1`` evaluations (one BOBYQA
     model's worth; 10 for a gradient method), counted only after BOBYQA's initial ``2n+1`` probes.
-    Scaling the cost changes nothing. ``max_evaluations`` applies to each run (a warm restart gets a
+    Levenberg-Marquardt also ends "converged" as soon as its last step gained less than that fraction
+    and its Gauss-Newton model promises less than that fraction more (what is left, by the model, is
+    within the tolerance; the window would spend ten more models to see it). Scaling the cost changes
+    nothing. ``max_evaluations`` applies to each run (a warm restart gets a
     fresh budget).
     """
 
@@ -391,7 +395,10 @@ class ThreadSession:
         evaluator = self._evaluator
         evaluator.set_weights(weights)
         lower, upper = problem.to_unit(problem.lower), problem.to_unit(problem.upper)
-        step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
+        if opts.algorithm in GRADIENT_ALGORITHMS or opts.algorithm == LEAST_SQUARES:
+            step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
+        else:  # BOBYQA: a step per parameter from the cost's curvature where it starts
+            step = curvature_steps(evaluator, start, opts.initial_step, upper - lower)
         # BOBYQA: one full model's worth of evaluations, after the 2n+1 probes of its first model;
         # a gradient method: a handful of iterations
         gradient = opts.algorithm in GRADIENT_ALGORITHMS or opts.algorithm == LEAST_SQUARES
@@ -438,7 +445,13 @@ class ThreadSession:
                     return total, g * s, h * s[:, None] * s[None, :]
 
                 result, raised = minimize_lm(
-                    lambda u: objective(u, None), gauss_newton, u_start, lower, upper, opts.ftol_rel
+                    lambda u: objective(u, None),
+                    gauss_newton,
+                    u_start,
+                    lower,
+                    upper,
+                    opts.ftol_rel,
+                    gain_tol=opts.stall_tolerance,
                 )
             else:
                 run = minimize if opts.binding == "ctypes" else minimize_with_module
