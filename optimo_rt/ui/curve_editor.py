@@ -25,7 +25,7 @@ from optimo_rt.model.scene import ChannelRef, Kernel, Scene
 from optimo_rt.ui import curve_lod
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
-from optimo_rt.ui.curve_lod import covered_lines, covered_markers
+from optimo_rt.ui.curve_lod import covered_lines, covered_markers, line_samples
 from optimo_rt.ui.curve_view import (
     CurveViewState,
     PlotRect,
@@ -359,12 +359,16 @@ def _curve_plot(
               *((x[11], x[8], x[4]) for x in laid))  # fmt: skip
     last = view.covered
     if last is not None and len(last[0]) == len(inputs) and _same_inputs(last[0], inputs):
-        hidden_lines, hidden_keys = last[1], last[2]
+        hidden_lines, hidden_keys, kept = last[1], last[2], last[3]
     else:
-        hidden_lines = covered_lines([rect.to_px(times, x[5])[1] for x in laid], weights)
+        paths = [rect.to_px(times, x[5])[1] for x in laid]
+        hidden_lines = covered_lines(paths, weights)
         hidden_keys = covered_markers([rect.to_px(x[9], x[10]) for x in laid])
-        view.covered = (inputs, hidden_lines, hidden_keys)
-    for drawn, weight, line_hidden, keys_hidden in zip(laid, weights, hidden_lines, hidden_keys, strict=True):
+        kept = [line_samples(py, grid.k0) for py in paths]
+        view.covered = (inputs, hidden_lines, hidden_keys, kept)
+    for drawn, weight, line_hidden, keys_hidden, keep in zip(
+        laid, weights, hidden_lines, hidden_keys, kept, strict=True
+    ):
         i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v, _ = drawn
         if run is not None and state.view.show_ghost:
             implot.plot_line(
@@ -375,7 +379,10 @@ def _curve_plot(
             )
         if not line_hidden:
             implot.plot_line(
-                f"##{label}", times, values, implot.Spec(line_color=_vec4(color), line_weight=weight)
+                f"##{label}",
+                np.ascontiguousarray(times[keep]),
+                np.ascontiguousarray(values[keep]),
+                implot.Spec(line_color=_vec4(color), line_weight=weight),
             )
         _draw_handles(draw, c)
         visible = ~keys_hidden

@@ -84,8 +84,9 @@ class CurveEditorView:
     _slices: dict[tuple[int, ChannelRef], tuple[SampleGrid, FloatArray, FloatArray]] = field(
         default_factory=dict
     )
-    # what the last frame found covered: (its inputs, hidden lines, hidden key markers); see curve_editor
-    covered: tuple[tuple[object, ...], list[bool], list[np.ndarray]] | None = None
+    # what the last frame found (see curve_editor): its inputs, hidden lines, hidden key markers and
+    # each line's samples drawn
+    covered: tuple[tuple[object, ...], list[bool], list[np.ndarray], list[curve_lod.Indices]] | None = None
 
     def pixel_of(self, label: str, k: int, side: str = "key") -> tuple[float, float]:
         """Where key ``k`` (side "key") or its "in"/"out" handle of the curve ``label`` was drawn."""

@@ -21,6 +21,7 @@ KEY_MIN_PX = 10.0  # a key marker is 7 px across: nearer keys cannot be told apa
 HANDLE_MIN_PX = 28.0
 HANDLE_CLEAR_PX = 9.0  # a handle point nearer its key than this is not drawn (nor picked): the key wins
 MARGIN_PX = 12.0
+STRAIGHT_PX = 0.25  # a line's sample this near the chord of its neighbours is left out
 LEVEL_OF_DETAIL = True  # False draws every key and handle in view (the benchmark's reference)
 SKIP_COVERED = True  # False draws lines and markers that later curves cover exactly (the benchmark's)
 
@@ -56,6 +57,22 @@ def clear_of_key(hx: FloatArray, hy: FloatArray, kx: FloatArray, ky: FloatArray)
     if not LEVEL_OF_DETAIL:
         return np.ones(len(hx), dtype=bool)
     return np.hypot(hx - kx, hy - ky) >= HANDLE_CLEAR_PX
+
+
+def line_samples(py: FloatArray, k0: int) -> Indices:
+    """Indices of a line's samples to draw (screen y of samples evenly spaced across, the first at grid
+    index ``k0``, see curve_view.SampleGrid): a sample at an odd grid index that lies within
+    STRAIGHT_PX of the chord of its two neighbours is left out. Its neighbours, at even indices, never
+    are, so the line moves by at most STRAIGHT_PX, and a straight stretch (linear keys, a flat
+    channel) costs half the vertices; the choice is anchored to the grid, so it holds while panning."""
+    n = len(py)
+    if not LEVEL_OF_DETAIL or n < 3:
+        return np.arange(n)
+    off_chord = 0.5 * np.abs(py[:-2] - 2.0 * py[1:-1] + py[2:])  # evenly spaced: the vertical distance
+    odd = (k0 + np.arange(1, n - 1)) % 2 == 1
+    drop = np.zeros(n, dtype=bool)
+    drop[1:-1] = odd & (off_chord <= STRAIGHT_PX)
+    return np.nonzero(~drop)[0]
 
 
 def covered_lines(paths: list[FloatArray], weights: list[float]) -> list[bool]:

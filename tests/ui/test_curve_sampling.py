@@ -13,6 +13,7 @@ import pytest
 from optimo_rt.model.builtin import waving
 from optimo_rt.ui import curve_editor
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
+from optimo_rt.ui.curve_lod import line_samples
 from optimo_rt.ui.curve_view import SAMPLE_PX, unit_scale
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui
@@ -52,6 +53,18 @@ def _editor(gui: HeadlessImGui) -> tuple[EditorState, CurveEditorView]:
     return st, view
 
 
+def test_a_straight_stretch_draws_every_other_sample_and_no_two_in_a_row_are_left_out() -> None:
+    # by hand: at grid index 1 the neighbours' chord (0, 2) passes through 1: left out; at 3 the chord
+    # (2, 10) passes at 6, 3 px off: kept. Starting at grid index 1, the odd index is the third sample.
+    py = np.array([0.0, 1.0, 2.0, 3.0, 10.0])
+    assert line_samples(py, 0).tolist() == [0, 2, 3, 4]
+    assert line_samples(py, 1).tolist() == [0, 1, 3, 4]
+    flat = np.full(9, 5.0)
+    assert line_samples(flat, 0).tolist() == [0, 2, 4, 6, 8]  # half, never two neighbours
+    bent = np.array([0.0, 0.6, 0.0])  # 0.6 px off its chord: more than STRAIGHT_PX
+    assert line_samples(bent, 0).tolist() == [0, 1, 2]
+
+
 @pytest.mark.parametrize("window", [None, (20.0, 26.0)])
 def test_each_drawn_line_is_within_a_pixel_of_its_curve(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, window: tuple[float, float] | None
@@ -72,9 +85,10 @@ def test_each_drawn_line_is_within_a_pixel_of_its_curve(
         if label not in lines:
             continue  # under a later line that covers it (tests/ui/test_covered_curves.py)
         xs, ys = lines[label]
-        # the line spans the plot (to a frame past the scene's ends), samples at most SAMPLE_PX apart
+        # the line spans the plot (to a frame past the scene's ends); its samples at most SAMPLE_PX
+        # apart, twice that where one was left out on a straight stretch
         assert xs[0] <= max(rect.t0, scene.min_frame - 1) and xs[-1] >= min(rect.t1, scene.max_frame + 1)
-        assert np.diff(xs).max() * ppf <= SAMPLE_PX + 1e-9
+        assert np.diff(xs).max() * ppf <= 2 * SAMPLE_PX + 1e-9
         dense = np.linspace(xs[0], xs[-1], 20 * len(xs))
         truth = scene.channel(ref).evaluate(dense)[0] * unit_scale(ref, st.view.curves.degrees)
         # vertical distance on screen: at least the distance from the curve to the polyline
