@@ -10,7 +10,8 @@ the same still editor as it drew before: with the docked area's background blend
 and key markers drawn under later curves that cover them exactly, and the pose evaluated every frame),
 and drawn without level of detail (every key and handle in view). The whole table is run --repeat
 times, interleaved, and each row's median over the runs is printed, with the machine's load average
-before and after. The import notes' prompt is dismissed (it dims the window while open). Needs
+before and after, and each row's CPU time a frame (the editor process's, every thread: the work a
+frame asks, which the load does not stretch as it does the wall clock). The import notes' prompt is dismissed (it dims the window while open). Needs
 ../shared/data (the Fox) and a DISPLAY or Xvfb.
 
 A second table times the curve editor's own frame (imgui with no window, the same four cases
@@ -156,6 +157,7 @@ def main() -> None:
     load_before = os.getloadavg()
     medians: dict[str, list[float]] = {c.name: [] for c in cases}
     p99s: dict[str, list[float]] = {c.name: [] for c in cases}
+    cpus: dict[str, list[float]] = {c.name: [] for c in cases}
     frames: dict[str, int] = {}
     try:
         for _ in range(max(args.repeat, 1)):
@@ -163,6 +165,7 @@ def main() -> None:
                 r = run(display, case, args.frames)
                 medians[case.name].append(r["idle_ms_median"])
                 p99s[case.name].append(r["idle_ms_p99"])
+                cpus[case.name].append(r["idle_cpu_ms_median"])
                 frames[case.name] = int(r["idle_frames"])
     finally:
         if xvfb is not None:
@@ -179,6 +182,7 @@ def main() -> None:
             "p99_ms": statistics.median(p99s[case.name]),
             "fps": 1e3 / median,
             "median_ratio": median / reference,
+            "cpu_ms": statistics.median(cpus[case.name]),
             "runs_ms": [round(m, 1) for m in medians[case.name]],
         })  # fmt: skip
     load = {"before": list(load_before), "after": list(load_after), "cores": os.cpu_count()}
@@ -189,8 +193,9 @@ def main() -> None:
           "against builtin:waving in this run")  # fmt: skip
     before, after = (" ".join(f"{x:.2f}" for x in la) for la in (load_before, load_after))
     print(f"load average (1, 5, 15 min) before {before}, after {after}, on {os.cpu_count()} cores")
+    print("cpu_ms: the editor process's CPU time a frame, every thread (llvmpipe rasterizes on its own)")
     fmt = [("run", "{}"), ("frames", "{}"), ("median_ms", "{:.1f}"), ("p99_ms", "{:.1f}"), ("fps", "{:.1f}"),
-           ("median_ratio", "{:.2f}"), ("runs_ms", "{}")]  # fmt: skip
+           ("median_ratio", "{:.2f}"), ("cpu_ms", "{:.1f}"), ("runs_ms", "{}")]  # fmt: skip
     report(rows, False, fmt)
     print("\nthe curve editor's own frame, no window (imgui + implot on the CPU), interleaved")
     report(drawn, False, [("run", "{}"), ("draw_ms", "{:.2f}"), ("ratio", "{:.2f}")])

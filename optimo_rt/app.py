@@ -81,6 +81,8 @@ class EditorApp:
         self.frame = 0
         self.last = time.perf_counter()
         self.frame_times: list[float] = []
+        self.frame_cpu: list[float] = []  # CPU seconds of this process (every thread: llvmpipe's too)
+        self.last_cpu = time.process_time()
         self.frame_running: list[bool] = []
         self.recovered = recovered or []
         self.error = ""
@@ -98,6 +100,9 @@ class EditorApp:
         dt = now - self.last
         self.last = now
         self.frame_times.append(dt)
+        cpu = time.process_time()
+        self.frame_cpu.append(cpu - self.last_cpu)
+        self.last_cpu = cpu
         self.frame_running.append(self.state.run is not None and self.state.run.status().state == "running")
         self.frame += 1
         st = self.state
@@ -449,6 +454,8 @@ class EditorApp:
         times = sorted(t for t, _ in pairs) or [0.0]
         solving = stats([t for t, r in pairs if r])
         idle = stats([t for t, r in pairs if not r])
+        cpu = list(zip(self.frame_cpu, self.frame_running, strict=True))[5:]
+        idle_cpu = stats([c for c, r in cpu if not r])
         return {
             "solving_ms_median": solving[0],
             "solving_ms_p99": solving[1],
@@ -456,6 +463,7 @@ class EditorApp:
             "idle_ms_median": idle[0],
             "idle_ms_p99": idle[1],
             "idle_frames": idle[2],
+            "idle_cpu_ms_median": idle_cpu[0],  # all threads' CPU a frame: the work, whatever the load
             "frames": self.frame,
             "script": self.script.done,
             "dirty": st.document.dirty,
