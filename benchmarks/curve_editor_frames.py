@@ -4,15 +4,16 @@ llvmpipe, each run in its own process, no optimization running.
 
 Rows: builtin:waving (the reference, ratio 1); the Fox with its default selection (one joint); the Fox
 with every joint: still, playing (the current time moves every frame: a new pose in the viewport, the
-cursor across the curves), and panning the curve view every frame (every curve laid out again); then
-the same still editor as it drew before: with the docked area's background blended by ImGui twice
-(before this session: see ui/backdrop.py), and further back (the 3D viewport rendered every frame, lines
-and key markers drawn under later curves that cover them exactly, and the pose evaluated every frame),
-and drawn without level of detail (every key and handle in view). The whole table is run --repeat
-times, interleaved, and each row's median over the runs is printed, with the machine's load average
-before and after, and each row's CPU time a frame (the editor process's, every thread: the work a
-frame asks, which the load does not stretch as it does the wall clock). The import notes' prompt is dismissed (it dims the window while open). Needs
-../shared/data (the Fox) and a DISPLAY or Xvfb.
+cursor across the curves), and panning the curve view every frame; then the Fox with every joint as
+it was drawn before in the named respects only (the rest of today's editor is the same): the docked
+area's background blended by ImGui twice (ui/backdrop.py), still and playing; further back, also the 3D
+viewport rendered every frame and lines and key markers drawn under later curves that cover them
+exactly; and drawn without level of detail (every key, handle and line sample in view). The whole
+table runs --repeat times, row after row, and each row's median over the runs is printed, with the
+machine's load average before and after and each row's CPU time a frame (the editor process's, every
+thread: the work a frame asks, which the load does not stretch as it does the wall clock). The import
+notes' prompt is dismissed (it dims the window while open). Needs ../shared/data (the Fox) and a
+DISPLAY or Xvfb.
 
 A second table times the curve editor's own frame (imgui with no window, the same four cases
 interleaved in this process): the editor's share of a frame, free of the GL and X server's.
