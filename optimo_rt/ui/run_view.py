@@ -5,7 +5,10 @@ becomes the document.
   worker (thread or process) are built on a thread of their own; the UI asks, never waits.
 - ``RunView``: which iterate is on screen (the run's best while it runs, or the one scrubbed to),
   and the run's lifecycle against the document: a finished run that improved the cost is one undo
-  step; a run that changed nothing adds none; Adopt, Revert and hand edits take over from it.
+  step, taken as soon as the optimization ends (its result check fills in later); a run that changed
+  nothing adds none; Adopt right after adjusts that step (Optimize + Adopt is one undo step, as
+  Blender's "adjust last operation"); Revert and hand edits take over from it. Every document the run
+  made is remembered, so the panel names it again after undo and redo.
 
 UI thread only (the run's own worker writes only the session's state); nothing here calls imgui.
 """
@@ -27,6 +30,7 @@ from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem, build_problem
 from optimo_rt.solver.process import ProcessSession
 from optimo_rt.solver.session import (
+    CHECK_WARNING,
     EDITOR_REMEDY,
     Session,
     SessionStatus,
@@ -191,6 +195,16 @@ def dispose(run: OptimizerRun) -> None:
     workers.spawn("optimo-run-close", run.close, run.stop)
 
 
+@dataclass(frozen=True)
+class Taken:
+    """A document the run made: the scene, what the panel says of it, the run's iterate it holds
+    (None: the motion before the run, as a Revert or a run that changed nothing left it)."""
+
+    scene: Scene
+    line: str
+    index: int | None = None
+
+
 @dataclass
 class Shown:
     """What the view shows of a run: the iterate on screen and its scene (cached per weights)."""
@@ -205,26 +219,37 @@ class Shown:
 class RunView:
     """The run and the document: what is on screen, and which of the run's results the document takes."""
 
-    def __init__(self, doc: DocumentController, say: Callable[[str], None]) -> None:
-        """``say``: shows a line to the animator (the status bar)."""
+    def __init__(
+        self, doc: DocumentController, say: Callable[[str], None], said: Callable[[], str] = lambda: ""
+    ) -> None:
+        """``say``: shows a line to the animator (the status bar); ``said``: the line shown now."""
         self.doc = doc
         self.say = say
+        self.said = said
         self.run: OptimizerRun | None = None
         self.scrub: int | None = None  # position in the iterate list being previewed; None = follow
         self.all_probes = False
         self._shown: Shown | None = None
         self.started_from: Scene | None = None
-        self.result: tuple[Scene, str] | None = None  # the document the run made, and what it is
+        self._taken: list[Taken] = []  # the documents the run made (results, adoptions, reverts)
         self.failure = ""  # why the last run failed (the panel shows it until the next run)
         self.made: Scene | None = None  # the document as the run's result made it (Revert's reference)
         self.pending_revert: RevertPlan | None = None  # a Revert waiting for the animator's answer
+        self._awaiting_check: OptimizerRun | None = None  # a landed run whose check's figure is to come
+        self._landed_line = ""  # what the status bar said when the result landed
 
-    def _took(self, line: str, made: bool = False) -> None:
-        """The document as it is now is the run's doing (``line``: what the panel says of it; ``made``:
-        it holds the run's tangents, which Revert takes back)."""
-        self.result = (self.doc.scene, line)
-        if made:
+    def _took(self, line: str, index: int | None = None) -> None:
+        """The document as it is now is the run's doing (``line``: what the panel says of it; ``index``:
+        the run's iterate it holds, whose tangents Revert takes back)."""
+        self._taken.append(Taken(self.doc.scene, line, index))
+        if index is not None:
             self.made = self.doc.scene
+
+    def _held(self) -> Taken | None:
+        """What the run made of the document, when the document is (again, after undo or redo) one of
+        the run's own results; None once it holds anything else."""
+        scene = self.doc.scene
+        return next((t for t in reversed(self._taken) if t.scene is scene), None)
 
     def document_note(self) -> str | None:
         """What the panel says of the document against the run; None while the view follows a running
@@ -232,8 +257,9 @@ class RunView:
         run = self.run
         if run is None or self.scrub is not None or (run.live and self.running()):
             return None
-        if self.result is not None and self.doc.scene is self.result[0]:
-            return self.result[1]
+        held = self._held()
+        if held is not None:
+            return held.line
         if self.doc.scene is self.started_from:
             return "the document is the motion before the run"
         return "edited since the run"
@@ -253,13 +279,23 @@ class RunView:
         """The iterate the panel points at: the one previewed, else the one the document took."""
         index = self.scrubbed_index()
         run = self.run
-        if index is None and run is not None and not run.live and self._holds_result():
-            index = run.adopted_index
+        held = self._held()
+        if index is None and run is not None and not run.live:
+            if held is not None:
+                index = held.index
+            elif self.doc.scene is self.started_from and run.history is not None and len(run.history):
+                index = 0  # the document is the motion the run began from: its iterate 0
         return index
 
-    def _holds_result(self) -> bool:
-        """Whether the document is (still) what the run made of it."""
-        return self.result is not None and self.doc.scene is self.result[0]
+    def landed(self) -> Iterate | None:
+        """The run's iterate the document holds (its landed or adopted result, untouched since)."""
+        run, held = self.run, self._held()
+        if run is None or held is None or held.index is None:
+            return None
+        try:
+            return run.iterate(held.index)
+        except KeyError:
+            return None
 
     def slider_position(self, indices: np.ndarray) -> int:
         """Where the scrub slider stands: the previewed iterate, the adopted one, else the latest."""
@@ -327,9 +363,10 @@ class RunView:
             dispose(self.run)
         self.run = OptimizerRun(scene, options, worker, dynamics)
         self.started_from = self.doc.scene  # the document the run began from
-        self.result = None
+        self._taken = []
         self.made = None
         self.pending_revert = None
+        self._awaiting_check = None
         self.failure = ""
         self.scrub = None
         self.say("optimizing...")
@@ -370,7 +407,7 @@ class RunView:
             label = "optimize" if self.scrub is None else f"adopt iterate {it.index}"
             self.doc.amend(replace(shown, original=run.base.original or run.base.rig), label, tag=run)
             run.adopted_index = it.index
-            self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", made=True)
+            self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", it.index)
         self.scrub = None
 
     def set_weights(self, weights: Weights) -> None:
@@ -385,11 +422,17 @@ class RunView:
 
     def poll(self) -> None:
         """Called every frame: a finished live run's best becomes the document (one undo step) when it
-        improved on the motion it started from; a run that changed nothing leaves the document alone."""
+        improved on the motion it started from; a run that changed nothing leaves the document alone.
+        The result lands as soon as the optimization ends; its check's figure follows in the status bar
+        when the check has been evaluated (the document and the undo stack are not touched again)."""
         run = self.run
         if run is None:
             return
         st = run.status()
+        if self._awaiting_check is run and not st.checking and st.state == "finished":
+            self._awaiting_check = None
+            if self._held() is not None and self.said() == self._landed_line:  # nothing said since
+                self.say(self._result_line(st))
         if st.state == "failed":
             self.failure = (st.error.splitlines() or ["unknown error"])[0]
             self.say("optimization failed: " + self.failure)
@@ -400,7 +443,7 @@ class RunView:
             return
         if self.doc.document.in_gesture:
             return  # a weight is being dragged: the result lands after the drag's own step
-        if run.session is not None and not run.session.finished(0.0):
+        if run.session is not None and not run.session.ended(0.0):
             return  # the worker is still sending its last iterates
         run.settled = st.evaluations
         if not st.improved:  # the session's verdict: better than the start by more than the tolerance
@@ -412,20 +455,32 @@ class RunView:
             return
         run.adopted_index = st.best_index
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
-        self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}", made=True)
-        self.say(self._result_line(st))
+        self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}", st.best_index)
+        self._landed_line = self._result_line(st)
+        self.say(self._landed_line)
+        self._awaiting_check = run if st.checking else None
 
     @staticmethod
     def _result_line(st: SessionStatus) -> str:
-        check = f", checked {st.checked_cost:.4g}" if st.checked_cost is not None else ""
+        if st.checking:
+            check = ", checking"
+        elif st.checked_cost is not None:
+            error = st.check_relative_error or 0.0
+            warn = f" (differs by {100 * error:.1f} %)" if error > CHECK_WARNING else ""
+            check = f", checked {st.checked_cost:.4g}{warn}"
+        else:
+            check = ""
         return (
             f"optimized: cost {st.best_total:.4g}{check}, {st.evaluations} evaluations ({st.stopped_reason})"
         )
 
     def adopt(self) -> None:
-        """Make the previewed iterate (or the best) the document: one undo step."""
+        """Make the previewed iterate (or the best) the document: one undo step. Where the document
+        holds this run's own result (the iterate it landed, or one adopted before) and nothing came
+        after it, Adopt replaces that step, as a graph editor's "adjust last operation" does: one
+        Optimize and its Adopt are one undo step, and Undo returns to the motion before Optimize."""
         run = self.run
-        if run is None or not run.ready:
+        if run is None or not run.ready or run.problem is None:
             return
         index = self.scrubbed_index()
         run.stop()
@@ -436,13 +491,18 @@ class RunView:
         run.adopted_index = it.index
         run.settled = run.status().evaluations
         self.scrub = None
-        unchanged = self.doc.scene is self.started_from and run.problem is not None
-        if unchanged and np.array_equal(it.x, run.problem.x0):  # type: ignore[union-attr]
-            self.say(f"iterate {it.index} is the motion as it was: nothing changed")
-            self._took(f"iterate {it.index} is the motion as it was")
+        held = self._held()
+        own_step = self.doc.document.undo_tag() is run and held is not None and held.index is not None
+        if held is not None and held.index == it.index:
+            self.say(f"iterate {it.index} is the document already")
             return
-        self.doc.push(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}")
-        self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", made=True)
+        if np.array_equal(it.x, run.problem.x0) and (own_step or self.doc.scene is self.started_from):
+            if own_step:
+                self.doc.undo()  # the run's step goes: the motion before Optimize (redo brings it back)
+            self.say(f"iterate {it.index} is the motion as it was: nothing changed")
+            return  # the panel says the document is the motion before the run
+        self.doc.amend(run.scene_of(it.index, self.doc.weights), f"adopt iterate {it.index}", tag=run)
+        self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", it.index)
         self.say(f"adopted iterate {it.index}: cost {it.total:.4g}")
 
     def revert(self) -> None:
@@ -499,7 +559,8 @@ class RunView:
             self.run = None
         self._shown = None
         self.scrub = None
-        self.result = None
+        self._taken = []
         self.made = None
         self.pending_revert = None
+        self._awaiting_check = None
         self.failure = ""

@@ -52,9 +52,10 @@ class ViewState:
 class EditorState:
     """Everything the editor's windows read and change. UI thread only."""
 
-    def __init__(self, scene: Scene, path: Path | None = None) -> None:
-        self.doc = DocumentController(scene, path)
-        self.runs = RunView(self.doc, self._say)
+    def __init__(self, scene: Scene, path: Path | None = None, source: Path | None = None) -> None:
+        """``path``: the document's own file; ``source``: the file it was imported from (if another)."""
+        self.doc = DocumentController(scene, path, source)
+        self.runs = RunView(self.doc, self._say, lambda: self.view.message)
         self.heat = HeatBandCache(scene)
         self.notes: list[str] = []  # warnings for the animator not yet dismissed (an import's, an autosave's)
         self.import_notes: list[str] = []  # the document's import warnings, kept to be read again
@@ -136,9 +137,13 @@ class EditorState:
             return self.heat.last()  # a drag in progress: the band catches up when it ends
         scene, it = self.shown()
         run = self.run
+        landed = self.runs.landed() if it is None else None
+        if landed is not None:
+            it = landed  # the document is that iterate of the run: its band, and from the cache's thread
         if it is not None and run is not None and run.problem is not None:
-            # following a running run: each new iterate's band comes from the cache's own thread
-            following = self.runs.scrub is None and run.live and self.runs.running()
+            # following a running run (or a result just landed): each new iterate's band comes from the
+            # cache's own thread, the band on screen stays until it is ready
+            following = landed is not None or (self.runs.scrub is None and run.live and self.runs.running())
             return self.heat.band(scene, self.weights, (run, it.index, run.problem, it.x), wait=not following)
         return self.heat.band(scene, self.weights)
 
@@ -169,11 +174,15 @@ class EditorState:
         if self.runs.cancel():
             self.message = "optimization cancelled: the motion is as before it"
             return
-        self.doc.undo()
+        label = self.document.undo_label()
+        if self.doc.undo():
+            self.message = f"undo: {label}"  # as a graph editor's command line names what it undid
 
     def redo(self) -> None:
         self.runs.cancel()
-        self.doc.redo()
+        label = self.document.redo_label()
+        if self.doc.redo():
+            self.message = f"redo: {label}"
 
     def set_weights(self, weights: Weights, live: bool = True, gesture: bool = True) -> None:
         """New steering settings (a document command; ``gesture``: part of a drag, one step on release).
@@ -184,8 +193,10 @@ class EditorState:
             self.runs.set_weights(weights)
 
     def add_kernel(self, center: float, sigma: float = 3.0) -> None:
+        """One undo step; a running run re-optimizes under it (a new generation) when kernels steer live,
+        as moving or removing one does: the panel's numbers are then all of the document's objective."""
         kernels = (*self.weights.kernels, Kernel(center, sigma))
-        self.set_weights(replace(self.weights, kernels=kernels), live=False, gesture=False)
+        self.set_weights(replace(self.weights, kernels=kernels), live=self.view.live_kernels, gesture=False)
 
     def remove_kernel(self, k: int) -> None:
         kernels = list(self.weights.kernels)

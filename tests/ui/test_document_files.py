@@ -20,6 +20,7 @@ from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui import files
+from optimo_rt.ui.heat_band import HeatBandCache
 from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
@@ -182,9 +183,12 @@ def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
     assert previewed.cost.max() < 0.9 * peak  # the optimizer's work shows: a cooler band
     st.adopt()
     adopted = st.heat_band()
-    assert adopted is not None and adopted is not previewed  # evaluated again, from the document
-    assert adopted.scale == previewed.scale
+    assert adopted is not None and adopted.scale == previewed.scale
     np.testing.assert_allclose(adopted.cost, previewed.cost, rtol=1e-9, atol=1e-12)
+    # the document's band, evaluated from the adopted scene by a cache of its own: the same numbers
+    document = HeatBandCache(scene).band(st.document.scene, st.weights)
+    assert document is not None
+    np.testing.assert_allclose(adopted.cost, document.cost, rtol=1e-9, atol=1e-12)
     # and a saved, optimized scene reopened keeps the scale of its original motion
     reopened = EditorState(st.document.scene)
     assert reopened.heat.scale == pytest.approx(peak)
@@ -764,3 +768,50 @@ def test_recovery_drops_the_import_notes_of_the_file_it_replaces(
     app._recover(files.Autosave(tmp_path / "w.optimo-autosave", None, "untitled: waving", "12:00", waving()))
     assert st.document.scene.name == waving().name
     assert st.import_notes == [] and st.notes == ["another message"]
+
+
+def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An import has no file of its own: Save as proposes its name as a scene, in its folder; after a
+    crash, the recovered work still knows where it was imported from (not the working folder)."""
+    from tests.conftest import shared_file
+
+    stick = shared_file("optimo-scenes/scene-stick-figure.json")  # OptiMo's format: an import
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    st = EditorState(fox_tail())
+    st.open(stick)
+    assert st.document.path is None  # Save never overwrites the imported file
+    app = _app(st, work)
+    app._save(as_new=True)
+    assert (
+        app.browser.directory == stick.parent.resolve()
+        and app.browser.text == "scene-stick-figure-optimo-rt.json"
+    )  # not the import itself
+    app.browser.request = None
+    st.edit(_edited(st.document.scene), "edit")
+    assert st.autosave(force=True)
+    _crashed(monkeypatch)
+    found = [
+        f for f in files.find_autosaves() if f.scene is not None and f.scene.name == st.document.scene.name
+    ]
+    assert len(found) == 1
+    again = EditorState(waving())  # a new editor, its browser in the working folder
+    app = _app(again, work)
+    app._recover(found[0])
+    assert again.document.scene.name == st.document.scene.name and again.document.dirty
+    app._save(as_new=True)
+    assert app.browser.directory == stick.parent.resolve()
+    assert app.browser.text == "scene-stick-figure-optimo-rt.json"  # not the import itself
+
+
+def test_save_as_suggests_an_imports_name_as_a_scene_beside_it(tmp_path: Path) -> None:
+    from optimo_rt.ui.document_controller import DocumentController
+
+    glb, optimo, own = tmp_path / "Fox.glb", tmp_path / "take.json", tmp_path / "mine.json"
+    assert DocumentController(waving(), None, glb).save_suggestion() == tmp_path / "Fox.json"
+    assert DocumentController(waving(), None, optimo).save_suggestion() == tmp_path / "take-optimo-rt.json"
+    assert DocumentController(waving(), own).save_suggestion() == own  # its own file
+    assert DocumentController(waving()).save_suggestion() == Path(f"{waving().name}.json")

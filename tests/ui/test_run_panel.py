@@ -167,3 +167,119 @@ def test_levenberg_marquardt_on_an_ik_scene_is_refused_in_the_editors_words(
     lines = _panel_lines(gui, st, monkeypatch)
     refusal = next(s for s in lines if "IK handles" in s)
     assert "choose L-BFGS in Algorithm" in refusal and "--algorithm" not in refusal
+
+
+def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Maya's and Blender's habit: adopting another iterate of the run adjusts the run's own step (as
+    Blender's "adjust last operation"), so one Undo is the motion before Optimize; the panel never
+    calls the run's own result or adoption an edit."""
+    st = EditorState(fox_tail())
+    before = st.document.scene
+    st.options = SolverOptions(max_evaluations=200)
+
+    def draw() -> None:
+        gui_optimizer_panel(st)
+
+    gui.frame(draw)
+    gui.click(draw, optimizer_panel.WIDGETS["optimize"])
+    settle_run(st)
+    run = st.run
+    assert run is not None and st.document.undo_label() == "optimize"
+    gui.frame(draw)
+    x, y = optimizer_panel.WIDGETS["scrub"]
+    gui.drag(draw, (x, y), (x - 400.0, y))  # the scrub slider to its first iterates
+    index = st.runs.scrubbed_index()
+    best = run.best()
+    assert index is not None and best is not None and index != best.index
+    it = run.iterate(index)
+    gui.click(draw, optimizer_panel.WIDGETS["adopt"])
+    assert st.document.undo_label() == f"adopt iterate {index}"
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert f"adopted iterate {index}: cost {it.total:.5g}" in lines
+    st.undo()  # one step back: before Optimize
+    assert st.document.scene is before and st.document.undo_label() is None
+    assert st.message == f"undo: adopt iterate {index}"  # the status bar names what went
+    assert st.runs.shown_index() == 0  # the slider and the cost plot point at the start: the document
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert "the document is the motion before the run" in lines
+    assert "edited since the run" not in lines
+    st.redo()  # the adopted iterate again, and the panel says so
+    assert f"adopted iterate {index}: cost {it.total:.5g}" in _panel_lines(gui, st, monkeypatch)
+    st.close_run()
+
+
+@pytest.mark.parametrize("worker", ["thread", "process"])
+def test_a_kernel_added_mid_run_starts_a_new_generation_and_the_numbers_stay_of_one_objective(
+    worker: str,
+) -> None:
+    from itertools import pairwise
+
+    from optimo_rt.model.builtin import waving
+    from optimo_rt.solver.cost import Evaluator
+
+    st = EditorState(waving())
+    st.worker = worker
+    st.options = SolverOptions(max_evaluations=100_000)
+    st.optimize()
+    run = st.run
+    assert run is not None
+    wait_until(lambda: run.ready and run.status().evaluations > 20)
+    seen: list[tuple[int, float]] = []
+
+    def sample() -> int:
+        st.poll()
+        status = run.status()
+        seen.append((status.generation, status.best_total))
+        return status.generation
+
+    for _ in range(5):
+        sample()
+        time.sleep(0.005)
+    before = seen[-1][0]
+    st.add_kernel(20.0)  # "+ kernel at the current frame", kernels steering live (the default)
+    assert st.document.undo_label() == "add kernel"
+    wait_until(lambda: sample() > before)
+    for _ in range(20):
+        sample()
+        time.sleep(0.005)
+    st.stop_optimization()
+    settle_run(st)
+    # within a generation the best shown only falls: a new objective's numbers come with a new number
+    for (g1, b1), (g2, b2) in pairwise(seen):
+        assert g2 >= g1
+        if g1 == g2:
+            assert b2 <= b1
+    best = run.best()
+    assert best is not None and best.generation > before
+    assert st.weights.kernels and run.status().weights == st.weights
+    # its cost is the document's objective (the kernel's weights), by an evaluator of this test's own
+    assert best.total == pytest.approx(Evaluator(run.problem, st.weights).total(best.x)[0], rel=1e-9)
+    st.close_run()
+
+
+def test_a_process_run_keeps_its_numbers_while_a_steering_command_is_on_its_way() -> None:
+    """Between a weights (or restart) command and the child's next report, the status shown is the
+    run's last one (its generation, best and evaluations), not a blank of generation 0."""
+    from optimo_rt.model.builtin import waving
+    from optimo_rt.solver.process import ProcessSession
+
+    scene = waving()
+    s = ProcessSession(build_problem(scene), scene.settings.weights, SolverOptions(max_evaluations=100_000))
+    try:
+        s.start()
+        wait_until(lambda: s.status().evaluations > 20)
+        before = s.status()
+        heavier = Weights(regularization=1.0)
+        s.set_weights(heavier)
+        now = s.status()  # read before the child can have answered
+        assert now.state == "running" and now.weights == heavier
+        assert now.generation >= before.generation and now.evaluations >= before.evaluations
+        assert now.best_total == now.best_total  # a number, not NaN
+        wait_until(lambda: s.status().generation > before.generation)
+        s.restart()
+        assert s.status().evaluations > 0 and s.status().state == "running"
+    finally:
+        s.stop()
+        s.close()
