@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from optimo_rt.model.builtin import waving
@@ -11,13 +13,22 @@ from optimo_rt.ui.viewport_panel import ViewportPanel
 from tests.ui.headless import HeadlessImGui
 
 
-def test_the_viewport_renders_only_when_pose_time_or_camera_change(gl: Any) -> None:
+@contextmanager
+def _viewport(gl: Any) -> Iterator[tuple[EditorState, ViewportPanel, HeadlessImGui, Callable[[], None]]]:
+    """The waving scene's editor state, its viewport panel on ``gl``, a headless imgui and the frame."""
     st = EditorState(waving())
     panel = ViewportPanel()
     panel.ctx = gl
     gui = HeadlessImGui()
     try:
-        draw = lambda: panel.gui(st)  # noqa: E731
+        yield st, panel, gui, lambda: panel.gui(st)
+    finally:
+        gui.close()
+        panel.release()
+
+
+def test_the_viewport_renders_only_when_pose_time_or_camera_change(gl: Any) -> None:
+    with _viewport(gl) as (st, panel, gui, draw):
         for _ in range(5):
             gui.frame(draw)
         assert panel.renders == 1  # framed once, then nothing changed
@@ -39,12 +50,11 @@ def test_the_viewport_renders_only_when_pose_time_or_camera_change(gl: Any) -> N
         assert panel.renders == 5
         assert panel.viewport is not None and image is not None
         assert (panel.viewport.read() == image).all()  # the same frame as the first, rendered again
-    finally:
-        gui.close()
-        panel.release()
 
 
-def test_the_pose_is_evaluated_only_when_a_scene_time_camera_or_size_changes(gl: Any, monkeypatch: Any) -> None:
+def test_the_pose_is_evaluated_only_when_a_scene_time_camera_or_size_changes(
+    gl: Any, monkeypatch: Any
+) -> None:
     from optimo_rt.ui import viewport_panel
 
     evaluated: list[float] = []
@@ -55,12 +65,7 @@ def test_the_pose_is_evaluated_only_when_a_scene_time_camera_or_size_changes(gl:
         return real(scene, times, sampler)
 
     monkeypatch.setattr(viewport_panel, "pose_angles", counted)
-    st = EditorState(waving())
-    panel = ViewportPanel()
-    panel.ctx = gl
-    gui = HeadlessImGui()
-    try:
-        draw = lambda: panel.gui(st)  # noqa: E731
+    with _viewport(gl) as (st, panel, gui, draw):
         for _ in range(6):
             gui.frame(draw)
         assert len(evaluated) == 1 and panel.reused == 5  # nothing changed: no evaluation, no render
@@ -78,6 +83,3 @@ def test_the_pose_is_evaluated_only_when_a_scene_time_camera_or_size_changes(gl:
         gui.frame(draw)
         gui.frame(draw)
         assert len(evaluated) == 4 and panel.reused == 5 + 1 + 1 + 1
-    finally:
-        gui.close()
-        panel.release()
