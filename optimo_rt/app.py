@@ -25,6 +25,7 @@ from optimo_rt.io.png import write_png
 from optimo_rt.io.scenes import BUILTIN_PREFIX
 from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Scene
+from optimo_rt.ui.backdrop import Backdrop
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.file_browser import FileBrowser, item_centre
 from optimo_rt.ui.files import Autosave, find_autosaves
@@ -75,11 +76,14 @@ class EditorApp:
         self.state = state
         self.script = script
         self.viewport = ViewportPanel()
+        self.backdrop = Backdrop()  # the docked area's background is the frame's clear
         self.curves = CurveEditorView()
         self.browser = FileBrowser(directory=state.doc.folder() or Path.cwd())
         self.frame = 0
         self.last = time.perf_counter()
         self.frame_times: list[float] = []
+        self.frame_cpu: list[float] = []  # CPU seconds of this process (every thread: llvmpipe's too)
+        self.last_cpu = time.process_time()
         self.frame_running: list[bool] = []
         self.recovered = recovered or []
         self.error = ""
@@ -93,10 +97,14 @@ class EditorApp:
 
     # -- per frame -------------------------------------------------------------------------------
     def show_gui(self) -> None:
+        self.backdrop.begin_frame()  # the first of the frame's callbacks after the dock space
         now = time.perf_counter()
         dt = now - self.last
         self.last = now
         self.frame_times.append(dt)
+        cpu = time.process_time()
+        self.frame_cpu.append(cpu - self.last_cpu)
+        self.last_cpu = cpu
         self.frame_running.append(self.state.run is not None and self.state.run.status().state == "running")
         self.frame += 1
         st = self.state
@@ -468,6 +476,8 @@ class EditorApp:
         times = sorted(t for t, _ in pairs) or [0.0]
         solving = stats([t for t, r in pairs if r])
         idle = stats([t for t, r in pairs if not r])
+        cpu = list(zip(self.frame_cpu, self.frame_running, strict=True))[5:]
+        idle_cpu = stats([c for c, r in cpu if not r])
         return {
             "solving_ms_median": solving[0],
             "solving_ms_p99": solving[1],
@@ -475,6 +485,7 @@ class EditorApp:
             "idle_ms_median": idle[0],
             "idle_ms_p99": idle[1],
             "idle_frames": idle[2],
+            "idle_cpu_ms_median": idle_cpu[0],  # all threads' CPU a frame: the work, whatever the load
             "frames": self.frame,
             "script": self.script.done,
             "dirty": st.document.dirty,
@@ -512,7 +523,7 @@ def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
         w = hello_imgui.DockableWindow()
         w.label = label
         w.dock_space_name = space
-        w.gui_function = fn
+        w.gui_function = app.backdrop.window(label, fn)
         return w
 
     windows = [
@@ -576,6 +587,8 @@ def run_editor(
     rp.callbacks.post_init = app.post_init
     rp.callbacks.before_exit = app.before_exit
     rp.callbacks.confirm_exit = app.confirm_exit
+    rp.callbacks.before_imgui_render = app.backdrop.end_frame
+    app.backdrop.active = True
     headless = not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")
     if headless and sys.platform.startswith("linux"):
         raise InputError(

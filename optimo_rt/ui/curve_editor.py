@@ -22,10 +22,19 @@ from imgui_bundle import imgui, implot
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene
+from optimo_rt.ui import curve_lod
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
-from optimo_rt.ui.curve_lod import covered_lines, covered_markers
-from optimo_rt.ui.curve_view import CurveViewState, PlotRect, frame_text, frame_ticks, unit_label, unit_scale
+from optimo_rt.ui.curve_lod import covered_lines, covered_markers, line_samples
+from optimo_rt.ui.curve_view import (
+    CurveViewState,
+    PlotRect,
+    SampleGrid,
+    frame_text,
+    frame_ticks,
+    unit_label,
+    unit_scale,
+)
 from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
 
@@ -326,9 +335,8 @@ def _curve_plot(
 ) -> None:
     _draw_weight_shading(state, rect)
     scene = state.document.scene
-    times = np.linspace(
-        max(rect.t0, scene.min_frame - 1), min(rect.t1, scene.max_frame + 1), max(int(rect.w / 3), 32)
-    )
+    grid = SampleGrid.over(rect, scene.min_frame - 1, scene.max_frame + 1)
+    times = grid.times()
     run = state.run
     view.curves = []
     draw = implot.get_plot_draw_list()
@@ -337,27 +345,45 @@ def _curve_plot(
     for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
         color = COLORS[i % len(COLORS)]
         scale = unit_scale(ref, cv.degrees)
-        values = view.curve(shown, ref, times) * scale
+        samples = view.curve(shown, ref, grid)  # the same array while the curve and the grid stay
+        values = samples * scale
         keys = shown.channel(ref).keys
         selected = cv.keys.keys.get(ref, frozenset())
         c, drawn_t, drawn_v = view.layout(ref, label, color, keys, scale, rect, cv.all_handles, selected)
         view.curves.append(c)
-        laid.append((i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v))
+        laid.append((i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v, samples))
     weights = [3.0 if ref in cv.active else 2.0 for ref in refs]
-    hidden_lines = covered_lines([rect.to_px(times, x[5])[1] for x in laid], weights)
-    hidden_keys = covered_markers([rect.to_px(x[9], x[10]) for x in laid])
-    for drawn, weight, line_hidden, keys_hidden in zip(laid, weights, hidden_lines, hidden_keys, strict=True):
-        i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v = drawn
+    # what covers what changes only with the view, the samples or the layouts (the same objects
+    # while they stay): a still or playing frame reuses the last frame's answer
+    inputs = ((rect.x, rect.y, rect.w, rect.h, rect.t0, rect.t1, rect.v0, rect.v1, curve_lod.SKIP_COVERED,
+               curve_lod.LEVEL_OF_DETAIL), tuple(weights),
+              *((x[11], x[8], x[4]) for x in laid))  # fmt: skip
+    last = view.covered
+    if last is not None and len(last[0]) == len(inputs) and _same_inputs(last[0], inputs):
+        hidden_lines, hidden_keys, kept = last[1], last[2], last[3]
+    else:
+        paths = [rect.to_px(times, x[5])[1] for x in laid]
+        hidden_lines = covered_lines(paths, weights)
+        hidden_keys = covered_markers([rect.to_px(x[9], x[10]) for x in laid])
+        kept = [line_samples(py, grid.k0) for py in paths]
+        view.covered = (inputs, hidden_lines, hidden_keys, kept)
+    for drawn, weight, line_hidden, keys_hidden, keep in zip(
+        laid, weights, hidden_lines, hidden_keys, kept, strict=True
+    ):
+        i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v, _ = drawn
         if run is not None and state.view.show_ghost:
             implot.plot_line(
                 f"##ghost{i}",
                 times,
-                view.curve(run.base, ref, times, slot=1) * scale,
+                view.curve(run.base, ref, grid, slot=1) * scale,
                 implot.Spec(line_color=_vec4(color, 0.3), line_weight=1.0),
             )
         if not line_hidden:
             implot.plot_line(
-                f"##{label}", times, values, implot.Spec(line_color=_vec4(color), line_weight=weight)
+                f"##{label}",
+                np.ascontiguousarray(times[keep]),
+                np.ascontiguousarray(values[keep]),
+                implot.Spec(line_color=_vec4(color), line_weight=weight),
             )
         _draw_handles(draw, c)
         visible = ~keys_hidden
@@ -401,6 +427,14 @@ def _curve_plot(
     g = view.gesture
     if g is not None and g.kind == "box" and g.dragged:
         _draw_box(g.start, (mx, my))
+
+
+def _same_inputs(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
+    """The same view and weights, and per curve the very same samples and layout, the same scale."""
+    return a[:2] == b[:2] and all(
+        x[0] is y[0] and x[1] is y[1] and x[2] == y[2]  # type: ignore[index]
+        for x, y in zip(a[2:], b[2:], strict=True)
+    )
 
 
 def _draw_box(a: tuple[float, float], b: tuple[float, float]) -> None:

@@ -16,7 +16,7 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.edits import drag_handle, handle_points, move_keys, scale_keys
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui import curve_lod
-from optimo_rt.ui.curve_view import CurveViewState, PlotRect, unit_scale
+from optimo_rt.ui.curve_view import SAMPLE_CHUNK, CurveViewState, PlotRect, SampleGrid, unit_scale
 from optimo_rt.ui.state import EditorState
 
 KEY_PICK_PX = 8.0
@@ -41,6 +41,7 @@ class DrawnCurve:
     hx: FloatArray  # (len(with_handles), 2): in and out handle pixels
     hy: FloatArray
     clear: np.ndarray  # (len(with_handles), 2) bool: handle point visible apart from its key
+    drawn: curve_lod.Indices  # key indices drawn as markers (the level of detail's, in view)
 
 
 @dataclass
@@ -77,12 +78,16 @@ class CurveEditorView:
     )  # centres, while the menu is open
     strip: tuple[float, float] = (0.0, 0.0)  # the heat strip's top and bottom (pixels)
     open_menu: bool = False  # a right-click asked for the key menu (opened at the window's level)
-    _samples: dict[tuple[int, ChannelRef], tuple[FloatArray, tuple[float, float, int], FloatArray]] = field(
+    _samples: dict[tuple[int, ChannelRef, float, int], tuple[FloatArray, FloatArray]] = field(
         default_factory=dict
     )
-    _layouts: dict[ChannelRef, tuple[tuple[object, ...], DrawnCurve, FloatArray, FloatArray]] = field(
+    _layouts: dict[ChannelRef, _Laid] = field(default_factory=dict)
+    _slices: dict[tuple[int, ChannelRef], tuple[SampleGrid, FloatArray, FloatArray]] = field(
         default_factory=dict
     )
+    # what the last frame found (see curve_editor): its inputs, hidden lines, hidden key markers and
+    # each line's samples drawn
+    covered: tuple[tuple[object, ...], list[bool], list[np.ndarray], list[curve_lod.Indices]] | None = None
 
     def holding(self, document: Scene) -> bool:
         """Whether to say a key is held at its neighbour: during the move that holds it, and after it
@@ -101,62 +106,103 @@ class CurveEditorView:
             return float(c.hx[row, col]), float(c.hy[row, col])
         raise KeyError(label)
 
-    def curve(self, scene: Scene, ref: ChannelRef, times: FloatArray, slot: int = 0) -> FloatArray:
-        """The channel's values at ``times``, kept while its keys (the very array) and the times stay."""
+    def curve(self, scene: Scene, ref: ChannelRef, grid: SampleGrid, slot: int = 0) -> FloatArray:
+        """The channel's values at the grid's times, evaluated SAMPLE_CHUNK grid points at a time and
+        kept while its keys (the very array) stay: panning evaluates only the chunks it uncovers,
+        and the samples stay put on the curve (they are anchored to frame 0, not to the view)."""
         keys = scene.channel(ref).keys
-        span = (float(times[0]), float(times[-1]), len(times))
-        hit = self._samples.get((slot, ref))
-        if hit is not None and hit[0] is keys and hit[1] == span:
-            return hit[2]
-        values = scene.channel(ref).evaluate(times)[0]
-        if len(self._samples) > 1024:
-            self._samples.clear()
-        self._samples[(slot, ref)] = (keys, span, values)
+        kept = self._slices.get((slot, ref))
+        if kept is not None and kept[0] == grid and kept[1] is keys:
+            return kept[2]  # the very array of the last frame (the covered curves' cache holds it)
+        first, last = grid.k0 // SAMPLE_CHUNK, grid.k1 // SAMPLE_CHUNK
+        parts = []
+        for chunk in range(first, last + 1):
+            hit = self._samples.get((slot, ref, grid.step, chunk))
+            if hit is None or hit[0] is not keys:
+                k = np.arange(chunk * SAMPLE_CHUNK, (chunk + 1) * SAMPLE_CHUNK, dtype=np.float64)
+                if len(self._samples) > 4096:
+                    self._samples.clear()
+                hit = (keys, scene.channel(ref).evaluate(k * grid.step)[0])
+                self._samples[(slot, ref, grid.step, chunk)] = hit
+            parts.append(hit[1])
+        start = grid.k0 - first * SAMPLE_CHUNK
+        values = np.concatenate(parts)[start : start + grid.k1 - grid.k0 + 1]
+        if len(self._slices) > 1024:
+            self._slices.clear()
+        self._slices[(slot, ref)] = (grid, keys, values)
         return values
 
     def layout(
         self, ref: ChannelRef, label: str, color: tuple[float, float, float, float], keys: FloatArray,
         scale: float, rect: PlotRect, all_handles: bool, selected: frozenset[int],
     ) -> tuple[DrawnCurve, FloatArray, FloatArray]:  # fmt: skip
-        """The curve's key and handle pixels and the keys to draw (times, display values), kept while
-        the keys, the view and the selection stay."""
-        what = (rect.x, rect.y, rect.w, rect.h, rect.t0, rect.t1, rect.v0, rect.v1, scale, all_handles,
-                selected, label, color)  # fmt: skip
-        hit = self._layouts.get(ref)
-        if hit is not None and hit[1].keys is keys and hit[0] == what:
-            return hit[1], hit[2], hit[3]
-        c = _layout_curve(ref, label, color, keys, scale, rect, all_handles, selected)
-        drawn = curve_lod.drawn_keys(c.kx, rect.x, rect.x + rect.w)
-        out = (c, np.ascontiguousarray(keys[drawn, 0]), np.ascontiguousarray(keys[drawn, 1] * scale))
-        if len(self._layouts) > 1024:
-            self._layouts.clear()
-        self._layouts[ref] = (what, *out)
-        return out
+        """The curve's key and handle pixels and the keys to draw (times, display values). What the
+        zoom decides (level of detail, handles, their pixels from the view's origin) is kept while the
+        keys, the zoom and the selection stay; panning only moves it (and cuts it to the view)."""
+        ppf, ppv = rect.pixels_per_frame(), rect.pixels_per_value()
+        zoom = (scale, all_handles, selected, label, color)
+        laid = self._layouts.get(ref)
+        if laid is None or laid.keys is not keys or laid.zoom != zoom or not laid.same_scale(ppf, ppv):
+            if len(self._layouts) > 1024:
+                self._layouts.clear()
+            laid = _Laid.of(keys, zoom, ppf, ppv, all_handles, selected)
+            self._layouts[ref] = laid
+        where = (*rect.origin(), rect.x, rect.x + rect.w)
+        if laid.placed is None or laid.placed[0] != where:
+            laid.placed = (where, laid.place(ref, label, color, scale, *where))
+        return laid.placed[1]
 
 
-def _layout_curve(
-    ref: ChannelRef,
-    label: str,
-    color: tuple[float, float, float, float],
-    keys: FloatArray,
-    scale: float,
-    rect: PlotRect,
-    all_handles: bool,
-    selected: frozenset[int],
-) -> DrawnCurve:
-    kx, ky = rect.to_px(keys[:, 0], keys[:, 1] * scale)
-    x0, x1 = rect.x, rect.x + rect.w
-    with_h = curve_lod.keys_with_handles(kx, x0, x1)
-    if not all_handles:
-        with_h = with_h[np.isin(with_h, list(selected))]
-    t_in, v_in, t_out, v_out = handle_points(keys, with_h)
-    hx_in, hy_in = rect.to_px(t_in, v_in * scale)
-    hx_out, hy_out = rect.to_px(t_out, v_out * scale)
-    hx, hy = np.stack([hx_in, hx_out], axis=1), np.stack([hy_in, hy_out], axis=1)
-    clear = np.stack(
-        [curve_lod.clear_of_key(hx[:, s], hy[:, s], kx[with_h], ky[with_h]) for s in (0, 1)], axis=1
-    )
-    return DrawnCurve(ref, label, color, scale, keys, kx, ky, with_h, hx, hy, clear.reshape(-1, 2))
+@dataclass
+class _Laid:
+    """A curve laid out at one zoom, in pixels from the view's origin (frame 0, value 0): what
+    panning does not change. :meth:`place` puts it on screen."""
+
+    keys: FloatArray
+    zoom: tuple[object, ...]
+    ppf: float  # pixels per frame, per display value
+    ppv: float
+    x: FloatArray  # the keys' pixels from the origin
+    y: FloatArray
+    lod: curve_lod.Indices  # the keys drawn as markers (one per KEY_MIN_PX column), all of them
+    roomy: curve_lod.Indices  # the keys whose handles are drawn, all of them
+    hx: FloatArray  # (len(roomy), 2): their in and out handle pixels from the origin
+    hy: FloatArray
+    clear: np.ndarray  # (len(roomy), 2) bool: handle point visible apart from its key
+    placed: tuple[tuple[float, ...], tuple[DrawnCurve, FloatArray, FloatArray]] | None = None
+
+    @staticmethod
+    def of(
+        keys: FloatArray, zoom: tuple[object, ...], ppf: float, ppv: float, all_handles: bool,
+        selected: frozenset[int],
+    ) -> _Laid:  # fmt: skip
+        scale = float(zoom[0])  # type: ignore[arg-type]
+        x, y = keys[:, 0] * ppf, -keys[:, 1] * scale * ppv
+        roomy = curve_lod.keys_with_handles(x)
+        if not all_handles:
+            roomy = roomy[np.isin(roomy, list(selected))]
+        t_in, v_in, t_out, v_out = handle_points(keys, roomy)
+        hx = np.stack([t_in * ppf, t_out * ppf], axis=1)
+        hy = np.stack([-v_in * scale * ppv, -v_out * scale * ppv], axis=1)
+        kx, ky = x[roomy], y[roomy]
+        clear = np.stack([curve_lod.clear_of_key(hx[:, s], hy[:, s], kx, ky) for s in (0, 1)], axis=1)
+        return _Laid(keys, zoom, ppf, ppv, x, y, curve_lod.drawn_keys(x), roomy, hx, hy, clear.reshape(-1, 2))
+
+    def same_scale(self, ppf: float, ppv: float) -> bool:
+        """The same zoom, to rounding (a pan moves both ends of the range by the same amount)."""
+        return abs(ppf - self.ppf) <= 1e-9 * abs(ppf) and abs(ppv - self.ppv) <= 1e-9 * abs(ppv)
+
+    def place(
+        self, ref: ChannelRef, label: str, color: tuple[float, float, float, float], scale: float,
+        ox: float, oy: float, x0: float, x1: float,
+    ) -> tuple[DrawnCurve, FloatArray, FloatArray]:  # fmt: skip
+        kx, ky = self.x + ox, self.y + oy
+        inside = curve_lod.in_view(kx, x0, x1)
+        drawn = self.lod[inside[self.lod]]
+        h = inside[self.roomy]
+        c = DrawnCurve(ref, label, color, scale, self.keys, kx, ky, self.roomy[h], self.hx[h] + ox,
+                       self.hy[h] + oy, self.clear[h], drawn)  # fmt: skip
+        return c, np.ascontiguousarray(self.keys[drawn, 0]), np.ascontiguousarray(self.keys[drawn, 1] * scale)
 
 
 def pick(curves: list[DrawnCurve], mx: float, my: float) -> Hit | None:
