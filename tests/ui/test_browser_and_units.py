@@ -10,7 +10,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from imgui_bundle import imgui
 
 from optimo_rt.app import EditorApp, Script
 from optimo_rt.io.scenes import save_scene
