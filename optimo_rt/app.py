@@ -88,6 +88,7 @@ class EditorApp:
         self.recovered = recovered or []
         self.error = ""
         self.reduce_tolerance = 0.5  # degrees, Edit > Reduce keys
+        self.show_fps = True  # the status line's frame rate; View > FPS > "FPS in status bar" toggles it
         self.unsaved_then: Callable[[], None] | None = None  # what the unsaved-changes prompt guards
         self.final_report: dict[str, Any] = {}
         self._step_since = 0
@@ -419,11 +420,14 @@ class EditorApp:
         """The status bar: the document, the frame and the last message, clipped before the notes
         button and the frame rate at the right end (a clipped line's full text is its tooltip)."""
         st = self.state
-        if self.runner is not None:  # hello_imgui's own readout (View > FPS) would print over this line:
-            self.runner.imgui_window_params.show_status_fps = False  # it draws after this, so never
+        if self.runner is not None and self.runner.imgui_window_params.show_status_fps:
+            # View > FPS > "FPS in status bar" sets hello_imgui's own readout, which would print over
+            # this line (it draws after it): the item toggles the line's own frame rate instead
+            self.runner.imgui_window_params.show_status_fps = False
+            self.show_fps = not self.show_fps
         name = st.document.path.name if st.document.path else st.document.scene.name
         style = imgui.get_style()
-        fps = f"{imgui.get_io().framerate:5.1f} fps"
+        fps = f"{imgui.get_io().framerate:5.1f} fps" if self.show_fps else ""
         fps_x = imgui.get_window_width() - imgui.calc_text_size(fps).x - style.window_padding.x
         notes = f"{len(st.import_notes)} import note(s)"
         notes_w = imgui.calc_text_size(notes).x + 2 * style.frame_padding.x + style.item_spacing.x
@@ -438,9 +442,11 @@ class EditorApp:
             self.rects["status:import notes"] = item_centre()
             if clicked:
                 st.show_import_notes()
-        imgui.same_line(fps_x)
-        imgui.text_disabled(fps)
-        self.rects["status:fps left"] = (imgui.get_item_rect_min().x, item_centre()[1])
+        self.rects.pop("status:fps left", None)
+        if self.show_fps:
+            imgui.same_line(fps_x)
+            imgui.text_disabled(fps)
+            self.rects["status:fps left"] = (imgui.get_item_rect_min().x, item_centre()[1])
 
     def confirm_exit(self) -> bool:
         if self.state.document.dirty and self.script.frames is None and not self.quitting:

@@ -101,7 +101,8 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
         set_selected_value(state, cv, value)
     imgui.same_line()
     if view.holding(state.document.scene):
-        imgui.text_colored(_vec4(HELD), "held at the neighbour key")
+        imgui.text_colored(_vec4(HELD), "held")  # short: the toolbar ends where the window does
+        imgui.set_item_tooltip("held at the neighbour key: keys keep their order")
     else:
         imgui.text_disabled(f"{n} key{'' if n == 1 else 's'}")
 

@@ -284,7 +284,7 @@ def test_a_key_dragged_past_its_neighbour_stops_and_says_so(gui: HeadlessImGui) 
 
 
 def _toolbar_says_held(ed: Editor, monkeypatch: pytest.MonkeyPatch) -> bool:
-    """Whether the curve toolbar draws its "held at the neighbour key" note this frame."""
+    """Whether the curve toolbar draws its "held" note (at the neighbour key) this frame."""
     from optimo_rt.ui import curve_editor
 
     said: list[str] = []
@@ -292,7 +292,7 @@ def _toolbar_says_held(ed: Editor, monkeypatch: pytest.MonkeyPatch) -> bool:
     with monkeypatch.context() as m:
         m.setattr(curve_editor.imgui, "text_colored", lambda c, t: (said.append(t), real(c, t)))
         ed.frames(1)
-    return "held at the neighbour key" in said
+    return "held" in said
 
 
 def test_the_held_note_goes_with_its_document_and_a_tangent_drag_never_says_it(

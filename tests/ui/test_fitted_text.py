@@ -82,9 +82,9 @@ def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_
 def test_hello_imgui_s_own_fps_readout_is_kept_off_so_it_never_prints_over_the_status_line(
     gui: HeadlessImGui,
 ) -> None:
-    """View > FPS (or a layout.ini saved with ShowFps=true) turns hello_imgui's readout on; it is drawn
-    after the app's status callback wherever the line ends, so the status bar turns it off again each
-    frame (the app's own frame rate stays at the line's right end)."""
+    """View > FPS > "FPS in status bar" turns hello_imgui's readout on; it is drawn after the app's
+    status callback wherever the line ends, so the status bar turns it off again and takes the click as
+    a toggle of its own frame rate at the line's right end."""
     from imgui_bundle import hello_imgui
 
     st = EditorState(fox_tail())
@@ -99,7 +99,12 @@ def test_hello_imgui_s_own_fps_readout_is_kept_off_so_it_never_prints_over_the_s
 
     gui.frame(draw)
     assert app.runner.imgui_window_params.show_status_fps is False  # hello_imgui then draws none
-    assert "status:fps left" in app.rects
+    assert "status:fps left" not in app.rects  # the line's own was shown: the item hid it
+    gui.frame(draw)
+    assert "status:fps left" not in app.rects  # it stays hidden
+    app.runner.imgui_window_params.show_status_fps = True  # the item again
+    gui.frame(draw)
+    assert app.runner.imgui_window_params.show_status_fps is False and "status:fps left" in app.rects
 
 
 def _rightmost(
