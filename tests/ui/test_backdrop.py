@@ -3,20 +3,11 @@ layers gave; floating windows keep their own background; a theme chosen meanwhil
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
 from imgui_bundle import hello_imgui, imgui
 
 from optimo_rt.ui.backdrop import Backdrop, composite, docked_in_dock_space
 from tests.ui.headless import HeadlessImGui
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    g = HeadlessImGui()
-    yield g
-    g.close()
 
 
 def test_composite_is_imguis_blending_layer_over_layer() -> None:

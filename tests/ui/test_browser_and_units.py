@@ -5,7 +5,6 @@ and starts in the documents folder; range limits read in the curve editor's unit
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -19,13 +18,6 @@ from optimo_rt.ui import file_browser, optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 @pytest.fixture

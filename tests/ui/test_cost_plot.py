@@ -4,7 +4,6 @@ different objectives."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -16,13 +15,6 @@ from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import GENERATIONS_NOTE, gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 def test_each_generation_is_marked_where_it_begins_on_the_cost_plot(

@@ -6,8 +6,6 @@ scaled times by hand, curve shapes by sampling before and after, view ranges fro
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
 from imgui_bundle import imgui
@@ -30,13 +28,6 @@ def fox() -> Scene:
     from optimo_rt.io.scenes import load_scene
 
     return load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 class Editor:

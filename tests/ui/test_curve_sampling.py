@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -21,14 +20,9 @@ from tests.ui.headless import HeadlessImGui
 Lines = dict[str, tuple[np.ndarray, np.ndarray]]  # type: ignore[type-arg]
 
 
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    g = HeadlessImGui()
-    yield g
-    g.close()
-
-
-def _draw(gui: HeadlessImGui, st: EditorState, view: CurveEditorView, monkeypatch: pytest.MonkeyPatch) -> Lines:
+def _draw(
+    gui: HeadlessImGui, st: EditorState, view: CurveEditorView, monkeypatch: pytest.MonkeyPatch
+) -> Lines:
     """One frame of the editor; the lines it handed ImPlot, by label."""
     lines: Lines = {}
     real = curve_editor.implot.plot_line

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
-import pytest
 from imgui_bundle import imgui
 
 from optimo_rt.model.curves import Channel
@@ -13,13 +10,6 @@ from optimo_rt.model.scene import Scene
 from optimo_rt.ui.state import EditorState
 
 from .headless import HeadlessImGui
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 def test_a_2000_joint_chain_draws_every_row_in_tree_order(gui: HeadlessImGui) -> None:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -24,13 +23,6 @@ from optimo_rt.ui.heat_band import HeatBandCache
 from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 @pytest.fixture

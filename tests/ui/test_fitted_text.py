@@ -3,7 +3,6 @@ text on hover), and the optimizer panel's lines stay inside the panel's width (w
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,13 +21,6 @@ from tests.ui.headless import HeadlessImGui, settle_run
 PANEL_WIDTH = 300.0  # the docked panel's width in a 1600 px window (0.24 of what the hierarchy leaves)
 DRAWN = ("text", "text_wrapped", "text_colored", "text_disabled", "checkbox", "button", "small_button",
          "begin_combo", "slider_float", "slider_int", "drag_float", "progress_bar", "bullet_text")  # fmt: skip
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_hover(

@@ -3,8 +3,6 @@ run and the animator changed is asked about first; one undo step either way."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 import pytest
 
@@ -15,13 +13,6 @@ from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 def _optimized() -> tuple[EditorState, Scene, list[tuple[ChannelRef, int]]]:

@@ -4,7 +4,6 @@ is still the best, and a gradient given up between slices of samples when the ru
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
 
@@ -22,13 +21,6 @@ from optimo_rt.solver.session import SolverOptions, ThreadSession
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 def test_a_session_evaluates_the_start_once(monkeypatch: pytest.MonkeyPatch) -> None:

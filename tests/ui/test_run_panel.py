@@ -4,7 +4,6 @@ and Stop, and how a run's failure is worded for the editor."""
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
 
 import pytest
 from imgui_bundle import imgui
@@ -20,13 +19,6 @@ from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 def _panel_lines(gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch) -> list[str]:

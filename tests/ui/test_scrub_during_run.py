@@ -3,10 +3,9 @@ the run again; Adopt during a run stops it and lands the iterate on screen."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import numpy as np
-import pytest
 
 from optimo_rt.model.builtin import fox_tail
 from optimo_rt.solver.session import SolverOptions
@@ -14,13 +13,6 @@ from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 def _running(gui: HeadlessImGui) -> tuple[EditorState, Callable[[], None]]:

@@ -6,7 +6,6 @@ that wraps the real check evaluator, so nothing here depends on timing."""
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -20,13 +19,6 @@ from optimo_rt.solver.session import CHECK_REFINE, SolverOptions, ThreadSession
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, wait_until
 from tests.ui.test_run_panel import _panel_lines
-
-
-@pytest.fixture
-def gui() -> Iterator[HeadlessImGui]:
-    h = HeadlessImGui()
-    yield h
-    h.close()
 
 
 class GatedCheck:
