@@ -254,8 +254,9 @@ class RunView:
     def _motion(self) -> tuple[Taken | None, bool, bool]:
         """The document's motion against the run: the run's document whose motion it has (None: none
         of them), whether it is the motion the run began from, and whether only its steering settings
-        (weights, kernels, cost terms) differ from that document's. A steering change keeps the rig
-        (the motion) itself, so the motion is compared by identity."""
+        (weights, kernels, cost terms) differ from that document's: by value, so a kernel added and
+        removed again is no change. A steering change keeps the rig (the motion) itself, so the motion
+        is compared by identity."""
         scene = self.doc.scene
         held = self._held()
         if held is not None:
@@ -263,10 +264,11 @@ class RunView:
         if scene is self.started_from:
             return None, True, False
         held = next((t for t in reversed(self._taken) if t.scene.rig is scene.rig), None)
-        if held is not None:
-            return held, False, True
+        if held is not None:  # steered unless the settings came back to that document's (a kernel
+            return held, False, scene.settings != held.scene.settings  # added, then removed)
         start = self.started_from
-        return None, start is not None and scene.rig is start.rig, True
+        before = start is not None and scene.rig is start.rig
+        return None, before, not before or start is None or scene.settings != start.settings
 
     def document_note(self) -> str | None:
         """What the panel says of the document against the run; None while the view follows a running

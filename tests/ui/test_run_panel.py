@@ -147,6 +147,25 @@ def test_a_kernel_added_mid_run_then_stop_and_undo_is_the_motion_before_the_run_
     st.close_run()
 
 
+def test_a_kernel_added_then_removed_after_a_run_is_no_steering_change(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Steering settings are compared by value: a kernel added and removed again leaves the document's
+    settings those of the run's result, so the panel says nothing changed since."""
+    st = EditorState(fox_tail())
+    _stopped_mid_run(st, kernel=False)
+    landed = _panel_lines(gui, st, monkeypatch)
+    st.add_kernel(st.document.scene.min_frame + 5.0)
+    assert any(
+        line.endswith("; its steering settings changed since") for line in _panel_lines(gui, st, monkeypatch)
+    )
+    st.remove_kernel(0)
+    lines = _panel_lines(gui, st, monkeypatch)
+    assert not any("changed since" in line or "edited since the run" in line for line in lines)
+    assert lines == landed
+    st.close_run()
+
+
 def test_a_run_too_large_for_bobyqa_says_so_in_the_panel_in_the_editors_words(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
