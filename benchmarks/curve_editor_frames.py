@@ -149,10 +149,20 @@ def main() -> None:
         Case(f"{every}, playing", fox, all_joints=True, interaction="play"),
         Case(f"{every}, panning the curves", fox, all_joints=True, interaction="pan"),
         Case(f"{every}, background blended by ImGui (as before)", fox, all_joints=True, clear_paints=False),
-        Case(f"{every}, playing, background blended by ImGui (as before)", fox, all_joints=True,
-             clear_paints=False, interaction="play"),
-        Case(f"{every}, as further back (+ viewport every frame, covered curves drawn)", fox,
-             all_joints=True, clear_paints=False, every_frame=True),
+        Case(
+            f"{every}, playing, background blended by ImGui (as before)",
+            fox,
+            all_joints=True,
+            clear_paints=False,
+            interaction="play",
+        ),
+        Case(
+            f"{every}, as further back (+ viewport every frame, covered curves drawn)",
+            fox,
+            all_joints=True,
+            clear_paints=False,
+            every_frame=True,
+        ),
         Case(f"{every}, no level of detail", fox, all_joints=True, lod=False),
     ]
     load_before = os.getloadavg()

@@ -59,7 +59,8 @@ def measure(spec: str) -> dict[str, object]:
         fns["gauss_newton"] = lambda: ev.gauss_newton(x)
         dense = Evaluator(problem)  # the model as before: every node on every parameter
         sens = dense._batch.sensitivity(problem.tangent_table(x), problem.rows, problem.cols)
-        dense._node_columns = NodeColumns.dense(sens.sample, sens.param, len(dense.times), problem.n)
+        every = (np.arange(len(dense.times), dtype=np.intp), np.arange(problem.n, dtype=np.intp))
+        dense._node_columns = NodeColumns(sens.sample, sens.param, sens.param, problem.n, (every,))
         fns["gauss_newton_dense"] = lambda: dense.gauss_newton(x)
     heavy = len(ev.times) * problem.n > 2_000_000
     t = interleaved(fns, rounds=1 if heavy else 3, per_round=1 if heavy else 3)

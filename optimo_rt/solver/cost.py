@@ -579,13 +579,6 @@ class NodeColumns:
         )
         return NodeColumns(sample.copy(), param.copy(), rank[inverse.reshape(-1)], width, groups)
 
-    @staticmethod
-    def dense(sample: NDArray[np.intp], param: NDArray[np.intp], nodes: int, n: int) -> NodeColumns:
-        """Every node on every parameter, in one group (the model as it was formed before: the
-        baseline of benchmarks/gradient_paths.py)."""
-        every = (np.arange(nodes, dtype=np.intp), np.arange(n, dtype=np.intp))
-        return NodeColumns(sample.copy(), param.copy(), param.copy(), n, (every,))
-
     def fits(self, sample: NDArray[np.intp], param: NDArray[np.intp]) -> bool:
         return np.array_equal(sample, self.sample) and np.array_equal(param, self.param)
 

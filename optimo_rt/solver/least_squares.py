@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
 
@@ -53,11 +54,8 @@ def _step(
     u: FloatArray, g: FloatArray, h: FloatArray, lower: FloatArray, upper: FloatArray, damping: float
 ) -> tuple[FloatArray, float] | None:
     """The damped step from u inside the box and the model's decrease along it; None where the free
-    variables' damped matrix is singular. Variables at a bound whose gradient points outward are held."""
-    span = np.maximum(upper - lower, 1e-300)
-    at_lower = u <= lower + 1e-12 * span
-    at_upper = u >= upper - 1e-12 * span
-    free = ~((at_lower & (g > 0)) | (at_upper & (g < 0)))
+    variables' damped matrix is singular. Variables held at their bounds (:func:`_held`) stay."""
+    free = ~_held(u, g, lower, upper)
     diag = np.diag(h)
     scale = np.maximum(diag, 1e-12 * max(float(diag.max(initial=0.0)), 1e-300))
     hf = h[np.ix_(free, free)] + damping * np.diag(scale[free])
@@ -71,11 +69,15 @@ def _step(
     return step, -(float(g @ step) + 0.5 * float(step @ h @ step))
 
 
+def _held(u: FloatArray, g: FloatArray, lower: FloatArray, upper: FloatArray) -> NDArray[np.bool_]:
+    """The variables at a bound whose gradient points out of the box (an active set)."""
+    span = np.maximum(upper - lower, 1e-300)
+    return ((u <= lower + 1e-12 * span) & (g > 0)) | ((u >= upper - 1e-12 * span) & (g < 0))
+
+
 def _stationary(u: FloatArray, g: FloatArray, lower: FloatArray, upper: FloatArray) -> bool:
     """No variable can move downhill: every non-zero gradient points out of the box at its bound."""
-    span = np.maximum(upper - lower, 1e-300)
-    out = ((u <= lower + 1e-12 * span) & (g > 0)) | ((u >= upper - 1e-12 * span) & (g < 0))
-    return not np.any(g[~out])
+    return not np.any(g[~_held(u, g, lower, upper)])
 
 
 def _run(

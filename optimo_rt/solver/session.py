@@ -405,7 +405,6 @@ class ThreadSession:
             self._optimize(start)
             best = self._conclude()
         except BaseException as e:
-            best = None
             with self._lock:
                 self._state = "failed"
                 self._reason = "error"
@@ -435,13 +434,13 @@ class ThreadSession:
         evaluator = self._evaluator
         evaluator.set_weights(weights)
         lower, upper = problem.to_unit(problem.lower), problem.to_unit(problem.upper)
-        if opts.algorithm in GRADIENT_ALGORITHMS or opts.algorithm == LEAST_SQUARES:
+        gradient = opts.algorithm in GRADIENT_ALGORITHMS or opts.algorithm == LEAST_SQUARES
+        if gradient:
             step = np.minimum(opts.initial_step, 0.45 * (upper - lower))
         else:  # BOBYQA: a step per parameter from the cost's curvature where it starts
             step = curvature_steps(evaluator, start, opts.initial_step, upper - lower)
         # BOBYQA: one full model's worth of evaluations, after the 2n+1 probes of its first model;
         # a gradient method: a handful of iterations
-        gradient = opts.algorithm in GRADIENT_ALGORITHMS or opts.algorithm == LEAST_SQUARES
         window = GRADIENT_WINDOW if gradient else 2 * problem.n + 1
         probes = 0 if gradient else 2 * problem.n + 1
         u_start = problem.to_unit(start)

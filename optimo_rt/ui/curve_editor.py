@@ -432,9 +432,12 @@ def _curve_plot(
 
 def _same_inputs(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
     """The same view and weights, and per curve the very same samples and layout, the same scale."""
-    return a[:2] == b[:2] and all(
-        x[0] is y[0] and x[1] is y[1] and x[2] == y[2]  # type: ignore[index]
-        for x, y in zip(a[2:], b[2:], strict=True)
+    return (
+        a[:2] == b[:2]
+        and all(
+            x[0] is y[0] and x[1] is y[1] and x[2] == y[2]  # type: ignore[index]
+            for x, y in zip(a[2:], b[2:], strict=True)
+        )
     )
 
 

@@ -8,6 +8,8 @@ from typing import Any
 
 from imgui_bundle import imgui, implot
 
+from optimo_rt.model.scene import Scene
+from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui.state import EditorState
 
 SIZE = (1000.0, 700.0)
@@ -123,3 +125,12 @@ def settle_run(st: EditorState) -> None:
     wait_until(lambda: run.ready or bool(run.error))
     assert run.session is not None and run.session.finished(120)
     st.poll()
+
+
+def optimized(scene: Scene, max_evaluations: int) -> EditorState:
+    """An editor on ``scene`` after a run of at most ``max_evaluations`` has ended and been taken."""
+    st = EditorState(scene)
+    st.options = SolverOptions(max_evaluations=max_evaluations)
+    st.optimize()
+    settle_run(st)
+    return st

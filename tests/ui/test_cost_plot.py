@@ -14,7 +14,7 @@ from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import GENERATIONS_NOTE, gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
-from tests.ui.headless import HeadlessImGui, settle_run, wait_until
+from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 
 
 def test_each_generation_is_marked_where_it_begins_on_the_cost_plot(
@@ -72,10 +72,7 @@ def test_each_generation_is_marked_where_it_begins_on_the_cost_plot(
 def test_a_run_of_one_generation_has_no_generation_marks(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    st = EditorState(fox_tail())
-    st.options = SolverOptions(max_evaluations=80)
-    st.optimize()
-    settle_run(st)
+    st = optimized(fox_tail(), 80)
     labels: list[str] = []
     with monkeypatch.context() as m:
         real = optimizer_panel.implot.plot_inf_lines

@@ -22,7 +22,7 @@ from optimo_rt.ui import files
 from optimo_rt.ui.heat_band import HeatBandCache
 from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
-from tests.ui.headless import HeadlessImGui, settle_run, wait_until
+from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 
 
 @pytest.fixture
@@ -147,10 +147,7 @@ def test_optimizing_a_converged_result_again_adds_no_undo_step() -> None:
 
 
 def test_adopting_the_start_adds_no_undo_step() -> None:
-    st = EditorState(fox_tail())
-    st.options = SolverOptions(max_evaluations=100)
-    st.optimize()
-    settle_run(st)
+    st = optimized(fox_tail(), 100)
     st.undo()  # back to the motion the run began from
     assert st.document.undo_label() is None
     st.runs.scrub = 0  # iterate 0: the start itself
@@ -441,10 +438,7 @@ def test_the_ui_thread_never_waits_for_the_worker(
 
 
 def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: HeadlessImGui) -> None:
-    st = EditorState(fox_tail())
-    st.options = SolverOptions(max_evaluations=200)
-    st.optimize()
-    settle_run(st)
+    st = optimized(fox_tail(), 200)
     run = st.run
     assert run is not None
     indices = run.iterate_indices(False)

@@ -3,6 +3,7 @@ text on hover), and the optimizer panel's lines stay inside the panel's width (w
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -99,6 +100,17 @@ def test_hello_imgui_s_own_fps_readout_is_kept_off_so_it_never_prints_over_the_s
     assert app.runner.imgui_window_params.show_status_fps is False and "status:fps left" in app.rects
 
 
+def _panel_frame(st: EditorState, width: float) -> Callable[[], None]:
+    """One frame's drawing: the optimizer panel in a child window ``width`` pixels wide."""
+
+    def draw() -> None:
+        imgui.begin_child("panel", imgui.ImVec2(width, 680))
+        gui_optimizer_panel(st)
+        imgui.end_child()
+
+    return draw
+
+
 def _rightmost(
     gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch
 ) -> list[tuple[float, str]]:
@@ -115,11 +127,7 @@ def _rightmost(
 
             m.setattr(optimizer_panel.imgui, name, record)
 
-        def draw() -> None:
-            imgui.begin_child("panel", imgui.ImVec2(PANEL_WIDTH, 680))
-            gui_optimizer_panel(st)
-            imgui.end_child()
-
+        draw = _panel_frame(st, PANEL_WIDTH)
         gui.frame(draw)
     return items
 
@@ -177,11 +185,7 @@ def test_kernel_rows_fit_the_panel_with_their_remove_button_and_whole_values(
 
             m.setattr(optimizer_panel.imgui, name, record)
 
-        def draw() -> None:
-            imgui.begin_child("panel", imgui.ImVec2(width, 680))
-            gui_optimizer_panel(st)
-            imgui.end_child()
-
+        draw = _panel_frame(st, width)
         gui.frame(draw)
         gui.frame(draw)
         rows.clear()

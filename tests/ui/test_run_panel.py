@@ -18,7 +18,7 @@ from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
-from tests.ui.headless import HeadlessImGui, settle_run, wait_until
+from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 
 
 def _panel_lines(gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch) -> list[str]:
@@ -48,10 +48,7 @@ def _edited(st: EditorState) -> None:
 def test_the_panel_describes_the_document_after_an_edit_and_undo(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    st = EditorState(fox_tail())
-    st.options = SolverOptions(max_evaluations=150)
-    st.optimize()
-    settle_run(st)
+    st = optimized(fox_tail(), 150)
     run = st.run
     assert run is not None and st.document.undo_label() == "optimize"
     best = run.best()
