@@ -54,9 +54,21 @@ OLD = "the old output, complete\n"
 
 
 def _kill_at(mode: str, argv: list[str], tmp_path: Path) -> None:
+    """Run the command and SIGKILL it at ``mode``. "mid-run" kills it a while after it starts; a command
+    that finished before that (a fast machine, a warm cache) is run again and killed sooner, so the kill
+    always lands inside the run."""
+    delays = (0.3, 0.1, 0.03, 0.01, 0.0) if mode == "mid-run" else (0.0,)
+    for delay in delays:
+        mark = tmp_path / "mark"
+        mark.unlink(missing_ok=True)
+        if _killed_after(mode, argv, tmp_path, mark, delay):
+            return
+    raise AssertionError(f"{argv} always finished before it could be killed")
+
+
+def _killed_after(mode: str, argv: list[str], tmp_path: Path, mark: Path, delay: float) -> bool:
     driver = tmp_path / "driver.py"
     driver.write_text(DRIVER)
-    mark = tmp_path / "mark"
     env = dict(os.environ, FAULT_MODE=mode, FAULT_MARK=str(mark))
     proc = subprocess.Popen(
         [sys.executable, str(driver), *argv], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
@@ -66,15 +78,17 @@ def _kill_at(mode: str, argv: list[str], tmp_path: Path) -> None:
         while not mark.exists() and proc.poll() is None and time.monotonic() < give_up:
             time.sleep(0.005)
         assert mark.exists(), proc.communicate()[1].decode()
-        if mode == "mid-run":
-            time.sleep(0.3)  # somewhere inside loading, compiling or solving
+        time.sleep(delay)  # mid-run: somewhere inside loading, compiling or solving
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+    if proc.returncode == 0 and mode == "mid-run":
+        return False  # it finished first: the old-or-new check would not test a kill
     assert proc.returncode == -signal.SIGKILL
+    return True
 
 
 def _check_old_or_new(out: Path, mode: str) -> None:
