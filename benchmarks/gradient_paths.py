@@ -1,9 +1,9 @@
 """The cost's gradient by its two inverse-dynamics paths, side by side in one process: differences of
 MuJoCo passes (1 + 2 per moved hinge, the mass matrix for accelerations) against the reverse sweep of
 solver/rnea.py (one forward and one reverse pass for every hinge at once). Also the Gauss-Newton model
-(``Evaluator.gauss_newton``: the Jacobian by hinges, each node's normal equations on the parameters of
-the keys around it) beside the same model formed densely (every node on every parameter, as before),
-and one plain evaluation, as the unit.
+(``Evaluator.gauss_newton``: the Jacobian by hinges, each run of nodes' normal equations on the
+parameters of the keys around it) summed into a dense matrix and into a sparse one, and one plain
+evaluation, as the unit.
 
 Printed per scene: parameters, moved hinges, nodes, milliseconds of each, the ratio differences /
 reverse, and the largest relative difference of the two gradients. ``ADJOINT_AFTER_HINGES`` (the
@@ -24,7 +24,7 @@ import numpy as np
 from benchmarks.common import interleaved, parser, report, scenes
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.solver import dynamics
-from optimo_rt.solver.cost import Evaluator, NodeColumns, gauss_newton_refusal
+from optimo_rt.solver.cost import Evaluator, gauss_newton_refusal
 from optimo_rt.solver.problem import build_problem
 
 FOX = Path(__file__).resolve().parents[2] / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
@@ -57,11 +57,7 @@ def measure(spec: str) -> dict[str, object]:
     fns = {"total": lambda: ev.total(x), "differences": by_differences, "reverse": by_reverse}
     if not gauss_newton_refusal(problem) and problem.n <= 400:
         fns["gauss_newton"] = lambda: ev.gauss_newton(x)
-        dense = Evaluator(problem)  # the model as before: every node on every parameter
-        sens = dense._batch.sensitivity(problem.tangent_table(x), problem.rows, problem.cols)
-        every = (np.arange(len(dense.times), dtype=np.intp), np.arange(problem.n, dtype=np.intp))
-        dense._node_columns = NodeColumns(sens.sample, sens.param, sens.param, problem.n, (every,))
-        fns["gauss_newton_dense"] = lambda: dense.gauss_newton(x)
+        fns["gauss_newton_sparse"] = lambda: ev.gauss_newton(x, sparse=True)
     heavy = len(ev.times) * problem.n > 2_000_000
     t = interleaved(fns, rounds=1 if heavy else 3, per_round=1 if heavy else 3)
     g_d, g_r = np.asarray(by_differences()), np.asarray(by_reverse())
@@ -75,7 +71,7 @@ def measure(spec: str) -> dict[str, object]:
         "reverse_ms": 1e3 * t["reverse"],
         "ratio": t["differences"] / t["reverse"],
         "gauss_newton_ms": 1e3 * t["gauss_newton"] if "gauss_newton" in t else None,
-        "gauss_newton_dense_ms": 1e3 * t["gauss_newton_dense"] if "gauss_newton" in t else None,
+        "gauss_newton_sparse_ms": 1e3 * t["gauss_newton_sparse"] if "gauss_newton" in t else None,
         "gradient_difference": float(np.abs(g_d - g_r).max() / max(np.abs(g_d).max(), 1e-300)),
     }
 
@@ -100,7 +96,7 @@ def main() -> None:
             ("reverse_ms", "{:.1f}"),
             ("ratio", "{:.2f}"),
             ("gauss_newton_ms", "{:.1f}"),
-            ("gauss_newton_dense_ms", "{:.1f}"),
+            ("gauss_newton_sparse_ms", "{:.1f}"),
             ("gradient_difference", "{:.1e}"),
         ],
     )

@@ -33,6 +33,7 @@ from optimo_rt.model.sampling import CurveBatch, Quadrature, scene_quadrature
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.blas import limit_blas_threads
 from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
+from optimo_rt.solver.gauss_newton import Hessian, NodeParameters, NormalEquations, add_diagonal_run, add_run
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.terms import Motion, TermSet
 
@@ -211,7 +212,7 @@ class Evaluator:
         # the trajectory term's normalizer: duration x joints x (a tenth of the character's size)^2
         self._traj_norm = self.duration * len(rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
         self._grad_layout: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
-        self._node_columns: NodeColumns | None = None  # the Gauss-Newton model's node structure
+        self._node_parameters: NodeParameters | None = None  # the Gauss-Newton model's node structure
         # joint (-1 for IK targets) and Euler axis of each parametrized channel
         self._ref_joint = np.array(
             [r.owner if r.kind == "joint" else -1 for r in problem.refs], dtype=np.intp
@@ -453,16 +454,17 @@ class Evaluator:
         return float(sum(values)), tuple(values), grad
 
     def gauss_newton(
-        self, x: FloatArray, checkpoint: Callable[[], None] | None = None
-    ) -> tuple[float, tuple[float, ...], FloatArray, FloatArray]:
-        """Total, terms, gradient and the Gauss-Newton matrix H ~ d2 total / dx2 (n, n).
+        self, x: FloatArray, checkpoint: Callable[[], None] | None = None, sparse: bool = False
+    ) -> tuple[float, tuple[float, ...], FloatArray, Hessian]:
+        """Total, terms, gradient and the Gauss-Newton matrix H ~ d2 total / dx2 (n, n): a dense array,
+        or a sparse (CSC) one with ``sparse``.
 
         The torque and trajectory terms are weighted sums of squares of residuals r(x) (torques,
         position differences at the nodes), so H = 2 J^T W J with J = dr/dx, exact for the
         regularization (scenes with extra cost terms have no such model: ``gauss_newton_refusal``).
         J comes from the torques' derivatives by each moved hinge (``InverseDynamics.jacobians``)
-        times the curves' sensitivities, node block by node block. ``checkpoint``: called between
-        chunks and blocks; it may raise to give the evaluation up (a Stop).
+        times the curves' sensitivities, block of nodes by block (:mod:`optimo_rt.solver.gauss_newton`).
+        ``checkpoint``: called between chunks and blocks; it may raise to give the evaluation up (a Stop).
         """
         why = gauss_newton_refusal(self.problem)
         if why or not isinstance(self.dynamics, InverseDynamics):
@@ -473,67 +475,65 @@ class Evaluator:
         q, qd, qdd = self._dof_motion(x, keep=True) if motion is None else self._dof_of(motion)
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
-        jac = self.dynamics.jacobians(q, qd, qdd, dofs, positions=traj, checkpoint=checkpoint)
-        values, _, _ = self._terms(x, jac.torque, jac.positions, motion)
         needs_jerk = self.extras is not None and self.extras.needs_jerk
         sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
-        nodes, k, channels = len(self.times), len(dofs), len(p.refs)
-        # a node sees only the few parameters of the keys around it on each channel: S_s (3D, n) has
-        # those columns alone, so J_s = A_s S_s and J_s^T J_s are formed on them and added in place
-        layout = self._node_columns
-        if layout is None or not layout.fits(sens.sample, sens.param):
-            layout = self._node_columns = NodeColumns.of(sens.sample, sens.param, nodes, p.n)
-        width = layout.width
-        kd = place[sens.channel]
-        ok = kd >= 0
-        ss, kk, slot = sens.sample[ok], kd[ok], layout.slot[ok]
-        dv, d1, d2 = sens.value[ok], sens.d1[ok] / self.spf, sens.d2[ok] / (self.spf * self.spf)
+        nodes, k, channels, joints = len(self.times), len(dofs), len(p.refs), len(p.scene.rig.joints)
+        layout = self._node_parameters
+        if layout is None or not layout.fits(sens):
+            layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
+        # each channel's hinge among the moved ones; a channel without one reads a zero column
+        column = np.where(place >= 0, place, k)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None
         if self.extras is not None and motion is not None:
             squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
-        grad, hess = np.zeros(p.n), np.zeros((p.n, p.n))
-        # per node s: A_s = d residuals / d (q, qd, qdd of the moved hinges) (nv, 3D), then the small
-        # (3D, 3D) products, then the node's columns of S_s
-        by_state = np.concatenate([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=2)
-        rows_per_node = 3 * k * (width + 3 * k) + 2 * channels * width
-        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, 8 * rows_per_node))
+        out = NormalEquations(p.n, sparse)
+        torque, positions = np.empty((nodes, self.layout.nv)), np.empty((nodes, joints, 3))
+        per_node = 8 * (3 * self.layout.nv * (k + 1) + (3 * joints * (k + 1) if traj else 0))
+        per_node += 8 * 4 * channels * layout.width
+        block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, per_node))
         for start in range(0, nodes, block):
             if checkpoint is not None:
                 checkpoint()
             stop = min(start + block, nodes)
             rows = slice(start, stop)
-            groups = layout.in_block(start, stop)
-            on = (ss >= start) & (ss < stop)
-            curves = _curve_rows(
-                stop - start, 3 * k, width, ss[on] - start, [kk[on], kk[on] + k, kk[on] + 2 * k],
-                slot[on], [dv[on], d1[on], d2[on]],
-            )  # fmt: skip
+            jac = self.dynamics.jacobians(
+                q[rows], qd[rows], qdd[rows], dofs, positions=traj, checkpoint=checkpoint
+            )
+            torque[rows], positions[rows] = jac.torque, jac.positions
+            by_state = np.stack([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=3)
+            by_state = np.concatenate([by_state, np.zeros_like(by_state[:, :, :1])], axis=2)
             root_w = np.sqrt(w_torque[rows])
-            a = by_state[rows] * root_w[:, None, None]  # (B, nv, 3D)
-            residual = jac.torque[rows] * root_w[:, None]
-            _add_normal_equations(grad, hess, a, residual, curves, groups)
+            a = by_state[:, :, column] * root_w[:, None, None, None]  # (B, nv, C, 3)
+            residual = jac.torque * root_w[:, None]
+            pos_a = pos_r = None
             if traj and jac.positions_by_position is not None:
                 root_p = np.sqrt(w_traj[rows])
-                dpos = jac.positions_by_position[rows].reshape(stop - start, -1, k) * root_p[:, None, None]
-                rel = (jac.positions[rows] - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
-                _add_normal_equations(grad, hess, dpos, rel, np.ascontiguousarray(curves[:, :k]), groups)
-            if squares is not None:  # the extra terms: one deviation per node and channel
-                w_value, we_value, w_jerk, we_jerk = (t[rows] for t in squares)
-                inside = (sens.sample >= start) & (sens.sample < stop)
-                s_, c_, slot_ = sens.sample[inside] - start, sens.channel[inside], layout.slot[inside]
-                values_ = _curve_rows(stop - start, channels, width, s_, [c_], slot_, [sens.value[inside]])
-                _add_diagonal_equations(grad, hess, w_value, we_value, values_, groups)
-                if sens.jerk is not None:
-                    jerks = _curve_rows(
-                        stop - start, channels, width, s_, [c_], slot_, [sens.jerk[inside] / self.spf**3]
-                    )
-                    _add_diagonal_equations(grad, hess, w_jerk, we_jerk, jerks, groups)
+                flat = jac.positions_by_position.reshape(stop - start, 3 * joints, k)
+                flat = np.concatenate([flat, np.zeros_like(flat[:, :, :1])], axis=2)
+                pos_a = flat[:, :, column] * root_p[:, None, None]
+                pos_r = (jac.positions - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
+            curves = layout.curves(sens, start, stop, self.spf)
+            jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
+            for lo, hi in layout.runs_in(start, stop):
+                m = slice(lo - start, hi - start)
+                cols = layout.columns[lo]
+                add_run(
+                    out, cols, curves[m], a[m], residual[m],
+                    None if pos_a is None else pos_a[m], None if pos_r is None else pos_r[m],
+                )  # fmt: skip
+                if squares is not None:  # the extra terms: one deviation per node and channel
+                    w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
+                    add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)
+                    if jerks is not None:
+                        add_diagonal_run(out, cols, jerks[m, :, 0], w_jerk, we_jerk)
+        values, _, _ = self._terms(x, torque, positions if traj else None, motion)
         u = (x - p.x0) / p.scale
         scale = max(p.n, 1)
+        out.add_diagonal(2.0 * self.param_weight / (p.scale * p.scale) / scale)
+        grad, hess = out.result()
         grad += 2.0 * self.param_weight * u / p.scale / scale
-        hess[np.diag_indices(p.n)] += 2.0 * self.param_weight / (p.scale * p.scale) / scale
         return float(sum(values)), tuple(values), grad, hess
 
     def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
@@ -548,98 +548,3 @@ class Evaluator:
             grad[i] = (self.total(xp)[0] - self.total(xm)[0]) / (2.0 * h)
         self.total(x)
         return total, terms, grad
-
-
-@dataclass(frozen=True)
-class NodeColumns:
-    """Which parameters each quadrature node depends on (those of the keys around it on each channel):
-    the slot of each (sample, param) sensitivity entry among its node's parameters, and the groups of
-    nodes with the same parameters (the nodes of one piece between keys). Fixed for a problem: keys do
-    not move, so which segment a node lies on does not change."""
-
-    sample: NDArray[np.intp]
-    param: NDArray[np.intp]
-    slot: NDArray[np.intp]
-    width: int  # the most parameters of one node
-    groups: tuple[tuple[NDArray[np.intp], NDArray[np.intp]], ...]  # (nodes, their parameters)
-
-    @staticmethod
-    def of(sample: NDArray[np.intp], param: NDArray[np.intp], nodes: int, n: int) -> NodeColumns:
-        pairs = sample * n + param
-        unique, inverse = np.unique(pairs, return_inverse=True)
-        node, column = unique // n, unique % n
-        rank = np.arange(len(unique)) - np.searchsorted(node, np.arange(nodes))[node]
-        width = int(rank.max()) + 1 if len(unique) else 1
-        columns = np.full((nodes, width), n, dtype=np.intp)
-        columns[node, rank] = column
-        sets, group = np.unique(columns, axis=0, return_inverse=True)
-        group = group.reshape(-1)
-        groups = tuple(
-            (np.nonzero(group == g)[0], cols[cols < n]) for g, cols in enumerate(sets) if np.any(cols < n)
-        )
-        return NodeColumns(sample.copy(), param.copy(), rank[inverse.reshape(-1)], width, groups)
-
-    def fits(self, sample: NDArray[np.intp], param: NDArray[np.intp]) -> bool:
-        return np.array_equal(sample, self.sample) and np.array_equal(param, self.param)
-
-    def in_block(self, start: int, stop: int) -> list[tuple[NDArray[np.intp], NDArray[np.intp]]]:
-        """The groups' nodes within [start, stop), numbered from start."""
-        inside = ((nodes[(nodes >= start) & (nodes < stop)] - start, cols) for nodes, cols in self.groups)
-        return [(nodes, cols) for nodes, cols in inside if len(nodes)]
-
-
-def _curve_rows(
-    nodes: int,
-    rows: int,
-    width: int,
-    sample: NDArray[np.intp],
-    row: list[NDArray[np.intp]],
-    slot: NDArray[np.intp],
-    weight: list[FloatArray],
-) -> FloatArray:
-    """The curves' sensitivities of a block of nodes as (nodes, rows, width) on each node's parameters:
-    entry (sample, row[m], slot) gets weight[m] for each m."""
-    shape = (nodes, rows, width)
-    flat = np.concatenate([np.ravel_multi_index((sample, r, slot), shape) for r in row])
-    counts = np.bincount(flat, np.concatenate(weight), minlength=nodes * rows * width)
-    return np.asarray(counts, dtype=np.float64).reshape(shape)
-
-
-def _add_normal_equations(
-    grad: FloatArray,
-    hess: FloatArray,
-    a: FloatArray,
-    residual: FloatArray,
-    curves: FloatArray,
-    groups: list[tuple[NDArray[np.intp], NDArray[np.intp]]],
-) -> None:
-    """grad += 2 J^T r and hess += 2 J^T J for J_s = a_s curves_s over the nodes s of a block (a (B, R, K),
-    residual (B, R), curves (B, K, W) on each node's parameters in slot order). The nodes of a group
-    share their parameters: summed together, then added to those rows and columns."""
-    at = np.swapaxes(a, 1, 2)
-    gram = at @ a  # (B, K, K)
-    moved = np.einsum("bkr,br->bk", at, residual)  # (B, K)
-    for nodes, cols in groups:
-        width = len(cols)
-        c = curves[nodes, :, :width]
-        flat = c.reshape(-1, width)
-        hess[np.ix_(cols, cols)] += 2.0 * flat.T @ (gram[nodes] @ c).reshape(-1, width)
-        grad[cols] += 2.0 * flat.T @ moved[nodes].reshape(-1)
-
-
-def _add_diagonal_equations(
-    grad: FloatArray,
-    hess: FloatArray,
-    w: FloatArray,
-    we: FloatArray,
-    curves: FloatArray,
-    groups: list[tuple[NDArray[np.intp], NDArray[np.intp]]],
-) -> None:
-    """The same for terms sum_s sum_k w[s, k] e[s, k]^2 whose deviation e[s, k] moves with row k of the
-    curves alone: grad += 2 curves^T (w e), hess += 2 curves^T diag(w) curves."""
-    for nodes, cols in groups:
-        width = len(cols)
-        c = curves[nodes, :, :width]
-        flat = c.reshape(-1, width)
-        hess[np.ix_(cols, cols)] += 2.0 * flat.T @ (c * w[nodes][:, :, None]).reshape(-1, width)
-        grad[cols] += 2.0 * flat.T @ we[nodes].reshape(-1)

@@ -8,6 +8,11 @@ set); the step of the others is clipped into the box. The damping follows Nielse
 Nielsen & Tingleff, "Methods for non-linear least squares problems", 2004, section 3.2): the gain
 ratio of actual to predicted decrease shrinks or grows it. It ends once a step gains less than the
 session's tolerance and the model promises less than that from there on.
+
+H comes dense (n x n, solved by LAPACK) or sparse (banded in time: a long clip's, solved by SuperLU's
+sparse LU with a minimum-degree order of H + H^T, which keeps the factors near H's own size: the
+parameters' coupling in time is an interval graph, which has an elimination order without fill).
+``SPARSE_AFTER_PARAMETERS`` is the measured switch (benchmarks/sparse_lm.py).
 """
 
 from __future__ import annotations
@@ -15,14 +20,18 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
+from optimo_rt.solver.gauss_newton import Hessian
 
 Total = Callable[[FloatArray], float]
-Model = Callable[[FloatArray], tuple[float, FloatArray, FloatArray]]  # total, gradient, H
+Model = Callable[[FloatArray], tuple[float, FloatArray, Hessian]]  # total, gradient, H
 INITIAL_DAMPING = 1e-3
 MAX_DAMPING = 1e12  # times the curvature: no step the model trusts is left
+SPARSE_AFTER_PARAMETERS = 400  # more parameters: H sparse (benchmarks/sparse_lm.py measures the switch)
 
 
 def minimize_lm(
@@ -51,22 +60,37 @@ def minimize_lm(
 
 
 def _step(
-    u: FloatArray, g: FloatArray, h: FloatArray, lower: FloatArray, upper: FloatArray, damping: float
+    u: FloatArray, g: FloatArray, h: Hessian, lower: FloatArray, upper: FloatArray, damping: float
 ) -> tuple[FloatArray, float] | None:
     """The damped step from u inside the box and the model's decrease along it; None where the free
     variables' damped matrix is singular. Variables held at their bounds (:func:`_held`) stay."""
     free = ~_held(u, g, lower, upper)
-    diag = np.diag(h)
+    diag = h.diagonal() if sp.issparse(h) else np.diag(h)
     scale = np.maximum(diag, 1e-12 * max(float(diag.max(initial=0.0)), 1e-300))
-    hf = h[np.ix_(free, free)] + damping * np.diag(scale[free])
-    try:
-        step_free = -np.linalg.solve(hf, g[free])
-    except np.linalg.LinAlgError:
+    step_free = _solve(h, free, damping * scale[free], g[free])
+    if step_free is None:
         return None
     trial = u.copy()
     trial[free] += step_free
     step = np.clip(trial, lower, upper) - u
-    return step, -(float(g @ step) + 0.5 * float(step @ h @ step))
+    return step, -(float(g @ step) + 0.5 * float(step @ (h @ step)))
+
+
+def _solve(h: Hessian, free: NDArray[np.bool_], damping: FloatArray, g: FloatArray) -> FloatArray | None:
+    """-(H_ff + diag(damping))^-1 g on the free variables f; None where that matrix is singular."""
+    if not sp.issparse(h):
+        try:
+            return -np.linalg.solve(h[np.ix_(free, free)] + np.diag(damping), g)
+        except np.linalg.LinAlgError:
+            return None
+    index = np.flatnonzero(free)
+    hf = sp.csc_matrix(h[index][:, index]) + sp.diags(damping, format="csc")
+    try:
+        lu = spla.splu(hf, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    except RuntimeError:  # SuperLU: "Factor is exactly singular"
+        return None
+    out = -lu.solve(g)
+    return out if np.all(np.isfinite(out)) else None
 
 
 def _held(u: FloatArray, g: FloatArray, lower: FloatArray, upper: FloatArray) -> NDArray[np.bool_]:
@@ -126,7 +150,7 @@ def _run(
 
 
 def _left_to_gain(
-    u: FloatArray, g: FloatArray, h: FloatArray, lower: FloatArray, upper: FloatArray, damping: float
+    u: FloatArray, g: FloatArray, h: Hessian, lower: FloatArray, upper: FloatArray, damping: float
 ) -> float:
     """What the model promises from u: the larger decrease of its undamped step (a hair of damping
     keeps a singular matrix solvable) and of the next damped one, both clipped into the box (a clipped

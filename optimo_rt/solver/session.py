@@ -39,8 +39,9 @@ from optimo_rt.solver import workers
 from optimo_rt.solver.cancellation import EvaluationCancelled, StopAwareDynamics
 from optimo_rt.solver.cost import Evaluator, gauss_newton_refusal
 from optimo_rt.solver.dynamics import Dynamics, inverse_dynamics
+from optimo_rt.solver.gauss_newton import Hessian, scaled
 from optimo_rt.solver.history import DEFAULT_BUDGET_BYTES, Iterate, IterateHistory
-from optimo_rt.solver.least_squares import minimize_lm
+from optimo_rt.solver.least_squares import SPARSE_AFTER_PARAMETERS, minimize_lm
 from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, minimize, minimize_with_module
 from optimo_rt.solver.problem import Problem, nothing_free
 from optimo_rt.solver.scaling import curvature_steps
@@ -129,7 +130,6 @@ class Session(Protocol):
 
 LEAST_SQUARES = "lm"  # Levenberg-Marquardt on the Gauss-Newton model (solver/least_squares.py)
 ALGORITHM_NAMES = ("bobyqa", LEAST_SQUARES, *sorted(GRADIENT_ALGORITHMS))
-LM_MAX_PARAMETERS = 800  # its model is a dense n x n matrix, solved at every step
 BOBYQA_MAX_PARAMETERS = 1500  # its model holds (n + 2n+1)^2 numbers and needs 2n+1 probes to begin
 CLI_REMEDY = "use --algorithm lbfgs (or select fewer joints)"
 EDITOR_REMEDY = "choose L-BFGS in Algorithm (or select fewer joints in the hierarchy)"
@@ -148,12 +148,6 @@ def check_problem_size(problem: Problem, options: SolverOptions, remedy: str = C
             raise InputError(
                 "--algorithm", options.algorithm,
                 f"Levenberg-Marquardt needs a least-squares cost, and {why}: {remedy}",
-            )  # fmt: skip
-        if problem.n > LM_MAX_PARAMETERS:
-            raise InputError(
-                "--algorithm", options.algorithm,
-                f"{problem.n} tangent parameters are too many for Levenberg-Marquardt (at most "
-                f"{LM_MAX_PARAMETERS}): {remedy}",
             )  # fmt: skip
         return
     if options.algorithm not in GRADIENT_ALGORITHMS and problem.n > BOBYQA_MAX_PARAMETERS:
@@ -477,11 +471,13 @@ class ThreadSession:
             )
             if opts.algorithm == LEAST_SQUARES:
 
-                def gauss_newton(u: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+                sparse = problem.n > SPARSE_AFTER_PARAMETERS
+
+                def gauss_newton(u: FloatArray, sparse: bool = sparse) -> tuple[float, FloatArray, Hessian]:
                     # its model (MuJoCo's own, not wrapped) asks between chunks whether the run goes on
-                    total, _, g, h = evaluator.gauss_newton(self._steered_point(u), self._go_on)
-                    s = problem.scale
-                    return total, g * s, h * s[:, None] * s[None, :]
+                    x = self._steered_point(u)
+                    total, _, g, h = evaluator.gauss_newton(x, self._go_on, sparse=sparse)
+                    return total, g * problem.scale, scaled(h, problem.scale)
 
                 result, raised = minimize_lm(
                     lambda u: objective(u, None),

@@ -1,0 +1,213 @@
+"""The Gauss-Newton model's normal equations, assembled channel block by channel block.
+
+The torque and trajectory terms are weighted sums of squares of residuals r_s at the quadrature's nodes
+(a node's torques and joint positions), so their Gauss-Newton matrix is H = 2 sum_s J_s^T J_s with
+J_s = A_s S_s: A_s the residuals' derivatives by the moved hinges' angle, velocity and acceleration
+(from inverse dynamics, (R, 3 channels)), S_s the curves' sensitivities, which are block-diagonal by
+channel: a node sees only the (at most ``width``) parameters of the keys on each side of it on each
+channel. So J_s^T J_s is formed from the small Gram matrix G_s = A_s^T A_s (3C x 3C) as
+S_s^T G_s S_s channel block by channel block, with 3 products per entry where the full J_s^T J_s takes R.
+
+A node's parameters change only at a key, so H is banded in time: the nodes between two break points
+(a "run") share their parameters, their blocks are summed first, and the runs' blocks are added to a
+dense n x n matrix (small problems) or to a sparse one (:class:`NormalEquations`), whose size grows with
+the clip's length alone.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.linalg.blas import dsyrk as syrk
+
+from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.sampling import Sensitivity
+
+Hessian = Any  # FloatArray (n, n) or scipy.sparse.csc_matrix: scipy has no type information here
+WINDOW_GROWTH = 3.0  # a sparse window gathers runs until it holds this many times a run's parameters
+
+
+@dataclass(frozen=True)
+class NodeParameters:
+    """Which parameters each quadrature node depends on, channel by channel: ``columns[s, c]`` holds
+    the parameters of channel c that node s sees (``n`` pads), ``slot`` places each sensitivity entry
+    among them, ``runs`` starts each run of nodes with the same parameters. Fixed for a problem: keys do
+    not move, so the segment a node lies on does not change."""
+
+    sample: NDArray[np.intp]
+    param: NDArray[np.intp]
+    order: NDArray[np.intp]  # the sensitivity entries sorted by node
+    slot: NDArray[np.intp]  # (E,) each entry's place among its node's and channel's parameters
+    width: int  # the most parameters of one channel at one node
+    columns: NDArray[np.intp]  # (N, C, width)
+    runs: NDArray[np.intp]  # (R + 1,) first node of each run, then N
+
+    @staticmethod
+    def of(sens: Sensitivity, nodes: int, channels: int, n: int) -> NodeParameters:
+        cell = sens.sample * channels + sens.channel
+        pairs = cell * n + sens.param
+        unique, inverse = np.unique(pairs, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        cells = unique // n
+        rank = np.arange(len(unique)) - np.searchsorted(cells, cells)
+        width = int(rank.max()) + 1 if len(unique) else 1
+        flat = np.full((nodes * channels, width), n, dtype=np.intp)
+        flat[cells, rank] = unique % n
+        columns = flat.reshape(nodes, channels, width)
+        flat = flat.reshape(nodes, -1)
+        change = np.nonzero(np.any(flat[1:] != flat[:-1], axis=1))[0] + 1
+        runs = np.concatenate([[0], change, [nodes]]).astype(np.intp) if nodes else np.zeros(1, dtype=np.intp)
+        order = np.argsort(sens.sample, kind="stable")
+        slot = rank[inverse]
+        return NodeParameters(sens.sample.copy(), sens.param.copy(), order, slot, width, columns, runs)
+
+    def fits(self, sens: Sensitivity) -> bool:
+        return np.array_equal(sens.sample, self.sample) and np.array_equal(sens.param, self.param)
+
+    def runs_in(self, start: int, stop: int) -> list[tuple[int, int]]:
+        """The runs' node ranges within [start, stop)."""
+        lo = int(np.searchsorted(self.runs, start, side="right")) - 1
+        hi = int(np.searchsorted(self.runs, stop, side="left"))
+        edges = np.clip(self.runs[lo : hi + 1], start, stop)
+        return [(int(a), int(b)) for a, b in itertools.pairwise(edges) if b > a]
+
+    def curves(self, sens: Sensitivity, start: int, stop: int, spf: float, jerk: bool = False) -> FloatArray:
+        """The curves' sensitivities of nodes [start, stop) as (B, C, 3, width): value, d/dt and d2/dt2
+        (per second) of each channel by each of its parameters there; (B, C, 1, width) jerks (per
+        second cubed) with ``jerk``."""
+        sorted_sample = self.sample[self.order]
+        lo, hi = np.searchsorted(sorted_sample, [start, stop])
+        e = self.order[lo:hi]
+        channels = self.columns.shape[1]
+        s, c, k = sens.sample[e] - start, sens.channel[e], self.slot[e]
+        if jerk:
+            out = np.zeros((stop - start, channels, 1, self.width))
+            if sens.jerk is not None:
+                out[s, c, 0, k] = sens.jerk[e] / spf**3
+            return out
+        out = np.zeros((stop - start, channels, 3, self.width))
+        out[s, c, 0, k] = sens.value[e]
+        out[s, c, 1, k] = sens.d1[e] / spf
+        out[s, c, 2, k] = sens.d2[e] / (spf * spf)
+        return out
+
+
+class NormalEquations:
+    """grad and H of 2 J^T r and 2 J^T J, summed block by block: dense (n, n), or sparse (CSC) once
+    ``sparse``; a block of parameters ``cols`` (``n`` pads) adds ``h`` (len(cols) square) and ``g``."""
+
+    def __init__(self, n: int, sparse: bool) -> None:
+        self.n = n
+        self.sparse = sparse
+        self.grad = np.zeros(n + 1)
+        self._dense = None if sparse else np.zeros((n + 1, n + 1))
+        self._window: list[tuple[NDArray[np.intp], FloatArray]] = []
+        self._window_cols: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
+        self._parts: list[tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]] = []
+
+    def add(self, cols: NDArray[np.intp], h: FloatArray, g: FloatArray) -> None:
+        np.add.at(self.grad, cols, g)
+        if self._dense is not None:
+            self._dense[np.ix_(cols, cols)] += h
+            return
+        union = np.union1d(self._window_cols, cols[cols < self.n])
+        if self._window and len(union) > WINDOW_GROWTH * max(len(self._window[0][0]), 1):
+            self._flush()
+            union = np.unique(cols[cols < self.n])
+        self._window.append((cols, h))
+        self._window_cols = union
+
+    def _flush(self) -> None:
+        """The window's blocks summed in one dense square on the union of their parameters, its
+        non-zero entries kept."""
+        if not self._window:
+            return
+        union = self._window_cols
+        size = len(union)
+        square = np.zeros((size + 1, size + 1))
+        for cols, h in self._window:
+            at = np.where(cols < self.n, np.searchsorted(union, np.minimum(cols, self.n - 1)), size)
+            square[np.ix_(at, at)] += h
+        rows, columns = np.nonzero(square[:size, :size])
+        self._parts.append((union[rows], union[columns], square[rows, columns]))
+        self._window = []
+        self._window_cols = np.zeros(0, dtype=np.intp)
+
+    def add_diagonal(self, values: FloatArray) -> None:
+        """H's diagonal += values (the regularization's exact curvature)."""
+        if self._dense is not None:
+            self._dense[np.arange(self.n), np.arange(self.n)] += values
+        else:
+            idx = np.arange(self.n, dtype=np.intp)
+            self._parts.append((idx, idx, np.asarray(values, dtype=np.float64)))
+
+    def result(self) -> tuple[FloatArray, Hessian]:
+        grad = self.grad[: self.n].copy()
+        if self._dense is not None:
+            return grad, self._dense[: self.n, : self.n].copy()
+        self._flush()
+        if self._parts:
+            rows = np.concatenate([p[0] for p in self._parts])
+            cols = np.concatenate([p[1] for p in self._parts])
+            data = np.concatenate([p[2] for p in self._parts])
+        else:
+            rows = cols = np.zeros(0, dtype=np.intp)
+            data = np.zeros(0)
+        return grad, sp.csc_matrix((data, (rows, cols)), shape=(self.n, self.n))
+
+
+def scaled(h: Hessian, scale: FloatArray) -> Hessian:
+    """diag(scale) H diag(scale): the matrix in the solver's unit coordinates."""
+    if sp.issparse(h):
+        d = sp.diags(scale, format="csc")
+        return sp.csc_matrix(d @ h @ d)
+    return np.asarray(h * scale[:, None] * scale[None, :])
+
+
+def add_run(
+    out: NormalEquations,
+    cols: NDArray[np.intp],
+    curves: FloatArray,
+    a: FloatArray,
+    residual: FloatArray,
+    position_a: FloatArray | None = None,
+    position_residual: FloatArray | None = None,
+) -> None:
+    """The torques' (and joint positions') share of one run of nodes with the same parameters ``cols``
+    (C x width, ``n`` pads): ``curves`` (m, C, 3, width) the curves' sensitivities, ``a`` (m, R, C, 3)
+    the weighted residuals' derivatives by each channel's angle, velocity and acceleration (zero for a
+    channel without a hinge), ``residual`` (m, R) the weighted residuals; ``position_a`` (m, P, C) and
+    ``position_residual`` (m, P) the positions' derivatives by the channels' angles and their residuals.
+
+    J_s = A_s S_s is formed channel by channel (3 products an entry: S_s is block-diagonal by channel),
+    then the run's J^T J in one symmetric rank-k update (BLAS syrk) over its nodes' residuals."""
+    m, r, c, _ = a.shape
+    width = curves.shape[3]
+    # each channel's rows: (m, C, R, 3) @ (m, C, 3, width)
+    jac = (a.transpose(0, 2, 1, 3) @ curves).transpose(0, 2, 1, 3).reshape(m * r, c * width)
+    res = residual.reshape(-1)
+    if position_a is not None and position_residual is not None:
+        moved = np.einsum("mpc,mcw->mpcw", position_a, curves[:, :, 0]).reshape(-1, c * width)
+        jac = np.concatenate([jac, moved])
+        res = np.concatenate([res, position_residual.reshape(-1)])
+    upper = syrk(2.0, jac, trans=1)  # 2 J^T J, its upper triangle
+    h = upper + np.triu(upper, 1).T
+    out.add(cols.reshape(-1), h, 2.0 * (res @ jac))
+
+
+def add_diagonal_run(
+    out: NormalEquations, cols: NDArray[np.intp], rows: FloatArray, w: FloatArray, we: FloatArray
+) -> None:
+    """Terms sum_s sum_c w[s, c] e[s, c]^2 whose deviation e[s, c] moves with one row of channel c's
+    curves alone (``rows`` (m, C, width)): grad += 2 rows^T (w e), H += 2 rows^T diag(w) rows."""
+    _, c, width = rows.shape
+    block = np.einsum("mcp,mc,mcq->cpq", rows, w, rows)
+    h = np.zeros((c, width, c, width))
+    h[np.arange(c), :, np.arange(c), :] = block
+    g = np.einsum("mcp,mc->cp", rows, we).reshape(-1)
+    out.add(cols.reshape(-1), 2.0 * h.reshape(c * width, c * width), 2.0 * g)
