@@ -50,7 +50,8 @@ def test_optimize_writes_scene_and_summary(tmp_path: Path, capsys: pytest.Captur
     # 3 tail channels x 4 keys x (theta, t_b, t_f), less the first key's backward and the last key's
     # forward handle of each channel (nothing lies beyond them inside the range)
     assert s["parameters"] == 3 * 4 * 3 - 3 * 2
-    assert set(s["terms_after"]) == {"torque", "param", "traj"}
+    assert set(s["terms_after"]) == {"torque", "param", "traj", "limits"}
+    assert s["terms_before"]["limits"] == 0.0  # the keyed motion lies inside its (widened) limits
     assert s["cost_after"] < s["cost_before"]
     assert 1 <= s["evaluations"] <= 402
     scene = load_scene(out)

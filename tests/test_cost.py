@@ -13,9 +13,10 @@ def test_terms_at_the_original_motion() -> None:
     for scene in (waving(), fox_tail(), conductor()):
         p = build_problem(scene)
         ev = Evaluator(p, Weights(1.0, {p.owner[0]: 5.0}))
-        total, (torque, param, traj) = ev.total(p.x0)
+        total, (torque, param, traj, limits) = ev.total(p.x0)
         assert torque == pytest.approx(1.0, abs=1e-6)
         assert param == 0.0
+        assert limits == 0.0  # a keyed motion lies inside its limits (widened to it where it breaks one)
         assert traj == pytest.approx(0.0, abs=1e-12)
         assert total == pytest.approx(1.0, abs=1e-6)
 
@@ -26,8 +27,8 @@ def test_regularization_grows_quadratically_and_with_its_weight() -> None:
     direction = rng.normal(size=p.n) * 0.02
     ev = Evaluator(p, Weights(1.0))
 
-    def terms(scale: float) -> tuple[float, float, float]:
-        return ev.total(p.from_unit(direction * scale))[1]
+    def terms(scale: float) -> tuple[float, ...]:
+        return ev.total(p.from_unit(direction * scale))[1][:3]
 
     _, param1, traj1 = terms(1.0)
     _, param2, traj2 = terms(2.0)
@@ -35,7 +36,7 @@ def test_regularization_grows_quadratically_and_with_its_weight() -> None:
     assert param2 == pytest.approx(4.0 * param1, rel=1e-12)
     assert traj2 == pytest.approx(4.0 * traj1, rel=0.05)  # p(x) is nearly linear for small changes
     ev.set_weights(Weights(3.0))
-    _, param3, traj3 = ev.total(p.from_unit(direction))[1]
+    _, param3, traj3 = terms(1.0)
     assert param3 == pytest.approx(3.0 * param1, rel=1e-12)
     assert traj3 == pytest.approx(3.0 * traj1, rel=1e-12)
 

@@ -23,13 +23,18 @@ def _rms_change(problem, x, owner: str) -> float:  # type: ignore[no-untyped-def
     return float(np.sqrt(np.mean(u * u)))
 
 
+def _paper_world(scene):  # type: ignore[no-untyped-def]
+    """The paper's world: no joint limits, no keyed extent (its naive optimization's phenomena)."""
+    return replace(scene, settings=replace(scene.settings, joint_limits=False, keep_keyed_extent=False))
+
+
 @pytest.fixture(scope="module")
 def waving_runs() -> dict[str, object]:
     """The paper's waving scenario: naive, elbow-regularized, with a kernel (run once for several tests)."""
-    p = build_problem(waving())
+    p = build_problem(_paper_world(waving()))
     out: dict[str, object] = {"problem": p}
     for name, w in {
-        "naive": Weights(),
+        "naive": Weights(0.0),
         "elbow": Weights(0.0, {"left_elbow": 10.0}),
         "kernel": Weights(0.0, {}, (Kernel(18.0, 3.0),)),
     }.items():
@@ -41,7 +46,7 @@ def waving_runs() -> dict[str, object]:
 
 def _checked_torque(p, x) -> float:  # type: ignore[no-untyped-def]
     """The torque term at twice the quadrature's nodes (the result check's density)."""
-    return Evaluator(p, Weights(), refine=2).total(x)[1][0]
+    return Evaluator(p, Weights(0.0), refine=2).total(x)[1][0]
 
 
 def test_naive_optimization_lowers_torque_and_bends_the_elbow(waving_runs) -> None:  # type: ignore[no-untyped-def]
@@ -84,10 +89,10 @@ def _lag(scene, parent: int, child: int) -> float:  # type: ignore[no-untyped-de
 def test_fox_tail_follows_through_under_optimos_physics() -> None:
     """Without gravity (OptiMo's physics) a naive optimization delays the tail's middle joint behind
     its root: the paper's follow-through."""
-    scene = fox_tail()
+    scene = _paper_world(fox_tail())
     scene = replace(scene, settings=replace(scene.settings, gravity=(0.0, 0.0, 0.0)))
     p = build_problem(scene)
-    s = ThreadSession(p, Weights(), SolverOptions(max_evaluations=3000))
+    s = ThreadSession(p, Weights(0.0), SolverOptions(max_evaluations=3000))
     s.start()
     r = s.wait()
     assert r.improved and r.check_relative_error is not None and r.check_relative_error < 0.02
@@ -309,7 +314,8 @@ def test_process_worker_loads_the_plugins_it_is_given(tmp_path) -> None:  # type
         proc.start()
         result = proc.wait(timeout=120)
         original = proc.history.get(0)
-        assert proc.term_names[-1] == "plugin(bent)" and original.terms[-1] > 0  # the child ran the plugin
+        bent = proc.term_names.index("plugin(bent)")
+        assert original.terms[bent] > 0  # the child ran the plugin
         assert result.total < original.total
     finally:
         proc.close()

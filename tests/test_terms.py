@@ -52,7 +52,7 @@ def test_terms_at_the_original_and_their_breakdown() -> None:
                   TermSpec("pose", 1.0, frame=1.0))  # fmt: skip
     p = build_problem(scene)
     ev = Evaluator(p)
-    assert ev.term_names == ("torque", "param", "traj", "range(left_elbow.rot_z)", "jerk", "pose@1")
+    assert ev.term_names == ("torque", "param", "traj", "range(left_elbow.rot_z)", "jerk", "pose@1", "limits")
     total, terms = ev.total(p.x0)
     assert terms[3] == 0.0  # inside its range
     assert terms[4] == pytest.approx(0.5)  # jerk is 1 (times its weight) for the original motion

@@ -33,7 +33,7 @@ def export_losses(scene: Scene, fmt: str) -> list[str]:
     if "weights" not in holds and s.weights != Weights():
         w = s.weights
         parts = []
-        if w.regularization:
+        if w.regularization != Weights().regularization:
             parts.append(f"regularization {w.regularization:g}")
         if w.joint_regularization:
             parts.append(f"{len(w.joint_regularization)} per-joint weight(s)")
@@ -48,7 +48,8 @@ def export_losses(scene: Scene, fmt: str) -> list[str]:
     if "settings" not in holds:
         changed = [
             name
-            for name in ("gravity", "seconds_per_frame", "samples_per_frame", "selected", "max_evaluations")
+            for name in ("gravity", "seconds_per_frame", "samples_per_frame", "selected", "max_evaluations",
+                         "joint_limits", "keep_keyed_extent")
             if getattr(s, name) != getattr(_DEFAULT, name)
         ]
         if changed:

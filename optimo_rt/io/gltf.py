@@ -133,6 +133,7 @@ class GltfFile:
                 place, f"needs {need} bytes past offset {a.byteOffset or 0}; the view has {length}"
             )
         raw = np.frombuffer(data, dtype=np.uint8, count=need, offset=start) if need else np.zeros(0, np.uint8)
+        out: NDArray[Any]
         if stride == item:
             out = raw.view(dtype).reshape(a.count, width)
         else:

@@ -19,7 +19,7 @@ from optimo_rt.io.jsondoc import Node
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
-from optimo_rt.model.scene import CharacterRef, Kernel, Scene, Settings, Weights
+from optimo_rt.model.scene import DEFAULT_REGULARIZATION, CharacterRef, Kernel, Scene, Settings, Weights
 from optimo_rt.model.terms import TermSpec
 
 FORMAT = "optimo-rt-scene"
@@ -160,7 +160,8 @@ def read_weights(node: Node, names: set[str]) -> Weights:
         if problem:
             raise k.fail(problem)
         kernels.append(Kernel(center, sigma))
-    return Weights(_weight(node.get_or("regularization", 0.0)), joint_reg, tuple(kernels))
+    reg = node.get_or("regularization", DEFAULT_REGULARIZATION)
+    return Weights(_weight(reg), joint_reg, tuple(kernels))
 
 
 def _weight(node: Node) -> float:

@@ -27,16 +27,36 @@ BONE_DENSITY = 1000.0
 
 
 @dataclass(frozen=True)
+class JointLimit:
+    """A rotation channel's range in radians, ``lo <= angle <= hi`` (:mod:`optimo_rt.model.joint_limits`)."""
+
+    lo: float
+    hi: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lo", float(self.lo))
+        object.__setattr__(self, "hi", float(self.hi))
+
+
+Limits3 = tuple["JointLimit | None", "JointLimit | None", "JointLimit | None"]
+NO_LIMITS: Limits3 = (None, None, None)
+
+
+@dataclass(frozen=True)
 class Joint:
     """``translation``: a root's animated position (pos_x, pos_y, pos_z, scene units), replacing its
     offset when the motion plays or is exported (mocap roots travel); the dynamics keep the fixed root
-    at ``offset``. None for every other joint."""
+    at ``offset``. None for every other joint.
+
+    ``limits``: the joint's own limits per rotation channel (rot_x, rot_y, rot_z; None where the joint
+    has none of its own and takes the anatomical table's or its keyed extent), or None for none at all."""
 
     name: str
     parent: int  # index into Rig.joints, -1 for the root
     offset: tuple[float, float, float]
     channels: tuple[Channel, Channel, Channel]  # rot_x, rot_y, rot_z
     translation: tuple[Channel, Channel, Channel] | None = None
+    limits: Limits3 | None = None
 
     def channel(self, name: str) -> Channel:
         return self.channels[ROTATION_CHANNELS.index(name)]

@@ -33,17 +33,24 @@ def _frozen_map(m: Mapping[str, float] | None = None) -> Mapping[str, float]:
     return MappingProxyType(dict(m or {}))
 
 
+# The global regularization a scene starts with: the smallest weight at which no result of the built-in
+# scenes, the OptiMo stick figure, the Fox's tail and the CMU clip leaves its limits or its keyed extent
+# (benchmarks/plausible_defaults.py); 0 is the paper's naive optimization, its demonstration.
+DEFAULT_REGULARIZATION = 0.1
+
+
 @dataclass(frozen=True)
 class Weights:
     """What the animator steers while the optimizer runs.
 
-    ``regularization``: the global slider (0 = naive optimization); it weights both the parameter and
-    the trajectory difference. ``joint_regularization``: per joint or IK handle name, added to the
+    ``regularization``: the global slider (0 = naive optimization, the paper's demonstration; the
+    default is :data:`DEFAULT_REGULARIZATION`); it weights both the parameter and the trajectory
+    difference. ``joint_regularization``: per joint or IK handle name, added to the
     parameter-difference weight of that joint's tangent parameters. ``kernels``: the time-varying
     cost weight ``w(t) = max(1 - sum_k k(t), 0)``.
     """
 
-    regularization: float = 0.0
+    regularization: float = DEFAULT_REGULARIZATION
     joint_regularization: Mapping[str, float] = field(default_factory=_frozen_map)
     kernels: tuple[Kernel, ...] = ()
 
@@ -83,6 +90,9 @@ class Settings:
     ``selected``: joint / IK handle names whose tangents the optimizer may change (empty = all).
     ``gravity``: m/s^2 in world axes. ``seconds_per_frame``: the time unit (None = 1 / fps).
     ``samples_per_frame``: density of the cost integral's samples. ``meters_per_unit``: scene length unit.
+    ``joint_limits``: keep every joint inside its limits (its own, the anatomical table's or its keyed
+    extent and a margin: :mod:`optimo_rt.model.joint_limits`); off, the optimizer knows no limits.
+    ``keep_keyed_extent``: keep every channel within its keyed extent and margin (the animator's intent).
     """
 
     weights: Weights = field(default_factory=Weights)
@@ -94,6 +104,8 @@ class Settings:
     max_evaluations: int = 3000
     terms: tuple[TermSpec, ...] = ()  # cost terms beyond the torque (range, jerk, pose, plugin)
     torque_weight: float = 1.0
+    joint_limits: bool = True  # the optimizer keeps every joint inside its limits (model.joint_limits)
+    keep_keyed_extent: bool = True  # ... and every channel inside its keyed extent and margin
 
 
 @dataclass(frozen=True)

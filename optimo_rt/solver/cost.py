@@ -35,7 +35,7 @@ from optimo_rt.solver.blas import limit_blas_threads
 from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
 from optimo_rt.solver.gauss_newton import Hessian, NodeParameters, NormalEquations, add_diagonal_run, add_run
 from optimo_rt.solver.problem import Problem
-from optimo_rt.solver.terms import Motion, TermSet
+from optimo_rt.solver.terms import LIMITS_LABEL, Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
 GAUSS_NEWTON_BLOCK_BYTES = 64 << 20  # the residuals' Jacobian of one block of nodes
@@ -94,6 +94,12 @@ class Evaluation:
             sample_cost=q.display(self.sample_cost),
             joint_torque_norm=np.sqrt(q.display(squared)),
         )
+
+
+def term_names(problem: Problem) -> tuple[str, ...]:
+    """The names of ``problem``'s cost terms, in the order evaluations give them."""
+    extra = tuple(t.label for t in problem.scene.settings.terms)
+    return TERMS + extra + ((LIMITS_LABEL,) if problem.limits is not None else ())
 
 
 def gauss_newton_refusal(problem: Problem) -> str:
@@ -219,8 +225,9 @@ class Evaluator:
         )
         self._ref_axis = np.array([r.axis for r in problem.refs], dtype=np.intp)
         self.torque_weight = scene.settings.torque_weight
+        terms, limits = scene.settings.terms, problem.limits
         self.extras = (
-            TermSet(problem, scene.settings.terms, self.times, self.dt) if scene.settings.terms else None
+            TermSet(problem, terms, self.times, self.dt, limits) if terms or limits is not None else None
         )
         self.set_weights(weights or scene.settings.weights)
         # Reference quantities of the original motion.
@@ -319,7 +326,7 @@ class Evaluator:
     @property
     def term_names(self) -> tuple[str, ...]:
         """Names of the terms, in the order ``total`` returns them."""
-        return TERMS + (self.extras.labels if self.extras is not None else ())
+        return term_names(self.problem)
 
     def motion(self, x: FloatArray) -> Motion:
         """The sampled motion (SI units) the extra terms read."""

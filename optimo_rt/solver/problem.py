@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optimo_rt.model.curves import BROKEN, KEY_WIDTH, T_B, T_F, THETA, FloatArray, T, V, in_angle
+from optimo_rt.model.joint_limits import ResolvedLimits, resolve_limits
 from optimo_rt.model.sampling import SHORTEST_HANDLE_FRACTION
 from optimo_rt.model.scene import ChannelRef, Scene
 
@@ -53,6 +54,7 @@ class Problem:
     rows: NDArray[np.intp]  # key row of each parameter in ``keys``
     cols: NDArray[np.intp]  # key column (THETA, T_B or T_F) of each parameter
     warnings: tuple[str, ...] = ()  # about the original motion (see :func:`impulse_warnings`)
+    limits: ResolvedLimits | None = None  # the joint limits the cost keeps to (None: switched off)
 
     @property
     def n(self) -> int:
@@ -206,6 +208,9 @@ def build_problem(scene: Scene) -> Problem:
             rows.append(base + k)
             cols.append(col)
     table = np.concatenate(tables) if tables else np.zeros((0, KEY_WIDTH))
+    on = scene.settings.joint_limits or scene.settings.keep_keyed_extent
+    limits = scene_limits(scene) if on else None
+    warnings = impulse_warnings(scene) + (list(limits.warnings) if limits is not None else [])
     return Problem(
         scene=scene,
         refs=tuple(used),
@@ -218,5 +223,12 @@ def build_problem(scene: Scene) -> Problem:
         owner=tuple(owner),
         rows=np.array(rows, dtype=np.intp),
         cols=np.array(cols, dtype=np.intp),
-        warnings=tuple(impulse_warnings(scene)),
+        warnings=tuple(warnings),
+        limits=limits,
     )
+
+
+def scene_limits(scene: Scene) -> ResolvedLimits:
+    """The joint limits and keyed extents of ``scene``'s motion as it is, enforced as its settings say."""
+    s = scene.settings
+    return resolve_limits(scene.rig, scene.min_frame, scene.max_frame, s.joint_limits, s.keep_keyed_extent)

@@ -38,7 +38,7 @@ import numpy as np
 
 from optimo_rt.errors import SolverError
 from optimo_rt.model.scene import Scene, Weights
-from optimo_rt.solver.cost import TERMS
+from optimo_rt.solver.cost import term_names
 from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem
@@ -206,7 +206,7 @@ class ProcessSession:
         """``dynamics``: a physics model of the scene's rig, sent to the child (which then compiles none)."""
         self.problem = problem
         self.options = options or SolverOptions()
-        self.term_names = TERMS + tuple(t.label for t in problem.scene.settings.terms)
+        self.term_names = term_names(problem)
         self.history = IterateHistory(problem.n, self.options.history_budget_bytes, len(self.term_names))
         self._weights = weights if weights is not None else problem.scene.settings.weights
         worker = _take_worker()

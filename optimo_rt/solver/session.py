@@ -135,6 +135,27 @@ CLI_REMEDY = "use --algorithm lbfgs (or select fewer joints)"
 EDITOR_REMEDY = "choose L-BFGS in Algorithm (or select fewer joints in the hierarchy)"
 
 
+AUTO = "auto"  # the fastest algorithm that takes the scene: :func:`default_algorithm`
+
+
+def default_algorithm(problem: Problem) -> tuple[str, str]:
+    """The algorithm a run uses unless one is chosen, and why, in the animator's words:
+    Levenberg-Marquardt where the cost is a sum of squares (the fastest and deepest: tens of
+    evaluations), else BOBYQA (the paper's, derivative-free), else L-BFGS for more parameters than
+    BOBYQA takes."""
+    why = gauss_newton_refusal(problem)
+    if not why:
+        return LEAST_SQUARES, (
+            "Levenberg-Marquardt, the fastest for a cost that is a sum of squares (this scene's is)"
+        )
+    if problem.n <= BOBYQA_MAX_PARAMETERS:
+        return "bobyqa", f"BOBYQA (the paper's, derivative-free): Levenberg-Marquardt cannot run, as {why}"
+    return "lbfgs", (
+        f"L-BFGS: Levenberg-Marquardt cannot run, as {why}, and {problem.n} tangent parameters are more "
+        f"than BOBYQA takes ({BOBYQA_MAX_PARAMETERS})"
+    )
+
+
 def check_problem_size(problem: Problem, options: SolverOptions, remedy: str = CLI_REMEDY) -> None:
     """Refuse a derivative-free run that could not finish (memory and time grow with n squared);
     ``remedy``: what the animator can do, worded for where they are (the CLI's options, the editor's).

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from optimo_rt.errors import InputError
 from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.joint_limits import ResolvedLimits
 from optimo_rt.model.pose import pose_angles
 from optimo_rt.model.rig import ROTATION_CHANNELS
 from optimo_rt.model.sampling import Sensitivity
@@ -23,6 +24,10 @@ from optimo_rt.plugins import TermContext, call_term, registered
 from optimo_rt.solver.problem import Problem
 
 ANGLE_UNIT = 0.1  # radians: a violation or deviation of this size counts 1
+# the joint limits' weight: a violation of ANGLE_UNIT held over the whole motion costs this much (the
+# original motion's torque cost is 1), so the optimum stays within a fraction of a degree of a limit
+LIMIT_WEIGHT = 100.0
+LIMITS_LABEL = "limits"
 # (w, w e) per node and parametrized channel for the values, then for the jerks: TermSet.least_squares
 Squares = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
@@ -41,10 +46,18 @@ class TermSet:
     """The scene's extra terms, resolved against its rig once."""
 
     def __init__(
-        self, problem: Problem, specs: tuple[TermSpec, ...], times: FloatArray, dt: FloatArray
+        self,
+        problem: Problem,
+        specs: tuple[TermSpec, ...],
+        times: FloatArray,
+        dt: FloatArray,
+        limits: ResolvedLimits | None = None,
     ) -> None:
+        """``limits``: the joint limits in force (a penalty outside them, weighted ``LIMIT_WEIGHT``, on
+        every joint the optimizer moves; None: no limits)."""
         scene = problem.scene
         self.specs = specs
+        self.limits = limits
         self.times = times
         self.dt = dt
         self.duration = float(dt.sum()) or 1.0
@@ -84,7 +97,11 @@ class TermSet:
 
     @property
     def labels(self) -> tuple[str, ...]:
-        return tuple(s.label for s in self.specs)
+        return tuple(s.label for s in self.specs) + ((LIMITS_LABEL,) if self.limits is not None else ())
+
+    def _limit_excess(self, angles: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+        """Signed excess beyond the limits: ``angle - hi`` above, ``angle - lo`` below, 0 inside."""
+        return np.maximum(angles - hi, 0.0) - np.maximum(lo - angles, 0.0)
 
     def calibrate(self, motion0: Motion) -> None:
         """Reference values of the original motion (the jerk term is 1 there)."""
@@ -121,6 +138,10 @@ class TermSet:
                 )
                 density = call_term(spec.name, self._plugin[k], ctx) / self.duration
             out.append(spec.weight * density)
+        if self.limits is not None:
+            fk = self._fk
+            e = self._limit_excess(motion.angles[:, fk], self.limits.lo[fk], self.limits.hi[fk])
+            out.append(LIMIT_WEIGHT * ((e / ANGLE_UNIT) ** 2).sum(axis=(1, 2)) / self.duration)
         return out
 
     def least_squares(
@@ -161,6 +182,13 @@ class TermSet:
                 w = spec.weight * self.dt[:, None] / self.jerk0.get(k, 1.0)
                 w_jerk += w
                 we_jerk += w * motion.jerk.T
+        if self.limits is not None:
+            joint = np.maximum(ref_joint, 0)
+            e = self._limit_excess(angles, self.limits.lo[joint, ref_axis], self.limits.hi[joint, ref_axis])
+            e[:, ~fk] = 0.0
+            w = np.where(e != 0.0, LIMIT_WEIGHT * per_time / ANGLE_UNIT**2, 0.0)
+            w_value += w
+            we_value += w * e
         return w_value, we_value, w_jerk, we_jerk
 
     def gradient(self, squares: Squares, sens: Sensitivity) -> FloatArray:
