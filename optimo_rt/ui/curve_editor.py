@@ -36,6 +36,8 @@ from optimo_rt.ui.curve_view import (
     unit_scale,
 )
 from optimo_rt.ui.heat_band import HeatBand
+from optimo_rt.ui.limits_view import band_text, draw_limit_bands, limit_bands, shown_limits
+from optimo_rt.ui.plausibility_view import findings_by_channel, legend_tooltip, outline_flagged
 from optimo_rt.ui.state import EditorState
 
 COLORS = [
@@ -130,12 +132,17 @@ def _numeric_field(
 
 
 def _legend(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], labels: list[str]) -> None:
-    """Every shown curve, scrollable, names whole; clicking picks curves (ctrl/shift: several)."""
+    """Every shown curve, scrollable, names whole; clicking picks curves (ctrl/shift: several); its
+    tooltip, the channel's limits and what the plausibility report found on it."""
+    flagged = findings_by_channel(state)
+    bands = limit_bands(shown_limits(state), state.shown_scene(), refs, cv.degrees)
     for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
         color = COLORS[i % len(COLORS)]
         imgui.color_button(f"##c{i}", _vec4(color), imgui.ColorEditFlags_.no_tooltip, imgui.ImVec2(10, 10))
         imgui.same_line()
-        clicked, _ = imgui.selectable(f"{label}##legend", ref in cv.active)
+        mark = "  (!)" if label in flagged else ""  # the plausibility report names this curve
+        clicked, _ = imgui.selectable(f"{label}{mark}##legend", ref in cv.active)
+        legend_tooltip(flagged, label, band_text(bands, ref))
         if clicked:
             io = imgui.get_io()
             if io.key_ctrl or io.key_shift:
@@ -335,6 +342,7 @@ def _curve_plot(
     rect: PlotRect,
 ) -> None:
     _draw_weight_shading(state, rect)
+    draw_limit_bands(state, refs, [COLORS[i % len(COLORS)] for i in range(len(refs))], rect)
     scene = state.document.scene
     grid = SampleGrid.over(rect, scene.min_frame - 1, scene.max_frame + 1)
     times = grid.times()
@@ -368,6 +376,7 @@ def _curve_plot(
         hidden_keys = covered_markers([rect.to_px(x[9], x[10]) for x in laid])
         kept = [line_samples(py, grid.k0) for py in paths]
         view.covered = (inputs, hidden_lines, hidden_keys, kept)
+    outline_flagged(findings_by_channel(state), labels, times, [x[5] for x in laid], rect)
     for drawn, weight, line_hidden, keys_hidden, keep in zip(
         laid, weights, hidden_lines, hidden_keys, kept, strict=True
     ):

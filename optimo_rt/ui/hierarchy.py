@@ -1,5 +1,7 @@
 """The joint hierarchy window: joints and IK handles as a tree; the selection chooses the curves
-shown and the joints the optimizer may change; a regularization weight per joint. UI thread only."""
+shown; the "opt" column, the joints the optimizer may change (``Settings.selected``: ui/optimize_set.py);
+a regularization weight per joint; a joint's context menu sets its limits (ui/limits_editor.py).
+UI thread only."""
 
 from __future__ import annotations
 
@@ -7,10 +9,14 @@ from dataclasses import replace
 
 from imgui_bundle import imgui
 
+from optimo_rt.ui.file_browser import item_centre
+from optimo_rt.ui.limits_editor import gui_limits_menu
+from optimo_rt.ui.optimize_set import optimize_all, optimize_only, optimized_owners, set_optimized
 from optimo_rt.ui.state import EditorState
 
 MAX_JOINT_WEIGHT = 100.0
 WEIGHT_PX = 64.0  # the weight column, always in view
+WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the rows' controls (tests)
 
 
 def _joint_weight(state: EditorState, name: str) -> None:
@@ -33,12 +39,19 @@ def gui_hierarchy(state: EditorState) -> None:
     rig = scene.rig
     animated = {r.owner_name(rig) for r in scene.channel_refs() if scene.channel(r).animated}
     ik = {rig.joints[i].name for i in rig.ik_joints()}
-    imgui.text_disabled("select: curves shown and joints optimized")
+    optimized = optimized_owners(scene)
+    imgui.text_disabled("select: curves shown")
     if imgui.small_button("all"):
         state.view.selected = set(animated)
     imgui.same_line()
     if imgui.small_button("none"):
         state.view.selected = set()
+    imgui.text_disabled(f"opt: joints optimized ({len(optimized)} of {len(animated)})")
+    if imgui.small_button("all##opt"):
+        optimize_all(state)
+    imgui.same_line()
+    if imgui.small_button("the ones shown##opt"):
+        optimize_only(state, state.view.selected)
 
     # the weight column first and frozen, so long names never push it out of sight; names whole: the
     # joint column fits its widest name and scrolls sideways under the weights when the panel is narrow
@@ -50,10 +63,13 @@ def gui_hierarchy(state: EditorState) -> None:
         | imgui.TableFlags_.sizing_fixed_fit
     )
     imgui.push_style_var(imgui.StyleVar_.indent_spacing, 12.0)  # deep rigs (the Fox: 12 levels) fit
-    if not imgui.begin_table("##joints", 2, table_flags):
+    if not imgui.begin_table("##joints", 3, table_flags):
         imgui.pop_style_var()
         return
-    imgui.table_setup_scroll_freeze(1, 1)
+    imgui.table_setup_scroll_freeze(2, 1)
+    imgui.table_setup_column(
+        "opt", imgui.TableColumnFlags_.width_fixed | imgui.TableColumnFlags_.indent_disable
+    )
     imgui.table_setup_column(
         "weight", imgui.TableColumnFlags_.width_fixed | imgui.TableColumnFlags_.indent_disable, WEIGHT_PX
     )
@@ -78,6 +94,9 @@ def gui_hierarchy(state: EditorState) -> None:
         imgui.table_next_row()
         imgui.table_next_column()
         if j.name in animated:
+            _optimized_box(state, j.name, optimized)
+        imgui.table_next_column()
+        if j.name in animated:
             _joint_weight(state, j.name)
         imgui.table_next_column()
         kids = children[i]
@@ -97,12 +116,17 @@ def gui_hierarchy(state: EditorState) -> None:
             imgui.set_tooltip(label)
         if imgui.is_item_clicked() and not imgui.is_item_toggled_open() and j.name in animated:
             _toggle(state, j.name)
+        if j.parent >= 0 and j.name not in ik and imgui.begin_popup_context_item(f"limits##{i}"):
+            gui_limits_menu(state, i)
+            imgui.end_popup()
         if opened:
             todo.append(-1)
             todo.extend(reversed(kids))
 
     for h in rig.ik_handles:
         imgui.table_next_row()
+        imgui.table_next_column()
+        _optimized_box(state, h.name, optimized)
         imgui.table_next_column()
         _joint_weight(state, h.name)
         imgui.table_next_column()
@@ -112,6 +136,15 @@ def gui_hierarchy(state: EditorState) -> None:
             _toggle(state, h.name)
     imgui.end_table()
     imgui.pop_style_var()
+
+
+def _optimized_box(state: EditorState, name: str, optimized: set[str]) -> None:
+    """The "opt" checkbox of a joint or IK handle: whether the optimizer may change its tangents."""
+    changed, on = imgui.checkbox(f"##opt_{name}", name in optimized)
+    WIDGETS[f"opt {name}"] = item_centre()
+    imgui.set_item_tooltip(f"optimize {name} (apart from the curves shown: a click on the name shows them)")
+    if changed:
+        set_optimized(state, name, on)
 
 
 def _toggle(state: EditorState, name: str) -> None:

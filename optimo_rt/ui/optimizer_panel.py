@@ -12,25 +12,25 @@ from imgui_bundle import imgui, implot
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING, SessionStatus
+from optimo_rt.ui.algorithm_choice import gui_algorithm_combo, gui_algorithm_ran
 from optimo_rt.ui.curve_view import unit_scale
 from optimo_rt.ui.file_browser import item_centre
+from optimo_rt.ui.plausibility_view import gui_plausibility
+from optimo_rt.ui.regularization_view import (
+    gui_limit_switches,
+    gui_regularization_note,
+    mark_default,
+    regularization_format,
+)
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
 from optimo_rt.ui.text_fit import checkbox_wrapped, wrapped_colored, wrapped_disabled
 
 MAX_REGULARIZATION = 10.0
-ALGORITHM_CHOICES = ["bobyqa", "lm", "lbfgs", "mma", "slsqp"]
 GENERATIONS_NOTE = (
     "a line marks where a generation begins: its costs are of another objective (the weights changed)"
 )
 WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
-ALGORITHM_LABELS = [
-    "BOBYQA (derivative-free, the paper's)",
-    "Levenberg-Marquardt (fastest; no IK, no plugin terms)",
-    "L-BFGS (gradient; many bones)",
-    "MMA (gradient)",
-    "SLSQP (gradient)",
-]
 
 
 def gui_optimizer_panel(state: EditorState) -> None:
@@ -65,16 +65,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.end_disabled()
     _revert_prompt(state)
 
-    imgui.set_next_item_width(-1)
-    algorithm = state.options.algorithm
-    current = ALGORITHM_CHOICES.index(algorithm) if algorithm in ALGORITHM_CHOICES else 0
-    # the box shows the short name (the panel is narrow); the list, what each is for
-    if imgui.begin_combo("##algorithm", ALGORITHM_LABELS[current].split(" (")[0]):
-        for k, label in enumerate(ALGORITHM_LABELS):
-            if imgui.selectable(label, k == current)[0]:
-                state.options = replace(state.options, algorithm=ALGORITHM_CHOICES[k])
-        imgui.end_combo()
-    WIDGETS["algorithm"] = item_centre()
+    gui_algorithm_combo(state)  # Auto (the default), BOBYQA one click away
     imgui.separator_text("regularization")
     imgui.set_next_item_width(-1)
     changed, reg = imgui.slider_float(
@@ -82,18 +73,20 @@ def gui_optimizer_panel(state: EditorState) -> None:
         state.weights.regularization,
         0.0,
         MAX_REGULARIZATION,
-        "global %.3f",
+        regularization_format(state.weights.regularization),
         imgui.SliderFlags_.logarithmic,
     )
     released = imgui.is_item_deactivated()
     WIDGETS["regularization"] = item_centre()
+    mark_default(MAX_REGULARIZATION)
     if changed:  # the drag previews (and steers a run live); its release is one undo step
         state.set_weights(replace(state.weights, regularization=float(reg)), live=True)
         if state.run is None:
             state.optimize()
     if released:
         state.doc.end_gesture()
-    wrapped_disabled("0 = naive; per-joint weights in the hierarchy")
+    gui_regularization_note(state)
+    gui_limit_switches(state)
 
     imgui.separator_text("time-varying weight")
     live_label = "re-optimize while a kernel moves (during a run)"
@@ -141,6 +134,8 @@ def gui_optimizer_panel(state: EditorState) -> None:
             imgui.text_disabled("no optimization yet")
         return
     _gui_progress(state, run, st)
+    gui_algorithm_ran(run)
+    gui_plausibility(state)
     history = run.history
     if history is None:
         return

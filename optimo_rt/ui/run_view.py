@@ -38,6 +38,7 @@ from optimo_rt.solver.session import (
     ThreadSession,
     check_problem_size,
 )
+from optimo_rt.ui.algorithm_choice import resolve as resolve_algorithm
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.revert import RevertPlan, plan_revert
 
@@ -59,6 +60,7 @@ class OptimizerRun:
         self.problem: Problem | None = None
         self.session: Session | None = None
         self.error = ""
+        self.algorithm_note = ""  # the algorithm the run uses and why (the panel's line)
         self.live = True  # the view follows the run and its result becomes the document when it ends
         self.adopted_index: int | None = None
         self.settled = -1  # evaluation count when the UI last took the run's result
@@ -72,6 +74,7 @@ class OptimizerRun:
         """Build the problem, the MuJoCo models and the worker; then start it (unless stopped already)."""
         try:
             problem = build_problem(self.base)
+            self.options, self.algorithm_note = resolve_algorithm(problem, self.options)  # Auto: which
             check_problem_size(problem, self.options, EDITOR_REMEDY)
             weights = self.base.settings.weights
             dynamics, self._dynamics = self._dynamics, None

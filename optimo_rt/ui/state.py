@@ -22,11 +22,14 @@ from optimo_rt.model.terms import TermSpec
 from optimo_rt.render.camera import OrbitCamera
 from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.process import prestart as prestart_worker
-from optimo_rt.solver.session import SolverOptions
+from optimo_rt.solver.session import AUTO, SolverOptions
 from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.files import FileController, import_note
 from optimo_rt.ui.heat_band import HeatBand, HeatBandCache
+from optimo_rt.ui.limits_view import LimitsCache
+from optimo_rt.ui.optimize_set import animated_owners, optimized_owners
+from optimo_rt.ui.plausibility_view import PlausibilityCache
 from optimo_rt.ui.run_view import FOLLOW_SECONDS, OptimizerRun, RunView
 
 __all__ = ["FOLLOW_SECONDS", "EditorState", "HeatBand", "OptimizerRun", "ViewState"]
@@ -57,11 +60,13 @@ class EditorState:
         self.doc = DocumentController(scene, path, source)
         self.runs = RunView(self.doc, self._say, lambda: self.view.message)
         self.heat = HeatBandCache(scene)
+        self.limits = LimitsCache()  # the limits of the motion on screen (the curve editor's bands)
+        self.plausibility = PlausibilityCache()  # its plausibility report (the panel, the highlights)
         self.notes: list[str] = []  # warnings for the animator not yet dismissed (an import's, an autosave's)
         self.import_notes: list[str] = []  # the document's import warnings, kept to be read again
         self.files = FileController(self.doc, self.notes.append)
         self.view = self._fresh_view(scene)
-        self.options = SolverOptions()
+        self.options = SolverOptions(algorithm=AUTO)  # the fastest that takes the scene (the panel says)
         self.worker = "thread"
         self.pending_close = False
 
@@ -115,7 +120,7 @@ class EditorState:
 
     @staticmethod
     def _animated_owners(scene: Scene) -> list[str]:
-        return sorted({r.owner_name(scene.rig) for r in scene.channel_refs() if scene.channel(r).animated})
+        return animated_owners(scene)
 
     def shown(self) -> tuple[Scene, Iterate | None]:
         return self.runs.shown()
@@ -211,17 +216,14 @@ class EditorState:
 
     # -- optimizer -------------------------------------------------------------------------------
     def optimize(self) -> None:
-        """Optimize the tangents of the selected joints (the hierarchy's selection) from the document;
-        the run is set up off the UI thread."""
+        """Optimize the tangents of the document's optimized joints (``Settings.selected``: the
+        hierarchy's "opt" column; empty = every animated joint) from the document; the run is set up off
+        the UI thread."""
         self.runs.take_over()
-        animated = set(self._animated_owners(self.document.scene))
-        chosen = self.view.selected & animated
-        if not chosen:
-            self.message = "select the joints to optimize in the hierarchy first"
-            return
         scene = self.document.scene
-        selected = () if chosen == animated else tuple(sorted(chosen))
-        scene = replace(scene, settings=replace(scene.settings, selected=selected))
+        if not optimized_owners(scene):
+            self.message = "mark the joints to optimize in the hierarchy's opt column first"
+            return
         self.runs.start(scene, self.options, self.worker, self.heat.physics_copy(scene))
 
     def stop_optimization(self) -> None:

@@ -1,0 +1,228 @@
+"""The joint limits in the curve editor: per shown rotation channel, the range the optimizer keeps it to
+(:mod:`optimo_rt.model.joint_limits`) as a shaded band between two dashed lines behind the curve, in the
+curve's display unit; its source (the scene's own limit, the anatomical table's part, the keyed extent and
+its margin) in the tooltip, a bound widened to the original motion drawn in orange.
+
+Which motion the limits are read against (their keyed extents, and the widening to what the motion already
+does) is the motion a run starts from: while a run's iterate is on screen, the run's start; else the
+document's original motion (before its optimization) when it keeps one, else the document itself (what the
+next run keeps to). The joints' own limits and the on/off switches are always the document's.
+
+With both switches off (the paper's naive world) nothing is enforced: the joint limits are drawn as dashed
+lines only, the tooltip says so. UI thread only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from imgui_bundle import imgui, implot
+
+from optimo_rt.model.joint_limits import (
+    SOURCE_ANATOMY,
+    SOURCE_KEYED,
+    SOURCE_SCENE,
+    ChannelLimit,
+    ResolvedLimits,
+    resolve_limits,
+)
+from optimo_rt.model.rig import Rig
+from optimo_rt.model.scene import ChannelRef, Scene
+from optimo_rt.ui.curve_view import PlotRect, unit_scale
+from optimo_rt.ui.heat_band import original_motion
+
+if TYPE_CHECKING:
+    from optimo_rt.ui.state import EditorState
+
+WIDENED = (1.0, 0.6, 0.15, 0.9)  # a bound widened to include the original motion
+BAND_ALPHA = 0.07
+LINE_ALPHA = 0.55
+DASH_PX, GAP_PX = 6.0, 4.0
+HOVER_PX = 4.0  # the pointer this close to a bound shows its tooltip
+KEYED = "keyed extent + margin"
+DRAWN: list[LimitBand] = []  # the bands the last frame drew (tests)
+
+
+@dataclass(frozen=True)
+class LimitBand:
+    """One channel's limits as drawn: ``lo``/``hi`` in the curve's display unit."""
+
+    ref: ChannelRef
+    label: str
+    lo: float
+    hi: float
+    enforced: bool  # the optimizer keeps the channel inside (False: the switches are off)
+    lo_source: str  # "anatomy: elbow", "keyed extent + margin", "scene"
+    hi_source: str
+    widened: bool
+    text: str  # the tooltip
+
+
+def source_name(limit: ChannelLimit) -> str:
+    """A limit's source in the animator's words."""
+    if limit.source == SOURCE_ANATOMY:
+        return f"anatomy: {limit.detail}"
+    if limit.source == SOURCE_SCENE:
+        return "scene"
+    return KEYED
+
+
+def start_of(scene: Scene, start: Scene) -> Scene:
+    """``start``'s motion with ``scene``'s own joint limits and settings: what the limits are read on."""
+    joints = tuple(
+        replace(j0, limits=j.limits) for j0, j in zip(start.rig.joints, scene.rig.joints, strict=True)
+    )
+    return replace(scene, rig=Rig(joints, start.rig.ik_handles))
+
+
+def judged_start(state: EditorState) -> Scene | None:
+    """The motion the shown one is judged against: the run's start while its iterate is on screen, else
+    the document's original motion (None: the document keeps none, and no run shows an iterate)."""
+    shown, it = state.shown()
+    run = state.run
+    if it is not None and run is not None:
+        return run.base
+    return original_motion(shown) if shown.original is not None else None
+
+
+class LimitsCache:
+    """The resolved limits of the motion on screen, kept while its inputs stay the same objects."""
+
+    def __init__(self) -> None:
+        self._key: tuple[object, ...] | None = None
+        self._limits: ResolvedLimits | None = None
+
+    def limits(self, scene: Scene, start: Scene | None) -> ResolvedLimits:
+        """The limits ``scene`` is kept to, read against ``start``'s motion (None: ``scene``'s own)."""
+        s = scene.settings
+        key = (scene.rig, None if start is None else start.rig, s.joint_limits, s.keep_keyed_extent,
+               scene.min_frame, scene.max_frame)  # fmt: skip
+        if self._key is None or self._limits is None or not _same(self._key, key):
+            read = scene if start is None else start_of(scene, start)
+            self._limits = resolve_limits(
+                read.rig, scene.min_frame, scene.max_frame, s.joint_limits, s.keep_keyed_extent
+            )
+            self._key = key
+        return self._limits
+
+
+def _same(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
+    return a[0] is b[0] and a[1] is b[1] and a[2:] == b[2:]
+
+
+def shown_limits(state: EditorState) -> ResolvedLimits:
+    """The limits of the motion on screen (see the module's docstring)."""
+    return state.limits.limits(state.shown_scene(), judged_start(state))
+
+
+def limit_bands(
+    limits: ResolvedLimits, scene: Scene, refs: list[ChannelRef], degrees: bool
+) -> list[LimitBand]:
+    """The band of every shown rotation channel that has a limit (IK targets and the root have none)."""
+    rig = scene.rig
+    out = []
+    for ref in refs:
+        if ref.kind != "joint":
+            continue
+        limit = limits.of(rig.joints[ref.owner].name, ref.axis)
+        if limit is None:
+            continue
+        scale = unit_scale(ref, degrees)
+        lo, hi = float(limits.lo[ref.owner, ref.axis]), float(limits.hi[ref.owner, ref.axis])
+        enforced = bool(np.isfinite(lo) and np.isfinite(hi))
+        s = scene.settings
+        if not enforced:
+            lo, hi = limit.lo, limit.hi
+            lo_source = hi_source = source_name(limit)
+        elif not s.joint_limits:
+            lo_source = hi_source = KEYED
+        elif not s.keep_keyed_extent:
+            lo_source = hi_source = source_name(limit)
+        else:  # the tighter of the two binds
+            lo_source = source_name(limit) if limit.lo >= limit.keyed_lo else KEYED
+            hi_source = source_name(limit) if limit.hi <= limit.keyed_hi else KEYED
+        unit = " deg" if scale != 1.0 else " rad"
+        digits = 1 if scale != 1.0 else 3
+        sources = lo_source if lo_source == hi_source else f"low: {lo_source}; high: {hi_source}"
+        lines = [f"{limit.label}: {lo * scale:.{digits}f} .. {hi * scale:.{digits}f}{unit} ({sources})"]
+        if not enforced:
+            lines.append("not enforced: joint limits and the keyed extent are both switched off")
+        if limit.widened:
+            lines.append("widened to include the original motion, which breaks the limit")
+        if enforced and limit.source != SOURCE_KEYED and s.joint_limits:
+            lines.append(f"joint limit {limit.describe()}")
+        if s.keep_keyed_extent or not enforced:
+            a, b = np.degrees(limit.keyed_lo), np.degrees(limit.keyed_hi)
+            lines.append(f"keyed extent + margin {a:.1f} .. {b:.1f} deg")
+        out.append(
+            LimitBand(
+                ref,
+                limit.label,
+                lo * scale,
+                hi * scale,
+                enforced,
+                lo_source,
+                hi_source,
+                limit.widened,
+                "\n".join(lines),
+            )
+        )
+    return out
+
+
+def band_text(bands: list[LimitBand], ref: ChannelRef) -> str:
+    """The tooltip of ``ref``'s band ("" when it has none)."""
+    return next((b.text for b in bands if b.ref == ref), "")
+
+
+def draw_limit_bands(
+    state: EditorState,
+    refs: list[ChannelRef],
+    colors: list[tuple[float, float, float, float]],
+    rect: PlotRect,
+) -> list[LimitBand]:
+    """Draw the shown channels' bands behind their curves (``colors``: each ref's curve colour); the
+    tooltip of a bound under the pointer. Returns the bands (the legend's tooltips read them)."""
+    scene = state.shown_scene()
+    bands = limit_bands(shown_limits(state), scene, refs, state.view.curves.degrees)
+    DRAWN[:] = bands
+    if not bands:
+        return bands
+    colour_of = dict(zip(refs, colors, strict=True))
+    draw = implot.get_plot_draw_list()
+    implot.push_plot_clip_rect()
+    x0, x1 = rect.x, rect.x + rect.w
+    for b in bands:
+        c = colour_of[b.ref]
+        y_lo = implot.plot_to_pixels(rect.t0, b.lo).y
+        y_hi = implot.plot_to_pixels(rect.t0, b.hi).y
+        if b.enforced:
+            fill = imgui.get_color_u32(imgui.ImVec4(c[0], c[1], c[2], BAND_ALPHA))
+            draw.add_rect_filled(imgui.ImVec2(x0, min(y_lo, y_hi)), imgui.ImVec2(x1, max(y_lo, y_hi)), fill)
+        line = WIDENED if b.widened else (c[0], c[1], c[2], LINE_ALPHA)
+        u32 = imgui.get_color_u32(imgui.ImVec4(*line))
+        for y in (y_lo, y_hi):
+            _dashed(draw, x0, x1, y, u32)
+    implot.pop_plot_clip_rect()
+    io = imgui.get_io()
+    mx, my = io.mouse_pos.x, io.mouse_pos.y
+    over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
+    if over and x0 <= mx <= x1 and rect.y <= my <= rect.y + rect.h and not imgui.is_any_item_active():
+        near = [b.text for b in bands if _distance_px(b, rect, my) <= HOVER_PX]
+        if near:
+            imgui.set_tooltip("\n\n".join(near[:3]))
+    return bands
+
+
+def _distance_px(band: LimitBand, rect: PlotRect, y: float) -> float:
+    """How far the pixel row ``y`` is from the nearer of ``band``'s two bounds."""
+    return min(abs(y - implot.plot_to_pixels(rect.t0, v).y) for v in (band.lo, band.hi))
+
+
+def _dashed(draw: imgui.ImDrawList, x0: float, x1: float, y: float, colour: int) -> None:
+    x = x0
+    while x < x1:
+        draw.add_line(imgui.ImVec2(x, y), imgui.ImVec2(min(x + DASH_PX, x1), y), colour, 1.0)
+        x += DASH_PX + GAP_PX
