@@ -1,0 +1,207 @@
+"""Issue 18 in the editor: the limits as bands in the curve editor and edited in the hierarchy; the
+optimize set apart from the curves shown; the regularization slider's default and naive end; the limits
+switches; Auto's algorithm and why; the plausibility report's line and highlighted curves."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from optimo_rt.model.builtin import BUILTIN
+from optimo_rt.model.curves import V
+from optimo_rt.model.rig import JointLimit
+from optimo_rt.model.scene import DEFAULT_REGULARIZATION, Scene, Weights
+from optimo_rt.ui import algorithm_choice, hierarchy, limits_editor, limits_view, regularization_view
+from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
+from optimo_rt.ui.hierarchy import gui_hierarchy
+from optimo_rt.ui.limits_editor import set_joint_limit
+from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+from optimo_rt.ui.plausibility_view import LINES, findings_by_channel
+from optimo_rt.ui.state import EditorState
+from tests.ui.headless import HeadlessImGui, settle_run
+
+ELBOW = "right_elbow"
+
+
+def waving() -> Scene:
+    return BUILTIN["waving"]()
+
+
+def naive(scene: Scene) -> Scene:
+    """The paper's world: no regularization, no limits."""
+    s = scene.settings
+    return replace(
+        scene, settings=replace(s, weights=Weights(0.0), joint_limits=False, keep_keyed_extent=False)
+    )
+
+
+def elbow_band(gui: HeadlessImGui, st: EditorState) -> limits_view.LimitBand:
+    st.view.selected = {ELBOW}
+    view = CurveEditorView()
+    for _ in range(2):
+        gui.frame(lambda: gui_curve_editor(st, view))
+    return next(b for b in limits_view.DRAWN if b.label == f"{ELBOW}.rot_z")
+
+
+def test_the_band_is_the_enforced_range_of_right_elbow_on_waving(gui: HeadlessImGui) -> None:
+    st = EditorState(waving())
+    st.view.curves.degrees = True
+    band = elbow_band(gui, st)
+    # by hand: the keys' span plus max(20 deg, half the span) below; above, the elbow's anatomical
+    # extension (10 deg: the keys bend it to the negative side), tighter than the keyed extent's top
+    keys = np.degrees(st.document.scene.rig.joints[st.document.scene.rig.index(ELBOW)].channels[2].keys[:, V])
+    span = keys.max() - keys.min()
+    assert band.enforced and not band.widened
+    assert np.isclose(band.lo, keys.min() - max(20.0, span / 2), atol=1e-9)
+    assert np.isclose(band.hi, 10.0, atol=1e-9)
+    assert (band.lo_source, band.hi_source) == ("keyed extent + margin", "anatomy: elbow")
+    # and it is what the optimizer keeps to (the problem's limits)
+    from optimo_rt.solver.problem import scene_limits
+
+    limits = scene_limits(st.document.scene)
+    j = st.document.scene.rig.index(ELBOW)
+    np.testing.assert_allclose([band.lo, band.hi], np.degrees([limits.lo[j, 2], limits.hi[j, 2]]))
+
+
+def test_with_the_limits_off_the_band_is_the_joint_limit_only_and_not_enforced(gui: HeadlessImGui) -> None:
+    st = EditorState(naive(waving()))
+    st.view.curves.degrees = True
+    band = elbow_band(gui, st)
+    assert not band.enforced
+    assert np.isclose(band.lo, -170.0) and np.isclose(band.hi, 10.0)  # the elbow's hinge, flexing negative
+    assert "not enforced" in band.text
+
+
+def test_a_limit_set_in_the_hierarchy_is_the_band_and_undo_takes_it_back(gui: HeadlessImGui) -> None:
+    st = EditorState(waving())
+    st.view.curves.degrees = True
+    before = elbow_band(gui, st)
+    draw_tree = lambda: gui_hierarchy(st)  # noqa: E731
+    for _ in range(2):
+        gui.frame(draw_tree)
+    x, y = hierarchy.WIDGETS[f"opt {ELBOW}"]
+    gui.click(draw_tree, (x + 160.0, y), button=1)  # right-click the joint's name: its limits menu
+    gui.frame(draw_tree)
+    gui.click(draw_tree, limits_editor.WIDGETS[f"{ELBOW}.rot_z set"])
+    joint = st.document.scene.rig.joints[st.document.scene.rig.index(ELBOW)]
+    assert joint.limits is not None and joint.limits[2] is not None  # the anatomical range, now its own
+    assert np.isclose(joint.limits[2].lo, np.radians(-170.0)) and np.isclose(
+        joint.limits[2].hi, np.radians(10.0)
+    )
+    assert st.document.undo_label() == f"limit {ELBOW}.rot_z"
+    # a tighter top: the band follows, its source the scene's
+    set_joint_limit(st, ELBOW, 2, JointLimit(np.radians(5.0), np.radians(-60.0)))  # put in order
+    band = elbow_band(gui, st)
+    assert np.isclose(band.hi, 5.0) and np.isclose(band.lo, before.lo)  # the keyed extent still binds low
+    assert band.hi_source == "scene"
+    st.undo()
+    st.undo()
+    assert st.document.scene.rig.joints[st.document.scene.rig.index(ELBOW)].limits is None
+    assert np.isclose(elbow_band(gui, st).hi, before.hi)
+    st.redo()
+    assert st.document.scene.rig.joints[st.document.scene.rig.index(ELBOW)].limits is not None
+
+
+def test_the_opt_column_is_the_optimized_set_apart_from_the_curves_shown(gui: HeadlessImGui) -> None:
+    st = EditorState(waving())
+    shown = set(st.view.selected)
+    draw_tree = lambda: gui_hierarchy(st)  # noqa: E731
+    for _ in range(2):
+        gui.frame(draw_tree)
+    gui.click(draw_tree, hierarchy.WIDGETS["opt left_elbow"])
+    animated = set(st._animated_owners(st.document.scene))
+    assert set(st.document.scene.settings.selected) == animated - {"left_elbow"}
+    assert st.view.selected == shown  # the curves shown did not change
+    assert st.document.undo_label() == "do not optimize left_elbow"
+    st.undo()
+    assert st.document.scene.settings.selected == ()
+
+
+def test_a_run_moves_only_the_joints_optimized_whatever_is_shown() -> None:
+    scene = waving()
+    scene = replace(scene, settings=replace(scene.settings, selected=(ELBOW, "spine")))
+    st = EditorState(scene)
+    st.view.selected = {"left_elbow"}  # shown: another joint
+    st.optimize()
+    settle_run(st)
+    after = st.document.scene.rig
+    moved = {
+        j0.name
+        for j0, j in zip(scene.rig.joints, after.joints, strict=True)
+        if any(not np.array_equal(c0.keys, c.keys) for c0, c in zip(j0.channels, j.channels, strict=True))
+    }
+    assert moved and moved <= {ELBOW, "spine"}
+
+
+def test_the_slider_marks_the_default_and_names_zero_naive(gui: HeadlessImGui) -> None:
+    st = EditorState(replace(waving(), settings=replace(waving().settings, weights=Weights(0.0))))
+    draw = lambda: gui_optimizer_panel(st)  # noqa: E731
+    for _ in range(2):
+        gui.frame(draw)
+    assert regularization_view.regularization_format(0.0) == "naive (the paper's demonstration)"
+    assert (
+        "paper's demonstration of why regularization exists"
+        in regularization_view.LINES["regularization note"]
+    )
+    assert regularization_view.regularization_format(DEFAULT_REGULARIZATION).endswith("(default)")
+    # imgui's own slider puts the value at the mark: a click there sets the default (to a pixel)
+    x, y = regularization_view.WIDGETS["default mark"]
+    gui.click(draw, (x, y))
+    reg = st.weights.regularization
+    assert abs(np.log10(reg / DEFAULT_REGULARIZATION)) < 0.02
+    assert st.document.undo_label() == "regularization"
+    assert "paper's" not in regularization_view.LINES["regularization note"]
+
+
+def test_the_limit_switches_are_undoable_settings(gui: HeadlessImGui) -> None:
+    st = EditorState(waving())
+    draw = lambda: gui_optimizer_panel(st)  # noqa: E731
+    for _ in range(2):
+        gui.frame(draw)
+    gui.click(draw, regularization_view.WIDGETS["joint limits"])
+    gui.click(draw, regularization_view.WIDGETS["keep the keyed extent"])
+    s = st.document.scene.settings
+    assert not s.joint_limits and not s.keep_keyed_extent
+    st.undo()
+    assert not st.document.scene.settings.joint_limits and st.document.scene.settings.keep_keyed_extent
+    st.undo()
+    assert st.document.scene.settings.joint_limits
+
+
+def test_after_a_naive_run_the_panel_names_right_elbow_and_its_curve_is_flagged(gui: HeadlessImGui) -> None:
+    st = EditorState(naive(waving()))
+    draw = lambda: gui_optimizer_panel(st)  # noqa: E731
+    gui.frame(draw)
+    assert "plausibility" not in LINES  # nothing to judge before a run
+    st.optimize()
+    settle_run(st)
+    for _ in range(2):
+        gui.frame(draw)
+    line = LINES["plausibility"]
+    assert line.startswith("implausible") and ELBOW in line
+    assert f"{ELBOW}.rot_z" in findings_by_channel(st)
+    # Auto ran Levenberg-Marquardt and the panel says why
+    assert st.run is not None and st.run.options.algorithm == "lm"
+    assert st.run.algorithm_note.startswith("Auto: Levenberg-Marquardt")
+
+
+def test_with_the_defaults_the_same_run_is_plausible(gui: HeadlessImGui) -> None:
+    st = EditorState(waving())
+    st.optimize()
+    settle_run(st)
+    draw = lambda: gui_optimizer_panel(st)  # noqa: E731
+    for _ in range(2):
+        gui.frame(draw)
+    assert LINES["plausibility"].startswith("plausible"), LINES["plausibility"]
+    assert not findings_by_channel(st)
+
+
+def test_bobyqa_is_one_click_away(gui: HeadlessImGui) -> None:
+    st = EditorState(waving())
+    assert st.options.algorithm == "auto"
+    draw = lambda: gui_optimizer_panel(st)  # noqa: E731
+    for _ in range(2):
+        gui.frame(draw)
+    gui.click(draw, algorithm_choice.WIDGETS["bobyqa"])
+    assert st.options.algorithm == "bobyqa"
