@@ -77,10 +77,15 @@ def start_of(scene: Scene, start: Scene) -> Scene:
     return replace(scene, rig=Rig(joints, start.rig.ik_handles))
 
 
+def on_screen(state: EditorState) -> Scene:
+    """The motion drawn (the curve editor's, as it last caught up with a run: no refresh here)."""
+    return state.runs.shown(refresh=False)[0]
+
+
 def judged_start(state: EditorState) -> Scene | None:
     """The motion the shown one is judged against: the run's start while its iterate is on screen, else
     the document's original motion (None: the document keeps none, and no run shows an iterate)."""
-    shown, it = state.shown()
+    shown, it = state.runs.shown(refresh=False)
     run = state.run
     if it is not None and run is not None:
         return run.base
@@ -114,7 +119,7 @@ def _same(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
 
 def shown_limits(state: EditorState) -> ResolvedLimits:
     """The limits of the motion on screen (see the module's docstring)."""
-    return state.limits.limits(state.shown_scene(), judged_start(state))
+    return state.limits.limits(on_screen(state), judged_start(state))
 
 
 def limit_bands(
@@ -185,7 +190,7 @@ def draw_limit_bands(
 ) -> list[LimitBand]:
     """Draw the shown channels' bands behind their curves (``colors``: each ref's curve colour); the
     tooltip of a bound under the pointer. Returns the bands (the legend's tooltips read them)."""
-    scene = state.shown_scene()
+    scene = on_screen(state)
     bands = limit_bands(shown_limits(state), scene, refs, state.view.curves.degrees)
     DRAWN[:] = bands
     if not bands:

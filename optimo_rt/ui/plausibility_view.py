@@ -19,7 +19,7 @@ from imgui_bundle import imgui, implot
 
 from optimo_rt.model.plausibility import Finding, Plausibility, plausibility
 from optimo_rt.ui.curve_view import PlotRect
-from optimo_rt.ui.limits_view import judged_start, shown_limits
+from optimo_rt.ui.limits_view import judged_start, on_screen, shown_limits
 from optimo_rt.ui.text_fit import wrapped_colored, wrapped_disabled
 
 if TYPE_CHECKING:
@@ -63,7 +63,7 @@ class PlausibilityCache:
         if start is None:
             self._key, self._report = None, None
             return None
-        shown = state.shown_scene()
+        shown = on_screen(state)
         limits = shown_limits(state)
         key = (shown.rig, start.rig, limits)
         if self._key is not None and all(a is b for a, b in zip(self._key, key, strict=True)):

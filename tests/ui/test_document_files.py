@@ -418,6 +418,7 @@ def test_the_ui_thread_never_waits_for_the_worker(
 
     monkeypatch.setattr(run_view, "ThreadSession", HeldSession)
     st = EditorState(waving())
+    st.options = SolverOptions(algorithm="bobyqa")  # long enough to act on while it runs (Auto: LM, tens)
     draw = _panel(gui, st)
     st.optimize()  # returns while the run is still being set up
     run = st.run
@@ -496,6 +497,7 @@ def test_an_edit_during_a_run_is_two_steps_the_run_as_drawn_then_the_edit(
 
     monkeypatch.setattr(run_view, "FOLLOW_SECONDS", 0.0)  # the view catches up with every new best
     st = EditorState(waving())
+    st.options = SolverOptions(algorithm="bobyqa")  # long enough to act on while it runs (Auto: LM, tens)
     before = st.document.scene
     st.optimize()
     run = st.run

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -141,6 +142,7 @@ def test_adopt_is_one_undo_step_and_takes_the_scrubbed_iterate() -> None:
 
 def test_stop_keeps_the_best() -> None:
     st = EditorState(waving())
+    st.options = SolverOptions(algorithm="bobyqa")  # long enough to act on while it runs (Auto: LM, tens)
     st.optimize()
     run = st.run
     assert run is not None
@@ -157,6 +159,7 @@ def test_stop_keeps_the_best() -> None:
 
 def test_regularization_slider_reoptimizes_live() -> None:
     st = EditorState(waving())
+    st.options = SolverOptions(algorithm="bobyqa")  # long enough to act on while it runs (Auto: LM, tens)
     st.optimize()
     run = st.run
     assert run is not None
@@ -178,6 +181,7 @@ def test_a_hand_edit_stops_a_running_optimization(
 
     st, view, draw = _elbow_editor(gui)
     before = st.document.scene
+    st.options = SolverOptions(algorithm="bobyqa")  # long enough to act on while it runs (Auto: LM, tens)
     st.optimize()
     run = st.run
     assert run is not None
@@ -243,10 +247,11 @@ def test_document_undo_redo_and_amend() -> None:
     assert doc.scene is s2
 
 
-def test_the_selection_chooses_what_the_optimizer_changes() -> None:
-    st = EditorState(waving())
+def test_the_optimized_set_not_the_selection_chooses_what_the_optimizer_changes() -> None:
+    scene = waving()
+    st = EditorState(replace(scene, settings=replace(scene.settings, selected=("left_elbow", "spine"))))
     st.options = SolverOptions(max_evaluations=200)
-    st.view.selected = {"left_elbow", "spine"}
+    st.view.selected = {"right_elbow"}  # the curves shown: another joint
     st.optimize()
     run = st.run
     assert run is not None
@@ -255,9 +260,10 @@ def test_the_selection_chooses_what_the_optimizer_changes() -> None:
     before, after = _channels(run.base), _channels(st.document.scene)
     changed = {k.split(".")[0] for k in before if not np.array_equal(before[k], after[k])}
     assert changed == {"left_elbow", "spine"}
-    st.view.selected = set()
+    st.view.selected = set()  # no curve shown: the optimized set runs all the same
     st.optimize()
-    assert "select the joints" in st.message
+    assert st.run is not run and st.message == "optimizing..."
+    st.close_run()
 
 
 def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui) -> None:

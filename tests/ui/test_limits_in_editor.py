@@ -118,22 +118,6 @@ def test_the_opt_column_is_the_optimized_set_apart_from_the_curves_shown(gui: He
     assert st.document.scene.settings.selected == ()
 
 
-def test_a_run_moves_only_the_joints_optimized_whatever_is_shown() -> None:
-    scene = waving()
-    scene = replace(scene, settings=replace(scene.settings, selected=(ELBOW, "spine")))
-    st = EditorState(scene)
-    st.view.selected = {"left_elbow"}  # shown: another joint
-    st.optimize()
-    settle_run(st)
-    after = st.document.scene.rig
-    moved = {
-        j0.name
-        for j0, j in zip(scene.rig.joints, after.joints, strict=True)
-        if any(not np.array_equal(c0.keys, c.keys) for c0, c in zip(j0.channels, j.channels, strict=True))
-    }
-    assert moved and moved <= {ELBOW, "spine"}
-
-
 def test_the_slider_marks_the_default_and_names_zero_naive(gui: HeadlessImGui) -> None:
     st = EditorState(replace(waving(), settings=replace(waving().settings, weights=Weights(0.0))))
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
