@@ -9,7 +9,8 @@ document's original motion (before its optimization) when it keeps one, else the
 next run keeps to). The joints' own limits and the on/off switches are always the document's.
 
 With both switches off (the paper's naive world) nothing is enforced: the joint limits are drawn as dashed
-lines only, the tooltip says so. UI thread only.
+lines only, the tooltip says so. With curves picked in the legend, only their bands are drawn. UI thread
+only.
 """
 
 from __future__ import annotations
@@ -93,33 +94,35 @@ def judged_start(state: EditorState) -> Scene | None:
 
 
 class LimitsCache:
-    """The resolved limits of the motion on screen, kept while its inputs stay the same objects."""
+    """The resolved limits of the motion on screen, kept while what they are read on stays: the motion
+    they are read against (the same object), the joints' own limits, the switches and the range. A drag
+    in progress keeps the last ones (they catch up when it ends: a large rig takes tens of ms)."""
 
     def __init__(self) -> None:
         self._key: tuple[object, ...] | None = None
         self._limits: ResolvedLimits | None = None
 
-    def limits(self, scene: Scene, start: Scene | None) -> ResolvedLimits:
-        """The limits ``scene`` is kept to, read against ``start``'s motion (None: ``scene``'s own)."""
+    def limits(self, scene: Scene, start: Scene | None, hold: bool = False) -> ResolvedLimits:
+        """The limits ``scene`` is kept to, read against ``start``'s motion (None: ``scene``'s own);
+        ``hold``: the last ones, if any (a drag in progress)."""
+        if hold and self._limits is not None:
+            return self._limits
         s = scene.settings
-        key = (scene.rig, None if start is None else start.rig, s.joint_limits, s.keep_keyed_extent,
-               scene.min_frame, scene.max_frame)  # fmt: skip
-        if self._key is None or self._limits is None or not _same(self._key, key):
-            read = scene if start is None else start_of(scene, start)
+        read = scene.rig if start is None else start.rig
+        own = tuple(j.limits for j in scene.rig.joints)
+        key = (read, own, s.joint_limits, s.keep_keyed_extent, scene.min_frame, scene.max_frame)
+        if self._key is None or self._limits is None or self._key[0] is not read or self._key[1:] != key[1:]:
+            rig = scene.rig if start is None else start_of(scene, start).rig
             self._limits = resolve_limits(
-                read.rig, scene.min_frame, scene.max_frame, s.joint_limits, s.keep_keyed_extent
+                rig, scene.min_frame, scene.max_frame, s.joint_limits, s.keep_keyed_extent
             )
             self._key = key
         return self._limits
 
 
-def _same(a: tuple[object, ...], b: tuple[object, ...]) -> bool:
-    return a[0] is b[0] and a[1] is b[1] and a[2:] == b[2:]
-
-
 def shown_limits(state: EditorState) -> ResolvedLimits:
     """The limits of the motion on screen (see the module's docstring)."""
-    return state.limits.limits(on_screen(state), judged_start(state))
+    return state.limits.limits(on_screen(state), judged_start(state), hold=state.document.in_gesture)
 
 
 def limit_bands(
@@ -190,6 +193,10 @@ def draw_limit_bands(
 ) -> list[LimitBand]:
     """Draw the shown channels' bands behind their curves (``colors``: each ref's curve colour); the
     tooltip of a bound under the pointer. Returns the bands (the legend's tooltips read them)."""
+    active = state.view.curves.active  # curves picked in the legend: only their bands (six overlap)
+    if active:
+        colors = [c for r, c in zip(refs, colors, strict=True) if r in active]
+        refs = [r for r in refs if r in active]
     scene = on_screen(state)
     bands = limit_bands(shown_limits(state), scene, refs, state.view.curves.degrees)
     DRAWN[:] = bands

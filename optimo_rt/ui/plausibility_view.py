@@ -4,12 +4,14 @@ limits of :mod:`optimo_rt.ui.limits_view`. The optimizer panel shows its summary
 counts and the worst findings naming channel and frame); the curve editor outlines the curves it names in
 red, with their findings in the legend's tooltip.
 
-The report is made again when the motion on screen changes: at most every ``FOLLOW_SECONDS`` while a
-run is followed (a large rig's report takes milliseconds), at once otherwise. UI thread only.
+The report is made again when the motion on screen changes: while a run is followed, on a thread of its
+own at most every ``FOLLOW_SECONDS``; at once otherwise (see :class:`PlausibilityCache`). UI thread only
+(but for that thread, which only reads the scenes it is given).
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -17,8 +19,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from imgui_bundle import imgui, implot
 
+from optimo_rt.model.joint_limits import ResolvedLimits
 from optimo_rt.model.plausibility import Finding, Plausibility, plausibility
+from optimo_rt.model.scene import Scene
+from optimo_rt.solver import workers
+from optimo_rt.solver.session import lower_thread_priority
 from optimo_rt.ui.curve_view import PlotRect
+from optimo_rt.ui.heat_band import HEAT_NICE
 from optimo_rt.ui.limits_view import judged_start, on_screen, shown_limits
 from optimo_rt.ui.text_fit import wrapped_colored, wrapped_disabled
 
@@ -48,14 +55,25 @@ def summary_line(report: Plausibility) -> str:
     return f"{report.summary()}: " + "; ".join(f.text for f in worst) + tail
 
 
+Wish = tuple[tuple[object, ...], Scene, Scene, ResolvedLimits]  # (key, shown, start, limits)
+
+
 class PlausibilityCache:
-    """The report of the motion on screen, kept while that motion and what it is judged by stay."""
+    """The report of the motion on screen, kept while that motion and what it is judged by stay the
+    same objects. While a run is followed, reports are made on a thread of their own, at most every
+    ``FOLLOW_SECONDS`` (the Fox's takes 0.15-0.2 s: never on the UI thread at each iterate); the last
+    one stays on screen meanwhile. Otherwise (a result landed, undo, an edit) it is made at once; a drag
+    in progress keeps the last one."""
 
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self.clock = clock
         self._key: tuple[object, ...] | None = None
         self._report: Plausibility | None = None
         self._at = -np.inf
+        self._slot = threading.Lock()  # guards the wish and the result (never held for long)
+        self._wanted: Wish | None = None
+        self._ready: tuple[tuple[object, ...], Plausibility] | None = None
+        self._worker: threading.Thread | None = None
 
     def report(self, state: EditorState) -> Plausibility | None:
         """The report on screen (None: nothing to judge: no run and no original motion)."""
@@ -63,18 +81,50 @@ class PlausibilityCache:
         if start is None:
             self._key, self._report = None, None
             return None
+        if state.document.in_gesture and self._report is not None:
+            return self._report
         shown = on_screen(state)
         limits = shown_limits(state)
         key = (shown.rig, start.rig, limits)
         if self._key is not None and all(a is b for a, b in zip(self._key, key, strict=True)):
             return self._report
-        following = state.run is not None and state.runs.running() and state.runs.scrub is None
+        with self._slot:
+            ready, self._ready = self._ready, None
+        if ready is not None and all(a is b for a, b in zip(ready[0], key, strict=True)):
+            self._key, self._report = ready
+            return self._report
+        if not (state.runs.running() and state.runs.scrub is None):
+            self._report, self._key = plausibility(shown, start, limits), key
+            return self._report
         now = self.clock()
-        if following and self._report is not None and now - self._at < FOLLOW_SECONDS:
-            return self._report  # the last one stays until it is time for the next
-        self._report = plausibility(shown, start, limits)
-        self._key, self._at = key, now
+        if now - self._at >= FOLLOW_SECONDS:
+            self._at = now
+            self._want((key, shown, start, limits))
         return self._report
+
+    def _want(self, wish: Wish) -> None:
+        """Have ``wish`` reported on the cache's thread (the latest wish replaces older ones)."""
+        with self._slot:
+            self._wanted = wish
+            if self._worker is None or not self._worker.is_alive():
+                self._worker = workers.spawn("optimo-plausibility", self._work, self._drop_wishes)
+
+    def _drop_wishes(self) -> None:
+        with self._slot:
+            self._wanted = None
+
+    def _work(self) -> None:
+        lower_thread_priority(HEAT_NICE)  # background work, as the heat band's: the UI thread goes first
+        while True:
+            with self._slot:
+                wish, self._wanted = self._wanted, None
+                if wish is None:
+                    self._worker = None
+                    return
+            key, shown, start, limits = wish
+            report = plausibility(shown, start, limits)
+            with self._slot:
+                self._ready = (key, report)
 
 
 def gui_plausibility(state: EditorState) -> None:

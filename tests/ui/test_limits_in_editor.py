@@ -4,14 +4,18 @@ switches; Auto's algorithm and why; the plausibility report's line and highlight
 
 from __future__ import annotations
 
+import threading
+import time
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.curves import V
 from optimo_rt.model.rig import JointLimit
 from optimo_rt.model.scene import DEFAULT_REGULARIZATION, Scene, Weights
+from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui import algorithm_choice, hierarchy, limits_editor, limits_view, regularization_view
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.hierarchy import gui_hierarchy
@@ -19,7 +23,7 @@ from optimo_rt.ui.limits_editor import set_joint_limit
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.plausibility_view import LINES, findings_by_channel
 from optimo_rt.ui.state import EditorState
-from tests.ui.headless import HeadlessImGui, settle_run
+from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
 ELBOW = "right_elbow"
 
@@ -189,3 +193,51 @@ def test_bobyqa_is_one_click_away(gui: HeadlessImGui) -> None:
         gui.frame(draw)
     gui.click(draw, algorithm_choice.WIDGETS["bobyqa"])
     assert st.options.algorithm == "bobyqa"
+
+
+def test_only_the_bands_of_the_curves_picked_in_the_legend_are_drawn(gui: HeadlessImGui) -> None:
+    st = EditorState(waving())
+    view = CurveEditorView()
+    for _ in range(2):
+        gui.frame(lambda: gui_curve_editor(st, view))
+    assert len(limits_view.DRAWN) == len(st.shown_channels())  # every shown rotation channel has one
+    elbow = next(r for r in st.shown_channels() if r.label(st.document.scene.rig) == f"{ELBOW}.rot_z")
+    st.view.curves.active = {elbow}
+    gui.frame(lambda: gui_curve_editor(st, view))
+    assert [b.label for b in limits_view.DRAWN] == [f"{ELBOW}.rot_z"]
+
+
+def test_a_followed_run_is_judged_off_the_ui_thread_against_limits_read_once(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from optimo_rt.ui import plausibility_view
+
+    threads: list[bool] = []  # per report made: on the UI (main) thread?
+    resolved: list[int] = []
+    real_report, real_resolve = plausibility_view.plausibility, limits_view.resolve_limits
+
+    def report(*args, **kwargs):  # type: ignore[no-untyped-def]
+        threads.append(threading.current_thread() is threading.main_thread())
+        return real_report(*args, **kwargs)
+
+    def resolve(*args, **kwargs):  # type: ignore[no-untyped-def]
+        resolved.append(1)
+        return real_resolve(*args, **kwargs)
+
+    monkeypatch.setattr(plausibility_view, "plausibility", report)
+    monkeypatch.setattr(limits_view, "resolve_limits", resolve)
+    st = EditorState(naive(waving()))
+    st.options = SolverOptions(algorithm="bobyqa", max_evaluations=1_000_000)  # runs until stopped
+    draw = lambda: gui_optimizer_panel(st)  # noqa: E731
+    st.optimize()
+    run = st.run
+    assert run is not None
+    wait_until(lambda: run.ready and len(run.iterate_indices(False)) >= 3)
+    end = time.monotonic() + 1.5  # several iterates followed (reports at most every 0.5 s)
+    while time.monotonic() < end or "plausibility" not in LINES:
+        gui.frame(draw)
+        time.sleep(0.02)
+    assert st.runs.running() and threads and not any(threads)
+    assert len(resolved) == 1  # the run's start and the document's limits: read once for every iterate
+    st.stop_optimization()
+    st.close_run()
