@@ -16,7 +16,7 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, NoReturn, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO
 
 import numpy as np
 
@@ -41,6 +41,9 @@ from optimo_rt.solver.session import (
     check_problem_size,
 )
 from optimo_rt.solver.start_check import check_start
+
+if TYPE_CHECKING:
+    from optimo_rt.model.key_reduction import ReductionReport
 
 EXIT_INPUT = 2
 COMMANDS = ("optimize", "render", "convert", "gui", "info")
@@ -160,14 +163,17 @@ def _say(stream: TextIO, text: str) -> None:
         stream.flush()
 
 
-def _progress(session: ThreadSession, stream: TextIO, quiet: bool) -> None:
+def _progress(
+    session: ThreadSession, stream: TextIO, quiet: bool, stop: Callable[[], bool] = stopping.requested
+) -> None:
     """Report the run until it ends. A stop signal (Ctrl+C, SIGTERM, SIGHUP; see :mod:`stopping`),
-    also one that came during start-up or a second one at once, stops it; the best result is kept."""
+    also one that came during start-up or a second one at once, stops it; the best result is kept.
+    (``stop``: the signals, or what else ends a run early, such as a batch clip's deadline.)"""
     interactive = stream.isatty()
     last = 0.0
     stop_sent = False
     while True:
-        if stopping.requested() and not stop_sent:
+        if not stop_sent and stop():
             session.stop()
             stop_sent = True
             _say(stream, "\nstopping: keeping the best result so far\n")
@@ -204,9 +210,40 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     asked = (("-o", args.output), ("--summary-json", args.summary_json))
     outputs = [Output(option, path) for option, path in asked if path is not None]
     check_outputs(outputs, [args.scene, *(args.plugin or [])])
-    scene = _with_terms(args, _load(args))
+    scene = _load(args)
     if scene.character is not None:
         check_outputs(outputs, [scene.character.path])
+    out_scene, summary = optimize_scene(args, scene, _warn, sys.stderr)
+    data = {"-o": dumps_scene(out_scene, args.format), "--summary-json": json.dumps(summary, indent=2) + "\n"}
+    write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
+    if not args.quiet:
+        print(f"{summary['parameters']} parameters, {summary['evaluations']} evaluations", end="")
+        print(f" in {summary['seconds']:.2f} s ({summary['stopped_reason']})")
+        checked = ""
+        if summary["cost_after_check"] is not None:
+            checked = f" (checked at {CHECK_REFINE}x the nodes: {summary['cost_after_check']:.6g})"
+        print(f"cost {summary['cost_before']:.6g} -> {summary['cost_after']:.6g}{checked}")
+        terms_before, terms_after = summary["terms_before"], summary["terms_after"]
+        width = max(len(n) for n in terms_before)
+        for name, b in terms_before.items():
+            print(f"  {name:{width}s} {b:.6g} -> {terms_after[name]:.6g}")
+        if args.output:
+            print(f"wrote {args.output} ({args.format})")
+    return 0
+
+
+def optimize_scene(
+    args: argparse.Namespace,
+    scene: Scene,
+    warn: Callable[[str], None],
+    progress_to: TextIO,
+    stop: Callable[[], bool] = stopping.requested,
+) -> tuple[Scene, dict[str, Any]]:
+    """The optimize command's pipeline on a loaded scene: its options (``args``: --reg, --term, --max-evals,
+    --algorithm ...), the run (progress to ``progress_to`` unless --quiet; ``stop()`` true ends it with
+    the best so far), the result check; the optimized scene and the summary that --summary-json writes.
+    ``optimo-rt batch`` runs every clip through this too."""
+    scene = _with_terms(args, scene)
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
@@ -215,10 +252,10 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         raise InputError(args.scene, "", why)
     options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
     for line in problem.warnings:
-        _warn(line)
+        warn(line)
     session = _start_session(problem, weights, options, str(args.scene))
     session.start()
-    _progress(session, sys.stderr, args.quiet)
+    _progress(session, progress_to, args.quiet, stop)
     result = session.wait()
     before = session.history.original
     assert before is not None
@@ -248,27 +285,13 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     }
     error = result.check_relative_error
     if error is not None and error > CHECK_WARNING:
-        _warn(
+        warn(
             f"the result's cost differs by {100 * error:.1f} % from its check at {CHECK_REFINE}x the "
             "quadrature's nodes: the reported cost is not converged"
         )
     if not result.improved:
-        _warn("the optimization did not improve on the original motion")
-    data = {"-o": dumps_scene(out_scene, args.format), "--summary-json": json.dumps(summary, indent=2) + "\n"}
-    write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
-    if not args.quiet:
-        print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
-        print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
-        checked = ""
-        if result.checked_cost is not None:
-            checked = f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
-        print(f"cost {before.total:.6g} -> {result.total:.6g}{checked}")
-        width = max(len(n) for n in session.term_names)
-        for name, b, a in zip(session.term_names, before.terms, result.terms, strict=True):
-            print(f"  {name:{width}s} {b:.6g} -> {a:.6g}")
-        if args.output:
-            print(f"wrote {args.output} ({args.format})")
-    return 0
+        warn("the optimization did not improve on the original motion")
+    return out_scene, summary
 
 
 def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
@@ -431,22 +454,18 @@ def _format_of(path: str, asked: str | None) -> str:
     raise InputError(path, "", "cannot tell the format from the extension: use --format")
 
 
-def _warn_renamed(scene: Scene, fmt: str) -> None:
+def _warn_renamed(scene: Scene, fmt: str, warn: Callable[[str], None]) -> None:
     """Names the export format cannot hold are written escaped (see io/names.py): say which."""
     from optimo_rt.io import names
 
     if fmt in names.FORMATS:
         owners = scene.owner_names() if fmt == "anim" else scene.rig.names
         for name, written in names.changed_names(owners, fmt):
-            _warn(f"{name!r} is written as {written!r}: a {fmt} name cannot hold that")
+            warn(f"{name!r} is written as {written!r}: a {fmt} name cannot hold that")
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
-    from optimo_rt.io.bvh import save_bvh
-    from optimo_rt.io.export_notes import export_losses
-    from optimo_rt.io.gltf_export import save_gltf
-    from optimo_rt.io.maya_anim import import_anim, read_anim, save_anim
-    from optimo_rt.io.timing import exact_frames, export_rate, sampling_loss, uniform_frames
+    from optimo_rt.io.maya_anim import import_anim, read_anim
 
     check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
@@ -466,37 +485,63 @@ def cmd_convert(args: argparse.Namespace) -> int:
         scene = load_scene(args.input, args.animation, _warn)
     if scene.character is not None:  # a glTF export reads the character's file: it is an input too
         check_outputs([Output("OUTPUT", args.output)], [scene.character.path])
-    if args.fps is not None and fmt not in ("gltf", "bvh"):
-        raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
-    rate = export_rate(scene, args.fps)
+    _check_rate(scene, fmt, args.fps)  # before the reduction: a bad rate is the only line
     if args.reduce_keys is not None:
-        from optimo_rt.model.key_reduction import reduce_keys_report
-
-        if not (np.isfinite(args.reduce_keys) and args.reduce_keys > 0):
-            raise InputError("--reduce-keys", str(args.reduce_keys), "the tolerance must be degrees > 0")
-        scene, report = reduce_keys_report(scene, args.reduce_keys)
+        scene, report = reduce_scene(scene, args.reduce_keys)
         print(
             f"reduced {report.keys_before} keys to {report.keys_after} ({100 * report.ratio:.1f} %) in "
             f"{report.seconds:.2f} s; worst error {report.worst_rotation_deg:.3g} deg"
         )
+    export_scene(scene, args.output, fmt, args.fps, _warn)
+    print(f"wrote {args.output} ({fmt})")
+    return 0
+
+
+def reduce_scene(scene: Scene, tolerance_deg: float) -> tuple[Scene, ReductionReport]:
+    """--reduce-keys DEG: the scene refitted with few keys, every frame within DEG degrees."""
+    from optimo_rt.model.key_reduction import reduce_keys_report
+
+    if not (np.isfinite(tolerance_deg) and tolerance_deg > 0):
+        raise InputError("--reduce-keys", str(tolerance_deg), "the tolerance must be degrees > 0")
+    return reduce_keys_report(scene, tolerance_deg)
+
+
+def _check_rate(scene: Scene, fmt: str, fps: float | None) -> float:
+    from optimo_rt.io.timing import export_rate
+
+    if fps is not None and fmt not in ("gltf", "bvh"):
+        raise InputError("--fps", str(fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
+    return export_rate(scene, fps)
+
+
+def export_scene(
+    scene: Scene, output: str | Path, fmt: str, fps: float | None, warn: Callable[[str], None]
+) -> None:
+    """Write the scene in one of EXPORT_FORMATS (glTF and BVH sampled at ``fps``, default the scene's),
+    atomically, after warning of what the format cannot hold. ``convert`` and ``batch`` export with it."""
+    from optimo_rt.io.bvh import save_bvh
+    from optimo_rt.io.export_notes import export_losses
+    from optimo_rt.io.gltf_export import save_gltf
+    from optimo_rt.io.maya_anim import save_anim
+    from optimo_rt.io.timing import exact_frames, sampling_loss, uniform_frames
+
+    rate = _check_rate(scene, fmt, fps)
     for note in export_losses(scene, fmt):
-        _warn(note)
+        warn(note)
     if fmt in ("gltf", "bvh"):
         frames = exact_frames(scene, rate) if fmt == "gltf" else uniform_frames(scene, rate)
         loss = sampling_loss(scene, frames)
         if loss:
-            _warn(loss)
-    _warn_renamed(scene, fmt)
+            warn(loss)
+    _warn_renamed(scene, fmt, warn)
     if fmt in ("native", "optimo"):
-        save_scene(scene, args.output, fmt)
+        save_scene(scene, output, fmt)
     elif fmt == "anim":
-        save_anim(scene, args.output)
+        save_anim(scene, output)
     elif fmt == "gltf":
-        save_gltf(scene, args.output, rate)
+        save_gltf(scene, output, rate)
     else:
-        save_bvh(scene, args.output, rate)
-    print(f"wrote {args.output} ({fmt})")
-    return 0
+        save_bvh(scene, output, rate)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
