@@ -26,19 +26,23 @@ from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
+from optimo_rt.model.joint_limits import SOURCE_KEYED
+from optimo_rt.model.plausibility import judge
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
-from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free
+from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free, scene_limits
 from optimo_rt.solver.session import (
     ALGORITHM_NAMES,
+    AUTO,
     CHECK_REFINE,
     CHECK_WARNING,
     SolverOptions,
     ThreadSession,
     check_problem_size,
+    default_algorithm,
 )
 from optimo_rt.solver.start_check import check_start
 
@@ -134,6 +138,40 @@ def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
     return Weights(reg, joint_reg, kernels)
 
 
+LIMIT_CHOICES = ("on", "joints", "off")  # --limits: joint limits and keyed extent, joint limits only, none
+SHOWN_FINDINGS = 8  # the plausibility findings the CLI warns of one by one
+
+
+def _with_choices(args: argparse.Namespace, scene: Scene) -> Scene:
+    """The scene with --joints (the joints and IK handles the optimizer may change) and --limits applied."""
+    settings = scene.settings
+    joints = getattr(args, "joints", None)
+    if joints is not None:
+        names = tuple(n.strip() for n in joints.split(",") if n.strip())
+        owners = [j.name for j in scene.rig.joints] + [h.name for h in scene.rig.ik_handles]
+        if not names:
+            raise InputError("--joints", joints, "name at least one joint (NAME[,NAME...])")
+        for name in names:
+            if name not in owners:
+                known = ", ".join(owners[:12]) + (", ..." if len(owners) > 12 else "")
+                why = f"no joint or IK handle of that name in {scene.name} ({known})"
+                raise InputError("--joints", name, why)
+        settings = replace(settings, selected=names)
+    limits_choice = getattr(args, "limits", None)
+    if limits_choice is not None:
+        settings = replace(
+            settings, joint_limits=limits_choice != "off", keep_keyed_extent=limits_choice == "on"
+        )
+    return replace(scene, settings=settings)
+
+
+def _algorithm(asked: str, problem: Problem) -> tuple[str, str]:
+    """The algorithm a run uses and why: ``auto`` is :func:`default_algorithm`'s choice."""
+    if asked == AUTO:
+        return default_algorithm(problem)
+    return asked, "chosen with --algorithm"
+
+
 def _terms(names: Sequence[str], values: Sequence[float]) -> dict[str, float]:
     return {name: float(v) for name, v in zip(names, values, strict=True)}
 
@@ -200,7 +238,8 @@ def _load(args: argparse.Namespace) -> Scene:
 
 def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int, source: str) -> Scene:
     problem = build_problem(scene)
-    session = _start_session(problem, weights, SolverOptions(max_evaluations=max_evals), source)
+    options = SolverOptions(algorithm=default_algorithm(problem)[0], max_evaluations=max_evals)
+    session = _start_session(problem, weights, options, source)
     session.start()
     result = session.wait()
     return replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
@@ -243,14 +282,15 @@ def optimize_scene(
     --algorithm ...), the run (progress to ``progress_to`` unless --quiet; ``stop()`` true ends it with
     the best so far), the result check; the optimized scene and the summary that --summary-json writes.
     ``optimo-rt batch`` runs every clip through this too."""
-    scene = _with_terms(args, scene)
+    scene = _with_choices(args, _with_terms(args, scene))
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
     why = nothing_free(problem)
     if why:
         raise InputError(args.scene, "", why)
-    options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
+    algorithm, algorithm_reason = _algorithm(getattr(args, "algorithm", AUTO), problem)
+    options = SolverOptions(algorithm=algorithm, max_evaluations=max_evals)
     for line in problem.warnings:
         warn(line)
     session = _start_session(problem, weights, options, str(args.scene))
@@ -265,7 +305,13 @@ def optimize_scene(
         "parameters": problem.n,
         "keys": scene.key_count(),
         "samples": len(scene_quadrature(scene).times),  # the cost integral's quadrature nodes
-        "algorithm": args.algorithm,
+        "algorithm": algorithm,
+        "algorithm_reason": algorithm_reason,
+        "joints": list(scene.settings.selected),
+        "limits": {
+            "joint_limits": scene.settings.joint_limits,
+            "keep_keyed_extent": scene.settings.keep_keyed_extent,
+        },
         "evaluations": result.evaluations,
         "seconds": result.seconds,
         "cost_before": before.total,
@@ -291,6 +337,13 @@ def optimize_scene(
         )
     if not result.improved:
         warn("the optimization did not improve on the original motion")
+    report = judge(out_scene, scene)
+    summary["plausibility"] = report.as_json()
+    for finding in report.findings[:SHOWN_FINDINGS]:
+        warn(f"implausible: {finding.text}")
+    if len(report.findings) > SHOWN_FINDINGS:
+        more = len(report.findings) - SHOWN_FINDINGS
+        warn(f"implausible: {more} more findings (--summary-json lists them)")
     return out_scene, summary
 
 
@@ -586,6 +639,7 @@ def cmd_info(args: argparse.Namespace) -> int:
             if c.animated
         ]
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
+    _print_limits(scene, problem)
     if args.cost:
         with _from_file(str(args.scene), scene.name):
             evaluator = Evaluator(problem)
@@ -593,6 +647,33 @@ def cmd_info(args: argparse.Namespace) -> int:
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
     return 0
+
+
+def _print_limits(scene: Scene, problem: Problem) -> None:
+    """``info``: the limit of every animated rotation channel, and where it comes from."""
+    settings = scene.settings
+    held = [
+        what
+        for what, on in (
+            ("joint limits", settings.joint_limits),
+            ("keyed extents", settings.keep_keyed_extent),
+        )
+        if on
+    ]
+    print("limits: the optimizer keeps " + (" and ".join(held) if held else "none (switched off)"))
+    resolved = problem.limits if problem.limits is not None else scene_limits(scene)
+    for c in resolved.channels:
+        joint = scene.rig.joints[scene.rig.index(c.joint)]
+        if not joint.channels[c.axis].animated:
+            continue
+        line = f"  {c.label}  {c.describe()}"
+        if c.source != SOURCE_KEYED:
+            line += (
+                f"; keyed extent + margin {np.degrees(c.keyed_lo):.1f} .. {np.degrees(c.keyed_hi):.1f} deg"
+            )
+        else:
+            line += ": no joint limit known for this joint's name or in the file"
+        print(line)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -648,7 +729,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-evals", type=int,
         help=f"evaluations the optimizer may make, 1 to {limits.MAX_EVALUATIONS} (plus the start's own)",
     )  # fmt: skip
-    o.add_argument("--algorithm", choices=ALGORITHM_NAMES, default="bobyqa")
+    o.add_argument(
+        "--algorithm",
+        choices=(AUTO, *ALGORITHM_NAMES),
+        default=AUTO,
+        help="auto (default): Levenberg-Marquardt where the cost is a sum of squares, else BOBYQA "
+        "(the paper's), else L-BFGS; the summary says which ran and why",
+    )
+    o.add_argument(
+        "--joints",
+        metavar="NAME[,NAME...]",
+        help="optimize only these joints and IK handles (default: the scene's choice, else all)",
+    )
+    o.add_argument(
+        "--limits",
+        choices=LIMIT_CHOICES,
+        help="on (default): keep joint limits and each channel's keyed extent; joints: joint limits only; "
+        "off: neither (with --reg 0, the paper's naive optimization)",
+    )
     o.add_argument(
         "--term", action="append", metavar="SPEC",
         help="add a cost term: range:JOINT.rot_z:LO:HI[:W], jerk[:W], pose:FRAME[:W], plugin:NAME[:W] "

@@ -1,7 +1,8 @@
 """optimo-rt's own scene format: versioned JSON holding rig, curves and optimization settings.
 
 {"format": "optimo-rt-scene", "version": 1, "name", "frames": {"min", "max", "fps"},
- "joints": [{"name", "parent", "offset", "channels": {"rot_x": {"value", "keys"}, ...}}],
+ "joints": [{"name", "parent", "offset", "channels": {"rot_x": {"value", "keys"}, ...},
+             "limits": {"rot_z": [lo, hi], ...}}],   (optional: the joint's own limits, radians)
  (a key: [t, v, theta, t_b, t_f], or [t, v, theta_out, t_b, t_f, theta_in] with broken tangents)
  "ik_handles": [{"name", "root", "end_effector", "channels": {"pos_x": ...}}],
  "settings": {...}}
@@ -17,7 +18,15 @@ from typing import Any
 from optimo_rt.io.channels import check_rig, ik_handle, joint, key_rows, read_keys
 from optimo_rt.io.jsondoc import Node
 from optimo_rt.model.curves import Channel
-from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Rig
+from optimo_rt.model.rig import (
+    NO_LIMITS,
+    POSITION_CHANNELS,
+    ROTATION_CHANNELS,
+    Joint,
+    JointLimit,
+    Limits3,
+    Rig,
+)
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.scene import DEFAULT_REGULARIZATION, CharacterRef, Kernel, Scene, Settings, Weights
 from optimo_rt.model.terms import TermSpec
@@ -64,7 +73,44 @@ def settings_doc(s: Settings) -> dict[str, Any]:
         "max_evaluations": s.max_evaluations,
         "torque_weight": s.torque_weight,
         "terms": [term_doc(t) for t in s.terms],
+        "joint_limits": s.joint_limits,
+        "keep_keyed_extent": s.keep_keyed_extent,
     }
+
+
+def limits_doc(limits: Limits3 | None) -> dict[str, Any]:
+    """A joint's own limits: ``{"limits": {"rot_z": [lo, hi]}}`` (radians), or nothing."""
+    own = limits if limits is not None else NO_LIMITS
+    found = {a: [x.lo, x.hi] for a, x in zip(ROTATION_CHANNELS, own, strict=True) if x is not None}
+    return {"limits": found} if found else {}
+
+
+def read_limits(node: Node) -> Limits3 | None:
+    """A joint's ``limits`` (absent: none of its own)."""
+    if node.value is None:
+        return None
+    for axis in node.obj():
+        if axis not in ROTATION_CHANNELS:
+            raise node.fail(f"limits names {axis!r}; a limit is on one of {', '.join(ROTATION_CHANNELS)}")
+    own: list[JointLimit | None] = []
+    for axis in ROTATION_CHANNELS:
+        item = node.get_or(axis, None)
+        if item.value is None:
+            own.append(None)
+            continue
+        lo, hi = item.vector(2)
+        if not lo < hi:
+            raise item.fail(f"a limit is [lo, hi] with lo < hi (radians), got [{lo}, {hi}]")
+        own.append(JointLimit(lo, hi))
+    return None if all(x is None for x in own) else (own[0], own[1], own[2])
+
+
+def _flag(node: Node, default: bool) -> bool:
+    if node.value is None:
+        return default
+    if not isinstance(node.value, bool):
+        raise node.fail(f"expected true or false, got {node.value!r}")
+    return node.value
 
 
 def term_doc(t: TermSpec) -> dict[str, Any]:
@@ -103,6 +149,7 @@ def rig_doc(rig: Rig) -> dict[str, Any]:
                 "parent": rig.joints[j.parent].name if j.parent >= 0 else None,
                 "offset": list(j.offset),
                 "channels": {a: _channel_doc(c) for a, c in zip(ROTATION_CHANNELS, j.channels, strict=True)},
+                **limits_doc(j.limits),
                 **(
                     {}
                     if j.translation is None
@@ -202,6 +249,8 @@ def read_settings(node: Node, names: set[str]) -> Settings:
         max_evaluations=max_evals,
         terms=tuple(read_term(t) for t in node.get_or("terms", []).items()),
         torque_weight=_weight(node.get_or("torque_weight", 1.0)),
+        joint_limits=_flag(node.get_or("joint_limits", None), Settings.joint_limits),
+        keep_keyed_extent=_flag(node.get_or("keep_keyed_extent", None), Settings.keep_keyed_extent),
     )
 
 
@@ -221,6 +270,9 @@ def read_rig(root: Node) -> Rig:
         chans = _channels(jn.get_or("channels", {}), ROTATION_CHANNELS)
         index[name] = len(joints)
         joints.append(joint(name, parent, jn.get("offset").vector(3), chans))
+        own = read_limits(jn.get_or("limits", None))
+        if own is not None:
+            joints[-1] = replace(joints[-1], limits=own)
         moved = jn.get_or("translation", None)
         if moved.value is not None:
             if parent != -1:

@@ -126,14 +126,18 @@ class ChannelLimit:
     def label(self) -> str:
         return f"{self.joint}.{ROTATION_CHANNELS[self.axis]}"
 
-    def describe(self) -> str:
-        where = {
-            SOURCE_SCENE: "the scene's limit",
-            SOURCE_ANATOMY: f"anatomical ({self.detail})",
+    @property
+    def origin(self) -> str:
+        """Where the limit comes from, in the animator's words."""
+        return {
+            SOURCE_SCENE: "limit set in the scene",
+            SOURCE_ANATOMY: f"anatomical limit of the {self.detail}",
             SOURCE_KEYED: "keyed extent + margin",
         }[self.source]
+
+    def describe(self) -> str:
         widened = ", widened to the original motion" if self.widened else ""
-        return f"{np.degrees(self.lo):.1f} .. {np.degrees(self.hi):.1f} deg ({where}{widened})"
+        return f"{np.degrees(self.lo):.1f} .. {np.degrees(self.hi):.1f} deg ({self.origin}{widened})"
 
 
 @dataclass(frozen=True)
@@ -198,7 +202,11 @@ def _reached(rig: Rig, j: int, axis: int, lo: float, hi: float) -> tuple[float, 
 
 
 def _widened(
-    label: str, what: str, low: float, high: float, reach: tuple[float, float, float, float],
+    label: str,
+    what: str,
+    low: float,
+    high: float,
+    reach: tuple[float, float, float, float],
     warnings: list[str],
 ) -> tuple[float, float, bool]:
     """``[low, high]`` widened to the original motion's reach (min, frame, max, frame), with a warning."""

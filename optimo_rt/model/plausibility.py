@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from optimo_rt.model.curves import FloatArray, T, V
-from optimo_rt.model.joint_limits import SOURCE_KEYED, ResolvedLimits, keyed_extent
+from optimo_rt.model.joint_limits import SOURCE_KEYED, ResolvedLimits, keyed_extent, resolve_limits
 from optimo_rt.model.rig import ROTATION_CHANNELS
 from optimo_rt.model.scene import Scene
 
@@ -151,7 +151,7 @@ def plausibility(result: Scene, start: Scene, limits: ResolvedLimits | None) -> 
             tol = float(LIMIT_TOLERANCE) if limit is not None else 0.0
             findings += _beyond("extent", label, t, v, a, b, tol, "its keyed extent and margin")
             if limit is not None and limit.source != SOURCE_KEYED:
-                what = f"its limit ({limit.describe()})"
+                what = f"its {limit.origin}"
                 findings += _beyond("limit", label, t, v, limit.lo, limit.hi, float(LIMIT_TOLERANCE), what)
             if len(keys_t) >= 2:
                 sweep = _sweeps(t, v, keys_t)
@@ -160,7 +160,9 @@ def plausibility(result: Scene, start: Scene, limits: ResolvedLimits | None) -> 
                 for i in over[:3]:
                     findings.append(
                         Finding(
-                            "spin", label, float(keys_t[i]),
+                            "spin",
+                            label,
+                            float(keys_t[i]),
                             f"{label} turns {np.degrees(sweep[i]):.0f} deg between frames {keys_t[i]:.4g} "
                             f"and {keys_t[i + 1]:.4g}, where the keys turn {np.degrees(sweep0[i]):.0f} deg",
                             float(np.degrees(sweep[i])),
@@ -174,7 +176,9 @@ def plausibility(result: Scene, start: Scene, limits: ResolvedLimits | None) -> 
         for rate, label, frame in sorted(fast, reverse=True)[:5]:
             findings.append(
                 Finding(
-                    "speed", label, frame,
+                    "speed",
+                    label,
+                    frame,
                     f"{label} turns at {np.degrees(rate):.0f} deg/s at frame {frame:.4g}, "
                     f"{rate / max(start_peak, 1e-12):.1f}x the start motion's fastest channel "
                     f"({np.degrees(start_peak):.0f} deg/s)",
@@ -183,6 +187,12 @@ def plausibility(result: Scene, start: Scene, limits: ResolvedLimits | None) -> 
             )
     counts = {kind: sum(f.kind == kind for f in findings) for kind in ("limit", "extent", "spin", "speed")}
     return Plausibility(tuple(findings), peak, checked, counts)
+
+
+def judge(result: Scene, start: Scene) -> Plausibility:
+    """The report on ``result`` against every limit of ``start``'s rig, whether or not the run was held to
+    them (a naive run's report names what it broke)."""
+    return plausibility(result, start, resolve_limits(start.rig, start.min_frame, start.max_frame))
 
 
 def _beyond(
@@ -195,7 +205,9 @@ def _beyond(
         if excess[k] > tolerance:
             out.append(
                 Finding(
-                    kind, label, float(t[k]),
+                    kind,
+                    label,
+                    float(t[k]),
                     f"{label} reaches {np.degrees(v[k]):.1f} deg at frame {t[k]:.4g}, "
                     f"{np.degrees(excess[k]):.1f} deg {side} {what} ({np.degrees(bound):.1f} deg)",
                     float(np.degrees(excess[k])),
