@@ -1,9 +1,12 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
+
+from optimo_rt.model.scene import Scene, Weights
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
@@ -15,6 +18,13 @@ def shared_file(relative: str) -> Path:
     if not path.exists():
         pytest.skip(f"needs the shared test data {path} (absent here: a fresh clone has no ../shared)")
     return path
+
+
+def paper_world(scene: Scene) -> Scene:
+    """The paper's naive optimization: global regularization 0, no joint limits, no keyed extent (the
+    setting whose phenomena the paper shows; the defaults keep the motion an animator's)."""
+    settings = replace(scene.settings, weights=Weights(0.0), joint_limits=False, keep_keyed_extent=False)
+    return replace(scene, settings=settings)
 
 
 @pytest.fixture(autouse=True)

@@ -140,7 +140,7 @@ def test_bobyqa_refuses_problems_too_large_for_it(
     from optimo_rt.solver import session
 
     monkeypatch.setattr(session, "BOBYQA_MAX_PARAMETERS", 20)
-    assert main(["optimize", "builtin:fox-tail", "-q"]) == 2
+    assert main(["optimize", "builtin:fox-tail", "--algorithm", "bobyqa", "-q"]) == 2
     err = capsys.readouterr().err
     assert (
         f"{3 * 4 * 3 - 3 * 2} tangent parameters are too many for BOBYQA" in err

@@ -12,6 +12,7 @@ from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, optimize_scene
+from tests.conftest import paper_world
 
 
 def _full_differences(ev: Evaluator, x: np.ndarray, indices: np.ndarray) -> np.ndarray:
@@ -60,7 +61,7 @@ def test_the_skirt_has_many_bones_to_tweak() -> None:
 
 @pytest.mark.parametrize("algorithm", ["lbfgs", "slsqp", "mma"])
 def test_gradient_algorithms_optimize_within_bounds(algorithm: str) -> None:
-    scene = load_scene("builtin:fox-tail")
+    scene = paper_world(load_scene("builtin:fox-tail"))
     out, result, session = optimize_scene(
         scene, options=SolverOptions(algorithm=algorithm, max_evaluations=400)
     )

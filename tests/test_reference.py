@@ -13,7 +13,7 @@ from optimo_rt.model.scene import Scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, optimize_scene
-from tests.conftest import shared_file
+from tests.conftest import paper_world, shared_file
 
 pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pip install pin, in the test extra)")
 
@@ -66,7 +66,7 @@ def test_converged_integral_agrees_with_the_reference(spec: str) -> None:
 
 
 def test_naive_waving_truly_lowers_the_torque_integral_by_more_than_60_percent() -> None:
-    scene = load_scene("builtin:waving")
+    scene = paper_world(load_scene("builtin:waving"))
     optimized, result, _ = optimize_scene(scene, options=SolverOptions(max_evaluations=2500))
     assert result.improved
     true_ratio = reference.torque_integral(optimized) / reference.torque_integral(scene)

@@ -12,6 +12,7 @@ from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.scaling import curvature_steps, steps_for
 from optimo_rt.solver.session import SolverOptions, ThreadSession
+from tests.conftest import paper_world
 
 
 def test_steps_go_inversely_with_the_curvature_around_its_median() -> None:
@@ -34,7 +35,7 @@ def test_the_fox_tail_ends_truly_lower_than_with_uniform_steps(monkeypatch: pyte
     pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pin, in the test extra)")
     from tests import reference
 
-    scene = load_scene("builtin:fox-tail")
+    scene = paper_world(load_scene("builtin:fox-tail"))
     problem = build_problem(scene)
 
     def true_reduction() -> float:

@@ -16,6 +16,7 @@ from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.nlopt_c import Tolerances, minimize
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession
+from tests.conftest import paper_world
 
 
 def _rms_change(problem, x, owner: str) -> float:  # type: ignore[no-untyped-def]
@@ -23,15 +24,10 @@ def _rms_change(problem, x, owner: str) -> float:  # type: ignore[no-untyped-def
     return float(np.sqrt(np.mean(u * u)))
 
 
-def _paper_world(scene):  # type: ignore[no-untyped-def]
-    """The paper's world: no joint limits, no keyed extent (its naive optimization's phenomena)."""
-    return replace(scene, settings=replace(scene.settings, joint_limits=False, keep_keyed_extent=False))
-
-
 @pytest.fixture(scope="module")
 def waving_runs() -> dict[str, object]:
     """The paper's waving scenario: naive, elbow-regularized, with a kernel (run once for several tests)."""
-    p = build_problem(_paper_world(waving()))
+    p = build_problem(paper_world(waving()))
     out: dict[str, object] = {"problem": p}
     for name, w in {
         "naive": Weights(0.0),
@@ -89,7 +85,7 @@ def _lag(scene, parent: int, child: int) -> float:  # type: ignore[no-untyped-de
 def test_fox_tail_follows_through_under_optimos_physics() -> None:
     """Without gravity (OptiMo's physics) a naive optimization delays the tail's middle joint behind
     its root: the paper's follow-through."""
-    scene = _paper_world(fox_tail())
+    scene = paper_world(fox_tail())
     scene = replace(scene, settings=replace(scene.settings, gravity=(0.0, 0.0, 0.0)))
     p = build_problem(scene)
     s = ThreadSession(p, Weights(0.0), SolverOptions(max_evaluations=3000))

@@ -93,7 +93,7 @@ def _run_and_check(tmp_path: Path, python: str, pythonpath: list[str]) -> None:
     )
     assert done.returncode == 0, done.stderr
     run = json.loads(done.stdout.splitlines()[-1])
-    assert run["evaluations"] >= 2 and run["terms"][-1] == "plugin(probe)"
+    assert run["evaluations"] >= 2 and "plugin(probe)" in run["terms"]
     assert sorted(p.name for p in markers.iterdir()) == []  # no trap ran, in the parent or the child
     probes = {int(p.stem.split("-")[1]): json.loads(p.read_text()) for p in reports.iterdir()}
     assert len(probes) == 2 and run["pid"] in probes  # the parent loaded the plugin, and the child did
