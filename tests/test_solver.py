@@ -82,19 +82,21 @@ def _lag(scene, parent: int, child: int) -> float:  # type: ignore[no-untyped-de
     return float(lags[near][np.argmax(cc[near])])
 
 
-def test_fox_tail_follows_through_under_optimos_physics() -> None:
-    """Without gravity (OptiMo's physics) a naive optimization delays the tail's middle joint behind
-    its root: the paper's follow-through."""
-    scene = paper_world(fox_tail())
+@pytest.mark.parametrize("world", ["naive", "defaults"])
+def test_fox_tail_follows_through_under_optimos_physics(world: str) -> None:
+    """Without gravity (OptiMo's physics) optimizing delays the tail's middle joint behind its root: the
+    paper's follow-through, in its naive setting and still with the defaults (regularization 0.1, joint
+    limits and keyed extents; measured 0.75 -> 8.05 frames naive, -> 7.25 with the defaults)."""
+    scene = paper_world(fox_tail()) if world == "naive" else fox_tail()
     scene = replace(scene, settings=replace(scene.settings, gravity=(0.0, 0.0, 0.0)))
     p = build_problem(scene)
-    s = ThreadSession(p, Weights(0.0), SolverOptions(max_evaluations=3000))
+    s = ThreadSession(p, options=SolverOptions(max_evaluations=3000))
     s.start()
     r = s.wait()
     assert r.improved and r.check_relative_error is not None and r.check_relative_error < 0.02
     before = _lag(scene, 0, 1)
     after = _lag(p.apply(r.x), 0, 1)
-    assert after >= before + 3.0
+    assert after >= before + (3.0 if world == "naive" else 2.0)
 
 
 def test_keys_never_move(waving_runs) -> None:  # type: ignore[no-untyped-def]
