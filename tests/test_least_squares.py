@@ -7,33 +7,48 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from optimo_rt.cli import main
 from optimo_rt.errors import InputError
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.model.terms import TermSpec
-from optimo_rt.solver import cost
+from optimo_rt.solver import cost, gauss_newton
 from optimo_rt.solver.cost import TRAJ_UNIT, Evaluator
+from optimo_rt.solver.gauss_newton import Hessian
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession, check_problem_size
 
 
-@pytest.mark.parametrize("block_bytes", [None, 1], ids=["one block", "a node a block"])
+def _curvature(v: np.ndarray, hess: Hessian) -> float:
+    """v . H v of a dense or a sparse H."""
+    return float(v @ (hess @ v))
+
+
+@pytest.mark.parametrize(
+    ("block_bytes", "sparse"),
+    [(None, False), (1, False), (None, True), (1, True)],
+    ids=["one block", "a node a block", "sparse", "sparse, a node a block"],
+)
 def test_the_gauss_newton_matrix_is_the_squared_differences_of_the_residuals(
-    block_bytes: int | None, monkeypatch: pytest.MonkeyPatch
+    block_bytes: int | None, sparse: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """v . H v = 2 sum_s w_s |d tau_s(v)|^2 + the trajectory's and the regularization's share, with the
     changes of the torques and positions along v taken by central differences of full evaluations.
-    Also with the nodes taken one at a time (the nodes of one piece then fall into different blocks)."""
+    Also with the nodes taken one at a time (the nodes of one piece then fall into different blocks),
+    and assembled into a sparse matrix (a few runs a window: the windows' seams are crossed)."""
     if block_bytes is not None:
         monkeypatch.setattr(cost, "GAUSS_NEWTON_BLOCK_BYTES", block_bytes)
+    if sparse:
+        monkeypatch.setattr(gauss_newton, "WINDOW_GROWTH", 1.5)
     scene = load_scene("builtin:waving")
     problem = build_problem(scene)
     ev = Evaluator(problem, Weights(regularization=0.5))
     rng = np.random.default_rng(3)
     x = np.clip(problem.x0 + 0.05 * problem.scale * rng.normal(size=problem.n), problem.lower, problem.upper)
-    total, _, grad, hess = ev.gauss_newton(x)
+    total, _, grad, hess = ev.gauss_newton(x, sparse=sparse)
+    assert sp.issparse(hess) == sparse
     assert total == pytest.approx(ev.total(x)[0], rel=1e-12)
     np.testing.assert_allclose(grad, ev.gradient(x)[2], rtol=1e-9, atol=1e-12 * np.abs(grad).max())
     for _ in range(3):
@@ -49,7 +64,7 @@ def test_the_gauss_newton_matrix_is_the_squared_differences_of_the_residuals(
             + 2.0 * np.einsum("s,sjk->", w_traj, d_pos * d_pos)
             + 2.0 * np.sum(ev.param_weight * (v / problem.scale) ** 2) / problem.n
         )
-        assert float(v @ hess @ v) == pytest.approx(expected, rel=1e-4)
+        assert _curvature(v, hess) == pytest.approx(expected, rel=1e-4)
 
 
 def test_levenberg_marquardt_truly_lowers_the_waving_torque() -> None:
@@ -92,7 +107,8 @@ def _with_terms(scene: Scene) -> Scene:
     return replace(scene, settings=replace(scene.settings, terms=terms))
 
 
-def test_the_extra_terms_curvature_is_the_squared_differences_of_their_deviations() -> None:
+@pytest.mark.parametrize("sparse", [False, True], ids=["dense", "sparse"])
+def test_the_extra_terms_curvature_is_the_squared_differences_of_their_deviations(sparse: bool) -> None:
     """Range, pose and jerk terms are weighted squares of deviations (the terms' definitions:
     ``optimo_rt.model.terms``): v . H v gains 2 sum w (d e(v))^2 for each, d e by central differences
     of the sampled angles and jerks; the range counts only at nodes outside it."""
@@ -102,7 +118,7 @@ def test_the_extra_terms_curvature_is_the_squared_differences_of_their_deviation
     plain = Evaluator(build_problem(replace(scene, settings=replace(scene.settings, terms=()))), Weights(0.5))
     rng = np.random.default_rng(5)
     x = np.clip(problem.x0 + 0.05 * problem.scale * rng.normal(size=problem.n), problem.lower, problem.upper)
-    total, _, grad, hess = with_terms.gauss_newton(x)
+    total, _, grad, hess = with_terms.gauss_newton(x, sparse=sparse)
     assert total == pytest.approx(with_terms.total(x)[0], rel=1e-12)
     np.testing.assert_allclose(grad, with_terms.gradient(x)[2], rtol=1e-8, atol=1e-10 * np.abs(grad).max())
     jerk_spec, range_spec, pose_spec = scene.settings.terms
@@ -130,7 +146,7 @@ def test_the_extra_terms_curvature_is_the_squared_differences_of_their_deviation
             / (unit**2 * 3 * joints * duration)
         )
         expected += 2.0 * jerk_spec.weight * np.sum(dt * (d_jerk**2).sum(axis=0)) / jerk0
-        assert float(v @ hess @ v) == pytest.approx(expected, rel=1e-4)
+        assert _curvature(v, hess) == pytest.approx(expected, rel=1e-4)
 
 
 def test_it_takes_scenes_with_extra_terms_and_lowers_their_cost() -> None:
@@ -193,3 +209,42 @@ def test_it_ends_when_its_model_has_less_than_the_tolerance_left_to_give() -> No
     assert reason == "converged" and best < 0.25 * (1.0 + 1e-3)
     reason_off, best_off, evaluations_off = run(0.0)
     assert reason_off != "converged" and best_off <= best and evaluations_off > evaluations
+
+
+def test_the_sparse_solve_takes_the_dense_solves_steps() -> None:
+    """Chained Rosenbrock residuals (a banded H) in a box that holds some variables at their bounds: the
+    run with H sparse (SuperLU) tries the same points as with H dense (LAPACK), to rounding."""
+    from optimo_rt.solver.least_squares import minimize_lm
+
+    n = 8
+
+    def residuals(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = np.concatenate([10.0 * (u[1:] - u[:-1] ** 2), 1.0 - u[:-1]])
+        j = np.zeros((2 * (n - 1), n))
+        for i in range(n - 1):
+            j[i, i], j[i, i + 1] = -20.0 * u[i], 10.0
+            j[n - 1 + i, i] = -1.0
+        return r, j
+
+    def run(as_matrix: type) -> tuple[str, list[np.ndarray]]:
+        tried: list[np.ndarray] = []
+
+        def total(u: np.ndarray) -> float:
+            tried.append(u.copy())
+            r, _ = residuals(u)
+            return float(r @ r)
+
+        def model(u: np.ndarray) -> tuple[float, np.ndarray, Hessian]:
+            r, j = residuals(u)
+            return float(r @ r), 2.0 * j.T @ r, as_matrix(2.0 * j.T @ j)
+
+        lower, upper = np.full(n, -2.0), np.full(n, 0.8)  # the minimum (1, ..., 1) lies outside
+        reason, raised = minimize_lm(total, model, np.full(n, -1.0), lower, upper, 1e-12)
+        assert raised is None
+        return reason, tried
+
+    dense_reason, dense = run(np.asarray)
+    sparse_reason, sparse = run(sp.csc_matrix)
+    assert sparse_reason == dense_reason and len(sparse) == len(dense) > 5
+    np.testing.assert_allclose(np.array(sparse), np.array(dense), rtol=1e-9, atol=1e-12)
+    assert np.any(np.isclose(dense[-1], 0.8))  # some variables ended at their bound

@@ -461,7 +461,8 @@ class Evaluator:
 
         The torque and trajectory terms are weighted sums of squares of residuals r(x) (torques,
         position differences at the nodes), so H = 2 J^T W J with J = dr/dx, exact for the
-        regularization (scenes with extra cost terms have no such model: ``gauss_newton_refusal``).
+        regularization; the extra terms add their least-squares rows (``TermSet.least_squares``: one
+        deviation per node and channel); plugin terms have no such model (``gauss_newton_refusal``).
         J comes from the torques' derivatives by each moved hinge (``InverseDynamics.jacobians``)
         times the curves' sensitivities, block of nodes by block (:mod:`optimo_rt.solver.gauss_newton`).
         ``checkpoint``: called between chunks and blocks; it may raise to give the evaluation up (a Stop).

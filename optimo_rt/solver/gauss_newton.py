@@ -185,19 +185,25 @@ def add_run(
     ``position_residual`` (m, P) the positions' derivatives by the channels' angles and their residuals.
 
     J_s = A_s S_s is formed channel by channel (3 products an entry: S_s is block-diagonal by channel),
+    on the run's own parameters (a channel's slots past its keys' parameters are padding, left out),
     then the run's J^T J in one symmetric rank-k update (BLAS syrk) over its nodes' residuals."""
     m, r, c, _ = a.shape
     width = curves.shape[3]
+    flat = cols.reshape(-1)
+    own = np.flatnonzero(flat < out.n)
+    if not len(own):
+        return  # the run sees no parameter
     # each channel's rows: (m, C, R, 3) @ (m, C, 3, width)
-    jac = (a.transpose(0, 2, 1, 3) @ curves).transpose(0, 2, 1, 3).reshape(m * r, c * width)
+    jac = (a.transpose(0, 2, 1, 3) @ curves).transpose(0, 2, 1, 3).reshape(m * r, c * width)[:, own]
     res = residual.reshape(-1)
     if position_a is not None and position_residual is not None:
-        moved = np.einsum("mpc,mcw->mpcw", position_a, curves[:, :, 0]).reshape(-1, c * width)
+        moved = np.einsum("mpc,mcw->mpcw", position_a, curves[:, :, 0]).reshape(-1, c * width)[:, own]
         jac = np.concatenate([jac, moved])
         res = np.concatenate([res, position_residual.reshape(-1)])
-    upper = syrk(2.0, jac, trans=1)  # 2 J^T J, its upper triangle
+    # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
+    upper = syrk(2.0, jac.T, trans=0)
     h = upper + np.triu(upper, 1).T
-    out.add(cols.reshape(-1), h, 2.0 * (res @ jac))
+    out.add(flat[own], h, 2.0 * (res @ jac))
 
 
 def add_diagonal_run(

@@ -470,7 +470,6 @@ class ThreadSession:
                 ftol_rel=opts.ftol_rel, xtol_abs=opts.xtol_abs, max_evaluations=opts.max_evaluations + 1
             )
             if opts.algorithm == LEAST_SQUARES:
-
                 sparse = problem.n > SPARSE_AFTER_PARAMETERS
 
                 def gauss_newton(u: FloatArray, sparse: bool = sparse) -> tuple[float, FloatArray, Hessian]:
