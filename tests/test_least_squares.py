@@ -248,3 +248,23 @@ def test_the_sparse_solve_takes_the_dense_solves_steps() -> None:
     assert sparse_reason == dense_reason and len(sparse) == len(dense) > 5
     np.testing.assert_allclose(np.array(sparse), np.array(dense), rtol=1e-9, atol=1e-12)
     assert np.any(np.isclose(dense[-1], 0.8))  # some variables ended at their bound
+
+
+def test_the_sparse_model_carries_every_least_squares_row_the_dense_one_does() -> None:
+    """With a jerk, a range and a pose term and joint limits the motion leaves (each joint's limits cut
+    to the middle half of its keyed extent), the sparse matrix equals the dense one (a second assembly:
+    entry by entry into an n x n array) and the limits change it (their rows are there)."""
+    scene = _with_terms(load_scene("builtin:waving"))
+    problem = build_problem(scene)
+    assert problem.limits is not None
+    angles = Evaluator(problem).motion(problem.x0).angles
+    low, high = np.percentile(angles, 25, axis=0), np.percentile(angles, 75, axis=0)
+    tight = replace(problem, limits=replace(problem.limits, lo=low, hi=high))
+    x = problem.x0
+    dense = Evaluator(tight).gauss_newton(x)
+    sparse = Evaluator(tight).gauss_newton(x, sparse=True)
+    np.testing.assert_allclose(sparse[2], dense[2], rtol=1e-12, atol=1e-14 * np.abs(dense[2]).max())
+    h = dense[3]
+    np.testing.assert_allclose(sparse[3].toarray(), h, rtol=1e-12, atol=1e-14 * np.abs(h).max())
+    loose = Evaluator(problem).gauss_newton(x)[3]
+    assert np.abs(h - loose).max() > 1e-3 * np.abs(h).max()

@@ -59,7 +59,7 @@ def minimize_lm(
         return "forced_stop", e
 
 
-def _step(
+def damped_step(
     u: FloatArray, g: FloatArray, h: Hessian, lower: FloatArray, upper: FloatArray, damping: float
 ) -> tuple[FloatArray, float] | None:
     """The damped step from u inside the box and the model's decrease along it; None where the free
@@ -121,7 +121,7 @@ def _run(
     while True:
         if _stationary(u, g, lower, upper):
             return "success"  # a stationary point of the box
-        proposal = _step(u, g, h, lower, upper, damping)
+        proposal = damped_step(u, g, h, lower, upper, damping)
         if proposal is None:
             damping *= grow
             grow *= 2.0
@@ -155,5 +155,5 @@ def _left_to_gain(
     """What the model promises from u: the larger decrease of its undamped step (a hair of damping
     keeps a singular matrix solvable) and of the next damped one, both clipped into the box (a clipped
     step can promise less than the box's minimum; the two together seldom both do)."""
-    promised = [p[1] for d in (1e-9, damping) if (p := _step(u, g, h, lower, upper, d)) is not None]
+    promised = [p[1] for d in (1e-9, damping) if (p := damped_step(u, g, h, lower, upper, d)) is not None]
     return max(promised) if promised else float("inf")
