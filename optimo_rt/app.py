@@ -30,6 +30,7 @@ from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.file_browser import FileBrowser, item_centre
 from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
+from optimo_rt.ui.open_progress import SceneOpening, progress_prompt
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from optimo_rt.ui.text_fit import fitted_text
@@ -95,6 +96,8 @@ class EditorApp:
         self.quitting = False
         self.rects: dict[str, tuple[float, float]] = {}  # where the last frame drew its prompts' buttons
         self.runner: hello_imgui.RunnerParams | None = None  # the window's runner (None: headless tests)
+        self.opening: SceneOpening | None = None  # a file being opened on its thread (ui/open_progress.py)
+        self._open_step_started = False
 
     # -- per frame -------------------------------------------------------------------------------
     def show_gui(self) -> None:
@@ -112,6 +115,7 @@ class EditorApp:
         # a gesture whose widget was let go last frame becomes its undo step (before anything reads it)
         st.end_frame(imgui.is_any_item_active())
         st.poll()
+        self.poll_opening()
         advance(st, dt)
         self._shortcuts()
         self._popups()
@@ -147,8 +151,16 @@ class EditorApp:
         st = self.state
         name, _, arg = step.partition(":")
         run = st.run
-        if name == "open":
-            self._open_path(Path(arg))
+        if name in ("open", "reopen"):  # done once the file is open (or failed to)
+            if not self._open_step_started:
+                path = Path(arg) if name == "open" else st.document.path
+                if path is not None:
+                    self._open_path(path)
+                self._open_step_started = self.opening is not None
+                return not self._open_step_started
+            if self.opening is not None:
+                return False
+            self._open_step_started = False
         elif name == "optimize":
             st.optimize()
         elif name == "algorithm":
@@ -174,8 +186,6 @@ class EditorApp:
             self.browser.submit()
         elif name == "save":
             self._save(as_new=st.document.path is None)
-        elif name == "reopen" and st.document.path is not None:
-            self._open_path(st.document.path)
         elif name == "frames":
             return self.frame - self._step_since >= int(arg)
         return True
@@ -208,6 +218,9 @@ class EditorApp:
 
     def _popups(self) -> None:
         st = self.state
+        if self.opening is not None:  # the file being opened: its prompt alone (the rest wait for it)
+            progress_prompt(self.opening, self.rects)
+            return
         self._recovery_popup()
         if st.pending_close:
             st.pending_close = False
@@ -329,12 +342,27 @@ class EditorApp:
         self._ask_unsaved(lambda: self._open_path(Path(f"{BUILTIN_PREFIX}{name}")))
 
     def _open_path(self, path: Path) -> None:
+        """Read ``path`` on a thread, its progress in a prompt; the document changes once it is read."""
+        if self.opening is not None:
+            self.opening.cancel()
+        st = self.state
+        self.opening = SceneOpening(path, st.files.load, st.heat.physics_copy)
+
+    def poll_opening(self) -> None:
+        """Every frame: a file read on its thread becomes the document (or its error line is shown)."""
+        opening = self.opening
+        if opening is None or not (opening.done() or opening.cancelled):
+            return
+        self.opening = None
+        if opening.cancelled:
+            self.state.message = f"opening {opening.path.name} cancelled"
+            return
         try:
-            self.state.open(path)
+            self.state.take_opened(opening.take())
         except InputError as e:
             self.error = e.line()
         except OSError as e:
-            self.error = f"{path}: {e.strerror or e}"
+            self.error = f"{opening.path}: {e.strerror or e}"
 
     def _save(self, as_new: bool, then: Callable[[], None] | None = None) -> None:
         """Save (or Save as, through the file dialog); ``then`` runs once the scene is on disk."""

@@ -109,11 +109,15 @@ class FileController:
     def open(self, path: Path) -> list[str]:
         """Make the scene in ``path`` the document (its own history); returns the import's warnings."""
         scene, target, warnings = self.load(path)
+        self.take(path, scene, target)
+        return warnings
+
+    def take(self, path: Path, scene: Scene, target: Path | None) -> None:
+        """Make ``scene``, read from ``path`` (by :meth:`load`, any thread), the document."""
         self.discard_autosave()
         self.doc.replace_document(scene, target, source=path.resolve())
         self.began = time.time()
         self._autosaved = scene
-        return warnings
 
     def save(self, path: Path | None = None) -> Path:
         """Write the document (atomically) to ``path`` or its own file; OSError / ValueError on failure."""

@@ -24,6 +24,7 @@ are the UI thread's; no imgui here.
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -98,6 +99,35 @@ def original_motion(scene: Scene) -> Scene:
 
 
 HEAT_NICE = 10  # the band's thread is as nice as the editor's solver worker
+PREPARE_STAGES = ("building the problem", "preparing the physics", "evaluating the torques")
+
+
+@dataclass(frozen=True)
+class PreparedScale:
+    """A document's original motion evaluated: the heat band's scale, and the band of the document as
+    opened when it is its own original (no stored ``original`` rig). ``result`` None: no keys."""
+
+    document: Scene
+    problem: Problem
+    evaluator: Evaluator | None
+    result: Evaluation | None
+
+
+def prepare_scale(
+    document: Scene, dynamics: Dynamics | None = None, stage: Callable[[int], None] = lambda _: None
+) -> PreparedScale:
+    """Evaluate ``document``'s original motion (any thread: ``dynamics`` must be the caller's own, as
+    :meth:`HeatBandCache.physics_copy` gives). ``stage(k)``: called as stage k of PREPARE_STAGES begins."""
+    stage(0)
+    problem = build_problem(original_motion(document))
+    if not problem.scene.key_count():  # held keys (broken tangents) leave n at 0: still a torque
+        return PreparedScale(document, problem, None, None)
+    stage(1)
+    if dynamics is not None and not dynamics.compatible(problem.scene):
+        dynamics = None
+    ev = Evaluator(problem, document.settings.weights, dynamics=dynamics)
+    stage(2)
+    return PreparedScale(document, problem, ev, ev.evaluate(problem.x0))
 
 
 class HeatBandCache:
@@ -113,9 +143,11 @@ class HeatBandCache:
         self._worker: threading.Thread | None = None
         self.reset(document)
 
-    def reset(self, document: Scene) -> None:
-        """A new document (opened or recovered): a new scale, nothing cached."""
+    def reset(self, document: Scene, prepared: PreparedScale | None = None) -> None:
+        """A new document (opened or recovered): a new scale, nothing cached; ``prepared``: its original
+        motion already evaluated (:func:`prepare_scale`, on another thread)."""
         self._origin = document
+        self._prepared = prepared if prepared is not None and prepared.document is document else None
         self._scale: float | None = None
         self._knots = scale_knots(np.array([1.0]))
         self._original: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -129,12 +161,14 @@ class HeatBandCache:
     def scale(self) -> float:
         """The colour scale's top: the original motion's peak cost."""
         if self._scale is None:
-            problem = build_problem(original_motion(self._origin))
-            cost = np.zeros(1)
-            if problem.scene.key_count():  # held keys (broken tangents) leave n at 0: still a torque
-                with self._lock:
-                    result = self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
-                cost = weighted_cost(result)
+            with self._lock:
+                prepared = self._prepared
+                if prepared is None:
+                    prepared = self._prepared = prepare_scale(self._origin, self._dynamics)
+                if prepared.evaluator is not None:
+                    self._dynamics = prepared.evaluator.dynamics
+                    self._evaluators[id(prepared.problem)] = (prepared.problem, prepared.evaluator)
+            cost = weighted_cost(prepared.result) if prepared.result is not None else np.zeros(1)
             peak = float(cost.max())
             self._scale = peak if peak > 0 else 1.0
             self._knots = scale_knots(cost if peak > 0 else np.array([1.0]))
@@ -167,10 +201,14 @@ class HeatBandCache:
         if ready is not None and ready[0][0] is what and ready[0][1:] == key[1:]:
             self._band, self._key, self._ready = ready[1], key, None
             return self._band
+        as_opened = iterate is None and scene is self._origin and scene.original is None
+        if as_opened:  # the document as opened is its own original: the scale's evaluation serves
+            _ = self.scale
+        prepared = self._prepared
         if iterate is not None:
             problem, x = iterate[2], iterate[3]
         else:
-            problem = build_problem(scene)
+            problem = prepared.problem if as_opened and prepared is not None else build_problem(scene)
             x = problem.x0
         if problem.scene.key_count() == 0:
             return None
@@ -178,8 +216,16 @@ class HeatBandCache:
             _ = self.scale  # the scale first, here: the thread then only evaluates iterates
             self._want(key, problem, x, weights)
             return self._band
-        with self._lock:
-            result = self._evaluator(problem, weights).evaluate(x)
+        if (
+            as_opened
+            and prepared is not None
+            and prepared.result is not None
+            and weights == scene.settings.weights
+        ):
+            result = prepared.result
+        else:
+            with self._lock:
+                result = self._evaluator(problem, weights).evaluate(x)
         self._band = self._make(result)
         self._key = key
         return self._band

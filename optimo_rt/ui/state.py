@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from optimo_rt.model.commands import Document
 from optimo_rt.model.key_reduction import ReductionReport, reduce_keys_report
@@ -26,8 +27,11 @@ from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.files import FileController, import_note
-from optimo_rt.ui.heat_band import HeatBand, HeatBandCache
+from optimo_rt.ui.heat_band import HeatBand, HeatBandCache, PreparedScale
 from optimo_rt.ui.run_view import FOLLOW_SECONDS, OptimizerRun, RunView
+
+if TYPE_CHECKING:  # its prompt draws with imgui; nothing here does
+    from optimo_rt.ui.open_progress import OpenedScene
 
 __all__ = ["FOLLOW_SECONDS", "EditorState", "HeatBand", "OptimizerRun", "ViewState"]
 
@@ -95,14 +99,15 @@ class EditorState:
         chosen = set(scene.settings.selected) & set(self._animated_owners(scene))
         return ViewState(selected=chosen or self._default_selection(scene), time=scene.min_frame)
 
-    def new_document(self) -> None:
-        """After open or recovery: every panel shows the new document (range, selection, band)."""
+    def new_document(self, prepared: PreparedScale | None = None) -> None:
+        """After open or recovery: every panel shows the new document (range, selection, band);
+        ``prepared``: its heat band's scale, evaluated while it was opened."""
         scene = self.doc.scene
         self.runs.close()
         # the replaced document's import notes go with it (unread ones too: a recovery replaced the file)
         self.notes = [n for n in self.notes if n not in self.import_notes]
         self.import_notes = []
-        self.heat.reset(self.doc.opened)
+        self.heat.reset(self.doc.opened, prepared)
         self.view = self._fresh_view(scene)
 
     # -- what is shown ---------------------------------------------------------------------------
@@ -248,7 +253,16 @@ class EditorState:
     def open(self, path: Path) -> None:
         """Open ``path`` as the document (InputError when it cannot be read; the old one stays)."""
         warnings = self.files.open(path)
-        self.new_document()
+        self._opened(path, warnings)
+
+    def take_opened(self, opened: OpenedScene) -> None:
+        """Make a scene opened on a thread (ui/open_progress.py) the document, its heat band's scale
+        already evaluated."""
+        self.files.take(opened.path, opened.scene, opened.target)
+        self._opened(opened.path, opened.warnings, opened.prepared)
+
+    def _opened(self, path: Path, warnings: list[str], prepared: PreparedScale | None = None) -> None:
+        self.new_document(prepared)
         self.import_notes = [import_note(path, w) for w in warnings]
         self.notes.extend(self.import_notes)
         self.message = f"opened {path.name}"

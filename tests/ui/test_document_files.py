@@ -199,6 +199,12 @@ def _app(st: EditorState, directory: Path) -> EditorApp:
     return app
 
 
+def _opened(app: EditorApp) -> None:
+    """The file being opened on its thread (ui/open_progress.py) read and made the document."""
+    assert app.opening is not None and app.opening.wait(60)
+    app.poll_opening()
+
+
 def _ref(scene: Scene) -> ChannelRef:
     """The scene's first animated channel."""
     return next(r for r in scene.channel_refs() if len(scene.channel(r).keys) >= 2)
@@ -232,6 +238,7 @@ def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path
     gui.click(draw, app.browser.rects["entry:waving.json"])
     gui.click(draw, app.browser.rects["ok"])
     assert not app.browser.active
+    _opened(app)
     assert st.document.path == other and st.document.scene.name == waving().name
     assert st.document.undo_label() is None and not st.document.dirty  # its own history
     assert st.view.curves.t_range is None  # the curve view frames the new scene on its next draw
@@ -596,6 +603,7 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
     assert app.unsaved_then is not None and st.document.undo_label() == "edit"  # it asks first
     gui.frame(draw)
     gui.click(draw, app.rects["unsaved:discard"])
+    _opened(app)
     expected = conductor()
     assert st.document.scene.name == expected.name and st.document.path is None  # Save asks for a name
     assert sorted(r.label(expected.rig) for r in expected.channel_refs()) == sorted(
@@ -621,6 +629,7 @@ def test_the_in_app_open_browser_takes_a_builtin_name(
     assert not app.browser.active
     gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.type_text(draw, "builtin:skirt")
+    _opened(app)
     assert not app.browser.active and not app.error
     assert st.document.scene.name == skirt().name and st.document.path is None
 
@@ -671,6 +680,7 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     assert notes_open() and st.notes == expected  # and so does the status bar's notes button
     gui.click(draw, app.rects["notes:ok"])
     app.open_builtin("waving")  # a document's notes are its own: opening another drops them
+    _opened(app)
     assert st.document.scene.name == waving().name and st.import_notes == []
 
 
