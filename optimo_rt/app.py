@@ -419,6 +419,9 @@ class EditorApp:
                 if imgui.menu_item("Reduce keys on every curve", "", False)[0]:
                     self._reduce_keys()
                 imgui.end_menu()
+            _, st.live.enabled = imgui.menu_item("Live physics", "", st.live.enabled)
+            if imgui.is_item_hovered():
+                imgui.set_tooltip("Letting go of a key drag re-optimizes the tangents near the moved keys")
             imgui.end_menu()
         display_menu = imgui.begin_menu("Display")
         self.rects["menu:Display"] = item_centre()

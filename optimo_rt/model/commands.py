@@ -31,6 +31,7 @@ class Document:
     _saved: Scene | None = None
     _gesture: Scene | None = None  # the scene before the drag in progress
     _gesture_label: str = ""  # what the gesture does, when the code that started it named it
+    _made: int = 0  # steps made so far (undo and redo make none)
 
     def __post_init__(self) -> None:
         self._saved = self.scene
@@ -55,6 +56,7 @@ class Document:
             return
         self._undo.append(Step(self.scene, label, tag))
         self._redo.clear()
+        self._made += 1
         self.scene = scene
 
     def amend(self, scene: Scene, label: str, tag: object) -> None:
@@ -81,10 +83,29 @@ class Document:
         if before is not self.scene:
             self._undo.append(Step(before, self._gesture_label or label))
             self._redo.clear()
+            self._made += 1
 
     @property
     def in_gesture(self) -> bool:
         return self._gesture is not None
+
+    @property
+    def made(self) -> int:
+        """How many steps were made (a new one each edit; undo and redo make none)."""
+        return self._made
+
+    def last_step(self) -> Step | None:
+        """The step undo would take back (its ``scene`` is the document before it)."""
+        return self._undo[-1] if self._undo else None
+
+    def revise(self, made: Scene, scene: Scene) -> bool:
+        """Make ``scene`` the last step's outcome if the document is still ``made`` (what the step
+        made) and no gesture or redo is pending: the step and its revision are one undo step (the live
+        re-optimization of an edit). Returns whether it did."""
+        if self._gesture is not None or self._redo or not self._undo or self.scene is not made:
+            return False
+        self.scene = scene
+        return True
 
     def undo(self) -> bool:
         self.end_gesture()

@@ -338,7 +338,7 @@ def _curve_plot(
     scene = state.document.scene
     grid = SampleGrid.over(rect, scene.min_frame - 1, scene.max_frame + 1)
     times = grid.times()
-    run = state.run
+    ghost = state.ghost() if state.view.show_ghost else None
     view.curves = []
     draw = implot.get_plot_draw_list()
     implot.push_plot_clip_rect()
@@ -372,11 +372,11 @@ def _curve_plot(
         laid, weights, hidden_lines, hidden_keys, kept, strict=True
     ):
         i, ref, label, color, scale, values, keys, selected, c, drawn_t, drawn_v, _ = drawn
-        if run is not None and state.view.show_ghost:
+        if ghost is not None:
             implot.plot_line(
                 f"##ghost{i}",
                 times,
-                view.curve(run.base, ref, grid, slot=1) * scale,
+                view.curve(ghost, ref, grid, slot=1) * scale,
                 implot.Spec(line_color=_vec4(color, 0.3), line_weight=1.0),
             )
         if not line_hidden:

@@ -28,6 +28,7 @@ from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.files import FileController, import_note
 from optimo_rt.ui.heat_band import HeatBand, HeatBandCache, PreparedScale
+from optimo_rt.ui.live_mode import LiveMode
 from optimo_rt.ui.run_view import FOLLOW_SECONDS, OptimizerRun, RunView
 
 if TYPE_CHECKING:  # its prompt draws with imgui; nothing here does
@@ -68,6 +69,7 @@ class EditorState:
         self.options = SolverOptions()
         self.worker = "thread"
         self.pending_close = False
+        self.live = LiveMode()  # opt-in: the tangents near moved keys re-optimized on release
 
     # -- the pieces' state, as the windows read it ---------------------------------------------------
     @property
@@ -239,6 +241,13 @@ class EditorState:
         self.runs.poll()
         if self.worker == "process" and not self.runs.running():
             prestart_worker()
+        said = self.live.poll(self.document, self.weights, self.runs.running())
+        if said:
+            self.message = said
+
+    def ghost(self) -> Scene | None:
+        """What the ghost shows: a run's original motion, else the last live edit's (ui/live_mode.py)."""
+        return self.run.base if self.run is not None else self.live.ghost(self.document.scene)
 
     def adopt(self) -> None:
         self.runs.adopt()

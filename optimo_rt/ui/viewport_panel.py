@@ -109,7 +109,7 @@ class ViewportPanel:
             times = np.linspace(scene.min_frame, scene.max_frame, 12)
             state.view.camera = framing_camera(scene, vp.character, times)
             state.view.frame_request = False
-        base = state.run.base if state.run is not None and state.view.show_ghost else None
+        base = state.ghost() if state.view.show_ghost else None
         band = state.heat_band() if state.view.show_torque else None  # the heat band's evaluation
         # what the texture was rendered from: while the very same scenes and band and the same camera,
         # size and time are shown, the pose is the same and nothing is evaluated (the Fox's 72
