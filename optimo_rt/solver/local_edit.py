@@ -26,8 +26,11 @@ from optimo_rt.solver.problem import Problem, build_problem
 
 EACH_SIDE = 2  # keys on each side of an edited key whose tangents follow it
 FTOL_REL = 1e-6
-GAIN_TOL = 1e-3  # as the session's stall tolerance: converged once a step gains less than this
-MAX_EVALUATIONS = 40  # a live edit is a quick touch-up, not a run: it ends here at the latest
+# A live edit is a touch-up, not a run: converged once a step gains less than 1 % (the session's 0.1 %
+# took twice the time for the last 1 % of the gain on waving and the stick figure), and at most
+# MAX_EVALUATIONS trial points.
+GAIN_TOL = 1e-2
+MAX_EVALUATIONS = 12
 
 
 class Cancelled(Exception):
