@@ -57,6 +57,9 @@ class Script:
 STEPS = ("open:PATH", "algorithm:NAME", "optimize", "evaluations:N", "stop", "finished", "scrub:FRACTION",
          "adopt", "save-as:PATH", "save", "reopen", "frames:N")  # fmt: skip
 # the editor's solver worker runs this much nicer than the UI (benchmarks/solver_share.py chose it)
+# With nothing moving, the window redraws this often (hello_imgui's idling; any input wakes it at once):
+# the idle editor on waving under Xvfb took 5.3 % of a core at 1 fps, 6.9 % at 2, main's 21.6 % (no idling)
+IDLE_FPS = 1.0
 EDITOR_WORKER_NICE = 5  # 10 starved it behind llvmpipe's UI: twice the run's time for 8 % of p95 frame
 
 
@@ -116,12 +119,24 @@ class EditorApp:
         st.end_frame(imgui.is_any_item_active())
         st.poll()
         self.poll_opening()
+        self._idle_when_still()
         advance(st, dt)
         self._shortcuts()
         self._popups()
         self.browser.gui()
         st.autosave()
         self._run_script()
+
+    def _idle_when_still(self) -> None:
+        """Let hello_imgui idle (no redraw until an input, IDLE_FPS at most) only while nothing on
+        screen moves by itself: playback, a run, a file being opened, a live edit, a band on its way."""
+        if self.runner is None or self.script.frames is not None:
+            return
+        st = self.state
+        moving = st.view.playing or st.runs.running() or self.opening is not None
+        hello_imgui.get_runner_params().fps_idling.enable_idling = not (
+            moving or st.live.busy() or st.heat.pending()
+        )
 
     def _run_script(self) -> None:
         s = self.script
@@ -608,7 +623,8 @@ def run_editor(
     rp.imgui_window_params.show_status_fps = False  # the status line draws its own, after the message
     rp.imgui_window_params.remember_status_bar_settings = False  # not turned on again by a saved ShowFps
     rp.imgui_window_params.enable_viewports = False
-    rp.fps_idling.enable_idling = False
+    rp.fps_idling.enable_idling = script.frames is None  # scripted frames never wait for input
+    rp.fps_idling.fps_idle = IDLE_FPS
     rp.renderer_backend_options.open_gl_options.anti_aliasing_samples = 0
     rp.ini_folder_type = hello_imgui.IniFolderType.app_user_config_folder
     rp.ini_filename = "optimo-rt/layout.ini"

@@ -269,6 +269,10 @@ class HeatBandCache:
                 return None
             return private_dynamics(dynamics)
 
+    def pending(self) -> bool:
+        """Whether a band is being evaluated on the cache's thread, or is ready and not yet drawn."""
+        return self._worker is not None or self._ready is not None
+
     def last(self) -> HeatBand | None:
         """The band drawn last (kept while a drag is in progress)."""
         return self._band
