@@ -46,7 +46,7 @@ if TYPE_CHECKING:
     from optimo_rt.model.key_reduction import ReductionReport
 
 EXIT_INPUT = 2
-COMMANDS = ("optimize", "render", "convert", "gui", "info")
+COMMANDS = ("optimize", "render", "convert", "gui", "info", "batch")
 
 
 def _parse_joint_reg(values: Sequence[str], scene: Scene) -> dict[str, float]:
@@ -722,6 +722,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--cost", action="store_true", help="also evaluate the original motion's torque cost")
     i.add_argument("--animation", help="which animation of a glTF file becomes the keys")
     i.set_defaults(func=cmd_info)
+    from optimo_rt.batch.commands import add_batch_parser
+
+    add_batch_parser(sub, o)
     return p
 
 
@@ -735,7 +738,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Warnings are held back: the error line, if any, is the only line; after success each comes once.
     with stopping.caught():
         args = parser.parse_args(_dash_values(parser, words))
-        if args.command != "optimize":
+        if args.command != "optimize" and not getattr(args, "keeps_stop_signals", False):
             try:
                 stopping.release()
             except KeyboardInterrupt:  # a Ctrl+C came during start-up
