@@ -45,7 +45,7 @@ def failure_cause(record: dict[str, Any]) -> str:
     for prefix in (str(record.get("input") or ""), str(record.get("name") or "")):
         if prefix and reason.startswith(prefix):
             reason = reason[len(prefix) :].lstrip(": ")
-    reason = re.sub(r"^(line \d+|[\w.\[\]]+(?:\.\w+|\[\d+\])+):\s*", "", reason)
+    reason = re.sub(r"^(line \d+(?: column \d+)?|[\w.\[\]]+(?:\.\w+|\[\d+\])+):\s*", "", reason)
     return reason if len(reason) <= 70 else reason[:67] + "..."
 
 
