@@ -117,6 +117,7 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
     for dest, value in plan.optimize.items():
         setattr(args, dest, value)
     args.quiet = True
+    args.plugin = _load_plugins_once(args.plugin or [])
     stopped_by: list[str] = []
 
     def stop() -> bool:
@@ -164,6 +165,27 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
     )
     _write_bytes(temp / SUMMARY, (json.dumps(summary, indent=2) + "\n").encode("utf-8"))
     return summary
+
+
+_LOADED_PLUGINS: dict[str, bytes] = {}  # the plugins this worker process has run: path -> bytes' hash
+
+
+def _load_plugins_once(paths: list[str]) -> list[str]:
+    """Run the plan's plugins that this process has not run yet (a worker runs many clips; a plugin
+    registers its terms once per process); the paths left for the optimize code to load: none."""
+    import hashlib
+
+    from optimo_rt.plugins import load_plugin
+
+    for path in paths:
+        try:
+            digest = hashlib.sha256(Path(path).read_bytes()).digest()
+        except OSError as e:
+            raise InputError(path, "", e.strerror or str(e)) from None
+        if _LOADED_PLUGINS.get(path) != digest:
+            load_plugin(path)
+            _LOADED_PLUGINS[path] = digest
+    return []
 
 
 def _record(
