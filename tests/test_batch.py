@@ -179,6 +179,9 @@ def test_each_batch_output_equals_optimize_on_that_clip_alone(mixed_run: Any, tm
         assert batch == _alone(record["input"], tmp_path), record["name"]
         summary = json.loads((out / record["folder"] / "summary.json").read_text())
         assert summary["cost_after"] == record["cost_after"] and summary["input"] == record["input"]
+        assert record["cost_after_check"] == summary["cost_after_check"] is not None
+        if "plausibility" in summary:  # optimize's plausibility report travels in the line too
+            assert record["plausible"] == summary["plausibility"]["ok"]
 
 
 def test_status_and_report_of_a_finished_batch(mixed_run: Any, capsys: pytest.CaptureFixture[str]) -> None:

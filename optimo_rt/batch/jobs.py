@@ -209,6 +209,10 @@ def _record(
         record["keys_reduced"] = (summary.get("reduction") or {}).get("keys_after")
         record["folder"] = f"clips/{clip.key}"
         record["export"] = summary.get("export")
+        plausibility = summary.get("plausibility")  # optimize's plausibility report, where it makes one
+        if isinstance(plausibility, dict):
+            record["plausible"] = plausibility.get("ok")
+            record["plausibility"] = plausibility.get("summary")
     if reused:
         record["reused"] = True
     return record
