@@ -20,6 +20,7 @@ from optimo_rt import cli
 from optimo_rt.batch.jobs import Clip, run_clip
 from optimo_rt.batch.manifest import Manifest
 from optimo_rt.batch.plan import Plan, clip_key, expand_inputs, plan_from_args, versions
+from optimo_rt.batch.progress import NoProgress
 from optimo_rt.batch.report import failure_cause, reduction_percent
 from optimo_rt.batch.runner import run_batch
 from optimo_rt.errors import InputError
@@ -163,14 +164,9 @@ def test_resume_through_the_standard_executor_interface_runs_nothing_twice(tmp_p
     clips = [Clip(s, clip_key(s, plan, v)) for s in ("builtin:waving", "builtin:conductor")]
     out = tmp_path / "out"
 
-    class Quiet:
+    class Quiet(NoProgress):
         def begin(self, total: int, done_before: int, dashboard: str | None) -> None:
             self.done_before = done_before
-
-        def finished(self, record: dict[str, Any]) -> None: ...
-        def update(self, running: Sequence[tuple[str, float]]) -> None: ...
-        def note(self, text: str) -> None: ...
-        def end(self, counts: dict[str, int], interrupted: bool) -> None: ...
 
     with ThreadPoolExecutor(1) as pool:
         counts, stopped = run_batch(clips, plan, out, pool, lambda: 1, Quiet(), stop=lambda: False)

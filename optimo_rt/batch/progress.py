@@ -56,6 +56,16 @@ class _Pace:
         return (time.perf_counter() - self.start) / self.finished_now * (self.total - self.done)
 
 
+class NoProgress:
+    """Nothing shown (the benchmark, tests, a caller with its own display)."""
+
+    def begin(self, total: int, done_before: int, dashboard: str | None) -> None: ...
+    def finished(self, record: dict[str, Any]) -> None: ...
+    def update(self, running: Sequence[tuple[str, float]]) -> None: ...
+    def note(self, text: str) -> None: ...
+    def end(self, counts: dict[str, int], interrupted: bool) -> None: ...
+
+
 class JsonLinesProgress:
     def __init__(self, stream: TextIO | None = None) -> None:
         self.stream = stream or sys.stdout
