@@ -109,15 +109,20 @@ def _plugin(tmp: Path, exit_once: bool) -> Path:
     return path
 
 
-def _alone(clip: str, tmp: Path, words: Sequence[str] = ()) -> bytes:
-    """The scene ``optimo-rt optimize`` writes for this clip alone (dense clips reduced by convert first)."""
+def _alone(clip: str, tmp: Path, export: str | None = None) -> bytes:
+    """The scene ``optimo-rt optimize`` writes for this clip alone (dense clips reduced by convert first),
+    or with ``export`` (a suffix) that scene as ``optimo-rt convert`` exports it."""
     out = tmp / f"alone-{abs(hash(clip))}.json"
     source = clip
     if clip.endswith((".bvh", ".glb")):
         source = str(tmp / f"reduced-{abs(hash(clip))}.json")
         assert cli.main(["convert", clip, source, "--reduce-keys", TOLERANCE]) == 0
-    assert cli.main(["optimize", source, "-q", "--max-evals", EVALS, *words, "-o", str(out)]) == 0
-    return out.read_bytes()
+    assert cli.main(["optimize", source, "-q", "--max-evals", EVALS, "-o", str(out)]) == 0
+    if export is None:
+        return out.read_bytes()
+    exported = out.with_suffix(export)
+    assert cli.main(["convert", str(out), str(exported)]) == 0
+    return exported.read_bytes()
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +144,7 @@ def mixed_run(library: tuple[Path, list[str]], tmp_path_factory: pytest.TempPath
     lib, builtins = library
     out = tmp_path_factory.mktemp("batch") / "out"
     words = ["run", str(lib), *builtins, "-o", str(out), "--workers", "2", "--max-evals", EVALS]
-    done = _batch([*words, "--reduce-keys", TOLERANCE, "--progress", "jsonl"])
+    done = _batch([*words, "--reduce-keys", TOLERANCE, "--export", "bvh", "--progress", "jsonl"])
     yield lib, builtins, out, done
 
 
@@ -177,6 +182,9 @@ def test_each_batch_output_equals_optimize_on_that_clip_alone(mixed_run: Any, tm
     for record in ok:
         batch = (out / record["folder"] / "scene.json").read_bytes()
         assert batch == _alone(record["input"], tmp_path), record["name"]
+        assert record["export"].endswith(".bvh")
+        exported = (out / record["folder"] / record["export"]).read_bytes()
+        assert exported == _alone(record["input"], tmp_path, ".bvh"), record["name"]
         summary = json.loads((out / record["folder"] / "summary.json").read_text())
         assert summary["cost_after"] == record["cost_after"] and summary["input"] == record["input"]
         assert record["cost_after_check"] == summary["cost_after_check"] is not None
@@ -287,6 +295,36 @@ def test_ctrl_c_stops_at_the_clips_best_and_resume_finishes(tmp_path: Path) -> N
     latest = {r["input"]: r for r in _lines(out)}
     assert sorted(latest) == sorted(clips) and {r["status"] for r in latest.values()} == {"ok"}
     assert all(r["stopped_reason"] == "max_evaluations" for r in latest.values())
+
+
+def test_a_deadline_stops_at_the_best_and_retry_reruns_only_the_fixed_clip(tmp_path: Path) -> None:
+    plugin = _plugin(tmp_path, exit_once=False)
+    clip = tmp_path / "clip.json"
+    clip.write_text('{"format": ')
+    out = tmp_path / "out"
+    words = ["run", "builtin:waving", str(clip), "-o", str(out), "--workers", "2", "--max-evals", "100000"]
+    words += ["--plugin", str(plugin), "--term", "plugin:slow", "--deadline", "1", "--progress", "jsonl"]
+    first = _batch(words, timeout=600)
+    assert first.returncode == 1, first.stderr
+    lines = {r["input"]: r for r in _lines(out)}
+    waving = lines["builtin:waving"]
+    assert (waving["status"], waving["stopped_reason"]) == ("ok", "deadline") and waving[
+        "evaluations"
+    ] < 100000
+    assert lines[str(clip)]["status"] == "failed" and lines[str(clip)]["reason"].startswith(f"{clip}: ")
+    assert cli.main(["convert", "builtin:conductor", str(clip)]) == 0  # the file fixed
+    retried = _batch(["retry", "--failed", str(out), "--workers", "1", "--progress", "jsonl"], timeout=600)
+    assert retried.returncode == 0, retried.stderr
+    after = _lines(out)
+    assert len(after) == 3 and after[2]["input"] == str(clip) and after[2]["status"] == "ok"  # only it ran
+    assert after[2]["stopped_reason"] == "deadline"  # with the plan it failed under
+    status = subprocess.run(
+        [sys.executable, "-m", "optimo_rt", "batch", "status", str(out)],
+        env=_env(),
+        capture_output=True,
+        text=True,
+    )
+    assert status.stdout.startswith("2 clips: 2 ok\n"), status.stdout
 
 
 def test_the_same_batch_on_a_scheduler_and_two_workers_by_address(
