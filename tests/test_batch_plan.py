@@ -142,6 +142,18 @@ def test_a_clips_key_follows_its_bytes_and_the_plan_not_its_name(tmp_path: Path)
     assert clip_key(str(a), plan, v) != clip_key(str(a), plan, {**v, "source": "changed"})
 
 
+def test_a_gltf_clips_key_covers_its_buffer_file(tmp_path: Path) -> None:
+    gltf = tmp_path / "walk.gltf"
+    gltf.write_text(
+        json.dumps({"asset": {"version": "2.0"}, "buffers": [{"uri": "walk%20data.bin", "byteLength": 4}]})
+    )
+    (tmp_path / "walk data.bin").write_bytes(b"\0\0\0\0")
+    v = versions()
+    before = clip_key(str(gltf), Plan(), v)
+    (tmp_path / "walk data.bin").write_bytes(b"\0\0\0\1")  # the same .gltf, another motion
+    assert clip_key(str(gltf), Plan(), v) != before
+
+
 def test_a_torn_last_line_is_skipped_and_the_next_line_starts_on_its_own(tmp_path: Path) -> None:
     manifest = Manifest(tmp_path)
     manifest.append({"key": "k1", "input": "a", "plan": "p", "status": "ok"})
