@@ -219,6 +219,24 @@ def test_a_bad_clip_fails_with_the_line_optimize_prints(
     assert not (tmp_path / "clips" / ("k" * 20)).exists()
 
 
+def test_an_export_never_takes_the_place_of_the_clips_scene_or_summary(tmp_path: Path) -> None:
+    source = tmp_path / "scene.json"
+    assert cli.main(["convert", "builtin:waving", str(source)]) == 0
+    plan = Plan({"max_evals": 5}, export="optimo")
+    record = run_clip(Clip(str(source), clip_key(str(source), plan, versions())), plan, str(tmp_path / "out"))
+    folder = tmp_path / "out" / record["folder"]
+    assert record["export"] == "scene-optimo.json"
+    assert sorted(p.name for p in folder.iterdir()) == ["scene-optimo.json", "scene.json", "summary.json"]
+    assert json.loads((folder / "scene.json").read_text())["format"] != json.loads(
+        (folder / "scene-optimo.json").read_text()
+    ).get("format")
+
+
+def test_a_missing_plugin_is_one_line_before_anything_runs(tmp_path: Path) -> None:
+    missing = tmp_path / "terms.py"
+    assert _error_line(["x", "-o", "o", "--plugin", str(missing)]).startswith(f"{missing}: ")
+
+
 def test_report_parts() -> None:
     assert reduction_percent({"cost_before": 2.0, "cost_after": 1.5}) == 25.0
     assert reduction_percent({"cost_before": None, "cost_after": 1.5}) is None

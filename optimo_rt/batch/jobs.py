@@ -107,6 +107,14 @@ def failure_line(e: BaseException, clip: Clip) -> str:
     return f"{clip.name}: {type(e).__name__}" + (f": {text}" if text else "")
 
 
+def export_name(source: str, fmt: str) -> str:
+    """The export's file name in the clip's folder: the input's stem with the format's suffix (never
+    the folder's own ``scene.json`` or ``summary.json``)."""
+    stem = Path(source.removeprefix("builtin:")).stem or "clip"
+    name = f"{stem}{EXPORT_SUFFIX[fmt]}"
+    return f"{stem}-{fmt}{EXPORT_SUFFIX[fmt]}" if name in (SCENE, SUMMARY) else name
+
+
 def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> dict[str, Any]:
     from optimo_rt import cli
     from optimo_rt.io.scenes import dumps_scene, load_scene
@@ -145,8 +153,7 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
         _write_bytes(temp / SCENE, dumps_scene(out_scene).encode("utf-8"))
         export = None
         if plan.export is not None:
-            stem = Path(clip.source.removeprefix("builtin:")).stem or "clip"
-            export = f"{stem}{EXPORT_SUFFIX[plan.export]}"
+            export = export_name(clip.source, plan.export)
             cli.export_scene(out_scene, temp / export, plan.export, plan.fps, notes.append)
     notes.extend(f"{w.category.__name__}: {w.message}" for w in held)
     if stopped_by:

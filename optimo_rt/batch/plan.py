@@ -242,6 +242,7 @@ def plan_from_args(args: argparse.Namespace, actions: Sequence[argparse.Action])
         args.deadline if args.deadline is not None else base.deadline,
     )
     check_plan(plan, args.plan or "")
+    plan.digest()  # reads the plugins: a missing one is the only line, before any cluster starts
     return plan
 
 
