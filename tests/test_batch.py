@@ -80,7 +80,7 @@ def _start_batch(words: Sequence[str]) -> subprocess.Popen[str]:
 
 def _start_dask(words: Sequence[str]) -> subprocess.Popen[bytes]:
     return subprocess.Popen(
-        ["dask", *words],
+        [sys.executable, "-m", "dask", *words],  # the dask command of this Python
         env=_env(),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,

@@ -237,6 +237,33 @@ def test_a_missing_plugin_is_one_line_before_anything_runs(tmp_path: Path) -> No
     assert _error_line(["x", "-o", "o", "--plugin", str(missing)]).startswith(f"{missing}: ")
 
 
+def test_the_progress_bar_says_each_clip_and_the_summary() -> None:
+    pytest.importorskip("rich")
+    import io
+
+    from optimo_rt.batch.progress import BarProgress
+
+    stream = io.StringIO()
+    bar = BarProgress(stream)
+    bar.begin(3, 1, None)
+    bar.update([("lib/slow.json", 12.0), ("lib/quick.json", 1.0)])
+    bar.finished({"status": "ok", "name": "lib/slow.json", "seconds": 12.5, "cost_before": 2.0, "cost_after": 1.5,
+                  "warnings": ["the optimization did not improve"]})  # fmt: skip
+    bar.finished(
+        {"status": "failed", "name": "lib/bad.bvh", "seconds": 0.1, "reason": "lib/bad.bvh: line 2: no ROOT"}
+    )
+    bar.end({"ok": 1, "failed": 1}, False)
+    lines = [line.rstrip() for line in stream.getvalue().splitlines()]
+    assert lines[0] == "1 of 3 clips done before: skipped"
+    assert "ok      lib/slow.json: cost 2 -> 1.5 (-25.0 %) 12.5 s" in lines
+    assert "        warning: the optimization did not improve" in lines
+    assert "failed  lib/bad.bvh: lib/bad.bvh: line 2: no ROOT 0.1 s" in lines
+    assert any("3/3" in line and "ok 1  failed 1" in line for line in lines)  # the bar's last state
+    assert lines[-1].startswith("done in ") and lines[-1].endswith(
+        ": 1 failed, 1 ok; slowest lib/slow.json 12.5 s"
+    )
+
+
 def test_report_parts() -> None:
     assert reduction_percent({"cost_before": 2.0, "cost_after": 1.5}) == 25.0
     assert reduction_percent({"cost_before": None, "cost_after": 1.5}) is None
