@@ -205,8 +205,6 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     outputs = [Output(option, path) for option, path in asked if path is not None]
     check_outputs(outputs, [args.scene, *(args.plugin or [])])
     scene = _with_terms(args, _load(args))
-    if scene.character is not None:
-        check_outputs(outputs, [scene.character.path])
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
@@ -254,7 +252,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         )
     if not result.improved:
         _warn("the optimization did not improve on the original motion")
-    data = {"-o": dumps_scene(out_scene, args.format), "--summary-json": json.dumps(summary, indent=2) + "\n"}
+    folder = Path(args.output).parent if args.output else None
+    data = {"-o": dumps_scene(out_scene, args.format, folder), "--summary-json": json.dumps(summary, indent=2) + "\n"}
     write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
     if not args.quiet:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
@@ -464,8 +463,6 @@ def cmd_convert(args: argparse.Namespace) -> int:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
         scene = load_scene(args.input, args.animation, _warn)
-    if scene.character is not None:  # a glTF export reads the character's file: it is an input too
-        check_outputs([Output("OUTPUT", args.output)], [scene.character.path])
     if args.fps is not None and fmt not in ("gltf", "bvh"):
         raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
     rate = export_rate(scene, args.fps)

@@ -256,3 +256,97 @@ def test_a_directory_is_no_output_file_and_a_file_is_no_frame_folder(
     assert "is a directory: name a file" in _error_line(capsys)
     assert main(["render", str(scene_file), "-o", f"{scene_file}/"]) == 2
     assert "is a file, not a directory" in _error_line(capsys)
+
+
+# -- every file an input reads is an input (issue 23) -------------------------------------------------
+@pytest.fixture
+def fox_gltf(tmp_path: Path) -> Path:
+    """The sample Fox as .gltf with its external Fox.bin and Texture.png, copied where it may be hurt."""
+    from tests.conftest import shared_file
+
+    source = shared_file("gltf/Fox/glTF/Fox.gltf").parent
+    folder = tmp_path / "fox"
+    folder.mkdir()
+    for name in ("Fox.gltf", "Fox.bin", "Texture.png"):
+        (folder / name).write_bytes((source / name).read_bytes())
+    return folder / "Fox.gltf"
+
+
+def _unchanged(folder: Path, before: dict[str, bytes]) -> None:
+    assert {p.name: p.read_bytes() for p in folder.iterdir() if p.name in before} == before
+
+
+@pytest.mark.parametrize(
+    ("argv", "hurt"),
+    [
+        (["convert", "Fox.gltf", "Fox.bin", "--format", "gltf"], "Fox.bin"),
+        (["convert", "Fox.gltf", "./Texture.png", "--format", "gltf"], "Texture.png"),
+        (["render", "Fox.gltf", "-o", "Texture.png", "--size", "32x32", "--frames", "1"], "Texture.png"),
+        (["optimize", "Fox.gltf", "-q", "--max-evals", "2", "--summary-json", "Fox.bin"], "Fox.bin"),
+        (["info", "Fox.gltf"], None),  # reads only
+    ],
+)
+def test_a_gltf_inputs_buffer_and_texture_are_inputs(
+    fox_gltf: Path, argv: list[str], hurt: str | None, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    monkeypatch.chdir(fox_gltf.parent)
+    before = {p.name: p.read_bytes() for p in fox_gltf.parent.iterdir()}
+    rc = main(argv)
+    err = capsys.readouterr().err
+    _unchanged(fox_gltf.parent, before)
+    if hurt is None:
+        assert rc == 0, err
+        return
+    assert rc == 2
+    line = [ln for ln in err.splitlines() if "error:" in ln]
+    assert len(line) == 1 and hurt in line[0] and "read by the input Fox.gltf" in line[0], err
+
+
+def test_a_scenes_character_is_an_input_and_travels_with_the_scene(
+    fox_gltf: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """convert sub2/Fox.gltf sub2/fox.json, then use fox.json from inside sub2, from elsewhere and after
+    moving the folder; every write onto the character or its buffers is refused."""
+    monkeypatch.chdir(tmp_path)
+    sub = fox_gltf.parent
+    assert main(["convert", f"{sub.name}/Fox.gltf", f"{sub.name}/fox.json"]) == 0
+    stored = json.loads((sub / "fox.json").read_text())["character"]["gltf"]
+    assert stored == "Fox.gltf"  # relative to the scene file: the two travel together
+    before = {p.name: p.read_bytes() for p in sub.iterdir()}
+    monkeypatch.chdir(sub)
+    for out in ("Fox.gltf", "Fox.bin", "Texture.png"):
+        assert main(["render", "fox.json", "-o", out, "--size", "32x32", "--frames", "1"]) == 2
+        assert f"read by the input fox.json ({sub / out})" in capsys.readouterr().err
+        assert main(["convert", "fox.json", out, "--format", "gltf"]) == 2
+        assert "read by the input fox.json" in capsys.readouterr().err
+    _unchanged(sub, before)
+    assert main(["convert", "fox.json", str(tmp_path / "here.glb")]) == 0  # from inside the folder
+    moved = tmp_path / "elsewhere" / "deeper"
+    moved.parent.mkdir()
+    sub.rename(moved)
+    monkeypatch.chdir(tmp_path)
+    assert main(["convert", "elsewhere/deeper/fox.json", "there.glb"]) == 0, capsys.readouterr().err
+    (moved / "Fox.gltf").unlink()
+    assert main(["convert", "elsewhere/deeper/fox.json", "gone.glb"]) == 2
+    assert str(moved / "Fox.gltf") in capsys.readouterr().err  # the path tried, in full
+
+
+def test_a_scene_saved_elsewhere_names_its_character_relative_to_itself(
+    fox_gltf: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from optimo_rt.io.native import scene_from_native
+    from optimo_rt.io.jsondoc import load_json
+
+    scene = load_scene(fox_gltf)
+    (tmp_path / "scenes").mkdir()
+    save_scene(scene, tmp_path / "scenes" / "a.json")
+    assert json.loads((tmp_path / "scenes" / "a.json").read_text())["character"]["gltf"] == "../fox/Fox.gltf"
+    absolute = str(fox_gltf.resolve())
+    doc = load_json(tmp_path / "scenes" / "a.json")
+    doc["character"]["gltf"] = absolute  # an absolute path keeps working
+    assert scene_from_native(doc, str(tmp_path / "scenes" / "a.json")).character.path == absolute  # type: ignore[union-attr]
+    doc["character"]["gltf"] = "fox/Fox.gltf"  # a scene written before: relative to where it was written
+    monkeypatch.chdir(tmp_path)
+    character = scene_from_native(doc, "scenes/a.json").character
+    assert character is not None and Path(character.path).resolve() == fox_gltf.resolve()

@@ -20,7 +20,7 @@ Problems are :class:`InputError` naming the file and the glTF element.
 from __future__ import annotations
 
 import base64
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -52,11 +52,32 @@ def is_gltf_path(path: str | Path) -> bool:
     return str(path).lower().endswith((".gltf", ".glb"))
 
 
+MAX_BUFFER_BYTES = 1 << 31  # 2 GiB: a glTF buffer (a declared byteLength) past this is refused
+
+
+def external_file(gltf: str | Path, uri: str) -> Path:
+    """The file a glTF's (non-data) URI names: relative to the glTF's folder, as every reader resolves it."""
+    return Path(gltf).parent / uri
+
+
+def external_uris(doc: Any) -> list[str]:
+    """The URIs of a glTF document (its JSON as a dict) that name other files: buffers and images."""
+    out = []
+    for key in ("buffers", "images"):
+        items = doc.get(key) if isinstance(doc, dict) else None
+        for item in items if isinstance(items, list) else []:
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if isinstance(uri, str) and uri and not uri.startswith("data:"):
+                out.append(uri)
+    return out
+
+
 @dataclass
 class GltfFile:
     path: Path
     doc: Any  # pygltflib.GLTF2
     warnings: list[str]
+    _buffers: dict[int, bytes] = field(default_factory=dict)  # each buffer read (or decoded) once
 
     @property
     def source(self) -> str:
@@ -67,27 +88,50 @@ class GltfFile:
 
     def buffer(self, index: int) -> bytes:
         buffers = self.doc.buffers or []
-        if not isinstance(index, int) or not 0 <= index < len(buffers):
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(buffers):
             raise self.fail("buffers", f"no buffer {index} (the file has {len(buffers)})")
-        buf = buffers[index]
+        if index not in self._buffers:
+            self._buffers[index] = self._read_buffer(index)
+        return self._buffers[index]
+
+    def _read_buffer(self, index: int) -> bytes:
+        buf = self.doc.buffers[index]
+        place = f"buffers[{index}]"
+        size = buf.byteLength
+        if isinstance(size, bool) or not isinstance(size, int) or size < 0:
+            raise self.fail(place, f"byteLength must be a whole number >= 0, got {size!r}")
+        if size > MAX_BUFFER_BYTES:
+            raise self.fail(place, f"byteLength {size} is past the {MAX_BUFFER_BYTES} bytes optimo-rt reads")
         uri = buf.uri
         if uri is None:
             blob = self.doc.binary_blob()
             data = bytes(blob) if blob is not None else b""
+        elif not isinstance(uri, str):
+            raise self.fail(place, f"uri must be a string, got {uri!r}")
         elif uri.startswith("data:"):
             try:
                 data = base64.b64decode(uri.split(",", 1)[1])
             except (ValueError, IndexError) as e:
-                raise self.fail(f"buffers[{index}]", f"bad data URI: {e}") from None
+                raise self.fail(place, f"bad data URI: {e}") from None
         else:
-            file = self.path.parent / uri
+            file = external_file(self.path, uri)
             try:
-                data = file.read_bytes()
+                if not file.is_file():
+                    what = "is not a regular file" if file.exists() else "no such file"
+                    raise self.fail(place, f"{file}: {what}")
+                with open(file, "rb") as f:
+                    data = f.read(size)  # never more than declared: a huge or endless file costs nothing
             except OSError as e:
-                raise self.fail(f"buffers[{index}]", f"cannot read {file}: {e.strerror or e}") from None
-        if len(data) < buf.byteLength:
-            raise self.fail(f"buffers[{index}]", f"truncated: {len(data)} bytes of {buf.byteLength}")
+                raise self.fail(place, f"cannot read {file}: {e.strerror or e}") from None
+        if len(data) < size:
+            raise self.fail(place, f"truncated: {len(data)} bytes of {size}")
         return data
+
+    def whole(self, place: str, name: str, value: Any, minimum: int = 0) -> int:
+        """A count, offset or length field: a whole number (not a boolean) >= ``minimum``."""
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise self.fail(place, f"{name} must be a whole number >= {minimum}, got {value!r}")
+        return value
 
     def view_bytes(self, index: int) -> tuple[bytes, int, int, int | None]:
         """(buffer bytes, offset, length, stride) of a buffer view, bounds checked."""
@@ -95,9 +139,13 @@ class GltfFile:
         if index is None or not 0 <= index < len(views):
             raise self.fail("bufferViews", f"no buffer view {index}")
         v = views[index]
+        place = f"bufferViews[{index}]"
+        offset = self.whole(place, "byteOffset", v.byteOffset or 0)
+        length = self.whole(place, "byteLength", v.byteLength)
+        if v.byteStride is not None:
+            self.whole(place, "byteStride", v.byteStride, 1)
         data = self.buffer(v.buffer)
-        offset = v.byteOffset or 0
-        if offset + v.byteLength > len(data):
+        if offset + length > len(data):
             raise self.fail(
                 f"bufferViews[{index}]", f"runs past the end of buffer {v.buffer} (truncated file?)"
             )
@@ -109,14 +157,18 @@ class GltfFile:
             raise self.fail("accessors", f"no accessor {index}")
         a = accessors[index]
         place = f"accessors[{index}]"
-        if not isinstance(a.count, int) or a.count < 0:
-            raise self.fail(place, f"count must be a whole number >= 0, got {a.count!r}")
+        self.whole(place, "count", a.count)
+        self.whole(place, "byteOffset", a.byteOffset or 0)
         if a.sparse is not None:
             raise self.fail(place, "sparse accessors are not supported")
         if a.componentType not in _DTYPES or a.type not in _WIDTH:
             raise self.fail(place, f"unsupported component type {a.componentType} / {a.type}")
         dtype = np.dtype(_DTYPES[a.componentType]).newbyteorder("<")
         width = _WIDTH[a.type]
+        if a.normalized and a.componentType in (5125, 5126):
+            raise self.fail(place, "normalized is only for 8- and 16-bit integer components")
+        if a.count * width * dtype.itemsize > MAX_BUFFER_BYTES:
+            raise self.fail(place, f"count {a.count} is past the {MAX_BUFFER_BYTES} bytes optimo-rt reads")
         if a.bufferView is None:
             return np.zeros((a.count, width), dtype=dtype)
         data, offset, length, stride = self.view_bytes(a.bufferView)
@@ -662,7 +714,10 @@ def _material(
         elif image.uri and image.uri.startswith("data:"):
             raw = base64.b64decode(image.uri.split(",", 1)[1])
         elif image.uri:
-            raw = (g.path.parent / image.uri).read_bytes()
+            file = external_file(g.path, image.uri)
+            if not file.is_file():
+                raise ValueError(f"{file} is not a readable file")
+            raw = file.read_bytes()
         else:
             raise ValueError("the image has no data")
         return color, decode_image(raw, f"{g.source}: {place}")

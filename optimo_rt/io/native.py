@@ -11,7 +11,9 @@ Joints are listed parent before child; ``parent`` is a name or null.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from optimo_rt.io.channels import check_rig, ik_handle, joint, key_rows, read_keys
@@ -127,7 +129,34 @@ def rig_doc(rig: Rig) -> dict[str, Any]:
     }
 
 
-def native_from_scene(scene: Scene) -> dict[str, Any]:
+def character_path(stored: str, scene_file: str | os.PathLike[str]) -> str:
+    """The character file a scene names: an absolute path as it is; a relative one relative to the scene
+    file's folder (as optimo-rt writes it), else, for a scene written before that, relative to the
+    working folder where that file exists there. Where neither exists, the scene-relative path (the one
+    an error then names)."""
+    if os.path.isabs(stored):
+        return stored
+    beside = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(scene_file)), stored))
+    if not os.path.exists(beside) and os.path.isfile(stored):
+        return stored
+    return beside
+
+
+def stored_character_path(path: str, folder: str | os.PathLike[str] | None) -> str:
+    """How a scene saved in ``folder`` names its character file: relative to that folder (the two travel
+    together), absolute when no folder is known or no relative path leads there (another drive)."""
+    target = os.path.abspath(path)
+    if folder is None:
+        return target
+    try:
+        return Path(os.path.relpath(target, os.path.abspath(folder))).as_posix()
+    except ValueError:
+        return target
+
+
+def native_from_scene(scene: Scene, folder: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+    """The scene as a document to be saved in ``folder`` (the character's path is written relative to
+    it; absolute where it is None)."""
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -137,13 +166,13 @@ def native_from_scene(scene: Scene) -> dict[str, Any]:
         "settings": settings_doc(scene.settings),
         "character": None
         if scene.character is None
-        else {"gltf": scene.character.path, "skin": scene.character.skin},
+        else {"gltf": stored_character_path(scene.character.path, folder), "skin": scene.character.skin},
         "original": None if scene.original is None else rig_doc(scene.original),
     }
 
 
-def dumps_native(scene: Scene) -> str:
-    return json.dumps(native_from_scene(scene), indent=1) + "\n"
+def dumps_native(scene: Scene, folder: str | os.PathLike[str] | None = None) -> str:
+    return json.dumps(native_from_scene(scene, folder), indent=1) + "\n"
 
 
 def read_weights(node: Node, names: set[str]) -> Weights:
@@ -258,7 +287,8 @@ def scene_from_native(doc: Any, source: str) -> Scene:
     char = root.get_or("character", None)
     character = None
     if char.value is not None:
-        character = CharacterRef(char.get("gltf").string(), char.get_or("skin", 0).integer())
+        stored = char.get("gltf").string()
+        character = CharacterRef(character_path(stored, source), char.get_or("skin", 0).integer())
     original = None
     orig_node = root.get_or("original", None)
     if orig_node.value is not None:

@@ -1,7 +1,8 @@
 """The command line's output files, checked before any work starts and written together at the end.
 
-An output may not be one of the command's inputs (the scene, ``--onto``, a plugin; compared as files,
-through symbolic and hard links) nor another output of the same command; it may not be empty; its
+An output may not be one of the command's inputs nor any file an input reads (:func:`files_read`: a
+glTF's external buffers and images, a scene's character file and its buffers and images; compared as
+files, through symbolic and hard links) nor another output of the same command; it may not be empty; its
 directory must exist and accept a new file. Errors name the option and the path as the user gave them.
 :func:`write_outputs` stages every output beside its target first and renames them into place only
 when all are on disk, so a failing ``--summary-json`` never leaves ``-o`` written.
@@ -10,7 +11,9 @@ when all are on disk, so a failing ``--summary-json`` never leaves ``-o`` writte
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import struct
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -40,6 +43,57 @@ def _inputs(paths: Sequence[str | os.PathLike[str] | None]) -> list[str]:
     return [os.fspath(p) for p in paths if p is not None and not os.fspath(p).startswith(BUILTIN_PREFIX)]
 
 
+def files_read(path: str) -> list[str]:
+    """Every file reading ``path`` reads: the file itself, a glTF's external buffers and images, a native
+    scene's character file (and the files it reads). The one definition of "an input" every command's
+    outputs are checked against. A file that cannot be parsed here is just itself (its reader will say
+    what is wrong with it)."""
+    from optimo_rt.io.gltf import external_file, external_uris, is_gltf_path
+
+    out = [path]
+    if is_gltf_path(path):
+        out += [os.fspath(external_file(path, uri)) for uri in external_uris(_gltf_json(path))]
+    elif path.lower().endswith(".json"):
+        character = _native_character(path)
+        if character is not None:
+            out += files_read(character)
+    return out
+
+
+_PEEK_BYTES = 64 << 20  # a document larger than this is not looked into for the files it names
+
+
+def _gltf_json(path: str) -> object:
+    """A glTF's JSON (a .gltf, or a .glb's JSON chunk), or None where it cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(20)
+            if head[:4] == b"glTF" and len(head) == 20:
+                length, kind = struct.unpack("<II", head[12:20])
+                text = f.read(min(length, _PEEK_BYTES)) if kind == 0x4E4F534A else b""
+            else:
+                text = head + f.read(_PEEK_BYTES)
+        return json.loads(text.decode("utf-8"))
+    except (OSError, ValueError, RecursionError, struct.error):
+        return None
+
+
+def _native_character(path: str) -> str | None:
+    """The character file a native scene names (resolved as its reader does), or None."""
+    from optimo_rt.io.native import character_path, looks_like_native
+
+    try:
+        if not os.path.isfile(path) or os.path.getsize(path) > _PEEK_BYTES:
+            return None
+        with open(path, encoding="utf-8") as f:
+            doc = json.load(f)
+    except (OSError, ValueError, RecursionError):
+        return None
+    character = doc.get("character") if looks_like_native(doc) else None
+    stored = character.get("gltf") if isinstance(character, dict) else None
+    return character_path(stored, path) if isinstance(stored, str) and stored else None
+
+
 def check_outputs(outputs: Sequence[Output], inputs: Sequence[str | os.PathLike[str] | None]) -> None:
     """Refuse, before any work, an output that would destroy an input or another output, or that cannot
     be written (:class:`InputError`). ``inputs`` may hold ``None`` and ``builtin:`` names (skipped)."""
@@ -48,10 +102,14 @@ def check_outputs(outputs: Sequence[Output], inputs: Sequence[str | os.PathLike[
         if out.path == "":
             raise InputError(out.option, '""', "an empty path: name the file to write")
         for given in [] if out.folder else files:  # a folder's files are new ones (frame_....png)
-            if same_file(out.path, given):
-                what = "an input" if out.path == given else f"the same file as the input {given}"
-                message = f"is {what}: writing it would destroy the input; choose another name"
-                raise InputError(out.option, out.path, message)
+            for read in files_read(given):
+                if same_file(out.path, read):
+                    if read != given:
+                        what = f"read by the input {given} ({read})"
+                    else:
+                        what = "an input" if out.path == given else f"the same file as the input {given}"
+                    message = f"is {what}: writing it would destroy the input; choose another name"
+                    raise InputError(out.option, out.path, message)
         for other in outputs[:n]:
             if same_file(out.path, other.path):
                 message = f"is also {other.option}: one would overwrite the other; choose another name"

@@ -127,9 +127,10 @@ def _ignore(_: str) -> None:
     pass
 
 
-def dumps_scene(scene: Scene, fmt: str = "native") -> str:
+def dumps_scene(scene: Scene, fmt: str = "native", folder: str | Path | None = None) -> str:
+    """The scene's text, to be saved in ``folder`` (a native scene names its character relative to it)."""
     if fmt == "native":
-        return dumps_native(scene)
+        return dumps_native(scene, folder)
     if fmt == "optimo":
         return dumps_optimo(scene)
     raise ValueError(f"unknown scene format {fmt!r}; choose from {', '.join(FORMATS)}")
@@ -144,7 +145,7 @@ def save_scene(scene: Scene, path: str | Path, fmt: str = "native") -> None:
             "",
             f"the OptiMo format holds one root joint; the scene has {len(roots)} ({', '.join(roots[:4])})",
         )
-    write_text_atomic(path, dumps_scene(scene, fmt))
+    write_text_atomic(path, dumps_scene(scene, fmt, Path(path).parent))
 
 
 def native_path(spec: str | Path) -> Path | None:
