@@ -164,7 +164,7 @@ def test_a_chain_deeper_than_mujoco_takes_is_evaluated_by_the_recursion() -> Non
     n, bone = 1100, 0.01
     rig = _chain(n, bone)
     text = rig_to_mjcf(rig, (0.0, -G, 0.0))  # built iteratively: no RecursionError
-    assert text.count("<body ") == n and text.count("</body>") == n
+    assert text.count("<body ") == n - 1 and text.count("</body>") == n - 1  # the leaf has no body
     with pytest.raises(InputError) as err:  # MuJoCo's reader stops at 500 levels: a one-line refusal
         InverseDynamics(rig, (0.0, -G, 0.0))
     assert "1100 joints deep" in str(err.value) and "\n" not in str(err.value)
@@ -197,3 +197,49 @@ def test_memory_does_not_grow_with_the_samples() -> None:
         assert tau.shape == (n, dyn.layout.nv)
     assert dyn.model.nv == dyn.copies * dyn.layout.nv
     assert dyn.model.narena < 64 * 2**20  # MuJoCo's default arena for this many hinges is ~400 MB
+
+
+def _with_leaves(rig: Rig, count: int, seed: int = 3) -> Rig:
+    """``rig`` with ``count`` still leaf joints hung on its joints (random offsets)."""
+    rng = np.random.default_rng(seed)
+    still = (Channel(), Channel(), Channel())
+    extra = tuple(
+        Joint(f"leaf{k}", int(rng.integers(len(rig.joints))), tuple(rng.normal(scale=0.1, size=3)), still)
+        for k in range(count)
+    )
+    return Rig(rig.joints + extra)
+
+
+@pytest.mark.parametrize("leaves", [0, 200])
+def test_still_leaf_joints_cost_nothing_and_keep_their_physics(leaves: int) -> None:
+    """The fox tail with 200 still leaf bones (its MuJoCo model crashed in mj_rne, sized by its hinges
+    only): the model holds no body per leaf, and its torques and every joint's world position agree with
+    the numpy recursive Newton-Euler and the rig's forward kinematics (independent implementations)."""
+    from optimo_rt.model.builtin import BUILTIN
+    from optimo_rt.solver.dynamics import DeepInverseDynamics
+
+    base = BUILTIN["fox-tail"]().rig
+    rig = _with_leaves(base, leaves)
+    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
+    assert dyn.model.nbody - 1 == dyn.copies * (len(base.joints) - 1 + (leaves > 0))  # +1: tail_tip bears
+    ref = DeepInverseDynamics(rig, (0.0, -G, 0.0))
+    rng = np.random.default_rng(5)
+    q, qd, qdd = (rng.normal(size=(7, dyn.layout.nv)) for _ in range(3))
+    np.testing.assert_allclose(dyn.run(q, qd, qdd), ref.run(q, qd, qdd), rtol=1e-7, atol=1e-9)
+    angles = np.zeros((7, len(rig.joints), 3))
+    for i, a in zip(*np.nonzero(dyn.layout.column >= 0), strict=True):
+        angles[:, i, a] = q[:, dyn.layout.column[i, a]]
+    _, world = forward_kinematics(rig, angles)
+    np.testing.assert_allclose(dyn.positions(), world, atol=1e-9)
+
+
+def test_a_one_joint_rig_evaluates() -> None:
+    """A lone joint (no bone, no hinge): its cost is 0, not a crash in mj_rne."""
+    keyed = Channel(keys=auto_tangents([1.0, 24.0, 48.0], [0.0, 1.0, 0.0]))
+    rig = Rig((Joint("only", -1, (0.1, 0.2, 0.3), (Channel(), keyed, Channel())),))
+    dyn = InverseDynamics(rig, (0.0, -G, 0.0))
+    q = np.zeros((3000, 0))
+    assert dyn.run(q, q, q).shape == (3000, 0)
+    np.testing.assert_allclose(dyn.positions(), np.broadcast_to([0.1, 0.2, 0.3], (3000, 1, 3)))
+    scene = Scene(rig, 1.0, 48.0, 24.0)
+    assert Evaluator(build_problem(scene)).evaluate(build_problem(scene).x0).torque_integral == 0.0

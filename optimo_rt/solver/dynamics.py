@@ -5,7 +5,9 @@ density); one hinge per Euler channel, listed z, y, x so that ``R = Rz Ry Rx`` a
 the Euler angles and their time derivatives. The root is fixed to the world; no armature, damping,
 springs, limits or contacts, so ``qfrc_inverse`` is the pure rigid-body joint torque.
 
-Joints without children carry no bone and so need no torque: they get no hinges (their torque is 0).
+Joints without children carry no bone and so need no torque: they get no hinges (their torque is 0)
+and no body either (their world position is their parent body's frame applied to their offset), so
+still leaf joints cost nothing: the fox tail with 200 leaf bones compiles the model of its 3 joints.
 
 To keep Python out of the per-sample loop, the evaluation model holds a chunk of copies of the
 character (all at the same place, contacts off): one ``mj_inverse`` call computes a chunk of samples.
@@ -112,8 +114,10 @@ def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
         if not opening:
             parts.append("</body>")
             continue
-        parts.append(f"<body name={quoteattr(f'{prefix}{i}')} pos={quoteattr(_fmt(offsets[i]))}>")
         kids = children[i]
+        if not kids:
+            continue  # a leaf: no hinge, no mass, no body (see InverseDynamics._xpos)
+        parts.append(f"<body name={quoteattr(f'{prefix}{i}')} pos={quoteattr(_fmt(offsets[i]))}>")
         if kids:
             for axis, vec in _HINGE_ORDER:
                 parts.append(f'<joint name={quoteattr(f"{prefix}{i}_{axis}")} type="hinge" axis="{vec}"/>')
@@ -251,10 +255,19 @@ class InverseDynamics:
             if self.model.joint(f"c0_{i}_{axis}").qposadr[0] != self.layout.column[i, axis]:
                 raise AssertionError("MuJoCo's qpos order does not match the DOF layout")
         joints = len(rig.joints)
-        self._body = np.array(
-            [[self.model.body(f"c{c}_{i}").id for i in range(joints)] for c in range(self.copies)],
-            dtype=np.intp,
-        )
+        parents = rig.parents()
+        bodied = np.zeros(joints, dtype=bool)
+        bodied[parents[parents >= 0]] = True
+        self._bodied = np.flatnonzero(bodied)
+        self._leaves = np.flatnonzero(~bodied & (parents >= 0))  # placed on their parent's body
+        self._leaf_offsets = rig.offsets()[self._leaves] * meters_per_unit
+        self._fixed = np.flatnonzero(~bodied & (parents < 0))  # a lone root joint: where it is put
+        self._fixed_positions = rig.offsets()[self._fixed] * meters_per_unit
+        self._body = np.zeros((self.copies, joints), dtype=np.intp)  # 0 (the world) for no body
+        for c in range(self.copies):
+            for i in self._bodied:
+                self._body[c, i] = self.model.body(f"c{c}_{i}").id
+        self._leaf_parent_body = self._body[:, parents[self._leaves]]
         self._positions = np.zeros((0, joints, 3))
         self._reverse: RecursiveNewtonEuler | None = None
         self._rne = np.zeros(self.model.nv)
@@ -293,7 +306,15 @@ class InverseDynamics:
         return self._rne.reshape(self.copies, self.layout.nv)[:count].copy()
 
     def _xpos(self, count: int) -> FloatArray:
-        return np.asarray(self.data.xpos)[self._body[:count]]
+        xpos = np.asarray(self.data.xpos)
+        out = np.empty((count, len(self.rig.joints), 3))
+        out[:, self._bodied] = xpos[self._body[:count, self._bodied]]
+        if len(self._leaves):
+            parent = self._leaf_parent_body[:count]
+            frame = np.asarray(self.data.xmat).reshape(-1, 3, 3)[parent]  # (count, L, 3, 3)
+            out[:, self._leaves] = xpos[parent] + np.einsum("clij,lj->cli", frame, self._leaf_offsets)
+        out[:, self._fixed] = self._fixed_positions
+        return out
 
     def run(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
         n = len(q)
