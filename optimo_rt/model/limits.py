@@ -9,6 +9,9 @@ from __future__ import annotations
 import os
 
 MAX_FRAME = 1e7  # |frame| of a key, a range end, a kernel centre; handle lengths, in frames
+# The shortest handle (frames) a key may have: below it a curve's bend is narrower than any quadrature
+# resolves in bounded work (a 5e-324-frame handle made the pieces graded towards it endless).
+MIN_HANDLE = 1e-6
 MAX_ANGLE = 1e4  # radians: |rotation| of keys and held values (1,600 turns)
 MAX_METERS = 1e4  # metres: |offset| and |IK target| components, after the scene's unit
 MIN_FPS, MAX_FPS = 1e-3, 1e5  # frames per second (and 1 / seconds_per_frame)

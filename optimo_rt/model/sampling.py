@@ -244,6 +244,7 @@ class Sensitivity:
 GAUSS_ORDER = 6  # Gauss-Legendre nodes per piece
 PIECE_FRAMES = 2.0  # longest piece between break points, frames
 SHORTEST_HANDLE_FRACTION = 1.0 / 6.0  # of its gap: the shortest handle the optimizer may set
+GRADING_FLOOR = 2.0**-60  # of PIECE_FRAMES: the narrowest graded piece (scenes keep handles >= 1e-6 frames)
 
 
 @dataclass(frozen=True)
@@ -313,7 +314,7 @@ def _graded(first: float, longest: float, reach: float) -> list[float]:
     """Distances from a break of the graded pieces' edges: first, 2 first, 4 first ... while the
     pieces are shorter than ``longest`` and inside ``reach``."""
     out: list[float] = []
-    d, width = 0.0, first
+    d, width = 0.0, max(first, longest * GRADING_FLOOR)  # at most 60 pieces, whatever the handle
     while width < longest and d + width < reach:
         d += width
         out.append(d)

@@ -272,3 +272,12 @@ def _check_channel(c: Channel, source: str, place: str, bound: float) -> None:
             i = int(bad[0])
             message = f"{what} {k[i, col]:g} is outside the range this tool takes (+-{b:g})"
             raise InputError(source, f"{place} key {i}", message)
+    for col, what in ((T_B, "key t_b"), (T_F, "key t_f")):
+        short = np.flatnonzero(np.abs(k[:, col]) < limits.MIN_HANDLE)
+        if len(short):
+            i = int(short[0])
+            message = (
+                f"{what} {k[i, col]:g} is a handle shorter than the shortest this tool takes "
+                f"({limits.MIN_HANDLE:g} frames)"
+            )
+            raise InputError(source, f"{place} key {i}", message)
