@@ -64,3 +64,46 @@ def test_a_handle_at_the_shortest_is_evaluated_in_bounded_work(tmp_path: Path) -
     q = scene_quadrature(scene)
     assert len(plain.times) < len(q.times) < len(plain.times) + 6 * 2 * 61
     np.testing.assert_allclose(q.weights.sum(), scene.max_frame - scene.min_frame, rtol=1e-12)
+
+
+# -- numbers and text JSON can hold that a scene cannot ----------------------------------------------
+@pytest.mark.parametrize(
+    ("token", "says"),
+    [
+        ("10000000000000000", "fps is outside the range"),  # an integer: 1e16 fps
+        ("2" + "0" * 308, "an integer too large"),  # past any float: OverflowError before
+        ("1" + "0" * 400, "401 digits is too large"),
+        ("1" + "0" * 5000, "5001 digits is too large"),  # past Python's own digit limit
+    ],
+)
+def test_integers_too_large_for_a_float_are_one_line_errors(
+    token: str, says: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = json.dumps(native_from_scene(BUILTIN["waving"]())).replace('"fps": 24.0', f'"fps": {token}')
+    assert token in text
+    src = tmp_path / "big.json"
+    src.write_text(text)
+    for argv in (["info", str(src)], ["convert", str(src), str(tmp_path / "o.anim")]):
+        error_line(argv, capsys, str(src), says)
+
+
+@pytest.mark.parametrize("where", ["joint", "scene", "gltf-node", "gltf-animation"])
+def test_lone_surrogates_in_names_are_one_line_errors(
+    where: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A JSON escape "\\ud800" decodes to text no UTF-8 file can hold (UnicodeEncodeError in info)."""
+    from tests.test_fuzz import glb_parts, write_glb
+
+    if where.startswith("gltf"):
+        doc, blob = glb_parts()
+        doc["nodes" if where == "gltf-node" else "animations"][0]["name"] = "a\ud800"
+        src = write_glb(tmp_path / "s.glb", doc, blob)
+    else:
+        native = native_from_scene(BUILTIN["waving"]())
+        if where == "joint":
+            native["joints"][-1]["name"] = "a\ud800"
+        else:
+            native["name"] = "a\ud800"
+        src = write_json(tmp_path / "s.json", native)
+    for argv in (["info", str(src)], ["convert", str(src), str(tmp_path / "o.bvh")]):
+        error_line(argv, capsys, str(src), "lone surrogate")

@@ -35,6 +35,7 @@ from optimo_rt.io.gltf_samplers import (
     translation_keys,
     value_keys,
 )
+from optimo_rt.io.names import text_problem
 from optimo_rt.io.png import decode_image
 from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
 from optimo_rt.model.curves import Channel, FloatArray, V
@@ -211,8 +212,22 @@ def open_gltf(path: str | Path) -> GltfFile:
     if doc is None:
         raise InputError(str(p), "", "not a readable glTF file")
     g = GltfFile(p, doc, [])
+    _check_names(g)
     _check_references(g)
     return g
+
+
+def _check_names(g: GltfFile) -> None:
+    """Every name is a string that a UTF-8 file can hold (a JSON escape can make a lone surrogate)."""
+    for kind in ("nodes", "animations", "skins", "meshes", "materials", "scenes"):
+        for i, item in enumerate(getattr(g.doc, kind, None) or []):
+            name = getattr(item, "name", None)
+            if name is None:
+                continue
+            problem = f"must be a string, got {type(name).__name__}" if not isinstance(name, str) else None
+            problem = problem or text_problem(name)
+            if problem:
+                raise g.fail(f"{kind}[{i}].name", problem)
 
 
 def _check_references(g: GltfFile) -> None:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from optimo_rt.errors import InputError
+from optimo_rt.io.names import text_problem
 
 # Nesting is refused past this depth (an OptiMo joint tree nests two levels per joint: a 5,000-joint
 # chain still reads); documents nested deeper than the C parser's recursion allows are read iteratively.
@@ -35,7 +36,7 @@ def load_json(path: str | Path, text: str | None = None) -> Any:
             raise InputError(source, "", e.strerror or str(e)) from None
     try:
         try:
-            return json.loads(text, parse_constant=_reject_constant)
+            return json.loads(text, parse_constant=_reject_constant, parse_int=_whole_number)
         except RecursionError:  # deeper than the C parser goes: measure, then read it without recursion
             depth, deepest = _nesting(text)
             if depth > MAX_DEPTH:
@@ -45,7 +46,27 @@ def load_json(path: str | Path, text: str | None = None) -> Any:
     except json.JSONDecodeError as e:
         raise InputError(source, f"line {e.lineno} column {e.colno}", f"malformed JSON: {e.msg}") from None
     except ValueError as e:
-        raise InputError(source, _constant_place(text), str(e)) from None
+        raise InputError(source, _constant_place(text) or _long_number_place(text), str(e)) from None
+
+
+# An integer longer than this many digits is past any float (1.8e308) and every bound a scene keeps.
+_MAX_DIGITS = 309
+
+
+def _whole_number(token: str) -> int:
+    """An integer token as an int; one longer than any float is an error (before Python's own limit on
+    converting digits, whose message names no place)."""
+    if len(token.lstrip("-")) > _MAX_DIGITS:
+        raise ValueError(f"an integer of {len(token.lstrip('-'))} digits is too large for a number")
+    return int(token)
+
+
+_LARGEST_INT = int(1.7976931348623157e308)  # past it an int converts to no float (OverflowError)
+
+
+def _long_number_place(text: str) -> str:
+    m = re.search(r"\d{%d}" % (_MAX_DIGITS + 1), text)
+    return "" if m is None else _place(text, m.start())
 
 
 def _constant_place(text: str) -> str:
@@ -154,7 +175,7 @@ def _loads_deep(text: str) -> Any:
         elif kind == "string":
             value = json.loads(tok)
         elif kind == "number":
-            value = json.loads(tok)
+            value = json.loads(tok, parse_int=_whole_number)
         else:
             value = _WORDS[tok]
         # a complete value: into its container, or the document
@@ -257,6 +278,8 @@ class Node:
         v = self.value
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.fail(f"expected a number, got {_kind(v)}")
+        if isinstance(v, int) and abs(v) > _LARGEST_INT:
+            raise self.fail("expected a finite number, got an integer too large for one")
         if not math.isfinite(v):
             raise self.fail(f"expected a finite number, got {v}")
         return float(v)
@@ -276,6 +299,9 @@ class Node:
     def string(self) -> str:
         if not isinstance(self.value, str):
             raise self.fail(f"expected a string, got {_kind(self.value)}")
+        problem = text_problem(self.value)
+        if problem:
+            raise self.fail(problem)
         return self.value
 
     def vector(self, n: int) -> tuple[float, ...]:

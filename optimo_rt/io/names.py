@@ -20,6 +20,16 @@ _BVH_BAD = re.compile(r"[\s{}]")
 FORMATS = {"anim": _ANIM_BAD, "bvh": _BVH_BAD}
 
 
+def text_problem(value: str) -> str | None:
+    """Why ``value`` is not text every file can hold (a JSON escape such as ``\\ud800`` decodes to a
+    lone surrogate, which no UTF-8 file can hold), or None."""
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError as e:
+        return f"holds a lone surrogate {value[e.start]!r} at character {e.start}: not text"
+    return None
+
+
 def _escape(name: str, fmt: str) -> str:
     out = FORMATS[fmt].sub("_", name) or "_"
     if fmt == "anim" and out[0].isdigit():
