@@ -253,7 +253,10 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     if not result.improved:
         _warn("the optimization did not improve on the original motion")
     folder = Path(args.output).parent if args.output else None
-    data = {"-o": dumps_scene(out_scene, args.format, folder), "--summary-json": json.dumps(summary, indent=2) + "\n"}
+    data = {
+        "-o": dumps_scene(out_scene, args.format, folder),
+        "--summary-json": json.dumps(summary, indent=2) + "\n",
+    }
     write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
     if not args.quiet:
         print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")

@@ -107,3 +107,88 @@ def test_lone_surrogates_in_names_are_one_line_errors(
         src = write_json(tmp_path / "s.json", native)
     for argv in (["info", str(src)], ["convert", str(src), str(tmp_path / "o.bvh")]):
         error_line(argv, capsys, str(src), "lone surrogate")
+
+
+# -- glTF fields that lie ----------------------------------------------------------------------------
+def _first(doc: dict, kind: int) -> dict:
+    return next(a for a in doc["accessors"] if a["componentType"] == kind)
+
+
+def _joint_past_skin(doc: dict, blob: bytearray) -> None:
+    """The first vertex's first influence names a joint past the skin's."""
+    prim = doc["meshes"][0]["primitives"][0]
+    a = doc["accessors"][prim["attributes"]["JOINTS_0"]]
+    v = doc["bufferViews"][a["bufferView"]]
+    at = v.get("byteOffset", 0) + a.get("byteOffset", 0)
+    width = {5121: 1, 5123: 2}[a["componentType"]]
+    blob[at : at + width] = (len(doc["skins"][0]["joints"]) + 5).to_bytes(width, "little")
+
+
+def _ibm_not_affine(doc: dict, blob: bytearray) -> None:
+    """The first inverse bind matrix's last row (column-major: element 3) is not 0 0 0 1."""
+    a = doc["accessors"][doc["skins"][0]["inverseBindMatrices"]]
+    at = doc["bufferViews"][a["bufferView"]].get("byteOffset", 0) + a.get("byteOffset", 0) + 3 * 4
+    blob[at : at + 4] = np.float32(0.5).tobytes()
+
+
+def _factor(doc: dict, blob: bytearray) -> None:
+    doc["materials"] = [{"pbrMetallicRoughness": {"baseColorFactor": [1e400, 1, 1, 1]}}]
+    for mesh in doc["meshes"]:
+        for prim in mesh["primitives"]:
+            prim["material"] = 0
+
+
+GLTF_LIES = {
+    "count-true": (lambda d, b: d["accessors"][0].__setitem__("count", True), "count must be a whole number"),
+    "count-negative": (
+        lambda d, b: d["accessors"][0].__setitem__("count", -1),
+        "count must be a whole number",
+    ),
+    # pygltflib reads a count written as a string as its number: the export writes the number
+    "count-string": (
+        lambda d, b: d["accessors"][0].__setitem__("count", str(d["accessors"][0]["count"])),
+        None,
+    ),
+    "joint-index-past-skin": (_joint_past_skin, "JOINTS_0 names joint"),
+    "ibm-last-row": (_ibm_not_affine, "not an affine transform"),
+    "view-offset-negative": (lambda d, b: d["bufferViews"][0].__setitem__("byteOffset", -8), "byteOffset"),
+    "accessor-offset-negative": (lambda d, b: d["accessors"][1].__setitem__("byteOffset", -4), "byteOffset"),
+    "path-null": (
+        lambda d, b: d["animations"][0]["channels"][0]["target"].__setitem__("path", None),
+        "target.path",
+    ),
+    "dev-zero": (lambda d, b: d["buffers"][0].__setitem__("uri", "/dev/zero"), "not a regular file"),
+    "huge-buffer": (lambda d, b: d["buffers"][0].__setitem__("byteLength", 4 << 30), "byteLength"),
+    "normalized-float": (
+        lambda d, b: _first(d, 5126).__setitem__("normalized", True),
+        "normalized is only for 8- and 16-bit",
+    ),
+    "ibm-not-mat4": (lambda d, b: d["skins"][0].__setitem__("inverseBindMatrices", 0), "must be float MAT4"),
+    "min-max-lie": (
+        lambda d, b: [a.__setitem__("min", [1e9] * len(a["min"])) for a in d["accessors"] if "min" in a],
+        None,
+    ),
+    "factor-1e400": (_factor, "baseColorFactor"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(GLTF_LIES))
+def test_a_gltf_whose_fields_lie_is_refused_or_exported_valid(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Each lie ends in a one-line error naming the field, or (min/max, which the export writes anew)
+    an export the Khronos validator accepts; never a traceback, a 4 GB read or an export it rejects."""
+    from tests.gltf_validator import problems, validate
+    from tests.test_fuzz import glb_parts, write_glb
+
+    doc, blob = glb_parts()
+    change, says = GLTF_LIES[name]
+    change(doc, blob)
+    src = write_glb(tmp_path / "lie.glb", doc, blob)
+    out = tmp_path / "out.glb"
+    if says is not None:
+        error_line(["convert", str(src), str(out)], capsys, str(src), says)
+        assert not out.exists()
+        return
+    assert main(["convert", str(src), str(out)]) == 0
+    assert problems(validate(out)) == []

@@ -335,8 +335,8 @@ def test_a_scenes_character_is_an_input_and_travels_with_the_scene(
 def test_a_scene_saved_elsewhere_names_its_character_relative_to_itself(
     fox_gltf: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from optimo_rt.io.native import scene_from_native
     from optimo_rt.io.jsondoc import load_json
+    from optimo_rt.io.native import scene_from_native
 
     scene = load_scene(fox_gltf)
     (tmp_path / "scenes").mkdir()

@@ -152,7 +152,9 @@ class GltfFile:
             )
         return data, offset, v.byteLength, v.byteStride
 
-    def accessor(self, index: int) -> NDArray[Any]:
+    def accessor(self, index: int, normalize: bool = True) -> NDArray[Any]:
+        """The accessor's elements (count, width); normalized integers as floats in [0, 1] or [-1, 1]
+        unless ``normalize`` is False (the stored integers, which min and max describe)."""
         accessors = self.doc.accessors
         if index is None or not 0 <= index < len(accessors):
             raise self.fail("accessors", f"no accessor {index}")
@@ -191,7 +193,7 @@ class GltfFile:
         else:
             rows = np.lib.stride_tricks.as_strided(raw, shape=(a.count, item), strides=(stride, 1))
             out = np.ascontiguousarray(rows).view(dtype).reshape(a.count, width)
-        if a.normalized and dtype.kind in "ui":
+        if a.normalized and normalize and dtype.kind in "ui":
             out = out.astype(np.float64) / float(2 ** (8 * dtype.itemsize - (dtype.kind == "i")) - 1)
         if dtype.kind == "f" and not np.isfinite(out).all():
             row = int(np.argwhere(~np.isfinite(out))[0][0])
@@ -538,6 +540,9 @@ def scene_from_gltf(
                 continue
             k = node_to_joint[node]
             target = ch.target.path
+            if target not in ("rotation", "translation", "scale", "weights"):
+                message = f"must be rotation, translation, scale or weights, got {target!r}"
+                raise g.fail(f"{place}.target.path", message)
             if target not in ("rotation", "translation") or (
                 target == "translation" and skel.parents[k] >= 0
             ):
@@ -599,6 +604,67 @@ def scene_from_gltf(
         character=CharacterRef(str(g.path), skin),
     )
     return scene, g.warnings
+
+
+_FACTORS = (
+    ("baseColorFactor", "pbrMetallicRoughness"), ("metallicFactor", "pbrMetallicRoughness"),
+    ("roughnessFactor", "pbrMetallicRoughness"), ("emissiveFactor", None), ("alphaCutoff", None),
+)  # fmt: skip
+
+
+def check_carried_data(g: GltfFile, skin: int) -> None:
+    """What an export carries over from a character's document is valid glTF, or an error naming the
+    element: every mesh and skin accessor reads (bounds, counts, finite floats, joint indices within the
+    skin), inverse bind matrices are float MAT4 with an affine last row, material factors are finite.
+    Accessor min/max are not trusted: the export writes them anew (:func:`true_bounds`)."""
+    doc = g.doc
+    joints = len(doc.skins[skin].joints or [])
+    for mi, mesh in enumerate(doc.meshes or []):
+        for pi, prim in enumerate(mesh.primitives or []):
+            place = f"meshes[{mi}].primitives[{pi}]"
+            attrs = {k: v for k, v in vars(prim.attributes).items() if v is not None}
+            counts = {k: len(g.accessor(v)) for k, v in attrs.items() if isinstance(v, int)}
+            if len(set(counts.values())) > 1:
+                raise g.fail(place, f"its attributes differ in count ({counts})")
+            for k, v in attrs.items():
+                if k.startswith("JOINTS_") and isinstance(v, int):
+                    top = int(g.accessor(v).max(initial=0))
+                    if top >= joints:
+                        raise g.fail(place, f"{k} names joint {top}; skin {skin} has {joints}")
+            if prim.indices is not None:
+                g.accessor(prim.indices)
+    for si, sk in enumerate(doc.skins or []):
+        if sk.inverseBindMatrices is None:
+            continue
+        a = doc.accessors[sk.inverseBindMatrices]
+        place = f"skins[{si}].inverseBindMatrices"
+        if a.type != "MAT4" or a.componentType != 5126:
+            got = f"{a.type} of component type {a.componentType}"
+            raise g.fail(place, f"must be float MAT4 matrices, got {got}")
+        m = g.accessor(sk.inverseBindMatrices).reshape(-1, 4, 4)
+        if len(m) != len(sk.joints or []):
+            raise g.fail(place, f"{len(m)} matrices for {len(sk.joints or [])} joints")
+        if not np.allclose(m[:, :, 3], [0.0, 0.0, 0.0, 1.0], atol=1e-5):  # column-major: the last row
+            raise g.fail(place, "a matrix whose last row is not 0 0 0 1 (not an affine transform)")
+    for i, material in enumerate(doc.materials or []):
+        for name, group in _FACTORS:
+            owner = getattr(material, group, None) if group else material
+            value = getattr(owner, name, None) if owner is not None else None
+            if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+                raise g.fail(f"materials[{i}].{name}", f"not a finite number ({value})")
+
+
+def true_bounds(g: GltfFile) -> None:
+    """Set every float accessor's min and max that the file gives to its data's (the validator checks
+    them; a file whose bounds lie would otherwise pass its lie on)."""
+    for i, a in enumerate(g.doc.accessors or []):
+        if (a.min is None and a.max is None) or a.bufferView is None:
+            continue
+        data = g.accessor(i, normalize=False)  # min/max are of the stored values, normalized or not
+        if len(data):
+            lo, hi = data.min(axis=0), data.max(axis=0)
+            cast = float if a.componentType == 5126 else int
+            a.min, a.max = [cast(x) for x in lo], [cast(x) for x in hi]
 
 
 def character_from_gltf(path: str | Path, rig: Rig, skin: int = 0) -> tuple[CharacterMesh, list[str]]:

@@ -20,7 +20,14 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_bytes_atomic
-from optimo_rt.io.gltf import FIRST_FRAME_EXTRA, _rest_rig, _skeleton, open_gltf
+from optimo_rt.io.gltf import (
+    FIRST_FRAME_EXTRA,
+    _rest_rig,
+    _skeleton,
+    check_carried_data,
+    open_gltf,
+    true_bounds,
+)
 from optimo_rt.io.timing import FIRST_FRAME, exact_frames, seconds, time_origin
 from optimo_rt.model.character import generated_character
 from optimo_rt.model.curves import FloatArray
@@ -163,6 +170,8 @@ def _source_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatArray
             f"the scene's joint(s) {', '.join(missing[:6])} are not in its glTF character",
         ) from None  # fmt: skip
     fold = {scene.rig.index(names[k]): m for k, m in skel.fold.items()}
+    check_carried_data(g, scene.character.skin)
+    true_bounds(g)
     blobs = [g.buffer(i) for i in range(len(doc.buffers))]
     offsets = np.cumsum([0] + [(len(b) + 3) // 4 * 4 for b in blobs])
     data = bytearray()

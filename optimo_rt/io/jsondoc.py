@@ -65,7 +65,7 @@ _LARGEST_INT = int(1.7976931348623157e308)  # past it an int converts to no floa
 
 
 def _long_number_place(text: str) -> str:
-    m = re.search(r"\d{%d}" % (_MAX_DIGITS + 1), text)
+    m = re.search(rf"\d{{{_MAX_DIGITS + 1}}}", text)
     return "" if m is None else _place(text, m.start())
 
 
