@@ -192,3 +192,78 @@ def test_a_gltf_whose_fields_lie_is_refused_or_exported_valid(
         return
     assert main(["convert", str(src), str(out)]) == 0
     assert problems(validate(out)) == []
+
+
+# -- rotations near 90 deg of pitch -------------------------------------------------------------------
+def _zyx(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Rz Ry Rx (degrees) by scipy, a rotation library nobody here wrote."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("ZYX", np.stack([z, y, x], axis=-1), degrees=True).as_matrix()
+
+
+PITCHES = np.array([-90.0, -90 + 1e-7, -89.999, 89.99, 90 - 1e-9, 90.0, 90 + 1e-6, 90.01, 91.0])
+
+
+def test_euler_angles_across_the_pitch_singularity_rebuild_the_rotation() -> None:
+    """At and near rot_y = +-90 deg (rot_x and rot_z turn about one axis), the angles read from a matrix
+    rebuild it, by scipy's composition, to 1e-7 (Ry(90) Rx(30) read as Ry(90) was 30 deg off)."""
+    from scipy.spatial.transform import Rotation
+
+    from optimo_rt.model.ik import euler_xyz_from_matrix, euler_xyz_track
+
+    rng = np.random.default_rng(7)
+    y = np.repeat(PITCHES, 8)
+    x, z = rng.uniform(-180, 180, len(y)), rng.uniform(-180, 180, len(y))
+    x[0], z[0] = 30.0, 0.0  # the issue's Ry(90) Rx(30), at -90 here and at +90 below
+    x[5 * 8], z[5 * 8] = 30.0, 0.0
+    r = _zyx(x, y, z)
+    for near in (np.zeros((len(y), 3)), rng.uniform(-3, 3, (len(y), 3))):
+        angles = euler_xyz_from_matrix(r, near)
+        back = Rotation.from_euler("ZYX", angles[:, ::-1]).as_matrix()
+        assert np.abs(back - r).max() < 1e-7
+    angles = euler_xyz_track(r, np.zeros(3))
+    back = Rotation.from_euler("ZYX", angles[:, ::-1]).as_matrix()
+    assert np.abs(back - r).max() < 1e-7
+    # along a track through the lock, the angles stay continuous (no jump of the split between x and z)
+    sweep = np.linspace(80.0, 100.0, 201)  # passes 90 exactly
+    r = _zyx(np.full_like(sweep, 30.0), sweep, np.full_like(sweep, 10.0))
+    track = euler_xyz_track(r, np.zeros(3))
+    assert np.abs(np.diff(np.degrees(track), axis=0)).max() < 5.0
+
+
+def test_a_gltf_key_at_90_deg_of_pitch_converts_to_glb_and_back_unchanged(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A joint's keys sweeping its pitch through 90 deg (Ry(90) Rx(30) among them) come back out of
+    ``convert`` x.glb y.glb as the same rotations (quaternions read with numpy, compared by angle)."""
+    from scipy.spatial.transform import Rotation
+
+    from tests.test_fuzz import glb_parts, write_glb
+
+    doc, blob = glb_parts()
+    sampler = doc["animations"][0]["samplers"][0]
+    out = doc["accessors"][sampler["output"]]
+    count = out["count"]
+    y = np.linspace(80.0, 100.0, count)
+    y[count // 2] = 90.0
+    x = np.full(count, 30.0)
+    z = np.where(np.arange(count) == count // 2, 0.0, 10.0)
+    quats = Rotation.from_matrix(_zyx(x, y, z)).as_quat().astype("<f4")  # x, y, z, w as glTF
+    at = doc["bufferViews"][out["bufferView"]].get("byteOffset", 0) + out.get("byteOffset", 0)
+    blob[at : at + quats.nbytes] = quats.tobytes()
+    src = write_glb(tmp_path / "pitch.glb", doc, blob)
+    dst = tmp_path / "back.glb"
+    assert main(["convert", str(src), str(dst)]) == 0, capsys.readouterr().err
+    import pygltflib
+
+    g = pygltflib.GLTF2().load(str(dst))
+    anim = g.animations[0]
+    channel = next(c for c in anim.channels if c.target.node == 0 and c.target.path == "rotation")
+    acc = g.accessors[anim.samplers[channel.sampler].output]
+    view = g.bufferViews[acc.bufferView]
+    raw = g.binary_blob()[view.byteOffset + (acc.byteOffset or 0) :][: acc.count * 16]
+    got = np.frombuffer(raw, dtype="<f4").reshape(-1, 4).astype(np.float64)
+    assert len(got) == count
+    diff = (Rotation.from_quat(got) * Rotation.from_quat(quats.astype(np.float64)).inv()).magnitude()
+    assert np.degrees(diff).max() < 1e-3  # float32 quaternions

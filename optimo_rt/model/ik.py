@@ -10,7 +10,10 @@ on the start.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.rig import IKHandle, Rig, euler_xyz
@@ -157,33 +160,81 @@ def _unit(v: FloatArray, fallback: FloatArray) -> tuple[FloatArray, FloatArray]:
     return out, norm
 
 
+# cos(rot_y) below which rot_x and rot_z are read as turning about one axis (gimbal lock): the general
+# formula's error grows as 1e-16 / cos, the lock's as cos; both stay below 1e-8 rad at this bound
+_LOCK = 1e-8
+
+
+def _wrap(a: FloatArray) -> FloatArray:
+    """Angles mapped into [-pi, pi)."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class _EulerSolutions:
+    """The Euler XYZ readings of rotations (M, 3, 3): two solutions where rot_y is off +-90 deg; at the
+    lock (``lock``), one line of them, ``rot_x - sign * rot_z = phase`` with ``sin(rot_y) = sign``."""
+
+    first: FloatArray
+    second: FloatArray
+    lock: NDArray[np.bool_]
+    sign: FloatArray
+    phase: FloatArray
+
+    @classmethod
+    def of(cls, r: FloatArray) -> _EulerSolutions:
+        cy = np.hypot(r[:, 2, 1], r[:, 2, 2])
+        rx = np.arctan2(r[:, 2, 1], r[:, 2, 2])
+        ry = np.arctan2(-r[:, 2, 0], cy)
+        rz = np.arctan2(r[:, 1, 0], r[:, 0, 0])
+        # Rz Ry(90) Rx: r01 = sin(x - z), r11 = cos(x - z); Rz Ry(-90) Rx: r01 = -sin(x + z), r11 = cos(x + z)
+        sign = np.where(r[:, 2, 0] <= 0.0, 1.0, -1.0)
+        phase = np.arctan2(sign * r[:, 0, 1], r[:, 1, 1])
+        first = np.stack([rx, ry, rz], axis=-1)
+        second = np.stack([rx + np.pi, np.pi - ry, rz + np.pi], axis=-1)
+        return cls(first, second, cy < _LOCK, sign, phase)
+
+    def locked(self, rows: NDArray[np.intp], near: FloatArray) -> FloatArray:
+        """The solutions (R, 3) on the lock's line nearest ``near`` (R, 3) for locked ``rows``."""
+        sign, phase = self.sign[rows], self.phase[rows]
+        d = _wrap(phase - (near[:, 0] - sign * near[:, 2]))
+        out = np.empty((len(rows), 3))
+        out[:, 0] = near[:, 0] + d / 2.0
+        out[:, 1] = near[:, 1] + _wrap(self.first[rows, 1] - near[:, 1])
+        out[:, 2] = near[:, 2] - sign * d / 2.0
+        return out
+
+
 def euler_xyz_from_matrix(r: FloatArray, near: FloatArray) -> FloatArray:
     """Euler angles (M, 3) with ``Rz Ry Rx = r``: of the two solutions (and their 2 pi turns), the one
-    nearest ``near``, so that curves of solved angles stay continuous."""
-    rx = np.arctan2(r[:, 2, 1], r[:, 2, 2])
-    ry = np.arctan2(-r[:, 2, 0], np.hypot(r[:, 2, 1], r[:, 2, 2]))
-    rz = np.arctan2(r[:, 1, 0], r[:, 0, 0])
-    first = np.stack([rx, ry, rz], axis=-1)
-    second = np.stack([rx + np.pi, np.pi - ry, rz + np.pi], axis=-1)
-    first = near + (first - near + np.pi) % (2.0 * np.pi) - np.pi
-    second = near + (second - near + np.pi) % (2.0 * np.pi) - np.pi
+    nearest ``near``, so that curves of solved angles stay continuous. At rot_y = +-90 deg (where only
+    rot_x -+ rot_z is defined) the nearest point of that line."""
+    near = np.broadcast_to(np.asarray(near, dtype=np.float64), (len(r), 3))
+    sol = _EulerSolutions.of(r)
+    first = near + _wrap(sol.first - near)
+    second = near + _wrap(sol.second - near)
     closer = np.sum((first - near) ** 2, axis=1) <= np.sum((second - near) ** 2, axis=1)
-    return np.where(closer[:, None], first, second)
+    out = np.where(closer[:, None], first, second)
+    rows = np.flatnonzero(sol.lock)
+    if len(rows):
+        out[rows] = sol.locked(rows, near[rows])
+    return out
 
 
 def euler_xyz_track(r: FloatArray, start: FloatArray) -> FloatArray:
     """Euler angles (F, 3) of rotations (F, 3, 3) in sequence, each solution the nearest to the one
     before (the first: nearest ``start``): :func:`euler_xyz_from_matrix` along a track, both solutions
     computed at once and only the choice made frame by frame."""
-    rx = np.arctan2(r[:, 2, 1], r[:, 2, 2])
-    ry = np.arctan2(-r[:, 2, 0], np.hypot(r[:, 2, 1], r[:, 2, 2]))
-    rz = np.arctan2(r[:, 1, 0], r[:, 0, 0])
-    candidates = (np.stack([rx, ry, rz], axis=-1), np.stack([rx + np.pi, np.pi - ry, rz + np.pi], axis=-1))
-    first, second = candidates[0].tolist(), candidates[1].tolist()
+    sol = _EulerSolutions.of(r)
+    first, second, lock = sol.first.tolist(), sol.second.tolist(), sol.lock.tolist()
     out = np.empty((len(r), 3))
     near = [float(x) for x in start]
     two_pi = 2.0 * np.pi
     for f in range(len(r)):  # plain floats: a Python loop over numpy scalars is ten times slower
+        if lock[f]:
+            near = sol.locked(np.array([f]), np.array([near]))[0].tolist()
+            out[f] = near
+            continue
         a = [n + (c - n + np.pi) % two_pi - np.pi for c, n in zip(first[f], near, strict=True)]
         b = [n + (c - n + np.pi) % two_pi - np.pi for c, n in zip(second[f], near, strict=True)]
         da = sum((x - n) ** 2 for x, n in zip(a, near, strict=True))
