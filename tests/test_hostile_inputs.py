@@ -267,3 +267,69 @@ def test_a_gltf_key_at_90_deg_of_pitch_converts_to_glb_and_back_unchanged(
     assert len(got) == count
     diff = (Rotation.from_quat(got) * Rotation.from_quat(quats.astype(np.float64)).inv()).magnitude()
     assert np.degrees(diff).max() < 1e-3  # float32 quaternions
+
+
+# -- BVH ----------------------------------------------------------------------------------------------
+BVH = """HIERARCHY
+ROOT hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+  JOINT knee
+  {
+    OFFSET 0 -1 0
+    CHANNELS 3 Zrotation Yrotation Xrotation
+    End Site
+    {
+      OFFSET 0 -1 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.04
+0 0 0 0 0 0 0 0 0
+0 0 0 0 0 0 10 0 0
+"""
+
+BVH_BREAKS = {
+    "channels-negative": (("CHANNELS 3 Zrotation", "CHANNELS -2 Zrotation"), "-2 channels (0 to 6)"),
+    "channels-too-many": (("CHANNELS 3 Zrotation", "CHANNELS 7 Zrotation"), "7 channels (0 to 6)"),
+    "end-site-holds-a-joint": (
+        (
+            "      OFFSET 0 -1 0\n    }",
+            "      OFFSET 0 -1 0\n      JOINT toe\n      {\n        OFFSET 0 0 1\n      }\n    }",
+        ),
+        "a JOINT inside the End Site of knee",
+    ),
+    "end-site-for-the-root": (("ROOT hips", "End Site"), "an End Site outside a joint"),
+    "end-site-with-channels": (
+        ("      OFFSET 0 -1 0\n    }", "      OFFSET 0 -1 0\n      CHANNELS 1 Xrotation\n    }"),
+        "channels outside a joint",
+    ),
+}
+
+
+def test_the_bvh_reproducer_reads() -> None:
+    """The unbroken file reads (so each break below is what the error is about)."""
+    import tempfile
+
+    from optimo_rt.io.bvh import read_bvh
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "ok.bvh"
+        path.write_text(BVH)
+        motion = read_bvh(path)
+    assert motion.names == ["hips", "knee", "knee_end"] and motion.frames.shape == (2, 9)
+
+
+@pytest.mark.parametrize("name", sorted(BVH_BREAKS))
+def test_a_broken_bvh_hierarchy_is_a_one_line_error(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A negative CHANNELS count hung the reader; an End Site holding a joint was a KeyError."""
+    (old, new), says = BVH_BREAKS[name]
+    assert old in BVH
+    src = tmp_path / "broken.bvh"
+    src.write_text(BVH.replace(old, new, 1))
+    error_line(["info", str(src)], capsys, str(src), says)

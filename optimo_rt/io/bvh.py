@@ -166,12 +166,19 @@ def read_bvh(path: str | Path) -> BvhMotion:
         while tokens[i] != "MOTION":
             tok = tokens[i]
             if tok in ("ROOT", "JOINT"):
+                if stack and stack[-1] in ends:
+                    where = names[stack[-1]].removesuffix("_end")
+                    message = f"a {tok} inside the End Site of {where} (an End Site has no children)"
+                    raise InputError(str(p), "HIERARCHY", message)
                 names.append(tokens[i + 1])
                 parents.append(stack[-1] if stack else -1)
                 offsets.append([0.0, 0.0, 0.0])
                 channels.append([])
                 i += 2
             elif tok == "End":
+                if not stack or stack[-1] in ends:
+                    where = "outside a joint" if not stack else "inside another End Site"
+                    raise InputError(str(p), "HIERARCHY", f"an End Site {where}")
                 ends.append(len(names))
                 names.append(f"{names[stack[-1]]}_end")
                 parents.append(stack[-1])
@@ -189,6 +196,9 @@ def read_bvh(path: str | Path) -> BvhMotion:
                 i += 4
             elif tok == "CHANNELS":
                 n = int(tokens[i + 1])
+                if not 0 <= n <= 6 or not stack or stack[-1] in ends:
+                    what = f"{n} channels (0 to 6)" if not 0 <= n <= 6 else "channels outside a joint"
+                    raise InputError(str(p), "CHANNELS", what)
                 channels[stack[-1]] = tokens[i + 2 : i + 2 + n]
                 for name in channels[stack[-1]]:
                     if name.lower() not in _CHANNEL_NAMES:
