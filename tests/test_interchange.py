@@ -89,7 +89,10 @@ def test_the_real_example_anim_reads_and_imports() -> None:
     np.testing.assert_allclose(rz.keys[:, 0], [1.0, 1.4, 1.8, 2.2])
     np.testing.assert_array_equal(rz.keys[:, 1], 0.0)
     np.testing.assert_allclose(rz.keys[:, 3:5], [[-0.4 / 3, 0.4 / 3]] * 4)
-    assert any("translateX curve(s) skipped" in n for n in notes)
+    # a joint's translate curves are its translation channels (cm in the file, metres in the scene)
+    moved = out.rig.joints[1].translation
+    assert moved is not None and not any("translateX curve(s) skipped" in n for n in notes)
+    np.testing.assert_allclose(moved[0].keys[:, 1], [0.013784618, 0.024244321])
     assert any("auto tangents approximated" in n for n in notes)
 
 

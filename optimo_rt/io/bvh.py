@@ -1,8 +1,9 @@
 """BVH: export of the sampled motion, and import of a BVH file as a scene.
 
 Export: every joint is written with ``Zrotation Yrotation Xrotation`` channels (BVH applies them in
-the order listed, which is ``R = Rz Ry Rx``, the rig's Euler XYZ) in degrees; the root also carries
-its position (its translation channels where it has them). A joint with no children ends in an
+the order listed, which is ``R = Rz Ry Rx``, the rig's Euler XYZ) in degrees; the root, and every
+joint with translation channels, also carries its position (in its parent's frame, in place of its
+offset). A joint with no children ends in an
 ``End Site`` of zero length. Samples are ``1 / rate`` s apart (Frame Time), from the first frame on
 (:mod:`optimo_rt.io.timing`); a scene with several roots is refused (BVH holds one skeleton).
 
@@ -71,7 +72,7 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
         lines.append(f"{pad}{kind} {name[j.name]}")
         lines.append(f"{pad}{{")
         lines.append(f"{pad}  OFFSET {' '.join(repr(float(x)) for x in j.offset)}")
-        if j.parent < 0:
+        if j.parent < 0 or j.translation is not None:
             lines.append(f"{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation")
         else:
             lines.append(f"{pad}  CHANNELS 3 Zrotation Yrotation Xrotation")
@@ -82,10 +83,13 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
     frame_time = 1.0 / export_rate(scene, rate)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time!r}"]
     deg = np.degrees(angles)
-    root_pos = root_positions(scene, frames)[:, roots[0]]
+    positions = root_positions(scene, frames)
+    moving = {i for i in order if rig.joints[i].parent < 0 or rig.joints[i].translation is not None}
     for f in range(len(frames)):
-        values: list[float] = list(root_pos[f])
+        values: list[float] = []
         for i in order:
+            if i in moving:
+                values += list(positions[f, i])
             values += [deg[f, i, 2], deg[f, i, 1], deg[f, i, 0]]
         lines.append(" ".join(repr(float(v)) for v in values))
     return "\n".join(lines) + "\n"

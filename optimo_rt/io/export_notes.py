@@ -4,8 +4,9 @@ optimo-rt's own format holds everything. The others hold:
 - ``optimo`` (the original OptiMo JSON): the rig, keys and aligned tangents, IK handles, frame range
   and rate (broken tangents are written aligned, to their out side).
 - ``anim`` (Maya .anim): the curves (keys and tangents) of rotations and IK targets, by node name.
-- ``gltf``: the character and the motion sampled as rotations (and a root's translation).
-- ``bvh``: the skeleton and the motion sampled as Euler angles (and the root's position).
+- ``gltf``: the character and the motion sampled as rotations (and every joint's translation).
+- ``bvh``: the skeleton and the motion sampled as Euler angles (and positions: the root's and every
+  joint's with translation channels).
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ def export_losses(scene: Scene, fmt: str) -> list[str]:
     if "ik" not in holds and scene.rig.ik_handles:
         names = ", ".join(h.name for h in scene.rig.ik_handles)
         out.append(f"the IK handles ({names}): their joints' solved rotations are written instead")
-    if "translation" not in holds and any(j.translation is not None for j in scene.rig.joints):
-        out.append("the root's translation channels: the root stays at its offset")
+    moving = [j.name for j in scene.rig.joints if j.translation is not None]
+    if "translation" not in holds and moving:
+        out.append(f"the translation channels of {', '.join(moving[:4])}: each stays at its offset")
     return [f"{fmt} cannot hold {item}" for item in out]

@@ -3,11 +3,12 @@
 - The skin's joints become the rig, named as in the file; non-joint ancestors of a root joint are
   folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
 - The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
-  channel, quaternions turned into continuous Euler XYZ curves, a root joint's translation into its
-  translation channels (see :mod:`optimo_rt.io.gltf_samplers` for what LINEAR, STEP and CUBICSPLINE
-  become: LINEAR exactly linear segments on broken keys, which the optimizer holds). Time 0 s is
-  frame 1, unless the file names its first frame (``extras.optimo_rt_first_frame`` on the animation,
-  as optimo-rt writes it). Other joints' translations and scales are held at rest (a warning).
+  channel, quaternions turned into continuous Euler XYZ curves, a joint's translation into its
+  translation channels, in its parent's frame (see :mod:`optimo_rt.io.gltf_samplers` for what
+  LINEAR, STEP and CUBICSPLINE become: LINEAR exactly linear segments on broken keys, which the
+  optimizer holds). Time 0 s is frame 1, unless the file names its first frame
+  (``extras.optimo_rt_first_frame`` on the animation, as optimo-rt writes it). Scales and morph
+  weights are held at rest (a warning where they move).
 - The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). The
   base-colour texture is read as PNG or JPEG (Pillow); a missing or unreadable one falls back to the
   material's base colour (a warning).
@@ -500,11 +501,31 @@ def _still_or_keyed(keyed: list[FloatArray], frames: FloatArray) -> list[Channel
     return out
 
 
+def _moves_off_rest(g: GltfFile, anim: Any, ch: Any, place: str, target: str) -> bool:
+    """Whether a scale or morph-weights channel holds anything but the rest (scale 1: the skeleton's
+    only one; weights: all zero), i.e. whether holding it at rest loses motion."""
+    samplers = anim.samplers or []
+    if not isinstance(ch.sampler, int) or not 0 <= ch.sampler < len(samplers):
+        raise g.fail(place, f"no sampler {ch.sampler!r} (the animation has {len(samplers)})")
+    values = g.accessor(samplers[ch.sampler].output).astype(np.float64)
+    rest = 1.0 if target == "scale" else 0.0
+    return bool(np.abs(values - rest).max(initial=0.0) > 1e-6)
+
+
 def _translation(
     moved: list[Channel | None] | None, offset: tuple[float, float, float]
 ) -> tuple[Channel, Channel, Channel] | None:
-    """A root's translation channels (its offset where an axis has none); None when nothing moves."""
-    if moved is None or not any(c is not None and c.animated for c in moved):
+    """A joint's translation channels (its offset where an axis has none); None when they neither move
+    nor hold it anywhere but at its offset."""
+    if moved is None:
+        return None
+    held_off = any(
+        c is not None
+        and not c.animated
+        and abs(c.value - offset[a]) > _CONSTANT_TOL * max(1.0, abs(offset[a]))
+        for a, c in enumerate(moved)
+    )
+    if not held_off and not any(c is not None and c.animated for c in moved):
         return None
     full = [c if c is not None else Channel(offset[a]) for a, c in enumerate(moved)]
     return (full[0], full[1], full[2])
@@ -528,7 +549,7 @@ def scene_from_gltf(
         anim_name = anim.name or f"animation {ai}"
         first = _first_frame(anim)
         node_to_joint = {n: k for k, n in enumerate(skel.nodes)}
-        ignored: set[str] = set()
+        ignored: dict[str, int] = {}  # channels whose motion is lost, by kind
         stepped = False
         worst_cubic, added = -1.0, 0
         for ci, ch in enumerate(anim.channels):
@@ -543,10 +564,9 @@ def scene_from_gltf(
             if target not in ("rotation", "translation", "scale", "weights"):
                 message = f"must be rotation, translation, scale or weights, got {target!r}"
                 raise g.fail(f"{place}.target.path", message)
-            if target not in ("rotation", "translation") or (
-                target == "translation" and skel.parents[k] >= 0
-            ):
-                ignored.add(target if target != "translation" else "translation (other than a root's)")
+            if target not in ("rotation", "translation"):
+                if _moves_off_rest(g, anim, ch, place, target):
+                    ignored[target] = ignored.get(target, 0) + 1
                 continue
             s = _sampler(g, anim, ch, place, 4 if target == "rotation" else 3)
             stepped = stepped or s.interpolation == "STEP"
@@ -577,8 +597,10 @@ def scene_from_gltf(
                 f"components) drawn as Euler Bezier segments with {added} key(s) added, within "
                 f"{worst_cubic:.3g} deg of the file's"
             )
-        for kind in sorted(ignored):
-            g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} channels are held at rest")
+        for kind, n in sorted(ignored.items()):
+            g.warnings.append(
+                f"{g.source}: animation {anim_name!r}: {n} {kind} channel(s) that move are held at rest"
+            )
     joints = tuple(
         Joint(
             names[k], skel.parents[k], offsets[k], (channels[k][0], channels[k][1], channels[k][2]),

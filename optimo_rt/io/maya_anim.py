@@ -21,8 +21,9 @@ time along that direction.
   are drawn flat, a warning). A key whose tangents are unlocked (``tanLock`` 0), or whose two sides
   differ (linear tangents between segments of different slope), keeps them broken.
   ``rotate.rotateX|Y|Z`` of a joint map to its rot channels,
-  ``translate.translateX|Y|Z`` of an IK handle to its target and of a root joint to its translation
-  channels (a travelling root, both ways); other attributes are reported and skipped.
+  ``translate.translateX|Y|Z`` of an IK handle to its target and of a joint to its translation
+  channels (a travelling joint, both ways, in its parent's frame); other attributes are reported
+  and skipped.
 - Time: a file frame F at the file's rate is ``(F - 1) / rate`` seconds, and second s is scene frame
   ``1 + s * fps`` (frame 1 is time 0 in every format optimo-rt reads or writes); at equal rates frames
   are kept as they are. Keys that land outside the scene's frame range are reported.
@@ -382,7 +383,7 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
     ang = ANGULAR_UNITS[anim.angular_unit]
     lin = LINEAR_UNITS[anim.linear_unit] / scene.settings.meters_per_unit
     for c in anim.curves:
-        moving_root = c.node in joints and rig.joints[joints[c.node]].parent < 0
+        moving_joint = c.node in joints  # a joint's translate: channels that travel (root or not)
         ref: ChannelRef | None = None
         if c.node in joints and c.attribute in _ROT:
             ref = ChannelRef("joint", joints[c.node], _ROT[c.attribute])
@@ -392,7 +393,7 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
             ref = ChannelRef("ik", handles[c.node], _POS[c.attribute])
             scale = lin
             tangent = internal_scale("linear", scene.settings.meters_per_unit)
-        elif moving_root and c.attribute in _POS:  # a root's translation: channels that travel
+        elif moving_joint and c.attribute in _POS:
             scale = lin
             tangent = internal_scale("linear", scene.settings.meters_per_unit)
         else:

@@ -251,8 +251,6 @@ def read_rig(root: Node) -> Rig:
         joints.append(joint(name, parent, jn.get("offset").vector(3), chans))
         moved = jn.get_or("translation", None)
         if moved.value is not None:
-            if parent != -1:
-                raise moved.fail("only a root joint has translation channels")
             tr = _channels(moved, POSITION_CHANNELS)
             joints[-1] = replace(joints[-1], translation=(tr[0], tr[1], tr[2]))
     if not joints:

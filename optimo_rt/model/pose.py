@@ -83,7 +83,8 @@ def pose_angles(scene: Scene, times: FloatArray, sampler: JointSampler | None = 
 
 
 def root_positions(scene: Scene, times: FloatArray) -> FloatArray:
-    """Offsets (T, J, 3) at frames ``times``: a root's translation channels where it has them."""
+    """Offsets (T, J, 3) at frames ``times``: a joint's translation channels where it has them (in its
+    parent's frame, as its offset)."""
     t = np.atleast_1d(np.asarray(times, dtype=np.float64))
     out = np.broadcast_to(scene.rig.offsets(), (len(t), len(scene.rig.joints), 3)).copy()
     for i, j in enumerate(scene.rig.joints):
@@ -95,15 +96,18 @@ def root_positions(scene: Scene, times: FloatArray) -> FloatArray:
 
 def world_matrices(scene: Scene, angles: FloatArray, times: FloatArray | None = None) -> FloatArray:
     """4x4 world transforms (T, J, 4, 4) of every joint for angles (T, J, 3), in scene units; with the
-    frames ``times`` (T,), roots with translation channels travel as those say."""
+    frames ``times`` (T,), joints with translation channels travel as those say: each replaces the
+    joint's offset in its parent's frame (a root's parent frame is the world), carrying its subtree."""
     rot, pos = forward_kinematics(scene.rig, angles)
     if times is not None:
         moved = root_positions(scene, times) - scene.rig.offsets()
         pos = pos.copy()
         for i, j in enumerate(scene.rig.joints):
             if j.translation is not None:
-                below = _subtree(scene, i)
-                pos[:, below] += moved[:, i][:, None, :]
+                shift = (
+                    moved[:, i] if j.parent < 0 else np.einsum("tab,tb->ta", rot[:, j.parent], moved[:, i])
+                )
+                pos[:, _subtree(scene, i)] += shift[:, None, :]
     m = np.zeros((*rot.shape[:2], 4, 4))
     m[..., :3, :3] = rot
     m[..., :3, 3] = pos

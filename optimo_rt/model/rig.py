@@ -28,9 +28,10 @@ BONE_DENSITY = 1000.0
 
 @dataclass(frozen=True)
 class Joint:
-    """``translation``: a root's animated position (pos_x, pos_y, pos_z, scene units), replacing its
-    offset when the motion plays or is exported (mocap roots travel); the dynamics keep the fixed root
-    at ``offset``. None for every other joint."""
+    """``translation``: the joint's animated position (pos_x, pos_y, pos_z, scene units, in its parent's
+    frame), replacing its offset when the motion plays or is exported (mocap roots travel; BVH and glTF
+    files move other joints too); the dynamics keep every joint at its ``offset``. None: the joint
+    stays at its offset."""
 
     name: str
     parent: int  # index into Rig.joints, -1 for the root

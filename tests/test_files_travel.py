@@ -1,0 +1,169 @@
+"""Files that travel (issue 23's interchange items), each checked against a reader optimo-rt did not
+write: the ``bvhio`` BVH parser, a glTF forward kinematics of the file's own nodes (pygltflib + scipy),
+the Maya devkit's tangent rules written out here, and Blender (``bpy``, in :mod:`tests.blender`) where
+the machine has it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optimo_rt.cli import main
+from optimo_rt.io.bvh import scene_from_bvh
+from optimo_rt.io.gltf import scene_from_gltf
+from optimo_rt.model.pose import pose_angles, world_matrices
+from tests.conftest import shared_file
+
+FOX = "gltf/Fox/glTF-Binary/Fox.glb"
+
+# a hip below the root that travels (as Blender's BVH exporter writes every unconnected bone), under
+# a root turned 90 deg about y: its position channels are in the root's frame, not the world's
+MOVING_HIP = """HIERARCHY
+ROOT root
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+  JOINT hip
+  {
+    OFFSET 0 10 0
+    CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+    JOINT knee
+    {
+      OFFSET 0 -5 0
+      CHANNELS 3 Zrotation Yrotation Xrotation
+      End Site
+      {
+        OFFSET 0 -5 0
+      }
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.04
+0 0 0 0 90 0 0 10 0 0 0 0 0 0 0
+1 0 0 0 90 0 3 10 1 0 0 30 0 0 45
+2 0 0 10 90 0 -2 11 4 0 20 0 30 0 0
+"""
+
+
+def _world_by_bvhio(path: Path, frame: int) -> dict[str, np.ndarray]:
+    bvhio = pytest.importorskip("bvhio", reason="the bvhio BVH parser (test extra) is the reference")
+    root = bvhio.readAsHierarchy(str(path))
+    root.loadPose(frame)
+    return {joint.Name: np.array(joint.PositionWorld, dtype=np.float64) for joint, _, _ in root.layout()}
+
+
+def test_translation_below_the_root_moves_in_its_parents_frame(tmp_path: Path) -> None:
+    """A joint's position channels replace its offset in its parent's frame (they were added in world
+    axes: 5 % of the character's size off on the Fox's hip): every joint where bvhio puts it."""
+    src = tmp_path / "hip.bvh"
+    src.write_text(MOVING_HIP)
+    scene, _ = scene_from_bvh(src)
+    assert scene.rig.joints[scene.rig.index("hip")].translation is not None
+    for f in range(3):
+        t = np.array([1.0 + f])
+        ours = world_matrices(scene, pose_angles(scene, t), t)[0]
+        for name, where in _world_by_bvhio(src, f).items():
+            np.testing.assert_allclose(ours[scene.rig.index(name), :3, 3], where, atol=1e-5, err_msg=name)
+
+
+@pytest.mark.parametrize("fmt", ["bvh", "glb", "anim", "json"])
+def test_translation_below_the_root_survives_export(
+    fmt: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """BVH export wrote position channels on the root only, silently (while claiming BVH holds
+    translation); every format that holds translation now carries the hip's, and reads it back."""
+    src = tmp_path / "hip.bvh"
+    src.write_text(MOVING_HIP)
+    scene, _ = scene_from_bvh(src)
+    out = tmp_path / f"again.{fmt}"
+    if fmt == "anim":
+        base = tmp_path / "base.json"
+        assert main(["convert", str(src), str(base)]) == 0
+        assert main(["convert", str(base), str(out)]) == 0
+        argv_back = ["convert", str(out), str(tmp_path / "back.json"), "--onto", str(base)]
+    else:
+        assert main(["convert", str(src), str(out)]) == 0
+        argv_back = ["convert", str(out), str(tmp_path / "back.json")]
+    err = capsys.readouterr().err
+    assert "translation" not in err, err
+    if fmt == "bvh":
+        assert out.read_text().count("CHANNELS 6") == 2
+        frames = [0, 1, 2]
+        for f in frames:
+            assert set(_world_by_bvhio(out, f)) >= {"root", "hip", "knee"}
+            for name, where in _world_by_bvhio(out, f).items():
+                np.testing.assert_allclose(where, _world_by_bvhio(src, f)[name], atol=1e-5, err_msg=name)
+    assert main(argv_back) == 0, capsys.readouterr().err
+    from optimo_rt.io.scenes import load_scene
+
+    back = load_scene(tmp_path / "back.json")
+    t = np.array([1.0, 2.0, 3.0])
+    before = world_matrices(scene, pose_angles(scene, t), t)[:, :, :3, 3]
+    tb = 1.0 + (t - 1.0) * back.fps / scene.fps  # the same seconds (a glTF has no frame rate: 24 fps)
+    after = world_matrices(back, pose_angles(back, tb), tb)[:, :, :3, 3]
+    if fmt == "glb":  # written in metres, read back in them
+        after = after * back.settings.meters_per_unit / scene.settings.meters_per_unit
+    order = [back.rig.index(n) for n in scene.rig.names]
+    np.testing.assert_allclose(after[:, order], before, atol=1e-4)
+
+
+def _gltf_world(path: Path, time: float) -> dict[str, np.ndarray]:
+    """Every node's world position at ``time`` by the glTF rules (T R S of each node, parents first),
+    sampling the file's own LINEAR channels (slerp for rotations) at a key time."""
+    import pygltflib
+    from scipy.spatial.transform import Rotation
+
+    g = pygltflib.GLTF2().load(str(path))
+    blob = g.binary_blob()
+
+    def read(index: int) -> np.ndarray:
+        a = g.accessors[index]
+        v = g.bufferViews[a.bufferView]
+        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[a.type]
+        start = (v.byteOffset or 0) + (a.byteOffset or 0)
+        return np.frombuffer(blob, "<f4", a.count * width, start).reshape(a.count, width).astype(np.float64)
+
+    local_t = {i: np.array(n.translation or [0.0, 0.0, 0.0]) for i, n in enumerate(g.nodes)}
+    local_r = {i: np.array(n.rotation or [0.0, 0.0, 0.0, 1.0]) for i, n in enumerate(g.nodes)}
+    anim = g.animations[0]
+    for ch in anim.channels:
+        s = anim.samplers[ch.sampler]
+        times, values = read(s.input)[:, 0], read(s.output)
+        k = int(np.argmin(np.abs(times - time)))
+        assert abs(times[k] - time) < 1e-6  # a key time: no interpolation rule needed
+        if ch.target.path == "translation":
+            local_t[ch.target.node] = values[k]
+        elif ch.target.path == "rotation":
+            local_r[ch.target.node] = values[k]
+    parent = {c: i for i, n in enumerate(g.nodes) for c in n.children or []}
+    world: dict[int, np.ndarray] = {}
+
+    def of(i: int) -> np.ndarray:
+        if i not in world:
+            m = np.eye(4)
+            m[:3, :3] = Rotation.from_quat(local_r[i]).as_matrix()
+            m[:3, 3] = local_t[i]
+            world[i] = of(parent[i]) @ m if i in parent else m
+        return world[i]
+
+    return {g.nodes[i].name: of(i)[:3, 3] for i in g.skins[0].joints}
+
+
+def test_the_fox_hip_travels_as_the_gltf_says() -> None:
+    """The Fox's b_Hip_01 (below the root) has translation keys: it was held at rest (a warning); now
+    every joint is where the file's own node hierarchy puts it, at key times of the first animation."""
+    path = shared_file(FOX)
+    scene, warnings = scene_from_gltf(path)
+    assert not any("held at rest" in w for w in warnings), warnings
+    key_times = [0.0, 0.5, 1.0]
+    size = scene.rig.size()
+    for time in key_times:
+        frame = np.array([1.0 + time * scene.fps])
+        ours = world_matrices(scene, pose_angles(scene, frame), frame)[0]
+        theirs = _gltf_world(path, time)
+        worst = max(float(np.abs(ours[scene.rig.index(n), :3, 3] - p).max()) for n, p in theirs.items())
+        assert worst < 1e-4 * size, (time, worst / size)
