@@ -167,3 +167,29 @@ def test_the_fox_hip_travels_as_the_gltf_says() -> None:
         theirs = _gltf_world(path, time)
         worst = max(float(np.abs(ours[scene.rig.index(n), :3, 3] - p).max()) for n, p in theirs.items())
         assert worst < 1e-4 * size, (time, worst / size)
+
+
+@pytest.mark.parametrize("fmt", ["bvh", "glb", "gltf"])
+def test_blender_reads_every_export_at_its_samples(fmt: str, tmp_path: Path) -> None:
+    """Blender imports the moving-hip scene's BVH and glTF exports with every bone head where
+    optimo-rt puts the joint, at every sample (the hip's translation below a turned root included)."""
+    from optimo_rt.io.bvh import sample_frames
+    from optimo_rt.io.timing import exact_frames
+    from tests.blender import bone_heads
+
+    src = tmp_path / "hip.bvh"
+    src.write_text(MOVING_HIP)
+    scene, _ = scene_from_bvh(src)
+    out = tmp_path / f"export.{fmt}"
+    assert main(["convert", str(src), str(out)]) == 0
+    if fmt == "bvh":
+        frames = sample_frames(scene)
+        heads = bone_heads(out, frames=[float(f) for f in 1.0 + np.arange(len(frames))])
+    else:
+        frames = exact_frames(scene)
+        heads = bone_heads(out, seconds=[float(s) for s in (frames - 1.0) / scene.fps])
+    ours = world_matrices(scene, pose_angles(scene, frames), frames)[:, :, :3, 3]
+    assert {"root", "hip", "knee"} <= set(heads)
+    size = scene.rig.size()
+    for name, where in heads.items():
+        np.testing.assert_allclose(where, ours[:, scene.rig.index(name)], atol=1e-6 * size, err_msg=name)
