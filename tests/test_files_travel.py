@@ -193,3 +193,97 @@ def test_blender_reads_every_export_at_its_samples(fmt: str, tmp_path: Path) -> 
     size = scene.rig.size()
     for name, where in heads.items():
         np.testing.assert_allclose(where, ours[:, scene.rig.index(name)], atol=1e-6 * size, err_msg=name)
+
+
+# -- Maya .anim: the devkit's tangent rules, warnings that mean something, units ---------------------
+def _anim_file(tmp_path: Path, keys: str, weighted: int = 0) -> Path:
+    path = tmp_path / "curve.anim"
+    path.write_text(
+        "animVersion 1.1;\ntimeUnit film;\nlinearUnit cm;\nangularUnit deg;\nstartTime 1;\nendTime 13;\n"
+        "anim rotate.rotateX rotateX hip 0 0 0;\nanimData {\n  input time;\n  output angular;\n"
+        f"  weighted {weighted};\n  preInfinity constant;\n  postInfinity constant;\n  keys {{\n{keys}  }}\n}}\n"
+    )
+    return path
+
+
+def _onto() -> object:
+    from optimo_rt.model.curves import Channel
+    from optimo_rt.model.rig import Joint, Rig
+    from optimo_rt.model.scene import Scene
+
+    z = (Channel(), Channel(), Channel())
+    return Scene(Rig((Joint("hip", -1, (0.0, 0.0, 0.0), z),)), 1.0, 13.0, 24.0)
+
+
+def _slope_deg(channel: object, frame: float, side: float) -> float:
+    """The curve's slope (deg per frame) just after (side +1) or before (-1) ``frame``."""
+    h = 1e-6
+    f = getattr(channel, "evaluate")  # noqa: B009
+    a, b = (frame, frame + h) if side > 0 else (frame - h, frame)
+    return float(np.degrees(f(np.array([b]))[0][0] - f(np.array([a]))[0][0]) / h)
+
+
+def test_a_maya_spline_tangent_on_an_end_key_points_at_its_neighbour(tmp_path: Path) -> None:
+    """The devkit's spline tangent at the first and last key is the slope to the one neighbour (it was
+    read flat, silently: 4.4 deg off on a 4-key curve); inside, the slope through both neighbours."""
+    from optimo_rt.io.maya_anim import import_anim, read_anim
+
+    keys = "".join(f"    {t} {v} spline spline 1 0 0;\n" for t, v in ((1, 0), (5, 20), (9, 10), (13, 40)))
+    notes: list[str] = []
+    scene = import_anim(read_anim(_anim_file(tmp_path, keys)), _onto(), notes)  # type: ignore[arg-type]
+    rx = scene.rig.joints[0].channels[0]
+    assert abs(_slope_deg(rx, 1.0, +1) - 20 / 4) < 1e-3  # towards key 2
+    assert abs(_slope_deg(rx, 13.0, -1) - 30 / 4) < 1e-3  # from key 3
+    assert abs(_slope_deg(rx, 5.0, +1) - 10 / 8) < 1e-3  # (10 - 0) / (9 - 1): through both neighbours
+    assert notes == []  # a spline is read exactly: nothing to warn about
+
+
+def test_a_weighted_handle_past_its_neighbour_warns_once_with_a_count(tmp_path: Path) -> None:
+    """A weighted tangent whose handle reaches beyond the next key was accepted silently."""
+    from optimo_rt.io.maya_anim import import_anim, read_anim
+
+    # keys 4 frames (1/6 s) apart; out handles of 0.5 s (12 frames) on keys 1 and 2
+    keys = (
+        "    1 0 fixed fixed 1 0 0 0 0.05 10 0.5;\n    5 20 fixed fixed 1 0 0 0 0.05 0 0.5;\n"
+        "    9 10 fixed fixed 1 0 0 0 0.05 0 0.05;\n"
+    )
+    notes: list[str] = []
+    import_anim(read_anim(_anim_file(tmp_path, keys, weighted=1)), _onto(), notes)  # type: ignore[arg-type]
+    past = [n for n in notes if "past the neighbouring key" in n]
+    assert len(past) == 1 and "2 key(s) on 1 curve(s)" in past[0] and "line 15" in past[0], notes
+
+
+def test_example_anim_warns_once_per_kind_and_only_where_something_is_lost() -> None:
+    """example.anim gave 40 warnings for 60 keys (one per key line, and its scale curves, constant at 1,
+    'skipped'); now one line per kind of approximation, with its count."""
+    from optimo_rt.io.maya_anim import import_anim, read_anim
+    from tests.test_interchange import _joints_rig
+
+    anim = read_anim(shared_file("maya_anim/ssbh_editor_fork/example.anim"))
+    notes: list[str] = []
+    import_anim(anim, _joints_rig(["joint1", "joint2", "joint3", "joint4", "joint5"]), notes)
+    assert len(notes) == 1, notes
+    assert "auto tangents approximated" in notes[0] and "36 key(s) on 12 curve(s)" in notes[0]
+
+
+def test_anim_export_writes_centimetres_and_says_nothing_false_about_units(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The .anim export warned 'lengths are written in scene units' while writing (rightly) cm; a user
+    who believed it rescaled by the unit factor. The hip's translateX keys are the BVH's x in cm."""
+    src = tmp_path / "hip.bvh"
+    src.write_text(MOVING_HIP.replace("OFFSET 0 10 0", "OFFSET 0 60 0"))  # 60 units tall: inches
+    scene, warnings = scene_from_bvh(src)
+    mpu = scene.settings.meters_per_unit
+    assert mpu != 1.0 and warnings
+    out = tmp_path / "hip.anim"
+    assert main(["convert", str(src), str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "length unit" not in err and "scene units" not in err, err
+    text = out.read_text()
+    assert "linearUnit cm;" in text
+    block = text[text.index("anim translate.translateX translateX hip") :]
+    block = block[block.index("keys {") : block.index("}")]
+    values = [float(line.split()[1]) for line in block.splitlines()[1:] if line.strip()]
+    bvh_x = [float(row.split()[6]) for row in MOVING_HIP.split("Frame Time: 0.04\n")[1].splitlines()]
+    np.testing.assert_allclose(values, np.array(bvh_x) * mpu / 0.01, rtol=1e-9)

@@ -3,7 +3,8 @@
 optimo-rt's own format holds everything. The others hold:
 - ``optimo`` (the original OptiMo JSON): the rig, keys and aligned tangents, IK handles, frame range
   and rate (broken tangents are written aligned, to their out side).
-- ``anim`` (Maya .anim): the curves (keys and tangents) of rotations and IK targets, by node name.
+- ``anim`` (Maya .anim): the curves (keys and tangents) of rotations, translations and IK targets,
+  by node name, lengths in centimetres.
 - ``gltf``: the character and the motion sampled as rotations (and every joint's translation).
 - ``bvh``: the skeleton and the motion sampled as Euler angles (and positions: the root's and every
   joint's with translation channels).
@@ -18,7 +19,7 @@ _DEFAULT = Settings()
 _HOLDS = {
     "native": {"settings", "weights", "terms", "character", "keys", "broken", "ik", "translation", "units"},
     "optimo": {"keys", "ik"},
-    "anim": {"keys", "broken", "ik", "translation"},
+    "anim": {"keys", "broken", "ik", "translation", "units"},  # lengths written in cm
     "gltf": {"character", "translation", "units"},
     "bvh": {"translation"},
 }

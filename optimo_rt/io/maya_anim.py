@@ -297,9 +297,12 @@ def _side_slope(k: int, t: FloatArray, v: FloatArray, kind: str, side: str) -> t
         near, far = (prev, nxt) if side == "in" else (nxt, prev)
         return (near if near is not None else far if far is not None else 0.0), None
     # spline, auto, clamped, plateau, slow, fast, global: a smooth slope through the neighbours;
-    # flat at the ends, and for the clamping kinds at a local extremum
+    # for the clamping kinds flat at a local extremum; at an end, a spline points at its one neighbour
+    # (the devkit's rule), the others are flat
     slope = 0.0
-    if prev is not None and nxt is not None:
+    if kind == "spline" and (prev is None) != (nxt is None):
+        slope = prev if prev is not None else nxt  # type: ignore[assignment]
+    elif prev is not None and nxt is not None:
         slope = float((v[k + 1] - v[k - 1]) / (t[k + 1] - t[k - 1]))
         if kind in ("auto", "clamped", "plateau") and prev * nxt <= 0:
             slope = 0.0
@@ -318,18 +321,23 @@ def internal_scale(output: str, meters_per_unit: float) -> float:
     return 1.0
 
 
+# attributes optimo-rt does not animate, and the value at which skipping their curve loses nothing
+_AT_REST = {"scaleX": 1.0, "scaleY": 1.0, "scaleZ": 1.0, "visibility": 1.0}
+_PAST_NEIGHBOUR = "weighted tangent handles reaching past the neighbouring key, drawn as written"
+
+
 def curve_keys(
     curve: AnimCurve, anim: AnimFile, scene_fps: float, value_scale: float, tangent_scale: float = 1.0
-) -> tuple[FloatArray, list[str]]:
+) -> tuple[FloatArray, list[tuple[int, str]]]:
     """Scene keys (K, 7) of a curve: frames at ``scene_fps``, values times ``value_scale``, tangent
     offsets' y (internal units) times ``tangent_scale``; broken where the file's tangents are unlocked
-    or its two sides differ."""
+    or its two sides differ. With them, each approximation met: (file line, what was approximated)."""
     keys = curve.keys
     t = file_frame_to_scene(np.array([k.time for k in keys]), anim.fps, scene_fps)
     v = np.array([k.value for k in keys]) * value_scale
     out = np.zeros((len(keys), KEY_WIDTH))
     out[:, T], out[:, V] = t, v
-    notes: list[str] = []
+    notes: list[tuple[int, str]] = []
     ang = ANGULAR_UNITS[anim.angular_unit]
     for k, key in enumerate(keys):
         gap_prev = t[k] - t[k - 1] if k > 0 else (t[k + 1] - t[k] if k + 1 < len(t) else 1.0)
@@ -346,11 +354,14 @@ def curve_keys(
                 angles[side] = math.atan2(y * tangent_scale, x * scene_fps)
                 if curve.weighted:
                     lengths[side] = x * scene_fps
+                    reach = gap_prev if side == "in" else gap_next
+                    if lengths[side] > reach * (1.0 + 1e-9) and (key.line, _PAST_NEIGHBOUR) not in notes:
+                        notes.append((key.line, _PAST_NEIGHBOUR))
             else:
                 slope, note = _side_slope(k, t, v, kind, side)
                 angles[side] = float(slope_angle(slope))
-                if note and f"line {key.line}: {note}" not in notes:
-                    notes.append(f"line {key.line}: {note}")
+                if note and (key.line, note) not in notes:
+                    notes.append((key.line, note))
         out[k, THETA], out[k, THETA_IN] = angles["out"], angles["in"]
         out[k, T_B], out[k, T_F] = -lengths["in"], lengths["out"]
         # locked tangents written through unit conversions differ by rounding only: one angle
@@ -379,6 +390,7 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
         )  # fmt: skip
     skipped: dict[str, int] = {}
     late: list[tuple[str, int, int]] = []
+    approximated: dict[str, tuple[int, set[str], int]] = {}  # what -> (keys, curves, first line)
     out = scene
     ang = ANGULAR_UNITS[anim.angular_unit]
     lin = LINEAR_UNITS[anim.linear_unit] / scene.settings.meters_per_unit
@@ -397,13 +409,17 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
             scale = lin
             tangent = internal_scale("linear", scene.settings.meters_per_unit)
         else:
-            skipped[c.attribute] = skipped.get(c.attribute, 0) + 1
+            rest = _AT_REST.get(c.attribute)
+            if rest is None or any(abs(k.value - rest) > 1e-9 for k in c.keys):  # else nothing is lost
+                skipped[c.attribute] = skipped.get(c.attribute, 0) + 1
             continue
         keys, key_notes = curve_keys(c, anim, scene.fps, scale, tangent)
         outside = (keys[:, 0] < scene.min_frame - 1e-9) | (keys[:, 0] > scene.max_frame + 1e-9)
         if outside.any():
             late.append((f"{c.node}.{c.attribute}", int(outside.sum()), len(keys)))
-        notes.extend(f"{anim.path}: {c.node}.{c.attribute}: {m}" for m in key_notes)
+        for line, what in key_notes:
+            n, curves, first_line = approximated.get(what, (0, set(), line))
+            approximated[what] = (n + 1, curves | {f"{c.node}.{c.attribute}"}, min(first_line, line))
         if len(keys) > 1:
             validate_keys(keys, anim.path, f"line {c.line}")
         channel = Channel(float(keys[0, 1])) if len(keys) == 1 else Channel(0.0, keys)
@@ -411,6 +427,10 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
             out = _with_translation(out, joints[c.node], _POS[c.attribute], channel)
         else:
             out = out.with_channel(ref, channel)
+    for what, (n, curves, first_line) in approximated.items():  # once per kind, with a count
+        notes.append(
+            f"{anim.path}: line {first_line}: {what} ({n} key(s) on {len(curves)} curve(s), the first here)"
+        )
     if late:
         first = ", ".join(f"{name} ({n} of {k})" for name, n, k in late[:4])
         notes.append(
@@ -418,9 +438,11 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
             f"(the file is at {anim.fps:g} fps, the scene at {scene.fps:g}): {first}"
             + (f" and {len(late) - 4} more curves" if len(late) > 4 else "")
         )
-    for attr, count in sorted(skipped.items()):
+    if skipped:
+        kinds = ", ".join(f"{attr} {count}" for attr, count in sorted(skipped.items()))
         notes.append(
-            f"{anim.path}: {count} {attr} curve(s) skipped: optimo-rt rigs animate rotations and IK targets"
+            f"{anim.path}: {sum(skipped.values())} curve(s) that move skipped ({kinds}): optimo-rt rigs "
+            "animate rotations, translations and IK targets"
         )
     return out
 
