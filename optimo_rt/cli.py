@@ -443,6 +443,35 @@ def _warn_renamed(scene: Scene, fmt: str) -> None:
             _warn(f"{name!r} is written as {written!r}: a {fmt} name cannot hold that")
 
 
+ALL_ANIMATIONS = "all"
+
+
+def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Scene]]:
+    """The input scene and, with ``--animation all`` from a glTF into a glTF, the scenes of its other
+    animations; a glTF input with several animations converted one only says so."""
+    from optimo_rt.io.gltf import animation_names, is_gltf_path
+
+    if args.animation != ALL_ANIMATIONS or not is_gltf_path(args.input):
+        scene = load_scene(args.input, args.animation, _warn)
+        names = animation_names(args.input) if is_gltf_path(args.input) else []
+        if len(names) > 1 and args.animation is None:
+            _warn(
+                f"{args.input} holds {len(names)} animations ({', '.join(names[:6])}): converting "
+                f"{names[0]!r} only (--animation NAME picks another"
+                + (", --animation all writes every one)" if fmt == "gltf" else ")")
+            )
+        return scene, []
+    if fmt != "gltf":
+        raise InputError(
+            "--animation", ALL_ANIMATIONS, f"every animation goes into a glTF output only, not {fmt}"
+        )
+    names = animation_names(args.input)
+    if not names:
+        raise InputError(args.input, "animations", "the file has no animation")
+    scenes = [load_scene(args.input, name, _warn if k == 0 else None) for k, name in enumerate(names)]
+    return scenes[0], scenes[1:]
+
+
 def cmd_convert(args: argparse.Namespace) -> int:
     from optimo_rt.io.bvh import save_bvh
     from optimo_rt.io.export_notes import export_losses
@@ -465,7 +494,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
     else:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
-        scene = load_scene(args.input, args.animation, _warn)
+        scene, more = _gltf_animations(args, fmt)
     if args.fps is not None and fmt not in ("gltf", "bvh"):
         raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
     rate = export_rate(scene, args.fps)
@@ -492,7 +521,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
     elif fmt == "anim":
         save_anim(scene, args.output)
     elif fmt == "gltf":
-        save_gltf(scene, args.output, rate)
+        save_gltf(scene, args.output, rate, also=more)
     else:
         save_bvh(scene, args.output, rate)
     print(f"wrote {args.output} ({fmt})")
@@ -640,7 +669,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("output", help="OUT.json | OUT.anim | OUT.glb | OUT.gltf | OUT.bvh")
     c.add_argument("--format", choices=EXPORT_FORMATS, help="output format (default: from the extension)")
     c.add_argument("--onto", help="with a .anim input: the scene whose rig receives its curves")
-    c.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    c.add_argument(
+        "--animation", help="which animation of a glTF file becomes the keys (all: every one, into a glTF)"
+    )
     c.add_argument("--fps", type=float, help="glTF / BVH: samples per second (default: the scene's fps)")
     c.add_argument(
         "--reduce-keys", type=float, metavar="DEG",

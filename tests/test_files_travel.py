@@ -287,3 +287,79 @@ def test_anim_export_writes_centimetres_and_says_nothing_false_about_units(
     values = [float(line.split()[1]) for line in block.splitlines()[1:] if line.strip()]
     bvh_x = [float(row.split()[6]) for row in MOVING_HIP.split("Frame Time: 0.04\n")[1].splitlines()]
     np.testing.assert_allclose(values, np.array(bvh_x) * mpu / 0.01, rtol=1e-9)
+
+
+# -- glTF: every animation, and warnings only where something is lost ------------------------------
+def test_a_multi_animation_gltf_says_what_it_converts_and_all_writes_every_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Fox.glb holds Survey, Walk and Run: a convert kept the first, silently; now it says so, and
+    ``--animation all`` writes the three (read back with pygltflib: names, lengths, first poses)."""
+    import pygltflib
+    from scipy.spatial.transform import Rotation
+
+    src = shared_file(FOX)
+    one = tmp_path / "one.glb"
+    assert main(["convert", str(src), str(one)]) == 0
+    err = capsys.readouterr().err
+    assert "holds 3 animations (Survey, Walk, Run)" in err and "--animation all" in err, err
+    assert len(pygltflib.GLTF2().load(str(one)).animations) == 1
+    every = tmp_path / "every.glb"
+    assert main(["convert", str(src), str(every), "--animation", "all"]) == 0, capsys.readouterr().err
+    source, out = pygltflib.GLTF2().load(str(src)), pygltflib.GLTF2().load(str(every))
+    assert [a.name.split("(")[-1].rstrip(")") for a in out.animations] == [a.name for a in source.animations]
+
+    def first_rotations(g: pygltflib.GLTF2, anim: pygltflib.Animation) -> tuple[float, dict[int, np.ndarray]]:
+        blob, out_q, end = g.binary_blob(), {}, 0.0
+        for ch in anim.channels:
+            s = anim.samplers[ch.sampler]
+            a, t = g.accessors[s.output], g.accessors[s.input]
+            end = max(end, t.max[0])
+            if ch.target.path == "rotation":
+                v = g.bufferViews[a.bufferView]
+                at = (v.byteOffset or 0) + (a.byteOffset or 0)
+                out_q[ch.target.node] = np.frombuffer(blob, "<f4", 4, at).astype(np.float64)
+        return end, out_q
+
+    for a_src, a_out in zip(source.animations, out.animations, strict=True):
+        end_src, q_src = first_rotations(source, a_src)
+        end_out, q_out = first_rotations(out, a_out)
+        assert abs(end_src - end_out) < 1.0 / 24 + 1e-6
+        for node, q in q_src.items():
+            angle = (Rotation.from_quat(q_out[node]) * Rotation.from_quat(q).inv()).magnitude()
+            assert np.degrees(angle) < 1e-3, (a_src.name, node)
+    assert main(["convert", str(src), str(tmp_path / "x.bvh"), "--animation", "all"]) == 2
+    line = [ln for ln in capsys.readouterr().err.splitlines() if "error" in ln]
+    assert len(line) == 1 and "--animation" in line[0] and "glTF output only" in line[0]
+
+
+@pytest.mark.parametrize(("scale", "warns"), [(1.0, False), (2.0, True)])
+def test_a_gltf_scale_channel_warns_only_where_it_moves(scale: float, warns: bool, tmp_path: Path) -> None:
+    """A Blender re-import always warned about channels 'held at rest' that are constant at rest (its
+    exporter writes a scale channel per bone); a scale that does move still warns, with a count."""
+    from tests.test_fuzz import glb_parts, write_glb
+
+    doc, blob = glb_parts()
+    anim = doc["animations"][0]
+    times = anim["samplers"][0]["input"]
+    count = doc["accessors"][times]["count"]
+    values = np.full((count, 3), scale, dtype="<f4")
+    while len(blob) % 4:
+        blob.append(0)
+    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": values.nbytes})
+    blob += values.tobytes()
+    doc["buffers"][0]["byteLength"] = len(blob)
+    doc["accessors"].append(
+        {"bufferView": len(doc["bufferViews"]) - 1, "componentType": 5126, "count": count, "type": "VEC3"}
+    )
+    for node in (0, 1):
+        anim["samplers"].append({"input": times, "output": len(doc["accessors"]) - 1})
+        anim["channels"].append(
+            {"sampler": len(anim["samplers"]) - 1, "target": {"node": node, "path": "scale"}}
+        )
+    path = write_glb(tmp_path / "scaled.glb", doc, blob)
+    _, warnings = scene_from_gltf(path)
+    moved = [w for w in warnings if "held at rest" in w]
+    assert (moved != []) == warns, warnings
+    if warns:
+        assert "2 scale channel(s) that move" in moved[0]

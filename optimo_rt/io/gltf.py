@@ -440,6 +440,16 @@ def _rest_rig(g: GltfFile, skel: Skeleton) -> tuple[list[str], list[tuple[float,
     return names, offsets, rest
 
 
+def _animation_name(index: int, anim: Any) -> str:
+    """The name that picks an animation: its own, or ``animation N`` where it has none."""
+    return anim.name if isinstance(anim.name, str) and anim.name else f"animation {index}"
+
+
+def animation_names(path: str | Path) -> list[str]:
+    """The names of a glTF file's animations, in order (``animation N`` for an unnamed one)."""
+    return [_animation_name(i, a) for i, a in enumerate(open_gltf(path).doc.animations or [])]
+
+
 def _animation(g: GltfFile, name: str | None) -> tuple[int, Any] | None:
     anims = g.doc.animations or []
     if not anims:
@@ -449,9 +459,9 @@ def _animation(g: GltfFile, name: str | None) -> tuple[int, Any] | None:
     if name is None:
         return 0, anims[0]
     for i, a in enumerate(anims):
-        if a.name == name:
+        if _animation_name(i, a) == name:
             return i, a
-    names = ", ".join(repr(a.name) for a in anims)
+    names = ", ".join(repr(_animation_name(i, a)) for i, a in enumerate(anims))
     raise g.fail("animations", f"no animation {name!r}; the file has {names}")
 
 
@@ -546,7 +556,7 @@ def scene_from_gltf(
     anim_name = ""
     if chosen is not None:
         ai, anim = chosen
-        anim_name = anim.name or f"animation {ai}"
+        anim_name = _animation_name(ai, anim)
         first = _first_frame(anim)
         node_to_joint = {n: k for k, n in enumerate(skel.nodes)}
         ignored: dict[str, int] = {}  # channels whose motion is lost, by kind

@@ -12,6 +12,7 @@ error and no warning (the tests run it).
 from __future__ import annotations
 
 import base64
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -312,23 +313,39 @@ def _clean_vertex_data(doc: Any, data: bytes, source: Path) -> bytes:
     return bytes(blob.data)
 
 
-def gltf_bytes(scene: Scene, binary: bool = True, rate: float | None = None) -> bytes:
+def gltf_bytes(
+    scene: Scene, binary: bool = True, rate: float | None = None, also: Sequence[Scene] = ()
+) -> bytes:
     """The scene's motion on its character as .glb (or .gltf with an embedded buffer) bytes, sampled
-    ``rate`` times a second (default: the scene's fps) on the grid of :mod:`optimo_rt.io.timing`."""
-    import pygltflib
+    ``rate`` times a second (default: the scene's fps) on the grid of :mod:`optimo_rt.io.timing`;
+    the motions of ``also`` (scenes of the same rig: a file's other animations) follow as more
+    animations."""
 
     doc, node_of, fold, data = _source_document(scene) if scene.character else _generated_document(scene)
     if scene.character:
         data = _clean_vertex_data(doc, data, Path(scene.character.path))
+    doc.animations = []
+    data = _prune(doc, data)  # the file's own animations go: their accessors and bytes too
+    blob = _Blob(doc, data)
+    for motion in (scene, *also):
+        if motion.rig.names != scene.rig.names:
+            raise InputError(motion.name, "", f"its rig is not {scene.name}'s: one file holds one rig")
+        doc.animations.append(_motion(motion, blob, node_of, fold, rate))
+    return _finish(doc, blob, binary)
+
+
+def _motion(
+    scene: Scene, blob: _Blob, node_of: list[int], fold: dict[int, FloatArray], rate: float | None
+) -> Any:
+    """The scene's motion as a glTF animation (its samplers' data added to ``blob``)."""
+    import pygltflib
+
     frames = exact_frames(scene, rate)
     angles = pose_angles(scene, frames)
     local = euler_xyz(angles)  # (F, J, 3, 3)
     for j, m in fold.items():
         local[:, j] = np.linalg.inv(m[:3, :3]) @ local[:, j]
     quats = _continuous(quaternions(local)).astype("f4")
-    doc.animations = []
-    data = _prune(doc, data)  # the file's own animations go: their accessors and bytes too
-    blob = _Blob(doc, data)
     times = blob.add(seconds(frames, scene).astype("f4").reshape(-1, 1), "SCALAR", 5126, minmax=True)
     samplers, channels = [], []
     for j in range(len(scene.rig.joints)):
@@ -353,7 +370,11 @@ def gltf_bytes(scene: Scene, binary: bool = True, rate: float | None = None) -> 
     origin = time_origin(scene)
     extras = {} if origin == FIRST_FRAME else {FIRST_FRAME_EXTRA: origin}
     name = scene.name or "optimo-rt"
-    doc.animations = [pygltflib.Animation(name=name, samplers=samplers, channels=channels, extras=extras)]
+    return pygltflib.Animation(name=name, samplers=samplers, channels=channels, extras=extras)
+
+
+def _finish(doc: Any, blob: _Blob, binary: bool) -> bytes:
+    """The document's bytes: .glb with its binary chunk, or .gltf with images and buffer as data URIs."""
     if not binary:  # a .gltf embeds images as data URIs (never also as a buffer view)
         for image in doc.images or []:
             if image.bufferView is not None:
@@ -375,5 +396,6 @@ def gltf_bytes(scene: Scene, binary: bool = True, rate: float | None = None) -> 
     return text.encode("utf-8")
 
 
-def save_gltf(scene: Scene, path: str | Path, rate: float | None = None) -> None:
-    write_bytes_atomic(path, gltf_bytes(scene, binary=str(path).lower().endswith(".glb"), rate=rate))
+def save_gltf(scene: Scene, path: str | Path, rate: float | None = None, also: Sequence[Scene] = ()) -> None:
+    binary = str(path).lower().endswith(".glb")
+    write_bytes_atomic(path, gltf_bytes(scene, binary=binary, rate=rate, also=also))
