@@ -444,6 +444,17 @@ def _warn_renamed(scene: Scene, fmt: str) -> None:
 
 
 ALL_ANIMATIONS = "all"
+AUTO_FPS = "auto"
+
+
+def _fps_option(text: str) -> float | str:
+    """--fps: a number, or ``auto``."""
+    if text == AUTO_FPS:
+        return AUTO_FPS
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number or 'auto': {text!r}") from None
 
 
 def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Scene]]:
@@ -477,7 +488,14 @@ def cmd_convert(args: argparse.Namespace) -> int:
     from optimo_rt.io.export_notes import export_losses
     from optimo_rt.io.gltf_export import save_gltf
     from optimo_rt.io.maya_anim import import_anim, read_anim, save_anim
-    from optimo_rt.io.timing import exact_frames, export_rate, sampling_loss, uniform_frames
+    from optimo_rt.io.timing import (
+        auto_rate,
+        exact_frames,
+        export_rate,
+        sampling_loss,
+        sampling_warning,
+        uniform_frames,
+    )
 
     check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
@@ -497,7 +515,12 @@ def cmd_convert(args: argparse.Namespace) -> int:
         scene, more = _gltf_animations(args, fmt)
     if args.fps is not None and fmt not in ("gltf", "bvh"):
         raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
-    rate = export_rate(scene, args.fps)
+    sampled = exact_frames if fmt == "gltf" else uniform_frames
+    if args.fps == AUTO_FPS:
+        rate, between = auto_rate(scene, sampled)
+        print(f"sampling at {rate:g} a second: within {between:.3g} deg of the motion between samples")
+    else:
+        rate = export_rate(scene, None if args.fps is None else float(args.fps))
     if args.reduce_keys is not None:
         from optimo_rt.model.key_reduction import reduce_keys_report
 
@@ -511,10 +534,13 @@ def cmd_convert(args: argparse.Namespace) -> int:
     for note in export_losses(scene, fmt):
         _warn(note)
     if fmt in ("gltf", "bvh"):
-        frames = exact_frames(scene, rate) if fmt == "gltf" else uniform_frames(scene, rate)
-        loss = sampling_loss(scene, frames)
-        if loss:
-            _warn(loss)
+        frames = sampled(scene, rate)
+        for loss in (
+            sampling_loss(scene, frames),
+            None if args.fps == AUTO_FPS else sampling_warning(scene, frames, rate, fmt),
+        ):
+            if loss:
+                _warn(loss)
     _warn_renamed(scene, fmt)
     if fmt in ("native", "optimo"):
         save_scene(scene, args.output, fmt)
@@ -672,7 +698,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--animation", help="which animation of a glTF file becomes the keys (all: every one, into a glTF)"
     )
-    c.add_argument("--fps", type=float, help="glTF / BVH: samples per second (default: the scene's fps)")
+    c.add_argument(
+        "--fps", type=_fps_option,
+        help="glTF / BVH: samples per second (default: the scene's fps); auto: the lowest rate that keeps "
+        "the motion within 0.5 deg between samples",
+    )  # fmt: skip
     c.add_argument(
         "--reduce-keys", type=float, metavar="DEG",
         help="refit dense keys (mocap, baked motion) to few keys within DEG degrees at every frame",

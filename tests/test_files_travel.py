@@ -363,3 +363,70 @@ def test_a_gltf_scale_channel_warns_only_where_it_moves(scale: float, warns: boo
     assert (moved != []) == warns, warnings
     if warns:
         assert "2 scale channel(s) that move" in moved[0]
+
+
+# -- sampled exports and what moves between samples ----------------------------------------------------
+def _spike_scene() -> object:
+    """One joint that swings 30 deg and back within one frame (keys at 1, 1.5, 2: flat tangents)."""
+    from optimo_rt.model.curves import Channel, auto_tangents
+    from optimo_rt.model.rig import Joint, Rig
+    from optimo_rt.model.scene import Scene
+
+    keys = auto_tangents(np.array([1.0, 1.5, 2.0, 3.0]), np.radians([0.0, 30.0, 0.0, 0.0]), "flat")
+    rx = Channel(0.0, keys)
+    return Scene(Rig((Joint("bone", -1, (0.0, 0.0, 0.0), (rx, Channel(), Channel())),)), 1.0, 3.0, 24.0)
+
+
+def _dense_loss(scene: object, rate: float) -> float:
+    """Degrees between the curve and straight lines through its samples every 1/rate s, on a dense grid
+    (the channel evaluated directly: no sampling code of the export)."""
+    rx = scene.rig.joints[0].channels[0]  # type: ignore[attr-defined]
+    step = scene.fps / rate  # type: ignore[attr-defined]
+    samples = 1.0 + step * np.arange(int(np.ceil(2.0 / step - 1e-9)) + 1)
+    dense = np.linspace(1.0, samples[-1], 4001)
+    truth = rx.evaluate(dense)[0]
+    line = np.interp(dense, samples, rx.evaluate(samples)[0])
+    return float(np.degrees(np.abs(truth - line).max()))
+
+
+def test_a_sampled_export_warns_what_moves_between_samples_and_fps_auto_keeps_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A 30 deg swing between two samples was lost silently; now the warning gives the figure, and
+    ``--fps auto`` writes the lowest rate (of the fps's multiples) that keeps within 0.5 deg."""
+    import re
+
+    from optimo_rt.io.native import dumps_native
+
+    src = tmp_path / "spike.json"
+    src.write_text(dumps_native(_spike_scene()))  # type: ignore[arg-type]
+    out = tmp_path / "spike.bvh"
+    assert main(["convert", str(src), str(out)]) == 0
+    err = capsys.readouterr().err
+    figure = re.search(r"miss up to ([0-9.]+) deg", err)
+    assert figure is not None and "--fps auto" in err, err
+    assert abs(float(figure.group(1)) - _dense_loss(_spike_scene(), 24.0)) < 0.05 * 30
+    assert main(["convert", str(src), str(out), "--fps", "auto"]) == 0
+    said = capsys.readouterr()
+    assert "miss up to" not in said.err, said.err
+    rate = 1.0 / float(re.search(r"Frame Time: (\S+)", out.read_text()).group(1))  # type: ignore[union-attr]
+    assert _dense_loss(_spike_scene(), rate) <= 0.5 * 1.05
+    lower = {48.0: 24.0, 72.0: 48.0, 96.0: 72.0, 144.0: 96.0, 192.0: 144.0, 288.0: 192.0, 384.0: 288.0}
+    assert round(rate) in lower and _dense_loss(_spike_scene(), lower[round(rate)]) > 0.5
+
+
+@pytest.mark.parametrize("value", ["5e-324", "1e-4", "-1", "nan", "1e300", "fast"])
+def test_a_bad_fps_option_is_a_one_line_error(
+    value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--fps 5e-324`` was an OverflowError traceback (a grid of 10^300 samples)."""
+    out = tmp_path / "x.bvh"
+    if value == "fast":
+        with pytest.raises(SystemExit) as stop:
+            main(["convert", "builtin:fox-tail", str(out), "--fps", value])
+        assert stop.value.code == 2 and "--fps" in capsys.readouterr().err
+    else:
+        assert main(["convert", "builtin:fox-tail", str(out), "--fps", value]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("optimo-rt: error: --fps"), lines
+    assert not out.exists()
