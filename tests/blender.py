@@ -37,7 +37,7 @@ def read(path):
     if path.lower().endswith(".bvh"):
         bpy.ops.import_anim.bvh(filepath=path, **args.get("bvh_options", {}))
     else:
-        bpy.ops.import_scene.gltf(filepath=path)
+        bpy.ops.import_scene.gltf(filepath=path, **args.get("gltf_options", {}))
     return next(o for o in bpy.data.objects if o.type == "ARMATURE")
 def heads(arm, frames=None, seconds=None):
     out = {b.name: [] for b in arm.pose.bones}

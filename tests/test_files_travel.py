@@ -430,3 +430,59 @@ def test_a_bad_fps_option_is_a_one_line_error(
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("optimo-rt: error: --fps"), lines
     assert not out.exists()
+
+
+# -- rest pose and bind pose --------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["waving", "conductor", "fox-tail", "skirt"])
+def test_a_generated_characters_rest_is_its_bind_pose(name: str, tmp_path: Path) -> None:
+    """Each joint's inverse bind matrix is the inverse of its node's world rest transform (the glTF
+    rule, computed here from the nodes with scipy): the node rest was the constant channel values while
+    the matrices were at zero angles, so Blender's rest view was off by up to 0.21 of the size."""
+    import pygltflib
+    from scipy.spatial.transform import Rotation
+
+    out = tmp_path / f"{name}.glb"
+    assert main(["convert", f"builtin:{name}", str(out)]) == 0
+    g = pygltflib.GLTF2().load(str(out))
+    parent = {c: i for i, n in enumerate(g.nodes) for c in n.children or []}
+
+    def world(i: int) -> np.ndarray:
+        n = g.nodes[i]
+        m = np.eye(4)
+        m[:3, :3] = Rotation.from_quat(n.rotation or [0, 0, 0, 1]).as_matrix()
+        m[:3, 3] = n.translation or [0, 0, 0]
+        return world(parent[i]) @ m if i in parent else m
+
+    skin = g.skins[0]
+    a = g.accessors[skin.inverseBindMatrices]
+    v = g.bufferViews[a.bufferView]
+    ibm = np.frombuffer(g.binary_blob(), "<f4", 16 * a.count, (v.byteOffset or 0) + (a.byteOffset or 0))
+    ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)  # column-major
+    for k, node in enumerate(skin.joints):
+        np.testing.assert_allclose(ibm[k] @ world(node), np.eye(4), atol=1e-5, err_msg=g.nodes[node].name)
+
+
+@pytest.mark.parametrize("from_matrices", [True, False])
+def test_blenders_rest_view_of_a_generated_character_is_its_bind_pose(
+    from_matrices: bool, tmp_path: Path
+) -> None:
+    """Blender's rest bones stand where the rig's joints stand at zero angles (the generated mesh's
+    bind pose), whether its importer takes them from the inverse bind matrices or from the nodes."""
+    from optimo_rt.model.builtin import BUILTIN
+    from optimo_rt.model.rig import forward_kinematics
+    from tests.blender import run_blender
+
+    out = tmp_path / "conductor.glb"
+    assert main(["convert", "builtin:conductor", str(out)]) == 0
+    script = (
+        "arm = read(args['path'])\n"
+        "reply({b.name: [b.head_local[0], b.head_local[2], -b.head_local[1]] for b in arm.data.bones})"
+    )
+    heads = run_blender(script, path=str(out), gltf_options={"guess_original_bind_pose": from_matrices})
+    scene = BUILTIN["conductor"]()
+    _, pos = forward_kinematics(scene.rig, np.zeros((1, len(scene.rig.joints), 3)))
+    pos = pos[0] * scene.settings.meters_per_unit
+    for name, head in heads.items():
+        np.testing.assert_allclose(
+            head, pos[scene.rig.index(name)], atol=1e-5 * scene.rig.size(), err_msg=name
+        )

@@ -101,7 +101,9 @@ class _Blob:
 
 
 def _generated_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatArray], bytes]:
-    """A new document with the rig as nodes, the generated mesh and a skin, in metres."""
+    """A new document with the rig as nodes, the generated mesh and a skin, in metres. The nodes' rest
+    is the mesh's bind pose (every angle zero, as its inverse bind matrices): Blender's rest view and
+    its bind pose agree; the motion, constant channels included, is in the animation."""
     import pygltflib
 
     mpu = scene.settings.meters_per_unit
@@ -112,12 +114,9 @@ def _generated_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatAr
     doc = pygltflib.GLTF2(asset=pygltflib.Asset(generator="optimo-rt", version="2.0"))
     doc.buffers = [pygltflib.Buffer(byteLength=0)]
     doc.bufferViews, doc.accessors = [], []
-    for j in rig.joints:
-        rest = np.array([[c.value for c in j.channels]])
+    for j in rig.joints:  # at the bind pose of the generated mesh (all angles zero): one rest for both
         doc.nodes.append(
-            pygltflib.Node(
-                name=j.name, translation=list(j.offset), rotation=quaternions(euler_xyz(rest))[0].tolist()
-            )
+            pygltflib.Node(name=j.name, translation=list(j.offset), rotation=[0.0, 0.0, 0.0, 1.0])
         )
     for i, j in enumerate(rig.joints):
         if j.parent >= 0:
