@@ -486,3 +486,46 @@ def test_blenders_rest_view_of_a_generated_character_is_its_bind_pose(
         np.testing.assert_allclose(
             head, pos[scene.rig.index(name)], atol=1e-5 * scene.rig.size(), err_msg=name
         )
+
+
+# -- Blender's own files ------------------------------------------------------------------------------
+_BLENDER_BVH_EXPORT = """
+arm = read(args['src'])
+bpy.context.view_layer.objects.active = arm
+arm.select_set(True)
+first, last = arm.animation_data.action.frame_range
+bpy.ops.export_anim.bvh(filepath=args['out'], frame_start=int(first), frame_end=int(last))
+reply([first, last])
+"""
+
+
+def test_a_bvh_written_by_blender_stands_up(tmp_path: Path) -> None:
+    """Blender's BVH exporter writes its Z-up world (the figure re-imported lying on its back, no
+    warning): it is turned to Y up, with a warning, and every joint is where the scene Blender read
+    puts it, frame for frame (a BVH's first frame is Blender's frame 1 and optimo-rt's frame 1)."""
+    from optimo_rt.model.builtin import BUILTIN
+    from tests.blender import run_blender
+
+    ours = tmp_path / "waving.bvh"
+    assert main(["convert", "builtin:waving", str(ours)]) == 0
+    theirs = tmp_path / "from_blender.bvh"
+    first, last = run_blender(_BLENDER_BVH_EXPORT, src=str(ours), out=str(theirs))
+    assert first == 1.0
+    scene, warnings = scene_from_bvh(theirs)
+    assert any("stands along Z" in w and "turned to Y up" in w for w in warnings), warnings
+    original = BUILTIN["waving"]()
+    frames = np.arange(1.0, last + 1.0)
+    want = world_matrices(original, pose_angles(original, frames), frames)[:, :, :3, 3]
+    got = world_matrices(scene, pose_angles(scene, frames), frames)[:, :, :3, 3]
+    for j, name in enumerate(original.rig.names):
+        np.testing.assert_allclose(got[:, scene.rig.index(name)], want[:, j], atol=1e-5, err_msg=name)
+    assert not any(j.translation is not None for j in scene.rig.joints)  # Blender's offsets repeated
+
+
+@pytest.mark.parametrize("name", ["fox-tail", "waving", "skirt"])
+def test_our_own_bvh_is_never_turned(name: str, tmp_path: Path) -> None:
+    """A chain lying along z (the fox tail) or a figure standing along y comes back as it left."""
+    out = tmp_path / f"{name}.bvh"
+    assert main(["convert", f"builtin:{name}", str(out)]) == 0
+    _, warnings = scene_from_bvh(out)
+    assert not any("stands along Z" in w for w in warnings)

@@ -12,7 +12,7 @@ Import: see :func:`scene_from_bvh`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -248,9 +248,46 @@ _UNIT_GUESSES = ((100.0, 0.01, "centimetres"), (40.0, 0.0254, "inches"),
                  (10.0, 0.0254 / 0.45, "CMU units (1/0.45 inch)"))  # fmt: skip
 
 
+# Z-up to Y-up, (x, y, z) -> (x, z, -y): each channel becomes another, its values negated or not
+_Z_UP_CHANNELS = {
+    "xposition": ("Xposition", 1.0), "yposition": ("Zposition", -1.0), "zposition": ("Yposition", 1.0),
+    "xrotation": ("Xrotation", 1.0), "yrotation": ("Zrotation", -1.0), "zrotation": ("Yrotation", 1.0),
+}  # fmt: skip
+_Z_UP_RATIO = 2.0  # a rest skeleton this many times taller along z than along y stands along z
+
+
+def _rest_positions(motion: BvhMotion) -> FloatArray:
+    out = np.zeros((len(motion.names), 3))
+    for j, p in enumerate(motion.parents):
+        out[j] = motion.offsets[j] + (out[p] if p >= 0 else 0.0)
+    return out
+
+
+def stands_along_z(motion: BvhMotion) -> bool:
+    """Whether the rest skeleton stands along z (Blender's BVH exporter writes its Z-up world): at least
+    ``_Z_UP_RATIO`` times its extent along y, which is not nothing (a flat chain or a tail along z is
+    no figure standing up)."""
+    extent = np.ptp(_rest_positions(motion), axis=0)
+    return bool(extent[1] > 0.0 and extent[2] > _Z_UP_RATIO * extent[1])
+
+
+def y_up(motion: BvhMotion) -> BvhMotion:
+    """A Z-up motion turned to Y-up: offsets and position channels as vectors (x, z, -y), rotations
+    about the turned axes (a z rotation becomes a y rotation, a y one a z one of the opposite sign)."""
+    names, signs = [], []
+    for chans in motion.channels:
+        turned = [_Z_UP_CHANNELS[c.lower()] for c in chans]
+        names.append([n for n, _ in turned])
+        signs += [s for _, s in turned]
+    offsets = np.stack([motion.offsets[:, 0], motion.offsets[:, 2], -motion.offsets[:, 1]], axis=1)
+    frames = motion.frames * np.array(signs)[None, :] if signs else motion.frames
+    return replace(motion, offsets=offsets, channels=names, frames=frames)
+
+
 def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
     """A scene of a BVH file: its joints (End Sites with a length become still joints ``PARENT_end``,
-    written back as End Sites), offsets,
+    written back as End Sites), offsets (a skeleton standing along Z, as Blender writes, turned to
+    Y up: a warning), position channels that move (or hold a joint off its offset),
     one key per frame on every rotation channel (converted exactly to the rig's Euler XYZ,
     ``R = Rz Ry Rx``, whatever the joint's channel order), frame 1 = the file's first frame at
     1 / Frame Time fps, and the root's translation as channels that play back and export (the dynamics
@@ -258,6 +295,12 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
     motion = read_bvh(path)
     source = str(path)
     warnings: list[str] = []
+    if stands_along_z(motion):
+        motion = y_up(motion)
+        warnings.append(
+            f"{source}: the skeleton stands along Z (as Blender's BVH exporter writes it): turned to "
+            "Y up, optimo-rt's up axis (x, y, z read as x, z, -y)"
+        )
     count = len(motion.frames)
     frames = 1.0 + np.arange(count, dtype=np.float64)
     col = 0
@@ -289,8 +332,10 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
             angles = euler_xyz_track(rot, np.zeros(3))
         rotations = (_keys(frames, angles[:, 0]), _keys(frames, angles[:, 1]), _keys(frames, angles[:, 2]))
         translation = None
-        if any(c is not None for c in pos):
-            base = motion.offsets[j]
+        base = motion.offsets[j]
+        off = [c is not None and (c.animated or abs(c.value - base[a]) > 1e-6 * max(1.0, abs(base[a])))
+               for a, c in enumerate(pos)]  # fmt: skip
+        if any(off):  # position channels that only repeat the offset (Blender writes them) are no motion
             # a position channel replaces the offset on its axis (BVH); the others keep it
             translation = tuple(c if c is not None else Channel(float(base[a])) for a, c in enumerate(pos))
         offset = motion.offsets[j]
