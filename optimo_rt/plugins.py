@@ -96,6 +96,8 @@ def call_term(name: str, fn: TermFunction, ctx: TermContext) -> FloatArray:
     """Run a plugin term; its result must be one finite number per sample."""
     try:
         out = np.asarray(fn(ctx), dtype=np.float64)
+    except SystemExit as e:  # the plugin's code, but the tool's process: the run ends, the tool goes on
+        raise RuntimeError(f"plugin term {name!r} called sys.exit({e.code!r})") from None
     except Exception as e:
         raise RuntimeError(f"plugin term {name!r} raised {type(e).__name__}: {e}") from None
     if out.shape != ctx.times.shape or not np.all(np.isfinite(out)):

@@ -177,3 +177,32 @@ def test_a_plugin_term_that_raises_leaves_the_scene_as_it_was(tmp_path: Path) ->
     # a scene that names a plugin term without --plugin: a clear error
     proc = _run("optimize", "builtin:waving", "--term", "plugin:elbow_bent", "-o", str(out))
     assert proc.returncode == 2 and "--plugin" in proc.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("where", ["term", "result"])
+def test_a_plugin_term_that_calls_sys_exit_ends_the_run_with_one_line(tmp_path: Path, where: str) -> None:
+    """sys.exit in a term, or in the conversion of what it returns (the result check), hung the run for
+    120 s: it is the user's code, but the tool stays in charge of its process."""
+    plugin = tmp_path / "leaving.py"
+    body = "sys.exit(3)" if where == "term" else "return Leaving()"
+    plugin.write_text(
+        "import sys\nfrom optimo_rt.plugins import register_term\n\n"
+        "class Leaving:\n    def __array__(self, *args, **kwargs):\n        sys.exit(3)\n\n"
+        f"def elbow_bent(ctx):\n    {body}\n\nregister_term('elbow_bent', elbow_bent)\n"
+    )
+    out = tmp_path / "out.json"
+    proc = _run(
+        "optimize",
+        "builtin:waving",
+        "--plugin",
+        str(plugin),
+        "--term",
+        "plugin:elbow_bent",
+        "-o",
+        str(out),
+        "-q",
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "elbow_bent" in lines[0] and "sys.exit(3)" in lines[0]
+    assert not out.exists()
