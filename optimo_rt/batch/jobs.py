@@ -150,7 +150,8 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
             }
         out_scene, summary = cli.optimize_scene(args, scene, notes.append, io.StringIO(), stop)
         temp.mkdir(parents=True)
-        _write_bytes(temp / SCENE, dumps_scene(out_scene).encode("utf-8"))
+        # the scene names its character relative to its folder: temp and the clip's folder are siblings
+        _write_bytes(temp / SCENE, dumps_scene(out_scene, "native", temp).encode("utf-8"))
         export = None
         if plan.export is not None:
             export = export_name(clip.source, plan.export)
