@@ -22,9 +22,9 @@ from benchmarks.common import ROOT, parser, report, scenes
 from benchmarks.convergence import true_reduction
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.key_reduction import reduce_keys
-from optimo_rt.model.plausibility import plausibility
+from optimo_rt.model.plausibility import judge
 from optimo_rt.model.scene import Scene, Weights
-from optimo_rt.solver.problem import build_problem, scene_limits
+from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession, default_algorithm
 
 SHARED = ROOT.parent / "shared" / "data"
@@ -59,8 +59,7 @@ def measure(name: str, scene: Scene, reg: float, limits: bool) -> dict[str, obje
     result = session.wait()
     seconds = time.perf_counter() - t0
     after = problem.apply(result.x)
-    held = scene_limits(scene)
-    report_ = plausibility(after, scene, held)
+    report_ = judge(after, scene)  # against every limit, whether the run was held to them or not
     return {
         "scene": name,
         "reg": reg,
