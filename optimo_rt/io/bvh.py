@@ -1,8 +1,9 @@
 """BVH: export of the sampled motion, and import of a BVH file as a scene.
 
 Export: every joint is written with ``Zrotation Yrotation Xrotation`` channels (BVH applies them in
-the order listed, which is ``R = Rz Ry Rx``, the rig's Euler XYZ) in degrees; the root also carries
-its position (its translation channels where it has them). A joint with no children ends in an
+the order listed, which is ``R = Rz Ry Rx``, the rig's Euler XYZ) in degrees; the root, and every
+joint with translation channels, also carries its position (in its parent's frame, in place of its
+offset). A joint with no children ends in an
 ``End Site`` of zero length. Samples are ``1 / rate`` s apart (Frame Time), from the first frame on
 (:mod:`optimo_rt.io.timing`); a scene with several roots is refused (BVH holds one skeleton).
 
@@ -11,7 +12,7 @@ Import: see :func:`scene_from_bvh`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +72,7 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
         lines.append(f"{pad}{kind} {name[j.name]}")
         lines.append(f"{pad}{{")
         lines.append(f"{pad}  OFFSET {' '.join(repr(float(x)) for x in j.offset)}")
-        if j.parent < 0:
+        if j.parent < 0 or j.translation is not None:
             lines.append(f"{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation")
         else:
             lines.append(f"{pad}  CHANNELS 3 Zrotation Yrotation Xrotation")
@@ -82,10 +83,13 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
     frame_time = 1.0 / export_rate(scene, rate)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time!r}"]
     deg = np.degrees(angles)
-    root_pos = root_positions(scene, frames)[:, roots[0]]
+    positions = root_positions(scene, frames)
+    moving = {i for i in order if rig.joints[i].parent < 0 or rig.joints[i].translation is not None}
     for f in range(len(frames)):
-        values: list[float] = list(root_pos[f])
+        values: list[float] = []
         for i in order:
+            if i in moving:
+                values += list(positions[f, i])
             values += [deg[f, i, 2], deg[f, i, 1], deg[f, i, 0]]
         lines.append(" ".join(repr(float(v)) for v in values))
     return "\n".join(lines) + "\n"
@@ -166,12 +170,19 @@ def read_bvh(path: str | Path) -> BvhMotion:
         while tokens[i] != "MOTION":
             tok = tokens[i]
             if tok in ("ROOT", "JOINT"):
+                if stack and stack[-1] in ends:
+                    where = names[stack[-1]].removesuffix("_end")
+                    message = f"a {tok} inside the End Site of {where} (an End Site has no children)"
+                    raise InputError(str(p), "HIERARCHY", message)
                 names.append(tokens[i + 1])
                 parents.append(stack[-1] if stack else -1)
                 offsets.append([0.0, 0.0, 0.0])
                 channels.append([])
                 i += 2
             elif tok == "End":
+                if not stack or stack[-1] in ends:
+                    where = "outside a joint" if not stack else "inside another End Site"
+                    raise InputError(str(p), "HIERARCHY", f"an End Site {where}")
                 ends.append(len(names))
                 names.append(f"{names[stack[-1]]}_end")
                 parents.append(stack[-1])
@@ -189,6 +200,9 @@ def read_bvh(path: str | Path) -> BvhMotion:
                 i += 4
             elif tok == "CHANNELS":
                 n = int(tokens[i + 1])
+                if not 0 <= n <= 6 or not stack or stack[-1] in ends:
+                    what = f"{n} channels (0 to 6)" if not 0 <= n <= 6 else "channels outside a joint"
+                    raise InputError(str(p), "CHANNELS", what)
                 channels[stack[-1]] = tokens[i + 2 : i + 2 + n]
                 for name in channels[stack[-1]]:
                     if name.lower() not in _CHANNEL_NAMES:
@@ -234,9 +248,46 @@ _UNIT_GUESSES = ((100.0, 0.01, "centimetres"), (40.0, 0.0254, "inches"),
                  (10.0, 0.0254 / 0.45, "CMU units (1/0.45 inch)"))  # fmt: skip
 
 
+# Z-up to Y-up, (x, y, z) -> (x, z, -y): each channel becomes another, its values negated or not
+_Z_UP_CHANNELS = {
+    "xposition": ("Xposition", 1.0), "yposition": ("Zposition", -1.0), "zposition": ("Yposition", 1.0),
+    "xrotation": ("Xrotation", 1.0), "yrotation": ("Zrotation", -1.0), "zrotation": ("Yrotation", 1.0),
+}  # fmt: skip
+_Z_UP_RATIO = 2.0  # a rest skeleton this many times taller along z than along y stands along z
+
+
+def _rest_positions(motion: BvhMotion) -> FloatArray:
+    out = np.zeros((len(motion.names), 3))
+    for j, p in enumerate(motion.parents):
+        out[j] = motion.offsets[j] + (out[p] if p >= 0 else 0.0)
+    return out
+
+
+def stands_along_z(motion: BvhMotion) -> bool:
+    """Whether the rest skeleton stands along z (Blender's BVH exporter writes its Z-up world): at least
+    ``_Z_UP_RATIO`` times its extent along y, which is not nothing (a flat chain or a tail along z is
+    no figure standing up)."""
+    extent = np.ptp(_rest_positions(motion), axis=0)
+    return bool(extent[1] > 0.0 and extent[2] > _Z_UP_RATIO * extent[1])
+
+
+def y_up(motion: BvhMotion) -> BvhMotion:
+    """A Z-up motion turned to Y-up: offsets and position channels as vectors (x, z, -y), rotations
+    about the turned axes (a z rotation becomes a y rotation, a y one a z one of the opposite sign)."""
+    names, signs = [], []
+    for chans in motion.channels:
+        turned = [_Z_UP_CHANNELS[c.lower()] for c in chans]
+        names.append([n for n, _ in turned])
+        signs += [s for _, s in turned]
+    offsets = np.stack([motion.offsets[:, 0], motion.offsets[:, 2], -motion.offsets[:, 1]], axis=1)
+    frames = motion.frames * np.array(signs)[None, :] if signs else motion.frames
+    return replace(motion, offsets=offsets, channels=names, frames=frames)
+
+
 def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
     """A scene of a BVH file: its joints (End Sites with a length become still joints ``PARENT_end``,
-    written back as End Sites), offsets,
+    written back as End Sites), offsets (a skeleton standing along Z, as Blender writes, turned to
+    Y up: a warning), position channels that move (or hold a joint off its offset),
     one key per frame on every rotation channel (converted exactly to the rig's Euler XYZ,
     ``R = Rz Ry Rx``, whatever the joint's channel order), frame 1 = the file's first frame at
     1 / Frame Time fps, and the root's translation as channels that play back and export (the dynamics
@@ -244,6 +295,12 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
     motion = read_bvh(path)
     source = str(path)
     warnings: list[str] = []
+    if stands_along_z(motion):
+        motion = y_up(motion)
+        warnings.append(
+            f"{source}: the skeleton stands along Z (as Blender's BVH exporter writes it): turned to "
+            "Y up, optimo-rt's up axis (x, y, z read as x, z, -y)"
+        )
     count = len(motion.frames)
     frames = 1.0 + np.arange(count, dtype=np.float64)
     col = 0
@@ -275,8 +332,10 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
             angles = euler_xyz_track(rot, np.zeros(3))
         rotations = (_keys(frames, angles[:, 0]), _keys(frames, angles[:, 1]), _keys(frames, angles[:, 2]))
         translation = None
-        if any(c is not None for c in pos):
-            base = motion.offsets[j]
+        base = motion.offsets[j]
+        off = [c is not None and (c.animated or abs(c.value - base[a]) > 1e-6 * max(1.0, abs(base[a])))
+               for a, c in enumerate(pos)]  # fmt: skip
+        if any(off):  # position channels that only repeat the offset (Blender writes them) are no motion
             # a position channel replaces the offset on its axis (BVH); the others keep it
             translation = tuple(c if c is not None else Channel(float(base[a])) for a, c in enumerate(pos))
         offset = motion.offsets[j]

@@ -44,9 +44,10 @@ NO_LIMITS: Limits3 = (None, None, None)
 
 @dataclass(frozen=True)
 class Joint:
-    """``translation``: a root's animated position (pos_x, pos_y, pos_z, scene units), replacing its
-    offset when the motion plays or is exported (mocap roots travel); the dynamics keep the fixed root
-    at ``offset``. None for every other joint.
+    """``translation``: the joint's animated position (pos_x, pos_y, pos_z, scene units, in its parent's
+    frame), replacing its offset when the motion plays or is exported (mocap roots travel; BVH and glTF
+    files move other joints too); the dynamics keep every joint at its ``offset``. None: the joint
+    stays at its offset.
 
     ``limits``: the joint's own limits per rotation channel (rot_x, rot_y, rot_z; None where the joint
     has none of its own and takes the anatomical table's or its keyed extent), or None for none at all."""
