@@ -4,9 +4,11 @@ switches; Auto's algorithm and why; the plausibility report's line and highlight
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,8 +22,10 @@ from optimo_rt.ui import algorithm_choice, hierarchy, limits_editor, limits_view
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.limits_editor import set_joint_limit
+from optimo_rt.ui.optimize_set import optimized_owners, set_optimized
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.plausibility_view import LINES, findings_by_channel
+from optimo_rt.ui.scene_edits import edit_settings
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
@@ -241,3 +245,22 @@ def test_a_followed_run_is_judged_off_the_ui_thread_against_limits_read_once(
     assert len(resolved) == 1  # the run's start and the document's limits: read once for every iterate
     st.stop_optimization()
     st.close_run()
+
+
+def test_limits_the_optimized_set_and_the_switches_are_saved_and_reopened(tmp_path: Path) -> None:
+    st = EditorState(waving())
+    set_joint_limit(st, ELBOW, 2, JointLimit(np.radians(-90.0), np.radians(5.0)))
+    set_optimized(st, "left_elbow", False)
+    edit_settings(st, "keep the keyed extent off", keep_keyed_extent=False)
+    path = st.save(tmp_path / "limited.json")
+    doc = json.loads(path.read_text())  # the file as any JSON reader sees it
+    (elbow,) = [j for j in doc["joints"] if j["name"] == ELBOW]
+    np.testing.assert_allclose(elbow["limits"]["rot_z"], np.radians([-90.0, 5.0]))
+    again = EditorState(waving())
+    again.open(path)
+    scene = again.document.scene
+    limits = scene.rig.joints[scene.rig.index(ELBOW)].limits
+    assert limits is not None and limits[0] is None and limits[2] is not None
+    assert np.isclose(limits[2].lo, np.radians(-90.0)) and np.isclose(limits[2].hi, np.radians(5.0))
+    assert "left_elbow" not in optimized_owners(scene) and ELBOW in optimized_owners(scene)
+    assert scene.settings.joint_limits and not scene.settings.keep_keyed_extent
