@@ -132,6 +132,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
             imgui.text_wrapped(state.runs.failure)
         else:
             imgui.text_disabled("no optimization yet")
+        gui_plausibility(state)  # a reopened result: against the original motion it keeps
         return
     _gui_progress(state, run, st)
     gui_algorithm_ran(run)

@@ -264,3 +264,17 @@ def test_limits_the_optimized_set_and_the_switches_are_saved_and_reopened(tmp_pa
     assert np.isclose(limits[2].lo, np.radians(-90.0)) and np.isclose(limits[2].hi, np.radians(5.0))
     assert "left_elbow" not in optimized_owners(scene) and ELBOW in optimized_owners(scene)
     assert scene.settings.joint_limits and not scene.settings.keep_keyed_extent
+
+
+def test_a_reopened_naive_result_is_judged_against_the_original_it_keeps(
+    gui: HeadlessImGui, tmp_path: Path
+) -> None:
+    st = EditorState(naive(waving()))
+    st.optimize()
+    settle_run(st)
+    path = st.save(tmp_path / "naive.json")
+    again = EditorState(waving())
+    again.open(path)
+    assert again.run is None and again.document.scene.original is not None
+    gui.frame(lambda: gui_optimizer_panel(again))
+    assert ELBOW in LINES["plausibility"] and f"{ELBOW}.rot_z" in findings_by_channel(again)
