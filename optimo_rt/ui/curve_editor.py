@@ -36,7 +36,7 @@ from optimo_rt.ui.curve_view import (
     unit_scale,
 )
 from optimo_rt.ui.heat_band import HeatBand
-from optimo_rt.ui.limits_view import band_text, draw_limit_bands, limit_bands, on_screen, shown_limits
+from optimo_rt.ui.limits_view import draw_limit_bands, shown_bands
 from optimo_rt.ui.plausibility_view import findings_by_channel, legend_tooltip, outline_flagged
 from optimo_rt.ui.state import EditorState
 
@@ -135,14 +135,14 @@ def _legend(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], labe
     """Every shown curve, scrollable, names whole; clicking picks curves (ctrl/shift: several); its
     tooltip, the channel's limits and what the plausibility report found on it."""
     flagged = findings_by_channel(state)
-    bands = limit_bands(shown_limits(state), on_screen(state), refs, cv.degrees)
+    bands = shown_bands(state, refs)
     for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
         color = COLORS[i % len(COLORS)]
         imgui.color_button(f"##c{i}", _vec4(color), imgui.ColorEditFlags_.no_tooltip, imgui.ImVec2(10, 10))
         imgui.same_line()
         mark = "  (!)" if label in flagged else ""  # the plausibility report names this curve
         clicked, _ = imgui.selectable(f"{label}{mark}##legend", ref in cv.active)
-        legend_tooltip(flagged, label, band_text(bands, ref))
+        legend_tooltip(flagged, label, bands[ref].text if ref in bands else "")
         if clicked:
             io = imgui.get_io()
             if io.key_ctrl or io.key_shift:

@@ -1,5 +1,5 @@
 """The joint limits in the curve editor: per shown rotation channel, the range the optimizer keeps it to
-(:mod:`optimo_rt.model.joint_limits`) as a shaded band between two dashed lines behind the curve, in the
+(:mod:`optimo_rt.model.joint_limits`) as a shaded band between two lines behind the curve, in the
 curve's display unit; its source (the scene's own limit, the anatomical table's part, the keyed extent and
 its margin) in the tooltip, a bound widened to the original motion drawn in orange.
 
@@ -9,8 +9,8 @@ document's original motion (before its optimization) when it keeps one, else the
 next run keeps to). The joints' own limits and the on/off switches are always the document's.
 
 With both switches off (the paper's naive world) nothing is enforced: the joint limits are drawn as dashed
-lines only, the tooltip says so. With curves picked in the legend, only their bands are drawn. UI thread
-only.
+lines only, the tooltip says so. With curves picked in the legend,
+only their bands are drawn. UI thread only.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ if TYPE_CHECKING:
 WIDENED = (1.0, 0.6, 0.15, 0.9)  # a bound widened to include the original motion
 BAND_ALPHA = 0.07
 LINE_ALPHA = 0.55
-DASH_PX, GAP_PX = 6.0, 4.0
+DASH_PX, GAP_PX = 10.0, 6.0
 HOVER_PX = 4.0  # the pointer this close to a bound shows its tooltip
 KEYED = "keyed extent + margin"
 DRAWN: list[LimitBand] = []  # the bands the last frame drew (tests)
@@ -101,6 +101,20 @@ class LimitsCache:
     def __init__(self) -> None:
         self._key: tuple[object, ...] | None = None
         self._limits: ResolvedLimits | None = None
+        self._bands_key: tuple[object, ...] | None = None
+        self._bands: dict[ChannelRef, LimitBand] = {}
+
+    def bands(
+        self, limits: ResolvedLimits, scene: Scene, refs: list[ChannelRef], degrees: bool
+    ) -> dict[ChannelRef, LimitBand]:
+        """:func:`limit_bands` by channel, kept while the limits (the same object), the channels shown,
+        the unit and the switches stay (the legend and the plot both read them every frame)."""
+        s = scene.settings
+        key = (limits, tuple(refs), degrees, s.joint_limits, s.keep_keyed_extent)
+        if self._bands_key is None or self._bands_key[0] is not limits or self._bands_key[1:] != key[1:]:
+            self._bands = {b.ref: b for b in limit_bands(limits, scene, refs, degrees)}
+            self._bands_key = key
+        return self._bands
 
     def limits(self, scene: Scene, start: Scene | None, hold: bool = False) -> ResolvedLimits:
         """The limits ``scene`` is kept to, read against ``start``'s motion (None: ``scene``'s own);
@@ -180,9 +194,9 @@ def limit_bands(
     return out
 
 
-def band_text(bands: list[LimitBand], ref: ChannelRef) -> str:
-    """The tooltip of ``ref``'s band ("" when it has none)."""
-    return next((b.text for b in bands if b.ref == ref), "")
+def shown_bands(state: EditorState, refs: list[ChannelRef]) -> dict[ChannelRef, LimitBand]:
+    """The bands of ``refs`` (the curves shown) in the curve editor's unit, by channel."""
+    return state.limits.bands(shown_limits(state), on_screen(state), refs, state.view.curves.degrees)
 
 
 def draw_limit_bands(
@@ -194,15 +208,13 @@ def draw_limit_bands(
     """Draw the shown channels' bands behind their curves (``colors``: each ref's curve colour); the
     tooltip of a bound under the pointer. Returns the bands (the legend's tooltips read them)."""
     active = state.view.curves.active  # curves picked in the legend: only their bands (six overlap)
-    if active:
-        colors = [c for r, c in zip(refs, colors, strict=True) if r in active]
-        refs = [r for r in refs if r in active]
-    scene = on_screen(state)
-    bands = limit_bands(shown_limits(state), scene, refs, state.view.curves.degrees)
+    every = shown_bands(state, refs)
+    bands = [every[r] for r in refs if r in every and (not active or r in active)]
     DRAWN[:] = bands
     if not bands:
         return bands
     colour_of = dict(zip(refs, colors, strict=True))
+    dashes: list[tuple[str, float, tuple[float, float, float, float]]] = []
     draw = implot.get_plot_draw_list()
     implot.push_plot_clip_rect()
     x0, x1 = rect.x, rect.x + rect.w
@@ -215,9 +227,14 @@ def draw_limit_bands(
             draw.add_rect_filled(imgui.ImVec2(x0, min(y_lo, y_hi)), imgui.ImVec2(x1, max(y_lo, y_hi)), fill)
         line = WIDENED if b.widened else (c[0], c[1], c[2], LINE_ALPHA)
         u32 = imgui.get_color_u32(imgui.ImVec4(*line))
-        for y in (y_lo, y_hi):
-            _dashed(draw, x0, x1, y, u32)
+        for k, (y, v) in enumerate(((y_lo, b.lo), (y_hi, b.hi))):
+            if b.enforced:
+                draw.add_line(imgui.ImVec2(x0, y), imgui.ImVec2(x1, y), u32, 1.0)
+            else:
+                dashes.append((f"##limit{k}{b.label}", v, line))
     implot.pop_plot_clip_rect()
+    for name, v, line in dashes:  # not enforced: dashed (ImPlot's segments, one call a line)
+        _dashed(name, v, line, rect)
     io = imgui.get_io()
     mx, my = io.mouse_pos.x, io.mouse_pos.y
     over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
@@ -233,8 +250,10 @@ def _distance_px(band: LimitBand, rect: PlotRect, y: float) -> float:
     return min(abs(y - implot.plot_to_pixels(rect.t0, v).y) for v in (band.lo, band.hi))
 
 
-def _dashed(draw: imgui.ImDrawList, x0: float, x1: float, y: float, colour: int) -> None:
-    x = x0
-    while x < x1:
-        draw.add_line(imgui.ImVec2(x, y), imgui.ImVec2(min(x + DASH_PX, x1), y), colour, 1.0)
-        x += DASH_PX + GAP_PX
+def _dashed(name: str, v: float, colour: tuple[float, float, float, float], rect: PlotRect) -> None:
+    """A dashed horizontal line at value ``v`` across the plot (``DASH_PX`` dashes, ``GAP_PX`` gaps)."""
+    per_px = (rect.t1 - rect.t0) / max(rect.w, 1.0)
+    starts = np.arange(rect.t0, rect.t1, (DASH_PX + GAP_PX) * per_px)
+    xs = np.ravel(np.column_stack([starts, np.minimum(starts + DASH_PX * per_px, rect.t1)]))
+    spec = implot.Spec(line_color=imgui.ImVec4(*colour), line_weight=1.0, flags=implot.LineFlags_.segments)
+    implot.plot_line(name, np.ascontiguousarray(xs), np.full(len(xs), v), spec)
