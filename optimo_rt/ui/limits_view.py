@@ -1,7 +1,8 @@
 """The joint limits in the curve editor: per shown rotation channel, the range the optimizer keeps it to
 (:mod:`optimo_rt.model.joint_limits`) as a shaded band between two lines behind the curve, in the
 curve's display unit; its source (the scene's own limit, the anatomical table's part, the keyed extent and
-its margin) in the tooltip, a bound widened to the original motion drawn in orange.
+its margin) in the legend entry's tooltip (and a bound's, for curves picked in the legend), a bound
+widened to the original motion drawn in orange.
 
 Which motion the limits are read against (their keyed extents, and the widening to what the motion already
 does) is the motion a run starts from: while a run's iterate is on screen, the run's start; else the
@@ -238,7 +239,10 @@ def draw_limit_bands(
     io = imgui.get_io()
     mx, my = io.mouse_pos.x, io.mouse_pos.y
     over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
-    if over and x0 <= mx <= x1 and rect.y <= my <= rect.y + rect.h and not imgui.is_any_item_active():
+    inside = x0 <= mx <= x1 and rect.y <= my <= rect.y + rect.h
+    # a bound's tooltip only for curves picked in the legend: else every pass of the pointer over the
+    # plot met one (the legend entry's tooltip names every curve's limits)
+    if active and over and inside and not imgui.is_any_item_active():
         near = [b.text for b in bands if _distance_px(b, rect, my) <= HOVER_PX]
         if near:
             imgui.set_tooltip("\n\n".join(near[:3]))

@@ -135,8 +135,6 @@ def gui_optimizer_panel(state: EditorState) -> None:
         gui_plausibility(state)  # a reopened result: against the original motion it keeps
         return
     _gui_progress(state, run, st)
-    gui_algorithm_ran(run)
-    gui_plausibility(state)
     history = run.history
     if history is None:
         return
@@ -160,6 +158,8 @@ def gui_optimizer_panel(state: EditorState) -> None:
         implot.end_plot()
         if st.generation > 0:
             wrapped_disabled(GENERATIONS_NOTE)
+    gui_plausibility(state)  # under the plot: would an animator keep it; which algorithm ran and why
+    gui_algorithm_ran(run)
     _, runs.all_probes = checkbox_wrapped("every probe (not only the best so far)", runs.all_probes)
     indices = run.iterate_indices(runs.all_probes)
     if len(indices):

@@ -46,13 +46,15 @@ def ranked(report: Plausibility) -> list[Finding]:
 
 
 def summary_line(report: Plausibility) -> str:
-    """One line: plausible, or the counts and the worst findings (channel and frame)."""
+    """One line: plausible, or the counts and the worst findings' channel and frame (their words are
+    the tooltip's)."""
     if report.ok:
         return report.summary()
     worst = ranked(report)[:SHOWN_FINDINGS]
     more = len(report.findings) - len(worst)
     tail = f"; {more} more" if more > 0 else ""
-    return f"{report.summary()}: " + "; ".join(f.text for f in worst) + tail
+    named = "; ".join(f"{f.channel} ({f.kind}) at frame {f.frame:.4g}" for f in worst)
+    return f"{report.summary()}: {named}{tail}"
 
 
 Wish = tuple[tuple[object, ...], Scene, Scene, ResolvedLimits]  # (key, shown, start, limits)

@@ -24,9 +24,9 @@ if TYPE_CHECKING:
 NAIVE = "naive (the paper's demonstration)"
 NAIVE_NOTE = (
     "no regularization: the paper's demonstration of why regularization exists; bends and spins are "
-    "likely (the plausibility report below names them)"
+    "likely (the plausibility report names them)"
 )
-NOTE = f"{DEFAULT_REGULARIZATION:g} (marked) is the default; 0 is naive; per-joint weights in the hierarchy"
+NOTE = f"{DEFAULT_REGULARIZATION:g} (marked) = default; 0 = naive; per-joint weights in the hierarchy"
 LOG_ZERO = 1e-3  # imgui's logarithmic slider puts 0 at 10^-precision (the format's 3 decimals)
 GRAB_PADDING = 2.0  # imgui's slider keeps its grab this far inside the frame
 MARK = (1.0, 0.85, 0.3, 0.9)
