@@ -109,7 +109,7 @@ def headless(frames: int) -> list[dict[str, object]]:
     }
     fns: dict[str, Callable[[], object]] = {}
     for name, (scene, joints, lod) in cases.items():
-        st = EditorState(scene)
+        st = EditorState(scene, worker="thread")
         st.heat_band = lambda: None  # type: ignore[method-assign]  # the editor's drawing only
         if joints is not None:
             st.view.selected = set(joints)

@@ -27,6 +27,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.common import ROOT, STICK_FIGURE, parser, report
+from optimo_rt.solver.vocabulary import WORKERS, Worker
 
 FOX = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 FRAME_SECONDS = 1.0 / 60.0
@@ -107,7 +108,7 @@ def _evaluation_seconds(scene: Any) -> tuple[float, int]:
 
 
 def first_iterate(
-    scene: Any, every_joint: bool, algorithm: str, worker: str, limit: float = LIMIT_SECONDS
+    scene: Any, every_joint: bool, algorithm: str, worker: Worker, limit: float = LIMIT_SECONDS
 ) -> dict[str, Any]:
     """Press Optimize in a headless editor; the seconds until a frame drew an iterate off the start."""
     import numpy as np
@@ -120,7 +121,7 @@ def first_iterate(
     from tests.ui.headless import HeadlessImGui
 
     gui = HeadlessImGui()
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     st.worker = worker
     st.options = replace(st.options, algorithm=algorithm, worker_nice=10)  # as the editor sets it
     if every_joint:
@@ -197,7 +198,7 @@ def main() -> None:
         else:
             from optimo_rt.ui.state import EditorState
 
-            st = EditorState(scene)
+            st = EditorState(scene, worker="thread")
             chosen = sorted(st.view.selected)
             all_owners = EditorState._animated_owners(scene)
             selected = () if set(chosen) == set(all_owners) else tuple(chosen)
@@ -205,7 +206,8 @@ def main() -> None:
         evaluation, n = _evaluation_seconds(scene_eval)
         algorithms = ("lbfgs",) if every else ("bobyqa", "lbfgs")
         for algorithm in algorithms:
-            for worker in ("process",) if every else ("process", "thread"):
+            workers: tuple[Worker, ...] = ("process",) if every else WORKERS
+            for worker in workers:
                 runs = [
                     first_iterate(scene, every, algorithm, worker, args.limit) for _ in range(args.repeats)
                 ]

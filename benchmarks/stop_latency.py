@@ -32,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.common import STICK_FIGURE, parser, report
 from benchmarks.first_iterate import FOX, editor_frames, fox_unified
+from optimo_rt.solver.vocabulary import Worker
 
 LIMIT_SECONDS = 120.0  # a stop that lands nothing by then is reported as such
 
@@ -43,7 +44,7 @@ def _baseline_seconds(scene: Any, every_joint: bool, gradient: bool) -> float:
     from optimo_rt.ui.state import EditorState
 
     if not every_joint:
-        chosen = EditorState(scene).view.selected
+        chosen = EditorState(scene, worker="thread").view.selected
         everyone = set(EditorState._animated_owners(scene))
         selected = () if chosen == everyone else tuple(sorted(chosen))
         scene = replace(scene, settings=replace(scene.settings, selected=selected))
@@ -59,14 +60,17 @@ def _baseline_seconds(scene: Any, every_joint: bool, gradient: bool) -> float:
     return statistics.median(times)
 
 
-def stop_latency(scene: Any, every_joint: bool, algorithm: str, worker: str, into: float) -> dict[str, Any]:
+def stop_latency(
+    scene: Any, every_joint: bool, algorithm: str, worker: Worker, into: float
+) -> dict[str, Any]:
     """Press Optimize, then Stop ``into`` s after the first iterate (the Fox: into its second gradient)."""
     from optimo_rt.ui.curve_editor import CurveEditorView
+    from optimo_rt.ui.run_lifecycle import RunPhase
     from optimo_rt.ui.state import EditorState
     from tests.ui.headless import HeadlessImGui
 
     gui = HeadlessImGui()
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     st.worker = worker
     st.options = replace(st.options, algorithm=algorithm, worker_nice=10)  # as the editor sets it
     if every_joint:
@@ -96,7 +100,7 @@ def stop_latency(scene: Any, every_joint: bool, algorithm: str, worker: str, int
             now = time.perf_counter()
             out["longest_frame_s"] = max(out["longest_frame_s"], now - t0)
             status = run.status()
-            landed = status.state == "finished" and run.settled == status.evaluations
+            landed = st.runs.phase is RunPhase.SETTLED
             if landed and out["landed_s"] != out["landed_s"]:
                 out["landed_s"] = now - pressed
             if status.checked_cost is not None and out["check_s"] != out["check_s"]:
@@ -124,7 +128,7 @@ def main() -> None:
     stick = load_scene(STICK_FIGURE)
     fox_gradient = _baseline_seconds(fox, True, gradient=True)
     stick_evaluation = _baseline_seconds(stick, False, gradient=False)
-    cases = [
+    cases: list[tuple[str, Any, bool, str, Worker, float, float, str]] = [
         ("Fox, every joint", fox, True, "lbfgs", "process", args.into, fox_gradient, "gradient"),
         ("Fox, every joint", fox, True, "lbfgs", "thread", args.into, fox_gradient, "gradient"),
         ("stick figure", stick, False, "lm", "process", args.into_small, stick_evaluation, "evaluation"),

@@ -25,6 +25,7 @@ from optimo_rt.io.png import write_png
 from optimo_rt.io.scenes import BUILTIN_PREFIX
 from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Scene
+from optimo_rt.solver.vocabulary import DEFAULT_WORKER, Worker
 from optimo_rt.ui.backdrop import Backdrop
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.file_browser import FileBrowser, item_centre
@@ -130,7 +131,7 @@ class EditorApp:
         if s.scrub_and_adopt and st.run is not None:
             if self.frame == s.frames - 6:
                 st.stop_optimization()
-                st.runs.scrub = max(len(st.run.iterate_indices(False)) // 2, 0)
+                st.preview(max(len(st.run.iterate_indices(False)) // 2, 0))
                 s.done.append("scrub")
             if self.frame == s.frames - 3:
                 st.adopt()
@@ -163,7 +164,7 @@ class EditorApp:
             )
         elif name == "scrub" and run is not None:
             indices = run.iterate_indices(st.runs.all_probes)
-            st.runs.scrub = round(float(arg) * max(len(indices) - 1, 0))
+            st.preview(round(float(arg) * max(len(indices) - 1, 0)))
         elif name == "adopt":
             st.adopt()
         elif name == "save-as":
@@ -432,7 +433,7 @@ class EditorApp:
         notes = f"{len(st.import_notes)} import note(s)"
         notes_w = imgui.calc_text_size(notes).x + 2 * style.frame_padding.x + style.item_spacing.x
         room = fps_x - style.item_spacing.x - imgui.get_cursor_pos_x() - (notes_w if st.import_notes else 0)
-        line = f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.message}"
+        line = f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.status_message()}"
         fitted_text(line, max(room, 0.0))
         self.rects["status:message"] = item_centre()
         self.rects["status:message right"] = (imgui.get_item_rect_max().x, item_centre()[1])
@@ -548,7 +549,7 @@ def run_editor(
     script: Script,
     size: tuple[int, int] = (1280, 720),
     binding: str = "ctypes",
-    worker: str = "process",
+    worker: Worker = DEFAULT_WORKER,
     plugins: tuple[str, ...] = (),
     notes: tuple[str, ...] = (),
     source: Path | None = None,

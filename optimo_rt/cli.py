@@ -41,6 +41,7 @@ from optimo_rt.solver.session import (
     check_problem_size,
 )
 from optimo_rt.solver.start_check import check_start
+from optimo_rt.solver.vocabulary import DEFAULT_WORKER, WORKERS
 
 EXIT_INPUT = 2
 COMMANDS = ("optimize", "render", "convert", "gui", "info")
@@ -666,7 +667,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
     g.add_argument("--worker-nice", type=int, help=argparse.SUPPRESS)  # benchmarks/solver_share.py
     g.add_argument(
-        "--worker", choices=("process", "thread"), default="process", help="where the solver runs (process)"
+        "--worker", choices=WORKERS, default=DEFAULT_WORKER, help=f"where the solver runs ({DEFAULT_WORKER})"
     )
     g.add_argument(
         "--plugin", action="append", metavar="FILE.py", help="load a plugin module of Python cost terms"

@@ -43,6 +43,7 @@ from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.session import SessionResult, SessionStatus, SolverOptions, ThreadSession
+from optimo_rt.solver.vocabulary import SessionState
 
 _REPORT_SECONDS = 0.01
 
@@ -281,11 +282,11 @@ class ProcessSession:
         if self._error:
             nan = (float("nan"),) * len(self.term_names)
             return SessionStatus(
-                "failed", 0, 0, float("nan"), nan, -1, 0.0, "error", self._weights, self._error
+                SessionState.FAILED, 0, 0, float("nan"), nan, -1, 0.0, "error", self._weights, self._error
             )
         if st is None:
             nan = (float("nan"),) * len(self.term_names)
-            state = "running" if self._started else "idle"
+            state = SessionState.RUNNING if self._started else SessionState.IDLE
             return SessionStatus(state, 0, 0, float("nan"), nan, -1, 0.0, "", self._weights)
         return st
 

@@ -45,6 +45,7 @@ from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, min
 from optimo_rt.solver.problem import Problem, nothing_free
 from optimo_rt.solver.scaling import curvature_steps
 from optimo_rt.solver.start_check import check_start
+from optimo_rt.solver.vocabulary import SessionState
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
 CHECK_REFINE = 2  # the result check evaluates the best at this many times the quadrature's nodes
@@ -78,7 +79,7 @@ class SolverOptions:
 
 @dataclass(frozen=True)
 class SessionStatus:
-    state: str  # "idle", "running", "finished", "failed"
+    state: SessionState
     evaluations: int
     generation: int
     best_total: float
@@ -218,7 +219,7 @@ class ThreadSession:
         self._evaluations = 0
         self._generation = 0
         self._best: Iterate | None = None
-        self._state = "idle"
+        self._state = SessionState.IDLE
         self._reason = ""
         self._error = ""
         self._elapsed = 0.0
@@ -275,14 +276,14 @@ class ThreadSession:
     # -- controls (any thread) ----------------------------------------------------------------------
     def start(self) -> None:
         with self._lock:
-            if self._state == "running":
+            if self._state is SessionState.RUNNING:
                 return
             self._begin(from_best=self._best is not None)
 
     def _begin(self, from_best: bool) -> None:
         self._stop.clear()
         self._pending = ""
-        self._state = "running"
+        self._state = SessionState.RUNNING
         self._reason = ""
         self._error = ""
         self._improved = False
@@ -314,15 +315,15 @@ class ThreadSession:
             if weights == self._weights:
                 return
             self._weights = weights
-            if self._state == "running":
+            if self._state is SessionState.RUNNING:
                 self._pending = self._pending or "reweight"
-            elif self._state in ("finished", "idle") and self._best is not None:
+            elif self._state in (SessionState.FINISHED, SessionState.IDLE) and self._best is not None:
                 self._generation += 1
                 self._begin(from_best=True)
 
     def restart(self) -> None:
         with self._lock:
-            if self._state == "running":
+            if self._state is SessionState.RUNNING:
                 self._pending = "restart"
             else:
                 self._generation += 1
@@ -333,7 +334,7 @@ class ThreadSession:
         with self._lock:
             best = self._best
             elapsed = self._elapsed + (
-                time.perf_counter() - self._started_at if self._state == "running" else 0.0
+                time.perf_counter() - self._started_at if self._state is SessionState.RUNNING else 0.0
             )
             return SessionStatus(
                 state=self._state,
@@ -368,7 +369,7 @@ class ThreadSession:
         if not self._done.wait(timeout):
             raise TimeoutError("the optimization is still running")
         with self._lock:
-            if self._state == "failed":
+            if self._state is SessionState.FAILED:
                 raise SolverError(self._error)
             best = self._best
             if best is None:
@@ -406,12 +407,12 @@ class ThreadSession:
             best = self._conclude()
         except BaseException as e:
             with self._lock:
-                self._state = "failed"
+                self._state = SessionState.FAILED
                 self._reason = "error"
                 self._error = f"{type(e).__name__}: {e}\n{traceback.format_exc()}"
         else:
             with self._lock:
-                self._state = "finished"
+                self._state = SessionState.FINISHED
                 self._checking = best is not None
         finally:
             with self._lock:

@@ -90,7 +90,7 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
     values = np.array([scene.channel(r).keys[k, 1] * unit_scale(r, cv.degrees) for r, k in cv.keys])
     imgui.text("frame")
     imgui.same_line()
-    frame = _numeric_field(state, "##frame", frames, 56, "%.0f" if cv.snap else "%.2f")
+    frame = _numeric_field(state, "##frame", frames, 56, frame_format(cv.snap, frames))
     if frame is not None:
         set_selected_frame(state, cv, frame)
     imgui.same_line()
@@ -105,6 +105,13 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
         imgui.set_item_tooltip("held at the neighbour key: keys keep their order")
     else:
         imgui.text_disabled(f"{n} key{'' if n == 1 else 's'}")
+
+
+def frame_format(snap: bool, frames: FloatArray) -> str:
+    """How the frame field shows the selected keys' frame: whole frames while snapping, unless a key
+    sits between frames (an import's, or moved with snap off): the field never rounds a key it shows."""
+    whole = bool(np.all(np.abs(frames - np.round(frames)) < 5e-4))
+    return "%.0f" if snap and whole else "%.2f"
 
 
 def _numeric_field(

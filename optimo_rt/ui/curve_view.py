@@ -11,12 +11,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.edits import handle_points
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui.key_selection import KeySelection
 
 MIN_SPAN_FRAMES = 0.5
 MIN_SPAN_VALUE = 1e-4
 FRAME_PAD = 0.08  # of the framed range, on each side
+MIN_FRAMED_SHARE = 0.2  # F on a few keys shows at least this share of their curves' value range
 TICK_PIXELS = 60.0  # at least this far apart, time ticks when snapping
 SAMPLE_PX = 3.0  # a drawn curve's samples are at most this far apart on screen (and over half of it)
 SAMPLE_CHUNK = 256  # grid points evaluated (and kept) at a time
@@ -162,13 +164,20 @@ class CurveViewState:
             active = [r for r in refs if r in self.active]
             self.frame_curves(scene, active or refs)
             return
-        ts, vs = [], []
+        ts, vs, whole = [], [], 0.0
+        times = np.linspace(scene.min_frame, scene.max_frame, 200)
         for ref, idx in self.keys.indices().items():
-            keys = scene.channel(ref).keys[idx]
-            ts.append(keys[:, 0])
-            vs.append(keys[:, 1] * unit_scale(ref, self.degrees))
+            channel, scale = scene.channel(ref), unit_scale(ref, self.degrees)
+            t_in, v_in, t_out, v_out = handle_points(channel.keys, np.asarray(idx, dtype=np.intp))
+            keys = channel.keys[idx]
+            ts += [keys[:, 0], t_in, t_out]  # the keys with their handles, as a graph editor frames them
+            vs += [keys[:, 1] * scale, v_in * scale, v_out * scale]
+            whole = max(whole, float(np.ptp(channel.evaluate(times)[0])) * scale)
         t, v = np.concatenate(ts), np.concatenate(vs)
-        self.frame((float(t.min()), float(t.max())), (float(v.min()), float(v.max())))
+        # never tighter than a fifth of the curves' own range: one key alone is seen in its curve's shape
+        v_lo, v_hi = float(v.min()), float(v.max())
+        pad = max(0.0, 0.5 * (MIN_FRAMED_SHARE * whole - (v_hi - v_lo)))
+        self.frame((float(t.min()), float(t.max())), (v_lo - pad, v_hi + pad))
 
     def set_degrees(self, degrees: bool, refs: list[ChannelRef]) -> None:
         """Switch the display unit, keeping the same stretch of rotation curves in view."""

@@ -28,6 +28,12 @@ def weights_label(old: Weights, new: Weights) -> str:
     return "regularization"
 
 
+def is_builtin(path: Path) -> bool:
+    """Whether ``path`` names a scene embedded in the package (``builtin:NAME``), also as a path made
+    absolute against some folder (as older autosaves recorded it): no file is behind it."""
+    return str(path).startswith(BUILTIN_PREFIX) or path.name.startswith(BUILTIN_PREFIX)
+
+
 class DocumentController:
     def __init__(self, scene: Scene, path: Path | None = None, source: Path | None = None) -> None:
         """``source``: the file the scene was read from when that is not its own file (an import)."""
@@ -93,7 +99,8 @@ class DocumentController:
         ``source``: the file it was read from, when not ``path`` (an import)."""
         self.document.replace_all(scene, path)
         self.opened = scene
-        self.source = source or path
+        source = source or path
+        self.source = None if source is None or is_builtin(source) else source  # no file behind it
         if not saved:
             self.document.mark_unsaved()
 
@@ -107,7 +114,7 @@ class DocumentController:
         """The folder of the document's file, else of the file it was imported from (where Open and
         Save as start); None for a new or built-in scene."""
         for p in (self.document.path, self.source):
-            if p is not None and not str(p).startswith(BUILTIN_PREFIX) and p.parent.is_dir():
+            if p is not None and not is_builtin(p) and p.parent.is_dir():
                 return p.parent.resolve()
         return None
 

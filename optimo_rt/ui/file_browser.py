@@ -24,9 +24,10 @@ from optimo_rt.model.builtin import BUILTIN
 # (label, extensions); an empty tuple shows every file
 Filter = tuple[str, tuple[str, ...]]
 OPEN_FILTERS: list[Filter] = [
-    ("Scenes and characters (*.json *.glb *.gltf)", (".json", ".glb", ".gltf")),
+    ("Scenes, characters and motion capture (*.json *.glb *.gltf *.bvh)", (".json", ".glb", ".gltf", ".bvh")),
     ("optimo-rt and OptiMo scenes (*.json)", (".json",)),
     ("glTF characters (*.glb *.gltf)", (".glb", ".gltf")),
+    ("BVH motion capture (*.bvh)", (".bvh",)),
     ("All files", ()),
 ]
 SAVE_FILTERS: list[Filter] = [("optimo-rt scene (*.json)", (".json",))]

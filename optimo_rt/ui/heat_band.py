@@ -48,6 +48,7 @@ class HeatBand:
     joint_torque: FloatArray  # (N, J) each joint's torque relative to its own peak (the viewport's tint)
     knots: FloatArray = field(default_factory=lambda: np.zeros(0))  # the scale's costs (see scale_knots)
     original: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the original motion's min, median, peak cost
+    total: float = float("nan")  # the motion's cost as the optimizer counts it (torque and cost terms)
 
     def levels(self) -> FloatArray:
         """Each sample's colour in [0, 1] on the document's scale."""
@@ -127,13 +128,14 @@ class HeatBandCache:
 
     @property
     def scale(self) -> float:
-        """The colour scale's top: the original motion's peak cost."""
+        """The colour scale's top: the original motion's peak cost, unweighted: one scale per motion,
+        whatever kernels or weights the document was opened with (the steering)."""
         if self._scale is None:
             problem = build_problem(original_motion(self._origin))
             cost = np.zeros(1)
             if problem.scene.key_count():  # held keys (broken tangents) leave n at 0: still a torque
                 with self._lock:
-                    result = self._evaluator(problem, self._origin.settings.weights).evaluate(problem.x0)
+                    result = self._evaluator(problem, Weights()).evaluate(problem.x0)
                 cost = weighted_cost(result)
             peak = float(cost.max())
             self._scale = peak if peak > 0 else 1.0
@@ -231,7 +233,7 @@ class HeatBandCache:
         shown = result.display()
         return HeatBand(
             shown.times, weighted_cost(result), shown.weight, self.scale, shown.relative_joint_torque(),
-            self.knots, self._original,
+            self.knots, self._original, result.total,
         )  # fmt: skip
 
     def _evaluator(self, problem: Problem, weights: Weights) -> Evaluator:

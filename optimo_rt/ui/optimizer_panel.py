@@ -11,7 +11,7 @@ from imgui_bundle import imgui, implot
 
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
-from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING, SessionStatus
+from optimo_rt.solver.session import ALGORITHM_NAMES, CHECK_REFINE, CHECK_WARNING, SessionStatus
 from optimo_rt.ui.curve_view import unit_scale
 from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.run_view import OptimizerRun
@@ -19,33 +19,33 @@ from optimo_rt.ui.state import EditorState
 from optimo_rt.ui.text_fit import checkbox_wrapped, wrapped_colored, wrapped_disabled
 
 MAX_REGULARIZATION = 10.0
-ALGORITHM_CHOICES = ["bobyqa", "lm", "lbfgs", "mma", "slsqp"]
 GENERATIONS_NOTE = (
     "a line marks where a generation begins: its costs are of another objective (the weights changed)"
 )
 WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
-ALGORITHM_LABELS = [
-    "BOBYQA (derivative-free, the paper's)",
-    "Levenberg-Marquardt (fastest; no IK, no plugin terms)",
-    "L-BFGS (gradient; many bones)",
-    "MMA (gradient)",
-    "SLSQP (gradient)",
-]
+ALGORITHM_LABELS = {  # what each of the solver's algorithms (ALGORITHM_NAMES) is for
+    "bobyqa": "BOBYQA (derivative-free, the paper's)",
+    "lm": "Levenberg-Marquardt (fastest; no IK, no plugin terms)",
+    "lbfgs": "L-BFGS (gradient; many bones)",
+    "mma": "MMA (gradient)",
+    "slsqp": "SLSQP (gradient)",
+}
 
 
 def gui_optimizer_panel(state: EditorState) -> None:
     run = state.run
     st = run.status() if run is not None else None
-    running = st is not None and st.state == "running"
-    optimize = imgui.button("Optimize" if not running else "Restart")
+    running = state.runs.running()
+    # Optimize keeps its place, disabled while a run runs (Restart is under the progress bar, away from
+    # Stop: a click a few pixels off Stop must not start the run over)
+    imgui.begin_disabled(running)
+    optimize = imgui.button("Optimize")
+    imgui.end_disabled()
     WIDGETS["optimize"] = item_centre()
     if optimize:
-        if running and run is not None:
-            run.restart()
-        else:
-            state.optimize()
+        state.optimize()
     imgui.same_line()
-    imgui.begin_disabled(not running)
+    imgui.begin_disabled(not state.runs.can_stop())
     stop = imgui.button("Stop")
     WIDGETS["stop"] = item_centre()
     if stop:
@@ -67,12 +67,11 @@ def gui_optimizer_panel(state: EditorState) -> None:
 
     imgui.set_next_item_width(-1)
     algorithm = state.options.algorithm
-    current = ALGORITHM_CHOICES.index(algorithm) if algorithm in ALGORITHM_CHOICES else 0
     # the box shows the short name (the panel is narrow); the list, what each is for
-    if imgui.begin_combo("##algorithm", ALGORITHM_LABELS[current].split(" (")[0]):
-        for k, label in enumerate(ALGORITHM_LABELS):
-            if imgui.selectable(label, k == current)[0]:
-                state.options = replace(state.options, algorithm=ALGORITHM_CHOICES[k])
+    if imgui.begin_combo("##algorithm", ALGORITHM_LABELS.get(algorithm, algorithm).split(" (")[0]):
+        for name in ALGORITHM_NAMES:
+            if imgui.selectable(ALGORITHM_LABELS[name], name == algorithm)[0]:
+                state.options = replace(state.options, algorithm=name)
         imgui.end_combo()
     WIDGETS["algorithm"] = item_centre()
     imgui.separator_text("regularization")
@@ -87,12 +86,10 @@ def gui_optimizer_panel(state: EditorState) -> None:
     )
     released = imgui.is_item_deactivated()
     WIDGETS["regularization"] = item_centre()
-    if changed:  # the drag previews (and steers a run live); its release is one undo step
+    if changed:  # the drag changes the document (and steers a running run); its release is one undo step
         state.set_weights(replace(state.weights, regularization=float(reg)), live=True)
-        if state.run is None:
-            state.optimize()
     if released:
-        state.doc.end_gesture()
+        state.end_gesture()
     wrapped_disabled("0 = naive; per-joint weights in the hierarchy")
 
     imgui.separator_text("time-varying weight")
@@ -124,7 +121,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
             kernels[k] = Kernel(float(c), float(max(s, 0.25)))
             state.set_weights(replace(state.weights, kernels=tuple(kernels)), live=state.view.live_kernels)
         if c_released or s_released:
-            state.doc.end_gesture()
+            state.end_gesture()
     add = imgui.small_button("+ kernel at the current frame")
     WIDGETS["add kernel"] = item_centre()
     if add:
@@ -139,6 +136,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
             imgui.text_wrapped(state.runs.failure)
         else:
             imgui.text_disabled("no optimization yet")
+        _cost_now(state)
         return
     _gui_progress(state, run, st)
     history = run.history
@@ -173,16 +171,18 @@ def gui_optimizer_panel(state: EditorState) -> None:
         changed, pos = imgui.slider_int("##scrub", pos, 0, len(indices) - 1, f"iterate {indices[pos]}")
         WIDGETS["scrub"] = item_centre()
         if changed:  # a preview: a running run goes on, its result waits for "live" or Adopt
-            runs.scrub = int(pos)
+            state.preview(int(pos))
         imgui.same_line()
         imgui.begin_disabled(runs.scrub is None)
         if imgui.small_button("live"):
-            runs.scrub = None
+            state.preview(None)
         WIDGETS["live"] = item_centre()
         imgui.end_disabled()
     note = runs.document_note()
     if note is not None:  # the document against the run: what the run made of it, or edited since
         imgui.text_wrapped(note)
+        if not runs.holds_result():
+            _cost_now(state)  # edited or steered since (or no iterate taken): the motion's own figure
     elif runs.scrub is not None and shown_index is not None:
         try:
             it = run.iterate(shown_index)
@@ -190,9 +190,18 @@ def gui_optimizer_panel(state: EditorState) -> None:
         except KeyError:
             pass
     WIDGETS["document note"] = item_centre()
+    if not np.isfinite(st.best_total):
+        return  # nothing evaluated yet: no figure to give
     imgui.text_wrapped(f"the run's best cost {st.best_total:.5g}")
     for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
+
+
+def _cost_now(state: EditorState) -> None:
+    """The cost of the document's motion as it is now (the heat band's evaluation of it)."""
+    band = state.heat_band()
+    if band is not None and np.isfinite(band.total):
+        imgui.text_wrapped(f"the motion as it is now: cost {band.total:.5g}")
 
 
 def _generation_marks(starts: tuple[np.ndarray, np.ndarray]) -> None:
@@ -258,6 +267,12 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
         imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
     imgui.text_wrapped(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
+    if state.runs.running():
+        restart = imgui.small_button("Restart from the best")
+        WIDGETS["restart"] = item_centre()
+        imgui.set_item_tooltip("the optimizer starts over from the best so far (a new generation)")
+        if restart:
+            state.restart_optimization()
     if st.state == "running" and st.weights != state.weights:
         wrapped_disabled("(the run keeps its weights: the document's changes apply to the next run)")
     if st.checking:

@@ -4,11 +4,13 @@ becomes the document.
 - ``OptimizerRun``: one solver session of the document's scene. Its problem, MuJoCo models and the
   worker (thread or process) are built on a thread of their own; the UI asks, never waits.
 - ``RunView``: which iterate is on screen (the run's best while it runs, or the one scrubbed to),
-  and the run's lifecycle against the document: a finished run that improved the cost is one undo
-  step, taken as soon as the optimization ends (its result check fills in later); a run that changed
-  nothing adds none; Adopt right after adjusts that step (Optimize + Adopt is one undo step, as
-  Blender's "adjust last operation"); Revert and hand edits take over from it. Every document the run
-  made is remembered, so the panel names it again after undo and redo.
+  and the run's lifecycle against the document (one :class:`~optimo_rt.ui.run_lifecycle.RunLifecycle`,
+  owned here: its phases and events are named there, in one table): a finished run that improved the
+  cost is one undo step, taken as soon as the optimization ends (its result check fills in later); a
+  run that changed nothing adds none; Adopt right after adjusts that step (Optimize + Adopt is one undo
+  step, as Blender's "adjust last operation"); Revert and hand edits take over from it. Every document
+  the run made is remembered, so the panel names it again after undo and redo. Steering a running run
+  from a drag is throttled: one quick drag is one new generation.
 
 UI thread only (the run's own worker writes only the session's state); nothing here calls imgui.
 """
@@ -18,7 +20,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -38,17 +40,24 @@ from optimo_rt.solver.session import (
     ThreadSession,
     check_problem_size,
 )
+from optimo_rt.solver.vocabulary import DEFAULT_WORKER, SessionState, Worker
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.revert import RevertPlan, plan_revert
+from optimo_rt.ui.run_lifecycle import RunEvent, RunLifecycle, RunPhase
 
 FOLLOW_SECONDS = 1.0 / 12.0  # how often the view catches up with a running optimization
+STEER_SECONDS = 0.5  # a drag steers a running run at most this often (and on release)
 
 
 class OptimizerRun:
     """One optimization of ``scene`` (its settings' weights), steerable while it runs."""
 
     def __init__(
-        self, scene: Scene, options: SolverOptions, worker: str = "thread", dynamics: Dynamics | None = None
+        self,
+        scene: Scene,
+        options: SolverOptions,
+        worker: Worker = DEFAULT_WORKER,
+        dynamics: Dynamics | None = None,
     ) -> None:
         """``worker``: "thread" (nlopt's C API on a thread of this process) or "process" (a child process);
         ``dynamics``: a physics model of the scene's rig, the run's own (it then compiles none)."""
@@ -59,9 +68,6 @@ class OptimizerRun:
         self.problem: Problem | None = None
         self.session: Session | None = None
         self.error = ""
-        self.live = True  # the view follows the run and its result becomes the document when it ends
-        self.adopted_index: int | None = None
-        self.settled = -1  # evaluation count when the UI last took the run's result
         self._lock = threading.Lock()
         self._stop = False
         self._weights: Weights | None = None  # asked for before the session existed
@@ -105,10 +111,16 @@ class OptimizerRun:
     def status(self) -> SessionStatus:
         session = self.session
         if session is not None:
-            return session.status()
+            st = session.status()
+            if st.state is SessionState.IDLE and self._stop:  # stopped while it was being set up
+                return replace(st, state=SessionState.FINISHED, stopped_reason="stopped")
+            return st
         weights = self._weights or self.base.settings.weights
-        state, reason = ("failed", "error") if self.error else (("finished", "stopped") if self._stop else
-                                                                ("running", ""))  # fmt: skip
+        state, reason = (
+            (SessionState.FAILED, "error")
+            if self.error
+            else ((SessionState.FINISHED, "stopped") if self._stop else (SessionState.RUNNING, ""))
+        )
         return SessionStatus(state, 0, 0, float("nan"), (), -1, 0.0, reason, weights, self.error)
 
     def stop(self) -> None:
@@ -141,6 +153,16 @@ class OptimizerRun:
         if session is None:
             return self._stop and not self._thread.is_alive()
         return session.finished(max(end - time.monotonic(), 0.0))
+
+    def ended(self) -> bool:
+        """Whether the worker has ended and sent its last iterates (its result check may follow); asks,
+        never waits."""
+        if self.error:
+            return True
+        session = self.session
+        if session is None:
+            return self._stop and not self._thread.is_alive()
+        return session.ended(0.0)
 
     @property
     def history(self) -> IterateHistory | None:
@@ -205,6 +227,17 @@ class Taken:
     index: int | None = None
 
 
+@dataclass(frozen=True)
+class Against:
+    """The document's motion against the run: ``taken``, the run's document whose motion it has (None:
+    none of them); ``before``, whether it is the motion the run began from; ``steered``, whether only
+    its steering settings (weights, kernels, cost terms) differ from that document's."""
+
+    taken: Taken | None
+    before: bool
+    steered: bool
+
+
 @dataclass
 class Shown:
     """What the view shows of a run: the iterate on screen and its scene (cached per weights)."""
@@ -216,71 +249,112 @@ class Shown:
     at: float
 
 
+@dataclass
+class RunRecord:
+    """What the view remembers of one run against the document (a new run, a close: a new record)."""
+
+    started_from: Scene | None = None  # the document the run began from
+    taken: list[Taken] = field(
+        default_factory=list
+    )  # the documents the run made (results, adoptions, reverts)
+    made: Scene | None = None  # the document as the run's result made it (Revert's reference)
+    pending_revert: RevertPlan | None = None  # a Revert waiting for the animator's answer
+    awaiting_check: bool = False  # its result landed; the check's figure is to come
+    landed_line: str = ""  # what the status bar said when the result landed
+
+
+@dataclass
+class Steering:
+    """Steering settings on their way to a running run: a drag's changes are sent at most every
+    ``STEER_SECONDS`` and on release, so one quick drag is one new generation, not one per mouse step."""
+
+    pending: Weights | None = None  # the latest settings not yet sent
+    since: float = 0.0  # when the drag began, or the last settings were sent during it
+    dragging: bool = False
+
+
 class RunView:
-    """The run and the document: what is on screen, and which of the run's results the document takes."""
+    """The run and the document: what is on screen, and which of the run's results the document takes.
+    The run's lifecycle (:class:`RunLifecycle`) is owned here and changed only by the methods below."""
 
     def __init__(
-        self, doc: DocumentController, say: Callable[[str], None], said: Callable[[], str] = lambda: ""
+        self,
+        doc: DocumentController,
+        say: Callable[[str], None],
+        said: Callable[[], str] = lambda: "",
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        """``say``: shows a line to the animator (the status bar); ``said``: the line shown now."""
+        """``say``: shows a line to the animator (the status bar); ``said``: the line shown now;
+        ``clock``: seconds, for the steering throttle."""
         self.doc = doc
         self.say = say
         self.said = said
+        self.clock = clock
+        self.lifecycle = RunLifecycle()
         self.run: OptimizerRun | None = None
         self.scrub: int | None = None  # position in the iterate list being previewed; None = follow
         self.all_probes = False
-        self._shown: Shown | None = None
-        self.started_from: Scene | None = None
-        self._taken: list[Taken] = []  # the documents the run made (results, adoptions, reverts)
         self.failure = ""  # why the last run failed (the panel shows it until the next run)
-        self.made: Scene | None = None  # the document as the run's result made it (Revert's reference)
-        self.pending_revert: RevertPlan | None = None  # a Revert waiting for the animator's answer
-        self._awaiting_check: OptimizerRun | None = None  # a landed run whose check's figure is to come
-        self._landed_line = ""  # what the status bar said when the result landed
+        self._shown: Shown | None = None
+        self._record = RunRecord()
+        self._steering = Steering()
+
+    @property
+    def phase(self) -> RunPhase:
+        return self.lifecycle.phase
+
+    @property
+    def started_from(self) -> Scene | None:
+        return self._record.started_from
+
+    @property
+    def pending_revert(self) -> RevertPlan | None:
+        return self._record.pending_revert
+
+    def following(self) -> bool:
+        """Whether the view follows the run (its result still to land, no iterate previewed)."""
+        return self.lifecycle.undecided and self.scrub is None
 
     def _took(self, line: str, index: int | None = None) -> None:
         """The document as it is now is the run's doing (``line``: what the panel says of it; ``index``:
         the run's iterate it holds, whose tangents Revert takes back)."""
-        self._taken.append(Taken(self.doc.scene, line, index))
+        self._record.taken.append(Taken(self.doc.scene, line, index))
         if index is not None:
-            self.made = self.doc.scene
+            self._record.made = self.doc.scene
 
     def _held(self) -> Taken | None:
         """What the run made of the document, when the document is (again, after undo or redo) one of
         the run's own results; None once it holds anything else."""
         scene = self.doc.scene
-        return next((t for t in reversed(self._taken) if t.scene is scene), None)
+        return next((t for t in reversed(self._record.taken) if t.scene is scene), None)
 
-    def _motion(self) -> tuple[Taken | None, bool, bool]:
-        """The document's motion against the run: the run's document whose motion it has (None: none
-        of them), whether it is the motion the run began from, and whether only its steering settings
-        (weights, kernels, cost terms) differ from that document's: by value, so a kernel added and
-        removed again is no change. A steering change keeps the rig (the motion) itself, so the motion
-        is compared by identity."""
+    def _against(self) -> Against:
+        """The document against the run. Settings are compared by value, so a kernel added and removed
+        again is no change; a steering change keeps the rig (the motion), so motions are compared by
+        identity."""
         scene = self.doc.scene
         held = self._held()
         if held is not None:
-            return held, False, False
-        if scene is self.started_from:
-            return None, True, False
-        held = next((t for t in reversed(self._taken) if t.scene.rig is scene.rig), None)
-        if held is not None:  # steered unless the settings came back to that document's (a kernel
-            return held, False, scene.settings != held.scene.settings  # added, then removed)
-        start = self.started_from
+            return Against(held, False, False)
+        start = self._record.started_from
+        if scene is start:
+            return Against(None, True, False)
+        held = next((t for t in reversed(self._record.taken) if t.scene.rig is scene.rig), None)
+        if held is not None:  # steered unless the settings came back to that document's
+            return Against(held, False, scene.settings != held.scene.settings)
         before = start is not None and scene.rig is start.rig
-        return None, before, not before or start is None or scene.settings != start.settings
+        return Against(None, before, not before or start is None or scene.settings != start.settings)
 
     def document_note(self) -> str | None:
         """What the panel says of the document against the run; None while the view follows a running
         run or previews an iterate (the panel then describes the iterate on screen)."""
-        run = self.run
-        if run is None or self.scrub is not None or (run.live and self.running()):
+        if self.run is None or self.scrub is not None or (self.following() and self.running()):
             return None
-        held, before, steered = self._motion()
-        since = "; its steering settings changed since" if steered else ""
-        if held is not None:
-            return held.line + since
-        if before:
+        a = self._against()
+        since = "; its steering settings changed since" if a.steered else ""
+        if a.taken is not None:
+            return a.taken.line + since
+        if a.before:
             return "the document is the motion before the run" + since
         return "edited since the run"
 
@@ -296,15 +370,17 @@ class RunView:
         return int(indices[int(np.clip(self.scrub, 0, len(indices) - 1))])
 
     def shown_index(self) -> int | None:
-        """The iterate the panel points at: the one previewed, else the one the document took."""
+        """The iterate the panel points at: the one previewed, else the one the document holds (iterate
+        0 where it holds the motion the run began from, as after Revert)."""
         index = self.scrubbed_index()
         run = self.run
-        if index is None and run is not None and not (run.live and self.running()):
-            held, before, _ = self._motion()
-            if held is not None:
-                index = held.index
-            elif before and run.history is not None and len(run.history):
-                index = 0  # the document is the motion the run began from: its iterate 0
+        if index is None and run is not None and not (self.following() and self.running()):
+            a = self._against()
+            start = run.history is not None and len(run.history) > 0
+            if a.taken is not None:
+                index = a.taken.index if a.taken.index is not None or not start else 0
+            elif a.before and start:
+                index = 0
         return index
 
     def landed(self) -> Iterate | None:
@@ -316,6 +392,12 @@ class RunView:
             return run.iterate(held.index)
         except KeyError:
             return None
+
+    def holds_result(self) -> bool:
+        """Whether the document is one of the run's iterates under that iterate's own settings (its
+        cost is then the run's figure); False after hand edits, a steering change, or a result refused."""
+        a = self._against()
+        return a.taken is not None and a.taken.index is not None and not a.steered
 
     def slider_position(self, indices: np.ndarray) -> int:
         """Where the scrub slider stands: the previewed iterate, the adopted one, else the latest."""
@@ -329,8 +411,9 @@ class RunView:
         return len(indices) - 1
 
     def shown(self, refresh: bool = True) -> tuple[Scene, Iterate | None]:
-        """The document, or the iterate on screen: the one scrubbed to, or the run's best while it runs
-        (``refresh``: catching up with the run when it is time to; else exactly what was drawn last).
+        """The document, or the iterate on screen: the one scrubbed to, or the run's best while its
+        result is still to land (``refresh``: catching up with the run when it is time to; else exactly
+        what was drawn last).
 
         Scrubbing previews without touching the document.
         """
@@ -347,7 +430,7 @@ class RunView:
                 it = run.iterate(index)
             except KeyError:
                 it = None
-        elif run.live and run.status().state == "running":
+        elif self.following() and self.running():
             # the curves and the character follow the optimizer, refreshed at a pace the eye can follow
             # (every new best would mean re-sampling curves and re-costing the motion every frame)
             now = time.monotonic()
@@ -360,6 +443,8 @@ class RunView:
             ):
                 return cached.scene, run.iterate(cached.index)
             it = run.following()
+        elif self.following() and run.ready:
+            it = run.best()  # ended, its result about to land: its best stays on screen meanwhile
         if it is None or run.problem is None:
             return document, None
         if (
@@ -375,41 +460,46 @@ class RunView:
 
     # -- the run's lifecycle -----------------------------------------------------------------------
     def start(
-        self, scene: Scene, options: SolverOptions, worker: str, dynamics: Dynamics | None = None
+        self, scene: Scene, options: SolverOptions, worker: Worker, dynamics: Dynamics | None = None
     ) -> None:
         """A run of ``scene`` (``dynamics``: a physics model of its rig for the run to keep)."""
         self.cancel()
+        if not self.lifecycle.fire(RunEvent.START):
+            return
         if self.run is not None:
             dispose(self.run)
         self.run = OptimizerRun(scene, options, worker, dynamics)
-        self.started_from = self.doc.scene  # the document the run began from
-        self._taken = []
-        self.made = None
-        self.pending_revert = None
-        self._awaiting_check = None
+        self._record = RunRecord(started_from=self.doc.scene)
+        self._steering = Steering()
         self.failure = ""
         self.scrub = None
         self.say("optimizing...")
 
     def running(self) -> bool:
-        return self.run is not None and self.run.status().state == "running"
+        """Whether the run's optimizer is at work (setting up included)."""
+        return self.run is not None and self.run.status().state is SessionState.RUNNING
+
+    def can_stop(self) -> bool:
+        return self.lifecycle.allows(RunEvent.STOP) and self.running()
 
     def stop(self) -> None:
         """Stop the run; it keeps its best, which becomes the document when the worker reports the end."""
-        if self.run is not None:
+        if self.run is not None and self.lifecycle.fire(RunEvent.STOP):
             self.run.stop()
 
+    def restart(self) -> None:
+        """The running optimizer starts over from its best (a new generation)."""
+        if self.run is not None and self.running() and self.lifecycle.fire(RunEvent.RESTART):
+            self.scrub = None
+            self.run.restart()
+
     def cancel(self) -> bool:
-        """Stop following a live run without taking its result (the document stays as it is)."""
-        run = self.run
+        """Stop following a run whose result has not landed, without taking it (the document stays as
+        it is); whether there was one."""
         self.scrub = None
-        if run is None or not run.live:
+        if self.run is None or not self.lifecycle.fire(RunEvent.CANCEL):
             return False
-        st = run.status()
-        if st.state != "running" and run.settled == st.evaluations:
-            return False  # its result is in the document already
-        run.live = False
-        run.stop()
+        self.run.stop()
         return True
 
     def take_over(self) -> None:
@@ -420,65 +510,103 @@ class RunView:
         if run is None:
             return
         shown, it = self.shown(refresh=False)  # the very scene the edit was made on
-        was_live = run.live
-        run.live = False
+        following = self.lifecycle.undecided
+        if not self.lifecycle.fire(RunEvent.TAKE_OVER):
+            return
         run.stop()
-        if it is not None and shown is not self.doc.scene and (was_live or self.scrub is not None):
+        if it is not None and shown is not self.doc.scene and (following or self.scrub is not None):
             label = "optimize" if self.scrub is None else f"adopt iterate {it.index}"
             self.doc.amend(replace(shown, original=run.base.original or run.base.rig), label, tag=run)
-            run.adopted_index = it.index
             self._took(f"adopted iterate {it.index}: cost {it.total:.5g}", it.index)
         self.scrub = None
 
-    def set_weights(self, weights: Weights) -> None:
-        """Steer a running run: it re-optimizes from its best under the new weights (its result is taken
-        again). A run that ended or was stopped stays so: the weights then only change the document."""
-        run = self.run
-        if run is None or run.stopped or not self.running():
+    def steer(self, weights: Weights, drag: bool = False) -> None:
+        """New steering settings for a running run: it re-optimizes from its best under them (a new
+        generation, whose result lands again). ``drag``: part of a drag, sent at most every
+        ``STEER_SECONDS`` and on release (:meth:`poll`). A run that ended or was stopped, or none,
+        takes nothing: the settings then only change the document."""
+        if self.run is None or not self.lifecycle.allows(RunEvent.STEER) or not self.running():
+            self._steering = Steering()
+            return
+        s = self._steering
+        now = self.clock()
+        if drag:
+            if not s.dragging:
+                s.dragging, s.since = True, now
+            s.pending = weights
+            if now - s.since >= STEER_SECONDS:
+                self._send_steering()
+            return
+        s.pending = weights
+        self._send_steering()
+
+    def _send_steering(self) -> None:
+        s, run = self._steering, self.run
+        weights, s.pending = s.pending, None
+        s.since = self.clock()
+        if weights is None or run is None or not self.lifecycle.fire(RunEvent.STEER):
             return
         self.scrub = None
-        run.live = True
         run.set_weights(weights)
 
     def poll(self) -> None:
-        """Called every frame: a finished live run's best becomes the document (one undo step) when it
-        improved on the motion it started from; a run that changed nothing leaves the document alone.
-        The result lands as soon as the optimization ends; its check's figure follows in the status bar
-        when the check has been evaluated (the document and the undo stack are not touched again)."""
+        """Called every frame: a drag's steering goes to the run (throttled; its last on release); an
+        ended run's best becomes the document (one undo step) when it improved on the motion it started
+        from; a run that changed nothing leaves the document alone. The result lands as soon as the
+        optimization ends; its check's figure follows in the status bar when the check has been
+        evaluated (the document and the undo stack are not touched again)."""
         run = self.run
         if run is None:
             return
+        s = self._steering
+        if s.pending is not None and (
+            not self.doc.document.in_gesture or self.clock() - s.since >= STEER_SECONDS
+        ):
+            self._send_steering()
+        if not self.doc.document.in_gesture:
+            s.dragging = False
         st = run.status()
-        if self._awaiting_check is run and not st.checking and st.state == "finished":
-            self._awaiting_check = None
-            if self._held() is not None and self.said() == self._landed_line:  # nothing said since
+        record = self._record
+        if record.awaiting_check and not st.checking and st.state is SessionState.FINISHED:
+            record.awaiting_check = False
+            if self._held() is not None and self.said() == record.landed_line:  # nothing said since
                 self.say(self._result_line(st))
-        if st.state == "failed":
-            self.failure = (st.error.splitlines() or ["unknown error"])[0]
-            self.say("optimization failed: " + self.failure)
-            dispose(run)
-            self.run = None
+        if st.state is SessionState.FAILED:
+            if self.lifecycle.fire(RunEvent.FAIL):
+                self.failure = (st.error.splitlines() or ["unknown error"])[0]
+                self.say("optimization failed: " + self.failure)
+                dispose(run)
+                self.run = None
+                self._record = RunRecord()
             return
-        if st.state != "finished" or not run.live or run.settled == st.evaluations or self.scrub is not None:
-            return
+        if (
+            st.state is SessionState.FINISHED
+            and self.phase in (RunPhase.RUNNING, RunPhase.STOPPING)
+            and run.ended()
+        ):
+            self.lifecycle.fire(RunEvent.WORKER_ENDED)
+        if self.phase is not RunPhase.ENDED or self.scrub is not None:
+            return  # previewing an iterate: the result lands when the view follows the run again
         if self.doc.document.in_gesture:
             return  # a weight is being dragged: the result lands after the drag's own step
-        if run.session is not None and not run.session.ended(0.0):
-            return  # the worker is still sending its last iterates
-        run.settled = st.evaluations
+        self.lifecycle.fire(RunEvent.LAND)
         if not st.improved:  # the session's verdict: better than the start by more than the tolerance
-            run.live = False
             tolerance = 100.0 * run.options.stall_tolerance
-            gain = f"best {st.best_total:.5g}, within the {tolerance:g} % tolerance of the start"
+            best = f"best {st.best_total:.5g}" if np.isfinite(st.best_total) else "no cost yet"
+            if st.stopped_reason == "stopped":
+                said = f"stopped after {st.evaluations} evaluations, before any improvement ({best})"
+                self.say(f"{said}: the motion is unchanged")
+                self._took(f"{said}: the document is the motion before the run")
+                return
+            gain = f"{best}, within the {tolerance:g} % tolerance of the start"
             self.say(f"no improvement after {st.evaluations} evaluations ({gain}): the motion is unchanged")
             self._took(f"no improvement after {st.evaluations} evaluations ({gain}): the motion is as it was")
             return
-        run.adopted_index = st.best_index
         self.doc.amend(run.scene_of(None, self.doc.weights), "optimize", tag=run)
         self._took(f"adopted iterate {st.best_index}: cost {st.best_total:.5g}", st.best_index)
-        self._landed_line = self._result_line(st)
-        self.say(self._landed_line)
-        self._awaiting_check = run if st.checking else None
+        record.landed_line = self._result_line(st)
+        self.say(record.landed_line)
+        record.awaiting_check = st.checking
 
     @staticmethod
     def _result_line(st: SessionStatus) -> str:
@@ -503,13 +631,10 @@ class RunView:
         if run is None or not run.ready or run.problem is None:
             return
         index = self.scrubbed_index()
-        run.stop()
-        run.live = False
         it = run.best() if index is None else run.iterate(index)
-        if it is None:
+        if it is None or not self.lifecycle.fire(RunEvent.ADOPT):
             return
-        run.adopted_index = it.index
-        run.settled = run.status().evaluations
+        run.stop()
         self.scrub = None
         held = self._held()
         own_step = self.doc.document.undo_tag() is run and held is not None and held.index is not None
@@ -530,18 +655,17 @@ class RunView:
         stay; where one touched handles the run had changed, the animator is asked first
         (``pending_revert``, answered by :meth:`resolve_revert`)."""
         run = self.run
-        if run is None:
+        if run is None or not self.lifecycle.fire(RunEvent.REVERT):
             return
         run.stop()
-        run.live = False
         self.scrub = None
-        made, now = self.made, self.doc.scene
+        made, now = self._record.made, self.doc.scene
         if made is None or now is made:
             self._reverted(run.base.with_weights(self.doc.weights), "reverted to the motion before the run")
             return
         plan = plan_revert(run.base, made, now)
         if plan.conflicts:
-            self.pending_revert = plan
+            self._record.pending_revert = plan
             self.say(
                 f"revert: {len(plan.conflicts)} key(s) edited since the run: keep or discard those edits?"
             )
@@ -551,7 +675,7 @@ class RunView:
     def resolve_revert(self, discard_edits: bool | None) -> None:
         """The animator's answer to a Revert that meets later edits: discard them too (True), keep them
         (False), or cancel (None)."""
-        plan, self.pending_revert = self.pending_revert, None
+        plan, self._record.pending_revert = self._record.pending_revert, None
         if plan is None or discard_edits is None:
             self.say("revert cancelled")
             return
@@ -566,21 +690,18 @@ class RunView:
             )
 
     def _reverted(self, scene: Scene, line: str) -> None:
-        run = self.run
-        if run is not None:
-            run.adopted_index = None
         self.doc.push(scene, "revert optimization")
         self._took(line)
         self.say(line)
 
     def close(self) -> None:
+        """The document goes: its run with it (closed off the UI thread), and all the view knew of it."""
+        self.lifecycle.fire(RunEvent.CLOSE)
         if self.run is not None:
             dispose(self.run)
             self.run = None
         self._shown = None
         self.scrub = None
-        self._taken = []
-        self.made = None
-        self.pending_revert = None
-        self._awaiting_check = None
+        self._record = RunRecord()
+        self._steering = Steering()
         self.failure = ""

@@ -23,6 +23,7 @@ from optimo_rt.render.camera import OrbitCamera
 from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.process import prestart as prestart_worker
 from optimo_rt.solver.session import SolverOptions
+from optimo_rt.solver.vocabulary import DEFAULT_WORKER, Worker
 from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.files import FileController, import_note
@@ -45,15 +46,33 @@ class ViewState:
     show_ghost: bool = True
     show_torque: bool = False
     live_kernels: bool = True  # re-optimize while a kernel is dragged
-    message: str = ""  # the status bar's line
     curves: CurveViewState = field(default_factory=CurveViewState)  # the curve editor: view, key selection
+    _message: str = ""
+    said_on: object = None  # the document the message was said of (the status bar drops it after a change)
+
+    @property
+    def message(self) -> str:
+        """The status bar's line (the last thing said to the animator)."""
+        return self._message
+
+    @message.setter
+    def message(self, text: str) -> None:
+        self._message = text
+        self.said_on = None  # stamped with the document by the next status line drawn
 
 
 class EditorState:
     """Everything the editor's windows read and change. UI thread only."""
 
-    def __init__(self, scene: Scene, path: Path | None = None, source: Path | None = None) -> None:
-        """``path``: the document's own file; ``source``: the file it was imported from (if another)."""
+    def __init__(
+        self,
+        scene: Scene,
+        path: Path | None = None,
+        source: Path | None = None,
+        worker: Worker = DEFAULT_WORKER,
+    ) -> None:
+        """``path``: the document's own file; ``source``: the file it was imported from (if another);
+        ``worker``: where its runs' solver runs."""
         self.doc = DocumentController(scene, path, source)
         self.runs = RunView(self.doc, self._say, lambda: self.view.message)
         self.heat = HeatBandCache(scene)
@@ -62,7 +81,7 @@ class EditorState:
         self.files = FileController(self.doc, self.notes.append)
         self.view = self._fresh_view(scene)
         self.options = SolverOptions()
-        self.worker = "thread"
+        self.worker = worker
         self.pending_close = False
 
     # -- the pieces' state, as the windows read it ---------------------------------------------------
@@ -89,6 +108,14 @@ class EditorState:
 
     def _say(self, text: str) -> None:
         self.view.message = text
+
+    def status_message(self) -> str:
+        """The message as the status bar shows it: only while the document is the one it was said of
+        ("optimized", "saved"... say nothing of a document edited since)."""
+        view = self.view
+        if view.said_on is None:
+            view.said_on = self.doc.scene
+        return view.message if view.said_on is self.doc.scene else ""
 
     def _fresh_view(self, scene: Scene) -> ViewState:
         """The views of a new document: its own range, time, selection (the joints it optimized)."""
@@ -143,7 +170,7 @@ class EditorState:
         if it is not None and run is not None and run.problem is not None:
             # following a running run (or a result just landed): each new iterate's band comes from the
             # cache's own thread, the band on screen stays until it is ready
-            following = landed is not None or (self.runs.scrub is None and run.live and self.runs.running())
+            following = landed is not None or (self.runs.following() and self.runs.running())
             return self.heat.band(scene, self.weights, (run, it.index, run.problem, it.x), wait=not following)
         return self.heat.band(scene, self.weights)
 
@@ -186,11 +213,16 @@ class EditorState:
 
     def set_weights(self, weights: Weights, live: bool = True, gesture: bool = True) -> None:
         """New steering settings (a document command; ``gesture``: part of a drag, one step on release).
-        With ``live`` an existing run re-optimizes from its best (warm restart)."""
+        Only the document changes, unless a run is running and ``live``: it then re-optimizes from its
+        best (a new generation; a drag's changes throttled, the last on release). Never starts a run."""
         if not self.doc.set_weights(weights, gesture):
             return
         if live:
-            self.runs.set_weights(weights)
+            self.runs.steer(weights, drag=gesture)
+
+    def end_gesture(self, label: str = "drag") -> None:
+        """A drag's widget was let go: its one undo step (and its last steering goes to a running run)."""
+        self.doc.end_gesture(label)
 
     def add_kernel(self, center: float, sigma: float = 3.0) -> None:
         """One undo step; a running run re-optimizes under it (a new generation) when kernels steer live,
@@ -227,6 +259,14 @@ class EditorState:
     def stop_optimization(self) -> None:
         """Stop the run (returns at once); its best becomes the document when the worker has ended."""
         self.runs.stop()
+
+    def restart_optimization(self) -> None:
+        """The running optimizer starts over from its best (a new generation)."""
+        self.runs.restart()
+
+    def preview(self, position: int | None) -> None:
+        """Preview the iterate at ``position`` in the iterate list (None: follow the run again)."""
+        self.runs.scrub = position
 
     def poll(self) -> None:
         """Called every frame: adopt a finished run's best into the document (one undo step); with the

@@ -16,7 +16,7 @@ from tests.ui.headless import HeadlessImGui
 @contextmanager
 def _viewport(gl: Any) -> Iterator[tuple[EditorState, ViewportPanel, HeadlessImGui, Callable[[], None]]]:
     """The waving scene's editor state, its viewport panel on ``gl``, a headless imgui and the frame."""
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     panel = ViewportPanel()
     panel.ctx = gl
     gui = HeadlessImGui()

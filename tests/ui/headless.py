@@ -129,7 +129,7 @@ def settle_run(st: EditorState) -> None:
 
 def optimized(scene: Scene, max_evaluations: int) -> EditorState:
     """An editor on ``scene`` after a run of at most ``max_evaluations`` has ended and been taken."""
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     st.options = SolverOptions(max_evaluations=max_evaluations)
     st.optimize()
     settle_run(st)

@@ -41,14 +41,14 @@ def test_open_starts_in_the_open_files_folder(gui: HeadlessImGui, tmp_path: Path
     shots.mkdir()
     scene_file = shots / "tail.json"
     save_scene(fox_tail(), scene_file)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st)
     assert app.browser.directory == elsewhere.resolve()  # a new scene: the working folder
     st.open(scene_file)  # opened later (File > Open, recovery): its folder is where Open starts next
     app._open()
     assert app.browser.active and app.browser.directory == shots.resolve()
     app.browser.request = None
-    started = _app(EditorState(fox_tail(), path=scene_file))  # the editor started on a file
+    started = _app(EditorState(fox_tail(), path=scene_file, worker="thread"))  # the editor started on a file
     assert started.browser.directory == shots.resolve()
 
 
@@ -109,7 +109,7 @@ def test_save_as_in_a_read_only_folder_says_so_before_a_name_is_typed(
 def test_range_limits_read_in_the_curve_editors_unit(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     lo, hi = -0.123, 0.456
     st.set_terms((TermSpec("range", 10.0, channel="tail_01.rot_y", lo=lo, hi=hi),))
     lines: list[str] = []

@@ -20,7 +20,7 @@ from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 def test_each_generation_is_marked_where_it_begins_on_the_cost_plot(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=1_000_000)
     st.optimize()
     run = st.run

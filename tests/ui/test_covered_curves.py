@@ -38,7 +38,7 @@ def test_the_fox_draws_each_visible_line_once(monkeypatch: pytest.MonkeyPatch) -
     from optimo_rt.io.scenes import load_scene
 
     fox = load_scene(fox_path)
-    st = EditorState(fox)
+    st = EditorState(fox, worker="thread")
     st.view.selected = set(st._animated_owners(fox))
     st.heat_band = lambda: None  # type: ignore[method-assign]
     drawn: list[str] = []

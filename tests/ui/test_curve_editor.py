@@ -35,7 +35,7 @@ class Editor:
 
     def __init__(self, gui: HeadlessImGui, scene: Scene, joints: set[str], heat: bool = True) -> None:
         self.gui = gui
-        self.st = EditorState(scene)
+        self.st = EditorState(scene, worker="thread")
         if not heat:  # the Fox's cost band takes seconds of inverse dynamics; those tests are about keys
             self.st.heat_band = lambda: None  # type: ignore[method-assign]
         self.st.view.selected = set(joints)
@@ -482,7 +482,7 @@ def test_f_frames_the_selection_and_a_frames_all(gui: HeadlessImGui) -> None:
 def test_arrows_step_frames_and_comma_period_step_keys(gui: HeadlessImGui) -> None:
     from optimo_rt.ui.timeline import timeline_shortcuts
 
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.view.selected = {"left_elbow"}
     st.view.time = 13.4
 
@@ -504,7 +504,7 @@ def test_arrows_step_frames_and_comma_period_step_keys(gui: HeadlessImGui) -> No
 def test_clicking_a_joint_selects_it_without_collapsing_its_subtree(gui: HeadlessImGui) -> None:
     from optimo_rt.ui.hierarchy import gui_hierarchy
 
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     rows: dict[str, tuple[float, float]] = {}
     original = imgui.tree_node_ex
 
@@ -607,7 +607,7 @@ def test_values_show_in_degrees_or_radians(gui: HeadlessImGui) -> None:
 def test_the_hierarchy_shows_whole_names_of_a_deep_rig(gui: HeadlessImGui, fox: Scene) -> None:
     from optimo_rt.ui.hierarchy import gui_hierarchy
 
-    st = EditorState(fox)
+    st = EditorState(fox, worker="thread")
     widths: dict[str, tuple[float, float]] = {}
     original = imgui.tree_node_ex
 
@@ -702,7 +702,7 @@ def test_a_selected_key_stands_out_and_alone_shows_its_handles(gui: HeadlessImGu
 def test_the_hierarchy_keeps_every_weight_in_view_beside_long_names(gui: HeadlessImGui, fox: Scene) -> None:
     from optimo_rt.ui.hierarchy import gui_hierarchy
 
-    st = EditorState(fox)
+    st = EditorState(fox, worker="thread")
     sliders: dict[str, tuple[float, float]] = {}
     panel: list[tuple[float, float]] = []
     original = imgui.slider_float

@@ -38,7 +38,7 @@ def _draw(
 
 
 def _editor(gui: HeadlessImGui) -> tuple[EditorState, CurveEditorView]:
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.view.selected = set(st._animated_owners(st.document.scene))
     st.heat_band = lambda: None  # type: ignore[method-assign]
     view = CurveEditorView()

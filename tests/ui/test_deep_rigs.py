@@ -20,7 +20,7 @@ def test_a_2000_joint_chain_draws_every_row_in_tree_order(gui: HeadlessImGui) ->
         Joint(f"link{k}", k - 1, (0.0, 0.01 if k else 1.0, 0.0), (Channel(), Channel(), Channel()))
         for k in range(count)
     )
-    st = EditorState(Scene(Rig(joints), 1.0, 24.0, 24.0, name="rope"))
+    st = EditorState(Scene(Rig(joints), 1.0, 24.0, 24.0, name="rope"), worker="thread")
     drawn: list[str] = []
     opened, popped = [0], [0]
     original_node, original_pop = imgui.tree_node_ex, imgui.tree_pop

@@ -53,7 +53,7 @@ def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
 ) -> None:
     path = tmp_path / "tail.json"
     save_scene(fox_tail(), path)
-    st = EditorState(load_scene(path), path)
+    st = EditorState(load_scene(path), path, worker="thread")
     draw = _panel(gui, st)
     st.view.time = 12.0
     gui.click(draw, WIDGETS["add kernel"])
@@ -80,7 +80,7 @@ def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
     (found,) = files.find_autosaves()
     assert found.document == path.resolve() and str(path.resolve()) in found.title
     assert found.scene is not None and found.scene.settings.weights == st.weights
-    fresh = EditorState(waving())
+    fresh = EditorState(waving(), worker="thread")
     fresh.files.recover(found)
     fresh.new_document()
     assert fresh.document.path == path.resolve() and fresh.document.dirty
@@ -90,7 +90,7 @@ def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
 
 
 def test_a_joint_weight_drag_is_one_step_committed_on_release() -> None:
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     for value in (1.0, 2.0, 4.0):  # what the hierarchy's slider sends while it is dragged
         st.set_weights(Weights(joint_regularization={"left_elbow": value}))
         st.end_frame(any_item_active=True)
@@ -102,25 +102,27 @@ def test_a_joint_weight_drag_is_one_step_committed_on_release() -> None:
     assert dict(st.weights.joint_regularization) == {} and not st.document.dirty
 
 
-def test_the_regularization_slider_steers_a_run_and_is_its_own_step(gui: HeadlessImGui) -> None:
-    st = EditorState(fox_tail())
+def test_the_regularization_slider_outside_a_run_changes_only_the_document(gui: HeadlessImGui) -> None:
+    """Issue 18 item 4: before any run a drag of the global slider is one undo step of the setting; the
+    motion stays as it is (no run starts, nothing is adopted)."""
+    st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=150)
+    rig = st.document.scene.rig
     draw = _panel(gui, st)
     x, y = WIDGETS["regularization"]
-    gui.drag(draw, (x - 200, y), (x - 120, y))  # no run yet: moving the slider starts one
+    gui.drag(draw, (x - 200, y), (x - 120, y))
+    for _ in range(5):
+        gui.frame(draw)
     reg = st.weights.regularization
-    assert reg > 0 and st.run is not None
-    settle_run(st)
-    assert st.document.undo_label() == "optimize"
-    assert st.document.scene.settings.weights.regularization == reg  # the result keeps the steering
+    assert reg > 0 and st.run is None
+    assert st.document.scene.rig is rig  # the motion itself: untouched
+    assert st.document.undo_label() == "regularization"
     st.undo()
-    assert st.document.undo_label() == "regularization" and st.weights.regularization == reg
-    st.undo()
-    assert st.weights.regularization == 0.0 and not st.document.dirty
+    assert st.weights.regularization == 0.0 and st.document.undo_label() is None and not st.document.dirty
 
 
 def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=1)  # the start is all it evaluates: no improvement
     st.optimize()
     settle_run(st)
@@ -131,7 +133,7 @@ def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
 
 
 def test_optimizing_a_converged_result_again_adds_no_undo_step() -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.optimize()
     settle_run(st)
     assert st.document.undo_label() == "optimize" and st.run is not None and st.run.status().improved
@@ -157,7 +159,7 @@ def test_adopting_the_start_adds_no_undo_step() -> None:
 
 def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
     scene = waving()
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     before = st.heat_band()
     # the scale: the original motion's peak torque cost per sample
     peak = _peak_torque_cost(scene)
@@ -179,7 +181,7 @@ def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
     assert document is not None
     np.testing.assert_allclose(adopted.cost, document.cost, rtol=1e-9, atol=1e-12)
     # and a saved, optimized scene reopened keeps the scale of its original motion
-    reopened = EditorState(st.document.scene)
+    reopened = EditorState(st.document.scene, worker="thread")
     assert reopened.heat.scale == pytest.approx(peak)
 
 
@@ -214,7 +216,7 @@ def _edited(scene: Scene) -> Scene:
 def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
     other = tmp_path / "waving.json"
     save_scene(waving(), other)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
     draw = app.show_gui
@@ -241,7 +243,7 @@ def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path
 def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
     gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    st = EditorState(fox_tail())  # untitled
+    st = EditorState(fox_tail(), worker="thread")  # untitled
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
     draw = app.show_gui
@@ -268,7 +270,7 @@ def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
 def test_the_close_prompts_save_saves_then_quits(
     gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
     draw = app.show_gui
@@ -289,8 +291,8 @@ def test_recovery_with_two_scenes_and_two_editors(
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     save_scene(fox_tail(), a)
     save_scene(waving(), b)
-    editor_a = EditorState(load_scene(a), a)
-    editor_b = EditorState(load_scene(b), b)
+    editor_a = EditorState(load_scene(a), a, worker="thread")
+    editor_b = EditorState(load_scene(b), b, worker="thread")
     editor_a.edit(_edited(editor_a.document.scene), "edit a")
     editor_b.edit(_edited(editor_b.document.scene), "edit b")
     editor_b.edit(_edited(editor_b.document.scene), "edit b again")
@@ -318,7 +320,7 @@ def test_recovery_with_two_scenes_and_two_editors(
     assert got_b is not None
     np.testing.assert_array_equal(got_b.channel(ref).keys, wanted_b.channel(ref).keys)
     # open B, recover A's autosave: the editor now holds A (its path), so Save writes A, never B
-    editor = EditorState(load_scene(b), b)
+    editor = EditorState(load_scene(b), b, worker="thread")
     b_before = b.read_text()
     editor.view.time = 30.0
     editor.files.recover(by_doc[a.resolve()])
@@ -326,7 +328,7 @@ def test_recovery_with_two_scenes_and_two_editors(
     assert editor.document.path == a.resolve() and editor.document.dirty
     assert editor.view.time == editor.document.scene.min_frame  # every panel shows the recovered scene
     assert editor.view.selected == {"tail_01", "tail_02", "tail_03"}  # the recovered rig's joints
-    assert editor.heat.scale == EditorState(fox_tail()).heat.scale
+    assert editor.heat.scale == EditorState(fox_tail(), worker="thread").heat.scale
     editor.save()
     assert b.read_text() == b_before
     ref_a = _ref(fox_tail())
@@ -339,7 +341,7 @@ def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(
 ) -> None:
     path = tmp_path / "tail.json"
     save_scene(fox_tail(), path)
-    st = EditorState(load_scene(path), path)
+    st = EditorState(load_scene(path), path, worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     assert st.autosave(force=True)
     own = st.files.autosave_file()
@@ -352,7 +354,7 @@ def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(
 def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
     gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     menu: dict[str, tuple[float, float]] = {}
 
@@ -416,8 +418,13 @@ def test_the_ui_thread_never_waits_for_the_worker(
                 waits.append(timeout)
             return bool(super().finished(timeout))
 
+        def ended(self, timeout: float = 0.0) -> bool:
+            if threading.current_thread() is threading.main_thread():
+                waits.append(timeout)
+            return bool(super().ended(timeout))
+
     monkeypatch.setattr(run_view, "ThreadSession", HeldSession)
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     draw = _panel(gui, st)
     st.optimize()  # returns while the run is still being set up
     run = st.run
@@ -445,7 +452,7 @@ def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: Headles
     st.runs.scrub = 1
     chosen = int(indices[1])
     st.adopt()
-    assert st.runs.scrub is None and run.adopted_index == chosen
+    assert st.runs.scrub is None and st.runs.shown_index() == chosen
     assert st.runs.slider_position(indices) == 1  # not the latest: the one the document holds
     assert st.message.startswith(f"adopted iterate {chosen}")
 
@@ -470,7 +477,7 @@ def test_import_warnings_are_shown_in_the_window(
     fox = shared_file("gltf/Fox/glTF-Binary/Fox.glb")
     _, expected = scene_from_gltf(str(fox), None)  # what the importer itself reports
     assert expected
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     st.open(fox)
     # each note names the file once (the importer's own lines begin with the path it read)
@@ -495,7 +502,7 @@ def test_an_edit_during_a_run_is_two_steps_the_run_as_drawn_then_the_edit(
     from optimo_rt.ui import run_view
 
     monkeypatch.setattr(run_view, "FOLLOW_SECONDS", 0.0)  # the view catches up with every new best
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     before = st.document.scene
     st.optimize()
     run = st.run
@@ -582,7 +589,7 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
 ) -> None:
     from optimo_rt.model.builtin import conductor
 
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
     draw = _menus(app)
@@ -609,7 +616,7 @@ def test_the_in_app_open_browser_takes_a_builtin_name(
 ) -> None:
     from optimo_rt.model.builtin import skirt
 
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     draw = app.show_gui
     gui.frame(draw)
@@ -637,7 +644,7 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     imported, warnings = scene_from_gltf(str(fox), None)  # what the importer itself reports
     expected = [f"Fox.glb: {w.removeprefix(f'{fox}: ')}" for w in [*warnings, reduction_hint(imported)]]
     assert any("held at rest" in w for w in expected) and any("centimetres" in w for w in expected)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     st.open(fox)
     menus = _menus(app)
@@ -677,7 +684,7 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
 def test_esc_in_the_filter_dropdown_closes_only_the_dropdown(
     gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     draw = app.show_gui
     gui.frame(draw)
@@ -701,7 +708,7 @@ def test_a_recovery_prompt_and_import_notes_come_one_after_the_other(
     """A crash's autosave and a file's import notes at start-up: the recovery prompt first, then the
     notes; each takes its clicks (both opened in one frame, they displaced each other and the window
     took no input)."""
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     left = tmp_path / "left.optimo-autosave"
     app.recovered = [files.Autosave(left, None, "untitled (started earlier)", "12:00", waving())]
@@ -730,7 +737,7 @@ def test_autosaves_of_unsaved_imports_are_named_by_their_scenes(
 ) -> None:
     """Two documents without a native file (an import, a new scene): the recovery prompt tells them
     apart by their scenes' names (both were "untitled (started ...)")."""
-    editors = [EditorState(fox_tail()), EditorState(waving())]
+    editors = [EditorState(fox_tail(), worker="thread"), EditorState(waving(), worker="thread")]
     for editor in editors:
         editor.edit(_edited(editor.document.scene), "edit")
         assert editor.autosave(force=True)
@@ -747,7 +754,7 @@ def test_recovery_drops_the_import_notes_of_the_file_it_replaces(
 ) -> None:
     """Open a file with import notes, then recover another document: the notes were the replaced file's
     (the tester saw the Fox's warnings over the recovered stick figure)."""
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     st.import_notes = ["Fox.glb: translation channels held at rest"]
     st.notes = [*st.import_notes, "another message"]
@@ -767,7 +774,7 @@ def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
     work = tmp_path / "elsewhere"
     work.mkdir()
     monkeypatch.chdir(work)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.open(stick)
     assert st.document.path is None  # Save never overwrites the imported file
     app = _app(st, work)
@@ -784,7 +791,7 @@ def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
         f for f in files.find_autosaves() if f.scene is not None and f.scene.name == st.document.scene.name
     ]
     assert len(found) == 1
-    again = EditorState(waving())  # a new editor, its browser in the working folder
+    again = EditorState(waving(), worker="thread")  # a new editor, its browser in the working folder
     app = _app(again, work)
     app._recover(found[0])
     assert again.document.scene.name == st.document.scene.name and again.document.dirty

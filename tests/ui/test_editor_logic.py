@@ -28,7 +28,7 @@ def _channels(scene):  # type: ignore[no-untyped-def]
 
 
 def _elbow_editor(gui: HeadlessImGui) -> tuple[EditorState, CurveEditorView, object]:
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.view.selected = {"left_elbow"}
     view = CurveEditorView()
 
@@ -76,7 +76,7 @@ def test_dragging_a_key_moves_it_between_its_neighbours(gui: HeadlessImGui) -> N
 
 
 def _finished_run(scene, max_evals: int = 300) -> EditorState:  # type: ignore[no-untyped-def]
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     st.options = SolverOptions(max_evaluations=max_evals)
     st.optimize()
     settle(st)
@@ -140,7 +140,7 @@ def test_adopt_is_one_undo_step_and_takes_the_scrubbed_iterate() -> None:
 
 
 def test_stop_keeps_the_best() -> None:
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.optimize()
     run = st.run
     assert run is not None
@@ -156,12 +156,14 @@ def test_stop_keeps_the_best() -> None:
 
 
 def test_regularization_slider_reoptimizes_live() -> None:
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.optimize()
     run = st.run
     assert run is not None
     wait_until(lambda: run.status().evaluations >= 100)
-    st.set_weights(Weights(2.0))
+    st.set_weights(Weights(2.0))  # a one-step drag of the slider, let go
+    st.end_frame(any_item_active=False)
+    st.poll()
     deadline = time.monotonic() + 60
     while run.status().generation < 1 and time.monotonic() < deadline:
         time.sleep(0.01)
@@ -208,7 +210,7 @@ def test_a_hand_edit_stops_a_running_optimization(
 
 def test_autosave_and_recovery(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path))
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     assert not st.autosave(force=True)  # nothing changed: nothing written
     ref = ChannelRef("joint", 0, 1)
     keys = st.document.scene.channel(ref).keys.copy()
@@ -244,7 +246,7 @@ def test_document_undo_redo_and_amend() -> None:
 
 
 def test_the_selection_chooses_what_the_optimizer_changes() -> None:
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.options = SolverOptions(max_evaluations=200)
     st.view.selected = {"left_elbow", "spine"}
     st.optimize()
@@ -264,7 +266,7 @@ def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui)
     from optimo_rt.model.terms import TermSpec
     from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=120)
     for _ in range(2):
         gui.frame(lambda: gui_optimizer_panel(st))  # the panel draws with no run and no terms
@@ -284,19 +286,19 @@ def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui)
 def test_a_large_rig_opens_with_one_joint_selected() -> None:
     from optimo_rt.model.builtin import skirt
 
-    assert EditorState(waving()).view.selected == {
+    assert EditorState(waving(), worker="thread").view.selected == {
         "spine",
         "left_shoulder",
         "left_elbow",
         "right_shoulder",
         "right_elbow",
     }
-    big = EditorState(skirt())
+    big = EditorState(skirt(), worker="thread")
     assert len(big.view.selected) == 1  # 25 animated joints: curves of one, "all" selects the rest
 
 
 def test_the_heat_band_carries_the_viewports_torque_tint() -> None:
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     band = st.heat_band()
     assert band is not None
     n, joints = len(band.times), len(st.document.scene.rig.joints)

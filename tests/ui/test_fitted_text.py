@@ -27,7 +27,7 @@ DRAWN = ("text", "text_wrapped", "text_colored", "text_disabled", "checkbox", "b
 def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_hover(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = EditorApp(st, Script())
     message = "optimization failed: " + "a very long error from deep inside the solver, " * 6
     st.message = message
@@ -80,7 +80,7 @@ def test_hello_imgui_s_own_fps_readout_is_kept_off_so_it_never_prints_over_the_s
     a toggle of its own frame rate at the line's right end."""
     from imgui_bundle import hello_imgui
 
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = EditorApp(st, Script())
     app.runner = hello_imgui.RunnerParams()
     app.runner.imgui_window_params.show_status_fps = True  # as the View menu's item sets it
@@ -135,7 +135,7 @@ def _rightmost(
 def test_the_optimizer_panel_keeps_its_text_inside_the_panel(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.add_kernel(20.0)
     st.set_terms(
         (TermSpec("jerk", 1.0), TermSpec("range", 10.0, channel="tail_01.rot_y", lo=-0.123, hi=0.456))
@@ -166,7 +166,7 @@ def test_kernel_rows_fit_the_panel_with_their_remove_button_and_whole_values(
     """Each kernel's row (remove, centre, sigma) inside the docked width, at the default font and at
     hello_imgui's larger one (scale 1.3), and in a panel docked narrower; each field wide enough for
     what it shows."""
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.add_kernel(123.5, 12.25)
     st.add_kernel(7.0)
     imgui.get_style().font_scale_main = font_scale

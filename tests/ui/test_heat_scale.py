@@ -38,7 +38,7 @@ def test_the_fox_reads_near_uniform_and_reduce_keys_makes_no_stripes() -> None:
     which changes the torque by a fraction of a per cent, changes no sample's colour by more than the
     ramp's limit for that sample's own change (it turned the band stripy)."""
     fox = load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
-    st = EditorState(fox)
+    st = EditorState(fox, worker="thread")
     band = st.heat_band()
     assert band is not None and band.scale == pytest.approx(band.cost.max())
     cost, levels = band.cost, band.levels()

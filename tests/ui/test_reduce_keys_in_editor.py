@@ -33,7 +33,7 @@ def _curves(scene: Scene) -> list[Channel]:
 
 def test_reduce_keys_is_one_undo_step_within_the_tolerance() -> None:
     baked = _baked(waving())
-    st = EditorState(baked)
+    st = EditorState(baked, worker="thread")
     before = baked.key_count()
     report = st.reduce_keys(0.5)
     after = st.document.scene.key_count()
@@ -51,7 +51,7 @@ def test_reduce_keys_is_one_undo_step_within_the_tolerance() -> None:
 
 
 def test_sparse_keys_are_left_alone() -> None:
-    st = EditorState(waving())  # hand-keyed: nothing to remove at a tight tolerance
+    st = EditorState(waving(), worker="thread")  # hand-keyed: nothing to remove at a tight tolerance
     report = st.reduce_keys(0.01)
     assert report.keys_after == report.keys_before and st.document.undo_label() is None
 
@@ -59,7 +59,7 @@ def test_sparse_keys_are_left_alone() -> None:
 def test_opening_baked_motion_offers_key_reduction(tmp_path: Path) -> None:
     path = tmp_path / "baked.json"
     save_scene(_baked(waving()), path)
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     warnings = st.files.open(path)
     assert any("Reduce keys" in w for w in warnings), warnings
     path2 = tmp_path / "hand.json"

@@ -17,7 +17,7 @@ from tests.ui.headless import HeadlessImGui, settle_run
 
 def _optimized() -> tuple[EditorState, Scene, list[tuple[ChannelRef, int]]]:
     """fox-tail optimized; the scene before the run; keys (channel, index) whose tangents the run changed."""
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     before = st.document.scene
     st.options = SolverOptions(max_evaluations=120)
     st.optimize()

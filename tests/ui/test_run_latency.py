@@ -51,7 +51,7 @@ def test_the_run_reuses_the_editors_physics_model(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The heat band's MuJoCo model is copied to the run (milliseconds) instead of compiled again."""
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     gui.frame(lambda: gui_curve_editor(st, CurveEditorView()))  # the band: the model exists now
     compiled: list[object] = []
     build = session.inverse_dynamics
@@ -97,7 +97,7 @@ def test_a_process_run_takes_the_spare_solver_process() -> None:
 def test_the_first_probe_is_on_screen_while_the_start_is_still_the_best(gui: HeadlessImGui) -> None:
     """From a converged motion BOBYQA's first probes cost more than the start: the curves show the
     probes meanwhile (they showed the start until a better one came, if ever)."""
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.options = SolverOptions(max_evaluations=3000)
     st.optimize()
     settle_run(st)  # converged: the document is the optimized motion
@@ -213,7 +213,7 @@ def test_a_run_may_start_from_a_scene_with_weights_changed(monkeypatch: pytest.M
 def test_a_followed_runs_heat_band_is_evaluated_off_the_ui_thread(monkeypatch: pytest.MonkeyPatch) -> None:
     import threading
 
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     assert st.heat_band() is not None  # the document's band (and the scale): evaluated here, at once
     threads: list[str] = []
     evaluate = Evaluator.evaluate

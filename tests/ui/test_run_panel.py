@@ -73,7 +73,7 @@ def test_the_panel_describes_the_document_after_an_edit_and_undo(
 
 
 def test_a_stopped_run_stays_stopped_when_a_joint_weight_changes() -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=100_000)
     st.optimize()
     run = st.run
@@ -116,7 +116,7 @@ def _stopped_mid_run(st: EditorState, kernel: bool) -> OptimizerRun:
 def test_stop_then_undo_points_the_slider_at_the_motion_before_the_run(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     before = st.document.scene
     run = _stopped_mid_run(st, kernel=False)
     st.undo()
@@ -131,7 +131,7 @@ def test_stop_then_undo_points_the_slider_at_the_motion_before_the_run(
 def test_a_kernel_added_mid_run_then_stop_and_undo_is_the_motion_before_the_run_newly_steered(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     before = st.document.scene
     run = _stopped_mid_run(st, kernel=True)
     st.undo()  # the run goes; the kernel stays
@@ -149,7 +149,7 @@ def test_a_kernel_added_then_removed_after_a_run_is_no_steering_change(
 ) -> None:
     """Steering settings are compared by value: a kernel added and removed again leaves the document's
     settings those of the run's result, so the panel says nothing changed since."""
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     _stopped_mid_run(st, kernel=False)
     landed = _panel_lines(gui, st, monkeypatch)
     st.add_kernel(st.document.scene.min_frame + 5.0)
@@ -169,7 +169,7 @@ def test_a_run_too_large_for_bobyqa_says_so_in_the_panel_in_the_editors_words(
     scene = fox_tail()
     n = build_problem(scene).n
     monkeypatch.setattr(session, "BOBYQA_MAX_PARAMETERS", n - 1)  # the Fox's case, on a small rig
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     st.options = SolverOptions(algorithm="bobyqa")
     st.optimize()
     run = st.run
@@ -198,7 +198,7 @@ def test_levenberg_marquardt_from_the_panel_lands_one_undo_step(
 
     pytest.importorskip("pinocchio", reason="the reference needs Pinocchio (pin, in the test extra)")
     scene = fox_tail()
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     st.options = SolverOptions(algorithm="lm")
     st.optimize()
     settle_run(st)
@@ -214,7 +214,7 @@ def test_levenberg_marquardt_on_an_ik_scene_is_refused_in_the_editors_words(
 ) -> None:
     from optimo_rt.model.builtin import conductor
 
-    st = EditorState(conductor())
+    st = EditorState(conductor(), worker="thread")
     st.options = SolverOptions(algorithm="lm")
     st.optimize()
     run = st.run
@@ -232,7 +232,7 @@ def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
     """Maya's and Blender's habit: adopting another iterate of the run adjusts the run's own step (as
     Blender's "adjust last operation"), so one Undo is the motion before Optimize; the panel never
     calls the run's own result or adoption an edit."""
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     before = st.document.scene
     st.options = SolverOptions(max_evaluations=200)
 
@@ -276,7 +276,7 @@ def test_a_kernel_added_mid_run_starts_a_new_generation_and_the_numbers_stay_of_
     from optimo_rt.model.builtin import waving
     from optimo_rt.solver.cost import Evaluator
 
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.worker = worker
     st.options = SolverOptions(max_evaluations=100_000)
     st.optimize()

@@ -11,12 +11,13 @@ from optimo_rt.model.builtin import fox_tail
 from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+from optimo_rt.ui.run_lifecycle import RunPhase
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
 
 def _running(gui: HeadlessImGui) -> tuple[EditorState, Callable[[], None]]:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=1_000_000)  # runs until stopped
 
     def draw() -> None:
@@ -50,7 +51,7 @@ def test_scrubbing_a_running_run_previews_and_live_follows_it_again(gui: Headles
     np.testing.assert_array_equal(shown.channel(ref).keys, scene.channel(ref).keys)
     assert st.document.scene is before  # a preview: the document untouched
     gui.click(draw, optimizer_panel.WIDGETS["live"])
-    assert st.runs.scrub is None and run.live and run.status().state == "running"
+    assert st.runs.scrub is None and st.runs.following() and st.runs.phase is RunPhase.RUNNING
     best = run.best()
     assert best is not None
     wait_until(lambda: (b := run.best()) is not None and b.index > best.index)  # new bests keep coming

@@ -67,7 +67,7 @@ def test_stop_lands_the_best_before_the_check_and_the_check_fills_in_later(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     gate = _gated(monkeypatch)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     before = st.document.scene
     try:
         run = _stopped_run(st)
@@ -110,7 +110,7 @@ def test_a_check_that_differs_by_more_than_two_percent_warns_when_it_arrives(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     gate = _gated(monkeypatch, factor=1.05)  # the check reads 5 % above the true refined cost
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     try:
         run = _stopped_run(st)
         wait_until(lambda: (st.poll(), st.document.undo_label() == "optimize")[1])
@@ -166,7 +166,7 @@ def test_the_checks_figure_does_not_overwrite_a_later_status_line(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     gate = _gated(monkeypatch)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     try:
         run = _stopped_run(st)
         wait_until(lambda: (st.poll(), st.document.undo_label() == "optimize")[1])
