@@ -39,7 +39,6 @@ def test_static_torques_match_a_hand_computation() -> None:
         m1, m2 = 0.1 * 0.1 * 1.0 * 1000.0, 0.1 * 0.1 * 0.5 * 1000.0
         # gravity moment about the shoulder's z axis: upper arm centre at 0.5, forearm centre at 1.25
         expected = G * np.cos(angle) * (m1 * 0.5 + m2 * 1.25)
-        assert tau[0, lay.column[0, 2]] == np.float64(tau[0, lay.column[0, 2]])
         np.testing.assert_allclose(tau[0, lay.column[0, 2]], expected, rtol=1e-9)
         np.testing.assert_allclose(tau[0, lay.column[1, 2]], G * np.cos(angle) * m2 * 0.25, rtol=1e-9)
         # no moment about the bone's own axis or the vertical

@@ -13,6 +13,18 @@ from pathlib import Path
 from optimo_rt.model.scene import Scene
 
 
+def same_document(a: Scene, b: Scene) -> bool:
+    """Whether ``b`` is ``a`` again: the same motion (the same rig and original, by identity: an edit
+    of the motion makes new ones) and equal settings, range and names (compared by value)."""
+    return (
+        a.rig is b.rig
+        and a.original is b.original
+        and (a.min_frame, a.max_frame, a.fps, a.name, a.character)
+        == (b.min_frame, b.max_frame, b.fps, b.name, b.character)
+        and a.settings == b.settings
+    )
+
+
 @dataclass(frozen=True)
 class Step:
     scene: Scene
@@ -78,9 +90,13 @@ class Document:
         if self._gesture is None:
             return
         before, self._gesture = self._gesture, None
-        if before is not self.scene:
-            self._undo.append(Step(before, self._gesture_label or label))
-            self._redo.clear()
+        if before is self.scene:
+            return
+        if same_document(before, self.scene):  # dragged away and back: no step, the very scene it began
+            self.scene = before
+            return
+        self._undo.append(Step(before, self._gesture_label or label))
+        self._redo.clear()
 
     @property
     def in_gesture(self) -> bool:

@@ -303,6 +303,21 @@ def _independent_total(scene: Scene) -> float:
     return float(Evaluator(problem, scene.settings.weights).evaluate(problem.x0).total)
 
 
+# -- 9. No undo step that changes nothing ------------------------------------------------------------
+def test_a_kernel_dragged_away_and_back_adds_no_undo_step() -> None:
+    st = EditorState(fox_tail(), worker="thread")
+    st.add_kernel(10.0)
+    added = st.document.scene
+    for center in (11.0, 12.0, 11.0, 10.0):  # one drag: away, and back to where it began
+        st.set_weights(replace(st.weights, kernels=(Kernel(center, 3.0),)))
+        st.end_frame(any_item_active=True)
+    st.end_frame(any_item_active=False)  # released
+    assert st.document.undo_label() == "add kernel"  # no "move kernel" step
+    assert st.document.scene is added  # the very document it began from (the panel's notes hold)
+    st.undo()
+    assert st.weights.kernels == ()
+
+
 # -- 10. Restart is not where a missed Stop lands ------------------------------------------------------
 def test_a_click_at_optimize_during_a_run_never_restarts_it(gui: HeadlessImGui) -> None:
     st = EditorState(fox_tail(), worker="thread")
