@@ -30,6 +30,8 @@ from optimo_rt.ui.curve_view import (
     CurveViewState,
     PlotRect,
     SampleGrid,
+    curve_colors,
+    curve_under,
     frame_text,
     frame_ticks,
     unit_label,
@@ -38,14 +40,6 @@ from optimo_rt.ui.curve_view import (
 from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
 
-COLORS = [
-    (0.95, 0.35, 0.35, 1.0),
-    (0.35, 0.85, 0.4, 1.0),
-    (0.4, 0.6, 1.0, 1.0),
-    (0.95, 0.8, 0.3, 1.0),
-    (0.8, 0.45, 0.95, 1.0),
-    (0.3, 0.85, 0.9, 1.0),
-]
 SELECTED = (1.0, 0.96, 0.7, 1.0)  # a selected key: pale white, larger, outlined dark (no curve colour)
 SELECTED_EDGE = (0.05, 0.05, 0.05, 1.0)
 KEY_PX = 3.5  # marker radius of a key, and of a selected one
@@ -138,8 +132,7 @@ def _numeric_field(
 
 def _legend(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], labels: list[str]) -> None:
     """Every shown curve, scrollable, names whole; clicking picks curves (ctrl/shift: several)."""
-    for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
-        color = COLORS[i % len(COLORS)]
+    for i, (ref, label, color) in enumerate(zip(refs, labels, curve_colors(refs), strict=True)):
         imgui.color_button(f"##c{i}", _vec4(color), imgui.ColorEditFlags_.no_tooltip, imgui.ImVec2(10, 10))
         imgui.same_line()
         clicked, _ = imgui.selectable(f"{label}##legend", ref in cv.active)
@@ -350,8 +343,7 @@ def _curve_plot(
     draw = implot.get_plot_draw_list()
     implot.push_plot_clip_rect()
     laid = []  # every curve laid out first: what a later curve covers exactly is not drawn
-    for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
-        color = COLORS[i % len(COLORS)]
+    for i, (ref, label, color) in enumerate(zip(refs, labels, curve_colors(refs), strict=True)):
         scale = unit_scale(ref, cv.degrees)
         samples = view.curve(shown, ref, grid)  # the same array while the curve and the grid stay
         values = samples * scale
@@ -429,9 +421,18 @@ def _curve_plot(
     over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
     inside = over and rect.x <= mx <= rect.x + rect.w and rect.y <= my <= rect.y + rect.h
     hit = pick(view.curves, mx, my) if inside and view.gesture is None else None
+    line = None  # the curve whose line is under the pointer (away from its keys and handles)
+    if inside and view.gesture is None and hit is None:
+        line = curve_under(rect, times, [x[5] for x in laid], mx, my)
     busy = hit is not None or view.gesture is not None
     tool_busy = _kernels_and_cursor(state, cv, rect, busy)
-    handle_mouse(state, view, cv, refs, shown, rect, hit if not tool_busy else None, inside and not tool_busy)
+    named = hit.curve if hit is not None else line
+    if not tool_busy and view.gesture is None and named is not None:
+        imgui.set_tooltip(labels[named])  # which curve this is
+    line_ref = refs[line] if line is not None and not tool_busy else None
+    handle_mouse(
+        state, view, cv, refs, shown, rect, hit if not tool_busy else None, inside and not tool_busy, line_ref
+    )
     g = view.gesture
     if g is not None and g.kind == "box" and g.dragged:
         _draw_box(g.start, (mx, my))

@@ -61,6 +61,7 @@ class Gesture:
     mode: str = "replace"  # box selection
     axis: str = ""  # zoom: "t" or "v" once chosen
     dragged: bool = False
+    curve: ChannelRef | None = None  # box: the curve whose line was pressed on (a click selects it)
 
 
 @dataclass
@@ -257,7 +258,10 @@ def handle_mouse(
     rect: PlotRect,
     hit: Hit | None,
     inside: bool,
+    line: ChannelRef | None = None,
 ) -> None:
+    """The mouse over the plot: ``hit``, the key or handle under it; ``line``, else the curve whose
+    line is under it (a click there selects that curve's keys)."""
     io = imgui.get_io()
     mx, my = io.mouse_pos.x, io.mouse_pos.y
     left, middle, right = imgui.MouseButton_.left, imgui.MouseButton_.middle, imgui.MouseButton_.right
@@ -277,7 +281,7 @@ def handle_mouse(
             elif hit is not None:
                 view.gesture = Gesture("handle", (mx, my), at, base=shown, hit=hit)
             else:
-                view.gesture = Gesture("box", (mx, my), at, mode=_mode(io))
+                view.gesture = Gesture("box", (mx, my), at, mode=_mode(io), curve=line)
         elif imgui.is_mouse_clicked(middle):
             view.gesture = Gesture("pan", (mx, my), at)
         elif imgui.is_mouse_clicked(right) and io.key_alt:
@@ -306,7 +310,9 @@ def handle_mouse(
     elif g.kind in ("move", "scale", "handle") and g.dragged and down:
         _drag(state, view, cv, g, rect, (mx, my), io.key_shift)
     if not down:
-        if g.kind == "box":
+        if g.kind == "box" and not g.dragged and g.curve is not None:  # a click on a curve: its keys
+            cv.keys.select(((g.curve, k) for k in range(len(shown.channel(g.curve).keys))), g.mode)
+        elif g.kind == "box":
             items = keys_in_box(view.curves, g.start, (mx, my)) if g.dragged else []
             if g.dragged or g.mode == "replace":
                 cv.keys.select(items, g.mode)

@@ -15,6 +15,14 @@ from optimo_rt.model.edits import handle_points
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui.key_selection import KeySelection
 
+Color = tuple[float, float, float, float]
+AXIS_COLORS: tuple[Color, Color, Color] = (  # X red, Y green, Z blue, as Maya's and Blender's graph editors
+    (0.95, 0.32, 0.32, 1.0),
+    (0.35, 0.85, 0.35, 1.0),
+    (0.35, 0.55, 1.0, 1.0),
+)
+SHADES = (0.0, 0.45, -0.35, 0.7, -0.55)  # curves of one axis, told apart: toward white (+) or black (-)
+LINE_PICK_PX = 5.0  # the pointer this near a curve's line (vertically) is on it
 MIN_SPAN_FRAMES = 0.5
 MIN_SPAN_VALUE = 1e-4
 FRAME_PAD = 0.08  # of the framed range, on each side
@@ -214,3 +222,35 @@ def frame_ticks(t0: float, t1: float, width_px: float) -> list[float]:
         step = (1.0, 2.0, 5.0)[k % 3] * 10.0 ** (k // 3)
     first = math.ceil(t0 / step) * step
     return [float(x) for x in np.arange(first, t1 + 1e-9, step)]
+
+
+def curve_colors(refs: list[ChannelRef]) -> list[Color]:
+    """Each curve's colour: its axis's hue (X red, Y green, Z blue), the curves of one axis in turn
+    lighter or darker, so two joints' Z curves differ and any X curve still reads red."""
+    seen = [0, 0, 0]
+    out: list[Color] = []
+    for ref in refs:
+        shade = SHADES[seen[ref.axis] % len(SHADES)]
+        seen[ref.axis] += 1
+        r, g, b, a = AXIS_COLORS[ref.axis]
+        toward = 1.0 if shade > 0 else 0.0
+        k = abs(shade)
+        out.append((r + (toward - r) * k, g + (toward - g) * k, b + (toward - b) * k, a))
+    return out
+
+
+def curve_under(
+    rect: PlotRect, times: FloatArray, curves: list[FloatArray], mx: float, my: float
+) -> int | None:
+    """The curve whose line passes nearest the pointer (within ``LINE_PICK_PX`` vertically), by its
+    position in ``curves`` (each sampled at ``times``, display units); None: none near."""
+    if not curves or not rect.x <= mx <= rect.x + rect.w:
+        return None
+    t, _ = rect.to_plot(mx, my)
+    best: tuple[float, int] | None = None
+    for i, values in enumerate(curves):
+        _, py = rect.to_px(np.array([t]), np.array([np.interp(t, times, values)]))
+        d = abs(float(py[0]) - my)
+        if d <= LINE_PICK_PX and (best is None or d < best[0]):
+            best = (d, i)
+    return None if best is None else best[1]

@@ -22,7 +22,8 @@ from imgui_bundle import imgui
 WIDGETS = ("button", "small_button", "slider_float", "slider_int", "drag_float", "checkbox", "selectable",
            "menu_item", "begin_menu", "input_text", "input_text_with_hint", "input_float", "begin_combo",
            "color_button", "radio_button")  # fmt: skip
-TEXTS = ("text", "text_wrapped", "text_disabled", "text_colored", "bullet_text", "text_unformatted")
+TEXTS = ("text", "text_wrapped", "text_disabled", "text_colored", "bullet_text", "text_unformatted",
+         "set_tooltip")  # fmt: skip
 
 
 class Items:

@@ -675,9 +675,10 @@ def test_the_box_is_drawn_while_dragging_whichever_way(gui: HeadlessImGui, way: 
 
 
 def test_a_selected_key_stands_out_and_alone_shows_its_handles(gui: HeadlessImGui) -> None:
-    from optimo_rt.ui.curve_editor import COLORS, SELECTED
+    from optimo_rt.ui.curve_editor import SELECTED
+    from optimo_rt.ui.curve_view import curve_colors
 
-    assert SELECTED not in COLORS
+    assert SELECTED not in curve_colors(list(waving().channel_refs()))
     ed = Editor(gui, waving(), {"left_elbow"})
     ed.cv.frame((14.0, 34.0), None)  # zoomed in: handles could be told apart from their keys
     ed.frames(2)
@@ -811,3 +812,40 @@ def test_a_frame_entered_for_keys_of_several_curves_moves_each(gui: HeadlessImGu
     ed.st.undo()
     np.testing.assert_array_equal(ed.keys(ELBOW), elbow)  # one undo step for both
     np.testing.assert_array_equal(ed.keys(SHOULDER), shoulder)
+
+
+# -- issue 22 item 2: curves told apart on a big rig ---------------------------------------------------
+def test_curves_are_coloured_by_axis_and_one_axis_curves_differ() -> None:
+    from optimo_rt.ui.curve_view import curve_colors
+
+    refs = list(waving().channel_refs())
+    colors = curve_colors(refs)
+    for ref, (r, g, b, _) in zip(refs, colors, strict=True):
+        assert int(np.argmax([r, g, b])) == ref.axis  # X red, Y green, Z blue
+    z = [c for ref, c in zip(refs, colors, strict=True) if ref.axis == 2][:5]
+    assert len(set(z)) == len(z) == 5  # five joints' Z curves: five colours
+
+
+def _on_the_line(ed: Editor, label: str, t: float) -> tuple[float, float]:
+    """The pixel of a curve's line at frame ``t`` (its value sampled here, not read from the editor)."""
+    rect = ed.view.rect
+    assert rect is not None
+    value = float(ed.st.document.scene.channel(ed.ref(label)).evaluate(np.array([t]))[0][0])
+    px, py = rect.to_px(np.array([t]), np.array([np.degrees(value)]))
+    return float(px[0]), float(py[0])
+
+
+def test_hovering_a_curve_names_it_and_clicking_it_selects_its_keys(gui: HeadlessImGui) -> None:
+    from tests.ui.driver import Items
+
+    ed = Editor(gui, waving(), {"left_elbow", "left_shoulder"})
+    keys = ed.keys(ELBOW)
+    t = 0.5 * (keys[1, 0] + keys[2, 0])  # between two keys: on the line, away from keys and handles
+    at = _on_the_line(ed, ELBOW, t)
+    with Items() as items:
+        imgui.get_io().add_mouse_pos_event(*at)
+        ed.frames(2)
+    assert ELBOW in items.texts  # the tooltip names the curve under the pointer
+    gui.click(ed.draw, at)
+    ed.frames(1)
+    assert ed.cv.keys.indices() == {ed.ref(ELBOW): list(range(len(keys)))}  # that curve's keys, alone
