@@ -399,7 +399,7 @@ class EditorApp:
             _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
             _, st.view.show_torque = imgui.menu_item("Torque colours", "", st.view.show_torque)
             if imgui.menu_item("Frame the character", "F", False)[0]:
-                st.view.frame_request = True
+                st.view.frame_request = "pose"
             count = len(st.import_notes)
             notes = imgui.menu_item(f"Import notes ({count})", "", False, count > 0)[0]
             self.rects["menu:import notes"] = item_centre()

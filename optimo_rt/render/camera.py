@@ -74,3 +74,20 @@ class OrbitCamera:
         radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 1e-3)
         distance = margin * radius / np.sin(self.fov_y / 2.0)
         return replace(self, target=(float(centre[0]), float(centre[1]), float(centre[2])), distance=distance)
+
+    def fitted(self, points: FloatArray, aspect: float, margin: float = 1.08) -> OrbitCamera:
+        """Look at the centre of ``points`` (N, 3) from this camera's direction, from as near as sees
+        them all in a view ``aspect`` wide per unit of height (both fields of view, each point's own
+        depth: a tall figure fills the height, a wide pose the width, ``margin`` left around)."""
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        centre = (lo + hi) / 2.0
+        aimed = replace(self, target=(float(centre[0]), float(centre[1]), float(centre[2])), distance=1.0)
+        v = aimed.view()[:3, :3]  # rows: right, up, backward (towards the eye)
+        rel = (points - centre) @ v.T
+        tan_y = float(np.tan(self.fov_y / 2.0))
+        tan_x = tan_y * max(aspect, 1e-3)
+        # a point at depth d - z from the eye is seen when |x| <= (d - z) tan_x and |y| <= (d - z) tan_y
+        need = rel[:, 2] + margin * np.maximum(np.abs(rel[:, 0]) / tan_x, np.abs(rel[:, 1]) / tan_y)
+        size = float(np.linalg.norm(hi - lo))
+        distance = max(float(need.max()), 1e-3, 0.05 * size)
+        return replace(aimed, distance=distance)

@@ -12,22 +12,17 @@ from numpy.typing import NDArray
 
 from optimo_rt.model.character import CharacterMesh
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.pose import pose_angles, world_matrices
+from optimo_rt.model.pose import pose_angles
 from optimo_rt.model.scene import Scene
 from optimo_rt.render.camera import OrbitCamera
-from optimo_rt.render.viewport import BACKGROUND, Frame, Viewport
+from optimo_rt.render.viewport import BACKGROUND, Frame, Viewport, character_points
 
 Image = NDArray[np.uint8]
 
 
 def framing_camera(scene: Scene, character: CharacterMesh, frames: FloatArray) -> OrbitCamera:
     """A camera that keeps the skinned character in view over ``frames``."""
-    angles = pose_angles(scene, frames)
-    world = world_matrices(scene, angles, frames)
-    pts = [world[:, :, :3, 3].reshape(-1, 3)]
-    for k in range(0, len(frames), max(len(frames) // 4, 1)):
-        pts.append(character.skin_cpu(character.skin_matrices(world[k])))
-    return OrbitCamera().framed(np.concatenate(pts))
+    return OrbitCamera().framed(character_points(scene, character, frames))
 
 
 def render_frames(

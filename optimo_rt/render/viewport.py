@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from optimo_rt.model.character import CharacterMesh
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.pose import world_matrices
+from optimo_rt.model.pose import pose_angles, world_matrices
 from optimo_rt.model.scene import Scene
 from optimo_rt.render.camera import OrbitCamera
 from optimo_rt.render.programs import program
@@ -63,6 +63,17 @@ class Frame:
     show_skeleton: bool = True
     show_grid: bool = True
     time: float | None = None  # the frame shown: roots with translation channels travel (mocap)
+
+
+def character_points(scene: Scene, character: CharacterMesh, frames: FloatArray) -> FloatArray:
+    """Points of the character over ``frames`` (N, 3): every joint at each frame, the skinned mesh at
+    a few of them."""
+    angles = pose_angles(scene, frames)
+    world = world_matrices(scene, angles, frames)
+    pts = [world[:, :, :3, 3].reshape(-1, 3)]
+    for k in range(0, len(frames), max(len(frames) // 4, 1)):
+        pts.append(character.skin_cpu(character.skin_matrices(world[k])))
+    return np.concatenate(pts)
 
 
 class Viewport:
@@ -139,9 +150,13 @@ class Viewport:
                 obj.release()
 
     def _grid_lines(self) -> NDArray[np.float32]:
-        bind = self.character.positions
-        ground = float(bind[:, 1].min())
-        extent = float(np.abs(bind[:, [0, 2]]).max()) * 2.0 + 1e-3
+        """A floor under the character's lowest point over its clip, wide enough for where it goes (its
+        bind pose may stand elsewhere: a BVH's offsets, a glTF's rest pose)."""
+        scene = self.scene
+        pts = character_points(scene, self.character, np.linspace(scene.min_frame, scene.max_frame, 12))
+        ground = float(pts[:, 1].min())
+        height = float(np.ptp(pts[:, 1]))
+        extent = max(float(np.abs(pts[:, [0, 2]]).max()) * 1.5, height) + 1e-3
         step = 10 ** np.floor(np.log10(extent / 5.0))
         n = int(np.ceil(extent / step))
         rows = []

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Literal
 
 from optimo_rt.model.commands import Document
 from optimo_rt.model.key_reduction import ReductionReport, reduce_keys_report
@@ -35,6 +36,9 @@ __all__ = ["FOLLOW_SECONDS", "EditorState", "HeatBand", "OptimizerRun", "ViewSta
 MAX_DEFAULT_SELECTION = 8
 
 
+FrameRequest = Literal["clip", "pose"]  # what the viewport frames next
+
+
 @dataclass
 class ViewState:
     selected: set[str] = field(default_factory=set)  # joints / IK handles whose curves are shown
@@ -42,7 +46,8 @@ class ViewState:
     playing: bool = False
     loop: bool = True
     camera: OrbitCamera = field(default_factory=OrbitCamera)
-    frame_request: bool = True  # frame the character on the next viewport draw
+    # frame the character on the next viewport draw: over its clip (a new character), or its pose now (F)
+    frame_request: FrameRequest | None = "clip"
     show_ghost: bool = True
     show_torque: bool = False
     live_kernels: bool = True  # re-optimize while a kernel is dragged

@@ -15,8 +15,7 @@ from optimo_rt.model.rig import Rig
 from optimo_rt.model.scene import Scene
 from optimo_rt.render.characters import load_character
 from optimo_rt.render.context import collect_garbage, window_context
-from optimo_rt.render.offscreen import framing_camera
-from optimo_rt.render.viewport import Frame, Viewport
+from optimo_rt.render.viewport import Frame, Viewport, character_points
 from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
 
@@ -59,7 +58,7 @@ class ViewportPanel:
                 self.viewport.release()
             character, self.warnings = load_character(scene)
             self.viewport = Viewport(self.ctx, scene, character, (640, 360))
-            state.view.frame_request = True
+            state.view.frame_request = "clip"
         self.rig = scene.rig
         return self.viewport
 
@@ -105,10 +104,13 @@ class ViewportPanel:
         avail = imgui.get_content_region_avail()
         size = (max(int(avail.x), 16), max(int(avail.y) - 4, 16))
         vp.resize(size)
-        if state.view.frame_request:
-            times = np.linspace(scene.min_frame, scene.max_frame, 12)
-            state.view.camera = framing_camera(scene, vp.character, times)
-            state.view.frame_request = False
+        request = state.view.frame_request
+        if request is not None:  # from the camera's direction, fitting the view's width and height
+            clip = np.linspace(scene.min_frame, scene.max_frame, 12)
+            times = clip if request == "clip" else np.array([state.view.time])
+            points = character_points(scene, vp.character, times)
+            state.view.camera = state.view.camera.fitted(points, size[0] / size[1])
+            state.view.frame_request = None
         base = state.run.base if state.run is not None and state.view.show_ghost else None
         band = state.heat_band() if state.view.show_torque else None  # the heat band's evaluation
         # what the texture was rendered from: while the very same scenes and band and the same camera,
@@ -129,7 +131,7 @@ class ViewportPanel:
             io = imgui.get_io()
             plain = not (io.key_ctrl or io.key_super or io.want_text_input)
             if plain and imgui.is_key_pressed(imgui.Key.f, False):
-                state.view.frame_request = True  # F over the viewport frames the character
+                state.view.frame_request = "pose"  # F over the viewport frames the character now
             cam = state.view.camera
             if imgui.is_mouse_dragging(imgui.MouseButton_.left):
                 cam = cam.orbit(-io.mouse_delta.x * 0.01, io.mouse_delta.y * 0.01)
