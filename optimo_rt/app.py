@@ -58,6 +58,7 @@ STEPS = ("open:PATH", "algorithm:NAME", "optimize", "evaluations:N", "stop", "fi
          "adopt", "save-as:PATH", "save", "reopen", "frames:N")  # fmt: skip
 # the editor's solver worker runs this much nicer than the UI (benchmarks/solver_share.py chose it)
 EDITOR_WORKER_NICE = 5  # 10 starved it behind llvmpipe's UI: twice the run's time for 8 % of p95 frame
+DEFAULT_WINDOW = (1280, 720)  # the window at first launch (later: as it was last closed)
 
 
 def _close_menus() -> bool:
@@ -199,6 +200,8 @@ class EditorApp:
             self._save(as_new=io.key_shift or st.document.path is None)
         if ctrl and imgui.is_key_pressed(imgui.Key.o, False):
             self._open()
+        if ctrl and imgui.is_key_pressed(imgui.Key.q, False):
+            self._ask_unsaved(self._quit)
         timeline_shortcuts(st)  # arrows step frames, `,` `.` step keys; F is the viewport's or the curves'
         if (
             imgui.is_key_pressed(imgui.Key.escape, False)
@@ -377,6 +380,9 @@ class EditorApp:
                 self._save(as_new=st.document.path is None)
             if imgui.menu_item("Save as...", "Ctrl+Shift+S", False)[0]:
                 self._save(as_new=True)
+            imgui.separator()
+            if imgui.menu_item("Quit", "Ctrl+Q", False)[0]:
+                self._ask_unsaved(self._quit)  # unsaved changes: save, discard or cancel first
             imgui.end_menu()
         if imgui.begin_menu("Edit"):
             undo, redo = st.document.undo_label(), st.document.redo_label()
@@ -543,11 +549,21 @@ def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
     return splits, windows
 
 
+def window_geometry(
+    params: hello_imgui.AppWindowParams, size: tuple[int, int] | None, scripted: bool
+) -> None:
+    """The window's size: ``size`` where asked for; else the size and place it had when last closed
+    (the dock splits are restored in pixels: a smaller window would crush the viewport), at first
+    ``DEFAULT_WINDOW``. A scripted run (``--frames``) keeps no state: ``size`` or the default."""
+    params.window_geometry.size = size or DEFAULT_WINDOW
+    params.restore_previous_geometry = size is None and not scripted
+
+
 def run_editor(
     scene: Scene,
     path: Path | None,
     script: Script,
-    size: tuple[int, int] = (1280, 720),
+    size: tuple[int, int] | None = None,
     binding: str = "ctypes",
     worker: Worker = DEFAULT_WORKER,
     plugins: tuple[str, ...] = (),
@@ -556,7 +572,8 @@ def run_editor(
     worker_nice: int = EDITOR_WORKER_NICE,
 ) -> int:
     """Open the editor on ``scene`` (``notes``: its import's warnings, shown in the window; ``source``:
-    the file it was read from); returns when its window closes."""
+    the file it was read from; ``size``: the window's, else as it was last closed); returns when its
+    window closes."""
     state = EditorState(scene, path, source)
     state.notes.extend(notes)
     state.import_notes = list(notes)
@@ -569,7 +586,7 @@ def run_editor(
     app = EditorApp(state, script, recovered)
     rp = hello_imgui.RunnerParams()
     rp.app_window_params.window_title = "optimo-rt"
-    rp.app_window_params.window_geometry.size = size
+    window_geometry(rp.app_window_params, size, scripted=script.frames is not None)
     rp.imgui_window_params.default_imgui_window_type = (
         hello_imgui.DefaultImGuiWindowType.provide_full_screen_dock_space
     )

@@ -407,8 +407,9 @@ def cmd_gui(args: argparse.Namespace) -> int:
     check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
     source = Path(args.scene).resolve() if Path(args.scene).is_file() else None  # Save as starts beside it
+    size = _parse_size(args.size) if args.size else None  # none asked for: as the window was last closed
     return run_editor(
-        scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins, tuple(notes),
+        scene, path, script, size, args.solver_binding, args.worker, plugins, tuple(notes),
         source, *(() if args.worker_nice is None else (args.worker_nice,)),
     )  # fmt: skip
 
@@ -651,7 +652,11 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gui", help="open the editor (the default command)")
     g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
     g.add_argument("--animation", help="which animation of a glTF file becomes the keys")
-    g.add_argument("--size", default="1280x720", metavar="WxH", help="window size")
+    g.add_argument(
+        "--size",
+        metavar="WxH",
+        help="window size (default: as the window was last closed; at first 1280x720)",
+    )
     g.add_argument("--frames", type=int, help="run this many frames, then exit (scripts and tests)")
     g.add_argument("--screenshot", help="with --frames: save the last frame as PNG")
     g.add_argument("--optimize", action="store_true", help="start an optimization at once")

@@ -5,6 +5,7 @@ never saved with the scene. Pure numpy, no imgui: the curve editor draws from it
 
 from __future__ import annotations
 
+import colorsys
 import math
 from dataclasses import dataclass, field
 
@@ -16,12 +17,9 @@ from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui.key_selection import KeySelection
 
 Color = tuple[float, float, float, float]
-AXIS_COLORS: tuple[Color, Color, Color] = (  # X red, Y green, Z blue, as Maya's and Blender's graph editors
-    (0.95, 0.32, 0.32, 1.0),
-    (0.35, 0.85, 0.35, 1.0),
-    (0.35, 0.55, 1.0, 1.0),
-)
-SHADES = (0.0, 0.45, -0.35, 0.7, -0.55)  # curves of one axis, told apart: toward white (+) or black (-)
+AXIS_HUES = (0.0, 120.0, 220.0)  # degrees: X red, Y green, Z blue, as Maya's and Blender's graph editors
+# curves of one axis told apart: in turn a hue a little to either side, a paler or a deeper shade
+SHADES = ((0.0, 0.7, 1.0), (28.0, 0.55, 1.0), (-28.0, 0.75, 0.95), (14.0, 0.4, 1.0), (-14.0, 0.85, 0.8))
 LINE_PICK_PX = 5.0  # the pointer this near a curve's line (vertically) is on it
 MIN_SPAN_FRAMES = 0.5
 MIN_SPAN_VALUE = 1e-4
@@ -225,17 +223,16 @@ def frame_ticks(t0: float, t1: float, width_px: float) -> list[float]:
 
 
 def curve_colors(refs: list[ChannelRef]) -> list[Color]:
-    """Each curve's colour: its axis's hue (X red, Y green, Z blue), the curves of one axis in turn
-    lighter or darker, so two joints' Z curves differ and any X curve still reads red."""
+    """Each curve's colour: its axis's hue (X red, Y green, Z blue), the curves of one axis in turn a
+    little to either side of it and paler or deeper, so two joints' Z curves differ and any X curve still
+    reads red."""
     seen = [0, 0, 0]
     out: list[Color] = []
     for ref in refs:
-        shade = SHADES[seen[ref.axis] % len(SHADES)]
+        shift, saturation, value = SHADES[seen[ref.axis] % len(SHADES)]
         seen[ref.axis] += 1
-        r, g, b, a = AXIS_COLORS[ref.axis]
-        toward = 1.0 if shade > 0 else 0.0
-        k = abs(shade)
-        out.append((r + (toward - r) * k, g + (toward - g) * k, b + (toward - b) * k, a))
+        r, g, b = colorsys.hsv_to_rgb(((AXIS_HUES[ref.axis] + shift) % 360.0) / 360.0, saturation, value)
+        out.append((r, g, b, 1.0))
     return out
 
 
