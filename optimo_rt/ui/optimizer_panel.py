@@ -302,9 +302,11 @@ def _range_bounds(state: EditorState, term: TermSpec) -> str:
 
 
 def _gui_terms(state: EditorState) -> None:
-    """The scene's own cost terms: weights, removal, a range limit or smoothness added in one click."""
+    """The scene's own cost terms: weights, removal, a range limit's bounds; a range limit or smoothness
+    added in one click (the buttons first: they stay where they are as terms are added)."""
     imgui.separator_text("cost terms")
     terms = list(state.document.scene.settings.terms)
+    _add_term_buttons(state, terms)
     for k, term in enumerate(terms):
         if imgui.small_button(f"x##t{k}"):  # first: the row's label wraps in what the panel leaves
             del terms[k]
@@ -317,25 +319,70 @@ def _gui_terms(state: EditorState) -> None:
         imgui.same_line()
         label = term.label if term.kind != "range" else f"{term.label} {_range_bounds(state, term)}"
         imgui.text_wrapped(label)
-        if changed:  # a drag previews; its release is one undo step
+        if changed:
             terms[k] = replace(term, weight=float(max(weight, 0.0)))
+        if term.kind == "range":
+            bounds = _range_fields(state, k, terms[k])
+            changed, released = changed or bounds[0], released or bounds[1]
+            terms[k] = bounds[2]
+        if changed:  # a drag previews; its release is one undo step
             scene = state.document.scene
             state.preview_edit(
                 replace(scene, settings=replace(scene.settings, terms=tuple(terms))), "tune cost term"
             )
         if released:
             state.document.end_gesture("tune cost term")
-    shown = state.shown_channels()
-    joint_refs = [r for r in shown if r.kind == "joint"]
-    if joint_refs and imgui.small_button("+ range limit (current extent)"):
-        ref = joint_refs[0]
-        scene = state.document.scene
-        values = scene.channel(ref).evaluate(np.linspace(scene.min_frame, scene.max_frame, 200))[0]
+
+
+def _add_term_buttons(state: EditorState, terms: list[TermSpec]) -> None:
+    """A range limit on the curve picked (the selected keys' or the legend's, else the first shown), at
+    the extent it has now, unless it has one; smoothness, unless the scene has it."""
+    scene = state.document.scene
+    shown = [r for r in state.shown_channels() if r.kind == "joint"]
+    cv = state.view.curves
+    picked = [r for r in shown if r in cv.keys.channels() or r in cv.active]
+    ref = next(iter(picked or shown), None)
+    if ref is not None:
         label = ref.label(scene.rig)
-        terms.append(TermSpec("range", 10.0, channel=label, lo=float(values.min()), hi=float(values.max())))
-        state.set_terms(tuple(terms), "add range limit")
-    if joint_refs:  # on a line of its own: a long channel name wraps in the panel's whole width
-        wrapped_disabled(f"(on {joint_refs[0].label(state.document.scene.rig)}, the first curve shown)")
-    if not any(t.kind == "jerk" for t in terms) and imgui.small_button("+ smoothness (jerk)"):
+        has = any(t.kind == "range" and t.channel == label for t in terms)
+        imgui.begin_disabled(has)
+        add = imgui.small_button("+ range limit (current extent)")
+        imgui.end_disabled()
+        if add:
+            values = scene.channel(ref).evaluate(np.linspace(scene.min_frame, scene.max_frame, 200))[0]
+            terms.append(
+                TermSpec("range", 10.0, channel=label, lo=float(values.min()), hi=float(values.max()))
+            )
+            state.set_terms(tuple(terms), "add range limit")
+        # on a line of its own: a long channel name wraps in the panel's whole width
+        wrapped_disabled(
+            f"({label} has one)" if has else f"(on {label}{'' if picked else ', the first curve shown'})"
+        )
+    has_jerk = any(t.kind == "jerk" for t in terms)
+    imgui.begin_disabled(has_jerk)
+    if imgui.small_button("+ smoothness (jerk)"):
         terms.append(TermSpec("jerk", 1.0))
         state.set_terms(tuple(terms), "add smoothness term")
+    imgui.end_disabled()
+
+
+def _range_fields(state: EditorState, k: int, term: TermSpec) -> tuple[bool, bool, TermSpec]:
+    """A range limit's bounds as two fields in the curve editor's unit: whether they changed, whether
+    one was let go, and the term with them."""
+    scene = state.document.scene
+    ref = next((r for r in scene.channel_refs() if r.label(scene.rig) == term.channel), None)
+    scale = unit_scale(ref, state.view.curves.degrees) if ref is not None else 1.0
+    step, fmt = (0.2, "%.1f") if scale != 1.0 else (0.005, "%.3f")
+    field = max((imgui.get_content_region_avail().x - imgui.get_style().item_spacing.x) / 2, 1.0)
+    imgui.set_next_item_width(field)
+    lo_changed, lo = imgui.drag_float(f"##lo{k}", term.lo * scale, step, 0.0, 0.0, "low " + fmt)
+    lo_released = imgui.is_item_deactivated_after_edit()
+    imgui.set_item_tooltip("the limit's lower bound (drag, or Ctrl+click to type)")
+    imgui.same_line()
+    imgui.set_next_item_width(-1)
+    hi_changed, hi = imgui.drag_float(f"##hi{k}", term.hi * scale, step, 0.0, 0.0, "high " + fmt)
+    hi_released = imgui.is_item_deactivated_after_edit()
+    imgui.set_item_tooltip("the limit's upper bound (drag, or Ctrl+click to type)")
+    lo_new, hi_new = (lo / scale, term.hi) if lo_changed else (term.lo, hi / scale if hi_changed else term.hi)
+    lo_new, hi_new = min(lo_new, hi_new), max(lo_new, hi_new)  # never a range with its ends crossed
+    return lo_changed or hi_changed, lo_released or hi_released, replace(term, lo=lo_new, hi=hi_new)

@@ -318,6 +318,33 @@ def test_a_kernel_dragged_away_and_back_adds_no_undo_step() -> None:
     assert st.weights.kernels == ()
 
 
+# -- 11. The range-limit term can be edited, and is added once --------------------------------------
+def test_a_range_limit_is_added_once_and_its_bounds_are_edited(gui: HeadlessImGui) -> None:
+    st = EditorState(fox_tail(), worker="thread")
+    add = "+ range limit (current extent)"
+    items = Items()
+    with items:
+        draw = _panel(gui, st, items)
+        at = items[add]
+        gui.click(draw, at)
+        gui.frame(draw)
+        assert items[add] == at  # the button stays where it was
+        gui.click(draw, at)  # a second click: that curve has its limit already
+        gui.frame(draw)
+        (term,) = st.document.scene.settings.terms
+        assert term.kind == "range"
+        x, y = items["##lo0"]
+        gui.drag(draw, (x, y), (x + 40, y), steps=4)  # the lower bound, dragged up
+        for _ in range(2):
+            gui.frame(draw)
+    (edited,) = st.document.scene.settings.terms
+    assert edited.channel == term.channel and edited.hi == term.hi
+    assert term.lo < edited.lo <= edited.hi
+    assert st.document.undo_label() == "tune cost term"  # one step for the drag
+    st.undo()
+    assert st.document.scene.settings.terms == (term,)
+
+
 # -- 10. Restart is not where a missed Stop lands ------------------------------------------------------
 def test_a_click_at_optimize_during_a_run_never_restarts_it(gui: HeadlessImGui) -> None:
     st = EditorState(fox_tail(), worker="thread")
