@@ -115,9 +115,9 @@ def first_iterate(
     from imgui_bundle import imgui
 
     from optimo_rt.solver.history import Iterate
-    from optimo_rt.ui import optimizer_panel
     from optimo_rt.ui.curve_editor import CurveEditorView
     from optimo_rt.ui.state import EditorState
+    from tests.ui.driver import Items
     from tests.ui.headless import HeadlessImGui
 
     gui = HeadlessImGui()
@@ -141,9 +141,10 @@ def first_iterate(
 
     io = imgui.get_io()
     opened = time.perf_counter()
-    while time.perf_counter() - opened < WARMUP_SECONDS:
-        frame()  # the panel placed, the document's heat band drawn, a solver process started
-    io.add_mouse_pos_event(*optimizer_panel.WIDGETS["optimize"])
+    with Items() as items:  # where the warm-up frames drew Optimize (not recorded while timed)
+        while time.perf_counter() - opened < WARMUP_SECONDS:
+            frame()  # the panel placed, the document's heat band drawn, a solver process started
+    io.add_mouse_pos_event(*items["Optimize"])
     frame()
     io.add_mouse_button_event(0, True)
     frame()

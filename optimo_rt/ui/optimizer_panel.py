@@ -13,7 +13,6 @@ from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.session import ALGORITHM_NAMES, CHECK_REFINE, CHECK_WARNING, SessionStatus
 from optimo_rt.ui.curve_view import unit_scale
-from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
 from optimo_rt.ui.text_fit import checkbox_wrapped, wrapped_colored, wrapped_disabled
@@ -22,7 +21,6 @@ MAX_REGULARIZATION = 10.0
 GENERATIONS_NOTE = (
     "a line marks where a generation begins: its costs are of another objective (the weights changed)"
 )
-WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
 ALGORITHM_LABELS = {  # what each of the solver's algorithms (ALGORITHM_NAMES) is for
     "bobyqa": "BOBYQA (derivative-free, the paper's)",
     "lm": "Levenberg-Marquardt (fastest; no IK, no plugin terms)",
@@ -41,25 +39,21 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.begin_disabled(running)
     optimize = imgui.button("Optimize")
     imgui.end_disabled()
-    WIDGETS["optimize"] = item_centre()
     if optimize:
         state.optimize()
     imgui.same_line()
     imgui.begin_disabled(not state.runs.can_stop())
     stop = imgui.button("Stop")
-    WIDGETS["stop"] = item_centre()
     if stop:
         state.stop_optimization()
     imgui.end_disabled()
     imgui.same_line()
     imgui.begin_disabled(run is None)
     adopt = imgui.button("Adopt")
-    WIDGETS["adopt"] = item_centre()
     if adopt:
         state.adopt()
     imgui.same_line()
     revert = imgui.button("Revert")
-    WIDGETS["revert"] = item_centre()
     if revert:
         state.revert()
     imgui.end_disabled()
@@ -73,7 +67,6 @@ def gui_optimizer_panel(state: EditorState) -> None:
             if imgui.selectable(ALGORITHM_LABELS[name], name == algorithm)[0]:
                 state.options = replace(state.options, algorithm=name)
         imgui.end_combo()
-    WIDGETS["algorithm"] = item_centre()
     imgui.separator_text("regularization")
     imgui.set_next_item_width(-1)
     changed, reg = imgui.slider_float(
@@ -85,7 +78,6 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.SliderFlags_.logarithmic,
     )
     released = imgui.is_item_deactivated()
-    WIDGETS["regularization"] = item_centre()
     if changed:  # the drag changes the document (and steers a running run); its release is one undo step
         state.set_weights(replace(state.weights, regularization=float(reg)), live=True)
     if released:
@@ -100,7 +92,6 @@ def gui_optimizer_panel(state: EditorState) -> None:
         # the remove button first, then the two fields share what the panel leaves (their names inside
         # them): the row fits any panel width, as the cost terms' rows do
         remove = imgui.small_button(f"x##k{k}")
-        WIDGETS[f"kernel {k} remove"] = item_centre()
         if remove:
             state.remove_kernel(k)
             break
@@ -109,13 +100,11 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.set_next_item_width(field)
         c_changed, c = imgui.drag_float(f"##centre{k}", kern.center, 0.1, 0.0, 0.0, "centre %.1f")
         c_released = imgui.is_item_deactivated()
-        WIDGETS[f"kernel {k} centre"] = item_centre()
         imgui.set_item_tooltip("the kernel's centre frame (drag, or Ctrl+click to type)")
         imgui.same_line()
         imgui.set_next_item_width(-1)
         s_changed, s = imgui.drag_float(f"##sigma{k}", kern.sigma, 0.05, 0.25, 100.0, "sigma %.2f")
         s_released = imgui.is_item_deactivated()
-        WIDGETS[f"kernel {k} sigma"] = item_centre()
         imgui.set_item_tooltip("the kernel's width in frames (its standard deviation)")
         if c_changed or s_changed:
             kernels[k] = Kernel(float(c), float(max(s, 0.25)))
@@ -123,7 +112,6 @@ def gui_optimizer_panel(state: EditorState) -> None:
         if c_released or s_released:
             state.end_gesture()
     add = imgui.small_button("+ kernel at the current frame")
-    WIDGETS["add kernel"] = item_centre()
     if add:
         state.add_kernel(state.view.time)
 
@@ -169,14 +157,12 @@ def gui_optimizer_panel(state: EditorState) -> None:
         live_width = imgui.calc_text_size("live").x + 2 * imgui.get_style().frame_padding.x
         imgui.set_next_item_width(-(live_width + imgui.get_style().item_spacing.x))
         changed, pos = imgui.slider_int("##scrub", pos, 0, len(indices) - 1, f"iterate {indices[pos]}")
-        WIDGETS["scrub"] = item_centre()
         if changed:  # a preview: a running run goes on, its result waits for "live" or Adopt
             state.preview(int(pos))
         imgui.same_line()
         imgui.begin_disabled(runs.scrub is None)
         if imgui.small_button("live"):
             state.preview(None)
-        WIDGETS["live"] = item_centre()
         imgui.end_disabled()
     note = runs.document_note()
     if note is not None:  # the document against the run: what the run made of it, or edited since
@@ -189,7 +175,6 @@ def gui_optimizer_panel(state: EditorState) -> None:
             imgui.text_wrapped(f"previewing iterate {it.index}: cost {it.total:.5g}")
         except KeyError:
             pass
-    WIDGETS["document note"] = item_centre()
     if not np.isfinite(st.best_total):
         return  # nothing evaluated yet: no figure to give
     imgui.text_wrapped(f"the run's best cost {st.best_total:.5g}")
@@ -240,17 +225,14 @@ def _revert_prompt(state: EditorState) -> None:
     imgui.text(f"The run's tangents go back on {plan.restored} other key(s) either way (one undo step).")
     answer: bool | None = None
     chosen = imgui.button("Revert them too (discard those edits)")
-    WIDGETS["revert:discard"] = item_centre()
     if chosen:
         answer = True
     imgui.same_line()
     if imgui.button("Keep my edits on them"):
         answer = False
         chosen = True
-    WIDGETS["revert:keep"] = item_centre()
     imgui.same_line()
     cancel = imgui.button("Cancel") or imgui.is_key_pressed(imgui.Key.escape, False)
-    WIDGETS["revert:cancel"] = item_centre()
     if chosen or cancel:
         state.runs.resolve_revert(answer if chosen else None)
         imgui.close_current_popup()
@@ -269,7 +251,6 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
     imgui.text_wrapped(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
     if state.runs.running():
         restart = imgui.small_button("Restart from the best")
-        WIDGETS["restart"] = item_centre()
         imgui.set_item_tooltip("the optimizer starts over from the best so far (a new generation)")
         if restart:
             state.restart_optimization()

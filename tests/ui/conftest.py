@@ -6,6 +6,7 @@ from collections.abc import Iterator
 
 import pytest
 
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui
 
 
@@ -15,3 +16,10 @@ def gui() -> Iterator[HeadlessImGui]:
     h = HeadlessImGui()
     yield h
     h.close()
+
+
+@pytest.fixture
+def items() -> Iterator[Items]:
+    """Where each widget of the test's frames was drawn, by label (see tests/ui/driver.py)."""
+    with Items() as recorded:
+        yield recorded

@@ -20,8 +20,9 @@ from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui import files
 from optimo_rt.ui.heat_band import HeatBandCache
-from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
+from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 
 
@@ -49,18 +50,18 @@ def _panel(gui: HeadlessImGui, st: EditorState):  # type: ignore[no-untyped-def]
 
 
 def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch, items: Items
 ) -> None:
     path = tmp_path / "tail.json"
     save_scene(fox_tail(), path)
     st = EditorState(load_scene(path), path, worker="thread")
     draw = _panel(gui, st)
     st.view.time = 12.0
-    gui.click(draw, WIDGETS["add kernel"])
+    gui.click(draw, items["+ kernel at the current frame"])
     assert st.weights.kernels == (Kernel(12.0, 3.0),)
     assert st.document.undo_label() == "add kernel" and st.document.dirty
     # drag the kernel's centre: the drag previews, its release is one undo step
-    x, y = WIDGETS["kernel 0 centre"]
+    x, y = items["##centre0"]
     gui.drag(draw, (x, y), (x + 60, y), steps=8)
     moved = st.weights.kernels[0].center
     assert moved > 12.0 + 1.0  # 60 px at 0.1 frame per px
@@ -70,7 +71,7 @@ def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
     st.redo()
     assert st.weights.kernels[0].center == moved
     gui.frame(draw)
-    gui.click(draw, WIDGETS["kernel 0 remove"])
+    gui.click(draw, items["##k0"])
     assert st.weights.kernels == () and st.document.undo_label() == "remove kernel"
     st.undo()
     assert st.weights.kernels[0].center == moved
@@ -102,14 +103,16 @@ def test_a_joint_weight_drag_is_one_step_committed_on_release() -> None:
     assert dict(st.weights.joint_regularization) == {} and not st.document.dirty
 
 
-def test_the_regularization_slider_outside_a_run_changes_only_the_document(gui: HeadlessImGui) -> None:
+def test_the_regularization_slider_outside_a_run_changes_only_the_document(
+    gui: HeadlessImGui, items: Items
+) -> None:
     """Issue 18 item 4: before any run a drag of the global slider is one undo step of the setting; the
     motion stays as it is (no run starts, nothing is adopted)."""
     st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=150)
     rig = st.document.scene.rig
     draw = _panel(gui, st)
-    x, y = WIDGETS["regularization"]
+    x, y = items["##reg"]
     gui.drag(draw, (x - 200, y), (x - 120, y))
     for _ in range(5):
         gui.frame(draw)
@@ -352,7 +355,7 @@ def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(
 
 
 def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path, items: Items
 ) -> None:
     st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
@@ -390,7 +393,7 @@ def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
     assert menu_open()
     gui.key(draw, imgui.Key.escape)
     assert not menu_open()
-    gui.click(draw, WIDGETS["add kernel"])
+    gui.click(draw, items["+ kernel at the current frame"])
     assert len(st.weights.kernels) == 1  # the first click did its job
 
 
@@ -444,7 +447,7 @@ def test_the_ui_thread_never_waits_for_the_worker(
     assert waits and all(t == 0.0 for t in waits)  # the editor only ever asked, never waited
 
 
-def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: HeadlessImGui) -> None:
+def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: HeadlessImGui, items: Items) -> None:
     st = optimized(fox_tail(), 200)
     run = st.run
     assert run is not None
@@ -463,8 +466,8 @@ def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: Headles
 
     for _ in range(3):
         gui.frame(draw)
-    live_x, live_y = WIDGETS["live"]
-    scrub_x, scrub_y = WIDGETS["scrub"]
+    live_x, live_y = items["live"]
+    scrub_x, scrub_y = items["##scrub"]
     assert scrub_x < live_x < 280 and abs(live_y - scrub_y) < 4
 
 

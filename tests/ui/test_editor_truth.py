@@ -92,24 +92,7 @@ def test_the_frame_field_shows_an_off_frame_key_exactly_when_snapping() -> None:
 
 
 # -- 4 (issue 18). Steering never edits the motion on its own; one drag is one generation ------------
-def test_a_slider_drag_before_any_run_changes_only_the_setting(gui: HeadlessImGui) -> None:
-    scene = fox_tail()
-    st = EditorState(scene, worker="thread")
-    items = Items()
-    with items:
-        draw = _panel(gui, st, items)
-        x, y = items["##reg"]
-        gui.drag(draw, (x - 200, y), (x - 60, y), steps=10)
-        for _ in range(5):
-            gui.frame(draw)
-    assert st.weights.regularization > 0  # the drag took
-    assert st.run is None  # no run started
-    assert st.document.scene.rig is scene.rig  # the motion untouched
-    assert st.document.undo_label() == "regularization"  # the setting's own step, and only it
-    st.undo()
-    assert st.document.undo_label() is None and st.document.scene is scene
-
-
+# (the drag before any run: tests/ui/test_document_files.py)
 def test_one_drag_of_the_slider_during_a_run_is_one_new_generation(gui: HeadlessImGui) -> None:
     st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=100_000)  # runs until stopped

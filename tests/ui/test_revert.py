@@ -10,8 +10,9 @@ from optimo_rt.model.builtin import fox_tail
 from optimo_rt.model.curves import THETA, V
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.solver.session import SolverOptions
-from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
+from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui, settle_run
 
 
@@ -41,14 +42,14 @@ def _edit(st: EditorState, ref: ChannelRef, k: int, column: int, delta: float, l
     st.edit(scene.with_channel(ref, scene.channel(ref).with_keys(keys)), label)
 
 
-def test_revert_keeps_a_later_edit_of_a_keys_value(gui: HeadlessImGui) -> None:
+def test_revert_keeps_a_later_edit_of_a_keys_value(gui: HeadlessImGui, items: Items) -> None:
     st, before, changed = _optimized()
     ref, k = changed[0]
     _edit(st, ref, k, V, 0.2, "move key")  # a hand edit after the run: the key's value, not its handles
     edited_value = st.document.scene.channel(ref).keys[k, V]
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
     gui.frame(draw)
-    gui.click(draw, WIDGETS["revert"])
+    gui.click(draw, items["Revert"])
     assert st.runs.pending_revert is None  # nothing to ask: no handle was edited twice
     now = st.document.scene
     for r in now.channel_refs():  # every tangent is back as before the run...
@@ -61,7 +62,7 @@ def test_revert_keeps_a_later_edit_of_a_keys_value(gui: HeadlessImGui) -> None:
 
 @pytest.mark.parametrize("discard", [False, True])
 def test_revert_asks_before_discarding_an_edit_of_handles_the_run_changed(
-    gui: HeadlessImGui, discard: bool
+    gui: HeadlessImGui, discard: bool, items: Items
 ) -> None:
     st, before, changed = _optimized()
     ref, k = changed[1]
@@ -69,11 +70,11 @@ def test_revert_asks_before_discarding_an_edit_of_handles_the_run_changed(
     edited = st.document.scene.channel(ref).keys[k].copy()
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
     gui.frame(draw)
-    gui.click(draw, WIDGETS["revert"])
+    gui.click(draw, items["Revert"])
     assert st.runs.pending_revert is not None and st.runs.pending_revert.conflicts == ((ref, k),)
     assert st.document.undo_label() == "turn tangent"  # nothing changed while it asks
     gui.frame(draw)
-    gui.click(draw, WIDGETS["revert:discard" if discard else "revert:keep"])
+    gui.click(draw, items["Revert them too (discard those edits)" if discard else "Keep my edits on them"])
     assert st.runs.pending_revert is None
     now = st.document.scene
     for r, j in changed:
@@ -88,14 +89,14 @@ def test_revert_asks_before_discarding_an_edit_of_handles_the_run_changed(
     np.testing.assert_array_equal(st.document.scene.channel(ref).keys[k], edited)
 
 
-def test_a_cancelled_revert_changes_nothing(gui: HeadlessImGui) -> None:
+def test_a_cancelled_revert_changes_nothing(gui: HeadlessImGui, items: Items) -> None:
     st, _, changed = _optimized()
     ref, k = changed[0]
     _edit(st, ref, k, THETA, -0.05, "turn tangent")
     scene = st.document.scene
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
     gui.frame(draw)
-    gui.click(draw, WIDGETS["revert"])
+    gui.click(draw, items["Revert"])
     gui.frame(draw)
-    gui.click(draw, WIDGETS["revert:cancel"])
+    gui.click(draw, items["Cancel"])
     assert st.document.scene is scene and st.runs.pending_revert is None

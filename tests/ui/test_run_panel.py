@@ -18,6 +18,7 @@ from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 
 
@@ -227,7 +228,7 @@ def test_levenberg_marquardt_on_an_ik_scene_is_refused_in_the_editors_words(
 
 
 def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
-    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, items: Items
 ) -> None:
     """Maya's and Blender's habit: adopting another iterate of the run adjusts the run's own step (as
     Blender's "adjust last operation"), so one Undo is the motion before Optimize; the panel never
@@ -240,18 +241,18 @@ def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
         gui_optimizer_panel(st)
 
     gui.frame(draw)
-    gui.click(draw, optimizer_panel.WIDGETS["optimize"])
+    gui.click(draw, items["Optimize"])
     settle_run(st)
     run = st.run
     assert run is not None and st.document.undo_label() == "optimize"
     gui.frame(draw)
-    x, y = optimizer_panel.WIDGETS["scrub"]
+    x, y = items["##scrub"]
     gui.drag(draw, (x, y), (x - 400.0, y))  # the scrub slider to its first iterates
     index = st.runs.scrubbed_index()
     best = run.best()
     assert index is not None and best is not None and index != best.index
     it = run.iterate(index)
-    gui.click(draw, optimizer_panel.WIDGETS["adopt"])
+    gui.click(draw, items["Adopt"])
     assert st.document.undo_label() == f"adopt iterate {index}"
     lines = _panel_lines(gui, st, monkeypatch)
     assert f"adopted iterate {index}: cost {it.total:.5g}" in lines

@@ -9,10 +9,10 @@ import numpy as np
 
 from optimo_rt.model.builtin import fox_tail
 from optimo_rt.solver.session import SolverOptions
-from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.run_lifecycle import RunPhase
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
 
@@ -32,12 +32,12 @@ def _running(gui: HeadlessImGui) -> tuple[EditorState, Callable[[], None]]:
     return st, draw
 
 
-def test_scrubbing_a_running_run_previews_and_live_follows_it_again(gui: HeadlessImGui) -> None:
+def test_scrubbing_a_running_run_previews_and_live_follows_it_again(gui: HeadlessImGui, items: Items) -> None:
     st, draw = _running(gui)
     run = st.run
     assert run is not None and run.problem is not None
     before = st.document.scene
-    x, y = optimizer_panel.WIDGETS["scrub"]
+    x, y = items["##scrub"]
     gui.drag(draw, (x, y), (x - 400.0, y))  # to the first iterates
     index = st.runs.scrubbed_index()
     assert index is not None
@@ -50,7 +50,7 @@ def test_scrubbing_a_running_run_previews_and_live_follows_it_again(gui: Headles
     ref = next(r for r in scene.channel_refs() if scene.channel(r).animated)
     np.testing.assert_array_equal(shown.channel(ref).keys, scene.channel(ref).keys)
     assert st.document.scene is before  # a preview: the document untouched
-    gui.click(draw, optimizer_panel.WIDGETS["live"])
+    gui.click(draw, items["live"])
     assert st.runs.scrub is None and st.runs.following() and st.runs.phase is RunPhase.RUNNING
     best = run.best()
     assert best is not None
@@ -58,22 +58,24 @@ def test_scrubbing_a_running_run_previews_and_live_follows_it_again(gui: Headles
     _, it = st.shown()
     following = run.following()
     assert it is not None and following is not None and it.index >= best.index  # the view follows the run
-    gui.click(draw, optimizer_panel.WIDGETS["stop"])
+    gui.click(draw, items["Stop"])
     settle_run(st)
     assert st.document.undo_label() == "optimize"  # the run's best landed, as a Stop does
     st.close_run()
 
 
-def test_adopt_during_a_run_stops_it_and_lands_the_previewed_iterate(gui: HeadlessImGui) -> None:
+def test_adopt_during_a_run_stops_it_and_lands_the_previewed_iterate(
+    gui: HeadlessImGui, items: Items
+) -> None:
     st, draw = _running(gui)
     run = st.run
     assert run is not None
-    x, y = optimizer_panel.WIDGETS["scrub"]
+    x, y = items["##scrub"]
     gui.drag(draw, (x, y), (x * 0.6, y))  # an iterate between start and best
     index = st.runs.scrubbed_index()
     assert index is not None and index > 0 and run.status().state == "running"
     it = run.iterate(index)
-    gui.click(draw, optimizer_panel.WIDGETS["adopt"])
+    gui.click(draw, items["Adopt"])
     assert run.stopped and st.document.undo_label() == f"adopt iterate {index}"
     settle_run(st)
     assert st.document.undo_label() == f"adopt iterate {index}"  # the run's end does not replace it
