@@ -59,6 +59,7 @@ STEPS = ("open:PATH", "algorithm:NAME", "optimize", "evaluations:N", "stop", "fi
 # the editor's solver worker runs this much nicer than the UI (benchmarks/solver_share.py chose it)
 EDITOR_WORKER_NICE = 5  # 10 starved it behind llvmpipe's UI: twice the run's time for 8 % of p95 frame
 DEFAULT_WINDOW = (1280, 720)  # the window at first launch (later: as it was last closed)
+RECOVERY_WRAP_PX = 640.0  # the recovery prompt's lines wrap at most this wide (and inside the window)
 
 
 def _close_menus() -> bool:
@@ -275,24 +276,29 @@ class EditorApp:
             imgui.open_popup("Recover work")
         if not imgui.begin_popup_modal("Recover work", None, imgui.WindowFlags_.always_auto_resize)[0]:
             return
-        imgui.text("optimo-rt did not close cleanly; these autosaves were left:")
+        # lines wrap inside the window (a long path or error ran off it); the prompt grows to fit them
+        imgui.push_text_wrap_pos(min(RECOVERY_WRAP_PX, 0.8 * imgui.get_main_viewport().size.x))
+        imgui.text_wrapped("optimo-rt did not close cleanly; these autosaves were left:")
         for k, found in enumerate(list(self.recovered)):
             imgui.separator()
-            imgui.text(f"{found.title}\n  autosaved {found.written}")
+            imgui.text_wrapped(f"{found.title}\n  autosaved {found.written}")
             if found.scene is None:
-                imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.45, 1.0), f"  cannot be read: {found.error}")
-                imgui.text_disabled(f"  kept at {found.file}")
-                continue
-            recover = imgui.button(f"Recover##{k}")
-            self.rects[f"recover:{found.file.name}"] = item_centre()
-            if recover:
-                self._ask_unsaved(functools.partial(self._recover, found))
-                self.recovered.remove(found)
-            imgui.same_line()
-            if imgui.button(f"Discard##{k}"):
+                imgui.push_style_color(imgui.Col_.text, imgui.ImVec4(1.0, 0.45, 0.45, 1.0))
+                imgui.text_wrapped(f"  cannot be read: {found.error}")
+                imgui.pop_style_color()
+                imgui.text_wrapped(f"  kept at {found.file}")
+            else:
+                recover = imgui.button(f"Recover##{k}")
+                self.rects[f"recover:{found.file.name}"] = item_centre()
+                if recover:
+                    self._ask_unsaved(functools.partial(self._recover, found))
+                    self.recovered.remove(found)
+                imgui.same_line()
+            if imgui.button(f"Discard##{k}"):  # an unreadable one too: nothing of it can come back
                 with contextlib.suppress(OSError):
                     found.file.unlink()
                 self.recovered.remove(found)
+        imgui.pop_text_wrap_pos()
         imgui.separator()
         later = imgui.button("Later (keep them)")
         self.rects["recover:later"] = item_centre()
@@ -526,10 +532,11 @@ def _percentile(times: list[float], q: float) -> float:
 def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
     split = hello_imgui.DockingSplit
     splits = [
-        split("MainDockSpace", "LeftSpace", imgui.Dir.left, 0.2),
-        split("MainDockSpace", "RightSpace", imgui.Dir.right, 0.24),
+        # the curve editor is where an animator works: at 1280x720 its plot was 580x140 px
+        split("MainDockSpace", "LeftSpace", imgui.Dir.left, 0.18),
+        split("MainDockSpace", "RightSpace", imgui.Dir.right, 0.23),
         split("MainDockSpace", "TimelineSpace", imgui.Dir.down, 0.08),
-        split("MainDockSpace", "CurveSpace", imgui.Dir.down, 0.45),
+        split("MainDockSpace", "CurveSpace", imgui.Dir.down, 0.54),
     ]
 
     def window(label: str, space: str, fn: Any) -> Any:

@@ -32,6 +32,7 @@ class Items:
     def __init__(self) -> None:
         self.at: dict[str, tuple[float, float]] = {}
         self.texts: list[str] = []
+        self.text_boxes: dict[str, tuple[float, float, float, float]] = {}  # text -> (x0, y0, x1, y1)
         self._saved: dict[str, Callable[..., Any]] = {}
 
     def __enter__(self) -> Items:
@@ -56,6 +57,7 @@ class Items:
         """Forget what was drawn (call before the frame whose items are wanted)."""
         self.at.clear()
         self.texts.clear()
+        self.text_boxes.clear()
 
     def _wrap(self, name: str, record: Callable[[str, tuple[Any, ...]], None]) -> None:
         real = getattr(imgui, name)
@@ -85,3 +87,6 @@ class Items:
         text = next((a for a in args if isinstance(a, str)), None)
         if text is not None:
             self.texts.append(text)
+            if name != "set_tooltip":  # a tooltip is no item of the window
+                lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+                self.text_boxes[text] = (lo.x, lo.y, hi.x, hi.y)

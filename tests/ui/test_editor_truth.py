@@ -346,3 +346,26 @@ def test_a_click_at_optimize_during_a_run_never_restarts_it(gui: HeadlessImGui) 
         assert st.run is run and run.status().generation == 0 and st.runs.phase is RunPhase.RUNNING
         gui.click(draw, items["Stop"])
         settle_run(st)
+
+
+# -- 13. The unreadable-autosave prompt stays in the window and can discard it ------------------------
+def test_an_unreadable_autosave_is_shown_inside_the_window_and_can_be_discarded(
+    gui: HeadlessImGui, tmp_path: Path, items: Items
+) -> None:
+    from optimo_rt.app import EditorApp, Script
+    from tests.ui.headless import SIZE
+
+    left = tmp_path / "left.optimo-autosave"
+    left.write_text("{ not json")
+    error = "not a scene: " + "expected a value at line 1 column 3; " * 8  # a long reason
+    st = EditorState(fox_tail(), worker="thread")
+    app = EditorApp(
+        st, Script(), [files.Autosave(left, None, "untitled (started earlier)", "12:00", None, error)]
+    )
+    for _ in range(3):
+        gui.frame(app.show_gui)
+    width = SIZE[0]
+    shown = [box for text, box in items.text_boxes.items() if "cannot be read" in text]
+    assert shown and all(0 <= x0 and x1 <= width for x0, _, x1, _ in shown)  # wrapped inside the window
+    gui.click(app.show_gui, items["Discard"])  # offered for it too (it offered only "Later")
+    assert not left.exists() and app.recovered == []
