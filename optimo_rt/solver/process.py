@@ -43,7 +43,7 @@ from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.session import SessionResult, SessionStatus, SolverOptions, ThreadSession
-from optimo_rt.solver.vocabulary import SessionState
+from optimo_rt.solver.vocabulary import PipeCommand, PipeReport, SessionState
 
 _REPORT_SECONDS = 0.01
 
@@ -236,7 +236,7 @@ class ProcessSession:
             if not self._error and not self._closed:
                 self._error = "the solver process ended unexpectedly"
 
-    def _handle(self, kind: str, payload: Any) -> None:
+    def _handle(self, kind: PipeReport, payload: Any) -> None:
         if kind == "iterates":
             for index, x, total, terms, is_best, generation in payload:
                 it = Iterate(index, np.asarray(x), total, tuple(terms), is_best, generation)
@@ -248,7 +248,7 @@ class ProcessSession:
         elif kind == "failed":
             self._error = payload
 
-    def _send(self, command: str, arg: Any = None) -> None:
+    def _send(self, command: PipeCommand, arg: Any = None) -> None:
         self._commands += 1
         st = self._status
         if command in ("weights", "restart") and st is not None and st.state == "running":

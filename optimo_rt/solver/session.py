@@ -45,7 +45,7 @@ from optimo_rt.solver.nlopt_c import GRADIENT_ALGORITHMS, Abort, Tolerances, min
 from optimo_rt.solver.problem import Problem, nothing_free
 from optimo_rt.solver.scaling import curvature_steps
 from optimo_rt.solver.start_check import check_start
-from optimo_rt.solver.vocabulary import SessionState
+from optimo_rt.solver.vocabulary import Pending, SessionState
 
 GRADIENT_WINDOW = 10  # evaluations without progress that end a gradient method's run
 CHECK_REFINE = 2  # the result check evaluates the best at this many times the quadrature's nodes
@@ -214,7 +214,7 @@ class ThreadSession:
         self._weights = weights if weights is not None else problem.scene.settings.weights
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._pending: str = ""  # "", "reweight", "restart"
+        self._pending: Pending = ""
         self._thread: threading.Thread | None = None
         self._evaluations = 0
         self._generation = 0

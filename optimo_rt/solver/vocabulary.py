@@ -1,4 +1,5 @@
-"""The solver's words, typed: where a run's worker runs, and the states a session reports.
+"""The solver's words, typed: where a run's worker runs, the states a session reports, the commands a
+session takes between evaluations, and the words of the pipe to a solver process.
 
 One list each; the CLI, the editor and the sessions read them from here."""
 
@@ -19,3 +20,12 @@ class SessionState(StrEnum):
     RUNNING = "running"
     FINISHED = "finished"  # ended (stopped, converged, out of budget...): its best is published
     FAILED = "failed"  # its worker failed: ``SessionStatus.error`` says why
+
+
+# a command a running session takes at its next evaluation: none, new weights (a new generation from
+# the best), or a new generation from the start
+Pending = Literal["", "reweight", "restart"]
+
+# the pipe to a solver process: what the editor sends, what the child reports
+PipeCommand = Literal["start", "stop", "weights", "restart", "close"]
+PipeReport = Literal["iterates", "status", "failed", "closed"]

@@ -30,6 +30,7 @@ from optimo_rt.ui.curve_view import (
     CurveViewState,
     PlotRect,
     SampleGrid,
+    Tool,
     curve_colors,
     curve_under,
     frame_text,
@@ -63,7 +64,8 @@ def _u32(c: tuple[float, float, float, float]) -> int:
 # -- picking ---------------------------------------------------------------------------------------
 def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], view: CurveEditorView) -> None:
     """One row that keeps its layout whatever is selected (the plot below never jumps)."""
-    for tool, name in (("move", "Move (W)"), ("scale", "Scale (R)")):
+    tools: tuple[tuple[Tool, str], ...] = (("move", "Move (W)"), ("scale", "Scale (R)"))
+    for tool, name in tools:
         if imgui.radio_button(name, cv.tool == tool):
             cv.tool = tool
         imgui.same_line()

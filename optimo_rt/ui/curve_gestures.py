@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from imgui_bundle import imgui
@@ -17,7 +18,12 @@ from optimo_rt.model.edits import drag_handle, handle_points, move_keys, scale_k
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui import curve_lod
 from optimo_rt.ui.curve_view import SAMPLE_CHUNK, CurveViewState, PlotRect, SampleGrid, unit_scale
+from optimo_rt.ui.key_selection import SelectionMode
 from optimo_rt.ui.state import EditorState
+
+# what a press in the plot began: a key's move or scale, a handle's drag, a box selection, a pan or
+# zoom of the view, the time cursor's scrub
+GestureKind = Literal["move", "scale", "handle", "box", "pan", "zoom", "scrub"]
 
 KEY_PICK_PX = 8.0
 HANDLE_PICK_PX = 7.0
@@ -53,12 +59,12 @@ class Hit:
 
 @dataclass
 class Gesture:
-    kind: str  # "move", "scale", "handle", "box", "pan", "zoom", "scrub"
+    kind: GestureKind
     start: tuple[float, float]  # mouse pixels at the press
     at: tuple[float, float]  # plot point at the press (frames, display value)
     base: Scene | None = None
     hit: Hit | None = None
-    mode: str = "replace"  # box selection
+    mode: SelectionMode = "replace"  # box selection
     axis: str = ""  # zoom: "t" or "v" once chosen
     dragged: bool = False
     curve: ChannelRef | None = None  # box: the curve whose line was pressed on (a click selects it)
@@ -241,7 +247,7 @@ def keys_in_box(
     return out
 
 
-def _mode(io: imgui.IO) -> str:
+def _mode(io: imgui.IO) -> SelectionMode:
     return "remove" if io.key_ctrl else ("add" if io.key_shift else "replace")
 
 

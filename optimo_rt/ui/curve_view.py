@@ -8,6 +8,7 @@ from __future__ import annotations
 import colorsys
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui.key_selection import KeySelection
 
 Color = tuple[float, float, float, float]
+Tool = Literal["move", "scale"]  # the curve editor's tools: what dragging a selected key does
 AXIS_HUES = (0.0, 120.0, 220.0)  # degrees: X red, Y green, Z blue, as Maya's and Blender's graph editors
 # curves of one axis told apart: in turn a hue a little to either side, a paler or a deeper shade
 SHADES = ((0.0, 0.7, 1.0), (28.0, 0.55, 1.0), (-28.0, 0.75, 0.95), (14.0, 0.4, 1.0), (-14.0, 0.85, 0.8))
@@ -119,7 +121,7 @@ class CurveViewState:
     snap: bool = True  # key times and the current time on whole frames
     degrees: bool = True
     all_handles: bool = False  # every key's handles (where they can be told apart), or the selected keys'
-    tool: str = "move"  # "move" or "scale": what dragging a selected key does
+    tool: Tool = "move"  # what dragging a selected key does
     fitted_for: tuple[ChannelRef, ...] = ()  # the curves the value axis was last fitted to
 
     # -- navigation ------------------------------------------------------------------------------

@@ -8,8 +8,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from typing import Literal
 
 from optimo_rt.model.scene import ChannelRef, Scene
+
+SelectionMode = Literal["replace", "add", "remove", "toggle"]  # what a pick does to the selection
 
 
 @dataclass
@@ -40,7 +43,7 @@ class KeySelection:
     def clear(self) -> None:
         self.keys.clear()
 
-    def select(self, items: Iterable[tuple[ChannelRef, int]], mode: str = "replace") -> None:
+    def select(self, items: Iterable[tuple[ChannelRef, int]], mode: SelectionMode = "replace") -> None:
         """``mode``: "replace" the selection, "add" to it, "toggle" each item, or "remove" them."""
         items = list(items)
         if mode == "replace":
