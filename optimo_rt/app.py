@@ -28,7 +28,7 @@ from optimo_rt.model.scene import Scene
 from optimo_rt.solver.vocabulary import DEFAULT_WORKER, Worker
 from optimo_rt.ui.backdrop import Backdrop
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
-from optimo_rt.ui.file_browser import FileBrowser, item_centre
+from optimo_rt.ui.file_browser import FileBrowser
 from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
@@ -96,7 +96,6 @@ class EditorApp:
         self.final_report: dict[str, Any] = {}
         self._step_since = 0
         self.quitting = False
-        self.rects: dict[str, tuple[float, float]] = {}  # where the last frame drew its prompts' buttons
         self.runner: hello_imgui.RunnerParams | None = None  # the window's runner (None: headless tests)
 
     # -- per frame -------------------------------------------------------------------------------
@@ -227,14 +226,12 @@ class EditorApp:
             imgui.text(f"{name} has unsaved changes.")
             then = self.unsaved_then
             save = imgui.button("Save")
-            self.rects["unsaved:save"] = item_centre()
             if save:
                 self.unsaved_then = None
                 imgui.close_current_popup()
                 self._save(as_new=st.document.path is None, then=then)
             imgui.same_line()
             discard = imgui.button("Discard changes")
-            self.rects["unsaved:discard"] = item_centre()
             if discard:
                 self.unsaved_then = None
                 imgui.close_current_popup()
@@ -243,7 +240,6 @@ class EditorApp:
                     then()
             imgui.same_line()
             cancel = imgui.button("Cancel")
-            self.rects["unsaved:cancel"] = item_centre()
             if cancel:
                 self.unsaved_then = None
                 imgui.close_current_popup()
@@ -264,7 +260,6 @@ class EditorApp:
             if len(st.notes) > 20:
                 imgui.text_disabled(f"... and {len(st.notes) - 20} more")
             ok = imgui.button("OK")
-            self.rects["notes:ok"] = item_centre()
             if ok:
                 st.notes.clear()
                 imgui.close_current_popup()
@@ -289,7 +284,6 @@ class EditorApp:
                 imgui.text_wrapped(f"  kept at {found.file}")
             else:
                 recover = imgui.button(f"Recover##{k}")
-                self.rects[f"recover:{found.file.name}"] = item_centre()
                 if recover:
                     self._ask_unsaved(functools.partial(self._recover, found))
                     self.recovered.remove(found)
@@ -301,7 +295,6 @@ class EditorApp:
         imgui.pop_text_wrap_pos()
         imgui.separator()
         later = imgui.button("Later (keep them)")
-        self.rects["recover:later"] = item_centre()
         if later or not self.recovered:
             self.recovered = []
             imgui.close_current_popup()
@@ -369,16 +362,13 @@ class EditorApp:
     def show_menus(self) -> None:
         st = self.state
         file_menu = imgui.begin_menu("File")
-        self.rects["menu:File"] = item_centre()
         if file_menu:
             if imgui.menu_item("Open / import...", "Ctrl+O", False)[0]:
                 self._open()
             builtin_menu = imgui.begin_menu("Open built-in")
-            self.rects["menu:Open built-in"] = item_centre()
             if builtin_menu:
                 for name in BUILTIN:
                     chosen = imgui.menu_item(name, "", False)[0]
-                    self.rects[f"builtin:{name}"] = item_centre()
                     if chosen:
                         self.open_builtin(name)
                 imgui.end_menu()
@@ -406,7 +396,6 @@ class EditorApp:
                 imgui.end_menu()
             imgui.end_menu()
         display_menu = imgui.begin_menu("Display")
-        self.rects["menu:Display"] = item_centre()
         if display_menu:
             _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
             _, st.view.show_torque = imgui.menu_item("Torque colours", "", st.view.show_torque)
@@ -414,7 +403,6 @@ class EditorApp:
                 st.view.frame_request = "pose"
             count = len(st.import_notes)
             notes = imgui.menu_item(f"Import notes ({count})", "", False, count > 0)[0]
-            self.rects["menu:import notes"] = item_centre()
             if notes:
                 st.show_import_notes()
             imgui.end_menu()
@@ -447,19 +435,14 @@ class EditorApp:
         room = fps_x - style.item_spacing.x - imgui.get_cursor_pos_x() - (notes_w if st.import_notes else 0)
         line = f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.status_message()}"
         fitted_text(line, max(room, 0.0))
-        self.rects["status:message"] = item_centre()
-        self.rects["status:message right"] = (imgui.get_item_rect_max().x, item_centre()[1])
         if st.import_notes:  # the import's warnings stay one click away
             imgui.same_line()
             clicked = imgui.small_button(notes)
-            self.rects["status:import notes"] = item_centre()
             if clicked:
                 st.show_import_notes()
-        self.rects.pop("status:fps left", None)
         if self.show_fps:
             imgui.same_line(fps_x)
             imgui.text_disabled(fps)
-            self.rects["status:fps left"] = (imgui.get_item_rect_min().x, item_centre()[1])
 
     def confirm_exit(self) -> bool:
         if self.state.document.dirty and self.script.frames is None and not self.quitting:

@@ -5,6 +5,8 @@ A seeded fuzz run per format (the engine of ``benchmarks/fuzz_formats.py``: muta
 forked child with a timeout) asserts that every case either exits 0 with outputs our own readers
 accept and no non-finite number, or exits 2 with one line naming the file or option and no output.
 ``OPTIMO_FUZZ_SEED`` / ``OPTIMO_FUZZ_COUNT`` pick another seed or size; a failure prints the seed.
+The everyday run takes ``EVERYDAY`` cases per format; the full run (``COUNT``) is marked ``slow``
+(``scripts/test.sh --all``, as CI runs it).
 
 Then each defect the issue lists, as a named minimal reproducer.
 """
@@ -36,6 +38,7 @@ from benchmarks import fuzz_formats as fz
 
 SEED = int(os.environ.get("OPTIMO_FUZZ_SEED", "12"))
 COUNT = int(os.environ.get("OPTIMO_FUZZ_COUNT", "100"))
+EVERYDAY = min(15, COUNT)  # cases per format in the everyday run (the full run: a third of the suite)
 TIMEOUT = 120.0  # seconds before a case counts as a hang (generous: CI machines are shared)
 
 
@@ -48,9 +51,12 @@ def pool() -> dict[str, list[fz.Seed]]:
     return seeds
 
 
+@pytest.mark.parametrize(
+    "count", [pytest.param(EVERYDAY, id="everyday"), pytest.param(COUNT, id="full", marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("fmt", fz.FORMATS)
-def test_fuzzed_inputs_end_in_a_clean_exit(fmt: str, pool: dict[str, list[fz.Seed]]) -> None:
-    batch = fz.cases(fmt, COUNT, SEED, pool)
+def test_fuzzed_inputs_end_in_a_clean_exit(fmt: str, count: int, pool: dict[str, list[fz.Seed]]) -> None:
+    batch = fz.cases(fmt, count, SEED, pool)
     outcomes = fz.run_cases(batch, jobs=2, timeout=TIMEOUT, max_evals=3)
     assert len(outcomes) == len(batch)
     bad = [o for o in outcomes if o.cls not in ("a", "b")]

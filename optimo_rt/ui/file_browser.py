@@ -44,12 +44,6 @@ def native_dialogs_available() -> bool:
     return any(shutil.which(b) for b in NATIVE_BACKENDS)
 
 
-def item_centre() -> tuple[float, float]:
-    """The last widget's centre in screen pixels (where the UI tests click)."""
-    lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
-    return ((lo.x + hi.x) / 2, (lo.y + hi.y) / 2)
-
-
 def _native_filters(filters: list[Filter]) -> list[str]:
     out: list[str] = []
     for label, exts in filters:
@@ -120,7 +114,6 @@ class FileBrowser:
     filter_index: int = 0
     error: str = ""
     notice: str = ""  # why the browser starts where it does (a read-only folder for Save as)
-    rects: dict[str, tuple[float, float]] = field(default_factory=dict)  # widget centres (tests)
     _opened: bool = False
     _focus_path: bool = False
 
@@ -189,7 +182,6 @@ class FileBrowser:
         imgui.set_next_window_size(imgui.ImVec2(640, 440), imgui.Cond_.appearing)
         if not imgui.begin_popup_modal(popup, None)[0]:
             return
-        self.rects.clear()
         self._folder_line()
         entries = self._listing()
         imgui.begin_child("##listing", imgui.ImVec2(-1, -110), imgui.ChildFlags_.borders)
@@ -199,7 +191,6 @@ class FileBrowser:
             clicked = imgui.selectable(
                 f"{label}##e", not is_dir and self.text == name, imgui.SelectableFlags_.allow_double_click
             )[0]
-            self._rect(f"entry:{name}")
             if clicked:
                 if is_dir and (imgui.is_mouse_double_clicked(0) or name == ".."):
                     self._enter(self.directory / name)
@@ -214,7 +205,6 @@ class FileBrowser:
             imgui.set_keyboard_focus_here()
             self._focus_path = False
         entered, self.text = imgui.input_text("##path", self.text, imgui.InputTextFlags_.enter_returns_true)
-        self._rect("path")
         if entered:
             self.submit()
         imgui.set_next_item_width(-1)
@@ -228,12 +218,10 @@ class FileBrowser:
             imgui.text_disabled(f"a name, a path relative to this folder, or an absolute path{builtin}")
         if imgui.button("Open" if req.mode == "open" else "Save", imgui.ImVec2(100, 0)):
             self.submit()
-        self._rect("ok")
         imgui.same_line()
         escape = imgui.is_key_pressed(imgui.Key.escape, False) and not dropdown_esc
         if imgui.button("Cancel", imgui.ImVec2(100, 0)) or escape:
             self.request = None
-        self._rect("cancel")
         if self.request is None:
             imgui.close_current_popup()
         imgui.end_popup()
@@ -242,13 +230,11 @@ class FileBrowser:
         """The file-type filter; whether Esc closed its open dropdown (and only that) this frame."""
         current = labels[min(self.filter_index, len(labels) - 1)] if labels else ""
         opened = imgui.begin_combo("##filter", current)
-        self._rect("filter")
         if not opened:
             return False
         for k, label in enumerate(labels):
             if imgui.selectable(label, k == self.filter_index)[0]:
                 self.filter_index = k
-            self._rect(f"filter:{label}")
         escaped = imgui.is_key_pressed(imgui.Key.escape, False)
         if escaped:
             imgui.close_current_popup()
@@ -258,12 +244,8 @@ class FileBrowser:
     def _folder_line(self) -> None:
         if imgui.small_button("up"):
             self._enter(self.directory.parent)
-        self._rect("up")
         imgui.same_line()
         imgui.text(str(self.directory))
-
-    def _rect(self, name: str) -> None:
-        self.rects[name] = item_centre()
 
     def _listing(self) -> list[tuple[str, bool]]:
         """The folder's sub-folders, then its files that pass the filter (hidden ones left out)."""

@@ -17,6 +17,7 @@ from optimo_rt.model.terms import TermSpec
 from optimo_rt.ui import file_browser, optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui
 
 
@@ -53,7 +54,7 @@ def test_open_starts_in_the_open_files_folder(gui: HeadlessImGui, tmp_path: Path
 
 
 def test_the_listing_never_highlights_a_row_of_the_folder_it_left(
-    gui: HeadlessImGui, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    items: Items, gui: HeadlessImGui, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     for folder in ("a", "a/b"):
         (tmp_path / folder).mkdir()
@@ -70,10 +71,10 @@ def test_the_listing_never_highlights_a_row_of_the_folder_it_left(
     monkeypatch.setattr(file_browser.imgui, "selectable", record)
     gui.frame(browser.gui)
     gui.frame(browser.gui)
-    gui.click(browser.gui, browser.rects["entry:take.json"])  # picked in a/
+    gui.click(browser.gui, items["take.json"])  # picked in a/
     assert browser.text == "take.json"
     gui.frame(browser.gui)
-    at = browser.rects["entry:b"]
+    at = items["b/"]
     gui.click(browser.gui, at)
     gui.click(browser.gui, at)  # a double click on b/: into a/b, whose take.json is another file
     assert browser.directory == (tmp_path / "a" / "b").resolve()

@@ -18,7 +18,7 @@ from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions
-from optimo_rt.ui import files
+from optimo_rt.ui import file_browser, files
 from optimo_rt.ui.heat_band import HeatBandCache
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
@@ -216,7 +216,9 @@ def _edited(scene: Scene) -> Scene:
     return scene.with_channel(ref, scene.channel(ref).with_keys(keys))
 
 
-def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+def test_open_with_unsaved_changes_asks_first(
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
     other = tmp_path / "waving.json"
     save_scene(waving(), other)
     st = EditorState(fox_tail(), worker="thread")
@@ -227,15 +229,15 @@ def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path
     gui.key(draw, imgui.Key.o, mods=("ctrl",))  # Ctrl+O
     assert app.unsaved_then is not None and not app.browser.active  # it asks before it browses
     gui.frame(draw)
-    gui.click(draw, app.rects["unsaved:cancel"])
+    gui.click(draw, items["Cancel"])
     assert st.document.undo_label() == "edit" and not app.browser.active  # nothing lost
     gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.frame(draw)
-    gui.click(draw, app.rects["unsaved:discard"])
+    gui.click(draw, items["Discard changes"])
     assert app.browser.active and app.browser.request is not None and app.browser.request.mode == "open"
     st.view.curves.t_range = (100.0, 200.0)  # the animator had zoomed the old scene's curves
-    gui.click(draw, app.browser.rects["entry:waving.json"])
-    gui.click(draw, app.browser.rects["ok"])
+    gui.click(draw, items["waving.json"])
+    gui.click(draw, items["Open"])
     assert not app.browser.active
     assert st.document.path == other and st.document.scene.name == waving().name
     assert st.document.undo_label() is None and not st.document.dirty  # its own history
@@ -244,7 +246,7 @@ def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path
 
 
 def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     st = EditorState(fox_tail(), worker="thread")  # untitled
     st.edit(_edited(st.document.scene), "edit")
@@ -257,7 +259,7 @@ def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
     gui.key(draw, imgui.Key.a, mods=("ctrl",))  # the field has focus and the suggested name: replace it
     gui.type_text(draw, "missing/take.json")  # then Enter
     assert app.browser.active and "no such folder" in app.browser.error  # shown, not swallowed
-    gui.click(draw, app.browser.rects["path"])
+    gui.click(draw, items["##path"])
     gui.key(draw, imgui.Key.a, mods=("ctrl",))
     gui.type_text(draw, "take2")  # no extension: the scene format's is added
     target = tmp_path / "take2.json"
@@ -271,7 +273,7 @@ def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
 
 
 def test_the_close_prompts_save_saves_then_quits(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     st = EditorState(fox_tail(), worker="thread")
     st.edit(_edited(st.document.scene), "edit")
@@ -281,7 +283,7 @@ def test_the_close_prompts_save_saves_then_quits(
     assert app.confirm_exit() is False  # the window stays: the prompt asks
     gui.frame(draw)
     gui.frame(draw)
-    gui.click(draw, app.rects["unsaved:save"])
+    gui.click(draw, items["Save"])
     assert app.browser.active and not app.quitting
     gui.key(draw, imgui.Key.a, mods=("ctrl",))
     gui.type_text(draw, "closing.json")  # and Enter
@@ -588,7 +590,7 @@ def _menus(app: EditorApp):  # type: ignore[no-untyped-def]
 
 
 def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     from optimo_rt.model.builtin import conductor
 
@@ -598,14 +600,14 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
     draw = _menus(app)
     for _ in range(3):
         gui.frame(draw)
-    gui.click(draw, app.rects["menu:File"])
+    gui.click(draw, items["File"])
     gui.frame(draw)
-    gui.click(draw, app.rects["menu:Open built-in"])
+    gui.click(draw, items["Open built-in"])
     gui.frame(draw)
-    gui.click(draw, app.rects["builtin:conductor"])
+    gui.click(draw, items["conductor"])
     assert app.unsaved_then is not None and st.document.undo_label() == "edit"  # it asks first
     gui.frame(draw)
-    gui.click(draw, app.rects["unsaved:discard"])
+    gui.click(draw, items["Discard changes"])
     expected = conductor()
     assert st.document.scene.name == expected.name and st.document.path is None  # Save asks for a name
     assert sorted(r.label(expected.rig) for r in expected.channel_refs()) == sorted(
@@ -615,7 +617,7 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
 
 
 def test_the_in_app_open_browser_takes_a_builtin_name(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     from optimo_rt.model.builtin import skirt
 
@@ -627,7 +629,7 @@ def test_the_in_app_open_browser_takes_a_builtin_name(
     assert app.browser.active
     gui.type_text(draw, "builtin:nosuch")
     assert app.browser.active and "no such built-in scene" in app.browser.error
-    gui.click(draw, app.browser.rects["cancel"])
+    gui.click(draw, items["Cancel"])
     assert not app.browser.active
     gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.type_text(draw, "builtin:skirt")
@@ -636,7 +638,7 @@ def test_the_in_app_open_browser_takes_a_builtin_name(
 
 
 def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     from optimo_rt.io.gltf import scene_from_gltf
     from tests.conftest import shared_file
@@ -668,24 +670,24 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     for _ in range(3):
         gui.frame(draw)
     assert notes_open()
-    gui.click(draw, app.rects["notes:ok"])
+    gui.click(draw, items["OK"])
     assert not notes_open() and st.notes == []  # dismissed...
     assert st.import_notes == expected  # ...but kept
-    gui.click(draw, app.rects["menu:Display"])
+    gui.click(draw, items["Display"])
     gui.frame(draw)
-    gui.click(draw, app.rects["menu:import notes"])
+    gui.click(draw, items[f"Import notes ({len(expected)})"])
     assert notes_open() and st.notes == expected  # Display > Import notes shows them again
-    gui.click(draw, app.rects["notes:ok"])
+    gui.click(draw, items["OK"])
     assert not notes_open()
-    gui.click(draw, app.rects["status:import notes"])
+    gui.click(draw, items[f"{len(expected)} import note(s)"])
     assert notes_open() and st.notes == expected  # and so does the status bar's notes button
-    gui.click(draw, app.rects["notes:ok"])
+    gui.click(draw, items["OK"])
     app.open_builtin("waving")  # a document's notes are its own: opening another drops them
     assert st.document.scene.name == waving().name and st.import_notes == []
 
 
 def test_esc_in_the_filter_dropdown_closes_only_the_dropdown(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
@@ -694,19 +696,22 @@ def test_esc_in_the_filter_dropdown_closes_only_the_dropdown(
     gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.frame(draw)
     assert app.browser.active
-    gui.click(draw, app.browser.rects["filter"])
+    gui.click(draw, items["##filter"])
+    items.clear()
     gui.frame(draw)
-    assert any(k.startswith("filter:") for k in app.browser.rects)  # the dropdown lists the filters
+    filters = [label for label, _ in file_browser.OPEN_FILTERS]
+    assert all(label in items for label in filters)  # the dropdown lists the filters
     gui.key(draw, imgui.Key.escape)
+    items.clear()
     gui.frame(draw)
     assert app.browser.active  # the dialog stays
-    assert not any(k.startswith("filter:") for k in app.browser.rects)  # the dropdown went
+    assert not any(label in items for label in filters)  # the dropdown went
     gui.key(draw, imgui.Key.escape)  # a second Esc cancels the dialog
     assert not app.browser.active
 
 
 def test_a_recovery_prompt_and_import_notes_come_one_after_the_other(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     """A crash's autosave and a file's import notes at start-up: the recovery prompt first, then the
     notes; each takes its clicks (both opened in one frame, they displaced each other and the window
@@ -727,11 +732,11 @@ def test_a_recovery_prompt_and_import_notes_come_one_after_the_other(
 
     for _ in range(3):
         assert open_popups() == ["Recover work"]
-    gui.click(draw, app.rects["recover:later"])
+    gui.click(draw, items["Later (keep them)"])
     assert app.recovered == []
     gui.frame(draw)
     assert open_popups() == ["Notes"]
-    gui.click(draw, app.rects["notes:ok"])
+    gui.click(draw, items["OK"])
     assert open_popups() == [] and st.notes == []
 
 

@@ -17,6 +17,7 @@ from optimo_rt.solver.session import SolverOptions
 from optimo_rt.ui import optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui, settle_run
 
 PANEL_WIDTH = 300.0  # the docked panel's width in a 1600 px window (0.24 of what the hierarchy leaves)
@@ -25,24 +26,22 @@ DRAWN = ("text", "text_wrapped", "text_colored", "text_disabled", "checkbox", "b
 
 
 def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_hover(
-    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    items: Items, gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     st = EditorState(fox_tail(), worker="thread")
     app = EditorApp(st, Script())
     message = "optimization failed: " + "a very long error from deep inside the solver, " * 6
     st.message = message
     tips: list[str] = []
-    drawn: list[str] = []
-    for name, into in (("set_item_tooltip", tips), ("text", drawn), ("text_disabled", drawn)):
-        real = getattr(imgui, name)
+    drawn = items.texts
+    real = imgui.set_item_tooltip
 
-        def record(text: str, real: Any = real, into: list[str] = into, name: str = name) -> None:
-            # a tooltip shows while its item is hovered (set_item_tooltip's own condition)
-            if name != "set_item_tooltip" or imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
-                into.append(text)
-            real(text)
+    def record(text: str) -> None:
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):  # set_item_tooltip's own condition
+            tips.append(text)
+        real(text)
 
-        monkeypatch.setattr(imgui, name, record)
+    monkeypatch.setattr(imgui, "set_item_tooltip", record)
 
     def draw() -> None:
         imgui.set_next_window_pos(imgui.ImVec2(0, 650))
@@ -53,16 +52,16 @@ def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_
 
     for _ in range(2):
         gui.frame(draw)
-    message_right = app.rects["status:message right"][0]
-    fps_left = app.rects["status:fps left"][0]
-    assert message_right < fps_left < 700  # the message ends before the frame rate begins
-    assert any(t.endswith(" fps") for t in drawn)
     line = next(t for t in drawn if t.startswith(st.document.scene.name))
+    fps = next(t for t in drawn if t.endswith(" fps"))
+    message_box, fps_box = items.text_boxes[line], items.text_boxes[fps]
+    assert message_box[2] < fps_box[0] < 700  # the message ends before the frame rate begins
     assert line.endswith("...") and len(line) < len(message)
     tips.clear()
     gui.frame(draw)
     assert tips == []  # no tooltip until hovered
-    imgui.get_io().add_mouse_pos_event(*app.rects["status:message"])
+    x0, y0, x1, y1 = message_box
+    imgui.get_io().add_mouse_pos_event((x0 + x1) / 2, (y0 + y1) / 2)
     for _ in range(60):  # a second of frames: past the tooltip's hover delay
         gui.frame(draw)
     assert any(message in t for t in tips)  # hovering shows the whole line
@@ -73,7 +72,7 @@ def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_
 
 
 def test_hello_imgui_s_own_fps_readout_is_kept_off_so_it_never_prints_over_the_status_line(
-    gui: HeadlessImGui,
+    items: Items, gui: HeadlessImGui
 ) -> None:
     """View > FPS > "FPS in status bar" turns hello_imgui's readout on; it is drawn after the app's
     status callback wherever the line ends, so the status bar turns it off again and takes the click as
@@ -90,14 +89,16 @@ def test_hello_imgui_s_own_fps_readout_is_kept_off_so_it_never_prints_over_the_s
         app.show_status()
         imgui.end()
 
-    gui.frame(draw)
+    def fps_shown() -> bool:
+        items.clear()
+        gui.frame(draw)
+        return any(t.endswith(" fps") for t in items.texts)
+
+    assert not fps_shown()  # the line's own was shown: the item hid it
     assert app.runner.imgui_window_params.show_status_fps is False  # hello_imgui then draws none
-    assert "status:fps left" not in app.rects  # the line's own was shown: the item hid it
-    gui.frame(draw)
-    assert "status:fps left" not in app.rects  # it stays hidden
+    assert not fps_shown()  # it stays hidden
     app.runner.imgui_window_params.show_status_fps = True  # the item again
-    gui.frame(draw)
-    assert app.runner.imgui_window_params.show_status_fps is False and "status:fps left" in app.rects
+    assert fps_shown() and app.runner.imgui_window_params.show_status_fps is False
 
 
 def _panel_frame(st: EditorState, width: float) -> Callable[[], None]:
