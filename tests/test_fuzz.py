@@ -65,8 +65,8 @@ def test_fuzzed_inputs_end_in_a_clean_exit(fmt: str, count: int, pool: dict[str,
         for o in bad[:15]
     )
     assert not bad, f"seed {SEED} ({fmt}, {len(bad)} of {len(batch)} cases):\n{report}"
-    # the run exercised both outcomes, not only rejections
-    assert {o.cls for o in outcomes} == {"a", "b"} or fmt == "bvh"
+    # the full run exercised both outcomes, not only rejections (a few cases may all be rejections)
+    assert {o.cls for o in outcomes} == {"a", "b"} or fmt == "bvh" or count < COUNT
 
 
 # -- helpers ------------------------------------------------------------------------------------------
