@@ -43,6 +43,9 @@ from optimo_rt.ui.state import EditorState
 
 SELECTED = (1.0, 0.96, 0.7, 1.0)  # a selected key: pale white, larger, outlined dark (no curve colour)
 SELECTED_EDGE = (0.05, 0.05, 0.05, 1.0)
+HANDLE_LINE = (0.97, 0.97, 0.97, 0.95)  # a handle's line (it was grey, 1 px, at 70 %: lost on a bright curve)
+HANDLE_LINE_PX = 1.5
+HANDLE_POINT = (1.0, 1.0, 1.0, 1.0)
 KEY_PX = 3.5  # marker radius of a key, and of a selected one
 SELECTED_PX = 7.0
 HELD = (1.0, 0.35, 0.1, 1.0)
@@ -464,15 +467,16 @@ def _draw_box(a: tuple[float, float], b: tuple[float, float]) -> None:
 
 
 def _draw_handles(draw: imgui.ImDrawList, c: DrawnCurve) -> None:
-    grey = _u32((0.8, 0.8, 0.8, 0.7))
-    point = _u32((0.92, 0.92, 0.92, 1.0))
+    """Handle lines and points, bright and outlined: they read over any curve's colour and the plot."""
+    line, point, edge = _u32(HANDLE_LINE), _u32(HANDLE_POINT), _u32(SELECTED_EDGE)
     kx, ky = c.kx[c.with_handles], c.ky[c.with_handles]
     for r in range(len(c.with_handles)):
         for s in (0, 1):
             if c.clear[r, s]:
                 h = imgui.ImVec2(float(c.hx[r, s]), float(c.hy[r, s]))
-                draw.add_line(imgui.ImVec2(float(kx[r]), float(ky[r])), h, grey, 1.0)
-                draw.add_circle_filled(h, 3.0, point)
+                draw.add_line(imgui.ImVec2(float(kx[r]), float(ky[r])), h, line, HANDLE_LINE_PX)
+                draw.add_circle_filled(h, 3.5, edge)
+                draw.add_circle_filled(h, 2.5, point)
 
 
 def _kernels_and_cursor(state: EditorState, cv: CurveViewState, rect: PlotRect, busy: bool) -> bool:

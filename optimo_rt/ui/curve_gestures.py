@@ -185,9 +185,10 @@ class _Laid:
     ) -> _Laid:  # fmt: skip
         scale = float(zoom[0])  # type: ignore[arg-type]
         x, y = keys[:, 0] * ppf, -keys[:, 1] * scale * ppv
-        roomy = curve_lod.keys_with_handles(x)
-        if not all_handles:
-            roomy = roomy[np.isin(roomy, list(selected))]
+        # the selected keys' handles always (they are what the animator edits, however near their
+        # neighbours); with "all handles" every key's that can be told apart from its neighbours' too
+        chosen = np.array(sorted(k for k in selected if k < len(keys)), dtype=np.intp)
+        roomy = np.union1d(curve_lod.keys_with_handles(x), chosen) if all_handles else chosen
         t_in, v_in, t_out, v_out = handle_points(keys, roomy)
         hx = np.stack([t_in * ppf, t_out * ppf], axis=1)
         hy = np.stack([-v_in * scale * ppv, -v_out * scale * ppv], axis=1)

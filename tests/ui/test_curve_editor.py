@@ -558,6 +558,11 @@ def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessI
         assert np.all(np.diff(np.floor((c.kx[c.drawn] - ox) / curve_lod.KEY_MIN_PX)) > 0)
         assert np.all(np.diff(c.kx[c.drawn]) > 0.5 * curve_lod.KEY_MIN_PX)
         assert len(c.with_handles) == 0  # a key a frame, frames a few pixels apart: no handles
+    first = ed.view.curves[0]
+    ed.cv.keys.select([(first.ref, 5)])
+    ed.frames(1)
+    assert ed.view.curves[0].with_handles.tolist() == [5]  # a selected key's always show (issue 22)
+    ed.cv.keys.clear()
     ed.cv.frame((20.0, 26.0), None)
     ed.frames(2)
     assert all(len(c.with_handles) > 0 for c in ed.view.curves)  # zoomed in: handles appear
