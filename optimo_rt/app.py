@@ -516,8 +516,8 @@ def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
     split = hello_imgui.DockingSplit
     splits = [
         # the curve editor is where an animator works: at 1280x720 its plot was 580x140 px
-        split("MainDockSpace", "LeftSpace", imgui.Dir.left, 0.18),
-        split("MainDockSpace", "RightSpace", imgui.Dir.right, 0.23),
+        split("MainDockSpace", "LeftSpace", imgui.Dir.left, 0.2),
+        split("MainDockSpace", "RightSpace", imgui.Dir.right, 0.22),
         split("MainDockSpace", "TimelineSpace", imgui.Dir.down, 0.08),
         split("MainDockSpace", "CurveSpace", imgui.Dir.down, 0.54),
     ]

@@ -10,7 +10,7 @@ from imgui_bundle import imgui
 from optimo_rt.ui.state import EditorState
 
 MAX_JOINT_WEIGHT = 100.0
-WEIGHT_PX = 88.0  # the weight column, always in view (a 0-100 log slider: 64 px was too coarse)
+WEIGHT_PX = 80.0  # the weight column, always in view (a 0-100 log slider: 64 px was too coarse)
 
 
 def _joint_weight(state: EditorState, name: str) -> None:
