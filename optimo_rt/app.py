@@ -108,7 +108,7 @@ class EditorApp:
         cpu = time.process_time()
         self.frame_cpu.append(cpu - self.last_cpu)
         self.last_cpu = cpu
-        self.frame_running.append(self.state.run is not None and self.state.run.status().state == "running")
+        self.frame_running.append(self.state.runs.running())
         self.frame += 1
         st = self.state
         # a gesture whose widget was let go last frame becomes its undo step (before anything reads it)
@@ -156,12 +156,12 @@ class EditorApp:
         elif name == "algorithm":
             st.options = replace(st.options, algorithm=arg)
         elif name == "evaluations":
-            return run is None or run.status().evaluations >= int(arg) or run.status().state != "running"
+            return run is None or run.status().evaluations >= int(arg) or not st.runs.running()
         elif name == "stop":
             st.stop_optimization()
         elif name == "finished":
             return run is None or (
-                run.status().state != "running" and (run.session is None or run.session.finished())
+                not st.runs.running() and (run.session is None or run.session.finished())
             )
         elif name == "scrub" and run is not None:
             indices = run.iterate_indices(st.runs.all_probes)
@@ -471,7 +471,7 @@ class EditorApp:
             return 1e3 * s[len(s) // 2], 1e3 * s[min(int(len(s) * 0.99), len(s) - 1)], len(ts)
 
         session = run.session if run is not None else None
-        if run is not None and session is not None and run.status().state != "running":
+        if run is not None and session is not None and not st.runs.running():
             session.finished(10.0)  # a worker process may still be sending its last iterates
         evaluations = run.status().evaluations if run is not None else 0  # read before the history's size
         pairs = list(zip(self.frame_times, self.frame_running, strict=True))[5:]

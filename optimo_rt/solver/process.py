@@ -251,7 +251,7 @@ class ProcessSession:
     def _send(self, command: PipeCommand, arg: Any = None) -> None:
         self._commands += 1
         st = self._status
-        if command in ("weights", "restart") and st is not None and st.state == "running":
+        if command in ("weights", "restart") and st is not None and st.state is SessionState.RUNNING:
             # a running run keeps its generation and best until the child starts the next generation
             self._status = replace(st, weights=arg) if command == "weights" else st
         elif command in ("start", "weights", "restart") and st is not None:
@@ -305,8 +305,8 @@ class ProcessSession:
         while True:
             self._drain(min(0.05, max(end - time.monotonic(), 0.0)))
             st = self.status()
-            done = st.state == "failed" or (
-                st.state == "finished" and len(self.history) >= st.evaluations and also(st)
+            done = st.state is SessionState.FAILED or (
+                st.state is SessionState.FINISHED and len(self.history) >= st.evaluations and also(st)
             )
             if done or time.monotonic() >= end:
                 return done
@@ -318,7 +318,7 @@ class ProcessSession:
             if time.monotonic() - start > limit:
                 raise TimeoutError("the optimization is still running")
         st = self.status()
-        if st.state == "failed":
+        if st.state is SessionState.FAILED:
             raise SolverError(st.error)
         best = self.history.best()
         if best is None:

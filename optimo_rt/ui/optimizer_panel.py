@@ -12,6 +12,7 @@ from imgui_bundle import imgui, implot
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.session import ALGORITHM_NAMES, CHECK_REFINE, CHECK_WARNING, SessionStatus
+from optimo_rt.solver.vocabulary import SessionState
 from optimo_rt.ui.curve_view import unit_scale
 from optimo_rt.ui.run_view import OptimizerRun
 from optimo_rt.ui.state import EditorState
@@ -234,7 +235,7 @@ def _revert_prompt(state: EditorState) -> None:
     imgui.same_line()
     cancel = imgui.button("Cancel") or imgui.is_key_pressed(imgui.Key.escape, False)
     if chosen or cancel:
-        state.runs.resolve_revert(answer if chosen else None)
+        state.resolve_revert(answer if chosen else None)
         imgui.close_current_popup()
     imgui.end_popup()
 
@@ -242,10 +243,10 @@ def _revert_prompt(state: EditorState) -> None:
 def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> None:
     """Evaluations against the budget, elapsed time, and once the run ends its reason and checked cost."""
     budget = max(state.options.max_evaluations, 1)
-    if not run.ready and st.state == "running":
+    if not run.ready and st.state is SessionState.RUNNING:
         imgui.progress_bar(0.0, imgui.ImVec2(-1, 0), "setting up the physics model...")
     else:
-        done = min(st.evaluations / budget, 1.0) if st.state == "running" else 1.0
+        done = min(st.evaluations / budget, 1.0) if st.state is SessionState.RUNNING else 1.0
         imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
     imgui.text_wrapped(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
@@ -254,11 +255,11 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
         imgui.set_item_tooltip("the optimizer starts over from the best so far (a new generation)")
         if restart:
             state.restart_optimization()
-    if st.state == "running" and st.weights != state.weights:
+    if st.state is SessionState.RUNNING and st.weights != state.weights:
         wrapped_disabled("(the run keeps its weights: the document's changes apply to the next run)")
     if st.checking:
         wrapped_disabled(f"checking the result at {CHECK_REFINE}x the nodes...")
-    if st.checked_cost is not None and st.state == "finished":
+    if st.checked_cost is not None and st.state is SessionState.FINISHED:
         error = st.check_relative_error
         rel = f" (relative error {error:.2g})" if error is not None else ""
         imgui.text_wrapped(f"checked cost {st.checked_cost:.5g}{rel}")

@@ -67,7 +67,9 @@ class ViewState:
 
 
 class EditorState:
-    """Everything the editor's windows read and change. UI thread only."""
+    """Everything the editor's windows read and change. UI thread only. The windows read the run's
+    state from ``runs`` (what is on screen, what the document holds of the run); they change the run
+    and the document only through the methods here."""
 
     def __init__(
         self,
@@ -285,6 +287,10 @@ class EditorState:
 
     def revert(self) -> None:
         self.runs.revert()
+
+    def resolve_revert(self, discard_edits: bool | None) -> None:
+        """The animator's answer to a Revert that meets later hand edits (see RunView.resolve_revert)."""
+        self.runs.resolve_revert(discard_edits)
 
     def close_run(self) -> None:
         self.runs.close()
