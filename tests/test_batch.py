@@ -109,6 +109,15 @@ def _plugin(tmp: Path, exit_once: bool) -> Path:
     return path
 
 
+def _document(path: Path) -> Any:
+    """A saved scene's JSON with its character's file as an absolute path (each file names it relative
+    to its own folder, so two folders write two texts for one scene)."""
+    doc = json.loads(path.read_text())
+    if doc.get("character"):
+        doc["character"]["gltf"] = str((path.parent / doc["character"]["gltf"]).resolve())
+    return doc
+
+
 def _alone(clip: str, tmp: Path, export: str | None = None) -> bytes:
     """The scene ``optimo-rt optimize`` writes for this clip alone (dense clips reduced by convert first),
     or with ``export`` (a suffix) that scene as ``optimo-rt convert`` exports it."""
@@ -180,8 +189,10 @@ def test_each_batch_output_equals_optimize_on_that_clip_alone(mixed_run: Any, tm
     ok = [r for r in _lines(out) if r["status"] == "ok"]
     assert len(ok) >= 6
     for record in ok:
-        batch = (out / record["folder"] / "scene.json").read_bytes()
-        assert batch == _alone(record["input"], tmp_path), record["name"]
+        batch = out / record["folder"] / "scene.json"
+        alone = tmp_path / "alone.json"
+        alone.write_bytes(_alone(record["input"], tmp_path))
+        assert _document(batch) == _document(alone), record["name"]
         assert record["export"].endswith(".bvh")
         exported = (out / record["folder"] / record["export"]).read_bytes()
         assert exported == _alone(record["input"], tmp_path, ".bvh"), record["name"]
