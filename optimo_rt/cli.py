@@ -16,7 +16,7 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, NoReturn, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO
 
 import numpy as np
 
@@ -26,25 +26,32 @@ from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
+from optimo_rt.model.joint_limits import SOURCE_KEYED
+from optimo_rt.model.plausibility import judge
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
-from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free
+from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free, scene_limits
 from optimo_rt.solver.session import (
     ALGORITHM_NAMES,
+    AUTO,
     CHECK_REFINE,
     CHECK_WARNING,
     SolverOptions,
     ThreadSession,
     check_problem_size,
+    default_algorithm,
 )
 from optimo_rt.solver.start_check import check_start
 from optimo_rt.solver.vocabulary import DEFAULT_WORKER, WORKERS
 
+if TYPE_CHECKING:
+    from optimo_rt.model.key_reduction import ReductionReport
+
 EXIT_INPUT = 2
-COMMANDS = ("optimize", "render", "convert", "gui", "info")
+COMMANDS = ("optimize", "render", "convert", "gui", "info", "batch")
 
 
 def _parse_joint_reg(values: Sequence[str], scene: Scene) -> dict[str, float]:
@@ -132,6 +139,40 @@ def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
     return Weights(reg, joint_reg, kernels)
 
 
+LIMIT_CHOICES = ("on", "joints", "off")  # --limits: joint limits and keyed extent, joint limits only, none
+SHOWN_FINDINGS = 8  # the plausibility findings the CLI warns of one by one
+
+
+def _with_choices(args: argparse.Namespace, scene: Scene) -> Scene:
+    """The scene with --joints (the joints and IK handles the optimizer may change) and --limits applied."""
+    settings = scene.settings
+    joints = getattr(args, "joints", None)
+    if joints is not None:
+        names = tuple(n.strip() for n in joints.split(",") if n.strip())
+        owners = [j.name for j in scene.rig.joints] + [h.name for h in scene.rig.ik_handles]
+        if not names:
+            raise InputError("--joints", joints, "name at least one joint (NAME[,NAME...])")
+        for name in names:
+            if name not in owners:
+                known = ", ".join(owners[:12]) + (", ..." if len(owners) > 12 else "")
+                why = f"no joint or IK handle of that name in {scene.name} ({known})"
+                raise InputError("--joints", name, why)
+        settings = replace(settings, selected=names)
+    limits_choice = getattr(args, "limits", None)
+    if limits_choice is not None:
+        settings = replace(
+            settings, joint_limits=limits_choice != "off", keep_keyed_extent=limits_choice == "on"
+        )
+    return replace(scene, settings=settings)
+
+
+def _algorithm(asked: str, problem: Problem) -> tuple[str, str]:
+    """The algorithm a run uses and why: ``auto`` is :func:`default_algorithm`'s choice."""
+    if asked == AUTO:
+        return default_algorithm(problem)
+    return asked, "chosen with --algorithm"
+
+
 def _terms(names: Sequence[str], values: Sequence[float]) -> dict[str, float]:
     return {name: float(v) for name, v in zip(names, values, strict=True)}
 
@@ -161,14 +202,17 @@ def _say(stream: TextIO, text: str) -> None:
         stream.flush()
 
 
-def _progress(session: ThreadSession, stream: TextIO, quiet: bool) -> None:
+def _progress(
+    session: ThreadSession, stream: TextIO, quiet: bool, stop: Callable[[], bool] = stopping.requested
+) -> None:
     """Report the run until it ends. A stop signal (Ctrl+C, SIGTERM, SIGHUP; see :mod:`stopping`),
-    also one that came during start-up or a second one at once, stops it; the best result is kept."""
+    also one that came during start-up or a second one at once, stops it; the best result is kept.
+    (``stop``: the signals, or what else ends a run early, such as a batch clip's deadline.)"""
     interactive = stream.isatty()
     last = 0.0
     stop_sent = False
     while True:
-        if stopping.requested() and not stop_sent:
+        if not stop_sent and stop():
             session.stop()
             stop_sent = True
             _say(stream, "\nstopping: keeping the best result so far\n")
@@ -195,7 +239,8 @@ def _load(args: argparse.Namespace) -> Scene:
 
 def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int, source: str) -> Scene:
     problem = build_problem(scene)
-    session = _start_session(problem, weights, SolverOptions(max_evaluations=max_evals), source)
+    options = SolverOptions(algorithm=default_algorithm(problem)[0], max_evaluations=max_evals)
+    session = _start_session(problem, weights, options, source)
     session.start()
     result = session.wait()
     return replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
@@ -205,21 +250,54 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     asked = (("-o", args.output), ("--summary-json", args.summary_json))
     outputs = [Output(option, path) for option, path in asked if path is not None]
     check_outputs(outputs, [args.scene, *(args.plugin or [])])
-    scene = _with_terms(args, _load(args))
-    if scene.character is not None:
-        check_outputs(outputs, [scene.character.path])
+    out_scene, summary = optimize_scene(args, _load(args), _warn, sys.stderr)
+    folder = Path(args.output).parent if args.output else None
+    data = {
+        "-o": dumps_scene(out_scene, args.format, folder),
+        "--summary-json": json.dumps(summary, indent=2) + "\n",
+    }
+    write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
+    if not args.quiet:
+        print(f"{summary['parameters']} parameters, {summary['evaluations']} evaluations", end="")
+        print(f" in {summary['seconds']:.2f} s ({summary['stopped_reason']})")
+        checked = ""
+        if summary["cost_after_check"] is not None:
+            checked = f" (checked at {CHECK_REFINE}x the nodes: {summary['cost_after_check']:.6g})"
+        print(f"cost {summary['cost_before']:.6g} -> {summary['cost_after']:.6g}{checked}")
+        terms_before, terms_after = summary["terms_before"], summary["terms_after"]
+        width = max(len(n) for n in terms_before)
+        for name, b in terms_before.items():
+            print(f"  {name:{width}s} {b:.6g} -> {terms_after[name]:.6g}")
+        if args.output:
+            print(f"wrote {args.output} ({args.format})")
+    return 0
+
+
+def optimize_scene(
+    args: argparse.Namespace,
+    scene: Scene,
+    warn: Callable[[str], None],
+    progress_to: TextIO,
+    stop: Callable[[], bool] = stopping.requested,
+) -> tuple[Scene, dict[str, Any]]:
+    """The optimize command's pipeline on a loaded scene: its options (``args``: --reg, --term, --max-evals,
+    --algorithm ...), the run (progress to ``progress_to`` unless --quiet; ``stop()`` true ends it with
+    the best so far), the result check; the optimized scene and the summary that --summary-json writes.
+    ``optimo-rt batch`` runs every clip through this too."""
+    scene = _with_choices(args, _with_terms(args, scene))
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
     why = nothing_free(problem)
     if why:
         raise InputError(args.scene, "", why)
-    options = SolverOptions(algorithm=args.algorithm, max_evaluations=max_evals)
+    algorithm, algorithm_reason = _algorithm(getattr(args, "algorithm", AUTO), problem)
+    options = SolverOptions(algorithm=algorithm, max_evaluations=max_evals)
     for line in problem.warnings:
-        _warn(line)
+        warn(line)
     session = _start_session(problem, weights, options, str(args.scene))
     session.start()
-    _progress(session, sys.stderr, args.quiet)
+    _progress(session, progress_to, args.quiet, stop)
     result = session.wait()
     before = session.history.original
     assert before is not None
@@ -229,7 +307,13 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         "parameters": problem.n,
         "keys": scene.key_count(),
         "samples": len(scene_quadrature(scene).times),  # the cost integral's quadrature nodes
-        "algorithm": args.algorithm,
+        "algorithm": algorithm,
+        "algorithm_reason": algorithm_reason,
+        "joints": list(scene.settings.selected),
+        "limits": {
+            "joint_limits": scene.settings.joint_limits,
+            "keep_keyed_extent": scene.settings.keep_keyed_extent,
+        },
         "evaluations": result.evaluations,
         "seconds": result.seconds,
         "cost_before": before.total,
@@ -249,27 +333,20 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     }
     error = result.check_relative_error
     if error is not None and error > CHECK_WARNING:
-        _warn(
+        warn(
             f"the result's cost differs by {100 * error:.1f} % from its check at {CHECK_REFINE}x the "
             "quadrature's nodes: the reported cost is not converged"
         )
     if not result.improved:
-        _warn("the optimization did not improve on the original motion")
-    data = {"-o": dumps_scene(out_scene, args.format), "--summary-json": json.dumps(summary, indent=2) + "\n"}
-    write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
-    if not args.quiet:
-        print(f"{problem.n} parameters, {result.evaluations} evaluations", end="")
-        print(f" in {result.seconds:.2f} s ({result.stopped_reason})")
-        checked = ""
-        if result.checked_cost is not None:
-            checked = f" (checked at {CHECK_REFINE}x the nodes: {result.checked_cost:.6g})"
-        print(f"cost {before.total:.6g} -> {result.total:.6g}{checked}")
-        width = max(len(n) for n in session.term_names)
-        for name, b, a in zip(session.term_names, before.terms, result.terms, strict=True):
-            print(f"  {name:{width}s} {b:.6g} -> {a:.6g}")
-        if args.output:
-            print(f"wrote {args.output} ({args.format})")
-    return 0
+        warn("the optimization did not improve on the original motion")
+    report = judge(out_scene, scene)
+    summary["plausibility"] = report.as_json()
+    for finding in report.findings[:SHOWN_FINDINGS]:
+        warn(f"implausible: {finding.text}")
+    if len(report.findings) > SHOWN_FINDINGS:
+        more = len(report.findings) - SHOWN_FINDINGS
+        warn(f"implausible: {more} more findings (--summary-json lists them)")
+    return out_scene, summary
 
 
 def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
@@ -433,25 +510,62 @@ def _format_of(path: str, asked: str | None) -> str:
     raise InputError(path, "", "cannot tell the format from the extension: use --format")
 
 
-def _warn_renamed(scene: Scene, fmt: str) -> None:
+def _warn_renamed(scene: Scene, fmt: str, warn: Callable[[str], None]) -> None:
     """Names the export format cannot hold are written escaped (see io/names.py): say which."""
     from optimo_rt.io import names
 
     if fmt in names.FORMATS:
         owners = scene.owner_names() if fmt == "anim" else scene.rig.names
         for name, written in names.changed_names(owners, fmt):
-            _warn(f"{name!r} is written as {written!r}: a {fmt} name cannot hold that")
+            warn(f"{name!r} is written as {written!r}: a {fmt} name cannot hold that")
+
+
+ALL_ANIMATIONS = "all"
+AUTO_FPS = "auto"
+
+
+def _fps_option(text: str) -> float | str:
+    """--fps: a number, or ``auto``."""
+    if text == AUTO_FPS:
+        return AUTO_FPS
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number or 'auto': {text!r}") from None
+
+
+def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Scene]]:
+    """The input scene and, with ``--animation all`` from a glTF into a glTF, the scenes of its other
+    animations; a glTF input with several animations converted one only says so."""
+    from optimo_rt.io.gltf import animation_names, is_gltf_path
+
+    if args.animation != ALL_ANIMATIONS or not is_gltf_path(args.input):
+        scene = load_scene(args.input, args.animation, _warn)
+        names = animation_names(args.input) if is_gltf_path(args.input) else []
+        if len(names) > 1 and args.animation is None:
+            _warn(
+                f"{args.input} holds {len(names)} animations ({', '.join(names[:6])}): converting "
+                f"{names[0]!r} only (--animation NAME picks another"
+                + (", --animation all writes every one)" if fmt == "gltf" else ")")
+            )
+        return scene, []
+    if fmt != "gltf":
+        raise InputError(
+            "--animation", ALL_ANIMATIONS, f"every animation goes into a glTF output only, not {fmt}"
+        )
+    names = animation_names(args.input)
+    if not names:
+        raise InputError(args.input, "animations", "the file has no animation")
+    scenes = [load_scene(args.input, name, _warn if k == 0 else None) for k, name in enumerate(names)]
+    return scenes[0], scenes[1:]
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
-    from optimo_rt.io.bvh import save_bvh
-    from optimo_rt.io.export_notes import export_losses
-    from optimo_rt.io.gltf_export import save_gltf
-    from optimo_rt.io.maya_anim import import_anim, read_anim, save_anim
-    from optimo_rt.io.timing import exact_frames, export_rate, sampling_loss, uniform_frames
+    from optimo_rt.io.maya_anim import import_anim, read_anim
 
     check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
+    more: list[Scene] = []  # with --animation all: the glTF's other animations
     if str(args.input).lower().endswith(".anim"):
         if not args.onto:
             raise InputError(
@@ -465,40 +579,88 @@ def cmd_convert(args: argparse.Namespace) -> int:
     else:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
-        scene = load_scene(args.input, args.animation, _warn)
-    if scene.character is not None:  # a glTF export reads the character's file: it is an input too
-        check_outputs([Output("OUTPUT", args.output)], [scene.character.path])
-    if args.fps is not None and fmt not in ("gltf", "bvh"):
-        raise InputError("--fps", str(args.fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
-    rate = export_rate(scene, args.fps)
+        scene, more = _gltf_animations(args, fmt)
+    _check_rate(scene, fmt, args.fps)  # before the reduction: a bad rate is the only line
     if args.reduce_keys is not None:
-        from optimo_rt.model.key_reduction import reduce_keys_report
-
-        if not (np.isfinite(args.reduce_keys) and args.reduce_keys > 0):
-            raise InputError("--reduce-keys", str(args.reduce_keys), "the tolerance must be degrees > 0")
-        scene, report = reduce_keys_report(scene, args.reduce_keys)
+        scene, report = reduce_scene(scene, args.reduce_keys)
         print(
             f"reduced {report.keys_before} keys to {report.keys_after} ({100 * report.ratio:.1f} %) in "
             f"{report.seconds:.2f} s; worst error {report.worst_rotation_deg:.3g} deg"
         )
-    for note in export_losses(scene, fmt):
-        _warn(note)
-    if fmt in ("gltf", "bvh"):
-        frames = exact_frames(scene, rate) if fmt == "gltf" else uniform_frames(scene, rate)
-        loss = sampling_loss(scene, frames)
-        if loss:
-            _warn(loss)
-    _warn_renamed(scene, fmt)
-    if fmt in ("native", "optimo"):
-        save_scene(scene, args.output, fmt)
-    elif fmt == "anim":
-        save_anim(scene, args.output)
-    elif fmt == "gltf":
-        save_gltf(scene, args.output, rate)
-    else:
-        save_bvh(scene, args.output, rate)
+    export_scene(scene, args.output, fmt, args.fps, _warn, also=more)
     print(f"wrote {args.output} ({fmt})")
     return 0
+
+
+def reduce_scene(scene: Scene, tolerance_deg: float) -> tuple[Scene, ReductionReport]:
+    """--reduce-keys DEG: the scene refitted with few keys, every frame within DEG degrees."""
+    from optimo_rt.model.key_reduction import reduce_keys_report
+
+    if not (np.isfinite(tolerance_deg) and tolerance_deg > 0):
+        raise InputError("--reduce-keys", str(tolerance_deg), "the tolerance must be degrees > 0")
+    return reduce_keys_report(scene, tolerance_deg)
+
+
+def _sampled(fmt: str) -> Callable[[Scene, float], np.ndarray]:
+    """The sample frames of a sampled export: glTF keeps every key's time, BVH a uniform rate."""
+    from optimo_rt.io.timing import exact_frames, uniform_frames
+
+    return exact_frames if fmt == "gltf" else uniform_frames
+
+
+def _check_rate(scene: Scene, fmt: str, fps: float | str | None) -> None:
+    """--fps: only for sampled exports, and a rate the scene can take (``auto`` is chosen later)."""
+    from optimo_rt.io.timing import export_rate
+
+    if fps is not None and fmt not in ("gltf", "bvh"):
+        raise InputError("--fps", str(fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
+    if fps != AUTO_FPS:
+        export_rate(scene, None if fps is None else float(fps))
+
+
+def export_scene(
+    scene: Scene,
+    output: str | Path,
+    fmt: str,
+    fps: float | str | None,
+    warn: Callable[[str], None],
+    also: Sequence[Scene] = (),
+    say: Callable[[str], None] = print,
+) -> None:
+    """Write the scene in one of EXPORT_FORMATS (glTF and BVH sampled at ``fps``: a rate, ``auto`` or
+    None for the scene's own), atomically, after warning of what the format cannot hold; ``also``: more
+    animations of the same rig (a glTF output only). ``convert`` and ``batch`` export with it."""
+    from optimo_rt.io.bvh import save_bvh
+    from optimo_rt.io.export_notes import export_losses
+    from optimo_rt.io.gltf_export import save_gltf
+    from optimo_rt.io.maya_anim import save_anim
+    from optimo_rt.io.timing import auto_rate, export_rate, sampling_loss, sampling_warning
+
+    _check_rate(scene, fmt, fps)
+    if fps == AUTO_FPS:
+        rate, between = auto_rate(scene, _sampled(fmt))
+        say(f"sampling at {rate:g} a second: within {between:.3g} deg of the motion between samples")
+    else:
+        rate = export_rate(scene, None if fps is None else float(fps))
+    for note in export_losses(scene, fmt):
+        warn(note)
+    if fmt in ("gltf", "bvh"):
+        frames = _sampled(fmt)(scene, rate)
+        for loss in (
+            sampling_loss(scene, frames),
+            None if fps == AUTO_FPS else sampling_warning(scene, frames, rate, fmt),
+        ):
+            if loss:
+                warn(loss)
+    _warn_renamed(scene, fmt, warn)
+    if fmt in ("native", "optimo"):
+        save_scene(scene, output, fmt)
+    elif fmt == "anim":
+        save_anim(scene, output)
+    elif fmt == "gltf":
+        save_gltf(scene, output, rate, also=also)
+    else:
+        save_bvh(scene, output, rate)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -543,6 +705,7 @@ def cmd_info(args: argparse.Namespace) -> int:
             if c.animated
         ]
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
+    _print_limits(scene, problem)
     if args.cost:
         with _from_file(str(args.scene), scene.name):
             evaluator = Evaluator(problem)
@@ -550,6 +713,33 @@ def cmd_info(args: argparse.Namespace) -> int:
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
     return 0
+
+
+def _print_limits(scene: Scene, problem: Problem) -> None:
+    """``info``: the limit of every animated rotation channel, and where it comes from."""
+    settings = scene.settings
+    held = [
+        what
+        for what, on in (
+            ("joint limits", settings.joint_limits),
+            ("keyed extents", settings.keep_keyed_extent),
+        )
+        if on
+    ]
+    print("limits: the optimizer keeps " + (" and ".join(held) if held else "none (switched off)"))
+    resolved = problem.limits if problem.limits is not None else scene_limits(scene)
+    for c in resolved.channels:
+        joint = scene.rig.joints[scene.rig.index(c.joint)]
+        if not joint.channels[c.axis].animated:
+            continue
+        line = f"  {c.label}  {c.describe()}"
+        if c.source != SOURCE_KEYED:
+            line += (
+                f"; keyed extent + margin {np.degrees(c.keyed_lo):.1f} .. {np.degrees(c.keyed_hi):.1f} deg"
+            )
+        else:
+            line += ": no joint limit known for this joint's name or in the file"
+        print(line)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -605,7 +795,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-evals", type=int,
         help=f"evaluations the optimizer may make, 1 to {limits.MAX_EVALUATIONS} (plus the start's own)",
     )  # fmt: skip
-    o.add_argument("--algorithm", choices=ALGORITHM_NAMES, default="bobyqa")
+    o.add_argument(
+        "--algorithm",
+        choices=(AUTO, *ALGORITHM_NAMES),
+        default=AUTO,
+        help="auto (default): Levenberg-Marquardt where the cost is a sum of squares, else BOBYQA "
+        "(the paper's), else L-BFGS; the summary says which ran and why",
+    )
+    o.add_argument(
+        "--joints",
+        metavar="NAME[,NAME...]",
+        help="optimize only these joints and IK handles (default: the scene's choice, else all)",
+    )
+    o.add_argument(
+        "--limits",
+        choices=LIMIT_CHOICES,
+        help="on (default): keep joint limits and each channel's keyed extent; joints: joint limits only; "
+        "off: neither (with --reg 0, the paper's naive optimization)",
+    )
     o.add_argument(
         "--term", action="append", metavar="SPEC",
         help="add a cost term: range:JOINT.rot_z:LO:HI[:W], jerk[:W], pose:FRAME[:W], plugin:NAME[:W] "
@@ -642,8 +849,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("output", help="OUT.json | OUT.anim | OUT.glb | OUT.gltf | OUT.bvh")
     c.add_argument("--format", choices=EXPORT_FORMATS, help="output format (default: from the extension)")
     c.add_argument("--onto", help="with a .anim input: the scene whose rig receives its curves")
-    c.add_argument("--animation", help="which animation of a glTF file becomes the keys")
-    c.add_argument("--fps", type=float, help="glTF / BVH: samples per second (default: the scene's fps)")
+    c.add_argument(
+        "--animation", help="which animation of a glTF file becomes the keys (all: every one, into a glTF)"
+    )
+    c.add_argument(
+        "--fps", type=_fps_option,
+        help="glTF / BVH: samples per second (default: the scene's fps); auto: the lowest rate that keeps "
+        "the motion within 0.5 deg between samples",
+    )  # fmt: skip
     c.add_argument(
         "--reduce-keys", type=float, metavar="DEG",
         help="refit dense keys (mocap, baked motion) to few keys within DEG degrees at every frame",
@@ -683,6 +896,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--cost", action="store_true", help="also evaluate the original motion's torque cost")
     i.add_argument("--animation", help="which animation of a glTF file becomes the keys")
     i.set_defaults(func=cmd_info)
+    from optimo_rt.batch.commands import add_batch_parser
+
+    add_batch_parser(sub, o)
     return p
 
 
@@ -696,7 +912,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Warnings are held back: the error line, if any, is the only line; after success each comes once.
     with stopping.caught():
         args = parser.parse_args(_dash_values(parser, words))
-        if args.command != "optimize":
+        if args.command != "optimize" and not getattr(args, "keeps_stop_signals", False):
             try:
                 stopping.release()
             except KeyboardInterrupt:  # a Ctrl+C came during start-up

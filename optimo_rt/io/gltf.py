@@ -3,11 +3,12 @@
 - The skin's joints become the rig, named as in the file; non-joint ancestors of a root joint are
   folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
 - The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
-  channel, quaternions turned into continuous Euler XYZ curves, a root joint's translation into its
-  translation channels (see :mod:`optimo_rt.io.gltf_samplers` for what LINEAR, STEP and CUBICSPLINE
-  become: LINEAR exactly linear segments on broken keys, which the optimizer holds). Time 0 s is
-  frame 1, unless the file names its first frame (``extras.optimo_rt_first_frame`` on the animation,
-  as optimo-rt writes it). Other joints' translations and scales are held at rest (a warning).
+  channel, quaternions turned into continuous Euler XYZ curves, a joint's translation into its
+  translation channels, in its parent's frame (see :mod:`optimo_rt.io.gltf_samplers` for what
+  LINEAR, STEP and CUBICSPLINE become: LINEAR exactly linear segments on broken keys, which the
+  optimizer holds). Time 0 s is frame 1, unless the file names its first frame
+  (``extras.optimo_rt_first_frame`` on the animation, as optimo-rt writes it). Scales and morph
+  weights are held at rest (a warning where they move).
 - The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). The
   base-colour texture is read as PNG or JPEG (Pillow); a missing or unreadable one falls back to the
   material's base colour (a warning).
@@ -20,7 +21,7 @@ Problems are :class:`InputError` naming the file and the glTF element.
 from __future__ import annotations
 
 import base64
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,7 @@ from optimo_rt.io.gltf_samplers import (
     translation_keys,
     value_keys,
 )
+from optimo_rt.io.names import text_problem
 from optimo_rt.io.png import decode_image
 from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
 from optimo_rt.model.curves import Channel, FloatArray, V
@@ -52,11 +54,32 @@ def is_gltf_path(path: str | Path) -> bool:
     return str(path).lower().endswith((".gltf", ".glb"))
 
 
+MAX_BUFFER_BYTES = 1 << 31  # 2 GiB: a glTF buffer (a declared byteLength) past this is refused
+
+
+def external_file(gltf: str | Path, uri: str) -> Path:
+    """The file a glTF's (non-data) URI names: relative to the glTF's folder, as every reader resolves it."""
+    return Path(gltf).parent / uri
+
+
+def external_uris(doc: Any) -> list[str]:
+    """The URIs of a glTF document (its JSON as a dict) that name other files: buffers and images."""
+    out = []
+    for key in ("buffers", "images"):
+        items = doc.get(key) if isinstance(doc, dict) else None
+        for item in items if isinstance(items, list) else []:
+            uri = item.get("uri") if isinstance(item, dict) else None
+            if isinstance(uri, str) and uri and not uri.startswith("data:"):
+                out.append(uri)
+    return out
+
+
 @dataclass
 class GltfFile:
     path: Path
     doc: Any  # pygltflib.GLTF2
     warnings: list[str]
+    _buffers: dict[int, bytes] = field(default_factory=dict)  # each buffer read (or decoded) once
 
     @property
     def source(self) -> str:
@@ -67,27 +90,50 @@ class GltfFile:
 
     def buffer(self, index: int) -> bytes:
         buffers = self.doc.buffers or []
-        if not isinstance(index, int) or not 0 <= index < len(buffers):
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(buffers):
             raise self.fail("buffers", f"no buffer {index} (the file has {len(buffers)})")
-        buf = buffers[index]
+        if index not in self._buffers:
+            self._buffers[index] = self._read_buffer(index)
+        return self._buffers[index]
+
+    def _read_buffer(self, index: int) -> bytes:
+        buf = self.doc.buffers[index]
+        place = f"buffers[{index}]"
+        size = buf.byteLength
+        if isinstance(size, bool) or not isinstance(size, int) or size < 0:
+            raise self.fail(place, f"byteLength must be a whole number >= 0, got {size!r}")
+        if size > MAX_BUFFER_BYTES:
+            raise self.fail(place, f"byteLength {size} is past the {MAX_BUFFER_BYTES} bytes optimo-rt reads")
         uri = buf.uri
         if uri is None:
             blob = self.doc.binary_blob()
             data = bytes(blob) if blob is not None else b""
+        elif not isinstance(uri, str):
+            raise self.fail(place, f"uri must be a string, got {uri!r}")
         elif uri.startswith("data:"):
             try:
                 data = base64.b64decode(uri.split(",", 1)[1])
             except (ValueError, IndexError) as e:
-                raise self.fail(f"buffers[{index}]", f"bad data URI: {e}") from None
+                raise self.fail(place, f"bad data URI: {e}") from None
         else:
-            file = self.path.parent / uri
+            file = external_file(self.path, uri)
             try:
-                data = file.read_bytes()
+                if not file.is_file():
+                    what = "is not a regular file" if file.exists() else "no such file"
+                    raise self.fail(place, f"{file}: {what}")
+                with open(file, "rb") as f:
+                    data = f.read(size)  # never more than declared: a huge or endless file costs nothing
             except OSError as e:
-                raise self.fail(f"buffers[{index}]", f"cannot read {file}: {e.strerror or e}") from None
-        if len(data) < buf.byteLength:
-            raise self.fail(f"buffers[{index}]", f"truncated: {len(data)} bytes of {buf.byteLength}")
+                raise self.fail(place, f"cannot read {file}: {e.strerror or e}") from None
+        if len(data) < size:
+            raise self.fail(place, f"truncated: {len(data)} bytes of {size}")
         return data
+
+    def whole(self, place: str, name: str, value: Any, minimum: int = 0) -> int:
+        """A count, offset or length field: a whole number (not a boolean) >= ``minimum``."""
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise self.fail(place, f"{name} must be a whole number >= {minimum}, got {value!r}")
+        return value
 
     def view_bytes(self, index: int) -> tuple[bytes, int, int, int | None]:
         """(buffer bytes, offset, length, stride) of a buffer view, bounds checked."""
@@ -95,28 +141,38 @@ class GltfFile:
         if index is None or not 0 <= index < len(views):
             raise self.fail("bufferViews", f"no buffer view {index}")
         v = views[index]
+        place = f"bufferViews[{index}]"
+        offset = self.whole(place, "byteOffset", v.byteOffset or 0)
+        length = self.whole(place, "byteLength", v.byteLength)
+        if v.byteStride is not None:
+            self.whole(place, "byteStride", v.byteStride, 1)
         data = self.buffer(v.buffer)
-        offset = v.byteOffset or 0
-        if offset + v.byteLength > len(data):
+        if offset + length > len(data):
             raise self.fail(
                 f"bufferViews[{index}]", f"runs past the end of buffer {v.buffer} (truncated file?)"
             )
         return data, offset, v.byteLength, v.byteStride
 
-    def accessor(self, index: int) -> NDArray[Any]:
+    def accessor(self, index: int, normalize: bool = True) -> NDArray[Any]:
+        """The accessor's elements (count, width); normalized integers as floats in [0, 1] or [-1, 1]
+        unless ``normalize`` is False (the stored integers, which min and max describe)."""
         accessors = self.doc.accessors
         if index is None or not 0 <= index < len(accessors):
             raise self.fail("accessors", f"no accessor {index}")
         a = accessors[index]
         place = f"accessors[{index}]"
-        if not isinstance(a.count, int) or a.count < 0:
-            raise self.fail(place, f"count must be a whole number >= 0, got {a.count!r}")
+        self.whole(place, "count", a.count)
+        self.whole(place, "byteOffset", a.byteOffset or 0)
         if a.sparse is not None:
             raise self.fail(place, "sparse accessors are not supported")
         if a.componentType not in _DTYPES or a.type not in _WIDTH:
             raise self.fail(place, f"unsupported component type {a.componentType} / {a.type}")
         dtype = np.dtype(_DTYPES[a.componentType]).newbyteorder("<")
         width = _WIDTH[a.type]
+        if a.normalized and a.componentType in (5125, 5126):
+            raise self.fail(place, "normalized is only for 8- and 16-bit integer components")
+        if a.count * width * dtype.itemsize > MAX_BUFFER_BYTES:
+            raise self.fail(place, f"count {a.count} is past the {MAX_BUFFER_BYTES} bytes optimo-rt reads")
         if a.bufferView is None:
             return np.zeros((a.count, width), dtype=dtype)
         data, offset, length, stride = self.view_bytes(a.bufferView)
@@ -133,12 +189,13 @@ class GltfFile:
                 place, f"needs {need} bytes past offset {a.byteOffset or 0}; the view has {length}"
             )
         raw = np.frombuffer(data, dtype=np.uint8, count=need, offset=start) if need else np.zeros(0, np.uint8)
+        out: NDArray[Any]
         if stride == item:
             out = raw.view(dtype).reshape(a.count, width)
         else:
             rows = np.lib.stride_tricks.as_strided(raw, shape=(a.count, item), strides=(stride, 1))
             out = np.ascontiguousarray(rows).view(dtype).reshape(a.count, width)
-        if a.normalized and dtype.kind in "ui":
+        if a.normalized and normalize and dtype.kind in "ui":
             out = out.astype(np.float64) / float(2 ** (8 * dtype.itemsize - (dtype.kind == "i")) - 1)
         if dtype.kind == "f" and not np.isfinite(out).all():
             row = int(np.argwhere(~np.isfinite(out))[0][0])
@@ -159,8 +216,22 @@ def open_gltf(path: str | Path) -> GltfFile:
     if doc is None:
         raise InputError(str(p), "", "not a readable glTF file")
     g = GltfFile(p, doc, [])
+    _check_names(g)
     _check_references(g)
     return g
+
+
+def _check_names(g: GltfFile) -> None:
+    """Every name is a string that a UTF-8 file can hold (a JSON escape can make a lone surrogate)."""
+    for kind in ("nodes", "animations", "skins", "meshes", "materials", "scenes"):
+        for i, item in enumerate(getattr(g.doc, kind, None) or []):
+            name = getattr(item, "name", None)
+            if name is None:
+                continue
+            problem = f"must be a string, got {type(name).__name__}" if not isinstance(name, str) else None
+            problem = problem or text_problem(name)
+            if problem:
+                raise g.fail(f"{kind}[{i}].name", problem)
 
 
 def _check_references(g: GltfFile) -> None:
@@ -370,6 +441,16 @@ def _rest_rig(g: GltfFile, skel: Skeleton) -> tuple[list[str], list[tuple[float,
     return names, offsets, rest
 
 
+def _animation_name(index: int, anim: Any) -> str:
+    """The name that picks an animation: its own, or ``animation N`` where it has none."""
+    return anim.name if isinstance(anim.name, str) and anim.name else f"animation {index}"
+
+
+def animation_names(path: str | Path) -> list[str]:
+    """The names of a glTF file's animations, in order (``animation N`` for an unnamed one)."""
+    return [_animation_name(i, a) for i, a in enumerate(open_gltf(path).doc.animations or [])]
+
+
 def _animation(g: GltfFile, name: str | None) -> tuple[int, Any] | None:
     anims = g.doc.animations or []
     if not anims:
@@ -379,9 +460,9 @@ def _animation(g: GltfFile, name: str | None) -> tuple[int, Any] | None:
     if name is None:
         return 0, anims[0]
     for i, a in enumerate(anims):
-        if a.name == name:
+        if _animation_name(i, a) == name:
             return i, a
-    names = ", ".join(repr(a.name) for a in anims)
+    names = ", ".join(repr(_animation_name(i, a)) for i, a in enumerate(anims))
     raise g.fail("animations", f"no animation {name!r}; the file has {names}")
 
 
@@ -431,11 +512,31 @@ def _still_or_keyed(keyed: list[FloatArray], frames: FloatArray) -> list[Channel
     return out
 
 
+def _moves_off_rest(g: GltfFile, anim: Any, ch: Any, place: str, target: str) -> bool:
+    """Whether a scale or morph-weights channel holds anything but the rest (scale 1: the skeleton's
+    only one; weights: all zero), i.e. whether holding it at rest loses motion."""
+    samplers = anim.samplers or []
+    if not isinstance(ch.sampler, int) or not 0 <= ch.sampler < len(samplers):
+        raise g.fail(place, f"no sampler {ch.sampler!r} (the animation has {len(samplers)})")
+    values = g.accessor(samplers[ch.sampler].output).astype(np.float64)
+    rest = 1.0 if target == "scale" else 0.0
+    return bool(np.abs(values - rest).max(initial=0.0) > 1e-6)
+
+
 def _translation(
     moved: list[Channel | None] | None, offset: tuple[float, float, float]
 ) -> tuple[Channel, Channel, Channel] | None:
-    """A root's translation channels (its offset where an axis has none); None when nothing moves."""
-    if moved is None or not any(c is not None and c.animated for c in moved):
+    """A joint's translation channels (its offset where an axis has none); None when they neither move
+    nor hold it anywhere but at its offset."""
+    if moved is None:
+        return None
+    held_off = any(
+        c is not None
+        and not c.animated
+        and abs(c.value - offset[a]) > _CONSTANT_TOL * max(1.0, abs(offset[a]))
+        for a, c in enumerate(moved)
+    )
+    if not held_off and not any(c is not None and c.animated for c in moved):
         return None
     full = [c if c is not None else Channel(offset[a]) for a, c in enumerate(moved)]
     return (full[0], full[1], full[2])
@@ -456,10 +557,10 @@ def scene_from_gltf(
     anim_name = ""
     if chosen is not None:
         ai, anim = chosen
-        anim_name = anim.name or f"animation {ai}"
+        anim_name = _animation_name(ai, anim)
         first = _first_frame(anim)
         node_to_joint = {n: k for k, n in enumerate(skel.nodes)}
-        ignored: set[str] = set()
+        ignored: dict[str, int] = {}  # channels whose motion is lost, by kind
         stepped = False
         worst_cubic, added = -1.0, 0
         for ci, ch in enumerate(anim.channels):
@@ -471,10 +572,12 @@ def scene_from_gltf(
                 continue
             k = node_to_joint[node]
             target = ch.target.path
-            if target not in ("rotation", "translation") or (
-                target == "translation" and skel.parents[k] >= 0
-            ):
-                ignored.add(target if target != "translation" else "translation (other than a root's)")
+            if target not in ("rotation", "translation", "scale", "weights"):
+                message = f"must be rotation, translation, scale or weights, got {target!r}"
+                raise g.fail(f"{place}.target.path", message)
+            if target not in ("rotation", "translation"):
+                if _moves_off_rest(g, anim, ch, place, target):
+                    ignored[target] = ignored.get(target, 0) + 1
                 continue
             s = _sampler(g, anim, ch, place, 4 if target == "rotation" else 3)
             stepped = stepped or s.interpolation == "STEP"
@@ -505,8 +608,10 @@ def scene_from_gltf(
                 f"components) drawn as Euler Bezier segments with {added} key(s) added, within "
                 f"{worst_cubic:.3g} deg of the file's"
             )
-        for kind in sorted(ignored):
-            g.warnings.append(f"{g.source}: animation {anim_name!r}: {kind} channels are held at rest")
+        for kind, n in sorted(ignored.items()):
+            g.warnings.append(
+                f"{g.source}: animation {anim_name!r}: {n} {kind} channel(s) that move are held at rest"
+            )
     joints = tuple(
         Joint(
             names[k], skel.parents[k], offsets[k], (channels[k][0], channels[k][1], channels[k][2]),
@@ -532,6 +637,67 @@ def scene_from_gltf(
         character=CharacterRef(str(g.path), skin),
     )
     return scene, g.warnings
+
+
+_FACTORS = (
+    ("baseColorFactor", "pbrMetallicRoughness"), ("metallicFactor", "pbrMetallicRoughness"),
+    ("roughnessFactor", "pbrMetallicRoughness"), ("emissiveFactor", None), ("alphaCutoff", None),
+)  # fmt: skip
+
+
+def check_carried_data(g: GltfFile, skin: int) -> None:
+    """What an export carries over from a character's document is valid glTF, or an error naming the
+    element: every mesh and skin accessor reads (bounds, counts, finite floats, joint indices within the
+    skin), inverse bind matrices are float MAT4 with an affine last row, material factors are finite.
+    Accessor min/max are not trusted: the export writes them anew (:func:`true_bounds`)."""
+    doc = g.doc
+    joints = len(doc.skins[skin].joints or [])
+    for mi, mesh in enumerate(doc.meshes or []):
+        for pi, prim in enumerate(mesh.primitives or []):
+            place = f"meshes[{mi}].primitives[{pi}]"
+            attrs = {k: v for k, v in vars(prim.attributes).items() if v is not None}
+            counts = {k: len(g.accessor(v)) for k, v in attrs.items() if isinstance(v, int)}
+            if len(set(counts.values())) > 1:
+                raise g.fail(place, f"its attributes differ in count ({counts})")
+            for k, v in attrs.items():
+                if k.startswith("JOINTS_") and isinstance(v, int):
+                    top = int(g.accessor(v).max(initial=0))
+                    if top >= joints:
+                        raise g.fail(place, f"{k} names joint {top}; skin {skin} has {joints}")
+            if prim.indices is not None:
+                g.accessor(prim.indices)
+    for si, sk in enumerate(doc.skins or []):
+        if sk.inverseBindMatrices is None:
+            continue
+        a = doc.accessors[sk.inverseBindMatrices]
+        place = f"skins[{si}].inverseBindMatrices"
+        if a.type != "MAT4" or a.componentType != 5126:
+            got = f"{a.type} of component type {a.componentType}"
+            raise g.fail(place, f"must be float MAT4 matrices, got {got}")
+        m = g.accessor(sk.inverseBindMatrices).reshape(-1, 4, 4)
+        if len(m) != len(sk.joints or []):
+            raise g.fail(place, f"{len(m)} matrices for {len(sk.joints or [])} joints")
+        if not np.allclose(m[:, :, 3], [0.0, 0.0, 0.0, 1.0], atol=1e-5):  # column-major: the last row
+            raise g.fail(place, "a matrix whose last row is not 0 0 0 1 (not an affine transform)")
+    for i, material in enumerate(doc.materials or []):
+        for name, group in _FACTORS:
+            owner = getattr(material, group, None) if group else material
+            value = getattr(owner, name, None) if owner is not None else None
+            if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+                raise g.fail(f"materials[{i}].{name}", f"not a finite number ({value})")
+
+
+def true_bounds(g: GltfFile) -> None:
+    """Set every float accessor's min and max that the file gives to its data's (the validator checks
+    them; a file whose bounds lie would otherwise pass its lie on)."""
+    for i, a in enumerate(g.doc.accessors or []):
+        if (a.min is None and a.max is None) or a.bufferView is None:
+            continue
+        data = g.accessor(i, normalize=False)  # min/max are of the stored values, normalized or not
+        if len(data):
+            lo, hi = data.min(axis=0), data.max(axis=0)
+            cast = float if a.componentType == 5126 else int
+            a.min, a.max = [cast(x) for x in lo], [cast(x) for x in hi]
 
 
 def character_from_gltf(path: str | Path, rig: Rig, skin: int = 0) -> tuple[CharacterMesh, list[str]]:
@@ -662,7 +828,10 @@ def _material(
         elif image.uri and image.uri.startswith("data:"):
             raw = base64.b64decode(image.uri.split(",", 1)[1])
         elif image.uri:
-            raw = (g.path.parent / image.uri).read_bytes()
+            file = external_file(g.path, image.uri)
+            if not file.is_file():
+                raise ValueError(f"{file} is not a readable file")
+            raw = file.read_bytes()
         else:
             raise ValueError("the image has no data")
         return color, decode_image(raw, f"{g.source}: {place}")

@@ -111,7 +111,7 @@ class ViewportPanel:
             points = character_points(scene, vp.character, times)
             state.view.camera = state.view.camera.fitted(points, size[0] / size[1])
             state.view.frame_request = None
-        base = state.run.base if state.run is not None and state.view.show_ghost else None
+        base = state.ghost() if state.view.show_ghost else None
         band = state.heat_band() if state.view.show_torque else None  # the heat band's evaluation
         # what the texture was rendered from: while the very same scenes and band and the same camera,
         # size and time are shown, the pose is the same and nothing is evaluated (the Fox's 72

@@ -204,6 +204,12 @@ def _app(st: EditorState, directory: Path) -> EditorApp:
     return app
 
 
+def _opened(app: EditorApp) -> None:
+    """The file being opened on its thread (ui/open_progress.py) read and made the document."""
+    assert app.opening is not None and app.opening.wait(60)
+    app.poll_opening()
+
+
 def _ref(scene: Scene) -> ChannelRef:
     """The scene's first animated channel."""
     return next(r for r in scene.channel_refs() if len(scene.channel(r).keys) >= 2)
@@ -239,6 +245,7 @@ def test_open_with_unsaved_changes_asks_first(
     gui.click(draw, items["waving.json"])
     gui.click(draw, items["Open"])
     assert not app.browser.active
+    _opened(app)
     assert st.document.path == other and st.document.scene.name == waving().name
     assert st.document.undo_label() is None and not st.document.dirty  # its own history
     assert st.view.curves.t_range is None  # the curve view frames the new scene on its next draw
@@ -608,6 +615,7 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
     assert app.unsaved_then is not None and st.document.undo_label() == "edit"  # it asks first
     gui.frame(draw)
     gui.click(draw, items["Discard changes"])
+    _opened(app)
     expected = conductor()
     assert st.document.scene.name == expected.name and st.document.path is None  # Save asks for a name
     assert sorted(r.label(expected.rig) for r in expected.channel_refs()) == sorted(
@@ -633,6 +641,7 @@ def test_the_in_app_open_browser_takes_a_builtin_name(
     assert not app.browser.active
     gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.type_text(draw, "builtin:skirt")
+    _opened(app)
     assert not app.browser.active and not app.error
     assert st.document.scene.name == skirt().name and st.document.path is None
 
@@ -648,7 +657,7 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
 
     imported, warnings = scene_from_gltf(str(fox), None)  # what the importer itself reports
     expected = [f"Fox.glb: {w.removeprefix(f'{fox}: ')}" for w in [*warnings, reduction_hint(imported)]]
-    assert any("held at rest" in w for w in expected) and any("centimetres" in w for w in expected)
+    assert len(expected) >= 2 and any("centimetres" in w for w in expected)
     st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     st.open(fox)
@@ -683,6 +692,7 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     assert notes_open() and st.notes == expected  # and so does the status bar's notes button
     gui.click(draw, items["OK"])
     app.open_builtin("waving")  # a document's notes are its own: opening another drops them
+    _opened(app)
     assert st.document.scene.name == waving().name and st.import_notes == []
 
 
