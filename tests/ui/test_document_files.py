@@ -110,6 +110,7 @@ def test_the_regularization_slider_outside_a_run_changes_only_the_document(
     motion stays as it is (no run starts, nothing is adopted)."""
     st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=150)
+    before = st.weights.regularization  # the document's default
     rig = st.document.scene.rig
     draw = _panel(gui, st)
     x, y = items["##reg"]
@@ -117,11 +118,11 @@ def test_the_regularization_slider_outside_a_run_changes_only_the_document(
     for _ in range(5):
         gui.frame(draw)
     reg = st.weights.regularization
-    assert reg > 0 and st.run is None
+    assert reg != before and st.run is None
     assert st.document.scene.rig is rig  # the motion itself: untouched
     assert st.document.undo_label() == "regularization"
     st.undo()
-    assert st.weights.regularization == 0.0 and st.document.undo_label() is None and not st.document.dirty
+    assert st.weights.regularization == before and st.document.undo_label() is None and not st.document.dirty
 
 
 def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
