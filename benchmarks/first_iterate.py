@@ -27,6 +27,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.common import ROOT, STICK_FIGURE, parser, report
+from optimo_rt.solver.vocabulary import WORKERS, Worker
 
 FOX = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 FRAME_SECONDS = 1.0 / 60.0
@@ -107,20 +108,20 @@ def _evaluation_seconds(scene: Any) -> tuple[float, int]:
 
 
 def first_iterate(
-    scene: Any, every_joint: bool, algorithm: str, worker: str, limit: float = LIMIT_SECONDS
+    scene: Any, every_joint: bool, algorithm: str, worker: Worker, limit: float = LIMIT_SECONDS
 ) -> dict[str, Any]:
     """Press Optimize in a headless editor; the seconds until a frame drew an iterate off the start."""
     import numpy as np
     from imgui_bundle import imgui
 
     from optimo_rt.solver.history import Iterate
-    from optimo_rt.ui import optimizer_panel
     from optimo_rt.ui.curve_editor import CurveEditorView
     from optimo_rt.ui.state import EditorState
+    from tests.ui.driver import Items
     from tests.ui.headless import HeadlessImGui
 
     gui = HeadlessImGui()
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     st.worker = worker
     st.options = replace(st.options, algorithm=algorithm, worker_nice=10)  # as the editor sets it
     if every_joint:
@@ -140,9 +141,10 @@ def first_iterate(
 
     io = imgui.get_io()
     opened = time.perf_counter()
-    while time.perf_counter() - opened < WARMUP_SECONDS:
-        frame()  # the panel placed, the document's heat band drawn, a solver process started
-    io.add_mouse_pos_event(*optimizer_panel.WIDGETS["optimize"])
+    with Items() as items:  # where the warm-up frames drew Optimize (not recorded while timed)
+        while time.perf_counter() - opened < WARMUP_SECONDS:
+            frame()  # the panel placed, the document's heat band drawn, a solver process started
+    io.add_mouse_pos_event(*items["Optimize"])
     frame()
     io.add_mouse_button_event(0, True)
     frame()
@@ -197,7 +199,7 @@ def main() -> None:
         else:
             from optimo_rt.ui.state import EditorState
 
-            st = EditorState(scene)
+            st = EditorState(scene, worker="thread")
             chosen = sorted(st.view.selected)
             all_owners = EditorState._animated_owners(scene)
             selected = () if set(chosen) == set(all_owners) else tuple(chosen)
@@ -205,7 +207,8 @@ def main() -> None:
         evaluation, n = _evaluation_seconds(scene_eval)
         algorithms = ("lbfgs",) if every else ("bobyqa", "lbfgs")
         for algorithm in algorithms:
-            for worker in ("process",) if every else ("process", "thread"):
+            workers: tuple[Worker, ...] = ("process",) if every else WORKERS
+            for worker in workers:
                 runs = [
                     first_iterate(scene, every, algorithm, worker, args.limit) for _ in range(args.repeats)
                 ]

@@ -25,9 +25,10 @@ from optimo_rt.io.png import write_png
 from optimo_rt.io.scenes import BUILTIN_PREFIX
 from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Scene
+from optimo_rt.solver.vocabulary import DEFAULT_WORKER, Worker
 from optimo_rt.ui.backdrop import Backdrop
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
-from optimo_rt.ui.file_browser import FileBrowser, item_centre
+from optimo_rt.ui.file_browser import FileBrowser
 from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.open_progress import SceneOpening, progress_prompt
@@ -61,6 +62,8 @@ STEPS = ("open:PATH", "algorithm:NAME", "optimize", "evaluations:N", "stop", "fi
 # the idle editor on waving under Xvfb took 5.3 % of a core at 1 fps, 6.9 % at 2, main's 21.6 % (no idling)
 IDLE_FPS = 1.0
 EDITOR_WORKER_NICE = 5  # 10 starved it behind llvmpipe's UI: twice the run's time for 8 % of p95 frame
+DEFAULT_WINDOW = (1280, 720)  # the window at first launch (later: as it was last closed)
+RECOVERY_WRAP_PX = 640.0  # the recovery prompt's lines wrap at most this wide (and inside the window)
 
 
 def _close_menus() -> bool:
@@ -97,7 +100,6 @@ class EditorApp:
         self.final_report: dict[str, Any] = {}
         self._step_since = 0
         self.quitting = False
-        self.rects: dict[str, tuple[float, float]] = {}  # where the last frame drew its prompts' buttons
         self.runner: hello_imgui.RunnerParams | None = None  # the window's runner (None: headless tests)
         self.opening: SceneOpening | None = None  # a file being opened on its thread (ui/open_progress.py)
         self._open_step_started = False
@@ -112,7 +114,7 @@ class EditorApp:
         cpu = time.process_time()
         self.frame_cpu.append(cpu - self.last_cpu)
         self.last_cpu = cpu
-        self.frame_running.append(self.state.run is not None and self.state.run.status().state == "running")
+        self.frame_running.append(self.state.runs.running())
         self.frame += 1
         st = self.state
         # a gesture whose widget was let go last frame becomes its undo step (before anything reads it)
@@ -149,7 +151,7 @@ class EditorApp:
         if s.scrub_and_adopt and st.run is not None:
             if self.frame == s.frames - 6:
                 st.stop_optimization()
-                st.runs.scrub = max(len(st.run.iterate_indices(False)) // 2, 0)
+                st.preview(max(len(st.run.iterate_indices(False)) // 2, 0))
                 s.done.append("scrub")
             if self.frame == s.frames - 3:
                 st.adopt()
@@ -181,16 +183,16 @@ class EditorApp:
         elif name == "algorithm":
             st.options = replace(st.options, algorithm=arg)
         elif name == "evaluations":
-            return run is None or run.status().evaluations >= int(arg) or run.status().state != "running"
+            return run is None or run.status().evaluations >= int(arg) or not st.runs.running()
         elif name == "stop":
             st.stop_optimization()
         elif name == "finished":
             return run is None or (
-                run.status().state != "running" and (run.session is None or run.session.finished())
+                not st.runs.running() and (run.session is None or run.session.finished())
             )
         elif name == "scrub" and run is not None:
             indices = run.iterate_indices(st.runs.all_probes)
-            st.runs.scrub = round(float(arg) * max(len(indices) - 1, 0))
+            st.preview(round(float(arg) * max(len(indices) - 1, 0)))
         elif name == "adopt":
             st.adopt()
         elif name == "save-as":
@@ -223,6 +225,8 @@ class EditorApp:
             self._save(as_new=io.key_shift or st.document.path is None)
         if ctrl and imgui.is_key_pressed(imgui.Key.o, False):
             self._open()
+        if ctrl and imgui.is_key_pressed(imgui.Key.q, False):
+            self._ask_unsaved(self._quit)
         timeline_shortcuts(st)  # arrows step frames, `,` `.` step keys; F is the viewport's or the curves'
         if (
             imgui.is_key_pressed(imgui.Key.escape, False)
@@ -234,7 +238,7 @@ class EditorApp:
     def _popups(self) -> None:
         st = self.state
         if self.opening is not None:  # the file being opened: its prompt alone (the rest wait for it)
-            progress_prompt(self.opening, self.rects)
+            progress_prompt(self.opening)
             return
         self._recovery_popup()
         if st.pending_close:
@@ -250,14 +254,12 @@ class EditorApp:
             imgui.text(f"{name} has unsaved changes.")
             then = self.unsaved_then
             save = imgui.button("Save")
-            self.rects["unsaved:save"] = item_centre()
             if save:
                 self.unsaved_then = None
                 imgui.close_current_popup()
                 self._save(as_new=st.document.path is None, then=then)
             imgui.same_line()
             discard = imgui.button("Discard changes")
-            self.rects["unsaved:discard"] = item_centre()
             if discard:
                 self.unsaved_then = None
                 imgui.close_current_popup()
@@ -266,7 +268,6 @@ class EditorApp:
                     then()
             imgui.same_line()
             cancel = imgui.button("Cancel")
-            self.rects["unsaved:cancel"] = item_centre()
             if cancel:
                 self.unsaved_then = None
                 imgui.close_current_popup()
@@ -287,7 +288,6 @@ class EditorApp:
             if len(st.notes) > 20:
                 imgui.text_disabled(f"... and {len(st.notes) - 20} more")
             ok = imgui.button("OK")
-            self.rects["notes:ok"] = item_centre()
             if ok:
                 st.notes.clear()
                 imgui.close_current_popup()
@@ -299,27 +299,30 @@ class EditorApp:
             imgui.open_popup("Recover work")
         if not imgui.begin_popup_modal("Recover work", None, imgui.WindowFlags_.always_auto_resize)[0]:
             return
-        imgui.text("optimo-rt did not close cleanly; these autosaves were left:")
+        # lines wrap inside the window (a long path or error ran off it); the prompt grows to fit them
+        imgui.push_text_wrap_pos(min(RECOVERY_WRAP_PX, 0.8 * imgui.get_main_viewport().size.x))
+        imgui.text_wrapped("optimo-rt did not close cleanly; these autosaves were left:")
         for k, found in enumerate(list(self.recovered)):
             imgui.separator()
-            imgui.text(f"{found.title}\n  autosaved {found.written}")
+            imgui.text_wrapped(f"{found.title}\n  autosaved {found.written}")
             if found.scene is None:
-                imgui.text_colored(imgui.ImVec4(1.0, 0.45, 0.45, 1.0), f"  cannot be read: {found.error}")
-                imgui.text_disabled(f"  kept at {found.file}")
-                continue
-            recover = imgui.button(f"Recover##{k}")
-            self.rects[f"recover:{found.file.name}"] = item_centre()
-            if recover:
-                self._ask_unsaved(functools.partial(self._recover, found))
-                self.recovered.remove(found)
-            imgui.same_line()
-            if imgui.button(f"Discard##{k}"):
+                imgui.push_style_color(imgui.Col_.text, imgui.ImVec4(1.0, 0.45, 0.45, 1.0))
+                imgui.text_wrapped(f"  cannot be read: {found.error}")
+                imgui.pop_style_color()
+                imgui.text_wrapped(f"  kept at {found.file}")
+            else:
+                recover = imgui.button(f"Recover##{k}")
+                if recover:
+                    self._ask_unsaved(functools.partial(self._recover, found))
+                    self.recovered.remove(found)
+                imgui.same_line()
+            if imgui.button(f"Discard##{k}"):  # an unreadable one too: nothing of it can come back
                 with contextlib.suppress(OSError):
                     found.file.unlink()
                 self.recovered.remove(found)
+        imgui.pop_text_wrap_pos()
         imgui.separator()
         later = imgui.button("Later (keep them)")
-        self.rects["recover:later"] = item_centre()
         if later or not self.recovered:
             self.recovered = []
             imgui.close_current_popup()
@@ -402,16 +405,13 @@ class EditorApp:
     def show_menus(self) -> None:
         st = self.state
         file_menu = imgui.begin_menu("File")
-        self.rects["menu:File"] = item_centre()
         if file_menu:
             if imgui.menu_item("Open / import...", "Ctrl+O", False)[0]:
                 self._open()
             builtin_menu = imgui.begin_menu("Open built-in")
-            self.rects["menu:Open built-in"] = item_centre()
             if builtin_menu:
                 for name in BUILTIN:
                     chosen = imgui.menu_item(name, "", False)[0]
-                    self.rects[f"builtin:{name}"] = item_centre()
                     if chosen:
                         self.open_builtin(name)
                 imgui.end_menu()
@@ -419,6 +419,9 @@ class EditorApp:
                 self._save(as_new=st.document.path is None)
             if imgui.menu_item("Save as...", "Ctrl+Shift+S", False)[0]:
                 self._save(as_new=True)
+            imgui.separator()
+            if imgui.menu_item("Quit", "Ctrl+Q", False)[0]:
+                self._ask_unsaved(self._quit)  # unsaved changes: save, discard or cancel first
             imgui.end_menu()
         if imgui.begin_menu("Edit"):
             undo, redo = st.document.undo_label(), st.document.redo_label()
@@ -439,15 +442,13 @@ class EditorApp:
                 imgui.set_tooltip("Letting go of a key drag re-optimizes the tangents near the moved keys")
             imgui.end_menu()
         display_menu = imgui.begin_menu("Display")
-        self.rects["menu:Display"] = item_centre()
         if display_menu:
             _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
             _, st.view.show_torque = imgui.menu_item("Torque colours", "", st.view.show_torque)
             if imgui.menu_item("Frame the character", "F", False)[0]:
-                st.view.frame_request = True
+                st.view.frame_request = "pose"
             count = len(st.import_notes)
             notes = imgui.menu_item(f"Import notes ({count})", "", False, count > 0)[0]
-            self.rects["menu:import notes"] = item_centre()
             if notes:
                 st.show_import_notes()
             imgui.end_menu()
@@ -478,21 +479,16 @@ class EditorApp:
         notes = f"{len(st.import_notes)} import note(s)"
         notes_w = imgui.calc_text_size(notes).x + 2 * style.frame_padding.x + style.item_spacing.x
         room = fps_x - style.item_spacing.x - imgui.get_cursor_pos_x() - (notes_w if st.import_notes else 0)
-        line = f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.message}"
+        line = f"{name}{' *' if st.document.dirty else ''}   {frame_label(st)}   {st.status_message()}"
         fitted_text(line, max(room, 0.0))
-        self.rects["status:message"] = item_centre()
-        self.rects["status:message right"] = (imgui.get_item_rect_max().x, item_centre()[1])
         if st.import_notes:  # the import's warnings stay one click away
             imgui.same_line()
             clicked = imgui.small_button(notes)
-            self.rects["status:import notes"] = item_centre()
             if clicked:
                 st.show_import_notes()
-        self.rects.pop("status:fps left", None)
         if self.show_fps:
             imgui.same_line(fps_x)
             imgui.text_disabled(fps)
-            self.rects["status:fps left"] = (imgui.get_item_rect_min().x, item_centre()[1])
 
     def confirm_exit(self) -> bool:
         if self.state.document.dirty and self.script.frames is None and not self.quitting:
@@ -521,7 +517,7 @@ class EditorApp:
             return 1e3 * s[len(s) // 2], 1e3 * s[min(int(len(s) * 0.99), len(s) - 1)], len(ts)
 
         session = run.session if run is not None else None
-        if run is not None and session is not None and run.status().state != "running":
+        if run is not None and session is not None and not st.runs.running():
             session.finished(10.0)  # a worker process may still be sending its last iterates
         evaluations = run.status().evaluations if run is not None else 0  # read before the history's size
         pairs = list(zip(self.frame_times, self.frame_running, strict=True))[5:]
@@ -565,10 +561,11 @@ def _percentile(times: list[float], q: float) -> float:
 def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
     split = hello_imgui.DockingSplit
     splits = [
+        # the curve editor is where an animator works: at 1280x720 its plot was 580x140 px
         split("MainDockSpace", "LeftSpace", imgui.Dir.left, 0.2),
-        split("MainDockSpace", "RightSpace", imgui.Dir.right, 0.24),
+        split("MainDockSpace", "RightSpace", imgui.Dir.right, 0.22),
         split("MainDockSpace", "TimelineSpace", imgui.Dir.down, 0.08),
-        split("MainDockSpace", "CurveSpace", imgui.Dir.down, 0.45),
+        split("MainDockSpace", "CurveSpace", imgui.Dir.down, 0.54),
     ]
 
     def window(label: str, space: str, fn: Any) -> Any:
@@ -588,20 +585,31 @@ def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
     return splits, windows
 
 
+def window_geometry(
+    params: hello_imgui.AppWindowParams, size: tuple[int, int] | None, scripted: bool
+) -> None:
+    """The window's size: ``size`` where asked for; else the size and place it had when last closed
+    (the dock splits are restored in pixels: a smaller window would crush the viewport), at first
+    ``DEFAULT_WINDOW``. A scripted run (``--frames``) keeps no state: ``size`` or the default."""
+    params.window_geometry.size = size or DEFAULT_WINDOW
+    params.restore_previous_geometry = size is None and not scripted
+
+
 def run_editor(
     scene: Scene,
     path: Path | None,
     script: Script,
-    size: tuple[int, int] = (1280, 720),
+    size: tuple[int, int] | None = None,
     binding: str = "ctypes",
-    worker: str = "process",
+    worker: Worker = DEFAULT_WORKER,
     plugins: tuple[str, ...] = (),
     notes: tuple[str, ...] = (),
     source: Path | None = None,
     worker_nice: int = EDITOR_WORKER_NICE,
 ) -> int:
     """Open the editor on ``scene`` (``notes``: its import's warnings, shown in the window; ``source``:
-    the file it was read from); returns when its window closes."""
+    the file it was read from; ``size``: the window's, else as it was last closed); returns when its
+    window closes."""
     state = EditorState(scene, path, source)
     state.notes.extend(notes)
     state.import_notes = list(notes)
@@ -614,7 +622,7 @@ def run_editor(
     app = EditorApp(state, script, recovered)
     rp = hello_imgui.RunnerParams()
     rp.app_window_params.window_title = "optimo-rt"
-    rp.app_window_params.window_geometry.size = size
+    window_geometry(rp.app_window_params, size, scripted=script.frames is not None)
     rp.imgui_window_params.default_imgui_window_type = (
         hello_imgui.DefaultImGuiWindowType.provide_full_screen_dock_space
     )

@@ -43,6 +43,7 @@ from optimo_rt.solver.dynamics import Dynamics
 from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.session import SessionResult, SessionStatus, SolverOptions, ThreadSession
+from optimo_rt.solver.vocabulary import PipeCommand, PipeReport, SessionState
 
 _REPORT_SECONDS = 0.01
 
@@ -235,7 +236,7 @@ class ProcessSession:
             if not self._error and not self._closed:
                 self._error = "the solver process ended unexpectedly"
 
-    def _handle(self, kind: str, payload: Any) -> None:
+    def _handle(self, kind: PipeReport, payload: Any) -> None:
         if kind == "iterates":
             for index, x, total, terms, is_best, generation in payload:
                 it = Iterate(index, np.asarray(x), total, tuple(terms), is_best, generation)
@@ -247,10 +248,10 @@ class ProcessSession:
         elif kind == "failed":
             self._error = payload
 
-    def _send(self, command: str, arg: Any = None) -> None:
+    def _send(self, command: PipeCommand, arg: Any = None) -> None:
         self._commands += 1
         st = self._status
-        if command in ("weights", "restart") and st is not None and st.state == "running":
+        if command in ("weights", "restart") and st is not None and st.state is SessionState.RUNNING:
             # a running run keeps its generation and best until the child starts the next generation
             self._status = replace(st, weights=arg) if command == "weights" else st
         elif command in ("start", "weights", "restart") and st is not None:
@@ -281,11 +282,11 @@ class ProcessSession:
         if self._error:
             nan = (float("nan"),) * len(self.term_names)
             return SessionStatus(
-                "failed", 0, 0, float("nan"), nan, -1, 0.0, "error", self._weights, self._error
+                SessionState.FAILED, 0, 0, float("nan"), nan, -1, 0.0, "error", self._weights, self._error
             )
         if st is None:
             nan = (float("nan"),) * len(self.term_names)
-            state = "running" if self._started else "idle"
+            state = SessionState.RUNNING if self._started else SessionState.IDLE
             return SessionStatus(state, 0, 0, float("nan"), nan, -1, 0.0, "", self._weights)
         return st
 
@@ -304,8 +305,8 @@ class ProcessSession:
         while True:
             self._drain(min(0.05, max(end - time.monotonic(), 0.0)))
             st = self.status()
-            done = st.state == "failed" or (
-                st.state == "finished" and len(self.history) >= st.evaluations and also(st)
+            done = st.state is SessionState.FAILED or (
+                st.state is SessionState.FINISHED and len(self.history) >= st.evaluations and also(st)
             )
             if done or time.monotonic() >= end:
                 return done
@@ -317,7 +318,7 @@ class ProcessSession:
             if time.monotonic() - start > limit:
                 raise TimeoutError("the optimization is still running")
         st = self.status()
-        if st.state == "failed":
+        if st.state is SessionState.FAILED:
             raise SolverError(st.error)
         best = self.history.best()
         if best is None:

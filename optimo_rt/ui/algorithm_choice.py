@@ -13,7 +13,6 @@ from imgui_bundle import imgui
 
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.session import AUTO, SolverOptions, default_algorithm
-from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.text_fit import wrapped_disabled
 
 if TYPE_CHECKING:
@@ -38,7 +37,6 @@ CHOICES = (
     Choice("mma", "MMA", "gradient"),
     Choice("slsqp", "SLSQP", "gradient"),
 )
-WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the controls (tests)
 
 
 def choice(algorithm: str) -> Choice:
@@ -65,11 +63,9 @@ def gui_algorithm_combo(state: EditorState) -> None:
             if imgui.selectable(f"{c.name}: {c.purpose}", c.algorithm == current)[0]:
                 state.options = replace(state.options, algorithm=c.algorithm)
         imgui.end_combo()
-    WIDGETS["algorithm"] = item_centre()
     if bobyqa:
         imgui.same_line()
         pressed = imgui.small_button("BOBYQA")
-        WIDGETS["bobyqa"] = item_centre()
         imgui.set_item_tooltip("BOBYQA (the paper's, derivative-free): slower, any cost")
         if pressed:
             state.options = replace(state.options, algorithm=BOBYQA)

@@ -9,14 +9,12 @@ from dataclasses import replace
 
 from imgui_bundle import imgui
 
-from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.limits_editor import gui_limits_menu
 from optimo_rt.ui.optimize_set import optimize_all, optimize_only, optimized_owners, set_optimized
 from optimo_rt.ui.state import EditorState
 
 MAX_JOINT_WEIGHT = 100.0
-WEIGHT_PX = 64.0  # the weight column, always in view
-WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the rows' controls (tests)
+WEIGHT_PX = 80.0  # the weight column, always in view (a 0-100 log slider: 64 px was too coarse)
 
 
 def _joint_weight(state: EditorState, name: str) -> None:
@@ -141,7 +139,6 @@ def gui_hierarchy(state: EditorState) -> None:
 def _optimized_box(state: EditorState, name: str, optimized: set[str]) -> None:
     """The "opt" checkbox of a joint or IK handle: whether the optimizer may change its tangents."""
     changed, on = imgui.checkbox(f"##opt_{name}", name in optimized)
-    WIDGETS[f"opt {name}"] = item_centre()
     imgui.set_item_tooltip(f"optimize {name} (apart from the curves shown: a click on the name shows them)")
     if changed:
         set_optimized(state, name, on)

@@ -14,7 +14,6 @@ from imgui_bundle import imgui
 from optimo_rt.model.joint_limits import with_joint_limit
 from optimo_rt.model.rig import ROTATION_CHANNELS, JointLimit
 from optimo_rt.model.scene import Scene
-from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.limits_view import shown_limits, source_name
 from optimo_rt.ui.scene_edits import edit_scene, with_joint
 
@@ -22,7 +21,6 @@ if TYPE_CHECKING:
     from optimo_rt.ui.state import EditorState
 
 MAX_DEGREES = 360.0
-WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the menu's controls (tests)
 
 
 def set_joint_limit(
@@ -59,8 +57,7 @@ def gui_limits_menu(state: EditorState, j: int) -> None:
         if mine is None:
             imgui.text(f"{name}: {np.degrees(c.lo):.1f} .. {np.degrees(c.hi):.1f} deg ({source_name(c)})")
             imgui.same_line()
-            pressed = imgui.small_button("set")
-            WIDGETS[f"{joint.name}.{name} set"] = item_centre()
+            pressed = imgui.small_button(f"set##set {name}")
             imgui.set_item_tooltip("make this range the joint's own, to edit")
             if pressed:
                 set_joint_limit(state, joint.name, axis, JointLimit(c.lo, c.hi))
@@ -70,7 +67,6 @@ def gui_limits_menu(state: EditorState, j: int) -> None:
             imgui.set_next_item_width(150)
             values = [float(np.degrees(mine.lo)), float(np.degrees(mine.hi))]
             changed, values = imgui.drag_float2("deg", values, 0.5, -MAX_DEGREES, MAX_DEGREES, "%.1f")
-            WIDGETS[f"{joint.name}.{name} range"] = item_centre()
             released = imgui.is_item_deactivated_after_edit()
             if changed:
                 lo, hi = (float(np.radians(v)) for v in values)
@@ -78,8 +74,7 @@ def gui_limits_menu(state: EditorState, j: int) -> None:
             if released:
                 state.document.end_gesture(f"limit {joint.name}.{name}")
             imgui.same_line()
-            pressed = imgui.small_button("clear")
-            WIDGETS[f"{joint.name}.{name} clear"] = item_centre()
+            pressed = imgui.small_button(f"clear##clear {name}")
             imgui.set_item_tooltip("back to the anatomical table or the keyed extent")
             if pressed:
                 set_joint_limit(state, joint.name, axis, None)

@@ -44,7 +44,6 @@ LINE_ALPHA = 0.55
 DASH_PX, GAP_PX = 10.0, 6.0
 HOVER_PX = 4.0  # the pointer this close to a bound shows its tooltip
 KEYED = "keyed extent + margin"
-DRAWN: list[LimitBand] = []  # the bands the last frame drew (tests)
 
 
 @dataclass(frozen=True)
@@ -211,7 +210,6 @@ def draw_limit_bands(
     active = state.view.curves.active  # curves picked in the legend: only their bands (six overlap)
     every = shown_bands(state, refs)
     bands = [every[r] for r in refs if r in every and (not active or r in active)]
-    DRAWN[:] = bands
     if not bands:
         return bands
     colour_of = dict(zip(refs, colors, strict=True))

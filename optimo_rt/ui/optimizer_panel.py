@@ -12,9 +12,9 @@ from imgui_bundle import imgui, implot
 from optimo_rt.model.scene import Kernel
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.session import CHECK_REFINE, CHECK_WARNING, SessionStatus
+from optimo_rt.solver.vocabulary import SessionState
 from optimo_rt.ui.algorithm_choice import gui_algorithm_combo, gui_algorithm_ran
 from optimo_rt.ui.curve_view import unit_scale
-from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.plausibility_view import gui_plausibility
 from optimo_rt.ui.regularization_view import (
     gui_limit_switches,
@@ -30,36 +30,32 @@ MAX_REGULARIZATION = 10.0
 GENERATIONS_NOTE = (
     "a line marks where a generation begins: its costs are of another objective (the weights changed)"
 )
-WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the panel's controls (tests)
 
 
 def gui_optimizer_panel(state: EditorState) -> None:
     run = state.run
     st = run.status() if run is not None else None
-    running = st is not None and st.state == "running"
-    optimize = imgui.button("Optimize" if not running else "Restart")
-    WIDGETS["optimize"] = item_centre()
+    running = state.runs.running()
+    # Optimize keeps its place, disabled while a run runs (Restart is under the progress bar, away from
+    # Stop: a click a few pixels off Stop must not start the run over)
+    imgui.begin_disabled(running)
+    optimize = imgui.button("Optimize")
+    imgui.end_disabled()
     if optimize:
-        if running and run is not None:
-            run.restart()
-        else:
-            state.optimize()
+        state.optimize()
     imgui.same_line()
-    imgui.begin_disabled(not running)
+    imgui.begin_disabled(not state.runs.can_stop())
     stop = imgui.button("Stop")
-    WIDGETS["stop"] = item_centre()
     if stop:
         state.stop_optimization()
     imgui.end_disabled()
     imgui.same_line()
     imgui.begin_disabled(run is None)
     adopt = imgui.button("Adopt")
-    WIDGETS["adopt"] = item_centre()
     if adopt:
         state.adopt()
     imgui.same_line()
     revert = imgui.button("Revert")
-    WIDGETS["revert"] = item_centre()
     if revert:
         state.revert()
     imgui.end_disabled()
@@ -77,14 +73,11 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.SliderFlags_.logarithmic,
     )
     released = imgui.is_item_deactivated()
-    WIDGETS["regularization"] = item_centre()
     mark_default(MAX_REGULARIZATION)
-    if changed:  # the drag previews (and steers a run live); its release is one undo step
+    if changed:  # the drag changes the document (and steers a running run); its release is one undo step
         state.set_weights(replace(state.weights, regularization=float(reg)), live=True)
-        if state.run is None:
-            state.optimize()
     if released:
-        state.doc.end_gesture()
+        state.end_gesture()
     gui_regularization_note(state)
     gui_limit_switches(state)
 
@@ -96,7 +89,6 @@ def gui_optimizer_panel(state: EditorState) -> None:
         # the remove button first, then the two fields share what the panel leaves (their names inside
         # them): the row fits any panel width, as the cost terms' rows do
         remove = imgui.small_button(f"x##k{k}")
-        WIDGETS[f"kernel {k} remove"] = item_centre()
         if remove:
             state.remove_kernel(k)
             break
@@ -105,21 +97,18 @@ def gui_optimizer_panel(state: EditorState) -> None:
         imgui.set_next_item_width(field)
         c_changed, c = imgui.drag_float(f"##centre{k}", kern.center, 0.1, 0.0, 0.0, "centre %.1f")
         c_released = imgui.is_item_deactivated()
-        WIDGETS[f"kernel {k} centre"] = item_centre()
         imgui.set_item_tooltip("the kernel's centre frame (drag, or Ctrl+click to type)")
         imgui.same_line()
         imgui.set_next_item_width(-1)
         s_changed, s = imgui.drag_float(f"##sigma{k}", kern.sigma, 0.05, 0.25, 100.0, "sigma %.2f")
         s_released = imgui.is_item_deactivated()
-        WIDGETS[f"kernel {k} sigma"] = item_centre()
         imgui.set_item_tooltip("the kernel's width in frames (its standard deviation)")
         if c_changed or s_changed:
             kernels[k] = Kernel(float(c), float(max(s, 0.25)))
             state.set_weights(replace(state.weights, kernels=tuple(kernels)), live=state.view.live_kernels)
         if c_released or s_released:
-            state.doc.end_gesture()
+            state.end_gesture()
     add = imgui.small_button("+ kernel at the current frame")
-    WIDGETS["add kernel"] = item_centre()
     if add:
         state.add_kernel(state.view.time)
 
@@ -132,6 +121,7 @@ def gui_optimizer_panel(state: EditorState) -> None:
             imgui.text_wrapped(state.runs.failure)
         else:
             imgui.text_disabled("no optimization yet")
+        _cost_now(state)
         gui_plausibility(state)  # a reopened result: against the original motion it keeps
         return
     _gui_progress(state, run, st)
@@ -167,28 +157,36 @@ def gui_optimizer_panel(state: EditorState) -> None:
         live_width = imgui.calc_text_size("live").x + 2 * imgui.get_style().frame_padding.x
         imgui.set_next_item_width(-(live_width + imgui.get_style().item_spacing.x))
         changed, pos = imgui.slider_int("##scrub", pos, 0, len(indices) - 1, f"iterate {indices[pos]}")
-        WIDGETS["scrub"] = item_centre()
         if changed:  # a preview: a running run goes on, its result waits for "live" or Adopt
-            runs.scrub = int(pos)
+            state.preview(int(pos))
         imgui.same_line()
         imgui.begin_disabled(runs.scrub is None)
         if imgui.small_button("live"):
-            runs.scrub = None
-        WIDGETS["live"] = item_centre()
+            state.preview(None)
         imgui.end_disabled()
     note = runs.document_note()
     if note is not None:  # the document against the run: what the run made of it, or edited since
         imgui.text_wrapped(note)
+        if not runs.holds_result():
+            _cost_now(state)  # edited or steered since (or no iterate taken): the motion's own figure
     elif runs.scrub is not None and shown_index is not None:
         try:
             it = run.iterate(shown_index)
             imgui.text_wrapped(f"previewing iterate {it.index}: cost {it.total:.5g}")
         except KeyError:
             pass
-    WIDGETS["document note"] = item_centre()
+    if not np.isfinite(st.best_total):
+        return  # nothing evaluated yet: no figure to give
     imgui.text_wrapped(f"the run's best cost {st.best_total:.5g}")
     for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
+
+
+def _cost_now(state: EditorState) -> None:
+    """The cost of the document's motion as it is now (the heat band's evaluation of it)."""
+    band = state.heat_band()
+    if band is not None and np.isfinite(band.total):
+        imgui.text_wrapped(f"the motion as it is now: cost {band.total:.5g}")
 
 
 def _generation_marks(starts: tuple[np.ndarray, np.ndarray]) -> None:
@@ -227,19 +225,16 @@ def _revert_prompt(state: EditorState) -> None:
     imgui.text(f"The run's tangents go back on {plan.restored} other key(s) either way (one undo step).")
     answer: bool | None = None
     chosen = imgui.button("Revert them too (discard those edits)")
-    WIDGETS["revert:discard"] = item_centre()
     if chosen:
         answer = True
     imgui.same_line()
     if imgui.button("Keep my edits on them"):
         answer = False
         chosen = True
-    WIDGETS["revert:keep"] = item_centre()
     imgui.same_line()
     cancel = imgui.button("Cancel") or imgui.is_key_pressed(imgui.Key.escape, False)
-    WIDGETS["revert:cancel"] = item_centre()
     if chosen or cancel:
-        state.runs.resolve_revert(answer if chosen else None)
+        state.resolve_revert(answer if chosen else None)
         imgui.close_current_popup()
     imgui.end_popup()
 
@@ -247,18 +242,23 @@ def _revert_prompt(state: EditorState) -> None:
 def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> None:
     """Evaluations against the budget, elapsed time, and once the run ends its reason and checked cost."""
     budget = max(state.options.max_evaluations, 1)
-    if not run.ready and st.state == "running":
+    if not run.ready and st.state is SessionState.RUNNING:
         imgui.progress_bar(0.0, imgui.ImVec2(-1, 0), "setting up the physics model...")
     else:
-        done = min(st.evaluations / budget, 1.0) if st.state == "running" else 1.0
+        done = min(st.evaluations / budget, 1.0) if st.state is SessionState.RUNNING else 1.0
         imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
     imgui.text_wrapped(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
-    if st.state == "running" and st.weights != state.weights:
+    if state.runs.running():
+        restart = imgui.small_button("Restart from the best")
+        imgui.set_item_tooltip("the optimizer starts over from the best so far (a new generation)")
+        if restart:
+            state.restart_optimization()
+    if st.state is SessionState.RUNNING and st.weights != state.weights:
         wrapped_disabled("(the run keeps its weights: the document's changes apply to the next run)")
     if st.checking:
         wrapped_disabled(f"checking the result at {CHECK_REFINE}x the nodes...")
-    if st.checked_cost is not None and st.state == "finished":
+    if st.checked_cost is not None and st.state is SessionState.FINISHED:
         error = st.check_relative_error
         rel = f" (relative error {error:.2g})" if error is not None else ""
         imgui.text_wrapped(f"checked cost {st.checked_cost:.5g}{rel}")
@@ -283,9 +283,11 @@ def _range_bounds(state: EditorState, term: TermSpec) -> str:
 
 
 def _gui_terms(state: EditorState) -> None:
-    """The scene's own cost terms: weights, removal, a range limit or smoothness added in one click."""
+    """The scene's own cost terms: weights, removal, a range limit's bounds; a range limit or smoothness
+    added in one click (the buttons first: they stay where they are as terms are added)."""
     imgui.separator_text("cost terms")
     terms = list(state.document.scene.settings.terms)
+    _add_term_buttons(state, terms)
     for k, term in enumerate(terms):
         if imgui.small_button(f"x##t{k}"):  # first: the row's label wraps in what the panel leaves
             del terms[k]
@@ -298,25 +300,70 @@ def _gui_terms(state: EditorState) -> None:
         imgui.same_line()
         label = term.label if term.kind != "range" else f"{term.label} {_range_bounds(state, term)}"
         imgui.text_wrapped(label)
-        if changed:  # a drag previews; its release is one undo step
+        if changed:
             terms[k] = replace(term, weight=float(max(weight, 0.0)))
+        if term.kind == "range":
+            bounds = _range_fields(state, k, terms[k])
+            changed, released = changed or bounds[0], released or bounds[1]
+            terms[k] = bounds[2]
+        if changed:  # a drag previews; its release is one undo step
             scene = state.document.scene
             state.preview_edit(
                 replace(scene, settings=replace(scene.settings, terms=tuple(terms))), "tune cost term"
             )
         if released:
             state.document.end_gesture("tune cost term")
-    shown = state.shown_channels()
-    joint_refs = [r for r in shown if r.kind == "joint"]
-    if joint_refs and imgui.small_button("+ range limit (current extent)"):
-        ref = joint_refs[0]
-        scene = state.document.scene
-        values = scene.channel(ref).evaluate(np.linspace(scene.min_frame, scene.max_frame, 200))[0]
+
+
+def _add_term_buttons(state: EditorState, terms: list[TermSpec]) -> None:
+    """A range limit on the curve picked (the selected keys' or the legend's, else the first shown), at
+    the extent it has now, unless it has one; smoothness, unless the scene has it."""
+    scene = state.document.scene
+    shown = [r for r in state.shown_channels() if r.kind == "joint"]
+    cv = state.view.curves
+    picked = [r for r in shown if r in cv.keys.channels() or r in cv.active]
+    ref = next(iter(picked or shown), None)
+    if ref is not None:
         label = ref.label(scene.rig)
-        terms.append(TermSpec("range", 10.0, channel=label, lo=float(values.min()), hi=float(values.max())))
-        state.set_terms(tuple(terms), "add range limit")
-    if joint_refs:  # on a line of its own: a long channel name wraps in the panel's whole width
-        wrapped_disabled(f"(on {joint_refs[0].label(state.document.scene.rig)}, the first curve shown)")
-    if not any(t.kind == "jerk" for t in terms) and imgui.small_button("+ smoothness (jerk)"):
+        has = any(t.kind == "range" and t.channel == label for t in terms)
+        imgui.begin_disabled(has)
+        add = imgui.small_button("+ range limit (current extent)")
+        imgui.end_disabled()
+        if add:
+            values = scene.channel(ref).evaluate(np.linspace(scene.min_frame, scene.max_frame, 200))[0]
+            terms.append(
+                TermSpec("range", 10.0, channel=label, lo=float(values.min()), hi=float(values.max()))
+            )
+            state.set_terms(tuple(terms), "add range limit")
+        # on a line of its own: a long channel name wraps in the panel's whole width
+        wrapped_disabled(
+            f"({label} has one)" if has else f"(on {label}{'' if picked else ', the first curve shown'})"
+        )
+    has_jerk = any(t.kind == "jerk" for t in terms)
+    imgui.begin_disabled(has_jerk)
+    if imgui.small_button("+ smoothness (jerk)"):
         terms.append(TermSpec("jerk", 1.0))
         state.set_terms(tuple(terms), "add smoothness term")
+    imgui.end_disabled()
+
+
+def _range_fields(state: EditorState, k: int, term: TermSpec) -> tuple[bool, bool, TermSpec]:
+    """A range limit's bounds as two fields in the curve editor's unit: whether they changed, whether
+    one was let go, and the term with them."""
+    scene = state.document.scene
+    ref = next((r for r in scene.channel_refs() if r.label(scene.rig) == term.channel), None)
+    scale = unit_scale(ref, state.view.curves.degrees) if ref is not None else 1.0
+    step, fmt = (0.2, "%.1f") if scale != 1.0 else (0.005, "%.3f")
+    field = max((imgui.get_content_region_avail().x - imgui.get_style().item_spacing.x) / 2, 1.0)
+    imgui.set_next_item_width(field)
+    lo_changed, lo = imgui.drag_float(f"##lo{k}", term.lo * scale, step, 0.0, 0.0, "low " + fmt)
+    lo_released = imgui.is_item_deactivated_after_edit()
+    imgui.set_item_tooltip("the limit's lower bound (drag, or Ctrl+click to type)")
+    imgui.same_line()
+    imgui.set_next_item_width(-1)
+    hi_changed, hi = imgui.drag_float(f"##hi{k}", term.hi * scale, step, 0.0, 0.0, "high " + fmt)
+    hi_released = imgui.is_item_deactivated_after_edit()
+    imgui.set_item_tooltip("the limit's upper bound (drag, or Ctrl+click to type)")
+    lo_new, hi_new = (lo / scale, term.hi) if lo_changed else (term.lo, hi / scale if hi_changed else term.hi)
+    lo_new, hi_new = min(lo_new, hi_new), max(lo_new, hi_new)  # never a range with its ends crossed
+    return lo_changed or hi_changed, lo_released or hi_released, replace(term, lo=lo_new, hi=hi_new)

@@ -37,7 +37,6 @@ SHOWN_FINDINGS = 2  # the summary line names this many findings; the tooltip, al
 FLAG = (1.0, 0.2, 0.2, 0.85)  # the outline of a curve the report names
 FLAG_PX = 6.0
 RANK = {"spin": 0, "limit": 1, "extent": 2, "speed": 3}  # the worst first: a spin, then a broken limit
-LINES: dict[str, str] = {}  # what the panel drew last frame (tests)
 
 
 def ranked(report: Plausibility) -> list[Finding]:
@@ -90,12 +89,15 @@ class PlausibilityCache:
         key = (shown.rig, start.rig, limits)
         if self._key is not None and all(a is b for a, b in zip(self._key, key, strict=True)):
             return self._report
+        following = state.runs.running() and state.runs.scrub is None
         with self._slot:
             ready, self._ready = self._ready, None
-        if ready is not None and all(a is b for a, b in zip(ready[0], key, strict=True)):
+        if ready is not None and ready[0][1] is start.rig and (following or ready[0][0] is shown.rig):
+            # a followed run's iterates come faster than their reports: a recent one's is shown
             self._key, self._report = ready
-            return self._report
-        if not (state.runs.running() and state.runs.scrub is None):
+            if ready[0][0] is shown.rig:
+                return self._report
+        if not following:
             self._report, self._key = plausibility(shown, start, limits), key
             return self._report
         now = self.clock()
@@ -133,10 +135,8 @@ def gui_plausibility(state: EditorState) -> None:
     """The panel's report line (and every finding in its tooltip)."""
     report = state.plausibility.report(state)
     if report is None:
-        LINES.pop("plausibility", None)
         return
     line = summary_line(report)
-    LINES["plausibility"] = line
     if report.ok:
         wrapped_disabled(line)
     else:

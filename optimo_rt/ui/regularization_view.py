@@ -14,7 +14,6 @@ import numpy as np
 from imgui_bundle import imgui
 
 from optimo_rt.model.scene import DEFAULT_REGULARIZATION
-from optimo_rt.ui.file_browser import item_centre
 from optimo_rt.ui.scene_edits import edit_settings
 from optimo_rt.ui.text_fit import wrapped_colored, wrapped_disabled
 
@@ -30,8 +29,6 @@ NOTE = f"{DEFAULT_REGULARIZATION:g} (marked) = default; 0 = naive; per-joint wei
 LOG_ZERO = 1e-3  # imgui's logarithmic slider puts 0 at 10^-precision (the format's 3 decimals)
 GRAB_PADDING = 2.0  # imgui's slider keeps its grab this far inside the frame
 MARK = (1.0, 0.85, 0.3, 0.9)
-WIDGETS: dict[str, tuple[float, float]] = {}  # where the last frame drew the controls (tests)
-LINES: dict[str, str] = {}  # what the last frame wrote (tests)
 
 
 def regularization_format(reg: float) -> str:
@@ -59,7 +56,6 @@ def mark_default(top: float) -> None:
     draw = imgui.get_window_draw_list()
     draw.add_line(imgui.ImVec2(x, hi.y - 5), imgui.ImVec2(x, hi.y), colour, 2.0)
     draw.add_line(imgui.ImVec2(x, lo.y), imgui.ImVec2(x, lo.y + 3), colour, 2.0)
-    WIDGETS["default mark"] = (x, hi.y - 2)
 
 
 def gui_regularization_note(state: EditorState) -> None:
@@ -67,11 +63,9 @@ def gui_regularization_note(state: EditorState) -> None:
     reg = state.weights.regularization
     if not np.isclose(reg, DEFAULT_REGULARIZATION, rtol=1e-4):
         pressed = imgui.small_button(f"default {DEFAULT_REGULARIZATION:g}")
-        WIDGETS["default"] = item_centre()
         if pressed:
             state.set_weights(replace(state.weights, regularization=DEFAULT_REGULARIZATION), gesture=False)
     note = NAIVE_NOTE if reg == 0.0 else NOTE
-    LINES["regularization note"] = note
     if reg == 0.0:
         wrapped_colored(imgui.ImVec4(1.0, 0.7, 0.3, 1.0), note)
     else:
@@ -82,11 +76,9 @@ def gui_limit_switches(state: EditorState) -> None:
     """The two limits switches (each change one undo step; the next run keeps to them)."""
     s = state.document.scene.settings
     changed, on = imgui.checkbox("joint limits", s.joint_limits)
-    WIDGETS["joint limits"] = item_centre()
     if changed:
         edit_settings(state, f"joint limits {'on' if on else 'off'}", joint_limits=on)
     changed, on = imgui.checkbox("keep the keyed extent", s.keep_keyed_extent)
-    WIDGETS["keep the keyed extent"] = item_centre()
     if changed:
         edit_settings(state, f"keep the keyed extent {'on' if on else 'off'}", keep_keyed_extent=on)
     if not (s.joint_limits or s.keep_keyed_extent):

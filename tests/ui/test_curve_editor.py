@@ -35,7 +35,7 @@ class Editor:
 
     def __init__(self, gui: HeadlessImGui, scene: Scene, joints: set[str], heat: bool = True) -> None:
         self.gui = gui
-        self.st = EditorState(scene)
+        self.st = EditorState(scene, worker="thread")
         if not heat:  # the Fox's cost band takes seconds of inverse dynamics; those tests are about keys
             self.st.heat_band = lambda: None  # type: ignore[method-assign]
         self.st.view.selected = set(joints)
@@ -482,7 +482,7 @@ def test_f_frames_the_selection_and_a_frames_all(gui: HeadlessImGui) -> None:
 def test_arrows_step_frames_and_comma_period_step_keys(gui: HeadlessImGui) -> None:
     from optimo_rt.ui.timeline import timeline_shortcuts
 
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     st.view.selected = {"left_elbow"}
     st.view.time = 13.4
 
@@ -504,7 +504,7 @@ def test_arrows_step_frames_and_comma_period_step_keys(gui: HeadlessImGui) -> No
 def test_clicking_a_joint_selects_it_without_collapsing_its_subtree(gui: HeadlessImGui) -> None:
     from optimo_rt.ui.hierarchy import gui_hierarchy
 
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     rows: dict[str, tuple[float, float]] = {}
     original = imgui.tree_node_ex
 
@@ -558,6 +558,11 @@ def test_the_fox_with_every_joint_draws_keys_with_level_of_detail(gui: HeadlessI
         assert np.all(np.diff(np.floor((c.kx[c.drawn] - ox) / curve_lod.KEY_MIN_PX)) > 0)
         assert np.all(np.diff(c.kx[c.drawn]) > 0.5 * curve_lod.KEY_MIN_PX)
         assert len(c.with_handles) == 0  # a key a frame, frames a few pixels apart: no handles
+    first = ed.view.curves[0]
+    ed.cv.keys.select([(first.ref, 5)])
+    ed.frames(1)
+    assert ed.view.curves[0].with_handles.tolist() == [5]  # a selected key's always show (issue 22)
+    ed.cv.keys.clear()
     ed.cv.frame((20.0, 26.0), None)
     ed.frames(2)
     assert all(len(c.with_handles) > 0 for c in ed.view.curves)  # zoomed in: handles appear
@@ -607,7 +612,7 @@ def test_values_show_in_degrees_or_radians(gui: HeadlessImGui) -> None:
 def test_the_hierarchy_shows_whole_names_of_a_deep_rig(gui: HeadlessImGui, fox: Scene) -> None:
     from optimo_rt.ui.hierarchy import gui_hierarchy
 
-    st = EditorState(fox)
+    st = EditorState(fox, worker="thread")
     widths: dict[str, tuple[float, float]] = {}
     original = imgui.tree_node_ex
 
@@ -675,9 +680,10 @@ def test_the_box_is_drawn_while_dragging_whichever_way(gui: HeadlessImGui, way: 
 
 
 def test_a_selected_key_stands_out_and_alone_shows_its_handles(gui: HeadlessImGui) -> None:
-    from optimo_rt.ui.curve_editor import COLORS, SELECTED
+    from optimo_rt.ui.curve_editor import SELECTED
+    from optimo_rt.ui.curve_view import curve_colors
 
-    assert SELECTED not in COLORS
+    assert SELECTED not in curve_colors(list(waving().channel_refs()))
     ed = Editor(gui, waving(), {"left_elbow"})
     ed.cv.frame((14.0, 34.0), None)  # zoomed in: handles could be told apart from their keys
     ed.frames(2)
@@ -702,7 +708,7 @@ def test_a_selected_key_stands_out_and_alone_shows_its_handles(gui: HeadlessImGu
 def test_the_hierarchy_keeps_every_weight_in_view_beside_long_names(gui: HeadlessImGui, fox: Scene) -> None:
     from optimo_rt.ui.hierarchy import gui_hierarchy
 
-    st = EditorState(fox)
+    st = EditorState(fox, worker="thread")
     sliders: dict[str, tuple[float, float]] = {}
     panel: list[tuple[float, float]] = []
     original = imgui.slider_float
@@ -811,3 +817,40 @@ def test_a_frame_entered_for_keys_of_several_curves_moves_each(gui: HeadlessImGu
     ed.st.undo()
     np.testing.assert_array_equal(ed.keys(ELBOW), elbow)  # one undo step for both
     np.testing.assert_array_equal(ed.keys(SHOULDER), shoulder)
+
+
+# -- issue 22 item 2: curves told apart on a big rig ---------------------------------------------------
+def test_curves_are_coloured_by_axis_and_one_axis_curves_differ() -> None:
+    from optimo_rt.ui.curve_view import curve_colors
+
+    refs = list(waving().channel_refs())
+    colors = curve_colors(refs)
+    for ref, (r, g, b, _) in zip(refs, colors, strict=True):
+        assert int(np.argmax([r, g, b])) == ref.axis  # X red, Y green, Z blue
+    z = [c for ref, c in zip(refs, colors, strict=True) if ref.axis == 2][:5]
+    assert len(set(z)) == len(z) == 5  # five joints' Z curves: five colours
+
+
+def _on_the_line(ed: Editor, label: str, t: float) -> tuple[float, float]:
+    """The pixel of a curve's line at frame ``t`` (its value sampled here, not read from the editor)."""
+    rect = ed.view.rect
+    assert rect is not None
+    value = float(ed.st.document.scene.channel(ed.ref(label)).evaluate(np.array([t]))[0][0])
+    px, py = rect.to_px(np.array([t]), np.array([np.degrees(value)]))
+    return float(px[0]), float(py[0])
+
+
+def test_hovering_a_curve_names_it_and_clicking_it_selects_its_keys(gui: HeadlessImGui) -> None:
+    from tests.ui.driver import Items
+
+    ed = Editor(gui, waving(), {"left_elbow", "left_shoulder"})
+    keys = ed.keys(ELBOW)
+    t = 0.5 * (keys[1, 0] + keys[2, 0])  # between two keys: on the line, away from keys and handles
+    at = _on_the_line(ed, ELBOW, t)
+    with Items() as items:
+        imgui.get_io().add_mouse_pos_event(*at)
+        ed.frames(2)
+    assert ELBOW in items.texts  # the tooltip names the curve under the pointer
+    gui.click(ed.draw, at)
+    ed.frames(1)
+    assert ed.cv.keys.indices() == {ed.ref(ELBOW): list(range(len(keys)))}  # that curve's keys, alone

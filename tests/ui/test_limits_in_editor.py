@@ -18,15 +18,16 @@ from optimo_rt.model.curves import V
 from optimo_rt.model.rig import JointLimit
 from optimo_rt.model.scene import DEFAULT_REGULARIZATION, Scene, Weights
 from optimo_rt.solver.session import SolverOptions
-from optimo_rt.ui import algorithm_choice, hierarchy, limits_editor, limits_view, regularization_view
+from optimo_rt.ui import curve_editor, limits_view, regularization_view
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.limits_editor import set_joint_limit
 from optimo_rt.ui.optimize_set import optimized_owners, set_optimized
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
-from optimo_rt.ui.plausibility_view import LINES, findings_by_channel
+from optimo_rt.ui.plausibility_view import findings_by_channel
 from optimo_rt.ui.scene_edits import edit_settings
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
 ELBOW = "right_elbow"
@@ -44,18 +45,39 @@ def naive(scene: Scene) -> Scene:
     )
 
 
-def elbow_band(gui: HeadlessImGui, st: EditorState) -> limits_view.LimitBand:
+@pytest.fixture
+def drawn(monkeypatch: pytest.MonkeyPatch) -> list[list[limits_view.LimitBand]]:
+    """The bands the curve editor drew, frame by frame."""
+    frames: list[list[limits_view.LimitBand]] = []
+    real = curve_editor.draw_limit_bands
+
+    def record(*args, **kwargs):  # type: ignore[no-untyped-def]
+        frames.append(real(*args, **kwargs))
+        return frames[-1]
+
+    monkeypatch.setattr(curve_editor, "draw_limit_bands", record)
+    return frames
+
+
+def elbow_band(
+    gui: HeadlessImGui, st: EditorState, drawn: list[list[limits_view.LimitBand]]
+) -> limits_view.LimitBand:
     st.view.selected = {ELBOW}
     view = CurveEditorView()
     for _ in range(2):
         gui.frame(lambda: gui_curve_editor(st, view))
-    return next(b for b in limits_view.DRAWN if b.label == f"{ELBOW}.rot_z")
+    return next(b for b in drawn[-1] if b.label == f"{ELBOW}.rot_z")
 
 
-def test_the_band_is_the_enforced_range_of_right_elbow_on_waving(gui: HeadlessImGui) -> None:
+def line(items: Items, start: str) -> str:
+    """The last text drawn that starts with ``start``."""
+    return next(t for t in reversed(items.texts) if t.startswith(start))
+
+
+def test_the_band_is_the_enforced_range_of_right_elbow_on_waving(gui: HeadlessImGui, drawn) -> None:  # type: ignore[no-untyped-def]
     st = EditorState(waving())
     st.view.curves.degrees = True
-    band = elbow_band(gui, st)
+    band = elbow_band(gui, st, drawn)
     # by hand: the keys' span plus max(20 deg, half the span) below; above, the elbow's anatomical
     # extension (10 deg: the keys bend it to the negative side), tighter than the keyed extent's top
     keys = np.degrees(st.document.scene.rig.joints[st.document.scene.rig.index(ELBOW)].channels[2].keys[:, V])
@@ -72,26 +94,30 @@ def test_the_band_is_the_enforced_range_of_right_elbow_on_waving(gui: HeadlessIm
     np.testing.assert_allclose([band.lo, band.hi], np.degrees([limits.lo[j, 2], limits.hi[j, 2]]))
 
 
-def test_with_the_limits_off_the_band_is_the_joint_limit_only_and_not_enforced(gui: HeadlessImGui) -> None:
+def test_with_the_limits_off_the_band_is_the_joint_limit_only_and_not_enforced(
+    gui: HeadlessImGui, drawn
+) -> None:  # type: ignore[no-untyped-def]
     st = EditorState(naive(waving()))
     st.view.curves.degrees = True
-    band = elbow_band(gui, st)
+    band = elbow_band(gui, st, drawn)
     assert not band.enforced
     assert np.isclose(band.lo, -170.0) and np.isclose(band.hi, 10.0)  # the elbow's hinge, flexing negative
     assert "not enforced" in band.text
 
 
-def test_a_limit_set_in_the_hierarchy_is_the_band_and_undo_takes_it_back(gui: HeadlessImGui) -> None:
+def test_a_limit_set_in_the_hierarchy_is_the_band_and_undo_takes_it_back(
+    gui: HeadlessImGui, drawn, items: Items
+) -> None:  # type: ignore[no-untyped-def]
     st = EditorState(waving())
     st.view.curves.degrees = True
-    before = elbow_band(gui, st)
+    before = elbow_band(gui, st, drawn)
     draw_tree = lambda: gui_hierarchy(st)  # noqa: E731
     for _ in range(2):
         gui.frame(draw_tree)
-    x, y = hierarchy.WIDGETS[f"opt {ELBOW}"]
+    x, y = items[f"##opt_{ELBOW}"]
     gui.click(draw_tree, (x + 160.0, y), button=1)  # right-click the joint's name: its limits menu
     gui.frame(draw_tree)
-    gui.click(draw_tree, limits_editor.WIDGETS[f"{ELBOW}.rot_z set"])
+    gui.click(draw_tree, items["##set rot_z"])
     joint = st.document.scene.rig.joints[st.document.scene.rig.index(ELBOW)]
     assert joint.limits is not None and joint.limits[2] is not None  # the anatomical range, now its own
     assert np.isclose(joint.limits[2].lo, np.radians(-170.0)) and np.isclose(
@@ -100,24 +126,26 @@ def test_a_limit_set_in_the_hierarchy_is_the_band_and_undo_takes_it_back(gui: He
     assert st.document.undo_label() == f"limit {ELBOW}.rot_z"
     # a tighter top: the band follows, its source the scene's
     set_joint_limit(st, ELBOW, 2, JointLimit(np.radians(5.0), np.radians(-60.0)))  # put in order
-    band = elbow_band(gui, st)
+    band = elbow_band(gui, st, drawn)
     assert np.isclose(band.hi, 5.0) and np.isclose(band.lo, before.lo)  # the keyed extent still binds low
     assert band.hi_source == "scene"
     st.undo()
     st.undo()
     assert st.document.scene.rig.joints[st.document.scene.rig.index(ELBOW)].limits is None
-    assert np.isclose(elbow_band(gui, st).hi, before.hi)
+    assert np.isclose(elbow_band(gui, st, drawn).hi, before.hi)
     st.redo()
     assert st.document.scene.rig.joints[st.document.scene.rig.index(ELBOW)].limits is not None
 
 
-def test_the_opt_column_is_the_optimized_set_apart_from_the_curves_shown(gui: HeadlessImGui) -> None:
+def test_the_opt_column_is_the_optimized_set_apart_from_the_curves_shown(
+    gui: HeadlessImGui, items: Items
+) -> None:
     st = EditorState(waving())
     shown = set(st.view.selected)
     draw_tree = lambda: gui_hierarchy(st)  # noqa: E731
     for _ in range(2):
         gui.frame(draw_tree)
-    gui.click(draw_tree, hierarchy.WIDGETS["opt left_elbow"])
+    gui.click(draw_tree, items["##opt_left_elbow"])
     animated = set(st._animated_owners(st.document.scene))
     assert set(st.document.scene.settings.selected) == animated - {"left_elbow"}
     assert st.view.selected == shown  # the curves shown did not change
@@ -126,33 +154,34 @@ def test_the_opt_column_is_the_optimized_set_apart_from_the_curves_shown(gui: He
     assert st.document.scene.settings.selected == ()
 
 
-def test_the_slider_marks_the_default_and_names_zero_naive(gui: HeadlessImGui) -> None:
+def test_the_slider_marks_the_default_and_names_zero_naive(gui: HeadlessImGui, items: Items) -> None:
     st = EditorState(replace(waving(), settings=replace(waving().settings, weights=Weights(0.0))))
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
     for _ in range(2):
         gui.frame(draw)
     assert regularization_view.regularization_format(0.0) == "naive (the paper's demonstration)"
-    assert (
-        "paper's demonstration of why regularization exists"
-        in regularization_view.LINES["regularization note"]
-    )
+    assert any("paper's demonstration of why regularization exists" in t for t in items.texts)
     assert regularization_view.regularization_format(DEFAULT_REGULARIZATION).endswith("(default)")
-    # imgui's own slider puts the value at the mark: a click there sets the default (to a pixel)
-    x, y = regularization_view.WIDGETS["default mark"]
-    gui.click(draw, (x, y))
+    # the mark: 0.1 sits in the middle of imgui's log slider from 0 (10^-3, its 3 decimals) to 10, by
+    # hand log(0.1 / 1e-3) / log(10 / 1e-3) = 2 / 4; and imgui's own slider agrees: a click on the
+    # middle sets the default (to a pixel)
+    assert regularization_view.slider_fraction(DEFAULT_REGULARIZATION, 10.0) == pytest.approx(0.5)
+    gui.click(draw, items["##reg"])
     reg = st.weights.regularization
     assert abs(np.log10(reg / DEFAULT_REGULARIZATION)) < 0.02
     assert st.document.undo_label() == "regularization"
-    assert "paper's" not in regularization_view.LINES["regularization note"]
+    items.clear()
+    gui.frame(draw)
+    assert not any("paper's demonstration of why" in t for t in items.texts)
 
 
-def test_the_limit_switches_are_undoable_settings(gui: HeadlessImGui) -> None:
+def test_the_limit_switches_are_undoable_settings(gui: HeadlessImGui, items: Items) -> None:
     st = EditorState(waving())
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
     for _ in range(2):
         gui.frame(draw)
-    gui.click(draw, regularization_view.WIDGETS["joint limits"])
-    gui.click(draw, regularization_view.WIDGETS["keep the keyed extent"])
+    gui.click(draw, items["joint limits"])
+    gui.click(draw, items["keep the keyed extent"])
     s = st.document.scene.settings
     assert not s.joint_limits and not s.keep_keyed_extent
     st.undo()
@@ -161,58 +190,60 @@ def test_the_limit_switches_are_undoable_settings(gui: HeadlessImGui) -> None:
     assert st.document.scene.settings.joint_limits
 
 
-def test_after_a_naive_run_the_panel_names_right_elbow_and_its_curve_is_flagged(gui: HeadlessImGui) -> None:
+def test_after_a_naive_run_the_panel_names_right_elbow_and_its_curve_is_flagged(
+    gui: HeadlessImGui, items: Items
+) -> None:
     st = EditorState(naive(waving()))
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
     gui.frame(draw)
-    assert "plausibility" not in LINES  # nothing to judge before a run
+    assert not any(t.startswith(("plausible", "implausible")) for t in items.texts)  # nothing judged yet
     st.optimize()
     settle_run(st)
     for _ in range(2):
         gui.frame(draw)
-    line = LINES["plausibility"]
-    assert line.startswith("implausible") and ELBOW in line
+    assert ELBOW in line(items, "implausible")
     assert f"{ELBOW}.rot_z" in findings_by_channel(st)
     # Auto ran Levenberg-Marquardt and the panel says why
     assert st.run is not None and st.run.options.algorithm == "lm"
     assert st.run.algorithm_note.startswith("Auto: Levenberg-Marquardt")
 
 
-def test_with_the_defaults_the_same_run_is_plausible(gui: HeadlessImGui) -> None:
+def test_with_the_defaults_the_same_run_is_plausible(gui: HeadlessImGui, items: Items) -> None:
     st = EditorState(waving())
     st.optimize()
     settle_run(st)
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
     for _ in range(2):
         gui.frame(draw)
-    assert LINES["plausibility"].startswith("plausible"), LINES["plausibility"]
+    assert not any(t.startswith("implausible") for t in items.texts)
+    assert line(items, "plausible: every one of")
     assert not findings_by_channel(st)
 
 
-def test_bobyqa_is_one_click_away(gui: HeadlessImGui) -> None:
+def test_bobyqa_is_one_click_away(gui: HeadlessImGui, items: Items) -> None:
     st = EditorState(waving())
     assert st.options.algorithm == "auto"
     draw = lambda: gui_optimizer_panel(st)  # noqa: E731
     for _ in range(2):
         gui.frame(draw)
-    gui.click(draw, algorithm_choice.WIDGETS["bobyqa"])
+    gui.click(draw, items["BOBYQA"])
     assert st.options.algorithm == "bobyqa"
 
 
-def test_only_the_bands_of_the_curves_picked_in_the_legend_are_drawn(gui: HeadlessImGui) -> None:
+def test_only_the_bands_of_the_curves_picked_in_the_legend_are_drawn(gui: HeadlessImGui, drawn) -> None:  # type: ignore[no-untyped-def]
     st = EditorState(waving())
     view = CurveEditorView()
     for _ in range(2):
         gui.frame(lambda: gui_curve_editor(st, view))
-    assert len(limits_view.DRAWN) == len(st.shown_channels())  # every shown rotation channel has one
+    assert len(drawn[-1]) == len(st.shown_channels())  # every shown rotation channel has one
     elbow = next(r for r in st.shown_channels() if r.label(st.document.scene.rig) == f"{ELBOW}.rot_z")
     st.view.curves.active = {elbow}
     gui.frame(lambda: gui_curve_editor(st, view))
-    assert [b.label for b in limits_view.DRAWN] == [f"{ELBOW}.rot_z"]
+    assert [b.label for b in drawn[-1]] == [f"{ELBOW}.rot_z"]
 
 
 def test_a_followed_run_is_judged_off_the_ui_thread_against_limits_read_once(
-    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, items: Items
 ) -> None:
     from optimo_rt.ui import plausibility_view
 
@@ -230,15 +261,20 @@ def test_a_followed_run_is_judged_off_the_ui_thread_against_limits_read_once(
 
     monkeypatch.setattr(plausibility_view, "plausibility", report)
     monkeypatch.setattr(limits_view, "resolve_limits", resolve)
-    st = EditorState(naive(waving()))
+    st = EditorState(naive(waving()), worker="thread")
     st.options = SolverOptions(algorithm="bobyqa", max_evaluations=1_000_000)  # runs until stopped
-    draw = lambda: gui_optimizer_panel(st)  # noqa: E731
+    view = CurveEditorView()
+
+    def draw() -> None:  # the curve editor follows the run, the panel reports on what it shows
+        gui_curve_editor(st, view)
+        gui_optimizer_panel(st)
+
     st.optimize()
     run = st.run
     assert run is not None
     wait_until(lambda: run.ready and len(run.iterate_indices(False)) >= 3)
     end = time.monotonic() + 1.5  # several iterates followed (reports at most every 0.5 s)
-    while time.monotonic() < end or "plausibility" not in LINES:
+    while time.monotonic() < end or not any(t.startswith("implausible") for t in items.texts):
         gui.frame(draw)
         time.sleep(0.02)
     assert st.runs.running() and threads and not any(threads)
@@ -267,7 +303,7 @@ def test_limits_the_optimized_set_and_the_switches_are_saved_and_reopened(tmp_pa
 
 
 def test_a_reopened_naive_result_is_judged_against_the_original_it_keeps(
-    gui: HeadlessImGui, tmp_path: Path
+    gui: HeadlessImGui, tmp_path: Path, items: Items
 ) -> None:
     st = EditorState(naive(waving()))
     st.optimize()
@@ -277,4 +313,4 @@ def test_a_reopened_naive_result_is_judged_against_the_original_it_keeps(
     again.open(path)
     assert again.run is None and again.document.scene.original is not None
     gui.frame(lambda: gui_optimizer_panel(again))
-    assert ELBOW in LINES["plausibility"] and f"{ELBOW}.rot_z" in findings_by_channel(again)
+    assert ELBOW in line(items, "implausible") and f"{ELBOW}.rot_z" in findings_by_channel(again)
