@@ -90,12 +90,15 @@ class PlausibilityCache:
         key = (shown.rig, start.rig, limits)
         if self._key is not None and all(a is b for a, b in zip(self._key, key, strict=True)):
             return self._report
+        following = state.runs.running() and state.runs.scrub is None
         with self._slot:
             ready, self._ready = self._ready, None
-        if ready is not None and all(a is b for a, b in zip(ready[0], key, strict=True)):
+        if ready is not None and ready[0][1] is start.rig and (following or ready[0][0] is shown.rig):
+            # a followed run's iterates come faster than their reports: a recent one's is shown
             self._key, self._report = ready
-            return self._report
-        if not (state.runs.running() and state.runs.scrub is None):
+            if ready[0][0] is shown.rig:
+                return self._report
+        if not following:
             self._report, self._key = plausibility(shown, start, limits), key
             return self._report
         now = self.clock()

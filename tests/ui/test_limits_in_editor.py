@@ -222,6 +222,7 @@ def test_a_followed_run_is_judged_off_the_ui_thread_against_limits_read_once(
 
     def report(*args, **kwargs):  # type: ignore[no-untyped-def]
         threads.append(threading.current_thread() is threading.main_thread())
+        time.sleep(0.2)  # as long as the Fox's: the run's iterates move on before it is ready
         return real_report(*args, **kwargs)
 
     def resolve(*args, **kwargs):  # type: ignore[no-untyped-def]
@@ -232,7 +233,12 @@ def test_a_followed_run_is_judged_off_the_ui_thread_against_limits_read_once(
     monkeypatch.setattr(limits_view, "resolve_limits", resolve)
     st = EditorState(naive(waving()))
     st.options = SolverOptions(algorithm="bobyqa", max_evaluations=1_000_000)  # runs until stopped
-    draw = lambda: gui_optimizer_panel(st)  # noqa: E731
+    view = CurveEditorView()
+
+    def draw() -> None:  # the curve editor follows the run, the panel reports on what it shows
+        gui_curve_editor(st, view)
+        gui_optimizer_panel(st)
+
     st.optimize()
     run = st.run
     assert run is not None
