@@ -253,6 +253,7 @@ def test_a_followed_run_is_judged_off_the_ui_thread_against_limits_read_once(
 
     def report(*args, **kwargs):  # type: ignore[no-untyped-def]
         threads.append(threading.current_thread() is threading.main_thread())
+        time.sleep(0.2)  # as long as the Fox's: the run's iterates move on before it is ready
         return real_report(*args, **kwargs)
 
     def resolve(*args, **kwargs):  # type: ignore[no-untyped-def]
