@@ -11,6 +11,7 @@ scene has no limit violation and no spin.
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from dataclasses import replace
@@ -91,9 +92,8 @@ def main() -> None:
         for reg in args.regs:
             for limits in (True, False) if args.no_limits else (True,):
                 rows.append(measure(name, scene, reg, limits))
-                if not args.json:
-                    r = rows[-1]
-                    print(f"  {name} reg {reg:g} limits {r['limits']}: {r['worst']}", file=sys.stderr)
+                r = rows[-1]  # each row as it comes, on stderr (a long run keeps what it measured)
+                print(json.dumps({k: v for k, v in r.items() if k != "worst"}), r["worst"], file=sys.stderr)
     report(
         rows,
         args.json,
