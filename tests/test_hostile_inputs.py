@@ -333,3 +333,32 @@ def test_a_broken_bvh_hierarchy_is_a_one_line_error(
     src = tmp_path / "broken.bvh"
     src.write_text(BVH.replace(old, new, 1))
     error_line(["info", str(src)], capsys, str(src), says)
+
+
+# -- sizes ----------------------------------------------------------------------------------------------
+def test_a_render_past_the_pixels_it_holds_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``render --size 8192x8192`` (8 frames: 537 million pixels) ran out of memory in the PNG encoder;
+    the bound is stated before anything is drawn."""
+    out = tmp_path / "sheet.png"
+    error_line(
+        ["render", "builtin:waving", "-o", str(out), "--size", "8192x8192"], capsys, "--size", "past the"
+    )
+    assert not out.exists()
+
+
+def test_png_encoding_in_blocks_of_rows_reads_back_with_pillow() -> None:
+    """The encoder compresses a few MB of rows at a time (no whole-image copies); Pillow reads back
+    every pixel, across block boundaries, for grey, RGB and RGBA."""
+    import io
+
+    from PIL import Image
+
+    from optimo_rt.io.png import encode_png
+
+    rng = np.random.default_rng(3)
+    for shape in ((1500, 2100), (1100, 2100, 3), (700, 1900, 4), (1, 17, 3)):
+        image = rng.integers(0, 256, shape, dtype=np.uint8)
+        back = np.asarray(Image.open(io.BytesIO(encode_png(image))))
+        np.testing.assert_array_equal(back, image)

@@ -26,8 +26,15 @@ def encode_png(image: U8) -> bytes:
         img = img[:, :, None]
     h, w, c = img.shape
     color = {1: 0, 3: 2, 4: 6}[c]
-    raw = np.zeros((h, 1 + w * c), dtype=np.uint8)
-    raw[:, 1:] = img.reshape(h, w * c)
+    packer = zlib.compressobj(6)
+    parts = []
+    rows = max(1, (1 << 22) // max(1, 1 + w * c))  # some 4 MB of rows at a time: no whole-image copies
+    for top in range(0, h, rows):
+        block = img[top : top + rows].reshape(-1, w * c)
+        raw = np.zeros((len(block), 1 + w * c), dtype=np.uint8)  # filter byte 0 (none) on each row
+        raw[:, 1:] = block
+        parts.append(packer.compress(raw.tobytes()))
+    parts.append(packer.flush())
 
     def chunk(kind: bytes, data: bytes) -> bytes:
         return (
@@ -38,12 +45,7 @@ def encode_png(image: U8) -> bytes:
         )
 
     header = struct.pack(">IIBBBBB", w, h, 8, color, 0, 0, 0)
-    return (
-        _SIGNATURE
-        + chunk(b"IHDR", header)
-        + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6))
-        + chunk(b"IEND", b"")
-    )
+    return _SIGNATURE + chunk(b"IHDR", header) + chunk(b"IDAT", b"".join(parts)) + chunk(b"IEND", b"")
 
 
 def write_png(path: str | Path, image: U8) -> None:
