@@ -191,6 +191,7 @@ def _dumps(doc: Any) -> bytes:
         text = json.dumps(doc, allow_nan=True)
     finally:
         sys.setrecursionlimit(limit)
+    text = text.replace(json.dumps(HUGE_MARK), "1e400")
     return text.replace(json.dumps(DEEP_MARK), "[" * DEEP + "0" + "]" * DEEP).encode()
 
 
@@ -249,9 +250,25 @@ def _native_special(doc: Any, rng: Rng) -> str:
                 "dup-name",
                 "frames-huge",
                 "unicode-name",
+                "fps-huge-int",
+                "handle-subnormal",
+                "surrogate-name",
             ]
         )
     )
+    if kind == "fps-huge-int":
+        doc["frames"]["fps"] = 10**16
+        return kind
+    if kind == "surrogate-name":
+        joints[-1]["name"] = "\ud800"
+        return kind
+    if kind == "handle-subnormal":
+        for j in joints:
+            for c in j.get("channels", {}).values():
+                if len(c.get("keys", [])) >= 2 and len(c["keys"][0]) >= 5:
+                    c["keys"][0][4] = 5e-324
+                    return kind
+        return kind
     if kind == "chain":
         base = joints[0]["name"]
         for k in range(1100):
@@ -404,10 +421,26 @@ def _gltf_special(doc: Any, blob: bytearray, rng: Rng) -> str:
                 "buffer-view-index",
                 "child-index",
                 "dup-names",
+                # issue 23 (the third campaign): fields that lie, numeric extremes, odd names, gimbal lock
+                "count-bool",
+                "count-negative",
+                "count-huge-int",
+                "offset-negative",
+                "path-null",
+                "uri-device",
+                "normalized-float",
+                "ibm-not-mat4",
+                "minmax-lie",
+                "factor-huge",
+                "surrogate-name",
+                "pitch-90",
             ]
         )
     )
     j0, j1 = joints[0], joints[-1]
+    lie = _gltf_lie(doc, kind, j1)
+    if lie is not None:
+        return lie
     if kind == "cycle":
         nodes[j1].setdefault("children", []).append(j0)
     elif kind == "self-child":
@@ -451,6 +484,50 @@ def _gltf_special(doc: Any, blob: bytearray, rng: Rng) -> str:
     return kind
 
 
+HUGE_MARK = "__optimo_fuzz_1e400__"  # becomes the number 1e400 in the JSON text (a float's infinity)
+
+
+def _gltf_lie(doc: Any, kind: str, joint: int) -> str | None:
+    """The third campaign's glTF fields that lie (None: ``kind`` is not one of them)."""
+    accessors, nodes = doc["accessors"], doc["nodes"]
+    if kind == "count-bool":
+        accessors[0]["count"] = True
+    elif kind == "count-negative":
+        accessors[-1]["count"] = -1
+    elif kind == "count-huge-int":
+        accessors[0]["count"] = 10**16
+    elif kind == "offset-negative":
+        doc["bufferViews"][0]["byteOffset"] = -8
+    elif kind == "path-null" and doc.get("animations"):
+        doc["animations"][0]["channels"][0]["target"]["path"] = None
+    elif kind == "uri-device":
+        doc["buffers"][0]["uri"] = "/dev/zero"
+    elif kind == "normalized-float":
+        next(a for a in accessors if a.get("componentType") == 5126)["normalized"] = True
+    elif kind == "ibm-not-mat4" and doc.get("skins"):
+        doc["skins"][0]["inverseBindMatrices"] = next(
+            i for i, a in enumerate(accessors) if a.get("type") == "VEC3"
+        )
+    elif kind == "minmax-lie":
+        for a in accessors:
+            if "min" in a:
+                a["min"] = [1e9] * len(a["min"])
+    elif kind == "factor-huge":
+        doc["materials"] = [{"pbrMetallicRoughness": {"baseColorFactor": [HUGE_MARK, 1, 1, 1]}}]
+        for mesh in doc.get("meshes", []):
+            for prim in mesh.get("primitives", []):
+                prim["material"] = 0
+    elif kind == "surrogate-name":
+        nodes[joint]["name"] = "\ud800"
+    elif kind == "pitch-90":  # Ry(90) Rx(30): a valid rotation at the Euler singularity
+        s = float(np.sqrt(0.5))
+        c15, s15 = float(np.cos(np.radians(15))), float(np.sin(np.radians(15)))
+        nodes[joint]["rotation"] = [s * s15, s * c15, -s * s15, s * c15]
+    else:
+        return None
+    return kind
+
+
 def _mutate_gltf(seed: Seed, rng: Rng) -> tuple[str, bytes]:
     r = float(rng.random())
     if r < 0.2:
@@ -490,6 +567,23 @@ def _mutate_bvh(seed: Seed, rng: Rng) -> tuple[str, bytes]:
         )
         head = head.replace("End Site", deep + "End Site", 1) + "}\n" * 1100
         return "deep chain", (head + "MOTION" + tail).encode()
+    if r < 0.6:  # issue 23: a negative CHANNELS count, an End Site holding a joint, a Z-up skeleton
+        kind = str(rng.choice(["channels-negative", "end-site-joint", "z-up"]))
+        if kind == "channels-negative":
+            return kind, text.replace("CHANNELS 3", "CHANNELS -2", 1).encode()
+        if kind == "end-site-joint":
+            inner = "JOINT toe\n{\nOFFSET 0 0 1\nCHANNELS 3 Zrotation Yrotation Xrotation\n}\n"
+            at = text.find("End Site")
+            close = text.find("}", at)
+            return kind, (text[:close] + inner + text[close:]).encode()
+        lines = []
+        for line in text.splitlines():  # offsets (x, y, z) -> (x, -z, y): the same skeleton, Z up
+            words = line.split()
+            if words[:1] == ["OFFSET"] and len(words) == 4:
+                x, y, z = words[1:]
+                line = f"OFFSET {x} {z[1:] if z.startswith('-') else '-' + z} {y}"
+            lines.append(line)
+        return kind, ("\n".join(lines) + "\n").encode()
     tokens = text.split(" ")
     i = int(rng.integers(0, len(tokens)))
     tokens[i] = str(
@@ -512,6 +606,9 @@ OPTION_VALUES = [
     "5:1e-300",
     "-5",
     "3",
+    "5e-324",
+    "10000000000000000",
+    "auto",
 ]
 OPTION_SPECS: list[tuple[str, str, Callable[[str], list[str]]]] = [
     ("optimize", "--max-evals", lambda v: ["--max-evals", v]),
@@ -525,6 +622,8 @@ OPTION_SPECS: list[tuple[str, str, Callable[[str], list[str]]]] = [
     ("render", "--frames", lambda v: ["--frames", v]),
     ("render", "--columns", lambda v: ["--columns", v]),
     ("render", "--size", lambda v: ["--size", f"{v}x{v}"]),
+    ("convert", "--fps", lambda v: ["--fps", v]),
+    ("convert", "--animation", lambda v: ["--animation", v]),
 ]
 
 
@@ -580,6 +679,9 @@ def argv_for(case: Case, index: int, workdir: Path, max_evals: int = 20) -> tupl
         if case.command == "render":
             out = workdir / "out.png"
             return ["render", str(inp), "-o", str(out), "--size", "32x32", *case.options], [out]
+        if case.command == "convert":
+            out = workdir / ("out.bvh" if index % 2 else "out.glb")
+            return ["convert", str(inp), str(out), *case.options], [out]
         out = workdir / "out.json"
         return ["optimize", str(inp), "--max-evals", str(max_evals), "-o", str(out), *case.options], [out]
     if case.command == "info":

@@ -457,3 +457,69 @@ def test_bvh_export_of_a_chain_is_iterative() -> None:
     del text
     native = dumps_native(scene)
     assert len(json.loads(native)["joints"]) == len(scene.rig.joints)
+
+
+# -- the third campaign's generators (issue 23), each kind once through the engine ---------------------
+GLTF_LIES = ("count-bool", "count-negative", "count-huge-int", "offset-negative", "path-null", "uri-device",
+             "normalized-float", "ibm-not-mat4", "minmax-lie", "factor-huge", "surrogate-name", "pitch-90")  # fmt: skip
+NATIVE_KINDS = ("fps-huge-int", "handle-subnormal", "surrogate-name")
+BVH_KINDS = ("channels-negative", "end-site-joint", "z-up")
+
+
+class _Pick:
+    """A generator whose choices are fixed: ``choice`` returns ``kind``, ``random`` ``r``."""
+
+    def __init__(self, kind: str, r: float = 0.5) -> None:
+        self.kind, self.r = kind, r
+
+    def choice(self, options: list[str]) -> str:
+        assert self.kind in options
+        return self.kind
+
+    def random(self) -> float:
+        return self.r
+
+    def integers(self, low: int, high: int) -> int:
+        return low
+
+
+def _third_campaign_cases(pool: dict[str, list[fz.Seed]]) -> list[fz.Case]:
+    out = []
+    for k, kind in enumerate(GLTF_LIES):
+        seed = pool["gltf"][k % 2]  # fox-tail .glb and .gltf in turn
+        label, data = fz._mutate_gltf(seed, _Pick(kind, 0.5))  # type: ignore[arg-type]
+        for cmd in ("info", "convert"):
+            out.append(fz.Case("gltf", seed.name, label, seed.suffix, data, command=cmd))
+    for kind in NATIVE_KINDS:
+        seed = pool["native"][0]
+        doc = json.loads(seed.data)
+        label = fz._native_special(doc, _Pick(kind))  # type: ignore[arg-type]
+        for cmd in ("info", "optimize", "convert"):
+            out.append(fz.Case("native", seed.name, label, seed.suffix, fz._dumps(doc), command=cmd))
+    for kind in BVH_KINDS:
+        seed = next(s for s in pool["bvh"] if s.name == "waving")
+        label, data = fz._mutate_bvh(seed, _Pick(kind, 0.5))  # type: ignore[arg-type]
+        for cmd in ("info", "convert"):
+            out.append(fz.Case("bvh", seed.name, label, seed.suffix, data, command=cmd))
+    seed = pool["options"][0]
+    for value in ("5e-324", "10000000000000000", "auto", "nan", "-1"):
+        out.append(fz.Case("options", seed.name, f"--fps {value}", seed.suffix, seed.data, options=("--fps", value), command="convert"))  # fmt: skip
+    return out
+
+
+def test_the_third_campaigns_generators_end_in_a_clean_exit(pool: dict[str, list[fz.Seed]]) -> None:
+    """Every kind the third fuzz campaign found (glTF fields that lie, numeric extremes, odd names, a
+    rotation at the Euler singularity, broken BVH hierarchies, a Z-up skeleton, --fps extremes), each
+    through the fuzz engine: exit 0 with outputs our readers accept, or 2 with one line; no traceback,
+    hang, crash or memory blow-up (the engine's child runs under a 3 GB address-space limit)."""
+    batch = _third_campaign_cases(pool)
+    outcomes = fz.run_cases(batch, jobs=2, timeout=TIMEOUT, max_evals=3)
+    bad = [o for o in outcomes if o.cls not in ("a", "b")]
+    report = "\n".join(
+        f"  [{o.cls}] {o.case.mutation}: {' '.join(o.argv[:1])}: {o.detail[:300]}" for o in bad
+    )
+    assert not bad, report
+    # a valid rotation at the singularity and a Z-up skeleton convert; the lies are refused
+    fine = {o.case.mutation for o in outcomes if o.cls == "a"}
+    assert {"pitch-90", "z-up", "minmax-lie"} <= fine, fine
+    assert "--fps auto" in fine
