@@ -529,3 +529,29 @@ def test_our_own_bvh_is_never_turned(name: str, tmp_path: Path) -> None:
     assert main(["convert", f"builtin:{name}", str(out)]) == 0
     _, warnings = scene_from_bvh(out)
     assert not any("stands along Z" in w for w in warnings)
+
+
+@pytest.mark.parametrize("fmt", ["glb", "bvh"])
+def test_blender_reads_the_fox_exports_bone_for_bone(fmt: str, tmp_path: Path) -> None:
+    """The Fox's Survey (its hip travels below the root; non-joint ancestors folded into the root) as
+    .glb and BVH: Blender's bone heads where optimo-rt puts the joints at every sample, to 1e-5 of the
+    Fox's size (Blender computes in float32)."""
+    from optimo_rt.io.bvh import sample_frames
+    from optimo_rt.io.timing import exact_frames
+    from tests.blender import bone_heads
+
+    src = shared_file(FOX)
+    scene, _ = scene_from_gltf(src)
+    out = tmp_path / f"fox.{fmt}"
+    assert main(["convert", str(src), str(out)]) == 0
+    if fmt == "bvh":
+        frames = sample_frames(scene)
+        heads = bone_heads(out, frames=[float(f) for f in 1.0 + np.arange(len(frames))])
+    else:
+        frames = exact_frames(scene)
+        heads = bone_heads(out, seconds=[float(s) for s in (frames - 1.0) / scene.fps])
+    ours = world_matrices(scene, pose_angles(scene, frames), frames)[:, :, :3, 3]
+    shared = [n for n in heads if n in scene.rig.names]
+    assert len(shared) >= len(scene.rig.names) - 1  # every joint (a BVH End Site is no bone)
+    worst = max(float(np.abs(heads[n] - ours[:, scene.rig.index(n)]).max()) for n in shared)
+    assert worst < 1e-5 * scene.rig.size(), worst / scene.rig.size()
