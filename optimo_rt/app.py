@@ -30,6 +30,7 @@ from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.file_browser import FileBrowser, item_centre
 from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
+from optimo_rt.ui.open_progress import SceneOpening, progress_prompt
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from optimo_rt.ui.text_fit import fitted_text
@@ -56,6 +57,9 @@ class Script:
 STEPS = ("open:PATH", "algorithm:NAME", "optimize", "evaluations:N", "stop", "finished", "scrub:FRACTION",
          "adopt", "save-as:PATH", "save", "reopen", "frames:N")  # fmt: skip
 # the editor's solver worker runs this much nicer than the UI (benchmarks/solver_share.py chose it)
+# With nothing moving, the window redraws this often (hello_imgui's idling; any input wakes it at once):
+# the idle editor on waving under Xvfb took 5.3 % of a core at 1 fps, 6.9 % at 2, main's 21.6 % (no idling)
+IDLE_FPS = 1.0
 EDITOR_WORKER_NICE = 5  # 10 starved it behind llvmpipe's UI: twice the run's time for 8 % of p95 frame
 
 
@@ -95,6 +99,8 @@ class EditorApp:
         self.quitting = False
         self.rects: dict[str, tuple[float, float]] = {}  # where the last frame drew its prompts' buttons
         self.runner: hello_imgui.RunnerParams | None = None  # the window's runner (None: headless tests)
+        self.opening: SceneOpening | None = None  # a file being opened on its thread (ui/open_progress.py)
+        self._open_step_started = False
 
     # -- per frame -------------------------------------------------------------------------------
     def show_gui(self) -> None:
@@ -112,12 +118,25 @@ class EditorApp:
         # a gesture whose widget was let go last frame becomes its undo step (before anything reads it)
         st.end_frame(imgui.is_any_item_active())
         st.poll()
+        self.poll_opening()
+        self._idle_when_still()
         advance(st, dt)
         self._shortcuts()
         self._popups()
         self.browser.gui()
         st.autosave()
         self._run_script()
+
+    def _idle_when_still(self) -> None:
+        """Let hello_imgui idle (no redraw until an input, IDLE_FPS at most) only while nothing on
+        screen moves by itself: playback, a run, a file being opened, a live edit, a band on its way."""
+        if self.runner is None or self.script.frames is not None:
+            return
+        st = self.state
+        moving = st.view.playing or st.runs.running() or self.opening is not None
+        hello_imgui.get_runner_params().fps_idling.enable_idling = not (
+            moving or st.live.busy() or st.heat.pending()
+        )
 
     def _run_script(self) -> None:
         s = self.script
@@ -147,8 +166,16 @@ class EditorApp:
         st = self.state
         name, _, arg = step.partition(":")
         run = st.run
-        if name == "open":
-            self._open_path(Path(arg))
+        if name in ("open", "reopen"):  # done once the file is open (or failed to)
+            if not self._open_step_started:
+                path = Path(arg) if name == "open" else st.document.path
+                if path is not None:
+                    self._open_path(path)
+                self._open_step_started = self.opening is not None
+                return not self._open_step_started
+            if self.opening is not None:
+                return False
+            self._open_step_started = False
         elif name == "optimize":
             st.optimize()
         elif name == "algorithm":
@@ -174,8 +201,6 @@ class EditorApp:
             self.browser.submit()
         elif name == "save":
             self._save(as_new=st.document.path is None)
-        elif name == "reopen" and st.document.path is not None:
-            self._open_path(st.document.path)
         elif name == "frames":
             return self.frame - self._step_since >= int(arg)
         return True
@@ -208,6 +233,9 @@ class EditorApp:
 
     def _popups(self) -> None:
         st = self.state
+        if self.opening is not None:  # the file being opened: its prompt alone (the rest wait for it)
+            progress_prompt(self.opening, self.rects)
+            return
         self._recovery_popup()
         if st.pending_close:
             st.pending_close = False
@@ -329,12 +357,27 @@ class EditorApp:
         self._ask_unsaved(lambda: self._open_path(Path(f"{BUILTIN_PREFIX}{name}")))
 
     def _open_path(self, path: Path) -> None:
+        """Read ``path`` on a thread, its progress in a prompt; the document changes once it is read."""
+        if self.opening is not None:
+            self.opening.cancel()
+        st = self.state
+        self.opening = SceneOpening(path, st.files.load, st.heat.physics_copy)
+
+    def poll_opening(self) -> None:
+        """Every frame: a file read on its thread becomes the document (or its error line is shown)."""
+        opening = self.opening
+        if opening is None or not (opening.done() or opening.cancelled):
+            return
+        self.opening = None
+        if opening.cancelled:
+            self.state.message = f"opening {opening.path.name} cancelled"
+            return
         try:
-            self.state.open(path)
+            self.state.take_opened(opening.take())
         except InputError as e:
             self.error = e.line()
         except OSError as e:
-            self.error = f"{path}: {e.strerror or e}"
+            self.error = f"{opening.path}: {e.strerror or e}"
 
     def _save(self, as_new: bool, then: Callable[[], None] | None = None) -> None:
         """Save (or Save as, through the file dialog); ``then`` runs once the scene is on disk."""
@@ -391,6 +434,9 @@ class EditorApp:
                 if imgui.menu_item("Reduce keys on every curve", "", False)[0]:
                     self._reduce_keys()
                 imgui.end_menu()
+            _, st.live.enabled = imgui.menu_item("Live physics", "", st.live.enabled)
+            if imgui.is_item_hovered():
+                imgui.set_tooltip("Letting go of a key drag re-optimizes the tangents near the moved keys")
             imgui.end_menu()
         display_menu = imgui.begin_menu("Display")
         self.rects["menu:Display"] = item_centre()
@@ -577,7 +623,8 @@ def run_editor(
     rp.imgui_window_params.show_status_fps = False  # the status line draws its own, after the message
     rp.imgui_window_params.remember_status_bar_settings = False  # not turned on again by a saved ShowFps
     rp.imgui_window_params.enable_viewports = False
-    rp.fps_idling.enable_idling = False
+    rp.fps_idling.enable_idling = script.frames is None  # scripted frames never wait for input
+    rp.fps_idling.fps_idle = IDLE_FPS
     rp.renderer_backend_options.open_gl_options.anti_aliasing_samples = 0
     rp.ini_folder_type = hello_imgui.IniFolderType.app_user_config_folder
     rp.ini_filename = "optimo-rt/layout.ini"

@@ -12,6 +12,7 @@ from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, optimize_scene
+from tests.conftest import paper_world
 
 
 def _full_differences(ev: Evaluator, x: np.ndarray, indices: np.ndarray) -> np.ndarray:
@@ -42,7 +43,8 @@ def test_gradient_matches_full_finite_differences(name: str) -> None:
     rng = np.random.default_rng(7)
     x = p.from_unit(np.clip(rng.normal(size=p.n) * 0.15, p.to_unit(p.lower), p.to_unit(p.upper)))
     total, terms_at_x, grad = ev.gradient(x)
-    assert total == pytest.approx(ev.total(x)[0], rel=1e-12) and len(terms_at_x) == 3 + len(terms)
+    assert total == pytest.approx(ev.total(x)[0], rel=1e-12)
+    assert len(terms_at_x) == 3 + len(terms) + 1  # torque, param, traj, the extra terms, the joint limits
     indices = rng.choice(p.n, size=min(p.n, 60), replace=False)
     fd = _full_differences(ev, x, indices)
     scale = np.abs(fd).max()
@@ -59,7 +61,7 @@ def test_the_skirt_has_many_bones_to_tweak() -> None:
 
 @pytest.mark.parametrize("algorithm", ["lbfgs", "slsqp", "mma"])
 def test_gradient_algorithms_optimize_within_bounds(algorithm: str) -> None:
-    scene = load_scene("builtin:fox-tail")
+    scene = paper_world(load_scene("builtin:fox-tail"))
     out, result, session = optimize_scene(
         scene, options=SolverOptions(algorithm=algorithm, max_evaluations=400)
     )

@@ -16,6 +16,7 @@ from optimo_rt.solver.history import Iterate, IterateHistory
 from optimo_rt.solver.nlopt_c import Tolerances, minimize
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession
+from tests.conftest import paper_world
 
 
 def _rms_change(problem, x, owner: str) -> float:  # type: ignore[no-untyped-def]
@@ -26,10 +27,10 @@ def _rms_change(problem, x, owner: str) -> float:  # type: ignore[no-untyped-def
 @pytest.fixture(scope="module")
 def waving_runs() -> dict[str, object]:
     """The paper's waving scenario: naive, elbow-regularized, with a kernel (run once for several tests)."""
-    p = build_problem(waving())
+    p = build_problem(paper_world(waving()))
     out: dict[str, object] = {"problem": p}
     for name, w in {
-        "naive": Weights(),
+        "naive": Weights(0.0),
         "elbow": Weights(0.0, {"left_elbow": 10.0}),
         "kernel": Weights(0.0, {}, (Kernel(18.0, 3.0),)),
     }.items():
@@ -41,7 +42,7 @@ def waving_runs() -> dict[str, object]:
 
 def _checked_torque(p, x) -> float:  # type: ignore[no-untyped-def]
     """The torque term at twice the quadrature's nodes (the result check's density)."""
-    return Evaluator(p, Weights(), refine=2).total(x)[1][0]
+    return Evaluator(p, Weights(0.0), refine=2).total(x)[1][0]
 
 
 def test_naive_optimization_lowers_torque_and_bends_the_elbow(waving_runs) -> None:  # type: ignore[no-untyped-def]
@@ -81,19 +82,21 @@ def _lag(scene, parent: int, child: int) -> float:  # type: ignore[no-untyped-de
     return float(lags[near][np.argmax(cc[near])])
 
 
-def test_fox_tail_follows_through_under_optimos_physics() -> None:
-    """Without gravity (OptiMo's physics) a naive optimization delays the tail's middle joint behind
-    its root: the paper's follow-through."""
-    scene = fox_tail()
+@pytest.mark.parametrize("world", ["naive", "defaults"])
+def test_fox_tail_follows_through_under_optimos_physics(world: str) -> None:
+    """Without gravity (OptiMo's physics) optimizing delays the tail's middle joint behind its root: the
+    paper's follow-through, in its naive setting and still with the defaults (regularization 0.1, joint
+    limits and keyed extents; measured 0.75 -> 8.05 frames naive, -> 7.25 with the defaults)."""
+    scene = paper_world(fox_tail()) if world == "naive" else fox_tail()
     scene = replace(scene, settings=replace(scene.settings, gravity=(0.0, 0.0, 0.0)))
     p = build_problem(scene)
-    s = ThreadSession(p, Weights(), SolverOptions(max_evaluations=3000))
+    s = ThreadSession(p, options=SolverOptions(max_evaluations=3000))
     s.start()
     r = s.wait()
     assert r.improved and r.check_relative_error is not None and r.check_relative_error < 0.02
     before = _lag(scene, 0, 1)
     after = _lag(p.apply(r.x), 0, 1)
-    assert after >= before + 3.0
+    assert after >= before + (3.0 if world == "naive" else 2.0)
 
 
 def test_keys_never_move(waving_runs) -> None:  # type: ignore[no-untyped-def]
@@ -309,7 +312,8 @@ def test_process_worker_loads_the_plugins_it_is_given(tmp_path) -> None:  # type
         proc.start()
         result = proc.wait(timeout=120)
         original = proc.history.get(0)
-        assert proc.term_names[-1] == "plugin(bent)" and original.terms[-1] > 0  # the child ran the plugin
+        bent = proc.term_names.index("plugin(bent)")
+        assert original.terms[bent] > 0  # the child ran the plugin
         assert result.total < original.total
     finally:
         proc.close()
