@@ -555,3 +555,25 @@ def test_blender_reads_the_fox_exports_bone_for_bone(fmt: str, tmp_path: Path) -
     assert len(shared) >= len(scene.rig.names) - 1  # every joint (a BVH End Site is no bone)
     worst = max(float(np.abs(heads[n] - ours[:, scene.rig.index(n)]).max()) for n in shared)
     assert worst < 1e-5 * scene.rig.size(), worst / scene.rig.size()
+
+
+def test_a_gltf_blender_wrote_from_ours_reads_back_without_false_warnings(tmp_path: Path) -> None:
+    """Blender re-exports the Fox we wrote (its own sampling, scale and STEP channels that hold still):
+    the import warns of nothing that is lost, and every joint is where it was, at every frame."""
+    from tests.blender import run_blender
+
+    ours = tmp_path / "fox.glb"
+    assert main(["convert", str(shared_file(FOX)), str(ours)]) == 0
+    theirs = tmp_path / "from_blender.glb"
+    run_blender(
+        "read(args['src'])\nbpy.ops.export_scene.gltf(filepath=args['out'], export_format='GLB')\nreply(0)",
+        src=str(ours), out=str(theirs),
+    )  # fmt: skip
+    before, _ = scene_from_gltf(ours)
+    after, warnings = scene_from_gltf(theirs)
+    assert [w for w in warnings if "centimetres" not in w] == [], warnings
+    t = np.arange(before.min_frame, before.max_frame + 1e-9)
+    a = world_matrices(before, pose_angles(before, t), t)[:, :, :3, 3]
+    b = world_matrices(after, pose_angles(after, t), t)[:, :, :3, 3]
+    order = [after.rig.index(n) for n in before.rig.names]
+    assert np.abs(a - b[:, order]).max() < 1e-5 * before.rig.size()

@@ -47,7 +47,18 @@ from optimo_rt.model.scene import CharacterRef, Scene, Settings
 DEFAULT_FPS = 24.0
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
-_CONSTANT_TOL = 1e-7
+# a still channel written in float32 by another tool's arithmetic (Blender) differs from its value by
+# a few float32 roundings: a relative change this small is no motion
+_STILL_REL = 1e-6
+
+
+def _still(values: FloatArray, at: FloatArray | float | None = None) -> bool:
+    """Whether float32 ``values`` (K, W) hold still (at ``at`` when given), to ``_STILL_REL`` of the
+    largest of them (a vector's roundings scale with its length, not with each component)."""
+    v = np.asarray(values, dtype=np.float64)
+    ref = v[:1] if at is None else np.asarray(at, dtype=np.float64)
+    size = max(1.0, float(np.abs(v).max(initial=0.0)), float(np.abs(ref).max(initial=0.0)))
+    return bool(np.all(np.abs(v - ref) <= _STILL_REL * size))
 
 
 def is_gltf_path(path: str | Path) -> bool:
@@ -505,7 +516,7 @@ def _still_or_keyed(keyed: list[FloatArray], frames: FloatArray) -> list[Channel
         v = keys[:, V]
         if len(frames) == 0:
             out.append(None)
-        elif len(v) < 2 or np.ptp(v) <= _CONSTANT_TOL:
+        elif len(v) < 2 or _still(v[:, None]):
             out.append(Channel(float(v[0])))
         else:
             out.append(Channel(0.0, keys))
@@ -519,8 +530,7 @@ def _moves_off_rest(g: GltfFile, anim: Any, ch: Any, place: str, target: str) ->
     if not isinstance(ch.sampler, int) or not 0 <= ch.sampler < len(samplers):
         raise g.fail(place, f"no sampler {ch.sampler!r} (the animation has {len(samplers)})")
     values = g.accessor(samplers[ch.sampler].output).astype(np.float64)
-    rest = 1.0 if target == "scale" else 0.0
-    return bool(np.abs(values - rest).max(initial=0.0) > 1e-6)
+    return not _still(values, 1.0 if target == "scale" else 0.0)
 
 
 def _translation(
@@ -531,9 +541,7 @@ def _translation(
     if moved is None:
         return None
     held_off = any(
-        c is not None
-        and not c.animated
-        and abs(c.value - offset[a]) > _CONSTANT_TOL * max(1.0, abs(offset[a]))
+        c is not None and not c.animated and not _still(np.array([[c.value]]), offset[a])
         for a, c in enumerate(moved)
     )
     if not held_off and not any(c is not None and c.animated for c in moved):
@@ -580,7 +588,9 @@ def scene_from_gltf(
                     ignored[target] = ignored.get(target, 0) + 1
                 continue
             s = _sampler(g, anim, ch, place, 4 if target == "rotation" else 3)
-            stepped = stepped or s.interpolation == "STEP"
+            stepped = stepped or (
+                s.interpolation == "STEP" and not _still(s.values)
+            )  # a still one loses nothing
             frames = first + s.times * fps
             duration = max(duration, float(s.times[-1]) if len(s.times) else 0.0)
             fold = skel.fold.get(k, np.eye(4))
