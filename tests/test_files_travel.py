@@ -577,3 +577,44 @@ def test_a_gltf_blender_wrote_from_ours_reads_back_without_false_warnings(tmp_pa
     b = world_matrices(after, pose_angles(after, t), t)[:, :, :3, 3]
     order = [after.rig.index(n) for n in before.rig.names]
     assert np.abs(a - b[:, order]).max() < 1e-5 * before.rig.size()
+
+
+_BLENDER_SKINNED = """
+read(args['path'])
+scene = bpy.context.scene
+frame = args['seconds'] * scene.render.fps / scene.render.fps_base
+scene.frame_set(int(frame // 1), subframe=frame - int(frame // 1))
+body = next(o for o in bpy.data.objects if o.type == 'MESH')
+evaluated = body.evaluated_get(bpy.context.evaluated_depsgraph_get())
+mesh = evaluated.to_mesh()
+out = []
+for v in mesh.vertices:
+    x, y, z = evaluated.matrix_world @ v.co
+    out.append([x, z, -y])
+reply(out)
+"""
+
+
+def test_blenders_skinned_fox_is_optimo_rts(tmp_path: Path) -> None:
+    """Blender deforms the exported Fox's mesh (its own linear blend skinning of the file's weights
+    and inverse bind matrices) onto the vertices optimo-rt's skinning gives, at a frame mid-motion
+    (compared point to nearest point: Blender's importer may reorder vertices)."""
+    from scipy.spatial import cKDTree
+
+    from optimo_rt.io.gltf import character_from_gltf
+    from tests.blender import run_blender
+
+    src = shared_file(FOX)
+    scene, _ = scene_from_gltf(src)
+    out = tmp_path / "fox.glb"
+    assert main(["convert", str(src), str(out)]) == 0
+    frame = 1.0 + 30.0  # on the sample grid: the file holds this pose exactly
+    theirs = np.array(run_blender(_BLENDER_SKINNED, path=str(out), seconds=(frame - 1.0) / scene.fps))
+    mesh, _ = character_from_gltf(src, scene.rig)
+    t = np.array([frame])
+    world = world_matrices(scene, pose_angles(scene, t), t)[0]
+    ours = mesh.skin_cpu(mesh.skin_matrices(world))
+    size = scene.rig.size()
+    there = cKDTree(ours).query(theirs)[0].max()
+    back = cKDTree(theirs).query(ours)[0].max()
+    assert max(there, back) < 1e-5 * size, (there / size, back / size)
