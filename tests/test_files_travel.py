@@ -13,7 +13,10 @@ import pytest
 from optimo_rt.cli import main
 from optimo_rt.io.bvh import scene_from_bvh
 from optimo_rt.io.gltf import scene_from_gltf
+from optimo_rt.model.curves import Channel, auto_tangents
 from optimo_rt.model.pose import pose_angles, world_matrices
+from optimo_rt.model.rig import Joint, Rig
+from optimo_rt.model.scene import Scene
 from tests.conftest import shared_file
 
 FOX = "gltf/Fox/glTF-Binary/Fox.glb"
@@ -206,21 +209,18 @@ def _anim_file(tmp_path: Path, keys: str, weighted: int = 0) -> Path:
     return path
 
 
-def _onto() -> object:
-    from optimo_rt.model.curves import Channel
-    from optimo_rt.model.rig import Joint, Rig
-    from optimo_rt.model.scene import Scene
-
+def _onto() -> Scene:
     z = (Channel(), Channel(), Channel())
     return Scene(Rig((Joint("hip", -1, (0.0, 0.0, 0.0), z),)), 1.0, 13.0, 24.0)
 
 
-def _slope_deg(channel: object, frame: float, side: float) -> float:
+def _slope_deg(channel: Channel, frame: float, side: float) -> float:
     """The curve's slope (deg per frame) just after (side +1) or before (-1) ``frame``."""
     h = 1e-6
-    f = getattr(channel, "evaluate")  # noqa: B009
     a, b = (frame, frame + h) if side > 0 else (frame - h, frame)
-    return float(np.degrees(f(np.array([b]))[0][0] - f(np.array([a]))[0][0]) / h)
+    return float(
+        np.degrees(channel.evaluate(np.array([b]))[0][0] - channel.evaluate(np.array([a]))[0][0]) / h
+    )
 
 
 def test_a_maya_spline_tangent_on_an_end_key_points_at_its_neighbour(tmp_path: Path) -> None:
@@ -230,7 +230,7 @@ def test_a_maya_spline_tangent_on_an_end_key_points_at_its_neighbour(tmp_path: P
 
     keys = "".join(f"    {t} {v} spline spline 1 0 0;\n" for t, v in ((1, 0), (5, 20), (9, 10), (13, 40)))
     notes: list[str] = []
-    scene = import_anim(read_anim(_anim_file(tmp_path, keys)), _onto(), notes)  # type: ignore[arg-type]
+    scene = import_anim(read_anim(_anim_file(tmp_path, keys)), _onto(), notes)
     rx = scene.rig.joints[0].channels[0]
     assert abs(_slope_deg(rx, 1.0, +1) - 20 / 4) < 1e-3  # towards key 2
     assert abs(_slope_deg(rx, 13.0, -1) - 30 / 4) < 1e-3  # from key 3
@@ -248,7 +248,7 @@ def test_a_weighted_handle_past_its_neighbour_warns_once_with_a_count(tmp_path: 
         "    9 10 fixed fixed 1 0 0 0 0.05 0 0.05;\n"
     )
     notes: list[str] = []
-    import_anim(read_anim(_anim_file(tmp_path, keys, weighted=1)), _onto(), notes)  # type: ignore[arg-type]
+    import_anim(read_anim(_anim_file(tmp_path, keys, weighted=1)), _onto(), notes)
     past = [n for n in notes if "past the neighbouring key" in n]
     assert len(past) == 1 and "2 key(s) on 1 curve(s)" in past[0] and "line 15" in past[0], notes
 
@@ -366,22 +366,18 @@ def test_a_gltf_scale_channel_warns_only_where_it_moves(scale: float, warns: boo
 
 
 # -- sampled exports and what moves between samples ----------------------------------------------------
-def _spike_scene() -> object:
+def _spike_scene() -> Scene:
     """One joint that swings 30 deg and back within one frame (keys at 1, 1.5, 2: flat tangents)."""
-    from optimo_rt.model.curves import Channel, auto_tangents
-    from optimo_rt.model.rig import Joint, Rig
-    from optimo_rt.model.scene import Scene
-
     keys = auto_tangents(np.array([1.0, 1.5, 2.0, 3.0]), np.radians([0.0, 30.0, 0.0, 0.0]), "flat")
     rx = Channel(0.0, keys)
     return Scene(Rig((Joint("bone", -1, (0.0, 0.0, 0.0), (rx, Channel(), Channel())),)), 1.0, 3.0, 24.0)
 
 
-def _dense_loss(scene: object, rate: float) -> float:
+def _dense_loss(scene: Scene, rate: float) -> float:
     """Degrees between the curve and straight lines through its samples every 1/rate s, on a dense grid
     (the channel evaluated directly: no sampling code of the export)."""
-    rx = scene.rig.joints[0].channels[0]  # type: ignore[attr-defined]
-    step = scene.fps / rate  # type: ignore[attr-defined]
+    rx = scene.rig.joints[0].channels[0]
+    step = scene.fps / rate
     samples = 1.0 + step * np.arange(int(np.ceil(2.0 / step - 1e-9)) + 1)
     dense = np.linspace(1.0, samples[-1], 4001)
     truth = rx.evaluate(dense)[0]
@@ -399,7 +395,7 @@ def test_a_sampled_export_warns_what_moves_between_samples_and_fps_auto_keeps_it
     from optimo_rt.io.native import dumps_native
 
     src = tmp_path / "spike.json"
-    src.write_text(dumps_native(_spike_scene()))  # type: ignore[arg-type]
+    src.write_text(dumps_native(_spike_scene()))
     out = tmp_path / "spike.bvh"
     assert main(["convert", str(src), str(out)]) == 0
     err = capsys.readouterr().err
