@@ -50,6 +50,7 @@ _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "M
 # a still channel written in float32 by another tool's arithmetic (Blender) differs from its value by
 # a few float32 roundings: a relative change this small is no motion
 _STILL_REL = 1e-6
+_ANGLE_TOL = 1e-7  # radians: a rotation channel that moves less holds still
 
 
 def _still(values: FloatArray, at: FloatArray | float | None = None) -> bool:
@@ -509,14 +510,15 @@ def _sampler(g: GltfFile, anim: Any, ch: Any, place: str, width: int) -> Sampler
     return Sampler.of(times, output, interpolation)
 
 
-def _still_or_keyed(keyed: list[FloatArray], frames: FloatArray) -> list[Channel | None]:
-    """Channels of keys; one that does not move holds its value (None: no key at all)."""
+def _still_or_keyed(keyed: list[FloatArray], frames: FloatArray, lengths: bool) -> list[Channel | None]:
+    """Channels of keys; one that does not move holds its value (None: no key at all): angles by
+    ``_ANGLE_TOL`` radians, ``lengths`` (translations) by :func:`_still`."""
     out: list[Channel | None] = []
     for keys in keyed:
         v = keys[:, V]
         if len(frames) == 0:
             out.append(None)
-        elif len(v) < 2 or _still(v[:, None]):
+        elif len(v) < 2 or (_still(v[:, None]) if lengths else np.ptp(v) <= _ANGLE_TOL):
             out.append(Channel(float(v[0])))
         else:
             out.append(Channel(0.0, keys))
@@ -595,7 +597,9 @@ def scene_from_gltf(
             duration = max(duration, float(s.times[-1]) if len(s.times) else 0.0)
             fold = skel.fold.get(k, np.eye(4))
             if target == "translation":
-                translations[k] = _still_or_keyed(translation_keys(s, frames, fps, fold), frames)
+                translations[k] = _still_or_keyed(
+                    translation_keys(s, frames, fps, fold), frames, lengths=True
+                )
                 continue
             place_q = place
 
@@ -608,7 +612,7 @@ def scene_from_gltf(
             else:
                 euler = euler_xyz_track(matrices(s.values), rest[k])
                 keyed = [value_keys(frames, euler[:, a], s.interpolation) for a in range(3)]
-            still = _still_or_keyed(keyed, frames)
+            still = _still_or_keyed(keyed, frames, lengths=False)
             channels[k] = [c if c is not None else Channel(float(rest[k, a])) for a, c in enumerate(still)]
         if stepped:
             g.warnings.append(f"{g.source}: animation {anim_name!r}: STEP channels drawn with flat tangents")
