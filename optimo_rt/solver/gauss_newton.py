@@ -184,9 +184,12 @@ def add_run(
     channel without a hinge), ``residual`` (m, R) the weighted residuals; ``position_a`` (m, P, C) and
     ``position_residual`` (m, P) the positions' derivatives by the channels' angles and their residuals.
 
-    J_s = A_s S_s is formed channel by channel (3 products an entry: S_s is block-diagonal by channel),
-    on the run's own parameters (a channel's slots past its keys' parameters are padding, left out),
-    then the run's J^T J in one symmetric rank-k update (BLAS syrk) over its nodes' residuals."""
+    Torques: J_s = A_s S_s is formed channel by channel (3 products an entry: S_s is block-diagonal by
+    channel), on the run's own parameters (a channel's slots past its keys' parameters are padding,
+    left out), then the run's J^T J in one symmetric rank-k update (BLAS syrk) over its nodes'
+    residuals. Positions depend on the channels' values alone, so their share is S0_s^T (A_s^T A_s)
+    S0_s with the small Gram matrix A_s^T A_s (C x C): C^2 (P + width) products a node where the
+    positions' own J^T J takes P (C width)^2."""
     m, r, c, _ = a.shape
     width = curves.shape[3]
     flat = cols.reshape(-1)
@@ -195,15 +198,21 @@ def add_run(
         return  # the run sees no parameter
     # each channel's rows: (m, C, R, 3) @ (m, C, 3, width)
     jac = (a.transpose(0, 2, 1, 3) @ curves).transpose(0, 2, 1, 3).reshape(m * r, c * width)[:, own]
-    res = residual.reshape(-1)
-    if position_a is not None and position_residual is not None:
-        moved = np.einsum("mpc,mcw->mpcw", position_a, curves[:, :, 0]).reshape(-1, c * width)[:, own]
-        jac = np.concatenate([jac, moved])
-        res = np.concatenate([res, position_residual.reshape(-1)])
     # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
     upper = syrk(2.0, jac.T, trans=0)
     h = upper + np.triu(upper, 1).T
-    out.add(flat[own], h, 2.0 * (res @ jac))
+    g = 2.0 * (residual.reshape(-1) @ jac)
+    if position_a is not None and position_residual is not None:
+        values = curves[:, :, 0]  # (m, C, width)
+        gram = position_a.transpose(0, 2, 1) @ position_a  # (m, C, C)
+        by_channel = gram[:, :, :, None] * values[:, None, :, :]  # (m, C, C, width): G S0
+        left = np.ascontiguousarray(values.transpose(1, 2, 0))  # (C, width, m)
+        right = np.ascontiguousarray(by_channel.transpose(1, 0, 2, 3)).reshape(c, m, c * width)
+        positions = (left @ right).reshape(c * width, c * width)  # S0^T G S0, summed over the run
+        h += 2.0 * positions[np.ix_(own, own)]
+        moved = np.einsum("mp,mpc->mc", position_residual, position_a)  # r^T A_s
+        g += 2.0 * np.einsum("mc,mcw->cw", moved, values).reshape(-1)[own]
+    out.add(flat[own], h, g)
 
 
 def add_diagonal_run(
