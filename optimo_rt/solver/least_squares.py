@@ -12,7 +12,10 @@ session's tolerance and the model promises less than that from there on.
 H comes dense (n x n, solved by LAPACK) or sparse (banded in time: a long clip's, solved by SuperLU's
 sparse LU with a minimum-degree order of H + H^T, which keeps the factors near H's own size: the
 parameters' coupling in time is an interval graph, which has an elimination order without fill).
-``SPARSE_AFTER_PARAMETERS`` is the measured switch (benchmarks/sparse_lm.py).
+``SPARSE_AFTER_PARAMETERS`` is the switch (benchmarks/sparse_lm.py, "switch"): one iteration costs the
+same either way within the noise from 54 to 1,317 parameters (the model's assembly dominates, the
+solve is a tenth of it), and past that the dense matrix's memory grows with n squared (the CMU clip's
+18,327 parameters: 2.7 GB) where the sparse one's grows with the clip.
 """
 
 from __future__ import annotations
