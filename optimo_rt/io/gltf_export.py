@@ -12,6 +12,7 @@ error and no warning (the tests run it).
 from __future__ import annotations
 
 import base64
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,14 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_bytes_atomic
-from optimo_rt.io.gltf import FIRST_FRAME_EXTRA, _rest_rig, _skeleton, open_gltf
+from optimo_rt.io.gltf import (
+    FIRST_FRAME_EXTRA,
+    _rest_rig,
+    _skeleton,
+    check_carried_data,
+    open_gltf,
+    true_bounds,
+)
 from optimo_rt.io.timing import FIRST_FRAME, exact_frames, seconds, time_origin
 from optimo_rt.model.character import generated_character
 from optimo_rt.model.curves import FloatArray
@@ -93,7 +101,9 @@ class _Blob:
 
 
 def _generated_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatArray], bytes]:
-    """A new document with the rig as nodes, the generated mesh and a skin, in metres."""
+    """A new document with the rig as nodes, the generated mesh and a skin, in metres. The nodes' rest
+    is the mesh's bind pose (every angle zero, as its inverse bind matrices): Blender's rest view and
+    its bind pose agree; the motion, constant channels included, is in the animation."""
     import pygltflib
 
     mpu = scene.settings.meters_per_unit
@@ -104,12 +114,9 @@ def _generated_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatAr
     doc = pygltflib.GLTF2(asset=pygltflib.Asset(generator="optimo-rt", version="2.0"))
     doc.buffers = [pygltflib.Buffer(byteLength=0)]
     doc.bufferViews, doc.accessors = [], []
-    for j in rig.joints:
-        rest = np.array([[c.value for c in j.channels]])
+    for j in rig.joints:  # at the bind pose of the generated mesh (all angles zero): one rest for both
         doc.nodes.append(
-            pygltflib.Node(
-                name=j.name, translation=list(j.offset), rotation=quaternions(euler_xyz(rest))[0].tolist()
-            )
+            pygltflib.Node(name=j.name, translation=list(j.offset), rotation=[0.0, 0.0, 0.0, 1.0])
         )
     for i, j in enumerate(rig.joints):
         if j.parent >= 0:
@@ -163,6 +170,8 @@ def _source_document(scene: Scene) -> tuple[Any, list[int], dict[int, FloatArray
             f"the scene's joint(s) {', '.join(missing[:6])} are not in its glTF character",
         ) from None  # fmt: skip
     fold = {scene.rig.index(names[k]): m for k, m in skel.fold.items()}
+    check_carried_data(g, scene.character.skin)
+    true_bounds(g)
     blobs = [g.buffer(i) for i in range(len(doc.buffers))]
     offsets = np.cumsum([0] + [(len(b) + 3) // 4 * 4 for b in blobs])
     data = bytearray()
@@ -303,23 +312,39 @@ def _clean_vertex_data(doc: Any, data: bytes, source: Path) -> bytes:
     return bytes(blob.data)
 
 
-def gltf_bytes(scene: Scene, binary: bool = True, rate: float | None = None) -> bytes:
+def gltf_bytes(
+    scene: Scene, binary: bool = True, rate: float | None = None, also: Sequence[Scene] = ()
+) -> bytes:
     """The scene's motion on its character as .glb (or .gltf with an embedded buffer) bytes, sampled
-    ``rate`` times a second (default: the scene's fps) on the grid of :mod:`optimo_rt.io.timing`."""
-    import pygltflib
+    ``rate`` times a second (default: the scene's fps) on the grid of :mod:`optimo_rt.io.timing`;
+    the motions of ``also`` (scenes of the same rig: a file's other animations) follow as more
+    animations."""
 
     doc, node_of, fold, data = _source_document(scene) if scene.character else _generated_document(scene)
     if scene.character:
         data = _clean_vertex_data(doc, data, Path(scene.character.path))
+    doc.animations = []
+    data = _prune(doc, data)  # the file's own animations go: their accessors and bytes too
+    blob = _Blob(doc, data)
+    for motion in (scene, *also):
+        if motion.rig.names != scene.rig.names:
+            raise InputError(motion.name, "", f"its rig is not {scene.name}'s: one file holds one rig")
+        doc.animations.append(_motion(motion, blob, node_of, fold, rate))
+    return _finish(doc, blob, binary)
+
+
+def _motion(
+    scene: Scene, blob: _Blob, node_of: list[int], fold: dict[int, FloatArray], rate: float | None
+) -> Any:
+    """The scene's motion as a glTF animation (its samplers' data added to ``blob``)."""
+    import pygltflib
+
     frames = exact_frames(scene, rate)
     angles = pose_angles(scene, frames)
     local = euler_xyz(angles)  # (F, J, 3, 3)
     for j, m in fold.items():
         local[:, j] = np.linalg.inv(m[:3, :3]) @ local[:, j]
     quats = _continuous(quaternions(local)).astype("f4")
-    doc.animations = []
-    data = _prune(doc, data)  # the file's own animations go: their accessors and bytes too
-    blob = _Blob(doc, data)
     times = blob.add(seconds(frames, scene).astype("f4").reshape(-1, 1), "SCALAR", 5126, minmax=True)
     samplers, channels = [], []
     for j in range(len(scene.rig.joints)):
@@ -344,7 +369,11 @@ def gltf_bytes(scene: Scene, binary: bool = True, rate: float | None = None) -> 
     origin = time_origin(scene)
     extras = {} if origin == FIRST_FRAME else {FIRST_FRAME_EXTRA: origin}
     name = scene.name or "optimo-rt"
-    doc.animations = [pygltflib.Animation(name=name, samplers=samplers, channels=channels, extras=extras)]
+    return pygltflib.Animation(name=name, samplers=samplers, channels=channels, extras=extras)
+
+
+def _finish(doc: Any, blob: _Blob, binary: bool) -> bytes:
+    """The document's bytes: .glb with its binary chunk, or .gltf with images and buffer as data URIs."""
     if not binary:  # a .gltf embeds images as data URIs (never also as a buffer view)
         for image in doc.images or []:
             if image.bufferView is not None:
@@ -366,5 +395,6 @@ def gltf_bytes(scene: Scene, binary: bool = True, rate: float | None = None) -> 
     return text.encode("utf-8")
 
 
-def save_gltf(scene: Scene, path: str | Path, rate: float | None = None) -> None:
-    write_bytes_atomic(path, gltf_bytes(scene, binary=str(path).lower().endswith(".glb"), rate=rate))
+def save_gltf(scene: Scene, path: str | Path, rate: float | None = None, also: Sequence[Scene] = ()) -> None:
+    binary = str(path).lower().endswith(".glb")
+    write_bytes_atomic(path, gltf_bytes(scene, binary=binary, rate=rate, also=also))
