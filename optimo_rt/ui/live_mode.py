@@ -10,7 +10,7 @@ shape and start nothing. UI thread: :meth:`LiveMode.poll`, once a frame; no imgu
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from optimo_rt.model.commands import Document
 from optimo_rt.model.curves import FloatArray
@@ -34,7 +34,11 @@ class _Job:
     x: FloatArray | None = None
     error: str = ""
     cancelled: bool = False
-    done: bool = False
+    finished: threading.Event = field(default_factory=threading.Event)
+
+    @property
+    def done(self) -> bool:
+        return self.finished.is_set()
 
 
 class LiveMode:
@@ -107,16 +111,12 @@ class LiveMode:
             except Exception as e:  # shown in the status bar, never a traceback in the editor
                 job.error = f"{type(e).__name__}: {e}"
             finally:
-                job.done = True
+                job.finished.set()
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until the re-optimization in hand ended (tests, benchmarks); whether it did."""
-        if self._job is None:
-            return True
-        acquired = self._lock.acquire(timeout=-1 if timeout is None else timeout)
-        if acquired:
-            self._lock.release()
-        return acquired and (self._job is None or self._job.done)
+        job = self._job
+        return job is None or job.finished.wait(timeout)
 
     def ghost(self, document: Scene) -> Scene | None:
         """The scene the last live edit started from, while its result is the ``document``."""
