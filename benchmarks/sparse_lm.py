@@ -13,8 +13,10 @@ measured in the same run.
   result with the defaults (capped at ``--max-seconds``), against L-BFGS's time for 10 evaluations in
   the same run; evaluations, seconds, the result check and the true torque reduction (Pinocchio's
   reference, tests/reference.py, when installed).
+- ``crossover``: Levenberg-Marquardt against L-BFGS, each to its own end, on the first 2 %, 5 % and
+  10 % of 131_01: the cost each reaches and its time (where the default should stop choosing LM).
 
-    python -m benchmarks.sparse_lm [--json] [--parts switch growth agreement clips] [--max-seconds 900]
+    python -m benchmarks.sparse_lm [--json] [--parts PART ...] [--max-seconds 900]
 """
 
 from __future__ import annotations
@@ -45,13 +47,15 @@ from optimo_rt.solver.session import SessionResult, SolverOptions, ThreadSession
 CMU = ROOT.parent / "shared" / "data" / "bvh" / "cmu_via_bvh11"
 REDUCE_DEGREES = 0.5
 FRACTIONS = (0.1, 0.25, 0.5, 1.0)
-PARTS = ("switch", "growth", "agreement", "clips")
+PARTS = ("switch", "growth", "agreement", "clips", "crossover")
+CROSSOVER_FRACTIONS = (0.02, 0.05, 0.1)
 FORMATS = {
     "dense_ms": "{:.0f}", "sparse_ms": "{:.0f}", "dense_over_sparse": "{:.2f}", "frames": "{:.0f}",
     "iteration_s": "{:.2f}", "clip_ratio": "{:.1f}", "time_ratio": "{:.1f}", "dense_cost": "{:.6g}",
     "sparse_cost": "{:.6g}", "cost_difference": "{:.1e}", "dense_s": "{:.1f}", "sparse_s": "{:.1f}",
     "lm_s": "{:.0f}", "lm_cost": "{:.4g}", "check_relative_error": "{:.1e}", "true_reduction": "{:.1%}",
-    "lbfgs_10_s": "{:.0f}", "lbfgs_10_cost": "{:.4g}", "lm_over_lbfgs_10": "{:.1f}",
+    "lbfgs_10_s": "{:.0f}", "lbfgs_cost": "{:.4g}", "lbfgs_s": "{:.0f}", "lbfgs_10_cost": "{:.4g}",
+    "lm_over_lbfgs_10": "{:.1f}",
 }  # fmt: skip
 
 
@@ -205,22 +209,47 @@ def clip_rows(max_seconds: float) -> list[dict[str, object]]:
     return rows
 
 
+def crossover_rows(max_seconds: float) -> list[dict[str, object]]:
+    """Levenberg-Marquardt against L-BFGS, each to its own end (capped), on growing cuts of 131_01:
+    where the default algorithm should stop choosing Levenberg-Marquardt."""
+    clip = reduced(CMU / "131_01.bvh")
+    rows: list[dict[str, object]] = []
+    for fraction in CROSSOVER_FRACTIONS:
+        problem = build_problem(cut(clip, fraction))
+        lm, lm_s = run(problem, SolverOptions(algorithm="lm"), max_seconds)
+        lbfgs, lbfgs_s = run(problem, SolverOptions(algorithm="lbfgs"), max_seconds)
+        rows.append({
+            "clip": f"131_01 first {fraction:.0%}",
+            "parameters": problem.n,
+            "lm_cost": lm.total,
+            "lm_evaluations": lm.evaluations,
+            "lm_s": lm_s,
+            "lm_stopped": lm.stopped_reason,
+            "lbfgs_cost": lbfgs.total,
+            "lbfgs_evaluations": lbfgs.evaluations,
+            "lbfgs_s": lbfgs_s,
+            "lbfgs_stopped": lbfgs.stopped_reason,
+        })  # fmt: skip
+    return rows
+
+
 def main() -> None:
     p = parser(__doc__ or "")
     p.add_argument("--parts", nargs="*", default=list(PARTS), choices=PARTS)
     p.add_argument("--max-seconds", type=float, default=900.0, help="a run is stopped after this long")
     args = p.parse_args()
     has_clips = (CMU / "131_01.bvh").exists() and (CMU / "131_03.bvh").exists()
-    if not has_clips and {"growth", "clips"} & set(args.parts):
-        print(f"no CMU clips in {CMU}: growth and clips skipped", file=sys.stderr)
+    if not has_clips and {"growth", "clips", "crossover"} & set(args.parts):
+        print(f"no CMU clips in {CMU}: growth, clips and crossover skipped", file=sys.stderr)
     makers = {
         "switch": switch_rows,
         "growth": growth_rows,
         "agreement": lambda: agreement_rows(args.max_seconds),
         "clips": lambda: clip_rows(args.max_seconds),
+        "crossover": lambda: crossover_rows(args.max_seconds),
     }
     for part in args.parts:
-        if part in ("growth", "clips") and not has_clips:
+        if part in ("growth", "clips", "crossover") and not has_clips:
             continue
         rows = makers[part]()
         if not args.json:
