@@ -28,7 +28,7 @@ from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.joint_limits import SOURCE_KEYED
 from optimo_rt.model.plausibility import judge
-from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
+from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, free_body
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
@@ -615,6 +615,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     )
     g = scene.settings.gravity
     print(f"gravity {g[0]:g} {g[1]:g} {g[2]:g} m/s^2" + (" (none, as in OptiMo)" if not any(g) else ""))
+    print(root_line(scene))
     for line in problem.warnings:
         _warn(line)
     ik = rig.ik_joints()
@@ -631,6 +632,9 @@ def cmd_info(args: argparse.Namespace) -> int:
                 chans.append(f"{axis}: {len(c.keys)} keys")
             elif c.value != 0.0:
                 chans.append(f"{axis} = {c.value:g}")
+        for axis, c in zip(POSITION_CHANNELS, j.translation or (), strict=False):
+            if c.animated:
+                chans.append(f"{axis}: {len(c.keys)} keys")
         print(f"{'  ' * depth}{j.name}{tag}" + (f"   {', '.join(chans)}" if chans else ""))
     for h in rig.ik_handles:
         chans = [
@@ -647,6 +651,16 @@ def cmd_info(args: argparse.Namespace) -> int:
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
     return 0
+
+
+def root_line(scene: Scene) -> str:
+    """``info``'s line on the root: which body a free root frees, or where a fixed one is held."""
+    rig = scene.rig
+    if scene.settings.root == "free":
+        name = rig.joints[free_body(rig)].name
+        return f"root free: {name} goes where its curves take it, nothing holds it"
+    name = next(j.name for j in rig.joints if j.parent < 0)
+    return f"root fixed: {name} is held at its offset (as in OptiMo)"
 
 
 def _print_limits(scene: Scene, problem: Problem) -> None:

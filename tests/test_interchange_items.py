@@ -192,7 +192,7 @@ def test_bvh_frame_time_is_exact_when_the_range_is_not_whole(tmp_path: Path) -> 
     root = bvhio.readAsHierarchy(str(out))
     frames = 1.0 + np.arange(len(root.Keyframes))
     assert frames[-1] >= run.max_frame and frames[-2] < run.max_frame
-    ours = world_matrices(run, pose_angles(run, frames))
+    ours = world_matrices(run, pose_angles(run, frames), frames)  # the hip travels (its translation)
     worst = 0.0
     for f in range(0, len(frames), 4):
         root.loadPose(f)

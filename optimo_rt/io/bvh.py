@@ -1,10 +1,12 @@
 """BVH: export of the sampled motion, and import of a BVH file as a scene.
 
-Export: every joint is written with ``Zrotation Yrotation Xrotation`` channels (BVH applies them in
-the order listed, which is ``R = Rz Ry Rx``, the rig's Euler XYZ) in degrees; the root also carries
-its position (its translation channels where it has them). A joint with no children ends in an
-``End Site`` of zero length. Samples are ``1 / rate`` s apart (Frame Time), from the first frame on
-(:mod:`optimo_rt.io.timing`); a scene with several roots is refused (BVH holds one skeleton).
+Export: every joint is written with ``Zrotation Yrotation Xrotation`` channels (BVH applies them in the
+order listed, which is ``R = Rz Ry Rx``, the rig's Euler XYZ) in degrees; the root also carries its
+position (its translation channels where it has them), and so does every joint with translation channels
+(positions in its parent's frame, replacing the offset, as BVH reads position channels). A joint with no
+children ends in an ``End Site`` of zero length. Samples are ``1 / rate`` s apart (Frame Time), from the
+first frame on (:mod:`optimo_rt.io.timing`); a scene with several roots is refused (BVH holds one
+skeleton).
 
 Import: see :func:`scene_from_bvh`.
 """
@@ -22,9 +24,9 @@ from optimo_rt.io.names import export_names
 from optimo_rt.io.timing import export_rate, uniform_frames
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
 from optimo_rt.model.ik import euler_xyz_track
-from optimo_rt.model.pose import pose_angles, root_positions
+from optimo_rt.model.pose import joint_offsets, pose_angles
 from optimo_rt.model.rig import Joint, Rig, euler_xyz
-from optimo_rt.model.scene import Scene, Settings
+from optimo_rt.model.scene import Scene, Settings, default_root
 
 
 def sample_frames(scene: Scene, rate: float | None = None) -> FloatArray:
@@ -71,7 +73,7 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
         lines.append(f"{pad}{kind} {name[j.name]}")
         lines.append(f"{pad}{{")
         lines.append(f"{pad}  OFFSET {' '.join(repr(float(x)) for x in j.offset)}")
-        if j.parent < 0:
+        if j.parent < 0 or j.translation is not None:  # a translating joint: positions in its parent's frame
             lines.append(f"{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation")
         else:
             lines.append(f"{pad}  CHANNELS 3 Zrotation Yrotation Xrotation")
@@ -82,10 +84,13 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
     frame_time = 1.0 / export_rate(scene, rate)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time!r}"]
     deg = np.degrees(angles)
-    root_pos = root_positions(scene, frames)[:, roots[0]]
+    place = joint_offsets(scene, frames)
+    placed = [i == roots[0] or rig.joints[i].translation is not None for i in order]
     for f in range(len(frames)):
-        values: list[float] = list(root_pos[f])
-        for i in order:
+        values: list[float] = []
+        for i, positions in zip(order, placed, strict=True):
+            if positions:
+                values += list(place[f, i])
             values += [deg[f, i, 2], deg[f, i, 1], deg[f, i, 0]]
         lines.append(" ".join(repr(float(v)) for v in values))
     return "\n".join(lines) + "\n"
@@ -239,8 +244,9 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
     written back as End Sites), offsets,
     one key per frame on every rotation channel (converted exactly to the rig's Euler XYZ,
     ``R = Rz Ry Rx``, whatever the joint's channel order), frame 1 = the file's first frame at
-    1 / Frame Time fps, and the root's translation as channels that play back and export (the dynamics
-    keep the paper's fixed root)."""
+    1 / Frame Time fps, and position channels (the root's, or any joint's: in its parent's frame) as
+    translation channels. A clip whose free body translates gets ``root: free``
+    (:func:`optimo_rt.model.scene.default_root`)."""
     motion = read_bvh(path)
     source = str(path)
     warnings: list[str] = []
@@ -301,7 +307,7 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
         fps = float(round(fps))
     scene = Scene(
         rig=rig, min_frame=1.0, max_frame=float(max(count, 2)), fps=fps,
-        settings=Settings(meters_per_unit=meters), name=Path(path).stem,
+        settings=Settings(meters_per_unit=meters, root=default_root(rig)), name=Path(path).stem,
     )  # fmt: skip
     return scene, warnings
 

@@ -49,7 +49,7 @@ def export_losses(scene: Scene, fmt: str) -> list[str]:
         changed = [
             name
             for name in ("gravity", "seconds_per_frame", "samples_per_frame", "selected", "max_evaluations",
-                         "joint_limits", "keep_keyed_extent")
+                         "joint_limits", "keep_keyed_extent", "root")
             if getattr(s, name) != getattr(_DEFAULT, name)
         ]
         if changed:
@@ -65,5 +65,5 @@ def export_losses(scene: Scene, fmt: str) -> list[str]:
         names = ", ".join(h.name for h in scene.rig.ik_handles)
         out.append(f"the IK handles ({names}): their joints' solved rotations are written instead")
     if "translation" not in holds and any(j.translation is not None for j in scene.rig.joints):
-        out.append("the root's translation channels: the root stays at its offset")
+        out.append("the translation channels: the joints stay at their offsets")
     return [f"{fmt} cannot hold {item}" for item in out]

@@ -2,12 +2,13 @@
 
 - The skin's joints become the rig, named as in the file; non-joint ancestors of a root joint are
   folded into its offset and rest rotation. Scales other than 1 on the skeleton are not supported.
-- The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler
-  channel, quaternions turned into continuous Euler XYZ curves, a root joint's translation into its
-  translation channels (see :mod:`optimo_rt.io.gltf_samplers` for what LINEAR, STEP and CUBICSPLINE
-  become: LINEAR exactly linear segments on broken keys, which the optimizer holds). Time 0 s is
-  frame 1, unless the file names its first frame (``extras.optimo_rt_first_frame`` on the animation,
-  as optimo-rt writes it). Other joints' translations and scales are held at rest (a warning).
+- The chosen animation (the first by default) becomes keys: one key per keyframe on each Euler channel,
+  quaternions turned into continuous Euler XYZ curves, a joint's translation into its translation
+  channels, in its parent's frame as glTF's (see :mod:`optimo_rt.io.gltf_samplers` for what LINEAR, STEP
+  and CUBICSPLINE become: LINEAR exactly linear segments on broken keys, which the optimizer holds). Time
+  0 s is frame 1, unless the file names its first frame (``extras.optimo_rt_first_frame`` on the
+  animation, as optimo-rt writes it). Scales are held at rest (a warning). A character whose free body
+  translates (:func:`optimo_rt.model.scene.default_root`) gets ``root: free``.
 - The mesh keeps 4 influences per vertex; a file with more keeps the 4 largest (a warning). The
   base-colour texture is read as PNG or JPEG (Pillow); a missing or unreadable one falls back to the
   material's base colour (a warning).
@@ -40,7 +41,7 @@ from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
 from optimo_rt.model.curves import Channel, FloatArray, V
 from optimo_rt.model.ik import euler_xyz_from_matrix, euler_xyz_track
 from optimo_rt.model.rig import Joint, Rig
-from optimo_rt.model.scene import CharacterRef, Scene, Settings
+from optimo_rt.model.scene import CharacterRef, Scene, Settings, default_root
 
 DEFAULT_FPS = 24.0
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
@@ -435,7 +436,7 @@ def _still_or_keyed(keyed: list[FloatArray], frames: FloatArray) -> list[Channel
 def _translation(
     moved: list[Channel | None] | None, offset: tuple[float, float, float]
 ) -> tuple[Channel, Channel, Channel] | None:
-    """A root's translation channels (its offset where an axis has none); None when nothing moves."""
+    """A joint's translation channels (its offset where an axis has none); None when nothing moves."""
     if moved is None or not any(c is not None and c.animated for c in moved):
         return None
     full = [c if c is not None else Channel(offset[a]) for a, c in enumerate(moved)]
@@ -472,10 +473,8 @@ def scene_from_gltf(
                 continue
             k = node_to_joint[node]
             target = ch.target.path
-            if target not in ("rotation", "translation") or (
-                target == "translation" and skel.parents[k] >= 0
-            ):
-                ignored.add(target if target != "translation" else "translation (other than a root's)")
+            if target not in ("rotation", "translation"):
+                ignored.add(target)
                 continue
             s = _sampler(g, anim, ch, place, 4 if target == "rotation" else 3)
             stepped = stepped or s.interpolation == "STEP"
@@ -517,7 +516,7 @@ def scene_from_gltf(
     )  # fmt: skip
     rig = Rig(joints)
     height = rig.size()
-    settings = Settings()
+    settings = Settings(root=default_root(rig))
     if height > 10.0:
         settings = replace(settings, meters_per_unit=0.01)
         g.warnings.append(

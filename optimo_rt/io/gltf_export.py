@@ -24,7 +24,7 @@ from optimo_rt.io.gltf import FIRST_FRAME_EXTRA, _rest_rig, _skeleton, open_gltf
 from optimo_rt.io.timing import FIRST_FRAME, exact_frames, seconds, time_origin
 from optimo_rt.model.character import generated_character
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.pose import pose_angles, root_positions
+from optimo_rt.model.pose import joint_offsets, pose_angles
 from optimo_rt.model.rig import Rig, euler_xyz
 from optimo_rt.model.scene import Scene
 
@@ -329,7 +329,7 @@ def gltf_bytes(scene: Scene, binary: bool = True, rate: float | None = None) -> 
         channels.append(pygltflib.AnimationChannel(sampler=len(samplers) - 1, target=target))
     # a root's translation channels (mocap) travel: in the document's units, in the folded parent's frame
     scale = 1.0 if scene.character else scene.settings.meters_per_unit
-    moved = root_positions(scene, frames) * scale
+    moved = joint_offsets(scene, frames) * scale
     for j, joint in enumerate(scene.rig.joints):
         if joint.translation is None:
             continue

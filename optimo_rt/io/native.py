@@ -2,10 +2,11 @@
 
 {"format": "optimo-rt-scene", "version": 1, "name", "frames": {"min", "max", "fps"},
  "joints": [{"name", "parent", "offset", "channels": {"rot_x": {"value", "keys"}, ...},
-             "limits": {"rot_z": [lo, hi], ...}}],   (optional: the joint's own limits, radians)
+             "limits": {"rot_z": [lo, hi], ...},   (optional: the joint's own limits, radians)
+             "translation": {"pos_x": {"value", "keys"}, ...}}],   (optional: in the parent's frame)
  (a key: [t, v, theta, t_b, t_f], or [t, v, theta_out, t_b, t_f, theta_in] with broken tangents)
  "ik_handles": [{"name", "root", "end_effector", "channels": {"pos_x": ...}}],
- "settings": {...}}
+ "settings": {..., "root": "fixed" | "free"}}
 Joints are listed parent before child; ``parent`` is a name or null.
 """
 
@@ -28,7 +29,15 @@ from optimo_rt.model.rig import (
     Rig,
 )
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
-from optimo_rt.model.scene import DEFAULT_REGULARIZATION, CharacterRef, Kernel, Scene, Settings, Weights
+from optimo_rt.model.scene import (
+    DEFAULT_REGULARIZATION,
+    ROOT_MODES,
+    CharacterRef,
+    Kernel,
+    Scene,
+    Settings,
+    Weights,
+)
 from optimo_rt.model.terms import TermSpec
 
 FORMAT = "optimo-rt-scene"
@@ -75,6 +84,7 @@ def settings_doc(s: Settings) -> dict[str, Any]:
         "terms": [term_doc(t) for t in s.terms],
         "joint_limits": s.joint_limits,
         "keep_keyed_extent": s.keep_keyed_extent,
+        "root": s.root,
     }
 
 
@@ -251,7 +261,16 @@ def read_settings(node: Node, names: set[str]) -> Settings:
         torque_weight=_weight(node.get_or("torque_weight", 1.0)),
         joint_limits=_flag(node.get_or("joint_limits", None), Settings.joint_limits),
         keep_keyed_extent=_flag(node.get_or("keep_keyed_extent", None), Settings.keep_keyed_extent),
+        root=_root(node.get_or("root", Settings.root)),
     )
+
+
+def _root(node: Node) -> str:
+    """``settings.root``: fixed (absent: a scene written before free roots) or free."""
+    mode = node.string()
+    if mode not in ROOT_MODES:
+        raise node.fail(f"{mode!r} is no root mode: fixed or free")
+    return mode
 
 
 def read_rig(root: Node) -> Rig:
@@ -274,9 +293,7 @@ def read_rig(root: Node) -> Rig:
         if own is not None:
             joints[-1] = replace(joints[-1], limits=own)
         moved = jn.get_or("translation", None)
-        if moved.value is not None:
-            if parent != -1:
-                raise moved.fail("only a root joint has translation channels")
+        if moved.value is not None:  # in the parent's frame (a root's: the world's)
             tr = _channels(moved, POSITION_CHANNELS)
             joints[-1] = replace(joints[-1], translation=(tr[0], tr[1], tr[2]))
     if not joints:

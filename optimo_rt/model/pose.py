@@ -74,7 +74,7 @@ def pose_angles(scene: Scene, times: FloatArray, sampler: JointSampler | None = 
             while k >= 0:
                 ancestors.append(k)
                 k = rig.joints[k].parent
-            rot, pos = forward_kinematics(rig, angles, sorted(ancestors))
+            rot, pos = forward_kinematics(rig, angles, sorted(ancestors), joint_offsets(scene, t))
             prot, ppos = rot[:, solver.parent], pos[:, solver.parent]
         else:
             prot, ppos = np.broadcast_to(np.eye(3), (len(t), 3, 3)), np.zeros((len(t), 3))
@@ -82,8 +82,9 @@ def pose_angles(scene: Scene, times: FloatArray, sampler: JointSampler | None = 
     return angles
 
 
-def root_positions(scene: Scene, times: FloatArray) -> FloatArray:
-    """Offsets (T, J, 3) at frames ``times``: a root's translation channels where it has them."""
+def joint_offsets(scene: Scene, times: FloatArray) -> FloatArray:
+    """Each joint's position in its parent's frame (T, J, 3) at frames ``times``, scene units: its
+    translation channels where it has them (a root's: its world position), else its offset."""
     t = np.atleast_1d(np.asarray(times, dtype=np.float64))
     out = np.broadcast_to(scene.rig.offsets(), (len(t), len(scene.rig.joints), 3)).copy()
     for i, j in enumerate(scene.rig.joints):
@@ -95,25 +96,11 @@ def root_positions(scene: Scene, times: FloatArray) -> FloatArray:
 
 def world_matrices(scene: Scene, angles: FloatArray, times: FloatArray | None = None) -> FloatArray:
     """4x4 world transforms (T, J, 4, 4) of every joint for angles (T, J, 3), in scene units; with the
-    frames ``times`` (T,), roots with translation channels travel as those say."""
-    rot, pos = forward_kinematics(scene.rig, angles)
-    if times is not None:
-        moved = root_positions(scene, times) - scene.rig.offsets()
-        pos = pos.copy()
-        for i, j in enumerate(scene.rig.joints):
-            if j.translation is not None:
-                below = _subtree(scene, i)
-                pos[:, below] += moved[:, i][:, None, :]
+    frames ``times`` (T,), joints with translation channels move as those say, in their parent's frame."""
+    offsets = None if times is None else joint_offsets(scene, times)
+    rot, pos = forward_kinematics(scene.rig, angles, offsets=offsets)
     m = np.zeros((*rot.shape[:2], 4, 4))
     m[..., :3, :3] = rot
     m[..., :3, 3] = pos
     m[..., 3, 3] = 1.0
     return m
-
-
-def _subtree(scene: Scene, root: int) -> list[int]:
-    out = [root]
-    for k in range(root + 1, len(scene.rig.joints)):
-        if scene.rig.joints[k].parent in out:
-            out.append(k)
-    return out

@@ -44,9 +44,10 @@ NO_LIMITS: Limits3 = (None, None, None)
 
 @dataclass(frozen=True)
 class Joint:
-    """``translation``: a root's animated position (pos_x, pos_y, pos_z, scene units), replacing its
-    offset when the motion plays or is exported (mocap roots travel); the dynamics keep the fixed root
-    at ``offset``. None for every other joint.
+    """``translation``: the joint's animated position (pos_x, pos_y, pos_z, scene units) in its
+    parent's frame (a root's: in the world), replacing its offset when the motion plays, is exported and
+    in the free-root dynamics (mocap roots travel; a glTF or BVH joint below the root may translate
+    too: the Fox's hip under its still root). None for a joint held at its offset.
 
     ``limits``: the joint's own limits per rotation channel (rot_x, rot_y, rot_z; None where the joint
     has none of its own and takes the anatomical table's or its keyed extent), or None for none at all."""
@@ -156,28 +157,51 @@ def euler_xyz(angles: FloatArray) -> FloatArray:
 
 
 def forward_kinematics(
-    rig: Rig, angles: FloatArray, only: Sequence[int] | None = None
+    rig: Rig, angles: FloatArray, only: Sequence[int] | None = None, offsets: FloatArray | None = None
 ) -> tuple[FloatArray, FloatArray]:
     """World rotations (N, J, 3, 3) and positions (N, J, 3) for joint angles (N, J, 3).
 
     ``only`` (joint indices, parent-before-child, closed under parents) limits the work to those joints;
-    other entries are left undefined.
+    other entries are left undefined. ``offsets``: each joint's position in its parent's frame per
+    sample (N, J, 3), where translation channels move joints (:func:`optimo_rt.model.pose.joint_offsets`);
+    None: the rest offsets.
     """
     n, count = angles.shape[0], len(rig.joints)
     rot = np.empty((n, count, 3, 3))
     pos = np.empty((n, count, 3))
     order = list(range(count)) if only is None else list(only)
     local = euler_xyz(angles[:, order])
-    offsets = rig.offsets()
+    rest = rig.offsets()
     for k, i in enumerate(order):
         p = rig.joints[i].parent
+        place = rest[i] if offsets is None else offsets[:, i]
         if p < 0:
             rot[:, i] = local[:, k]
-            pos[:, i] = offsets[i]
+            pos[:, i] = place
         else:
             rot[:, i] = rot[:, p] @ local[:, k]
-            pos[:, i] = pos[:, p] + rot[:, p] @ offsets[i]
+            lever = rot[:, p] @ place if offsets is None else np.einsum("nab,nb->na", rot[:, p], place)
+            pos[:, i] = pos[:, p] + lever
     return rot, pos
+
+
+def moves(joint: Joint) -> bool:
+    """Whether a joint's own channels animate it (a rotation or a translation curve with keys)."""
+    return any(c.animated for c in joint.channels + (joint.translation or ()))
+
+
+def free_body(rig: Rig) -> int:
+    """The body a free root frees: the first joint from the root down that moves. Still joints above
+    it, each with this one child (the Fox's ``_rootJoint`` and ``b_Root_00`` above its hip), stay where
+    they are, part of the world; a still root with several children is the free body itself."""
+    roots = [i for i, j in enumerate(rig.joints) if j.parent < 0]
+    i = roots[0]
+    while not moves(rig.joints[i]):
+        kids = rig.children(i)
+        if len(kids) != 1 or not rig.children(kids[0]):
+            break
+        i = kids[0]
+    return i
 
 
 @dataclass(frozen=True)

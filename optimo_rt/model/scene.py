@@ -14,7 +14,7 @@ import numpy as np
 from optimo_rt.errors import InputError
 from optimo_rt.model import limits
 from optimo_rt.model.curves import T_B, T_F, Channel, FloatArray, T, V
-from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Rig
+from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Rig, free_body
 from optimo_rt.model.terms import TermSpec
 
 
@@ -93,6 +93,10 @@ class Settings:
     ``joint_limits``: keep every joint inside its limits (its own, the anatomical table's or its keyed
     extent and a margin: :mod:`optimo_rt.model.joint_limits`); off, the optimizer knows no limits.
     ``keep_keyed_extent``: keep every channel within its keyed extent and margin (the animator's intent).
+    ``root``: ``"fixed"``, the paper's character hanging from a root nailed to the world at its offset
+    (a waving arm, a tail), or ``"free"``: the free body (:func:`optimo_rt.model.rig.free_body`) goes
+    where its translation and rotation curves take it, nothing holds it, and what the world would have
+    to apply to it is the residual root wrench (:mod:`optimo_rt.solver.root_wrench`).
     """
 
     weights: Weights = field(default_factory=Weights)
@@ -106,6 +110,17 @@ class Settings:
     torque_weight: float = 1.0
     joint_limits: bool = True  # the optimizer keeps every joint inside its limits (model.joint_limits)
     keep_keyed_extent: bool = True  # ... and every channel inside its keyed extent and margin
+    root: str = "fixed"  # one of ROOT_MODES
+
+
+ROOT_MODES = ("fixed", "free")
+
+
+def default_root(rig: Rig) -> str:
+    """The root an imported character starts with: free where its free body's position is keyed (a
+    walk, mocap: the body travels), fixed otherwise (a character on the spot, as in the paper)."""
+    j = rig.joints[free_body(rig)]
+    return "free" if j.translation is not None and any(c.animated for c in j.translation) else "fixed"
 
 
 @dataclass(frozen=True)
@@ -243,6 +258,7 @@ def check_scene(scene: Scene, source: str) -> None:
     _bounded(source, "settings: samples_per_frame", s.samples_per_frame, 1, limits.MAX_SAMPLES_PER_FRAME)
     _bounded(source, "settings: max_evaluations", s.max_evaluations, 1, limits.MAX_EVALUATIONS)
     _bounded(source, "settings: torque_weight", s.torque_weight, 0.0, limits.MAX_WEIGHT)
+    check_root(s.root, source, "settings: root")
     check_weights(s.weights, source, "settings: weights")
     for t in s.terms:
         _bounded(source, f"settings: term {t.label} weight", t.weight, 0.0, limits.MAX_WEIGHT)
@@ -263,6 +279,12 @@ def check_scene(scene: Scene, source: str) -> None:
             for name, c in zip(POSITION_CHANNELS, h.channels, strict=True):
                 _check_channel(c, source, f"{prefix}IK handle {h.name!r}: {name}", metres)
     check_samples(len_samples(scene), len(scene.rig.joints), source, "frames")
+
+
+def check_root(root: object, source: str, place: str) -> None:
+    """Refuse a root mode other than those of :data:`ROOT_MODES`."""
+    if root not in ROOT_MODES:
+        raise InputError(source, place, f"{root!r} is no root mode (fixed or free)")
 
 
 def len_samples(scene: Scene) -> int:
