@@ -151,3 +151,150 @@ def torque_integral(scene: Scene, nodes: int = 16, piece: float = 0.25) -> float
     t, wt = np.concatenate(ts), np.concatenate(ws)
     tau = PinocchioRig(scene).torques(*motion(scene, t))
     return float(np.dot(wt * scene.seconds_per_frame, (tau * tau).sum(axis=1)))
+
+
+def _euler(angles: np.ndarray) -> np.ndarray:
+    """Rz(z) Ry(y) Rx(x) for one (x, y, z) triple, written out here."""
+    x, y, z = angles
+    rx = np.array([[1, 0, 0], [0, np.cos(x), -np.sin(x)], [0, np.sin(x), np.cos(x)]])
+    ry = np.array([[np.cos(y), 0, np.sin(y)], [0, 1, 0], [-np.sin(y), 0, np.cos(y)]])
+    rz = np.array([[np.cos(z), -np.sin(z), 0], [np.sin(z), np.cos(z), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def _axis(k: int) -> np.ndarray:
+    return np.eye(3)[k]
+
+
+def angular_motion(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """R, omega and alpha (in the parent's frame) of R = Rz Ry Rx with Euler angles q (x, y, z), their
+    rates v and accelerations a: omega = z' e_z + y' Rz e_y + x' Rz Ry e_x, differentiated by hand."""
+    x, y, z = q
+    rz, rzy = _euler(np.array([0, 0, z])), _euler(np.array([0, y, z]))
+    ey, ex = rz @ _axis(1), rzy @ _axis(0)
+    w_z = v[2] * _axis(2)
+    w_zy = w_z + v[1] * ey
+    omega = w_zy + v[0] * ex
+    alpha = a[2] * _axis(2) + a[1] * ey + v[1] * np.cross(w_z, ey) + a[0] * ex + v[0] * np.cross(w_zy, ex)
+    return _euler(np.array([x, y, z])), omega, alpha
+
+
+def translation_motion(scene: Scene, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions in the parent's frame (offset where a joint has no translation channels), velocities
+    and accelerations (N, J, 3) in SI units at frames t, from this module's own Bezier evaluation."""
+    spf, mpu = scene.seconds_per_frame, scene.settings.meters_per_unit
+    n, joints = len(t), len(scene.rig.joints)
+    p, v, a = np.zeros((n, joints, 3)), np.zeros((n, joints, 3)), np.zeros((n, joints, 3))
+    for i, j in enumerate(scene.rig.joints):
+        p[:, i] = np.array(j.offset) * mpu
+        for axis, c in enumerate(j.translation or ()):
+            value, d1, d2 = bezier(c, t)
+            p[:, i, axis], v[:, i, axis], a[:, i, axis] = value * mpu, d1 * mpu / spf, d2 * mpu / spf**2
+    return p, v, a
+
+
+class PinocchioFreeFlyer:
+    """The subtree of joint ``body`` as a Pinocchio model with a ``JointModelFreeFlyer`` root (placed at
+    the still parent's world frame, from this module's own FK), three prismatic joints (x, y, z in the
+    parent's frame) for each joint of ``slides`` below it, then three revolute joints z, y, x per joint
+    with children, and the same box bones as :class:`PinocchioRig`. ``held``: the free flyer stays at
+    the joint's offset (a fixed root) whatever its translation channels say."""
+
+    def __init__(self, scene: Scene, body: int, slides: frozenset[int], held: bool = False) -> None:
+        import pinocchio as pin
+
+        rig = scene.rig
+        mpu = scene.settings.meters_per_unit
+        self.scene, self.body, self.slides, self.held, self.pin = scene, body, slides, held, pin
+        self.model = pin.Model()
+        self.model.gravity.linear = np.array(scene.settings.gravity, dtype=np.float64)
+        offsets = np.array([j.offset for j in rig.joints], dtype=np.float64) * mpu
+        parents = [j.parent for j in rig.joints]
+        kids = {i: [k for k, p in enumerate(parents) if p == i] for i in range(len(rig.joints))}
+        # the still ancestors' world frame (their channels hold values)
+        chain, k = [], parents[body]
+        while k >= 0:
+            chain.append(k)
+            k = parents[k]
+        rot, pos = np.eye(3), np.zeros(3)
+        for k in reversed(chain):
+            pos = pos + rot @ offsets[k]
+            still = [c.value if not c.animated else c.keys[0, 1] for c in rig.joints[k].channels]
+            rot = rot @ _euler(np.array(still))
+        self.parent_frame = (rot, pos)
+        ff = self.model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3(rot, pos), "free_flyer")
+        self.prismatic: list[tuple[int, int, int, int]] = []  # (q index, v index, joint, axis)
+        self.revolute: list[tuple[int, int, int, int]] = []
+        last = {body: ff}
+        stack = [body]
+        while stack:
+            i = stack.pop()
+            if i != body:
+                parent_id = last[parents[i]]
+                place = pin.SE3(np.eye(3), offsets[i])
+                if i in slides:
+                    sliding = ((0, pin.JointModelPX()), (1, pin.JointModelPY()), (2, pin.JointModelPZ()))
+                    for axis, jm in sliding:
+                        parent_id = self.model.addJoint(parent_id, jm, place, f"{i}_p{axis}")
+                        place = pin.SE3.Identity()
+                        self.prismatic.append((self._q(parent_id), self._v(parent_id), i, axis))
+                for axis, jm in ((2, pin.JointModelRZ()), (1, pin.JointModelRY()), (0, pin.JointModelRX())):
+                    parent_id = self.model.addJoint(parent_id, jm, place, f"{i}_{axis}")
+                    place = pin.SE3.Identity()
+                    self.revolute.append((self._q(parent_id), self._v(parent_id), i, axis))
+                last[i] = parent_id
+            for k in kids[i]:
+                length = float(np.linalg.norm(offsets[k]))
+                if length <= 0.0:
+                    continue
+                mass = DENSITY * WIDTH * WIDTH * length
+                d = offsets[k] / length
+                across = mass * (WIDTH**2 + length**2) / 12.0
+                along = mass * (2 * WIDTH**2) / 12.0
+                inertia = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
+                box = pin.Inertia(mass, offsets[k] / 2.0, inertia)
+                self.model.appendBodyToJoint(last[i], box, pin.SE3.Identity())
+            stack.extend(k for k in reversed(kids[i]) if kids[k])
+        self.data = self.model.createData()
+        self.mass = float(pin.computeTotalMass(self.model))
+
+    def _q(self, joint_id: int) -> int:
+        return int(self.model.joints[joint_id].idx_q)
+
+    def _v(self, joint_id: int) -> int:
+        return int(self.model.joints[joint_id].idx_v)
+
+    def wrench(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torque about the centre of mass, force (world axes) and the centre of mass, each (N, 3), at
+        frames t: [dL_G/dt ; m c''] from ``computeCentroidalMomentumTimeVariation``, less m g."""
+        pin, model, data = self.pin, self.model, self.data
+        mpu = self.scene.settings.meters_per_unit
+        angles, rates, accels = motion(self.scene, t)
+        place, speed, accel = translation_motion(self.scene, t)
+        if self.held:
+            speed[:, self.body], accel[:, self.body] = 0.0, 0.0
+            place[:, self.body] = np.array(self.scene.rig.joints[self.body].offset) * mpu
+        g = np.array(self.scene.settings.gravity)
+        rest = np.array([j.offset for j in self.scene.rig.joints]) * mpu
+        out_t, out_f, out_c = np.empty((len(t), 3)), np.empty((len(t), 3)), np.empty((len(t), 3))
+        for s in range(len(t)):
+            q, v, a = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
+            b = self.body
+            r, omega, alpha = angular_motion(angles[s, b], rates[s, b], accels[s, b])
+            pd, pdd = speed[s, b], accel[s, b]
+            w_local, v_local = r.T @ omega, r.T @ pd
+            q[:3] = place[s, b]
+            q[3:7] = pin.Quaternion(r).coeffs()
+            v[:3], v[3:6] = v_local, w_local
+            a[:3], a[3:6] = r.T @ pdd - np.cross(w_local, v_local), r.T @ alpha
+            for iq, iv, i, axis in self.prismatic:
+                q[iq] = place[s, i, axis] - rest[i, axis]
+                v[iv], a[iv] = speed[s, i, axis], accel[s, i, axis]
+            for iq, iv, i, axis in self.revolute:
+                q[iq], v[iv], a[iv] = angles[s, i, axis], rates[s, i, axis], accels[s, i, axis]
+            pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a)
+            pin.centerOfMass(model, data, q)
+            out_t[s] = data.dhg.angular
+            out_f[s] = data.dhg.linear - self.mass * g
+            out_c[s] = data.com[0]
+        return out_t, out_f, out_c

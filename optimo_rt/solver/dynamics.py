@@ -35,6 +35,8 @@ mujoco_warnings.install()  # MuJoCo's warnings become Python warnings, not MUJOC
 
 # Hinges per body in MJCF order, with the Euler channel (0 = x, 1 = y, 2 = z) each one drives.
 _HINGE_ORDER = ((2, "0 0 1"), (1, "0 1 0"), (0, "1 0 0"))
+# Slides of a translating joint (free-root models: :mod:`optimo_rt.solver.root_wrench`), x, y, z.
+_SLIDE_ORDER = ((0, "1 0 0"), (1, "0 1 0"), (2, "0 0 1"))
 # A body whose own bones have no length still needs a (negligible) mass to move in MuJoCo.
 _TINY_MASS = 1e-6
 _TINY_INERTIA = 1e-9
@@ -90,9 +92,13 @@ def _box_quat(direction: FloatArray) -> FloatArray:
     return q / np.linalg.norm(q)
 
 
-def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
+def _character_bodies(
+    rig: Rig, meters_per_unit: float, prefix: str, slides: frozenset[int] = frozenset()
+) -> str:
     """The bodies of one character, nested as the joint tree (built with an explicit stack: a chain of
-    thousands of joints nests as deep)."""
+    thousands of joints nests as deep). Joints of ``slides`` (with children) also translate: three
+    slides along their parent's axes (named ``{prefix}{joint}_p{axis}``) before their hinges, so their
+    qpos is the displacement from the offset in the parent's frame."""
     offsets = rig.offsets() * meters_per_unit
     own: dict[int, list[Bone]] = {}
     for b in bones(rig, meters_per_unit):
@@ -115,6 +121,10 @@ def _character_bodies(rig: Rig, meters_per_unit: float, prefix: str) -> str:
         parts.append(f"<body name={quoteattr(f'{prefix}{i}')} pos={quoteattr(_fmt(offsets[i]))}>")
         kids = children[i]
         if kids:
+            if i in slides:
+                for axis, vec in _SLIDE_ORDER:
+                    name = quoteattr(f"{prefix}{i}_p{axis}")
+                    parts.append(f'<joint name={name} type="slide" axis="{vec}"/>')
             for axis, vec in _HINGE_ORDER:
                 parts.append(f'<joint name={quoteattr(f"{prefix}{i}_{axis}")} type="hinge" axis="{vec}"/>')
             if i not in own:
@@ -165,11 +175,16 @@ def arena_bytes(hinges: int) -> int:
 
 
 def rig_to_mjcf(
-    rig: Rig, gravity: tuple[float, float, float], meters_per_unit: float = 1.0, copies: int = 1
+    rig: Rig,
+    gravity: tuple[float, float, float],
+    meters_per_unit: float = 1.0,
+    copies: int = 1,
+    slides: frozenset[int] = frozenset(),
 ) -> str:
-    """MJCF text for ``copies`` copies of the character (bodies named ``c{copy}_{joint}``)."""
-    bodies = "".join(_character_bodies(rig, meters_per_unit, f"c{c}_") for c in range(copies))
-    hinges = copies * dof_layout(rig).nv
+    """MJCF text for ``copies`` copies of the character (bodies named ``c{copy}_{joint}``); the joints
+    of ``slides`` translate as well (see :func:`_character_bodies`)."""
+    bodies = "".join(_character_bodies(rig, meters_per_unit, f"c{c}_", slides) for c in range(copies))
+    hinges = copies * (dof_layout(rig).nv + 3 * len(slides))
     return (
         '<mujoco model="optimo-rt">'
         '<compiler angle="radian" autolimits="true"/>'
