@@ -33,7 +33,9 @@ from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.flight import feasibility_lines
 from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free, scene_limits
+from optimo_rt.solver.root_wrench import RootWrenchModel
 from optimo_rt.solver.session import (
     ALGORITHM_NAMES,
     AUTO,
@@ -650,7 +652,25 @@ def cmd_info(args: argparse.Namespace) -> int:
         check_start(evaluator, problem.x0, str(args.scene))
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
+        if scene.settings.root == "free":
+            _print_root_wrench(scene, evaluator, problem)
     return 0
+
+
+def _print_root_wrench(scene: Scene, evaluator: Evaluator, problem: Problem) -> None:
+    """``info --cost`` on a free root: the residual root wrench and what cannot become physical."""
+    motion = evaluator.motion(problem.x0)
+    model = RootWrenchModel(scene)
+    w = model.evaluate(evaluator.times, motion.angles, motion.velocities, motion.accelerations)
+    force = np.linalg.norm(w.force, axis=1) / w.weight
+    torque = np.linalg.norm(w.torque, axis=1)
+    print(
+        f"residual root wrench on {scene.rig.joints[model.body].name} ({w.mass:.3g} kg, no contacts yet): "
+        f"force {force.mean():.3g} of the weight on average ({force.min():.3g} to {force.max():.3g}), "
+        f"torque {torque.mean():.3g} N m on average (peak {torque.max():.3g})"
+    )
+    for line in feasibility_lines(scene, w):
+        print(f"flight: {line}")
 
 
 def root_line(scene: Scene) -> str:

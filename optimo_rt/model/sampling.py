@@ -357,12 +357,13 @@ def scene_quadrature(
     shortest_fraction: float = SHORTEST_HANDLE_FRACTION,
 ) -> Quadrature:
     """The cost integral's quadrature for ``scene``: break points at the keys of every channel (joint
-    rotations, IK handles' own joint channels and targets alike), pieces graded to the sharpest
-    feature the handles allow (``shortest_fraction`` of their gap, or the original's, if shorter);
-    display samples per the scene's ``samples_per_frame``. ``refine`` multiplies the nodes."""
+    rotations and translations, IK handles' own joint channels and targets alike), pieces graded to
+    the sharpest feature the handles allow (``shortest_fraction`` of their gap, or the original's, if
+    shorter); display samples per the scene's ``samples_per_frame``. ``refine`` multiplies the nodes."""
     lo, hi = scene.min_frame, scene.max_frame
     channels = [c for j in scene.rig.joints for c in j.channels]
     channels += [c for h in scene.rig.ik_handles for c in h.channels]
+    channels += [c for j in scene.rig.joints for c in j.translation or ()]  # they move the physics too
     keyed = [c.keys for c in channels if len(c.keys) >= 2]
     key_times = np.concatenate([k[:, T] for k in keyed]) if keyed else np.zeros(0)
     breaks = break_points(key_times, lo, hi)

@@ -47,8 +47,13 @@ class RootWrench:
     torque: FloatArray  # (N, 3) N m about the free subtree's centre of mass: dL_G/dt
     force: FloatArray  # (N, 3) N: m (c'' - g)
     com: FloatArray  # (N, 3) m: the free subtree's centre of mass
+    lowest: FloatArray  # (N,) m: the height (along -g) of the character's lowest joint
     mass: float  # kg: the free subtree's
     gravity: tuple[float, float, float]  # m/s^2
+
+    @property
+    def up(self) -> FloatArray:
+        return up_vector(self.gravity)
 
     @property
     def weight(self) -> float:
@@ -58,6 +63,13 @@ class RootWrench:
     def wrench(self) -> FloatArray:
         """(N, 6): [torque ; force] per node."""
         return np.concatenate([self.torque, self.force], axis=1)
+
+
+def up_vector(gravity: tuple[float, float, float]) -> FloatArray:
+    """The unit vector against gravity (+y without gravity)."""
+    g = np.asarray(gravity, dtype=np.float64)
+    norm = float(np.linalg.norm(g))
+    return -g / norm if norm > 0.0 else np.array([0.0, 1.0, 0.0])
 
 
 def translating_joints(scene: Scene) -> frozenset[int]:
@@ -103,7 +115,10 @@ class RootWrenchModel:
             joint, axis = name[len("c0_") :].split("_")
             table = self._slide if axis.startswith("p") else self._hinge
             table[int(joint), int(axis[-1])] = probe.jnt_qposadr[jid]
-        self._bodies = np.array([self.model.body(f"c{c}_{self.body}").id for c in range(self.copies)])
+        count = len(rig.joints)
+        every = [[self.model.body(f"c{c}_{i}").id for i in range(count)] for c in range(self.copies)]
+        self._every = np.array(every, dtype=np.intp)  # (copies, J): each copy's body of each joint
+        self._bodies = self._every[:, self.body]
         self.mass = float(self.model.body_subtreemass[self._bodies[0]])
         self._offsets = rig.offsets() * s.meters_per_unit
 
@@ -153,6 +168,8 @@ class RootWrenchModel:
         q, qd, qdd = self.state(t, angles, velocities, accelerations)
         n, m, d = len(t), self.model, self.data
         torque, force, com = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        lowest = np.empty(n)
+        up = up_vector(self.gravity)
         roots: NDArray[np.intp] = m.body_rootid[self._bodies]
         for start in range(0, n, self.copies):
             count = min(self.copies, n - start)
@@ -169,7 +186,8 @@ class RootWrenchModel:
             torque[start : start + count] = wrench[:, :3] + np.cross(lever, wrench[:, 3:])
             force[start : start + count] = wrench[:, 3:]
             com[start : start + count] = centre
-        return RootWrench(t.copy(), torque, force, com, self.mass, self.gravity)
+            lowest[start : start + count] = (np.asarray(d.xpos)[self._every[:count]] @ up).min(axis=1)
+        return RootWrench(t.copy(), torque, force, com, lowest, self.mass, self.gravity)
 
 
 def scene_root_wrench(scene: Scene, refine: int = 1) -> RootWrench:
