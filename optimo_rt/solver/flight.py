@@ -97,7 +97,7 @@ def flights(wrench: RootWrench, seconds_per_frame: float, size_m: float) -> list
     out = []
     step = np.diff(air.astype(np.int8))
     take_offs, landings = np.flatnonzero(step == 1), np.flatnonzero(step == -1)
-    for a in take_offs:  # a flight the clip begins or ends in is no complete flight
+    for a in map(int, take_offs):  # a flight the clip begins or ends in is no complete flight
         after = landings[landings > a]
         if not len(after):
             break
