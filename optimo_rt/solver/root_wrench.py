@@ -14,8 +14,9 @@ fixed root it is what the stand holds the character with.
 
 MuJoCo computes it: one body per joint as for the torques (:mod:`optimo_rt.solver.dynamics`), with three
 slides (along the parent's axes) on every translating joint below the root and on the free body of a
-free root, so the keyed translations are degrees of freedom too; ``mj_inverse`` (contacts and every
-constraint disabled), then ``mj_rnePostConstraint``, and ``cfrc_int`` of the free body, which MuJoCo
+free root, so the keyed translations are degrees of freedom too; ``mj_inverse``'s recursion (contacts
+and every constraint disabled; its mass matrix is not needed), then ``mj_rnePostConstraint``, and
+``cfrc_int`` of the free body, which MuJoCo
 gives about the tree root's centre of mass, moved here to the free subtree's own. A fixed root stays at
 its offset (its translation channels play back but do not move the physics, as in the paper).
 
@@ -167,26 +168,30 @@ class RootWrenchModel:
         t = np.asarray(times, dtype=np.float64)
         q, qd, qdd = self.state(t, angles, velocities, accelerations)
         n, m, d = len(t), self.model, self.data
-        torque, force, com = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        wrench, com, origin = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3))
         lowest = np.empty(n)
         up = up_vector(self.gravity)
         roots: NDArray[np.intp] = m.body_rootid[self._bodies]
+        qpos, qvel, qacc = (a.reshape(self.copies, self.nv) for a in (d.qpos, d.qvel, d.qacc))
         for start in range(0, n, self.copies):
             count = min(self.copies, n - start)
-            for target, rows in zip((d.qpos, d.qvel, d.qacc), (q, qd, qdd), strict=True):
-                view = target.reshape(self.copies, self.nv)
-                view[:count] = rows[start : start + count]
-                view[count:] = 0.0
-            mujoco.mj_inverse(m, d)
+            rows = slice(start, start + count)
+            for target, source in ((qpos, q), (qvel, qd), (qacc, qdd)):
+                target[:count] = source[rows]
+                target[count:] = 0.0
+            # the positions, the com-based inertias and velocities, then the accelerations and
+            # interaction forces: mj_inverse's recursion without the mass matrix, which nothing
+            # here needs (no constraint forces: contacts and constraints are disabled)
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_comVel(m, d)
             mujoco.mj_rnePostConstraint(m, d)
-            bodies = self._bodies[:count]
-            wrench = np.asarray(d.cfrc_int)[bodies]  # [torque ; force] about the tree root's com
-            centre = np.asarray(d.subtree_com)[bodies]
-            lever = np.asarray(d.subtree_com)[roots[:count]] - centre
-            torque[start : start + count] = wrench[:, :3] + np.cross(lever, wrench[:, 3:])
-            force[start : start + count] = wrench[:, 3:]
-            com[start : start + count] = centre
-            lowest[start : start + count] = (np.asarray(d.xpos)[self._every[:count]] @ up).min(axis=1)
+            wrench[rows] = d.cfrc_int[self._bodies[:count]]  # [torque ; force] about the tree root's com
+            com[rows] = d.subtree_com[self._bodies[:count]]
+            origin[rows] = d.subtree_com[roots[:count]]
+            lowest[rows] = (d.xpos[self._every[:count]] @ up).min(axis=1)
+        force = wrench[:, 3:].copy()
+        torque = wrench[:, :3] + np.cross(origin - com, force)  # moved to the free subtree's com
         return RootWrench(t.copy(), torque, force, com, lowest, self.mass, self.gravity)
 
 
