@@ -23,8 +23,9 @@ from optimo_rt.io.gltf import scene_from_gltf
 from optimo_rt.io.native import dumps_native, scene_from_native
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.builtin import BUILTIN
+from optimo_rt.model.curves import Channel
 from optimo_rt.model.pose import pose_angles, world_matrices
-from optimo_rt.model.rig import free_body
+from optimo_rt.model.rig import Rig, free_body
 from optimo_rt.model.scene import Scene, Settings, check_scene
 from tests.conftest import shared_file
 
@@ -234,3 +235,26 @@ def test_blender_reads_the_translating_joint_as_we_do(tmp_path: Path) -> None:
         d_theirs = np.linalg.norm(theirs[:, None] - theirs[None], axis=-1)
         d_ours = np.linalg.norm(ours[:, None] - ours[None], axis=-1)
         np.testing.assert_allclose(d_theirs, d_ours, atol=1e-4)
+
+
+def test_a_translating_joint_below_the_root_comes_back_from_maya_anim(tmp_path: Path) -> None:
+    """The .anim's translate curves of a joint the scene moves (the spine here, the Fox's hip) land
+    on its translation channels, as a root's do."""
+    from optimo_rt.io.maya_anim import dumps_anim, import_anim, read_anim
+
+    _, scene = _hand_scene(tmp_path)
+    out = tmp_path / "shot.anim"
+    out.write_text(dumps_anim(scene))
+    spine = scene.rig.index("spine")
+    joints = list(scene.rig.joints)
+    held = joints[spine].translation
+    assert held is not None
+    joints[spine] = replace(joints[spine], translation=tuple(Channel(c.value) for c in held))  # type: ignore[arg-type]
+    still = replace(scene, rig=Rig(tuple(joints)))
+    back = import_anim(read_anim(out), still)
+    t = np.array([1.0, 2.0, 3.0])
+    np.testing.assert_allclose(
+        world_matrices(back, pose_angles(back, t), t),
+        world_matrices(scene, pose_angles(scene, t), t),
+        atol=1e-6,
+    )

@@ -382,7 +382,10 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
     ang = ANGULAR_UNITS[anim.angular_unit]
     lin = LINEAR_UNITS[anim.linear_unit] / scene.settings.meters_per_unit
     for c in anim.curves:
-        moving_root = c.node in joints and rig.joints[joints[c.node]].parent < 0
+        # a root's translation, or that of a joint the scene already moves (the Fox's hip)
+        moving_root = c.node in joints and (
+            rig.joints[joints[c.node]].parent < 0 or rig.joints[joints[c.node]].translation is not None
+        )
         ref: ChannelRef | None = None
         if c.node in joints and c.attribute in _ROT:
             ref = ChannelRef("joint", joints[c.node], _ROT[c.attribute])
@@ -392,7 +395,7 @@ def import_anim(anim: AnimFile, scene: Scene, warn: list[str] | None = None) -> 
             ref = ChannelRef("ik", handles[c.node], _POS[c.attribute])
             scale = lin
             tangent = internal_scale("linear", scene.settings.meters_per_unit)
-        elif moving_root and c.attribute in _POS:  # a root's translation: channels that travel
+        elif moving_root and c.attribute in _POS:  # translation channels that travel
             scale = lin
             tangent = internal_scale("linear", scene.settings.meters_per_unit)
         else:
