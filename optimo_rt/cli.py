@@ -52,7 +52,7 @@ if TYPE_CHECKING:
     from optimo_rt.model.key_reduction import ReductionReport
 
 EXIT_INPUT = 2
-COMMANDS = ("optimize", "render", "convert", "gui", "info")
+COMMANDS = ("optimize", "render", "convert", "gui", "info", "batch")
 
 
 def _parse_joint_reg(values: Sequence[str], scene: Scene) -> dict[str, float]:
@@ -251,11 +251,12 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     asked = (("-o", args.output), ("--summary-json", args.summary_json))
     outputs = [Output(option, path) for option, path in asked if path is not None]
     check_outputs(outputs, [args.scene, *(args.plugin or [])])
-    scene = _load(args)
-    if scene.character is not None:
-        check_outputs(outputs, [scene.character.path])
-    out_scene, summary = optimize_scene(args, scene, _warn, sys.stderr)
-    data = {"-o": dumps_scene(out_scene, args.format), "--summary-json": json.dumps(summary, indent=2) + "\n"}
+    out_scene, summary = optimize_scene(args, _load(args), _warn, sys.stderr)
+    folder = Path(args.output).parent if args.output else None
+    data = {
+        "-o": dumps_scene(out_scene, args.format, folder),
+        "--summary-json": json.dumps(summary, indent=2) + "\n",
+    }
     write_outputs([(o, data[o.option].encode("utf-8")) for o in reversed(outputs)])  # the summary first
     if not args.quiet:
         print(f"{summary['parameters']} parameters, {summary['evaluations']} evaluations", end="")
@@ -519,11 +520,52 @@ def _warn_renamed(scene: Scene, fmt: str, warn: Callable[[str], None]) -> None:
             warn(f"{name!r} is written as {written!r}: a {fmt} name cannot hold that")
 
 
+ALL_ANIMATIONS = "all"
+AUTO_FPS = "auto"
+
+
+def _fps_option(text: str) -> float | str:
+    """--fps: a number, or ``auto``."""
+    if text == AUTO_FPS:
+        return AUTO_FPS
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number or 'auto': {text!r}") from None
+
+
+def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Scene]]:
+    """The input scene and, with ``--animation all`` from a glTF into a glTF, the scenes of its other
+    animations; a glTF input with several animations converted one only says so."""
+    from optimo_rt.io.gltf import animation_names, is_gltf_path
+
+    if args.animation != ALL_ANIMATIONS or not is_gltf_path(args.input):
+        scene = load_scene(args.input, args.animation, _warn)
+        names = animation_names(args.input) if is_gltf_path(args.input) else []
+        if len(names) > 1 and args.animation is None:
+            _warn(
+                f"{args.input} holds {len(names)} animations ({', '.join(names[:6])}): converting "
+                f"{names[0]!r} only (--animation NAME picks another"
+                + (", --animation all writes every one)" if fmt == "gltf" else ")")
+            )
+        return scene, []
+    if fmt != "gltf":
+        raise InputError(
+            "--animation", ALL_ANIMATIONS, f"every animation goes into a glTF output only, not {fmt}"
+        )
+    names = animation_names(args.input)
+    if not names:
+        raise InputError(args.input, "animations", "the file has no animation")
+    scenes = [load_scene(args.input, name, _warn if k == 0 else None) for k, name in enumerate(names)]
+    return scenes[0], scenes[1:]
+
+
 def cmd_convert(args: argparse.Namespace) -> int:
     from optimo_rt.io.maya_anim import import_anim, read_anim
 
     check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
+    more: list[Scene] = []  # with --animation all: the glTF's other animations
     if str(args.input).lower().endswith(".anim"):
         if not args.onto:
             raise InputError(
@@ -537,9 +579,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
     else:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
-        scene = load_scene(args.input, args.animation, _warn)
-    if scene.character is not None:  # a glTF export reads the character's file: it is an input too
-        check_outputs([Output("OUTPUT", args.output)], [scene.character.path])
+        scene, more = _gltf_animations(args, fmt)
     _check_rate(scene, fmt, args.fps)  # before the reduction: a bad rate is the only line
     if args.reduce_keys is not None:
         scene, report = reduce_scene(scene, args.reduce_keys)
@@ -547,7 +587,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
             f"reduced {report.keys_before} keys to {report.keys_after} ({100 * report.ratio:.1f} %) in "
             f"{report.seconds:.2f} s; worst error {report.worst_rotation_deg:.3g} deg"
         )
-    export_scene(scene, args.output, fmt, args.fps, _warn)
+    export_scene(scene, args.output, fmt, args.fps, _warn, also=more)
     print(f"wrote {args.output} ({fmt})")
     return 0
 
@@ -561,40 +601,64 @@ def reduce_scene(scene: Scene, tolerance_deg: float) -> tuple[Scene, ReductionRe
     return reduce_keys_report(scene, tolerance_deg)
 
 
-def _check_rate(scene: Scene, fmt: str, fps: float | None) -> float:
+def _sampled(fmt: str) -> Callable[[Scene, float], np.ndarray]:
+    """The sample frames of a sampled export: glTF keeps every key's time, BVH a uniform rate."""
+    from optimo_rt.io.timing import exact_frames, uniform_frames
+
+    return exact_frames if fmt == "gltf" else uniform_frames
+
+
+def _check_rate(scene: Scene, fmt: str, fps: float | str | None) -> None:
+    """--fps: only for sampled exports, and a rate the scene can take (``auto`` is chosen later)."""
     from optimo_rt.io.timing import export_rate
 
     if fps is not None and fmt not in ("gltf", "bvh"):
         raise InputError("--fps", str(fps), f"only sampled exports (glTF, BVH) take a rate, not {fmt}")
-    return export_rate(scene, fps)
+    if fps != AUTO_FPS:
+        export_rate(scene, None if fps is None else float(fps))
 
 
 def export_scene(
-    scene: Scene, output: str | Path, fmt: str, fps: float | None, warn: Callable[[str], None]
+    scene: Scene,
+    output: str | Path,
+    fmt: str,
+    fps: float | str | None,
+    warn: Callable[[str], None],
+    also: Sequence[Scene] = (),
+    say: Callable[[str], None] = print,
 ) -> None:
-    """Write the scene in one of EXPORT_FORMATS (glTF and BVH sampled at ``fps``, default the scene's),
-    atomically, after warning of what the format cannot hold. ``convert`` and ``batch`` export with it."""
+    """Write the scene in one of EXPORT_FORMATS (glTF and BVH sampled at ``fps``: a rate, ``auto`` or
+    None for the scene's own), atomically, after warning of what the format cannot hold; ``also``: more
+    animations of the same rig (a glTF output only). ``convert`` and ``batch`` export with it."""
     from optimo_rt.io.bvh import save_bvh
     from optimo_rt.io.export_notes import export_losses
     from optimo_rt.io.gltf_export import save_gltf
     from optimo_rt.io.maya_anim import save_anim
-    from optimo_rt.io.timing import exact_frames, sampling_loss, uniform_frames
+    from optimo_rt.io.timing import auto_rate, export_rate, sampling_loss, sampling_warning
 
-    rate = _check_rate(scene, fmt, fps)
+    _check_rate(scene, fmt, fps)
+    if fps == AUTO_FPS:
+        rate, between = auto_rate(scene, _sampled(fmt))
+        say(f"sampling at {rate:g} a second: within {between:.3g} deg of the motion between samples")
+    else:
+        rate = export_rate(scene, None if fps is None else float(fps))
     for note in export_losses(scene, fmt):
         warn(note)
     if fmt in ("gltf", "bvh"):
-        frames = exact_frames(scene, rate) if fmt == "gltf" else uniform_frames(scene, rate)
-        loss = sampling_loss(scene, frames)
-        if loss:
-            warn(loss)
+        frames = _sampled(fmt)(scene, rate)
+        for loss in (
+            sampling_loss(scene, frames),
+            None if fps == AUTO_FPS else sampling_warning(scene, frames, rate, fmt),
+        ):
+            if loss:
+                warn(loss)
     _warn_renamed(scene, fmt, warn)
     if fmt in ("native", "optimo"):
         save_scene(scene, output, fmt)
     elif fmt == "anim":
         save_anim(scene, output)
     elif fmt == "gltf":
-        save_gltf(scene, output, rate)
+        save_gltf(scene, output, rate, also=also)
     else:
         save_bvh(scene, output, rate)
 
@@ -817,8 +881,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("output", help="OUT.json | OUT.anim | OUT.glb | OUT.gltf | OUT.bvh")
     c.add_argument("--format", choices=EXPORT_FORMATS, help="output format (default: from the extension)")
     c.add_argument("--onto", help="with a .anim input: the scene whose rig receives its curves")
-    c.add_argument("--animation", help="which animation of a glTF file becomes the keys")
-    c.add_argument("--fps", type=float, help="glTF / BVH: samples per second (default: the scene's fps)")
+    c.add_argument(
+        "--animation", help="which animation of a glTF file becomes the keys (all: every one, into a glTF)"
+    )
+    c.add_argument(
+        "--fps", type=_fps_option,
+        help="glTF / BVH: samples per second (default: the scene's fps); auto: the lowest rate that keeps "
+        "the motion within 0.5 deg between samples",
+    )  # fmt: skip
     c.add_argument(
         "--reduce-keys", type=float, metavar="DEG",
         help="refit dense keys (mocap, baked motion) to few keys within DEG degrees at every frame",
@@ -854,6 +924,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--cost", action="store_true", help="also evaluate the original motion's torque cost")
     i.add_argument("--animation", help="which animation of a glTF file becomes the keys")
     i.set_defaults(func=cmd_info)
+    from optimo_rt.batch.commands import add_batch_parser
+
+    add_batch_parser(sub, o)
     return p
 
 
@@ -867,7 +940,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Warnings are held back: the error line, if any, is the only line; after success each comes once.
     with stopping.caught():
         args = parser.parse_args(_dash_values(parser, words))
-        if args.command != "optimize":
+        if args.command != "optimize" and not getattr(args, "keeps_stop_signals", False):
             try:
                 stopping.release()
             except KeyboardInterrupt:  # a Ctrl+C came during start-up
