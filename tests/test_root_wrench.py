@@ -217,3 +217,16 @@ def test_the_residual_is_the_rate_of_mujocos_own_momenta() -> None:
     picked = np.searchsorted(w.times, nodes)
     np.testing.assert_allclose(force, w.force[picked], atol=1e-4)
     np.testing.assert_allclose(torque, w.torque[picked], atol=1e-4)
+
+
+def test_the_lowest_joint_is_the_poses_lowest() -> None:
+    """The flights' ground reads the lowest joint per node: the Fox-like figure's foot, a leaf (a joint
+    without a body in MuJoCo's model), as the scene's own poses place it."""
+    from optimo_rt.model.pose import pose_angles, world_matrices
+
+    scene = _fox_like()
+    w = scene_root_wrench(scene)
+    t = w.times[::5]
+    heights = world_matrices(scene, pose_angles(scene, t), t)[:, :, 1, 3]
+    np.testing.assert_allclose(w.lowest[::5], heights.min(axis=1), atol=1e-9)
+    assert np.any(heights.argmin(axis=1) == scene.rig.index("foot"))  # the leaf is lowest at times

@@ -45,9 +45,10 @@ NO_LIMITS: Limits3 = (None, None, None)
 @dataclass(frozen=True)
 class Joint:
     """``translation``: the joint's animated position (pos_x, pos_y, pos_z, scene units) in its
-    parent's frame (a root's: in the world), replacing its offset when the motion plays, is exported and
-    in the free-root dynamics (mocap roots travel; a glTF or BVH joint below the root may translate
-    too: the Fox's hip under its still root). None for a joint held at its offset.
+    parent's frame (a root's: in the world), replacing its offset when the motion plays or is exported
+    and in the residual root wrench (mocap roots travel; a glTF or BVH joint below the root may
+    translate too: the Fox's hip under its still root); the torque term's dynamics still keep every
+    joint at its ``offset``. None for a joint held at its offset.
 
     ``limits``: the joint's own limits per rotation channel (rot_x, rot_y, rot_z; None where the joint
     has none of its own and takes the anatomical table's or its keyed extent), or None for none at all."""

@@ -116,12 +116,30 @@ class RootWrenchModel:
             joint, axis = name[len("c0_") :].split("_")
             table = self._slide if axis.startswith("p") else self._hinge
             table[int(joint), int(axis[-1])] = probe.jnt_qposadr[jid]
-        count = len(rig.joints)
-        every = [[self.model.body(f"c{c}_{i}").id for i in range(count)] for c in range(self.copies)]
-        self._every = np.array(every, dtype=np.intp)  # (copies, J): each copy's body of each joint
+        # joints with children have a body (the dynamics' model gives a leaf none: it sits at its
+        # offset in its parent's body frame)
+        parents = rig.parents()
+        self._bodied = np.unique(parents[parents >= 0])
+        self._leaves = np.setdiff1d(np.flatnonzero(parents >= 0), self._bodied)
+        self._every = np.zeros((self.copies, len(rig.joints)), dtype=np.intp)  # 0: no body
+        for c in range(self.copies):
+            for i in self._bodied:
+                self._every[c, i] = self.model.body(f"c{c}_{i}").id
+        self._leaf_offsets = rig.offsets()[self._leaves] * s.meters_per_unit
         self._bodies = self._every[:, self.body]
         self.mass = float(self.model.body_subtreemass[self._bodies[0]])
         self._offsets = rig.offsets() * s.meters_per_unit
+
+    def _lowest(self, count: int, up: FloatArray) -> FloatArray:
+        """The height along ``up`` of each loaded copy's lowest joint (m), leaves included."""
+        xpos = np.asarray(self.data.xpos)
+        low = (xpos[self._every[:count][:, self._bodied]] @ up).min(axis=1)
+        if len(self._leaves):
+            parent = self._every[:count][:, self.scene.rig.parents()[self._leaves]]  # (count, L)
+            frame = np.asarray(self.data.xmat).reshape(-1, 3, 3)[parent]
+            leaf = xpos[parent] + np.einsum("clij,lj->cli", frame, self._leaf_offsets)
+            low = np.minimum(low, (leaf @ up).min(axis=1))
+        return low
 
     def translations(self, times: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Positions in the parent's frame (m) and their first two time derivatives (m/s, m/s^2),
@@ -189,7 +207,7 @@ class RootWrenchModel:
             wrench[rows] = d.cfrc_int[self._bodies[:count]]  # [torque ; force] about the tree root's com
             com[rows] = d.subtree_com[self._bodies[:count]]
             origin[rows] = d.subtree_com[roots[:count]]
-            lowest[rows] = (d.xpos[self._every[:count]] @ up).min(axis=1)
+            lowest[rows] = self._lowest(count, up)
         force = wrench[:, 3:].copy()
         torque = wrench[:, :3] + np.cross(origin - com, force)  # moved to the free subtree's com
         return RootWrench(t.copy(), torque, force, com, lowest, self.mass, self.gravity)
