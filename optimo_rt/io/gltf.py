@@ -42,7 +42,7 @@ from optimo_rt.model.character import INFLUENCES, CharacterMesh, flat_normals
 from optimo_rt.model.curves import Channel, FloatArray, V
 from optimo_rt.model.ik import euler_xyz_from_matrix, euler_xyz_track
 from optimo_rt.model.rig import Joint, Rig
-from optimo_rt.model.scene import CharacterRef, Scene, Settings
+from optimo_rt.model.scene import CharacterRef, Scene, Settings, default_root
 
 DEFAULT_FPS = 24.0
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
@@ -621,7 +621,7 @@ def scene_from_gltf(
     )  # fmt: skip
     rig = Rig(joints)
     height = rig.size()
-    settings = Settings()
+    settings = Settings(root=default_root(rig))
     if height > 10.0:
         settings = replace(settings, meters_per_unit=0.01)
         g.warnings.append(
