@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from optimo_rt.errors import SolverError
-from optimo_rt.model.builtin import fox_tail, waving
+from optimo_rt.model.builtin import conductor, fox_tail, waving
 from optimo_rt.model.scene import Kernel, Weights
 from optimo_rt.solver import cost
 from optimo_rt.solver.cost import Evaluator
@@ -317,3 +317,16 @@ def test_process_worker_loads_the_plugins_it_is_given(tmp_path) -> None:  # type
         assert result.total < original.total
     finally:
         proc.close()
+
+
+def test_the_default_algorithm_is_the_fastest_that_takes_the_scene(monkeypatch: pytest.MonkeyPatch) -> None:
+    from optimo_rt.solver import session
+
+    assert session.default_algorithm(build_problem(waving()))[0] == "lm"
+    algorithm, why = session.default_algorithm(build_problem(conductor()))
+    assert algorithm == "bobyqa" and "IK handles" in why  # no Gauss-Newton model through the IK solve
+    monkeypatch.setattr(session, "LM_DEFAULT_MAX_PARAMETERS", 20)  # waving's 66 parameters: a "long clip"
+    algorithm, why = session.default_algorithm(build_problem(waving()))
+    assert algorithm == "lbfgs" and "66 tangent parameters" in why
+    monkeypatch.setattr(session, "BOBYQA_MAX_PARAMETERS", 20)
+    assert session.default_algorithm(build_problem(conductor()))[0] == "lbfgs"

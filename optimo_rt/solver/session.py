@@ -138,15 +138,27 @@ EDITOR_REMEDY = "choose L-BFGS in Algorithm (or select fewer joints in the hiera
 AUTO = "auto"  # the fastest algorithm that takes the scene: :func:`default_algorithm`
 
 
+# Past this many parameters the default is L-BFGS, not Levenberg-Marquardt: one Gauss-Newton model of a
+# long clip costs more than L-BFGS's whole run gains (benchmarks/sparse_lm.py, crossover: on cuts of CMU
+# 131_01 LM goes deeper up to n = 1,317; on the whole clip, n = 18,327, L-BFGS's 10 evaluations reach
+# cost 0.51 in 89 s where LM's first 8 reach 0.87 in 600 s)
+LM_DEFAULT_MAX_PARAMETERS = 2000
+
+
 def default_algorithm(problem: Problem) -> tuple[str, str]:
     """The algorithm a run uses unless one is chosen, and why, in the animator's words:
     Levenberg-Marquardt where the cost is a sum of squares (the fastest and deepest: tens of
-    evaluations), else BOBYQA (the paper's, derivative-free), else L-BFGS for more parameters than
-    BOBYQA takes."""
+    evaluations) and the clip is not long, else BOBYQA (the paper's, derivative-free), else L-BFGS for
+    long clips and for more parameters than BOBYQA takes."""
     why = gauss_newton_refusal(problem)
-    if not why:
+    if not why and problem.n <= LM_DEFAULT_MAX_PARAMETERS:
         return LEAST_SQUARES, (
             "Levenberg-Marquardt, the fastest for a cost that is a sum of squares (this scene's is)"
+        )
+    if not why:
+        return "lbfgs", (
+            f"L-BFGS: {problem.n} tangent parameters (a long clip) are more than Levenberg-Marquardt's "
+            f"model pays for (past {LM_DEFAULT_MAX_PARAMETERS}, L-BFGS gains more per second)"
         )
     if problem.n <= BOBYQA_MAX_PARAMETERS:
         return "bobyqa", f"BOBYQA (the paper's, derivative-free): Levenberg-Marquardt cannot run, as {why}"
