@@ -23,9 +23,9 @@ from optimo_rt.io.names import export_names
 from optimo_rt.io.timing import export_rate, uniform_frames
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
 from optimo_rt.model.ik import euler_xyz_track
-from optimo_rt.model.pose import pose_angles, root_positions
+from optimo_rt.model.pose import joint_offsets, pose_angles
 from optimo_rt.model.rig import Joint, Rig, euler_xyz
-from optimo_rt.model.scene import Scene, Settings
+from optimo_rt.model.scene import Scene, Settings, default_root
 
 
 def sample_frames(scene: Scene, rate: float | None = None) -> FloatArray:
@@ -83,7 +83,7 @@ def dumps_bvh(scene: Scene, rate: float | None = None, source: str = "BVH") -> s
     frame_time = 1.0 / export_rate(scene, rate)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time!r}"]
     deg = np.degrees(angles)
-    positions = root_positions(scene, frames)
+    positions = joint_offsets(scene, frames)
     moving = {i for i in order if rig.joints[i].parent < 0 or rig.joints[i].translation is not None}
     for f in range(len(frames)):
         values: list[float] = []
@@ -290,8 +290,9 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
     Y up: a warning), position channels that move (or hold a joint off its offset),
     one key per frame on every rotation channel (converted exactly to the rig's Euler XYZ,
     ``R = Rz Ry Rx``, whatever the joint's channel order), frame 1 = the file's first frame at
-    1 / Frame Time fps, and the root's translation as channels that play back and export (the dynamics
-    keep the paper's fixed root)."""
+    1 / Frame Time fps, and position channels (the root's, or any joint's: in its parent's frame) as
+    translation channels. A clip whose free body translates gets ``root: free``
+    (:func:`optimo_rt.model.scene.default_root`)."""
     motion = read_bvh(path)
     source = str(path)
     warnings: list[str] = []
@@ -360,7 +361,7 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
         fps = float(round(fps))
     scene = Scene(
         rig=rig, min_frame=1.0, max_frame=float(max(count, 2)), fps=fps,
-        settings=Settings(meters_per_unit=meters), name=Path(path).stem,
+        settings=Settings(meters_per_unit=meters, root=default_root(rig)), name=Path(path).stem,
     )  # fmt: skip
     return scene, warnings
 
