@@ -4,8 +4,9 @@ files optimo-rt exchanges, for the tests.
 Blender runs in a child process (its state is global and it is slow to start): a script reads or
 writes a file and prints one JSON line back. ``OPTIMO_BPY_PATH`` may name a folder put in front of
 the child's ``sys.path`` (``pip install --target DIR bpy``: bpy 5.0 wants numpy 1.26, which that
-folder then holds without touching the environment's own numpy). Where bpy cannot be imported the
-tests that need it skip and say why.
+folder then holds without touching the environment's own numpy); ``OPTIMO_RT_BLENDER_PYTHON`` may
+name another Python that has bpy (as tests/test_free_root.py takes it). Where bpy cannot be imported
+the tests that need it skip and say why.
 
 Blender's importers turn glTF's and BVH's Y-up into its Z-up, ``(x, y, z) -> (x, -z, y)``; the
 readings here are turned back, so they compare with optimo-rt's own axes directly.
@@ -54,6 +55,10 @@ def heads(arm, frames=None, seconds=None):
 """
 
 
+def _python() -> str:
+    return os.environ.get("OPTIMO_RT_BLENDER_PYTHON") or sys.executable
+
+
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     extra = os.environ.get("OPTIMO_BPY_PATH")
@@ -65,7 +70,7 @@ def _env() -> dict[str, str]:
 def _missing() -> str | None:
     """Why Blender cannot run here (None: it can)."""
     probe = subprocess.run(
-        [sys.executable, "-c", "import bpy, numpy; bpy.ops.import_scene.gltf; bpy.ops.import_anim.bvh"],
+        [_python(), "-c", "import bpy, numpy; bpy.ops.import_scene.gltf; bpy.ops.import_anim.bvh"],
         capture_output=True, text=True, env=_env(), timeout=600,
     )  # fmt: skip
     if probe.returncode == 0:
@@ -81,7 +86,7 @@ def run_blender(script: str, **args: Any) -> Any:
     if why is not None:
         pytest.skip(why)
     proc = subprocess.run(
-        [sys.executable, "-c", _PRELUDE + script, json.dumps(args)],
+        [_python(), "-c", _PRELUDE + script, json.dumps(args)],
         capture_output=True, text=True, env=_env(), timeout=600,
     )  # fmt: skip
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith(_MARK)]
