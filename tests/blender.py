@@ -5,7 +5,7 @@ Blender runs in a child process (its state is global and it is slow to start): a
 writes a file and prints one JSON line back. ``OPTIMO_BPY_PATH`` may name a folder put in front of
 the child's ``sys.path`` (``pip install --target DIR bpy``: bpy 5.0 wants numpy 1.26, which that
 folder then holds without touching the environment's own numpy); ``OPTIMO_RT_BLENDER_PYTHON`` may
-name another Python that has bpy (as tests/test_free_root.py takes it). Where bpy cannot be imported
+name another Python that has bpy. Where bpy cannot be imported
 the tests that need it skip and say why.
 
 Blender's importers turn glTF's and BVH's Y-up into its Z-up, ``(x, y, z) -> (x, -z, y)``; the

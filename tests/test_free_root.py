@@ -8,12 +8,8 @@ importers where ``bpy`` is installed.
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import os
 import struct
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -221,42 +217,32 @@ def test_a_translating_joint_below_the_root_round_trips_through_bvh_text(tmp_pat
     )
 
 
-def _blender_python() -> str:
-    """A Python with Blender's ``bpy``: this one, or ``OPTIMO_RT_BLENDER_PYTHON`` (bpy pins its own numpy,
-    so it usually lives in a virtual environment of its own), else a skip."""
-    if importlib.util.find_spec("bpy") is not None:
-        return sys.executable
-    other = os.environ.get("OPTIMO_RT_BLENDER_PYTHON", "")
-    if other and Path(other).exists():
-        return other
-    pytest.skip("needs Blender's Python module bpy (here, or a Python named by OPTIMO_RT_BLENDER_PYTHON)")
-
-
 @pytest.mark.parametrize("case", ["hand BVH", "Fox walk"])
 def test_blender_reads_the_translating_joint_as_we_do(case: str, tmp_path: Path) -> None:
     """Blender's importers as a second reference: the distances between joints (free of its axis
     conversion and units) agree with ours at several frames; the hand BVH's spine and the Fox's hip
     translate below their roots (before: 1.7 and 3.6 units off). Blender's glTF frame 0 is our frame 1."""
-    python = _blender_python()
+    from tests.blender import run_blender
+
     if case == "hand BVH":
         path, scene = _hand_scene(tmp_path)
-        frames, shift, animation = [1, 2, 3], 0, []
+        frames, shift, action = [1, 2, 3], 0, ""
     else:
         path = shared_file(FOX)
         scene, _ = scene_from_gltf(path, "Walk")
-        frames, shift, animation = [0, 5, 10, 17], 1, ["Walk"]
-    out = tmp_path / "heads.json"
-    tool = Path(__file__).parent / "tools" / "blender_joints.py"
-    joined = ",".join(str(f) for f in frames)
-    subprocess.run(
-        [python, str(tool), str(path), str(out), joined, *animation], check=True, capture_output=True
+        frames, shift, action = [0, 5, 10, 17], 1, "Walk"
+    script = (
+        "arm = read(args['path'])\n"
+        "if args['action']:\n"
+        "    arm.animation_data.action = next(a for a in bpy.data.actions if a.name.startswith(args['action']))\n"
+        "reply(heads(arm, args['frames']))"
     )
-    heads = json.loads(out.read_text())
-    for f in frames:
-        bones = heads[str(f)]
-        names = [n for n in bones if n in scene.rig.names]
+    options = {"global_scale": 1.0, "frame_start": 1, "use_fps_scale": False}
+    heads = run_blender(script, path=str(path), frames=frames, action=action, bvh_options=options)
+    for k, f in enumerate(frames):
+        names = [n for n in heads if n in scene.rig.names]
         assert len(names) == {"hand BVH": 3, "Fox walk": 24}[case]  # every bone Blender made
-        theirs = np.array([bones[n] for n in names])
+        theirs = np.array([heads[n][k] for n in names])
         t = np.array([float(f + shift)])
         world = world_matrices(scene, pose_angles(scene, t), t)[0]
         ours = np.array([world[scene.rig.index(n), :3, 3] for n in names])
