@@ -13,7 +13,10 @@ import pytest
 from optimo_rt.cli import main
 from optimo_rt.io.bvh import scene_from_bvh
 from optimo_rt.io.gltf import scene_from_gltf
+from optimo_rt.model.curves import Channel, auto_tangents
 from optimo_rt.model.pose import pose_angles, world_matrices
+from optimo_rt.model.rig import Joint, Rig
+from optimo_rt.model.scene import Scene
 from tests.conftest import shared_file
 
 FOX = "gltf/Fox/glTF-Binary/Fox.glb"
@@ -206,21 +209,18 @@ def _anim_file(tmp_path: Path, keys: str, weighted: int = 0) -> Path:
     return path
 
 
-def _onto() -> object:
-    from optimo_rt.model.curves import Channel
-    from optimo_rt.model.rig import Joint, Rig
-    from optimo_rt.model.scene import Scene
-
+def _onto() -> Scene:
     z = (Channel(), Channel(), Channel())
     return Scene(Rig((Joint("hip", -1, (0.0, 0.0, 0.0), z),)), 1.0, 13.0, 24.0)
 
 
-def _slope_deg(channel: object, frame: float, side: float) -> float:
+def _slope_deg(channel: Channel, frame: float, side: float) -> float:
     """The curve's slope (deg per frame) just after (side +1) or before (-1) ``frame``."""
     h = 1e-6
-    f = getattr(channel, "evaluate")  # noqa: B009
     a, b = (frame, frame + h) if side > 0 else (frame - h, frame)
-    return float(np.degrees(f(np.array([b]))[0][0] - f(np.array([a]))[0][0]) / h)
+    return float(
+        np.degrees(channel.evaluate(np.array([b]))[0][0] - channel.evaluate(np.array([a]))[0][0]) / h
+    )
 
 
 def test_a_maya_spline_tangent_on_an_end_key_points_at_its_neighbour(tmp_path: Path) -> None:
@@ -230,7 +230,7 @@ def test_a_maya_spline_tangent_on_an_end_key_points_at_its_neighbour(tmp_path: P
 
     keys = "".join(f"    {t} {v} spline spline 1 0 0;\n" for t, v in ((1, 0), (5, 20), (9, 10), (13, 40)))
     notes: list[str] = []
-    scene = import_anim(read_anim(_anim_file(tmp_path, keys)), _onto(), notes)  # type: ignore[arg-type]
+    scene = import_anim(read_anim(_anim_file(tmp_path, keys)), _onto(), notes)
     rx = scene.rig.joints[0].channels[0]
     assert abs(_slope_deg(rx, 1.0, +1) - 20 / 4) < 1e-3  # towards key 2
     assert abs(_slope_deg(rx, 13.0, -1) - 30 / 4) < 1e-3  # from key 3
@@ -248,7 +248,7 @@ def test_a_weighted_handle_past_its_neighbour_warns_once_with_a_count(tmp_path: 
         "    9 10 fixed fixed 1 0 0 0 0.05 0 0.05;\n"
     )
     notes: list[str] = []
-    import_anim(read_anim(_anim_file(tmp_path, keys, weighted=1)), _onto(), notes)  # type: ignore[arg-type]
+    import_anim(read_anim(_anim_file(tmp_path, keys, weighted=1)), _onto(), notes)
     past = [n for n in notes if "past the neighbouring key" in n]
     assert len(past) == 1 and "2 key(s) on 1 curve(s)" in past[0] and "line 15" in past[0], notes
 
@@ -366,22 +366,18 @@ def test_a_gltf_scale_channel_warns_only_where_it_moves(scale: float, warns: boo
 
 
 # -- sampled exports and what moves between samples ----------------------------------------------------
-def _spike_scene() -> object:
+def _spike_scene() -> Scene:
     """One joint that swings 30 deg and back within one frame (keys at 1, 1.5, 2: flat tangents)."""
-    from optimo_rt.model.curves import Channel, auto_tangents
-    from optimo_rt.model.rig import Joint, Rig
-    from optimo_rt.model.scene import Scene
-
     keys = auto_tangents(np.array([1.0, 1.5, 2.0, 3.0]), np.radians([0.0, 30.0, 0.0, 0.0]), "flat")
     rx = Channel(0.0, keys)
     return Scene(Rig((Joint("bone", -1, (0.0, 0.0, 0.0), (rx, Channel(), Channel())),)), 1.0, 3.0, 24.0)
 
 
-def _dense_loss(scene: object, rate: float) -> float:
+def _dense_loss(scene: Scene, rate: float) -> float:
     """Degrees between the curve and straight lines through its samples every 1/rate s, on a dense grid
     (the channel evaluated directly: no sampling code of the export)."""
-    rx = scene.rig.joints[0].channels[0]  # type: ignore[attr-defined]
-    step = scene.fps / rate  # type: ignore[attr-defined]
+    rx = scene.rig.joints[0].channels[0]
+    step = scene.fps / rate
     samples = 1.0 + step * np.arange(int(np.ceil(2.0 / step - 1e-9)) + 1)
     dense = np.linspace(1.0, samples[-1], 4001)
     truth = rx.evaluate(dense)[0]
@@ -399,7 +395,7 @@ def test_a_sampled_export_warns_what_moves_between_samples_and_fps_auto_keeps_it
     from optimo_rt.io.native import dumps_native
 
     src = tmp_path / "spike.json"
-    src.write_text(dumps_native(_spike_scene()))  # type: ignore[arg-type]
+    src.write_text(dumps_native(_spike_scene()))
     out = tmp_path / "spike.bvh"
     assert main(["convert", str(src), str(out)]) == 0
     err = capsys.readouterr().err
@@ -529,3 +525,92 @@ def test_our_own_bvh_is_never_turned(name: str, tmp_path: Path) -> None:
     assert main(["convert", f"builtin:{name}", str(out)]) == 0
     _, warnings = scene_from_bvh(out)
     assert not any("stands along Z" in w for w in warnings)
+
+
+@pytest.mark.parametrize("fmt", ["glb", "bvh"])
+def test_blender_reads_the_fox_exports_bone_for_bone(fmt: str, tmp_path: Path) -> None:
+    """The Fox's Survey (its hip travels below the root; non-joint ancestors folded into the root) as
+    .glb and BVH: Blender's bone heads where optimo-rt puts the joints at every sample, to 1e-5 of the
+    Fox's size (Blender computes in float32)."""
+    from optimo_rt.io.bvh import sample_frames
+    from optimo_rt.io.timing import exact_frames
+    from tests.blender import bone_heads
+
+    src = shared_file(FOX)
+    scene, _ = scene_from_gltf(src)
+    out = tmp_path / f"fox.{fmt}"
+    assert main(["convert", str(src), str(out)]) == 0
+    if fmt == "bvh":
+        frames = sample_frames(scene)
+        heads = bone_heads(out, frames=[float(f) for f in 1.0 + np.arange(len(frames))])
+    else:
+        frames = exact_frames(scene)
+        heads = bone_heads(out, seconds=[float(s) for s in (frames - 1.0) / scene.fps])
+    ours = world_matrices(scene, pose_angles(scene, frames), frames)[:, :, :3, 3]
+    shared = [n for n in heads if n in scene.rig.names]
+    assert len(shared) >= len(scene.rig.names) - 1  # every joint (a BVH End Site is no bone)
+    worst = max(float(np.abs(heads[n] - ours[:, scene.rig.index(n)]).max()) for n in shared)
+    assert worst < 1e-5 * scene.rig.size(), worst / scene.rig.size()
+
+
+def test_a_gltf_blender_wrote_from_ours_reads_back_without_false_warnings(tmp_path: Path) -> None:
+    """Blender re-exports the Fox we wrote (its own sampling, scale and STEP channels that hold still):
+    the import warns of nothing that is lost, and every joint is where it was, at every frame."""
+    from tests.blender import run_blender
+
+    ours = tmp_path / "fox.glb"
+    assert main(["convert", str(shared_file(FOX)), str(ours)]) == 0
+    theirs = tmp_path / "from_blender.glb"
+    run_blender(
+        "read(args['src'])\nbpy.ops.export_scene.gltf(filepath=args['out'], export_format='GLB')\nreply(0)",
+        src=str(ours), out=str(theirs),
+    )  # fmt: skip
+    before, _ = scene_from_gltf(ours)
+    after, warnings = scene_from_gltf(theirs)
+    assert [w for w in warnings if "centimetres" not in w] == [], warnings
+    t = np.arange(before.min_frame, before.max_frame + 1e-9)
+    a = world_matrices(before, pose_angles(before, t), t)[:, :, :3, 3]
+    b = world_matrices(after, pose_angles(after, t), t)[:, :, :3, 3]
+    order = [after.rig.index(n) for n in before.rig.names]
+    assert np.abs(a - b[:, order]).max() < 1e-5 * before.rig.size()
+
+
+_BLENDER_SKINNED = """
+read(args['path'])
+scene = bpy.context.scene
+frame = args['seconds'] * scene.render.fps / scene.render.fps_base
+scene.frame_set(int(frame // 1), subframe=frame - int(frame // 1))
+body = next(o for o in bpy.data.objects if o.type == 'MESH')
+evaluated = body.evaluated_get(bpy.context.evaluated_depsgraph_get())
+mesh = evaluated.to_mesh()
+out = []
+for v in mesh.vertices:
+    x, y, z = evaluated.matrix_world @ v.co
+    out.append([x, z, -y])
+reply(out)
+"""
+
+
+def test_blenders_skinned_fox_is_optimo_rts(tmp_path: Path) -> None:
+    """Blender deforms the exported Fox's mesh (its own linear blend skinning of the file's weights
+    and inverse bind matrices) onto the vertices optimo-rt's skinning gives, at a frame mid-motion
+    (compared point to nearest point: Blender's importer may reorder vertices)."""
+    from scipy.spatial import cKDTree
+
+    from optimo_rt.io.gltf import character_from_gltf
+    from tests.blender import run_blender
+
+    src = shared_file(FOX)
+    scene, _ = scene_from_gltf(src)
+    out = tmp_path / "fox.glb"
+    assert main(["convert", str(src), str(out)]) == 0
+    frame = 1.0 + 30.0  # on the sample grid: the file holds this pose exactly
+    theirs = np.array(run_blender(_BLENDER_SKINNED, path=str(out), seconds=(frame - 1.0) / scene.fps))
+    mesh, _ = character_from_gltf(src, scene.rig)
+    t = np.array([frame])
+    world = world_matrices(scene, pose_angles(scene, t), t)[0]
+    ours = mesh.skin_cpu(mesh.skin_matrices(world))
+    size = scene.rig.size()
+    there = cKDTree(ours).query(theirs)[0].max()
+    back = cKDTree(theirs).query(ours)[0].max()
+    assert max(there, back) < 1e-5 * size, (there / size, back / size)
