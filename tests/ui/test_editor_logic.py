@@ -275,7 +275,8 @@ def test_cost_terms_edited_in_the_editor_reach_the_optimizer(gui: HeadlessImGui)
     st.optimize()
     settle(st)
     assert st.run is not None and st.run.session is not None
-    assert st.run.session.term_names[-2:] == ("jerk", "range(tail_01.rot_y)")
+    names = st.run.session.term_names  # by name: the joint limits' term comes after the scene's own
+    assert names.index("jerk") < names.index("range(tail_01.rot_y)")
     for _ in range(2):
         gui.frame(lambda: gui_optimizer_panel(st))  # and with a finished run and its terms
     st.undo()  # the optimization
