@@ -22,6 +22,7 @@ from optimo_rt.ui import file_browser, files
 from optimo_rt.ui.heat_band import HeatBandCache
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
+from tests.conftest import paper_world
 from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 
@@ -137,7 +138,9 @@ def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
 
 
 def test_optimizing_a_converged_result_again_adds_no_undo_step() -> None:
-    st = EditorState(fox_tail(), worker="thread")
+    # the paper's world: with regularization each run is held near its own start, so a second run
+    # from a result finds more (0.89 then 0.96 of its start under the defaults)
+    st = EditorState(paper_world(fox_tail()), worker="thread")
     st.optimize()
     settle_run(st)
     assert st.document.undo_label() == "optimize" and st.run is not None and st.run.status().improved
