@@ -187,9 +187,7 @@ class EditorApp:
         elif name == "stop":
             st.stop_optimization()
         elif name == "finished":
-            return run is None or (
-                not st.runs.running() and (run.session is None or run.session.finished())
-            )
+            return run is None or (not st.runs.running() and (run.session is None or run.session.finished()))
         elif name == "scrub" and run is not None:
             indices = run.iterate_indices(st.runs.all_probes)
             st.preview(round(float(arg) * max(len(indices) - 1, 0)))
