@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -10,6 +11,7 @@ from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Kernel, Weights
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.mujoco_warnings import MujocoWarning
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, optimize_scene
 from tests.conftest import paper_world
@@ -62,10 +64,21 @@ def test_the_skirt_has_many_bones_to_tweak() -> None:
 @pytest.mark.parametrize("algorithm", ["lbfgs", "slsqp", "mma"])
 def test_gradient_algorithms_optimize_within_bounds(algorithm: str) -> None:
     scene = paper_world(load_scene("builtin:fox-tail"))
-    out, result, session = optimize_scene(
-        scene, options=SolverOptions(algorithm=algorithm, max_evaluations=400)
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MujocoWarning)
+        out, result, session = optimize_scene(
+            scene, options=SolverOptions(algorithm=algorithm, max_evaluations=400)
+        )
     assert result.terms[0] < 0.8  # torque down from 1
+    # MMA's far probes can reach poses whose inertia matrix MuJoCo calls near singular: only ever
+    # that warning, and never at the result, which a fresh evaluator gives again without one
+    said = [str(w.message) for w in caught if issubclass(w.category, MujocoWarning)]
+    assert all(m.startswith("MuJoCo: Inertia matrix is too close to singular") for m in said), said
+    with warnings.catch_warnings(record=True) as again:
+        warnings.simplefilter("always", MujocoWarning)
+        total = Evaluator(session.problem, scene.settings.weights).evaluate(result.x).total
+    assert not [w for w in again if issubclass(w.category, MujocoWarning)]
+    assert total == pytest.approx(result.total, rel=1e-9)
     p = session.problem
     assert np.all(result.x >= p.lower - 1e-12) and np.all(result.x <= p.upper + 1e-12)
     for ref in p.refs:
