@@ -33,6 +33,7 @@ from optimo_rt.ui.files import Autosave, find_autosaves
 from optimo_rt.ui.hierarchy import gui_hierarchy
 from optimo_rt.ui.open_progress import SceneOpening, progress_prompt
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
+from optimo_rt.ui.recent import recent, remember
 from optimo_rt.ui.state import EditorState
 from optimo_rt.ui.text_fit import fitted_text
 from optimo_rt.ui.timeline import advance, frame_label, gui_timeline, timeline_shortcuts
@@ -375,6 +376,7 @@ class EditorApp:
             return
         try:
             self.state.take_opened(opening.take())
+            remember(opening.path)
         except InputError as e:
             self.error = e.line()
         except OSError as e:
@@ -397,6 +399,7 @@ class EditorApp:
             self.error = f"{path}: {getattr(e, 'strerror', None) or e}"
             return
         self.state.message = f"saved {saved}"
+        remember(saved)
         if then is not None:
             then()
 
@@ -406,6 +409,13 @@ class EditorApp:
         if file_menu:
             if imgui.menu_item("Open / import...", "Ctrl+O", False)[0]:
                 self._open()
+            files = recent()
+            if imgui.begin_menu("Open recent", bool(files)):
+                for k, path in enumerate(files):
+                    if imgui.menu_item(f"{path.name}##recent{k}", "", False)[0]:
+                        self._ask_unsaved(functools.partial(self._open_path, path))
+                    imgui.set_item_tooltip(str(path))
+                imgui.end_menu()
             builtin_menu = imgui.begin_menu("Open built-in")
             if builtin_menu:
                 for name in BUILTIN:

@@ -369,3 +369,49 @@ def test_an_unreadable_autosave_is_shown_inside_the_window_and_can_be_discarded(
     assert shown and all(0 <= x0 and x1 <= width for x0, _, x1, _ in shown)  # wrapped inside the window
     gui.click(app.show_gui, items["Discard"])  # offered for it too (it offered only "Later")
     assert not left.exists() and app.recovered == []
+
+
+# -- 14. Recent files ----------------------------------------------------------------------------------
+def test_recent_files_newest_first_without_the_gone_and_open_from_the_file_menu(
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    from optimo_rt.app import EditorApp, Script
+    from optimo_rt.ui.recent import RECENT_MAX, recent, remember
+
+    paths = [tmp_path / f"take{k}.json" for k in range(RECENT_MAX + 2)]
+    for p in paths:
+        save_scene(waving(), p)
+    remember(paths[0])
+    remember(paths[1])
+    remember(paths[0])  # again: first, and once
+    remember(Path("builtin:waving"))  # no file
+    assert recent() == [paths[0].resolve(), paths[1].resolve()]
+    paths[1].unlink()
+    assert recent() == [paths[0].resolve()]  # a file no longer there is left out
+    for p in paths[2:]:
+        remember(p)
+    assert recent() == [p.resolve() for p in reversed(paths[2:])][:RECENT_MAX]
+    # File > Open recent lists them by name and opens one
+    st = EditorState(fox_tail(), worker="thread")
+    app = EditorApp(st, Script())
+
+    def draw() -> None:
+        imgui.set_next_window_pos(imgui.ImVec2(0, 0))
+        imgui.set_next_window_size(imgui.ImVec2(400, 300))
+        imgui.begin("menus", None, imgui.WindowFlags_.menu_bar)
+        if imgui.begin_menu_bar():
+            app.show_menus()
+            imgui.end_menu_bar()
+        imgui.end()
+        app.show_gui()
+
+    for _ in range(2):
+        gui.frame(draw)
+    gui.click(draw, items["File"])
+    gui.frame(draw)
+    gui.click(draw, items["Open recent"])
+    gui.frame(draw)
+    newest = paths[-1]
+    gui.click(draw, items[newest.name])
+    wait_until(lambda: (gui.frame(draw), app.opening is None)[1])
+    assert st.document.path == newest.resolve() and recent()[0] == newest.resolve()
