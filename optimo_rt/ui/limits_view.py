@@ -79,14 +79,14 @@ def start_of(scene: Scene, start: Scene) -> Scene:
 
 
 def on_screen(state: EditorState) -> Scene:
-    """The motion drawn (the curve editor's, as it last caught up with a run: no refresh here)."""
-    return state.runs.shown(refresh=False)[0]
+    """The motion drawn (the curve editor's, as it last caught up with a run: read only)."""
+    return state.runs.drawn()[0]
 
 
 def judged_start(state: EditorState) -> Scene | None:
     """The motion the shown one is judged against: the run's start while its iterate is on screen, else
     the document's original motion (None: the document keeps none, and no run shows an iterate)."""
-    shown, it = state.runs.shown(refresh=False)
+    shown, it = state.runs.drawn()
     run = state.run
     if it is not None and run is not None:
         return run.base

@@ -148,8 +148,6 @@ def gui_optimizer_panel(state: EditorState) -> None:
         implot.end_plot()
         if st.generation > 0:
             wrapped_disabled(GENERATIONS_NOTE)
-    gui_plausibility(state)  # under the plot: would an animator keep it; which algorithm ran and why
-    gui_algorithm_ran(run)
     _, runs.all_probes = checkbox_wrapped("every probe (not only the best so far)", runs.all_probes)
     indices = run.iterate_indices(runs.all_probes)
     if len(indices):
@@ -180,6 +178,8 @@ def gui_optimizer_panel(state: EditorState) -> None:
     imgui.text_wrapped(f"the run's best cost {st.best_total:.5g}")
     for name, value in zip(run.session.term_names if run.session else (), st.best_terms, strict=False):
         imgui.text(f"  {name:7s} {value:.5g}")
+    gui_plausibility(state)  # would an animator keep it; which algorithm ran and why
+    gui_algorithm_ran(run)
 
 
 def _cost_now(state: EditorState) -> None:

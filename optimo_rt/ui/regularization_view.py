@@ -78,6 +78,7 @@ def gui_limit_switches(state: EditorState) -> None:
     changed, on = imgui.checkbox("joint limits", s.joint_limits)
     if changed:
         edit_settings(state, f"joint limits {'on' if on else 'off'}", joint_limits=on)
+    imgui.same_line()
     changed, on = imgui.checkbox("keep the keyed extent", s.keep_keyed_extent)
     if changed:
         edit_settings(state, f"keep the keyed extent {'on' if on else 'off'}", keep_keyed_extent=on)

@@ -413,6 +413,20 @@ class RunView:
                 return k
         return len(indices) - 1
 
+    def drawn(self) -> tuple[Scene, Iterate | None]:
+        """What the views drew last, read only (no catching up, nothing cached): the iterate on screen
+        while one is previewed or the run is followed, else the document."""
+        run, cached, document = self.run, self._shown, self.doc.scene
+        index = self.scrubbed_index()
+        if run is None or cached is None or cached.run is not run or (index is None and not self.following()):
+            return document, None
+        if index is not None and cached.index != index:
+            return document, None
+        try:
+            return cached.scene, run.iterate(cached.index)
+        except KeyError:
+            return document, None
+
     def shown(self, refresh: bool = True) -> tuple[Scene, Iterate | None]:
         """The document, or the iterate on screen: the one scrubbed to, or the run's best while its
         result is still to land (``refresh``: catching up with the run when it is time to; else exactly
