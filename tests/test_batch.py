@@ -27,7 +27,7 @@ pytest.importorskip(
     "distributed", reason="optimo-rt batch needs dask[distributed]: pip install 'optimo-rt[batch]'"
 )
 
-EVALS = "30"
+EVALS = "10"  # few: the skirt on Levenberg-Marquardt (the default for it) takes a while per evaluation
 TOLERANCE = "0.5"  # --reduce-keys: the exported BVH and glTF have a key on every frame
 STICK_FIGURE = SHARED_DATA / "optimo-scenes" / "scene-stick-figure.json"
 SLOW_TERM = """
@@ -188,8 +188,9 @@ def test_each_batch_output_equals_optimize_on_that_clip_alone(mixed_run: Any, tm
         summary = json.loads((out / record["folder"] / "summary.json").read_text())
         assert summary["cost_after"] == record["cost_after"] and summary["input"] == record["input"]
         assert record["cost_after_check"] == summary["cost_after_check"] is not None
-        if "plausibility" in summary:  # optimize's plausibility report travels in the line too
-            assert record["plausible"] == summary["plausibility"]["ok"]
+        assert record["plausible"] == summary["plausibility"]["ok"]  # optimize's plausibility report
+        assert record["plausibility"] == summary["plausibility"]["summary"]
+        assert record["algorithm"] == summary["algorithm"]
 
 
 def test_status_and_report_of_a_finished_batch(mixed_run: Any, capsys: pytest.CaptureFixture[str]) -> None:
@@ -275,7 +276,7 @@ def test_ctrl_c_stops_at_the_clips_best_and_resume_finishes(tmp_path: Path) -> N
     clips = [str(_scene_copy(tmp_path, b, f"clip{i}")) for i, b in enumerate(["waving", "conductor"] * 2)]
     plugin = _plugin(tmp_path, exit_once=False)
     out = tmp_path / "out"
-    words = ["run", *clips, "-o", str(out), "--workers", "2", "--max-evals", "200", "--plugin", str(plugin)]
+    words = ["run", *clips, "-o", str(out), "--workers", "2", "--max-evals", "120", "--plugin", str(plugin)]
     words += ["--term", "plugin:slow", "--progress", "jsonl"]
     run = _start_batch(words)
     while run.poll() is None and not any(
@@ -289,7 +290,7 @@ def test_ctrl_c_stops_at_the_clips_best_and_resume_finishes(tmp_path: Path) -> N
     lines = _lines(out)
     assert lines and {r["status"] for r in lines} == {"stopped"}
     assert all(r["reason"].startswith("stopped at its best by Ctrl+C") for r in lines)
-    assert all(r["stopped_reason"] == "interrupted" and r["evaluations"] < 200 for r in lines)
+    assert all(r["stopped_reason"] == "interrupted" and r["evaluations"] < 120 for r in lines)
     resumed = _batch([*words, "--resume"], timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     latest = {r["input"]: r for r in _lines(out)}

@@ -37,7 +37,7 @@ SCENE = "scene.json"
 STOP_FILE = "STOP"
 SUMMARY_FIELDS = (
     "cost_before", "cost_after", "cost_after_check", "check_relative_error", "stopped_reason",
-    "evaluations", "parameters", "keys",
+    "evaluations", "parameters", "keys", "algorithm",
 )  # fmt: skip
 
 

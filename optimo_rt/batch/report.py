@@ -25,8 +25,8 @@ from optimo_rt.io.atomic import write_bytes_atomic, write_text_atomic
 
 COLUMNS = (
     "name", "status", "reason", "seconds", "cost_before", "cost_after", "reduction_percent",
-    "cost_after_check", "check_relative_error", "plausible", "plausibility", "stopped_reason", "evaluations",
-    "warnings", "folder", "input",
+    "cost_after_check", "check_relative_error", "plausible", "plausibility", "algorithm", "stopped_reason",
+    "evaluations", "warnings", "folder", "input",
 )  # fmt: skip
 
 
