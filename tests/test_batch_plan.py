@@ -88,6 +88,7 @@ def test_a_plan_file_in_toml_and_in_json_is_the_same_plan_and_the_command_line_w
         ("[optimize]\nmax_evals = 'many'\n", "[optimize] max_evals", "not a valid value"),
         ("[convert]\nreduce_keys = -1\n", "[convert] reduce_keys", "degrees > 0"),
         ("[convert]\nfps = 30\n", "[convert] fps", "only sampled exports"),
+        ("[convert]\nexport = 'bvh'\nfps = 'fast'\n", "[convert] fps", "expected a number"),
         ("[batch]\ndeadline = 'soon'\n", "[batch] deadline", "expected a number"),
         ("[extra]\nx = 1\n", "extra", "unknown section"),
     ],
@@ -99,6 +100,17 @@ def test_a_bad_plan_file_is_one_line_naming_the_file_and_the_place(
     plan.write_text(text)
     line = _error_line(["x", "-o", "o", "--plan", str(plan)])
     assert line.startswith(f"{plan}: {place}: ") and says in line and "\n" not in line
+
+
+def test_the_export_rate_is_a_number_or_auto_as_convert_takes_it(tmp_path: Path) -> None:
+    assert _plan(["x", "-o", "o", "--export", "gltf", "--fps", "auto"]).fps == "auto"
+    assert _plan(["x", "-o", "o", "--export", "bvh", "--fps", "48"]).fps == 48.0
+    plan = tmp_path / "plan.json"
+    plan.write_text('{"convert": {"export": "gltf", "fps": "auto"}}')
+    assert _plan(["x", "-o", "o", "--plan", str(plan)]).fps == "auto"
+    assert _error_line(["x", "-o", "o", "--export", "bvh", "--fps", "-2"]).startswith(
+        "--fps: the rate must be"
+    )
 
 
 def test_a_plan_file_that_is_not_toml_says_where(tmp_path: Path) -> None:
@@ -230,6 +242,19 @@ def test_an_export_never_takes_the_place_of_the_clips_scene_or_summary(tmp_path:
     assert json.loads((folder / "scene.json").read_text())["format"] != json.loads(
         (folder / "scene-optimo.json").read_text()
     ).get("format")
+
+
+def test_an_export_at_the_auto_rate_equals_converts(tmp_path: Path) -> None:
+    plan = Plan({"max_evals": 5}, export="bvh", fps="auto")
+    record = run_clip(
+        Clip("builtin:waving", clip_key("builtin:waving", plan, versions())), plan, str(tmp_path / "out")
+    )
+    alone = tmp_path / "alone.json"
+    assert cli.main(["optimize", "builtin:waving", "--max-evals", "5", "-q", "-o", str(alone)]) == 0
+    assert cli.main(["convert", str(alone), str(tmp_path / "alone.bvh"), "--fps", "auto"]) == 0
+    folder = tmp_path / "out" / record["folder"]
+    assert (folder / "waving.bvh").read_bytes() == (tmp_path / "alone.bvh").read_bytes()
+    assert any(w.startswith("sampling at ") for w in record["warnings"])  # the rate it chose, in the line
 
 
 def test_a_missing_plugin_is_one_line_before_anything_runs(tmp_path: Path) -> None:

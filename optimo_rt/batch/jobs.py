@@ -155,7 +155,7 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
         export = None
         if plan.export is not None:
             export = export_name(clip.source, plan.export)
-            cli.export_scene(out_scene, temp / export, plan.export, plan.fps, notes.append)
+            cli.export_scene(out_scene, temp / export, plan.export, plan.fps, notes.append, say=notes.append)
     notes.extend(f"{w.category.__name__}: {w.message}" for w in held)
     if stopped_by:
         summary["stopped_reason"] = stopped_by[0]

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from optimo_rt.cli import AUTO_FPS  # convert's --fps auto
 from optimo_rt.errors import InputError
 from optimo_rt.io.scenes import BUILTIN_PREFIX
 
@@ -41,7 +42,7 @@ class Plan:
     optimize: Mapping[str, Any] = field(default_factory=dict)
     reduce_keys: float | None = None
     export: str | None = None
-    fps: float | None = None
+    fps: float | str | None = None  # samples per second, or "auto" (convert's --fps auto)
     deadline: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
@@ -257,8 +258,10 @@ def check_plan(plan: Plan, source: str) -> None:
             *where("--reduce-keys", "convert", "reduce_keys"), "the tolerance must be degrees > 0"
         )
     if plan.fps is not None:
-        if not 0 < plan.fps < float("inf"):
-            raise InputError(*where("--fps", "convert", "fps"), "the rate must be samples per second > 0")
+        if plan.fps != AUTO_FPS and not (isinstance(plan.fps, float) and 0 < plan.fps < float("inf")):
+            raise InputError(
+                *where("--fps", "convert", "fps"), "the rate must be samples per second > 0, or auto"
+            )
         if plan.export not in ("gltf", "bvh"):
             raise InputError(
                 *where("--fps", "convert", "fps"), "only sampled exports (--export gltf or bvh) take a rate"
@@ -311,7 +314,9 @@ def read_plan_file(path: str, actions: Sequence[argparse.Action]) -> Plan:
         for key in values:
             if key not in known:
                 raise InputError(path, f"[{section}] {key}", f"unknown option; known: {', '.join(known)}")
-    numbers = {k: _number(convert.get(k), path, f"[convert] {k}") for k in ("reduce_keys", "fps")}
+    fps = convert.get("fps")
+    numbers = {"reduce_keys": _number(convert.get("reduce_keys"), path, "[convert] reduce_keys")}
+    numbers["fps"] = fps if fps == AUTO_FPS else _number(fps, path, "[convert] fps")
     export = convert.get("export")
     if export is not None and not isinstance(export, str):
         raise InputError(path, "[convert] export", f"expected one of {', '.join(EXPORT_SUFFIX)}")
