@@ -135,7 +135,9 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
             stopped_by.append("interrupted")
         return bool(stopped_by)
 
-    with warnings.catch_warnings(record=True) as held:
+    # a print anywhere in the steps goes to stderr: a local worker shares the driver's stdout, where
+    # --progress jsonl writes its lines
+    with warnings.catch_warnings(record=True) as held, contextlib.redirect_stdout(sys.stderr):
         warnings.simplefilter("default")
         scene = load_scene(clip.source, args.animation, notes.append)
         reduction = None
