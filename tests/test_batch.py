@@ -109,20 +109,35 @@ def _plugin(tmp: Path, exit_once: bool) -> Path:
     return path
 
 
-def _alone(clip: str, tmp: Path, export: str | None = None) -> bytes:
-    """The scene ``optimo-rt optimize`` writes for this clip alone (dense clips reduced by convert first),
-    or with ``export`` (a suffix) that scene as ``optimo-rt convert`` exports it."""
+def _alone(clip: str, tmp: Path) -> Path:
+    """The scene ``optimo-rt optimize`` writes for this clip alone (dense clips reduced by convert first)."""
     out = tmp / f"alone-{abs(hash(clip))}.json"
     source = clip
     if clip.endswith((".bvh", ".glb")):
         source = str(tmp / f"reduced-{abs(hash(clip))}.json")
         assert cli.main(["convert", clip, source, "--reduce-keys", TOLERANCE]) == 0
     assert cli.main(["optimize", source, "-q", "--max-evals", EVALS, "-o", str(out)]) == 0
-    if export is None:
-        return out.read_bytes()
-    exported = out.with_suffix(export)
-    assert cli.main(["convert", str(out), str(exported)]) == 0
-    return exported.read_bytes()
+    return out
+
+
+def _exported(scene: Path, suffix: str) -> bytes:
+    """The scene as ``optimo-rt convert`` exports it."""
+    out = scene.with_suffix(suffix)
+    assert cli.main(["convert", str(scene), str(out)]) == 0
+    return out.read_bytes()
+
+
+def _same_scene(a: Path, b: Path) -> bool:
+    """The same scene file but for where it stands: a character is named relative to the file's folder."""
+
+    def read(path: Path) -> Any:
+        data = json.loads(path.read_text())
+        character = data.get("character")
+        if isinstance(character, dict) and isinstance(character.get("gltf"), str):
+            character["gltf"] = str((path.parent / character["gltf"]).resolve())
+        return data
+
+    return read(a) == read(b)
 
 
 @pytest.fixture(scope="module")
@@ -180,11 +195,14 @@ def test_each_batch_output_equals_optimize_on_that_clip_alone(mixed_run: Any, tm
     ok = [r for r in _lines(out) if r["status"] == "ok"]
     assert len(ok) >= 6
     for record in ok:
-        batch = (out / record["folder"] / "scene.json").read_bytes()
-        assert batch == _alone(record["input"], tmp_path), record["name"]
+        alone = _alone(record["input"], tmp_path)
+        batch = out / record["folder"] / "scene.json"
+        if json.loads(alone.read_text()).get("character") is None:
+            assert batch.read_bytes() == alone.read_bytes(), record["name"]
+        assert _same_scene(batch, alone), record["name"]
         assert record["export"].endswith(".bvh")
         exported = (out / record["folder"] / record["export"]).read_bytes()
-        assert exported == _alone(record["input"], tmp_path, ".bvh"), record["name"]
+        assert exported == _exported(alone, ".bvh"), record["name"]
         summary = json.loads((out / record["folder"] / "summary.json").read_text())
         assert summary["cost_after"] == record["cost_after"] and summary["input"] == record["input"]
         assert record["cost_after_check"] == summary["cost_after_check"] is not None
@@ -357,7 +375,7 @@ def test_the_same_batch_on_a_scheduler_and_two_workers_by_address(
         assert by_input[str(lib / "broken.json")]["status"] == "failed"
         for clip in clips[:3]:
             assert by_input[clip]["status"] == "ok"
-            assert (out / by_input[clip]["folder"] / "scene.json").read_bytes() == _alone(clip, tmp_path)
+            assert _same_scene(out / by_input[clip]["folder"] / "scene.json", _alone(clip, tmp_path))
         assert len({r["worker"] for r in lines if r["status"] == "ok"}) >= 1
     finally:
         for p in reversed(procs):
