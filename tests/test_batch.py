@@ -127,17 +127,13 @@ def _exported(scene: Path, suffix: str) -> bytes:
     return out.read_bytes()
 
 
-def _same_scene(a: Path, b: Path) -> bool:
-    """The same scene file but for where it stands: a character is named relative to the file's folder."""
-
-    def read(path: Path) -> Any:
-        data = json.loads(path.read_text())
-        character = data.get("character")
-        if isinstance(character, dict) and isinstance(character.get("gltf"), str):
-            character["gltf"] = str((path.parent / character["gltf"]).resolve())
-        return data
-
-    return read(a) == read(b)
+def _document(path: Path) -> Any:
+    """A saved scene's JSON with its character's file as an absolute path (each file names it relative
+    to its own folder, so two folders write two texts for one scene)."""
+    doc = json.loads(path.read_text())
+    if doc.get("character"):
+        doc["character"]["gltf"] = str((path.parent / doc["character"]["gltf"]).resolve())
+    return doc
 
 
 @pytest.fixture(scope="module")
@@ -199,7 +195,7 @@ def test_each_batch_output_equals_optimize_on_that_clip_alone(mixed_run: Any, tm
         batch = out / record["folder"] / "scene.json"
         if json.loads(alone.read_text()).get("character") is None:
             assert batch.read_bytes() == alone.read_bytes(), record["name"]
-        assert _same_scene(batch, alone), record["name"]
+        assert _document(batch) == _document(alone), record["name"]
         assert record["export"].endswith(".bvh")
         exported = (out / record["folder"] / record["export"]).read_bytes()
         assert exported == _exported(alone, ".bvh"), record["name"]
@@ -375,7 +371,8 @@ def test_the_same_batch_on_a_scheduler_and_two_workers_by_address(
         assert by_input[str(lib / "broken.json")]["status"] == "failed"
         for clip in clips[:3]:
             assert by_input[clip]["status"] == "ok"
-            assert _same_scene(out / by_input[clip]["folder"] / "scene.json", _alone(clip, tmp_path))
+            scene = out / by_input[clip]["folder"] / "scene.json"
+            assert _document(scene) == _document(_alone(clip, tmp_path))
         assert len({r["worker"] for r in lines if r["status"] == "ok"}) >= 1
     finally:
         for p in reversed(procs):
