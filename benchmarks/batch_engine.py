@@ -2,9 +2,10 @@
 another in this process, side by side.
 
 The clips are the four built-in scenes, four copies of each under other names (other bytes: a clip of
-its own each), with the same plan (``--max-evals``). Every configuration runs the same job
-(:func:`optimo_rt.batch.jobs.run_clip`: import, optimize, check, write the clip's folder) into a fresh
-folder:
+its own each), with the same plan (``--max-evals``, ``--algorithm``: BOBYQA by default, whose clips
+take about a second each here; the engine's figures do not depend on the solver). Every configuration
+runs the same job (:func:`optimo_rt.batch.jobs.run_clip`: import, optimize, check, write the clip's
+folder) into a fresh folder:
 
 - ``sequential``: the jobs called one after another in this process (no engine): the baseline;
 - ``dask_1``, ``dask_2``: :func:`optimo_rt.batch.runner.run_batch` on a ``LocalCluster`` of 1 and of 2
@@ -107,12 +108,15 @@ def main() -> None:
     p.add_argument("--clips", type=int, default=16)
     p.add_argument("--max-evals", type=int, default=200, help="each clip's evaluation budget (200)")
     p.add_argument("--rounds", type=int, default=1, help="runs of each configuration (medians)")
+    p.add_argument(
+        "--algorithm", default="bobyqa", help="each clip's algorithm (bobyqa: about a second a clip here)"
+    )
     args = p.parse_args()
     for name in THREAD_VARIABLES:  # one BLAS thread here too, as in a Dask worker (its nanny sets them)
         os.environ.setdefault(name, "1")
     from optimo_rt.batch.plan import Plan
 
-    plan = Plan({"max_evals": args.max_evals})
+    plan = Plan({"max_evals": args.max_evals, "algorithm": args.algorithm})
     load_before = os.getloadavg()[0]
     samples: dict[str, list[dict[str, Any]]] = {"sequential": [], "dask_1": [], "dask_2": [], "pool_2": []}
     with tempfile.TemporaryDirectory(prefix="optimo-batch-bench-") as tmp:
