@@ -318,9 +318,21 @@ def test_status_and_report_read_a_manifest(tmp_path: Path, capsys: pytest.Captur
             "reason": "/l/b.bvh: line 2: no ROOT",
         }
     )  # fmt: skip  (a retry)
+    import socket
+    import subprocess
+    import sys
+
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    (tmp_path / "running").mkdir()
+    for key, pid in (("k4", int(gone.stdout)), ("k5", os.getpid())):  # a killed batch's marker, a live one
+        marker = {"pid": pid, "host": socket.gethostname(), "name": key, "started": 0.0}
+        (tmp_path / "running" / f"{key}.json").write_text(json.dumps(marker))
     assert cli.main(["batch", "status", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("2 clips: 1 failed, 1 ok\n") and "failed l/b.bvh: /l/b.bvh: line 2: no ROOT" in out
+    assert out.startswith("2 clips: 1 failed, 1 ok\n1.6 s of clip time; 1 running now\n")
+    assert "failed l/b.bvh: /l/b.bvh: line 2: no ROOT" in out
     assert cli.main(["batch", "report", str(tmp_path)]) == 0
     with open(tmp_path / "report.csv", newline="") as f:
         rows = list(csv.DictReader(f))

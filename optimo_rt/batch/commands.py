@@ -9,6 +9,9 @@ file. Exit codes: 0 every clip ok (or skipped), 1 some clip failed, 2 bad input 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import socket
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -182,11 +185,7 @@ def cmd_status(args: argparse.Namespace) -> int:
     entries = manifest.entries()
     counts = Counter(str(r.get("status")) for r in entries)
     seconds = sum(float(r["seconds"]) for r in entries if isinstance(r.get("seconds"), int | float))
-    running = (
-        sorted((Path(args.outdir) / "running").glob("*.json"))
-        if (Path(args.outdir) / "running").is_dir()
-        else []
-    )
+    running = [m for m in sorted((Path(args.outdir) / "running").glob("*.json")) if _still_running(m)]
     print(f"{len(entries)} clips: " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
     print(f"{seconds:.1f} s of clip time" + (f"; {len(running)} running now" if running else ""))
     bad = [r for r in entries if r.get("status") in ("failed", "stopped")]
@@ -197,6 +196,25 @@ def cmd_status(args: argparse.Namespace) -> int:
     if bad:
         print(f"rerun them with: optimo-rt batch retry --failed {args.outdir}")
     return 0
+
+
+def _still_running(marker: Path) -> bool:
+    """A clip's running marker whose process is alive (a killed batch leaves its markers behind; a
+    process on another host is taken at its word)."""
+    try:
+        info = json.loads(marker.read_text("utf-8"))
+        pid, host = int(info["pid"]), str(info["host"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    if host != socket.gethostname():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def cmd_report(args: argparse.Namespace) -> int:
