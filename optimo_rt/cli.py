@@ -28,12 +28,14 @@ from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
 from optimo_rt.model.joint_limits import SOURCE_KEYED
 from optimo_rt.model.plausibility import judge
-from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS
+from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, free_body
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
+from optimo_rt.solver.flight import feasibility_lines
 from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free, scene_limits
+from optimo_rt.solver.root_wrench import RootWrenchModel
 from optimo_rt.solver.session import (
     ALGORITHM_NAMES,
     AUTO,
@@ -679,6 +681,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     )
     g = scene.settings.gravity
     print(f"gravity {g[0]:g} {g[1]:g} {g[2]:g} m/s^2" + (" (none, as in OptiMo)" if not any(g) else ""))
+    print(root_line(scene))
     for line in problem.warnings:
         _warn(line)
     ik = rig.ik_joints()
@@ -695,6 +698,9 @@ def cmd_info(args: argparse.Namespace) -> int:
                 chans.append(f"{axis}: {len(c.keys)} keys")
             elif c.value != 0.0:
                 chans.append(f"{axis} = {c.value:g}")
+        for axis, c in zip(POSITION_CHANNELS, j.translation or (), strict=False):
+            if c.animated:
+                chans.append(f"{axis}: {len(c.keys)} keys")
         print(f"{'  ' * depth}{j.name}{tag}" + (f"   {', '.join(chans)}" if chans else ""))
     for h in rig.ik_handles:
         chans = [
@@ -710,7 +716,35 @@ def cmd_info(args: argparse.Namespace) -> int:
         check_start(evaluator, problem.x0, str(args.scene))
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
+        if scene.settings.root == "free":
+            _print_root_wrench(scene, evaluator, problem)
     return 0
+
+
+def _print_root_wrench(scene: Scene, evaluator: Evaluator, problem: Problem) -> None:
+    """``info --cost`` on a free root: the residual root wrench and what cannot become physical."""
+    motion = evaluator.motion(problem.x0)
+    model = RootWrenchModel(scene)
+    w = model.evaluate(evaluator.times, motion.angles, motion.velocities, motion.accelerations)
+    force = np.linalg.norm(w.force, axis=1) / w.weight
+    torque = np.linalg.norm(w.torque, axis=1)
+    print(
+        f"residual root wrench on {scene.rig.joints[model.body].name} ({w.mass:.3g} kg, no contacts yet): "
+        f"force {force.mean():.3g} of the weight on average ({force.min():.3g} to {force.max():.3g}), "
+        f"torque {torque.mean():.3g} N m on average (peak {torque.max():.3g})"
+    )
+    for line in feasibility_lines(scene, w):
+        print(f"flight: {line}")
+
+
+def root_line(scene: Scene) -> str:
+    """``info``'s line on the root: which body a free root frees, or where a fixed one is held."""
+    rig = scene.rig
+    if scene.settings.root == "free":
+        name = rig.joints[free_body(rig)].name
+        return f"root free: {name} goes where its curves take it, nothing holds it"
+    name = next(j.name for j in rig.joints if j.parent < 0)
+    return f"root fixed: {name} is held at its offset (as in OptiMo)"
 
 
 def _print_limits(scene: Scene, problem: Problem) -> None:
