@@ -47,6 +47,7 @@ from optimo_rt.solver.session import (
     default_algorithm,
 )
 from optimo_rt.solver.start_check import check_start
+from optimo_rt.solver.vocabulary import DEFAULT_WORKER, WORKERS
 
 if TYPE_CHECKING:
     from optimo_rt.model.key_reduction import ReductionReport
@@ -378,6 +379,9 @@ def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
 
 
 MAX_PICTURE_FRAMES = 400
+# pixels one render holds (every frame, both sides of --compare): some 4 bytes each, and as much again
+# while the picture is encoded
+MAX_RENDER_PIXELS = 1 << 28
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -405,6 +409,14 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.columns is not None and not 1 <= args.columns <= MAX_PICTURE_FRAMES:
         raise InputError(
             "--columns", str(args.columns), f"must be a whole number from 1 to {MAX_PICTURE_FRAMES}"
+        )
+    pixels = len(frames) * size[0] * size[1] * (2 if args.compare else 1)
+    if pixels > MAX_RENDER_PIXELS:
+        raise InputError(
+            "--size",
+            args.size,
+            f"{len(frames)} frame(s) of {size[0]}x{size[1]} are {pixels:.3g} pixels, past the "
+            f"{MAX_RENDER_PIXELS:.3g} a render holds: fewer frames (--frames) or a smaller size",
         )
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
@@ -485,8 +497,9 @@ def cmd_gui(args: argparse.Namespace) -> int:
     check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
     source = Path(args.scene).resolve() if Path(args.scene).is_file() else None  # Save as starts beside it
+    size = _parse_size(args.size) if args.size else None  # none asked for: as the window was last closed
     return run_editor(
-        scene, path, script, _parse_size(args.size), args.solver_binding, args.worker, plugins, tuple(notes),
+        scene, path, script, size, args.solver_binding, args.worker, plugins, tuple(notes),
         source, *(() if args.worker_nice is None else (args.worker_nice,)),
     )  # fmt: skip
 
@@ -897,7 +910,11 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gui", help="open the editor (the default command)")
     g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
     g.add_argument("--animation", help="which animation of a glTF file becomes the keys")
-    g.add_argument("--size", default="1280x720", metavar="WxH", help="window size")
+    g.add_argument(
+        "--size",
+        metavar="WxH",
+        help="window size (default: as the window was last closed; at first 1280x720)",
+    )
     g.add_argument("--frames", type=int, help="run this many frames, then exit (scripts and tests)")
     g.add_argument("--screenshot", help="with --frames: save the last frame as PNG")
     g.add_argument("--optimize", action="store_true", help="start an optimization at once")
@@ -913,7 +930,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
     g.add_argument("--worker-nice", type=int, help=argparse.SUPPRESS)  # benchmarks/solver_share.py
     g.add_argument(
-        "--worker", choices=("process", "thread"), default="process", help="where the solver runs (process)"
+        "--worker", choices=WORKERS, default=DEFAULT_WORKER, help=f"where the solver runs ({DEFAULT_WORKER})"
     )
     g.add_argument(
         "--plugin", action="append", metavar="FILE.py", help="load a plugin module of Python cost terms"

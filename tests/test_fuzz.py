@@ -5,6 +5,8 @@ A seeded fuzz run per format (the engine of ``benchmarks/fuzz_formats.py``: muta
 forked child with a timeout) asserts that every case either exits 0 with outputs our own readers
 accept and no non-finite number, or exits 2 with one line naming the file or option and no output.
 ``OPTIMO_FUZZ_SEED`` / ``OPTIMO_FUZZ_COUNT`` pick another seed or size; a failure prints the seed.
+The everyday run takes ``EVERYDAY`` cases per format; the full run (``COUNT``) is marked ``slow``
+(``scripts/test.sh --all``, as CI runs it).
 
 Then each defect the issue lists, as a named minimal reproducer.
 """
@@ -36,6 +38,7 @@ from benchmarks import fuzz_formats as fz
 
 SEED = int(os.environ.get("OPTIMO_FUZZ_SEED", "12"))
 COUNT = int(os.environ.get("OPTIMO_FUZZ_COUNT", "100"))
+EVERYDAY = min(15, COUNT)  # cases per format in the everyday run (the full run: a third of the suite)
 TIMEOUT = 120.0  # seconds before a case counts as a hang (generous: CI machines are shared)
 
 
@@ -48,9 +51,12 @@ def pool() -> dict[str, list[fz.Seed]]:
     return seeds
 
 
+@pytest.mark.parametrize(
+    "count", [pytest.param(EVERYDAY, id="everyday"), pytest.param(COUNT, id="full", marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("fmt", fz.FORMATS)
-def test_fuzzed_inputs_end_in_a_clean_exit(fmt: str, pool: dict[str, list[fz.Seed]]) -> None:
-    batch = fz.cases(fmt, COUNT, SEED, pool)
+def test_fuzzed_inputs_end_in_a_clean_exit(fmt: str, count: int, pool: dict[str, list[fz.Seed]]) -> None:
+    batch = fz.cases(fmt, count, SEED, pool)
     outcomes = fz.run_cases(batch, jobs=2, timeout=TIMEOUT, max_evals=3)
     assert len(outcomes) == len(batch)
     bad = [o for o in outcomes if o.cls not in ("a", "b")]
@@ -59,8 +65,8 @@ def test_fuzzed_inputs_end_in_a_clean_exit(fmt: str, pool: dict[str, list[fz.See
         for o in bad[:15]
     )
     assert not bad, f"seed {SEED} ({fmt}, {len(bad)} of {len(batch)} cases):\n{report}"
-    # the run exercised both outcomes, not only rejections
-    assert {o.cls for o in outcomes} == {"a", "b"} or fmt == "bvh"
+    # the full run exercised both outcomes, not only rejections (a few cases may all be rejections)
+    assert {o.cls for o in outcomes} == {"a", "b"} or fmt == "bvh" or count < COUNT
 
 
 # -- helpers ------------------------------------------------------------------------------------------
@@ -457,3 +463,69 @@ def test_bvh_export_of_a_chain_is_iterative() -> None:
     del text
     native = dumps_native(scene)
     assert len(json.loads(native)["joints"]) == len(scene.rig.joints)
+
+
+# -- the third campaign's generators (issue 23), each kind once through the engine ---------------------
+GLTF_LIES = ("count-bool", "count-negative", "count-huge-int", "offset-negative", "path-null", "uri-device",
+             "normalized-float", "ibm-not-mat4", "minmax-lie", "factor-huge", "surrogate-name", "pitch-90")  # fmt: skip
+NATIVE_KINDS = ("fps-huge-int", "handle-subnormal", "surrogate-name")
+BVH_KINDS = ("channels-negative", "end-site-joint", "z-up")
+
+
+class _Pick:
+    """A generator whose choices are fixed: ``choice`` returns ``kind``, ``random`` ``r``."""
+
+    def __init__(self, kind: str, r: float = 0.5) -> None:
+        self.kind, self.r = kind, r
+
+    def choice(self, options: list[str]) -> str:
+        assert self.kind in options
+        return self.kind
+
+    def random(self) -> float:
+        return self.r
+
+    def integers(self, low: int, high: int) -> int:
+        return low
+
+
+def _third_campaign_cases(pool: dict[str, list[fz.Seed]]) -> list[fz.Case]:
+    out = []
+    for k, kind in enumerate(GLTF_LIES):
+        seed = pool["gltf"][k % 2]  # fox-tail .glb and .gltf in turn
+        label, data = fz._mutate_gltf(seed, _Pick(kind, 0.5))  # type: ignore[arg-type]
+        for cmd in ("info", "convert"):
+            out.append(fz.Case("gltf", seed.name, label, seed.suffix, data, command=cmd))
+    for kind in NATIVE_KINDS:
+        seed = pool["native"][0]
+        doc = json.loads(seed.data)
+        label = fz._native_special(doc, _Pick(kind))  # type: ignore[arg-type]
+        for cmd in ("info", "optimize", "convert"):
+            out.append(fz.Case("native", seed.name, label, seed.suffix, fz._dumps(doc), command=cmd))
+    for kind in BVH_KINDS:
+        seed = next(s for s in pool["bvh"] if s.name == "waving")
+        label, data = fz._mutate_bvh(seed, _Pick(kind, 0.5))  # type: ignore[arg-type]
+        for cmd in ("info", "convert"):
+            out.append(fz.Case("bvh", seed.name, label, seed.suffix, data, command=cmd))
+    seed = pool["options"][0]
+    for value in ("5e-324", "10000000000000000", "auto", "nan", "-1"):
+        out.append(fz.Case("options", seed.name, f"--fps {value}", seed.suffix, seed.data, options=("--fps", value), command="convert"))  # fmt: skip
+    return out
+
+
+def test_the_third_campaigns_generators_end_in_a_clean_exit(pool: dict[str, list[fz.Seed]]) -> None:
+    """Every kind the third fuzz campaign found (glTF fields that lie, numeric extremes, odd names, a
+    rotation at the Euler singularity, broken BVH hierarchies, a Z-up skeleton, --fps extremes), each
+    through the fuzz engine: exit 0 with outputs our readers accept, or 2 with one line; no traceback,
+    hang, crash or memory blow-up (the engine's child runs under a 3 GB address-space limit)."""
+    batch = _third_campaign_cases(pool)
+    outcomes = fz.run_cases(batch, jobs=2, timeout=TIMEOUT, max_evals=3)
+    bad = [o for o in outcomes if o.cls not in ("a", "b")]
+    report = "\n".join(
+        f"  [{o.cls}] {o.case.mutation}: {' '.join(o.argv[:1])}: {o.detail[:300]}" for o in bad
+    )
+    assert not bad, report
+    # a valid rotation at the singularity and a Z-up skeleton convert; the lies are refused
+    fine = {o.case.mutation for o in outcomes if o.cls == "a"}
+    assert {"pitch-90", "z-up", "minmax-lie"} <= fine, fine
+    assert "--fps auto" in fine

@@ -30,6 +30,9 @@ from optimo_rt.ui.curve_view import (
     CurveViewState,
     PlotRect,
     SampleGrid,
+    Tool,
+    curve_colors,
+    curve_under,
     frame_text,
     frame_ticks,
     unit_label,
@@ -38,16 +41,11 @@ from optimo_rt.ui.curve_view import (
 from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
 
-COLORS = [
-    (0.95, 0.35, 0.35, 1.0),
-    (0.35, 0.85, 0.4, 1.0),
-    (0.4, 0.6, 1.0, 1.0),
-    (0.95, 0.8, 0.3, 1.0),
-    (0.8, 0.45, 0.95, 1.0),
-    (0.3, 0.85, 0.9, 1.0),
-]
 SELECTED = (1.0, 0.96, 0.7, 1.0)  # a selected key: pale white, larger, outlined dark (no curve colour)
 SELECTED_EDGE = (0.05, 0.05, 0.05, 1.0)
+HANDLE_LINE = (0.97, 0.97, 0.97, 0.95)  # a handle's line (it was grey, 1 px, at 70 %: lost on a bright curve)
+HANDLE_LINE_PX = 1.5
+HANDLE_POINT = (1.0, 1.0, 1.0, 1.0)
 KEY_PX = 3.5  # marker radius of a key, and of a selected one
 SELECTED_PX = 7.0
 HELD = (1.0, 0.35, 0.1, 1.0)
@@ -69,7 +67,8 @@ def _u32(c: tuple[float, float, float, float]) -> int:
 # -- picking ---------------------------------------------------------------------------------------
 def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], view: CurveEditorView) -> None:
     """One row that keeps its layout whatever is selected (the plot below never jumps)."""
-    for tool, name in (("move", "Move (W)"), ("scale", "Scale (R)")):
+    tools: tuple[tuple[Tool, str], ...] = (("move", "Move (W)"), ("scale", "Scale (R)"))
+    for tool, name in tools:
         if imgui.radio_button(name, cv.tool == tool):
             cv.tool = tool
         imgui.same_line()
@@ -90,7 +89,7 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
     values = np.array([scene.channel(r).keys[k, 1] * unit_scale(r, cv.degrees) for r, k in cv.keys])
     imgui.text("frame")
     imgui.same_line()
-    frame = _numeric_field(state, "##frame", frames, 56, "%.0f" if cv.snap else "%.2f")
+    frame = _numeric_field(state, "##frame", frames, 56, frame_format(cv.snap, frames))
     if frame is not None:
         set_selected_frame(state, cv, frame)
     imgui.same_line()
@@ -105,6 +104,13 @@ def _toolbar(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], vie
         imgui.set_item_tooltip("held at the neighbour key: keys keep their order")
     else:
         imgui.text_disabled(f"{n} key{'' if n == 1 else 's'}")
+
+
+def frame_format(snap: bool, frames: FloatArray) -> str:
+    """How the frame field shows the selected keys' frame: whole frames while snapping, unless a key
+    sits between frames (an import's, or moved with snap off): the field never rounds a key it shows."""
+    whole = bool(np.all(np.abs(frames - np.round(frames)) < 5e-4))
+    return "%.0f" if snap and whole else "%.2f"
 
 
 def _numeric_field(
@@ -131,8 +137,7 @@ def _numeric_field(
 
 def _legend(state: EditorState, cv: CurveViewState, refs: list[ChannelRef], labels: list[str]) -> None:
     """Every shown curve, scrollable, names whole; clicking picks curves (ctrl/shift: several)."""
-    for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
-        color = COLORS[i % len(COLORS)]
+    for i, (ref, label, color) in enumerate(zip(refs, labels, curve_colors(refs), strict=True)):
         imgui.color_button(f"##c{i}", _vec4(color), imgui.ColorEditFlags_.no_tooltip, imgui.ImVec2(10, 10))
         imgui.same_line()
         clicked, _ = imgui.selectable(f"{label}##legend", ref in cv.active)
@@ -343,8 +348,7 @@ def _curve_plot(
     draw = implot.get_plot_draw_list()
     implot.push_plot_clip_rect()
     laid = []  # every curve laid out first: what a later curve covers exactly is not drawn
-    for i, (ref, label) in enumerate(zip(refs, labels, strict=True)):
-        color = COLORS[i % len(COLORS)]
+    for i, (ref, label, color) in enumerate(zip(refs, labels, curve_colors(refs), strict=True)):
         scale = unit_scale(ref, cv.degrees)
         samples = view.curve(shown, ref, grid)  # the same array while the curve and the grid stay
         values = samples * scale
@@ -422,9 +426,18 @@ def _curve_plot(
     over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
     inside = over and rect.x <= mx <= rect.x + rect.w and rect.y <= my <= rect.y + rect.h
     hit = pick(view.curves, mx, my) if inside and view.gesture is None else None
+    line = None  # the curve whose line is under the pointer (away from its keys and handles)
+    if inside and view.gesture is None and hit is None:
+        line = curve_under(rect, times, [x[5] for x in laid], mx, my)
     busy = hit is not None or view.gesture is not None
     tool_busy = _kernels_and_cursor(state, cv, rect, busy)
-    handle_mouse(state, view, cv, refs, shown, rect, hit if not tool_busy else None, inside and not tool_busy)
+    named = hit.curve if hit is not None else line
+    if not tool_busy and view.gesture is None and named is not None:
+        imgui.set_tooltip(labels[named])  # which curve this is
+    line_ref = refs[line] if line is not None and not tool_busy else None
+    handle_mouse(
+        state, view, cv, refs, shown, rect, hit if not tool_busy else None, inside and not tool_busy, line_ref
+    )
     g = view.gesture
     if g is not None and g.kind == "box" and g.dragged:
         _draw_box(g.start, (mx, my))
@@ -454,15 +467,16 @@ def _draw_box(a: tuple[float, float], b: tuple[float, float]) -> None:
 
 
 def _draw_handles(draw: imgui.ImDrawList, c: DrawnCurve) -> None:
-    grey = _u32((0.8, 0.8, 0.8, 0.7))
-    point = _u32((0.92, 0.92, 0.92, 1.0))
+    """Handle lines and points, bright and outlined: they read over any curve's colour and the plot."""
+    line, point, edge = _u32(HANDLE_LINE), _u32(HANDLE_POINT), _u32(SELECTED_EDGE)
     kx, ky = c.kx[c.with_handles], c.ky[c.with_handles]
     for r in range(len(c.with_handles)):
         for s in (0, 1):
             if c.clear[r, s]:
                 h = imgui.ImVec2(float(c.hx[r, s]), float(c.hy[r, s]))
-                draw.add_line(imgui.ImVec2(float(kx[r]), float(ky[r])), h, grey, 1.0)
-                draw.add_circle_filled(h, 3.0, point)
+                draw.add_line(imgui.ImVec2(float(kx[r]), float(ky[r])), h, line, HANDLE_LINE_PX)
+                draw.add_circle_filled(h, 3.5, edge)
+                draw.add_circle_filled(h, 2.5, point)
 
 
 def _kernels_and_cursor(state: EditorState, cv: CurveViewState, rect: PlotRect, busy: bool) -> bool:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from imgui_bundle import imgui
@@ -17,7 +18,12 @@ from optimo_rt.model.edits import drag_handle, handle_points, move_keys, scale_k
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui import curve_lod
 from optimo_rt.ui.curve_view import SAMPLE_CHUNK, CurveViewState, PlotRect, SampleGrid, unit_scale
+from optimo_rt.ui.key_selection import SelectionMode
 from optimo_rt.ui.state import EditorState
+
+# what a press in the plot began: a key's move or scale, a handle's drag, a box selection, a pan or
+# zoom of the view, the time cursor's scrub
+GestureKind = Literal["move", "scale", "handle", "box", "pan", "zoom", "scrub"]
 
 KEY_PICK_PX = 8.0
 HANDLE_PICK_PX = 7.0
@@ -53,14 +59,15 @@ class Hit:
 
 @dataclass
 class Gesture:
-    kind: str  # "move", "scale", "handle", "box", "pan", "zoom", "scrub"
+    kind: GestureKind
     start: tuple[float, float]  # mouse pixels at the press
     at: tuple[float, float]  # plot point at the press (frames, display value)
     base: Scene | None = None
     hit: Hit | None = None
-    mode: str = "replace"  # box selection
+    mode: SelectionMode = "replace"  # box selection
     axis: str = ""  # zoom: "t" or "v" once chosen
     dragged: bool = False
+    curve: ChannelRef | None = None  # box: the curve whose line was pressed on (a click selects it)
 
 
 @dataclass
@@ -178,9 +185,10 @@ class _Laid:
     ) -> _Laid:  # fmt: skip
         scale = float(zoom[0])  # type: ignore[arg-type]
         x, y = keys[:, 0] * ppf, -keys[:, 1] * scale * ppv
-        roomy = curve_lod.keys_with_handles(x)
-        if not all_handles:
-            roomy = roomy[np.isin(roomy, list(selected))]
+        # the selected keys' handles always (they are what the animator edits, however near their
+        # neighbours); with "all handles" every key's that can be told apart from its neighbours' too
+        chosen = np.array(sorted(k for k in selected if k < len(keys)), dtype=np.intp)
+        roomy = np.union1d(curve_lod.keys_with_handles(x), chosen) if all_handles else chosen
         t_in, v_in, t_out, v_out = handle_points(keys, roomy)
         hx = np.stack([t_in * ppf, t_out * ppf], axis=1)
         hy = np.stack([-v_in * scale * ppv, -v_out * scale * ppv], axis=1)
@@ -240,7 +248,7 @@ def keys_in_box(
     return out
 
 
-def _mode(io: imgui.IO) -> str:
+def _mode(io: imgui.IO) -> SelectionMode:
     return "remove" if io.key_ctrl else ("add" if io.key_shift else "replace")
 
 
@@ -257,7 +265,10 @@ def handle_mouse(
     rect: PlotRect,
     hit: Hit | None,
     inside: bool,
+    line: ChannelRef | None = None,
 ) -> None:
+    """The mouse over the plot: ``hit``, the key or handle under it; ``line``, else the curve whose
+    line is under it (a click there selects that curve's keys)."""
     io = imgui.get_io()
     mx, my = io.mouse_pos.x, io.mouse_pos.y
     left, middle, right = imgui.MouseButton_.left, imgui.MouseButton_.middle, imgui.MouseButton_.right
@@ -277,7 +288,7 @@ def handle_mouse(
             elif hit is not None:
                 view.gesture = Gesture("handle", (mx, my), at, base=shown, hit=hit)
             else:
-                view.gesture = Gesture("box", (mx, my), at, mode=_mode(io))
+                view.gesture = Gesture("box", (mx, my), at, mode=_mode(io), curve=line)
         elif imgui.is_mouse_clicked(middle):
             view.gesture = Gesture("pan", (mx, my), at)
         elif imgui.is_mouse_clicked(right) and io.key_alt:
@@ -306,7 +317,9 @@ def handle_mouse(
     elif g.kind in ("move", "scale", "handle") and g.dragged and down:
         _drag(state, view, cv, g, rect, (mx, my), io.key_shift)
     if not down:
-        if g.kind == "box":
+        if g.kind == "box" and not g.dragged and g.curve is not None:  # a click on a curve: its keys
+            cv.keys.select(((g.curve, k) for k in range(len(shown.channel(g.curve).keys))), g.mode)
+        elif g.kind == "box":
             items = keys_in_box(view.curves, g.start, (mx, my)) if g.dragged else []
             if g.dragged or g.mode == "replace":
                 cv.keys.select(items, g.mode)

@@ -5,18 +5,28 @@ never saved with the scene. Pure numpy, no imgui: the curve editor draws from it
 
 from __future__ import annotations
 
+import colorsys
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.edits import handle_points
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui.key_selection import KeySelection
 
+Color = tuple[float, float, float, float]
+Tool = Literal["move", "scale"]  # the curve editor's tools: what dragging a selected key does
+AXIS_HUES = (0.0, 120.0, 220.0)  # degrees: X red, Y green, Z blue, as Maya's and Blender's graph editors
+# curves of one axis told apart: in turn a hue a little to either side, a paler or a deeper shade
+SHADES = ((0.0, 0.7, 1.0), (28.0, 0.55, 1.0), (-28.0, 0.75, 0.95), (14.0, 0.4, 1.0), (-14.0, 0.85, 0.8))
+LINE_PICK_PX = 5.0  # the pointer this near a curve's line (vertically) is on it
 MIN_SPAN_FRAMES = 0.5
 MIN_SPAN_VALUE = 1e-4
 FRAME_PAD = 0.08  # of the framed range, on each side
+MIN_FRAMED_SHARE = 0.2  # F on a few keys shows at least this share of their curves' value range
 TICK_PIXELS = 60.0  # at least this far apart, time ticks when snapping
 SAMPLE_PX = 3.0  # a drawn curve's samples are at most this far apart on screen (and over half of it)
 SAMPLE_CHUNK = 256  # grid points evaluated (and kept) at a time
@@ -111,7 +121,7 @@ class CurveViewState:
     snap: bool = True  # key times and the current time on whole frames
     degrees: bool = True
     all_handles: bool = False  # every key's handles (where they can be told apart), or the selected keys'
-    tool: str = "move"  # "move" or "scale": what dragging a selected key does
+    tool: Tool = "move"  # what dragging a selected key does
     fitted_for: tuple[ChannelRef, ...] = ()  # the curves the value axis was last fitted to
 
     # -- navigation ------------------------------------------------------------------------------
@@ -162,13 +172,20 @@ class CurveViewState:
             active = [r for r in refs if r in self.active]
             self.frame_curves(scene, active or refs)
             return
-        ts, vs = [], []
+        ts, vs, whole = [], [], 0.0
+        times = np.linspace(scene.min_frame, scene.max_frame, 200)
         for ref, idx in self.keys.indices().items():
-            keys = scene.channel(ref).keys[idx]
-            ts.append(keys[:, 0])
-            vs.append(keys[:, 1] * unit_scale(ref, self.degrees))
+            channel, scale = scene.channel(ref), unit_scale(ref, self.degrees)
+            t_in, v_in, t_out, v_out = handle_points(channel.keys, np.asarray(idx, dtype=np.intp))
+            keys = channel.keys[idx]
+            ts += [keys[:, 0], t_in, t_out]  # the keys with their handles, as a graph editor frames them
+            vs += [keys[:, 1] * scale, v_in * scale, v_out * scale]
+            whole = max(whole, float(np.ptp(channel.evaluate(times)[0])) * scale)
         t, v = np.concatenate(ts), np.concatenate(vs)
-        self.frame((float(t.min()), float(t.max())), (float(v.min()), float(v.max())))
+        # never tighter than a fifth of the curves' own range: one key alone is seen in its curve's shape
+        v_lo, v_hi = float(v.min()), float(v.max())
+        pad = max(0.0, 0.5 * (MIN_FRAMED_SHARE * whole - (v_hi - v_lo)))
+        self.frame((float(t.min()), float(t.max())), (v_lo - pad, v_hi + pad))
 
     def set_degrees(self, degrees: bool, refs: list[ChannelRef]) -> None:
         """Switch the display unit, keeping the same stretch of rotation curves in view."""
@@ -205,3 +222,34 @@ def frame_ticks(t0: float, t1: float, width_px: float) -> list[float]:
         step = (1.0, 2.0, 5.0)[k % 3] * 10.0 ** (k // 3)
     first = math.ceil(t0 / step) * step
     return [float(x) for x in np.arange(first, t1 + 1e-9, step)]
+
+
+def curve_colors(refs: list[ChannelRef]) -> list[Color]:
+    """Each curve's colour: its axis's hue (X red, Y green, Z blue), the curves of one axis in turn a
+    little to either side of it and paler or deeper, so two joints' Z curves differ and any X curve still
+    reads red."""
+    seen = [0, 0, 0]
+    out: list[Color] = []
+    for ref in refs:
+        shift, saturation, value = SHADES[seen[ref.axis] % len(SHADES)]
+        seen[ref.axis] += 1
+        r, g, b = colorsys.hsv_to_rgb(((AXIS_HUES[ref.axis] + shift) % 360.0) / 360.0, saturation, value)
+        out.append((r, g, b, 1.0))
+    return out
+
+
+def curve_under(
+    rect: PlotRect, times: FloatArray, curves: list[FloatArray], mx: float, my: float
+) -> int | None:
+    """The curve whose line passes nearest the pointer (within ``LINE_PICK_PX`` vertically), by its
+    position in ``curves`` (each sampled at ``times``, display units); None: none near."""
+    if not curves or not rect.x <= mx <= rect.x + rect.w:
+        return None
+    t, _ = rect.to_plot(mx, my)
+    best: tuple[float, int] | None = None
+    for i, values in enumerate(curves):
+        _, py = rect.to_px(np.array([t]), np.array([np.interp(t, times, values)]))
+        d = abs(float(py[0]) - my)
+        if d <= LINE_PICK_PX and (best is None or d < best[0]):
+            best = (d, i)
+    return None if best is None else best[1]

@@ -49,6 +49,7 @@ class HeatBand:
     joint_torque: FloatArray  # (N, J) each joint's torque relative to its own peak (the viewport's tint)
     knots: FloatArray = field(default_factory=lambda: np.zeros(0))  # the scale's costs (see scale_knots)
     original: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the original motion's min, median, peak cost
+    total: float = float("nan")  # the motion's cost as the optimizer counts it (torque and cost terms)
 
     def levels(self) -> FloatArray:
         """Each sample's colour in [0, 1] on the document's scale."""
@@ -91,6 +92,11 @@ def weighted_cost(result: Evaluation) -> FloatArray:
     """w(t) |tau(t)|^2 at the display samples (each its cell's mean over the quadrature's nodes),
     N^2 m^2: the torque cost as the animator weighted it."""
     return np.asarray(result.quadrature.display(result.weight * result.sample_cost))
+
+
+def torque_cost(result: Evaluation) -> FloatArray:
+    """|tau(t)|^2 at the display samples, unweighted (no kernel): what the colour scale is made of."""
+    return np.asarray(result.quadrature.display(result.sample_cost))
 
 
 def original_motion(scene: Scene) -> Scene:
@@ -159,7 +165,8 @@ class HeatBandCache:
 
     @property
     def scale(self) -> float:
-        """The colour scale's top: the original motion's peak cost."""
+        """The colour scale's top: the original motion's peak cost, unweighted: one scale per motion,
+        whatever kernels or weights the document was opened with (the steering)."""
         if self._scale is None:
             with self._lock:
                 prepared = self._prepared
@@ -168,7 +175,8 @@ class HeatBandCache:
                 if prepared.evaluator is not None:
                     self._dynamics = prepared.evaluator.dynamics
                     self._evaluators[id(prepared.problem)] = (prepared.problem, prepared.evaluator)
-            cost = weighted_cost(prepared.result) if prepared.result is not None else np.zeros(1)
+            # unweighted: one scale per motion, whatever kernels the document was opened with
+            cost = torque_cost(prepared.result) if prepared.result is not None else np.zeros(1)
             peak = float(cost.max())
             self._scale = peak if peak > 0 else 1.0
             self._knots = scale_knots(cost if peak > 0 else np.array([1.0]))
@@ -281,7 +289,7 @@ class HeatBandCache:
         shown = result.display()
         return HeatBand(
             shown.times, weighted_cost(result), shown.weight, self.scale, shown.relative_joint_torque(),
-            self.knots, self._original,
+            self.knots, self._original, result.total,
         )  # fmt: skip
 
     def _evaluator(self, problem: Problem, weights: Weights) -> Evaluator:

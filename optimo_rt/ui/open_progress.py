@@ -104,7 +104,7 @@ class SceneOpening:
         self.cancelled = True
 
 
-def progress_prompt(opening: SceneOpening, rects: dict[str, tuple[float, float]] | None = None) -> None:
+def progress_prompt(opening: SceneOpening) -> None:
     """The modal prompt while ``opening`` runs: the file, the step in hand, a bar, Cancel."""
     if not imgui.is_popup_open(PROMPT):
         imgui.open_popup(PROMPT)
@@ -116,9 +116,6 @@ def progress_prompt(opening: SceneOpening, rects: dict[str, tuple[float, float]]
     imgui.progress_bar(fraction, imgui.ImVec2(360, 0))
     if imgui.button("Cancel"):
         opening.cancel()
-    if rects is not None:
-        lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
-        rects["opening:cancel"] = ((lo.x + hi.x) / 2, (lo.y + hi.y) / 2)
     if opening.done() or opening.cancelled:
         imgui.close_current_popup()
     imgui.end_popup()

@@ -17,6 +17,7 @@ from optimo_rt.model.terms import TermSpec
 from optimo_rt.ui import file_browser, optimizer_panel
 from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui
 
 
@@ -41,19 +42,19 @@ def test_open_starts_in_the_open_files_folder(gui: HeadlessImGui, tmp_path: Path
     shots.mkdir()
     scene_file = shots / "tail.json"
     save_scene(fox_tail(), scene_file)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st)
     assert app.browser.directory == elsewhere.resolve()  # a new scene: the working folder
     st.open(scene_file)  # opened later (File > Open, recovery): its folder is where Open starts next
     app._open()
     assert app.browser.active and app.browser.directory == shots.resolve()
     app.browser.request = None
-    started = _app(EditorState(fox_tail(), path=scene_file))  # the editor started on a file
+    started = _app(EditorState(fox_tail(), path=scene_file, worker="thread"))  # the editor started on a file
     assert started.browser.directory == shots.resolve()
 
 
 def test_the_listing_never_highlights_a_row_of_the_folder_it_left(
-    gui: HeadlessImGui, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    items: Items, gui: HeadlessImGui, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     for folder in ("a", "a/b"):
         (tmp_path / folder).mkdir()
@@ -70,10 +71,10 @@ def test_the_listing_never_highlights_a_row_of_the_folder_it_left(
     monkeypatch.setattr(file_browser.imgui, "selectable", record)
     gui.frame(browser.gui)
     gui.frame(browser.gui)
-    gui.click(browser.gui, browser.rects["entry:take.json"])  # picked in a/
+    gui.click(browser.gui, items["take.json"])  # picked in a/
     assert browser.text == "take.json"
     gui.frame(browser.gui)
-    at = browser.rects["entry:b"]
+    at = items["b/"]
     gui.click(browser.gui, at)
     gui.click(browser.gui, at)  # a double click on b/: into a/b, whose take.json is another file
     assert browser.directory == (tmp_path / "a" / "b").resolve()
@@ -109,7 +110,7 @@ def test_save_as_in_a_read_only_folder_says_so_before_a_name_is_typed(
 def test_range_limits_read_in_the_curve_editors_unit(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     lo, hi = -0.123, 0.456
     st.set_terms((TermSpec("range", 10.0, channel="tail_01.rot_y", lo=lo, hi=hi),))
     lines: list[str] = []

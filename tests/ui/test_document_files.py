@@ -18,10 +18,12 @@ from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions
-from optimo_rt.ui import files
+from optimo_rt.ui import file_browser, files
 from optimo_rt.ui.heat_band import HeatBandCache
-from optimo_rt.ui.optimizer_panel import WIDGETS, gui_optimizer_panel
+from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
+from tests.conftest import paper_world
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 
 
@@ -49,18 +51,18 @@ def _panel(gui: HeadlessImGui, st: EditorState):  # type: ignore[no-untyped-def]
 
 
 def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path, monkeypatch: pytest.MonkeyPatch, items: Items
 ) -> None:
     path = tmp_path / "tail.json"
     save_scene(fox_tail(), path)
-    st = EditorState(load_scene(path), path)
+    st = EditorState(load_scene(path), path, worker="thread")
     draw = _panel(gui, st)
     st.view.time = 12.0
-    gui.click(draw, WIDGETS["add kernel"])
+    gui.click(draw, items["+ kernel at the current frame"])
     assert st.weights.kernels == (Kernel(12.0, 3.0),)
     assert st.document.undo_label() == "add kernel" and st.document.dirty
     # drag the kernel's centre: the drag previews, its release is one undo step
-    x, y = WIDGETS["kernel 0 centre"]
+    x, y = items["##centre0"]
     gui.drag(draw, (x, y), (x + 60, y), steps=8)
     moved = st.weights.kernels[0].center
     assert moved > 12.0 + 1.0  # 60 px at 0.1 frame per px
@@ -70,7 +72,7 @@ def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
     st.redo()
     assert st.weights.kernels[0].center == moved
     gui.frame(draw)
-    gui.click(draw, WIDGETS["kernel 0 remove"])
+    gui.click(draw, items["##k0"])
     assert st.weights.kernels == () and st.document.undo_label() == "remove kernel"
     st.undo()
     assert st.weights.kernels[0].center == moved
@@ -80,7 +82,7 @@ def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
     (found,) = files.find_autosaves()
     assert found.document == path.resolve() and str(path.resolve()) in found.title
     assert found.scene is not None and found.scene.settings.weights == st.weights
-    fresh = EditorState(waving())
+    fresh = EditorState(waving(), worker="thread")
     fresh.files.recover(found)
     fresh.new_document()
     assert fresh.document.path == path.resolve() and fresh.document.dirty
@@ -90,7 +92,7 @@ def test_kernel_edits_are_undoable_mark_dirty_autosave_and_recover(
 
 
 def test_a_joint_weight_drag_is_one_step_committed_on_release() -> None:
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     for value in (1.0, 2.0, 4.0):  # what the hierarchy's slider sends while it is dragged
         st.set_weights(Weights(joint_regularization={"left_elbow": value}))
         st.end_frame(any_item_active=True)
@@ -102,25 +104,30 @@ def test_a_joint_weight_drag_is_one_step_committed_on_release() -> None:
     assert dict(st.weights.joint_regularization) == {} and not st.document.dirty
 
 
-def test_the_regularization_slider_steers_a_run_and_is_its_own_step(gui: HeadlessImGui) -> None:
-    st = EditorState(fox_tail())
+def test_the_regularization_slider_outside_a_run_changes_only_the_document(
+    gui: HeadlessImGui, items: Items
+) -> None:
+    """Issue 18 item 4: before any run a drag of the global slider is one undo step of the setting; the
+    motion stays as it is (no run starts, nothing is adopted)."""
+    st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=150)
+    before = st.weights.regularization  # the document's default
+    rig = st.document.scene.rig
     draw = _panel(gui, st)
-    x, y = WIDGETS["regularization"]
-    gui.drag(draw, (x - 200, y), (x - 120, y))  # no run yet: moving the slider starts one
+    x, y = items["##reg"]
+    gui.drag(draw, (x - 200, y), (x - 120, y))
+    for _ in range(5):
+        gui.frame(draw)
     reg = st.weights.regularization
-    assert reg > 0 and st.run is not None
-    settle_run(st)
-    assert st.document.undo_label() == "optimize"
-    assert st.document.scene.settings.weights.regularization == reg  # the result keeps the steering
+    assert reg != before and st.run is None
+    assert st.document.scene.rig is rig  # the motion itself: untouched
+    assert st.document.undo_label() == "regularization"
     st.undo()
-    assert st.document.undo_label() == "regularization" and st.weights.regularization == reg
-    st.undo()
-    assert st.weights.regularization == 0.0 and not st.document.dirty
+    assert st.weights.regularization == before and st.document.undo_label() is None and not st.document.dirty
 
 
 def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.options = SolverOptions(max_evaluations=1)  # the start is all it evaluates: no improvement
     st.optimize()
     settle_run(st)
@@ -131,7 +138,9 @@ def test_a_run_that_changes_nothing_adds_no_undo_step() -> None:
 
 
 def test_optimizing_a_converged_result_again_adds_no_undo_step() -> None:
-    st = EditorState(fox_tail())
+    # the paper's world: with regularization each run is held near its own start, so a second run
+    # from a result finds more (0.89 then 0.96 of its start under the defaults)
+    st = EditorState(paper_world(fox_tail()), worker="thread")
     st.optimize()
     settle_run(st)
     assert st.document.undo_label() == "optimize" and st.run is not None and st.run.status().improved
@@ -157,7 +166,7 @@ def test_adopting_the_start_adds_no_undo_step() -> None:
 
 def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
     scene = waving()
-    st = EditorState(scene)
+    st = EditorState(scene, worker="thread")
     before = st.heat_band()
     # the scale: the original motion's peak torque cost per sample
     peak = _peak_torque_cost(scene)
@@ -179,7 +188,7 @@ def test_the_heat_band_has_one_scale_for_preview_and_adopted_iterate() -> None:
     assert document is not None
     np.testing.assert_allclose(adopted.cost, document.cost, rtol=1e-9, atol=1e-12)
     # and a saved, optimized scene reopened keeps the scale of its original motion
-    reopened = EditorState(st.document.scene)
+    reopened = EditorState(st.document.scene, worker="thread")
     assert reopened.heat.scale == pytest.approx(peak)
 
 
@@ -217,10 +226,12 @@ def _edited(scene: Scene) -> Scene:
     return scene.with_channel(ref, scene.channel(ref).with_keys(keys))
 
 
-def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path, state_home: Path) -> None:
+def test_open_with_unsaved_changes_asks_first(
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
     other = tmp_path / "waving.json"
     save_scene(waving(), other)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
     draw = app.show_gui
@@ -228,15 +239,15 @@ def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path
     gui.key(draw, imgui.Key.o, mods=("ctrl",))  # Ctrl+O
     assert app.unsaved_then is not None and not app.browser.active  # it asks before it browses
     gui.frame(draw)
-    gui.click(draw, app.rects["unsaved:cancel"])
+    gui.click(draw, items["Cancel"])
     assert st.document.undo_label() == "edit" and not app.browser.active  # nothing lost
     gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.frame(draw)
-    gui.click(draw, app.rects["unsaved:discard"])
+    gui.click(draw, items["Discard changes"])
     assert app.browser.active and app.browser.request is not None and app.browser.request.mode == "open"
     st.view.curves.t_range = (100.0, 200.0)  # the animator had zoomed the old scene's curves
-    gui.click(draw, app.browser.rects["entry:waving.json"])
-    gui.click(draw, app.browser.rects["ok"])
+    gui.click(draw, items["waving.json"])
+    gui.click(draw, items["Open"])
     assert not app.browser.active
     _opened(app)
     assert st.document.path == other and st.document.scene.name == waving().name
@@ -246,9 +257,9 @@ def test_open_with_unsaved_changes_asks_first(gui: HeadlessImGui, tmp_path: Path
 
 
 def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    st = EditorState(fox_tail())  # untitled
+    st = EditorState(fox_tail(), worker="thread")  # untitled
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
     draw = app.show_gui
@@ -259,7 +270,7 @@ def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
     gui.key(draw, imgui.Key.a, mods=("ctrl",))  # the field has focus and the suggested name: replace it
     gui.type_text(draw, "missing/take.json")  # then Enter
     assert app.browser.active and "no such folder" in app.browser.error  # shown, not swallowed
-    gui.click(draw, app.browser.rects["path"])
+    gui.click(draw, items["##path"])
     gui.key(draw, imgui.Key.a, mods=("ctrl",))
     gui.type_text(draw, "take2")  # no extension: the scene format's is added
     target = tmp_path / "take2.json"
@@ -273,9 +284,9 @@ def test_save_with_no_native_dialog_saves_through_the_in_app_browser(
 
 
 def test_the_close_prompts_save_saves_then_quits(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
     draw = app.show_gui
@@ -283,7 +294,7 @@ def test_the_close_prompts_save_saves_then_quits(
     assert app.confirm_exit() is False  # the window stays: the prompt asks
     gui.frame(draw)
     gui.frame(draw)
-    gui.click(draw, app.rects["unsaved:save"])
+    gui.click(draw, items["Save"])
     assert app.browser.active and not app.quitting
     gui.key(draw, imgui.Key.a, mods=("ctrl",))
     gui.type_text(draw, "closing.json")  # and Enter
@@ -296,8 +307,8 @@ def test_recovery_with_two_scenes_and_two_editors(
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     save_scene(fox_tail(), a)
     save_scene(waving(), b)
-    editor_a = EditorState(load_scene(a), a)
-    editor_b = EditorState(load_scene(b), b)
+    editor_a = EditorState(load_scene(a), a, worker="thread")
+    editor_b = EditorState(load_scene(b), b, worker="thread")
     editor_a.edit(_edited(editor_a.document.scene), "edit a")
     editor_b.edit(_edited(editor_b.document.scene), "edit b")
     editor_b.edit(_edited(editor_b.document.scene), "edit b again")
@@ -325,7 +336,7 @@ def test_recovery_with_two_scenes_and_two_editors(
     assert got_b is not None
     np.testing.assert_array_equal(got_b.channel(ref).keys, wanted_b.channel(ref).keys)
     # open B, recover A's autosave: the editor now holds A (its path), so Save writes A, never B
-    editor = EditorState(load_scene(b), b)
+    editor = EditorState(load_scene(b), b, worker="thread")
     b_before = b.read_text()
     editor.view.time = 30.0
     editor.files.recover(by_doc[a.resolve()])
@@ -333,7 +344,7 @@ def test_recovery_with_two_scenes_and_two_editors(
     assert editor.document.path == a.resolve() and editor.document.dirty
     assert editor.view.time == editor.document.scene.min_frame  # every panel shows the recovered scene
     assert editor.view.selected == {"tail_01", "tail_02", "tail_03"}  # the recovered rig's joints
-    assert editor.heat.scale == EditorState(fox_tail()).heat.scale
+    assert editor.heat.scale == EditorState(fox_tail(), worker="thread").heat.scale
     editor.save()
     assert b.read_text() == b_before
     ref_a = _ref(fox_tail())
@@ -346,7 +357,7 @@ def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(
 ) -> None:
     path = tmp_path / "tail.json"
     save_scene(fox_tail(), path)
-    st = EditorState(load_scene(path), path)
+    st = EditorState(load_scene(path), path, worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     assert st.autosave(force=True)
     own = st.files.autosave_file()
@@ -357,9 +368,9 @@ def test_an_autosave_is_removed_when_the_document_is_back_to_its_file(
 
 
 def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    gui: HeadlessImGui, tmp_path: Path, state_home: Path, items: Items
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     menu: dict[str, tuple[float, float]] = {}
 
@@ -395,7 +406,7 @@ def test_esc_closes_a_menu_and_the_next_click_is_not_swallowed(
     assert menu_open()
     gui.key(draw, imgui.Key.escape)
     assert not menu_open()
-    gui.click(draw, WIDGETS["add kernel"])
+    gui.click(draw, items["+ kernel at the current frame"])
     assert len(st.weights.kernels) == 1  # the first click did its job
 
 
@@ -423,8 +434,13 @@ def test_the_ui_thread_never_waits_for_the_worker(
                 waits.append(timeout)
             return bool(super().finished(timeout))
 
+        def ended(self, timeout: float = 0.0) -> bool:
+            if threading.current_thread() is threading.main_thread():
+                waits.append(timeout)
+            return bool(super().ended(timeout))
+
     monkeypatch.setattr(run_view, "ThreadSession", HeldSession)
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     draw = _panel(gui, st)
     st.optimize()  # returns while the run is still being set up
     run = st.run
@@ -444,7 +460,7 @@ def test_the_ui_thread_never_waits_for_the_worker(
     assert waits and all(t == 0.0 for t in waits)  # the editor only ever asked, never waited
 
 
-def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: HeadlessImGui) -> None:
+def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: HeadlessImGui, items: Items) -> None:
     st = optimized(fox_tail(), 200)
     run = st.run
     assert run is not None
@@ -452,7 +468,7 @@ def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: Headles
     st.runs.scrub = 1
     chosen = int(indices[1])
     st.adopt()
-    assert st.runs.scrub is None and run.adopted_index == chosen
+    assert st.runs.scrub is None and st.runs.shown_index() == chosen
     assert st.runs.slider_position(indices) == 1  # not the latest: the one the document holds
     assert st.message.startswith(f"adopted iterate {chosen}")
 
@@ -463,8 +479,8 @@ def test_after_adopt_the_slider_and_status_show_the_adopted_iterate(gui: Headles
 
     for _ in range(3):
         gui.frame(draw)
-    live_x, live_y = WIDGETS["live"]
-    scrub_x, scrub_y = WIDGETS["scrub"]
+    live_x, live_y = items["live"]
+    scrub_x, scrub_y = items["##scrub"]
     assert scrub_x < live_x < 280 and abs(live_y - scrub_y) < 4
 
 
@@ -477,7 +493,7 @@ def test_import_warnings_are_shown_in_the_window(
     fox = shared_file("gltf/Fox/glTF-Binary/Fox.glb")
     _, expected = scene_from_gltf(str(fox), None)  # what the importer itself reports
     assert expected
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     st.open(fox)
     # each note names the file once (the importer's own lines begin with the path it read)
@@ -502,7 +518,7 @@ def test_an_edit_during_a_run_is_two_steps_the_run_as_drawn_then_the_edit(
     from optimo_rt.ui import run_view
 
     monkeypatch.setattr(run_view, "FOLLOW_SECONDS", 0.0)  # the view catches up with every new best
-    st = EditorState(waving())
+    st = EditorState(waving(), worker="thread")
     before = st.document.scene
     st.optimize()
     run = st.run
@@ -585,24 +601,24 @@ def _menus(app: EditorApp):  # type: ignore[no-untyped-def]
 
 
 def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     from optimo_rt.model.builtin import conductor
 
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
     draw = _menus(app)
     for _ in range(3):
         gui.frame(draw)
-    gui.click(draw, app.rects["menu:File"])
+    gui.click(draw, items["File"])
     gui.frame(draw)
-    gui.click(draw, app.rects["menu:Open built-in"])
+    gui.click(draw, items["Open built-in"])
     gui.frame(draw)
-    gui.click(draw, app.rects["builtin:conductor"])
+    gui.click(draw, items["conductor"])
     assert app.unsaved_then is not None and st.document.undo_label() == "edit"  # it asks first
     gui.frame(draw)
-    gui.click(draw, app.rects["unsaved:discard"])
+    gui.click(draw, items["Discard changes"])
     _opened(app)
     expected = conductor()
     assert st.document.scene.name == expected.name and st.document.path is None  # Save asks for a name
@@ -613,11 +629,11 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
 
 
 def test_the_in_app_open_browser_takes_a_builtin_name(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     from optimo_rt.model.builtin import skirt
 
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     draw = app.show_gui
     gui.frame(draw)
@@ -625,7 +641,7 @@ def test_the_in_app_open_browser_takes_a_builtin_name(
     assert app.browser.active
     gui.type_text(draw, "builtin:nosuch")
     assert app.browser.active and "no such built-in scene" in app.browser.error
-    gui.click(draw, app.browser.rects["cancel"])
+    gui.click(draw, items["Cancel"])
     assert not app.browser.active
     gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.type_text(draw, "builtin:skirt")
@@ -635,7 +651,7 @@ def test_the_in_app_open_browser_takes_a_builtin_name(
 
 
 def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     from optimo_rt.io.gltf import scene_from_gltf
     from tests.conftest import shared_file
@@ -646,7 +662,7 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     imported, warnings = scene_from_gltf(str(fox), None)  # what the importer itself reports
     expected = [f"Fox.glb: {w.removeprefix(f'{fox}: ')}" for w in [*warnings, reduction_hint(imported)]]
     assert len(expected) >= 2 and any("centimetres" in w for w in expected)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     st.open(fox)
     menus = _menus(app)
@@ -667,51 +683,54 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     for _ in range(3):
         gui.frame(draw)
     assert notes_open()
-    gui.click(draw, app.rects["notes:ok"])
+    gui.click(draw, items["OK"])
     assert not notes_open() and st.notes == []  # dismissed...
     assert st.import_notes == expected  # ...but kept
-    gui.click(draw, app.rects["menu:Display"])
+    gui.click(draw, items["Display"])
     gui.frame(draw)
-    gui.click(draw, app.rects["menu:import notes"])
+    gui.click(draw, items[f"Import notes ({len(expected)})"])
     assert notes_open() and st.notes == expected  # Display > Import notes shows them again
-    gui.click(draw, app.rects["notes:ok"])
+    gui.click(draw, items["OK"])
     assert not notes_open()
-    gui.click(draw, app.rects["status:import notes"])
+    gui.click(draw, items[f"{len(expected)} import note(s)"])
     assert notes_open() and st.notes == expected  # and so does the status bar's notes button
-    gui.click(draw, app.rects["notes:ok"])
+    gui.click(draw, items["OK"])
     app.open_builtin("waving")  # a document's notes are its own: opening another drops them
     _opened(app)
     assert st.document.scene.name == waving().name and st.import_notes == []
 
 
 def test_esc_in_the_filter_dropdown_closes_only_the_dropdown(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     draw = app.show_gui
     gui.frame(draw)
     gui.key(draw, imgui.Key.o, mods=("ctrl",))
     gui.frame(draw)
     assert app.browser.active
-    gui.click(draw, app.browser.rects["filter"])
+    gui.click(draw, items["##filter"])
+    items.clear()
     gui.frame(draw)
-    assert any(k.startswith("filter:") for k in app.browser.rects)  # the dropdown lists the filters
+    filters = [label for label, _ in file_browser.OPEN_FILTERS]
+    assert all(label in items for label in filters)  # the dropdown lists the filters
     gui.key(draw, imgui.Key.escape)
+    items.clear()
     gui.frame(draw)
     assert app.browser.active  # the dialog stays
-    assert not any(k.startswith("filter:") for k in app.browser.rects)  # the dropdown went
+    assert not any(label in items for label in filters)  # the dropdown went
     gui.key(draw, imgui.Key.escape)  # a second Esc cancels the dialog
     assert not app.browser.active
 
 
 def test_a_recovery_prompt_and_import_notes_come_one_after_the_other(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     """A crash's autosave and a file's import notes at start-up: the recovery prompt first, then the
     notes; each takes its clicks (both opened in one frame, they displaced each other and the window
     took no input)."""
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     left = tmp_path / "left.optimo-autosave"
     app.recovered = [files.Autosave(left, None, "untitled (started earlier)", "12:00", waving())]
@@ -727,11 +746,11 @@ def test_a_recovery_prompt_and_import_notes_come_one_after_the_other(
 
     for _ in range(3):
         assert open_popups() == ["Recover work"]
-    gui.click(draw, app.rects["recover:later"])
+    gui.click(draw, items["Later (keep them)"])
     assert app.recovered == []
     gui.frame(draw)
     assert open_popups() == ["Notes"]
-    gui.click(draw, app.rects["notes:ok"])
+    gui.click(draw, items["OK"])
     assert open_popups() == [] and st.notes == []
 
 
@@ -740,7 +759,7 @@ def test_autosaves_of_unsaved_imports_are_named_by_their_scenes(
 ) -> None:
     """Two documents without a native file (an import, a new scene): the recovery prompt tells them
     apart by their scenes' names (both were "untitled (started ...)")."""
-    editors = [EditorState(fox_tail()), EditorState(waving())]
+    editors = [EditorState(fox_tail(), worker="thread"), EditorState(waving(), worker="thread")]
     for editor in editors:
         editor.edit(_edited(editor.document.scene), "edit")
         assert editor.autosave(force=True)
@@ -757,7 +776,7 @@ def test_recovery_drops_the_import_notes_of_the_file_it_replaces(
 ) -> None:
     """Open a file with import notes, then recover another document: the notes were the replaced file's
     (the tester saw the Fox's warnings over the recovered stick figure)."""
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     st.import_notes = ["Fox.glb: translation channels held at rest"]
     st.notes = [*st.import_notes, "another message"]
@@ -777,7 +796,7 @@ def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
     work = tmp_path / "elsewhere"
     work.mkdir()
     monkeypatch.chdir(work)
-    st = EditorState(fox_tail())
+    st = EditorState(fox_tail(), worker="thread")
     st.open(stick)
     assert st.document.path is None  # Save never overwrites the imported file
     app = _app(st, work)
@@ -794,7 +813,7 @@ def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
         f for f in files.find_autosaves() if f.scene is not None and f.scene.name == st.document.scene.name
     ]
     assert len(found) == 1
-    again = EditorState(waving())  # a new editor, its browser in the working folder
+    again = EditorState(waving(), worker="thread")  # a new editor, its browser in the working folder
     app = _app(again, work)
     app._recover(found[0])
     assert again.document.scene.name == st.document.scene.name and again.document.dirty

@@ -18,6 +18,7 @@ from optimo_rt.model.scene import Scene
 from optimo_rt.solver import cost
 from optimo_rt.ui.open_progress import PROMPT, SceneOpening
 from optimo_rt.ui.state import EditorState
+from tests.ui.driver import Items
 from tests.ui.headless import HeadlessImGui
 
 
@@ -86,7 +87,7 @@ def test_the_file_is_read_and_its_band_evaluated_off_the_ui_thread(
 
 
 def test_the_prompt_names_the_step_in_hand_and_cancel_keeps_the_old_document(
-    gui: HeadlessImGui, tmp_path: Path, state_home: Path
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
     path = tmp_path / "waving.json"
     save_scene(waving(), path)
@@ -100,7 +101,7 @@ def test_the_prompt_names_the_step_in_hand_and_cancel_keeps_the_old_document(
     assert shown[-1]
     assert app.opening.progress() == ("reading the file (1 of 4)", 0.0)
     opening = app.opening
-    gui.click(app.show_gui, app.rects["opening:cancel"])
+    gui.click(app.show_gui, items["Cancel"])
     assert opening.cancelled
     loader.release.set()
     assert opening.wait(60)
