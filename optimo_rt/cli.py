@@ -537,7 +537,7 @@ ALL_ANIMATIONS = "all"
 AUTO_FPS = "auto"
 
 
-def _fps_option(text: str) -> float | str:
+def fps_option(text: str) -> float | str:
     """--fps: a number, or ``auto``."""
     if text == AUTO_FPS:
         return AUTO_FPS
@@ -898,7 +898,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--animation", help="which animation of a glTF file becomes the keys (all: every one, into a glTF)"
     )
     c.add_argument(
-        "--fps", type=_fps_option,
+        "--fps", type=fps_option,
         help="glTF / BVH: samples per second (default: the scene's fps); auto: the lowest rate that keeps "
         "the motion within 0.5 deg between samples",
     )  # fmt: skip

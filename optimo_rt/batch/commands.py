@@ -23,7 +23,7 @@ EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")
 
 def add_batch_parser(sub: Any, optimize: argparse.ArgumentParser) -> None:
     from optimo_rt.batch.plan import planned_actions
-    from optimo_rt.cli import _fps_option
+    from optimo_rt.cli import fps_option
 
     b = sub.add_parser("batch", help="run a library of clips through optimize (and convert) on Dask")
     steps = b.add_subparsers(dest="batch_command", metavar="run|status|retry|report")
@@ -41,7 +41,7 @@ def add_batch_parser(sub: Any, optimize: argparse.ArgumentParser) -> None:
     )
     convert.add_argument("--export", choices=EXPORT_FORMATS, help="also export each result in this format")
     convert.add_argument(
-        "--fps", type=_fps_option, help="glTF / BVH export: samples per second, or auto (as convert)"
+        "--fps", type=fps_option, help="glTF / BVH export: samples per second, or auto (as convert)"
     )
     convert.add_argument(
         "--deadline", type=float, metavar="SECONDS", help="each clip's optimization stops at its best then"
