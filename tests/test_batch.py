@@ -27,7 +27,7 @@ pytest.importorskip(
     "distributed", reason="optimo-rt batch needs dask[distributed]: pip install 'optimo-rt[batch]'"
 )
 
-EVALS = "30"
+EVALS = "10"  # few: the skirt on Levenberg-Marquardt (the default for it) takes a while per evaluation
 TOLERANCE = "0.5"  # --reduce-keys: the exported BVH and glTF have a key on every frame
 STICK_FIGURE = SHARED_DATA / "optimo-scenes" / "scene-stick-figure.json"
 SLOW_TERM = """
@@ -109,6 +109,24 @@ def _plugin(tmp: Path, exit_once: bool) -> Path:
     return path
 
 
+def _alone(clip: str, tmp: Path) -> Path:
+    """The scene ``optimo-rt optimize`` writes for this clip alone (dense clips reduced by convert first)."""
+    out = tmp / f"alone-{abs(hash(clip))}.json"
+    source = clip
+    if clip.endswith((".bvh", ".glb")):
+        source = str(tmp / f"reduced-{abs(hash(clip))}.json")
+        assert cli.main(["convert", clip, source, "--reduce-keys", TOLERANCE]) == 0
+    assert cli.main(["optimize", source, "-q", "--max-evals", EVALS, "-o", str(out)]) == 0
+    return out
+
+
+def _exported(scene: Path, suffix: str) -> bytes:
+    """The scene as ``optimo-rt convert`` exports it."""
+    out = scene.with_suffix(suffix)
+    assert cli.main(["convert", str(scene), str(out)]) == 0
+    return out.read_bytes()
+
+
 def _document(path: Path) -> Any:
     """A saved scene's JSON with its character's file as an absolute path (each file names it relative
     to its own folder, so two folders write two texts for one scene)."""
@@ -116,22 +134,6 @@ def _document(path: Path) -> Any:
     if doc.get("character"):
         doc["character"]["gltf"] = str((path.parent / doc["character"]["gltf"]).resolve())
     return doc
-
-
-def _alone(clip: str, tmp: Path, export: str | None = None) -> bytes:
-    """The scene ``optimo-rt optimize`` writes for this clip alone (dense clips reduced by convert first),
-    or with ``export`` (a suffix) that scene as ``optimo-rt convert`` exports it."""
-    out = tmp / f"alone-{abs(hash(clip))}.json"
-    source = clip
-    if clip.endswith((".bvh", ".glb")):
-        source = str(tmp / f"reduced-{abs(hash(clip))}.json")
-        assert cli.main(["convert", clip, source, "--reduce-keys", TOLERANCE]) == 0
-    assert cli.main(["optimize", source, "-q", "--max-evals", EVALS, "-o", str(out)]) == 0
-    if export is None:
-        return out.read_bytes()
-    exported = out.with_suffix(export)
-    assert cli.main(["convert", str(out), str(exported)]) == 0
-    return exported.read_bytes()
 
 
 @pytest.fixture(scope="module")
@@ -189,18 +191,20 @@ def test_each_batch_output_equals_optimize_on_that_clip_alone(mixed_run: Any, tm
     ok = [r for r in _lines(out) if r["status"] == "ok"]
     assert len(ok) >= 6
     for record in ok:
+        alone = _alone(record["input"], tmp_path)
         batch = out / record["folder"] / "scene.json"
-        alone = tmp_path / "alone.json"
-        alone.write_bytes(_alone(record["input"], tmp_path))
+        if json.loads(alone.read_text()).get("character") is None:
+            assert batch.read_bytes() == alone.read_bytes(), record["name"]
         assert _document(batch) == _document(alone), record["name"]
         assert record["export"].endswith(".bvh")
         exported = (out / record["folder"] / record["export"]).read_bytes()
-        assert exported == _alone(record["input"], tmp_path, ".bvh"), record["name"]
+        assert exported == _exported(alone, ".bvh"), record["name"]
         summary = json.loads((out / record["folder"] / "summary.json").read_text())
         assert summary["cost_after"] == record["cost_after"] and summary["input"] == record["input"]
         assert record["cost_after_check"] == summary["cost_after_check"] is not None
-        if "plausibility" in summary:  # optimize's plausibility report travels in the line too
-            assert record["plausible"] == summary["plausibility"]["ok"]
+        assert record["plausible"] == summary["plausibility"]["ok"]  # optimize's plausibility report
+        assert record["plausibility"] == summary["plausibility"]["summary"]
+        assert record["algorithm"] == summary["algorithm"]
 
 
 def test_status_and_report_of_a_finished_batch(mixed_run: Any, capsys: pytest.CaptureFixture[str]) -> None:
@@ -286,7 +290,7 @@ def test_ctrl_c_stops_at_the_clips_best_and_resume_finishes(tmp_path: Path) -> N
     clips = [str(_scene_copy(tmp_path, b, f"clip{i}")) for i, b in enumerate(["waving", "conductor"] * 2)]
     plugin = _plugin(tmp_path, exit_once=False)
     out = tmp_path / "out"
-    words = ["run", *clips, "-o", str(out), "--workers", "2", "--max-evals", "200", "--plugin", str(plugin)]
+    words = ["run", *clips, "-o", str(out), "--workers", "2", "--max-evals", "120", "--plugin", str(plugin)]
     words += ["--term", "plugin:slow", "--progress", "jsonl"]
     run = _start_batch(words)
     while run.poll() is None and not any(
@@ -300,7 +304,7 @@ def test_ctrl_c_stops_at_the_clips_best_and_resume_finishes(tmp_path: Path) -> N
     lines = _lines(out)
     assert lines and {r["status"] for r in lines} == {"stopped"}
     assert all(r["reason"].startswith("stopped at its best by Ctrl+C") for r in lines)
-    assert all(r["stopped_reason"] == "interrupted" and r["evaluations"] < 200 for r in lines)
+    assert all(r["stopped_reason"] == "interrupted" and r["evaluations"] < 120 for r in lines)
     resumed = _batch([*words, "--resume"], timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     latest = {r["input"]: r for r in _lines(out)}
@@ -367,7 +371,8 @@ def test_the_same_batch_on_a_scheduler_and_two_workers_by_address(
         assert by_input[str(lib / "broken.json")]["status"] == "failed"
         for clip in clips[:3]:
             assert by_input[clip]["status"] == "ok"
-            assert (out / by_input[clip]["folder"] / "scene.json").read_bytes() == _alone(clip, tmp_path)
+            scene = out / by_input[clip]["folder"] / "scene.json"
+            assert _document(scene) == _document(_alone(clip, tmp_path))
         assert len({r["worker"] for r in lines if r["status"] == "ok"}) >= 1
     finally:
         for p in reversed(procs):

@@ -88,6 +88,7 @@ def test_a_plan_file_in_toml_and_in_json_is_the_same_plan_and_the_command_line_w
         ("[optimize]\nmax_evals = 'many'\n", "[optimize] max_evals", "not a valid value"),
         ("[convert]\nreduce_keys = -1\n", "[convert] reduce_keys", "degrees > 0"),
         ("[convert]\nfps = 30\n", "[convert] fps", "only sampled exports"),
+        ("[convert]\nexport = 'bvh'\nfps = 'fast'\n", "[convert] fps", "expected a number"),
         ("[batch]\ndeadline = 'soon'\n", "[batch] deadline", "expected a number"),
         ("[extra]\nx = 1\n", "extra", "unknown section"),
     ],
@@ -99,6 +100,17 @@ def test_a_bad_plan_file_is_one_line_naming_the_file_and_the_place(
     plan.write_text(text)
     line = _error_line(["x", "-o", "o", "--plan", str(plan)])
     assert line.startswith(f"{plan}: {place}: ") and says in line and "\n" not in line
+
+
+def test_the_export_rate_is_a_number_or_auto_as_convert_takes_it(tmp_path: Path) -> None:
+    assert _plan(["x", "-o", "o", "--export", "gltf", "--fps", "auto"]).fps == "auto"
+    assert _plan(["x", "-o", "o", "--export", "bvh", "--fps", "48"]).fps == 48.0
+    plan = tmp_path / "plan.json"
+    plan.write_text('{"convert": {"export": "gltf", "fps": "auto"}}')
+    assert _plan(["x", "-o", "o", "--plan", str(plan)]).fps == "auto"
+    assert _error_line(["x", "-o", "o", "--export", "bvh", "--fps", "-2"]).startswith(
+        "--fps: the rate must be"
+    )
 
 
 def test_a_plan_file_that_is_not_toml_says_where(tmp_path: Path) -> None:
@@ -232,6 +244,19 @@ def test_an_export_never_takes_the_place_of_the_clips_scene_or_summary(tmp_path:
     ).get("format")
 
 
+def test_an_export_at_the_auto_rate_equals_converts(tmp_path: Path) -> None:
+    plan = Plan({"max_evals": 5}, export="bvh", fps="auto")
+    record = run_clip(
+        Clip("builtin:waving", clip_key("builtin:waving", plan, versions())), plan, str(tmp_path / "out")
+    )
+    alone = tmp_path / "alone.json"
+    assert cli.main(["optimize", "builtin:waving", "--max-evals", "5", "-q", "-o", str(alone)]) == 0
+    assert cli.main(["convert", str(alone), str(tmp_path / "alone.bvh"), "--fps", "auto"]) == 0
+    folder = tmp_path / "out" / record["folder"]
+    assert (folder / "waving.bvh").read_bytes() == (tmp_path / "alone.bvh").read_bytes()
+    assert any(w.startswith("sampling at ") for w in record["warnings"])  # the rate it chose, in the line
+
+
 def test_a_missing_plugin_is_one_line_before_anything_runs(tmp_path: Path) -> None:
     missing = tmp_path / "terms.py"
     assert _error_line(["x", "-o", "o", "--plugin", str(missing)]).startswith(f"{missing}: ")
@@ -293,9 +318,21 @@ def test_status_and_report_read_a_manifest(tmp_path: Path, capsys: pytest.Captur
             "reason": "/l/b.bvh: line 2: no ROOT",
         }
     )  # fmt: skip  (a retry)
+    import socket
+    import subprocess
+    import sys
+
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    (tmp_path / "running").mkdir()
+    for key, pid in (("k4", int(gone.stdout)), ("k5", os.getpid())):  # a killed batch's marker, a live one
+        marker = {"pid": pid, "host": socket.gethostname(), "name": key, "started": 0.0}
+        (tmp_path / "running" / f"{key}.json").write_text(json.dumps(marker))
     assert cli.main(["batch", "status", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("2 clips: 1 failed, 1 ok\n") and "failed l/b.bvh: /l/b.bvh: line 2: no ROOT" in out
+    assert out.startswith("2 clips: 1 failed, 1 ok\n1.6 s of clip time; 1 running now\n")
+    assert "failed l/b.bvh: /l/b.bvh: line 2: no ROOT" in out
     assert cli.main(["batch", "report", str(tmp_path)]) == 0
     with open(tmp_path / "report.csv", newline="") as f:
         rows = list(csv.DictReader(f))

@@ -37,7 +37,7 @@ SCENE = "scene.json"
 STOP_FILE = "STOP"
 SUMMARY_FIELDS = (
     "cost_before", "cost_after", "cost_after_check", "check_relative_error", "stopped_reason",
-    "evaluations", "parameters", "keys",
+    "evaluations", "parameters", "keys", "algorithm",
 )  # fmt: skip
 
 
@@ -135,7 +135,9 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
             stopped_by.append("interrupted")
         return bool(stopped_by)
 
-    with warnings.catch_warnings(record=True) as held:
+    # a print anywhere in the steps goes to stderr: a local worker shares the driver's stdout, where
+    # --progress jsonl writes its lines
+    with warnings.catch_warnings(record=True) as held, contextlib.redirect_stdout(sys.stderr):
         warnings.simplefilter("default")
         scene = load_scene(clip.source, args.animation, notes.append)
         reduction = None
@@ -155,7 +157,7 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
         export = None
         if plan.export is not None:
             export = export_name(clip.source, plan.export)
-            cli.export_scene(out_scene, temp / export, plan.export, plan.fps, notes.append)
+            cli.export_scene(out_scene, temp / export, plan.export, plan.fps, notes.append, say=notes.append)
     notes.extend(f"{w.category.__name__}: {w.message}" for w in held)
     if stopped_by:
         summary["stopped_reason"] = stopped_by[0]
