@@ -8,6 +8,7 @@ Nothing here comes from optimo_rt's curves, sampling, cost or dynamics modules.
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 
@@ -16,6 +17,20 @@ from optimo_rt.model.scene import Scene
 
 WIDTH = 0.1
 DENSITY = 1000.0
+
+
+def _box(pin: Any, offset: np.ndarray) -> Any:
+    """Pinocchio's inertia of the box bone from a joint to its child at ``offset`` (None: no length)."""
+    length = float(np.linalg.norm(offset))
+    if length <= 0.0:
+        return None
+    mass = DENSITY * WIDTH * WIDTH * length
+    d = offset / length
+    # box inertia about its centre, long axis d: I = a (1 - d d^T) + b d d^T
+    across = mass * (WIDTH**2 + length**2) / 12.0
+    along = mass * (2 * WIDTH**2) / 12.0
+    inertia = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
+    return pin.Inertia(mass, offset / 2.0, inertia)
 
 
 def bezier(channel: Channel, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -97,18 +112,9 @@ class PinocchioRig:
                 self.order.append((i, axis))
             last[i] = parent_id
             for k in kids[i]:
-                length = float(np.linalg.norm(offsets[k]))
-                if length <= 0.0:
-                    continue
-                mass = DENSITY * WIDTH * WIDTH * length
-                d = offsets[k] / length
-                # box inertia about its centre, long axis d: I = a (1 - d d^T) + b d d^T
-                across = mass * (WIDTH**2 + length**2) / 12.0
-                along = mass * (2 * WIDTH**2) / 12.0
-                inertia = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
-                self.model.appendBodyToJoint(
-                    parent_id, pin.Inertia(mass, offsets[k] / 2.0, inertia), pin.SE3.Identity()
-                )
+                box = _box(pin, offsets[k])
+                if box is not None:
+                    self.model.appendBodyToJoint(parent_id, box, pin.SE3.Identity())
         self.data = self.model.createData()
         self.pin = pin
 
@@ -244,16 +250,9 @@ class PinocchioFreeFlyer:
                     self.revolute.append((self._q(parent_id), self._v(parent_id), i, axis))
                 last[i] = parent_id
             for k in kids[i]:
-                length = float(np.linalg.norm(offsets[k]))
-                if length <= 0.0:
-                    continue
-                mass = DENSITY * WIDTH * WIDTH * length
-                d = offsets[k] / length
-                across = mass * (WIDTH**2 + length**2) / 12.0
-                along = mass * (2 * WIDTH**2) / 12.0
-                inertia = across * (np.eye(3) - np.outer(d, d)) + along * np.outer(d, d)
-                box = pin.Inertia(mass, offsets[k] / 2.0, inertia)
-                self.model.appendBodyToJoint(last[i], box, pin.SE3.Identity())
+                box = _box(pin, offsets[k])
+                if box is not None:
+                    self.model.appendBodyToJoint(last[i], box, pin.SE3.Identity())
             stack.extend(k for k in reversed(kids[i]) if kids[k])
         self.data = self.model.createData()
         self.mass = float(pin.computeTotalMass(self.model))

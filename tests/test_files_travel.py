@@ -52,6 +52,22 @@ Frame Time: 0.04
 """
 
 
+
+def _blender_and_ours(scene: Scene, out: Path, fmt: str) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Blender's bone heads of the export ``out`` at its samples (a BVH's first frame is Blender's frame
+    1, a glTF's time 0 its frame 0) and ours at the same frames (F, J, 3)."""
+    from optimo_rt.io.bvh import sample_frames
+    from optimo_rt.io.timing import exact_frames
+    from tests.blender import bone_heads
+
+    if fmt == "bvh":
+        frames = sample_frames(scene)
+        heads = bone_heads(out, frames=[float(f) for f in 1.0 + np.arange(len(frames))])
+    else:
+        frames = exact_frames(scene)
+        heads = bone_heads(out, seconds=[float(s) for s in (frames - 1.0) / scene.fps])
+    return heads, world_matrices(scene, pose_angles(scene, frames), frames)[:, :, :3, 3]
+
 def _world_by_bvhio(path: Path, frame: int) -> dict[str, np.ndarray]:
     bvhio = pytest.importorskip("bvhio", reason="the bvhio BVH parser (test extra) is the reference")
     root = bvhio.readAsHierarchy(str(path))
@@ -176,22 +192,13 @@ def test_the_fox_hip_travels_as_the_gltf_says() -> None:
 def test_blender_reads_every_export_at_its_samples(fmt: str, tmp_path: Path) -> None:
     """Blender imports the moving-hip scene's BVH and glTF exports with every bone head where
     optimo-rt puts the joint, at every sample (the hip's translation below a turned root included)."""
-    from optimo_rt.io.bvh import sample_frames
-    from optimo_rt.io.timing import exact_frames
-    from tests.blender import bone_heads
 
     src = tmp_path / "hip.bvh"
     src.write_text(MOVING_HIP)
     scene, _ = scene_from_bvh(src)
     out = tmp_path / f"export.{fmt}"
     assert main(["convert", str(src), str(out)]) == 0
-    if fmt == "bvh":
-        frames = sample_frames(scene)
-        heads = bone_heads(out, frames=[float(f) for f in 1.0 + np.arange(len(frames))])
-    else:
-        frames = exact_frames(scene)
-        heads = bone_heads(out, seconds=[float(s) for s in (frames - 1.0) / scene.fps])
-    ours = world_matrices(scene, pose_angles(scene, frames), frames)[:, :, :3, 3]
+    heads, ours = _blender_and_ours(scene, out, fmt)
     assert {"root", "hip", "knee"} <= set(heads)
     size = scene.rig.size()
     for name, where in heads.items():
@@ -532,21 +539,12 @@ def test_blender_reads_the_fox_exports_bone_for_bone(fmt: str, tmp_path: Path) -
     """The Fox's Survey (its hip travels below the root; non-joint ancestors folded into the root) as
     .glb and BVH: Blender's bone heads where optimo-rt puts the joints at every sample, to 1e-5 of the
     Fox's size (Blender computes in float32)."""
-    from optimo_rt.io.bvh import sample_frames
-    from optimo_rt.io.timing import exact_frames
-    from tests.blender import bone_heads
 
     src = shared_file(FOX)
     scene, _ = scene_from_gltf(src)
     out = tmp_path / f"fox.{fmt}"
     assert main(["convert", str(src), str(out)]) == 0
-    if fmt == "bvh":
-        frames = sample_frames(scene)
-        heads = bone_heads(out, frames=[float(f) for f in 1.0 + np.arange(len(frames))])
-    else:
-        frames = exact_frames(scene)
-        heads = bone_heads(out, seconds=[float(s) for s in (frames - 1.0) / scene.fps])
-    ours = world_matrices(scene, pose_angles(scene, frames), frames)[:, :, :3, 3]
+    heads, ours = _blender_and_ours(scene, out, fmt)
     shared = [n for n in heads if n in scene.rig.names]
     assert len(shared) >= len(scene.rig.names) - 1  # every joint (a BVH End Site is no bone)
     worst = max(float(np.abs(heads[n] - ours[:, scene.rig.index(n)]).max()) for n in shared)

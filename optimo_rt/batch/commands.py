@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import socket
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 from optimo_rt.errors import InputError
+from optimo_rt.pids import pid_alive
 
 EXPORT_FORMATS = ("native", "optimo", "anim", "gltf", "bvh")
 
@@ -208,13 +208,7 @@ def _still_running(marker: Path) -> bool:
         return False
     if host != socket.gethostname():
         return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    return pid_alive(pid)
 
 
 def cmd_report(args: argparse.Namespace) -> int:

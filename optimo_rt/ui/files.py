@@ -33,6 +33,7 @@ from optimo_rt.io.native import native_from_scene, scene_from_native
 from optimo_rt.io.scenes import load_scene, native_path, save_scene
 from optimo_rt.model.key_reduction import reduction_hint
 from optimo_rt.model.scene import Scene
+from optimo_rt.pids import pid_alive as _pid_alive  # tests stand in for it as files._pid_alive
 from optimo_rt.ui.document_controller import DocumentController
 
 AUTOSAVE_FORMAT = "optimo-rt-autosave"
@@ -45,17 +46,6 @@ def autosave_dir() -> Path:
     base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
     return Path(base) / "optimo-rt" / "autosave"
 
-
-def _pid_alive(pid: int) -> bool:
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def import_note(path: Path | str, line: str) -> str:
