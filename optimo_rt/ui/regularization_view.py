@@ -79,7 +79,8 @@ def gui_limit_switches(state: EditorState) -> None:
     if changed:
         edit_settings(state, f"joint limits {'on' if on else 'off'}", joint_limits=on)
     imgui.same_line()
-    changed, on = imgui.checkbox("keep the keyed extent", s.keep_keyed_extent)
+    changed, on = imgui.checkbox("keyed extent", s.keep_keyed_extent)  # short: the panel is narrow
+    imgui.set_item_tooltip("keep each curve within its keys' span and a margin of max(20 deg, half the span)")
     if changed:
         edit_settings(state, f"keep the keyed extent {'on' if on else 'off'}", keep_keyed_extent=on)
     if not (s.joint_limits or s.keep_keyed_extent):

@@ -181,7 +181,7 @@ def test_the_limit_switches_are_undoable_settings(gui: HeadlessImGui, items: Ite
     for _ in range(2):
         gui.frame(draw)
     gui.click(draw, items["joint limits"])
-    gui.click(draw, items["keep the keyed extent"])
+    gui.click(draw, items["keyed extent"])
     s = st.document.scene.settings
     assert not s.joint_limits and not s.keep_keyed_extent
     st.undo()
