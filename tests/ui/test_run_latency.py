@@ -20,6 +20,7 @@ from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.session import SolverOptions, ThreadSession
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.state import EditorState
+from tests.conftest import paper_world
 from tests.ui.headless import HeadlessImGui, settle_run, wait_until
 
 
@@ -97,8 +98,8 @@ def test_a_process_run_takes_the_spare_solver_process() -> None:
 def test_the_first_probe_is_on_screen_while_the_start_is_still_the_best(gui: HeadlessImGui) -> None:
     """From a converged motion BOBYQA's first probes cost more than the start: the curves show the
     probes meanwhile (they showed the start until a better one came, if ever)."""
-    st = EditorState(waving(), worker="thread")
-    st.options = SolverOptions(max_evaluations=3000)
+    st = EditorState(paper_world(waving()), worker="thread")  # the setting this was measured in
+    st.options = SolverOptions(algorithm="bobyqa", max_evaluations=3000)  # BOBYQA's own optimum (not Auto's LM)
     st.optimize()
     settle_run(st)  # converged: the document is the optimized motion
     assert st.document.undo_label() == "optimize"
