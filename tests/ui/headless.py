@@ -134,3 +134,19 @@ def optimized(scene: Scene, max_evaluations: int) -> EditorState:
     st.optimize()
     settle_run(st)
     return st
+
+
+def menus_frame(app: Any) -> Callable[[], None]:
+    """A frame of the editor's menu bar in a window of its own, then the app's windows and prompts."""
+
+    def draw() -> None:
+        imgui.set_next_window_pos(imgui.ImVec2(0, 0))
+        imgui.set_next_window_size(imgui.ImVec2(400, 300))
+        imgui.begin("menus", None, imgui.WindowFlags_.menu_bar)
+        if imgui.begin_menu_bar():
+            app.show_menus()
+            imgui.end_menu_bar()
+        imgui.end()
+        app.show_gui()
+
+    return draw

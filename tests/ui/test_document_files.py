@@ -24,7 +24,7 @@ from optimo_rt.ui.optimizer_panel import gui_optimizer_panel
 from optimo_rt.ui.state import EditorState
 from tests.conftest import paper_world
 from tests.ui.driver import Items
-from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
+from tests.ui.headless import HeadlessImGui, menus_frame, optimized, settle_run, wait_until
 
 
 @pytest.fixture
@@ -586,22 +586,6 @@ def test_a_native_dialog_is_used_where_one_exists_and_never_blocks_a_frame(tmp_p
     assert out["chosen"] == [str(answer)] and out["frames"] > 1
 
 
-def _menus(app: EditorApp):  # type: ignore[no-untyped-def]
-    """The editor's menu bar in a window of its own, then the app's windows and prompts."""
-
-    def draw() -> None:
-        imgui.set_next_window_pos(imgui.ImVec2(0, 0))
-        imgui.set_next_window_size(imgui.ImVec2(400, 300))
-        imgui.begin("menus", None, imgui.WindowFlags_.menu_bar)
-        if imgui.begin_menu_bar():
-            app.show_menus()
-            imgui.end_menu_bar()
-        imgui.end()
-        app.show_gui()
-
-    return draw
-
-
 def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
     items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
@@ -610,7 +594,7 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
     st = EditorState(fox_tail(), worker="thread")
     st.edit(_edited(st.document.scene), "edit")
     app = _app(st, tmp_path)
-    draw = _menus(app)
+    draw = menus_frame(app)
     for _ in range(3):
         gui.frame(draw)
     gui.click(draw, items["File"])
@@ -667,7 +651,7 @@ def test_import_notes_can_be_read_again_after_the_prompt_is_dismissed(
     st = EditorState(fox_tail(), worker="thread")
     app = _app(st, tmp_path)
     st.open(fox)
-    menus = _menus(app)
+    menus = menus_frame(app)
 
     def draw() -> None:
         menus()

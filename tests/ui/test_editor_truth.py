@@ -25,7 +25,7 @@ from optimo_rt.ui.run_lifecycle import RunPhase
 from optimo_rt.ui.run_view import STEER_SECONDS, OptimizerRun
 from optimo_rt.ui.state import EditorState
 from tests.ui.driver import Items
-from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
+from tests.ui.headless import HeadlessImGui, menus_frame, optimized, settle_run, wait_until
 
 
 def _nudge(st: EditorState, dv: float) -> None:
@@ -394,16 +394,7 @@ def test_recent_files_newest_first_without_the_gone_and_open_from_the_file_menu(
     # File > Open recent lists them by name and opens one
     st = EditorState(fox_tail(), worker="thread")
     app = EditorApp(st, Script())
-
-    def draw() -> None:
-        imgui.set_next_window_pos(imgui.ImVec2(0, 0))
-        imgui.set_next_window_size(imgui.ImVec2(400, 300))
-        imgui.begin("menus", None, imgui.WindowFlags_.menu_bar)
-        if imgui.begin_menu_bar():
-            app.show_menus()
-            imgui.end_menu_bar()
-        imgui.end()
-        app.show_gui()
+    draw = menus_frame(app)
 
     for _ in range(2):
         gui.frame(draw)
