@@ -188,14 +188,19 @@ def _anatomical(part: Part, rig: Rig, j: int) -> Limits3 | None:
     return (out[0], out[1], out[2])
 
 
+def sample_times(lo: float, hi: float, keys_t: FloatArray) -> FloatArray:
+    """Where a channel's extent is read: ``SAMPLES_PER_FRAME`` per frame over [lo, hi] and every key
+    inside it, sorted (the limits here and the plausibility report read the same times)."""
+    grid = np.linspace(lo, hi, max(int(np.ceil((hi - lo) * SAMPLES_PER_FRAME)) + 1, 2))
+    return np.unique(np.concatenate([grid, keys_t[(keys_t >= lo) & (keys_t <= hi)]]))
+
+
 def _reached(rig: Rig, j: int, axis: int, lo: float, hi: float) -> tuple[float, float, float, float]:
     """The original motion's (min, frame of min, max, frame of max) on a channel over [lo, hi] frames."""
     c = rig.joints[j].channels[axis]
     if not c.animated:
         return c.value, lo, c.value, lo
-    keys_t = np.asarray(c.keys[:, 0])
-    grid = np.linspace(lo, hi, max(int(np.ceil((hi - lo) * SAMPLES_PER_FRAME)) + 1, 2))
-    t = np.concatenate([grid, keys_t[(keys_t >= lo) & (keys_t <= hi)]])
+    t = sample_times(lo, hi, np.asarray(c.keys[:, 0]))
     v = c.evaluate(t)[0]
     a, b = int(np.argmin(v)), int(np.argmax(v))
     return float(v[a]), float(t[a]), float(v[b]), float(t[b])

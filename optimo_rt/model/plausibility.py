@@ -11,7 +11,7 @@ The cost says how physical a motion is; this says whether it is still the animat
 - ``speed``: the peak angular speed of a channel more than ``SPEED_RATIO`` times the start motion's peak
   on any channel (and at least ``SPEED_FLOOR`` faster): a whip the keys did not have.
 
-Every finding names the channel and the frame. The curves are read at ``SAMPLES_PER_FRAME`` per frame and
+Every finding names the channel and the frame. The curves are read at joint_limits.SAMPLES_PER_FRAME per frame and
 at every key, over the scene's frame range. Rotation channels of joints not solved by IK only (IK targets
 are positions; the solved joints follow them). Pure numpy.
 """
@@ -24,11 +24,16 @@ from typing import Any
 import numpy as np
 
 from optimo_rt.model.curves import FloatArray, T, V
-from optimo_rt.model.joint_limits import SOURCE_KEYED, ResolvedLimits, keyed_extent, resolve_limits
+from optimo_rt.model.joint_limits import (
+    SOURCE_KEYED,
+    ResolvedLimits,
+    keyed_extent,
+    resolve_limits,
+    sample_times,
+)
 from optimo_rt.model.rig import ROTATION_CHANNELS
 from optimo_rt.model.scene import Scene
 
-SAMPLES_PER_FRAME = 8
 LIMIT_TOLERANCE = np.radians(0.5)  # a soft limit's optimum may rest this close beyond it
 SPIN = np.pi  # half a turn
 SPEED_RATIO = 3.0
@@ -97,12 +102,6 @@ class Plausibility:
         }
 
 
-def _grid(scene: Scene, keys_t: FloatArray) -> FloatArray:
-    lo, hi = scene.min_frame, scene.max_frame
-    grid = np.linspace(lo, hi, max(int(np.ceil((hi - lo) * SAMPLES_PER_FRAME)) + 1, 2))
-    return np.unique(np.concatenate([grid, keys_t[(keys_t >= lo) & (keys_t <= hi)]]))
-
-
 def _sweeps(t: FloatArray, v: FloatArray, keys_t: FloatArray) -> FloatArray:
     """(K-1,): the span (max - min) of ``v`` over each key segment."""
     seg = np.clip(np.searchsorted(keys_t, t, side="right") - 1, 0, len(keys_t) - 2)
@@ -138,7 +137,7 @@ def plausibility(result: Scene, start: Scene, limits: ResolvedLimits | None) -> 
             checked += 1
             label = f"{joint.name}.{ROTATION_CHANNELS[axis]}"
             keys_t = np.asarray(c.keys[:, T])
-            t = _grid(result, keys_t)
+            t = sample_times(result.min_frame, result.max_frame, keys_t)
             v, d1, _ = c.evaluate(t)
             v0, d10, _ = c0.evaluate(t)
             speed, speed0 = np.abs(d1) / spf, np.abs(d10) / spf

@@ -95,10 +95,6 @@ class TermSet:
             elif spec.kind != "jerk":
                 raise InputError(spec.label, where, f"unknown term kind {spec.kind!r}")
 
-    @property
-    def labels(self) -> tuple[str, ...]:
-        return tuple(s.label for s in self.specs) + ((LIMITS_LABEL,) if self.limits is not None else ())
-
     def _limit_excess(self, angles: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
         """Signed excess beyond the limits: ``angle - hi`` above, ``angle - lo`` below, 0 inside."""
         return np.maximum(angles - hi, 0.0) - np.maximum(lo - angles, 0.0)
