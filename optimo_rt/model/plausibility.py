@@ -11,9 +11,9 @@ The cost says how physical a motion is; this says whether it is still the animat
 - ``speed``: the peak angular speed of a channel more than ``SPEED_RATIO`` times the start motion's peak
   on any channel (and at least ``SPEED_FLOOR`` faster): a whip the keys did not have.
 
-Every finding names the channel and the frame. The curves are read at joint_limits.SAMPLES_PER_FRAME per frame and
-at every key, over the scene's frame range. Rotation channels of joints not solved by IK only (IK targets
-are positions; the solved joints follow them). Pure numpy.
+Every finding names the channel and the frame. The curves are read where the limits read them
+(``joint_limits.sample_times``), over the scene's frame range. Rotation channels of joints not solved by
+IK only (IK targets are positions; the solved joints follow them). Pure numpy.
 """
 
 from __future__ import annotations
