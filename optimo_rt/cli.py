@@ -16,12 +16,13 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO, cast
 
 import numpy as np
 
 from optimo_rt import stopping
 from optimo_rt.errors import ExportError, InputError, SolverError
+from optimo_rt.io.bvh import UP_AXES, UpAxis
 from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model import limits
@@ -113,7 +114,7 @@ def _start_session(problem: Problem, weights: Weights, options: SolverOptions, s
     check_problem_size(problem, options)
     with _from_file(source, problem.scene.name):
         try:
-            return ThreadSession(problem, weights, options)
+            return ThreadSession(problem, weights, options, signalled=stopping.requested)
         except RuntimeError as e:  # a plugin term that raises on the start's cost: one line, not a traceback
             raise SolverError(str(e)) from None
 
@@ -214,11 +215,14 @@ def _progress(
     last = 0.0
     stop_sent = False
     while True:
-        if not stop_sent and stop():
+        done = session.finished(0.1)
+        if not stop_sent and stop():  # a run that saw the signal itself may have ended already
             session.stop()
+            if stopping.requested():  # a stop signal: the process is ending, its result goes unchecked
+                session.skip_check()
             stop_sent = True
             _say(stream, "\nstopping: keeping the best result so far\n")
-        done = session.finished(0.1)
+            done = session.finished(0.1)
         st = session.status()
         now = time.perf_counter()
         if not quiet and (done or interactive or now - last >= 1.0):
@@ -235,8 +239,13 @@ def _warn(message: str) -> None:
     sys.stderr.write(f"optimo-rt: warning: {message}\n")
 
 
+def _up(args: argparse.Namespace) -> UpAxis:
+    """The --up of a command that reads a BVH file (auto where the command has no such option)."""
+    return cast("UpAxis", getattr(args, "up", None) or "auto")
+
+
 def _load(args: argparse.Namespace) -> Scene:
-    return load_scene(args.scene, getattr(args, "animation", None), _warn)
+    return load_scene(args.scene, getattr(args, "animation", None), _warn, _up(args))
 
 
 def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int, source: str) -> Scene:
@@ -326,6 +335,7 @@ def optimize_scene(
         "improved": result.improved,
         "cost_after_check": result.checked_cost,
         "check_relative_error": result.check_relative_error,
+        "check_skipped": result.check_skipped,  # a stop signal ended the run: no result check
         "weights": {
             "regularization": weights.regularization,
             "joint_regularization": dict(weights.joint_regularization),
@@ -470,7 +480,7 @@ def cmd_gui(args: argparse.Namespace) -> int:
         _warn(line)
         notes.append(import_note(args.scene, line))
 
-    scene = load_scene(args.scene, args.animation, note)
+    scene = load_scene(args.scene, args.animation, note, _up(args))
     from optimo_rt.model.key_reduction import reduction_hint
 
     hint = reduction_hint(scene)
@@ -553,7 +563,7 @@ def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Sc
     from optimo_rt.io.gltf import animation_names, is_gltf_path
 
     if args.animation != ALL_ANIMATIONS or not is_gltf_path(args.input):
-        scene = load_scene(args.input, args.animation, _warn)
+        scene = load_scene(args.input, args.animation, _warn, _up(args))
         names = animation_names(args.input) if is_gltf_path(args.input) else []
         if len(names) > 1 and args.animation is None:
             _warn(
@@ -585,7 +595,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
                 args.input, "", "a .anim file holds curves, not a rig: give the rig with --onto SCENE"
             )
         notes: list[str] = []
-        scene = import_anim(read_anim(args.input), load_scene(args.onto, args.animation, _warn), notes)
+        onto = load_scene(args.onto, args.animation, _warn, _up(args))
+        scene = import_anim(read_anim(args.input), onto, notes)
         check_scene(scene, str(args.input))
         for n in notes:
             _warn(n)
@@ -871,6 +882,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on the terminal")
     o.set_defaults(func=cmd_optimize)
     o.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    _up_option(o)
     r = sub.add_parser("render", help="render a contact sheet (or PNG sequence) offscreen")
     r.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
     r.add_argument(
@@ -884,6 +896,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--torque", action="store_true", help="tint the character by joint torque")
     r.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    _up_option(r)
     r.add_argument("--reg", type=float, help="with --compare: global regularization weight")
     r.add_argument("--joint-reg", action="append", metavar="NAME=W", help="with --compare: per-joint weight")
     r.add_argument("--kernel", action="append", metavar="CENTER:SIGMA", help="with --compare: cost kernel")
@@ -897,6 +910,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--animation", help="which animation of a glTF file becomes the keys (all: every one, into a glTF)"
     )
+    _up_option(c)
     c.add_argument(
         "--fps", type=fps_option,
         help="glTF / BVH: samples per second (default: the scene's fps); auto: the lowest rate that keeps "
@@ -910,6 +924,7 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gui", help="open the editor (the default command)")
     g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
     g.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    _up_option(g)
     g.add_argument(
         "--size",
         metavar="WxH",
@@ -940,11 +955,20 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("scene", help="a scene file or builtin:NAME")
     i.add_argument("--cost", action="store_true", help="also evaluate the original motion's torque cost")
     i.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    _up_option(i)
     i.set_defaults(func=cmd_info)
     from optimo_rt.batch.commands import add_batch_parser
 
     add_batch_parser(sub, o)
     return p
+
+
+def _up_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--up", choices=UP_AXES, default="auto",
+        help="a BVH file's up axis: y (as it is), z (turned to Y up, as Blender writes), auto (default: "
+        "z when the skeleton stands along Z)",
+    )  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

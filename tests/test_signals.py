@@ -4,6 +4,9 @@
 Signals at a known moment come from a plugin (loaded during start-up, or a cost term called by the
 solver); signals from outside are sent once the run is seen to be under way (a marker file its cost
 term writes), and that term holds the run open until the signal has arrived, so no timing is assumed.
+The term logs every call with its thread and whether the signal had come: after it, no evaluation of
+the run (thread ``optimo-solver``) and no result check (``optimo-check``) may begin, also inside a
+long evaluation (a gradient by differences: hundreds of costs), so the process ends within one.
 """
 
 from __future__ import annotations
@@ -22,12 +25,13 @@ from optimo_rt import stopping
 from optimo_rt.io.scenes import load_scene
 
 PLUGIN = """
-import os, signal, time
+import os, signal, threading, time
 import numpy as np
 from optimo_rt import stopping
 from optimo_rt.plugins import register_term
 
 MODE = os.environ["OPTIMO_TEST_SIGNALS"]
+LOG = os.environ["OPTIMO_TEST_LOG"]
 if MODE == "load":
     os.kill(os.getpid(), signal.SIGINT)
 if MODE == "load-twice":
@@ -37,13 +41,15 @@ calls = [0]
 
 def term(ctx):
     calls[0] += 1
+    with open(LOG, "a") as log:
+        log.write(f"{threading.current_thread().name} {int(stopping.requested())}\\n")
     if MODE == "run-twice" and calls[0] == 5:  # the second once the first was handled, within 20 ms
         os.kill(os.getpid(), signal.SIGINT)
         soon = time.monotonic() + 0.02
         while not stopping.requested() and time.monotonic() < soon:
             time.sleep(0.001)
         os.kill(os.getpid(), signal.SIGINT)
-    if MODE == "wait" and calls[0] == 3:
+    if (MODE == "wait" and calls[0] == 3) or (MODE == "wait-in-gradient" and calls[0] == 20):
         open(os.environ["OPTIMO_TEST_MARK"], "w").close()
         give_up = time.monotonic() + 120  # a guard against a hung test, not a measurement
         while not stopping.requested() and time.monotonic() < give_up:
@@ -54,18 +60,29 @@ register_term("signals", term)
 """
 
 
-def _command(tmp_path: Path) -> list[str]:
+def _command(tmp_path: Path, *more: str) -> list[str]:
     plugin = tmp_path / "signals.py"
     plugin.write_text(PLUGIN)
     return [
         sys.executable, "-m", "optimo_rt", "optimize", "builtin:waving", "--plugin", str(plugin),
         "--term", "plugin:signals:1", "--max-evals", "100000",
-        "-o", str(tmp_path / "out.json"), "--summary-json", str(tmp_path / "summary.json"),
+        "-o", str(tmp_path / "out.json"), "--summary-json", str(tmp_path / "summary.json"), *more,
     ]  # fmt: skip
 
 
 def _env(mode: str, tmp_path: Path) -> dict[str, str]:
-    return dict(os.environ, OPTIMO_TEST_SIGNALS=mode, OPTIMO_TEST_MARK=str(tmp_path / "running"))
+    return dict(
+        os.environ,
+        OPTIMO_TEST_SIGNALS=mode,
+        OPTIMO_TEST_MARK=str(tmp_path / "running"),
+        OPTIMO_TEST_LOG=str(tmp_path / "calls.log"),
+    )
+
+
+def _calls_after_the_signal(tmp_path: Path) -> list[str]:
+    """The threads of the term's calls that began once the signal had come."""
+    lines = (tmp_path / "calls.log").read_text().split("\n")
+    return [line.split()[0] for line in lines if line.endswith(" 1")]
 
 
 def _check_stopped(tmp_path: Path, code: int, stderr: str) -> dict[str, object]:
@@ -99,11 +116,12 @@ def test_two_ctrl_c_at_once_mid_run_end_like_one(tmp_path: Path) -> None:
     assert done.stderr.count("stopping:") == 1
 
 
-@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM", "SIGHUP"])
-def test_a_signal_from_outside_mid_run_keeps_the_best(tmp_path: Path, name: str) -> None:
+def _signal_mid_run(tmp_path: Path, name: str, mode: str, *more: str) -> tuple[dict[str, object], list[str]]:
+    """Run until the term says the run is under way, send signal ``name``; the checked summary and
+    the threads of the term's calls after the signal."""
     proc = subprocess.Popen(
-        _command(tmp_path),
-        env=_env("wait", tmp_path),
+        _command(tmp_path, *more),
+        env=_env(mode, tmp_path),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -120,7 +138,28 @@ def test_a_signal_from_outside_mid_run_keeps_the_best(tmp_path: Path, name: str)
             proc.kill()
             proc.communicate()
     summary = _check_stopped(tmp_path, proc.returncode, stderr)
+    return summary, _calls_after_the_signal(tmp_path)
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_from_outside_mid_run_keeps_the_best(tmp_path: Path, name: str) -> None:
+    summary, after = _signal_mid_run(tmp_path, name, "wait")
     assert summary["evaluations"] >= 3
+    # the evaluation in flight ends the run: no next one, and no result check (the process is ending)
+    assert "optimo-solver" not in after and "optimo-check" not in after, after
+    assert summary["check_skipped"] is True and summary["cost_after_check"] is None
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
+def test_a_signal_inside_a_long_evaluation_gives_it_up(tmp_path: Path, name: str) -> None:
+    """L-BFGS's gradient of a plugin term is 2n + 1 costs (n = 78 here); the signal comes at the 20th
+    call, inside the first gradient: it is given up at the next cost, the start is the best so far."""
+    summary, after = _signal_mid_run(tmp_path, name, "wait-in-gradient", "--algorithm", "lbfgs")
+    assert summary["algorithm"] == "lbfgs"
+    assert "optimo-solver" not in after and "optimo-check" not in after, after
+    calls = (tmp_path / "calls.log").read_text().split("\n")
+    assert sum(line.startswith("optimo-solver") for line in calls) == 19  # the 20th was the main thread's
+    assert summary["cost_after"] == summary["cost_before"]
 
 
 def test_release_gives_a_pending_ctrl_c_its_usual_effect() -> None:

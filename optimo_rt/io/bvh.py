@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -284,7 +285,11 @@ def y_up(motion: BvhMotion) -> BvhMotion:
     return replace(motion, offsets=offsets, channels=names, frames=frames)
 
 
-def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
+UpAxis = Literal["auto", "y", "z"]
+UP_AXES: tuple[UpAxis, ...] = ("auto", "y", "z")  # --up: auto = turned when it stands along Z
+
+
+def scene_from_bvh(path: str | Path, up: UpAxis = "auto") -> tuple[Scene, list[str]]:
     """A scene of a BVH file: its joints (End Sites with a length become still joints ``PARENT_end``,
     written back as End Sites), offsets (a skeleton standing along Z, as Blender writes, turned to
     Y up: a warning), position channels that move (or hold a joint off its offset),
@@ -292,15 +297,18 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
     ``R = Rz Ry Rx``, whatever the joint's channel order), frame 1 = the file's first frame at
     1 / Frame Time fps, and position channels (the root's, or any joint's: in its parent's frame) as
     translation channels. A clip whose free body translates gets ``root: free``
-    (:func:`optimo_rt.model.scene.default_root`)."""
+    (:func:`optimo_rt.model.scene.default_root`). ``up`` (``--up``): "y" reads the file as it is,
+    "z" turns it to Y up (no warning: it was asked), "auto" turns it when it stands along Z."""
     motion = read_bvh(path)
     source = str(path)
     warnings: list[str] = []
-    if stands_along_z(motion):
+    if up == "z":
+        motion = y_up(motion)
+    elif up == "auto" and stands_along_z(motion):
         motion = y_up(motion)
         warnings.append(
             f"{source}: the skeleton stands along Z (as Blender's BVH exporter writes it): turned to "
-            "Y up, optimo-rt's up axis (x, y, z read as x, z, -y)"
+            "Y up, optimo-rt's up axis (x, y, z read as x, z, -y; --up y reads it as it is)"
         )
     count = len(motion.frames)
     frames = 1.0 + np.arange(count, dtype=np.float64)

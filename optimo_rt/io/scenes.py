@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from optimo_rt.errors import InputError
 from optimo_rt.io.atomic import write_text_atomic
@@ -14,23 +15,34 @@ from optimo_rt.io.optimo_json import dumps_optimo, looks_like_optimo, scene_from
 from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Scene, check_scene
 
+if TYPE_CHECKING:
+    from optimo_rt.io.bvh import UpAxis
+
 BUILTIN_PREFIX = "builtin:"
 FORMATS = ("native", "optimo")
 
 
 def load_scene(
-    spec: str | Path, animation: str | None = None, warn: Callable[[str], None] | None = None
+    spec: str | Path,
+    animation: str | None = None,
+    warn: Callable[[str], None] | None = None,
+    up: UpAxis = "auto",
 ) -> Scene:
-    """A scene from ``builtin:NAME``, a JSON scene or a glTF character (its ``animation``, default the
-    first); any problem is an :class:`InputError`, lesser ones go to ``warn``. Every number is checked
-    against the bounds of :mod:`optimo_rt.model.limits` (:func:`check_scene`)."""
-    scene = _read_scene(spec, animation, warn)
+    """A scene from ``builtin:NAME``, a JSON scene, a glTF character (its ``animation``, default the
+    first) or a BVH file (read with ``up`` as its up axis, see :func:`scene_from_bvh`); any problem is
+    an :class:`InputError`, lesser ones go to ``warn``. Every number is checked against the bounds of
+    :mod:`optimo_rt.model.limits` (:func:`check_scene`)."""
+    scene = _read_scene(spec, animation, warn, up)
     check_scene(scene, str(spec))
     return scene
 
 
-def _read_scene(spec: str | Path, animation: str | None, warn: Callable[[str], None] | None) -> Scene:
+def _read_scene(
+    spec: str | Path, animation: str | None, warn: Callable[[str], None] | None, up: UpAxis
+) -> Scene:
     text = str(spec)
+    if up != "auto" and not _is_bvh(text):
+        raise InputError("--up", up, f"only a BVH file has an up axis to choose, not {text} (Y up)")
     if is_gltf_path(text):
         scene, warnings = scene_from_gltf(text, animation)
         for w in warnings:
@@ -53,7 +65,7 @@ def _read_scene(spec: str | Path, animation: str | None, warn: Callable[[str], N
     if kind == "bvh":
         from optimo_rt.io.bvh import scene_from_bvh
 
-        scene, warnings = scene_from_bvh(path)
+        scene, warnings = scene_from_bvh(path, up)
         for w in warnings:
             (warn or _ignore)(w)
         return scene
@@ -73,6 +85,10 @@ def _read_scene(spec: str | Path, animation: str | None, warn: Callable[[str], N
         "(top level)",
         "not a scene: expected an optimo-rt scene ('format') or an OptiMo scene ('joints')",
     )
+
+
+def _is_bvh(text: str) -> bool:
+    return not (is_gltf_path(text) or text.startswith(BUILTIN_PREFIX)) and sniff_format(Path(text)) == "bvh"
 
 
 READABLE = (

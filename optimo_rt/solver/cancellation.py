@@ -54,8 +54,26 @@ class StopAwareDynamics:
         return bool(self.inner.compatible(scene))
 
     def run(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
-        self._positions = None
-        return self.inner.run(q, qd, qdd)
+        """``inner.run`` slice by slice of samples (each sample's torques and positions are its own),
+        raising :class:`EvaluationCancelled` between slices once ``cancelled()`` holds."""
+        n, step = len(q), self.slice_samples
+        if n <= step:
+            self._positions = None
+            self._between_slices()
+            return self.inner.run(q, qd, qdd)
+        torques: list[FloatArray] = []
+        positions: list[FloatArray] = []
+        for start in range(0, n, step):
+            self._between_slices()
+            rows = slice(start, start + step)
+            torques.append(self.inner.run(q[rows], qd[rows], qdd[rows]))
+            positions.append(self.inner.positions())
+        self._positions = np.concatenate(positions)
+        return np.concatenate(torques)
+
+    def _between_slices(self) -> None:
+        if self.cancelled():
+            raise EvaluationCancelled()
 
     def positions(self) -> FloatArray:
         return self._positions if self._positions is not None else self.inner.positions()
@@ -69,8 +87,7 @@ class StopAwareDynamics:
         n, step = len(q), self.slice_samples
         parts: list[TorqueGradients] = []
         for start in range(0, max(n, 1), step):
-            if self.cancelled():
-                raise EvaluationCancelled()
+            self._between_slices()
             rows = slice(start, start + step)
 
             def shifted(

@@ -409,8 +409,12 @@ class Evaluator:
             self._grad_layout = (dofs, place)
         return self._grad_layout
 
-    def gradient(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
-        """Total, terms and the gradient d total / d x.
+    def gradient(
+        self, x: FloatArray, checkpoint: Callable[[], None] | None = None
+    ) -> tuple[float, tuple[float, ...], FloatArray]:
+        """Total, terms and the gradient d total / d x. ``checkpoint``: called between chunks of the
+        curves' sensitivities (and between parameters of a gradient by differences); it may raise to
+        give the evaluation up (a Stop), as in :meth:`gauss_newton`.
 
         Inverse dynamics: the seeded derivatives of ``InverseDynamics.gradients`` (a reverse sweep, or
         differences of one moved hinge at a time with the mass matrix for accelerations). Curves:
@@ -418,8 +422,9 @@ class Evaluator:
         IK handles or plugin terms fall back to central differences of the whole cost.
         """
         plugin = self.extras is not None and any(s.kind == "plugin" for s in self.extras.specs)
+        between = checkpoint if checkpoint is not None else _go_on
         if self.chains or plugin:
-            return self._gradient_by_differences(x)
+            return self._gradient_by_differences(x, between)
         p = self.problem
         # the extra terms read the sampled motion: sampled once, the hinges' motion taken from it
         motion = self.motion(x) if self.extras is not None else None
@@ -444,6 +449,7 @@ class Evaluator:
         if self.extras is not None and motion is not None:
             squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
         for sens in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
+            between()
             s, kd = sens.sample, place[sens.channel]
             ok = kd >= 0
             contrib = np.zeros(len(s))
@@ -544,11 +550,14 @@ class Evaluator:
         grad += 2.0 * self.param_weight * u / p.scale / scale
         return float(sum(values)), tuple(values), grad, hess
 
-    def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
+    def _gradient_by_differences(
+        self, x: FloatArray, between: Callable[[], None]
+    ) -> tuple[float, tuple[float, ...], FloatArray]:
         total, terms = self.total(x)
         p = self.problem
         grad = np.zeros(p.n)
         for i in range(p.n):
+            between()
             h = 1e-6 * p.scale[i]
             xp, xm = x.copy(), x.copy()
             xp[i] += h
@@ -556,3 +565,7 @@ class Evaluator:
             grad[i] = (self.total(xp)[0] - self.total(xm)[0]) / (2.0 * h)
         self.total(x)
         return total, terms, grad
+
+
+def _go_on() -> None:
+    """The checkpoint of an evaluation nobody may give up."""

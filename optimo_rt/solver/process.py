@@ -114,6 +114,8 @@ def _worker(
                 session.start()
             elif command == "stop":
                 session.stop()
+            elif command == "skip_check":
+                session.skip_check()
             elif command == "weights":
                 session.set_weights(arg)
             elif command == "restart":
@@ -269,6 +271,9 @@ class ProcessSession:
     def stop(self) -> None:
         self._send("stop")
 
+    def skip_check(self) -> None:
+        self._send("skip_check")
+
     def set_weights(self, weights: Weights) -> None:
         self._weights = weights
         self._send("weights", weights)
@@ -325,7 +330,7 @@ class ProcessSession:
             raise SolverError("the optimization made no evaluation")
         return SessionResult(
             best.x, best.total, best.terms, st.evaluations, st.elapsed, st.stopped_reason, best.index,
-            st.improved, st.checked_cost, st.check_relative_error,
+            st.improved, st.checked_cost, st.check_relative_error, st.check_skipped,
         )  # fmt: skip
 
     def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene:

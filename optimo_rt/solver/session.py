@@ -17,7 +17,9 @@ A failure inside the worker comes back from ``wait`` as :class:`SolverError` and
 When a run ends its best is published at once (``status().state`` "finished", ``ended()`` true) and
 the result check (the best re-evaluated at CHECK_REFINE x the quadrature's nodes) follows on a thread
 of its own: ``status().checking`` until its figure is in ``checked_cost``; ``finished`` and ``wait``
-wait for it too (the CLI reports it), an editor need not.
+wait for it too (the CLI reports it), an editor need not. ``skip_check`` gives the checks up (the one
+under way between slices of its samples): the CLI does so on a stop signal, and so does the process's
+exit, so that a signal ends the process within a slice, with the best written unchecked.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import os
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol, cast
 
@@ -94,6 +97,7 @@ class SessionStatus:
     checked_cost: float | None = None  # the best's total at CHECK_REFINE x the nodes, when a run ended
     check_relative_error: float | None = None  # |reported - checked| / |checked|
     checking: bool = False  # the run ended and its result check is still being evaluated
+    check_skipped: bool = False  # the result check was given up (:meth:`ThreadSession.skip_check`)
 
 
 @dataclass(frozen=True)
@@ -108,6 +112,7 @@ class SessionResult:
     improved: bool = False
     checked_cost: float | None = None
     check_relative_error: float | None = None
+    check_skipped: bool = False
 
 
 class Session(Protocol):
@@ -119,6 +124,7 @@ class Session(Protocol):
 
     def start(self) -> None: ...
     def stop(self) -> None: ...
+    def skip_check(self) -> None: ...
     def ended(self, timeout: float = 0.0) -> bool: ...
     def set_weights(self, weights: Weights) -> None: ...
     def restart(self) -> None: ...
@@ -233,10 +239,15 @@ class ThreadSession:
         weights: Weights | None = None,
         options: SolverOptions | None = None,
         dynamics: Dynamics | None = None,
+        signalled: Callable[[], bool] | None = None,
     ) -> None:
         """``dynamics``: a physics model built for the scene's rig already, this session's to use (the
-        editor hands over a private copy of its own, so a run does not compile MuJoCo again)."""
+        editor hands over a private copy of its own, so a run does not compile MuJoCo again).
+        ``signalled``: whether a stop signal came (:func:`optimo_rt.stopping.requested`, the CLI's):
+        asked at every checkpoint, it stops the run there and skips the result checks, with no
+        wait for a caller's next look."""
         self.problem = problem
+        self._signalled = signalled or _never
         self.options = options or SolverOptions()
         self._weights = weights if weights is not None else problem.scene.settings.weights
         self._lock = threading.Lock()
@@ -262,6 +273,7 @@ class ThreadSession:
         self._run = 0  # counts the runs begun: a check reports only to the run it checks
         self._checks: list[threading.Thread] = []
         self._check_lock = threading.Lock()  # one check at a time uses the check's evaluator
+        self._skip_check = threading.Event()  # the checks are given up (a stop signal: the process ends)
         # Built here (model compilation is setup, not optimization) but used only by the worker thread,
         # one run at a time.
         t0 = time.perf_counter()
@@ -289,7 +301,7 @@ class ThreadSession:
 
     def _build_check(self) -> None:
         lower_thread_priority(self.options.worker_nice)
-        if self._stop.wait(CHECK_SETUP_DELAY):  # the run's first iterates come first
+        if self._stop.wait(CHECK_SETUP_DELAY) or self._checks_skipped():  # the run's first iterates first
             return  # stopped before: the check builds it (and no thread outlives a closed session)
         with self._check_lock:
             try:
@@ -298,7 +310,13 @@ class ThreadSession:
                 self._check_evaluator = None
 
     def _new_check_evaluator(self) -> Evaluator:
-        return Evaluator(self.problem, self._weights, dynamics=self._check_model, refine=CHECK_REFINE)
+        scene = self.problem.scene
+        model = self._check_model or inverse_dynamics(
+            scene.rig, scene.settings.gravity, scene.settings.meters_per_unit
+        )
+        # the check gives up its evaluation between slices of samples once the checks are skipped
+        stoppable = cast(Dynamics, StopAwareDynamics(model, self._checks_skipped))
+        return Evaluator(self.problem, self._weights, dynamics=stoppable, refine=CHECK_REFINE)
 
     # -- controls (any thread) ----------------------------------------------------------------------
     def start(self) -> None:
@@ -328,9 +346,28 @@ class ThreadSession:
     def stop(self) -> None:
         self._stop.set()
 
+    def skip_check(self) -> None:
+        """Give up the result checks, the one under way too (between slices of its samples): the run's
+        best stands unchecked (``check_skipped``). A stop signal does this: the process is ending."""
+        self._skip_check.set()
+        with self._lock:
+            if self._checking:
+                self._checking = False
+                self._done.set()
+
     def _interrupted(self) -> bool:
         """Whether the evaluation in flight may be given up: the run was stopped or re-steered."""
+        self._heed_signal()
         return self._stop.is_set() or bool(self._pending)
+
+    def _heed_signal(self) -> None:
+        if self._signalled() and not self._skip_check.is_set():
+            self._stop.set()
+            self.skip_check()
+
+    def _checks_skipped(self) -> bool:
+        self._heed_signal()
+        return self._skip_check.is_set()
 
     def _start_values(self, weights: Weights) -> tuple[float, tuple[float, ...]] | None:
         """The start's total and terms under ``weights`` when they are known already."""
@@ -380,6 +417,7 @@ class ThreadSession:
                 checked_cost=self._checked[0] if self._checked else None,
                 check_relative_error=self._checked[1] if self._checked else None,
                 checking=self._checking,
+                check_skipped=self._skip_check.is_set() and self._checked is None,
             )
 
     def finished(self, timeout: float = 0.0) -> bool:
@@ -405,6 +443,7 @@ class ThreadSession:
             return SessionResult(
                 best.x, best.total, best.terms, self._evaluations, self._elapsed, self._reason, best.index,
                 self._improved, checked[0] if checked else None, checked[1] if checked else None,
+                self._skip_check.is_set() and checked is None,
             )  # fmt: skip
 
     def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene:
@@ -451,7 +490,7 @@ class ThreadSession:
             else:
                 self._checks = [t for t in self._checks if t.is_alive()]
                 self._checks.append(workers.spawn(
-                    "optimo-check", lambda: self._check(run, best, weights), lambda: None
+                    "optimo-check", lambda: self._check(run, best, weights), self.skip_check
                 ))  # fmt: skip
 
     def _optimize(self, start: FloatArray) -> None:
@@ -485,7 +524,7 @@ class ThreadSession:
                 x = self._steered_point(u)
                 try:
                     if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
-                        total, terms, g = evaluator.gradient(x)
+                        total, terms, g = evaluator.gradient(x, self._go_on)
                         grad[:] = g * problem.scale
                         it = self._record(evaluator, x, new_generation=False, values=(total, terms))
                     else:
@@ -591,10 +630,14 @@ class ThreadSession:
         try:
             self._check_setup.join()
             with self._check_lock:
+                if self._checks_skipped():
+                    raise EvaluationCancelled()
                 check = self._check_evaluator = self._check_evaluator or self._new_check_evaluator()
                 check.set_weights(weights)
                 total = check.total(best.x)[0]
             checked = (total, abs(total - best.total) / max(abs(total), 1e-300))
+        except EvaluationCancelled:  # skipped: the result stands unchecked
+            pass
         except Exception as e:  # the result stands; the check's failure is shown beside it
             failure = f"the result check failed: {type(e).__name__}: {e}"
         with self._lock:
@@ -624,6 +667,10 @@ class ThreadSession:
                 self._best = it
         self.history.append(it)
         return it
+
+
+def _never() -> bool:
+    return False
 
 
 def stalled(run_best: list[float], window: int, probes: int, tolerance: float) -> bool:

@@ -27,5 +27,5 @@ class SessionState(StrEnum):
 Pending = Literal["", "reweight", "restart"]
 
 # the pipe to a solver process: what the editor sends, what the child reports
-PipeCommand = Literal["start", "stop", "weights", "restart", "close"]
+PipeCommand = Literal["start", "stop", "skip_check", "weights", "restart", "close"]
 PipeReport = Literal["iterates", "status", "failed", "closed"]
