@@ -389,9 +389,6 @@ def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
 
 
 MAX_PICTURE_FRAMES = 400
-# pixels one render holds (every frame, both sides of --compare): some 4 bytes each, and as much again
-# while the picture is encoded
-MAX_RENDER_PIXELS = 1 << 28
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -421,12 +418,12 @@ def cmd_render(args: argparse.Namespace) -> int:
             "--columns", str(args.columns), f"must be a whole number from 1 to {MAX_PICTURE_FRAMES}"
         )
     pixels = len(frames) * size[0] * size[1] * (2 if args.compare else 1)
-    if pixels > MAX_RENDER_PIXELS:
+    if pixels > limits.MAX_PIXELS:
         raise InputError(
             "--size",
             args.size,
             f"{len(frames)} frame(s) of {size[0]}x{size[1]} are {pixels:.3g} pixels, past the "
-            f"{MAX_RENDER_PIXELS:.3g} a render holds: fewer frames (--frames) or a smaller size",
+            f"{limits.MAX_PIXELS:.3g} a render holds: fewer frames (--frames) or a smaller size",
         )
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)

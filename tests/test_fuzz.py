@@ -31,6 +31,7 @@ from optimo_rt.io.jsondoc import dumps_json, load_json
 from optimo_rt.io.maya_anim import dumps_anim
 from optimo_rt.io.native import dumps_native, native_from_scene
 from optimo_rt.io.scenes import load_scene
+from optimo_rt.model import limits
 from optimo_rt.model.builtin import BUILTIN
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -331,7 +332,8 @@ def test_huge_frame_range_is_refused_before_allocating(
     doc["settings"]["samples_per_frame"] = 100
     src = write_json(tmp_path / "long.json", doc)
     out = tmp_path / "out.glb"
-    assert_input_error(["convert", str(src), str(out)], capsys, str(src), "GiB", out)
+    frames = f"{1e7 - doc['frames']['min']:,.0f} frames; the bound is {limits.MAX_FRAMES:,} frames"
+    assert_input_error(["convert", str(src), str(out)], capsys, str(src), frames, out)
 
 
 @pytest.mark.parametrize(

@@ -12,6 +12,7 @@ Import: see :func:`scene_from_bvh`.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
@@ -24,6 +25,7 @@ from optimo_rt.io.names import export_names
 from optimo_rt.io.timing import export_rate, uniform_frames
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
 from optimo_rt.model.ik import euler_xyz_track
+from optimo_rt.model.limits import check_size
 from optimo_rt.model.pose import joint_offsets, pose_angles
 from optimo_rt.model.rig import Joint, Rig, euler_xyz
 from optimo_rt.model.scene import Scene, Settings, default_root
@@ -154,12 +156,19 @@ class BvhMotion:
 _CHANNEL_NAMES = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
 
 
+_MOTION = re.compile(r"(?:^|\s)MOTION\s+Frames:\s+\S+\s+Frame\s+Time:\s+\S+")
+
+
 def read_bvh(path: str | Path) -> BvhMotion:
     p = Path(path)
     try:
-        tokens = p.read_text(encoding="utf-8").split()
+        text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(str(p), "", getattr(e, "strerror", None) or "not a text file") from None
+    # the hierarchy and the motion's header first: the sizes are checked before the frames are split
+    motion = _MOTION.search(text)
+    cut = motion.end() if motion else len(text)
+    tokens = text[:cut].split()
     names: list[str] = []
     parents: list[int] = []
     offsets: list[list[float]] = []
@@ -218,14 +227,18 @@ def read_bvh(path: str | Path) -> BvhMotion:
         frame_time = float(tokens[i + 5])
         if not names or count < 1 or not (np.isfinite(frame_time) and frame_time > 0):
             raise ValueError("no joints, no frames or a frame time that is not positive")
-        data = np.array([float(x) for x in tokens[i + 6 :]])
+        # the sizes are known before the frames are read: one key per frame on every channel
+        width = sum(len(c) for c in channels)
+        joints = len(names) - sum(1 for e in ends if not any(offsets[e]))
+        check_size(str(p), "MOTION", count - 1, joints, count * width, count)
+        rest = tokens[i + 6 :] + text[cut:].split()
+        data = np.array([float(x) for x in rest])
     except OSError as e:
         raise InputError(str(p), "", e.strerror or str(e)) from None
     except UnicodeDecodeError:
         raise InputError(str(p), "", "not a text file") from None
     except (IndexError, ValueError) as e:
         raise InputError(str(p), "", f"not a readable BVH file ({e})") from None
-    width = sum(len(c) for c in channels)
     if data.size != count * width:
         raise InputError(str(p), "MOTION", f"{data.size} values for {count} frames of {width} channels")
     if not np.all(np.isfinite(data)):

@@ -1,12 +1,13 @@
 """The bounds a scene and its options keep: past them the physics overflows (offsets, key values), the
-samples do not fit in memory (frame ranges), or a weight drowns every other term in rounding.
+work and memory grow past what a run can use (sizes: joints, frames, keys, samples x joints, pixels),
+or a weight drowns every other term in rounding.
 
 Each is generous for any real shot; input beyond one is refused with a one-line error naming it.
 """
 
 from __future__ import annotations
 
-import os
+from optimo_rt.errors import InputError
 
 MAX_FRAME = 1e7  # |frame| of a key, a range end, a kernel centre; handle lengths, in frames
 # The shortest handle (frames) a key may have: below it a curve's bend is narrower than any quadrature
@@ -21,14 +22,37 @@ MAX_WEIGHT = 1e9  # regularization, per-joint, torque and term weights
 MIN_SIGMA, MAX_SIGMA = 1e-3, 1e7  # a kernel's sigma, frames
 MAX_SAMPLES_PER_FRAME = 1000
 MAX_EVALUATIONS = 100_000_000
-# Memory one sample of one joint takes while the cost is evaluated: angles, velocities, accelerations,
-# world rotations and positions, the dynamics' state and the gradient's work arrays (an over-estimate).
-BYTES_PER_JOINT_SAMPLE = 2048
+
+# -- sizes: what a scene may hold, checked when it is read, before any work (:func:`check_size`) -------
+# Measured (docs/formats.md): `info` takes about 0.13 ms and 3 KB per joint sample (a random
+# 200-joint x 1,000-frame BVH: 26 s, 0.6 GB; 200 x 10,000: 198 s, 5.2 GB), optimize's evaluations
+# grow alike. The CMU clips (38 joints with their end sites, 994 and 1,102 frames at 120 fps,
+# 79,344 keys unreduced) stay within each bound by 10x or more.
+MAX_JOINTS = 4096  # joints of a rig (end sites with a length included)
+MAX_FRAMES = 200_000  # a scene's frame range, max - min (28 min at 120 fps)
+MAX_KEYS = 1_500_000  # keys on all channels
+MAX_JOINT_SAMPLES = 500_000  # samples (frames x samples_per_frame) x joints
+MAX_PIXELS = 1 << 28  # one render (every frame, both sides of --compare): 4 bytes each, twice when encoded
 
 
-def machine_memory() -> int:
-    """Bytes of physical memory on this machine (a large default where the OS does not say)."""
-    try:
-        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return 1 << 40
+def check_size(source: str, place: str, frames: float, joints: int, keys: int, samples: int) -> None:
+    """Raise :class:`InputError` (one line naming ``source`` and ``place``) where a size passes its
+    bound: ``joints``, ``frames`` (the frame range), ``samples`` x ``joints``, ``keys``."""
+
+    def refuse(what: str, bound: str, remedy: str) -> None:
+        raise InputError(source, place, f"{what}; the bound is {bound}: {remedy}")
+
+    shorter = "cut the clip into shorter ones"
+    if joints > MAX_JOINTS:
+        refuse(f"{joints:,} joints", f"{MAX_JOINTS:,} joints", "remove joints the motion does not need")
+    if frames > MAX_FRAMES:
+        refuse(f"{frames:,.0f} frames", f"{MAX_FRAMES:,} frames", shorter)
+    product = samples * max(joints, 1)
+    if product > MAX_JOINT_SAMPLES:
+        refuse(
+            f"{samples:,} samples x {joints:,} joints = {product / 1e6:.3g}M joint samples",
+            f"{MAX_JOINT_SAMPLES:,} joint samples",
+            shorter,
+        )
+    if keys > MAX_KEYS:
+        refuse(f"{keys:,} keys", f"{MAX_KEYS:,} keys", f"{shorter}, or reduce keys (convert --reduce-keys)")

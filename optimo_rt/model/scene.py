@@ -224,18 +224,6 @@ def check_weights(weights: Weights, source: str, place: str = "weights") -> None
         _bounded(source, f"{place}: kernel {k} sigma", kernel.sigma, limits.MIN_SIGMA, limits.MAX_SIGMA)
 
 
-def check_samples(samples: int, joints: int, source: str, place: str) -> None:
-    """Refuse a sample count whose evaluation would not fit in this machine's memory."""
-    need = float(samples) * max(joints, 1) * limits.BYTES_PER_JOINT_SAMPLE
-    have = limits.machine_memory()
-    if need > have:
-        raise InputError(
-            source, place,
-            f"{samples:.0f} samples x {joints} joints need about {need / 2**30:.3g} GiB to evaluate; "
-            f"this machine has {have / 2**30:.3g} GiB (shorten the frame range or sample less densely)",
-        )  # fmt: skip
-
-
 def check_scene(scene: Scene, source: str) -> None:
     """Raise :class:`InputError` unless every number of ``scene`` is finite and within the bounds of
     :mod:`optimo_rt.model.limits`, and its samples fit in memory. Called on every scene read."""
@@ -278,7 +266,17 @@ def check_scene(scene: Scene, source: str) -> None:
         for h in rig.ik_handles:
             for name, c in zip(POSITION_CHANNELS, h.channels, strict=True):
                 _check_channel(c, source, f"{prefix}IK handle {h.name!r}: {name}", metres)
-    check_samples(len_samples(scene), len(scene.rig.joints), source, "frames")
+    keys = sum(len(c.keys) for c in _channels(scene.rig))
+    frames = scene.max_frame - scene.min_frame
+    limits.check_size(source, "size", frames, len(scene.rig.joints), keys, len_samples(scene))
+
+
+def _channels(rig: Rig) -> Iterator[Channel]:
+    for j in rig.joints:
+        yield from j.channels
+        yield from j.translation or ()
+    for h in rig.ik_handles:
+        yield from h.channels
 
 
 def check_root(root: object, source: str, place: str) -> None:

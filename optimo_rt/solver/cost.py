@@ -440,6 +440,7 @@ class Evaluator:
             return gw[rows] * tau, None if pw is None else pw[rows] * (pos - self._pos0[rows])
 
         d = dyn.gradients(q, qd, qdd, seeds, dofs)
+        between()
         values, _, _ = self._terms(x, d.torque, d.positions if traj else None, motion)
         ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
         needs_jerk = self.extras is not None and self.extras.needs_jerk
@@ -448,6 +449,7 @@ class Evaluator:
         squares = None
         if self.extras is not None and motion is not None:
             squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
+            between()
         for sens in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
             between()
             s, kd = sens.sample, place[sens.channel]

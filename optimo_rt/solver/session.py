@@ -248,6 +248,7 @@ class ThreadSession:
         wait for a caller's next look."""
         self.problem = problem
         self._signalled = signalled or _never
+        self._setting_up = True  # the start's evaluation is never given up: it is the best so far
         self.options = options or SolverOptions()
         self._weights = weights if weights is not None else problem.scene.settings.weights
         self._lock = threading.Lock()
@@ -290,6 +291,7 @@ class ThreadSession:
         self._start: tuple[Weights, tuple[float, tuple[float, ...]]] = (
             self._weights, check_start(self._evaluator, problem.x0, scene.name)
         )  # fmt: skip
+        self._setting_up = False
         self.setup_seconds = time.perf_counter() - t0
         self.term_names = self._evaluator.term_names
         # the result check's evaluator, built beside the run on a model of its own (the check runs
@@ -357,6 +359,8 @@ class ThreadSession:
 
     def _interrupted(self) -> bool:
         """Whether the evaluation in flight may be given up: the run was stopped or re-steered."""
+        if self._setting_up:
+            return False
         self._heed_signal()
         return self._stop.is_set() or bool(self._pending)
 
