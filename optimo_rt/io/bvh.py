@@ -227,10 +227,11 @@ def read_bvh(path: str | Path) -> BvhMotion:
         frame_time = float(tokens[i + 5])
         if not names or count < 1 or not (np.isfinite(frame_time) and frame_time > 0):
             raise ValueError("no joints, no frames or a frame time that is not positive")
-        # the sizes are known before the frames are read: one key per frame on every channel
+        # sizes known before the frames are read: one key per frame on every channel (the samples x
+        # joints come with the scene's quadrature)
         width = sum(len(c) for c in channels)
         joints = len(names) - sum(1 for e in ends if not any(offsets[e]))
-        check_size(str(p), "MOTION", count - 1, joints, count * width, count)
+        check_size(str(p), "MOTION", count - 1, joints, count * width)
         rest = tokens[i + 6 :] + text[cut:].split()
         data = np.array([float(x) for x in rest])
     except OSError as e:

@@ -24,20 +24,24 @@ MAX_SAMPLES_PER_FRAME = 1000
 MAX_EVALUATIONS = 100_000_000
 
 # -- sizes: what a scene may hold, checked when it is read, before any work (:func:`check_size`) -------
-# Measured (docs/formats.md): `info` takes about 0.13 ms and 3 KB per joint sample (a random
-# 200-joint x 1,000-frame BVH: 26 s, 0.6 GB; 200 x 10,000: 198 s, 5.2 GB), optimize's evaluations
-# grow alike. The CMU clips (38 joints with their end sites, 994 and 1,102 frames at 120 fps,
-# 79,344 keys unreduced) stay within each bound by 10x or more.
+# Measured (docs/formats.md, 2-core machine): the cost of a motion grows with its samples (the cost
+# integral's quadrature nodes: some 30 a frame where every frame is a key, as in mocap) x joints:
+# `info --cost` on a random 219-joint x 2,000-frame BVH (13.1M) took 243 s and 11.6 GB; CMU 131_03
+# unreduced is 1.26M (38 joints with their end sites, 1,101 frames, 79,344 keys), reduced 0.5 deg
+# about 0.5M.
 MAX_JOINTS = 4096  # joints of a rig (end sites with a length included)
 MAX_FRAMES = 200_000  # a scene's frame range, max - min (28 min at 120 fps)
 MAX_KEYS = 1_500_000  # keys on all channels
-MAX_JOINT_SAMPLES = 500_000  # samples (frames x samples_per_frame) x joints
+MAX_JOINT_SAMPLES = 4_000_000  # samples (quadrature nodes, or display samples if more) x joints
 MAX_PIXELS = 1 << 28  # one render (every frame, both sides of --compare): 4 bytes each, twice when encoded
 
 
-def check_size(source: str, place: str, frames: float, joints: int, keys: int, samples: int) -> None:
+def check_size(
+    source: str, place: str, frames: float, joints: int, keys: int, samples: int | None = None
+) -> None:
     """Raise :class:`InputError` (one line naming ``source`` and ``place``) where a size passes its
-    bound: ``joints``, ``frames`` (the frame range), ``samples`` x ``joints``, ``keys``."""
+    bound: ``joints``, ``frames`` (the frame range), ``samples`` x ``joints`` (unless None: not
+    known yet), ``keys``."""
 
     def refuse(what: str, bound: str, remedy: str) -> None:
         raise InputError(source, place, f"{what}; the bound is {bound}: {remedy}")
@@ -47,7 +51,7 @@ def check_size(source: str, place: str, frames: float, joints: int, keys: int, s
         refuse(f"{joints:,} joints", f"{MAX_JOINTS:,} joints", "remove joints the motion does not need")
     if frames > MAX_FRAMES:
         refuse(f"{frames:,.0f} frames", f"{MAX_FRAMES:,} frames", shorter)
-    product = samples * max(joints, 1)
+    product = (samples or 0) * max(joints, 1)
     if product > MAX_JOINT_SAMPLES:
         refuse(
             f"{samples:,} samples x {joints:,} joints = {product / 1e6:.3g}M joint samples",

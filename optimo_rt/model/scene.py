@@ -266,9 +266,19 @@ def check_scene(scene: Scene, source: str) -> None:
         for h in rig.ik_handles:
             for name, c in zip(POSITION_CHANNELS, h.channels, strict=True):
                 _check_channel(c, source, f"{prefix}IK handle {h.name!r}: {name}", metres)
+    check_scene_size(scene, source)
+
+
+def check_scene_size(scene: Scene, source: str) -> None:
+    """The sizes of :func:`optimo_rt.model.limits.check_size`: joints, frames, keys, then samples x
+    joints, the display samples' (counted) before the quadrature's nodes (made)."""
+    from optimo_rt.model.sampling import scene_quadrature  # it reads scenes
+
     keys = sum(len(c.keys) for c in _channels(scene.rig))
     frames = scene.max_frame - scene.min_frame
-    limits.check_size(source, "size", frames, len(scene.rig.joints), keys, len_samples(scene))
+    joints = len(scene.rig.joints)
+    limits.check_size(source, "size", frames, joints, keys, len_samples(scene))
+    limits.check_size(source, "size", frames, joints, keys, len(scene_quadrature(scene).times))
 
 
 def _channels(rig: Rig) -> Iterator[Channel]:
