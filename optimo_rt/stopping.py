@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import signal
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from types import FrameType
 from typing import Any
@@ -37,10 +37,12 @@ def received() -> tuple[int, ...]:
     return tuple(_received)
 
 
-def catch() -> None:
-    """Remember stop signals from now on (the entry point's first act; main thread only)."""
+def catch(early: Iterable[int] = ()) -> None:
+    """Remember stop signals from now on (the entry point's first act; main thread only); ``early``:
+    those that came before (the entry point's own first handler holds them)."""
     if threading.current_thread() is not threading.main_thread():
         return
+    _received.extend(early)
     for s in STOP_SIGNALS:
         if signal.getsignal(s) is not _remember:
             signal.signal(s, _remember)
