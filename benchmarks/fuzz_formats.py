@@ -31,6 +31,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -70,6 +71,7 @@ class Case:
     onto: str = ""
     options: tuple[str, ...] = ()  # an "options" case: extra command-line words
     command: str = ""  # "info", "optimize", "convert", "render-frames"
+    signal: tuple[str, float] | None = None  # a stop signal the case gets (name, seconds into its command)
 
 
 @dataclass
@@ -253,9 +255,18 @@ def _native_special(doc: Any, rng: Rng) -> str:
                 "fps-huge-int",
                 "handle-subnormal",
                 "surrogate-name",
+                "frames-million",
+                "joints-many",
             ]
         )
     )
+    if kind == "frames-million":  # issue 23's sizes: a million frames (a MemoryError after 40 s before)
+        doc["frames"]["max"] = doc["frames"]["min"] + 1e6
+        return kind
+    if kind == "joints-many":  # a star of 5,000 joints: past the joints' bound
+        base = joints[0]["name"]
+        joints += [{"name": f"star{k}", "parent": base, "offset": [0, 0.01, 0]} for k in range(5000)]
+        return kind
     if kind == "fps-huge-int":
         doc["frames"]["fps"] = 10**16
         return kind
@@ -567,8 +578,11 @@ def _mutate_bvh(seed: Seed, rng: Rng) -> tuple[str, bytes]:
         )
         head = head.replace("End Site", deep + "End Site", 1) + "}\n" * 1100
         return "deep chain", (head + "MOTION" + tail).encode()
-    if r < 0.6:  # issue 23: a negative CHANNELS count, an End Site holding a joint, a Z-up skeleton
-        kind = str(rng.choice(["channels-negative", "end-site-joint", "z-up"]))
+    if r < 0.6:  # issue 23: a negative CHANNELS count, an End Site holding a joint, a Z-up skeleton,
+        # a header announcing ten million frames (past the keys' bound: refused before the frames)
+        kind = str(rng.choice(["channels-negative", "end-site-joint", "z-up", "frames-huge-header"]))
+        if kind == "frames-huge-header":
+            return kind, re.sub(r"Frames:\s+\d+", "Frames: 10000000", text, count=1).encode()
         if kind == "channels-negative":
             return kind, text.replace("CHANNELS 3", "CHANNELS -2", 1).encode()
         if kind == "end-site-joint":
@@ -662,6 +676,28 @@ def mutate(seed: Seed, rng: Rng, index: int) -> Case:
     return Case(seed.fmt, seed.name, label, seed.suffix, data, onto=seed.onto, command=cmds[index % 3])
 
 
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+
+
+def signal_cases(count: int, seed: int, pool: dict[str, list[Seed]]) -> list[Case]:
+    """Unmutated seeds of every format whose command gets a stop signal at a random moment of its
+    first second: ``optimize`` any stop signal (it keeps its best: exit 0, a valid output), the
+    commands with nothing to keep Ctrl+C (exit 130, one line, nothing written)."""
+    rng = np.random.default_rng([seed, len(FORMATS)])
+    kinds = [f for f in ("native", "optimo", "gltf", "bvh") if pool.get(f)]
+    out = []
+    for i in range(count):
+        base = pool[kinds[i % len(kinds)]]
+        s = base[int(rng.integers(0, len(base)))]
+        command = ("optimize", "optimize", "info", "convert")[i % 4]
+        name = str(rng.choice(STOP_SIGNALS)) if command == "optimize" else "SIGINT"
+        delay = round(float(rng.random()), 3)
+        label = f"{name} after {delay:g} s"
+        stop = (name, delay)
+        out.append(Case(s.fmt, s.name, label, s.suffix, s.data, onto=s.onto, command=command, signal=stop))
+    return out
+
+
 def cases(fmt: str, count: int, seed: int, pool: dict[str, list[Seed]]) -> list[Case]:
     rng = np.random.default_rng([seed, FORMATS.index(fmt)])
     base = pool[fmt]
@@ -700,10 +736,18 @@ def argv_for(case: Case, index: int, workdir: Path, max_evals: int = 20) -> tupl
     return ["convert", str(inp), str(out), *extra], [out]
 
 
-def _child(argv: list[str], workdir: Path, write_fd: int) -> None:
-    """In the forked child: run the CLI in-process, send back rc / stdout / stderr / traceback."""
+def _child(argv: list[str], workdir: Path, write_fd: int, stop: tuple[str, float] | None = None) -> None:
+    """In the forked child: run the CLI in-process, send back rc / stdout / stderr / traceback.
+    ``stop``: send this process the signal ``stop[0]`` ``stop[1]`` seconds into the command (ignored
+    once the command is over: the case's answer is what the command did with it)."""
     result: dict[str, Any] = {"rc": None, "stdout": "", "stderr": "", "traceback": ""}
     out, err = io.StringIO(), io.StringIO()
+    timer: threading.Timer | None = None
+    if stop is not None:
+        number = getattr(signal, stop[0])
+        signal.signal(number, signal.SIG_IGN)  # what the command's handlers give back at its end
+        timer = threading.Timer(stop[1], os.kill, (os.getpid(), number))
+        timer.daemon = True
     try:
         os.setpgid(0, 0)  # a timeout kills the case and anything it started
         os.chdir(workdir)
@@ -726,10 +770,15 @@ def _child(argv: list[str], workdir: Path, write_fd: int) -> None:
             from optimo_rt.cli import main
 
             with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+                if timer is not None:
+                    timer.start()
                 try:
                     result["rc"] = main(argv)
                 except SystemExit as e:  # argparse
                     result["rc"] = e.code if isinstance(e.code, int) else 1
+                finally:
+                    if timer is not None:
+                        timer.cancel()
     except BaseException:
         result["traceback"] = traceback.format_exc()[-3000:]
     result["stdout"], result["stderr"] = out.getvalue()[-20000:], err.getvalue()[-5000:]
@@ -811,6 +860,10 @@ def classify(
         return "a", ""
     lines = [ln for ln in result["stderr"].splitlines() if ln.strip() and "warning:" not in ln]
     written = [p.name for p in outputs if p.exists()]
+    if rc == 130:  # a Ctrl+C ended a command that has nothing to keep: one line, nothing written
+        if lines == ["optimo-rt: interrupted"] and not written and not stray:
+            return "b", lines[0]
+        return "x", f"exit 130: {len(lines)} lines, wrote {written + stray}: {' | '.join(lines)[:200]}"
     if rc == 2:
         named = len(lines) == 1 and (
             str(inp) in lines[0]
@@ -860,7 +913,7 @@ def run_cases(
                 pid = os.fork()
                 if pid == 0:
                     os.close(r)
-                    _child(argv, workdir, w)
+                    _child(argv, workdir, w, case.signal)
                 os.close(w)
                 now = time.monotonic()
                 running[r] = (i, pid, now + timeout, workdir, argv, outputs, bytearray(), now)

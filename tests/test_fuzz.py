@@ -470,8 +470,8 @@ def test_bvh_export_of_a_chain_is_iterative() -> None:
 # -- the third campaign's generators (issue 23), each kind once through the engine ---------------------
 GLTF_LIES = ("count-bool", "count-negative", "count-huge-int", "offset-negative", "path-null", "uri-device",
              "normalized-float", "ibm-not-mat4", "minmax-lie", "factor-huge", "surrogate-name", "pitch-90")  # fmt: skip
-NATIVE_KINDS = ("fps-huge-int", "handle-subnormal", "surrogate-name")
-BVH_KINDS = ("channels-negative", "end-site-joint", "z-up")
+NATIVE_KINDS = ("fps-huge-int", "handle-subnormal", "surrogate-name", "frames-million", "joints-many")
+BVH_KINDS = ("channels-negative", "end-site-joint", "z-up", "frames-huge-header")
 
 
 class _Pick:
@@ -531,3 +531,18 @@ def test_the_third_campaigns_generators_end_in_a_clean_exit(pool: dict[str, list
     fine = {o.case.mutation for o in outcomes if o.cls == "a"}
     assert {"pitch-90", "z-up", "minmax-lie"} <= fine, fine
     assert "--fps auto" in fine
+    # sizes past their bounds are refused by the bound, on every command
+    sizes = [o for o in outcomes if o.case.mutation in ("frames-million", "joints-many", "frames-huge-header")]
+    assert len(sizes) == 8 and all(o.cls == "b" and "the bound is" in o.detail for o in sizes), sizes
+
+
+def test_stop_signals_at_random_moments_end_in_a_clean_exit(pool: dict[str, list[fz.Seed]]) -> None:
+    """A stop signal somewhere in a command's first second (the engine's child signals itself):
+    optimize keeps its best (exit 0, an output our readers accept), the others end with one line
+    and nothing written (Ctrl+C: exit 130); no traceback, hang or crash."""
+    batch = fz.signal_cases(12, SEED, pool)
+    outcomes = fz.run_cases(batch, jobs=2, timeout=TIMEOUT, max_evals=100000)
+    bad = [o for o in outcomes if o.cls not in ("a", "b")]
+    report = "\n".join(f"  [{o.cls}] {o.case.mutation}: {' '.join(o.argv[:2])}: {o.detail[:300]}" for o in bad)
+    assert not bad, report
+    assert all(o.cls == "a" for o in outcomes if o.case.command == "optimize"), outcomes
