@@ -102,3 +102,21 @@ def test_closed_form_curve_sensitivities_match_central_differences(name: str) ->
     for field in ("value", "d1", "d2"):
         a, b = getattr(exact, field), getattr(differences, field)
         np.testing.assert_allclose(a, b, atol=1e-6 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("jerk", [False, True])
+def test_sensitivity_in_chunks_joins_to_the_whole_bit_for_bit(jerk: bool) -> None:
+    """The Gauss-Newton model reads the curves' sensitivities chunk by chunk (a Stop is heard between
+    chunks); joined, they are the unchunked ones exactly, pair for pair."""
+    from optimo_rt.model.sampling import CurveBatch, Sensitivity
+
+    problem = build_problem(BUILTIN["skirt"]())
+    batch = CurveBatch(problem.keys, problem.key_offset, np.linspace(1.0, 40.0, 333))
+    table = problem.tangent_table(problem.x0 * 1.01)
+    whole = batch.sensitivity(table, problem.rows, problem.cols, jerk=jerk)
+    parts = list(batch.sensitivity_chunks(table, problem.rows, problem.cols, jerk=jerk, chunk=97))
+    assert len(parts) > 3
+    joined = Sensitivity.joined(parts)
+    for name in ("param", "channel", "sample", "value", "d1", "d2", "jerk"):
+        a, b = getattr(whole, name), getattr(joined, name)
+        assert (a is None) == (b is None) and (a is None or np.array_equal(a, b)), name

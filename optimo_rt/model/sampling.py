@@ -235,6 +235,23 @@ class Sensitivity:
     d2: FloatArray
     jerk: FloatArray | None
 
+    @staticmethod
+    def joined(parts: list[Sensitivity]) -> Sensitivity:
+        """The pieces of :meth:`CurveBatch.sensitivity_chunks` as the one :meth:`CurveBatch.sensitivity`
+        gives (each pair's numbers are its own)."""
+        if len(parts) == 1:
+            return parts[0]
+        jerks = [p.jerk for p in parts if p.jerk is not None]
+        return Sensitivity(
+            np.concatenate([p.param for p in parts]),
+            np.concatenate([p.channel for p in parts]),
+            np.concatenate([p.sample for p in parts]),
+            np.concatenate([p.value for p in parts]),
+            np.concatenate([p.d1 for p in parts]),
+            np.concatenate([p.d2 for p in parts]),
+            np.concatenate(jerks) if len(jerks) == len(parts) else None,
+        )
+
 
 # -- where the cost integral is evaluated -------------------------------------------------------------
 

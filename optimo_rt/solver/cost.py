@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.ik import chain_solver
 from optimo_rt.model.rig import forward_kinematics
-from optimo_rt.model.sampling import CurveBatch, Quadrature, scene_quadrature
+from optimo_rt.model.sampling import CurveBatch, Quadrature, Sensitivity, scene_quadrature
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.blas import limit_blas_threads
 from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
@@ -492,11 +492,18 @@ class Evaluator:
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
         needs_jerk = self.extras is not None and self.extras.needs_jerk
-        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
+        between = checkpoint if checkpoint is not None else _go_on
+        parts = []
+        for part in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
+            between()
+            parts.append(part)
+        sens = Sensitivity.joined(parts)
+        between()
         nodes, k, channels, joints = len(self.times), len(dofs), len(p.refs), len(p.scene.rig.joints)
         layout = self._node_parameters
         if layout is None or not layout.fits(sens):
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
+            between()
         # each channel's hinge among the moved ones; a channel without one reads a zero column
         column = np.where(place >= 0, place, k)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
@@ -510,8 +517,7 @@ class Evaluator:
         per_node += 8 * 4 * channels * layout.width
         block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, per_node))
         for start in range(0, nodes, block):
-            if checkpoint is not None:
-                checkpoint()
+            between()
             stop = min(start + block, nodes)
             rows = slice(start, stop)
             jac = self.dynamics.jacobians(

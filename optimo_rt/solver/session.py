@@ -553,6 +553,7 @@ class ThreadSession:
                     # its model (MuJoCo's own, not wrapped) asks between chunks whether the run goes on
                     x = self._steered_point(u)
                     total, _, g, h = evaluator.gauss_newton(x, self._go_on, sparse=sparse)
+                    self._go_on()  # not into the model's solve (SuperLU: seconds on a long clip) once stopped
                     return total, g * problem.scale, scaled(h, problem.scale)
 
                 result, raised = minimize_lm(
