@@ -573,22 +573,35 @@ def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Sc
     return scenes[0], scenes[1:]
 
 
-def cmd_convert(args: argparse.Namespace) -> int:
+ANIM_NEEDS_RIG = "a .anim file holds curves, not a rig: give the rig with --onto SCENE"
+
+
+def is_anim(path: str | os.PathLike[str]) -> bool:
+    """A Maya ``.anim`` file: curves without a rig (imported onto another scene's rig)."""
+    return str(path).lower().endswith(".anim")
+
+
+def load_anim_onto(path: str, onto: str | None, animation: str | None, warn: Callable[[str], None]) -> Scene:
+    """A ``.anim`` file's curves on the rig of the scene ``onto`` (its ``animation``, for a glTF), checked
+    as a scene; the import's notes go to ``warn``."""
     from optimo_rt.io.maya_anim import import_anim, read_anim
 
+    if not onto:
+        raise InputError(path, "", ANIM_NEEDS_RIG)
+    notes: list[str] = []
+    scene = import_anim(read_anim(path), load_scene(onto, animation, warn), notes)
+    check_scene(scene, str(path))
+    for n in notes:
+        warn(n)
+    return scene
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
     check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
     more: list[Scene] = []  # with --animation all: the glTF's other animations
-    if str(args.input).lower().endswith(".anim"):
-        if not args.onto:
-            raise InputError(
-                args.input, "", "a .anim file holds curves, not a rig: give the rig with --onto SCENE"
-            )
-        notes: list[str] = []
-        scene = import_anim(read_anim(args.input), load_scene(args.onto, args.animation, _warn), notes)
-        check_scene(scene, str(args.input))
-        for n in notes:
-            _warn(n)
+    if is_anim(args.input):
+        scene = load_anim_onto(args.input, args.onto, args.animation, _warn)
     else:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")

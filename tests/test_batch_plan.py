@@ -354,3 +354,42 @@ def test_a_folder_holding_a_batch_needs_resume(tmp_path: Path, capsys: pytest.Ca
     err = capsys.readouterr().err
     assert err.startswith(f"optimo-rt: error: {tmp_path}: holds a batch already (1 clips done): add --resume")
     assert os.listdir(tmp_path) == ["manifest.jsonl"]
+
+
+def test_anim_clips_go_onto_the_plans_rig_as_convert_puts_them(tmp_path: Path) -> None:
+    """A .anim holds curves without a rig: with ``--onto`` a batch takes them (named or found in a
+    folder) onto that scene's rig, and its result is byte for byte what ``convert --onto`` then
+    ``optimize`` make of the file alone; without ``--onto`` naming one is convert's own one-line error."""
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    anim = lib / "wave.anim"
+    assert cli.main(["convert", "builtin:waving", str(anim)]) == 0
+    rig = tmp_path / "rig.json"
+    assert cli.main(["convert", "builtin:waving", str(rig)]) == 0
+    with pytest.raises(InputError) as e:
+        expand_inputs([str(anim)])
+    assert e.value.line() == f"{anim}: {cli.ANIM_NEEDS_RIG}"
+    with pytest.raises(InputError, match="no clip in this folder"):
+        expand_inputs([str(lib)])  # a folder's .anim files are clips only with a rig for them
+    assert expand_inputs([str(lib)], anim=True) == [str(anim)]
+
+    plan = _plan([str(anim), "-o", "o", "--onto", str(rig), "--max-evals", "5"])
+    assert plan.onto == str(rig.resolve())
+    plans = tmp_path / "plans"
+    plans.mkdir()
+    (plans / "plan.json").write_text(json.dumps({"convert": {"onto": "../rig.json"}}))
+    assert _plan(["x", "-o", "o", "--plan", str(plans / "plan.json")]).onto == plan.onto  # the file's folder
+    record = run_clip(Clip(str(anim), clip_key(str(anim), plan, versions())), plan, str(tmp_path / "out"))
+    assert record["status"] == "ok", record
+    onto = tmp_path / "onto.json"
+    alone = tmp_path / "alone.json"
+    assert cli.main(["convert", str(anim), str(onto), "--onto", str(rig)]) == 0
+    assert cli.main(["optimize", str(onto), "--max-evals", "5", "-q", "-o", str(alone)]) == 0
+    batch = tmp_path / "out" / record["folder"] / "scene.json"
+    assert json.loads(batch.read_text()) == json.loads(alone.read_text())
+
+    # the rig is part of the plan: another rig is another plan, so the clip is computed anew
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({**json.loads(rig.read_text()), "name": "another rig"}))
+    again = _plan([str(anim), "-o", "o", "--onto", str(other), "--max-evals", "5"])
+    assert again.digest() != plan.digest()

@@ -44,6 +44,9 @@ def add_batch_parser(sub: Any, optimize: argparse.ArgumentParser) -> None:
         "--fps", type=fps_option, help="glTF / BVH export: samples per second, or auto (as convert)"
     )
     convert.add_argument(
+        "--onto", metavar="SCENE", help="the scene whose rig takes the curves of .anim inputs (as convert)"
+    )
+    convert.add_argument(
         "--deadline", type=float, metavar="SECONDS", help="each clip's optimization stops at its best then"
     )
     _engine_options(r)
@@ -97,7 +100,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.output, "", f"holds a batch already ({done} clips done): add --resume to continue it, "
             "or give another folder"
         )  # fmt: skip
-    sources = expand_inputs(args.inputs, out)
+    sources = expand_inputs(args.inputs, out, anim=plan.onto is not None)
     return _run(args, out, [(s, plan) for s in sources])
 
 

@@ -139,7 +139,10 @@ def _compute(clip: Clip, plan: Plan, outdir: Path, temp: Path, start: float) -> 
     # --progress jsonl writes its lines
     with warnings.catch_warnings(record=True) as held, contextlib.redirect_stdout(sys.stderr):
         warnings.simplefilter("default")
-        scene = load_scene(clip.source, args.animation, notes.append)
+        if cli.is_anim(clip.source):
+            scene = cli.load_anim_onto(clip.source, plan.onto, args.animation, notes.append)
+        else:
+            scene = load_scene(clip.source, args.animation, notes.append)
         reduction = None
         if plan.reduce_keys is not None and dense_curves(scene):
             keys_before = scene.key_count()

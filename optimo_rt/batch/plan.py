@@ -21,15 +21,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from optimo_rt.cli import AUTO_FPS  # convert's --fps auto
+from optimo_rt.cli import ANIM_NEEDS_RIG, AUTO_FPS  # convert's own rule and its --fps auto
 from optimo_rt.errors import InputError
 from optimo_rt.io.scenes import BUILTIN_PREFIX
 
-IMPORTED_SUFFIXES = (".json", ".glb", ".gltf", ".bvh")  # what `optimize` opens (a .anim needs --onto)
+IMPORTED_SUFFIXES = (".json", ".glb", ".gltf", ".bvh")  # what `optimize` opens by itself
+ANIM_SUFFIX = ".anim"  # curves without a rig: clips only with the plan's ``onto`` scene
 EXPORT_SUFFIX = {"native": ".json", "optimo": ".json", "anim": ".anim", "gltf": ".glb", "bvh": ".bvh"}
 # optimize's options that a batch sets itself (where the outputs go, the terminal) or has no use for
 NOT_PLANNED = frozenset({"help", "scene", "output", "format", "summary_json", "quiet"})
-CONVERT_KEYS = ("reduce_keys", "export", "fps")
+CONVERT_KEYS = ("reduce_keys", "export", "fps", "onto")
 BATCH_KEYS = ("deadline",)
 
 
@@ -37,18 +38,25 @@ BATCH_KEYS = ("deadline",)
 class Plan:
     """The steps of every clip: ``optimize`` holds the optimize command's options that differ from
     its defaults (by argparse ``dest``); ``reduce_keys`` (degrees) refits clips whose curves have a key
-    on nearly every frame; ``export`` (a convert format) and ``fps``; ``deadline`` seconds per clip."""
+    on nearly every frame; ``export`` (a convert format) and ``fps``; ``deadline`` seconds per clip;
+    ``onto``: the scene (absolute path) whose rig receives the curves of the ``.anim`` clips."""
 
     optimize: Mapping[str, Any] = field(default_factory=dict)
     reduce_keys: float | None = None
     export: str | None = None
     fps: float | str | None = None  # samples per second, or "auto" (convert's --fps auto)
     deadline: float | None = None
+    onto: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return {
             "optimize": {k: self.optimize[k] for k in sorted(self.optimize)},
-            "convert": {"reduce_keys": self.reduce_keys, "export": self.export, "fps": self.fps},
+            "convert": {
+                "reduce_keys": self.reduce_keys,
+                "export": self.export,
+                "fps": self.fps,
+                "onto": self.onto,
+            },
             "batch": {"deadline": self.deadline},
         }
 
@@ -56,10 +64,13 @@ class Plan:
         return json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
 
     def digest(self) -> str:
-        """The plan's own hash (its plugins' bytes included): which plan a manifest line ran."""
+        """The plan's own hash (its plugins' and its ``onto`` scene's bytes included): which plan a
+        manifest line ran."""
         h = hashlib.sha256(self.canonical().encode())
         for path in self.optimize.get("plugin", None) or []:
             h.update(_file_bytes(path))
+        for chunk in input_bytes(self.onto) if self.onto else []:
+            h.update(hashlib.sha256(chunk).digest())
         return h.hexdigest()[:16]
 
     @staticmethod
@@ -72,6 +83,7 @@ class Plan:
             convert.get("export"),
             convert.get("fps"),
             data.get("batch", {}).get("deadline"),
+            convert.get("onto"),
         )
 
 
@@ -161,14 +173,19 @@ def _file_bytes(path: str) -> bytes:
 # --- inputs -----------------------------------------------------------------------------------------
 
 
-def expand_inputs(inputs: Sequence[str], outdir: str | Path | None = None) -> list[str]:
+def expand_inputs(inputs: Sequence[str], outdir: str | Path | None = None, anim: bool = False) -> list[str]:
     """Files, folders (every importable file below, sorted; hidden ones and ``outdir`` left out),
-    globs (``**`` included) and ``builtin:NAME``, in the order given, each file once."""
+    globs (``**`` included) and ``builtin:NAME``, in the order given, each file once. ``anim``: the plan
+    has a rig for ``.anim`` clips (``onto``): folders give theirs too; without it a ``.anim`` named is an
+    error, as in ``convert``."""
     skip = Path(outdir).resolve() if outdir is not None else None
+    suffixes = (*IMPORTED_SUFFIXES, ANIM_SUFFIX) if anim else IMPORTED_SUFFIXES
     out: list[str] = []
     seen: set[str] = set()
 
     def add(path: str) -> None:
+        if not anim and path.lower().endswith(ANIM_SUFFIX):
+            raise InputError(path, "", ANIM_NEEDS_RIG)
         real = path if path.startswith(BUILTIN_PREFIX) else os.path.realpath(path)
         if real not in seen:
             seen.add(real)
@@ -178,11 +195,9 @@ def expand_inputs(inputs: Sequence[str], outdir: str | Path | None = None) -> li
         if item.startswith(BUILTIN_PREFIX):
             add(item)
         elif os.path.isdir(item):
-            found = list(_below(Path(item), skip))
+            found = list(_below(Path(item), skip, suffixes))
             if not found:
-                raise InputError(
-                    item, "", f"no clip in this folder (files ending {', '.join(IMPORTED_SUFFIXES)})"
-                )
+                raise InputError(item, "", f"no clip in this folder (files ending {', '.join(suffixes)})")
             for path in found:
                 add(str(path))
         elif os.path.exists(item):
@@ -198,14 +213,14 @@ def expand_inputs(inputs: Sequence[str], outdir: str | Path | None = None) -> li
     return out
 
 
-def _below(folder: Path, skip: Path | None) -> Iterable[Path]:
+def _below(folder: Path, skip: Path | None, suffixes: tuple[str, ...]) -> Iterable[Path]:
     for root, dirs, files in os.walk(folder):
         here = Path(root)
         dirs[:] = sorted(
             d for d in dirs if not d.startswith(".") and (skip is None or (here / d).resolve() != skip)
         )
         for name in sorted(files):
-            if not name.startswith(".") and name.lower().endswith(IMPORTED_SUFFIXES):
+            if not name.startswith(".") and name.lower().endswith(suffixes):
                 yield here / name
 
 
@@ -241,10 +256,16 @@ def plan_from_args(args: argparse.Namespace, actions: Sequence[argparse.Action])
         args.export if args.export is not None else base.export,
         args.fps if args.fps is not None else base.fps,
         args.deadline if args.deadline is not None else base.deadline,
+        _scene_path(args.onto, Path.cwd()) if args.onto is not None else base.onto,
     )
     check_plan(plan, args.plan or "")
     plan.digest()  # reads the plugins: a missing one is the only line, before any cluster starts
     return plan
+
+
+def _scene_path(path: str, folder: Path) -> str:
+    """A scene named by a plan, as a worker anywhere reads it: ``builtin:NAME`` or an absolute path."""
+    return path if path.startswith(BUILTIN_PREFIX) else str((folder / path).resolve())
 
 
 def check_plan(plan: Plan, source: str) -> None:
@@ -321,7 +342,12 @@ def read_plan_file(path: str, actions: Sequence[argparse.Action]) -> Plan:
     if export is not None and not isinstance(export, str):
         raise InputError(path, "[convert] export", f"expected one of {', '.join(EXPORT_SUFFIX)}")
     deadline = _number(batch.get("deadline"), path, "[batch] deadline")
-    plan = Plan(optimize, numbers["reduce_keys"], export, numbers["fps"], deadline)
+    onto = convert.get("onto")
+    if onto is not None and not isinstance(onto, str):
+        raise InputError(path, "[convert] onto", "expected the path of the scene whose rig takes .anim clips")
+    if onto is not None:
+        onto = _scene_path(onto, Path(path).parent)  # relative to the plan file
+    plan = Plan(optimize, numbers["reduce_keys"], export, numbers["fps"], deadline, onto)
     check_plan(plan, path)
     return plan
 
