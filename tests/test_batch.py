@@ -379,3 +379,48 @@ def test_the_same_batch_on_a_scheduler_and_two_workers_by_address(
             os.killpg(p.pid, signal.SIGTERM)
         for p in procs:
             p.wait(timeout=60)
+
+
+def _raises_on_the_first_attempt(clip: Any, plan: Any, outdir: str) -> dict[str, Any]:
+    """A job whose first attempt at each clip raises (a fault of the moment, not of the input), on
+    whichever worker runs it; every attempt leaves a line in ``attempts-KEY``."""
+    from optimo_rt.batch.jobs import run_clip
+
+    attempts = Path(outdir) / f"attempts-{clip.key}"
+    with attempts.open("a") as f:
+        f.write(f"{os.getpid()}\n")
+    if len(attempts.read_text().splitlines()) == 1:
+        raise RuntimeError("the network share went away")
+    return run_clip(clip, plan, outdir)
+
+
+@pytest.mark.parametrize("retries", [1, 0])
+def test_a_job_that_raises_is_retried_by_the_engine_as_many_times_as_asked(retries: int, tmp_path: Path) -> None:
+    """``--retries``: an exception other than bad input is the engine's to retry (Dask's own
+    ``retries=``); a clip ends ok on its second attempt when one is allowed, and failed with the
+    exception's line when none is."""
+    import cloudpickle
+
+    from optimo_rt.batch.engine import Engine
+    from optimo_rt.batch.jobs import Clip
+    from optimo_rt.batch.plan import Plan, clip_key, versions
+    from optimo_rt.batch.progress import NoProgress
+    from optimo_rt.batch.runner import run_batch
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers need not import the tests
+    plan = Plan({"max_evals": 5})
+    clip = Clip("builtin:waving", clip_key("builtin:waving", plan, versions()))
+    out = tmp_path / "out"
+    with Engine(workers=1, retries=retries) as engine:
+        counts, stopped = run_batch(
+            [clip], plan, out, engine.executor, lambda: engine.slots, NoProgress(),
+            job=_raises_on_the_first_attempt, stop=lambda: False,
+        )  # fmt: skip
+    attempts = (out / f"attempts-{clip.key}").read_text().splitlines()
+    (line,) = _lines(out)
+    assert not stopped and len(attempts) == 1 + retries
+    if retries:
+        assert dict(counts) == {"ok": 1} and line["status"] == "ok"
+    else:
+        assert dict(counts) == {"failed": 1}
+        assert line["reason"] == "builtin:waving: RuntimeError: the network share went away"
