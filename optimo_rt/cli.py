@@ -239,13 +239,13 @@ def _warn(message: str) -> None:
     sys.stderr.write(f"optimo-rt: warning: {message}\n")
 
 
-def _up(args: argparse.Namespace) -> UpAxis:
+def up_axis(args: argparse.Namespace) -> UpAxis:
     """The --up of a command that reads a BVH file (auto where the command has no such option)."""
     return cast("UpAxis", getattr(args, "up", None) or "auto")
 
 
 def _load(args: argparse.Namespace) -> Scene:
-    return load_scene(args.scene, getattr(args, "animation", None), _warn, _up(args))
+    return load_scene(args.scene, getattr(args, "animation", None), _warn, up_axis(args))
 
 
 def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int, source: str) -> Scene:
@@ -477,7 +477,7 @@ def cmd_gui(args: argparse.Namespace) -> int:
         _warn(line)
         notes.append(import_note(args.scene, line))
 
-    scene = load_scene(args.scene, args.animation, note, _up(args))
+    scene = load_scene(args.scene, args.animation, note, up_axis(args))
     from optimo_rt.model.key_reduction import reduction_hint
 
     hint = reduction_hint(scene)
@@ -560,7 +560,7 @@ def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Sc
     from optimo_rt.io.gltf import animation_names, is_gltf_path
 
     if args.animation != ALL_ANIMATIONS or not is_gltf_path(args.input):
-        scene = load_scene(args.input, args.animation, _warn, _up(args))
+        scene = load_scene(args.input, args.animation, _warn, up_axis(args))
         names = animation_names(args.input) if is_gltf_path(args.input) else []
         if len(names) > 1 and args.animation is None:
             _warn(
@@ -580,23 +580,37 @@ def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Sc
     return scenes[0], scenes[1:]
 
 
-def cmd_convert(args: argparse.Namespace) -> int:
+ANIM_NEEDS_RIG = "a .anim file holds curves, not a rig: give the rig with --onto SCENE"
+
+
+def is_anim(path: str | os.PathLike[str]) -> bool:
+    """A Maya ``.anim`` file: curves without a rig (imported onto another scene's rig)."""
+    return str(path).lower().endswith(".anim")
+
+
+def load_anim_onto(
+    path: str, onto: str | None, animation: str | None, warn: Callable[[str], None], up: UpAxis = "auto"
+) -> Scene:
+    """A ``.anim`` file's curves on the rig of the scene ``onto`` (its ``animation``, for a glTF; its
+    ``up``, for a BVH), checked as a scene; the import's notes go to ``warn``."""
     from optimo_rt.io.maya_anim import import_anim, read_anim
 
+    if not onto:
+        raise InputError(path, "", ANIM_NEEDS_RIG)
+    notes: list[str] = []
+    scene = import_anim(read_anim(path), load_scene(onto, animation, warn, up), notes)
+    check_scene(scene, str(path))
+    for n in notes:
+        warn(n)
+    return scene
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
     check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
     more: list[Scene] = []  # with --animation all: the glTF's other animations
-    if str(args.input).lower().endswith(".anim"):
-        if not args.onto:
-            raise InputError(
-                args.input, "", "a .anim file holds curves, not a rig: give the rig with --onto SCENE"
-            )
-        notes: list[str] = []
-        onto = load_scene(args.onto, args.animation, _warn, _up(args))
-        scene = import_anim(read_anim(args.input), onto, notes)
-        check_scene(scene, str(args.input))
-        for n in notes:
-            _warn(n)
+    if is_anim(args.input):
+        scene = load_anim_onto(args.input, args.onto, args.animation, _warn, up_axis(args))
     else:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
