@@ -695,6 +695,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     g = scene.settings.gravity
     print(f"gravity {g[0]:g} {g[1]:g} {g[2]:g} m/s^2" + (" (none, as in OptiMo)" if not any(g) else ""))
     print(root_line(scene))
+    for line in contact_lines(scene):
+        print(line)
     for line in problem.warnings:
         _warn(line)
     ik = rig.ik_joints()
@@ -758,6 +760,21 @@ def root_line(scene: Scene) -> str:
         return f"root free: {name} goes where its curves take it, nothing holds it"
     name = next(j.name for j in rig.joints if j.parent < 0)
     return f"root fixed: {name} is held at its offset (as in OptiMo)"
+
+
+def contact_lines(scene: Scene) -> list[str]:
+    """``info``'s lines on the contacts: the ground, the friction, each point's joint and schedule."""
+    c = scene.settings.contacts
+    if not c.points:
+        return []
+    out = [
+        f"contacts: {len(c.points)} points, ground at height {c.ground_height:g} units, "
+        f"friction {c.friction:g}"
+    ]
+    for p, intervals in zip(c.points, c.intervals, strict=True):
+        spans = ", ".join(f"{iv.start:g}-{iv.end:g}" for iv in intervals) or "never"
+        out.append(f"  {p.name} (on {p.joint}): touches the ground in frames {spans}")
+    return out
 
 
 def _print_limits(scene: Scene, problem: Problem) -> None:

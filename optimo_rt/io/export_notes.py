@@ -51,7 +51,7 @@ def export_losses(scene: Scene, fmt: str) -> list[str]:
         changed = [
             name
             for name in ("gravity", "seconds_per_frame", "samples_per_frame", "selected", "max_evaluations",
-                         "joint_limits", "keep_keyed_extent", "root")
+                         "joint_limits", "keep_keyed_extent", "root", "contacts")
             if getattr(s, name) != getattr(_DEFAULT, name)
         ]
         if changed:

@@ -6,7 +6,9 @@
              "translation": {"pos_x": {"value", "keys"}, ...}}],   (optional: in the parent's frame)
  (a key: [t, v, theta, t_b, t_f], or [t, v, theta_out, t_b, t_f, theta_in] with broken tangents)
  "ik_handles": [{"name", "root", "end_effector", "channels": {"pos_x": ...}}],
- "settings": {..., "root": "fixed" | "free"}}
+ "settings": {..., "root": "fixed" | "free",
+              "contacts": {"ground_height", "friction",   (optional: none)
+                           "points": [{"name", "joint", "offset", "schedule": [[start, end], ...]}]}}}
 Joints are listed parent before child; ``parent`` is a name or null.
 """
 
@@ -20,6 +22,14 @@ from typing import Any
 
 from optimo_rt.io.channels import check_rig, ik_handle, joint, key_rows, read_keys
 from optimo_rt.io.jsondoc import Node
+from optimo_rt.model.contacts import (
+    DEFAULT_FRICTION,
+    MAX_FRICTION,
+    ContactInterval,
+    ContactPoint,
+    Contacts,
+    schedule_problem,
+)
 from optimo_rt.model.curves import Channel
 from optimo_rt.model.rig import (
     NO_LIMITS,
@@ -87,7 +97,51 @@ def settings_doc(s: Settings) -> dict[str, Any]:
         "joint_limits": s.joint_limits,
         "keep_keyed_extent": s.keep_keyed_extent,
         "root": s.root,
+        **({"contacts": contacts_doc(s.contacts)} if s.contacts != Contacts() else {}),
     }
+
+
+def contacts_doc(c: Contacts) -> dict[str, Any]:
+    return {
+        "ground_height": c.ground_height,
+        "friction": c.friction,
+        "points": [
+            {"name": p.name, "joint": p.joint, "offset": list(p.offset),
+             "schedule": [[iv.start, iv.end] for iv in s]}
+            for p, s in zip(c.points, c.intervals, strict=True)
+        ],
+    }  # fmt: skip
+
+
+def read_contacts(node: Node, joints: set[str]) -> Contacts:
+    """``settings.contacts`` (absent: none): points on joints of the rig, their schedules in order."""
+    if node.value is None:
+        return Contacts()
+    friction = node.get_or("friction", DEFAULT_FRICTION)
+    if not 0.0 <= friction.number() <= MAX_FRICTION:
+        raise friction.fail(f"a friction coefficient is from 0 to {MAX_FRICTION:g}, got {friction.value}")
+    points, schedule = [], []
+    names: set[str] = set()
+    for pn in node.get_or("points", []).items():
+        name = pn.get("name").string()
+        if name in names:
+            raise pn.get("name").fail(f"another contact point is named {name!r}")
+        names.add(name)
+        joint_node = pn.get("joint")
+        if joint_node.string() not in joints:
+            raise joint_node.fail(f"{joint_node.string()!r} is no joint of the rig")
+        x, y, z = pn.get("offset").vector(3)
+        points.append(ContactPoint(name, joint_node.string(), (x, y, z)))
+        intervals = []
+        for iv in pn.get_or("schedule", []).items():
+            start, end = iv.vector(2)
+            intervals.append(ContactInterval(start, end))
+        problem = schedule_problem(tuple(intervals))
+        if problem:
+            raise pn.get("schedule").fail(problem)
+        schedule.append(tuple(intervals))
+    ground = node.get_or("ground_height", 0.0).number()
+    return Contacts(tuple(points), tuple(schedule), ground, friction.number())
 
 
 def limits_doc(limits: Limits3 | None) -> dict[str, Any]:
@@ -267,7 +321,8 @@ def _count(node: Node) -> int:
     return int(value)
 
 
-def read_settings(node: Node, names: set[str]) -> Settings:
+def read_settings(node: Node, names: set[str], joints: set[str]) -> Settings:
+    """``settings``; ``names``: the rig's joints and IK handles, ``joints``: its joints."""
     selected = tuple(s.string() for s in node.get_or("selected", []).items())
     for s in selected:
         if s not in names:
@@ -291,6 +346,7 @@ def read_settings(node: Node, names: set[str]) -> Settings:
         joint_limits=_flag(node.get_or("joint_limits", None), Settings.joint_limits),
         keep_keyed_extent=_flag(node.get_or("keep_keyed_extent", None), Settings.keep_keyed_extent),
         root=_root(node.get_or("root", Settings.root)),
+        contacts=read_contacts(node.get_or("contacts", None), joints),
     )
 
 
@@ -353,7 +409,7 @@ def scene_from_native(doc: Any, source: str) -> Scene:
     if not hi > lo:
         raise frames.get("max").fail(f"max ({hi}) must be greater than min ({lo})")
     names = set(rig.names) | {h.name for h in rig.ik_handles}
-    settings = read_settings(root.get_or("settings", {}), names)
+    settings = read_settings(root.get_or("settings", {}), names, set(rig.names))
     char = root.get_or("character", None)
     character = None
     if char.value is not None:

@@ -13,6 +13,7 @@ import numpy as np
 
 from optimo_rt.errors import InputError
 from optimo_rt.model import limits
+from optimo_rt.model.contacts import MAX_FRICTION, Contacts, schedule_problem
 from optimo_rt.model.curves import T_B, T_F, Channel, FloatArray, T, V
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, Rig, free_body
 from optimo_rt.model.terms import TermSpec
@@ -97,6 +98,8 @@ class Settings:
     (a waving arm, a tail), or ``"free"``: the free body (:func:`optimo_rt.model.rig.free_body`) goes
     where its translation and rotation curves take it, nothing holds it, and what the world would have
     to apply to it is the residual root wrench (:mod:`optimo_rt.solver.root_wrench`).
+    ``contacts``: the character's contact points, their schedule, the ground and its friction
+    (:mod:`optimo_rt.model.contacts`; none by default).
     """
 
     weights: Weights = field(default_factory=Weights)
@@ -111,6 +114,7 @@ class Settings:
     joint_limits: bool = True  # the optimizer keeps every joint inside its limits (model.joint_limits)
     keep_keyed_extent: bool = True  # ... and every channel inside its keyed extent and margin
     root: str = "fixed"  # one of ROOT_MODES
+    contacts: Contacts = field(default_factory=Contacts)
 
 
 ROOT_MODES = ("fixed", "free")
@@ -260,6 +264,7 @@ def check_scene(scene: Scene, source: str) -> None:
     _bounded(source, "settings: torque_weight", s.torque_weight, 0.0, limits.MAX_WEIGHT)
     check_root(s.root, source, "settings: root")
     check_weights(s.weights, source, "settings: weights")
+    check_contacts(s.contacts, scene.rig, source, "settings: contacts")
     for t in s.terms:
         _bounded(source, f"settings: term {t.label} weight", t.weight, 0.0, limits.MAX_WEIGHT)
         for what, x, bound in (("lo", t.lo, limits.MAX_ANGLE), ("hi", t.hi, limits.MAX_ANGLE)):
@@ -279,6 +284,33 @@ def check_scene(scene: Scene, source: str) -> None:
             for name, c in zip(POSITION_CHANNELS, h.channels, strict=True):
                 _check_channel(c, source, f"{prefix}IK handle {h.name!r}: {name}", metres)
     check_samples(len_samples(scene), len(scene.rig.joints), source, "frames")
+
+
+def check_contacts(contacts: Contacts, rig: Rig, source: str, place: str) -> None:
+    """Refuse contacts on joints the rig lacks, offsets, a ground or a friction out of bounds, or a
+    schedule whose intervals overlap, run backwards or leave the frames this tool takes."""
+    metres = limits.MAX_METERS
+    _bounded(source, f"{place}: ground_height", contacts.ground_height, -metres, metres, " units")
+    _bounded(source, f"{place}: friction", contacts.friction, 0.0, MAX_FRICTION)
+    names = set(rig.names)
+    seen: set[str] = set()
+    for k, p in enumerate(contacts.points):
+        where = f"{place}: point {k} ({p.name!r})"
+        if p.joint not in names:
+            raise InputError(source, where, f"joint {p.joint!r} is no joint of the rig")
+        if p.name in seen:
+            raise InputError(source, where, "another contact point has this name")
+        seen.add(p.name)
+        for axis, x in zip("xyz", p.offset, strict=True):
+            _bounded(source, f"{where}: offset {axis}", x, -metres, metres, " units")
+    for k, intervals in enumerate(contacts.intervals):
+        where = f"{place}: point {k} ({contacts.points[k].name!r}) schedule"
+        problem = schedule_problem(intervals)
+        if problem:
+            raise InputError(source, where, problem)
+        for iv in intervals:
+            _bounded(source, where, iv.start, -limits.MAX_FRAME, limits.MAX_FRAME)
+            _bounded(source, where, iv.end, -limits.MAX_FRAME, limits.MAX_FRAME)
 
 
 def check_root(root: object, source: str, place: str) -> None:

@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from optimo_rt.model.contacts import up_vector
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.rig import free_body
 from optimo_rt.model.scene import Scene
@@ -64,13 +65,6 @@ class RootWrench:
     def wrench(self) -> FloatArray:
         """(N, 6): [torque ; force] per node."""
         return np.concatenate([self.torque, self.force], axis=1)
-
-
-def up_vector(gravity: tuple[float, float, float]) -> FloatArray:
-    """The unit vector against gravity (+y without gravity)."""
-    g = np.asarray(gravity, dtype=np.float64)
-    norm = float(np.linalg.norm(g))
-    return -g / norm if norm > 0.0 else np.array([0.0, 1.0, 0.0])
 
 
 def translating_joints(scene: Scene) -> frozenset[int]:
