@@ -120,6 +120,9 @@ def _scene_channels(scene: Scene) -> dict[tuple[str, str], tuple[Channel, float]
         for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ")):
             if j.channels[axis].animated and i not in ik:
                 out[(j.name, attr)] = (j.channels[axis], 1.0)
+        for axis, attr in enumerate(("translateX", "translateY", "translateZ")):
+            if j.translation is not None and j.translation[axis].animated:
+                out[(j.name, attr)] = (j.translation[axis], scene.settings.meters_per_unit * 100.0)
     for h in scene.rig.ik_handles:
         for axis, attr in enumerate(("translateX", "translateY", "translateZ")):
             if h.channels[axis].animated:

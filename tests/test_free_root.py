@@ -165,8 +165,9 @@ def test_the_fox_hip_travels_as_the_gltf_file_composes_it() -> None:
 
 
 def test_the_root_setting_defaults_by_what_the_character_does() -> None:
-    for name in BUILTIN:
-        assert load_scene(f"builtin:{name}").settings.root == "fixed", name
+    for name in BUILTIN:  # the paper's scenes hang from a fixed root; the jump and the walk go free
+        expected = "free" if name in ("jump", "walk") else "fixed"
+        assert load_scene(f"builtin:{name}").settings.root == expected, name
     assert Settings().root == "fixed"
     cmu, _ = scene_from_bvh(shared_file(CMU))
     assert cmu.settings.root == "free" and cmu.rig.joints[free_body(cmu.rig)].name == "Hips"

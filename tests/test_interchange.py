@@ -187,7 +187,9 @@ def test_gltf_export_of_a_generated_character_reimports(tmp_path: Path, spec: st
     out = tmp_path / "motion.gltf"
     save_gltf(scene, out)
     doc = json.loads(out.read_text())
-    assert doc["asset"]["version"] == "2.0" and len(doc["animations"][0]["channels"]) == len(scene.rig.joints)
+    moving = sum(j.translation is not None for j in scene.rig.joints)  # a rotation each, a translation
+    assert doc["asset"]["version"] == "2.0"
+    assert len(doc["animations"][0]["channels"]) == len(scene.rig.joints) + moving
     back, _ = scene_from_gltf(out)
     _frames_match(scene, back, atol=1e-5)
 
@@ -200,7 +202,7 @@ def test_bvh_export_matches_forward_kinematics_at_every_frame(tmp_path: Path, sp
     motion = read_bvh(out)
     assert motion.frame_time == pytest.approx(1.0 / scene.fps)
     frames = sample_frames(scene)
-    ours = world_matrices(scene, pose_angles(scene, frames))[:, :, :3, 3]
+    ours = world_matrices(scene, pose_angles(scene, frames), frames)[:, :, :3, 3]  # translations played
     idx = [motion.names.index(n) for n in scene.rig.names]
     np.testing.assert_allclose(motion.world_positions()[:, idx], ours, atol=1e-9)
 

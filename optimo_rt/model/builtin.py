@@ -1,9 +1,13 @@
-"""Scenes embedded in the package, named ``builtin:NAME``: the paper's three scenarios.
+"""Scenes embedded in the package, named ``builtin:NAME``: the paper's three scenarios, and two that
+need the ground (issue 19): a jump and a walk.
 
 - ``waving``: a stick figure waves its left arm (FK spine, shoulders, elbows; 26 keys, 66 parameters).
 - ``conductor``: the left arm on an IK handle beats time, keys on the beats and between them.
 - ``fox-tail``: a 3-joint FK tail swings right, left and back to rest.
 - ``skirt``: many bones to tweak (the animators' wish): a twirl with an 8-panel skirt, 325 parameters.
+- ``jump``: the stick figure, free, jumps forward off both feet; as keyed its flight floats (far too
+  slow for gravity), which the take-off and landing tangents can mend. Contacts: the foot boxes'
+  corners, their schedule detected from the keys.
 
 Units: metres, Y up, radians, 24 frames per second. Keys are the animator's blocking pass
 (flat or spline tangents), which the optimizer then improves.
@@ -11,11 +15,15 @@ Units: metres, Y up, radians, 24 frames per second. Keys are the animator's bloc
 
 from __future__ import annotations
 
+import cmath
+import math
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 
-from optimo_rt.model.curves import Channel, auto_tangents
-from optimo_rt.model.rig import IKHandle, Joint, Rig
-from optimo_rt.model.scene import Scene
+from optimo_rt.model.contacts import Contacts, default_contact_points, detect_schedule
+from optimo_rt.model.curves import THETA, Channel, auto_tangents
+from optimo_rt.model.rig import BONE_WIDTH_M, IKHandle, Joint, Rig
+from optimo_rt.model.scene import Scene, Settings
 
 KeySpec = Mapping[str, tuple[Sequence[float], Sequence[float]]]  # channel -> (times, values)
 
@@ -44,11 +52,17 @@ class _RigBuilder:
         chans = (self.channel(rot_x), self.channel(rot_y), self.channel(rot_z))
         self.joints.append(Joint(name, p, offset, chans))
 
+    def translate(self, name: str, pos: Sequence[tuple[Sequence[float], Sequence[float]] | float]) -> None:
+        """Give joint ``name`` position channels (pos_x, pos_y, pos_z) in its parent's frame."""
+        i = [j.name for j in self.joints].index(name)
+        x, y, z = (self.channel(c) for c in pos)
+        self.joints[i] = replace(self.joints[i], translation=(x, y, z))
+
 
 def _stick_figure(
     b: _RigBuilder, arms: Mapping[str, dict[str, tuple[Sequence[float], Sequence[float]] | float]]
 ) -> None:
-    """A stick figure with a fixed pelvis; ``arms`` gives channels per joint name."""
+    """A stick figure with its pelvis (``root``) at its offset; ``arms`` gives channels per joint name."""
 
     def ch(name: str) -> dict[str, tuple[Sequence[float], Sequence[float]] | float]:
         return dict(arms.get(name, {}))
@@ -62,9 +76,9 @@ def _stick_figure(
         b.add(f"{side}_elbow", f"{side}_shoulder", (0.3 * sx, 0.0, 0.0), **ch(f"{side}_elbow"))
         b.add(f"{side}_hand", f"{side}_elbow", (0.3 * sx, 0.0, 0.0))
     for side, sx in (("left", 1.0), ("right", -1.0)):
-        b.add(f"{side}_hip", "root", (0.12 * sx, -0.05, 0.0))
-        b.add(f"{side}_knee", f"{side}_hip", (0.0, -0.45, 0.02))
-        b.add(f"{side}_ankle", f"{side}_knee", (0.0, -0.45, -0.02))
+        b.add(f"{side}_hip", "root", (0.12 * sx, -0.05, 0.0), **ch(f"{side}_hip"))
+        b.add(f"{side}_knee", f"{side}_hip", (0.0, -0.45, 0.02), **ch(f"{side}_knee"))
+        b.add(f"{side}_ankle", f"{side}_knee", (0.0, -0.45, -0.02), **ch(f"{side}_ankle"))
         b.add(f"{side}_toe", f"{side}_ankle", (0.0, -0.05, 0.12))
 
 
@@ -149,10 +163,127 @@ def skirt(panels: int = 8, segments: int = 3) -> Scene:
     return Scene(Rig(tuple(b.joints)), 1.0, 48.0, 24.0, name="skirt")
 
 
+# The stick figure's legs in its side view, the (y, z) plane, as complex numbers y + i z: a rotation
+# about x by a multiplies by exp(i a). Offsets as _stick_figure gives them.
+_HIP = complex(-0.05, 0.0)  # the hip below the pelvis
+_THIGH = complex(-0.45, 0.02)
+_SHIN = complex(-0.45, -0.02)
+_FOOT = complex(-0.05, 0.12)  # ankle to toe
+_SOLE = 0.5 * BONE_WIDTH_M  # the foot box's ground-side face, this far below its bone
+_FLAT = math.pi / 2 - cmath.phase(_FOOT)  # the foot's angle flat on the ground, toe forward
+
+
+@dataclass(frozen=True)
+class _Foot:
+    """Where a foot is in a key pose: ``z`` (forward, m) of its toe-end sole corners; ``pitch`` (rad)
+    turns it toes down about those corners (> 0, heel off) or toes up about its heel corners (< 0, on
+    the heel), the corner it turns about ``lift`` (m) above the ground."""
+
+    z: float
+    pitch: float = 0.0
+    lift: float = 0.0
+
+
+def _leg_angles(pelvis: complex, foot: _Foot) -> tuple[float, float, float]:
+    """rot_x of the hip, knee and ankle (rad) that put ``foot`` where it says under a pelvis at
+    ``pelvis`` (height + i forward, not turned): the two-bone chain solved in the side view."""
+    unit = _FOOT / abs(_FOOT)
+    angle = _FLAT + foot.pitch
+    corner = _FOOT + _SOLE * unit * 1j if foot.pitch >= 0 else _SOLE * unit * 1j  # in the ankle's frame
+    pivot = complex(foot.lift, foot.z if foot.pitch >= 0 else foot.z - abs(_FOOT))
+    ankle = pivot - cmath.exp(1j * angle) * corner
+    reach = ankle - (pelvis + _HIP)
+    c = _THIGH.conjugate() * _SHIN
+    cos_bend = (abs(reach) ** 2 - abs(_THIGH) ** 2 - abs(_SHIN) ** 2) / (2.0 * abs(c))
+    knee = math.acos(min(max(cos_bend, -1.0), 1.0)) - cmath.phase(c)  # > 0: the shin folds back
+    hip = cmath.phase(reach / (_THIGH + cmath.exp(1j * knee) * _SHIN))  # near 0 standing: no wrap
+    return hip, knee, angle - hip - knee
+
+
+@dataclass(frozen=True)
+class _Body:
+    """A key pose of a figure's body: the pelvis (height + i forward, m), the spine's lean forward and
+    the arms' swing forward (rad); ``climb``: the pelvis's upward speed there (m/s), where the animator
+    set the tangent by hand (None: the spline's)."""
+
+    pelvis: complex
+    lean: float = 0.0
+    swing: tuple[float, float] = (0.0, 0.0)  # left, right
+    climb: float | None = None
+
+
+FootKeys = Sequence[tuple[float, _Foot]]  # (frame, where the foot is)
+
+
+def _on_legs(
+    name: str, frames: Sequence[float], body: Sequence[_Body], feet: tuple[FootKeys, FootKeys], end: float
+) -> Scene:
+    """A stick figure with a free root, its body keyed at ``body`` (frames ``frames``), each leg (left,
+    right) at its own key frames with the foot where ``feet`` says (its hip, knee and ankle solved
+    under the pelvis as its curves put it then); spline tangents, the blocking pass. Its contacts:
+    the foot boxes' ground-side corners, their schedule detected from the keys
+    (:func:`optimo_rt.model.contacts.detect_schedule`)."""
+    fps = 24.0
+    b = _RigBuilder("spline")
+    height = Channel(0.0, auto_tangents(frames, [p.pelvis.real for p in body], "spline"))
+    keys = height.keys.copy()
+    for k, p in enumerate(body):
+        if p.climb is not None:
+            keys[k, THETA] = math.atan(p.climb / fps)  # m per frame
+    height = Channel(0.0, keys)
+    forward = b.channel((frames, [p.pelvis.imag for p in body]))
+    channels: dict[str, dict[str, tuple[Sequence[float], Sequence[float]] | float]] = {
+        "spine": {"rot_x": (frames, [p.lean for p in body])},
+        "neck": {"rot_x": (frames, [-0.5 * p.lean for p in body])},
+    }
+    for k, side in enumerate(("left", "right")):
+        sign = 1.0 if side == "left" else -1.0  # the arms hang down, mirrored; rot_y swings them
+        swing = [-sign * p.swing[k] for p in body]
+        channels[f"{side}_shoulder"] = {"rot_z": -1.3 * sign, "rot_y": (frames, swing)}
+        channels[f"{side}_elbow"] = {"rot_z": -0.2 * sign}
+        at = [t for t, _ in feet[k]]
+        pelvis = [complex(height.evaluate(t)[0][0], forward.evaluate(t)[0][0]) for t in at]
+        angles = [_leg_angles(p, foot) for p, (_, foot) in zip(pelvis, feet[k], strict=True)]
+        for joint, n in (("hip", 0), ("knee", 1), ("ankle", 2)):
+            channels[f"{side}_{joint}"] = {"rot_x": (at, [a[n] for a in angles])}
+    _stick_figure(b, channels)
+    b.translate("root", (0.0, 0.0, 0.0))
+    root = b.joints[0]
+    b.joints[0] = replace(root, translation=(Channel(0.0), height, forward))
+    scene = Scene(Rig(tuple(b.joints)), float(frames[0]), end, fps, Settings(root="free"), name=name)
+    points = default_contact_points(scene)
+    contacts = Contacts(points, detect_schedule(scene, points))
+    return replace(scene, settings=replace(scene.settings, contacts=contacts))
+
+
+def jump() -> Scene:
+    """A standing jump forward: crouch (frame 10), take-off (16), half a second in the air, landing on
+    the toes (28), the heels down (31), the knees taking the landing (37), standing (48). As blocked,
+    the take-off and landing tangents send the body only 12 cm up in the half second: it floats, its
+    arc far too slow for gravity. The keys allow a ballistic one (no key between take-off and
+    landing): the take-off and landing tangents make it."""
+    body = [
+        _Body(complex(0.98, 0.0), 0.05, (0.1, 0.1)),
+        _Body(complex(0.70, -0.08), 0.55, (-0.8, -0.8)),
+        _Body(complex(1.07, 0.08), 0.1, (1.3, 1.3), climb=0.96),
+        _Body(complex(1.07, 0.38), 0.1, (1.3, 1.3), climb=-0.96),
+        _Body(complex(0.86, 0.30), 0.3, (0.6, 0.6)),
+        _Body(complex(0.74, 0.26), 0.5, (0.2, 0.2)),
+        _Body(complex(0.98, 0.30), 0.05, (0.1, 0.1)),
+    ]
+    back, ahead = _Foot(0.13), _Foot(0.43)
+    foot = [(1.0, back), (5.0, back), (7.5, back), (10.0, back), (12.0, _Foot(0.13, 0.3)),
+            (14.0, _Foot(0.13, 0.6)), (15.0, _Foot(0.13, 0.75)), (16.0, _Foot(0.13, 0.9)),
+            (28.0, _Foot(0.43, 0.6)), (29.5, _Foot(0.43, 0.3)), (31.0, ahead), (34.0, ahead),
+            (37.0, ahead), (40.0, ahead), (43.0, ahead), (48.0, ahead)]  # fmt: skip
+    return _on_legs("jump", [1, 10, 16, 28, 31, 37, 48], body, (foot, foot), 48.0)
+
+
 BUILTIN: dict[str, Callable[[], Scene]] = {
     "waving": waving,
     "conductor": conductor,
     "fox-tail": fox_tail,
     "skirt": skirt,
+    "jump": jump,
 }
 DEFAULT = "waving"
