@@ -11,9 +11,10 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from optimo_rt.io.scenes import load_scene
-from optimo_rt.model.contacts import point_positions
+from optimo_rt.model.contacts import detect_schedule, point_positions
 from optimo_rt.model.curves import THETA, Channel
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver.flight import feasibility_lines
@@ -24,15 +25,12 @@ TAKE_OFF, LANDING = 16.0, 28.0  # the jump's keys either side of its flight
 
 def _stance_heights(scene: Scene, step: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
     """Heights (m) of every contact corner at the frames its schedule holds it on the ground, and
-    the horizontal travel (m) of each corner over each of its contact intervals; a frame in from
-    either end (where the detection's hysteresis lets a rolling foot be a little up or down)."""
+    the horizontal travel (m) of each corner over each of its contact intervals."""
     c = scene.settings.contacts
     heights, travel = [], []
     for k, intervals in enumerate(c.intervals):
         for iv in intervals:
-            start = iv.start if iv.start == scene.min_frame else iv.start + 1
-            end = iv.end if iv.end == scene.max_frame else iv.end - 1
-            t = np.arange(start, end + 1e-9, step)
+            t = np.arange(iv.start, iv.end + 1e-9, step)
             p = point_positions(scene, (c.points[k],), t)[:, 0]
             heights.append(p[:, 1] - c.ground_height)
             travel.append(float(np.linalg.norm(p[:, [0, 2]] - p[0, [0, 2]], axis=1).max()))
@@ -60,6 +58,13 @@ def test_the_jump_stands_on_the_ground_takes_off_and_lands() -> None:
     # the heel leaves first, the toe takes off near the take-off key; the toe lands first
     assert heel[0].end < toe[0].end <= TAKE_OFF and LANDING <= toe[1].start < heel[1].start
     assert schedule["right_ankle:toe-right"] == toe  # both feet together
+    # the schedule is the keys' own events; detected from the motion, it comes out within a frame
+    # and a half of them (the blocked motion rolls its feet a little off the keyed events)
+    detected = detect_schedule(scene, c.points)
+    for mine, found in zip(c.intervals, detected, strict=True):
+        assert len(found) == len(mine)
+        for a, b in zip(mine, found, strict=True):
+            assert abs(a.start - b.start) <= 1.5 and abs(a.end - b.end) <= 1.5
 
 
 def test_the_jump_floats_as_keyed_and_its_tangents_alone_make_it_ballistic() -> None:
@@ -82,3 +87,24 @@ def test_the_jump_floats_as_keyed_and_its_tangents_alone_make_it_ballistic() -> 
     fixed = replace(scene, rig=replace(scene.rig, joints=(fixed_root, *scene.rig.joints[1:])))
     assert np.array_equal(fixed.rig.joints[0].translation[1].keys[:, :2], keys[:, :2])  # type: ignore[index]
     assert _flight_force(fixed) < 0.2 * keyed  # two tangents take 80 % of the flight's residual off
+
+
+def test_the_walk_is_a_cycle_whose_feet_take_turns_on_the_ground() -> None:
+    scene = load_scene("builtin:walk")
+    assert scene.settings.root == "free" and scene.max_frame - scene.min_frame == 30
+    first, last = scene.min_frame, scene.max_frame
+    for j in scene.rig.joints:  # the last pose is the first, a stride (1.2 m) on
+        for c in j.channels:
+            assert c.evaluate(first)[0] == pytest.approx(c.evaluate(last)[0], abs=1e-12), j.name
+            assert c.evaluate(first + 1e-6)[1] == pytest.approx(c.evaluate(last - 1e-6)[1], abs=1e-4)
+    root = scene.rig.joints[0].translation
+    assert root is not None and root[2].evaluate(last)[0] - root[2].evaluate(first)[0] == pytest.approx(1.2)
+    heights, travel = _stance_heights(scene)
+    assert np.abs(heights).max() < 0.01  # m: the planted feet neither sink nor float
+    assert travel.max() < 0.03  # m: as blocked they slide a little (the optimizer's to mend)
+    c = scene.settings.contacts
+    on = c.active(np.arange(first, last + 1e-9, 0.25))  # (T, 8): left corners first, then right
+    left, right = on[:, :4].max(axis=1), on[:, 4:].max(axis=1)
+    assert (left + right >= 1).all()  # a walk: always a foot on the ground
+    assert (left + right == 1).mean() > 0.5  # mostly one
+    assert (right[:20] == 1).all() and (left[64:100] == 1).all()  # right stance from frame 1, left from 16

@@ -6,8 +6,9 @@ need the ground (issue 19): a jump and a walk.
 - ``fox-tail``: a 3-joint FK tail swings right, left and back to rest.
 - ``skirt``: many bones to tweak (the animators' wish): a twirl with an 8-panel skirt, 325 parameters.
 - ``jump``: the stick figure, free, jumps forward off both feet; as keyed its flight floats (far too
-  slow for gravity), which the take-off and landing tangents can mend. Contacts: the foot boxes'
-  corners, their schedule detected from the keys.
+  slow for gravity), which the take-off and landing tangents can mend.
+- ``walk``: the stick figure, free, walks one stride (a cycle); as blocked its planted feet slide.
+  Both: contacts at the foot boxes' ground-side corners, scheduled at the keys' gait events.
 
 Units: metres, Y up, radians, 24 frames per second. Keys are the animator's blocking pass
 (flat or spline tangents), which the optimizer then improves.
@@ -20,7 +21,9 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 
-from optimo_rt.model.contacts import Contacts, default_contact_points, detect_schedule
+import numpy as np
+
+from optimo_rt.model.contacts import ContactInterval, Contacts, default_contact_points
 from optimo_rt.model.curves import THETA, Channel, auto_tangents
 from optimo_rt.model.rig import BONE_WIDTH_M, IKHandle, Joint, Rig
 from optimo_rt.model.scene import Scene, Settings
@@ -29,15 +32,23 @@ KeySpec = Mapping[str, tuple[Sequence[float], Sequence[float]]]  # channel -> (t
 
 
 class _RigBuilder:
-    def __init__(self, tangents: str) -> None:
+    """Joints keyed with one tangent mode (:func:`auto_tangents`); ``cyclic``: a cycle's first and last
+    keys (the same pose, a position a stride on) get one slope, the spline's across the seam."""
+
+    def __init__(self, tangents: str, cyclic: bool = False) -> None:
         self.joints: list[Joint] = []
         self.tangents = tangents
+        self.cyclic = cyclic
 
     def channel(self, spec: tuple[Sequence[float], Sequence[float]] | float) -> Channel:
         if isinstance(spec, (int, float)):
             return Channel(float(spec))
-        times, values = spec
-        return Channel(0.0, auto_tangents(list(times), list(values), self.tangents))
+        times, values = list(spec[0]), list(spec[1])
+        keys = auto_tangents(times, values, self.tangents)
+        if self.cyclic and len(times) > 2:
+            rise = values[1] - values[-2] + (values[-1] - values[0])
+            keys[[0, -1], THETA] = math.atan(rise / (times[1] - times[0] + times[-1] - times[-2]))
+        return Channel(0.0, keys)
 
     def add(
         self,
@@ -52,11 +63,6 @@ class _RigBuilder:
         chans = (self.channel(rot_x), self.channel(rot_y), self.channel(rot_z))
         self.joints.append(Joint(name, p, offset, chans))
 
-    def translate(self, name: str, pos: Sequence[tuple[Sequence[float], Sequence[float]] | float]) -> None:
-        """Give joint ``name`` position channels (pos_x, pos_y, pos_z) in its parent's frame."""
-        i = [j.name for j in self.joints].index(name)
-        x, y, z = (self.channel(c) for c in pos)
-        self.joints[i] = replace(self.joints[i], translation=(x, y, z))
 
 
 def _stick_figure(
@@ -213,19 +219,27 @@ class _Body:
 
 
 FootKeys = Sequence[tuple[float, _Foot]]  # (frame, where the foot is)
+# When a foot's corners are on the ground: "heel" and "toe" -> intervals (first frame, last frame)
+FootContacts = Mapping[str, Sequence[tuple[float, float]]]
 
 
 def _on_legs(
-    name: str, frames: Sequence[float], body: Sequence[_Body], feet: tuple[FootKeys, FootKeys], end: float
+    name: str,
+    frames: Sequence[float],
+    body: Sequence[_Body],
+    feet: tuple[FootKeys, FootKeys],
+    on_ground: tuple[FootContacts, FootContacts],
+    cyclic: bool = False,
 ) -> Scene:
-    """A stick figure with a free root, its body keyed at ``body`` (frames ``frames``), each leg (left,
-    right) at its own key frames with the foot where ``feet`` says (its hip, knee and ankle solved
-    under the pelvis as its curves put it then); spline tangents, the blocking pass. Its contacts:
-    the foot boxes' ground-side corners, their schedule detected from the keys
-    (:func:`optimo_rt.model.contacts.detect_schedule`)."""
+    """A stick figure with a free root, its body keyed at ``body`` (frames ``frames``, the clip's
+    range), each leg (left, right) at its own key frames with the foot where ``feet`` says (its hip,
+    knee and ankle solved under the pelvis as its curves put it then); spline tangents, the blocking
+    pass (``cyclic``: a cycle's, :class:`_RigBuilder`). Its contacts: the foot boxes' ground-side
+    corners, on the ground when ``on_ground`` says (the animator's schedule: the keys' own events,
+    where detection from a blocked motion that slides and rolls would be off by a frame or two)."""
     fps = 24.0
-    b = _RigBuilder("spline")
-    height = Channel(0.0, auto_tangents(frames, [p.pelvis.real for p in body], "spline"))
+    b = _RigBuilder("spline", cyclic)
+    height = b.channel((frames, [p.pelvis.real for p in body]))
     keys = height.keys.copy()
     for k, p in enumerate(body):
         if p.climb is not None:
@@ -247,12 +261,17 @@ def _on_legs(
         for joint, n in (("hip", 0), ("knee", 1), ("ankle", 2)):
             channels[f"{side}_{joint}"] = {"rot_x": (at, [a[n] for a in angles])}
     _stick_figure(b, channels)
-    b.translate("root", (0.0, 0.0, 0.0))
-    root = b.joints[0]
-    b.joints[0] = replace(root, translation=(Channel(0.0), height, forward))
-    scene = Scene(Rig(tuple(b.joints)), float(frames[0]), end, fps, Settings(root="free"), name=name)
+    b.joints[0] = replace(b.joints[0], translation=(Channel(0.0), height, forward))
+    span = float(frames[0]), float(frames[-1])
+    scene = Scene(Rig(tuple(b.joints)), span[0], span[1], fps, Settings(root="free"), name=name)
     points = default_contact_points(scene)
-    contacts = Contacts(points, detect_schedule(scene, points))
+    schedule = []
+    for point in points:  # named "left_ankle:heel-right" ...
+        joint, corner = point.name.split(":")
+        leg = ("left", "right").index(joint.split("_")[0])
+        intervals = on_ground[leg][corner.split("-")[0]]
+        schedule.append(tuple(ContactInterval(float(a), float(b)) for a, b in intervals))
+    contacts = Contacts(points, tuple(schedule))
     return replace(scene, settings=replace(scene.settings, contacts=contacts))
 
 
@@ -274,9 +293,65 @@ def jump() -> Scene:
     back, ahead = _Foot(0.13), _Foot(0.43)
     foot = [(1.0, back), (5.0, back), (7.5, back), (10.0, back), (12.0, _Foot(0.13, 0.3)),
             (14.0, _Foot(0.13, 0.6)), (15.0, _Foot(0.13, 0.75)), (16.0, _Foot(0.13, 0.9)),
-            (28.0, _Foot(0.43, 0.6)), (29.5, _Foot(0.43, 0.3)), (31.0, ahead), (34.0, ahead),
+            (28.0, _Foot(0.43, 0.6)), (28.75, _Foot(0.43, 0.45)), (29.5, _Foot(0.43, 0.3)),
+            (30.25, _Foot(0.43, 0.15)), (31.0, ahead), (34.0, ahead),
             (37.0, ahead), (40.0, ahead), (43.0, ahead), (48.0, ahead)]  # fmt: skip
-    return _on_legs("jump", [1, 10, 16, 28, 31, 37, 48], body, (foot, foot), 48.0)
+    both = {"heel": [(1, 10), (31, 48)], "toe": [(1, 16), (28, 48)]}
+    return _on_legs("jump", [1, 10, 16, 28, 31, 37, 48], body, (foot, foot), (both, both))
+
+
+STRIDE = 1.2  # m: the walk's two steps
+STRIDE_FRAMES = 30  # a stride in 1.25 s: 0.96 m/s
+
+
+# A walking foot through a stride from its heel strike: (phase, forward of where it is planted (m),
+# pitch (rad, toes down), lift (m)); on the heel, flat (0.1), heel off (0.4), toe off (0.6), swinging a
+# stride forward to the next heel strike. Between these, linear.
+_GAIT = (
+    (0.0, 0.0, -0.25, 0.0),
+    (0.1, 0.0, 0.0, 0.0),
+    (0.4, 0.0, 0.0, 0.0),
+    (0.6, 0.0, 0.7, 0.0),
+    (0.7, 0.3, 0.5, 0.06),
+    (0.8, 0.62, 0.0, 0.07),
+    (0.9, 1.0, -0.2, 0.03),
+    (1.0, STRIDE, -0.25, 0.0),
+)
+
+
+def _step(phase: float, planted: float) -> _Foot:
+    """Where a walking foot is ``phase`` (0 to 1) of a stride after its heel strikes, its toe corners
+    planted at ``planted`` (m forward) until it leaves (:data:`_GAIT`)."""
+    at, ahead, pitch, lift = (list(column) for column in zip(*_GAIT, strict=True))
+    return _Foot(
+        planted + float(np.interp(phase, at, ahead)), float(np.interp(phase, at, pitch)),
+        float(np.interp(phase, at, lift)),
+    )  # fmt: skip
+
+
+def walk() -> Scene:
+    """One stride of a walk at 0.96 m/s, a cycle (the last pose is the first a stride on): the right
+    heel strikes at frame 1, the left at 16, the right again at 31; the pelvis bobs 3 cm, lowest with
+    both feet down, the arms swing against the legs. The legs are keyed at the gait's events (heel
+    strike, foot flat, mid-stance, heel off, toe off, swing); between them, as blocked, the planted
+    feet slide and roll a little."""
+    phases = [0.0, 0.05, 0.1, 0.25, 0.4, 0.5, 0.55, 0.6, 0.7, 0.8, 0.9, 1.0]
+    frames = [1.0 + STRIDE_FRAMES * p for p in phases]
+    right_planted = 0.38  # its heel a quarter metre ahead of the pelvis as it strikes
+    right = [(f, _step(p, right_planted)) for f, p in zip(frames, phases, strict=True)]
+    # the left is half a stride behind: finishing the step planted a stride back, then striking a step
+    # ahead of the right at 0.5
+    left_planted = right_planted + STRIDE / 2
+    left = [(f, _step(p + 0.5, left_planted - STRIDE) if p < 0.5 else _step(p - 0.5, left_planted))
+            for f, p in zip(frames, phases, strict=True)]  # fmt: skip
+    quarter = [0.0, 0.25, 0.5, 0.75, 1.0]
+    swing = {0.0: (0.3, -0.3), 0.5: (-0.3, 0.3), 1.0: (0.3, -0.3)}  # the left arm forward with the right leg
+    body = [_Body(complex(0.96 if p in (0.25, 0.75) else 0.93, STRIDE * p), 0.06, swing.get(p, (0.0, 0.0)))
+            for p in quarter]  # fmt: skip
+    # heels from their strike to heel off, toes from foot flat to toe off (frames of _GAIT's phases)
+    on_ground = ({"heel": [(16, 28)], "toe": [(1, 4), (19, 31)]}, {"heel": [(1, 13)], "toe": [(4, 19)]})
+    key_frames = [1.0 + STRIDE_FRAMES * p for p in quarter]
+    return _on_legs("walk", key_frames, body, (left, right), on_ground, cyclic=True)
 
 
 BUILTIN: dict[str, Callable[[], Scene]] = {
@@ -285,5 +360,6 @@ BUILTIN: dict[str, Callable[[], Scene]] = {
     "fox-tail": fox_tail,
     "skirt": skirt,
     "jump": jump,
+    "walk": walk,
 }
 DEFAULT = "waving"

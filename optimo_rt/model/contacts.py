@@ -39,7 +39,7 @@ MAX_FRICTION = 10.0  # a friction coefficient above this is no surface a charact
 # MIN_DURATION frames are dropped. Sampled SAMPLES_PER_FRAME times a frame.
 NEAR = 0.01
 STILL = 0.1
-LEAVE = 2.0
+LEAVE = 1.5
 MIN_DURATION = 2.0
 SAMPLES_PER_FRAME = 4
 
