@@ -453,6 +453,8 @@ class EditorApp:
         if display_menu:
             _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
             _, st.view.show_torque = imgui.menu_item("Torque colours", "", st.view.show_torque)
+            physics = imgui.menu_item("Centre of mass and flight arcs", "", st.view.show_physics)
+            st.view.show_physics = physics[1]
             if imgui.menu_item("Frame the character", "F", False)[0]:
                 st.view.frame_request = "pose"
             count = len(st.import_notes)

@@ -1,4 +1,6 @@
-"""The 3D viewport: the skinned character, a ghost of the original motion, the skeleton, a ground grid.
+"""The 3D viewport: the skinned character, a ghost of the original motion, the skeleton, a ground grid
+(at the contacts' ground where the scene has contact points), and lines over it all (the centre of
+mass's path and ballistic arcs: :func:`physics_lines`).
 
 Draws into its own framebuffer (the editor shows its texture; offscreen users read it back). Only the
 GL thread that owns ``ctx`` may call it; ``release`` frees the GL objects on that thread.
@@ -63,6 +65,32 @@ class Frame:
     show_skeleton: bool = True
     show_grid: bool = True
     time: float | None = None  # the frame shown: roots with translation channels travel (mocap)
+    overlay: NDArray[np.float32] | None = None  # line segments (2K, 7): x y z r g b a, drawn over all
+
+
+COM_PATH_COLOR = (0.35, 1.0, 0.45, 0.9)  # the centre of mass's keyed path
+ARC_COLOR = (0.3, 0.85, 1.0, 1.0)  # the ballistic arc of a flight, from its take-off
+COM_MARK_COLOR = (1.0, 1.0, 1.0, 1.0)  # a cross at the centre of mass now
+
+
+def _segments(path: FloatArray, color: tuple[float, float, float, float]) -> NDArray[np.float32]:
+    """A polyline (N, 3) as line segments (2(N-1), 7) of one colour."""
+    if len(path) < 2:
+        return np.zeros((0, 7), dtype=np.float32)
+    ends = np.stack([path[:-1], path[1:]], axis=1).reshape(-1, 3)
+    return np.concatenate([ends, np.tile(color, (len(ends), 1))], axis=1).astype(np.float32)
+
+
+def physics_lines(
+    path: FloatArray, arcs: list[FloatArray], now: FloatArray | None, size: float
+) -> NDArray[np.float32]:
+    """The centre of mass's ``path`` (N, 3), each flight's ballistic arc, and a cross of ``size`` at
+    the centre of mass ``now`` (3,), as line segments for :attr:`Frame.overlay`."""
+    parts = [_segments(path, COM_PATH_COLOR)] + [_segments(a, ARC_COLOR) for a in arcs]
+    if now is not None:
+        for axis in np.eye(3) * size / 2:
+            parts.append(_segments(np.stack([now - axis, now + axis]), COM_MARK_COLOR))
+    return np.concatenate(parts)
 
 
 def character_points(scene: Scene, character: CharacterMesh, frames: FloatArray) -> FloatArray:
@@ -154,7 +182,8 @@ class Viewport:
         bind pose may stand elsewhere: a BVH's offsets, a glTF's rest pose)."""
         scene = self.scene
         pts = character_points(scene, self.character, np.linspace(scene.min_frame, scene.max_frame, 12))
-        ground = float(pts[:, 1].min())
+        contacts = scene.settings.contacts
+        ground = contacts.ground_height if contacts.points else float(pts[:, 1].min())
         height = float(np.ptp(pts[:, 1]))
         extent = max(float(np.abs(pts[:, [0, 2]]).max()) * 1.5, height) + 1e-3
         step = 10 ** np.floor(np.log10(extent / 5.0))
@@ -256,6 +285,10 @@ class Viewport:
             segs, points = self.skeleton_lines(world)
             self._draw_lines(segs, mgl.LINES, view_proj)
             self._draw_lines(points, mgl.POINTS, view_proj, point=max(3.0, self.size[1] / 160.0))
+            ctx.enable(mgl.DEPTH_TEST)
+        if frame.overlay is not None:
+            ctx.disable(mgl.DEPTH_TEST)
+            self._draw_lines(frame.overlay, mgl.LINES, view_proj)
             ctx.enable(mgl.DEPTH_TEST)
         if measure:
             ctx.finish()

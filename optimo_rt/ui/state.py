@@ -57,6 +57,7 @@ class ViewState:
     frame_request: FrameRequest | None = "clip"
     show_ghost: bool = True
     show_torque: bool = False
+    show_physics: bool = True  # a free root's centre of mass path and ballistic arcs in the viewport
     live_kernels: bool = True  # re-optimize while a kernel is dragged
     curves: CurveViewState = field(default_factory=CurveViewState)  # the curve editor: view, key selection
     _message: str = ""

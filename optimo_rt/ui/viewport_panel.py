@@ -9,17 +9,21 @@ from typing import Any
 
 import numpy as np
 from imgui_bundle import imgui
+from numpy.typing import NDArray
 
+from optimo_rt.model.centre_of_mass import ballistic_arcs, com_path
+from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.pose import JointSampler, pose_angles
 from optimo_rt.model.rig import Rig
 from optimo_rt.model.scene import Scene
 from optimo_rt.render.characters import load_character
 from optimo_rt.render.context import collect_garbage, window_context
-from optimo_rt.render.viewport import Frame, Viewport, character_points
+from optimo_rt.render.viewport import Frame, Viewport, character_points, physics_lines
 from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.state import EditorState
 
 RENDER_EVERY_FRAME = False  # render the texture even when nothing changed (as before; benchmarks)
+PATH_SAMPLES = 240  # the centre of mass's path over the clip
 
 
 class ViewportPanel:
@@ -33,6 +37,7 @@ class ViewportPanel:
         self._inputs: tuple[tuple[object, ...], tuple[object, ...]] | None = None  # rendered from (held)
         self.reused = 0  # frames that did not evaluate the pose: the same inputs as the texture's
         self._samplers: list[JointSampler] = []  # of the scene and the ghost's, while they are shown
+        self._physics: tuple[Scene, FloatArray, FloatArray, list[FloatArray]] | None = None  # com, arcs
 
     def init_gl(self) -> None:
         """Call once the window's GL context is current (hello_imgui's post_init)."""
@@ -71,6 +76,20 @@ class ViewportPanel:
         self._samplers = [s, *self._samplers[:1]]
         return s
 
+    def physics_overlay(self, scene: Scene, time: float) -> NDArray[np.float32] | None:
+        """The centre of mass's path over the clip, its ballistic arc in each flight and a cross where
+        it is at ``time`` (a free root only; kept while the scene on screen stays the same)."""
+        if scene.settings.root != "free":
+            return None
+        held = self._physics
+        if held is None or held[0] is not scene:
+            times = np.linspace(scene.min_frame, scene.max_frame, PATH_SAMPLES)
+            arcs = [a.arc for a in ballistic_arcs(scene)]
+            held = self._physics = (scene, times, com_path(scene, times), arcs)
+        _, times, path, arcs = held
+        now = np.array([np.interp(time, times, path[:, k]) for k in range(3)])
+        return physics_lines(path, arcs, now, 0.04 * scene.rig.size())
+
     def _render(
         self, vp: Viewport, scene: Scene, base: Scene | None, band: HeatBand | None, size: tuple[int, int],
         state: EditorState,
@@ -81,12 +100,15 @@ class ViewportPanel:
         torque = None
         if band is not None:
             torque = band.joint_torque[int(np.argmin(np.abs(band.times - state.view.time)))]
-        frame = Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque, time=state.view.time)
+        overlay = self.physics_overlay(scene, state.view.time) if state.view.show_physics else None
+        frame = Frame(angles, state.view.camera, ghost_angles=ghost, torque=torque, time=state.view.time,
+                      overlay=overlay)  # fmt: skip
         # the texture is rendered again only when what it shows changed (pose, ghost, tint, camera,
         # size, time): an idle editor's frame then costs no 3D work (llvmpipe renders on the CPU)
         shows = (
             id(vp), id(scene), size, angles.tobytes(), None if ghost is None else ghost.tobytes(),
             None if torque is None else torque.tobytes(), state.view.camera, state.view.time,
+            state.view.show_physics,
         )  # fmt: skip
         if shows != self._drawn or RENDER_EVERY_FRAME:
             vp.draw(frame, measure=False)
@@ -116,7 +138,8 @@ class ViewportPanel:
         # what the texture was rendered from: while the very same scenes and band and the same camera,
         # size and time are shown, the pose is the same and nothing is evaluated (the Fox's 72
         # channels cost ~2.5 ms a frame in Python); objects are held, so identity is not reused
-        held, values = (vp, scene, base, band), (size, state.view.camera, state.view.time)
+        held = (vp, scene, base, band)
+        values = (size, state.view.camera, state.view.time, state.view.show_physics)
         last = self._inputs
         same = last is not None and values == last[1] and all(map(operator.is_, held, last[0]))
         if same and not RENDER_EVERY_FRAME:
