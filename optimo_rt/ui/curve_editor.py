@@ -23,6 +23,7 @@ from imgui_bundle import imgui, implot
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene
 from optimo_rt.ui import curve_lod
+from optimo_rt.ui.contact_bars import Strip, add_bar, bar_label, hit_bar, move_edge, remove_bar, strip_height
 from optimo_rt.ui.curve_commands import hotkeys, key_menu, set_selected_frame, set_selected_value
 from optimo_rt.ui.curve_gestures import CurveEditorView, DrawnCurve, Gesture, handle_mouse, pick
 from optimo_rt.ui.curve_lod import covered_lines, covered_markers, line_samples
@@ -41,6 +42,7 @@ from optimo_rt.ui.curve_view import (
 from optimo_rt.ui.heat_band import HeatBand
 from optimo_rt.ui.limits_view import draw_limit_bands, shown_bands
 from optimo_rt.ui.plausibility_view import findings_by_channel, legend_tooltip, outline_flagged
+from optimo_rt.ui.residual_view import ResidualStrip
 from optimo_rt.ui.state import EditorState
 
 SELECTED = (1.0, 0.96, 0.7, 1.0)  # a selected key: pale white, larger, outlined dark (no curve colour)
@@ -54,6 +56,10 @@ HELD = (1.0, 0.35, 0.1, 1.0)
 HEAT_STRIP_PX = 22.0
 MIXED = "— mixed"  # the hint of a field whose selected keys differ
 KERNEL_GRAB_AT = 0.16  # of the plot's height: a kernel's centre grab point (its width handle: 0.08)
+RESIDUAL_STRIP_PX = 12.0
+BAR_MARGIN_PX = 2.0
+BAR_COLORS = ((0.95, 0.6, 0.25, 0.9), (0.85, 0.5, 0.2, 0.75))  # contact bars, lane by lane
+GROUNDED = (0.3, 0.3, 0.3, 0.6)  # the residual strip where a contact is scheduled
 BOX_FILL = (0.4, 0.6, 1.0, 0.15)
 BOX_EDGE = (0.4, 0.6, 1.0, 0.8)
 
@@ -200,9 +206,18 @@ def _plots(
 ) -> None:
     avail = imgui.get_content_region_avail()
     height = max(avail.y, 80.0)
-    ratios = implot.SubplotsRowColRatios([HEAT_STRIP_PX / height, 1.0 - HEAT_STRIP_PX / height], [1.0])
+    scene = state.document.scene
+    strips = [HEAT_STRIP_PX]  # the heat band, a free root's residual, the contact bars, then the curves
+    residual = scene.settings.root == "free"
+    if residual:
+        strips.append(RESIDUAL_STRIP_PX)
+    bars = strip_height(scene.settings.contacts)
+    if bars:
+        strips.append(bars + 2 * BAR_MARGIN_PX)
+    rows = [px / height for px in strips]
+    ratios = implot.SubplotsRowColRatios([*rows, max(1.0 - sum(rows), 0.1)], [1.0])
     flags = implot.SubplotFlags_.no_resize | implot.SubplotFlags_.no_menus | implot.SubplotFlags_.no_title
-    if not implot.begin_subplots("##curve_plots", 2, 1, imgui.ImVec2(-1, height), flags, ratios):
+    if not implot.begin_subplots("##curve_plots", len(rows) + 1, 1, imgui.ImVec2(-1, height), flags, ratios):
         return
     assert cv.t_range is not None and cv.v_range is not None
     plot_flags = (
@@ -221,6 +236,17 @@ def _plots(
         implot.setup_axes("", "", none, none)
         implot.setup_axes_limits(cv.t_range[0], cv.t_range[1], 0.0, 1.0, implot.Cond_.always)
         _heat_strip(state, view, cv)
+        implot.end_plot()
+    strip_axes = implot.AxisFlags_.no_decorations
+    if residual and implot.begin_plot("##residual", imgui.ImVec2(-1, -1), plot_flags):
+        implot.setup_axes("", "", strip_axes, strip_axes)
+        implot.setup_axes_limits(cv.t_range[0], cv.t_range[1], 0.0, 1.0, implot.Cond_.always)
+        _residual_strip(state)
+        implot.end_plot()
+    if bars and implot.begin_plot("##contacts", imgui.ImVec2(-1, -1), plot_flags):
+        implot.setup_axes("", "", strip_axes, strip_axes)
+        implot.setup_axes_limits(cv.t_range[0], cv.t_range[1], 0.0, 1.0, implot.Cond_.always)
+        _contact_strip(state, view, cv)
         implot.end_plot()
     if implot.begin_plot("##curves", imgui.ImVec2(-1, -1), plot_flags):
         implot.setup_axes("frame", unit_label(refs, cv.degrees))
@@ -277,6 +303,104 @@ def _heat_strip(state: EditorState, view: CurveEditorView, cv: CurveViewState) -
             state.view.time = float(np.clip(cv.snap_time(t), scene.min_frame, scene.max_frame))
         else:
             view.gesture = None
+
+
+def _residual_strip(state: EditorState) -> None:
+    """A free root's residual force over the weight, its own colour (dark: none, bright cyan: the whole
+    weight); grey hatching where a contact is scheduled (ui/residual_view.py)."""
+    strip = state.residual_strip()
+    draw = implot.get_plot_draw_list()
+    pos, size = implot.get_plot_pos(), implot.get_plot_size()
+    if strip is None or len(strip.times) < 2:
+        return
+    levels = strip.levels()
+    edges = np.concatenate([[strip.times[0]], 0.5 * (strip.times[1:] + strip.times[:-1]), [strip.times[-1]]])
+    implot.push_plot_clip_rect()
+    for k, level in enumerate(levels):
+        a = implot.plot_to_pixels(float(edges[k]), 1.0)
+        b = implot.plot_to_pixels(float(edges[k + 1]), 0.0)
+        if np.isnan(level):
+            draw.add_rect_filled(a, b, _u32(GROUNDED))
+        else:
+            x = float(level)
+            draw.add_rect_filled(a, b, _u32((0.08 + 0.2 * x, 0.12 + 0.78 * x, 0.2 + 0.8 * x, 1.0)))
+    implot.pop_plot_clip_rect()
+    mouse = imgui.get_io().mouse_pos
+    over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
+    if over and pos.x <= mouse.x <= pos.x + size.x and pos.y <= mouse.y <= pos.y + size.y:
+        imgui.set_tooltip(residual_tooltip(strip, implot.get_plot_mouse_pos().x))
+
+
+def residual_tooltip(strip: ResidualStrip, t: float) -> str:
+    """What the residual strip says at frame ``t``."""
+    k = int(np.argmin(np.abs(strip.times - t)))
+    force = strip.force[k]
+    if np.isnan(force):
+        return f"frame {strip.times[k]:.1f}: on the ground (the contacts carry what they can)"
+    return (
+        f"frame {strip.times[k]:.1f}: residual {force:.2f} of the weight: in the air nothing can push; "
+        f"{strip.in_air():.2f} on average in the air"
+    )
+
+
+def _contact_strip(state: EditorState, view: CurveEditorView, cv: CurveViewState) -> None:
+    """The contact bars, a lane per contact point: drag an edge, double-click an empty stretch to add
+    a bar, right-click one to remove it (each one undo step; ui/contact_bars.py)."""
+    scene = state.document.scene
+    contacts = state.shown_scene().settings.contacts
+    pos, size = implot.get_plot_pos(), implot.get_plot_size()
+    lanes = len(contacts.points)
+    assert cv.t_range is not None
+    t0, t1 = cv.t_range
+    strip = Strip(pos.x, pos.y + BAR_MARGIN_PX, size.x, size.y - 2 * BAR_MARGIN_PX, t0, t1, lanes)
+    view.contact_strip = strip
+    draw = implot.get_plot_draw_list()
+    implot.push_plot_clip_rect()
+    for lane, intervals in enumerate(contacts.intervals):
+        top, bottom = strip.lane_rows(lane)
+        color = BAR_COLORS[lane % 2]
+        for iv in intervals:
+            a = imgui.ImVec2(strip.px(iv.start), top + 0.5)
+            b = imgui.ImVec2(strip.px(iv.end), bottom - 0.5)
+            draw.add_rect_filled(a, b, _u32(color))
+    x = strip.px(state.view.time)
+    draw.add_line(imgui.ImVec2(x, pos.y), imgui.ImVec2(x, pos.y + size.y), _u32((1.0, 1.0, 1.0, 0.9)), 1.0)
+    implot.pop_plot_clip_rect()
+    io = imgui.get_io()
+    mx, my = io.mouse_pos.x, io.mouse_pos.y
+    over = imgui.is_window_hovered(imgui.HoveredFlags_.allow_when_blocked_by_active_item)
+    inside = over and pos.x <= mx <= pos.x + size.x and pos.y <= my <= pos.y + size.y
+    drag = view.bar_drag
+    if drag is not None:
+        if imgui.is_mouse_down(imgui.MouseButton_.left):
+            frame = cv.snap_time(strip.frame(mx))
+            held = scene.settings.contacts
+            moved = move_edge(held, drag.point, drag.k, drag.part, frame, scene.min_frame, scene.max_frame)
+            if moved != scene.settings.contacts:
+                state.set_contacts(moved, "move contact edge", gesture=True)
+        else:
+            if state.document.in_gesture:
+                state.end_gesture("move contact edge")
+            view.bar_drag = None
+        return
+    if not inside or view.gesture is not None:
+        return
+    hit = hit_bar(contacts, strip, mx, my)
+    if hit is not None:
+        imgui.set_tooltip(bar_label(contacts, hit))
+        if hit.part != "body":
+            imgui.set_mouse_cursor(imgui.MouseCursor_.resize_ew)
+    if imgui.is_mouse_double_clicked(imgui.MouseButton_.left):
+        row = strip.lane_at(my)
+        if row is not None and row < lanes:
+            added = add_bar(scene.settings.contacts, row, cv.snap_time(strip.frame(mx)), scene.min_frame,
+                            scene.max_frame)  # fmt: skip
+            if added is not None:
+                state.set_contacts(added, "add contact")
+    elif hit is not None and hit.part != "body" and imgui.is_mouse_clicked(imgui.MouseButton_.left):
+        view.bar_drag = hit
+    elif hit is not None and imgui.is_mouse_clicked(imgui.MouseButton_.right):
+        state.set_contacts(remove_bar(scene.settings.contacts, hit.point, hit.k), "remove contact")
 
 
 def heat_scale_label(low: float, median: float, peak: float) -> str:

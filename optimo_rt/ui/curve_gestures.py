@@ -17,6 +17,7 @@ from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.edits import drag_handle, handle_points, move_keys, scale_keys
 from optimo_rt.model.scene import ChannelRef, Scene
 from optimo_rt.ui import curve_lod
+from optimo_rt.ui.contact_bars import BarHit, Strip
 from optimo_rt.ui.curve_view import SAMPLE_CHUNK, CurveViewState, PlotRect, SampleGrid, unit_scale
 from optimo_rt.ui.key_selection import SelectionMode
 from optimo_rt.ui.state import EditorState
@@ -84,6 +85,8 @@ class CurveEditorView:
         default_factory=dict
     )  # centres, while the menu is open
     strip: tuple[float, float] = (0.0, 0.0)  # the heat strip's top and bottom (pixels)
+    contact_strip: Strip | None = None  # where the contact bars were drawn (ui/contact_bars.py)
+    bar_drag: BarHit | None = None  # the contact bar edge being dragged
     open_menu: bool = False  # a right-click asked for the key menu (opened at the window's level)
     _samples: dict[tuple[int, ChannelRef, float, int], tuple[FloatArray, FloatArray]] = field(
         default_factory=dict

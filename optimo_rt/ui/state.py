@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 from optimo_rt.model.commands import Document
+from optimo_rt.model.contacts import Contacts
 from optimo_rt.model.key_reduction import ReductionReport, reduce_keys_report
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
 from optimo_rt.model.terms import TermSpec
@@ -33,7 +34,9 @@ from optimo_rt.ui.limits_view import LimitsCache
 from optimo_rt.ui.live_mode import LiveMode
 from optimo_rt.ui.optimize_set import animated_owners, optimized_owners
 from optimo_rt.ui.plausibility_view import PlausibilityCache
+from optimo_rt.ui.residual_view import ResidualCache, ResidualStrip
 from optimo_rt.ui.run_view import FOLLOW_SECONDS, OptimizerRun, RunView
+from optimo_rt.ui.scene_edits import edit_scene
 
 if TYPE_CHECKING:  # its prompt draws with imgui; nothing here does
     from optimo_rt.ui.open_progress import OpenedScene
@@ -93,6 +96,7 @@ class EditorState:
         self.heat = HeatBandCache(scene)
         self.limits = LimitsCache()  # the limits of the motion on screen (the curve editor's bands)
         self.plausibility = PlausibilityCache()  # its plausibility report (the panel, the highlights)
+        self.residual = ResidualCache()  # a free root's residual strip under the heat band
         self.notes: list[str] = []  # warnings for the animator not yet dismissed (an import's, an autosave's)
         self.import_notes: list[str] = []  # the document's import warnings, kept to be read again
         self.files = FileController(self.doc, self.notes.append)
@@ -193,7 +197,17 @@ class EditorState:
             return self.heat.band(scene, self.weights, (run, it.index, run.problem, it.x), wait=not following)
         return self.heat.band(scene, self.weights)
 
+    def residual_strip(self) -> ResidualStrip | None:
+        """The residual of the motion on screen (a free root's), kept while a drag is in progress."""
+        return self.residual.strip(self.shown_scene(), hold=self.document.in_gesture)
+
     # -- edits -----------------------------------------------------------------------------------
+    def set_contacts(self, contacts: Contacts, label: str, gesture: bool = False) -> None:
+        """The document's contacts (their schedule: the contact bars), one undo step (``gesture``: part
+        of a drag, one step when it ends). A run already going keeps the schedule it started with."""
+        edit_scene(self, lambda s: replace(s, settings=replace(s.settings, contacts=contacts)), label,
+                   gesture)  # fmt: skip
+
     def edit(self, scene: Scene, label: str) -> None:
         """A hand edit: what is on screen becomes the document first (a running run's own undo step)."""
         self.runs.take_over()
