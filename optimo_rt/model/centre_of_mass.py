@@ -24,7 +24,7 @@ from optimo_rt.model.pose import pose_angles, world_matrices
 from optimo_rt.model.rig import bones, free_body
 from optimo_rt.model.scene import Scene
 
-VELOCITY_STEP = 1e-3  # frames: the central difference of the take-off velocity
+VELOCITY_STEP = 1e-3  # frames: the difference of the take-off velocity
 
 
 def _subtree(scene: Scene, top: int) -> set[int]:
@@ -93,8 +93,10 @@ def ballistic_arcs(scene: Scene, samples_per_frame: int = 4) -> list[BallisticAr
     for t0, t1 in flights(scene):
         t = np.linspace(t0, t1, max(round((t1 - t0) * samples_per_frame) + 1, 2))
         keyed = com_path(scene, t)
-        ends = com_path(scene, np.array([t0 - VELOCITY_STEP, t0 + VELOCITY_STEP]))
-        v0 = (ends[1] - ends[0]) / (2 * VELOCITY_STEP * spf)  # scene units per second
+        # the velocity as it leaves the ground: a one-sided difference (second order) after t0, where
+        # a key at the take-off may break the curve's slope
+        c = com_path(scene, t0 + VELOCITY_STEP * np.arange(3.0))
+        v0 = (-3 * c[0] + 4 * c[1] - c[2]) / (2 * VELOCITY_STEP * spf)  # scene units per second
         tau = (t - t0)[:, None] * spf
         arc = keyed[0] + v0 * tau + 0.5 * g * tau * tau
         out.append(BallisticArc(t0, t1, t, arc, keyed))

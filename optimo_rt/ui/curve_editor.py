@@ -56,7 +56,7 @@ HELD = (1.0, 0.35, 0.1, 1.0)
 HEAT_STRIP_PX = 22.0
 MIXED = "— mixed"  # the hint of a field whose selected keys differ
 KERNEL_GRAB_AT = 0.16  # of the plot's height: a kernel's centre grab point (its width handle: 0.08)
-RESIDUAL_STRIP_PX = 12.0
+RESIDUAL_STRIP_PX = 20.0
 BAR_MARGIN_PX = 2.0
 BAR_COLORS = ((0.95, 0.6, 0.25, 0.9), (0.85, 0.5, 0.2, 0.75))  # contact bars, lane by lane
 GROUNDED = (0.3, 0.3, 0.3, 0.6)  # the residual strip where a contact is scheduled
@@ -237,8 +237,11 @@ def _plots(
         implot.setup_axes_limits(cv.t_range[0], cv.t_range[1], 0.0, 1.0, implot.Cond_.always)
         _heat_strip(state, view, cv)
         implot.end_plot()
-    strip_axes = implot.AxisFlags_.no_decorations
-    if residual and implot.begin_plot("##residual", imgui.ImVec2(-1, -1), plot_flags):
+    strip_axes = (
+        implot.AxisFlags_.no_tick_labels | implot.AxisFlags_.no_tick_marks | implot.AxisFlags_.no_grid_lines
+    )
+    quiet = plot_flags | implot.Flags_.no_inputs  # it only shows (an axis of one taking inputs lit up)
+    if residual and implot.begin_plot("##residual", imgui.ImVec2(-1, -1), quiet):
         implot.setup_axes("", "", strip_axes, strip_axes)
         implot.setup_axes_limits(cv.t_range[0], cv.t_range[1], 0.0, 1.0, implot.Cond_.always)
         _residual_strip(state)
