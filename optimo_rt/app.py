@@ -448,6 +448,13 @@ class EditorApp:
             _, st.live.enabled = imgui.menu_item("Live physics", "", st.live.enabled)
             if imgui.is_item_hovered():
                 imgui.set_tooltip("Letting go of a key drag re-optimizes the tangents near the moved keys")
+            if imgui.menu_item("Detect contacts", "", False)[0]:
+                st.detect_contacts()
+            if imgui.is_item_hovered():
+                imgui.set_tooltip(
+                    "contact points at the feet's corners, and when each is on the ground (near it and\n"
+                    "nearly still), from the motion as it is now: the contact bars under the heat band"
+                )
             imgui.end_menu()
         display_menu = imgui.begin_menu("Display")
         if display_menu:

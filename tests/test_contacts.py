@@ -228,3 +228,27 @@ def test_info_shows_the_contacts(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert "contacts: 4 points, ground at height 0 units, friction 0.6" in out
     assert "ankle:heel-left (on ankle): touches the ground in frames 10-30" in out
     assert load_scene(path).settings.contacts.friction == 0.6
+
+
+def test_a_mocap_foot_of_two_bones_gets_its_heel_ball_and_toe_tip() -> None:
+    # as CMU's BVH names them: an ankle, its toe, the toe's end site; no joint named "foot"
+    c = Channel
+    z = (c(), c(), c())
+    joints = (Joint("Hips", -1, (0.0, 1.0, 0.0), z), Joint("LeftAnkle", 0, (0.0, -0.9, 0.0), z),
+              Joint("LeftToe", 1, (0.0, -0.05, 0.15), z), Joint("LeftToe_end", 2, (0.0, 0.0, 0.05), z))  # fmt: skip
+    scene = Scene(Rig(joints), 0.0, 10.0, FPS, Settings(root="free"))
+    names = [p.name for p in default_contact_points(scene)]
+    assert names == ["LeftAnkle:heel-left", "LeftAnkle:heel-right", "LeftAnkle:toe-left", "LeftAnkle:toe-right",
+                     "LeftToe:toe-left", "LeftToe:toe-right"]  # fmt: skip
+    # the toe bone lies along +z: its ground side is straight below it, 5 cm
+    tip = next(p for p in default_contact_points(scene) if p.name == "LeftToe:toe-left")
+    assert tip.joint == "LeftToe" and tip.offset == pytest.approx((0.05, -0.05, 0.05), abs=1e-12)
+
+
+def test_the_ground_under_a_motion_is_the_lowest_its_corners_come() -> None:
+    scene = _resting(10.0, 30.0)  # the sole rests on y = 0 from frame 10 to 30, higher elsewhere
+    points = default_contact_points(scene)
+    assert model.ground_under(scene, points) == pytest.approx(0.0, abs=1e-12)
+    sole = LEG + 0.05
+    raised = _leg(_flat([0.0, 10.0, 30.0, 40.0], [0.4 + sole, 0.1 + sole, 0.1 + sole, 0.4 + sole]))
+    assert model.ground_under(raised, points) == pytest.approx(0.1, abs=1e-12)  # resting 10 cm up

@@ -43,7 +43,7 @@ LEAVE = 1.5
 MIN_DURATION = 2.0
 SAMPLES_PER_FRAME = 4
 
-FOOT_WORDS = ("toe", "foot")  # a joint whose name holds one of these is (part of) a foot
+FOOT_WORDS = ("toe", "foot", "ankle")  # a joint whose name holds one of these is (part of) a foot
 
 
 @dataclass(frozen=True)
@@ -155,7 +155,9 @@ def foot_bones(rig: Rig) -> list[tuple[int, int]]:
 def default_contact_points(scene: Scene) -> tuple[ContactPoint, ...]:
     """The ground-side corners of the foot bones (:func:`foot_bones`): four per bone, at its heel and
     toe ends, left and right, in the bone's joint frame (scene units); named
-    ``joint:heel-left`` ... ``joint:toe-right`` (with the child's name where a joint has several feet)."""
+    ``joint:heel-left`` ... ``joint:toe-right`` (with the child's name where a joint has several feet).
+    A foot bone that continues another (a mocap ankle's bone, then its toe's) adds only its toe end's:
+    its heel end is the other's toe end."""
     rig = scene.rig
     up = up_vector(scene.settings.gravity)
     half = 0.5 * BONE_WIDTH_M / scene.settings.meters_per_unit
@@ -173,7 +175,10 @@ def default_contact_points(scene: Scene) -> tuple[ContactPoint, ...]:
         across = across / np.linalg.norm(across)
         left = np.cross(axis, across)  # forward x down: the foot's left
         base = rig.joints[joint].name + (f"/{rig.joints[child].name}" if owners.count(joint) > 1 else "")
-        for end, where in ((np.zeros(3), "heel"), (along, "toe")):
+        ends: tuple[tuple[FloatArray, str], ...] = ((np.zeros(3), "heel"), (along, "toe"))
+        if (rig.joints[joint].parent, joint) in bones:
+            ends = ends[1:]
+        for end, where in ends:
             for side, sign in (("left", 1.0), ("right", -1.0)):
                 p = end + half * across + sign * half * left
                 out.append(ContactPoint(f"{base}:{where}-{side}", rig.joints[joint].name, _triple(p)))
@@ -197,6 +202,19 @@ def point_positions(scene: Scene, points: tuple[ContactPoint, ...], times: Float
     return np.asarray(np.einsum("tpij,pj->tpi", frames[..., :3, :3], offsets) + frames[..., :3, 3])
 
 
+def ground_under(scene: Scene, points: tuple[ContactPoint, ...]) -> float:
+    """The lowest height (scene units along the up vector) any of ``points`` comes to over the clip:
+    where the ground is for a motion whose file does not say (an imported clip)."""
+    heights = point_positions(scene, points, _clip_samples(scene)) @ up_vector(scene.settings.gravity)
+    return float(heights.min())
+
+
+def _clip_samples(scene: Scene) -> FloatArray:
+    """``SAMPLES_PER_FRAME`` frames a frame over the clip."""
+    count = max(round((scene.max_frame - scene.min_frame) * SAMPLES_PER_FRAME) + 1, 2)
+    return np.linspace(scene.min_frame, scene.max_frame, count)
+
+
 Schedule = tuple[tuple[ContactInterval, ...], ...]
 
 
@@ -208,8 +226,7 @@ def detect_schedule(scene: Scene, points: tuple[ContactPoint, ...]) -> Schedule:
     last samples in contact (``SAMPLES_PER_FRAME`` a frame over the clip)."""
     if not points:
         return ()
-    count = max(round((scene.max_frame - scene.min_frame) * SAMPLES_PER_FRAME) + 1, 2)
-    t = np.linspace(scene.min_frame, scene.max_frame, count)
+    t = _clip_samples(scene)
     pos = point_positions(scene, points, t)
     up = up_vector(scene.settings.gravity)
     height = pos @ up - scene.settings.contacts.ground_height  # (T, P)

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 from optimo_rt.model.commands import Document
-from optimo_rt.model.contacts import Contacts
+from optimo_rt.model.contacts import Contacts, default_contact_points, detect_schedule, ground_under
 from optimo_rt.model.key_reduction import ReductionReport, reduce_keys_report
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
 from optimo_rt.model.terms import TermSpec
@@ -207,6 +207,24 @@ class EditorState:
         of a drag, one step when it ends). A run already going keeps the schedule it started with."""
         edit_scene(self, lambda s: replace(s, settings=replace(s.settings, contacts=contacts)), label,
                    gesture)  # fmt: skip
+
+    def detect_contacts(self) -> None:
+        """Contact points at the feet's corners and their schedule detected from the motion on screen
+        (one undo step); the ground, where the scene had no contacts, under the lowest any of them comes
+        (:func:`optimo_rt.model.contacts.ground_under`)."""
+        scene = self.shown_scene()
+        old = scene.settings.contacts
+        points = default_contact_points(scene)
+        if not points:
+            self.message = "no foot to put contacts on (no joint named for a toe, foot or ankle, no leaf)"
+            return
+        ground = old.ground_height if old.points else ground_under(scene, points)
+        found = Contacts(points, (), ground, old.friction)
+        measured = replace(scene, settings=replace(scene.settings, contacts=found))
+        detected = found.with_schedule(detect_schedule(measured, points))
+        self.set_contacts(detected, "detect contacts")
+        spans = sum(len(s) for s in detected.intervals)
+        self.message = f"{len(points)} contact points, {spans} contacts found (ground at {ground:.3g} units)"
 
     def edit(self, scene: Scene, label: str) -> None:
         """A hand edit: what is on screen becomes the document first (a running run's own undo step)."""

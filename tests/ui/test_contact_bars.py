@@ -7,6 +7,8 @@ differences of the centre of mass's path (m |c'' - g| / m g).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from imgui_bundle import imgui
 
@@ -118,3 +120,19 @@ def test_the_residual_strip_is_the_jump_in_the_air() -> None:
     expected = np.linalg.norm(accel - np.array(scene.settings.gravity), axis=1) / 9.81
     np.testing.assert_allclose(strip.force[air], expected, rtol=1e-3, atol=1e-3)
     assert strip.in_air() > 0.4  # the keyed jump floats (tests/test_builtin_moves.py)
+
+
+def test_detect_contacts_puts_the_feet_on_the_ground_in_one_step() -> None:
+    scene = jump()
+    bare = replace(scene, settings=replace(scene.settings, contacts=Contacts()))
+    st = EditorState(bare, worker="thread")
+    st.detect_contacts()
+    found = st.document.scene.settings.contacts
+    assert [p.name for p in found.points] == [p.name for p in scene.settings.contacts.points]
+    assert abs(found.ground_height) < 0.01  # the jump's soles, where its keys rest them (a few mm sink)
+    for mine, detected in zip(scene.settings.contacts.intervals, found.intervals, strict=True):
+        assert len(detected) == len(mine)  # the jump's own schedule, within the detection's frame or two
+        assert all(abs(a.start - b.start) <= 2 and abs(a.end - b.end) <= 2 for a, b in zip(mine, detected, strict=True))
+    assert st.document.undo_label() == "detect contacts" and "8 contact points" in st.message
+    st.undo()
+    assert st.document.scene.settings.contacts == Contacts()
