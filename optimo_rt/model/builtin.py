@@ -23,9 +23,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from optimo_rt.model.character import capsule_radius
 from optimo_rt.model.contacts import ContactInterval, Contacts, default_contact_points
 from optimo_rt.model.curves import THETA, Channel, auto_tangents
-from optimo_rt.model.rig import BONE_WIDTH_M, IKHandle, Joint, Rig
+from optimo_rt.model.rig import IKHandle, Joint, Rig
 from optimo_rt.model.scene import Scene, Settings
 
 KeySpec = Mapping[str, tuple[Sequence[float], Sequence[float]]]  # channel -> (times, values)
@@ -175,7 +176,6 @@ _HIP = complex(-0.05, 0.0)  # the hip below the pelvis
 _THIGH = complex(-0.45, 0.02)
 _SHIN = complex(-0.45, -0.02)
 _FOOT = complex(-0.05, 0.12)  # ankle to toe
-_SOLE = 0.5 * BONE_WIDTH_M  # the foot box's ground-side face, this far below its bone
 _FLAT = math.pi / 2 - cmath.phase(_FOOT)  # the foot's angle flat on the ground, toe forward
 
 
@@ -188,6 +188,18 @@ class _Foot:
     z: float
     pitch: float = 0.0
     lift: float = 0.0
+
+
+def _sole() -> float:
+    """How far below the foot bone the sole is: where the drawn foot (the generated character's
+    capsule) touches the ground, so that the keyed feet stand on it as drawn; the contact points lie
+    there too (the bone's box, of which they are the corners by default, is wider: 10 cm)."""
+    b = _RigBuilder("flat")
+    _stick_figure(b, {})
+    return capsule_radius(abs(_FOOT), Rig(tuple(b.joints)).size())
+
+
+_SOLE = _sole()
 
 
 def _leg_angles(pelvis: complex, foot: _Foot) -> tuple[float, float, float]:
@@ -264,7 +276,7 @@ def _on_legs(
     b.joints[0] = replace(b.joints[0], translation=(Channel(0.0), height, forward))
     span = float(frames[0]), float(frames[-1])
     scene = Scene(Rig(tuple(b.joints)), span[0], span[1], fps, Settings(root="free"), name=name)
-    points = default_contact_points(scene)
+    points = default_contact_points(scene, depth=_SOLE)
     schedule = []
     for point in points:  # named "left_ankle:heel-right" ...
         joint, corner = point.name.split(":")
@@ -282,13 +294,13 @@ def jump() -> Scene:
     arc far too slow for gravity. The keys allow a ballistic one (no key between take-off and
     landing): the take-off and landing tangents make it."""
     body = [
-        _Body(complex(0.98, 0.0), 0.05, (0.1, 0.1)),
-        _Body(complex(0.70, -0.08), 0.55, (-0.8, -0.8)),
-        _Body(complex(1.07, 0.08), 0.1, (1.3, 1.3), climb=0.96),
-        _Body(complex(1.07, 0.38), 0.1, (1.3, 1.3), climb=-0.96),
-        _Body(complex(0.86, 0.30), 0.3, (0.6, 0.6)),
-        _Body(complex(0.74, 0.26), 0.5, (0.2, 0.2)),
-        _Body(complex(0.98, 0.30), 0.05, (0.1, 0.1)),
+        _Body(complex(0.96, 0.0), 0.05, (0.1, 0.1)),
+        _Body(complex(0.68, -0.08), 0.55, (-0.8, -0.8)),
+        _Body(complex(1.05, 0.08), 0.1, (1.3, 1.3), climb=0.96),
+        _Body(complex(1.05, 0.38), 0.1, (1.3, 1.3), climb=-0.96),
+        _Body(complex(0.84, 0.30), 0.3, (0.6, 0.6)),
+        _Body(complex(0.72, 0.26), 0.5, (0.2, 0.2)),
+        _Body(complex(0.96, 0.30), 0.05, (0.1, 0.1)),
     ]
     back, ahead = _Foot(0.13), _Foot(0.43)
     foot = [(1.0, back), (5.0, back), (7.5, back), (10.0, back), (12.0, _Foot(0.13, 0.3)),
@@ -346,7 +358,7 @@ def walk() -> Scene:
             for f, p in zip(frames, phases, strict=True)]  # fmt: skip
     quarter = [0.0, 0.25, 0.5, 0.75, 1.0]
     swing = {0.0: (0.3, -0.3), 0.5: (-0.3, 0.3), 1.0: (0.3, -0.3)}  # the left arm forward with the right leg
-    body = [_Body(complex(0.96 if p in (0.25, 0.75) else 0.93, STRIDE * p), 0.06, swing.get(p, (0.0, 0.0)))
+    body = [_Body(complex(0.94 if p in (0.25, 0.75) else 0.91, STRIDE * p), 0.06, swing.get(p, (0.0, 0.0)))
             for p in quarter]  # fmt: skip
     # heels from their strike to heel off, toes from foot flat to toe off (frames of _GAIT's phases)
     on_ground = ({"heel": [(16, 28)], "toe": [(1, 4), (19, 31)]}, {"heel": [(1, 13)], "toe": [(4, 19)]})

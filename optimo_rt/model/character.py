@@ -71,6 +71,12 @@ def _ring_triangles(rings: int, sides: int, base: int) -> NDArray[np.uint32]:
     return np.stack([i0, i2, i1, i1, i2, i3], axis=-1).reshape(-1).astype(np.uint32)
 
 
+def capsule_radius(length: float, size: float) -> float:
+    """The radius of a generated character's capsule along a bone of ``length`` on a character of
+    ``size`` (:meth:`Rig.size`), scene units: thicker for longer bones, within bounds of the size."""
+    return min(float(np.clip(0.14 * length, 0.012 * size, 0.045 * size)), 0.45 * length)
+
+
 def generated_character(rig: Rig, sides: int = 12, rings: int = 8) -> CharacterMesh:
     """A capsule along every bone of ``rig`` (bind pose: all angles zero), weights blended at the joints.
 
@@ -103,8 +109,7 @@ def generated_character(rig: Rig, sides: int = 12, rings: int = 8) -> CharacterM
         u = np.cross(d, helper)
         u /= np.linalg.norm(u)
         v = np.cross(d, u)
-        radius = float(np.clip(0.14 * length, 0.012 * size, 0.045 * size))
-        radius = min(radius, 0.45 * length)
+        radius = capsule_radius(length, size)
         # rings along the bone: hemispherical cap, cylinder, cap; a = position along the bone in [0, 1]
         cap = np.linspace(0.0, np.pi / 2, 4)[:-1]
         along = np.concatenate(

@@ -152,12 +152,13 @@ def foot_bones(rig: Rig) -> list[tuple[int, int]]:
     return [(rig.joints[i].parent, i) for i in leaves if pos[i, 1] <= low + NEAR * rig.size()]
 
 
-def default_contact_points(scene: Scene) -> tuple[ContactPoint, ...]:
+def default_contact_points(scene: Scene, depth: float | None = None) -> tuple[ContactPoint, ...]:
     """The ground-side corners of the foot bones (:func:`foot_bones`): four per bone, at its heel and
     toe ends, left and right, in the bone's joint frame (scene units); named
     ``joint:heel-left`` ... ``joint:toe-right`` (with the child's name where a joint has several feet).
     A foot bone that continues another (a mocap ankle's bone, then its toe's) adds only its toe end's:
-    its heel end is the other's toe end."""
+    its heel end is the other's toe end. ``depth``: how far below the bone its sole is (scene units;
+    None: the box's half width, as wide as the corners lie either side)."""
     rig = scene.rig
     up = up_vector(scene.settings.gravity)
     half = 0.5 * BONE_WIDTH_M / scene.settings.meters_per_unit
@@ -180,7 +181,7 @@ def default_contact_points(scene: Scene) -> tuple[ContactPoint, ...]:
             ends = ends[1:]
         for end, where in ends:
             for side, sign in (("left", 1.0), ("right", -1.0)):
-                p = end + half * across + sign * half * left
+                p = end + (half if depth is None else depth) * across + sign * half * left
                 out.append(ContactPoint(f"{base}:{where}-{side}", rig.joints[joint].name, _triple(p)))
     return tuple(out)
 

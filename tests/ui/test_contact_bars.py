@@ -10,10 +10,12 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from imgui_bundle import imgui
 
 from optimo_rt.model.builtin import jump
 from optimo_rt.model.centre_of_mass import com_path
+from optimo_rt.model.character import capsule_radius
 from optimo_rt.model.contacts import ContactInterval, ContactPoint, Contacts
 from optimo_rt.ui.contact_bars import MIN_BAR, NEW_BAR, add_bar, move_edge, remove_bar
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
@@ -129,7 +131,10 @@ def test_detect_contacts_puts_the_feet_on_the_ground_in_one_step() -> None:
     st.detect_contacts()
     found = st.document.scene.settings.contacts
     assert [p.name for p in found.points] == [p.name for p in scene.settings.contacts.points]
-    assert abs(found.ground_height) < 0.01  # the jump's soles, where its keys rest them (a few mm sink)
+    # the jump stands its drawn soles (capsules 3 cm round the foot bone) on y = 0; the default corners
+    # are the 10 cm box's, 5 cm below the bone: the ground found is under them (a few mm sink aside)
+    sole = capsule_radius(0.13, scene.rig.size())
+    assert found.ground_height == pytest.approx(-(0.05 - sole), abs=0.006)
     for mine, detected in zip(scene.settings.contacts.intervals, found.intervals, strict=True):
         assert len(detected) == len(mine)  # the jump's own schedule, within the detection's frame or two
         assert all(abs(a.start - b.start) <= 2 and abs(a.end - b.end) <= 2 for a, b in zip(mine, detected, strict=True))
