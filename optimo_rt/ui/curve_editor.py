@@ -340,6 +340,11 @@ def residual_tooltip(strip: ResidualStrip, t: float) -> str:
     force = strip.force[k]
     if np.isnan(force):
         return f"frame {strip.times[k]:.1f}: on the ground (the contacts carry what they can)"
+    if not strip.contacts:
+        return (
+            f"frame {strip.times[k]:.1f}: residual {force:.2f} of the weight; no contact points, so nothing "
+            "holds the character up (Edit > Detect contacts)"
+        )
     return (
         f"frame {strip.times[k]:.1f}: residual {force:.2f} of the weight: in the air nothing can push; "
         f"{strip.in_air():.2f} on average in the air"

@@ -18,7 +18,7 @@ from optimo_rt.model.centre_of_mass import com_path
 from optimo_rt.model.character import capsule_radius
 from optimo_rt.model.contacts import ContactInterval, ContactPoint, Contacts
 from optimo_rt.ui.contact_bars import MIN_BAR, NEW_BAR, add_bar, move_edge, remove_bar
-from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
+from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor, residual_tooltip
 from optimo_rt.ui.residual_view import residual_strip
 from optimo_rt.ui.state import EditorState
 from tests.ui.headless import HeadlessImGui
@@ -141,3 +141,16 @@ def test_detect_contacts_puts_the_feet_on_the_ground_in_one_step() -> None:
     assert st.document.undo_label() == "detect contacts" and "8 contact points" in st.message
     st.undo()
     assert st.document.scene.settings.contacts == Contacts()
+
+
+def test_the_residual_strip_says_what_it_shows() -> None:
+    strip = residual_strip(jump())
+    assert strip is not None
+    assert residual_tooltip(strip, 5.0).endswith("on the ground (the contacts carry what they can)")
+    assert "of the weight: in the air nothing can push" in residual_tooltip(strip, 22.0)
+    bare = jump()
+    bare = replace(bare, settings=replace(bare.settings, contacts=Contacts()))
+    none = residual_strip(bare)
+    assert none is not None and not np.isnan(none.force).any()  # no contacts: residual everywhere
+    assert "no contact points" in residual_tooltip(none, 5.0) and "Detect contacts" in residual_tooltip(none, 5.0)
+    assert residual_strip(replace(bare, settings=replace(bare.settings, root="fixed"))) is None
