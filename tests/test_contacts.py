@@ -252,3 +252,20 @@ def test_the_ground_under_a_motion_is_the_lowest_its_corners_come() -> None:
     sole = LEG + 0.05
     raised = _leg(_flat([0.0, 10.0, 30.0, 40.0], [0.4 + sole, 0.1 + sole, 0.1 + sole, 0.4 + sole]))
     assert model.ground_under(raised, points) == pytest.approx(0.1, abs=1e-12)  # resting 10 cm up
+
+
+def test_a_limb_end_as_low_as_the_feet_is_a_foot_and_one_held_high_is_not() -> None:
+    c = Channel
+    z = (c(), c(), c())
+    # a quadruped's front leg ends at the feet's height ("Hand", as the Fox names its front paws); an
+    # arm held up does not; a tail's tip hangs halfway
+    joints = (Joint("Hips", -1, (0.0, 0.5, 0.0), z), Joint("LeftFoot", 0, (0.1, -0.45, 0.0), z),
+              Joint("LeftToe", 1, (0.0, 0.0, 0.1), z), Joint("Chest", 0, (0.0, 0.0, 0.6), z),
+              Joint("FrontLeg", 3, (0.1, -0.45, 0.0), z), Joint("Hand", 4, (0.0, -0.04, 0.1), z),
+              Joint("Arm", 3, (-0.1, 0.2, 0.0), z), Joint("HighHand", 6, (0.0, 0.3, 0.0), z),
+              Joint("TailTip", 0, (0.0, -0.25, -0.3), z))  # fmt: skip
+    scene = Scene(Rig(joints), 0.0, 10.0, FPS, Settings(root="free"))
+    assert sorted({p.joint for p in default_contact_points(scene)}) == ["FrontLeg", "LeftFoot"]
+    # its corners hang below the paw's bone: the ground side at the first frame
+    paw = [p for p in default_contact_points(scene) if p.joint == "FrontLeg"]
+    assert len(paw) == 4 and all(p.offset[1] < -0.04 for p in paw)

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
-from optimo_rt.model.rig import BONE_WIDTH_M, Rig, forward_kinematics
+from optimo_rt.model.rig import BONE_WIDTH_M
 
 if TYPE_CHECKING:
     from optimo_rt.model.scene import Scene
@@ -42,8 +42,10 @@ STILL = 0.1
 LEAVE = 1.5
 MIN_DURATION = 2.0
 SAMPLES_PER_FRAME = 4
+GROUND_PERCENTILE = 5.0  # ground_under: the height this share of the contact points' samples lie below
 
 FOOT_WORDS = ("toe", "foot", "ankle")  # a joint whose name holds one of these is (part of) a foot
+PAW = 0.1  # of the character's size: a limb's end this near the feet's height is a foot too
 
 
 @dataclass(frozen=True)
@@ -130,10 +132,22 @@ def schedule_problem(intervals: tuple[ContactInterval, ...]) -> str | None:
     return None
 
 
-def foot_bones(rig: Rig) -> list[tuple[int, int]]:
-    """(joint, child) of the bones that are feet: those of joints named for a toe or a foot (the bones
-    to its children; a leaf's, the bone from its parent to it), else those ending at the lowest leaves
-    of the rest pose (within ``NEAR`` of the character's size above the lowest)."""
+def _first_pose(scene: Scene) -> FloatArray:
+    """World transforms (J, 4, 4) of the pose at the clip's first frame: a character as it stands (a
+    glTF rest pose may lie along any axis: the Fox's)."""
+    from optimo_rt.model.pose import pose_angles, world_matrices  # pose reads the scene, which holds these
+
+    t = np.array([scene.min_frame])
+    return np.asarray(world_matrices(scene, pose_angles(scene, t), t)[0])
+
+
+def foot_bones(scene: Scene) -> list[tuple[int, int]]:
+    """(joint, child) of the bones that are feet: those of joints named for a toe, a foot or an ankle
+    (the bones to its children; a leaf's, the bone from its parent to it), and the end bone of every
+    other limb whose end is as low as they are at the clip's first frame, within ``PAW`` of the
+    character's size (a quadruped's front paws: the Fox's "hands"); with no joint so named, the end
+    bones of the lowest leaves then (within ``NEAR`` of the size)."""
+    rig = scene.rig
     named = [i for i, j in enumerate(rig.joints) if any(w in j.name.lower() for w in FOOT_WORDS)]
     offsets = rig.offsets()
     out: list[tuple[int, int]] = []
@@ -141,15 +155,19 @@ def foot_bones(rig: Rig) -> list[tuple[int, int]]:
         kids = rig.children(i)
         pairs = [(i, k) for k in kids] if kids else [(rig.joints[i].parent, i)]
         out.extend(p for p in pairs if p[0] >= 0 and p not in out and np.linalg.norm(offsets[p[1]]) > 0)
-    if out:
-        return out
-    pos = forward_kinematics(rig, np.zeros((1, len(rig.joints), 3)))[1][0]
     leaves = [i for i, j in enumerate(rig.joints) if j.parent >= 0 and not rig.children(i)]
     leaves = [i for i in leaves if np.linalg.norm(offsets[i]) > 0]
     if not leaves:
-        return []
-    low = min(float(pos[i, 1]) for i in leaves)
-    return [(rig.joints[i].parent, i) for i in leaves if pos[i, 1] <= low + NEAR * rig.size()]
+        return out
+    height = _first_pose(scene)[:, :3, 3] @ up_vector(scene.settings.gravity)
+    size = rig.size()
+    if out:
+        low, reach = min(float(height[k]) for _, k in out), PAW * size
+    else:
+        low, reach = min(float(height[i]) for i in leaves), NEAR * size
+    feet = {k for _, k in out} | {j for j, _ in out}
+    paws = [i for i in leaves if height[i] <= low + reach and i not in feet | {rig.joints[i].parent}]
+    return out + [(rig.joints[i].parent, i) for i in paws]
 
 
 def default_contact_points(scene: Scene, depth: float | None = None) -> tuple[ContactPoint, ...]:
@@ -162,14 +180,14 @@ def default_contact_points(scene: Scene, depth: float | None = None) -> tuple[Co
     rig = scene.rig
     up = up_vector(scene.settings.gravity)
     half = 0.5 * BONE_WIDTH_M / scene.settings.meters_per_unit
-    rot = forward_kinematics(rig, np.zeros((1, len(rig.joints), 3)))[0][0]
-    bones = foot_bones(rig)
+    rot = _first_pose(scene)[:, :3, :3]
+    bones = foot_bones(scene)
     owners = [j for j, _ in bones]
     out: list[ContactPoint] = []
     for joint, child in bones:
         along = np.asarray(rig.joints[child].offset, dtype=np.float64)
         axis = along / np.linalg.norm(along)
-        down = rot[joint].T @ -up  # the ground's direction in the joint's frame at rest
+        down = rot[joint].T @ -up  # the ground's direction in the joint's frame as the clip begins
         across = down - (down @ axis) * axis
         if np.linalg.norm(across) < 1e-9:  # a bone standing upright: any direction across it
             across = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 0.0, 1.0])
@@ -204,10 +222,12 @@ def point_positions(scene: Scene, points: tuple[ContactPoint, ...], times: Float
 
 
 def ground_under(scene: Scene, points: tuple[ContactPoint, ...]) -> float:
-    """The lowest height (scene units along the up vector) any of ``points`` comes to over the clip:
-    where the ground is for a motion whose file does not say (an imported clip)."""
+    """Where the ground is for a motion whose file does not say (an imported clip): the height (scene
+    units along the up vector) that ``GROUND_PERCENTILE`` % of the points' samples over the clip lie
+    below: a foot that stands on the ground a good part of the time, not its deepest dip (motion
+    capture's feet wobble through the floor)."""
     heights = point_positions(scene, points, _clip_samples(scene)) @ up_vector(scene.settings.gravity)
-    return float(heights.min())
+    return float(np.percentile(heights, GROUND_PERCENTILE))
 
 
 def _clip_samples(scene: Scene) -> FloatArray:
