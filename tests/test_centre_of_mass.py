@@ -13,7 +13,7 @@ import numpy as np
 from optimo_rt.model.builtin import jump
 from optimo_rt.model.centre_of_mass import ballistic_arcs, com_path, flights
 from optimo_rt.model.contacts import ContactInterval, ContactPoint, Contacts
-from optimo_rt.render.viewport import ARC_COLOR, COM_PATH_COLOR, physics_lines
+from optimo_rt.render.viewport import ARC_COLOR, COM_PATH_COLOR, CONTACT_COLOR, physics_lines
 from optimo_rt.solver.root_wrench import scene_root_wrench
 from tests.test_flight import APEX, FPS, _jump
 
@@ -42,3 +42,18 @@ def test_a_ballistic_flight_follows_its_arc_and_the_floating_jump_leaves_it() ->
     colors = {tuple(np.round(r[3:].astype(np.float64), 3)) for r in lines}
     assert tuple(np.round(COM_PATH_COLOR, 3)) in colors and tuple(np.round(ARC_COLOR, 3)) in colors
     assert len(lines) == 2 * (49 + len(floating.arc) - 1 + 3)  # segments: path, arc, the cross's three
+
+
+def test_the_overlay_marks_the_contact_points_on_the_ground_now() -> None:
+    from optimo_rt.ui.viewport_panel import ViewportPanel
+
+    scene = jump()
+    panel = ViewportPanel()  # no GL: the overlay is arithmetic
+    standing, flying = panel.physics_overlay(scene, 5.0), panel.physics_overlay(scene, 22.0)
+    assert standing is not None and flying is not None
+    marks = [tuple(np.round(r[3:].astype(np.float64), 3)) for r in standing]
+    contact = tuple(np.round(CONTACT_COLOR, 3))
+    assert marks.count(contact) == 2 * 3 * 8  # all eight corners down: a cross (3 segments) each
+    assert [tuple(np.round(r[3:].astype(np.float64), 3)) for r in flying].count(contact) == 0
+    ends = standing[[i for i, m in enumerate(marks) if m == contact], 1]
+    assert np.abs(ends).max() < 0.01 + 0.04 * scene.rig.size() / 6  # on the ground, give or take the cross

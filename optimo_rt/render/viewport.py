@@ -71,6 +71,7 @@ class Frame:
 COM_PATH_COLOR = (0.35, 1.0, 0.45, 0.9)  # the centre of mass's keyed path
 ARC_COLOR = (0.3, 0.85, 1.0, 1.0)  # the ballistic arc of a flight, from its take-off
 COM_MARK_COLOR = (1.0, 1.0, 1.0, 1.0)  # a cross at the centre of mass now
+CONTACT_COLOR = (0.95, 0.6, 0.25, 1.0)  # the contact points on the ground now (the contact bars' colour)
 
 
 def _segments(path: FloatArray, color: tuple[float, float, float, float]) -> NDArray[np.float32]:
@@ -81,15 +82,31 @@ def _segments(path: FloatArray, color: tuple[float, float, float, float]) -> NDA
     return np.concatenate([ends, np.tile(color, (len(ends), 1))], axis=1).astype(np.float32)
 
 
+Color = tuple[float, float, float, float]
+
+
+def _crosses(points: FloatArray, size: float, color: Color) -> NDArray[np.float32]:
+    """A small cross of three lines of ``size`` at each of ``points`` (K, 3)."""
+    arms = np.eye(3) * size / 2
+    parts = [_segments(np.stack([p - arm, p + arm]), color) for p in points for arm in arms]
+    return np.concatenate(parts) if parts else np.zeros((0, 7), dtype=np.float32)
+
+
 def physics_lines(
-    path: FloatArray, arcs: list[FloatArray], now: FloatArray | None, size: float
+    path: FloatArray,
+    arcs: list[FloatArray],
+    now: FloatArray | None,
+    size: float,
+    touching: FloatArray | None = None,
 ) -> NDArray[np.float32]:
-    """The centre of mass's ``path`` (N, 3), each flight's ballistic arc, and a cross of ``size`` at
-    the centre of mass ``now`` (3,), as line segments for :attr:`Frame.overlay`."""
+    """The centre of mass's ``path`` (N, 3), each flight's ballistic arc, a cross of ``size`` at the
+    centre of mass ``now`` (3,) and smaller ones at the contact points ``touching`` (K, 3) the ground
+    now, as line segments for :attr:`Frame.overlay`."""
     parts = [_segments(path, COM_PATH_COLOR)] + [_segments(a, ARC_COLOR) for a in arcs]
     if now is not None:
-        for axis in np.eye(3) * size / 2:
-            parts.append(_segments(np.stack([now - axis, now + axis]), COM_MARK_COLOR))
+        parts.append(_crosses(now[None], size, COM_MARK_COLOR))
+    if touching is not None:
+        parts.append(_crosses(touching, size / 3, CONTACT_COLOR))
     return np.concatenate(parts)
 
 

@@ -12,6 +12,7 @@ from imgui_bundle import imgui
 from numpy.typing import NDArray
 
 from optimo_rt.model.centre_of_mass import ballistic_arcs, com_path
+from optimo_rt.model.contacts import point_positions
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.pose import JointSampler, pose_angles
 from optimo_rt.model.rig import Rig
@@ -77,8 +78,9 @@ class ViewportPanel:
         return s
 
     def physics_overlay(self, scene: Scene, time: float) -> NDArray[np.float32] | None:
-        """The centre of mass's path over the clip, its ballistic arc in each flight and a cross where
-        it is at ``time`` (a free root only; kept while the scene on screen stays the same)."""
+        """The centre of mass's path over the clip, its ballistic arc in each flight, a cross where it
+        is at ``time`` and small ones at the contact points on the ground then (a free root only; the
+        path and arcs kept while the scene on screen stays the same)."""
         if scene.settings.root != "free":
             return None
         held = self._physics
@@ -88,7 +90,13 @@ class ViewportPanel:
             held = self._physics = (scene, times, com_path(scene, times), arcs)
         _, times, path, arcs = held
         now = np.array([np.interp(time, times, path[:, k]) for k in range(3)])
-        return physics_lines(path, arcs, now, 0.04 * scene.rig.size())
+        contacts = scene.settings.contacts
+        touching = None
+        if contacts.points:
+            on = contacts.active(np.array([time]))[0] > 0
+            points = tuple(p for p, o in zip(contacts.points, on, strict=True) if o)
+            touching = point_positions(scene, points, np.array([time]))[0] if points else None
+        return physics_lines(path, arcs, now, 0.04 * scene.rig.size(), touching)
 
     def _render(
         self, vp: Viewport, scene: Scene, base: Scene | None, band: HeatBand | None, size: tuple[int, int],
