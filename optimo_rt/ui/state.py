@@ -198,8 +198,10 @@ class EditorState:
         return self.heat.band(scene, self.weights)
 
     def residual_strip(self) -> ResidualStrip | None:
-        """The residual of the motion on screen (a free root's), kept while a drag is in progress."""
-        return self.residual.strip(self.shown_scene(), hold=self.document.in_gesture)
+        """The residual of the motion on screen (a free root's), kept while a drag is in progress and
+        while a run runs (each iterate would cost the UI thread an evaluation: the strip catches up
+        when the run ends)."""
+        return self.residual.strip(self.shown_scene(), hold=self.document.in_gesture or self.runs.running())
 
     # -- edits -----------------------------------------------------------------------------------
     def set_contacts(self, contacts: Contacts, label: str, gesture: bool = False) -> None:
