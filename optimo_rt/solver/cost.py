@@ -124,9 +124,13 @@ class Evaluator:
         dynamics: Dynamics | None = None,
         refine: int = 1,
         quadrature: Quadrature | None = None,
+        checkpoint: Callable[[], None] | None = None,
     ) -> None:
         """``dynamics``: a model built for the same rig (see ``InverseDynamics.compatible``); ``refine``
-        multiplies the quadrature's nodes (the result check uses 2); ``quadrature``: other nodes."""
+        multiplies the quadrature's nodes (the result check uses 2); ``quadrature``: other nodes;
+        ``checkpoint``: called between the steps of this construction (each channel's samples, the
+        start's motion, its terms' calibration); it may raise to give the construction up."""
+        between = checkpoint if checkpoint is not None else _go_on
         limit_blas_threads()
         self.problem = problem
         scene = problem.scene
@@ -152,6 +156,7 @@ class Evaluator:
         self._d2 = np.zeros_like(self._angles)
         self._targets = np.zeros((len(grid), len(rig.ik_handles), 3))
         for ref in scene.channel_refs():
+            between()
             v, a, b = scene.channel(ref).evaluate(grid)
             if ref.kind == "joint":
                 self._angles[:, ref.owner, ref.axis] = v
@@ -231,11 +236,15 @@ class Evaluator:
         )
         self.set_weights(weights or scene.settings.weights)
         # Reference quantities of the original motion.
-        torque0 = self.dynamics.run(*self._dof_motion(problem.x0))
+        between()
+        motion0 = self._dof_motion(problem.x0)
+        between()
+        torque0 = self.dynamics.run(*motion0)
         self._pos0 = self.dynamics.positions().copy()
         self._c0 = float(np.einsum("s,sd->", self.dt, torque0 * torque0))
         self._c0_norm = self._c0 if self._c0 > 1e-300 else 1.0
         if self.extras is not None:
+            between()
             self.extras.calibrate(self.motion(problem.x0))
 
     # -- weights ---------------------------------------------------------------------------------

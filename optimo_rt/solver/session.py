@@ -318,7 +318,14 @@ class ThreadSession:
         )
         # the check gives up its evaluation between slices of samples once the checks are skipped
         stoppable = cast(Dynamics, StopAwareDynamics(model, self._checks_skipped))
-        return Evaluator(self.problem, self._weights, dynamics=stoppable, refine=CHECK_REFINE)
+        return Evaluator(
+            self.problem, self._weights, stoppable, refine=CHECK_REFINE, checkpoint=self._check_goes_on
+        )
+
+    def _check_goes_on(self) -> None:
+        """Between the steps of building the check's evaluator: given up once the checks are skipped."""
+        if self._checks_skipped():
+            raise EvaluationCancelled()
 
     # -- controls (any thread) ----------------------------------------------------------------------
     def start(self) -> None:
@@ -483,13 +490,15 @@ class ThreadSession:
         else:
             with self._lock:
                 self._state = SessionState.FINISHED
-                self._checking = best is not None
+                self._checking = best is not None and not self._checks_skipped()
         finally:
             with self._lock:
                 self._elapsed += time.perf_counter() - t0
                 weights = self._weights
             self._ended.set()  # the best is out: the editor takes it now, the check's figure later
-            if best is None:
+            if best is None or self._checks_skipped():  # no check (a stop signal: the process ends)
+                with self._lock:
+                    self._checking = False
                 self._done.set()
             else:
                 self._checks = [t for t in self._checks if t.is_alive()]
