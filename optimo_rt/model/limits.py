@@ -59,4 +59,4 @@ def check_size(
             shorter,
         )
     if keys > MAX_KEYS:
-        refuse(f"{keys:,} keys", f"{MAX_KEYS:,} keys", f"{shorter}, or reduce keys (convert --reduce-keys)")
+        refuse(f"{keys:,} keys", f"{MAX_KEYS:,} keys", shorter)
