@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -42,3 +43,22 @@ def _workers_end_with_their_test() -> Iterator[None]:
 @pytest.fixture
 def stick_figure_path() -> Path:
     return shared_file("optimo-scenes/scene-stick-figure.json")
+
+
+@pytest.fixture(autouse=True)
+def _no_unchecked_mujoco_warning() -> Iterator[None]:
+    """A MuJoCo warning that no test catches fails the test that raised it (a test expecting one
+    catches it itself, with ``warnings.catch_warnings``). Not ``filterwarnings = error``: the warning
+    is raised from MuJoCo's C callback, where an exception aborts the process. Other warnings go on to
+    pytest's summary as before."""
+    from optimo_rt.solver.mujoco_warnings import MujocoWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MujocoWarning)
+        yield
+    said = [str(w.message) for w in caught if issubclass(w.category, MujocoWarning)]
+    for w in caught:
+        if not issubclass(w.category, MujocoWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if said:
+        pytest.fail(f"{len(said)} MuJoCo warning(s) no test checks, the first: {said[0]}")

@@ -242,3 +242,42 @@ def test_a_one_joint_rig_evaluates() -> None:
     np.testing.assert_allclose(dyn.positions(), np.broadcast_to([0.1, 0.2, 0.3], (3000, 1, 3)))
     scene = Scene(rig, 1.0, 48.0, 24.0)
     assert Evaluator(build_problem(scene)).evaluate(build_problem(scene).x0).torque_integral == 0.0
+
+
+def test_a_gimbal_locked_pose_has_derivatives_and_no_mujoco_warning() -> None:
+    """The middle hinge of an Euler triple at 90 deg lines its outer two axes up: the mass matrix is
+    singular there (MuJoCo's factorization of it warns), yet torques and their derivatives are
+    well defined. The derivatives' model never factorizes it: no warning, and the numbers of the
+    numpy recursion (torque; by accelerations, in which the torque is linear)."""
+    import warnings
+
+    from optimo_rt.model.builtin import fox_tail
+    from optimo_rt.solver.dynamics import DeepInverseDynamics
+    from optimo_rt.solver.mujoco_warnings import MujocoWarning
+
+    rig = fox_tail().rig
+    a, b = InverseDynamics(rig, (0.0, -G, 0.0)), DeepInverseDynamics(rig, (0.0, -G, 0.0))
+    nv = a.layout.nv
+    rng = np.random.default_rng(11)
+    q, qd, qdd = (rng.normal(size=(4, nv)) for _ in range(3))
+    joint = int(a.layout.joint_of_dof[0])
+    q[:, a.layout.column[joint, 1]] = np.pi / 2  # its y hinge: z and x turn about one line
+    # the cause, as MuJoCo sees it: its own factorization of this pose's mass matrix warns
+    m = single_sample_model(rig, (0.0, -G, 0.0))
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:], d.qacc[:] = q[0], qd[0], qdd[0]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MujocoWarning)
+        mujoco.mj_inverse(m, d)
+    assert any("singular" in str(w.message) for w in caught)
+    dofs = np.arange(nv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MujocoWarning)
+        jac = a.jacobians(q, qd, qdd, dofs)
+    tau = b.run(q, qd, qdd)
+    np.testing.assert_allclose(jac.torque, tau, atol=1e-9 * np.abs(tau).max())
+    for i in dofs:
+        step = np.zeros(nv)
+        step[i] = 1.0
+        column = b.run(q, qd, qdd + step) - tau
+        np.testing.assert_allclose(jac.by_acceleration[:, :, i], column, atol=1e-9 * np.abs(tau).max())

@@ -70,14 +70,10 @@ def test_gradient_algorithms_optimize_within_bounds(algorithm: str) -> None:
             scene, options=SolverOptions(algorithm=algorithm, max_evaluations=400)
         )
     assert result.terms[0] < 0.8  # torque down from 1
-    # MMA's far probes can reach poses whose inertia matrix MuJoCo calls near singular: only ever
-    # that warning, and never at the result, which a fresh evaluator gives again without one
-    said = [str(w.message) for w in caught if issubclass(w.category, MujocoWarning)]
-    assert all(m.startswith("MuJoCo: Inertia matrix is too close to singular") for m in said), said
-    with warnings.catch_warnings(record=True) as again:
-        warnings.simplefilter("always", MujocoWarning)
-        total = Evaluator(session.problem, scene.settings.weights).evaluate(result.x).total
-    assert not [w for w in again if issubclass(w.category, MujocoWarning)]
+    # MMA's far probes reach gimbal-locked poses (a middle hinge at 90 deg: the mass matrix is singular,
+    # its factorization warned): the evaluations factor it no more, and no MuJoCo warning is raised
+    assert not [str(w.message) for w in caught if issubclass(w.category, MujocoWarning)]
+    total = Evaluator(session.problem, scene.settings.weights).evaluate(result.x).total
     assert total == pytest.approx(result.total, rel=1e-9)
     p = session.problem
     assert np.all(result.x >= p.lower - 1e-12) and np.all(result.x <= p.upper + 1e-12)

@@ -1,16 +1,17 @@
-"""Inverse dynamics with MuJoCo: an MJCF built from the rig, ``mj_inverse`` over all samples.
+"""Inverse dynamics with MuJoCo: an MJCF built from the rig, Newton-Euler (``mj_rne``) over all samples.
 
 One MuJoCo body per joint, carrying the boxes of the bones to its children (10 cm x 10 cm, water
 density); one hinge per Euler channel, listed z, y, x so that ``R = Rz Ry Rx`` and qpos/qvel/qacc are
 the Euler angles and their time derivatives. The root is fixed to the world; no armature, damping,
-springs, limits or contacts, so ``qfrc_inverse`` is the pure rigid-body joint torque.
+springs, limits or contacts, so ``mj_rne``'s torque is the pure rigid-body joint torque (``mj_inverse``'s
+``qfrc_inverse``, without the mass matrix's factorization, which nothing here needs).
 
 Joints without children carry no bone and so need no torque: they get no hinges (their torque is 0)
 and no body either (their world position is their parent body's frame applied to their offset), so
 still leaf joints cost nothing: the fox tail with 200 leaf bones compiles the model of its 3 joints.
 
 To keep Python out of the per-sample loop, the evaluation model holds a chunk of copies of the
-character (all at the same place, contacts off): one ``mj_inverse`` call computes a chunk of samples.
+character (all at the same place, contacts off): one ``mj_rne`` call computes a chunk of samples.
 The chunk's size is fixed and MuJoCo's arena sized to it, so memory is linear in the samples.
 
 Each instance owns its MjModel/MjData: create one per thread.
@@ -304,9 +305,6 @@ class InverseDynamics:
             view[count:] = 0.0
         return count
 
-    def _torque(self, count: int) -> FloatArray:
-        return np.array(self.data.qfrc_inverse).reshape(self.copies, self.layout.nv)[:count]
-
     def _rigid_torque(self, count: int, positions_changed: bool = True) -> FloatArray:
         """The torques of the loaded state by MuJoCo's recursive Newton-Euler alone (kinematics, com,
         velocities, ``mj_rne`` with accelerations): ``qfrc_inverse`` without the mass matrix and its
@@ -418,8 +416,11 @@ class InverseDynamics:
             if checkpoint is not None:
                 checkpoint()
             count = self._load((q, qd, qdd), start)
-            mujoco.mj_inverse(m, d)
-            tau_c, pos_c = self._torque(count), self._xpos(count)
+            tau_c, pos_c = self._rigid_torque(count), self._xpos(count)
+            # the mass matrix for its columns (mj_mulM), never its factorization: mj_inverse would
+            # factor it, and where an Euler triple is gimbal-locked (the middle hinge at +-90 deg, two
+            # hinge axes one line) M is singular, which MuJoCo warns of; the torques need no inverse
+            mujoco.mj_makeM(m, d)
             by_q, by_qd, by_qdd = np.empty((count, nv, k)), np.empty((count, nv, k)), np.empty((count, nv, k))
             pos_by_q = np.empty((count, joints, 3, k)) if positions else None
             for i, dof in enumerate(dofs):
