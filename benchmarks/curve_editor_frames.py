@@ -59,7 +59,7 @@ def dismissed(self):  # the import notes read and dismissed, as the animator doe
         view.curves.t_range = (t0 + step, t1 + step)
     show(self)
 app.EditorApp.show_gui = dismissed
-from optimo_rt.cli import main
+from tests.gui.scripted import main
 sys.exit(main(sys.argv[1:]))
 """
 

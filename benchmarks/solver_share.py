@@ -29,7 +29,7 @@ def gui_run(display: str, scene: str, algorithm: str, nice: int, worker: str, id
         env = dict(os.environ, DISPLAY=display, PYTHONPATH=str(ROOT), HOME=tmp)
         wait = f"frames:{idle};" if idle else ""  # idle frames first: a window whose start has settled
         session = f"algorithm:{algorithm};{wait}optimize;finished;frames:10"
-        cmd = [sys.executable, "-m", "optimo_rt", "gui", scene, "--size", "1600x1000", "--frames", "20000",
+        cmd = [sys.executable, "-m", "tests.gui.scripted", scene, "--size", "1600x1000", "--frames", "20000",
                "--session", session, "--report", str(out), "--worker", worker,
                "--worker-nice", str(nice)]  # fmt: skip
         subprocess.run(cmd, env=env, check=True, capture_output=True)

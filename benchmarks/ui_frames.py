@@ -43,8 +43,7 @@ def run(display: str, scene: str, frames: int, *extra: str) -> dict[str, float]:
         cmd = [
             sys.executable,
             "-m",
-            "optimo_rt",
-            "gui",
+            "tests.gui.scripted",
             scene,
             "--frames",
             str(frames),

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import json
 import os
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,24 +39,15 @@ from optimo_rt.ui.timeline import advance, frame_label, gui_timeline, timeline_s
 from optimo_rt.ui.viewport_panel import ViewportPanel
 
 
-@dataclass
-class Script:
-    """Scripted frames for tests and screenshots: run ``frames`` frames, optionally optimizing from the
-    second, scrubbing back and adopting near the end; or play ``steps`` (see :data:`STEPS`) one after
-    the other, each when the one before has taken effect. Then exit (and screenshot)."""
+@dataclass(frozen=True)
+class FrameLimit:
+    """``--frames N [--screenshot PATH]``: draw N frames, then exit (and save the last one as PNG). Such a
+    run keeps no state: no autosave recovery, no layout, no idling, no unsaved-changes prompt."""
 
-    frames: int | None = None
-    optimize: bool = False
-    scrub_and_adopt: bool = False
+    frames: int | None = None  # None: run until the window is closed
     screenshot: Path | None = None
-    report: Path | None = None
-    steps: list[str] = field(default_factory=list)
-    done: list[str] = field(default_factory=list)
 
 
-# what a scripted session can do, as "name" or "name:argument"
-STEPS = ("open:PATH", "algorithm:NAME", "optimize", "evaluations:N", "stop", "finished", "scrub:FRACTION",
-         "adopt", "save-as:PATH", "save", "reopen", "frames:N")  # fmt: skip
 # the editor's solver worker runs this much nicer than the UI (benchmarks/solver_share.py chose it)
 # With nothing moving, the window redraws this often (hello_imgui's idling; any input wakes it at once):
 # the idle editor on waving under Xvfb took 5.3 % of a core at 1 fps, 6.9 % at 2, main's 21.6 % (no idling)
@@ -80,30 +70,25 @@ def _close_menus() -> bool:
 
 
 class EditorApp:
-    def __init__(self, state: EditorState, script: Script, recovered: list[Autosave] | None = None) -> None:
+    def __init__(
+        self, state: EditorState, limit: FrameLimit | None = None, recovered: list[Autosave] | None = None
+    ) -> None:
         self.state = state
-        self.script = script
+        self.limit = limit or FrameLimit()
         self.viewport = ViewportPanel()
         self.backdrop = Backdrop()  # the docked area's background is the frame's clear
         self.curves = CurveEditorView()
         self.browser = FileBrowser(directory=state.doc.folder() or Path.cwd())
         self.frame = 0
         self.last = time.perf_counter()
-        self.frame_times: list[float] = []
-        self.frame_cpu: list[float] = []  # CPU seconds of this process (every thread: llvmpipe's too)
-        self.last_cpu = time.process_time()
-        self.frame_running: list[bool] = []
         self.recovered = recovered or []
         self.error = ""
         self.reduce_tolerance = 0.5  # degrees, Edit > Reduce keys
         self.show_fps = True  # the status line's frame rate; View > FPS > "FPS in status bar" toggles it
         self.unsaved_then: Callable[[], None] | None = None  # what the unsaved-changes prompt guards
-        self.final_report: dict[str, Any] = {}
-        self._step_since = 0
         self.quitting = False
         self.runner: hello_imgui.RunnerParams | None = None  # the window's runner (None: headless tests)
         self.opening: SceneOpening | None = None  # a file being opened on its thread (ui/open_progress.py)
-        self._open_step_started = False
 
     # -- per frame -------------------------------------------------------------------------------
     def show_gui(self) -> None:
@@ -111,11 +96,6 @@ class EditorApp:
         now = time.perf_counter()
         dt = now - self.last
         self.last = now
-        self.frame_times.append(dt)
-        cpu = time.process_time()
-        self.frame_cpu.append(cpu - self.last_cpu)
-        self.last_cpu = cpu
-        self.frame_running.append(self.state.runs.running())
         self.frame += 1
         st = self.state
         # a gesture whose widget was let go last frame becomes its undo step (before anything reads it)
@@ -128,83 +108,19 @@ class EditorApp:
         self._popups()
         self.browser.gui()
         st.autosave()
-        self._run_script()
+        if self.limit.frames is not None and self.frame >= self.limit.frames:
+            self.exit_app()
 
     def _idle_when_still(self) -> None:
         """Let hello_imgui idle (no redraw until an input, IDLE_FPS at most) only while nothing on
         screen moves by itself: playback, a run, a file being opened, a live edit, a band on its way."""
-        if self.runner is None or self.script.frames is not None:
+        if self.runner is None or self.limit.frames is not None:
             return
         st = self.state
         moving = st.view.playing or st.runs.running() or self.opening is not None
         hello_imgui.get_runner_params().fps_idling.enable_idling = not (
             moving or st.live.busy() or st.heat.pending()
         )
-
-    def _run_script(self) -> None:
-        s = self.script
-        st = self.state
-        if s.frames is None:
-            return
-        if s.optimize and self.frame == 2:
-            st.optimize()
-            s.done.append("optimize")
-        if s.scrub_and_adopt and st.run is not None:
-            if self.frame == s.frames - 6:
-                st.stop_optimization()
-                st.preview(max(len(st.run.iterate_indices(False)) // 2, 0))
-                s.done.append("scrub")
-            if self.frame == s.frames - 3:
-                st.adopt()
-                s.done.append("adopt")
-        if s.steps and self.frame > 2 and self._step(s.steps[0]):
-            s.done.append(s.steps.pop(0))
-            self._step_since = self.frame
-        if self.frame >= s.frames or (not s.steps and s.done and self.frame - self._step_since > 8
-                                      and not s.optimize and not s.scrub_and_adopt):  # fmt: skip
-            hello_imgui.get_runner_params().app_shall_exit = True
-
-    def _step(self, step: str) -> bool:
-        """Play one scripted step; False while what it waits for has not happened yet."""
-        st = self.state
-        name, _, arg = step.partition(":")
-        run = st.run
-        if name in ("open", "reopen"):  # done once the file is open (or failed to)
-            if not self._open_step_started:
-                path = Path(arg) if name == "open" else st.document.path
-                if path is not None:
-                    self._open_path(path)
-                self._open_step_started = self.opening is not None
-                return not self._open_step_started
-            if self.opening is not None:
-                return False
-            self._open_step_started = False
-        elif name == "optimize":
-            st.optimize()
-        elif name == "algorithm":
-            st.options = replace(st.options, algorithm=arg)
-        elif name == "evaluations":
-            return run is None or run.status().evaluations >= int(arg) or not st.runs.running()
-        elif name == "stop":
-            st.stop_optimization()
-        elif name == "finished":
-            return run is None or (not st.runs.running() and (run.session is None or run.session.finished()))
-        elif name == "scrub" and run is not None:
-            indices = run.iterate_indices(st.runs.all_probes)
-            st.preview(round(float(arg) * max(len(indices) - 1, 0)))
-        elif name == "adopt":
-            st.adopt()
-        elif name == "save-as":
-            if not self.browser.active:  # through the file browser, as the animator would
-                self._save(as_new=True)
-                self.browser.text = arg
-                return False
-            self.browser.submit()
-        elif name == "save":
-            self._save(as_new=st.document.path is None)
-        elif name == "frames":
-            return self.frame - self._step_since >= int(arg)
-        return True
 
     def _shortcuts(self) -> None:
         io = imgui.get_io()
@@ -221,7 +137,9 @@ class EditorApp:
         if ctrl and imgui.is_key_pressed(imgui.Key.y, False):
             st.redo()
         if ctrl and imgui.is_key_pressed(imgui.Key.s, False):
-            self._save(as_new=io.key_shift or st.document.path is None)
+            self.save(as_new=io.key_shift or st.document.path is None)
+        if ctrl and imgui.is_key_pressed(imgui.Key.n, False):
+            self.new_scene()
         if ctrl and imgui.is_key_pressed(imgui.Key.o, False):
             self._open()
         if ctrl and imgui.is_key_pressed(imgui.Key.q, False):
@@ -256,7 +174,7 @@ class EditorApp:
             if save:
                 self.unsaved_then = None
                 imgui.close_current_popup()
-                self._save(as_new=st.document.path is None, then=then)
+                self.save(as_new=st.document.path is None, then=then)
             imgui.same_line()
             discard = imgui.button("Discard changes")
             if discard:
@@ -334,7 +252,7 @@ class EditorApp:
 
     def _ask_unsaved(self, then: Callable[[], None]) -> None:
         """Run ``then`` now if the document is saved, else once the animator saved or discarded it."""
-        if self.state.document.dirty and self.script.frames is None:
+        if self.state.document.dirty and self.limit.frames is None:
             self.unsaved_then = then
         else:
             then()
@@ -351,14 +269,25 @@ class EditorApp:
     def _open(self) -> None:
         """File > Open: asks about unsaved changes first, then for the file."""
         self._ask_unsaved(
-            lambda: self.browser.ask("open", "Open a scene", self._open_path, folder=self.state.doc.folder())
+            lambda: self.browser.ask("open", "Open a scene", self.open_path, folder=self.state.doc.folder())
         )
+
+    def new_scene(self) -> None:
+        """File > New: asks about unsaved changes first, as Open does; a file being opened is dropped."""
+
+        def new() -> None:
+            if self.opening is not None:
+                self.opening.cancel()
+                self.opening = None
+            self.state.new_scene()
+
+        self._ask_unsaved(new)
 
     def open_builtin(self, name: str) -> None:
         """File > Open built-in > NAME: asks about unsaved changes first, as Open does."""
-        self._ask_unsaved(lambda: self._open_path(Path(f"{BUILTIN_PREFIX}{name}")))
+        self._ask_unsaved(lambda: self.open_path(Path(f"{BUILTIN_PREFIX}{name}")))
 
-    def _open_path(self, path: Path) -> None:
+    def open_path(self, path: Path) -> None:
         """Read ``path`` on a thread, its progress in a prompt; the document changes once it is read."""
         if self.opening is not None:
             self.opening.cancel()
@@ -382,7 +311,7 @@ class EditorApp:
         except OSError as e:
             self.error = f"{opening.path}: {e.strerror or e}"
 
-    def _save(self, as_new: bool, then: Callable[[], None] | None = None) -> None:
+    def save(self, as_new: bool, then: Callable[[], None] | None = None) -> None:
         """Save (or Save as, through the file dialog); ``then`` runs once the scene is on disk."""
         st = self.state
         path = st.document.path
@@ -407,13 +336,15 @@ class EditorApp:
         st = self.state
         file_menu = imgui.begin_menu("File")
         if file_menu:
+            if imgui.menu_item("New", "Ctrl+N", False)[0]:
+                self.new_scene()
             if imgui.menu_item("Open / import...", "Ctrl+O", False)[0]:
                 self._open()
             files = recent()
             if imgui.begin_menu("Open recent", bool(files)):
                 for k, path in enumerate(files):
                     if imgui.menu_item(f"{path.name}##recent{k}", "", False)[0]:
-                        self._ask_unsaved(functools.partial(self._open_path, path))
+                        self._ask_unsaved(functools.partial(self.open_path, path))
                     imgui.set_item_tooltip(str(path))
                 imgui.end_menu()
             builtin_menu = imgui.begin_menu("Open built-in")
@@ -424,9 +355,9 @@ class EditorApp:
                         self.open_builtin(name)
                 imgui.end_menu()
             if imgui.menu_item("Save", "Ctrl+S", False)[0]:
-                self._save(as_new=st.document.path is None)
+                self.save(as_new=st.document.path is None)
             if imgui.menu_item("Save as...", "Ctrl+Shift+S", False)[0]:
-                self._save(as_new=True)
+                self.save(as_new=True)
             imgui.separator()
             if imgui.menu_item("Quit", "Ctrl+Q", False)[0]:
                 self._ask_unsaved(self._quit)  # unsaved changes: save, discard or cancel first
@@ -499,7 +430,7 @@ class EditorApp:
             imgui.text_disabled(fps)
 
     def confirm_exit(self) -> bool:
-        if self.state.document.dirty and self.script.frames is None and not self.quitting:
+        if self.state.document.dirty and self.limit.frames is None and not self.quitting:
             self.state.pending_close = True
             return False
         return True
@@ -509,61 +440,11 @@ class EditorApp:
         self.viewport.init_gl()
 
     def before_exit(self) -> None:
-        self.final_report = self.report()
         self.state.close_run()
         self.viewport.release()
-        if self.script.frames is not None or not self.state.document.dirty:
+        if self.limit.frames is not None or not self.state.document.dirty:
             self.state.files.discard_autosave()  # nothing to recover (a scripted session is no crash)
         self.state.files.close()
-
-    def report(self) -> dict[str, Any]:
-        st = self.state
-        run = st.run
-
-        def stats(ts: list[float]) -> tuple[float, float, int]:
-            s = sorted(ts) or [0.0]
-            return 1e3 * s[len(s) // 2], 1e3 * s[min(int(len(s) * 0.99), len(s) - 1)], len(ts)
-
-        session = run.session if run is not None else None
-        if run is not None and session is not None and not st.runs.running():
-            session.finished(10.0)  # a worker process may still be sending its last iterates
-        evaluations = run.status().evaluations if run is not None else 0  # read before the history's size
-        pairs = list(zip(self.frame_times, self.frame_running, strict=True))[5:]
-        times = sorted(t for t, _ in pairs) or [0.0]
-        solving = stats([t for t, r in pairs if r])
-        idle = stats([t for t, r in pairs if not r])
-        cpu = list(zip(self.frame_cpu, self.frame_running, strict=True))[5:]
-        idle_cpu = stats([c for c, r in cpu if not r])
-        return {
-            "solving_ms_median": solving[0],
-            "solving_ms_p99": solving[1],
-            "solving_frames": solving[2],
-            "idle_ms_median": idle[0],
-            "idle_ms_p99": idle[1],
-            "idle_frames": idle[2],
-            "idle_cpu_ms_median": idle_cpu[0],  # all threads' CPU a frame: the work, whatever the load
-            "frames": self.frame,
-            "script": self.script.done,
-            "dirty": st.document.dirty,
-            "undo": st.document.undo_label(),
-            "path": str(st.document.path) if st.document.path else None,
-            "message": st.message,
-            "notes": list(st.notes),
-            "evaluations": evaluations,
-            "run_seconds": run.status().elapsed if run is not None else 0.0,
-            "solving_ms_p95": _percentile([t for t, r in pairs if r], 0.95),
-            "iterates": len(session.history) if session is not None else 0,
-            "frame_ms_median": 1e3 * times[len(times) // 2],
-            "frame_ms_p99": 1e3 * times[min(int(len(times) * 0.99), len(times) - 1)],
-            "viewport_warnings": self.viewport.warnings,
-            "viewport_renders": self.viewport.renders,
-        }
-
-
-def _percentile(times: list[float], q: float) -> float:
-    """The ``q`` quantile of frame times, in milliseconds (0 with none)."""
-    s = sorted(times) or [0.0]
-    return 1e3 * s[min(int(len(s) * q), len(s) - 1)]
 
 
 def _layout(app: EditorApp) -> tuple[list[Any], list[Any]]:
@@ -603,10 +484,36 @@ def window_geometry(
     params.restore_previous_geometry = size is None and not scripted
 
 
-def run_editor(
+@dataclass
+class EditorWindow:
+    """The editor and its window's runner, made but not yet shown (:func:`open_editor`): ``run``
+    shows it until it closes. Between the two, a caller may chain its own callbacks onto ``runner``'s
+    (a test-side driver plays scripted sessions and times frames that way: tests/gui/scripted.py)."""
+
+    app: EditorApp
+    runner: hello_imgui.RunnerParams
+
+    def run(self) -> int:
+        headless = not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")
+        if headless and sys.platform.startswith("linux"):
+            raise InputError(
+                "DISPLAY", "", "no display to open the editor on; run it on a desktop (or under xvfb-run), "
+                "or use the headless commands: optimo-rt optimize | render | info"
+            )  # fmt: skip
+        try:
+            immapp.run(self.runner, add_ons_params=immapp.AddOnsParams(with_implot=True))
+        except RuntimeError as e:
+            raise InputError("window", "", f"the editor's window could not be opened: {e}") from None
+        screenshot = self.app.limit.screenshot
+        if screenshot is not None:
+            write_png(screenshot, hello_imgui.final_app_window_screenshot())
+        return 0
+
+
+def open_editor(
     scene: Scene,
     path: Path | None,
-    script: Script,
+    limit: FrameLimit | None = None,
     size: tuple[int, int] | None = None,
     binding: str = "ctypes",
     worker: Worker = DEFAULT_WORKER,
@@ -614,10 +521,11 @@ def run_editor(
     notes: tuple[str, ...] = (),
     source: Path | None = None,
     worker_nice: int = EDITOR_WORKER_NICE,
-) -> int:
-    """Open the editor on ``scene`` (``notes``: its import's warnings, shown in the window; ``source``:
-    the file it was read from; ``size``: the window's, else as it was last closed); returns when its
-    window closes."""
+) -> EditorWindow:
+    """The editor on ``scene`` (``notes``: its import's warnings, shown in the window; ``source``: the
+    file it was read from; ``size``: the window's, else as it was last closed), ready to run."""
+    limit = limit or FrameLimit()
+    scripted = limit.frames is not None
     state = EditorState(scene, path, source)
     state.notes.extend(notes)
     state.import_notes = list(notes)
@@ -626,11 +534,11 @@ def run_editor(
     state.options = replace(state.options, binding=binding, worker_nice=worker_nice, plugins=plugins)
     state.worker = worker
     sys.setswitchinterval(0.001)
-    recovered = find_autosaves() if script.frames is None else None
-    app = EditorApp(state, script, recovered)
+    recovered = find_autosaves() if not scripted else None
+    app = EditorApp(state, limit, recovered)
     rp = hello_imgui.RunnerParams()
     rp.app_window_params.window_title = "optimo-rt"
-    window_geometry(rp.app_window_params, size, scripted=script.frames is not None)
+    window_geometry(rp.app_window_params, size, scripted=scripted)
     rp.imgui_window_params.default_imgui_window_type = (
         hello_imgui.DefaultImGuiWindowType.provide_full_screen_dock_space
     )
@@ -639,12 +547,12 @@ def run_editor(
     rp.imgui_window_params.show_status_fps = False  # the status line draws its own, after the message
     rp.imgui_window_params.remember_status_bar_settings = False  # not turned on again by a saved ShowFps
     rp.imgui_window_params.enable_viewports = False
-    rp.fps_idling.enable_idling = script.frames is None  # scripted frames never wait for input
+    rp.fps_idling.enable_idling = not scripted  # scripted frames never wait for input
     rp.fps_idling.fps_idle = IDLE_FPS
     rp.renderer_backend_options.open_gl_options.anti_aliasing_samples = 0
     rp.ini_folder_type = hello_imgui.IniFolderType.app_user_config_folder
     rp.ini_filename = "optimo-rt/layout.ini"
-    if script.frames is not None:
+    if scripted:
         rp.ini_disable = True
     app.runner = rp
     splits, windows = _layout(app)
@@ -658,19 +566,4 @@ def run_editor(
     rp.callbacks.confirm_exit = app.confirm_exit
     rp.callbacks.before_imgui_render = app.backdrop.end_frame
     app.backdrop.active = True
-    headless = not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY")
-    if headless and sys.platform.startswith("linux"):
-        raise InputError(
-            "DISPLAY", "", "no display to open the editor on; run it on a desktop (or under xvfb-run), "
-            "or use the headless commands: optimo-rt optimize | render | info"
-        )  # fmt: skip
-    try:
-        immapp.run(rp, add_ons_params=immapp.AddOnsParams(with_implot=True))
-    except RuntimeError as e:
-        raise InputError("window", "", f"the editor's window could not be opened: {e}") from None
-    if script.screenshot is not None:
-        shot = hello_imgui.final_app_window_screenshot()
-        write_png(script.screenshot, shot)
-    if script.report is not None:
-        script.report.write_text(json.dumps(app.final_report, indent=2))
-    return 0
+    return EditorWindow(app, rp)

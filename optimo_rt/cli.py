@@ -50,6 +50,7 @@ from optimo_rt.solver.start_check import check_start
 from optimo_rt.solver.vocabulary import DEFAULT_WORKER, WORKERS
 
 if TYPE_CHECKING:
+    from optimo_rt.app import EditorWindow
     from optimo_rt.model.key_reduction import ReductionReport
 
 EXIT_INPUT = 2
@@ -460,7 +461,12 @@ def _torque_tint(scene: Scene, source: str) -> Callable[[float], np.ndarray]:
 
 
 def cmd_gui(args: argparse.Namespace) -> int:
-    from optimo_rt.app import Script, run_editor
+    return editor_window(args).run()
+
+
+def editor_window(args: argparse.Namespace) -> EditorWindow:
+    """The editor of the ``gui`` command's arguments, ready to run (its scene read, its options checked)."""
+    from optimo_rt.app import FrameLimit, open_editor
     from optimo_rt.plugins import load_plugin
     from optimo_rt.ui.files import import_note
 
@@ -481,25 +487,16 @@ def cmd_gui(args: argparse.Namespace) -> int:
     if args.frames is not None and args.frames < 1:
         raise InputError("--frames", str(args.frames), "must be at least 1")
     path = native_path(args.scene)  # Save writes back only to a file in optimo-rt's own format
-    script = Script(
-        frames=args.frames,
-        optimize=args.optimize,
-        scrub_and_adopt=args.scrub_and_adopt,
-        screenshot=Path(args.screenshot) if args.screenshot else None,
-        report=Path(args.report) if args.report else None,
-        steps=[step for step in (args.session or "").split(";") if step],
-    )
-    if script.steps and script.frames is None:
-        raise InputError("--session", args.session, "needs --frames N (the most frames it may take)")
-    if script.screenshot is not None and script.frames is None:
+    limit = FrameLimit(args.frames, Path(args.screenshot) if args.screenshot else None)
+    if limit.screenshot is not None and limit.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
-    asked = (("--screenshot", args.screenshot), ("--report", args.report))
-    check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
+    if args.screenshot is not None:
+        check_outputs([Output("--screenshot", args.screenshot)], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
     source = Path(args.scene).resolve() if Path(args.scene).is_file() else None  # Save as starts beside it
     size = _parse_size(args.size) if args.size else None  # none asked for: as the window was last closed
-    return run_editor(
-        scene, path, script, size, args.solver_binding, args.worker, plugins, tuple(notes),
+    return open_editor(
+        scene, path, limit, size, args.solver_binding, args.worker, plugins, tuple(notes),
         source, *(() if args.worker_nice is None else (args.worker_nice,)),
     )  # fmt: skip
 
@@ -917,16 +914,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--frames", type=int, help="run this many frames, then exit (scripts and tests)")
     g.add_argument("--screenshot", help="with --frames: save the last frame as PNG")
-    g.add_argument("--optimize", action="store_true", help="start an optimization at once")
-    g.add_argument(
-        "--scrub-and-adopt", action="store_true", help="with --frames: scrub back and adopt at the end"
-    )
-    g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
-    g.add_argument(
-        "--session", metavar="STEPS", help="with --frames: a scripted session, steps separated by ';' "
-        "(open:PATH algorithm:NAME optimize evaluations:N stop finished scrub:FRACTION adopt save-as:PATH "
-        "save reopen frames:N)"
-    )  # fmt: skip
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
     g.add_argument("--worker-nice", type=int, help=argparse.SUPPRESS)  # benchmarks/solver_share.py
     g.add_argument(

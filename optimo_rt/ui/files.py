@@ -109,6 +109,14 @@ class FileController:
         self.began = time.time()
         self._autosaved = scene
 
+    def new(self, scene: Scene) -> None:
+        """Make ``scene`` a new, untitled document (no file: Save asks for a name)."""
+        self.discard_autosave()
+        self.doc.replace_document(scene, None)
+        self.began = time.time()
+        self.serial = next(_SERIALS)
+        self._autosaved = scene
+
     def save(self, path: Path | None = None) -> Path:
         """Write the document (atomically) to ``path`` or its own file; OSError / ValueError on failure."""
         target = path or self.doc.document.path

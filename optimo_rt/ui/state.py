@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
+from optimo_rt.model.builtin import BUILTIN, DEFAULT
 from optimo_rt.model.commands import Document
 from optimo_rt.model.key_reduction import ReductionReport, reduce_keys_report
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
@@ -41,6 +42,7 @@ if TYPE_CHECKING:  # its prompt draws with imgui; nothing here does
 __all__ = ["FOLLOW_SECONDS", "EditorState", "HeatBand", "OptimizerRun", "ViewState"]
 
 MAX_DEFAULT_SELECTION = 8
+UNTITLED = "untitled"  # a new document's name (File > New): Save as proposes untitled.json
 
 
 FrameRequest = Literal["clip", "pose"]  # what the viewport frames next
@@ -315,6 +317,12 @@ class EditorState:
         """Open ``path`` as the document (InputError when it cannot be read; the old one stays)."""
         warnings = self.files.open(path)
         self._opened(path, warnings)
+
+    def new_scene(self) -> None:
+        """File > New: the default character (the waving figure) as a new, untitled document."""
+        self.files.new(replace(BUILTIN[DEFAULT](), name=UNTITLED))
+        self.new_document()
+        self.message = "new scene (untitled): the default character"
 
     def take_opened(self, opened: OpenedScene) -> None:
         """Make a scene opened on a thread (ui/open_progress.py) the document, its heat band's scale

@@ -19,7 +19,7 @@ CHILD = """
 import sys
 from optimo_rt.ui import backdrop
 backdrop.CLEAR_PAINTS = {clear_paints}
-from optimo_rt.cli import main
+from tests.gui.scripted import main
 sys.exit(main(sys.argv[1:]))
 """
 

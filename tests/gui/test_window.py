@@ -1,6 +1,7 @@
 """The real editor in a real window under Xvfb: optimize, scrub, adopt, then look at the screenshot.
 
-Runs the app in its own process (a process that made an EGL context must not open a GLX window).
+Runs the app in its own process (a process that made an EGL context must not open a GLX window), through
+the test-side driver tests/gui/scripted.py.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ def _run_app(display: str, tmp_path: Path, *args: str, name: str = "shot") -> tu
     env = dict(os.environ, DISPLAY=display, HOME=str(tmp_path), XDG_STATE_HOME=str(tmp_path / "state"),
                PYTHONPATH=str(ROOT), OPTIMO_RT_NO_NATIVE_DIALOGS="1")  # fmt: skip
     proc = subprocess.run(
-        [sys.executable, "-m", "optimo_rt", "gui", *args, "--screenshot", str(shot), "--report", str(report)],
+        [sys.executable, "-m", "tests.gui.scripted", *args, "--screenshot", str(shot), "--report", str(report)],
         env=env, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from optimo_rt.app import EditorApp, Script
+from optimo_rt.app import EditorApp
 from optimo_rt.io.scenes import save_scene
 from optimo_rt.model.builtin import fox_tail
 from optimo_rt.model.terms import TermSpec
@@ -32,7 +32,7 @@ def elsewhere(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 
 def _app(st: EditorState) -> EditorApp:
-    app = EditorApp(st, Script())
+    app = EditorApp(st)
     app.browser.use_native = False
     return app
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from imgui_bundle import imgui
 
-from optimo_rt.app import EditorApp, Script
+from optimo_rt.app import EditorApp
 from optimo_rt.io.scenes import load_scene, save_scene
 from optimo_rt.model.builtin import fox_tail, waving
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
@@ -201,7 +201,7 @@ def _peak_torque_cost(scene: Scene) -> float:
 
 
 def _app(st: EditorState, directory: Path) -> EditorApp:
-    app = EditorApp(st, Script())
+    app = EditorApp(st)
     app.browser.use_native = False  # as on a desktop with no zenity / kdialog
     app.browser.directory = directory
     app.exit_app = lambda: None  # type: ignore[method-assign]
@@ -786,7 +786,7 @@ def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
     st.open(stick)
     assert st.document.path is None  # Save never overwrites the imported file
     app = _app(st, work)
-    app._save(as_new=True)
+    app.save(as_new=True)
     assert (
         app.browser.directory == stick.parent.resolve()
         and app.browser.text == "scene-stick-figure-optimo-rt.json"
@@ -803,7 +803,7 @@ def test_save_as_on_a_recovered_import_starts_beside_the_imported_file(
     app = _app(again, work)
     app._recover(found[0])
     assert again.document.scene.name == st.document.scene.name and again.document.dirty
-    app._save(as_new=True)
+    app.save(as_new=True)
     assert app.browser.directory == stick.parent.resolve()
     assert app.browser.text == "scene-stick-figure-optimo-rt.json"  # not the import itself
 
@@ -816,3 +816,40 @@ def test_save_as_suggests_an_imports_name_as_a_scene_beside_it(tmp_path: Path) -
     assert DocumentController(waving(), None, optimo).save_suggestion() == tmp_path / "take-optimo-rt.json"
     assert DocumentController(waving(), own).save_suggestion() == own  # its own file
     assert DocumentController(waving()).save_suggestion() == Path(f"{waving().name}.json")
+
+
+def test_file_new_asks_about_unsaved_changes_then_gives_an_untitled_default_scene(
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    st = EditorState(fox_tail(), worker="thread")
+    st.edit(_edited(st.document.scene), "edit")
+    app = _app(st, tmp_path)
+    draw = menus_frame(app)
+    for _ in range(3):
+        gui.frame(draw)
+    gui.click(draw, items["File"])
+    gui.frame(draw)
+    gui.click(draw, items["New"])
+    assert app.unsaved_then is not None and st.document.undo_label() == "edit"  # it asks first
+    gui.frame(draw)
+    gui.click(draw, items["Cancel"])
+    assert st.document.undo_label() == "edit" and st.document.dirty  # Cancel keeps the work
+    gui.click(draw, items["File"])
+    gui.frame(draw)
+    gui.click(draw, items["New"])
+    gui.frame(draw)
+    gui.click(draw, items["Discard changes"])
+    expected = waving()  # the default character, as a fresh launch has it
+    doc = st.document
+    assert doc.scene.name == "untitled" and doc.path is None and not doc.dirty and doc.undo_label() is None
+    assert [r.label(expected.rig) for r in expected.channel_refs()] == [
+        r.label(doc.scene.rig) for r in doc.scene.channel_refs()
+    ]
+    assert st.doc.save_suggestion() == Path("untitled.json") and st.doc.folder() is None
+    assert st.view.time == expected.min_frame and st.run is None
+    # a saved (clean) document: Ctrl+N makes the new scene at once, no prompt
+    save_scene(fox_tail(), tmp_path / "fox.json")
+    st.open(tmp_path / "fox.json")
+    gui.frame(draw)
+    gui.key(draw, imgui.Key.n, mods=("ctrl",))
+    assert app.unsaved_then is None and st.document.scene.name == "untitled" and st.document.path is None

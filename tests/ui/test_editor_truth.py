@@ -352,7 +352,7 @@ def test_a_click_at_optimize_during_a_run_never_restarts_it(gui: HeadlessImGui) 
 def test_an_unreadable_autosave_is_shown_inside_the_window_and_can_be_discarded(
     gui: HeadlessImGui, tmp_path: Path, items: Items
 ) -> None:
-    from optimo_rt.app import EditorApp, Script
+    from optimo_rt.app import EditorApp
     from tests.ui.headless import SIZE
 
     left = tmp_path / "left.optimo-autosave"
@@ -360,7 +360,7 @@ def test_an_unreadable_autosave_is_shown_inside_the_window_and_can_be_discarded(
     error = "not a scene: " + "expected a value at line 1 column 3; " * 8  # a long reason
     st = EditorState(fox_tail(), worker="thread")
     app = EditorApp(
-        st, Script(), [files.Autosave(left, None, "untitled (started earlier)", "12:00", None, error)]
+        st, None, [files.Autosave(left, None, "untitled (started earlier)", "12:00", None, error)]
     )
     for _ in range(3):
         gui.frame(app.show_gui)
@@ -375,7 +375,7 @@ def test_an_unreadable_autosave_is_shown_inside_the_window_and_can_be_discarded(
 def test_recent_files_newest_first_without_the_gone_and_open_from_the_file_menu(
     items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    from optimo_rt.app import EditorApp, Script
+    from optimo_rt.app import EditorApp
     from optimo_rt.ui.recent import RECENT_MAX, recent, remember
 
     paths = [tmp_path / f"take{k}.json" for k in range(RECENT_MAX + 2)]
@@ -393,7 +393,7 @@ def test_recent_files_newest_first_without_the_gone_and_open_from_the_file_menu(
     assert recent() == [p.resolve() for p in reversed(paths[2:])][:RECENT_MAX]
     # File > Open recent lists them by name and opens one
     st = EditorState(fox_tail(), worker="thread")
-    app = EditorApp(st, Script())
+    app = EditorApp(st)
     draw = menus_frame(app)
 
     for _ in range(2):

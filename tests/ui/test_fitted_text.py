@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 from imgui_bundle import imgui
 
-from optimo_rt.app import EditorApp, Script
+from optimo_rt.app import EditorApp
 from optimo_rt.model.builtin import fox_tail
 from optimo_rt.model.terms import TermSpec
 from optimo_rt.solver.session import SolverOptions
@@ -29,7 +29,7 @@ def test_a_long_status_message_stops_before_the_frame_rate_and_shows_in_full_on_
     items: Items, gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     st = EditorState(fox_tail(), worker="thread")
-    app = EditorApp(st, Script())
+    app = EditorApp(st)
     message = "optimization failed: " + "a very long error from deep inside the solver, " * 6
     st.message = message
     tips: list[str] = []
@@ -80,7 +80,7 @@ def test_hello_imgui_s_own_fps_readout_is_kept_off_so_it_never_prints_over_the_s
     from imgui_bundle import hello_imgui
 
     st = EditorState(fox_tail(), worker="thread")
-    app = EditorApp(st, Script())
+    app = EditorApp(st)
     app.runner = hello_imgui.RunnerParams()
     app.runner.imgui_window_params.show_status_fps = True  # as the View menu's item sets it
 

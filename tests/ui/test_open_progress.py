@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from imgui_bundle import imgui
 
-from optimo_rt.app import EditorApp, Script
+from optimo_rt.app import EditorApp
 from optimo_rt.io.scenes import load_scene, save_scene
 from optimo_rt.model.builtin import fox_tail, waving
 from optimo_rt.model.scene import Scene
@@ -30,7 +30,7 @@ def state_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 
 def _app(st: EditorState) -> EditorApp:
-    app = EditorApp(st, Script())
+    app = EditorApp(st)
     app.exit_app = lambda: None  # type: ignore[method-assign]
     return app
 
@@ -69,7 +69,7 @@ def test_the_file_is_read_and_its_band_evaluated_off_the_ui_thread(
     st = EditorState(fox_tail())
     app = _app(st)
     evaluations = _ui_thread_evaluations(monkeypatch)
-    app._open_path(path)
+    app.open_path(path)
     assert app.opening is not None and app.opening.wait(60)
     assert st.document.scene.name == fox_tail().name  # the old document until the UI thread takes it
     app.poll_opening()
@@ -147,7 +147,7 @@ def test_a_file_that_cannot_be_read_is_one_error_line_and_the_old_document_stays
     bad.write_text('{"format": "optimo-rt", "version": 1, "rig": ')
     st = EditorState(fox_tail())
     app = _app(st)
-    app._open_path(bad)
+    app.open_path(bad)
     assert app.opening is not None and app.opening.wait(60)
     app.poll_opening()
     assert app.error and "\n" not in app.error and "broken.json" in app.error
