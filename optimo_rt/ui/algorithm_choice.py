@@ -11,8 +11,9 @@ from typing import TYPE_CHECKING
 
 from imgui_bundle import imgui
 
-from optimo_rt.solver.problem import Problem
-from optimo_rt.solver.session import AUTO, SolverOptions, default_algorithm
+from optimo_rt.errors import InputError
+from optimo_rt.solver.problem import Problem, nothing_free
+from optimo_rt.solver.session import AUTO, SolverOptions, check_problem_size, default_algorithm
 from optimo_rt.ui.text_fit import wrapped_disabled
 
 if TYPE_CHECKING:
@@ -43,12 +44,34 @@ def choice(algorithm: str) -> Choice:
     return next((c for c in CHOICES if c.algorithm == algorithm), Choice(algorithm, algorithm, ""))
 
 
-def resolve(problem: Problem, options: SolverOptions) -> tuple[SolverOptions, str]:
-    """The options a run of ``problem`` uses (Auto resolved) and the panel's line on the algorithm."""
-    if options.algorithm == AUTO:
-        algorithm, why = default_algorithm(problem)
-        return replace(options, algorithm=algorithm), f"Auto: {why}"
-    return options, f"{choice(options.algorithm).name}, as chosen"
+def refusal(problem: Problem, algorithm: str) -> str:
+    """Why ``algorithm`` cannot run ``problem`` ("" when it can, and for Auto, which takes any scene;
+    a scene with nothing to optimize is no algorithm's to refuse: the run says why)."""
+    if algorithm == AUTO or nothing_free(problem):
+        return ""
+    try:
+        check_problem_size(problem, SolverOptions(algorithm=algorithm), "")
+    except InputError as e:
+        return e.message.rstrip(": ")
+    return ""
+
+
+def fallback_note(algorithm: str, why: str) -> str:
+    """The note shown where a chosen algorithm gave way to Auto."""
+    return f"{why}: the algorithm is Auto again (it was {choice(algorithm).name})"
+
+
+def resolve(problem: Problem, options: SolverOptions) -> tuple[SolverOptions, str, bool]:
+    """The options a run of ``problem`` uses (Auto resolved), the panel's line on the algorithm, and
+    whether the chosen algorithm could not run it and Auto took its place (never a failing run)."""
+    why = refusal(problem, options.algorithm)
+    if options.algorithm == AUTO or why:
+        algorithm, reason = default_algorithm(problem)
+        note = f"Auto: {reason}"
+        if why:
+            note = f"{fallback_note(options.algorithm, why)}. {note}"
+        return replace(options, algorithm=algorithm), note, bool(why)
+    return options, f"{choice(options.algorithm).name}, as chosen", False
 
 
 def gui_algorithm_combo(state: EditorState) -> None:

@@ -70,6 +70,7 @@ class OptimizerRun:
         self.session: Session | None = None
         self.error = ""
         self.algorithm_note = ""  # the algorithm the run uses and why (the panel's line)
+        self.fell_back_from = ""  # the algorithm chosen, where it could not run the scene and Auto ran
         self._lock = threading.Lock()
         self._stop = False
         self._weights: Weights | None = None  # asked for before the session existed
@@ -80,7 +81,9 @@ class OptimizerRun:
         """Build the problem, the MuJoCo models and the worker; then start it (unless stopped already)."""
         try:
             problem = build_problem(self.base)
-            self.options, self.algorithm_note = resolve_algorithm(problem, self.options)  # Auto: which
+            chosen = self.options.algorithm
+            self.options, self.algorithm_note, fell_back = resolve_algorithm(problem, self.options)
+            self.fell_back_from = chosen if fell_back else ""  # the choice could not run it: Auto did
             check_problem_size(problem, self.options, EDITOR_REMEDY)
             weights = self.base.settings.weights
             dynamics, self._dynamics = self._dynamics, None

@@ -26,6 +26,7 @@ from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.process import prestart as prestart_worker
 from optimo_rt.solver.session import AUTO, SolverOptions
 from optimo_rt.solver.vocabulary import DEFAULT_WORKER, Worker
+from optimo_rt.ui.algorithm_choice import fallback_note, refusal
 from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.files import FileController, import_note
@@ -289,6 +290,9 @@ class EditorState:
         """Called every frame: adopt a finished run's best into the document (one undo step); with the
         solver in a child process, one is kept started for the next run while none runs."""
         self.runs.poll()
+        run = self.run
+        if run is not None and run.fell_back_from and self.options.algorithm == run.fell_back_from:
+            self._choose_auto(run.algorithm_note)  # the run went on with Auto: the box says so too
         if self.worker == "process" and not self.runs.running():
             prestart_worker()
         said = self.live.poll(self.document, self.weights, self.runs.running())
@@ -337,6 +341,14 @@ class EditorState:
         self.message = f"opened {path.name}"
         if warnings:
             self.message = f"opened {path.name} with {len(warnings)} import warning(s)"
+        why = refusal(prepared.problem, self.options.algorithm) if prepared is not None else ""
+        if why:  # the algorithm chosen for the last document cannot run this one
+            self._choose_auto(f"{self.message}; {fallback_note(self.options.algorithm, why)}")
+
+    def _choose_auto(self, note: str) -> None:
+        """The chosen algorithm cannot run the document: Auto is the choice, and the status bar says why."""
+        self.options = replace(self.options, algorithm=AUTO)
+        self.message = note
 
     def show_import_notes(self) -> None:
         """Show the document's import warnings again (the prompt that lists them)."""

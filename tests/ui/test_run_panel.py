@@ -4,6 +4,7 @@ and Stop, and how a run's failure is worded for the editor."""
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import pytest
 from imgui_bundle import imgui
@@ -23,10 +24,10 @@ from tests.ui.headless import HeadlessImGui, optimized, settle_run, wait_until
 
 
 def _panel_lines(gui: HeadlessImGui, st: EditorState, monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """The lines the optimizer panel draws (imgui.text, its wrapped and coloured forms) in one frame."""
+    """The lines the optimizer panel draws (imgui.text, its wrapped, coloured and greyed forms) in one frame."""
     lines: list[str] = []
     with monkeypatch.context() as m:
-        for name in ("text", "text_wrapped", "text_colored"):
+        for name in ("text", "text_wrapped", "text_colored", "text_disabled"):
             draw = getattr(imgui, name)
 
             def record(*args: object, draw: object = draw) -> None:
@@ -164,31 +165,28 @@ def test_a_kernel_added_then_removed_after_a_run_is_no_steering_change(
     st.close_run()
 
 
-def test_a_run_too_large_for_bobyqa_says_so_in_the_panel_in_the_editors_words(
+def test_bobyqa_chosen_for_a_run_too_large_for_it_gives_way_to_auto_with_a_note(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     scene = fox_tail()
     n = build_problem(scene).n
     monkeypatch.setattr(session, "BOBYQA_MAX_PARAMETERS", n - 1)  # the Fox's case, on a small rig
     st = EditorState(scene, worker="thread")
-    st.options = SolverOptions(algorithm="bobyqa")
+    st.options = SolverOptions(algorithm="bobyqa", max_evaluations=5)
     st.optimize()
     run = st.run
     assert run is not None
-    wait_until(lambda: run.finished())
-    st.poll()
-    assert st.run is None and "optimization failed" in st.message
+    settle_run(st)  # never a failing run: it ran
+    assert not run.error and not st.runs.failure and run.status().evaluations > 0
+    assert run.options.algorithm == "lm"  # Auto's choice for a sum of squares on a small rig
+    assert st.options.algorithm == "auto"  # the box reads Auto again
     lines = _panel_lines(gui, st, monkeypatch)
-    assert "no optimization yet" not in lines
-    failure = next(s for s in lines if "too many for BOBYQA" in s)
-    assert f"{n} tangent parameters" in failure and "choose L-BFGS in Algorithm" in failure
-    assert "--algorithm" not in failure  # no command-line option in the editor
+    note = next(s for s in lines if "too many for BOBYQA" in s)
+    assert f"{n} tangent parameters" in note and f"at most {n - 1}" in note and "Auto again" in note
+    assert "--algorithm" not in note  # no command-line option in the editor
     with pytest.raises(InputError) as e:  # the command line keeps its own wording
         check_problem_size(build_problem(scene), SolverOptions(algorithm="bobyqa"))
     assert "--algorithm lbfgs" in e.value.message
-    st.options = SolverOptions(algorithm="lbfgs", max_evaluations=5)
-    st.optimize()  # the next run clears the failure
-    assert not any("too many for BOBYQA" in s for s in _panel_lines(gui, st, monkeypatch))
     st.close_run()
 
 
@@ -210,21 +208,47 @@ def test_levenberg_marquardt_from_the_panel_lands_one_undo_step(
     assert st.document.undo_label() is None  # one step: the run
 
 
-def test_levenberg_marquardt_on_an_ik_scene_is_refused_in_the_editors_words(
+def test_levenberg_marquardt_on_an_ik_scene_gives_way_to_auto_in_the_editors_words(
     gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from optimo_rt.model.builtin import conductor
 
     st = EditorState(conductor(), worker="thread")
-    st.options = SolverOptions(algorithm="lm")
+    st.options = SolverOptions(algorithm="lm", max_evaluations=5)
     st.optimize()
     run = st.run
-    if run is not None:
-        wait_until(lambda: run.finished())
-        st.poll()
+    assert run is not None
+    settle_run(st)
+    assert not run.error and run.options.algorithm == "bobyqa"  # IK: no least squares; BOBYQA takes it
+    assert st.options.algorithm == "auto" and "IK handles" in st.message
     lines = _panel_lines(gui, st, monkeypatch)
-    refusal = next(s for s in lines if "IK handles" in s)
-    assert "choose L-BFGS in Algorithm" in refusal and "--algorithm" not in refusal
+    note = next(s for s in lines if "IK handles" in s)
+    assert "Auto again" in note and "--algorithm" not in note
+
+
+def test_the_algorithm_chosen_for_one_document_falls_back_to_auto_on_opening_one_it_cannot_run(
+    gui: HeadlessImGui, tmp_path: Path
+) -> None:
+    from optimo_rt.app import EditorApp
+    from optimo_rt.io.scenes import save_scene
+    from optimo_rt.model.builtin import conductor
+
+    st = EditorState(fox_tail(), worker="thread")
+    st.options = SolverOptions(algorithm="lm")
+    app = EditorApp(st)
+    save_scene(conductor(), tmp_path / "conductor.json")
+    app.open_path(tmp_path / "conductor.json")
+    assert app.opening is not None and app.opening.wait(60)
+    app.poll_opening()
+    assert st.document.path == tmp_path / "conductor.json"
+    assert st.options.algorithm == "auto"  # before any run: the box reads Auto, the status bar why
+    assert "opened conductor.json" in st.message and "IK handles" in st.message and "Auto again" in st.message
+    save_scene(fox_tail(), tmp_path / "fox.json")
+    st.options = SolverOptions(algorithm="bobyqa")  # a choice the next document can run stays
+    app.open_path(tmp_path / "fox.json")
+    assert app.opening is not None and app.opening.wait(60)
+    app.poll_opening()
+    assert st.options.algorithm == "bobyqa" and st.message == "opened fox.json"
 
 
 def test_optimize_then_adopt_is_one_undo_step_and_the_panel_knows_it(
