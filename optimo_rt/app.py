@@ -25,6 +25,7 @@ from optimo_rt.io.scenes import BUILTIN_PREFIX
 from optimo_rt.model.builtin import BUILTIN
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver.vocabulary import DEFAULT_WORKER, Worker
+from optimo_rt.ui.animations import Animations
 from optimo_rt.ui.backdrop import Backdrop
 from optimo_rt.ui.curve_editor import CurveEditorView, gui_curve_editor
 from optimo_rt.ui.file_browser import FileBrowser
@@ -287,12 +288,13 @@ class EditorApp:
         """File > Open built-in > NAME: asks about unsaved changes first, as Open does."""
         self._ask_unsaved(lambda: self.open_path(Path(f"{BUILTIN_PREFIX}{name}")))
 
-    def open_path(self, path: Path) -> None:
-        """Read ``path`` on a thread, its progress in a prompt; the document changes once it is read."""
+    def open_path(self, path: Path, animation: str | None = None) -> None:
+        """Read ``path`` on a thread, its progress in a prompt; the document changes once it is read
+        (``animation``: which of a glTF's becomes the keys; None: the first)."""
         if self.opening is not None:
             self.opening.cancel()
         st = self.state
-        self.opening = SceneOpening(path, st.files.load, st.heat.physics_copy)
+        self.opening = SceneOpening(path, st.files.load, st.heat.physics_copy, animation)
 
     def poll_opening(self) -> None:
         """Every frame: a file read on its thread becomes the document (or its error line is shown)."""
@@ -347,6 +349,7 @@ class EditorApp:
                         self._ask_unsaved(functools.partial(self.open_path, path))
                     imgui.set_item_tooltip(str(path))
                 imgui.end_menu()
+            self._animation_menu()
             builtin_menu = imgui.begin_menu("Open built-in")
             if builtin_menu:
                 for name in BUILTIN:
@@ -391,6 +394,20 @@ class EditorApp:
             if notes:
                 st.show_import_notes()
             imgui.end_menu()
+
+    def _animation_menu(self) -> None:
+        """File > Animation: a glTF's animations, the document's checked; another re-opens the file
+        with it (asking about unsaved changes first)."""
+        animations = self.state.animations
+        if not imgui.begin_menu("Animation", animations.choice()):
+            if animations.choice():
+                imgui.set_item_tooltip(f"the animations of {animations.source}")
+            return
+        for name in animations.names:
+            chosen = imgui.menu_item(name, "", name == animations.chosen)[0]
+            if chosen and name != animations.chosen and animations.source is not None:
+                self._ask_unsaved(functools.partial(self.open_path, animations.source, name))
+        imgui.end_menu()
 
     def _reduce_keys(self) -> None:
         r = self.state.reduce_keys(self.reduce_tolerance)
@@ -521,14 +538,18 @@ def open_editor(
     notes: tuple[str, ...] = (),
     source: Path | None = None,
     worker_nice: int = EDITOR_WORKER_NICE,
+    animation: str | None = None,
 ) -> EditorWindow:
     """The editor on ``scene`` (``notes``: its import's warnings, shown in the window; ``source``: the
-    file it was read from; ``size``: the window's, else as it was last closed), ready to run."""
+    file it was read from, ``animation`` the glTF animation read of it; ``size``: the window's, else as
+    it was last closed), ready to run."""
     limit = limit or FrameLimit()
     scripted = limit.frames is not None
     state = EditorState(scene, path, source)
     state.notes.extend(notes)
     state.import_notes = list(notes)
+    if source is not None:
+        state.animations = Animations.of(source, animation)
     # The solver thread yields to the UI: nicer, and the GIL changes hands every millisecond
     # (the objective's numpy work holds it; MuJoCo and nlopt's C code release it).
     state.options = replace(state.options, binding=binding, worker_nice=worker_nice, plugins=plugins)

@@ -466,7 +466,7 @@ def cmd_gui(args: argparse.Namespace) -> int:
 
 def editor_window(args: argparse.Namespace) -> EditorWindow:
     """The editor of the ``gui`` command's arguments, ready to run (its scene read, its options checked)."""
-    from optimo_rt.app import FrameLimit, open_editor
+    from optimo_rt.app import EDITOR_WORKER_NICE, FrameLimit, open_editor
     from optimo_rt.plugins import load_plugin
     from optimo_rt.ui.files import import_note
 
@@ -497,7 +497,7 @@ def editor_window(args: argparse.Namespace) -> EditorWindow:
     size = _parse_size(args.size) if args.size else None  # none asked for: as the window was last closed
     return open_editor(
         scene, path, limit, size, args.solver_binding, args.worker, plugins, tuple(notes),
-        source, *(() if args.worker_nice is None else (args.worker_nice,)),
+        source, EDITOR_WORKER_NICE if args.worker_nice is None else args.worker_nice, args.animation,
     )  # fmt: skip
 
 

@@ -87,10 +87,11 @@ class FileController:
         self._writer = _Writer()
 
     # -- open and save -----------------------------------------------------------------------------
-    def load(self, path: Path) -> tuple[Scene, Path | None, list[str]]:
-        """Read a scene (InputError on failure); its warnings; the path Save may write back to."""
+    def load(self, path: Path, animation: str | None = None) -> tuple[Scene, Path | None, list[str]]:
+        """Read a scene (InputError on failure; ``animation``: a glTF's, else its first); its warnings;
+        the path Save may write back to."""
         warnings: list[str] = []
-        scene = load_scene(path, warn=warnings.append)
+        scene = load_scene(path, animation, warn=warnings.append)
         hint = reduction_hint(scene)
         if hint:
             warnings.append(hint)

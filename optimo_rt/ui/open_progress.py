@@ -21,11 +21,12 @@ from optimo_rt.errors import InputError
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver import workers
 from optimo_rt.solver.dynamics import Dynamics
+from optimo_rt.ui.animations import Animations
 from optimo_rt.ui.heat_band import PREPARE_STAGES, PreparedScale, prepare_scale
 
 STAGES = ("reading the file", *PREPARE_STAGES)
 PROMPT = "Opening"
-Loader = Callable[[Path], tuple[Scene, Path | None, list[str]]]  # FileController.load
+Loader = Callable[[Path, str | None], tuple[Scene, Path | None, list[str]]]  # FileController.load
 
 
 class _Cancelled(Exception):
@@ -41,15 +42,24 @@ class OpenedScene:
     target: Path | None  # where Save writes it back (None: an import, Save as asks)
     warnings: list[str]
     prepared: PreparedScale  # its original motion evaluated: the heat band's scale
+    animations: Animations  # a glTF's animations (the one read among them); none for other files
 
 
 class SceneOpening:
     """One file being opened on a thread. UI thread: ``progress``, ``done``, ``take``, ``cancel``."""
 
-    def __init__(self, path: Path, load: Loader, physics: Callable[[Scene], Dynamics | None]) -> None:
+    def __init__(
+        self,
+        path: Path,
+        load: Loader,
+        physics: Callable[[Scene], Dynamics | None],
+        animation: str | None = None,
+    ) -> None:
         """``load``: reads a scene (InputError / OSError); ``physics``: a physics model of the thread's
-        own for a scene's rig, where one is at hand (the heat band's copy), else None."""
+        own for a scene's rig, where one is at hand (the heat band's copy), else None; ``animation``:
+        which of a glTF's animations becomes the keys (None: the first)."""
         self.path = path
+        self.animation = animation
         self.began = time.monotonic()
         self.cancelled = False
         self._stage = 0
@@ -61,10 +71,11 @@ class SceneOpening:
 
     def _work(self) -> None:
         try:
-            scene, target, warnings = self._load(self.path)
+            scene, target, warnings = self._load(self.path, self.animation)
+            animations = Animations.of(self.path, self.animation)
             dynamics = self._physics(scene)
             prepared = prepare_scale(scene, dynamics, self._begin)
-            self._result = OpenedScene(self.path, scene, target, warnings, prepared)
+            self._result = OpenedScene(self.path, scene, target, warnings, prepared, animations)
         except (InputError, OSError) as e:
             self._error = e
         except _Cancelled:

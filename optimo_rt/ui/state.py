@@ -27,6 +27,7 @@ from optimo_rt.solver.process import prestart as prestart_worker
 from optimo_rt.solver.session import AUTO, SolverOptions
 from optimo_rt.solver.vocabulary import DEFAULT_WORKER, Worker
 from optimo_rt.ui.algorithm_choice import fallback_note, refusal
+from optimo_rt.ui.animations import Animations
 from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.files import FileController, import_note
@@ -103,6 +104,7 @@ class EditorState:
         self.worker = worker
         self.pending_close = False
         self.live = LiveMode()  # opt-in: the tangents near moved keys re-optimized on release
+        self.animations = Animations()  # a glTF document's animations (File > Animation chooses one)
 
     # -- the pieces' state, as the windows read it ---------------------------------------------------
     @property
@@ -152,6 +154,7 @@ class EditorState:
         self.import_notes = []
         self.heat.reset(self.doc.opened, prepared)
         self.view = self._fresh_view(scene)
+        self.animations = Animations()  # a file opened says which it has (after this)
 
     # -- what is shown ---------------------------------------------------------------------------
     @classmethod
@@ -320,7 +323,7 @@ class EditorState:
     def open(self, path: Path) -> None:
         """Open ``path`` as the document (InputError when it cannot be read; the old one stays)."""
         warnings = self.files.open(path)
-        self._opened(path, warnings)
+        self._opened(path, warnings, animations=Animations.of(path, None))
 
     def new_scene(self) -> None:
         """File > New: the default character (the waving figure) as a new, untitled document."""
@@ -332,15 +335,25 @@ class EditorState:
         """Make a scene opened on a thread (ui/open_progress.py) the document, its heat band's scale
         already evaluated."""
         self.files.take(opened.path, opened.scene, opened.target)
-        self._opened(opened.path, opened.warnings, opened.prepared)
+        self._opened(opened.path, opened.warnings, opened.prepared, opened.animations)
 
-    def _opened(self, path: Path, warnings: list[str], prepared: PreparedScale | None = None) -> None:
+    def _opened(
+        self,
+        path: Path,
+        warnings: list[str],
+        prepared: PreparedScale | None = None,
+        animations: Animations | None = None,
+    ) -> None:
         self.new_document(prepared)
+        self.animations = animations or Animations()
         self.import_notes = [import_note(path, w) for w in warnings]
         self.notes.extend(self.import_notes)
         self.message = f"opened {path.name}"
         if warnings:
             self.message = f"opened {path.name} with {len(warnings)} import warning(s)"
+        if self.animations.choice():
+            count = len(self.animations.names)
+            self.message += f"; animation {self.animations.chosen!r} of {count} (File > Animation: another)"
         why = refusal(prepared.problem, self.options.algorithm) if prepared is not None else ""
         if why:  # the algorithm chosen for the last document cannot run this one
             self._choose_auto(f"{self.message}; {fallback_note(self.options.algorithm, why)}")

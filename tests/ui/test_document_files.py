@@ -853,3 +853,65 @@ def test_file_new_asks_about_unsaved_changes_then_gives_an_untitled_default_scen
     gui.frame(draw)
     gui.key(draw, imgui.Key.n, mods=("ctrl",))
     assert app.unsaved_then is None and st.document.scene.name == "untitled" and st.document.path is None
+
+
+def test_file_animation_chooses_another_of_a_gltfs_animations(
+    items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
+) -> None:
+    import pygltflib
+
+    from optimo_rt.io.gltf import scene_from_gltf
+    from tests.conftest import shared_file
+
+    fox = shared_file("gltf/Fox/glTF-Binary/Fox.glb")
+    names = [a.name for a in pygltflib.GLTF2().load(str(fox)).animations]  # the file's, read by pygltflib
+    assert names == ["Survey", "Walk", "Run"]
+    st = EditorState(fox_tail(), worker="thread")
+    app = _app(st, tmp_path)
+    draw = menus_frame(app)
+    gui.frame(draw)
+    gui.click(draw, items["File"])
+    gui.frame(draw)
+    assert "Animation" in items  # the menu is there, but greyed: the fox tail has no animations to choose
+    gui.click(draw, items["Animation"])
+    gui.frame(draw)
+    assert "Walk" not in items
+    gui.key(draw, imgui.Key.escape)
+    app.open_path(fox)
+    _opened(app)
+    assert st.animations.names == tuple(names) and st.animations.chosen == "Survey"  # the first
+    assert "animation 'Survey' of 3" in st.message
+    st.edit(_edited(st.document.scene), "edit")
+    for _ in range(2):
+        gui.frame(draw)
+    gui.click(draw, items["OK"])  # the import notes' prompt, read
+    gui.click(draw, items["File"])
+    gui.frame(draw)
+    gui.click(draw, items["Animation"])
+    gui.frame(draw)
+    assert all(n in items for n in names)
+    gui.click(draw, items["Walk"])
+    assert app.unsaved_then is not None and app.opening is None  # unsaved changes: it asks first
+    gui.frame(draw)
+    gui.click(draw, items["Discard changes"])
+    _opened(app)
+    walk, _ = scene_from_gltf(str(fox), "Walk")  # the importer's reading of that animation
+    doc = st.document.scene
+    assert st.animations.chosen == "Walk" and not st.document.dirty and st.document.undo_label() is None
+    assert (doc.min_frame, doc.max_frame) == (walk.min_frame, walk.max_frame)
+    ref = next(r for r in walk.channel_refs() if walk.channel(r).animated)
+    np.testing.assert_array_equal(doc.channel(ref).keys, walk.channel(ref).keys)
+    survey, _ = scene_from_gltf(str(fox), "Survey")
+    assert (survey.min_frame, survey.max_frame) != (walk.min_frame, walk.max_frame)  # another motion
+
+
+def test_the_animation_chosen_at_launch_is_the_one_the_menu_checks(state_home: Path) -> None:
+    from optimo_rt.cli import build_parser, editor_window
+    from tests.conftest import shared_file
+
+    fox = shared_file("gltf/Fox/glTF-Binary/Fox.glb")
+    window = editor_window(build_parser().parse_args(["gui", str(fox), "--animation", "Run", "--frames", "1"]))
+    animations = window.app.state.animations
+    assert animations.chosen == "Run" and animations.names == ("Survey", "Walk", "Run")
+    assert animations.source == fox.resolve()
+    window.app.state.close_run()

@@ -42,9 +42,9 @@ class _HeldLoader:
         self.release = threading.Event()
         self._load = st.files.load
 
-    def __call__(self, path: Path) -> tuple[Scene, Path | None, list[str]]:
+    def __call__(self, path: Path, animation: str | None) -> tuple[Scene, Path | None, list[str]]:
         assert self.release.wait(60)
-        return self._load(path)
+        return self._load(path, animation)
 
 
 def _ui_thread_evaluations(monkeypatch: pytest.MonkeyPatch) -> list[int]:
@@ -125,7 +125,7 @@ class _Recording(SceneOpening):
 def test_every_step_is_named_in_turn_with_the_fraction_done() -> None:
     seen = _Recording.seen = []
 
-    def load(path: Path) -> tuple[Scene, Path | None, list[str]]:
+    def load(path: Path, animation: str | None) -> tuple[Scene, Path | None, list[str]]:
         seen.append(("loaded", -1.0))
         return waving(), None, []
 
