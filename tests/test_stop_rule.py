@@ -43,7 +43,7 @@ def _session(objective: Objective, problem: Problem, options: SolverOptions, mon
             return v, (v, 0.0, 0.0), g
 
         def gauss_newton(
-            self, x: np.ndarray, checkpoint: object = None, sparse: bool = False
+            self, x: np.ndarray, checkpoint: object = None, sparse: bool = False, progress: object = None
         ) -> tuple[float, tuple[float, ...], np.ndarray, np.ndarray]:
             """The exact Hessian by differences of the gradient (a quadratic's Gauss-Newton matrix)."""
             h = 1e-4 * problem.scale

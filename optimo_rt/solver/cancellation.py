@@ -39,9 +39,18 @@ class StopAwareDynamics:
     """``inner`` (any :data:`~optimo_rt.solver.dynamics.Dynamics`) whose ``gradients`` ask
     ``cancelled()`` between slices of samples; everything else is ``inner``'s own."""
 
-    def __init__(self, inner: Dynamics, cancelled: Callable[[], bool], slice_samples: int | None = None):
+    def __init__(
+        self,
+        inner: Dynamics,
+        cancelled: Callable[[], bool],
+        slice_samples: int | None = None,
+        progress: Callable[[int, int], None] | None = None,
+    ):
+        """``progress(done, total)``: told the samples done of the gradient in flight, before its first
+        slice and after each."""
         self.inner = inner
         self.cancelled = cancelled
+        self.progress = progress
         chunk = int(getattr(inner, "copies", 1))  # MuJoCo's batched model: whole chunks per slice
         wanted = SLICE_SAMPLES if slice_samples is None else slice_samples
         self.slice_samples = chunk * max(1, round(wanted / chunk))
@@ -78,7 +87,11 @@ class StopAwareDynamics:
             ) -> tuple[FloatArray, FloatArray | None]:
                 return seeds(slice(start + (block.start or 0), start + block.stop), tau, pos)
 
+            if self.progress is not None:
+                self.progress(start, n)
             parts.append(self.inner.gradients(q[rows], qd[rows], qdd[rows], shifted, dofs))
+        if self.progress is not None:
+            self.progress(n, n)
         if len(parts) == 1:
             out = parts[0]
         else:

@@ -461,7 +461,11 @@ class Evaluator:
         return float(sum(values)), tuple(values), grad
 
     def gauss_newton(
-        self, x: FloatArray, checkpoint: Callable[[], None] | None = None, sparse: bool = False
+        self,
+        x: FloatArray,
+        checkpoint: Callable[[], None] | None = None,
+        sparse: bool = False,
+        progress: Callable[[int, int], None] | None = None,
     ) -> tuple[float, tuple[float, ...], FloatArray, Hessian]:
         """Total, terms, gradient and the Gauss-Newton matrix H ~ d2 total / dx2 (n, n): a dense array,
         or a sparse (CSC) one with ``sparse``.
@@ -473,6 +477,7 @@ class Evaluator:
         J comes from the torques' derivatives by each moved hinge (``InverseDynamics.jacobians``)
         times the curves' sensitivities, block of nodes by block (:mod:`optimo_rt.solver.gauss_newton`).
         ``checkpoint``: called between chunks and blocks; it may raise to give the evaluation up (a Stop).
+        ``progress(done, total)``: told the nodes done of all, before the first block and after each.
         """
         why = gauss_newton_refusal(self.problem)
         if why or not isinstance(self.dynamics, InverseDynamics):
@@ -504,6 +509,8 @@ class Evaluator:
         for start in range(0, nodes, block):
             if checkpoint is not None:
                 checkpoint()
+            if progress is not None:
+                progress(start, nodes)
             stop = min(start + block, nodes)
             rows = slice(start, stop)
             jac = self.dynamics.jacobians(
@@ -536,6 +543,8 @@ class Evaluator:
                     add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)
                     if jerks is not None:
                         add_diagonal_run(out, cols, jerks[m, :, 0], w_jerk, we_jerk)
+        if progress is not None:
+            progress(nodes, nodes)
         values, _, _ = self._terms(x, torque, positions if traj else None, motion)
         u = (x - p.x0) / p.scale
         scale = max(p.n, 1)

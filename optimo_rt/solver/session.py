@@ -94,6 +94,10 @@ class SessionStatus:
     checked_cost: float | None = None  # the best's total at CHECK_REFINE x the nodes, when a run ended
     check_relative_error: float | None = None  # |reported - checked| / |checked|
     checking: bool = False  # the run ended and its result check is still being evaluated
+    # the evaluation in flight (a gradient, a Gauss-Newton model): its samples done of all, (0, 0) when
+    # none is being counted (between evaluations, a derivative-free method's quick ones, the run ended)
+    samples_done: int = 0
+    samples_total: int = 0
 
 
 @dataclass(frozen=True)
@@ -262,6 +266,7 @@ class ThreadSession:
         self._run = 0  # counts the runs begun: a check reports only to the run it checks
         self._checks: list[threading.Thread] = []
         self._check_lock = threading.Lock()  # one check at a time uses the check's evaluator
+        self._samples = (0, 0)  # the evaluation in flight: samples done, of all (0, 0: none counted)
         # Built here (model compilation is setup, not optimization) but used only by the worker thread,
         # one run at a time.
         t0 = time.perf_counter()
@@ -272,7 +277,8 @@ class ThreadSession:
         # re-steered (BOBYQA's take one cost each; Levenberg-Marquardt's model needs MuJoCo's own)
         model = dynamics
         if self.options.algorithm in GRADIENT_ALGORITHMS:
-            model = cast(Dynamics, StopAwareDynamics(dynamics, self._interrupted))
+            aware = StopAwareDynamics(dynamics, self._interrupted, progress=self._samples_done)
+            model = cast(Dynamics, aware)
         self._evaluator = Evaluator(problem, self._weights, dynamics=model)
         # a non-finite start is an input error; a finite one is the run's first iterate (not evaluated twice)
         self._start: tuple[Weights, tuple[float, tuple[float, ...]]] = (
@@ -328,6 +334,11 @@ class ThreadSession:
     def stop(self) -> None:
         self._stop.set()
 
+    def _samples_done(self, done: int, total: int) -> None:
+        """The evaluation in flight has done ``done`` of its ``total`` samples (the status shows it)."""
+        with self._lock:
+            self._samples = (done, total)
+
     def _interrupted(self) -> bool:
         """Whether the evaluation in flight may be given up: the run was stopped or re-steered."""
         return self._stop.is_set() or bool(self._pending)
@@ -360,6 +371,7 @@ class ThreadSession:
     def status(self) -> SessionStatus:
         with self._lock:
             best = self._best
+            samples = self._samples if self._state is SessionState.RUNNING else (0, 0)
             elapsed = self._elapsed + (
                 time.perf_counter() - self._started_at if self._state is SessionState.RUNNING else 0.0
             )
@@ -380,6 +392,8 @@ class ThreadSession:
                 checked_cost=self._checked[0] if self._checked else None,
                 check_relative_error=self._checked[1] if self._checked else None,
                 checking=self._checking,
+                samples_done=samples[0],
+                samples_total=samples[1],
             )
 
     def finished(self, timeout: float = 0.0) -> bool:
@@ -509,7 +523,10 @@ class ThreadSession:
                 def gauss_newton(u: FloatArray, sparse: bool = sparse) -> tuple[float, FloatArray, Hessian]:
                     # its model (MuJoCo's own, not wrapped) asks between chunks whether the run goes on
                     x = self._steered_point(u)
-                    total, _, g, h = evaluator.gauss_newton(x, self._go_on, sparse=sparse)
+                    total, _, g, h = evaluator.gauss_newton(
+                        x, self._go_on, sparse=sparse, progress=self._samples_done
+                    )
+                    self._samples_done(0, 0)
                     return total, g * problem.scale, scaled(h, problem.scale)
 
                 result, raised = minimize_lm(
@@ -615,6 +632,7 @@ class ThreadSession:
         with self._lock:
             index = self._evaluations
             self._evaluations += 1
+            self._samples = (0, 0)  # the evaluation in flight is done
             best = self._best
             is_best = bool(np.isfinite(total)) and (
                 new_generation or best is None or best.generation != self._generation or total < best.total

@@ -239,14 +239,28 @@ def _revert_prompt(state: EditorState) -> None:
     imgui.end_popup()
 
 
+def progress_label(st: SessionStatus, budget: int) -> tuple[float, str]:
+    """The progress bar's fraction and text: evaluations of the budget, and while one evaluation of a
+    long clip runs (a gradient, a Gauss-Newton model: seconds), its samples done of all, counted in the
+    bar as that share of one evaluation."""
+    if st.state is not SessionState.RUNNING:
+        return 1.0, f"{st.evaluations} / {budget} evaluations"
+    label = f"{st.evaluations} / {budget} evaluations"
+    part = 0.0
+    if 0 < st.samples_total:
+        part = min(st.samples_done / st.samples_total, 1.0)
+        label += f", the next: {st.samples_done:,} / {st.samples_total:,} samples"
+    return min((st.evaluations + part) / budget, 1.0), label
+
+
 def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> None:
     """Evaluations against the budget, elapsed time, and once the run ends its reason and checked cost."""
     budget = max(state.options.max_evaluations, 1)
     if not run.ready and st.state is SessionState.RUNNING:
         imgui.progress_bar(0.0, imgui.ImVec2(-1, 0), "setting up the physics model...")
     else:
-        done = min(st.evaluations / budget, 1.0) if st.state is SessionState.RUNNING else 1.0
-        imgui.progress_bar(done, imgui.ImVec2(-1, 0), f"{st.evaluations} / {budget} evaluations")
+        done, label = progress_label(st, budget)
+        imgui.progress_bar(done, imgui.ImVec2(-1, 0), label)
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
     imgui.text_wrapped(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
     if state.runs.running():

@@ -4,6 +4,7 @@ and Stop, and how a run's failure is worded for the editor."""
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -365,3 +366,52 @@ def test_a_process_run_keeps_its_numbers_while_a_steering_command_is_on_its_way(
     finally:
         s.stop()
         s.close()
+
+
+def test_the_progress_bar_counts_the_samples_of_a_long_evaluation_and_never_says_nan(
+    gui: HeadlessImGui, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from optimo_rt.model.builtin import waving
+    from optimo_rt.solver import cancellation
+    from optimo_rt.solver.cost import Evaluator
+    from optimo_rt.solver.session import SessionState, SessionStatus
+    from tests.test_evaluation_progress import HeldDynamics, _model
+    from tests.ui.driver import Items
+
+    # by hand: 1 evaluation done of 3000, the next 1,536 of 11,928 samples in
+    st = SessionStatus(SessionState.RUNNING, 1, 0, 0.5, (0.5,), 0, 3.0, "", Weights(0.1),
+                       samples_done=1536, samples_total=11928)  # fmt: skip
+    fraction, label = optimizer_panel.progress_label(st, 3000)
+    assert label == "1 / 3000 evaluations, the next: 1,536 / 11,928 samples"
+    assert fraction == pytest.approx((1 + 1536 / 11928) / 3000)
+    assert optimizer_panel.progress_label(replace(st, samples_done=0, samples_total=0), 3000) == (
+        pytest.approx(1 / 3000), "1 / 3000 evaluations"
+    )
+    # in the editor: a run whose first gradient is held after its first slice of samples
+    scene = waving()
+    inner = _model(scene)
+    monkeypatch.setattr(cancellation, "SLICE_SAMPLES", inner.copies)
+    held = HeldDynamics(inner, held=2)
+    state = EditorState(scene, worker="thread")
+    options = SolverOptions(algorithm="lbfgs", max_evaluations=3000)
+    state.runs.start(scene, options, "thread", held)  # type: ignore[arg-type]
+    n = len(Evaluator(build_problem(scene)).times)
+    bars: list[str] = []
+    real_bar = imgui.progress_bar
+
+    def bar(fraction: float, size: imgui.ImVec2, overlay: str = "") -> None:
+        bars.append(overlay)
+        real_bar(fraction, size, overlay)
+
+    try:
+        assert held.waiting.wait(60)
+        with Items() as items, monkeypatch.context() as m:
+            m.setattr(optimizer_panel.imgui, "progress_bar", bar)
+            gui.frame(lambda: gui_optimizer_panel(state))
+    finally:
+        held.release.set()
+    assert bars == [f"1 / 3000 evaluations, the next: {inner.copies:,} / {n:,} samples"]
+    assert not any("nan" in t for t in items.texts)
+    state.stop_optimization()
+    settle_run(state)
+    state.close_run()
