@@ -21,6 +21,7 @@ interleaved in this process): the editor's share of a frame, free of the GL and 
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import statistics
@@ -37,9 +38,13 @@ from benchmarks.common import ROOT, parser, report
 from benchmarks.ui_frames import _display
 
 FOX = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
+CMU = ROOT.parent / "shared" / "data" / "bvh" / "cmu_via_bvh11" / "131_01.bvh"
+CMU_REDUCTION_DEG = 0.5  # the issue's reading of the clip: optimo-rt convert --reduce-keys 0.5
 CHILD = """
 import math, sys
 from optimo_rt.ui import backdrop, curve_lod, state, viewport_panel
+curve_lod.COMPOSITE_BANDS = {composite}
+curve_lod.MARKER_APART_PX = curve_lod.MARKER_APART_PX if {composite} else 0.0
 if {all_joints}:
     state.MAX_DEFAULT_SELECTION = 10**9  # every animated joint's curves shown
 curve_lod.LEVEL_OF_DETAIL = {lod}
@@ -73,6 +78,9 @@ class Case:
     every_frame: bool = False  # the viewport rendered every frame, covered curves drawn (as before)
     clear_paints: bool = True  # False: ImGui blends the docked background twice (as before)
     interaction: str = "none"  # "play": the time moves every frame; "pan": the curve view moves
+    # False: as before, each limit band filled on its own (layer over layer), markers hidden only under
+    # a later curve's on the very same pixel
+    composite: bool = True
 
 
 def run(display: str, case: Case, frames: int) -> dict[str, float]:
@@ -80,7 +88,8 @@ def run(display: str, case: Case, frames: int) -> dict[str, float]:
         out = Path(tmp) / "report.json"
         env = dict(os.environ, DISPLAY=display, PYTHONPATH=str(ROOT), HOME=tmp)
         code = CHILD.format(all_joints=case.all_joints, lod=case.lod, every_frame=case.every_frame,
-                            clear_paints=case.clear_paints, interaction=case.interaction)  # fmt: skip
+                            clear_paints=case.clear_paints, interaction=case.interaction,
+                            composite=case.composite)  # fmt: skip
         scene = case.scene
         cmd = [sys.executable, "-c", code, "gui", scene, "--frames", str(frames), "--report", str(out)]
         subprocess.run(cmd, env=env, check=True, capture_output=True)
@@ -128,19 +137,50 @@ def headless(frames: int) -> list[dict[str, object]]:
     return [{"run": k, "draw_ms": 1e3 * v, "ratio": v / ref} for k, v in times.items()]
 
 
+def reduced_cmu(folder: Path) -> Path:
+    """The CMU clip 131_01 as the issue reads it: ``optimo-rt convert --reduce-keys 0.5`` (6,155 keys)."""
+    out = folder / "131_01-reduced.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-m", "optimo_rt", "convert", str(CMU), str(out),
+           "--reduce-keys", str(CMU_REDUCTION_DEG)]  # fmt: skip
+    subprocess.run(cmd, env=env, check=True, capture_output=True)
+    return out
+
+
+def cmu_cases(scene: str) -> list[Case]:
+    """The reduced CMU clip with every joint's curves shown (69 curves), now and as before."""
+    every = "CMU 131_01 reduced, every joint"
+    return [
+        Case("builtin:waving (reference)", "builtin:waving"),
+        Case(every, scene, all_joints=True),
+        Case(f"{every}, playing", scene, all_joints=True, interaction="play"),
+        Case(f"{every}, panning the curves", scene, all_joints=True, interaction="pan"),
+        Case(f"{every}, bands layer by layer, markers apart only by pixel (as before)", scene,
+             all_joints=True, composite=False),
+        Case(f"{every}, as before, playing", scene, all_joints=True, composite=False, interaction="play"),
+    ]  # fmt: skip
+
+
 def main() -> None:
     p = parser(__doc__ or "")
     p.add_argument("--frames", type=int, default=200)
     p.add_argument("--headless-only", action="store_true", help="only the curve editor's own frame")
     p.add_argument("--repeat", type=int, default=3, help="runs of the window table (median of each row)")
+    p.add_argument("--clip", choices=("fox", "cmu"), default="fox",
+                   help="fox: the Fox's table; cmu: the reduced CMU clip 131_01, every curve")  # fmt: skip
     args = p.parse_args()
+    if args.clip == "cmu":
+        if not CMU.exists():
+            raise SystemExit(f"needs the shared test data {CMU}")
+        with tempfile.TemporaryDirectory() as tmp:
+            window_table(args, cmu_cases(str(reduced_cmu(Path(tmp)))), None)
+        return
     if not FOX.exists():
         raise SystemExit(f"needs the shared test data {FOX}")
     drawn = headless(args.frames)
     if args.headless_only:
         report(drawn, args.json, [("run", "{}"), ("draw_ms", "{:.2f}"), ("ratio", "{:.2f}")])
         return
-    display, xvfb = _display()
     fox, every = str(FOX), "Fox, every joint"
     cases = [
         Case("builtin:waving (reference)", "builtin:waving"),
@@ -165,8 +205,16 @@ def main() -> None:
         ),
         Case(f"{every}, no level of detail", fox, all_joints=True, lod=False),
     ]
+    window_table(args, cases, drawn)
+
+
+def window_table(args: argparse.Namespace, cases: list[Case], drawn: list[dict[str, object]] | None) -> None:
+    """Each case's editor run ``--repeat`` times, row after row; each row's medians (ratio: against the
+    first row's median frame)."""
+    display, xvfb = _display()
     load_before = os.getloadavg()
     medians: dict[str, list[float]] = {c.name: [] for c in cases}
+    p95s: dict[str, list[float]] = {c.name: [] for c in cases}
     p99s: dict[str, list[float]] = {c.name: [] for c in cases}
     cpus: dict[str, list[float]] = {c.name: [] for c in cases}
     frames: dict[str, int] = {}
@@ -175,6 +223,7 @@ def main() -> None:
             for case in cases:
                 r = run(display, case, args.frames)
                 medians[case.name].append(r["idle_ms_median"])
+                p95s[case.name].append(r["idle_ms_p95"])
                 p99s[case.name].append(r["idle_ms_p99"])
                 cpus[case.name].append(r["idle_cpu_ms_median"])
                 frames[case.name] = int(r["idle_frames"])
@@ -190,6 +239,7 @@ def main() -> None:
             "run": case.name,
             "frames": frames[case.name],
             "median_ms": median,
+            "p95_ms": statistics.median(p95s[case.name]),
             "p99_ms": statistics.median(p99s[case.name]),
             "fps": 1e3 / median,
             "median_ratio": median / reference,
@@ -198,18 +248,21 @@ def main() -> None:
         })  # fmt: skip
     load = {"before": list(load_before), "after": list(load_after), "cores": os.cpu_count()}
     if args.json:
-        print(json.dumps({"window": rows, "load_average": load, "curve_editor_headless": drawn}, indent=2))
+        out = {"window": rows, "load_average": load}
+        print(json.dumps(out if drawn is None else {**out, "curve_editor_headless": drawn}, indent=2))
         return
     print(f"editor frames, 1280x720, llvmpipe under Xvfb; median of {args.repeat} runs of each row; ratio "
           "against builtin:waving in this run")  # fmt: skip
     before, after = (" ".join(f"{x:.2f}" for x in la) for la in (load_before, load_after))
     print(f"load average (1, 5, 15 min) before {before}, after {after}, on {os.cpu_count()} cores")
     print("cpu_ms: the editor process's CPU time a frame, every thread (llvmpipe rasterizes on its own)")
-    fmt = [("run", "{}"), ("frames", "{}"), ("median_ms", "{:.1f}"), ("p99_ms", "{:.1f}"), ("fps", "{:.1f}"),
-           ("median_ratio", "{:.2f}"), ("cpu_ms", "{:.1f}"), ("runs_ms", "{}")]  # fmt: skip
+    fmt = [("run", "{}"), ("frames", "{}"), ("median_ms", "{:.1f}"), ("p95_ms", "{:.1f}"),
+           ("p99_ms", "{:.1f}"), ("fps", "{:.1f}"), ("median_ratio", "{:.2f}"), ("cpu_ms", "{:.1f}"),
+           ("runs_ms", "{}")]  # fmt: skip
     report(rows, False, fmt)
-    print("\nthe curve editor's own frame, no window (imgui + implot on the CPU), interleaved")
-    report(drawn, False, [("run", "{}"), ("draw_ms", "{:.2f}"), ("ratio", "{:.2f}")])
+    if drawn is not None:
+        print("\nthe curve editor's own frame, no window (imgui + implot on the CPU), interleaved")
+        report(drawn, False, [("run", "{}"), ("draw_ms", "{:.2f}"), ("ratio", "{:.2f}")])
 
 
 if __name__ == "__main__":

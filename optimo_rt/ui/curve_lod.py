@@ -5,7 +5,10 @@ Keys nearer than KEY_MIN_PX on screen are drawn as one marker; handles are drawn
 HANDLE_MIN_PX from both neighbours, and a handle point only where it lies clear of its key. A curve's
 line or key marker that a curve drawn after it covers exactly (the same pixels, to half a pixel) is not
 drawn at all: what is on screen is the same, and llvmpipe, which rasterizes on the CPU, is spared
-most of the Fox's 45 curves (15 distinct lines, 248 distinct key markers out of 2790). Pure numpy.
+most of the Fox's 45 curves (15 distinct lines, 248 distinct key markers out of 2790). Translucent
+bands across the whole plot (the joint limits) are filled as one layer of their composite, row span by
+row span: the same pixels, where 69 layers of a mocap clip's bands blended the plot 69 times over (on
+llvmpipe, 2/3 of the frame). Pure numpy.
 """
 
 from __future__ import annotations
@@ -18,12 +21,14 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import FloatArray
 
 KEY_MIN_PX = 10.0  # a key marker is 7 px across: nearer keys cannot be told apart
+MARKER_APART_PX = 2.5  # a marker this near a later curve's (centre to centre) is mostly under it
 HANDLE_MIN_PX = 28.0
 HANDLE_CLEAR_PX = 9.0  # a handle point nearer its key than this is not drawn (nor picked): the key wins
 MARGIN_PX = 12.0
 STRAIGHT_PX = 0.25  # a line's sample this near the chord of its neighbours is left out
 LEVEL_OF_DETAIL = True  # False draws every key and handle in view (the benchmark's reference)
 SKIP_COVERED = True  # False draws lines and markers that later curves cover exactly (the benchmark's)
+COMPOSITE_BANDS = True  # False fills each limit band on its own, layer over layer (the benchmark's)
 
 Indices = NDArray[np.intp]
 
@@ -90,9 +95,14 @@ def covered_lines(paths: list[FloatArray], weights: list[float]) -> list[bool]:
     return out
 
 
-def covered_markers(points: list[tuple[FloatArray, FloatArray]]) -> list[NDArray[np.bool_]]:
+def covered_markers(
+    points: list[tuple[FloatArray, FloatArray]], apart_px: float | None = None
+) -> list[NDArray[np.bool_]]:
     """For each curve's key markers (screen x, y; in draw order, all the same size), which lie on the
-    very pixel of a marker of a curve drawn after it (so they are hidden under it)."""
+    very pixel of a marker of a curve drawn after it (so they are hidden under it), or, with
+    ``apart_px`` > 0, within ``apart_px`` of a marker drawn after it and shown (most of it under that
+    one: the two cannot be told apart; a mocap clip's 69 curves bunch 3,200 markers in a 195 px plot;
+    None: MARKER_APART_PX)."""
     out = [np.zeros(len(px), dtype=bool) for px, _ in points]
     if not (LEVEL_OF_DETAIL and SKIP_COVERED) or not points:
         return out
@@ -101,10 +111,68 @@ def covered_markers(points: list[tuple[FloatArray, FloatArray]]) -> list[NDArray
     owner = np.repeat(np.arange(len(points)), [len(p[0]) for p in points])
     if not len(px):
         return out
+    apart = MARKER_APART_PX if apart_px is None else apart_px
+    if apart > 0.0:
+        return _split(_crowded(px, py, owner, apart), points)
     cells = np.round(px).astype(np.int64) * (1 << 32) + np.round(py).astype(np.int64)
     _, group = np.unique(cells, return_inverse=True)
     last = np.full(int(group.max()) + 1, -1, dtype=np.int64)
     np.maximum.at(last, group, owner)  # the curve drawn last on each pixel
-    hidden = owner < last[group]
+    return _split(owner < last[group], points)
+
+
+def _split(hidden: NDArray[np.bool_], points: list[tuple[FloatArray, FloatArray]]) -> list[NDArray[np.bool_]]:
     bounds = np.cumsum([0, *(len(p[0]) for p in points)])
     return [hidden[a:b] for a, b in itertools.pairwise(bounds)]
+
+
+def _crowded(px: FloatArray, py: FloatArray, owner: Indices, apart_px: float) -> NDArray[np.bool_]:
+    """Which markers lie within ``apart_px`` of a shown marker of a later curve: curve by curve from the
+    last drawn (all its markers shown: one curve's own are spaced by ``drawn_keys``) to the first."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(np.column_stack([px, py])).query_pairs(apart_px, output_type="ndarray")
+    hidden = np.zeros(len(px), dtype=bool)
+    if not len(pairs):
+        return hidden
+    lower, upper = pairs[:, 0], pairs[:, 1]  # each pair as (earlier curve's marker, later curve's)
+    swap = owner[lower] > owner[upper]
+    lower, upper = np.where(swap, upper, lower), np.where(swap, lower, upper)
+    keep = owner[lower] < owner[upper]  # markers of one curve never hide each other
+    lower, upper = lower[keep], upper[keep]
+    order = np.argsort(-owner[lower], kind="stable")
+    lower, upper = lower[order], upper[order]
+    starts = np.flatnonzero(np.diff(owner[lower], prepend=-1))  # one run per curve, the last first
+    for a, b in itertools.pairwise([*starts, len(lower)]):
+        np.logical_or.at(hidden, lower[a:b], ~hidden[upper[a:b]])  # later curves are settled already
+    return hidden
+
+
+Rgba = tuple[float, float, float, float]
+
+
+def composite_bands(bands: list[tuple[float, float, Rgba]]) -> list[tuple[float, float, Rgba]]:
+    """Translucent bands spanning the same columns, ``(y0, y1, rgba)`` in draw order (y0 < y1, colour
+    not premultiplied), as non-overlapping spans with the colour and alpha of the bands over them
+    blended in order ("over"): drawn over any background, one span gives the pixels of its layers.
+    Spans no band covers are left out. Without COMPOSITE_BANDS, the bands as they are."""
+    if not COMPOSITE_BANDS or len(bands) < 2:
+        return list(bands)
+    lo = np.array([b[0] for b in bands])
+    hi = np.array([b[1] for b in bands])
+    rgba = np.array([b[2] for b in bands], dtype=np.float64)
+    edges = np.unique(np.concatenate([lo, hi]))
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    over = (lo[:, None] <= mid[None, :]) & (mid[None, :] < hi[:, None])  # (bands, spans)
+    alpha = np.zeros(len(mid))
+    colour = np.zeros((len(mid), 3))  # premultiplied
+    for k in range(len(bands)):
+        a = rgba[k, 3] * over[k]
+        colour = rgba[k, :3] * a[:, None] + colour * (1.0 - a)[:, None]
+        alpha = a + alpha * (1.0 - a)
+    shown = np.nonzero(alpha > 0.0)[0]
+    rgb = colour[shown] / alpha[shown, None]
+    return [
+        (float(edges[j]), float(edges[j + 1]), (float(r), float(g), float(b), float(alpha[j])))
+        for j, (r, g, b) in zip(shown, rgb, strict=True)
+    ]

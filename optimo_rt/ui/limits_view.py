@@ -32,6 +32,7 @@ from optimo_rt.model.joint_limits import (
 )
 from optimo_rt.model.rig import Rig
 from optimo_rt.model.scene import ChannelRef, Scene
+from optimo_rt.ui.curve_lod import Rgba, composite_bands
 from optimo_rt.ui.curve_view import PlotRect, unit_scale
 from optimo_rt.ui.heat_band import original_motion
 
@@ -217,13 +218,21 @@ def draw_limit_bands(
     draw = implot.get_plot_draw_list()
     implot.push_plot_clip_rect()
     x0, x1 = rect.x, rect.x + rect.w
+    fills: list[tuple[float, float, Rgba]] = []
     for b in bands:
         c = colour_of[b.ref]
         y_lo = implot.plot_to_pixels(rect.t0, b.lo).y
         y_hi = implot.plot_to_pixels(rect.t0, b.hi).y
-        if b.enforced:
-            fill = imgui.get_color_u32(imgui.ImVec4(c[0], c[1], c[2], BAND_ALPHA))
-            draw.add_rect_filled(imgui.ImVec2(x0, min(y_lo, y_hi)), imgui.ImVec2(x1, max(y_lo, y_hi)), fill)
+        if b.enforced and y_lo != y_hi:
+            fills.append((min(y_lo, y_hi), max(y_lo, y_hi), (c[0], c[1], c[2], BAND_ALPHA)))
+    # every band spans the plot's width: filled as one layer of their composite (the same pixels)
+    for y0, y1, rgba in composite_bands(fills):
+        fill = imgui.get_color_u32(imgui.ImVec4(*rgba))
+        draw.add_rect_filled(imgui.ImVec2(x0, y0), imgui.ImVec2(x1, y1), fill)
+    for b in bands:
+        c = colour_of[b.ref]
+        y_lo = implot.plot_to_pixels(rect.t0, b.lo).y
+        y_hi = implot.plot_to_pixels(rect.t0, b.hi).y
         line = WIDENED if b.widened else (c[0], c[1], c[2], LINE_ALPHA)
         u32 = imgui.get_color_u32(imgui.ImVec4(*line))
         for k, (y, v) in enumerate(((y_lo, b.lo), (y_hi, b.hi))):

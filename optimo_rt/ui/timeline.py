@@ -102,8 +102,9 @@ def _key_ticks(state: EditorState, lo: float, hi: float) -> None:
     draw = imgui.get_window_draw_list()
     span = max(hi - lo, 1e-9)
     plain = imgui.get_color_u32(imgui.ImVec4(0.85, 0.85, 0.85, 0.55))
-    for t in key_times(state):
-        x = x0 + (t - lo) / span * (x1 - x0)
+    # one tick per pixel column (a mocap clip's key on every frame is a tick per column or more)
+    columns = np.unique(np.round(x0 + (key_times(state) - lo) / span * (x1 - x0)))
+    for x in columns.tolist():
         draw.add_line(imgui.ImVec2(x, b.y - 5), imgui.ImVec2(x, b.y - 1), plain, 1.0)
     shown = state.shown_scene()
     picked = imgui.get_color_u32(imgui.ImVec4(1.0, 0.85, 0.2, 1.0))

@@ -3,6 +3,7 @@ less for llvmpipe to rasterize (the Fox: 45 curves, 15 distinct lines)."""
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,7 @@ def test_a_line_is_skipped_only_under_an_as_wide_later_line_on_the_same_pixels()
 def test_a_marker_is_skipped_only_under_a_later_curves_marker_on_its_pixel() -> None:
     a = (np.array([10.0, 20.0, 30.0]), np.array([5.0, 5.0, 5.0]))
     b = (np.array([10.2, 40.0]), np.array([4.9, 5.0]))
-    hidden = covered_markers([a, b])
+    hidden = covered_markers([a, b], apart_px=0.0)
     assert hidden[0].tolist() == [True, False, False] and hidden[1].tolist() == [False, False]
 
 
@@ -80,3 +81,53 @@ def test_the_fox_draws_each_visible_line_once(monkeypatch: pytest.MonkeyPatch) -
             continue
         later = [m for m in order[k + 1 :] if m in with_skipping]
         assert any(np.abs(screen[m] - screen[label]).max() <= 0.5 for m in later), label
+
+
+def test_markers_too_near_a_shown_marker_of_a_later_curve_are_not_drawn() -> None:
+    a = (np.array([10.0, 20.0, 30.0]), np.array([5.0, 5.0, 5.0]))
+    b = (np.array([11.5, 20.0, 52.0]), np.array([6.0, 8.0, 5.0]))  # 1.8 px, 3 px and far from a's
+    c = (np.array([53.0]), np.array([5.0]))  # 1 px from b's third
+    hidden = covered_markers([a, b, c], apart_px=2.5)
+    assert [h.tolist() for h in hidden] == [[True, False, False], [False, False, True], [False]]
+    # one curve's own markers never hide each other, however near
+    assert covered_markers([(np.array([0.0, 1.0]), np.array([0.0, 0.0]))], apart_px=2.5)[0].tolist() == [False, False]
+
+
+def test_crowded_markers_against_a_brute_force_reading() -> None:
+    """Every marker not drawn lies within the distance of a drawn marker of a later curve, and no drawn
+    one does (pairwise distances, curve by curve from the last)."""
+    rng = np.random.default_rng(5)
+    points = [(rng.uniform(0, 300, 40), rng.uniform(0, 100, 40)) for _ in range(12)]
+    hidden = covered_markers(points, apart_px=2.5)
+    shown: list[np.ndarray] = []  # the drawn markers of the curves after this one, as (x, y) rows
+    for (px, py), h in reversed(list(zip(points, hidden, strict=True))):
+        later = np.concatenate(shown) if shown else np.zeros((0, 2))
+        for x, y, is_hidden in zip(px, py, h, strict=True):
+            near = bool(len(later)) and bool(np.any(np.hypot(later[:, 0] - x, later[:, 1] - y) <= 2.5))
+            assert near == is_hidden
+        shown.append(np.column_stack([px[~h], py[~h]]))
+
+
+def test_limit_bands_filled_as_one_composite_give_the_pixels_of_their_layers() -> None:
+    """The spans drawn once over a background equal the bands blended one after the other over it
+    (each pixel row: "over" by hand), whatever the background."""
+    from optimo_rt.ui.curve_lod import composite_bands
+
+    rng = np.random.default_rng(3)
+    bands = []
+    for _ in range(20):
+        y0 = float(rng.uniform(0, 90))
+        bands.append((y0, y0 + float(rng.uniform(1, 60)), (*rng.uniform(0, 1, 3), float(rng.uniform(0.02, 0.5)))))
+    spans = composite_bands(bands)
+    assert len(spans) <= 2 * len(bands) - 1 and all(a[1] <= b[0] for a, b in itertools.pairwise(spans))
+    rows = np.arange(0.5, 160.0, 1.0)  # pixel centres
+    for background in (np.array([0.2, 0.21, 0.24]), np.array([1.0, 0.0, 0.5])):
+        layered = np.tile(background, (len(rows), 1))
+        for y0, y1, (r, g, b, a) in bands:
+            inside = (rows >= y0) & (rows < y1)
+            layered[inside] = a * np.array([r, g, b]) + (1 - a) * layered[inside]
+        once = np.tile(background, (len(rows), 1))
+        for y0, y1, (r, g, b, a) in spans:
+            inside = (rows >= y0) & (rows < y1)
+            once[inside] = a * np.array([r, g, b]) + (1 - a) * once[inside]
+        np.testing.assert_allclose(once, layered, atol=1e-12)
