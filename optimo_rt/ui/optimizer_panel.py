@@ -241,16 +241,23 @@ def _revert_prompt(state: EditorState) -> None:
 
 def progress_label(st: SessionStatus, budget: int) -> tuple[float, str]:
     """The progress bar's fraction and text: evaluations of the budget, and while one evaluation of a
-    long clip runs (a gradient, a Gauss-Newton model: seconds), its samples done of all, counted in the
-    bar as that share of one evaluation."""
+    long clip runs (a gradient, a Gauss-Newton model: seconds), its share of samples done, counted in
+    the bar as that share of one evaluation."""
     if st.state is not SessionState.RUNNING:
         return 1.0, f"{st.evaluations} / {budget} evaluations"
     label = f"{st.evaluations} / {budget} evaluations"
     part = 0.0
-    if 0 < st.samples_total:
+    if 0 < st.samples_total:  # short: the panel is narrow (the counts are the bar's tooltip)
         part = min(st.samples_done / st.samples_total, 1.0)
-        label += f", the next: {st.samples_done:,} / {st.samples_total:,} samples"
+        label += f", next {100 * part:.0f} %"
     return min((st.evaluations + part) / budget, 1.0), label
+
+
+def samples_line(st: SessionStatus) -> str:
+    """The progress bar's tooltip while an evaluation's samples are counted ("" when none are)."""
+    if st.state is not SessionState.RUNNING or st.samples_total <= 0:
+        return ""
+    return f"the evaluation in hand: {st.samples_done:,} of {st.samples_total:,} samples done"
 
 
 def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> None:
@@ -261,6 +268,9 @@ def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> N
     else:
         done, label = progress_label(st, budget)
         imgui.progress_bar(done, imgui.ImVec2(-1, 0), label)
+        line = samples_line(st)
+        if line:
+            imgui.set_item_tooltip(line)
     reason = f" ({st.stopped_reason})" if st.stopped_reason else ""
     imgui.text_wrapped(f"{st.state}{reason}   {st.elapsed:.2f} s   generation {st.generation}")
     if state.runs.running():

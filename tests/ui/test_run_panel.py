@@ -382,7 +382,8 @@ def test_the_progress_bar_counts_the_samples_of_a_long_evaluation_and_never_says
     st = SessionStatus(SessionState.RUNNING, 1, 0, 0.5, (0.5,), 0, 3.0, "", Weights(0.1),
                        samples_done=1536, samples_total=11928)  # fmt: skip
     fraction, label = optimizer_panel.progress_label(st, 3000)
-    assert label == "1 / 3000 evaluations, the next: 1,536 / 11,928 samples"
+    assert label == "1 / 3000 evaluations, next 13 %"  # 1536 / 11928 = 12.9 %
+    assert optimizer_panel.samples_line(st) == "the evaluation in hand: 1,536 of 11,928 samples done"
     assert fraction == pytest.approx((1 + 1536 / 11928) / 3000)
     assert optimizer_panel.progress_label(replace(st, samples_done=0, samples_total=0), 3000) == (
         pytest.approx(1 / 3000), "1 / 3000 evaluations"
@@ -397,7 +398,8 @@ def test_the_progress_bar_counts_the_samples_of_a_long_evaluation_and_never_says
     state.runs.start(scene, options, "thread", held)  # type: ignore[arg-type]
     n = len(Evaluator(build_problem(scene)).times)
     bars: list[str] = []
-    real_bar = imgui.progress_bar
+    tips: list[str] = []
+    real_bar, real_tip = imgui.progress_bar, imgui.set_item_tooltip
 
     def bar(fraction: float, size: imgui.ImVec2, overlay: str = "") -> None:
         bars.append(overlay)
@@ -407,10 +409,12 @@ def test_the_progress_bar_counts_the_samples_of_a_long_evaluation_and_never_says
         assert held.waiting.wait(60)
         with Items() as items, monkeypatch.context() as m:
             m.setattr(optimizer_panel.imgui, "progress_bar", bar)
+            m.setattr(optimizer_panel.imgui, "set_item_tooltip", lambda t: (tips.append(t), real_tip(t)))
             gui.frame(lambda: gui_optimizer_panel(state))
     finally:
         held.release.set()
-    assert bars == [f"1 / 3000 evaluations, the next: {inner.copies:,} / {n:,} samples"]
+    assert bars == [f"1 / 3000 evaluations, next {100 * inner.copies / n:.0f} %"]
+    assert f"the evaluation in hand: {inner.copies:,} of {n:,} samples done" in tips  # the bar's tooltip
     assert not any("nan" in t for t in items.texts)
     state.stop_optimization()
     settle_run(state)
