@@ -1,5 +1,6 @@
-"""Progress inside one evaluation: a gradient's (and a Gauss-Newton model's) samples done of all, as the
-run's status reports them while that evaluation runs (a long clip's first takes seconds)."""
+"""Progress inside one evaluation: a gradient's steps done of all (the physics at each sample, then the
+curves' derivatives at each (parameter, sample) pair), a Gauss-Newton model's nodes, as the run's status
+reports them while that evaluation runs (a long clip's first gradient takes 20 s)."""
 
 from __future__ import annotations
 
@@ -45,19 +46,25 @@ def _model(scene: Any) -> InverseDynamics:
     return InverseDynamics(scene.rig, s.gravity, s.meters_per_unit)
 
 
-def test_a_sliced_gradient_reports_each_slice_done_of_all() -> None:
+def test_a_sliced_gradient_reports_the_physics_slice_by_slice_then_the_curves_derivatives() -> None:
     scene = waving()
     problem = build_problem(scene)
     inner = _model(scene)
-    seen: list[tuple[int, int]] = []
-    aware = StopAwareDynamics(inner, lambda: False, slice_samples=inner.copies, progress=lambda d, t: seen.append((d, t)))
+    aware = StopAwareDynamics(inner, lambda: False, slice_samples=inner.copies)
     ev = Evaluator(problem, dynamics=aware)  # type: ignore[arg-type]
-    total, _, grad = ev.gradient(problem.x0)
-    n = len(ev.times)
-    step = inner.copies
+    seen: list[tuple[int, int]] = []
+    total, _, grad = ev.gradient(problem.x0, lambda d, t: seen.append((d, t)))
+    n, step = len(ev.times), inner.copies
     assert n > 3 * step  # several slices
-    # before each slice, its first sample; then all of them (by hand: 0, step, 2 step, ..., n)
-    assert seen == [(k, n) for k in range(0, n, step)] + [(n, n)]
+    # the pairs, counted by hand: each parameter reaches the samples of the segments beside its key
+    starts = ev._batch._start
+    pairs = sum(int(np.sum((starts >= r - 1) & (starts < r + 1))) for r in problem.rows)
+    steps = n + pairs
+    assert all(t == steps for _, t in seen)
+    done = [d for d, _ in seen]
+    # the physics: before each slice its first sample, then all of them (0, step, 2 step, ..., n)
+    assert done[: len(range(0, n, step)) + 1] == [*range(0, n, step), n]
+    assert done == sorted(done) and done[-1] == steps  # then the curves' part, to the end
     plain_total, _, plain_grad = Evaluator(problem, dynamics=_model(scene)).gradient(problem.x0)
     assert total == pytest.approx(plain_total, rel=1e-12)  # counting changes no number
     np.testing.assert_allclose(grad, plain_grad, rtol=1e-10, atol=1e-14)
@@ -83,18 +90,19 @@ def test_the_run_reports_the_samples_of_the_evaluation_in_flight(monkeypatch: py
     held = HeldDynamics(inner, held=2)  # the first gradient's second slice waits
     session = ThreadSession(problem, options=SolverOptions(algorithm="lbfgs", max_evaluations=3),
                             dynamics=held)  # type: ignore[arg-type]  # fmt: skip
-    n = len(Evaluator(problem).times)  # the samples of one evaluation, counted by another evaluator
-    assert session.status().samples_total == 0  # nothing in flight before the start
+    other = Evaluator(problem)  # the samples and pairs of one gradient, counted by another evaluator
+    steps = len(other.times) + other._batch.pair_count(problem.rows)
+    assert session.status().steps_total == 0  # nothing in flight before the start
     session.start()
     try:
         assert held.waiting.wait(60)
         st = session.status()
         assert st.state is SessionState.RUNNING
-        assert (st.samples_done, st.samples_total) == (inner.copies, n)  # one slice done, the second held
+        assert (st.steps_done, st.steps_total) == (inner.copies, steps)  # one slice done, the second held
         assert st.evaluations == 1  # the start's own (its cost, no gradient); the first gradient runs
     finally:
         held.release.set()
     wait_until(lambda: session.status().state is not SessionState.RUNNING)
     st = session.status()
-    assert st.evaluations > 1 and (st.samples_done, st.samples_total) == (0, 0)  # none in flight
+    assert st.evaluations > 1 and (st.steps_done, st.steps_total) == (0, 0)  # none in flight
     session.close()

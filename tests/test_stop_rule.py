@@ -31,7 +31,7 @@ def _session(objective: Objective, problem: Problem, options: SolverOptions, mon
             v = objective(x)
             return v, (v, 0.0, 0.0)
 
-        def gradient(self, x: np.ndarray) -> tuple[float, tuple[float, ...], np.ndarray]:
+        def gradient(self, x: np.ndarray, progress: object = None) -> tuple[float, tuple[float, ...], np.ndarray]:
             h = 1e-6 * problem.scale
             g = np.array(
                 [

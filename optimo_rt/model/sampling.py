@@ -111,6 +111,10 @@ class CurveBatch:
             part = slice(start, start + chunk)
             yield self._sensitivity(keys, rows, cols, pairs[part], param[part], jerk)
 
+    def pair_count(self, rows: NDArray[np.intp]) -> int:
+        """How many (parameter, sample) pairs :meth:`sensitivity_chunks` yields in all."""
+        return len(self._reach(rows)[0])
+
     def _reach(self, rows: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """The (segment sample, parameter) pairs: each parameter reaches the samples of the segments
         that start at its key or end there."""

@@ -47,7 +47,7 @@ class StopAwareDynamics:
         progress: Callable[[int, int], None] | None = None,
     ):
         """``progress(done, total)``: told the samples done of the gradient in flight, before its first
-        slice and after each."""
+        slice and after each (the evaluator sets it for each gradient it reports on)."""
         self.inner = inner
         self.cancelled = cancelled
         self.progress = progress

@@ -409,13 +409,20 @@ class Evaluator:
             self._grad_layout = (dofs, place)
         return self._grad_layout
 
-    def gradient(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
+    def gradient(
+        self, x: FloatArray, progress: Callable[[int, int], None] | None = None
+    ) -> tuple[float, tuple[float, ...], FloatArray]:
         """Total, terms and the gradient d total / d x.
 
         Inverse dynamics: the seeded derivatives of ``InverseDynamics.gradients`` (a reverse sweep, or
         differences of one moved hinge at a time with the mass matrix for accelerations). Curves:
         each parameter re-evaluates only the samples of the two segments beside its key. Scenes with
         IK handles or plugin terms fall back to central differences of the whole cost.
+
+        ``progress(done, total)``: told the steps done of all as they are done: the physics at each
+        sample (slice by slice, where the dynamics slices: :class:`StopAwareDynamics`), then the curves'
+        derivatives at each (parameter, sample) pair (chunk by chunk); on a long clip the two take
+        seconds each, in about equal shares.
         """
         plugin = self.extras is not None and any(s.kind == "plugin" for s in self.extras.specs)
         if self.chains or plugin:
@@ -434,7 +441,14 @@ class Evaluator:
         def seeds(rows: slice, tau: FloatArray, pos: FloatArray) -> tuple[FloatArray, FloatArray | None]:
             return gw[rows] * tau, None if pw is None else pw[rows] * (pos - self._pos0[rows])
 
+        pairs = self._batch.pair_count(p.rows)
+        steps = len(q) + pairs
+        if progress is not None and hasattr(dyn, "progress"):  # the slicing dynamics tells each slice
+            dyn.progress = lambda done, _: progress(done, steps)
         d = dyn.gradients(q, qd, qdd, seeds, dofs)
+        done = len(q)
+        if progress is not None:
+            progress(done, steps)
         values, _, _ = self._terms(x, d.torque, d.positions if traj else None, motion)
         ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
         needs_jerk = self.extras is not None and self.extras.needs_jerk
@@ -456,6 +470,9 @@ class Evaluator:
             if self.extras is not None and squares is not None:
                 contrib += self.extras.gradient(squares, sens)
             grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
+            done += len(s)
+            if progress is not None:
+                progress(min(done, steps), steps)
         u = (x - p.x0) / p.scale
         grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
         return float(sum(values)), tuple(values), grad

@@ -94,10 +94,11 @@ class SessionStatus:
     checked_cost: float | None = None  # the best's total at CHECK_REFINE x the nodes, when a run ended
     check_relative_error: float | None = None  # |reported - checked| / |checked|
     checking: bool = False  # the run ended and its result check is still being evaluated
-    # the evaluation in flight (a gradient, a Gauss-Newton model): its samples done of all, (0, 0) when
-    # none is being counted (between evaluations, a derivative-free method's quick ones, the run ended)
-    samples_done: int = 0
-    samples_total: int = 0
+    # the evaluation in flight (a gradient: the physics at each sample, then the curves' derivatives at
+    # each (parameter, sample) pair; a Gauss-Newton model: its nodes): its steps done of all, (0, 0)
+    # when none are counted (between evaluations, a derivative-free method's quick ones, the run ended)
+    steps_done: int = 0
+    steps_total: int = 0
 
 
 @dataclass(frozen=True)
@@ -277,8 +278,7 @@ class ThreadSession:
         # re-steered (BOBYQA's take one cost each; Levenberg-Marquardt's model needs MuJoCo's own)
         model = dynamics
         if self.options.algorithm in GRADIENT_ALGORITHMS:
-            aware = StopAwareDynamics(dynamics, self._interrupted, progress=self._samples_done)
-            model = cast(Dynamics, aware)
+            model = cast(Dynamics, StopAwareDynamics(dynamics, self._interrupted))
         self._evaluator = Evaluator(problem, self._weights, dynamics=model)
         # a non-finite start is an input error; a finite one is the run's first iterate (not evaluated twice)
         self._start: tuple[Weights, tuple[float, tuple[float, ...]]] = (
@@ -335,7 +335,7 @@ class ThreadSession:
         self._stop.set()
 
     def _samples_done(self, done: int, total: int) -> None:
-        """The evaluation in flight has done ``done`` of its ``total`` samples (the status shows it)."""
+        """The evaluation in flight has done ``done`` of its ``total`` steps (the status shows them)."""
         with self._lock:
             self._samples = (done, total)
 
@@ -392,8 +392,8 @@ class ThreadSession:
                 checked_cost=self._checked[0] if self._checked else None,
                 check_relative_error=self._checked[1] if self._checked else None,
                 checking=self._checking,
-                samples_done=samples[0],
-                samples_total=samples[1],
+                steps_done=samples[0],
+                steps_total=samples[1],
             )
 
     def finished(self, timeout: float = 0.0) -> bool:
@@ -499,7 +499,7 @@ class ThreadSession:
                 x = self._steered_point(u)
                 try:
                     if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
-                        total, terms, g = evaluator.gradient(x)
+                        total, terms, g = evaluator.gradient(x, self._samples_done)
                         grad[:] = g * problem.scale
                         it = self._record(evaluator, x, new_generation=False, values=(total, terms))
                     else:

@@ -247,17 +247,20 @@ def progress_label(st: SessionStatus, budget: int) -> tuple[float, str]:
         return 1.0, f"{st.evaluations} / {budget} evaluations"
     label = f"{st.evaluations} / {budget} evaluations"
     part = 0.0
-    if 0 < st.samples_total:  # short: the panel is narrow (the counts are the bar's tooltip)
-        part = min(st.samples_done / st.samples_total, 1.0)
+    if 0 < st.steps_total:  # short: the panel is narrow (the counts are the bar's tooltip)
+        part = min(st.steps_done / st.steps_total, 1.0)
         label += f", next {100 * part:.0f} %"
     return min((st.evaluations + part) / budget, 1.0), label
 
 
 def samples_line(st: SessionStatus) -> str:
     """The progress bar's tooltip while an evaluation's samples are counted ("" when none are)."""
-    if st.state is not SessionState.RUNNING or st.samples_total <= 0:
+    if st.state is not SessionState.RUNNING or st.steps_total <= 0:
         return ""
-    return f"the evaluation in hand: {st.samples_done:,} of {st.samples_total:,} samples done"
+    return (
+        f"the evaluation in hand: {st.steps_done:,} of {st.steps_total:,} steps done (a gradient: the "
+        "physics at each sample, then the curves' derivatives; a Gauss-Newton model: its nodes)"
+    )
 
 
 def _gui_progress(state: EditorState, run: OptimizerRun, st: SessionStatus) -> None:

@@ -378,14 +378,14 @@ def test_the_progress_bar_counts_the_samples_of_a_long_evaluation_and_never_says
     from tests.test_evaluation_progress import HeldDynamics, _model
     from tests.ui.driver import Items
 
-    # by hand: 1 evaluation done of 3000, the next 1,536 of 11,928 samples in
+    # by hand: 1 evaluation done of 3000, the next 1,536 of 11,928 steps in
     st = SessionStatus(SessionState.RUNNING, 1, 0, 0.5, (0.5,), 0, 3.0, "", Weights(0.1),
-                       samples_done=1536, samples_total=11928)  # fmt: skip
+                       steps_done=1536, steps_total=11928)  # fmt: skip
     fraction, label = optimizer_panel.progress_label(st, 3000)
     assert label == "1 / 3000 evaluations, next 13 %"  # 1536 / 11928 = 12.9 %
-    assert optimizer_panel.samples_line(st) == "the evaluation in hand: 1,536 of 11,928 samples done"
+    assert optimizer_panel.samples_line(st).startswith("the evaluation in hand: 1,536 of 11,928 steps done")
     assert fraction == pytest.approx((1 + 1536 / 11928) / 3000)
-    assert optimizer_panel.progress_label(replace(st, samples_done=0, samples_total=0), 3000) == (
+    assert optimizer_panel.progress_label(replace(st, steps_done=0, steps_total=0), 3000) == (
         pytest.approx(1 / 3000), "1 / 3000 evaluations"
     )
     # in the editor: a run whose first gradient is held after its first slice of samples
@@ -396,7 +396,8 @@ def test_the_progress_bar_counts_the_samples_of_a_long_evaluation_and_never_says
     state = EditorState(scene, worker="thread")
     options = SolverOptions(algorithm="lbfgs", max_evaluations=3000)
     state.runs.start(scene, options, "thread", held)  # type: ignore[arg-type]
-    n = len(Evaluator(build_problem(scene)).times)
+    other = Evaluator(build_problem(scene))  # one gradient's samples and pairs, counted apart
+    n = len(other.times) + other._batch.pair_count(build_problem(scene).rows)
     bars: list[str] = []
     tips: list[str] = []
     real_bar, real_tip = imgui.progress_bar, imgui.set_item_tooltip
@@ -414,7 +415,7 @@ def test_the_progress_bar_counts_the_samples_of_a_long_evaluation_and_never_says
     finally:
         held.release.set()
     assert bars == [f"1 / 3000 evaluations, next {100 * inner.copies / n:.0f} %"]
-    assert f"the evaluation in hand: {inner.copies:,} of {n:,} samples done" in tips  # the bar's tooltip
+    assert any(t.startswith(f"the evaluation in hand: {inner.copies:,} of {n:,} steps done") for t in tips)
     assert not any("nan" in t for t in items.texts)
     state.stop_optimization()
     settle_run(state)
