@@ -56,15 +56,13 @@ def test_a_sliced_gradient_reports_the_physics_slice_by_slice_then_the_curves_de
     total, _, grad = ev.gradient(problem.x0, lambda d, t: seen.append((d, t)))
     n, step = len(ev.times), inner.copies
     assert n > 3 * step  # several slices
-    # the pairs, counted by hand: each parameter reaches the samples of the segments beside its key
-    starts = ev._batch._start
-    pairs = sum(int(np.sum((starts >= r - 1) & (starts < r + 1))) for r in problem.rows)
-    steps = n + pairs
+    steps = 2 * n  # two a sample: its physics, then its curves' derivatives
     assert all(t == steps for _, t in seen)
     done = [d for d, _ in seen]
-    # the physics: before each slice its first sample, then all of them (0, step, 2 step, ..., n)
-    assert done[: len(range(0, n, step)) + 1] == [*range(0, n, step), n]
-    assert done == sorted(done) and done[-1] == steps  # then the curves' part, to the end
+    # under way; the physics: before each slice its first sample, then all of them (0, step, ..., n)
+    physics = [0, *range(0, n, step), n, n]
+    assert done[: len(physics)] == physics
+    assert done == sorted(done) and done[-1] == steps and len(done) > len(physics)  # then the curves'
     plain_total, _, plain_grad = Evaluator(problem, dynamics=_model(scene)).gradient(problem.x0)
     assert total == pytest.approx(plain_total, rel=1e-12)  # counting changes no number
     np.testing.assert_allclose(grad, plain_grad, rtol=1e-10, atol=1e-14)
@@ -90,8 +88,7 @@ def test_the_run_reports_the_samples_of_the_evaluation_in_flight(monkeypatch: py
     held = HeldDynamics(inner, held=2)  # the first gradient's second slice waits
     session = ThreadSession(problem, options=SolverOptions(algorithm="lbfgs", max_evaluations=3),
                             dynamics=held)  # type: ignore[arg-type]  # fmt: skip
-    other = Evaluator(problem)  # the samples and pairs of one gradient, counted by another evaluator
-    steps = len(other.times) + other._batch.pair_count(problem.rows)
+    steps = 2 * len(Evaluator(problem).times)  # two a sample, counted by another evaluator
     assert session.status().steps_total == 0  # nothing in flight before the start
     session.start()
     try:

@@ -419,15 +419,18 @@ class Evaluator:
         each parameter re-evaluates only the samples of the two segments beside its key. Scenes with
         IK handles or plugin terms fall back to central differences of the whole cost.
 
-        ``progress(done, total)``: told the steps done of all as they are done: the physics at each
-        sample (slice by slice, where the dynamics slices: :class:`StopAwareDynamics`), then the curves'
-        derivatives at each (parameter, sample) pair (chunk by chunk); on a long clip the two take
-        seconds each, in about equal shares.
+        ``progress(done, total)``: told the steps done of all as they are done, two steps a sample:
+        its physics (slice by slice, where the dynamics slices: :class:`StopAwareDynamics`), then its
+        curves' derivatives (counted as their share of the (parameter, sample) pairs done, chunk by
+        chunk). On the reduced CMU clip the two take about 8 s and 10 s of a 22 s gradient.
         """
         plugin = self.extras is not None and any(s.kind == "plugin" for s in self.extras.specs)
         if self.chains or plugin:
             return self._gradient_by_differences(x)
         p = self.problem
+        steps = 2 * len(self.times)
+        if progress is not None:
+            progress(0, steps)  # under way (sampling the motion comes first)
         # the extra terms read the sampled motion: sampled once, the hinges' motion taken from it
         motion = self.motion(x) if self.extras is not None else None
         q, qd, qdd = self._dof_motion(x, keep=True) if motion is None else self._dof_of(motion)
@@ -441,14 +444,12 @@ class Evaluator:
         def seeds(rows: slice, tau: FloatArray, pos: FloatArray) -> tuple[FloatArray, FloatArray | None]:
             return gw[rows] * tau, None if pw is None else pw[rows] * (pos - self._pos0[rows])
 
-        pairs = self._batch.pair_count(p.rows)
-        steps = len(q) + pairs
         if progress is not None and hasattr(dyn, "progress"):  # the slicing dynamics tells each slice
             dyn.progress = lambda done, _: progress(done, steps)
         d = dyn.gradients(q, qd, qdd, seeds, dofs)
-        done = len(q)
+        nodes, pairs, pairs_done = len(q), max(self._batch.pair_count(p.rows), 1), 0
         if progress is not None:
-            progress(done, steps)
+            progress(nodes, steps)
         values, _, _ = self._terms(x, d.torque, d.positions if traj else None, motion)
         ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
         needs_jerk = self.extras is not None and self.extras.needs_jerk
@@ -470,9 +471,9 @@ class Evaluator:
             if self.extras is not None and squares is not None:
                 contrib += self.extras.gradient(squares, sens)
             grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
-            done += len(s)
+            pairs_done += len(s)
             if progress is not None:
-                progress(min(done, steps), steps)
+                progress(nodes + min(nodes * pairs_done // pairs, nodes), steps)
         u = (x - p.x0) / p.scale
         grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
         return float(sum(values)), tuple(values), grad

@@ -94,9 +94,9 @@ class SessionStatus:
     checked_cost: float | None = None  # the best's total at CHECK_REFINE x the nodes, when a run ended
     check_relative_error: float | None = None  # |reported - checked| / |checked|
     checking: bool = False  # the run ended and its result check is still being evaluated
-    # the evaluation in flight (a gradient: the physics at each sample, then the curves' derivatives at
-    # each (parameter, sample) pair; a Gauss-Newton model: its nodes): its steps done of all, (0, 0)
-    # when none are counted (between evaluations, a derivative-free method's quick ones, the run ended)
+    # the evaluation in flight (a gradient: two steps a sample, its physics, then its curves' derivatives;
+    # a Gauss-Newton model: its nodes): its steps done of all, (0, 0) when none are counted (between
+    # evaluations, a derivative-free method's quick ones, the run ended)
     steps_done: int = 0
     steps_total: int = 0
 

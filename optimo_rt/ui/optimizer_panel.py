@@ -258,8 +258,8 @@ def samples_line(st: SessionStatus) -> str:
     if st.state is not SessionState.RUNNING or st.steps_total <= 0:
         return ""
     return (
-        f"the evaluation in hand: {st.steps_done:,} of {st.steps_total:,} steps done (a gradient: the "
-        "physics at each sample, then the curves' derivatives; a Gauss-Newton model: its nodes)"
+        f"the evaluation in hand: {st.steps_done:,} of {st.steps_total:,} steps done (a gradient: two a "
+        "sample, its physics, then its curves' derivatives; a Gauss-Newton model: one a node)"
     )
 
 

@@ -396,8 +396,7 @@ def test_the_progress_bar_counts_the_samples_of_a_long_evaluation_and_never_says
     state = EditorState(scene, worker="thread")
     options = SolverOptions(algorithm="lbfgs", max_evaluations=3000)
     state.runs.start(scene, options, "thread", held)  # type: ignore[arg-type]
-    other = Evaluator(build_problem(scene))  # one gradient's samples and pairs, counted apart
-    n = len(other.times) + other._batch.pair_count(build_problem(scene).rows)
+    n = 2 * len(Evaluator(build_problem(scene)).times)  # one gradient's steps: two a sample
     bars: list[str] = []
     tips: list[str] = []
     real_bar, real_tip = imgui.progress_bar, imgui.set_item_tooltip
