@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Literal
 
 from optimo_rt.model.builtin import BUILTIN, DEFAULT
 from optimo_rt.model.commands import Document
+from optimo_rt.model.contacts import Contacts, default_contact_points, detect_schedule, ground_under
 from optimo_rt.model.key_reduction import ReductionReport, reduce_keys_report
 from optimo_rt.model.scene import ChannelRef, Kernel, Scene, Weights
 from optimo_rt.model.terms import TermSpec
@@ -36,7 +37,9 @@ from optimo_rt.ui.limits_view import LimitsCache
 from optimo_rt.ui.live_mode import LiveMode
 from optimo_rt.ui.optimize_set import animated_owners, optimized_owners
 from optimo_rt.ui.plausibility_view import PlausibilityCache
+from optimo_rt.ui.residual_view import ResidualCache, ResidualStrip
 from optimo_rt.ui.run_view import FOLLOW_SECONDS, OptimizerRun, RunView
+from optimo_rt.ui.scene_edits import edit_scene
 
 if TYPE_CHECKING:  # its prompt draws with imgui; nothing here does
     from optimo_rt.ui.open_progress import OpenedScene
@@ -61,6 +64,7 @@ class ViewState:
     frame_request: FrameRequest | None = "clip"
     show_ghost: bool = True
     show_torque: bool = False
+    show_physics: bool = True  # a free root's centre of mass path and ballistic arcs in the viewport
     live_kernels: bool = True  # re-optimize while a kernel is dragged
     curves: CurveViewState = field(default_factory=CurveViewState)  # the curve editor: view, key selection
     _message: str = ""
@@ -96,6 +100,7 @@ class EditorState:
         self.heat = HeatBandCache(scene)
         self.limits = LimitsCache()  # the limits of the motion on screen (the curve editor's bands)
         self.plausibility = PlausibilityCache()  # its plausibility report (the panel, the highlights)
+        self.residual = ResidualCache()  # a free root's residual strip under the heat band
         self.notes: list[str] = []  # warnings for the animator not yet dismissed (an import's, an autosave's)
         self.import_notes: list[str] = []  # the document's import warnings, kept to be read again
         self.files = FileController(self.doc, self.notes.append)
@@ -198,7 +203,37 @@ class EditorState:
             return self.heat.band(scene, self.weights, (run, it.index, run.problem, it.x), wait=not following)
         return self.heat.band(scene, self.weights)
 
+    def residual_strip(self) -> ResidualStrip | None:
+        """The residual of the motion on screen (a free root's), kept while a drag is in progress and
+        while a run runs (each iterate would cost the UI thread an evaluation: the strip catches up
+        when the run ends)."""
+        return self.residual.strip(self.shown_scene(), hold=self.document.in_gesture or self.runs.running())
+
     # -- edits -----------------------------------------------------------------------------------
+    def set_contacts(self, contacts: Contacts, label: str, gesture: bool = False) -> None:
+        """The document's contacts (their schedule: the contact bars), one undo step (``gesture``: part
+        of a drag, one step when it ends). A run already going keeps the schedule it started with."""
+        edit_scene(self, lambda s: replace(s, settings=replace(s.settings, contacts=contacts)), label,
+                   gesture)  # fmt: skip
+
+    def detect_contacts(self) -> None:
+        """Contact points at the feet's corners and their schedule detected from the motion on screen
+        (one undo step); the ground, where the scene had no contacts, under the lowest any of them comes
+        (:func:`optimo_rt.model.contacts.ground_under`)."""
+        scene = self.shown_scene()
+        old = scene.settings.contacts
+        points = default_contact_points(scene)
+        if not points:
+            self.message = "no foot to put contacts on (no joint named for a toe, foot or ankle, no leaf)"
+            return
+        ground = old.ground_height if old.points else ground_under(scene, points)
+        found = Contacts(points, (), ground, old.friction)
+        measured = replace(scene, settings=replace(scene.settings, contacts=found))
+        detected = found.with_schedule(detect_schedule(measured, points))
+        self.set_contacts(detected, "detect contacts")
+        spans = sum(len(s) for s in detected.intervals)
+        self.message = f"{len(points)} contact points, {spans} contacts found (ground at {ground:.3g} units)"
+
     def edit(self, scene: Scene, label: str) -> None:
         """A hand edit: what is on screen becomes the document first (a running run's own undo step)."""
         self.runs.take_over()
