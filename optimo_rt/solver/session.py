@@ -550,7 +550,9 @@ class ThreadSession:
                 x = self._steered_point(u)
                 try:
                     if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
-                        total, terms, g = evaluator.gradient(x, progress=self._samples_done, checkpoint=self._go_on)
+                        total, terms, g = evaluator.gradient(
+                            x, progress=self._samples_done, checkpoint=self._go_on
+                        )
                         grad[:] = g * problem.scale
                         it = self._record(evaluator, x, new_generation=False, values=(total, terms))
                     else:
