@@ -6,10 +6,14 @@ over), or ``--into`` seconds after its start with ``--during-setup``; ``exit_s``
 process's exit, its outputs written. The summary says whether the best was kept (``cost_after <=
 cost_before``, ``stopped``) and the output is read back. Baseline in the same process: one
 evaluation of the same problem (a gradient for L-BFGS and LM, a cost for BOBYQA), median of three;
-``ratio`` = exit_s / baseline. Needs ../shared/data (the scenes are the clip's cut and whole, keys
-reduced within 0.5 deg, 2 deg for BOBYQA's 100 frames, written to a temporary folder).
+``ratio`` = exit_s / baseline. ``--before DIR``: each case also runs the code in DIR (a checkout of an
+earlier commit, e.g. ``git worktree add /tmp/before HEAD~1``), alternating with this tree's in the
+same run (``code``: before / after; ``vs_before``: after's exit_s / before's). Needs ../shared/data
+(the scenes are the clip's cut and whole, keys reduced within 0.5 deg, 2 deg for BOBYQA's 100 frames,
+written to a temporary folder).
 
     python -m benchmarks.signal_latency [--json] [--into S] [--during-setup] [--cases cut-lm ...]
+        [--signals SIGTERM ...] [--before DIR]
 """
 
 from __future__ import annotations
@@ -81,7 +85,10 @@ def _baseline(scene: Path, algorithm: str) -> float:
     return statistics.median(times)
 
 
-def signal_latency(scene: Path, algorithm: str, name: str, into: float, during_setup: bool) -> dict[str, Any]:
+def signal_latency(
+    scene: Path, algorithm: str, name: str, into: float, during_setup: bool, code: Path = ROOT
+) -> dict[str, Any]:
+    """One run of the ``optimize`` in the tree ``code`` (its ``optimo_rt`` first on the path)."""
     from optimo_rt.io.scenes import load_scene
 
     out, summary = scene.with_name("out.json"), scene.with_name("summary.json")
@@ -90,7 +97,11 @@ def signal_latency(scene: Path, algorithm: str, name: str, into: float, during_s
     command = [sys.executable, "-m", "optimo_rt", "optimize", str(scene), "--algorithm", algorithm,
                "-o", str(out), "--summary-json", str(summary)]  # fmt: skip
     t0 = time.monotonic()
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    env = dict(os.environ, PYTHONPATH=str(code))
+    # run from the tree too: ``-m`` puts the working directory first on the path
+    proc = subprocess.Popen(
+        command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, cwd=code
+    )
     assert proc.stderr is not None
     if not during_setup:  # the first progress line: the run is under way
         os.set_blocking(proc.stderr.fileno(), True)
@@ -115,6 +126,7 @@ def signal_latency(scene: Path, algorithm: str, name: str, into: float, during_s
             evaluations=s["evaluations"],
             kept_best=s["cost_after"] <= s["cost_before"],
             check_skipped=s.get("check_skipped"),
+            judged=s.get("plausibility") is not None,
         )
         load_scene(out)  # a valid scene, every check of the reader passed
     return row
@@ -126,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--during-setup", action="store_true", help="count --into from the process's start")
     p.add_argument("--cases", nargs="+", choices=sorted(CASES), default=sorted(CASES))
     p.add_argument("--signals", nargs="+", default=["SIGTERM", "SIGINT"])
+    p.add_argument("--before", type=Path, help="a checkout of earlier code, run beside this tree's")
     args = p.parse_args(argv)
     if not CMU.exists():
         print(f"needs {CMU} (../shared/data)", file=sys.stderr)
@@ -136,18 +149,29 @@ def main(argv: list[str] | None = None) -> int:
             frames, degrees, algorithm = CASES[case]
             scene = _scene(Path(tmp), frames, degrees)
             base = _baseline(scene, algorithm)
+            trees = [("before", args.before.resolve()), ("after", ROOT)] if args.before else [("after", ROOT)]
             for name in args.signals:
-                row = {
-                    "case": case,
-                    "baseline_s": base,
-                    **signal_latency(scene, algorithm, name, args.into, args.during_setup),
-                }
-                row["ratio"] = row["exit_s"] / base
-                row["load"] = os.getloadavg()[0]
-                rows.append(row)
-    columns = [("case", "{}"), ("signal", "{}"), ("sent_after_s", "{:.1f}"), ("exit_s", "{:.2f}"),
-               ("baseline_s", "{:.2f}"), ("ratio", "{:.2f}"), ("evaluations", "{}"), ("kept_best", "{}"),
-               ("check_skipped", "{}"), ("load", "{:.1f}")]  # fmt: skip
+                exits: dict[str, float] = {}
+                for label, code in trees:
+                    row = {
+                        "case": case,
+                        "code": label,
+                        "baseline_s": base,
+                        **signal_latency(scene, algorithm, name, args.into, args.during_setup, code),
+                    }
+                    row["ratio"] = row["exit_s"] / base
+                    exits[label] = row["exit_s"]
+                    if label == "after" and "before" in exits:
+                        row["vs_before"] = row["exit_s"] / exits["before"]
+                    row["load"] = os.getloadavg()[0]
+                    rows.append(row)
+    columns = [("case", "{}"), ("code", "{}"), ("signal", "{}"), ("sent_after_s", "{:.1f}"),
+               ("exit_s", "{:.2f}"), ("baseline_s", "{:.2f}"), ("ratio", "{:.2f}"), ("vs_before", "{:.2f}"),
+               ("evaluations", "{}"), ("kept_best", "{}"), ("check_skipped", "{}"), ("judged", "{}"),
+               ("load", "{:.1f}")]  # fmt: skip
+    for row in rows:  # n/a where a run wrote no summary, or has no earlier run to compare with
+        for key, _ in columns:
+            row.setdefault(key, None)
     report(rows, args.json, columns)
     return 0
 

@@ -29,7 +29,10 @@ def main() -> int:
     stopping.catch(_early)
     from optimo_rt.cli import main as cli_main
 
-    return cli_main()
+    code = cli_main()
+    if stopping.ends_at_once():  # a stop signal's run, its outputs written: no worker is waited for
+        stopping.exit_now(code)
+    return code
 
 
 if __name__ == "__main__":

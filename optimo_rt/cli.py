@@ -144,6 +144,7 @@ def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
 
 
 LIMIT_CHOICES = ("on", "joints", "off")  # --limits: joint limits and keyed extent, joint limits only, none
+SIGNAL_PATIENCE = 0.2  # seconds a stop signal waits for the run's next checkpoint (then: its best so far)
 SHOWN_FINDINGS = 8  # the plausibility findings the CLI warns of one by one
 
 
@@ -207,25 +208,36 @@ def _say(stream: TextIO, text: str) -> None:
 
 
 def _progress(
-    session: ThreadSession, stream: TextIO, quiet: bool, stop: Callable[[], bool] = stopping.requested
-) -> None:
-    """Report the run until it ends. A stop signal (Ctrl+C, SIGTERM, SIGHUP; see :mod:`stopping`),
-    also one that came during start-up or a second one at once, stops it; the best result is kept.
-    (``stop``: the signals, or what else ends a run early, such as a batch clip's deadline.)"""
+    session: ThreadSession,
+    stream: TextIO,
+    quiet: bool,
+    stop: Callable[[], bool] = stopping.requested,
+    patience: float | None = None,
+) -> bool:
+    """Report the run until it ends; whether it did. A stop signal (Ctrl+C, SIGTERM, SIGHUP; see
+    :mod:`stopping`), also one that came during start-up or a second one at once, stops it; the best
+    result is kept. (``stop``: the signals, or what else ends a run early, such as a batch clip's
+    deadline.) ``patience``: the seconds a stop signal waits for the run to reach its next checkpoint;
+    past them this returns False with the worker still inside native code (None: until the end)."""
     interactive = stream.isatty()
     last = 0.0
     stop_sent = False
+    give_up = float("inf")
     while True:
         done = session.finished(0.1)
         if not stop_sent and stop():  # a run that saw the signal itself may have ended already
             session.stop()
             if stopping.requested():  # a stop signal: the process is ending, its result goes unchecked
                 session.skip_check()
+                if patience is not None:
+                    give_up = time.perf_counter() + patience
             stop_sent = True
             _say(stream, "\nstopping: keeping the best result so far\n")
-            done = session.finished(0.1)
+            done = session.finished(min(0.1, patience if patience is not None else 0.1))
         st = session.status()
         now = time.perf_counter()
+        if not done and now >= give_up:  # inside native code: the best so far is taken without it
+            return False
         if not quiet and (done or interactive or now - last >= 1.0):
             line = f"evaluations {st.evaluations:6d}   best cost {st.best_total:.6g}   {st.elapsed:6.2f} s"
             _say(stream, ("\r" + line) if interactive else (line + "\n"))
@@ -233,7 +245,7 @@ def _progress(
         if done:
             if interactive and not quiet:
                 _say(stream, "\n")
-            return
+            return True
 
 
 def _warn(message: str) -> None:
@@ -262,7 +274,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     asked = (("-o", args.output), ("--summary-json", args.summary_json))
     outputs = [Output(option, path) for option, path in asked if path is not None]
     check_outputs(outputs, [args.scene, *(args.plugin or [])])
-    out_scene, summary = optimize_scene(args, _load(args), _warn, sys.stderr)
+    out_scene, summary = optimize_scene(args, _load(args), _warn, sys.stderr, patience=SIGNAL_PATIENCE)
     folder = Path(args.output).parent if args.output else None
     data = {
         "-o": dumps_scene(out_scene, args.format, folder),
@@ -282,6 +294,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
             print(f"  {name:{width}s} {b:.6g} -> {terms_after[name]:.6g}")
         if args.output:
             print(f"wrote {args.output} ({args.format})")
+    if summary["check_skipped"] and stopping.requested():
+        stopping.end_at_once()  # the entry point ends the process once main returns: no worker is waited for
     return 0
 
 
@@ -291,11 +305,15 @@ def optimize_scene(
     warn: Callable[[str], None],
     progress_to: TextIO,
     stop: Callable[[], bool] = stopping.requested,
+    patience: float | None = None,
 ) -> tuple[Scene, dict[str, Any]]:
     """The optimize command's pipeline on a loaded scene: its options (``args``: --reg, --term, --max-evals,
     --algorithm ...), the run (progress to ``progress_to`` unless --quiet; ``stop()`` true ends it with
     the best so far), the result check; the optimized scene and the summary that --summary-json writes.
-    ``optimo-rt batch`` runs every clip through this too."""
+    ``patience``: on a stop signal, the seconds to wait for the run's next checkpoint before its best
+    so far is taken from a worker still inside native code, which is left running (only for a process
+    that ends at once after this; None: the run's end is waited for). A stop signal skips the result
+    check and the plausibility report. ``optimo-rt batch`` runs every clip through this too."""
     scene = _with_choices(args, _with_terms(args, scene))
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
@@ -309,10 +327,9 @@ def optimize_scene(
         warn(line)
     session = _start_session(problem, weights, options, str(args.scene))
     session.start()
-    _progress(session, progress_to, args.quiet, stop)
-    result = session.wait()
-    before = session.history.original
-    assert before is not None
+    ended = _progress(session, progress_to, args.quiet, stop, patience)
+    result = session.wait() if ended else session.abandon()
+    before = session.original()
     out_scene = replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
     summary: dict[str, Any] = {
         "scene": str(args.scene),
@@ -352,6 +369,15 @@ def optimize_scene(
         )
     if not result.improved:
         warn("the optimization did not improve on the original motion")
+    if result.check_skipped:  # a stop signal: the process is ending (the report takes seconds on a clip)
+        summary["plausibility"] = None
+        summary["plausibility_skipped"] = "a stop signal ended the run"
+        output = args.output or "the output"
+        warn(
+            "a stop signal ended the run: its cost is not checked and its plausibility not judged "
+            f"(`optimo-rt info --cost {output}` checks the cost; a run to its end judges both)"
+        )
+        return out_scene, summary
     report = judge(out_scene, scene)
     summary["plausibility"] = report.as_json()
     for finding in report.findings[:SHOWN_FINDINGS]:

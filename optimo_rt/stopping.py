@@ -5,23 +5,48 @@ looks at :func:`requested` and stops its run, keeping the best result and writin
 A second signal within milliseconds, or one that arrives while the command is still starting up, is
 remembered the same way, so no signal ends such a command with a traceback or without its result.
 Commands that have nothing to keep call :func:`release`: the usual behaviour comes back (a signal
-that came meanwhile takes effect then). Only the standard library is imported here, so that the
-entry point can catch signals before the heavy imports.
+that came meanwhile takes effect then). A command whose run a signal stopped, its outputs written,
+calls :func:`end_at_once`: the entry point then ends the process at once (:func:`exit_now`), waiting
+for no worker thread still inside native code. Only the standard library is imported here, so that
+the entry point can catch signals before the heavy imports.
 """
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from types import FrameType
-from typing import Any
+from typing import Any, NoReturn
 
 STOP_SIGNALS = tuple(
     s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None
 )
 _received: list[int] = []
+_at_once: list[bool] = []  # the command asked to end the process at once once it returns
+
+
+def end_at_once() -> None:
+    """Ask the entry point to end the process at once when the command returns (its outputs written):
+    a stop signal's run may have left a worker inside native code (SuperLU, MuJoCo) that the
+    interpreter's exit would wait for, or finalize under. See :func:`exit_now`."""
+    _at_once.append(True)
+
+
+def ends_at_once() -> bool:
+    return bool(_at_once)
+
+
+def exit_now(code: int) -> NoReturn:
+    """End the process with ``code`` now: stdout and stderr flushed, no thread joined, no atexit hook
+    or finalization run (the outputs are written already, each atomically)."""
+    for stream in (sys.stdout, sys.stderr):
+        with suppress(OSError, ValueError, AttributeError):
+            stream.flush()
+    os._exit(code)
 
 
 def _remember(signum: int, frame: FrameType | None) -> None:
@@ -59,6 +84,7 @@ def caught() -> Iterator[None]:
     }
     if any(h is not _remember for h in before.values()):
         _received.clear()  # not caught since the entry point: a fresh start (tests call main twice)
+        _at_once.clear()
     catch()
     try:
         yield

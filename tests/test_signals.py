@@ -54,6 +54,14 @@ def term(ctx):
         give_up = time.monotonic() + 120  # a guard against a hung test, not a measurement
         while not stopping.requested() and time.monotonic() < give_up:
             time.sleep(0.002)
+    if MODE == "block" and calls[0] == 3:  # native code that never reaches a checkpoint
+        open(os.environ["OPTIMO_TEST_MARK"], "w").close()
+        never = os.environ["OPTIMO_TEST_MARK"] + ".never"  # no one writes it
+        give_up = time.monotonic() + 200  # a guard against a hung test, not a measurement
+        while not os.path.exists(never) and time.monotonic() < give_up:
+            time.sleep(0.01)
+        with open(LOG, "a") as log:
+            log.write("returned\\n")
     return np.zeros(len(ctx.times))
 
 register_term("signals", term)
@@ -160,6 +168,22 @@ def test_a_signal_inside_a_long_evaluation_gives_it_up(tmp_path: Path, name: str
     calls = (tmp_path / "calls.log").read_text().split("\n")
     assert sum(line.startswith("optimo-solver") for line in calls) == 19  # the 20th was the main thread's
     assert summary["cost_after"] == summary["cost_before"]
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGINT"])
+def test_a_signal_ends_the_process_while_the_worker_is_still_blocked(tmp_path: Path, name: str) -> None:
+    """The worker is held inside a call that never reaches a checkpoint (SuperLU's solve on a long
+    clip, in kind): the process writes the best so far and exits without waiting for it, so the call
+    never returns (its log line after the wait never comes), and no result check or plausibility
+    report runs (the summary says why)."""
+    summary, after = _signal_mid_run(tmp_path, name, "block")
+    log = (tmp_path / "calls.log").read_text()
+    assert "returned" not in log  # the exit did not wait for the blocked call
+    assert log.split("\n")[2].startswith("optimo-solver")  # the third call, the blocked one: the run's
+    assert summary["evaluations"] >= 2  # the start and the iterate before the blocked evaluation
+    assert "optimo-check" not in after  # no result check began
+    assert summary["check_skipped"] is True and summary["cost_after_check"] is None
+    assert summary["plausibility"] is None and summary["plausibility_skipped"]
 
 
 def test_release_gives_a_pending_ctrl_c_its_usual_effect() -> None:

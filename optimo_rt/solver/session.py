@@ -369,6 +369,7 @@ class ThreadSession:
             if self._checking:
                 self._checking = False
                 self._done.set()
+
     def _samples_done(self, done: int, total: int) -> None:
         """The evaluation in flight has done ``done`` of its ``total`` steps (the status shows them)."""
         with self._lock:
@@ -469,6 +470,41 @@ class ThreadSession:
                 self._improved, checked[0] if checked else None, checked[1] if checked else None,
                 self._skip_check.is_set() and checked is None,
             )  # fmt: skip
+
+    def abandon(self) -> SessionResult:
+        """The best iterate so far, without waiting for the worker: the run is stopped and its checks
+        skipped, and the result stands unchecked (``check_skipped``). For a process about to end at once
+        (the CLI on a stop signal): a worker inside native code (SuperLU's solve, a long MuJoCo call)
+        may not reach its next checkpoint for seconds, and it is left to run, never joined. A run that
+        has ended already gives its result as :meth:`wait` does."""
+        self.stop()
+        self.skip_check()
+        if self._done.is_set():
+            return self.wait()
+        with self._lock:
+            best = self._best or self.original()  # the worker may not have recorded the start yet
+            known = self._start_values(self._weights)
+            elapsed = self._elapsed + time.perf_counter() - self._started_at
+            evaluations = self._evaluations
+        # improved as the run's end would say (the start's cost under these weights is known: the CLI's)
+        improved = (
+            known is not None
+            and improved_on(known[0], best.total, self.options.stall_tolerance)
+            and not np.array_equal(best.x, self.problem.x0)
+        )
+        return SessionResult(
+            best.x.copy(), best.total, best.terms, evaluations, elapsed, "stopped", best.index, improved,
+            None, None, True,
+        )  # fmt: skip
+
+    def original(self) -> Iterate:
+        """The original motion's iterate: the history's first, or before the worker recorded it, the
+        start's evaluation at set-up (under the session's first weights)."""
+        first = self.history.original
+        if first is not None:
+            return first
+        _, (total, terms) = self._start
+        return Iterate(0, self.problem.x0.copy(), total, terms, True, 0)
 
     def adopt(self, index: int | None = None, scene: Scene | None = None) -> Scene:
         """The scene with the tangents of iterate ``index`` (default: the best). Keys are untouched."""
