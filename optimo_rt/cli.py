@@ -144,7 +144,7 @@ def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
 
 
 LIMIT_CHOICES = ("on", "joints", "off")  # --limits: joint limits and keyed extent, joint limits only, none
-SIGNAL_PATIENCE = 0.2  # seconds a stop signal waits for the run's next checkpoint (then: its best so far)
+SIGNAL_PATIENCE = 0.1  # seconds a stop signal waits for the run's next checkpoint (then: its best so far)
 SHOWN_FINDINGS = 8  # the plausibility findings the CLI warns of one by one
 
 
@@ -233,7 +233,7 @@ def _progress(
                     give_up = time.perf_counter() + patience
             stop_sent = True
             _say(stream, "\nstopping: keeping the best result so far\n")
-            done = session.finished(min(0.1, patience if patience is not None else 0.1))
+            done = session.finished(0.1 if patience is None else min(0.1, patience))
         st = session.status()
         now = time.perf_counter()
         if not done and now >= give_up:  # inside native code: the best so far is taken without it
@@ -374,8 +374,8 @@ def optimize_scene(
         summary["plausibility_skipped"] = "a stop signal ended the run"
         output = args.output or "the output"
         warn(
-            "a stop signal ended the run: its cost is not checked and its plausibility not judged "
-            f"(`optimo-rt info --cost {output}` checks the cost; a run to its end judges both)"
+            "a stop signal ended the run: its result is neither checked nor judged for plausibility "
+            f"(`optimo-rt info --cost {output}` evaluates its cost; a run that ends on its own does both)"
         )
         return out_scene, summary
     report = judge(out_scene, scene)
