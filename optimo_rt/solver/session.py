@@ -484,8 +484,9 @@ class ThreadSession:
         with self._lock:
             best = self._best or self.original()  # the worker may not have recorded the start yet
             known = self._start_values(self._weights)
-            elapsed = self._elapsed + time.perf_counter() - self._started_at
-            evaluations = self._evaluations
+            running = self._state is SessionState.RUNNING  # else the worker counted its time already
+            elapsed = self._elapsed + (time.perf_counter() - self._started_at if running else 0.0)
+            evaluations = max(self._evaluations, 1)  # the start's, at set-up, counts as the worker's would
         # improved as the run's end would say (the start's cost under these weights is known: the CLI's)
         improved = (
             known is not None
