@@ -13,7 +13,7 @@ same run (``code``: before / after; ``vs_before``: after's exit_s / before's). N
 written to a temporary folder).
 
     python -m benchmarks.signal_latency [--json] [--into S] [--during-setup] [--cases cut-lm ...]
-        [--signals SIGTERM ...] [--before DIR] [--in-solve (with --cases full-lm)]
+        [--signals SIGTERM ...] [--before DIR]
 """
 
 from __future__ import annotations
@@ -41,16 +41,6 @@ CASES = {  # name: (frames of the clip, --reduce-keys degrees, algorithm)
     "full-lm": (None, 0.5, "lm"),
     "full-lbfgs": (None, 0.5, "lbfgs"),
 }
-IN_SOLVE = """import runpy, sys
-from optimo_rt.solver import least_squares
-solve = least_squares._solve
-def marked(*a, **k):
-    open(sys.argv[1], "w").close()
-    return solve(*a, **k)
-least_squares._solve = marked
-sys.argv = ["optimo_rt", *sys.argv[2:]]
-runpy.run_module("optimo_rt", run_name="__main__")
-"""  # --in-solve: optimize with LM's step solve marking its start in the file argv[1]
 GIVE_UP = 600.0  # seconds: a run that shows no progress by then is reported as such
 
 
@@ -96,13 +86,7 @@ def _baseline(scene: Path, algorithm: str) -> float:
 
 
 def signal_latency(
-    scene: Path,
-    algorithm: str,
-    name: str,
-    into: float,
-    during_setup: bool,
-    code: Path = ROOT,
-    in_solve: bool = False,
+    scene: Path, algorithm: str, name: str, into: float, during_setup: bool, code: Path = ROOT
 ) -> dict[str, Any]:
     """One run of the ``optimize`` in the tree ``code`` (its ``optimo_rt`` first on the path)."""
     from optimo_rt.io.scenes import load_scene
@@ -112,10 +96,6 @@ def signal_latency(
         f.unlink(missing_ok=True)
     command = [sys.executable, "-m", "optimo_rt", "optimize", str(scene), "--algorithm", algorithm,
                "-o", str(out), "--summary-json", str(summary)]  # fmt: skip
-    mark = scene.with_name("in_solve")
-    mark.unlink(missing_ok=True)
-    if in_solve:  # the same command, with LM's sparse solve marking its start
-        command[1:3] = ["-c", IN_SOLVE, str(mark)]
     t0 = time.monotonic()
     env = dict(os.environ, PYTHONPATH=str(code))
     # run from the tree too: ``-m`` puts the working directory first on the path
@@ -128,10 +108,6 @@ def signal_latency(
         while proc.poll() is None and time.monotonic() - t0 < GIVE_UP:
             if proc.stderr.readline().startswith("evaluations"):
                 break
-    if in_solve:
-        while proc.poll() is None and not mark.exists() and time.monotonic() - t0 < GIVE_UP:
-            time.sleep(0.005)
-        into = 0.1  # inside the solve: SuperLU's ordering, its factorization
     time.sleep(into)
     sent = time.monotonic()
     proc.send_signal(getattr(signal, name))
@@ -163,7 +139,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cases", nargs="+", choices=sorted(CASES), default=sorted(CASES))
     p.add_argument("--signals", nargs="+", default=["SIGTERM", "SIGINT"])
     p.add_argument("--before", type=Path, help="a checkout of earlier code, run beside this tree's")
-    p.add_argument("--in-solve", action="store_true", help="signal 0.1 s into LM's first sparse solve")
     args = p.parse_args(argv)
     if not CMU.exists():
         print(f"needs {CMU} (../shared/data)", file=sys.stderr)
@@ -182,9 +157,7 @@ def main(argv: list[str] | None = None) -> int:
                         "case": case,
                         "code": label,
                         "baseline_s": base,
-                        **signal_latency(
-                            scene, algorithm, name, args.into, args.during_setup, code, args.in_solve
-                        ),
+                        **signal_latency(scene, algorithm, name, args.into, args.during_setup, code),
                     }
                     row["ratio"] = row["exit_s"] / base
                     exits[label] = row["exit_s"]
