@@ -6,7 +6,8 @@
              "translation": {"pos_x": {"value", "keys"}, ...}}],   (optional: in the parent's frame)
  (a key: [t, v, theta, t_b, t_f], or [t, v, theta_out, t_b, t_f, theta_in] with broken tangents)
  "ik_handles": [{"name", "root", "end_effector", "channels": {"pos_x": ...}}],
- "settings": {..., "root": "fixed" | "free"}}
+ "settings": {..., "root": "fixed" | "free",
+              "physics": {"residual", "sliding", "ground", "residual_kernels": [{"center", "sigma"}]}}}
 Joints are listed parent before child; ``parent`` is a name or null.
 """
 
@@ -36,6 +37,7 @@ from optimo_rt.model.scene import (
     ROOT_MODES,
     CharacterRef,
     Kernel,
+    PhysicsWeights,
     Scene,
     Settings,
     Weights,
@@ -87,7 +89,29 @@ def settings_doc(s: Settings) -> dict[str, Any]:
         "joint_limits": s.joint_limits,
         "keep_keyed_extent": s.keep_keyed_extent,
         "root": s.root,
+        "physics": physics_doc(s.physics),
     }
+
+
+def physics_doc(p: PhysicsWeights) -> dict[str, Any]:
+    return {
+        "residual": p.residual,
+        "sliding": p.sliding,
+        "ground": p.ground,
+        "residual_kernels": [{"center": k.center, "sigma": k.sigma} for k in p.residual_kernels],
+    }
+
+
+def read_physics(node: Node) -> PhysicsWeights:
+    """``settings.physics`` (absent: the defaults)."""
+    d = PhysicsWeights()
+    kernels = tuple(_kernel(k) for k in node.get_or("residual_kernels", []).items())
+    return PhysicsWeights(
+        residual=_weight(node.get_or("residual", d.residual)),
+        sliding=_weight(node.get_or("sliding", d.sliding)),
+        ground=_weight(node.get_or("ground", d.ground)),
+        residual_kernels=kernels,
+    )
 
 
 def limits_doc(limits: Limits3 | None) -> dict[str, Any]:
@@ -232,6 +256,14 @@ def dumps_native(scene: Scene, folder: str | os.PathLike[str] | None = None) -> 
     return json.dumps(native_from_scene(scene, folder), indent=1) + "\n"
 
 
+def _kernel(k: Node) -> Kernel:
+    center, sigma = k.get("center").number(), k.get("sigma").number()
+    problem = kernel_problem(center, sigma)
+    if problem:
+        raise k.fail(problem)
+    return Kernel(center, sigma)
+
+
 def read_weights(node: Node, names: set[str]) -> Weights:
     joint_reg = {}
     jr = node.get_or("joint_regularization", {})
@@ -239,13 +271,7 @@ def read_weights(node: Node, names: set[str]) -> Weights:
         if key not in names:
             raise jr.fail(f"joint_regularization names {key!r}, which is no joint or IK handle of the rig")
         joint_reg[key] = _weight(jr.get(key))
-    kernels = []
-    for k in node.get_or("kernels", []).items():
-        center, sigma = k.get("center").number(), k.get("sigma").number()
-        problem = kernel_problem(center, sigma)
-        if problem:
-            raise k.fail(problem)
-        kernels.append(Kernel(center, sigma))
+    kernels = [_kernel(k) for k in node.get_or("kernels", []).items()]
     reg = node.get_or("regularization", DEFAULT_REGULARIZATION)
     return Weights(_weight(reg), joint_reg, tuple(kernels))
 
@@ -291,6 +317,7 @@ def read_settings(node: Node, names: set[str]) -> Settings:
         joint_limits=_flag(node.get_or("joint_limits", None), Settings.joint_limits),
         keep_keyed_extent=_flag(node.get_or("keep_keyed_extent", None), Settings.keep_keyed_extent),
         root=_root(node.get_or("root", Settings.root)),
+        physics=read_physics(node.get_or("physics", {})),
     )
 
 

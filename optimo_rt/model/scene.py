@@ -84,6 +84,22 @@ class Weights:
 
 
 @dataclass(frozen=True)
+class PhysicsWeights:
+    """The weights of a free root's physics terms (:mod:`optimo_rt.solver.free_physics`): the residual
+    root wrench (with its own time-varying weight: ``residual_kernels`` lower it where an animator
+    allows a cheat, as the torque's kernels do), foot sliding during contact, feet below the ground."""
+
+    residual: float = 1.0
+    sliding: float = 1.0
+    ground: float = 1.0
+    residual_kernels: tuple[Kernel, ...] = ()
+
+    def residual_time_weight(self, t: FloatArray) -> FloatArray:
+        """The residual's w(t) at frames ``t``: 1 less its kernels, never below 0."""
+        return Weights(kernels=self.residual_kernels).time_weight(t)
+
+
+@dataclass(frozen=True)
 class Settings:
     """Optimization and physics settings stored with the scene.
 
@@ -111,6 +127,7 @@ class Settings:
     joint_limits: bool = True  # the optimizer keeps every joint inside its limits (model.joint_limits)
     keep_keyed_extent: bool = True  # ... and every channel inside its keyed extent and margin
     root: str = "fixed"  # one of ROOT_MODES
+    physics: PhysicsWeights = field(default_factory=PhysicsWeights)  # a free root's physics terms
 
 
 ROOT_MODES = ("fixed", "free")
@@ -123,9 +140,26 @@ def default_root(rig: Rig) -> str:
     return "free" if j.translation is not None and any(c.animated for c in j.translation) else "fixed"
 
 
+def translating_joints(scene: Scene) -> frozenset[int]:
+    """Joints whose position the physics takes from their translation channels: every translating joint
+    with children below the root, the root too where it is free, and a free root's free body even
+    without translation channels (it then stays where it is, and nothing holds it there either)."""
+    rig = scene.rig
+    free = scene.settings.root == "free"
+    out = {
+        i
+        for i, j in enumerate(rig.joints)
+        if j.translation is not None and (j.parent >= 0 or free) and rig.children(i)
+    }
+    if free:
+        out.add(free_body(rig))
+    return frozenset(out)
+
+
 @dataclass(frozen=True)
 class ChannelRef:
-    """Where a channel lives: ``owner`` is a joint (kind "joint") or an IK handle (kind "ik")."""
+    """Where a channel lives: ``owner`` is a joint (kind "joint": a rotation; kind "translation": its
+    position channel, optimized only with a free root) or an IK handle (kind "ik")."""
 
     kind: str
     owner: int
@@ -134,10 +168,12 @@ class ChannelRef:
     def label(self, rig: Rig) -> str:
         if self.kind == "joint":
             return f"{rig.joints[self.owner].name}.{ROTATION_CHANNELS[self.axis]}"
+        if self.kind == "translation":
+            return f"{rig.joints[self.owner].name}.{POSITION_CHANNELS[self.axis]}"
         return f"{rig.ik_handles[self.owner].name}.{POSITION_CHANNELS[self.axis]}"
 
     def owner_name(self, rig: Rig) -> str:
-        if self.kind == "joint":
+        if self.kind in ("joint", "translation"):
             return rig.joints[self.owner].name
         return rig.ik_handles[self.owner].name
 
@@ -180,9 +216,20 @@ class Scene:
     def channel(self, ref: ChannelRef) -> Channel:
         if ref.kind == "joint":
             return self.rig.joints[ref.owner].channels[ref.axis]
+        if ref.kind == "translation":
+            translation = self.rig.joints[ref.owner].translation
+            if translation is None:
+                raise ValueError(f"joint {self.rig.joints[ref.owner].name!r} has no translation channels")
+            return translation[ref.axis]
         return self.rig.ik_handles[ref.owner].channels[ref.axis]
 
     def with_channel(self, ref: ChannelRef, channel: Channel) -> Scene:
+        if ref.kind == "translation":
+            joints = list(self.rig.joints)
+            moved = list(joints[ref.owner].translation or ())
+            moved[ref.axis] = channel
+            joints[ref.owner] = replace(joints[ref.owner], translation=(moved[0], moved[1], moved[2]))
+            return replace(self, rig=Rig(tuple(joints), self.rig.ik_handles))
         if ref.kind == "joint":
             chans = list(self.rig.joints[ref.owner].channels)
             chans[ref.axis] = channel

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import BROKEN, KEY_WIDTH, T_B, T_F, THETA, FloatArray, T, V, in_angle
 from optimo_rt.model.joint_limits import ResolvedLimits, resolve_limits
 from optimo_rt.model.sampling import SHORTEST_HANDLE_FRACTION
-from optimo_rt.model.scene import ChannelRef, Scene
+from optimo_rt.model.scene import ChannelRef, Scene, translating_joints
 
 HANDLE_MIN_FRACTION = SHORTEST_HANDLE_FRACTION  # 1/6 of the gap: dx/ds >= gap/2 at the ends ...
 HANDLE_MAX_FRACTION = 2.0 / 3.0  # ... and in its middle, for every pair of handles in these bounds
@@ -84,10 +84,22 @@ class Problem:
 
 
 def selected_refs(scene: Scene) -> list[ChannelRef]:
+    """The animated channels of the selected joints and handles; with a free root also the translation
+    channels that move its physics (:func:`optimo_rt.model.scene.translating_joints`): their tangents
+    shape the centre of mass's path as the rotations' shape the pose."""
     chosen = set(scene.settings.selected)
+    refs = list(scene.channel_refs())
+    if scene.settings.root == "free":
+        rig = scene.rig
+        refs += [
+            ChannelRef("translation", i, a)
+            for i in sorted(translating_joints(scene))
+            if rig.joints[i].translation is not None
+            for a in range(3)
+        ]
     return [
         r
-        for r in scene.channel_refs()
+        for r in refs
         if scene.channel(r).animated and (not chosen or r.owner_name(scene.rig) in chosen)
     ]
 

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.rig import free_body
-from optimo_rt.model.scene import Scene
+from optimo_rt.model.scene import Scene, translating_joints
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.dynamics import chunk_copies, rig_to_mjcf
 from optimo_rt.solver.problem import build_problem
@@ -71,22 +71,6 @@ def up_vector(gravity: tuple[float, float, float]) -> FloatArray:
     g = np.asarray(gravity, dtype=np.float64)
     norm = float(np.linalg.norm(g))
     return -g / norm if norm > 0.0 else np.array([0.0, 1.0, 0.0])
-
-
-def translating_joints(scene: Scene) -> frozenset[int]:
-    """Joints whose position the physics takes from their translation channels: every translating joint
-    with children below the root, the root too where it is free, and a free root's free body even
-    without translation channels (it then stays where it is, and nothing holds it there either)."""
-    rig = scene.rig
-    free = scene.settings.root == "free"
-    out = {
-        i
-        for i, j in enumerate(rig.joints)
-        if j.translation is not None and (j.parent >= 0 or free) and rig.children(i)
-    }
-    if free:
-        out.add(free_body(rig))
-    return frozenset(out)
 
 
 class RootWrenchModel:
@@ -159,10 +143,16 @@ class RootWrenchModel:
         return p, v, a
 
     def state(
-        self, times: FloatArray, angles: FloatArray, velocities: FloatArray, accelerations: FloatArray
+        self,
+        times: FloatArray,
+        angles: FloatArray,
+        velocities: FloatArray,
+        accelerations: FloatArray,
+        translations: tuple[FloatArray, FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """qpos, qvel, qacc (N, nv) of one copy per node, in MuJoCo's order, for the arguments of
-        :meth:`evaluate` (the translations sampled here)."""
+        :meth:`evaluate`; ``translations``: the joints' positions in their parent's frame and their
+        rates as :meth:`translations` gives them (None: sampled here from the scene's curves)."""
         n = len(times)
         out = [np.zeros((n, self.nv)) for _ in range(3)]
         joint, axis = np.nonzero(self._hinge >= 0)
@@ -172,7 +162,7 @@ class RootWrenchModel:
         joint, axis = np.nonzero(self._slide >= 0)
         if len(joint):
             cols = self._slide[joint, axis]
-            p, v, a = self.translations(times)
+            p, v, a = self.translations(times) if translations is None else translations
             p = p - self._offsets  # a slide's qpos is the displacement from the body's offset
             for target, source in zip(out, (p, v, a), strict=True):
                 target[:, cols] = source[:, joint, axis]
