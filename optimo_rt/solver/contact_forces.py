@@ -61,27 +61,35 @@ def wrench_columns(points: FloatArray, com: FloatArray, edges: FloatArray, heigh
     return np.ascontiguousarray(out.reshape(n, k * e, 6).transpose(0, 2, 1))
 
 
+def forces_on(
+    a: FloatArray, w: FloatArray, free: NDArray[np.bool_], eps: float = REGULARIZATION
+) -> FloatArray:
+    """The minimizer of |a b - w|^2 + eps |b|^2 with b = 0 off the edges ``free`` (N, E) and no sign
+    constraint on them: the NNLS solution's smooth piece where its free edges stay free (its
+    derivatives are the solution's own)."""
+    masked = a * free[:, None, :]
+    gram = np.einsum("nre,nse->nrs", masked, a) + eps * np.eye(a.shape[1])
+    y = np.linalg.solve(gram, w[:, :, None])[:, :, 0]
+    return np.asarray(np.einsum("nre,nr->ne", masked, y))
+
+
 def solve_contact_forces(
     a: FloatArray, w: FloatArray, usable: NDArray[np.bool_], eps: float = REGULARIZATION
 ) -> tuple[FloatArray, int]:
     """b (N, E) >= 0 minimizing |a b - w|^2 + eps |b|^2 per node, with b = 0 where not ``usable``
     (N, E): a (N, 6, E), w (N, 6). Also how many nodes fell back to Lawson-Hanson."""
-    n, rows, e = a.shape
+    n, _, e = a.shape
     b = np.zeros((n, e))
     if n == 0 or e == 0:
         return b, 0
     at_w = np.einsum("nre,nr->ne", a, w)
     free = usable & (at_w > 0.0)  # the edges the wrench pulls on at b = 0
     pending = np.flatnonzero(usable.any(axis=1))
-    eye = np.eye(rows)
     for _ in range(MAX_STEPS):
         if not len(pending):
             break
         ap, fp = a[pending], free[pending]
-        masked = ap * fp[:, None, :]
-        gram = np.einsum("nre,nse->nrs", masked, ap) + eps * eye
-        y = np.linalg.solve(gram, w[pending][:, :, None])[:, :, 0]
-        bp = np.einsum("nre,nr->ne", masked, y)  # b_F = A_F^T y, 0 elsewhere
+        bp = forces_on(ap, w[pending], fp, eps)  # b_F = A_F^T (A_F A_F^T + eps)^-1 w, 0 elsewhere
         mu = np.einsum("nre,nr->ne", ap, np.einsum("nre,ne->nr", ap, bp) - w[pending]) + eps * bp
         mu[fp] = 0.0
         new = usable[pending] & (bp - mu > 0.0)

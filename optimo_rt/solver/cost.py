@@ -33,6 +33,8 @@ from optimo_rt.model.sampling import CurveBatch, Quadrature, scene_quadrature
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.blas import limit_blas_threads
 from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
+from optimo_rt.solver.free_cost import FREE_TERMS, FreeRootCost
+from optimo_rt.solver.free_physics import ContactPoints, FreePhysics, PhysicsRows, scene_contacts
 from optimo_rt.solver.gauss_newton import Hessian, NodeParameters, NormalEquations, add_diagonal_run, add_run
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.terms import LIMITS_LABEL, Motion, TermSet
@@ -78,6 +80,7 @@ class Evaluation:
     positions: FloatArray  # (N, J, 3) world joint positions, metres
     density: FloatArray  # (N,) per-second cost of every timed term; sum(dt * density) is their sum
     quadrature: Quadrature
+    physics: PhysicsRows | None = None  # a free root's rows (residual, contact forces, sliding)
 
     @property
     def joint_torque_norm(self) -> FloatArray:
@@ -99,7 +102,8 @@ class Evaluation:
 def term_names(problem: Problem) -> tuple[str, ...]:
     """The names of ``problem``'s cost terms, in the order evaluations give them."""
     extra = tuple(t.label for t in problem.scene.settings.terms)
-    return TERMS + extra + ((LIMITS_LABEL,) if problem.limits is not None else ())
+    free = FREE_TERMS if problem.scene.settings.root == "free" else ()
+    return TERMS + free + extra + ((LIMITS_LABEL,) if problem.limits is not None else ())
 
 
 def gauss_newton_refusal(problem: Problem) -> str:
@@ -124,9 +128,11 @@ class Evaluator:
         dynamics: Dynamics | None = None,
         refine: int = 1,
         quadrature: Quadrature | None = None,
+        contacts: ContactPoints | None = None,
     ) -> None:
         """``dynamics``: a model built for the same rig (see ``InverseDynamics.compatible``); ``refine``
-        multiplies the quadrature's nodes (the result check uses 2); ``quadrature``: other nodes."""
+        multiplies the quadrature's nodes (the result check uses 2); ``quadrature``: other nodes;
+        ``contacts``: a free root's contact points at these nodes (None: the scene's)."""
         limit_blas_threads()
         self.problem = problem
         scene = problem.scene
@@ -181,11 +187,14 @@ class Evaluator:
             else None
         )
         self._batch = CurveBatch(problem.keys, problem.key_offset, grid)
-        kinds = np.array([r.kind == "joint" for r in problem.refs], dtype=bool)
-        self._fk_rows = np.nonzero(kinds)[0]
+        kinds = np.array([r.kind for r in problem.refs], dtype=object)
+        self._fk_rows = np.nonzero(kinds == "joint")[0]
         self._fk_owner = np.array([problem.refs[r].owner for r in self._fk_rows], dtype=np.intp)
         self._fk_axis = np.array([problem.refs[r].axis for r in self._fk_rows], dtype=np.intp)
-        self._ik_rows = np.nonzero(~kinds)[0]
+        self._tr_rows = np.nonzero(kinds == "translation")[0]  # a free root's translation channels
+        self._tr_owner = np.array([problem.refs[r].owner for r in self._tr_rows], dtype=np.intp)
+        self._tr_axis = np.array([problem.refs[r].axis for r in self._tr_rows], dtype=np.intp)
+        self._ik_rows = np.nonzero(kinds == "ik")[0]
         self._ik_owner = np.array([problem.refs[r].owner for r in self._ik_rows], dtype=np.intp)
         self._ik_axis = np.array([problem.refs[r].axis for r in self._ik_rows], dtype=np.intp)
         if dynamics is None or not dynamics.compatible(scene):
@@ -237,6 +246,15 @@ class Evaluator:
         self._c0_norm = self._c0 if self._c0 > 1e-300 else 1.0
         if self.extras is not None:
             self.extras.calibrate(self.motion(problem.x0))
+        self.free: FreeRootCost | None = None
+        if scene.settings.root == "free":
+            if contacts is None:
+                contacts = scene_contacts(scene, self.times)
+            physics = FreePhysics(scene, self.times, contacts)
+            self._free_model = physics.model
+            self._free_base = physics.model.translations(self.times)
+            self.free = FreeRootCost(physics, self.dt, self.times, physics.rows(self._free_state(problem.x0)))
+            self._free_moved()
 
     # -- weights ---------------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:
@@ -322,6 +340,73 @@ class Evaluator:
         tau = self.dynamics.run(*(self._dof_motion(x) if motion is None else self._dof_of(motion)))
         return tau, (self.dynamics.positions() if self.traj_weight > 0.0 else None)
 
+    # -- a free root ------------------------------------------------------------------------------
+    def _free_state(
+        self, x: FloatArray, motion: Motion | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The free model's qpos, qvel, qacc (N, nv) at x: the sampled rotations and the translations,
+        the parametrized ones from x (SI units)."""
+        motion = motion if motion is not None else self.motion(x)
+        p, v, a = (b.copy() for b in self._free_base)
+        if len(self._tr_rows):
+            n, mpu, spf = len(self.times), self.problem.scene.settings.meters_per_unit, self.spf
+            value, d1, d2 = self._batch.evaluate(self.problem.tangent_table(x))
+            rows, owner, axis = self._tr_rows, self._tr_owner, self._tr_axis
+            p[:, owner, axis] = value[rows, :n].T * mpu
+            v[:, owner, axis] = d1[rows, :n].T * mpu / spf
+            a[:, owner, axis] = d2[rows, :n].T * mpu / (spf * spf)
+        return self._free_model.state(
+            self.times, motion.angles, motion.velocities, motion.accelerations, (p, v, a)
+        )
+
+    def _free_moved(self) -> None:
+        """The free model's columns the parameters move, each channel's place among them (-1: none)
+        and its unit (1 for angles, metres per scene unit for translations)."""
+        model = self._free_model
+        cols = np.full(len(self.problem.refs), -1, dtype=np.intp)
+        unit = np.ones(len(self.problem.refs))
+        mpu = self.problem.scene.settings.meters_per_unit
+        for c, ref in enumerate(self.problem.refs):
+            if ref.kind == "joint":
+                cols[c] = model._hinge[ref.owner, ref.axis]
+            elif ref.kind == "translation":
+                cols[c] = model._slide[ref.owner, ref.axis]
+                unit[c] = mpu
+        dofs = np.unique(cols[cols >= 0])
+        place = np.array([int(np.searchsorted(dofs, d)) if d >= 0 else -1 for d in cols], dtype=np.intp)
+        self._free_dofs, self._free_place, self._free_unit = dofs, place, unit
+
+    def _free_terms(
+        self, x: FloatArray, raw: PhysicsRows, motion: Motion
+    ) -> tuple[list[float], float, list[FloatArray], FloatArray, FloatArray]:
+        """As :meth:`_terms` for a free root; also the rows' deviations and weights (N, R)."""
+        free = self.free
+        assert free is not None
+        dev = free.deviations(raw)
+        w = free.weights(
+            self.time_weight, self.torque_weight, self.traj_weight, self.problem.scene.settings.physics
+        )
+        groups = free.values(dev, w)
+        torque = free.physics.groups["torque"]
+        per_sample = np.einsum("sd,sd->s", raw.rows[:, torque], raw.rows[:, torque])
+        integral = float(np.dot(self.dt * self.time_weight, per_sample))
+        u = (x - self.problem.x0) / self.problem.scale
+        param = float(np.dot(self.param_weight, u * u)) / max(len(u), 1)
+        values = [groups["torque"][0], param, groups["traj"][0]] + [groups[t][0] for t in FREE_TERMS]
+        densities = [groups[t][1] for t in ("torque", "traj", *FREE_TERMS)]
+        if self.extras is not None:
+            extra = self.extras.densities(motion)
+            values += self.extras.values(extra)
+            densities += extra
+        return values, integral, densities, dev, w
+
+    def _free_block(self) -> int:
+        """Nodes per block of the free model's derivatives (their memory bounded)."""
+        free = self.free
+        assert free is not None
+        per_node = 8 * free.physics.width * (3 * len(self._free_dofs) + 2)
+        return max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, per_node))
+
     # -- cost ------------------------------------------------------------------------------------
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -364,6 +449,11 @@ class Evaluator:
 
     def total(self, x: FloatArray) -> tuple[float, tuple[float, ...]]:
         """Total cost and its terms (named by ``term_names``): the hot path of the optimizer."""
+        if self.free is not None:
+            m = self.motion(x)
+            raw = self.free.physics.rows(self._free_state(x, m))
+            free_values = self._free_terms(x, raw, m)[0]
+            return float(sum(free_values)), tuple(free_values)
         motion = self.motion(x) if self.extras is not None else None
         tau, positions = self._simulate(x, motion)
         values = self._terms(x, tau, positions, motion)[0]
@@ -373,6 +463,8 @@ class Evaluator:
         """Everything about x: terms, per-sample torques and costs, angles, positions."""
         x = np.array(x, dtype=np.float64)
         motion = self.motion(x)  # once: the torques, the terms and the angles all read it
+        if self.free is not None:
+            return self._free_evaluation(x, motion)
         tau, _ = self._simulate(x, motion)
         positions = self.dynamics.positions()
         values, integral, densities = self._terms(x, tau, positions, motion)
@@ -395,6 +487,85 @@ class Evaluator:
             density=np.sum(densities, axis=0),
             quadrature=self.quadrature,
         )
+
+    def _free_evaluation(self, x: FloatArray, motion: Motion) -> Evaluation:
+        free = self.free
+        assert free is not None
+        raw = free.physics.rows(self._free_state(x, motion))
+        values, integral, densities, _, _ = self._free_terms(x, raw, motion)
+        n, joints = len(self.times), len(self.problem.scene.rig.joints)
+        phys = free.physics
+        tau = raw.rows[:, phys.groups["torque"]]
+        joint_torque = np.zeros((n, joints, 3))
+        joint_torque[:, phys.torque_joint, phys.torque_axis] = tau
+        return Evaluation(
+            x=x,
+            total=float(sum(values)),
+            terms=dict(zip(self.term_names, values, strict=True)),
+            torque_integral=integral,
+            times=self.times.copy(),
+            dt=self.dt.copy(),
+            weight=self.time_weight.copy(),
+            joint_torque=joint_torque,
+            sample_cost=np.einsum("sd,sd->s", tau, tau),
+            angles=motion.angles.copy(),
+            positions=raw.positions.copy(),
+            density=np.sum(densities, axis=0),
+            quadrature=self.quadrature,
+            physics=raw,
+        )
+
+    def _free_gradient(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
+        """The gradient for a free root: the rows' derivatives by the moved degrees of freedom (the
+        contact forces held), block by block, seeded with 2 W r, then the curves' sensitivities."""
+        free = self.free
+        assert free is not None
+        p = self.problem
+        motion = self.motion(x)
+        state = self._free_state(x, motion)
+        n, dofs = len(self.times), self._free_dofs
+        u = np.zeros((n, len(dofs), 3))
+        raw_rows = np.empty((n, free.physics.width))
+        parts: list[PhysicsRows] = []
+        block = self._free_block()
+        w_all = None
+        for start in range(0, n, block):
+            rows = slice(start, min(start + block, n))
+            jac = free.physics.jacobians(state, dofs, rows)
+            raw_rows[rows] = jac.raw.rows
+            parts.append(jac.raw)
+            if w_all is None:
+                w_all = free.weights(
+                    self.time_weight, self.torque_weight, self.traj_weight, p.scene.settings.physics
+                )
+            dev = jac.raw.rows.copy()
+            dev[:, free.physics.groups["traj"]] -= free.positions0[rows]
+            u[rows] = 2.0 * np.einsum("sr,srkw->skw", w_all[rows] * dev, jac.by_state)
+        raw = _joined(parts)
+        values, _, _, _, _ = self._free_terms(x, raw, motion)
+        spf = self.spf
+        grad = np.zeros(p.n)
+        squares = None
+        if self.extras is not None:
+            squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
+        needs_jerk = self.extras is not None and self.extras.needs_jerk
+        place, unit = self._free_place, self._free_unit
+        for sens in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
+            s, kd = sens.sample, place[sens.channel]
+            ok = kd >= 0
+            contrib = np.zeros(len(s))
+            kk, ss = kd[ok], s[ok]
+            contrib[ok] = unit[sens.channel[ok]] * (
+                u[ss, kk, 0] * sens.value[ok]
+                + u[ss, kk, 1] * sens.d1[ok] / spf
+                + u[ss, kk, 2] * sens.d2[ok] / spf**2
+            )
+            if self.extras is not None and squares is not None:
+                contrib += self.extras.gradient(squares, sens)
+            grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
+        z = (x - p.x0) / p.scale
+        grad += 2.0 * self.param_weight * z / p.scale / max(p.n, 1)
+        return float(sum(values)), tuple(values), grad
 
     # -- gradient --------------------------------------------------------------------------------
     def _gradient_layout(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -420,6 +591,8 @@ class Evaluator:
         plugin = self.extras is not None and any(s.kind == "plugin" for s in self.extras.specs)
         if self.chains or plugin:
             return self._gradient_by_differences(x)
+        if self.free is not None:
+            return self._free_gradient(x)
         p = self.problem
         # the extra terms read the sampled motion: sampled once, the hinges' motion taken from it
         motion = self.motion(x) if self.extras is not None else None
@@ -475,6 +648,8 @@ class Evaluator:
         ``checkpoint``: called between chunks and blocks; it may raise to give the evaluation up (a Stop).
         """
         why = gauss_newton_refusal(self.problem)
+        if self.free is not None and not why:
+            return self._free_gauss_newton(x, checkpoint, sparse)
         if why or not isinstance(self.dynamics, InverseDynamics):
             raise ValueError(f"no Gauss-Newton model: {why or 'not a MuJoCo model'}")
         p = self.problem
@@ -544,6 +719,67 @@ class Evaluator:
         grad += 2.0 * self.param_weight * u / p.scale / scale
         return float(sum(values)), tuple(values), grad, hess
 
+    def _free_gauss_newton(
+        self, x: FloatArray, checkpoint: Callable[[], None] | None, sparse: bool
+    ) -> tuple[float, tuple[float, ...], FloatArray, Hessian]:
+        """As :meth:`gauss_newton` for a free root: every row of :mod:`optimo_rt.solver.free_physics`
+        (torques, residual wrench, sliding, ground, positions) weighted, its derivatives by each
+        channel's value, rate and acceleration, the contact forces held."""
+        free = self.free
+        assert free is not None
+        p = self.problem
+        motion = self.motion(x)
+        state = self._free_state(x, motion)
+        dofs, place = self._free_dofs, self._free_place
+        needs_jerk = self.extras is not None and self.extras.needs_jerk
+        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
+        nodes, k, channels = len(self.times), len(dofs), len(p.refs)
+        layout = self._node_parameters
+        if layout is None or not layout.fits(sens):
+            layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
+        column = np.where(place >= 0, place, k)
+        unit = self._free_unit
+        squares = None
+        if self.extras is not None:
+            squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
+        weights = free.weights(
+            self.time_weight, self.torque_weight, self.traj_weight, p.scene.settings.physics
+        )
+        root_w = np.sqrt(weights)
+        out = NormalEquations(p.n, sparse)
+        parts: list[PhysicsRows] = []
+        block = self._free_block()
+        for start in range(0, nodes, block):
+            if checkpoint is not None:
+                checkpoint()
+            stop = min(start + block, nodes)
+            rows = slice(start, stop)
+            jac = free.physics.jacobians(state, dofs, rows, checkpoint)
+            parts.append(jac.raw)
+            dev = jac.raw.rows.copy()
+            dev[:, free.physics.groups["traj"]] -= free.positions0[rows]
+            by = np.concatenate([jac.by_state, np.zeros_like(jac.by_state[:, :, :1])], axis=2)
+            a = by[:, :, column] * root_w[rows][:, :, None, None] * unit[None, None, :, None]
+            residual = dev * root_w[rows]
+            curves = layout.curves(sens, start, stop, self.spf)
+            jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
+            for lo, hi in layout.runs_in(start, stop):
+                m = slice(lo - start, hi - start)
+                cols = layout.columns[lo]
+                add_run(out, cols, curves[m], a[m], residual[m])
+                if squares is not None:
+                    w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
+                    add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)
+                    if jerks is not None:
+                        add_diagonal_run(out, cols, jerks[m, :, 0], w_jerk, we_jerk)
+        values, _, _, _, _ = self._free_terms(x, _joined(parts), motion)
+        z = (x - p.x0) / p.scale
+        scale = max(p.n, 1)
+        out.add_diagonal(2.0 * self.param_weight / (p.scale * p.scale) / scale)
+        grad, hess = out.result()
+        grad += 2.0 * self.param_weight * z / p.scale / scale
+        return float(sum(values)), tuple(values), grad, hess
+
     def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
         total, terms = self.total(x)
         p = self.problem
@@ -556,3 +792,16 @@ class Evaluator:
             grad[i] = (self.total(xp)[0] - self.total(xm)[0]) / (2.0 * h)
         self.total(x)
         return total, terms, grad
+
+
+def _joined(parts: list[PhysicsRows]) -> PhysicsRows:
+    """Blocks of nodes' rows as one."""
+    if len(parts) == 1:
+        return parts[0]
+    return PhysicsRows(
+        np.concatenate([q.rows for q in parts]),
+        np.concatenate([q.forces for q in parts]),
+        np.concatenate([q.edges for q in parts]),
+        np.concatenate([q.positions for q in parts]),
+        sum(q.fallbacks for q in parts),
+    )

@@ -98,9 +98,7 @@ def selected_refs(scene: Scene) -> list[ChannelRef]:
             for a in range(3)
         ]
     return [
-        r
-        for r in refs
-        if scene.channel(r).animated and (not chosen or r.owner_name(scene.rig) in chosen)
+        r for r in refs if scene.channel(r).animated and (not chosen or r.owner_name(scene.rig) in chosen)
     ]
 
 

@@ -35,7 +35,6 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.rig import free_body
 from optimo_rt.model.scene import Scene, translating_joints
-from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.dynamics import chunk_copies, rig_to_mjcf
 from optimo_rt.solver.problem import build_problem
 
@@ -206,6 +205,8 @@ class RootWrenchModel:
 def scene_root_wrench(scene: Scene, refine: int = 1) -> RootWrench:
     """The keyed motion's residual root wrench at the nodes of the cost's quadrature (the solver's own
     samples of the curves, IK solved)."""
+    from optimo_rt.solver.cost import Evaluator  # the cost reads this module's model for a free root
+
     problem = build_problem(scene)
     evaluator = Evaluator(problem, refine=refine)
     motion = evaluator.motion(problem.x0)
