@@ -34,10 +34,11 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from optimo_rt.model.contacts import up_vector
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver.contact_forces import forces_on, pyramid_edges, solve_contact_forces, wrench_columns
-from optimo_rt.solver.root_wrench import RootWrenchModel, up_vector
+from optimo_rt.solver.root_wrench import RootWrenchModel
 
 ROW_GROUPS = ("torque", "residual", "sliding", "ground", "traj")
 STEP_POSITION = 1e-7  # rad or m
@@ -84,8 +85,17 @@ class ContactPoints:
 
 
 def scene_contacts(scene: Scene, times: FloatArray) -> ContactPoints:
-    """The scene's contact points and their schedule at the nodes ``times`` (frames)."""
-    return ContactPoints.none(len(times))
+    """The scene's contact points (``Settings.contacts``) and their schedule at the nodes ``times``
+    (frames)."""
+    c = scene.settings.contacts
+    names = scene.rig.names
+    return ContactPoints(
+        np.array([names.index(p.joint) for p in c.points], dtype=np.intp),
+        np.array([p.offset for p in c.points], dtype=np.float64).reshape(-1, 3),
+        c.active(np.asarray(times, dtype=np.float64)) > 0.5,
+        c.ground_height,
+        c.friction,
+    )
 
 
 @dataclass(frozen=True)
