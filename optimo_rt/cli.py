@@ -26,14 +26,22 @@ from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
+from optimo_rt.model.contacts import (
+    DEFAULT_FRICTION,
+    MAX_FRICTION,
+    Contacts,
+    default_contact_points,
+    detect_schedule,
+)
 from optimo_rt.model.joint_limits import SOURCE_KEYED
 from optimo_rt.model.plausibility import judge
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, free_body
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
-from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
+from optimo_rt.model.scene import ROOT_MODES, Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.flight import feasibility_lines
+from optimo_rt.solver.physics_report import figure_lines, physics_figures
 from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free, scene_limits
 from optimo_rt.solver.root_wrench import RootWrenchModel
 from optimo_rt.solver.session import (
@@ -168,6 +176,32 @@ def _with_choices(args: argparse.Namespace, scene: Scene) -> Scene:
     return replace(scene, settings=settings)
 
 
+def _with_physics(args: argparse.Namespace, scene: Scene) -> Scene:
+    """The scene with --root, --contacts and --friction applied: a free root without contact points
+    gets the foot bones' corners and a schedule detected from the motion (unless --contacts off)."""
+    settings = scene.settings
+    root = getattr(args, "root", None)
+    if root is not None:
+        settings = replace(settings, root=root)
+    contacts = settings.contacts
+    choice = getattr(args, "contacts", None)
+    if choice == "off":
+        contacts = Contacts(ground_height=contacts.ground_height, friction=contacts.friction)
+    elif settings.root == "free" and (choice == "auto" or not contacts.points):
+        probe = replace(scene, settings=settings)
+        points = contacts.points or default_contact_points(probe)
+        kept = contacts.points and contacts.schedule
+        schedule = contacts.schedule if kept else detect_schedule(probe, points)
+        contacts = Contacts(points, schedule, contacts.ground_height, contacts.friction)
+    friction = getattr(args, "friction", None)
+    if friction is not None:
+        if not (np.isfinite(friction) and 0.0 <= friction <= MAX_FRICTION):
+            why = f"a friction coefficient is from 0 to {MAX_FRICTION:g}"
+            raise InputError("--friction", str(friction), why)
+        contacts = replace(contacts, friction=float(friction))
+    return replace(scene, settings=replace(settings, contacts=contacts))
+
+
 def _algorithm(asked: str, problem: Problem) -> tuple[str, str]:
     """The algorithm a run uses and why: ``auto`` is :func:`default_algorithm`'s choice."""
     if asked == AUTO:
@@ -270,6 +304,11 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         width = max(len(n) for n in terms_before)
         for name, b in terms_before.items():
             print(f"  {name:{width}s} {b:.6g} -> {terms_after[name]:.6g}")
+        if "physics_before" in summary:
+            b, a = summary["physics_before"], summary["physics_after"]
+            for name in ("residual_force", "residual_moment", "torque_rms", "sliding_mm_per_stance"):
+                if name in b:
+                    print(f"  {name} {b[name]:.4g} -> {a[name]:.4g}")
         if args.output:
             print(f"wrote {args.output} ({args.format})")
     return 0
@@ -286,7 +325,7 @@ def optimize_scene(
     --algorithm ...), the run (progress to ``progress_to`` unless --quiet; ``stop()`` true ends it with
     the best so far), the result check; the optimized scene and the summary that --summary-json writes.
     ``optimo-rt batch`` runs every clip through this too."""
-    scene = _with_choices(args, _with_terms(args, scene))
+    scene = _with_physics(args, _with_choices(args, _with_terms(args, scene)))
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
@@ -341,6 +380,10 @@ def optimize_scene(
         )
     if not result.improved:
         warn("the optimization did not improve on the original motion")
+    if scene.settings.root == "free":  # on the checked integral: CHECK_REFINE times the nodes
+        checked = Evaluator(problem, weights, refine=CHECK_REFINE)
+        summary["physics_before"] = physics_figures(checked, checked.evaluate(problem.x0))
+        summary["physics_after"] = physics_figures(checked, checked.evaluate(result.x))
     report = judge(out_scene, scene)
     summary["plausibility"] = report.as_json()
     for finding in report.findings[:SHOWN_FINDINGS]:
@@ -728,6 +771,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     if args.cost:
         with _from_file(str(args.scene), scene.name):
             evaluator = Evaluator(problem)
+        if scene.settings.root == "free" and not scene.settings.contacts.points:
+            print("contacts: none (the scene has no contact points; optimize --contacts auto detects them)")
         check_start(evaluator, problem.x0, str(args.scene))
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")
@@ -744,12 +789,14 @@ def _print_root_wrench(scene: Scene, evaluator: Evaluator, problem: Problem) -> 
     force = np.linalg.norm(w.force, axis=1) / w.weight
     torque = np.linalg.norm(w.torque, axis=1)
     print(
-        f"residual root wrench on {scene.rig.joints[model.body].name} ({w.mass:.3g} kg, no contacts yet): "
+        f"root wrench on {scene.rig.joints[model.body].name} ({w.mass:.3g} kg, before contacts): "
         f"force {force.mean():.3g} of the weight on average ({force.min():.3g} to {force.max():.3g}), "
         f"torque {torque.mean():.3g} N m on average (peak {torque.max():.3g})"
     )
     for line in feasibility_lines(scene, w):
         print(f"flight: {line}")
+    for line in figure_lines(physics_figures(evaluator, evaluator.evaluate(problem.x0))):
+        print(line)
 
 
 def root_line(scene: Scene) -> str:
@@ -881,6 +928,19 @@ def build_parser() -> argparse.ArgumentParser:
         "(radians, frames); W=0 removes it",
     )  # fmt: skip
     o.add_argument("--torque-weight", type=float, help="weight of the torque cost (1; 0 removes it)")
+    o.add_argument(
+        "--root", choices=ROOT_MODES,
+        help="fixed: the character hangs from its root (as in OptiMo); free: nothing holds it, the residual "
+        "root wrench and the contacts enter the cost (default: the scene's)",
+    )  # fmt: skip
+    o.add_argument(
+        "--contacts", choices=("auto", "off"),
+        help="auto: the foot bones' corners with a schedule detected from the motion where the scene has "
+        "none; off: no contacts (default: the scene's, else auto with a free root)",
+    )  # fmt: skip
+    o.add_argument(
+        "--friction", type=float, help=f"the ground's friction coefficient (default {DEFAULT_FRICTION})"
+    )
     o.add_argument(
         "--plugin", action="append", metavar="FILE.py", help="load a plugin module of Python cost terms"
     )
