@@ -769,10 +769,14 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     _print_limits(scene, problem)
     if args.cost:
+        if scene.settings.root == "free" and not scene.settings.contacts.points:
+            scene = _with_physics(args, scene)  # as optimize does
+            problem = build_problem(scene)
+            found = scene.settings.contacts
+            stances = sum(len(run) for run in found.intervals)
+            print(f"contacts: {len(found.points)} points on the feet, {stances} stances detected from the motion")
         with _from_file(str(args.scene), scene.name):
             evaluator = Evaluator(problem)
-        if scene.settings.root == "free" and not scene.settings.contacts.points:
-            print("contacts: none (the scene has no contact points; optimize --contacts auto detects them)")
         check_start(evaluator, problem.x0, str(args.scene))
         ev = evaluator.evaluate(problem.x0)
         print(f"torque integral {ev.torque_integral:.6g} N^2 m^2 s ({len(ev.times)} quadrature nodes)")

@@ -56,7 +56,9 @@ def wrench_columns(points: FloatArray, com: FloatArray, edges: FloatArray, heigh
     n, k = points.shape[:2]
     e = len(edges)
     force = np.broadcast_to(edges[None, None], (n, k, e, 3))
-    moment = np.cross(lever[:, :, None, :], force)
+    lx, ly, lz = (lever[:, :, None, i] for i in range(3))
+    fx, fy, fz = edges[:, 0], edges[:, 1], edges[:, 2]
+    moment = np.stack([ly * fz - lz * fy, lz * fx - lx * fz, lx * fy - ly * fx], axis=-1)  # (N, K, E, 3)
     out = np.concatenate([moment, force], axis=3)  # (N, K, E, 6)
     return np.ascontiguousarray(out.reshape(n, k * e, 6).transpose(0, 2, 1))
 

@@ -110,6 +110,29 @@ class PhysicsRows:
 
 
 @dataclass(frozen=True)
+class _Geometry:
+    """What one chunk's positions fix: the centre of mass, the tree root's (MuJoCo's reference point
+    for velocities and forces), joint positions, contact points, their wrench columns (N, 6, K E),
+    each dof's world axis and anchor, each point's depth below the ground (in heights, <= 0)."""
+
+    com: FloatArray
+    origin: FloatArray
+    positions: FloatArray
+    points: FloatArray
+    columns: FloatArray
+    axis: FloatArray
+    anchor: FloatArray
+    below: FloatArray
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a x b over the last axis (numpy's cross, without its axis handling)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+@dataclass(frozen=True)
 class PhysicsJacobians:
     """Rows and their derivatives by the moved degrees of freedom D: (N, R, D, 3), last axis: by the
     value, the rate and the acceleration."""
@@ -208,64 +231,88 @@ class FreePhysics:
             mujoco.mj_comVel(m, d)
         mujoco.mj_rnePostConstraint(m, d)
 
+    def _geometry(self, count: int, active: NDArray[np.bool_]) -> _Geometry:
+        """What the loaded copies' positions fix (their positions stage), for :meth:`_read`."""
+        wm, d = self.model, self.model.data
+        nv = wm.nv
+        bodies = wm._bodies[:count]
+        com = np.asarray(d.subtree_com)[bodies].copy()
+        origin = np.asarray(d.subtree_com)[self._roots[:count]].copy()
+        xpos = np.asarray(d.xpos)
+        xmat = np.asarray(d.xmat).reshape(-1, 3, 3)
+        positions = self._positions(count, xpos, xmat)
+        k = len(self.contacts.joints)
+        if not k:
+            empty = np.zeros((count, 0, 3))
+            return _Geometry(
+                com, origin, positions, empty, np.zeros((count, 6, 0)), empty, empty, np.zeros((count, 0))
+            )
+        body = self._point_body[:count]
+        points = xpos[body] + np.einsum("ckij,kj->cki", xmat[body], self._point_offset)
+        usable = np.repeat(active, len(self.edges), axis=1)
+        columns = wrench_columns(points, com, self.edges, self.height) * usable[:, None, :]
+        jid = self._dof_joint[: count * nv].reshape(count, nv)
+        axis, anchor = np.asarray(d.xaxis)[jid], np.asarray(d.xanchor)[jid]  # (count, nv, 3)
+        below = np.minimum(points @ self.up - self.contacts.ground * self.mpu, 0.0) / self.height
+        return _Geometry(com, origin, positions, points, columns, axis, anchor, below)
+
+    def _sliding(self, count: int, g: _Geometry, active: NDArray[np.bool_]) -> FloatArray:
+        """(count, 3K): each active point's velocity along the ground, per second in heights."""
+        if not len(self.contacts.joints):
+            return np.zeros((count, 0))
+        cvel = np.asarray(self.model.data.cvel)[self._point_body[:count]]  # [rot ; lin] at the root's com
+        velocity = cvel[:, :, 3:] + _cross(cvel[:, :, :3], g.points - g.origin[:, None, :])
+        along = velocity - np.einsum("ckx,x->ck", velocity, self.up)[:, :, None] * self.up
+        return np.asarray((along * active[:, :, None]).reshape(count, -1) / self.height)
+
     def _read(
-        self, count: int, edges: FloatArray | None, active: NDArray[np.bool_]
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int]:
-        """Rows (count, R), forces (count, K, 3), edge weights and positions of the loaded copies;
-        ``edges``: hold the contact forces at these (None: solve for them)."""
+        self,
+        count: int,
+        edges: FloatArray | None,
+        active: NDArray[np.bool_],
+        g: _Geometry,
+        sliding: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, int]:
+        """Rows (count, R), forces (count, K, 3) and edge weights of the loaded copies, whose
+        positions gave ``g`` and velocities ``sliding``; ``edges``: keep these free edges, re-solved
+        (None: solve the contact problem)."""
         wm, d = self.model, self.model.data
         nv, copies = wm.nv, wm.copies
         cfrc = np.asarray(d.cfrc_int)
-        cdof = np.asarray(d.cdof)
         # generalized forces: each dof's motion axis against its body's interaction force
-        tau = np.einsum("ij,ij->i", cdof, cfrc[self._dof_body]).reshape(copies, nv)[:count]
-        bodies = wm._bodies[:count]
-        wrench = cfrc[bodies]
-        com = np.asarray(d.subtree_com)[bodies]
-        origin = np.asarray(d.subtree_com)[self._roots[:count]]
-        force = wrench[:, 3:].copy()
-        moment = wrench[:, :3] + np.cross(origin - com, force)
-        xpos = np.asarray(d.xpos)
-        xmat = np.asarray(d.xmat).reshape(-1, 3, 3)
+        tau = np.einsum("ij,ij->i", np.asarray(d.cdof), cfrc[self._dof_body]).reshape(copies, nv)[:count]
+        wrench = cfrc[wm._bodies[:count]]
+        force = wrench[:, 3:]
+        moment = wrench[:, :3] + _cross(g.origin - g.com, force)
+        target = np.concatenate([moment / (self.weight * self.height), force / self.weight], axis=1)
+        rows = np.empty((count, self.width))
         k = len(self.contacts.joints)
-        scale_m, scale_f = self.weight * self.height, self.weight
-        target = np.concatenate([moment / scale_m, force / scale_f], axis=1)
-        rows = np.zeros((count, self.width))
         forces = np.zeros((count, k, 3))
         fallbacks = 0
         if k:
-            body = self._point_body[:count]
-            points = xpos[body] + np.einsum("ckij,kj->cki", xmat[body], self._point_offset)
-            cvel = np.asarray(d.cvel)[body]  # (count, K, 6): [rot ; lin] at the tree root's com
-            velocity = cvel[:, :, 3:] + np.cross(cvel[:, :, :3], points - origin[:, None, :])
-            usable = np.repeat(active, len(self.edges), axis=1)
-            columns = wrench_columns(points, com, self.edges, self.height) * usable[:, None, :]
             if edges is None:
-                edges, fallbacks = solve_contact_forces(columns, target, usable)
+                usable = np.repeat(active, len(self.edges), axis=1)
+                edges, fallbacks = solve_contact_forces(g.columns, target, usable)
             else:  # the same free edges, re-solved: the forces' derivatives on that piece
-                edges = forces_on(columns, target, edges > 0.0)
-            target = target - np.einsum("cre,ce->cr", columns, edges)
+                edges = forces_on(g.columns, target, edges > 0.0)
+            target = target - np.einsum("cre,ce->cr", g.columns, edges)
             forces = self.weight * np.einsum("cke,ex->ckx", edges.reshape(count, k, -1), self.edges)
-            # the contact forces' relief J_c^T f on every dof that moves a point
-            dofs = np.arange(count)[:, None] * nv + np.arange(nv)[None, :]
-            jid = self._dof_joint[dofs]  # (count, nv)
-            axis, anchor = np.asarray(d.xaxis)[jid], np.asarray(d.xanchor)[jid]  # (count, nv, 3)
-            lever = points[:, :, None, :] - anchor[:, None, :, :]  # (count, K, nv, 3)
-            turn = np.einsum("cvx,ckvx->ckv", axis, np.cross(lever, forces[:, :, None, :]))
-            push = np.einsum("cvx,ckx->ckv", axis, forces)
-            relief = np.where(self._slide_dof[None, None, :], push, turn) * self._moves[None]
-            tau = tau - relief.sum(axis=1)
-            along = velocity - np.einsum("ckx,x->ck", velocity, self.up)[:, :, None] * self.up
-            rows[:, self.groups["sliding"]] = (along * active[:, :, None]).reshape(count, -1) / self.height
-            below = np.minimum(points @ self.up - self.contacts.ground * self.mpu, 0.0)
-            rows[:, self.groups["ground"]] = below / self.height
+            # the contact forces' relief J_c^T f on every dof that moves a point: for a hinge
+            # axis . sum_k (p_k - anchor) x f_k, for a slide axis . sum_k f_k, over the points it moves
+            moves = self._moves.astype(np.float64)  # (K, nv)
+            turning = np.einsum("kv,ckx->cvx", moves, _cross(g.points, forces))
+            pushing = np.einsum("kv,ckx->cvx", moves, forces)
+            turn = np.einsum("cvx,cvx->cv", g.axis, turning - _cross(g.anchor, pushing))
+            push = np.einsum("cvx,cvx->cv", g.axis, pushing)
+            tau = tau - np.where(self._slide_dof[None, :], push, turn)
         else:
             edges = np.zeros((count, 0))
         rows[:, self.groups["torque"]] = tau[:, self.torque_cols]
         rows[:, self.groups["residual"]] = target
-        positions = self._positions(count, xpos, xmat)
-        rows[:, self.groups["traj"]] = positions.reshape(count, -1)
-        return rows, forces, edges, positions, fallbacks
+        rows[:, self.groups["sliding"]] = sliding
+        rows[:, self.groups["ground"]] = g.below
+        rows[:, self.groups["traj"]] = g.positions.reshape(count, -1)
+        return rows, forces, edges, fallbacks
 
     def _positions(self, count: int, xpos: FloatArray, xmat: FloatArray) -> FloatArray:
         wm = self.model
@@ -301,9 +348,12 @@ class FreePhysics:
             count = self._load(state, start)
             rows = slice(start, start + count)
             self._stage(0)
-            out[rows], forces[rows], edges[rows], positions[rows], fb = self._read(
-                count, None, self.contacts.active[rows]
+            active = self.contacts.active[rows]
+            g = self._geometry(count, active)
+            out[rows], forces[rows], edges[rows], fb = self._read(
+                count, None, active, g, self._sliding(count, g, active)
             )
+            positions[rows] = g.positions
             fallbacks += fb
         return PhysicsRows(out, forces, edges, positions, fallbacks)
 
@@ -336,7 +386,10 @@ class FreePhysics:
             at = slice(start, start + count)
             active = self.contacts.active[lo + start : lo + start + count]
             self._stage(0)
-            base, forces[at], edges[at], positions[at], fb = self._read(count, None, active)
+            g = self._geometry(count, active)
+            sliding = self._sliding(count, g, active)
+            base, forces[at], edges[at], fb = self._read(count, None, active, g, sliding)
+            positions[at] = g.positions
             fallbacks += fb
             out[at] = base
             held = edges[at]
@@ -346,7 +399,9 @@ class FreePhysics:
                     keep = view[:, dof].copy()
                     view[:, dof] = keep + h
                     self._stage(which)
-                    by[at, :, i, which] = (self._read(count, held, active)[0] - base) / h
+                    moved = self._geometry(count, active) if which == 0 else g
+                    slid = self._sliding(count, moved, active) if which <= 1 else sliding
+                    by[at, :, i, which] = (self._read(count, held, active, moved, slid)[0] - base) / h
                     view[:, dof] = keep
                 self._stage(which)
         return PhysicsJacobians(PhysicsRows(out, forces, edges, positions, fallbacks), by)

@@ -44,7 +44,7 @@ def physics_figures(evaluator: Evaluator, evaluation: Evaluation) -> dict[str, f
     active = phys.contacts.active
     touching = active.any(axis=1) if active.shape[1] else np.zeros(len(dt), dtype=bool)
     flight = ~touching
-    flight_time = float(dt[flight].sum())
+    flight_time = float(dt[flight].sum()) if active.shape[1] else 0.0  # no points: no flight either
     out: dict[str, float | int] = {
         "residual_force": float(np.dot(dt, force)) / duration,
         "residual_moment": float(np.dot(dt, moment)) / duration,
