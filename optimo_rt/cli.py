@@ -774,7 +774,7 @@ def cmd_info(args: argparse.Namespace) -> int:
             problem = build_problem(scene)
             found = scene.settings.contacts
             stances = sum(len(run) for run in found.intervals)
-            print(f"contacts: {len(found.points)} points on the feet, {stances} stances detected (as optimize does)")
+            print(f"contacts: {len(found.points)} points on the feet, {stances} stances detected")
         with _from_file(str(args.scene), scene.name):
             evaluator = Evaluator(problem)
         check_start(evaluator, problem.x0, str(args.scene))
