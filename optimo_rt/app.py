@@ -448,11 +448,20 @@ class EditorApp:
             _, st.live.enabled = imgui.menu_item("Live physics", "", st.live.enabled)
             if imgui.is_item_hovered():
                 imgui.set_tooltip("Letting go of a key drag re-optimizes the tangents near the moved keys")
+            if imgui.menu_item("Detect contacts", "", False)[0]:
+                st.detect_contacts()
+            if imgui.is_item_hovered():
+                imgui.set_tooltip(
+                    "contact points at the feet's corners, and when each is on the ground (near it and\n"
+                    "nearly still), from the motion as it is now: the contact bars under the heat band"
+                )
             imgui.end_menu()
         display_menu = imgui.begin_menu("Display")
         if display_menu:
             _, st.view.show_ghost = imgui.menu_item("Ghost of the original", "", st.view.show_ghost)
             _, st.view.show_torque = imgui.menu_item("Torque colours", "", st.view.show_torque)
+            physics = imgui.menu_item("Centre of mass and flight arcs", "", st.view.show_physics)
+            st.view.show_physics = physics[1]
             if imgui.menu_item("Frame the character", "F", False)[0]:
                 st.view.frame_request = "pose"
             count = len(st.import_notes)
