@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from optimo_rt.io.scenes import load_scene
+from optimo_rt.model.contacts import point_positions
 from optimo_rt.model.scene import Kernel, PhysicsWeights, Scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.flight import flights
@@ -57,3 +58,32 @@ def test_optimizing_the_jump_makes_its_flight_ballistic() -> None:
     force, parabola = _flight(problem.apply(result.x))
     assert force < 0.2 * force0  # at least 80 % of the flight's residual gone
     assert parabola == pytest.approx(1.0, abs=0.05)  # the centre of mass falls with the scene's gravity
+
+
+def _sliding_mm_per_stance(scene: Scene) -> float:
+    """Mean path length (mm) along the ground of each contact point over each of its stances, from the
+    points' forward kinematics (``model.contacts.point_positions``, not the cost's MuJoCo model),
+    sampled at 8 per frame."""
+    c = scene.settings.contacts
+    up = np.array([0.0, 1.0, 0.0])
+    paths = []
+    for k, intervals in enumerate(c.intervals):
+        for iv in intervals:
+            t = np.arange(iv.start, iv.end + 1e-9, 0.125)
+            p = point_positions(scene, (c.points[k],), t)[:, 0] * scene.settings.meters_per_unit
+            step = np.diff(p, axis=0)
+            along = step - np.outer(step @ up, up)
+            paths.append(float(np.linalg.norm(along, axis=1).sum()) * 1000.0)
+    return float(np.mean(paths))
+
+
+@pytest.mark.slow
+def test_optimizing_the_walk_makes_its_stance_feet_slide_less() -> None:
+    scene = load_scene("builtin:walk")
+    before = _sliding_mm_per_stance(scene)
+    assert before > 10.0  # mm: the walk's planted feet slide as keyed
+    problem = build_problem(scene)
+    session = ThreadSession(problem, options=SolverOptions(algorithm="lm", max_evaluations=50))
+    session.start()
+    after = _sliding_mm_per_stance(problem.apply(session.wait().x))
+    assert after < 0.5 * before
