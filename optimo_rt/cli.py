@@ -92,17 +92,17 @@ def _non_negative(option: str, item: str, text: str) -> float:
     return value
 
 
-def _parse_kernel(item: str) -> Kernel:
+def _parse_kernel(item: str, option: str = "--kernel") -> Kernel:
     center, sep, sigma = item.partition(":")
     try:
         c, s = float(center), float(sigma)
     except ValueError:
         c = s = float("nan")
     if not sep or not np.isfinite(c) or not np.isfinite(s) or s <= 0:
-        raise InputError("--kernel", item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
+        raise InputError(option, item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
     problem = kernel_problem(c, s)
     if problem:
-        raise InputError("--kernel", item, problem)
+        raise InputError(option, item, problem)
     return Kernel(c, s)
 
 
@@ -193,6 +193,15 @@ def _with_physics(args: argparse.Namespace, scene: Scene) -> Scene:
         kept = contacts.points and contacts.schedule
         schedule = contacts.schedule if kept else detect_schedule(probe, points)
         contacts = Contacts(points, schedule, contacts.ground_height, contacts.friction)
+    physics = settings.physics
+    weight = getattr(args, "residual_weight", None)
+    if weight is not None:
+        physics = replace(physics, residual=_non_negative("--residual-weight", str(weight), str(weight)))
+    kernels = getattr(args, "residual_kernel", None)
+    if kernels:
+        allowed = tuple(_parse_kernel(k, "--residual-kernel") for k in kernels)
+        physics = replace(physics, residual_kernels=allowed)
+    settings = replace(settings, physics=physics)
     friction = getattr(args, "friction", None)
     if friction is not None:
         if not (np.isfinite(friction) and 0.0 <= friction <= MAX_FRICTION):
@@ -941,6 +950,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--contacts", choices=("auto", "off"),
         help="auto: the foot bones' corners with a schedule detected from the motion where the scene has "
         "none; off: no contacts (default: the scene's, else auto with a free root)",
+    )  # fmt: skip
+    o.add_argument(
+        "--residual-weight", type=float,
+        help="a free root: weight of the residual root wrench (1 = as much as the original motion's)",
+    )  # fmt: skip
+    o.add_argument(
+        "--residual-kernel", action="append", metavar="CENTER:SIGMA",
+        help="a free root: lower the residual's weight around a frame (allow a cheat there)",
     )  # fmt: skip
     o.add_argument(
         "--friction", type=float, help=f"the ground's friction coefficient (default {DEFAULT_FRICTION})"

@@ -106,6 +106,15 @@ def _bad_scene(tmp_path: Path) -> Path:
         (["optimize", "builtin:waving", "--kernel", "20"], "--kernel: 20: expected CENTER:SIGMA"),
         (["optimize", "builtin:waving", "--kernel", "20:0"], "--kernel: 20:0: expected CENTER:SIGMA"),
         (["optimize", "builtin:waving", "--reg", "nan"], "--reg"),
+        (
+            ["optimize", "builtin:jump", "--friction", "11"],
+            "--friction: 11.0: a friction coefficient is from 0",
+        ),
+        (
+            ["optimize", "builtin:jump", "--residual-kernel", "3"],
+            "--residual-kernel: 3: expected CENTER:SIGMA",
+        ),
+        (["optimize", "builtin:jump", "--residual-weight", "-1"], "--residual-weight"),
         (["info", "builtin:walking"], "builtin:walking: no such built-in scene"),
     ],
 )
@@ -156,3 +165,22 @@ def test_the_editor_is_the_default_command(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setattr(cli, "cmd_gui", lambda args: seen.append((args.scene, args.frames)) or 0)
     assert main([]) == 0 and main(["builtin:conductor", "--frames", "3"]) == 0
     assert seen == [("builtin:waving", None), ("builtin:conductor", 3)]
+
+
+def test_a_free_root_run_reports_its_physics_before_and_after(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--root free on the waving figure (it stands on the ground): contacts detected, the summary holds
+    the residual, support, sliding and torque before and after on the checked integral."""
+    summary = tmp_path / "s.json"
+    argv = ["optimize", "builtin:waving", "--root", "free", "--friction", "0.6", "--max-evals", "3"]
+    assert main([*argv, "--summary-json", str(summary), "-q"]) == 0
+    s = json.loads(summary.read_text())
+    assert {"residual", "sliding", "ground"} <= set(s["terms_before"])
+    before, after = s["physics_before"], s["physics_after"]
+    assert before["stances"] == 8 and before["support"] == pytest.approx(1.0, abs=0.02)  # it stands
+    assert before["residual_force"] < 0.01 and after["torque_rms"] < before["torque_rms"]
+    # without contacts the ground would have to be the residual: the weight, all of it
+    assert main([*argv, "--contacts", "off", "--summary-json", str(summary), "-q"]) == 0
+    off = json.loads(summary.read_text())["physics_before"]
+    assert off["residual_force"] == pytest.approx(1.0, abs=0.02) and "stances" not in off  # arms wave
