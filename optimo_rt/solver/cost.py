@@ -368,9 +368,9 @@ class Evaluator:
         mpu = self.problem.scene.settings.meters_per_unit
         for c, ref in enumerate(self.problem.refs):
             if ref.kind == "joint":
-                cols[c] = model._hinge[ref.owner, ref.axis]
+                cols[c] = model.hinge[ref.owner, ref.axis]
             elif ref.kind == "translation":
-                cols[c] = model._slide[ref.owner, ref.axis]
+                cols[c] = model.slide[ref.owner, ref.axis]
                 unit[c] = mpu
         dofs = np.unique(cols[cols >= 0])
         place = np.array([int(np.searchsorted(dofs, d)) if d >= 0 else -1 for d in cols], dtype=np.intp)

@@ -17,9 +17,11 @@ and rotation curves, and every translating joint below it, are degrees of freedo
   ``traj``: the joints' world positions (m), for the trajectory term.
 
 Derivatives: forward differences of MuJoCo's passes by each moved degree of freedom's angle (or
-position), rate and acceleration, the contact forces held at their solution (variable projection: at
-the optimum of the inner problem the forces' own change moves its value only to second order).
-Velocity and acceleration steps reuse the earlier stages; the rows are linear in accelerations.
+position), rate and acceleration, the contact forces re-solved on the edges free at the solution
+(the NNLS solution's own smooth piece). Holding the forces fixed (variable projection) would be exact
+for the residual's rows alone, which the forces minimize, not for the torques they relieve: measured,
+it missed the gradient by 10-20 % against central differences of the cost. Velocity and acceleration
+steps reuse the earlier stages; the rows are linear in accelerations.
 
 Contact points fixed to a leaf joint (which carries no body) ride on its parent's body at the leaf's
 offset plus their own, the leaf's own rotation left out (it carries no mass either).
@@ -170,8 +172,8 @@ class FreePhysics:
             while k >= 0 and not below[i]:
                 below[i] = k == wm.body
                 k = parents[k]
-        joint, axis = np.nonzero((wm._hinge >= 0) & below[:, None])
-        self.torque_cols = wm._hinge[joint, axis]
+        joint, axis = np.nonzero((wm.hinge >= 0) & below[:, None])
+        self.torque_cols = wm.hinge[joint, axis]
         self.torque_joint, self.torque_axis = joint, axis
         # contact points: the body they ride on (copy 0) and their offset in its frame (m)
         k = len(contacts.joints)
@@ -183,7 +185,7 @@ class FreePhysics:
             carried = j if rig.children(j) else int(parents[j])
             extra = np.zeros(3) if carried == j else offsets[j]
             self._point_offset[p] = extra + np.asarray(contacts.offsets[p]) * s.meters_per_unit
-            self._point_body[:, p] = wm._every[:, carried]
+            self._point_body[:, p] = wm.every[:, carried]
         # which degrees of freedom (copy 0) move each point: those of its body and its ancestors
         self._moves = np.zeros((k, nv), dtype=bool)
         for p in range(k):
@@ -195,7 +197,7 @@ class FreePhysics:
         self._slide_dof = m.jnt_type[m.dof_jntid[:nv]] == mujoco.mjtJoint.mjJNT_SLIDE
         self._dof_joint = np.asarray(m.dof_jntid)  # every copy's
         self._dof_body = np.asarray(m.dof_bodyid)
-        self._roots = m.body_rootid[wm._bodies]
+        self._roots = m.body_rootid[wm.bodies]
         self.edges = pyramid_edges(self.up, contacts.friction)
         joints = len(rig.joints)
         self.groups: dict[str, slice] = {}
@@ -212,11 +214,11 @@ class FreePhysics:
             at += sizes[name]
         self.width = at
         # joint positions: bodies, leaves on their parent's body, a lone body-less root where it is put
-        self._bodied = wm._bodied
-        self._leaves = wm._leaves
-        self._leaf_offsets = offsets[self._leaves]
+        self.bodied = wm.bodied
+        self.leaves = wm.leaves
+        self._leaf_offsets = offsets[self.leaves]
         bodied = np.zeros(joints, dtype=bool)
-        bodied[self._bodied] = True
+        bodied[self.bodied] = True
         self._fixed = np.flatnonzero(~bodied & (parents < 0))
         self._fixed_positions = offsets[self._fixed]
 
@@ -235,7 +237,7 @@ class FreePhysics:
         """What the loaded copies' positions fix (their positions stage), for :meth:`_read`."""
         wm, d = self.model, self.model.data
         nv = wm.nv
-        bodies = wm._bodies[:count]
+        bodies = wm.bodies[:count]
         com = np.asarray(d.subtree_com)[bodies].copy()
         origin = np.asarray(d.subtree_com)[self._roots[:count]].copy()
         xpos = np.asarray(d.xpos)
@@ -281,7 +283,7 @@ class FreePhysics:
         cfrc = np.asarray(d.cfrc_int)
         # generalized forces: each dof's motion axis against its body's interaction force
         tau = np.einsum("ij,ij->i", np.asarray(d.cdof), cfrc[self._dof_body]).reshape(copies, nv)[:count]
-        wrench = cfrc[wm._bodies[:count]]
+        wrench = cfrc[wm.bodies[:count]]
         force = wrench[:, 3:]
         moment = wrench[:, :3] + _cross(g.origin - g.com, force)
         target = np.concatenate([moment / (self.weight * self.height), force / self.weight], axis=1)
@@ -318,11 +320,11 @@ class FreePhysics:
         wm = self.model
         joints = len(self.scene.rig.joints)
         out = np.empty((count, joints, 3))
-        every = wm._every[:count]
-        out[:, self._bodied] = xpos[every[:, self._bodied]]
-        if len(self._leaves):
-            parent = every[:, self.scene.rig.parents()[self._leaves]]
-            out[:, self._leaves] = xpos[parent] + np.einsum("clij,lj->cli", xmat[parent], self._leaf_offsets)
+        every = wm.every[:count]
+        out[:, self.bodied] = xpos[every[:, self.bodied]]
+        if len(self.leaves):
+            parent = every[:, self.scene.rig.parents()[self.leaves]]
+            out[:, self.leaves] = xpos[parent] + np.einsum("clij,lj->cli", xmat[parent], self._leaf_offsets)
         out[:, self._fixed] = self._fixed_positions
         return out
 
@@ -365,7 +367,7 @@ class FreePhysics:
         checkpoint: Callable[[], None] | None = None,
     ) -> PhysicsJacobians:
         """Rows of the nodes ``rows`` (default: all) and their derivatives by each degree of freedom of
-        ``dofs`` (columns of the state), the contact forces held."""
+        ``dofs`` (columns of the state), the contact forces re-solved on their free edges."""
         lo = 0 if rows is None else rows.start
         hi = len(state[0]) if rows is None else rows.stop
         part = tuple(a[lo:hi] for a in state)

@@ -87,34 +87,35 @@ class RootWrenchModel:
         self.data = mujoco.MjData(self.model)
         if self.model.nv != self.copies * self.nv or self.model.nq != self.model.nv:
             raise AssertionError("the root wrench model's degrees of freedom do not repeat per copy")
+        # public for the cost's free-root rows (:mod:`optimo_rt.solver.free_physics`):
         # qpos column (in copy 0) of each (joint, axis) hinge and slide; -1 where there is none
-        self._hinge = np.full((len(rig.joints), 3), -1, dtype=np.intp)
-        self._slide = np.full((len(rig.joints), 3), -1, dtype=np.intp)
+        self.hinge = np.full((len(rig.joints), 3), -1, dtype=np.intp)
+        self.slide = np.full((len(rig.joints), 3), -1, dtype=np.intp)
         for jid in range(probe.njnt):
             name = probe.joint(jid).name
             joint, axis = name[len("c0_") :].split("_")
-            table = self._slide if axis.startswith("p") else self._hinge
+            table = self.slide if axis.startswith("p") else self.hinge
             table[int(joint), int(axis[-1])] = probe.jnt_qposadr[jid]
         # joints with children have a body (the dynamics' model gives a leaf none: it sits at its
         # offset in its parent's body frame)
         parents = rig.parents()
-        self._bodied = np.unique(parents[parents >= 0])
-        self._leaves = np.setdiff1d(np.flatnonzero(parents >= 0), self._bodied)
-        self._every = np.zeros((self.copies, len(rig.joints)), dtype=np.intp)  # 0: no body
+        self.bodied = np.unique(parents[parents >= 0])
+        self.leaves = np.setdiff1d(np.flatnonzero(parents >= 0), self.bodied)
+        self.every = np.zeros((self.copies, len(rig.joints)), dtype=np.intp)  # 0: no body
         for c in range(self.copies):
-            for i in self._bodied:
-                self._every[c, i] = self.model.body(f"c{c}_{i}").id
-        self._leaf_offsets = rig.offsets()[self._leaves] * s.meters_per_unit
-        self._bodies = self._every[:, self.body]
-        self.mass = float(self.model.body_subtreemass[self._bodies[0]])
+            for i in self.bodied:
+                self.every[c, i] = self.model.body(f"c{c}_{i}").id
+        self._leaf_offsets = rig.offsets()[self.leaves] * s.meters_per_unit
+        self.bodies = self.every[:, self.body]
+        self.mass = float(self.model.body_subtreemass[self.bodies[0]])
         self._offsets = rig.offsets() * s.meters_per_unit
 
     def _lowest(self, count: int, up: FloatArray) -> FloatArray:
         """The height along ``up`` of each loaded copy's lowest joint (m), leaves included."""
         xpos = np.asarray(self.data.xpos)
-        low = (xpos[self._every[:count][:, self._bodied]] @ up).min(axis=1)
-        if len(self._leaves):
-            parent = self._every[:count][:, self.scene.rig.parents()[self._leaves]]  # (count, L)
+        low = (xpos[self.every[:count][:, self.bodied]] @ up).min(axis=1)
+        if len(self.leaves):
+            parent = self.every[:count][:, self.scene.rig.parents()[self.leaves]]  # (count, L)
             frame = np.asarray(self.data.xmat).reshape(-1, 3, 3)[parent]
             leaf = xpos[parent] + np.einsum("clij,lj->cli", frame, self._leaf_offsets)
             low = np.minimum(low, (leaf @ up).min(axis=1))
@@ -150,13 +151,13 @@ class RootWrenchModel:
         rates as :meth:`translations` gives them (None: sampled here from the scene's curves)."""
         n = len(times)
         out = [np.zeros((n, self.nv)) for _ in range(3)]
-        joint, axis = np.nonzero(self._hinge >= 0)
-        cols = self._hinge[joint, axis]
+        joint, axis = np.nonzero(self.hinge >= 0)
+        cols = self.hinge[joint, axis]
         for target, source in zip(out, (angles, velocities, accelerations), strict=True):
             target[:, cols] = source[:, joint, axis]
-        joint, axis = np.nonzero(self._slide >= 0)
+        joint, axis = np.nonzero(self.slide >= 0)
         if len(joint):
-            cols = self._slide[joint, axis]
+            cols = self.slide[joint, axis]
             p, v, a = self.translations(times) if translations is None else translations
             p = p - self._offsets  # a slide's qpos is the displacement from the body's offset
             for target, source in zip(out, (p, v, a), strict=True):
@@ -174,7 +175,7 @@ class RootWrenchModel:
         wrench, com, origin = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3))
         lowest = np.empty(n)
         up = up_vector(self.gravity)
-        roots: NDArray[np.intp] = m.body_rootid[self._bodies]
+        roots: NDArray[np.intp] = m.body_rootid[self.bodies]
         qpos, qvel, qacc = (a.reshape(self.copies, self.nv) for a in (d.qpos, d.qvel, d.qacc))
         for start in range(0, n, self.copies):
             count = min(self.copies, n - start)
@@ -189,8 +190,8 @@ class RootWrenchModel:
             mujoco.mj_comPos(m, d)
             mujoco.mj_comVel(m, d)
             mujoco.mj_rnePostConstraint(m, d)
-            wrench[rows] = d.cfrc_int[self._bodies[:count]]  # [torque ; force] about the tree root's com
-            com[rows] = d.subtree_com[self._bodies[:count]]
+            wrench[rows] = d.cfrc_int[self.bodies[:count]]  # [torque ; force] about the tree root's com
+            com[rows] = d.subtree_com[self.bodies[:count]]
             origin[rows] = d.subtree_com[roots[:count]]
             lowest[rows] = self._lowest(count, up)
         force = wrench[:, 3:].copy()
