@@ -217,6 +217,19 @@ class Scene:
             for a in range(3):
                 yield ChannelRef("ik", h, a)
 
+    def translation_refs(self) -> Iterator[ChannelRef]:
+        """Every joint's translation channels (a free root's optimizer shapes those that move its
+        physics: :func:`optimo_rt.solver.problem.selected_refs`)."""
+        for i, j in enumerate(self.rig.joints):
+            if j.translation is not None:
+                for a in range(3):
+                    yield ChannelRef("translation", i, a)
+
+    def curve_refs(self) -> Iterator[ChannelRef]:
+        """Every channel with curves: :meth:`channel_refs` and :meth:`translation_refs`."""
+        yield from self.channel_refs()
+        yield from self.translation_refs()
+
     def channel(self, ref: ChannelRef) -> Channel:
         if ref.kind == "joint":
             return self.rig.joints[ref.owner].channels[ref.axis]

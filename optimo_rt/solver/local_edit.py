@@ -45,7 +45,7 @@ def moved_keys(before: Scene, after: Scene) -> dict[ChannelRef, NDArray[np.intp]
     """The keys whose time or value an edit changed, per channel (same number of keys on both sides;
     a channel whose keys were added or removed counts every key)."""
     out: dict[ChannelRef, NDArray[np.intp]] = {}
-    for ref in after.channel_refs():
+    for ref in after.curve_refs():
         a, b = before.channel(ref).keys, after.channel(ref).keys
         if a.shape != b.shape:
             out[ref] = np.arange(len(b), dtype=np.intp)

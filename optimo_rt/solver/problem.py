@@ -90,13 +90,8 @@ def selected_refs(scene: Scene) -> list[ChannelRef]:
     chosen = set(scene.settings.selected)
     refs = list(scene.channel_refs())
     if scene.settings.root == "free":
-        rig = scene.rig
-        refs += [
-            ChannelRef("translation", i, a)
-            for i in sorted(translating_joints(scene))
-            if rig.joints[i].translation is not None
-            for a in range(3)
-        ]
+        moving = translating_joints(scene)
+        refs += [r for r in scene.translation_refs() if r.owner in moving]
     return [
         r for r in refs if scene.channel(r).animated and (not chosen or r.owner_name(scene.rig) in chosen)
     ]

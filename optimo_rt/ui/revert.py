@@ -46,7 +46,7 @@ def plan_revert(before: Scene, made: Scene, now: Scene) -> RevertPlan:
     keep, discard = now, now
     conflicts: list[tuple[ChannelRef, int]] = []
     restored = 0
-    for ref in now.channel_refs():
+    for ref in now.curve_refs():  # a free root's run shapes translations too
         kb, km, kn = before.channel(ref).keys, made.channel(ref).keys, now.channel(ref).keys
         if kb.shape != km.shape or np.array_equal(kb, km):
             continue  # the run left this channel alone
