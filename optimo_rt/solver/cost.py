@@ -525,19 +525,13 @@ class Evaluator:
         state = self._free_state(x, motion)
         n, dofs = len(self.times), self._free_dofs
         u = np.zeros((n, len(dofs), 3))
-        raw_rows = np.empty((n, free.physics.width))
         parts: list[PhysicsRows] = []
         block = self._free_block()
-        w_all = None
+        w_all = free.weights(self.time_weight, self.torque_weight, self.traj_weight, p.scene.settings.physics)
         for start in range(0, n, block):
             rows = slice(start, min(start + block, n))
             jac = free.physics.jacobians(state, dofs, rows)
-            raw_rows[rows] = jac.raw.rows
             parts.append(jac.raw)
-            if w_all is None:
-                w_all = free.weights(
-                    self.time_weight, self.torque_weight, self.traj_weight, p.scene.settings.physics
-                )
             dev = jac.raw.rows.copy()
             dev[:, free.physics.groups["traj"]] -= free.positions0[rows]
             u[rows] = 2.0 * np.einsum("sr,srkw->skw", w_all[rows] * dev, jac.by_state)
