@@ -85,5 +85,6 @@ def test_info_with_the_cost_tells_the_flight(tmp_path: Path, capsys: pytest.Capt
     path.write_text(dumps_native(_jump(0.40)))
     assert main(["info", str(path), "--cost"]) == 0
     out = capsys.readouterr().out
-    assert "residual root wrench on body (5 kg, no contacts yet)" in out
+    assert "root wrench on body (5 kg, before contacts)" in out
+    assert "residual (what the contacts cannot explain)" in out
     assert "flight: this 0.25 m rise to the apex at frame 11 takes 0.23 s under gravity; keyed 0.40 s" in out
