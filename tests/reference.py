@@ -263,19 +263,17 @@ class PinocchioFreeFlyer:
     def _v(self, joint_id: int) -> int:
         return int(self.model.joints[joint_id].idx_v)
 
-    def wrench(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Torque about the centre of mass, force (world axes) and the centre of mass, each (N, 3), at
-        frames t: [dL_G/dt ; m c''] from ``computeCentroidalMomentumTimeVariation``, less m g."""
-        pin, model, data = self.pin, self.model, self.data
+    def states(self, t: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Pinocchio's (q, v, a) at frames t, from this module's own sampling of the curves."""
+        pin, model = self.pin, self.model
         mpu = self.scene.settings.meters_per_unit
         angles, rates, accels = motion(self.scene, t)
         place, speed, accel = translation_motion(self.scene, t)
         if self.held:
             speed[:, self.body], accel[:, self.body] = 0.0, 0.0
             place[:, self.body] = np.array(self.scene.rig.joints[self.body].offset) * mpu
-        g = np.array(self.scene.settings.gravity)
         rest = np.array([j.offset for j in self.scene.rig.joints]) * mpu
-        out_t, out_f, out_c = np.empty((len(t), 3)), np.empty((len(t), 3)), np.empty((len(t), 3))
+        out = []
         for s in range(len(t)):
             q, v, a = np.zeros(model.nq), np.zeros(model.nv), np.zeros(model.nv)
             b = self.body
@@ -291,6 +289,26 @@ class PinocchioFreeFlyer:
                 v[iv], a[iv] = speed[s, i, axis], accel[s, i, axis]
             for iq, iv, i, axis in self.revolute:
                 q[iq], v[iv], a[iv] = angles[s, i, axis], rates[s, i, axis], accels[s, i, axis]
+            out.append((q, v, a))
+        return out
+
+    def joint_torques(self, t: np.ndarray) -> np.ndarray:
+        """(N, R) the revolute joints' torques (``self.revolute``'s order) of the free-floating body at
+        frames t: ``pin.rnea`` with the free flyer's wrench whatever it needs (nothing holds it)."""
+        pin, model, data = self.pin, self.model, self.data
+        out = np.empty((len(t), len(self.revolute)))
+        for s, (q, v, a) in enumerate(self.states(t)):
+            tau = pin.rnea(model, data, q, v, a)
+            out[s] = [tau[iv] for _, iv, _, _ in self.revolute]
+        return out
+
+    def wrench(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torque about the centre of mass, force (world axes) and the centre of mass, each (N, 3), at
+        frames t: [dL_G/dt ; m c''] from ``computeCentroidalMomentumTimeVariation``, less m g."""
+        pin, model, data = self.pin, self.model, self.data
+        g = np.array(self.scene.settings.gravity)
+        out_t, out_f, out_c = np.empty((len(t), 3)), np.empty((len(t), 3)), np.empty((len(t), 3))
+        for s, (q, v, a) in enumerate(self.states(t)):
             pin.computeCentroidalMomentumTimeVariation(model, data, q, v, a)
             pin.centerOfMass(model, data, q)
             out_t[s] = data.dhg.angular

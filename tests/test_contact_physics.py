@@ -18,8 +18,8 @@ from scipy.optimize import nnls
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.contacts import ContactInterval, ContactPoint, Contacts
 from optimo_rt.model.curves import Channel, auto_tangents
-from optimo_rt.model.rig import Rig, forward_kinematics
-from optimo_rt.model.scene import Scene
+from optimo_rt.model.rig import Rig, forward_kinematics, free_body
+from optimo_rt.model.scene import Scene, translating_joints
 from optimo_rt.solver.contact_forces import (
     REGULARIZATION,
     pyramid_edges,
@@ -262,3 +262,27 @@ def test_contact_points_of_arrays_are_active_inside_their_intervals() -> None:
         [1, 2], [(0, 0, 0), (0, 0, 0)], [[(2.0, 4.0)], []], np.array([1.0, 2.0, 3.0, 5.0])
     )
     np.testing.assert_array_equal(c.active, [[False, False], [True, False], [True, False], [False, False]])
+
+
+@pytest.mark.parametrize("case", ["wild figure", "fox-like"])
+def test_free_torques_are_pinocchios_free_flyer_joint_torques(case: str) -> None:
+    """Without contacts, the torque rows of a free root are the free-floating body's joint torques:
+    Pinocchio's ``rnea`` on its free-flyer model of the same box bones (tests/reference.py, its own
+    sampling of the curves), the spine's translation a degree of freedom in both."""
+    pytest.importorskip("pinocchio", reason="Pinocchio (test extra) is the independent reference")
+    from tests import reference
+    from tests.test_root_wrench import _fox_like, _wild_figure
+
+    scene = _wild_figure() if case == "wild figure" else _fox_like()
+    p = build_problem(scene)
+    ev = Evaluator(p)
+    e = ev.evaluate(p.x0)
+    body = free_body(scene.rig)
+    slides = translating_joints(scene) - {body}
+    ref = reference.PinocchioFreeFlyer(scene, body, slides)
+    pick = np.random.default_rng(5).choice(len(ev.times), size=30, replace=False)
+    expected = ref.joint_torques(ev.times[pick])
+    ours = np.array([[e.joint_torque[s, i, a] for _, _, i, a in ref.revolute] for s in pick])
+    scale = float(np.abs(expected).max())
+    assert scale > 1.0
+    np.testing.assert_allclose(ours, expected, atol=1e-7 * scale)

@@ -46,7 +46,8 @@ def test_gradient_matches_full_finite_differences(name: str) -> None:
     x = p.from_unit(np.clip(rng.normal(size=p.n) * 0.15, p.to_unit(p.lower), p.to_unit(p.upper)))
     total, terms_at_x, grad = ev.gradient(x)
     assert total == pytest.approx(ev.total(x)[0], rel=1e-12)
-    assert len(terms_at_x) == 3 + len(terms) + 1  # torque, param, traj, the extra terms, the joint limits
+    free = 3 if scene.settings.root == "free" else 0  # a free root's residual, sliding, ground
+    assert len(terms_at_x) == 3 + free + len(terms) + 1  # torque, param, traj, the extra terms, the limits
     indices = rng.choice(p.n, size=min(p.n, 60), replace=False)
     fd = _full_differences(ev, x, indices)
     scale = np.abs(fd).max()

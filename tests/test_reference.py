@@ -43,6 +43,7 @@ def test_torques_agree_with_pinocchio(spec: str) -> None:
     moved = p.apply(x)
     if not any(moved.settings.gravity):
         moved = replace(moved, settings=replace(moved.settings, gravity=(0.0, -9.81, 0.0)))
+    moved = replace(moved, settings=replace(moved.settings, root="fixed"))  # the reference's fixed base
     ev = Evaluator(build_problem(moved)).evaluate(build_problem(moved).x0)
     pick = rng.choice(len(ev.times), size=40, replace=False)
     rig = reference.PinocchioRig(moved)

@@ -4,6 +4,8 @@ shows where it is high, a near-uniform one reads near-uniform (no stripes from t
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -38,6 +40,8 @@ def test_the_fox_reads_near_uniform_and_reduce_keys_makes_no_stripes() -> None:
     which changes the torque by a fraction of a per cent, changes no sample's colour by more than the
     ramp's limit for that sample's own change (it turned the band stripy)."""
     fox = load_scene(shared_file("gltf/Fox/glTF-Binary/Fox.glb"))
+    # hanging from its hips (a fixed root): a free one without contacts carries no weight in its legs
+    fox = replace(fox, settings=replace(fox.settings, root="fixed"))
     st = EditorState(fox, worker="thread")
     band = st.heat_band()
     assert band is not None and band.scale == pytest.approx(band.cost.max())
