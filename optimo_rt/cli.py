@@ -41,6 +41,7 @@ from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import ROOT_MODES, Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.flight import feasibility_lines
+from optimo_rt.solver.free_cost import free_root_refusal
 from optimo_rt.solver.physics_report import figure_lines, physics_figures
 from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free, scene_limits
 from optimo_rt.solver.root_wrench import RootWrenchModel
@@ -338,7 +339,7 @@ def optimize_scene(
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
     problem = build_problem(scene)
-    why = nothing_free(problem)
+    why = nothing_free(problem) or free_root_refusal(problem)
     if why:
         raise InputError(args.scene, "", why)
     algorithm, algorithm_reason = _algorithm(getattr(args, "algorithm", AUTO), problem)

@@ -21,10 +21,16 @@ from __future__ import annotations
 import numpy as np
 
 from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import PhysicsWeights
 from optimo_rt.solver.free_physics import FreePhysics, PhysicsRows
+from optimo_rt.solver.problem import Problem
 
 FREE_TERMS = ("residual", "sliding", "ground")
+# A free root's derivatives difference MuJoCo's passes node by node: 3 per moved degree of freedom and
+# node, about 0.16 ms each on this project's machine (benchmarks/free_root_cost.py: a 240-frame cut of
+# CMU 131_01 with 8 contact points). Above this many a run would wait minutes an evaluation.
+MAX_DERIVATIVE_PASSES = 2_000_000
 FLOOR = 0.01  # the least normalizer of the free terms, in their units, held over the motion
 TRAJ_UNIT = 0.1  # as the fixed root's trajectory term: a tenth of the character's size counts 1
 
@@ -80,3 +86,31 @@ class FreeRootCost:
             per_node = np.einsum("sr,sr->s", weights[:, rows], deviations[:, rows] ** 2)
             out[name] = (float(per_node.sum()), per_node / np.where(self.dt > 0, self.dt, 1.0))
         return out
+
+
+def derivative_passes(problem: Problem) -> tuple[int, int, int]:
+    """(passes, nodes, degrees of freedom) of one evaluation of a free root's derivatives."""
+    scene = problem.scene
+    rig = scene.rig
+    moved = {
+        (r.kind, r.owner, r.axis)
+        for r in problem.refs
+        if r.kind == "translation" or (r.kind == "joint" and rig.children(r.owner))
+    }
+    nodes = len(scene_quadrature(scene).times)
+    return nodes * (3 * len(moved) + 1), nodes, len(moved)
+
+
+def free_root_refusal(problem: Problem) -> str:
+    """Why a run of ``problem``'s free root would take too long ("" when it would not, or the root is
+    fixed), in the animator's words."""
+    if problem.scene.settings.root != "free":
+        return ""
+    passes, nodes, dofs = derivative_passes(problem)
+    if passes <= MAX_DERIVATIVE_PASSES:
+        return ""
+    return (
+        f"a free root's derivatives here take {passes:,} MuJoCo passes an evaluation ({nodes:,} nodes x "
+        f"{dofs} moving degrees of freedom x 3): minutes each; reduce the keys (convert --reduce-keys 0.5), "
+        "optimize a cut of the clip (--joints, or fewer frames), or use --root fixed"
+    )
