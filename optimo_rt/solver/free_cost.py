@@ -28,9 +28,10 @@ from optimo_rt.solver.problem import Problem
 
 FREE_TERMS = ("residual", "sliding", "ground")
 # A free root's derivatives difference MuJoCo's passes node by node: 3 per moved degree of freedom and
-# node, about 0.16 ms each on this project's machine (benchmarks/free_root_cost.py: a 240-frame cut of
-# CMU 131_01 with 8 contact points). Above this many a run would wait minutes an evaluation.
-MAX_DERIVATIVE_PASSES = 2_000_000
+# node, 0.05-0.16 ms each on this project's machine (the Fox walk's Gauss-Newton model: 92,000 passes in
+# 5 s). Above this many an evaluation takes tens of seconds (a run: minutes); the reverse sweep that
+# would not grow with the degrees of freedom is not written for a free root yet.
+MAX_DERIVATIVE_PASSES = 250_000
 FLOOR = 0.01  # the least normalizer of the free terms, in their units, held over the motion
 TRAJ_UNIT = 0.1  # as the fixed root's trajectory term: a tenth of the character's size counts 1
 
@@ -111,6 +112,6 @@ def free_root_refusal(problem: Problem) -> str:
         return ""
     return (
         f"a free root's derivatives here take {passes:,} MuJoCo passes an evaluation ({nodes:,} nodes x "
-        f"{dofs} moving degrees of freedom x 3): minutes each; reduce the keys (convert --reduce-keys 0.5), "
-        "optimize a cut of the clip (--joints, or fewer frames), or use --root fixed"
+        f"{dofs} moving degrees of freedom x 3), tens of seconds each; reduce the keys (convert "
+        "--reduce-keys 0.5), optimize a cut of the clip (--joints, or fewer frames), or use --root fixed"
     )
