@@ -76,8 +76,8 @@ def figure_lines(figures: dict[str, float | int]) -> list[str]:
     ]
     if f["flight_seconds"]:
         lines.append(
-            f"  in flight ({f['flight_seconds']:.3g} s with no contact): force "
-            f"{f['flight_residual_force']:.3g} of the weight (0 if the flight is ballistic)"
+            f"  where no contact is scheduled ({f['flight_seconds']:.3g} s): force "
+            f"{f['flight_residual_force']:.3g} of the weight (in a ballistic flight 0)"
         )
     if "support" in f:
         lines.append(f"contact support: the contacts carry {f['support']:.3g} of the weight where they touch")
