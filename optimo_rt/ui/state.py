@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
+from optimo_rt.model.builtin import BUILTIN, DEFAULT
 from optimo_rt.model.commands import Document
 from optimo_rt.model.contacts import Contacts, default_contact_points, detect_schedule, ground_under
 from optimo_rt.model.key_reduction import ReductionReport, reduce_keys_report
@@ -26,6 +27,8 @@ from optimo_rt.solver.history import Iterate
 from optimo_rt.solver.process import prestart as prestart_worker
 from optimo_rt.solver.session import AUTO, SolverOptions
 from optimo_rt.solver.vocabulary import DEFAULT_WORKER, Worker
+from optimo_rt.ui.algorithm_choice import fallback_note, refusal
+from optimo_rt.ui.animations import Animations
 from optimo_rt.ui.curve_view import CurveViewState
 from optimo_rt.ui.document_controller import DocumentController
 from optimo_rt.ui.files import FileController, import_note
@@ -44,6 +47,7 @@ if TYPE_CHECKING:  # its prompt draws with imgui; nothing here does
 __all__ = ["FOLLOW_SECONDS", "EditorState", "HeatBand", "OptimizerRun", "ViewState"]
 
 MAX_DEFAULT_SELECTION = 8
+UNTITLED = "untitled"  # a new document's name (File > New): Save as proposes untitled.json
 
 
 FrameRequest = Literal["clip", "pose"]  # what the viewport frames next
@@ -105,6 +109,7 @@ class EditorState:
         self.worker = worker
         self.pending_close = False
         self.live = LiveMode()  # opt-in: the tangents near moved keys re-optimized on release
+        self.animations = Animations()  # a glTF document's animations (File > Animation chooses one)
 
     # -- the pieces' state, as the windows read it ---------------------------------------------------
     @property
@@ -154,6 +159,7 @@ class EditorState:
         self.import_notes = []
         self.heat.reset(self.doc.opened, prepared)
         self.view = self._fresh_view(scene)
+        self.animations = Animations()  # a file opened says which it has (after this)
 
     # -- what is shown ---------------------------------------------------------------------------
     @classmethod
@@ -198,8 +204,10 @@ class EditorState:
         return self.heat.band(scene, self.weights)
 
     def residual_strip(self) -> ResidualStrip | None:
-        """The residual of the motion on screen (a free root's), kept while a drag is in progress."""
-        return self.residual.strip(self.shown_scene(), hold=self.document.in_gesture)
+        """The residual of the motion on screen (a free root's), kept while a drag is in progress and
+        while a run runs (each iterate would cost the UI thread an evaluation: the strip catches up
+        when the run ends)."""
+        return self.residual.strip(self.shown_scene(), hold=self.document.in_gesture or self.runs.running())
 
     # -- edits -----------------------------------------------------------------------------------
     def set_contacts(self, contacts: Contacts, label: str, gesture: bool = False) -> None:
@@ -320,6 +328,9 @@ class EditorState:
         """Called every frame: adopt a finished run's best into the document (one undo step); with the
         solver in a child process, one is kept started for the next run while none runs."""
         self.runs.poll()
+        run = self.run
+        if run is not None and run.fell_back_from and self.options.algorithm == run.fell_back_from:
+            self._choose_auto(run.algorithm_note)  # the run went on with Auto: the box says so too
         if self.worker == "process" and not self.runs.running():
             prestart_worker()
         said = self.live.poll(self.document, self.weights, self.runs.running())
@@ -347,21 +358,45 @@ class EditorState:
     def open(self, path: Path) -> None:
         """Open ``path`` as the document (InputError when it cannot be read; the old one stays)."""
         warnings = self.files.open(path)
-        self._opened(path, warnings)
+        self._opened(path, warnings, animations=Animations.of(path, None))
+
+    def new_scene(self) -> None:
+        """File > New: the default character (the waving figure) as a new, untitled document."""
+        self.files.new(replace(BUILTIN[DEFAULT](), name=UNTITLED))
+        self.new_document()
+        self.message = "new scene (untitled): the default character"
 
     def take_opened(self, opened: OpenedScene) -> None:
         """Make a scene opened on a thread (ui/open_progress.py) the document, its heat band's scale
         already evaluated."""
         self.files.take(opened.path, opened.scene, opened.target)
-        self._opened(opened.path, opened.warnings, opened.prepared)
+        self._opened(opened.path, opened.warnings, opened.prepared, opened.animations)
 
-    def _opened(self, path: Path, warnings: list[str], prepared: PreparedScale | None = None) -> None:
+    def _opened(
+        self,
+        path: Path,
+        warnings: list[str],
+        prepared: PreparedScale | None = None,
+        animations: Animations | None = None,
+    ) -> None:
         self.new_document(prepared)
+        self.animations = animations or Animations()
         self.import_notes = [import_note(path, w) for w in warnings]
         self.notes.extend(self.import_notes)
         self.message = f"opened {path.name}"
         if warnings:
             self.message = f"opened {path.name} with {len(warnings)} import warning(s)"
+        if self.animations.choice():
+            count = len(self.animations.names)
+            self.message += f"; animation {self.animations.chosen!r} of {count} (File > Animation: another)"
+        why = refusal(prepared.problem, self.options.algorithm) if prepared is not None else ""
+        if why:  # the algorithm chosen for the last document cannot run this one
+            self._choose_auto(f"{self.message}; {fallback_note(self.options.algorithm, why)}")
+
+    def _choose_auto(self, note: str) -> None:
+        """The chosen algorithm cannot run the document: Auto is the choice, and the status bar says why."""
+        self.options = replace(self.options, algorithm=AUTO)
+        self.message = note
 
     def show_import_notes(self) -> None:
         """Show the document's import warnings again (the prompt that lists them)."""
