@@ -515,9 +515,12 @@ class Evaluator:
             physics=raw,
         )
 
-    def _free_gradient(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
+    def _free_gradient(
+        self, x: FloatArray, progress: Callable[[int, int], None] | None = None
+    ) -> tuple[float, tuple[float, ...], FloatArray]:
         """The gradient for a free root: the rows' derivatives by the moved degrees of freedom (the
-        contact forces held), block by block, seeded with 2 W r, then the curves' sensitivities."""
+        contact forces re-solved on their active set), block by block, seeded with 2 W r, then the
+        curves' sensitivities. ``progress``: as :meth:`gradient`'s (the curves' half told at its end)."""
         free = self.free
         assert free is not None
         p = self.problem
@@ -529,6 +532,8 @@ class Evaluator:
         block = self._free_block()
         w_all = free.weights(self.time_weight, self.torque_weight, self.traj_weight, p.scene.settings.physics)
         for start in range(0, n, block):
+            if progress is not None:
+                progress(start, 2 * n)
             rows = slice(start, min(start + block, n))
             jac = free.physics.jacobians(state, dofs, rows)
             parts.append(jac.raw)
@@ -559,6 +564,8 @@ class Evaluator:
             grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
         z = (x - p.x0) / p.scale
         grad += 2.0 * self.param_weight * z / p.scale / max(p.n, 1)
+        if progress is not None:
+            progress(2 * n, 2 * n)
         return float(sum(values)), tuple(values), grad
 
     # -- gradient --------------------------------------------------------------------------------
@@ -593,7 +600,7 @@ class Evaluator:
         if self.chains or plugin:
             return self._gradient_by_differences(x)
         if self.free is not None:
-            return self._free_gradient(x)
+            return self._free_gradient(x, progress)
         p = self.problem
         steps = 2 * len(self.times)
         if progress is not None:
@@ -666,7 +673,7 @@ class Evaluator:
         """
         why = gauss_newton_refusal(self.problem)
         if self.free is not None and not why:
-            return self._free_gauss_newton(x, checkpoint, sparse)
+            return self._free_gauss_newton(x, checkpoint, sparse, progress)
         if why or not isinstance(self.dynamics, InverseDynamics):
             raise ValueError(f"no Gauss-Newton model: {why or 'not a MuJoCo model'}")
         p = self.problem
@@ -741,7 +748,11 @@ class Evaluator:
         return float(sum(values)), tuple(values), grad, hess
 
     def _free_gauss_newton(
-        self, x: FloatArray, checkpoint: Callable[[], None] | None, sparse: bool
+        self,
+        x: FloatArray,
+        checkpoint: Callable[[], None] | None,
+        sparse: bool,
+        progress: Callable[[int, int], None] | None = None,
     ) -> tuple[float, tuple[float, ...], FloatArray, Hessian]:
         """As :meth:`gauss_newton` for a free root: every row of :mod:`optimo_rt.solver.free_physics`
         (torques, residual wrench, sliding, ground, positions) weighted, its derivatives by each
@@ -773,6 +784,8 @@ class Evaluator:
         for start in range(0, nodes, block):
             if checkpoint is not None:
                 checkpoint()
+            if progress is not None:
+                progress(start, nodes)
             stop = min(start + block, nodes)
             rows = slice(start, stop)
             jac = free.physics.jacobians(state, dofs, rows, checkpoint)
@@ -794,6 +807,8 @@ class Evaluator:
                     if jerks is not None:
                         add_diagonal_run(out, cols, jerks[m, :, 0], w_jerk, we_jerk)
         values, _, _, _, _ = self._free_terms(x, _joined(parts), motion)
+        if progress is not None:
+            progress(nodes, nodes)
         z = (x - p.x0) / p.scale
         scale = max(p.n, 1)
         out.add_diagonal(2.0 * self.param_weight / (p.scale * p.scale) / scale)
