@@ -16,12 +16,13 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn, TextIO
+from typing import TYPE_CHECKING, Any, NoReturn, TextIO, cast
 
 import numpy as np
 
 from optimo_rt import stopping
 from optimo_rt.errors import ExportError, InputError, SolverError
+from optimo_rt.io.bvh import UP_AXES, UpAxis
 from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model import limits
@@ -123,7 +124,7 @@ def _start_session(problem: Problem, weights: Weights, options: SolverOptions, s
     check_problem_size(problem, options)
     with _from_file(source, problem.scene.name):
         try:
-            return ThreadSession(problem, weights, options)
+            return ThreadSession(problem, weights, options, signalled=stopping.requested)
         except RuntimeError as e:  # a plugin term that raises on the start's cost: one line, not a traceback
             raise SolverError(str(e)) from None
 
@@ -259,11 +260,14 @@ def _progress(
     last = 0.0
     stop_sent = False
     while True:
-        if not stop_sent and stop():
+        done = session.finished(0.1)
+        if not stop_sent and stop():  # a run that saw the signal itself may have ended already
             session.stop()
+            if stopping.requested():  # a stop signal: the process is ending, its result goes unchecked
+                session.skip_check()
             stop_sent = True
             _say(stream, "\nstopping: keeping the best result so far\n")
-        done = session.finished(0.1)
+            done = session.finished(0.1)
         st = session.status()
         now = time.perf_counter()
         if not quiet and (done or interactive or now - last >= 1.0):
@@ -280,8 +284,13 @@ def _warn(message: str) -> None:
     sys.stderr.write(f"optimo-rt: warning: {message}\n")
 
 
+def up_axis(args: argparse.Namespace) -> UpAxis:
+    """The --up of a command that reads a BVH file (auto where the command has no such option)."""
+    return cast("UpAxis", getattr(args, "up", None) or "auto")
+
+
 def _load(args: argparse.Namespace) -> Scene:
-    return load_scene(args.scene, getattr(args, "animation", None), _warn)
+    return load_scene(args.scene, getattr(args, "animation", None), _warn, up_axis(args))
 
 
 def _optimize_quietly(scene: Scene, weights: Weights, max_evals: int, source: str) -> Scene:
@@ -376,6 +385,7 @@ def optimize_scene(
         "improved": result.improved,
         "cost_after_check": result.checked_cost,
         "check_relative_error": result.check_relative_error,
+        "check_skipped": result.check_skipped,  # a stop signal ended the run: no result check
         "weights": {
             "regularization": weights.regularization,
             "joint_regularization": dict(weights.joint_regularization),
@@ -433,9 +443,6 @@ def _parse_frames(text: str | None, scene: Scene) -> np.ndarray:
 
 
 MAX_PICTURE_FRAMES = 400
-# pixels one render holds (every frame, both sides of --compare): some 4 bytes each, and as much again
-# while the picture is encoded
-MAX_RENDER_PIXELS = 1 << 28
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -465,12 +472,12 @@ def cmd_render(args: argparse.Namespace) -> int:
             "--columns", str(args.columns), f"must be a whole number from 1 to {MAX_PICTURE_FRAMES}"
         )
     pixels = len(frames) * size[0] * size[1] * (2 if args.compare else 1)
-    if pixels > MAX_RENDER_PIXELS:
+    if pixels > limits.MAX_PIXELS:
         raise InputError(
             "--size",
             args.size,
             f"{len(frames)} frame(s) of {size[0]}x{size[1]} are {pixels:.3g} pixels, past the "
-            f"{MAX_RENDER_PIXELS:.3g} a render holds: fewer frames (--frames) or a smaller size",
+            f"{limits.MAX_PIXELS:.3g} a render holds: fewer frames (--frames) or a smaller size",
         )
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
@@ -529,7 +536,7 @@ def editor_window(args: argparse.Namespace) -> EditorWindow:
         _warn(line)
         notes.append(import_note(args.scene, line))
 
-    scene = load_scene(args.scene, args.animation, note)
+    scene = load_scene(args.scene, args.animation, note, up_axis(args))
     from optimo_rt.model.key_reduction import reduction_hint
 
     hint = reduction_hint(scene)
@@ -603,7 +610,7 @@ def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Sc
     from optimo_rt.io.gltf import animation_names, is_gltf_path
 
     if args.animation != ALL_ANIMATIONS or not is_gltf_path(args.input):
-        scene = load_scene(args.input, args.animation, _warn)
+        scene = load_scene(args.input, args.animation, _warn, up_axis(args))
         names = animation_names(args.input) if is_gltf_path(args.input) else []
         if len(names) > 1 and args.animation is None:
             _warn(
@@ -631,15 +638,17 @@ def is_anim(path: str | os.PathLike[str]) -> bool:
     return str(path).lower().endswith(".anim")
 
 
-def load_anim_onto(path: str, onto: str | None, animation: str | None, warn: Callable[[str], None]) -> Scene:
-    """A ``.anim`` file's curves on the rig of the scene ``onto`` (its ``animation``, for a glTF), checked
-    as a scene; the import's notes go to ``warn``."""
+def load_anim_onto(
+    path: str, onto: str | None, animation: str | None, warn: Callable[[str], None], up: UpAxis = "auto"
+) -> Scene:
+    """A ``.anim`` file's curves on the rig of the scene ``onto`` (its ``animation``, for a glTF; its
+    ``up``, for a BVH), checked as a scene; the import's notes go to ``warn``."""
     from optimo_rt.io.maya_anim import import_anim, read_anim
 
     if not onto:
         raise InputError(path, "", ANIM_NEEDS_RIG)
     notes: list[str] = []
-    scene = import_anim(read_anim(path), load_scene(onto, animation, warn), notes)
+    scene = import_anim(read_anim(path), load_scene(onto, animation, warn, up), notes)
     check_scene(scene, str(path))
     for n in notes:
         warn(n)
@@ -651,7 +660,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
     fmt = _format_of(args.output, args.format)
     more: list[Scene] = []  # with --animation all: the glTF's other animations
     if is_anim(args.input):
-        scene = load_anim_onto(args.input, args.onto, args.animation, _warn)
+        scene = load_anim_onto(args.input, args.onto, args.animation, _warn, up_axis(args))
     else:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
@@ -980,6 +989,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("-q", "--quiet", action="store_true", help="no progress or summary on the terminal")
     o.set_defaults(func=cmd_optimize)
     o.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    _up_option(o)
     r = sub.add_parser("render", help="render a contact sheet (or PNG sequence) offscreen")
     r.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
     r.add_argument(
@@ -993,6 +1003,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--torque", action="store_true", help="tint the character by joint torque")
     r.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    _up_option(r)
     r.add_argument("--reg", type=float, help="with --compare: global regularization weight")
     r.add_argument("--joint-reg", action="append", metavar="NAME=W", help="with --compare: per-joint weight")
     r.add_argument("--kernel", action="append", metavar="CENTER:SIGMA", help="with --compare: cost kernel")
@@ -1006,6 +1017,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--animation", help="which animation of a glTF file becomes the keys (all: every one, into a glTF)"
     )
+    _up_option(c)
     c.add_argument(
         "--fps", type=fps_option,
         help="glTF / BVH: samples per second (default: the scene's fps); auto: the lowest rate that keeps "
@@ -1019,6 +1031,7 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser("gui", help="open the editor (the default command)")
     g.add_argument("scene", nargs="?", default=f"builtin:{DEFAULT}", help="a scene file or builtin:NAME")
     g.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    _up_option(g)
     g.add_argument(
         "--size",
         metavar="WxH",
@@ -1039,11 +1052,20 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("scene", help="a scene file or builtin:NAME")
     i.add_argument("--cost", action="store_true", help="also evaluate the original motion's torque cost")
     i.add_argument("--animation", help="which animation of a glTF file becomes the keys")
+    _up_option(i)
     i.set_defaults(func=cmd_info)
     from optimo_rt.batch.commands import add_batch_parser
 
     add_batch_parser(sub, o)
     return p
+
+
+def _up_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--up", choices=UP_AXES, default="auto",
+        help="a BVH file's up axis: y (as it is), z (turned to Y up, as Blender writes), auto (default: "
+        "z when the skeleton stands along Z)",
+    )  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:

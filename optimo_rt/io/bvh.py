@@ -12,8 +12,10 @@ Import: see :func:`scene_from_bvh`.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -23,6 +25,7 @@ from optimo_rt.io.names import export_names
 from optimo_rt.io.timing import export_rate, uniform_frames
 from optimo_rt.model.curves import Channel, FloatArray, auto_tangents
 from optimo_rt.model.ik import euler_xyz_track
+from optimo_rt.model.limits import check_size
 from optimo_rt.model.pose import joint_offsets, pose_angles
 from optimo_rt.model.rig import Joint, Rig, euler_xyz
 from optimo_rt.model.scene import Scene, Settings, default_root
@@ -153,12 +156,19 @@ class BvhMotion:
 _CHANNEL_NAMES = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
 
 
+_MOTION = re.compile(r"(?:^|\s)MOTION\s+Frames:\s+\S+\s+Frame\s+Time:\s+\S+")
+
+
 def read_bvh(path: str | Path) -> BvhMotion:
     p = Path(path)
     try:
-        tokens = p.read_text(encoding="utf-8").split()
+        text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(str(p), "", getattr(e, "strerror", None) or "not a text file") from None
+    # the hierarchy and the motion's header first: the sizes are checked before the frames are split
+    motion = _MOTION.search(text)
+    cut = motion.end() if motion else len(text)
+    tokens = text[:cut].split()
     names: list[str] = []
     parents: list[int] = []
     offsets: list[list[float]] = []
@@ -217,14 +227,19 @@ def read_bvh(path: str | Path) -> BvhMotion:
         frame_time = float(tokens[i + 5])
         if not names or count < 1 or not (np.isfinite(frame_time) and frame_time > 0):
             raise ValueError("no joints, no frames or a frame time that is not positive")
-        data = np.array([float(x) for x in tokens[i + 6 :]])
+        # sizes known before the frames are read: one key per frame on every channel (the samples x
+        # joints come with the scene's quadrature)
+        width = sum(len(c) for c in channels)
+        joints = len(names) - sum(1 for e in ends if not any(offsets[e]))
+        check_size(str(p), "MOTION", count - 1, joints, count * width)
+        rest = tokens[i + 6 :] + text[cut:].split()
+        data = np.array([float(x) for x in rest])
     except OSError as e:
         raise InputError(str(p), "", e.strerror or str(e)) from None
     except UnicodeDecodeError:
         raise InputError(str(p), "", "not a text file") from None
     except (IndexError, ValueError) as e:
         raise InputError(str(p), "", f"not a readable BVH file ({e})") from None
-    width = sum(len(c) for c in channels)
     if data.size != count * width:
         raise InputError(str(p), "MOTION", f"{data.size} values for {count} frames of {width} channels")
     if not np.all(np.isfinite(data)):
@@ -284,7 +299,11 @@ def y_up(motion: BvhMotion) -> BvhMotion:
     return replace(motion, offsets=offsets, channels=names, frames=frames)
 
 
-def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
+UpAxis = Literal["auto", "y", "z"]
+UP_AXES: tuple[UpAxis, ...] = ("auto", "y", "z")  # --up: auto = turned when it stands along Z
+
+
+def scene_from_bvh(path: str | Path, up: UpAxis = "auto") -> tuple[Scene, list[str]]:
     """A scene of a BVH file: its joints (End Sites with a length become still joints ``PARENT_end``,
     written back as End Sites), offsets (a skeleton standing along Z, as Blender writes, turned to
     Y up: a warning), position channels that move (or hold a joint off its offset),
@@ -292,15 +311,18 @@ def scene_from_bvh(path: str | Path) -> tuple[Scene, list[str]]:
     ``R = Rz Ry Rx``, whatever the joint's channel order), frame 1 = the file's first frame at
     1 / Frame Time fps, and position channels (the root's, or any joint's: in its parent's frame) as
     translation channels. A clip whose free body translates gets ``root: free``
-    (:func:`optimo_rt.model.scene.default_root`)."""
+    (:func:`optimo_rt.model.scene.default_root`). ``up`` (``--up``): "y" reads the file as it is,
+    "z" turns it to Y up (no warning: it was asked), "auto" turns it when it stands along Z."""
     motion = read_bvh(path)
     source = str(path)
     warnings: list[str] = []
-    if stands_along_z(motion):
+    if up == "z":
+        motion = y_up(motion)
+    elif up == "auto" and stands_along_z(motion):
         motion = y_up(motion)
         warnings.append(
             f"{source}: the skeleton stands along Z (as Blender's BVH exporter writes it): turned to "
-            "Y up, optimo-rt's up axis (x, y, z read as x, z, -y)"
+            "Y up, optimo-rt's up axis (x, y, z read as x, z, -y; --up y reads it as it is)"
         )
     count = len(motion.frames)
     frames = 1.0 + np.arange(count, dtype=np.float64)

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.ik import chain_solver
 from optimo_rt.model.rig import forward_kinematics
-from optimo_rt.model.sampling import CurveBatch, Quadrature, scene_quadrature
+from optimo_rt.model.sampling import CurveBatch, Quadrature, Sensitivity, scene_quadrature
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.blas import limit_blas_threads
 from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
@@ -129,10 +129,14 @@ class Evaluator:
         refine: int = 1,
         quadrature: Quadrature | None = None,
         contacts: ContactPoints | None = None,
+        checkpoint: Callable[[], None] | None = None,
     ) -> None:
         """``dynamics``: a model built for the same rig (see ``InverseDynamics.compatible``); ``refine``
         multiplies the quadrature's nodes (the result check uses 2); ``quadrature``: other nodes;
-        ``contacts``: a free root's contact points at these nodes (None: the scene's)."""
+        ``contacts``: a free root's contact points at these nodes (None: the scene's);
+        ``checkpoint``: called between the steps of this construction (each channel's samples, the
+        start's motion, its terms' calibration); it may raise to give the construction up."""
+        between = checkpoint if checkpoint is not None else _go_on
         limit_blas_threads()
         self.problem = problem
         scene = problem.scene
@@ -158,6 +162,7 @@ class Evaluator:
         self._d2 = np.zeros_like(self._angles)
         self._targets = np.zeros((len(grid), len(rig.ik_handles), 3))
         for ref in scene.channel_refs():
+            between()
             v, a, b = scene.channel(ref).evaluate(grid)
             if ref.kind == "joint":
                 self._angles[:, ref.owner, ref.axis] = v
@@ -240,14 +245,19 @@ class Evaluator:
         )
         self.set_weights(weights or scene.settings.weights)
         # Reference quantities of the original motion.
-        torque0 = self.dynamics.run(*self._dof_motion(problem.x0))
+        between()
+        motion0 = self._dof_motion(problem.x0)
+        between()
+        torque0 = self.dynamics.run(*motion0)
         self._pos0 = self.dynamics.positions().copy()
         self._c0 = float(np.einsum("s,sd->", self.dt, torque0 * torque0))
         self._c0_norm = self._c0 if self._c0 > 1e-300 else 1.0
         if self.extras is not None:
+            between()
             self.extras.calibrate(self.motion(problem.x0))
         self.free: FreeRootCost | None = None
         if scene.settings.root == "free":
+            between()
             if contacts is None:
                 contacts = scene_contacts(scene, self.times)
             physics = FreePhysics(scene, self.times, contacts)
@@ -516,7 +526,10 @@ class Evaluator:
         )
 
     def _free_gradient(
-        self, x: FloatArray, progress: Callable[[int, int], None] | None = None
+        self,
+        x: FloatArray,
+        progress: Callable[[int, int], None] | None = None,
+        between: Callable[[], None] | None = None,
     ) -> tuple[float, tuple[float, ...], FloatArray]:
         """The gradient for a free root: the rows' derivatives by the moved degrees of freedom (the
         contact forces re-solved on their active set), block by block, seeded with 2 W r, then the
@@ -535,7 +548,7 @@ class Evaluator:
             if progress is not None:
                 progress(start, 2 * n)
             rows = slice(start, min(start + block, n))
-            jac = free.physics.jacobians(state, dofs, rows)
+            jac = free.physics.jacobians(state, dofs, rows, between)
             parts.append(jac.raw)
             dev = jac.raw.rows.copy()
             dev[:, free.physics.groups["traj"]] -= free.positions0[rows]
@@ -582,9 +595,14 @@ class Evaluator:
         return self._grad_layout
 
     def gradient(
-        self, x: FloatArray, progress: Callable[[int, int], None] | None = None
+        self,
+        x: FloatArray,
+        progress: Callable[[int, int], None] | None = None,
+        checkpoint: Callable[[], None] | None = None,
     ) -> tuple[float, tuple[float, ...], FloatArray]:
-        """Total, terms and the gradient d total / d x.
+        """Total, terms and the gradient d total / d x. ``checkpoint``: called between chunks of the
+        curves' sensitivities (and between parameters of a gradient by differences); it may raise to
+        give the evaluation up (a Stop), as in :meth:`gauss_newton`.
 
         Inverse dynamics: the seeded derivatives of ``InverseDynamics.gradients`` (a reverse sweep, or
         differences of one moved hinge at a time with the mass matrix for accelerations). Curves:
@@ -597,10 +615,11 @@ class Evaluator:
         chunk). On the reduced CMU clip the two take about 8 s and 10 s of a 22 s gradient.
         """
         plugin = self.extras is not None and any(s.kind == "plugin" for s in self.extras.specs)
+        between = checkpoint if checkpoint is not None else _go_on
         if self.chains or plugin:
-            return self._gradient_by_differences(x)
+            return self._gradient_by_differences(x, between)
         if self.free is not None:
-            return self._free_gradient(x, progress)
+            return self._free_gradient(x, progress, between)
         p = self.problem
         steps = 2 * len(self.times)
         if progress is not None:
@@ -621,6 +640,7 @@ class Evaluator:
         if progress is not None and hasattr(dyn, "progress"):  # the slicing dynamics tells each slice
             dyn.progress = lambda done, _: progress(done, steps)
         d = dyn.gradients(q, qd, qdd, seeds, dofs)
+        between()
         nodes, pairs, pairs_done = len(q), max(self._batch.pair_count(p.rows), 1), 0
         if progress is not None:
             progress(nodes, steps)
@@ -632,7 +652,9 @@ class Evaluator:
         squares = None
         if self.extras is not None and motion is not None:
             squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
+            between()
         for sens in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
+            between()
             s, kd = sens.sample, place[sens.channel]
             ok = kd >= 0
             contrib = np.zeros(len(s))
@@ -683,11 +705,18 @@ class Evaluator:
         dofs, place = self._gradient_layout()
         traj = self.traj_weight > 0.0
         needs_jerk = self.extras is not None and self.extras.needs_jerk
-        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
+        between = checkpoint if checkpoint is not None else _go_on
+        parts = []
+        for part in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
+            between()
+            parts.append(part)
+        sens = Sensitivity.joined(parts)
+        between()
         nodes, k, channels, joints = len(self.times), len(dofs), len(p.refs), len(p.scene.rig.joints)
         layout = self._node_parameters
         if layout is None or not layout.fits(sens):
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
+            between()
         # each channel's hinge among the moved ones; a channel without one reads a zero column
         column = np.where(place >= 0, place, k)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
@@ -701,8 +730,7 @@ class Evaluator:
         per_node += 8 * 4 * channels * layout.width
         block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, per_node))
         for start in range(0, nodes, block):
-            if checkpoint is not None:
-                checkpoint()
+            between()
             if progress is not None:
                 progress(start, nodes)
             stop = min(start + block, nodes)
@@ -816,11 +844,14 @@ class Evaluator:
         grad += 2.0 * self.param_weight * z / p.scale / scale
         return float(sum(values)), tuple(values), grad, hess
 
-    def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
+    def _gradient_by_differences(
+        self, x: FloatArray, between: Callable[[], None]
+    ) -> tuple[float, tuple[float, ...], FloatArray]:
         total, terms = self.total(x)
         p = self.problem
         grad = np.zeros(p.n)
         for i in range(p.n):
+            between()
             h = 1e-6 * p.scale[i]
             xp, xm = x.copy(), x.copy()
             xp[i] += h
@@ -841,3 +872,7 @@ def _joined(parts: list[PhysicsRows]) -> PhysicsRows:
         np.concatenate([q.positions for q in parts]),
         sum(q.fallbacks for q in parts),
     )
+
+
+def _go_on() -> None:
+    """The checkpoint of an evaluation nobody may give up."""
