@@ -32,6 +32,7 @@ from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver import mujoco_warnings
 from optimo_rt.solver.rnea import RecursiveNewtonEuler, SeedFunction
+from optimo_rt.solver.torque_jacobians import TorqueJacobians as ClosedFormJacobians
 
 mujoco_warnings.install()  # MuJoCo's warnings become Python warnings, not MUJOCO_LOG.TXT in the cwd
 
@@ -49,6 +50,7 @@ ARENA_BYTES_PER_HINGE = 400
 # Above this many moved hinges a gradient takes the reverse sweep (about as costly as 17 passes of
 # the MuJoCo model, i.e. differences by 8 hinges: benchmarks/gradient_paths.py).
 ADJOINT_AFTER_HINGES = 8
+JACOBIAN_BLOCK_NODES = 256  # samples per block of the closed-form Jacobians (their temporaries)
 
 
 @dataclass(frozen=True)
@@ -285,6 +287,7 @@ class InverseDynamics:
         self._leaf_parent_body = self._body[:, parents[self._leaves]]
         self._positions = np.zeros((0, joints, 3))
         self._reverse: RecursiveNewtonEuler | None = None
+        self._closed_form: ClosedFormJacobians | None = None
         self._rne = np.zeros(self.model.nv)
 
     def compatible(self, scene: Scene) -> bool:
@@ -382,19 +385,45 @@ class InverseDynamics:
         checkpoint: Callable[[], None] | None = None,
     ) -> TorqueJacobians:
         """Torques and positions at (q, qd, qdd) and their derivatives by each hinge of ``dofs`` (for
-        the Gauss-Newton model of the cost), all chunks of :meth:`_chunk_derivatives` together.
-        ``checkpoint``: called before each chunk; it may raise to give the evaluation up (a Stop)."""
+        the Gauss-Newton model of the cost), in closed form (:mod:`optimo_rt.solver.torque_jacobians`),
+        block of samples by block. ``checkpoint``: called before each block; it may raise to give the
+        evaluation up (a Stop)."""
         n, nv, k, joints = len(q), self.layout.nv, len(dofs), len(self.rig.joints)
         tau, pos = np.empty((n, nv)), np.empty((n, joints, 3))
         by_q, by_qd, by_qdd = np.empty((n, nv, k)), np.empty((n, nv, k)), np.empty((n, nv, k))
         pos_by_q = np.empty((n, joints, 3, k)) if positions else None
-        for rows, c in self._chunk_derivatives(q, qd, qdd, dofs, positions, checkpoint):
+        for rows, c in self._jacobian_blocks(q, qd, qdd, dofs, positions, checkpoint):
             tau[rows], pos[rows] = c.torque, c.positions
             by_q[rows], by_qd[rows], by_qdd[rows] = c.by_position, c.by_velocity, c.by_acceleration
             if pos_by_q is not None and c.positions_by_position is not None:
                 pos_by_q[rows] = c.positions_by_position
         self._positions = pos
         return TorqueJacobians(tau, pos, by_q, by_qd, by_qdd, pos_by_q)
+
+    def _jacobian_blocks(
+        self,
+        q: FloatArray,
+        qd: FloatArray,
+        qdd: FloatArray,
+        dofs: NDArray[np.intp],
+        positions: bool,
+        checkpoint: Callable[[], None] | None = None,
+    ) -> Iterator[tuple[slice, TorqueJacobians]]:
+        """Block by block of ``JACOBIAN_BLOCK_NODES`` samples: the closed-form torques, positions and
+        derivatives by the hinges ``dofs``."""
+        if self._closed_form is None:
+            layout = self.layout
+            self._closed_form = ClosedFormJacobians(
+                self.rig, self.gravity, self.meters_per_unit, layout.column, layout.nv
+            )
+        for start in range(0, len(q), JACOBIAN_BLOCK_NODES):
+            if checkpoint is not None:
+                checkpoint()
+            rows = slice(start, min(start + JACOBIAN_BLOCK_NODES, len(q)))
+            c = self._closed_form.evaluate(q[rows], qd[rows], qdd[rows], dofs, positions)
+            yield rows, TorqueJacobians(
+                c.torque, c.positions, c.by_position, c.by_velocity, c.by_acceleration, c.positions_by_position
+            )
 
     def _chunk_derivatives(
         self,

@@ -1,0 +1,262 @@
+"""The joint torques' derivatives by every hinge's angle, velocity and acceleration in closed form,
+vectorized over samples: what the Gauss-Newton model needs, without differences of MuJoCo's model.
+
+The same physics as :mod:`optimo_rt.solver.dynamics` and :mod:`optimo_rt.solver.rnea` (a body per joint
+with children carrying its bones' boxes, hinges z, y, x at its origin, the root fixed to the world,
+gravity as the world's acceleration), written in spatial algebra with every quantity in world
+coordinates about the world origin: a hinge's axis is the twist S = (e, o x e) (e its world direction,
+o the joint's origin), a body's velocity v and acceleration a are twists, its inertia a 6 x 6 matrix.
+A hinge g's torque is tau_g = S_g . F_x(g), F_x the total wrench of the bodies past hinge g (its joint's
+subtree: a joint's body comes after its three hinges).
+
+Turning hinge h by dq rotates everything past it about S_h, so the derivatives need only composite
+(subtree) sums of three kinds per joint: the inertia I^C, the wrench F and B^C = sum_b (I_b (v_b x) +
+X(I_b v_b) - (v_b x*) I_b), where X(h) w = -w x* h (the velocity terms' linearization). With
+w_h = S_h x v_h- and Y_h = -S_h x a_h- + w_h x v_h- (v_h-, a_h-: the motion of what hinge h turns
+against), for hinges on one root-to-leaf path:
+
+- h at or before g (x = g's subtree):  d tau_g / dq_h = S_g . (I^C Y_h + B^C w_h),
+  d tau_g / dqd_h = -S_g . (B^C S_h + 2 I^C w_h),  d tau_g / dqdd_h = S_g . I^C S_h;
+- h after g (x = h's subtree): the same with S_h x* F_x added to the angle's (g's axis stays put, the
+  wrench turns).
+
+Hinges on different branches do not interact (zero). Checked against differences of MuJoCo's torques,
+against Pinocchio's analytic derivatives and against the finite-difference path it replaces, in
+tests/test_torque_jacobians.py. A joint's world position moves with h as e_h x (p - o_h) when the joint
+lies past h's joint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from optimo_rt.model.curves import FloatArray
+from optimo_rt.model.rig import Rig
+from optimo_rt.solver.rnea import HINGE_AXES, rigid_bodies
+
+_PLANE = {2: (0, 1), 1: (2, 0), 0: (1, 2)}  # columns a turn about each axis mixes (as rnea.py)
+
+
+@dataclass(frozen=True)
+class HingeJacobians:
+    """Torques, joint positions and their derivatives at N samples (columns: the hinges asked for)."""
+
+    torque: FloatArray  # (N, nv)
+    positions: FloatArray  # (N, J, 3) metres
+    by_position: FloatArray  # (N, nv, D)
+    by_velocity: FloatArray  # (N, nv, D)
+    by_acceleration: FloatArray  # (N, nv, D)
+    positions_by_position: FloatArray | None  # (N, J, 3, D)
+
+
+def _cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product over the last axis (3)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _skew(a: FloatArray) -> FloatArray:
+    """(..., 3) -> (..., 3, 3), [a]x b = a x b."""
+    out = np.zeros((*a.shape, 3))
+    out[..., 0, 1], out[..., 0, 2] = -a[..., 2], a[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
+    return out
+
+
+def motion_cross(m: FloatArray, n: FloatArray) -> FloatArray:
+    """Twist m x twist n, over the last axis (6: angular, then linear)."""
+    w, v = m[..., :3], m[..., 3:]
+    return np.concatenate([_cross3(w, n[..., :3]), _cross3(w, n[..., 3:]) + _cross3(v, n[..., :3])], axis=-1)
+
+
+def force_cross(m: FloatArray, f: FloatArray) -> FloatArray:
+    """Twist m x* wrench f (moment, then force)."""
+    w, v = m[..., :3], m[..., 3:]
+    return np.concatenate([_cross3(w, f[..., :3]) + _cross3(v, f[..., 3:]), _cross3(w, f[..., 3:])], axis=-1)
+
+
+def _motion_cross_matrix(m: FloatArray) -> FloatArray:
+    """(..., 6) -> (..., 6, 6): (m x)."""
+    out = np.zeros((*m.shape, 6))
+    w, v = _skew(m[..., :3]), _skew(m[..., 3:])
+    out[..., :3, :3] = w
+    out[..., 3:, 3:] = w
+    out[..., 3:, :3] = v
+    return out
+
+
+def _force_cross_matrix(m: FloatArray) -> FloatArray:
+    """(..., 6) -> (..., 6, 6): (m x*) = -(m x)^T."""
+    return -np.swapaxes(_motion_cross_matrix(m), -1, -2)
+
+
+def _wrench_linearization(h: FloatArray) -> FloatArray:
+    """(..., 6) -> (..., 6, 6): X(h), X(h) w = -w x* h."""
+    out = np.zeros((*h.shape, 6))
+    n, f = _skew(h[..., :3]), _skew(h[..., 3:])
+    out[..., :3, :3] = n
+    out[..., :3, 3:] = f
+    out[..., 3:, :3] = f
+    return out
+
+
+class TorqueJacobians:
+    """The closed-form derivatives for one rig, in the hinge layout of
+    :func:`optimo_rt.solver.dynamics.dof_layout` (``column[joint, axis]``, -1: no hinge)."""
+
+    def __init__(
+        self, rig: Rig, gravity: tuple[float, ...], meters_per_unit: float, column: NDArray[np.intp], nv: int
+    ) -> None:
+        parents = rig.parents()
+        joints = len(rig.joints)
+        self.nv = nv
+        self.parents = parents
+        self.offsets = rig.offsets() * meters_per_unit
+        self.gravity = np.asarray(gravity, dtype=np.float64)
+        b = rigid_bodies(rig, meters_per_unit)
+        self.mass, self.com, self.inertia = b.mass, b.com, b.inertia
+        # every parent before its children
+        order: list[int] = []
+        children: list[list[int]] = [[] for _ in range(joints)]
+        stack = [i for i in reversed(range(joints)) if parents[i] < 0]
+        for i, p in enumerate(parents):
+            if p >= 0:
+                children[p].append(i)
+        while stack:
+            i = stack.pop()
+            order.append(i)
+            stack.extend(reversed(children[i]))
+        self.order = order
+        self.children = children
+        self.column = column
+        # hinge -> (its joint, its place among the joint's hinges 0..2)
+        joint_of = np.full(nv, -1, dtype=np.intp)
+        place = np.full(nv, -1, dtype=np.intp)
+        for i in range(joints):
+            for k, axis in enumerate(HINGE_AXES):
+                c = int(column[i, axis])
+                if c >= 0:
+                    joint_of[c], place[c] = i, k
+        self.joint_of, self.place = joint_of, place
+        # ancestor[i, j]: joint j is i or lies on the path from the root to i
+        ancestor = np.zeros((joints, joints), dtype=bool)
+        for i in order:
+            ancestor[i, i] = True
+            if parents[i] >= 0:
+                ancestor[i] |= ancestor[parents[i]]
+        self.ancestor = ancestor
+
+    def _masks(self, dofs: NDArray[np.intp]) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(nv, D) 0/1: hinge h = dofs[d] at or before row g's hinge; after it; and (J, D): joint past
+        h's joint (its position moves with h)."""
+        jg, kg = self.joint_of[:, None], self.place[:, None]
+        jh, kh = self.joint_of[dofs][None, :], self.place[dofs][None, :]
+        same = jg == jh
+        h_above = self.ancestor[jg, jh] & ~same  # h's joint a proper ancestor of g's
+        g_above = self.ancestor[jh, jg] & ~same
+        before = h_above | (same & (kh <= kg))
+        after = g_above | (same & (kh > kg))
+        joints = len(self.parents)
+        past = self.ancestor[np.arange(joints)[:, None], jh] & (np.arange(joints)[:, None] != jh)
+        return before.astype(np.float64), after.astype(np.float64), past.astype(np.float64)
+
+    def evaluate(
+        self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool = False
+    ) -> HingeJacobians:
+        """Torques, positions and their derivatives by the hinges ``dofs`` at (q, qd, qdd), each (N, nv)."""
+        n, nv, joints = len(q), self.nv, len(self.parents)
+        axis_twist = np.zeros((n, nv, 6))  # S of every hinge
+        v_before = np.zeros((n, nv, 6))  # v_h-, a_h-
+        a_before = np.zeros((n, nv, 6))
+        origin = np.zeros((n, joints, 3))
+        frame = np.zeros((n, joints, 3, 3))
+        velocity = np.zeros((n, joints, 6))
+        accel = np.zeros((n, joints, 6))
+        world_a = np.concatenate([np.zeros(3), -self.gravity])
+        comp_inertia = np.zeros((n, joints, 6, 6))
+        comp_b = np.zeros((n, joints, 6, 6))
+        wrench = np.zeros((n, joints, 6))
+        for i in self.order:
+            p = self.parents[i]
+            if p >= 0:
+                rot, o_p = frame[:, p], origin[:, p]
+                v, a = velocity[:, p].copy(), accel[:, p].copy()
+            else:
+                rot, o_p = np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), np.zeros((n, 3))
+                v, a = np.zeros((n, 6)), np.broadcast_to(world_a, (n, 6)).copy()
+            o = o_p + rot @ self.offsets[i]
+            origin[:, i] = o
+            rot = rot.copy()
+            for axis in HINGE_AXES:
+                c = int(self.column[i, axis])
+                if c < 0:
+                    continue
+                e = rot[:, :, axis]
+                s = np.concatenate([e, _cross3(o, e)], axis=-1)
+                axis_twist[:, c], v_before[:, c], a_before[:, c] = s, v, a
+                a = a + s * qdd[:, c, None] + motion_cross(v, s) * qd[:, c, None]
+                v = v + s * qd[:, c, None]
+                cs, sn = np.cos(q[:, c])[:, None], np.sin(q[:, c])[:, None]
+                ci, cj = _PLANE[axis]
+                fi, fj = rot[:, :, ci].copy(), rot[:, :, cj].copy()
+                rot[:, :, ci] = cs * fi + sn * fj
+                rot[:, :, cj] = cs * fj - sn * fi
+            frame[:, i], velocity[:, i], accel[:, i] = rot, v, a
+            if not self.children[i]:
+                continue
+            # the body's spatial inertia about the world origin
+            m = self.mass[i]
+            c_world = o + rot @ self.com[i]
+            inertia_c = rot @ self.inertia[i] @ np.swapaxes(rot, 1, 2)
+            cx = _skew(c_world)
+            body = np.zeros((n, 6, 6))
+            body[:, :3, :3] = inertia_c - m * cx @ cx
+            body[:, :3, 3:] = m * cx
+            body[:, 3:, :3] = -m * cx
+            body[:, 3:, 3:] = m * np.eye(3)
+            momentum = np.einsum("nij,nj->ni", body, v)
+            comp_inertia[:, i] = body
+            wrench[:, i] = np.einsum("nij,nj->ni", body, a) + force_cross(v, momentum)
+            comp_b[:, i] = (
+                body @ _motion_cross_matrix(v) + _wrench_linearization(momentum) - _force_cross_matrix(v) @ body
+            )
+        for i in reversed(self.order):  # subtree sums, children first
+            p = self.parents[i]
+            if p >= 0:
+                comp_inertia[:, p] += comp_inertia[:, i]
+                comp_b[:, p] += comp_b[:, i]
+                wrench[:, p] += wrench[:, i]
+        jg = self.joint_of
+        torque = (axis_twist * wrench[:, jg]).sum(axis=2)
+        # rows: P_g = I^C_x(g) S_g, Q_g = B^C_x(g)^T S_g
+        rows_p = np.einsum("nhij,nhj->nhi", comp_inertia[:, jg], axis_twist)
+        rows_q = np.einsum("nhji,nhj->nhi", comp_b[:, jg], axis_twist)
+        # columns: the moved hinges
+        s_h, v_h, a_h = axis_twist[:, dofs], v_before[:, dofs], a_before[:, dofs]
+        w_h = motion_cross(s_h, v_h)
+        y_h = -motion_cross(s_h, a_h) + motion_cross(w_h, v_h)
+        jh = jg[dofs]
+        inertia_h, b_h, wrench_h = comp_inertia[:, jh], comp_b[:, jh], wrench[:, jh]
+        z_q = force_cross(s_h, wrench_h) + np.einsum("ndij,ndj->ndi", inertia_h, y_h)
+        z_q += np.einsum("ndij,ndj->ndi", b_h, w_h)
+        z_qd = -np.einsum("ndij,ndj->ndi", b_h, s_h) - 2.0 * np.einsum("ndij,ndj->ndi", inertia_h, w_h)
+        z_qdd = np.einsum("ndij,ndj->ndi", inertia_h, s_h)
+        before, after, past = self._masks(dofs)
+        pq = np.concatenate([rows_p, rows_q], axis=2)  # (N, nv, 12)
+        by_q = before * (pq @ np.concatenate([y_h, w_h], axis=2).transpose(0, 2, 1))
+        by_q += after * (axis_twist @ z_q.transpose(0, 2, 1))
+        by_qd = before * (pq @ np.concatenate([-2.0 * w_h, -s_h], axis=2).transpose(0, 2, 1))
+        by_qd += after * (axis_twist @ z_qd.transpose(0, 2, 1))
+        by_qdd = before * (rows_p @ s_h.transpose(0, 2, 1)) + after * (axis_twist @ z_qdd.transpose(0, 2, 1))
+        pos = origin  # a joint's origin is its world position
+        pos_by_q = None
+        if positions:  # a point p past hinge h moves as e_h x p + o_h x e_h (S_h's linear part)
+            moved = -_skew(pos).reshape(n, 3 * joints, 3) @ s_h[:, :, :3].transpose(0, 2, 1)
+            moved = moved.reshape(n, joints, 3, len(dofs)) + s_h[:, None, :, 3:].transpose(0, 1, 3, 2)
+            pos_by_q = moved * past[None, :, None, :]
+        return HingeJacobians(torque, pos, by_q, by_qd, by_qdd, pos_by_q)
