@@ -33,7 +33,14 @@ from optimo_rt.model.sampling import CurveBatch, Quadrature, scene_quadrature
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.blas import limit_blas_threads
 from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
-from optimo_rt.solver.gauss_newton import Hessian, NodeParameters, NormalEquations, add_diagonal_run, add_run
+from optimo_rt.solver.gauss_newton import (
+    Hessian,
+    NodeParameters,
+    NormalEquations,
+    TorqueRows,
+    add_diagonal_run,
+    add_run,
+)
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.terms import LIMITS_LABEL, Motion, TermSet
 
@@ -491,6 +498,8 @@ class Evaluator:
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
         # each channel's hinge among the moved ones; a channel without one reads a zero column
         column = np.where(place >= 0, place, k)
+        coupled = self.dynamics.coupled(dofs)  # (nv, k): which torques each moved hinge moves
+        groups = TorqueRows.of(np.concatenate([coupled, np.zeros((len(coupled), 1), dtype=bool)], axis=1)[:, column])
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None
@@ -529,7 +538,7 @@ class Evaluator:
                 cols = layout.columns[lo]
                 add_run(
                     out, cols, curves[m], a[m], residual[m],
-                    None if pos_a is None else pos_a[m], None if pos_r is None else pos_r[m],
+                    None if pos_a is None else pos_a[m], None if pos_r is None else pos_r[m], groups,
                 )  # fmt: skip
                 if squares is not None:  # the extra terms: one deviation per node and channel
                     w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)

@@ -50,7 +50,7 @@ ARENA_BYTES_PER_HINGE = 400
 # Above this many moved hinges a gradient takes the reverse sweep (about as costly as 17 passes of
 # the MuJoCo model, i.e. differences by 8 hinges: benchmarks/gradient_paths.py).
 ADJOINT_AFTER_HINGES = 8
-JACOBIAN_BLOCK_NODES = 256  # samples per block of the closed-form Jacobians (their temporaries)
+JACOBIAN_BLOCK_BYTES = 32 << 20  # a block of samples of the closed-form Jacobians: their temporaries
 
 
 @dataclass(frozen=True)
@@ -364,7 +364,7 @@ class InverseDynamics:
         n, k = len(q), len(dofs)
         tau, pos = np.empty((n, self.layout.nv)), np.empty((n, len(self.rig.joints), 3))
         ua, uv, uq = np.empty((n, k)), np.empty((n, k)), np.empty((n, k))
-        for rows, c in self._chunk_derivatives(q, qd, qdd, dofs, positions=True):
+        for rows, c in self._gradient_chunks(q, qd, qdd, dofs, positions=True):
             tau[rows], pos[rows] = c.torque, c.positions
             g, p = seeds(rows, c.torque, c.positions)
             ua[rows] = np.einsum("sdk,sd->sk", c.by_acceleration, g)  # M symmetric: (M g)_d
@@ -400,6 +400,18 @@ class InverseDynamics:
         self._positions = pos
         return TorqueJacobians(tau, pos, by_q, by_qd, by_qdd, pos_by_q)
 
+    def coupled(self, dofs: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """(nv, D): whether hinge dofs[d] moves torque row g at all (they lie on one root-to-leaf path)."""
+        return self._closed_form_model().coupled(dofs)
+
+    def _closed_form_model(self) -> ClosedFormJacobians:
+        if self._closed_form is None:
+            layout = self.layout
+            self._closed_form = ClosedFormJacobians(
+                self.rig, self.gravity, self.meters_per_unit, layout.column, layout.nv
+            )
+        return self._closed_form
+
     def _jacobian_blocks(
         self,
         q: FloatArray,
@@ -409,18 +421,17 @@ class InverseDynamics:
         positions: bool,
         checkpoint: Callable[[], None] | None = None,
     ) -> Iterator[tuple[slice, TorqueJacobians]]:
-        """Block by block of ``JACOBIAN_BLOCK_NODES`` samples: the closed-form torques, positions and
-        derivatives by the hinges ``dofs``."""
-        if self._closed_form is None:
-            layout = self.layout
-            self._closed_form = ClosedFormJacobians(
-                self.rig, self.gravity, self.meters_per_unit, layout.column, layout.nv
-            )
-        for start in range(0, len(q), JACOBIAN_BLOCK_NODES):
+        """Block by block of samples (their temporaries within ``JACOBIAN_BLOCK_BYTES``): the closed-form
+        torques, positions and derivatives by the hinges ``dofs``."""
+        model = self._closed_form_model()
+        joints, nv = len(self.rig.joints), self.layout.nv
+        per_sample = 8 * (100 * joints + 30 * nv + (8 * nv + 3 * joints) * max(len(dofs), 1))
+        block = max(1, JACOBIAN_BLOCK_BYTES // per_sample)
+        for start in range(0, len(q), block):
             if checkpoint is not None:
                 checkpoint()
-            rows = slice(start, min(start + JACOBIAN_BLOCK_NODES, len(q)))
-            c = self._closed_form.evaluate(q[rows], qd[rows], qdd[rows], dofs, positions)
+            rows = slice(start, min(start + block, len(q)))
+            c = model.evaluate(q[rows], qd[rows], qdd[rows], dofs, positions)
             yield rows, TorqueJacobians(
                 c.torque, c.positions, c.by_position, c.by_velocity, c.by_acceleration, c.positions_by_position
             )

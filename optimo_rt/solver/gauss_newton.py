@@ -113,7 +113,7 @@ class NormalEquations:
     def add(self, cols: NDArray[np.intp], h: FloatArray, g: FloatArray) -> None:
         np.add.at(self.grad, cols, g)
         if self._dense is not None:
-            self._dense[np.ix_(cols, cols)] += h
+            _scatter_add(self._dense, cols, h)
             return
         union = np.union1d(self._window_cols, cols[cols < self.n])
         if self._window and len(union) > WINDOW_GROWTH * max(len(self._window[0][0]), 1):
@@ -132,7 +132,7 @@ class NormalEquations:
         square = np.zeros((size + 1, size + 1))
         for cols, h in self._window:
             at = np.where(cols < self.n, np.searchsorted(union, np.minimum(cols, self.n - 1)), size)
-            square[np.ix_(at, at)] += h
+            _scatter_add(square, at, h)
         rows, columns = np.nonzero(square[:size, :size])
         self._parts.append((union[rows], union[columns], square[rows, columns]))
         self._window = []
@@ -161,12 +161,42 @@ class NormalEquations:
         return grad, sp.csc_matrix((data, (rows, cols)), shape=(self.n, self.n))
 
 
+def _scatter_add(total: FloatArray, at: NDArray[np.intp], h: FloatArray) -> None:
+    """total[at][:, at] += h, repeated places summed (numpy's ufunc.at: 8x a fancy-index +=)."""
+    size = total.shape[1]
+    np.add.at(total.reshape(-1), (at[:, None] * size + at[None, :]).reshape(-1), h.reshape(-1))
+
+
 def scaled(h: Hessian, scale: FloatArray) -> Hessian:
     """diag(scale) H diag(scale): the matrix in the solver's unit coordinates."""
     if sp.issparse(h):
         d = sp.diags(scale, format="csc")
         return sp.csc_matrix(d @ h @ d)
     return np.asarray(h * scale[:, None] * scale[None, :])
+
+
+@dataclass(frozen=True)
+class TorqueRows:
+    """The torque residuals grouped by the channels they see: ``rows[i]`` (hinges) depend only on the
+    channels ``channels[i]`` (a hinge's torque moves with the hinges on its own root-to-leaf paths
+    alone: the rows of a hand see the arm and the spine, not the legs)."""
+
+    rows: tuple[NDArray[np.intp], ...]
+    channels: tuple[NDArray[np.intp], ...]
+
+    @staticmethod
+    def of(coupled: NDArray[np.bool_]) -> TorqueRows:
+        """From ``coupled`` (R, C): whether residual row r moves with channel c; rows seeing the same
+        channels share a group."""
+        unique, inverse = np.unique(coupled, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        rows = tuple(np.flatnonzero(inverse == i) for i in range(len(unique)) if unique[i].any())
+        channels = tuple(np.flatnonzero(u) for u in unique if u.any())
+        return TorqueRows(rows, channels)
+
+    @staticmethod
+    def every(residuals: int, channels: int) -> TorqueRows:
+        return TorqueRows((np.arange(residuals),), (np.arange(channels),))
 
 
 def add_run(
@@ -177,31 +207,46 @@ def add_run(
     residual: FloatArray,
     position_a: FloatArray | None = None,
     position_residual: FloatArray | None = None,
+    groups: TorqueRows | None = None,
 ) -> None:
     """The torques' (and joint positions') share of one run of nodes with the same parameters ``cols``
     (C x width, ``n`` pads): ``curves`` (m, C, 3, width) the curves' sensitivities, ``a`` (m, R, C, 3)
     the weighted residuals' derivatives by each channel's angle, velocity and acceleration (zero for a
     channel without a hinge), ``residual`` (m, R) the weighted residuals; ``position_a`` (m, P, C) and
-    ``position_residual`` (m, P) the positions' derivatives by the channels' angles and their residuals.
+    ``position_residual`` (m, P) the positions' derivatives by the channels' angles and their residuals;
+    ``groups``: which channels each residual row sees (default: all).
 
     Torques: J_s = A_s S_s is formed channel by channel (3 products an entry: S_s is block-diagonal by
     channel), on the run's own parameters (a channel's slots past its keys' parameters are padding,
-    left out), then the run's J^T J in one symmetric rank-k update (BLAS syrk) over its nodes'
-    residuals. Positions depend on the channels' values alone, so their share is S0_s^T (A_s^T A_s)
-    S0_s with the small Gram matrix A_s^T A_s (C x C): C^2 (P + width) products a node where the
-    positions' own J^T J takes P (C width)^2."""
+    left out); then, group of rows by group, the run's J^T J on the group's own columns in one
+    symmetric rank-k update (BLAS syrk) over its nodes' residuals: a row group that sees a fraction f
+    of the columns costs f^2 of the full product (a seventh in all on a human skeleton). Positions
+    depend on the channels' values alone, so their share is S0_s^T (A_s^T A_s) S0_s with the small
+    Gram matrix A_s^T A_s (C x C): C^2 (P + width) products a node where the positions' own J^T J takes
+    P (C width)^2."""
     m, r, c, _ = a.shape
     width = curves.shape[3]
     flat = cols.reshape(-1)
     own = np.flatnonzero(flat < out.n)
     if not len(own):
         return  # the run sees no parameter
-    # each channel's rows: (m, C, R, 3) @ (m, C, 3, width)
-    jac = (a.transpose(0, 2, 1, 3) @ curves).transpose(0, 2, 1, 3).reshape(m * r, c * width)[:, own]
-    # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
-    upper = syrk(2.0, jac.T, trans=0)
+    groups = groups or TorqueRows.every(r, c)
+    # each channel's rows: (m, C, R, 3) @ (m, C, 3, width) -> (m, R, C width)
+    jac = (a.transpose(0, 2, 1, 3) @ curves).transpose(0, 2, 1, 3).reshape(m, r, c * width)
+    place = np.full(c * width, -1, dtype=np.intp)
+    place[own] = np.arange(len(own))
+    upper = np.zeros((len(own), len(own)))
+    for rows, channels in zip(groups.rows, groups.channels, strict=True):
+        seen = (channels[:, None] * width + np.arange(width)[None, :]).reshape(-1)
+        seen = seen[place[seen] >= 0]
+        if not len(seen):
+            continue
+        part = jac[:, rows][:, :, seen].reshape(m * len(rows), len(seen))
+        # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
+        square = syrk(2.0, part.T, trans=0)
+        _add_upper(upper, square, place[seen])
     h = upper + np.triu(upper, 1).T
-    g = 2.0 * (residual.reshape(-1) @ jac)
+    g = 2.0 * np.einsum("mr,mrk->k", residual, jac)[own]
     if position_a is not None and position_residual is not None:
         values = curves[:, :, 0]  # (m, C, width)
         gram = position_a.transpose(0, 2, 1) @ position_a  # (m, C, C)
@@ -213,6 +258,19 @@ def add_run(
         moved = np.einsum("mp,mpc->mc", position_residual, position_a)  # r^T A_s
         g += 2.0 * np.einsum("mc,mcw->cw", moved, values).reshape(-1)[own]
     out.add(flat[own], h, g)
+
+
+def _add_upper(total: FloatArray, square: FloatArray, at: NDArray[np.intp]) -> None:
+    """total's upper triangle += square's at the ascending places ``at``: piece by contiguous piece of
+    ``at`` (a subtree's channels are consecutive), slices instead of a scatter of every entry."""
+    cut = np.flatnonzero(np.diff(at) != 1) + 1
+    edges = np.concatenate([[0], cut, [len(at)]])
+    for i, (a0, a1) in enumerate(itertools.pairwise(edges)):
+        r0 = at[a0]
+        total[r0 : r0 + a1 - a0, r0 : r0 + a1 - a0] += square[a0:a1, a0:a1]  # syrk leaves its lower part 0
+        for b0, b1 in itertools.pairwise(edges[i + 1 :]):
+            c0 = at[b0]
+            total[r0 : r0 + a1 - a0, c0 : c0 + b1 - b0] += square[a0:a1, b0:b1]
 
 
 def add_diagonal_run(

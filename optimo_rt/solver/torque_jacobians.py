@@ -90,11 +90,6 @@ def _motion_cross_matrix(m: FloatArray) -> FloatArray:
     return out
 
 
-def _force_cross_matrix(m: FloatArray) -> FloatArray:
-    """(..., 6) -> (..., 6, 6): (m x*) = -(m x)^T."""
-    return -np.swapaxes(_motion_cross_matrix(m), -1, -2)
-
-
 def _wrench_linearization(h: FloatArray) -> FloatArray:
     """(..., 6) -> (..., 6, 6): X(h), X(h) w = -w x* h."""
     out = np.zeros((*h.shape, 6))
@@ -132,7 +127,18 @@ class TorqueJacobians:
             order.append(i)
             stack.extend(reversed(children[i]))
         self.order = order
-        self.children = children
+        depth = np.zeros(joints, dtype=np.intp)
+        for i in order:
+            depth[i] = depth[parents[i]] + 1 if parents[i] >= 0 else 0
+        # the joints level by level (a level's parents all lie on earlier ones); slot J is the world
+        self.levels = [np.flatnonzero(depth == d) for d in range(int(depth.max()) + 1)] if joints else []
+        self.level_parent = [np.where(parents[lv] >= 0, parents[lv], joints) for lv in self.levels]
+        bodied = np.array([bool(c) for c in children], dtype=bool)
+        self.level_bodies = [lv[bodied[lv]] for lv in self.levels]
+        # each level's hinges, z y x: their columns (nv: none, a zero column of the padded state)
+        self.level_columns = [
+            np.where(column[lv, axis] >= 0, column[lv, axis], nv) for lv in self.levels for axis in HINGE_AXES
+        ]
         self.column = column
         # hinge -> (its joint, its place among the joint's hinges 0..2)
         joint_of = np.full(nv, -1, dtype=np.intp)
@@ -150,6 +156,8 @@ class TorqueJacobians:
             if parents[i] >= 0:
                 ancestor[i] |= ancestor[parents[i]]
         self.ancestor = ancestor
+        self.subtree = np.zeros((joints + 1, joints + 1))  # (i, b): b lies past i; row J (the world) empty
+        self.subtree[:joints, :joints] = ancestor.T
 
     def _masks(self, dofs: NDArray[np.intp]) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(nv, D) 0/1: hinge h = dofs[d] at or before row g's hinge; after it; and (J, D): joint past
@@ -165,72 +173,75 @@ class TorqueJacobians:
         past = self.ancestor[np.arange(joints)[:, None], jh] & (np.arange(joints)[:, None] != jh)
         return before.astype(np.float64), after.astype(np.float64), past.astype(np.float64)
 
+    def coupled(self, dofs: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """(nv, D): whether hinge dofs[d] moves row g's torque (both on one root-to-leaf path)."""
+        before, after, _ = self._masks(dofs)
+        return np.asarray((before + after) > 0)
+
     def evaluate(
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool = False
     ) -> HingeJacobians:
         """Torques, positions and their derivatives by the hinges ``dofs`` at (q, qd, qdd), each (N, nv)."""
         n, nv, joints = len(q), self.nv, len(self.parents)
-        axis_twist = np.zeros((n, nv, 6))  # S of every hinge
-        v_before = np.zeros((n, nv, 6))  # v_h-, a_h-
-        a_before = np.zeros((n, nv, 6))
-        origin = np.zeros((n, joints, 3))
-        frame = np.zeros((n, joints, 3, 3))
-        velocity = np.zeros((n, joints, 6))
-        accel = np.zeros((n, joints, 6))
-        world_a = np.concatenate([np.zeros(3), -self.gravity])
-        comp_inertia = np.zeros((n, joints, 6, 6))
-        comp_b = np.zeros((n, joints, 6, 6))
-        wrench = np.zeros((n, joints, 6))
-        for i in self.order:
-            p = self.parents[i]
-            if p >= 0:
-                rot, o_p = frame[:, p], origin[:, p]
-                v, a = velocity[:, p].copy(), accel[:, p].copy()
-            else:
-                rot, o_p = np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), np.zeros((n, 3))
-                v, a = np.zeros((n, 6)), np.broadcast_to(world_a, (n, 6)).copy()
-            o = o_p + rot @ self.offsets[i]
-            origin[:, i] = o
-            rot = rot.copy()
-            for axis in HINGE_AXES:
-                c = int(self.column[i, axis])
-                if c < 0:
-                    continue
-                e = rot[:, :, axis]
+        world = joints
+        pad = np.zeros((n, 1))
+        q, qd, qdd = (np.concatenate([x, pad], axis=1) for x in (q, qd, qdd))  # column nv: no hinge
+        axis_twist = np.zeros((n, nv + 1, 6))  # S of every hinge
+        v_before = np.zeros((n, nv + 1, 6))  # v_h-, a_h-
+        a_before = np.zeros((n, nv + 1, 6))
+        origin = np.zeros((n, joints + 1, 3))
+        frame = np.zeros((n, joints + 1, 3, 3))
+        frame[:, world] = np.eye(3)
+        velocity = np.zeros((n, joints + 1, 6))
+        accel = np.zeros((n, joints + 1, 6))
+        accel[:, world, 3:] = -self.gravity
+        comp_inertia = np.zeros((n, joints + 1, 6, 6))
+        comp_b = np.zeros((n, joints + 1, 6, 6))
+        wrench = np.zeros((n, joints + 1, 6))
+        for level, (idx, par) in enumerate(zip(self.levels, self.level_parent, strict=True)):
+            rot = frame[:, par]  # (n, L, 3, 3), a copy
+            o = origin[:, par] + np.einsum("nlij,lj->nli", rot, self.offsets[idx])
+            origin[:, idx] = o
+            v, a = velocity[:, par], accel[:, par]
+            for k, axis in enumerate(HINGE_AXES):
+                c = self.level_columns[3 * level + k]
+                e = rot[:, :, :, axis]
                 s = np.concatenate([e, _cross3(o, e)], axis=-1)
                 axis_twist[:, c], v_before[:, c], a_before[:, c] = s, v, a
                 a = a + s * qdd[:, c, None] + motion_cross(v, s) * qd[:, c, None]
                 v = v + s * qd[:, c, None]
-                cs, sn = np.cos(q[:, c])[:, None], np.sin(q[:, c])[:, None]
+                cs, sn = np.cos(q[:, c])[:, :, None], np.sin(q[:, c])[:, :, None]
                 ci, cj = _PLANE[axis]
-                fi, fj = rot[:, :, ci].copy(), rot[:, :, cj].copy()
-                rot[:, :, ci] = cs * fi + sn * fj
-                rot[:, :, cj] = cs * fj - sn * fi
-            frame[:, i], velocity[:, i], accel[:, i] = rot, v, a
-            if not self.children[i]:
+                fi, fj = rot[:, :, :, ci].copy(), rot[:, :, :, cj]
+                rot[:, :, :, ci] = cs * fi + sn * fj
+                rot[:, :, :, cj] = cs * fj - sn * fi
+            frame[:, idx], velocity[:, idx], accel[:, idx] = rot, v, a
+            own = self.level_bodies[level]
+            if not len(own):
                 continue
-            # the body's spatial inertia about the world origin
-            m = self.mass[i]
-            c_world = o + rot @ self.com[i]
-            inertia_c = rot @ self.inertia[i] @ np.swapaxes(rot, 1, 2)
+            # the bodies' spatial inertias about the world origin
+            rot, v, a = frame[:, own], velocity[:, own], accel[:, own]
+            m = self.mass[own][None, :, None, None]
+            c_world = origin[:, own] + np.einsum("nlij,lj->nli", rot, self.com[own])
+            inertia_c = rot @ self.inertia[own] @ np.swapaxes(rot, 2, 3)
             cx = _skew(c_world)
-            body = np.zeros((n, 6, 6))
-            body[:, :3, :3] = inertia_c - m * cx @ cx
-            body[:, :3, 3:] = m * cx
-            body[:, 3:, :3] = -m * cx
-            body[:, 3:, 3:] = m * np.eye(3)
-            momentum = np.einsum("nij,nj->ni", body, v)
-            comp_inertia[:, i] = body
-            wrench[:, i] = np.einsum("nij,nj->ni", body, a) + force_cross(v, momentum)
-            comp_b[:, i] = (
-                body @ _motion_cross_matrix(v) + _wrench_linearization(momentum) - _force_cross_matrix(v) @ body
-            )
-        for i in reversed(self.order):  # subtree sums, children first
-            p = self.parents[i]
-            if p >= 0:
-                comp_inertia[:, p] += comp_inertia[:, i]
-                comp_b[:, p] += comp_b[:, i]
-                wrench[:, p] += wrench[:, i]
+            body = np.zeros((n, len(own), 6, 6))
+            body[:, :, :3, :3] = inertia_c - m * cx @ cx
+            body[:, :, :3, 3:] = m * cx
+            body[:, :, 3:, :3] = -m * cx
+            body[:, :, 3:, 3:] = m * np.eye(3)
+            momentum = np.einsum("nlij,nlj->nli", body, v)
+            comp_inertia[:, own] = body
+            wrench[:, own] = np.einsum("nlij,nlj->nli", body, a) + force_cross(v, momentum)
+            # B = I (v x) - (v x*) I + X(I v) = M + M^T + X(I v), M = I (v x): I is symmetric
+            turn = body @ _motion_cross_matrix(v)
+            comp_b[:, own] = turn + np.swapaxes(turn, 2, 3) + _wrench_linearization(momentum)
+        # subtree sums: composite[i] = sum of the bodies b past joint i (i on b's root path)
+        subtree = self.subtree
+        comp_inertia = (subtree @ comp_inertia.reshape(n, joints + 1, 36)).reshape(n, joints + 1, 6, 6)
+        comp_b = (subtree @ comp_b.reshape(n, joints + 1, 36)).reshape(n, joints + 1, 6, 6)
+        wrench = subtree @ wrench
+        axis_twist, v_before, a_before = axis_twist[:, :nv], v_before[:, :nv], a_before[:, :nv]
         jg = self.joint_of
         torque = (axis_twist * wrench[:, jg]).sum(axis=2)
         # rows: P_g = I^C_x(g) S_g, Q_g = B^C_x(g)^T S_g
@@ -253,7 +264,7 @@ class TorqueJacobians:
         by_qd = before * (pq @ np.concatenate([-2.0 * w_h, -s_h], axis=2).transpose(0, 2, 1))
         by_qd += after * (axis_twist @ z_qd.transpose(0, 2, 1))
         by_qdd = before * (rows_p @ s_h.transpose(0, 2, 1)) + after * (axis_twist @ z_qdd.transpose(0, 2, 1))
-        pos = origin  # a joint's origin is its world position
+        pos = origin[:, :joints]  # a joint's origin is its world position
         pos_by_q = None
         if positions:  # a point p past hinge h moves as e_h x p + o_h x e_h (S_h's linear part)
             moved = -_skew(pos).reshape(n, 3 * joints, 3) @ s_h[:, :, :3].transpose(0, 2, 1)
