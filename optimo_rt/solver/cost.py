@@ -499,7 +499,7 @@ class Evaluator:
         # each channel's hinge among the moved ones; a channel without one reads a zero column
         column = np.where(place >= 0, place, k)
         coupled = self.dynamics.coupled(dofs)  # (nv, k): which torques each moved hinge moves
-        groups = TorqueRows.of(np.concatenate([coupled, np.zeros((len(coupled), 1), dtype=bool)], axis=1)[:, column])
+        groups = TorqueRows.of(np.concatenate([coupled, np.zeros_like(coupled[:, :1])], axis=1)[:, column])
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None

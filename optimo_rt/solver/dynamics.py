@@ -32,7 +32,7 @@ from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver import mujoco_warnings
 from optimo_rt.solver.rnea import RecursiveNewtonEuler, SeedFunction
-from optimo_rt.solver.torque_jacobians import TorqueJacobians as ClosedFormJacobians
+from optimo_rt.solver.torque_jacobians import ClosedFormJacobians, TorqueJacobians
 
 mujoco_warnings.install()  # MuJoCo's warnings become Python warnings, not MUJOCO_LOG.TXT in the cwd
 
@@ -50,6 +50,10 @@ ARENA_BYTES_PER_HINGE = 400
 # Above this many moved hinges a gradient takes the reverse sweep (about as costly as 17 passes of
 # the MuJoCo model, i.e. differences by 8 hinges: benchmarks/gradient_paths.py).
 ADJOINT_AFTER_HINGES = 8
+# Above this many moved hinges the Gauss-Newton model takes the closed-form Jacobians (under it MuJoCo's
+# differences: a few hinges cost little, and the closed form's Python steps per level dominate;
+# waving, 6 hinges: differences 2.5x faster; skirt, 25: the closed form 1.6x; CMU 131_01, 45: 2.2x).
+CLOSED_FORM_AFTER_HINGES = 8
 JACOBIAN_BLOCK_BYTES = 32 << 20  # a block of samples of the closed-form Jacobians: their temporaries
 
 
@@ -220,18 +224,6 @@ class TorqueGradients:
     by_position: FloatArray  # (N, D): g . d torque / d q_d + p . d positions / d q_d (p: the position seed)
 
 
-@dataclass(frozen=True)
-class TorqueJacobians:
-    """Torques, positions and their derivatives by the moved hinges D (``InverseDynamics.jacobians``)."""
-
-    torque: FloatArray  # (N, nv)
-    positions: FloatArray  # (N, J, 3) metres
-    by_position: FloatArray  # (N, nv, D): d torque / d q_d
-    by_velocity: FloatArray  # (N, nv, D): d torque / d qd_d
-    by_acceleration: FloatArray  # (N, nv, D): d torque / d qdd_d (columns of the mass matrix)
-    positions_by_position: FloatArray | None  # (N, J, 3, D): d positions / d q_d, when asked for
-
-
 class InverseDynamics:
     """Joint torques for any number of samples of one rig.
 
@@ -364,7 +356,7 @@ class InverseDynamics:
         n, k = len(q), len(dofs)
         tau, pos = np.empty((n, self.layout.nv)), np.empty((n, len(self.rig.joints), 3))
         ua, uv, uq = np.empty((n, k)), np.empty((n, k)), np.empty((n, k))
-        for rows, c in self._gradient_chunks(q, qd, qdd, dofs, positions=True):
+        for rows, c in self._chunk_derivatives(q, qd, qdd, dofs, positions=True):
             tau[rows], pos[rows] = c.torque, c.positions
             g, p = seeds(rows, c.torque, c.positions)
             ua[rows] = np.einsum("sdk,sd->sk", c.by_acceleration, g)  # M symmetric: (M g)_d
@@ -385,14 +377,16 @@ class InverseDynamics:
         checkpoint: Callable[[], None] | None = None,
     ) -> TorqueJacobians:
         """Torques and positions at (q, qd, qdd) and their derivatives by each hinge of ``dofs`` (for
-        the Gauss-Newton model of the cost), in closed form (:mod:`optimo_rt.solver.torque_jacobians`),
-        block of samples by block. ``checkpoint``: called before each block; it may raise to give the
-        evaluation up (a Stop)."""
+        the Gauss-Newton model of the cost): in closed form (:mod:`optimo_rt.solver.torque_jacobians`)
+        block of samples by block where more than ``CLOSED_FORM_AFTER_HINGES`` hinges move, else by
+        MuJoCo's differences chunk by chunk. ``checkpoint``: called before each block; it may raise to
+        give the evaluation up (a Stop)."""
         n, nv, k, joints = len(q), self.layout.nv, len(dofs), len(self.rig.joints)
         tau, pos = np.empty((n, nv)), np.empty((n, joints, 3))
         by_q, by_qd, by_qdd = np.empty((n, nv, k)), np.empty((n, nv, k)), np.empty((n, nv, k))
         pos_by_q = np.empty((n, joints, 3, k)) if positions else None
-        for rows, c in self._jacobian_blocks(q, qd, qdd, dofs, positions, checkpoint):
+        blocks = self._jacobian_blocks if k > CLOSED_FORM_AFTER_HINGES else self._chunk_derivatives
+        for rows, c in blocks(q, qd, qdd, dofs, positions, checkpoint):
             tau[rows], pos[rows] = c.torque, c.positions
             by_q[rows], by_qd[rows], by_qdd[rows] = c.by_position, c.by_velocity, c.by_acceleration
             if pos_by_q is not None and c.positions_by_position is not None:
@@ -431,10 +425,7 @@ class InverseDynamics:
             if checkpoint is not None:
                 checkpoint()
             rows = slice(start, min(start + block, len(q)))
-            c = model.evaluate(q[rows], qd[rows], qdd[rows], dofs, positions)
-            yield rows, TorqueJacobians(
-                c.torque, c.positions, c.by_position, c.by_velocity, c.by_acceleration, c.positions_by_position
-            )
+            yield rows, model.evaluate(q[rows], qd[rows], qdd[rows], dofs, positions)
 
     def _chunk_derivatives(
         self,

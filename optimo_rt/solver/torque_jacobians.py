@@ -41,15 +41,15 @@ _PLANE = {2: (0, 1), 1: (2, 0), 0: (1, 2)}  # columns a turn about each axis mix
 
 
 @dataclass(frozen=True)
-class HingeJacobians:
-    """Torques, joint positions and their derivatives at N samples (columns: the hinges asked for)."""
+class TorqueJacobians:
+    """Torques, positions and their derivatives by the moved hinges D (``InverseDynamics.jacobians``)."""
 
     torque: FloatArray  # (N, nv)
     positions: FloatArray  # (N, J, 3) metres
-    by_position: FloatArray  # (N, nv, D)
-    by_velocity: FloatArray  # (N, nv, D)
-    by_acceleration: FloatArray  # (N, nv, D)
-    positions_by_position: FloatArray | None  # (N, J, 3, D)
+    by_position: FloatArray  # (N, nv, D): d torque / d q_d
+    by_velocity: FloatArray  # (N, nv, D): d torque / d qd_d
+    by_acceleration: FloatArray  # (N, nv, D): d torque / d qdd_d (columns of the mass matrix)
+    positions_by_position: FloatArray | None  # (N, J, 3, D): d positions / d q_d, when asked for
 
 
 def _cross3(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -100,7 +100,7 @@ def _wrench_linearization(h: FloatArray) -> FloatArray:
     return out
 
 
-class TorqueJacobians:
+class ClosedFormJacobians:
     """The closed-form derivatives for one rig, in the hinge layout of
     :func:`optimo_rt.solver.dynamics.dof_layout` (``column[joint, axis]``, -1: no hinge)."""
 
@@ -180,7 +180,7 @@ class TorqueJacobians:
 
     def evaluate(
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool = False
-    ) -> HingeJacobians:
+    ) -> TorqueJacobians:
         """Torques, positions and their derivatives by the hinges ``dofs`` at (q, qd, qdd), each (N, nv)."""
         n, nv, joints = len(q), self.nv, len(self.parents)
         world = joints
@@ -270,4 +270,4 @@ class TorqueJacobians:
             moved = -_skew(pos).reshape(n, 3 * joints, 3) @ s_h[:, :, :3].transpose(0, 2, 1)
             moved = moved.reshape(n, joints, 3, len(dofs)) + s_h[:, None, :, 3:].transpose(0, 1, 3, 2)
             pos_by_q = moved * past[None, :, None, :]
-        return HingeJacobians(torque, pos, by_q, by_qd, by_qdd, pos_by_q)
+        return TorqueJacobians(torque, pos, by_q, by_qd, by_qdd, pos_by_q)
