@@ -129,6 +129,12 @@ def test_the_jacobians_are_pinocchios_analytic_derivatives() -> None:
             )
 
 
+def _every_row(coupled: np.ndarray, hinge: np.ndarray) -> gauss_newton.TorqueRows:
+    """One group: every torque row sees every channel with a hinge (the product before grouping)."""
+    on = np.flatnonzero(hinge >= 0)
+    return gauss_newton.TorqueRows((np.arange(len(coupled)),), (on,), (hinge[on],))
+
+
 @pytest.mark.parametrize("sparse", [False, True], ids=["dense", "sparse"])
 def test_the_gauss_newton_model_equals_the_one_from_mujocos_differences(
     sparse: bool, monkeypatch: pytest.MonkeyPatch
@@ -142,9 +148,7 @@ def test_the_gauss_newton_model_equals_the_one_from_mujocos_differences(
     total, _, grad, hess = ev.gauss_newton(x, sparse=sparse)
     assert len(ev._gradient_layout()[0]) > dynamics.CLOSED_FORM_AFTER_HINGES
     monkeypatch.setattr(dynamics, "CLOSED_FORM_AFTER_HINGES", 10**6)
-    monkeypatch.setattr(
-        gauss_newton.TorqueRows, "of", staticmethod(lambda c: gauss_newton.TorqueRows.every(*c.shape))
-    )
+    monkeypatch.setattr(gauss_newton.TorqueRows, "of", staticmethod(_every_row))
     total_fd, _, grad_fd, hess_fd = Evaluator(problem).gauss_newton(x, sparse=sparse)
     if sparse:
         hess, hess_fd = hess.toarray(), hess_fd.toarray()
@@ -159,9 +163,7 @@ def test_grouped_torque_rows_give_the_full_products_normal_equations(monkeypatch
     problem = build_problem(load_scene("builtin:skirt"))
     x = problem.x0
     _, _, grad, hess = Evaluator(problem).gauss_newton(x, sparse=True)
-    monkeypatch.setattr(
-        gauss_newton.TorqueRows, "of", staticmethod(lambda c: gauss_newton.TorqueRows.every(*c.shape))
-    )
+    monkeypatch.setattr(gauss_newton.TorqueRows, "of", staticmethod(_every_row))
     _, _, grad_all, hess_all = Evaluator(problem).gauss_newton(x, sparse=True)
     scale = np.abs(hess_all).max()
     assert np.abs((hess - hess_all).toarray()).max() <= 1e-12 * scale

@@ -498,8 +498,7 @@ class Evaluator:
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
         # each channel's hinge among the moved ones; a channel without one reads a zero column
         column = np.where(place >= 0, place, k)
-        coupled = self.dynamics.coupled(dofs)  # (nv, k): which torques each moved hinge moves
-        groups = TorqueRows.of(np.concatenate([coupled, np.zeros_like(coupled[:, :1])], axis=1)[:, column])
+        groups = TorqueRows.of(self.dynamics.coupled(dofs), place)  # the channels each torque sees
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None
@@ -520,9 +519,7 @@ class Evaluator:
             )
             torque[rows], positions[rows] = jac.torque, jac.positions
             by_state = np.stack([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=3)
-            by_state = np.concatenate([by_state, np.zeros_like(by_state[:, :, :1])], axis=2)
             root_w = np.sqrt(w_torque[rows])
-            a = by_state[:, :, column] * root_w[:, None, None, None]  # (B, nv, C, 3)
             residual = jac.torque * root_w[:, None]
             pos_a = pos_r = None
             if traj and jac.positions_by_position is not None:
@@ -537,8 +534,8 @@ class Evaluator:
                 m = slice(lo - start, hi - start)
                 cols = layout.columns[lo]
                 add_run(
-                    out, cols, curves[m], a[m], residual[m],
-                    None if pos_a is None else pos_a[m], None if pos_r is None else pos_r[m], groups,
+                    out, cols, curves[m], by_state[m], root_w[m], residual[m], groups,
+                    None if pos_a is None else pos_a[m], None if pos_r is None else pos_r[m],
                 )  # fmt: skip
                 if squares is not None:  # the extra terms: one deviation per node and channel
                     w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)

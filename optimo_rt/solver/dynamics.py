@@ -439,12 +439,14 @@ class InverseDynamics:
         """Chunk by chunk: torques, positions and their derivatives by each hinge of ``dofs``. The mass
         matrix's columns for accelerations (``mj_mulM``); forward differences of one hinge at a time
         for velocities (reusing the position stage; torque is quadratic in them: the step's error is
-        step x the Coriolis terms) and for angles."""
+        step x the Coriolis terms) and for angles. A torque that a hinge cannot move (they lie on
+        different branches: :meth:`coupled`) gets an exact 0, not the differences' rounding."""
         nv, k, joints = self.layout.nv, len(dofs), len(self.rig.joints)
         m, d = self.model, self.data
         hv, hq = 1e-6, 1e-7
         res = np.zeros(self.copies * nv)
         unit = np.zeros((self.copies, nv))
+        coupled = self.coupled(dofs).astype(np.float64)
         for start in self._chunks(len(q)):
             if checkpoint is not None:
                 checkpoint()
@@ -472,6 +474,8 @@ class InverseDynamics:
                 if pos_by_q is not None:
                     pos_by_q[:, :, :, i] = (self._xpos(count) - pos_c) / hq
                 qpos[:, dof] = base
+            by_q *= coupled
+            by_qd *= coupled
             yield slice(start, start + count), TorqueJacobians(tau_c, pos_c, by_q, by_qd, by_qdd, pos_by_q)
 
     def _adjoint(self) -> RecursiveNewtonEuler:

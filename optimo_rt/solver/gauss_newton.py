@@ -178,75 +178,80 @@ def scaled(h: Hessian, scale: FloatArray) -> Hessian:
 @dataclass(frozen=True)
 class TorqueRows:
     """The torque residuals grouped by the channels they see: ``rows[i]`` (hinges) depend only on the
-    channels ``channels[i]`` (a hinge's torque moves with the hinges on its own root-to-leaf paths
-    alone: the rows of a hand see the arm and the spine, not the legs)."""
+    channels ``channels[i]``, whose hinges among the moved ones are ``hinges[i]`` (a hinge's torque
+    moves with the hinges on its own root-to-leaf paths alone: the rows of a hand see the arm and the
+    spine, not the legs)."""
 
     rows: tuple[NDArray[np.intp], ...]
     channels: tuple[NDArray[np.intp], ...]
+    hinges: tuple[NDArray[np.intp], ...]
 
     @staticmethod
-    def of(coupled: NDArray[np.bool_]) -> TorqueRows:
-        """From ``coupled`` (R, C): whether residual row r moves with channel c; rows seeing the same
-        channels share a group."""
-        unique, inverse = np.unique(coupled, axis=0, return_inverse=True)
+    def of(coupled: NDArray[np.bool_], hinge: NDArray[np.intp]) -> TorqueRows:
+        """From ``coupled`` (R, D): whether residual row r moves with moved hinge d, and each channel's
+        moved hinge ``hinge`` (C,) (-1: none, a channel no torque sees); rows seeing the same channels
+        share a group."""
+        sees = np.zeros((len(coupled), len(hinge)), dtype=bool)
+        on = hinge >= 0
+        sees[:, on] = coupled[:, hinge[on]]
+        unique, inverse = np.unique(sees, axis=0, return_inverse=True)
         inverse = inverse.reshape(-1)
-        rows = tuple(np.flatnonzero(inverse == i) for i in range(len(unique)) if unique[i].any())
-        channels = tuple(np.flatnonzero(u) for u in unique if u.any())
-        return TorqueRows(rows, channels)
-
-    @staticmethod
-    def every(residuals: int, channels: int) -> TorqueRows:
-        return TorqueRows((np.arange(residuals),), (np.arange(channels),))
+        kept = [i for i in range(len(unique)) if unique[i].any()]
+        channels = tuple(np.flatnonzero(unique[i]) for i in kept)
+        return TorqueRows(
+            tuple(np.flatnonzero(inverse == i) for i in kept), channels, tuple(hinge[c] for c in channels)
+        )
 
 
 def add_run(
     out: NormalEquations,
     cols: NDArray[np.intp],
     curves: FloatArray,
-    a: FloatArray,
+    by_state: FloatArray,
+    weight: FloatArray,
     residual: FloatArray,
+    groups: TorqueRows,
     position_a: FloatArray | None = None,
     position_residual: FloatArray | None = None,
-    groups: TorqueRows | None = None,
 ) -> None:
-    """The torques' (and joint positions') share of one run of nodes with the same parameters ``cols``
-    (C x width, ``n`` pads): ``curves`` (m, C, 3, width) the curves' sensitivities, ``a`` (m, R, C, 3)
-    the weighted residuals' derivatives by each channel's angle, velocity and acceleration (zero for a
-    channel without a hinge), ``residual`` (m, R) the weighted residuals; ``position_a`` (m, P, C) and
-    ``position_residual`` (m, P) the positions' derivatives by the channels' angles and their residuals;
-    ``groups``: which channels each residual row sees (default: all).
+    """The torques' (and joint positions') share of one run of m nodes with the same parameters ``cols``
+    (C x width, ``n`` pads): ``curves`` (m, C, 3, width) the curves' sensitivities, ``by_state`` (m, R,
+    D, 3) the torque residuals' derivatives by each moved hinge's angle, velocity and acceleration,
+    ``weight`` (m,) the residuals' weights at the nodes, ``residual`` (m, R) the weighted residuals,
+    ``groups`` which channels each row sees; ``position_a`` (m, P, C) and ``position_residual`` (m, P)
+    the weighted positions' derivatives by the channels' angles and their residuals.
 
-    Torques: J_s = A_s S_s is formed channel by channel (3 products an entry: S_s is block-diagonal by
-    channel), on the run's own parameters (a channel's slots past its keys' parameters are padding,
-    left out); then, group of rows by group, the run's J^T J on the group's own columns in one
-    symmetric rank-k update (BLAS syrk) over its nodes' residuals: a row group that sees a fraction f
-    of the columns costs f^2 of the full product (a seventh in all on a human skeleton). Positions
-    depend on the channels' values alone, so their share is S0_s^T (A_s^T A_s) S0_s with the small
-    Gram matrix A_s^T A_s (C x C): C^2 (P + width) products a node where the positions' own J^T J takes
-    P (C width)^2."""
-    m, r, c, _ = a.shape
-    width = curves.shape[3]
+    Torques, group of rows by group: J_s = A_s S_s on the group's channels (3 products an entry: S_s
+    is block-diagonal by channel), on their own parameters (a channel's slots past its keys'
+    parameters are padding, left out), then the run's J^T J in one symmetric rank-k update (BLAS
+    syrk) over its nodes' residuals: a group that sees a fraction f of the columns costs f^2 of the
+    full product (a seventh in all on a human skeleton). Positions depend on the channels' values
+    alone, so their share is S0_s^T (A_s^T A_s) S0_s with the small Gram matrix A_s^T A_s (C x C):
+    C^2 (P + width) products a node where the positions' own J^T J takes P (C width)^2."""
+    m = len(weight)
+    c, width = curves.shape[1], curves.shape[3]
     flat = cols.reshape(-1)
     own = np.flatnonzero(flat < out.n)
     if not len(own):
         return  # the run sees no parameter
-    groups = groups or TorqueRows.every(r, c)
-    # each channel's rows: (m, C, R, 3) @ (m, C, 3, width) -> (m, R, C width)
-    jac = (a.transpose(0, 2, 1, 3) @ curves).transpose(0, 2, 1, 3).reshape(m, r, c * width)
     place = np.full(c * width, -1, dtype=np.intp)
     place[own] = np.arange(len(own))
     upper = np.zeros((len(own), len(own)))
-    for rows, channels in zip(groups.rows, groups.channels, strict=True):
+    g = np.zeros(len(own))
+    weighted = curves * weight[:, None, None, None]  # the weights folded into S: J = (w A) S = A (w S)
+    by_hinge = by_state.transpose(0, 2, 1, 3)  # (m, D, R, 3)
+    for rows, channels, hinges in zip(groups.rows, groups.channels, groups.hinges, strict=True):
         seen = (channels[:, None] * width + np.arange(width)[None, :]).reshape(-1)
-        seen = seen[place[seen] >= 0]
-        if not len(seen):
+        kept = place[seen] >= 0
+        if not kept.any():
             continue
-        part = jac[:, rows][:, :, seen].reshape(m * len(rows), len(seen))
+        a = by_hinge[:, hinges[:, None], rows[None, :]]  # (m, C', R', 3)
+        part = (a @ weighted[:, channels]).transpose(0, 2, 1, 3).reshape(m * len(rows), -1)[:, kept]
+        at = place[seen[kept]]
         # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
-        square = syrk(2.0, part.T, trans=0)
-        _add_upper(upper, square, place[seen])
+        _add_upper(upper, syrk(2.0, part.T, trans=0), at)
+        g[at] += 2.0 * (residual[:, rows].reshape(-1) @ part)
     h = upper + np.triu(upper, 1).T
-    g = 2.0 * np.einsum("mr,mrk->k", residual, jac)[own]
     if position_a is not None and position_residual is not None:
         values = curves[:, :, 0]  # (m, C, width)
         gram = position_a.transpose(0, 2, 1) @ position_a  # (m, C, C)
