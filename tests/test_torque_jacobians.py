@@ -4,6 +4,7 @@ model they feed against the one from MuJoCo's differences (the path they replace
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -129,10 +130,14 @@ def test_the_jacobians_are_pinocchios_analytic_derivatives() -> None:
             )
 
 
-def _every_row(coupled: np.ndarray, hinge: np.ndarray) -> gauss_newton.TorqueRows:
-    """One group: every torque row sees every channel with a hinge (the product before grouping)."""
+def _every_row(coupled: list[np.ndarray], hinge: np.ndarray) -> gauss_newton.ResidualRows:
+    """One group per kind of residual: every row sees every channel with a hinge (before grouping)."""
     on = np.flatnonzero(hinge >= 0)
-    return gauss_newton.TorqueRows((np.arange(len(coupled)),), (on,), (hinge[on],))
+    edges = np.cumsum([0] + [len(c) for c in coupled])
+    rows = tuple(np.arange(a, b) for a, b in itertools.pairwise(edges))
+    return gauss_newton.ResidualRows(
+        rows, (on,) * len(rows), (hinge[on],) * len(rows), tuple(range(len(rows)))
+    )
 
 
 @pytest.mark.parametrize("sparse", [False, True], ids=["dense", "sparse"])
@@ -148,7 +153,7 @@ def test_the_gauss_newton_model_equals_the_one_from_mujocos_differences(
     total, _, grad, hess = ev.gauss_newton(x, sparse=sparse)
     assert len(ev._gradient_layout()[0]) > dynamics.CLOSED_FORM_AFTER_HINGES
     monkeypatch.setattr(dynamics, "CLOSED_FORM_AFTER_HINGES", 10**6)
-    monkeypatch.setattr(gauss_newton.TorqueRows, "of", staticmethod(_every_row))
+    monkeypatch.setattr(gauss_newton.ResidualRows, "of", staticmethod(_every_row))
     total_fd, _, grad_fd, hess_fd = Evaluator(problem).gauss_newton(x, sparse=sparse)
     if sparse:
         hess, hess_fd = hess.toarray(), hess_fd.toarray()
@@ -158,12 +163,12 @@ def test_the_gauss_newton_model_equals_the_one_from_mujocos_differences(
 
 
 def test_grouped_torque_rows_give_the_full_products_normal_equations(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Rows grouped by the channels they see (``TorqueRows.of``) against every row in one product, with
+    """Rows grouped by the channels they see (``ResidualRows.of``) against every row in one product, with
     the same Jacobians: equal to rounding."""
     problem = build_problem(load_scene("builtin:skirt"))
     x = problem.x0
     _, _, grad, hess = Evaluator(problem).gauss_newton(x, sparse=True)
-    monkeypatch.setattr(gauss_newton.TorqueRows, "of", staticmethod(_every_row))
+    monkeypatch.setattr(gauss_newton.ResidualRows, "of", staticmethod(_every_row))
     _, _, grad_all, hess_all = Evaluator(problem).gauss_newton(x, sparse=True)
     scale = np.abs(hess_all).max()
     assert np.abs((hess - hess_all).toarray()).max() <= 1e-12 * scale

@@ -37,7 +37,7 @@ from optimo_rt.solver.gauss_newton import (
     Hessian,
     NodeParameters,
     NormalEquations,
-    TorqueRows,
+    ResidualRows,
     add_diagonal_run,
     add_run,
 )
@@ -496,9 +496,10 @@ class Evaluator:
         layout = self._node_parameters
         if layout is None or not layout.fits(sens):
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
-        # each channel's hinge among the moved ones; a channel without one reads a zero column
-        column = np.where(place >= 0, place, k)
-        groups = TorqueRows.of(self.dynamics.coupled(dofs), place)  # the channels each torque sees
+        coupled = [self.dynamics.coupled(dofs)]  # the channels each torque and position sees
+        if traj:
+            coupled.append(np.repeat(self.dynamics.positions_coupled(dofs), 3, axis=0))
+        groups = ResidualRows.of(coupled, place)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None
@@ -518,25 +519,25 @@ class Evaluator:
                 q[rows], qd[rows], qdd[rows], dofs, positions=traj, checkpoint=checkpoint
             )
             torque[rows], positions[rows] = jac.torque, jac.positions
-            by_state = np.stack([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=3)
+            size = stop - start
+            # the residuals' rows: torques, then (with the trajectory term) the positions' coordinates
+            by_state = np.zeros((size, self.layout.nv + (3 * joints if traj else 0), k, 3))
+            for i, by in enumerate((jac.by_position, jac.by_velocity, jac.by_acceleration)):
+                by_state[:, : self.layout.nv, :, i] = by
             root_w = np.sqrt(w_torque[rows])
-            residual = jac.torque * root_w[:, None]
-            pos_a = pos_r = None
+            weights, residual = [root_w], [jac.torque * root_w[:, None]]
             if traj and jac.positions_by_position is not None:
                 root_p = np.sqrt(w_traj[rows])
-                flat = jac.positions_by_position.reshape(stop - start, 3 * joints, k)
-                flat = np.concatenate([flat, np.zeros_like(flat[:, :, :1])], axis=2)
-                pos_a = flat[:, :, column] * root_p[:, None, None]
-                pos_r = (jac.positions - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
+                by_state[:, self.layout.nv :, :, 0] = jac.positions_by_position.reshape(size, 3 * joints, k)
+                weights.append(root_p)
+                residual.append((jac.positions - self._pos0[rows]).reshape(size, -1) * root_p[:, None])
+            node_weights, residuals = np.stack(weights), np.concatenate(residual, axis=1)
             curves = layout.curves(sens, start, stop, self.spf)
             jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
             for lo, hi in layout.runs_in(start, stop):
                 m = slice(lo - start, hi - start)
                 cols = layout.columns[lo]
-                add_run(
-                    out, cols, curves[m], by_state[m], root_w[m], residual[m], groups,
-                    None if pos_a is None else pos_a[m], None if pos_r is None else pos_r[m],
-                )  # fmt: skip
+                add_run(out, cols, curves[m], by_state[m], node_weights[:, m], residuals[m], groups)
                 if squares is not None:  # the extra terms: one deviation per node and channel
                     w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
                     add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)

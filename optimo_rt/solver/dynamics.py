@@ -398,6 +398,10 @@ class InverseDynamics:
         """(nv, D): whether hinge dofs[d] moves torque row g at all (they lie on one root-to-leaf path)."""
         return self._closed_form_model().coupled(dofs)
 
+    def positions_coupled(self, dofs: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """(J, D): whether hinge dofs[d] moves joint j's position (j lies past the hinge's joint)."""
+        return self._closed_form_model().positions_coupled(dofs)
+
     def _closed_form_model(self) -> ClosedFormJacobians:
         if self._closed_form is None:
             layout = self.layout

@@ -8,6 +8,9 @@ channel: a node sees only the (at most ``width``) parameters of the keys on each
 channel. So J_s^T J_s is formed from the small Gram matrix G_s = A_s^T A_s (3C x 3C) as
 S_s^T G_s S_s channel block by channel block, with 3 products per entry where the full J_s^T J_s takes R.
 
+The residuals' rows see few channels each (a hand's torque moves with the arm's and the spine's
+hinges, not the legs'), so J_s^T J_s is summed group of rows by group, each on its own columns.
+
 A node's parameters change only at a key, so H is banded in time: the nodes between two break points
 (a "run") share their parameters, their blocks are summed first, and the runs' blocks are added to a
 dense n x n matrix (small problems) or to a sparse one (:class:`NormalEquations`), whose size grows with
@@ -176,31 +179,40 @@ def scaled(h: Hessian, scale: FloatArray) -> Hessian:
 
 
 @dataclass(frozen=True)
-class TorqueRows:
-    """The torque residuals grouped by the channels they see: ``rows[i]`` (hinges) depend only on the
-    channels ``channels[i]``, whose hinges among the moved ones are ``hinges[i]`` (a hinge's torque
-    moves with the hinges on its own root-to-leaf paths alone: the rows of a hand see the arm and the
-    spine, not the legs)."""
+class ResidualRows:
+    """The residual rows (torques, then joint positions) grouped by the channels they see: ``rows[i]``
+    depend only on the channels ``channels[i]``, whose hinges among the moved ones are ``hinges[i]``,
+    and are weighted by ``weight[i]`` (a row of the weights :func:`add_run` takes). A hinge's torque
+    moves with the hinges on its own root-to-leaf paths alone (the rows of a hand see the arm and the
+    spine, not the legs), a joint's position with its ancestors' hinges alone."""
 
     rows: tuple[NDArray[np.intp], ...]
     channels: tuple[NDArray[np.intp], ...]
     hinges: tuple[NDArray[np.intp], ...]
+    weight: tuple[int, ...]
 
     @staticmethod
-    def of(coupled: NDArray[np.bool_], hinge: NDArray[np.intp]) -> TorqueRows:
-        """From ``coupled`` (R, D): whether residual row r moves with moved hinge d, and each channel's
-        moved hinge ``hinge`` (C,) (-1: none, a channel no torque sees); rows seeing the same channels
-        share a group."""
-        sees = np.zeros((len(coupled), len(hinge)), dtype=bool)
+    def of(coupled: list[NDArray[np.bool_]], hinge: NDArray[np.intp]) -> ResidualRows:
+        """From ``coupled``, one (R_k, D) array per kind of residual (its rows follow the previous
+        kind's): whether row r moves with moved hinge d; and each channel's moved hinge ``hinge`` (C,)
+        (-1: none, a channel no residual sees). Rows of one kind seeing the same channels share a group."""
+        rows: list[NDArray[np.intp]] = []
+        channels: list[NDArray[np.intp]] = []
+        weight: list[int] = []
+        first = 0
         on = hinge >= 0
-        sees[:, on] = coupled[:, hinge[on]]
-        unique, inverse = np.unique(sees, axis=0, return_inverse=True)
-        inverse = inverse.reshape(-1)
-        kept = [i for i in range(len(unique)) if unique[i].any()]
-        channels = tuple(np.flatnonzero(unique[i]) for i in kept)
-        return TorqueRows(
-            tuple(np.flatnonzero(inverse == i) for i in kept), channels, tuple(hinge[c] for c in channels)
-        )
+        for kind, by_hinge in enumerate(coupled):
+            sees = np.zeros((len(by_hinge), len(hinge)), dtype=bool)
+            sees[:, on] = by_hinge[:, hinge[on]]
+            unique, inverse = np.unique(sees, axis=0, return_inverse=True)
+            inverse = inverse.reshape(-1)
+            for i in range(len(unique)):
+                if unique[i].any():
+                    rows.append(first + np.flatnonzero(inverse == i))
+                    channels.append(np.flatnonzero(unique[i]))
+                    weight.append(kind)
+            first += len(by_hinge)
+        return ResidualRows(tuple(rows), tuple(channels), tuple(hinge[c] for c in channels), tuple(weight))
 
 
 def add_run(
@@ -208,27 +220,22 @@ def add_run(
     cols: NDArray[np.intp],
     curves: FloatArray,
     by_state: FloatArray,
-    weight: FloatArray,
+    weights: FloatArray,
     residual: FloatArray,
-    groups: TorqueRows,
-    position_a: FloatArray | None = None,
-    position_residual: FloatArray | None = None,
+    groups: ResidualRows,
 ) -> None:
-    """The torques' (and joint positions') share of one run of m nodes with the same parameters ``cols``
+    """The torques' and joint positions' share of one run of m nodes with the same parameters ``cols``
     (C x width, ``n`` pads): ``curves`` (m, C, 3, width) the curves' sensitivities, ``by_state`` (m, R,
-    D, 3) the torque residuals' derivatives by each moved hinge's angle, velocity and acceleration,
-    ``weight`` (m,) the residuals' weights at the nodes, ``residual`` (m, R) the weighted residuals,
-    ``groups`` which channels each row sees; ``position_a`` (m, P, C) and ``position_residual`` (m, P)
-    the weighted positions' derivatives by the channels' angles and their residuals.
+    D, 3) the residuals' derivatives by each moved hinge's angle, velocity and acceleration,
+    ``weights`` (K, m) the square roots of each kind of residual's weights at the nodes, ``residual``
+    (m, R) the weighted residuals, ``groups`` which channels each row sees.
 
-    Torques, group of rows by group: J_s = A_s S_s on the group's channels (3 products an entry: S_s
-    is block-diagonal by channel), on their own parameters (a channel's slots past its keys'
-    parameters are padding, left out), then the run's J^T J in one symmetric rank-k update (BLAS
-    syrk) over its nodes' residuals: a group that sees a fraction f of the columns costs f^2 of the
-    full product (a seventh in all on a human skeleton). Positions depend on the channels' values
-    alone, so their share is S0_s^T (A_s^T A_s) S0_s with the small Gram matrix A_s^T A_s (C x C):
-    C^2 (P + width) products a node where the positions' own J^T J takes P (C width)^2."""
-    m = len(weight)
+    Group of rows by group: J_s = A_s S_s on the group's channels (3 products an entry: S_s is
+    block-diagonal by channel; the node's weight folded into S_s), on their own parameters (a
+    channel's slots past its keys' parameters are padding, left out), then the run's J^T J in one
+    symmetric rank-k update (BLAS syrk) over its nodes' rows: a group that sees a fraction f of the
+    columns costs f^2 of the full product (a seventh in all on a human skeleton)."""
+    m = weights.shape[1]
     c, width = curves.shape[1], curves.shape[3]
     flat = cols.reshape(-1)
     own = np.flatnonzero(flat < out.n)
@@ -238,31 +245,22 @@ def add_run(
     place[own] = np.arange(len(own))
     upper = np.zeros((len(own), len(own)))
     g = np.zeros(len(own))
-    weighted = curves * weight[:, None, None, None]  # the weights folded into S: J = (w A) S = A (w S)
     by_hinge = by_state.transpose(0, 2, 1, 3)  # (m, D, R, 3)
-    for rows, channels, hinges in zip(groups.rows, groups.channels, groups.hinges, strict=True):
+    for rows, channels, hinges, kind in zip(
+        groups.rows, groups.channels, groups.hinges, groups.weight, strict=True
+    ):
         seen = (channels[:, None] * width + np.arange(width)[None, :]).reshape(-1)
         kept = place[seen] >= 0
         if not kept.any():
             continue
         a = by_hinge[:, hinges[:, None], rows[None, :]]  # (m, C', R', 3)
-        part = (a @ weighted[:, channels]).transpose(0, 2, 1, 3).reshape(m * len(rows), -1)[:, kept]
+        weighted = curves[:, channels] * weights[kind][:, None, None, None]  # J = (w A) S = A (w S)
+        part = (a @ weighted).transpose(0, 2, 1, 3).reshape(m * len(rows), -1)[:, kept]
         at = place[seen[kept]]
         # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
         _add_upper(upper, syrk(2.0, part.T, trans=0), at)
         g[at] += 2.0 * (residual[:, rows].reshape(-1) @ part)
-    h = upper + np.triu(upper, 1).T
-    if position_a is not None and position_residual is not None:
-        values = curves[:, :, 0]  # (m, C, width)
-        gram = position_a.transpose(0, 2, 1) @ position_a  # (m, C, C)
-        by_channel = gram[:, :, :, None] * values[:, None, :, :]  # (m, C, C, width): G S0
-        left = np.ascontiguousarray(values.transpose(1, 2, 0))  # (C, width, m)
-        right = np.ascontiguousarray(by_channel.transpose(1, 0, 2, 3)).reshape(c, m, c * width)
-        positions = (left @ right).reshape(c * width, c * width)  # S0^T G S0, summed over the run
-        h += 2.0 * positions[np.ix_(own, own)]
-        moved = np.einsum("mp,mpc->mc", position_residual, position_a)  # r^T A_s
-        g += 2.0 * np.einsum("mc,mcw->cw", moved, values).reshape(-1)[own]
-    out.add(flat[own], h, g)
+    out.add(flat[own], upper + np.triu(upper, 1).T, g)
 
 
 def _add_upper(total: FloatArray, square: FloatArray, at: NDArray[np.intp]) -> None:

@@ -178,6 +178,10 @@ class ClosedFormJacobians:
         before, after, _ = self._masks(dofs)
         return np.asarray((before + after) > 0)
 
+    def positions_coupled(self, dofs: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """(J, D): whether hinge dofs[d] moves joint j's position (j lies past the hinge's joint)."""
+        return np.asarray(self._masks(dofs)[2] > 0)
+
     def evaluate(
         self, q: FloatArray, qd: FloatArray, qdd: FloatArray, dofs: NDArray[np.intp], positions: bool = False
     ) -> TorqueJacobians:
