@@ -4,7 +4,6 @@ model they feed against the one from MuJoCo's differences (the path they replace
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -130,14 +129,10 @@ def test_the_jacobians_are_pinocchios_analytic_derivatives() -> None:
             )
 
 
-def _every_row(coupled: list[np.ndarray], hinge: np.ndarray) -> gauss_newton.ResidualRows:
-    """One group per kind of residual: every row sees every channel with a hinge (before grouping)."""
+def _every_row(coupled: np.ndarray, hinge: np.ndarray) -> gauss_newton.ResidualRows:
+    """One group: every row sees every channel with a hinge (the product before grouping)."""
     on = np.flatnonzero(hinge >= 0)
-    edges = np.cumsum([0] + [len(c) for c in coupled])
-    rows = tuple(np.arange(a, b) for a, b in itertools.pairwise(edges))
-    return gauss_newton.ResidualRows(
-        rows, (on,) * len(rows), (hinge[on],) * len(rows), tuple(range(len(rows)))
-    )
+    return gauss_newton.ResidualRows((np.arange(len(coupled)),), (on,), (hinge[on],))
 
 
 @pytest.mark.parametrize("sparse", [False, True], ids=["dense", "sparse"])

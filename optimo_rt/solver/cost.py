@@ -499,7 +499,7 @@ class Evaluator:
         coupled = [self.dynamics.coupled(dofs)]  # the channels each torque and position sees
         if traj:
             coupled.append(np.repeat(self.dynamics.positions_coupled(dofs), 3, axis=0))
-        groups = ResidualRows.of(coupled, place)
+        groups = ResidualRows.of(np.concatenate(coupled), place)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None
@@ -525,19 +525,20 @@ class Evaluator:
             for i, by in enumerate((jac.by_position, jac.by_velocity, jac.by_acceleration)):
                 by_state[:, : self.layout.nv, :, i] = by
             root_w = np.sqrt(w_torque[rows])
-            weights, residual = [root_w], [jac.torque * root_w[:, None]]
+            weights = [np.broadcast_to(root_w[:, None], jac.torque.shape)]  # each row's, each node's
+            residual = [jac.torque * root_w[:, None]]
             if traj and jac.positions_by_position is not None:
                 root_p = np.sqrt(w_traj[rows])
                 by_state[:, self.layout.nv :, :, 0] = jac.positions_by_position.reshape(size, 3 * joints, k)
-                weights.append(root_p)
+                weights.append(np.broadcast_to(root_p[:, None], (size, 3 * joints)))
                 residual.append((jac.positions - self._pos0[rows]).reshape(size, -1) * root_p[:, None])
-            node_weights, residuals = np.stack(weights), np.concatenate(residual, axis=1)
+            row_weights, residuals = np.concatenate(weights, axis=1), np.concatenate(residual, axis=1)
             curves = layout.curves(sens, start, stop, self.spf)
             jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
             for lo, hi in layout.runs_in(start, stop):
                 m = slice(lo - start, hi - start)
                 cols = layout.columns[lo]
-                add_run(out, cols, curves[m], by_state[m], node_weights[:, m], residuals[m], groups)
+                add_run(out, cols, curves[m], by_state[m], row_weights[m], residuals[m], groups)
                 if squares is not None:  # the extra terms: one deviation per node and channel
                     w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
                     add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)

@@ -178,41 +178,59 @@ def scaled(h: Hessian, scale: FloatArray) -> Hessian:
     return np.asarray(h * scale[:, None] * scale[None, :])
 
 
+# A group's fixed cost (Python and numpy calls a run) in units of its product's rows x channels^2: two
+# groups merge where the merged product costs less than theirs and this (a run's typical nodes, keys'
+# parameters a channel and the machine's syrk rate make it about 20,000: benchmarks/sparse_lm.py).
+GROUP_COST = 20_000
+
+
 @dataclass(frozen=True)
 class ResidualRows:
     """The residual rows (torques, then joint positions) grouped by the channels they see: ``rows[i]``
-    depend only on the channels ``channels[i]``, whose hinges among the moved ones are ``hinges[i]``,
-    and are weighted by ``weight[i]`` (a row of the weights :func:`add_run` takes). A hinge's torque
-    moves with the hinges on its own root-to-leaf paths alone (the rows of a hand see the arm and the
-    spine, not the legs), a joint's position with its ancestors' hinges alone."""
+    depend only on the channels ``channels[i]``, whose hinges among the moved ones are ``hinges[i]``. A
+    hinge's torque moves with the hinges on its own root-to-leaf paths alone (the rows of a hand see
+    the arm and the spine, not the legs), a joint's position with its ancestors' hinges alone."""
 
     rows: tuple[NDArray[np.intp], ...]
     channels: tuple[NDArray[np.intp], ...]
     hinges: tuple[NDArray[np.intp], ...]
-    weight: tuple[int, ...]
 
     @staticmethod
-    def of(coupled: list[NDArray[np.bool_]], hinge: NDArray[np.intp]) -> ResidualRows:
-        """From ``coupled``, one (R_k, D) array per kind of residual (its rows follow the previous
-        kind's): whether row r moves with moved hinge d; and each channel's moved hinge ``hinge`` (C,)
-        (-1: none, a channel no residual sees). Rows of one kind seeing the same channels share a group."""
-        rows: list[NDArray[np.intp]] = []
-        channels: list[NDArray[np.intp]] = []
-        weight: list[int] = []
-        first = 0
+    def of(coupled: NDArray[np.bool_], hinge: NDArray[np.intp]) -> ResidualRows:
+        """From ``coupled`` (R, D): whether row r moves with moved hinge d; and each channel's moved
+        hinge ``hinge`` (C,) (-1: none, a channel no residual sees). Rows seeing the same channels
+        share a group; then groups merge while that lowers their cost (:data:`GROUP_COST`)."""
         on = hinge >= 0
-        for kind, by_hinge in enumerate(coupled):
-            sees = np.zeros((len(by_hinge), len(hinge)), dtype=bool)
-            sees[:, on] = by_hinge[:, hinge[on]]
-            unique, inverse = np.unique(sees, axis=0, return_inverse=True)
-            inverse = inverse.reshape(-1)
-            for i in range(len(unique)):
-                if unique[i].any():
-                    rows.append(first + np.flatnonzero(inverse == i))
-                    channels.append(np.flatnonzero(unique[i]))
-                    weight.append(kind)
-            first += len(by_hinge)
-        return ResidualRows(tuple(rows), tuple(channels), tuple(hinge[c] for c in channels), tuple(weight))
+        sees = np.zeros((len(coupled), len(hinge)), dtype=bool)
+        sees[:, on] = coupled[:, hinge[on]]
+        unique, inverse = np.unique(sees, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        # (rows, channels as a bit set) per group; merge the pair that saves most until none saves
+        groups = [
+            (np.flatnonzero(inverse == i), sum(1 << int(c) for c in np.flatnonzero(unique[i])))
+            for i in range(len(unique))
+            if unique[i].any()
+        ]
+
+        def cost(rows: int, channels: int) -> int:
+            return GROUP_COST + rows * channels.bit_count() ** 2
+
+        while len(groups) > 1:
+            best, pair = 0, (0, 0)
+            for i, j in itertools.combinations(range(len(groups)), 2):
+                (ri, ci), (rj, cj) = groups[i], groups[j]
+                saving = cost(len(ri), ci) + cost(len(rj), cj) - cost(len(ri) + len(rj), ci | cj)
+                if saving > best:
+                    best, pair = saving, (i, j)
+            if best <= 0:
+                break
+            i, j = pair
+            merged = (np.sort(np.concatenate([groups[i][0], groups[j][0]])), groups[i][1] | groups[j][1])
+            groups = [g for k, g in enumerate(groups) if k not in pair] + [merged]
+        channels = tuple(
+            np.array([c for c in range(len(hinge)) if bits >> c & 1], dtype=np.intp) for _, bits in groups
+        )
+        return ResidualRows(tuple(r for r, _ in groups), channels, tuple(hinge[c] for c in channels))
 
 
 def add_run(
@@ -227,15 +245,15 @@ def add_run(
     """The torques' and joint positions' share of one run of m nodes with the same parameters ``cols``
     (C x width, ``n`` pads): ``curves`` (m, C, 3, width) the curves' sensitivities, ``by_state`` (m, R,
     D, 3) the residuals' derivatives by each moved hinge's angle, velocity and acceleration,
-    ``weights`` (K, m) the square roots of each kind of residual's weights at the nodes, ``residual``
-    (m, R) the weighted residuals, ``groups`` which channels each row sees.
+    ``weights`` (m, R) the square roots of the residuals' weights, ``residual`` (m, R) the weighted
+    residuals, ``groups`` which channels each row sees.
 
     Group of rows by group: J_s = A_s S_s on the group's channels (3 products an entry: S_s is
-    block-diagonal by channel; the node's weight folded into S_s), on their own parameters (a
-    channel's slots past its keys' parameters are padding, left out), then the run's J^T J in one
-    symmetric rank-k update (BLAS syrk) over its nodes' rows: a group that sees a fraction f of the
-    columns costs f^2 of the full product (a seventh in all on a human skeleton)."""
-    m = weights.shape[1]
+    block-diagonal by channel), on their own parameters (a channel's slots past its keys' parameters
+    are padding, left out), then the run's J^T J in one symmetric rank-k update (BLAS syrk) over its
+    nodes' rows: a group that sees a fraction f of the columns costs f^2 of the full product (a
+    seventh in all on a human skeleton)."""
+    m = len(weights)
     c, width = curves.shape[1], curves.shape[3]
     flat = cols.reshape(-1)
     own = np.flatnonzero(flat < out.n)
@@ -246,16 +264,13 @@ def add_run(
     upper = np.zeros((len(own), len(own)))
     g = np.zeros(len(own))
     by_hinge = by_state.transpose(0, 2, 1, 3)  # (m, D, R, 3)
-    for rows, channels, hinges, kind in zip(
-        groups.rows, groups.channels, groups.hinges, groups.weight, strict=True
-    ):
+    for rows, channels, hinges in zip(groups.rows, groups.channels, groups.hinges, strict=True):
         seen = (channels[:, None] * width + np.arange(width)[None, :]).reshape(-1)
         kept = place[seen] >= 0
         if not kept.any():
             continue
-        a = by_hinge[:, hinges[:, None], rows[None, :]]  # (m, C', R', 3)
-        weighted = curves[:, channels] * weights[kind][:, None, None, None]  # J = (w A) S = A (w S)
-        part = (a @ weighted).transpose(0, 2, 1, 3).reshape(m * len(rows), -1)[:, kept]
+        a = by_hinge[:, hinges[:, None], rows[None, :]] * weights[:, None, rows, None]  # (m, C', R', 3)
+        part = (a @ curves[:, channels]).transpose(0, 2, 1, 3).reshape(m * len(rows), -1)[:, kept]
         at = place[seen[kept]]
         # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
         _add_upper(upper, syrk(2.0, part.T, trans=0), at)
