@@ -54,7 +54,7 @@ ADJOINT_AFTER_HINGES = 8
 # differences: a few hinges cost little, and the closed form's Python steps per level dominate;
 # waving, 6 hinges: differences 2.5x faster; skirt, 25: the closed form 1.6x; CMU 131_01, 45: 2.2x).
 CLOSED_FORM_AFTER_HINGES = 8
-JACOBIAN_BLOCK_BYTES = 32 << 20  # a block of samples of the closed-form Jacobians: their temporaries
+JACOBIAN_BLOCK_BYTES = 128 << 20  # a block of samples of the closed-form Jacobians: their temporaries
 
 
 @dataclass(frozen=True)
