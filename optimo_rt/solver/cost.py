@@ -226,6 +226,7 @@ class Evaluator:
         self._traj_norm = self.duration * len(rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
         self._grad_layout: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
         self._node_parameters: NodeParameters | None = None  # the Gauss-Newton model's node structure
+        self._rows: tuple[bool, ResidualRows] | None = None  # and its residuals' row groups
         # joint (-1 for IK targets) and Euler axis of each parametrized channel
         self._ref_joint = np.array(
             [r.owner if r.kind == "joint" else -1 for r in problem.refs], dtype=np.intp
@@ -496,10 +497,7 @@ class Evaluator:
         layout = self._node_parameters
         if layout is None or not layout.fits(sens):
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
-        coupled = [self.dynamics.coupled(dofs)]  # the channels each torque and position sees
-        if traj:
-            coupled.append(np.repeat(self.dynamics.positions_coupled(dofs), 3, axis=0))
-        groups = ResidualRows.of(np.concatenate(coupled), place)
+        groups = self._residual_rows(dofs, place, traj)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None
@@ -551,6 +549,17 @@ class Evaluator:
         grad, hess = out.result()
         grad += 2.0 * self.param_weight * u / p.scale / scale
         return float(sum(values)), tuple(values), grad, hess
+
+    def _residual_rows(self, dofs: NDArray[np.intp], place: NDArray[np.intp], traj: bool) -> ResidualRows:
+        """The channels each torque (and, with ``traj``, each position coordinate) sees, grouped; kept
+        for the problem (its moved hinges do not change)."""
+        if self._rows is None or self._rows[0] != traj:
+            assert isinstance(self.dynamics, InverseDynamics)
+            coupled = [self.dynamics.coupled(dofs)]
+            if traj:
+                coupled.append(np.repeat(self.dynamics.positions_coupled(dofs), 3, axis=0))
+            self._rows = (traj, ResidualRows.of(np.concatenate(coupled), place))
+        return self._rows[1]
 
     def _gradient_by_differences(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
         total, terms = self.total(x)

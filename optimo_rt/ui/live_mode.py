@@ -22,7 +22,10 @@ from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.session import lower_thread_priority
 
 KEY_EDITS = ("move key", "move keys", "scale keys")  # the undo steps that start a re-optimization
-LIVE_NICE = 5  # as the editor's solver worker
+# The re-optimization runs at the UI's own priority: it is short (local_edit.MAX_EVALUATIONS trial
+# points) and what the animator waits for; niced by 5 as the solver's worker, it took twice as long on
+# a loaded machine (waving, load 7 on 2 cores: median 884 ms against 430 ms, benchmarks/live_edit.py).
+LIVE_NICE = 0
 
 
 @dataclass
