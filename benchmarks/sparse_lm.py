@@ -4,6 +4,9 @@ measured in the same run.
 - ``switch``: one iteration (the Gauss-Newton model and one damped step) with H dense and with H
   sparse, on scenes of growing size: where dense / sparse crosses 1 is
   ``least_squares.SPARSE_AFTER_PARAMETERS``.
+- ``model``: one sparse iteration with the Gauss-Newton model as built (closed-form Jacobians,
+  residual rows grouped by the channels they see) against MuJoCo's differences and every row in one
+  product (the model before issue 20's second round), side by side.
 - ``growth``: one sparse iteration on the first 10 %, 25 %, 50 % and 100 % of the CMU clip 131_01 (its
   keys reduced at 0.5 degrees, the same keys cut): the time's growth against the clip's (target: the
   full clip / its 10 % at most 15x, where the clip is 10x).
@@ -31,12 +34,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import numpy as np
+from numpy.typing import NDArray
+
 from benchmarks.common import ROOT, STICK_FIGURE, interleaved, parser, report
 from benchmarks.convergence import true_reduction
 from benchmarks.gradient_paths import FOX
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.key_reduction import reduce_keys
 from optimo_rt.model.scene import Scene
+from optimo_rt.solver import dynamics, gauss_newton
 from optimo_rt.solver import session as session_module
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.gauss_newton import scaled
@@ -47,7 +54,7 @@ from optimo_rt.solver.session import SessionResult, SolverOptions, ThreadSession
 CMU = ROOT.parent / "shared" / "data" / "bvh" / "cmu_via_bvh11"
 REDUCE_DEGREES = 0.5
 FRACTIONS = (0.1, 0.25, 0.5, 1.0)
-PARTS = ("switch", "growth", "agreement", "clips", "crossover")
+PARTS = ("switch", "model", "growth", "agreement", "clips", "crossover")
 CROSSOVER_FRACTIONS = (0.02, 0.05, 0.1)
 FORMATS = {
     "dense_ms": "{:.0f}", "sparse_ms": "{:.0f}", "dense_over_sparse": "{:.2f}", "frames": "{:.0f}",
@@ -55,7 +62,8 @@ FORMATS = {
     "sparse_cost": "{:.6g}", "cost_difference": "{:.1e}", "dense_s": "{:.1f}", "sparse_s": "{:.1f}",
     "lm_s": "{:.0f}", "lm_cost": "{:.4g}", "check_relative_error": "{:.1e}", "true_reduction": "{:.1%}",
     "lbfgs_10_s": "{:.0f}", "lbfgs_cost": "{:.4g}", "lbfgs_s": "{:.0f}", "lbfgs_10_cost": "{:.4g}",
-    "lm_over_lbfgs_10": "{:.1f}",
+    "lm_over_lbfgs_10": "{:.1f}", "differences_ms": "{:.0f}", "closed_form_ms": "{:.0f}",
+    "differences_over_closed_form": "{:.2f}",
 }  # fmt: skip
 
 
@@ -110,6 +118,54 @@ def switch_rows() -> list[dict[str, object]]:
             "dense_ms": 1e3 * t["dense"],
             "sparse_ms": 1e3 * t["sparse"],
             "dense_over_sparse": t["dense"] / t["sparse"],
+        })  # fmt: skip
+    return rows
+
+
+def _every_row(coupled: NDArray[np.bool_], hinge: NDArray[np.intp]) -> gauss_newton.ResidualRows:
+    on = np.flatnonzero(hinge >= 0)
+    return gauss_newton.ResidualRows((np.arange(len(coupled)),), (on,), (hinge[on],))
+
+
+@contextlib.contextmanager
+def by_differences() -> Iterator[None]:
+    """The Gauss-Newton model from MuJoCo's differences, every residual row in one product."""
+    saved = dynamics.CLOSED_FORM_AFTER_HINGES, gauss_newton.ResidualRows.of
+    dynamics.CLOSED_FORM_AFTER_HINGES = 1 << 30
+    gauss_newton.ResidualRows.of = staticmethod(_every_row)  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        dynamics.CLOSED_FORM_AFTER_HINGES = saved[0]
+        gauss_newton.ResidualRows.of = staticmethod(saved[1])  # type: ignore[method-assign]
+
+
+def model_rows() -> list[dict[str, object]]:
+    named: list[tuple[str, Scene]] = [("skirt", load_scene("builtin:skirt"))]
+    if FOX.exists():
+        named.append(("Fox, keys reduced", reduced(FOX)))
+    if (CMU / "131_01.bvh").exists():
+        clip = reduced(CMU / "131_01.bvh")
+        named += [(f"131_01 first {f:.0%}", cut(clip, f)) for f in (0.02, 0.1)]
+    rows = []
+    for name, scene in named:
+        problem = build_problem(scene)
+        new, old = Evaluator(problem), Evaluator(problem)
+        iteration(new, problem, True)
+        with by_differences():
+            iteration(old, problem, True)
+
+        def before(ev: Evaluator = old, p: Problem = problem) -> None:
+            with by_differences():
+                iteration(ev, p, True)
+
+        t = interleaved({"old": before, "new": partial(iteration, new, problem, True)}, rounds=3, per_round=1)
+        rows.append({
+            "scene": name,
+            "parameters": problem.n,
+            "differences_ms": 1e3 * t["old"],
+            "closed_form_ms": 1e3 * t["new"],
+            "differences_over_closed_form": t["old"] / t["new"],
         })  # fmt: skip
     return rows
 
@@ -243,6 +299,7 @@ def main() -> None:
         print(f"no CMU clips in {CMU}: growth, clips and crossover skipped", file=sys.stderr)
     makers = {
         "switch": switch_rows,
+        "model": model_rows,
         "growth": growth_rows,
         "agreement": lambda: agreement_rows(args.max_seconds),
         "clips": lambda: clip_rows(args.max_seconds),
