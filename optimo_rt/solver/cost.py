@@ -40,12 +40,13 @@ from optimo_rt.solver.gauss_newton import (
     ResidualRows,
     add_diagonal_run,
     add_run,
+    group_jacobians,
 )
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.terms import LIMITS_LABEL, Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
-GAUSS_NEWTON_BLOCK_BYTES = 64 << 20  # the residuals' Jacobian of one block of nodes
+GAUSS_NEWTON_BLOCK_BYTES = 192 << 20  # the residuals' Jacobians and rows of J of one block of nodes
 TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
 IK_TIME_STEP = 0.1  # frames: central differences of the solved IK angles ...
 IK_STEP_FRACTION = 0.25  # ... and at most this fraction of the distance to the nearest key time
@@ -505,8 +506,10 @@ class Evaluator:
             squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
         out = NormalEquations(p.n, sparse)
         torque, positions = np.empty((nodes, self.layout.nv)), np.empty((nodes, joints, 3))
-        per_node = 8 * (3 * self.layout.nv * (k + 1) + (3 * joints * (k + 1) if traj else 0))
-        per_node += 8 * 4 * channels * layout.width
+        # a node's share of a block: its Jacobians (twice: as computed, as residual rows), its rows of
+        # J (at most every row by every channel's slots) and its curves' sensitivities
+        residual_rows = self.layout.nv + (3 * joints if traj else 0)
+        per_node = 8 * (6 * residual_rows * (k + 1) + (residual_rows + 4) * channels * layout.width)
         block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, per_node))
         for start in range(0, nodes, block):
             if checkpoint is not None:
@@ -533,10 +536,11 @@ class Evaluator:
             row_weights, residuals = np.concatenate(weights, axis=1), np.concatenate(residual, axis=1)
             curves = layout.curves(sens, start, stop, self.spf)
             jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
+            parts = group_jacobians(groups, by_state, row_weights, curves)
             for lo, hi in layout.runs_in(start, stop):
                 m = slice(lo - start, hi - start)
                 cols = layout.columns[lo]
-                add_run(out, cols, curves[m], by_state[m], row_weights[m], residuals[m], groups)
+                add_run(out, cols, [part[m] for part in parts], residuals[m], groups)
                 if squares is not None:  # the extra terms: one deviation per node and channel
                     w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
                     add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)

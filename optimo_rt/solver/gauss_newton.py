@@ -233,44 +233,53 @@ class ResidualRows:
         return ResidualRows(tuple(r for r, _ in groups), channels, tuple(hinge[c] for c in channels))
 
 
+def group_jacobians(
+    groups: ResidualRows, by_state: FloatArray, weights: FloatArray, curves: FloatArray
+) -> list[FloatArray]:
+    """Each group's rows of J for a block of B nodes, (B, R', C' x width): J_s = A_s S_s on the group's
+    channels (3 products an entry: S_s is block-diagonal by channel), its residuals weighted.
+    ``by_state`` (B, R, D, 3): the residuals' derivatives by each moved hinge's angle, velocity and
+    acceleration; ``weights`` (B, R) the square roots of their weights; ``curves`` (B, C, 3, width)
+    the curves' sensitivities. A channel's slots past its keys' parameters hold zeros."""
+    out = []
+    by_hinge = by_state.transpose(0, 2, 1, 3)  # (B, D, R, 3)
+    for rows, channels, hinges in zip(groups.rows, groups.channels, groups.hinges, strict=True):
+        a = by_hinge[:, hinges[:, None], rows[None, :]] * weights[:, None, rows, None]  # (B, C', R', 3)
+        x = (a @ curves[:, channels]).transpose(0, 2, 1, 3)  # (B, R', C', width)
+        out.append(np.ascontiguousarray(x).reshape(len(x), len(rows), -1))
+    return out
+
+
 def add_run(
     out: NormalEquations,
     cols: NDArray[np.intp],
-    curves: FloatArray,
-    by_state: FloatArray,
-    weights: FloatArray,
+    jacobians: list[FloatArray],
     residual: FloatArray,
     groups: ResidualRows,
 ) -> None:
     """The torques' and joint positions' share of one run of m nodes with the same parameters ``cols``
-    (C x width, ``n`` pads): ``curves`` (m, C, 3, width) the curves' sensitivities, ``by_state`` (m, R,
-    D, 3) the residuals' derivatives by each moved hinge's angle, velocity and acceleration,
-    ``weights`` (m, R) the square roots of the residuals' weights, ``residual`` (m, R) the weighted
-    residuals, ``groups`` which channels each row sees.
+    (C x width, ``n`` pads): ``jacobians`` each group's rows of J at the run's nodes (m, R', C' x
+    width: :func:`group_jacobians`), ``residual`` (m, R) the weighted residuals.
 
-    Group of rows by group: J_s = A_s S_s on the group's channels (3 products an entry: S_s is
-    block-diagonal by channel), on their own parameters (a channel's slots past its keys' parameters
-    are padding, left out), then the run's J^T J in one symmetric rank-k update (BLAS syrk) over its
-    nodes' rows: a group that sees a fraction f of the columns costs f^2 of the full product (a
-    seventh in all on a human skeleton)."""
-    m = len(weights)
-    c, width = curves.shape[1], curves.shape[3]
+    Group of rows by group, on the group's own parameters (a channel's slots past its keys'
+    parameters are padding, left out), the run's J^T J in one symmetric rank-k update (BLAS syrk)
+    over its nodes' rows: a group that sees a fraction f of the columns costs f^2 of the full product
+    (a seventh in all on a human skeleton)."""
+    width = cols.shape[1]
     flat = cols.reshape(-1)
     own = np.flatnonzero(flat < out.n)
     if not len(own):
         return  # the run sees no parameter
-    place = np.full(c * width, -1, dtype=np.intp)
+    place = np.full(len(flat), -1, dtype=np.intp)
     place[own] = np.arange(len(own))
     upper = np.zeros((len(own), len(own)))
     g = np.zeros(len(own))
-    by_hinge = by_state.transpose(0, 2, 1, 3)  # (m, D, R, 3)
-    for rows, channels, hinges in zip(groups.rows, groups.channels, groups.hinges, strict=True):
+    for rows, channels, jac in zip(groups.rows, groups.channels, jacobians, strict=True):
         seen = (channels[:, None] * width + np.arange(width)[None, :]).reshape(-1)
         kept = place[seen] >= 0
         if not kept.any():
             continue
-        a = by_hinge[:, hinges[:, None], rows[None, :]] * weights[:, None, rows, None]  # (m, C', R', 3)
-        part = (a @ curves[:, channels]).transpose(0, 2, 1, 3).reshape(m * len(rows), -1)[:, kept]
+        part = jac.reshape(-1, len(seen))[:, kept]  # (m R', own columns)
         at = place[seen[kept]]
         # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
         _add_upper(upper, syrk(2.0, part.T, trans=0), at)
