@@ -88,13 +88,15 @@ def test_the_jacobians_are_central_differences_of_mujocos_torques(make: object) 
 
 
 def test_hinges_on_other_branches_leave_a_torque_alone() -> None:
-    """``coupled`` is false exactly where MuJoCo's torque does not move with the hinge."""
+    """``coupled`` is false exactly where MuJoCo's torque does not move with the hinge, and
+    ``positions_coupled`` exactly where a joint's position does not."""
     mj, closed = _models(_branched())
     nv = mj.layout.nv
     q, qd, qdd = _state(nv, 3, seed=8)
     dofs = np.arange(nv)
-    coupled = closed.coupled(dofs)
+    coupled, positions = closed.coupled(dofs), closed.positions_coupled(dofs)
     assert 0 < coupled.sum() < coupled.size  # some pairs are apart (the limbs)
+    assert 0 < positions.sum() < positions.size
     h = 1e-5
     for d in dofs:
         step = np.zeros_like(q)
@@ -104,6 +106,12 @@ def test_hinges_on_other_branches_leave_a_torque_alone() -> None:
         )
         assert np.all(moved[~coupled[:, d]] < 1e-9)
         assert np.all(moved[coupled[:, d]] > 0.0)
+        mj.run(q + step, qd, qdd)
+        up = mj.positions().copy()
+        mj.run(q - step, qd, qdd)
+        shifted = np.abs(up - mj.positions()).max(axis=(0, 2))  # (J,)
+        assert np.all(shifted[~positions[:, d]] < 1e-12)
+        assert np.all(shifted[positions[:, d]] > 0.0)
 
 
 def test_the_jacobians_are_pinocchios_analytic_derivatives() -> None:
