@@ -18,6 +18,7 @@ Each instance owns its MjModel/MjData: create one per thread.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
@@ -382,11 +383,16 @@ class InverseDynamics:
         MuJoCo's differences chunk by chunk. ``checkpoint``: called before each block; it may raise to
         give the evaluation up (a Stop)."""
         n, nv, k, joints = len(q), self.layout.nv, len(dofs), len(self.rig.joints)
+        blocks = self._jacobian_blocks if k > CLOSED_FORM_AFTER_HINGES else self._chunk_derivatives
+        parts = blocks(q, qd, qdd, dofs, positions, checkpoint)
+        first = next(parts, None)
+        if first is not None and first[0].stop == n:  # one block: its arrays as they are
+            self._positions = first[1].positions
+            return first[1]
         tau, pos = np.empty((n, nv)), np.empty((n, joints, 3))
         by_q, by_qd, by_qdd = np.empty((n, nv, k)), np.empty((n, nv, k)), np.empty((n, nv, k))
         pos_by_q = np.empty((n, joints, 3, k)) if positions else None
-        blocks = self._jacobian_blocks if k > CLOSED_FORM_AFTER_HINGES else self._chunk_derivatives
-        for rows, c in blocks(q, qd, qdd, dofs, positions, checkpoint):
+        for rows, c in itertools.chain([first] if first is not None else [], parts):
             tau[rows], pos[rows] = c.torque, c.positions
             by_q[rows], by_qd[rows], by_qdd[rows] = c.by_position, c.by_velocity, c.by_acceleration
             if pos_by_q is not None and c.positions_by_position is not None:
