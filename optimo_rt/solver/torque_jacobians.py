@@ -263,15 +263,24 @@ class ClosedFormJacobians:
         z_qdd = np.einsum("ndij,ndj->ndi", inertia_h, s_h)
         before, after, past = self._masks(dofs)
         pq = np.concatenate([rows_p, rows_q], axis=2)  # (N, nv, 12)
-        by_q = before * (pq @ np.concatenate([y_h, w_h], axis=2).transpose(0, 2, 1))
-        by_q += after * (axis_twist @ z_q.transpose(0, 2, 1))
-        by_qd = before * (pq @ np.concatenate([-2.0 * w_h, -s_h], axis=2).transpose(0, 2, 1))
-        by_qd += after * (axis_twist @ z_qd.transpose(0, 2, 1))
-        by_qdd = before * (rows_p @ s_h.transpose(0, 2, 1)) + after * (axis_twist @ z_qdd.transpose(0, 2, 1))
+
+        def joined(at_or_before: FloatArray, past_row: FloatArray) -> FloatArray:
+            """(N, nv, D): the first where h is at or before g, the second where after (in place)."""
+            at_or_before *= before
+            past_row *= after
+            at_or_before += past_row
+            return at_or_before
+
+        t_y, t_qd = np.concatenate([y_h, w_h], axis=2), np.concatenate([-2.0 * w_h, -s_h], axis=2)
+        by_q = joined(pq @ t_y.transpose(0, 2, 1), axis_twist @ z_q.transpose(0, 2, 1))
+        by_qd = joined(pq @ t_qd.transpose(0, 2, 1), axis_twist @ z_qd.transpose(0, 2, 1))
+        by_qdd = joined(rows_p @ s_h.transpose(0, 2, 1), axis_twist @ z_qdd.transpose(0, 2, 1))
         pos = origin[:, :joints]  # a joint's origin is its world position
         pos_by_q = None
         if positions:  # a point p past hinge h moves as e_h x p + o_h x e_h (S_h's linear part)
             moved = -_skew(pos).reshape(n, 3 * joints, 3) @ s_h[:, :, :3].transpose(0, 2, 1)
-            moved = moved.reshape(n, joints, 3, len(dofs)) + s_h[:, None, :, 3:].transpose(0, 1, 3, 2)
-            pos_by_q = moved * past[None, :, None, :]
+            moved = moved.reshape(n, joints, 3, len(dofs))
+            moved += s_h[:, None, :, 3:].transpose(0, 1, 3, 2)
+            moved *= past[None, :, None, :]
+            pos_by_q = moved
         return TorqueJacobians(torque, pos, by_q, by_qd, by_qdd, pos_by_q)
