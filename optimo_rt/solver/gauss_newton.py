@@ -1,22 +1,22 @@
-"""The Gauss-Newton model's normal equations, assembled channel block by channel block.
+"""The Gauss-Newton model's normal equations, assembled group of residual rows by group.
 
 The torque and trajectory terms are weighted sums of squares of residuals r_s at the quadrature's nodes
 (a node's torques and joint positions), so their Gauss-Newton matrix is H = 2 sum_s J_s^T J_s with
 J_s = A_s S_s: A_s the residuals' derivatives by the moved hinges' angle, velocity and acceleration
 (from inverse dynamics, (R, 3 channels)), S_s the curves' sensitivities, which are block-diagonal by
 channel: a node sees only the (at most ``width``) parameters of the keys on each side of it on each
-channel. So J_s^T J_s is formed from the small Gram matrix G_s = A_s^T A_s (3C x 3C) as
-S_s^T G_s S_s channel block by channel block, with 3 products per entry where the full J_s^T J_s takes R.
+channel, so J_s is formed channel by channel with 3 products an entry.
 
 The residuals' rows see few channels each (a hand's torque moves with the arm's and the spine's
-hinges, not the legs'), so J_s^T J_s is summed group of rows by group, each on its own columns.
+hinges, not the legs'; a joint's position with its ancestors' alone: :class:`ResidualRows`), so
+J_s^T J_s is summed group of rows by group, each on its own columns (BLAS syrk): on a human skeleton
+a seventh of the products of the full J_s^T J_s.
 
 A node's parameters change only at a key, so H is banded in time: the nodes between two break points
 (a "run") share their parameters, their blocks are summed first, and the runs' blocks are added to a
 dense n x n matrix (small problems) or to a sparse one (:class:`NormalEquations`), whose size grows with
 the clip's length alone.
 """
-
 from __future__ import annotations
 
 import itertools
