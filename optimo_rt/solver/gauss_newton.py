@@ -45,6 +45,7 @@ class NodeParameters:
     sample: NDArray[np.intp]
     param: NDArray[np.intp]
     order: NDArray[np.intp]  # the sensitivity entries sorted by node
+    sorted_sample: NDArray[np.intp]  # their nodes in that order
     slot: NDArray[np.intp]  # (E,) each entry's place among its node's and channel's parameters
     width: int  # the most parameters of one channel at one node
     columns: NDArray[np.intp]  # (N, C, width)
@@ -67,7 +68,9 @@ class NodeParameters:
         runs = np.concatenate([[0], change, [nodes]]).astype(np.intp) if nodes else np.zeros(1, dtype=np.intp)
         order = np.argsort(sens.sample, kind="stable")
         slot = rank[inverse]
-        return NodeParameters(sens.sample.copy(), sens.param.copy(), order, slot, width, columns, runs)
+        return NodeParameters(
+            sens.sample.copy(), sens.param.copy(), order, sens.sample[order], slot, width, columns, runs
+        )
 
     def fits(self, sens: Sensitivity) -> bool:
         return np.array_equal(sens.sample, self.sample) and np.array_equal(sens.param, self.param)
@@ -83,8 +86,7 @@ class NodeParameters:
         """The curves' sensitivities of nodes [start, stop) as (B, C, 3, width): value, d/dt and d2/dt2
         (per second) of each channel by each of its parameters there; (B, C, 1, width) jerks (per
         second cubed) with ``jerk``."""
-        sorted_sample = self.sample[self.order]
-        lo, hi = np.searchsorted(sorted_sample, [start, stop])
+        lo, hi = np.searchsorted(self.sorted_sample, [start, stop])  # once a block: not the whole sort
         e = self.order[lo:hi]
         channels = self.columns.shape[1]
         s, c, k = sens.sample[e] - start, sens.channel[e], self.slot[e]
