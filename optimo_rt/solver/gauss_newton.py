@@ -281,7 +281,9 @@ def add_run(
         kept = place[seen] >= 0
         if not kept.any():
             continue
-        part = jac.reshape(-1, len(seen))[:, kept]  # (m R', own columns)
+        part = jac.reshape(-1, len(seen))  # (m R', own columns): a view where no slot pads
+        if not kept.all():
+            part = part[:, kept]
         at = place[seen[kept]]
         # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
         _add_upper(upper, syrk(2.0, part.T, trans=0), at)
