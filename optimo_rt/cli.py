@@ -50,6 +50,7 @@ from optimo_rt.solver.start_check import check_start
 from optimo_rt.solver.vocabulary import DEFAULT_WORKER, WORKERS
 
 if TYPE_CHECKING:
+    from optimo_rt.app import EditorWindow
     from optimo_rt.model.key_reduction import ReductionReport
 
 EXIT_INPUT = 2
@@ -460,7 +461,12 @@ def _torque_tint(scene: Scene, source: str) -> Callable[[float], np.ndarray]:
 
 
 def cmd_gui(args: argparse.Namespace) -> int:
-    from optimo_rt.app import Script, run_editor
+    return editor_window(args).run()
+
+
+def editor_window(args: argparse.Namespace) -> EditorWindow:
+    """The editor of the ``gui`` command's arguments, ready to run (its scene read, its options checked)."""
+    from optimo_rt.app import EDITOR_WORKER_NICE, FrameLimit, open_editor
     from optimo_rt.plugins import load_plugin
     from optimo_rt.ui.files import import_note
 
@@ -481,26 +487,17 @@ def cmd_gui(args: argparse.Namespace) -> int:
     if args.frames is not None and args.frames < 1:
         raise InputError("--frames", str(args.frames), "must be at least 1")
     path = native_path(args.scene)  # Save writes back only to a file in optimo-rt's own format
-    script = Script(
-        frames=args.frames,
-        optimize=args.optimize,
-        scrub_and_adopt=args.scrub_and_adopt,
-        screenshot=Path(args.screenshot) if args.screenshot else None,
-        report=Path(args.report) if args.report else None,
-        steps=[step for step in (args.session or "").split(";") if step],
-    )
-    if script.steps and script.frames is None:
-        raise InputError("--session", args.session, "needs --frames N (the most frames it may take)")
-    if script.screenshot is not None and script.frames is None:
+    limit = FrameLimit(args.frames, Path(args.screenshot) if args.screenshot else None)
+    if limit.screenshot is not None and limit.frames is None:
         raise InputError("--screenshot", args.screenshot, "needs --frames N (the frame to take it after)")
-    asked = (("--screenshot", args.screenshot), ("--report", args.report))
-    check_outputs([Output(o, p) for o, p in asked if p is not None], [args.scene, *(args.plugin or [])])
+    if args.screenshot is not None:
+        check_outputs([Output("--screenshot", args.screenshot)], [args.scene, *(args.plugin or [])])
     plugins = tuple(str(Path(p).resolve()) for p in args.plugin or [])
     source = Path(args.scene).resolve() if Path(args.scene).is_file() else None  # Save as starts beside it
     size = _parse_size(args.size) if args.size else None  # none asked for: as the window was last closed
-    return run_editor(
-        scene, path, script, size, args.solver_binding, args.worker, plugins, tuple(notes),
-        source, *(() if args.worker_nice is None else (args.worker_nice,)),
+    return open_editor(
+        scene, path, limit, size, args.solver_binding, args.worker, plugins, tuple(notes),
+        source, EDITOR_WORKER_NICE if args.worker_nice is None else args.worker_nice, args.animation,
     )  # fmt: skip
 
 
@@ -573,22 +570,35 @@ def _gltf_animations(args: argparse.Namespace, fmt: str) -> tuple[Scene, list[Sc
     return scenes[0], scenes[1:]
 
 
-def cmd_convert(args: argparse.Namespace) -> int:
+ANIM_NEEDS_RIG = "a .anim file holds curves, not a rig: give the rig with --onto SCENE"
+
+
+def is_anim(path: str | os.PathLike[str]) -> bool:
+    """A Maya ``.anim`` file: curves without a rig (imported onto another scene's rig)."""
+    return str(path).lower().endswith(".anim")
+
+
+def load_anim_onto(path: str, onto: str | None, animation: str | None, warn: Callable[[str], None]) -> Scene:
+    """A ``.anim`` file's curves on the rig of the scene ``onto`` (its ``animation``, for a glTF), checked
+    as a scene; the import's notes go to ``warn``."""
     from optimo_rt.io.maya_anim import import_anim, read_anim
 
+    if not onto:
+        raise InputError(path, "", ANIM_NEEDS_RIG)
+    notes: list[str] = []
+    scene = import_anim(read_anim(path), load_scene(onto, animation, warn), notes)
+    check_scene(scene, str(path))
+    for n in notes:
+        warn(n)
+    return scene
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
     check_outputs([Output("OUTPUT", args.output)], [args.input, args.onto])
     fmt = _format_of(args.output, args.format)
     more: list[Scene] = []  # with --animation all: the glTF's other animations
-    if str(args.input).lower().endswith(".anim"):
-        if not args.onto:
-            raise InputError(
-                args.input, "", "a .anim file holds curves, not a rig: give the rig with --onto SCENE"
-            )
-        notes: list[str] = []
-        scene = import_anim(read_anim(args.input), load_scene(args.onto, args.animation, _warn), notes)
-        check_scene(scene, str(args.input))
-        for n in notes:
-            _warn(n)
+    if is_anim(args.input):
+        scene = load_anim_onto(args.input, args.onto, args.animation, _warn)
     else:
         if args.onto:
             raise InputError("--onto", args.onto, "only a .anim input is imported onto another scene's rig")
@@ -695,6 +705,8 @@ def cmd_info(args: argparse.Namespace) -> int:
     g = scene.settings.gravity
     print(f"gravity {g[0]:g} {g[1]:g} {g[2]:g} m/s^2" + (" (none, as in OptiMo)" if not any(g) else ""))
     print(root_line(scene))
+    for line in contact_lines(scene):
+        print(line)
     for line in problem.warnings:
         _warn(line)
     ik = rig.ik_joints()
@@ -758,6 +770,21 @@ def root_line(scene: Scene) -> str:
         return f"root free: {name} goes where its curves take it, nothing holds it"
     name = next(j.name for j in rig.joints if j.parent < 0)
     return f"root fixed: {name} is held at its offset (as in OptiMo)"
+
+
+def contact_lines(scene: Scene) -> list[str]:
+    """``info``'s lines on the contacts: the ground, the friction, each point's joint and schedule."""
+    c = scene.settings.contacts
+    if not c.points:
+        return []
+    out = [
+        f"contacts: {len(c.points)} points, ground at height {c.ground_height:g} units, "
+        f"friction {c.friction:g}"
+    ]
+    for p, intervals in zip(c.points, c.intervals, strict=True):
+        spans = ", ".join(f"{iv.start:g}-{iv.end:g}" for iv in intervals) or "never"
+        out.append(f"  {p.name} (on {p.joint}): touches the ground in frames {spans}")
+    return out
 
 
 def _print_limits(scene: Scene, problem: Problem) -> None:
@@ -917,16 +944,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--frames", type=int, help="run this many frames, then exit (scripts and tests)")
     g.add_argument("--screenshot", help="with --frames: save the last frame as PNG")
-    g.add_argument("--optimize", action="store_true", help="start an optimization at once")
-    g.add_argument(
-        "--scrub-and-adopt", action="store_true", help="with --frames: scrub back and adopt at the end"
-    )
-    g.add_argument("--report", help="with --frames: write what happened as JSON (tests)")
-    g.add_argument(
-        "--session", metavar="STEPS", help="with --frames: a scripted session, steps separated by ';' "
-        "(open:PATH algorithm:NAME optimize evaluations:N stop finished scrub:FRACTION adopt save-as:PATH "
-        "save reopen frames:N)"
-    )  # fmt: skip
     g.add_argument("--solver-binding", choices=("ctypes", "module"), default="ctypes", help=argparse.SUPPRESS)
     g.add_argument("--worker-nice", type=int, help=argparse.SUPPRESS)  # benchmarks/solver_share.py
     g.add_argument(

@@ -418,18 +418,28 @@ class Evaluator:
             self._grad_layout = (dofs, place)
         return self._grad_layout
 
-    def gradient(self, x: FloatArray) -> tuple[float, tuple[float, ...], FloatArray]:
+    def gradient(
+        self, x: FloatArray, progress: Callable[[int, int], None] | None = None
+    ) -> tuple[float, tuple[float, ...], FloatArray]:
         """Total, terms and the gradient d total / d x.
 
         Inverse dynamics: the seeded derivatives of ``InverseDynamics.gradients`` (a reverse sweep, or
         differences of one moved hinge at a time with the mass matrix for accelerations). Curves:
         each parameter re-evaluates only the samples of the two segments beside its key. Scenes with
         IK handles or plugin terms fall back to central differences of the whole cost.
+
+        ``progress(done, total)``: told the steps done of all as they are done, two steps a sample:
+        its physics (slice by slice, where the dynamics slices: :class:`StopAwareDynamics`), then its
+        curves' derivatives (counted as their share of the (parameter, sample) pairs done, chunk by
+        chunk). On the reduced CMU clip the two take about 8 s and 10 s of a 22 s gradient.
         """
         plugin = self.extras is not None and any(s.kind == "plugin" for s in self.extras.specs)
         if self.chains or plugin:
             return self._gradient_by_differences(x)
         p = self.problem
+        steps = 2 * len(self.times)
+        if progress is not None:
+            progress(0, steps)  # under way (sampling the motion comes first)
         # the extra terms read the sampled motion: sampled once, the hinges' motion taken from it
         motion = self.motion(x) if self.extras is not None else None
         q, qd, qdd = self._dof_motion(x, keep=True) if motion is None else self._dof_of(motion)
@@ -443,7 +453,12 @@ class Evaluator:
         def seeds(rows: slice, tau: FloatArray, pos: FloatArray) -> tuple[FloatArray, FloatArray | None]:
             return gw[rows] * tau, None if pw is None else pw[rows] * (pos - self._pos0[rows])
 
+        if progress is not None and hasattr(dyn, "progress"):  # the slicing dynamics tells each slice
+            dyn.progress = lambda done, _: progress(done, steps)
         d = dyn.gradients(q, qd, qdd, seeds, dofs)
+        nodes, pairs, pairs_done = len(q), max(self._batch.pair_count(p.rows), 1), 0
+        if progress is not None:
+            progress(nodes, steps)
         values, _, _ = self._terms(x, d.torque, d.positions if traj else None, motion)
         ua, uv, uq = d.mass_times_g, d.by_velocity, d.by_position
         needs_jerk = self.extras is not None and self.extras.needs_jerk
@@ -465,12 +480,19 @@ class Evaluator:
             if self.extras is not None and squares is not None:
                 contrib += self.extras.gradient(squares, sens)
             grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
+            pairs_done += len(s)
+            if progress is not None:
+                progress(nodes + min(nodes * pairs_done // pairs, nodes), steps)
         u = (x - p.x0) / p.scale
         grad += 2.0 * self.param_weight * u / p.scale / max(p.n, 1)
         return float(sum(values)), tuple(values), grad
 
     def gauss_newton(
-        self, x: FloatArray, checkpoint: Callable[[], None] | None = None, sparse: bool = False
+        self,
+        x: FloatArray,
+        checkpoint: Callable[[], None] | None = None,
+        sparse: bool = False,
+        progress: Callable[[int, int], None] | None = None,
     ) -> tuple[float, tuple[float, ...], FloatArray, Hessian]:
         """Total, terms, gradient and the Gauss-Newton matrix H ~ d2 total / dx2 (n, n): a dense array,
         or a sparse (CSC) one with ``sparse``.
@@ -482,6 +504,7 @@ class Evaluator:
         J comes from the torques' derivatives by each moved hinge (``InverseDynamics.jacobians``)
         times the curves' sensitivities, block of nodes by block (:mod:`optimo_rt.solver.gauss_newton`).
         ``checkpoint``: called between chunks and blocks; it may raise to give the evaluation up (a Stop).
+        ``progress(done, total)``: told the nodes done of all, before the first block and after each.
         """
         why = gauss_newton_refusal(self.problem)
         if why or not isinstance(self.dynamics, InverseDynamics):
@@ -514,6 +537,8 @@ class Evaluator:
         for start in range(0, nodes, block):
             if checkpoint is not None:
                 checkpoint()
+            if progress is not None:
+                progress(start, nodes)
             stop = min(start + block, nodes)
             rows = slice(start, stop)
             jac = self.dynamics.jacobians(
@@ -546,6 +571,8 @@ class Evaluator:
                     add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)
                     if jerks is not None:
                         add_diagonal_run(out, cols, jerks[m, :, 0], w_jerk, we_jerk)
+        if progress is not None:
+            progress(nodes, nodes)
         values, _, _ = self._terms(x, torque, positions if traj else None, motion)
         u = (x - p.x0) / p.scale
         scale = max(p.n, 1)

@@ -94,6 +94,11 @@ class SessionStatus:
     checked_cost: float | None = None  # the best's total at CHECK_REFINE x the nodes, when a run ended
     check_relative_error: float | None = None  # |reported - checked| / |checked|
     checking: bool = False  # the run ended and its result check is still being evaluated
+    # the evaluation in flight (a gradient: two steps a sample, its physics, then its curves' derivatives;
+    # a Gauss-Newton model: its nodes): its steps done of all, (0, 0) when none are counted (between
+    # evaluations, a derivative-free method's quick ones, the run ended)
+    steps_done: int = 0
+    steps_total: int = 0
 
 
 @dataclass(frozen=True)
@@ -262,6 +267,7 @@ class ThreadSession:
         self._run = 0  # counts the runs begun: a check reports only to the run it checks
         self._checks: list[threading.Thread] = []
         self._check_lock = threading.Lock()  # one check at a time uses the check's evaluator
+        self._samples = (0, 0)  # the evaluation in flight: samples done, of all (0, 0: none counted)
         # Built here (model compilation is setup, not optimization) but used only by the worker thread,
         # one run at a time.
         t0 = time.perf_counter()
@@ -328,6 +334,11 @@ class ThreadSession:
     def stop(self) -> None:
         self._stop.set()
 
+    def _samples_done(self, done: int, total: int) -> None:
+        """The evaluation in flight has done ``done`` of its ``total`` steps (the status shows them)."""
+        with self._lock:
+            self._samples = (done, total)
+
     def _interrupted(self) -> bool:
         """Whether the evaluation in flight may be given up: the run was stopped or re-steered."""
         return self._stop.is_set() or bool(self._pending)
@@ -360,6 +371,7 @@ class ThreadSession:
     def status(self) -> SessionStatus:
         with self._lock:
             best = self._best
+            samples = self._samples if self._state is SessionState.RUNNING else (0, 0)
             elapsed = self._elapsed + (
                 time.perf_counter() - self._started_at if self._state is SessionState.RUNNING else 0.0
             )
@@ -380,6 +392,8 @@ class ThreadSession:
                 checked_cost=self._checked[0] if self._checked else None,
                 check_relative_error=self._checked[1] if self._checked else None,
                 checking=self._checking,
+                steps_done=samples[0],
+                steps_total=samples[1],
             )
 
     def finished(self, timeout: float = 0.0) -> bool:
@@ -485,7 +499,7 @@ class ThreadSession:
                 x = self._steered_point(u)
                 try:
                     if grad is not None:  # gradient algorithms: the cost and its gradient in one pass
-                        total, terms, g = evaluator.gradient(x)
+                        total, terms, g = evaluator.gradient(x, self._samples_done)
                         grad[:] = g * problem.scale
                         it = self._record(evaluator, x, new_generation=False, values=(total, terms))
                     else:
@@ -509,7 +523,10 @@ class ThreadSession:
                 def gauss_newton(u: FloatArray, sparse: bool = sparse) -> tuple[float, FloatArray, Hessian]:
                     # its model (MuJoCo's own, not wrapped) asks between chunks whether the run goes on
                     x = self._steered_point(u)
-                    total, _, g, h = evaluator.gauss_newton(x, self._go_on, sparse=sparse)
+                    total, _, g, h = evaluator.gauss_newton(
+                        x, self._go_on, sparse=sparse, progress=self._samples_done
+                    )
+                    self._samples_done(0, 0)
                     return total, g * problem.scale, scaled(h, problem.scale)
 
                 result, raised = minimize_lm(
@@ -615,6 +632,7 @@ class ThreadSession:
         with self._lock:
             index = self._evaluations
             self._evaluations += 1
+            self._samples = (0, 0)  # the evaluation in flight is done
             best = self._best
             is_best = bool(np.isfinite(total)) and (
                 new_generation or best is None or best.generation != self._generation or total < best.total
