@@ -9,7 +9,8 @@ measured in the same run.
   product (the model before issue 20's second round), side by side.
 - ``growth``: one sparse iteration on the first 10 %, 25 %, 50 % and 100 % of the CMU clip 131_01 (its
   keys reduced at 0.5 degrees, the same keys cut): the time's growth against the clip's (target: the
-  full clip / its 10 % at most 15x, where the clip is 10x).
+  full clip / its 10 % at most 15x, where the clip is 10x), with the parameters a run of nodes sees
+  (its products grow with their square: the clip's first 10 % has fewer keys a frame than the rest).
 - ``agreement``: whole runs with the session's defaults, H dense against H sparse, on the skirt and on
   the Fox with every joint's keys reduced: the costs they reach (within 0.1 %) and their times.
 - ``clips``: the CMU clips 131_01 and 131_03 (keys reduced at 0.5 degrees) to a converged, checked
@@ -63,7 +64,7 @@ FORMATS = {
     "lm_s": "{:.0f}", "lm_cost": "{:.4g}", "check_relative_error": "{:.1e}", "true_reduction": "{:.1%}",
     "lbfgs_10_s": "{:.0f}", "lbfgs_cost": "{:.4g}", "lbfgs_s": "{:.0f}", "lbfgs_10_cost": "{:.4g}",
     "lm_over_lbfgs_10": "{:.1f}", "differences_ms": "{:.0f}", "closed_form_ms": "{:.0f}",
-    "differences_over_closed_form": "{:.2f}",
+    "differences_over_closed_form": "{:.2f}", "run_parameters": "{:.0f}",
 }  # fmt: skip
 
 
@@ -178,11 +179,15 @@ def growth_rows() -> list[dict[str, object]]:
         ev = Evaluator(problem)
         iteration(ev, problem, True)  # the node layout, once per problem
         t = interleaved({"iteration": partial(iteration, ev, problem, True)}, rounds=1, per_round=1)
+        layout = ev._node_parameters
+        assert layout is not None
+        run_parameters = [(layout.columns[a] < problem.n).sum() for a in layout.runs[:-1]]
         rows.append({
             "clip": f"131_01 first {fraction:.0%}",
             "frames": problem.scene.max_frame - problem.scene.min_frame,
             "parameters": problem.n,
             "nodes": len(ev.times),
+            "run_parameters": float(np.mean(run_parameters)),  # a run's J^T J grows with their square
             "iteration_s": t["iteration"],
         })  # fmt: skip
     base = rows[0]
