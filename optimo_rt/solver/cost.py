@@ -35,12 +35,20 @@ from optimo_rt.solver.blas import limit_blas_threads
 from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
 from optimo_rt.solver.free_cost import FREE_TERMS, FreeRootCost
 from optimo_rt.solver.free_physics import ContactPoints, FreePhysics, PhysicsRows, scene_contacts
-from optimo_rt.solver.gauss_newton import Hessian, NodeParameters, NormalEquations, add_diagonal_run, add_run
+from optimo_rt.solver.gauss_newton import (
+    Hessian,
+    NodeParameters,
+    NormalEquations,
+    ResidualRows,
+    add_diagonal_run,
+    add_run,
+    group_jacobians,
+)
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.terms import LIMITS_LABEL, Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
-GAUSS_NEWTON_BLOCK_BYTES = 64 << 20  # the residuals' Jacobian of one block of nodes
+GAUSS_NEWTON_BLOCK_BYTES = 192 << 20  # the residuals' Jacobians and rows of J of one block of nodes
 TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
 IK_TIME_STEP = 0.1  # frames: central differences of the solved IK angles ...
 IK_STEP_FRACTION = 0.25  # ... and at most this fraction of the distance to the nearest key time
@@ -233,6 +241,7 @@ class Evaluator:
         self._traj_norm = self.duration * len(rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
         self._grad_layout: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
         self._node_parameters: NodeParameters | None = None  # the Gauss-Newton model's node structure
+        self._rows: tuple[bool, ResidualRows] | None = None  # and its residuals' row groups
         # joint (-1 for IK targets) and Euler axis of each parametrized channel
         self._ref_joint = np.array(
             [r.owner if r.kind == "joint" else -1 for r in problem.refs], dtype=np.intp
@@ -717,8 +726,7 @@ class Evaluator:
         if layout is None or not layout.fits(sens):
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
             between()
-        # each channel's hinge among the moved ones; a channel without one reads a zero column
-        column = np.where(place >= 0, place, k)
+        groups = self._residual_rows(dofs, place, traj)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None
@@ -726,8 +734,10 @@ class Evaluator:
             squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
         out = NormalEquations(p.n, sparse)
         torque, positions = np.empty((nodes, self.layout.nv)), np.empty((nodes, joints, 3))
-        per_node = 8 * (3 * self.layout.nv * (k + 1) + (3 * joints * (k + 1) if traj else 0))
-        per_node += 8 * 4 * channels * layout.width
+        # a node's share of a block: its Jacobians (twice: as computed, as residual rows), its rows of
+        # J (at most every row by every channel's slots) and its curves' sensitivities
+        residual_rows = self.layout.nv + (3 * joints if traj else 0)
+        per_node = 8 * (6 * residual_rows * (k + 1) + (residual_rows + 4) * channels * layout.width)
         block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, per_node))
         for start in range(0, nodes, block):
             between()
@@ -739,27 +749,27 @@ class Evaluator:
                 q[rows], qd[rows], qdd[rows], dofs, positions=traj, checkpoint=checkpoint
             )
             torque[rows], positions[rows] = jac.torque, jac.positions
-            by_state = np.stack([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=3)
-            by_state = np.concatenate([by_state, np.zeros_like(by_state[:, :, :1])], axis=2)
+            size = stop - start
+            # the residuals' rows: torques, then (with the trajectory term) the positions' coordinates
+            by_state = np.zeros((size, self.layout.nv + (3 * joints if traj else 0), k, 3))
+            for i, by in enumerate((jac.by_position, jac.by_velocity, jac.by_acceleration)):
+                by_state[:, : self.layout.nv, :, i] = by
             root_w = np.sqrt(w_torque[rows])
-            a = by_state[:, :, column] * root_w[:, None, None, None]  # (B, nv, C, 3)
-            residual = jac.torque * root_w[:, None]
-            pos_a = pos_r = None
+            weights = [np.broadcast_to(root_w[:, None], jac.torque.shape)]  # each row's, each node's
+            residual = [jac.torque * root_w[:, None]]
             if traj and jac.positions_by_position is not None:
                 root_p = np.sqrt(w_traj[rows])
-                flat = jac.positions_by_position.reshape(stop - start, 3 * joints, k)
-                flat = np.concatenate([flat, np.zeros_like(flat[:, :, :1])], axis=2)
-                pos_a = flat[:, :, column] * root_p[:, None, None]
-                pos_r = (jac.positions - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
+                by_state[:, self.layout.nv :, :, 0] = jac.positions_by_position.reshape(size, 3 * joints, k)
+                weights.append(np.broadcast_to(root_p[:, None], (size, 3 * joints)))
+                residual.append((jac.positions - self._pos0[rows]).reshape(size, -1) * root_p[:, None])
+            row_weights, residuals = np.concatenate(weights, axis=1), np.concatenate(residual, axis=1)
             curves = layout.curves(sens, start, stop, self.spf)
             jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
+            group_rows = group_jacobians(groups, by_state, row_weights, curves)
             for lo, hi in layout.runs_in(start, stop):
                 m = slice(lo - start, hi - start)
                 cols = layout.columns[lo]
-                add_run(
-                    out, cols, curves[m], a[m], residual[m],
-                    None if pos_a is None else pos_a[m], None if pos_r is None else pos_r[m],
-                )  # fmt: skip
+                add_run(out, cols, [rows_of[m] for rows_of in group_rows], residuals[m], groups)
                 if squares is not None:  # the extra terms: one deviation per node and channel
                     w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
                     add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)
@@ -797,7 +807,6 @@ class Evaluator:
         layout = self._node_parameters
         if layout is None or not layout.fits(sens):
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
-        column = np.where(place >= 0, place, k)
         unit = self._free_unit
         squares = None
         if self.extras is not None:
@@ -807,6 +816,7 @@ class Evaluator:
         )
         root_w = np.sqrt(weights)
         out = NormalEquations(p.n, sparse)
+        groups = ResidualRows.of(np.ones((free.physics.width, k), dtype=bool), place)
         parts: list[PhysicsRows] = []
         block = self._free_block()
         for start in range(0, nodes, block):
@@ -820,15 +830,16 @@ class Evaluator:
             parts.append(jac.raw)
             dev = jac.raw.rows.copy()
             dev[:, free.physics.groups["traj"]] -= free.positions0[rows]
-            by = np.concatenate([jac.by_state, np.zeros_like(jac.by_state[:, :, :1])], axis=2)
-            a = by[:, :, column] * root_w[rows][:, :, None, None] * unit[None, None, :, None]
             residual = dev * root_w[rows]
             curves = layout.curves(sens, start, stop, self.spf)
             jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
+            # every row moves with every moved degree of freedom here (one group); translations in m
+            scaled = curves * unit[None, :, None, None]
+            jacobians = group_jacobians(groups, jac.by_state, root_w[rows], scaled)
             for lo, hi in layout.runs_in(start, stop):
                 m = slice(lo - start, hi - start)
                 cols = layout.columns[lo]
-                add_run(out, cols, curves[m], a[m], residual[m])
+                add_run(out, cols, [j[m] for j in jacobians], residual[m], groups)
                 if squares is not None:
                     w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
                     add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)
@@ -843,6 +854,17 @@ class Evaluator:
         grad, hess = out.result()
         grad += 2.0 * self.param_weight * z / p.scale / scale
         return float(sum(values)), tuple(values), grad, hess
+
+    def _residual_rows(self, dofs: NDArray[np.intp], place: NDArray[np.intp], traj: bool) -> ResidualRows:
+        """The channels each torque (and, with ``traj``, each position coordinate) sees, grouped; kept
+        for the problem (its moved hinges do not change)."""
+        if self._rows is None or self._rows[0] != traj:
+            assert isinstance(self.dynamics, InverseDynamics)
+            coupled = [self.dynamics.coupled(dofs)]
+            if traj:
+                coupled.append(np.repeat(self.dynamics.positions_coupled(dofs), 3, axis=0))
+            self._rows = (traj, ResidualRows.of(np.concatenate(coupled), place))
+        return self._rows[1]
 
     def _gradient_by_differences(
         self, x: FloatArray, between: Callable[[], None]

@@ -19,6 +19,7 @@ Each instance owns its MjModel/MjData: create one per thread.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
@@ -33,6 +34,7 @@ from optimo_rt.model.rig import BONE_WIDTH_M, Bone, Rig, bones
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver import mujoco_warnings
 from optimo_rt.solver.rnea import RecursiveNewtonEuler, SeedFunction
+from optimo_rt.solver.torque_jacobians import ClosedFormJacobians, TorqueJacobians
 
 mujoco_warnings.install()  # MuJoCo's warnings become Python warnings, not MUJOCO_LOG.TXT in the cwd
 
@@ -50,6 +52,11 @@ ARENA_BYTES_PER_HINGE = 400
 # Above this many moved hinges a gradient takes the reverse sweep (about as costly as 17 passes of
 # the MuJoCo model, i.e. differences by 8 hinges: benchmarks/gradient_paths.py).
 ADJOINT_AFTER_HINGES = 8
+# Above this many moved hinges the Gauss-Newton model takes the closed-form Jacobians (under it MuJoCo's
+# differences: a few hinges cost little, and the closed form's Python steps per level dominate;
+# waving, 6 hinges: differences 2.5x faster; skirt, 25: the closed form 1.6x; CMU 131_01, 45: 2.2x).
+CLOSED_FORM_AFTER_HINGES = 8
+JACOBIAN_BLOCK_BYTES = 128 << 20  # a block of samples of the closed-form Jacobians: their temporaries
 
 
 @dataclass(frozen=True)
@@ -219,18 +226,6 @@ class TorqueGradients:
     by_position: FloatArray  # (N, D): g . d torque / d q_d + p . d positions / d q_d (p: the position seed)
 
 
-@dataclass(frozen=True)
-class TorqueJacobians:
-    """Torques, positions and their derivatives by the moved hinges D (``InverseDynamics.jacobians``)."""
-
-    torque: FloatArray  # (N, nv)
-    positions: FloatArray  # (N, J, 3) metres
-    by_position: FloatArray  # (N, nv, D): d torque / d q_d
-    by_velocity: FloatArray  # (N, nv, D): d torque / d qd_d
-    by_acceleration: FloatArray  # (N, nv, D): d torque / d qdd_d (columns of the mass matrix)
-    positions_by_position: FloatArray | None  # (N, J, 3, D): d positions / d q_d, when asked for
-
-
 class InverseDynamics:
     """Joint torques for any number of samples of one rig.
 
@@ -286,6 +281,7 @@ class InverseDynamics:
         self._leaf_parent_body = self._body[:, parents[self._leaves]]
         self._positions = np.zeros((0, joints, 3))
         self._reverse: RecursiveNewtonEuler | None = None
+        self._closed_form: ClosedFormJacobians | None = None
         self._rne = np.zeros(self.model.nv)
 
     def compatible(self, scene: Scene) -> bool:
@@ -380,19 +376,64 @@ class InverseDynamics:
         checkpoint: Callable[[], None] | None = None,
     ) -> TorqueJacobians:
         """Torques and positions at (q, qd, qdd) and their derivatives by each hinge of ``dofs`` (for
-        the Gauss-Newton model of the cost), all chunks of :meth:`_chunk_derivatives` together.
-        ``checkpoint``: called before each chunk; it may raise to give the evaluation up (a Stop)."""
+        the Gauss-Newton model of the cost): in closed form (:mod:`optimo_rt.solver.torque_jacobians`)
+        block of samples by block where more than ``CLOSED_FORM_AFTER_HINGES`` hinges move, else by
+        MuJoCo's differences chunk by chunk. ``checkpoint``: called before each block; it may raise to
+        give the evaluation up (a Stop)."""
         n, nv, k, joints = len(q), self.layout.nv, len(dofs), len(self.rig.joints)
+        blocks = self._jacobian_blocks if k > CLOSED_FORM_AFTER_HINGES else self._chunk_derivatives
+        parts = blocks(q, qd, qdd, dofs, positions, checkpoint)
+        first = next(parts, None)
+        if first is not None and first[0].stop == n:  # one block: its arrays as they are
+            self._positions = first[1].positions
+            return first[1]
         tau, pos = np.empty((n, nv)), np.empty((n, joints, 3))
         by_q, by_qd, by_qdd = np.empty((n, nv, k)), np.empty((n, nv, k)), np.empty((n, nv, k))
         pos_by_q = np.empty((n, joints, 3, k)) if positions else None
-        for rows, c in self._chunk_derivatives(q, qd, qdd, dofs, positions, checkpoint):
+        for rows, c in itertools.chain([first] if first is not None else [], parts):
             tau[rows], pos[rows] = c.torque, c.positions
             by_q[rows], by_qd[rows], by_qdd[rows] = c.by_position, c.by_velocity, c.by_acceleration
             if pos_by_q is not None and c.positions_by_position is not None:
                 pos_by_q[rows] = c.positions_by_position
         self._positions = pos
         return TorqueJacobians(tau, pos, by_q, by_qd, by_qdd, pos_by_q)
+
+    def coupled(self, dofs: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """(nv, D): whether hinge dofs[d] moves torque row g at all (they lie on one root-to-leaf path)."""
+        return self._closed_form_model().coupled(dofs)
+
+    def positions_coupled(self, dofs: NDArray[np.intp]) -> NDArray[np.bool_]:
+        """(J, D): whether hinge dofs[d] moves joint j's position (j lies past the hinge's joint)."""
+        return self._closed_form_model().positions_coupled(dofs)
+
+    def _closed_form_model(self) -> ClosedFormJacobians:
+        if self._closed_form is None:
+            layout = self.layout
+            self._closed_form = ClosedFormJacobians(
+                self.rig, self.gravity, self.meters_per_unit, layout.column, layout.nv
+            )
+        return self._closed_form
+
+    def _jacobian_blocks(
+        self,
+        q: FloatArray,
+        qd: FloatArray,
+        qdd: FloatArray,
+        dofs: NDArray[np.intp],
+        positions: bool,
+        checkpoint: Callable[[], None] | None = None,
+    ) -> Iterator[tuple[slice, TorqueJacobians]]:
+        """Block by block of samples (their temporaries within ``JACOBIAN_BLOCK_BYTES``): the closed-form
+        torques, positions and derivatives by the hinges ``dofs``."""
+        model = self._closed_form_model()
+        joints, nv = len(self.rig.joints), self.layout.nv
+        per_sample = 8 * (100 * joints + 30 * nv + (8 * nv + 3 * joints) * max(len(dofs), 1))
+        block = max(1, JACOBIAN_BLOCK_BYTES // per_sample)
+        for start in range(0, len(q), block):
+            if checkpoint is not None:
+                checkpoint()
+            rows = slice(start, min(start + block, len(q)))
+            yield rows, model.evaluate(q[rows], qd[rows], qdd[rows], dofs, positions)
 
     def _chunk_derivatives(
         self,
@@ -406,12 +447,14 @@ class InverseDynamics:
         """Chunk by chunk: torques, positions and their derivatives by each hinge of ``dofs``. The mass
         matrix's columns for accelerations (``mj_mulM``); forward differences of one hinge at a time
         for velocities (reusing the position stage; torque is quadratic in them: the step's error is
-        step x the Coriolis terms) and for angles."""
+        step x the Coriolis terms) and for angles. A torque that a hinge cannot move (they lie on
+        different branches: :meth:`coupled`) gets an exact 0, not the differences' rounding."""
         nv, k, joints = self.layout.nv, len(dofs), len(self.rig.joints)
         m, d = self.model, self.data
         hv, hq = 1e-6, 1e-7
         res = np.zeros(self.copies * nv)
         unit = np.zeros((self.copies, nv))
+        coupled = self.coupled(dofs).astype(np.float64)
         for start in self._chunks(len(q)):
             if checkpoint is not None:
                 checkpoint()
@@ -442,6 +485,8 @@ class InverseDynamics:
                 if pos_by_q is not None:
                     pos_by_q[:, :, :, i] = (self._xpos(count) - pos_c) / hq
                 qpos[:, dof] = base
+            by_q *= coupled
+            by_qd *= coupled
             yield slice(start, start + count), TorqueJacobians(tau_c, pos_c, by_q, by_qd, by_qdd, pos_by_q)
 
     def _adjoint(self) -> RecursiveNewtonEuler:

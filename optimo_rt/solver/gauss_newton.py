@@ -1,19 +1,22 @@
-"""The Gauss-Newton model's normal equations, assembled channel block by channel block.
+"""The Gauss-Newton model's normal equations, assembled group of residual rows by group.
 
 The torque and trajectory terms are weighted sums of squares of residuals r_s at the quadrature's nodes
 (a node's torques and joint positions), so their Gauss-Newton matrix is H = 2 sum_s J_s^T J_s with
 J_s = A_s S_s: A_s the residuals' derivatives by the moved hinges' angle, velocity and acceleration
 (from inverse dynamics, (R, 3 channels)), S_s the curves' sensitivities, which are block-diagonal by
 channel: a node sees only the (at most ``width``) parameters of the keys on each side of it on each
-channel. So J_s^T J_s is formed from the small Gram matrix G_s = A_s^T A_s (3C x 3C) as
-S_s^T G_s S_s channel block by channel block, with 3 products per entry where the full J_s^T J_s takes R.
+channel, so J_s is formed channel by channel with 3 products an entry.
+
+The residuals' rows see few channels each (a hand's torque moves with the arm's and the spine's
+hinges, not the legs'; a joint's position with its ancestors' alone: :class:`ResidualRows`), so
+J_s^T J_s is summed group of rows by group, each on its own columns (BLAS syrk): on a human skeleton
+a seventh of the products of the full J_s^T J_s.
 
 A node's parameters change only at a key, so H is banded in time: the nodes between two break points
 (a "run") share their parameters, their blocks are summed first, and the runs' blocks are added to a
 dense n x n matrix (small problems) or to a sparse one (:class:`NormalEquations`), whose size grows with
 the clip's length alone.
 """
-
 from __future__ import annotations
 
 import itertools
@@ -42,6 +45,7 @@ class NodeParameters:
     sample: NDArray[np.intp]
     param: NDArray[np.intp]
     order: NDArray[np.intp]  # the sensitivity entries sorted by node
+    sorted_sample: NDArray[np.intp]  # their nodes in that order
     slot: NDArray[np.intp]  # (E,) each entry's place among its node's and channel's parameters
     width: int  # the most parameters of one channel at one node
     columns: NDArray[np.intp]  # (N, C, width)
@@ -64,7 +68,9 @@ class NodeParameters:
         runs = np.concatenate([[0], change, [nodes]]).astype(np.intp) if nodes else np.zeros(1, dtype=np.intp)
         order = np.argsort(sens.sample, kind="stable")
         slot = rank[inverse]
-        return NodeParameters(sens.sample.copy(), sens.param.copy(), order, slot, width, columns, runs)
+        return NodeParameters(
+            sens.sample.copy(), sens.param.copy(), order, sens.sample[order], slot, width, columns, runs
+        )
 
     def fits(self, sens: Sensitivity) -> bool:
         return np.array_equal(sens.sample, self.sample) and np.array_equal(sens.param, self.param)
@@ -80,8 +86,7 @@ class NodeParameters:
         """The curves' sensitivities of nodes [start, stop) as (B, C, 3, width): value, d/dt and d2/dt2
         (per second) of each channel by each of its parameters there; (B, C, 1, width) jerks (per
         second cubed) with ``jerk``."""
-        sorted_sample = self.sample[self.order]
-        lo, hi = np.searchsorted(sorted_sample, [start, stop])
+        lo, hi = np.searchsorted(self.sorted_sample, [start, stop])  # once a block: not the whole sort
         e = self.order[lo:hi]
         channels = self.columns.shape[1]
         s, c, k = sens.sample[e] - start, sens.channel[e], self.slot[e]
@@ -113,7 +118,7 @@ class NormalEquations:
     def add(self, cols: NDArray[np.intp], h: FloatArray, g: FloatArray) -> None:
         np.add.at(self.grad, cols, g)
         if self._dense is not None:
-            self._dense[np.ix_(cols, cols)] += h
+            _scatter_add(self._dense, cols, h)
             return
         union = np.union1d(self._window_cols, cols[cols < self.n])
         if self._window and len(union) > WINDOW_GROWTH * max(len(self._window[0][0]), 1):
@@ -132,7 +137,7 @@ class NormalEquations:
         square = np.zeros((size + 1, size + 1))
         for cols, h in self._window:
             at = np.where(cols < self.n, np.searchsorted(union, np.minimum(cols, self.n - 1)), size)
-            square[np.ix_(at, at)] += h
+            _scatter_add(square, at, h)
         rows, columns = np.nonzero(square[:size, :size])
         self._parts.append((union[rows], union[columns], square[rows, columns]))
         self._window = []
@@ -161,6 +166,12 @@ class NormalEquations:
         return grad, sp.csc_matrix((data, (rows, cols)), shape=(self.n, self.n))
 
 
+def _scatter_add(total: FloatArray, at: NDArray[np.intp], h: FloatArray) -> None:
+    """total[at][:, at] += h, repeated places summed (numpy's ufunc.at: 8x a fancy-index +=)."""
+    size = total.shape[1]
+    np.add.at(total.reshape(-1), (at[:, None] * size + at[None, :]).reshape(-1), h.reshape(-1))
+
+
 def scaled(h: Hessian, scale: FloatArray) -> Hessian:
     """diag(scale) H diag(scale): the matrix in the solver's unit coordinates."""
     if sp.issparse(h):
@@ -169,50 +180,128 @@ def scaled(h: Hessian, scale: FloatArray) -> Hessian:
     return np.asarray(h * scale[:, None] * scale[None, :])
 
 
+# A group's fixed cost (Python and numpy calls a run) in units of its product's rows x channels^2: two
+# groups merge where the merged product costs less than theirs and this (a run's typical nodes, keys'
+# parameters a channel and the machine's syrk rate make it about 20,000: benchmarks/sparse_lm.py).
+GROUP_COST = 20_000
+
+
+@dataclass(frozen=True)
+class ResidualRows:
+    """The residual rows (torques, then joint positions) grouped by the channels they see: ``rows[i]``
+    depend only on the channels ``channels[i]``, whose hinges among the moved ones are ``hinges[i]``. A
+    hinge's torque moves with the hinges on its own root-to-leaf paths alone (the rows of a hand see
+    the arm and the spine, not the legs), a joint's position with its ancestors' hinges alone."""
+
+    rows: tuple[NDArray[np.intp], ...]
+    channels: tuple[NDArray[np.intp], ...]
+    hinges: tuple[NDArray[np.intp], ...]
+
+    @staticmethod
+    def of(coupled: NDArray[np.bool_], hinge: NDArray[np.intp]) -> ResidualRows:
+        """From ``coupled`` (R, D): whether row r moves with moved hinge d; and each channel's moved
+        hinge ``hinge`` (C,) (-1: none, a channel no residual sees). Rows seeing the same channels
+        share a group; then groups merge while that lowers their cost (:data:`GROUP_COST`)."""
+        on = hinge >= 0
+        sees = np.zeros((len(coupled), len(hinge)), dtype=bool)
+        sees[:, on] = coupled[:, hinge[on]]
+        unique, inverse = np.unique(sees, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        # (rows, channels as a bit set) per group; merge the pair that saves most until none saves
+        groups = [
+            (np.flatnonzero(inverse == i), sum(1 << int(c) for c in np.flatnonzero(unique[i])))
+            for i in range(len(unique))
+            if unique[i].any()
+        ]
+
+        def cost(rows: int, channels: int) -> int:
+            return GROUP_COST + rows * channels.bit_count() ** 2
+
+        while len(groups) > 1:
+            best, pair = 0, (0, 0)
+            for i, j in itertools.combinations(range(len(groups)), 2):
+                (ri, ci), (rj, cj) = groups[i], groups[j]
+                saving = cost(len(ri), ci) + cost(len(rj), cj) - cost(len(ri) + len(rj), ci | cj)
+                if saving > best:
+                    best, pair = saving, (i, j)
+            if best <= 0:
+                break
+            i, j = pair
+            merged = (np.sort(np.concatenate([groups[i][0], groups[j][0]])), groups[i][1] | groups[j][1])
+            groups = [g for k, g in enumerate(groups) if k not in pair] + [merged]
+        channels = tuple(
+            np.array([c for c in range(len(hinge)) if bits >> c & 1], dtype=np.intp) for _, bits in groups
+        )
+        return ResidualRows(tuple(r for r, _ in groups), channels, tuple(hinge[c] for c in channels))
+
+
+def group_jacobians(
+    groups: ResidualRows, by_state: FloatArray, weights: FloatArray, curves: FloatArray
+) -> list[FloatArray]:
+    """Each group's rows of J for a block of B nodes, (B, R', C' x width): J_s = A_s S_s on the group's
+    channels (3 products an entry: S_s is block-diagonal by channel), its residuals weighted.
+    ``by_state`` (B, R, D, 3): the residuals' derivatives by each moved hinge's angle, velocity and
+    acceleration; ``weights`` (B, R) the square roots of their weights; ``curves`` (B, C, 3, width)
+    the curves' sensitivities. A channel's slots past its keys' parameters hold zeros."""
+    out = []
+    by_hinge = by_state.transpose(0, 2, 1, 3)  # (B, D, R, 3)
+    for rows, channels, hinges in zip(groups.rows, groups.channels, groups.hinges, strict=True):
+        a = by_hinge[:, hinges[:, None], rows[None, :]] * weights[:, None, rows, None]  # (B, C', R', 3)
+        x = (a @ curves[:, channels]).transpose(0, 2, 1, 3)  # (B, R', C', width)
+        out.append(np.ascontiguousarray(x).reshape(len(x), len(rows), -1))
+    return out
+
+
 def add_run(
     out: NormalEquations,
     cols: NDArray[np.intp],
-    curves: FloatArray,
-    a: FloatArray,
+    jacobians: list[FloatArray],
     residual: FloatArray,
-    position_a: FloatArray | None = None,
-    position_residual: FloatArray | None = None,
+    groups: ResidualRows,
 ) -> None:
-    """The torques' (and joint positions') share of one run of nodes with the same parameters ``cols``
-    (C x width, ``n`` pads): ``curves`` (m, C, 3, width) the curves' sensitivities, ``a`` (m, R, C, 3)
-    the weighted residuals' derivatives by each channel's angle, velocity and acceleration (zero for a
-    channel without a hinge), ``residual`` (m, R) the weighted residuals; ``position_a`` (m, P, C) and
-    ``position_residual`` (m, P) the positions' derivatives by the channels' angles and their residuals.
+    """The torques' and joint positions' share of one run of m nodes with the same parameters ``cols``
+    (C x width, ``n`` pads): ``jacobians`` each group's rows of J at the run's nodes (m, R', C' x
+    width: :func:`group_jacobians`), ``residual`` (m, R) the weighted residuals.
 
-    Torques: J_s = A_s S_s is formed channel by channel (3 products an entry: S_s is block-diagonal by
-    channel), on the run's own parameters (a channel's slots past its keys' parameters are padding,
-    left out), then the run's J^T J in one symmetric rank-k update (BLAS syrk) over its nodes'
-    residuals. Positions depend on the channels' values alone, so their share is S0_s^T (A_s^T A_s)
-    S0_s with the small Gram matrix A_s^T A_s (C x C): C^2 (P + width) products a node where the
-    positions' own J^T J takes P (C width)^2."""
-    m, r, c, _ = a.shape
-    width = curves.shape[3]
+    Group of rows by group, on the group's own parameters (a channel's slots past its keys'
+    parameters are padding, left out), the run's J^T J in one symmetric rank-k update (BLAS syrk)
+    over its nodes' rows: a group that sees a fraction f of the columns costs f^2 of the full product
+    (a seventh in all on a human skeleton)."""
+    width = cols.shape[1]
     flat = cols.reshape(-1)
     own = np.flatnonzero(flat < out.n)
     if not len(own):
         return  # the run sees no parameter
-    # each channel's rows: (m, C, R, 3) @ (m, C, 3, width)
-    jac = (a.transpose(0, 2, 1, 3) @ curves).transpose(0, 2, 1, 3).reshape(m * r, c * width)[:, own]
-    # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
-    upper = syrk(2.0, jac.T, trans=0)
-    h = upper + np.triu(upper, 1).T
-    g = 2.0 * (residual.reshape(-1) @ jac)
-    if position_a is not None and position_residual is not None:
-        values = curves[:, :, 0]  # (m, C, width)
-        gram = position_a.transpose(0, 2, 1) @ position_a  # (m, C, C)
-        by_channel = gram[:, :, :, None] * values[:, None, :, :]  # (m, C, C, width): G S0
-        left = np.ascontiguousarray(values.transpose(1, 2, 0))  # (C, width, m)
-        right = np.ascontiguousarray(by_channel.transpose(1, 0, 2, 3)).reshape(c, m, c * width)
-        positions = (left @ right).reshape(c * width, c * width)  # S0^T G S0, summed over the run
-        h += 2.0 * positions[np.ix_(own, own)]
-        moved = np.einsum("mp,mpc->mc", position_residual, position_a)  # r^T A_s
-        g += 2.0 * np.einsum("mc,mcw->cw", moved, values).reshape(-1)[own]
-    out.add(flat[own], h, g)
+    place = np.full(len(flat), -1, dtype=np.intp)
+    place[own] = np.arange(len(own))
+    upper = np.zeros((len(own), len(own)))
+    g = np.zeros(len(own))
+    for rows, channels, jac in zip(groups.rows, groups.channels, jacobians, strict=True):
+        seen = (channels[:, None] * width + np.arange(width)[None, :]).reshape(-1)
+        kept = place[seen] >= 0
+        if not kept.any():
+            continue
+        part = jac.reshape(-1, len(seen))  # (m R', own columns): a view where no slot pads
+        if not kept.all():
+            part = part[:, kept]
+        at = place[seen[kept]]
+        # 2 J^T J, its upper triangle; J^T is J's memory in Fortran order, which BLAS takes without a copy
+        _add_upper(upper, syrk(2.0, part.T, trans=0), at)
+        g[at] += 2.0 * (residual[:, rows].reshape(-1) @ part)
+    out.add(flat[own], upper + np.triu(upper, 1).T, g)
+
+
+def _add_upper(total: FloatArray, square: FloatArray, at: NDArray[np.intp]) -> None:
+    """total's upper triangle += square's at the ascending places ``at``: piece by contiguous piece of
+    ``at`` (a subtree's channels are consecutive), slices instead of a scatter of every entry."""
+    cut = np.flatnonzero(np.diff(at) != 1) + 1
+    edges = np.concatenate([[0], cut, [len(at)]])
+    for i, (a0, a1) in enumerate(itertools.pairwise(edges)):
+        r0 = at[a0]
+        total[r0 : r0 + a1 - a0, r0 : r0 + a1 - a0] += square[a0:a1, a0:a1]  # syrk leaves its lower part 0
+        for b0, b1 in itertools.pairwise(edges[i + 1 :]):
+            c0 = at[b0]
+            total[r0 : r0 + a1 - a0, c0 : c0 + b1 - b0] += square[a0:a1, b0:b1]
 
 
 def add_diagonal_run(
