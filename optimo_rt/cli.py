@@ -42,7 +42,7 @@ from optimo_rt.model.sampling import scene_quadrature
 from optimo_rt.model.scene import ROOT_MODES, Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.flight import feasibility_lines
-from optimo_rt.solver.free_cost import free_root_refusal
+from optimo_rt.solver.free_cost import free_root_refusal, run_problem
 from optimo_rt.solver.physics_report import figure_lines, physics_figures
 from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free, scene_limits
 from optimo_rt.solver.root_wrench import RootWrenchModel
@@ -348,10 +348,17 @@ def optimize_scene(
     scene = _with_physics(args, _with_choices(args, _with_terms(args, scene)))
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
-    problem = build_problem(scene)
-    why = nothing_free(problem) or free_root_refusal(problem)
+    if getattr(args, "root", None) == "free":  # asked for: the free root's physics or nothing
+        problem, held = build_problem(scene), ""
+        why = free_root_refusal(problem)
+    else:  # the scene's own setting: a clip too long for it runs with the root held, and says so
+        problem, held = run_problem(scene)
+        why = ""
+    why = nothing_free(problem) or why
     if why:
         raise InputError(args.scene, "", why)
+    if held:
+        warn(held)
     algorithm, algorithm_reason = _algorithm(getattr(args, "algorithm", AUTO), problem)
     options = SolverOptions(algorithm=algorithm, max_evaluations=max_evals)
     for line in problem.warnings:
@@ -362,7 +369,10 @@ def optimize_scene(
     result = session.wait()
     before = session.history.original
     assert before is not None
-    out_scene = replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
+    # onto the scene: a run that held a free root leaves the setting as it was
+    out_scene = replace(
+        problem.apply(result.x, scene).with_weights(weights), original=scene.original or scene.rig
+    )
     summary: dict[str, Any] = {
         "scene": str(args.scene),
         "parameters": problem.n,
@@ -370,6 +380,8 @@ def optimize_scene(
         "samples": len(scene_quadrature(scene).times),  # the cost integral's quadrature nodes
         "algorithm": algorithm,
         "algorithm_reason": algorithm_reason,
+        "root": problem.scene.settings.root,  # the run's: "fixed" where a free root was held for it
+        "root_held": held or None,
         "joints": list(scene.settings.selected),
         "limits": {
             "joint_limits": scene.settings.joint_limits,
@@ -401,7 +413,7 @@ def optimize_scene(
         )
     if not result.improved:
         warn("the optimization did not improve on the original motion")
-    if scene.settings.root == "free":  # on the checked integral: CHECK_REFINE times the nodes
+    if problem.scene.settings.root == "free":  # on the checked integral: CHECK_REFINE times the nodes
         checked = Evaluator(problem, weights, refine=CHECK_REFINE)
         summary["physics_before"] = physics_figures(checked, checked.evaluate(problem.x0))
         summary["physics_after"] = physics_figures(checked, checked.evaluate(result.x))

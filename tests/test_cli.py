@@ -184,3 +184,49 @@ def test_a_free_root_run_reports_its_physics_before_and_after(
     assert main([*argv, "--contacts", "off", "--summary-json", str(summary), "-q"]) == 0
     off = json.loads(summary.read_text())["physics_before"]
     assert off["residual_force"] == pytest.approx(1.0, abs=0.02) and "stances" not in off  # arms wave
+
+
+def test_a_clip_too_long_for_its_free_roots_physics_runs_with_the_root_held_unless_asked(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A free root set by the scene (an imported clip's default) on a clip whose free physics would take
+    minutes an evaluation: the run holds the root, says so, and the saved scene keeps its free root and
+    its translations bit for bit; ``--root free`` asked for is refused in one line instead."""
+    from optimo_rt.solver import free_cost
+
+    jump = load_scene("builtin:jump")
+    assert jump.settings.root == "free"
+    passes, _, _ = free_cost.derivative_passes(free_cost.build_problem(jump))
+    monkeypatch.setattr(free_cost, "MAX_DERIVATIVE_PASSES", passes - 1)  # the jump is now "too long"
+    out, summary = tmp_path / "out.json", tmp_path / "s.json"
+    assert (
+        main(
+            [
+                "optimize",
+                "builtin:jump",
+                "--max-evals",
+                "3",
+                "-q",
+                "-o",
+                str(out),
+                "--summary-json",
+                str(summary),
+            ]
+        )
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "root free, held for this run" in err and f"{passes:,} MuJoCo passes" in err
+    s = json.loads(summary.read_text())
+    assert s["root"] == "fixed" and s["root_held"] and "physics_before" not in s
+    assert "residual" not in s["terms_before"]  # the paper's model: joint torques
+    saved = load_scene(str(out))
+    assert saved.settings.root == "free"
+    moved = list(jump.translation_refs())
+    assert moved  # the jump's root travels: its translation curves, which a free root's run would shape
+    for ref in moved:
+        assert np.array_equal(saved.channel(ref).keys, jump.channel(ref).keys)  # held: not optimized
+    assert main(["optimize", "builtin:jump", "--root", "free", "--max-evals", "3", "-q"]) == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith("optimo-rt: error: builtin:jump: a free root's derivatives here take")
+    assert "--root fixed" in line and "\n" not in line

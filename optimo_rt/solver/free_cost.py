@@ -18,13 +18,15 @@ of the height per second, a depth of 1 % of the height, each held over the whole
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from optimo_rt.model.curves import FloatArray
 from optimo_rt.model.sampling import scene_quadrature
-from optimo_rt.model.scene import PhysicsWeights
+from optimo_rt.model.scene import PhysicsWeights, Scene
 from optimo_rt.solver.free_physics import FreePhysics, PhysicsRows
-from optimo_rt.solver.problem import Problem
+from optimo_rt.solver.problem import Problem, build_problem
 
 FREE_TERMS = ("residual", "sliding", "ground")
 # A free root's derivatives difference MuJoCo's passes node by node: 3 per moved degree of freedom and
@@ -102,9 +104,9 @@ def derivative_passes(problem: Problem) -> tuple[int, int, int]:
     return nodes * (3 * len(moved) + 1), nodes, len(moved)
 
 
-def free_root_refusal(problem: Problem) -> str:
-    """Why a run of ``problem``'s free root would take too long ("" when it would not, or the root is
-    fixed), in the animator's words."""
+def free_root_cost_line(problem: Problem) -> str:
+    """What a run of ``problem``'s free root would cost where that is too much ("" when it is not, or
+    the root is fixed)."""
     if problem.scene.settings.root != "free":
         return ""
     passes, nodes, dofs = derivative_passes(problem)
@@ -112,6 +114,31 @@ def free_root_refusal(problem: Problem) -> str:
         return ""
     return (
         f"a free root's derivatives here take {passes:,} MuJoCo passes an evaluation ({nodes:,} nodes x "
-        f"{dofs} moving degrees of freedom x 3), tens of seconds each; reduce the keys (convert "
-        "--reduce-keys 0.5), optimize a cut of the clip (--joints, or fewer frames), or use --root fixed"
+        f"{dofs} moving degrees of freedom x 3), tens of seconds each"
+    )
+
+
+def free_root_refusal(problem: Problem) -> str:
+    """Why a run of ``problem``'s free root, asked for as such, would take too long ("" when it would
+    not), with the ways out, in the animator's words."""
+    line = free_root_cost_line(problem)
+    return line and (
+        f"{line}; reduce the keys (convert --reduce-keys 0.5), optimize a cut of the clip (--joints, or "
+        "fewer frames), or use --root fixed"
+    )
+
+
+def run_problem(scene: Scene) -> tuple[Problem, str]:
+    """The problem a run of ``scene`` optimizes, and a note ("" where none is due): the scene's own, or,
+    where its free root's physics would take too long an evaluation, the same motion with the root held
+    (the paper's model: joint torques, no residual, contacts or sliding) and the line saying so. The
+    scene keeps its setting: the run's tangents are applied onto it."""
+    problem = build_problem(scene)
+    line = free_root_cost_line(problem)
+    if not line:
+        return problem, ""
+    held = build_problem(replace(scene, settings=replace(scene.settings, root="fixed")))
+    return held, (
+        f"root free, held for this run: {line}; the run optimizes the joint torques with the root held, "
+        "as in the paper (reduce the keys or optimize a cut of the clip for the free root's physics)"
     )

@@ -28,8 +28,9 @@ from optimo_rt.errors import InputError
 from optimo_rt.model.scene import Scene, Weights
 from optimo_rt.solver import workers
 from optimo_rt.solver.dynamics import Dynamics
+from optimo_rt.solver.free_cost import run_problem
 from optimo_rt.solver.history import Iterate, IterateHistory
-from optimo_rt.solver.problem import Problem, build_problem
+from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.process import ProcessSession
 from optimo_rt.solver.session import (
     CHECK_WARNING,
@@ -80,9 +81,11 @@ class OptimizerRun:
     def _prepare(self) -> None:
         """Build the problem, the MuJoCo models and the worker; then start it (unless stopped already)."""
         try:
-            problem = build_problem(self.base)
+            problem, held = run_problem(self.base)  # a clip too long for its free root: the root held
             chosen = self.options.algorithm
             self.options, self.algorithm_note, fell_back = resolve_algorithm(problem, self.options)
+            if held:
+                self.algorithm_note = f"{self.algorithm_note}; {held}" if self.algorithm_note else held
             self.fell_back_from = chosen if fell_back else ""  # the choice could not run it: Auto did
             check_problem_size(problem, self.options, EDITOR_REMEDY)
             weights = self.base.settings.weights
@@ -207,7 +210,7 @@ class OptimizerRun:
         it = self.best() if index is None else self.iterate(index)
         if it is None or self.problem is None:
             return self.base
-        scene = self.problem.apply(it.x).with_weights(weights or self.status().weights)
+        scene = self.problem.apply(it.x, self.base).with_weights(weights or self.status().weights)
         return replace(scene, original=self.base.original or self.base.rig)
 
     def close(self) -> None:
@@ -473,7 +476,7 @@ class RunView:
             or cached.index != it.index
             or cached.weights is not weights
         ):
-            scene = run.problem.apply(it.x).with_weights(weights)
+            scene = run.problem.apply(it.x, run.base).with_weights(weights)
             cached = Shown(run, it.index, weights, scene, time.monotonic())
             self._shown = cached
         return cached.scene, it
