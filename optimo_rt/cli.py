@@ -27,14 +27,23 @@ from optimo_rt.io.outputs import Output, check_outputs, write_outputs
 from optimo_rt.io.scenes import FORMATS, dumps_scene, load_scene, native_path, save_scene
 from optimo_rt.model import limits
 from optimo_rt.model.builtin import DEFAULT
+from optimo_rt.model.contacts import (
+    DEFAULT_FRICTION,
+    MAX_FRICTION,
+    Contacts,
+    default_contact_points,
+    detect_schedule,
+)
 from optimo_rt.model.joint_limits import SOURCE_KEYED
 from optimo_rt.model.plausibility import judge
 from optimo_rt.model.rig import POSITION_CHANNELS, ROTATION_CHANNELS, free_body
 from optimo_rt.model.rules import count_problem, kernel_problem, weight_problem
 from optimo_rt.model.sampling import scene_quadrature
-from optimo_rt.model.scene import Kernel, Scene, Weights, check_scene
+from optimo_rt.model.scene import ROOT_MODES, Kernel, Scene, Weights, check_scene
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.flight import feasibility_lines
+from optimo_rt.solver.free_cost import free_root_refusal, run_problem
+from optimo_rt.solver.physics_report import figure_lines, physics_figures
 from optimo_rt.solver.problem import Problem, build_problem, held_keys, nothing_free, scene_limits
 from optimo_rt.solver.root_wrench import RootWrenchModel
 from optimo_rt.solver.session import (
@@ -86,17 +95,17 @@ def _non_negative(option: str, item: str, text: str) -> float:
     return value
 
 
-def _parse_kernel(item: str) -> Kernel:
+def _parse_kernel(item: str, option: str = "--kernel") -> Kernel:
     center, sep, sigma = item.partition(":")
     try:
         c, s = float(center), float(sigma)
     except ValueError:
         c = s = float("nan")
     if not sep or not np.isfinite(c) or not np.isfinite(s) or s <= 0:
-        raise InputError("--kernel", item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
+        raise InputError(option, item, "expected CENTER:SIGMA in frames with SIGMA > 0, for example 20:3")
     problem = kernel_problem(c, s)
     if problem:
-        raise InputError("--kernel", item, problem)
+        raise InputError(option, item, problem)
     return Kernel(c, s)
 
 
@@ -169,6 +178,41 @@ def _with_choices(args: argparse.Namespace, scene: Scene) -> Scene:
             settings, joint_limits=limits_choice != "off", keep_keyed_extent=limits_choice == "on"
         )
     return replace(scene, settings=settings)
+
+
+def _with_physics(args: argparse.Namespace, scene: Scene) -> Scene:
+    """The scene with --root, --contacts and --friction applied: a free root without contact points
+    gets the foot bones' corners and a schedule detected from the motion (unless --contacts off)."""
+    settings = scene.settings
+    root = getattr(args, "root", None)
+    if root is not None:
+        settings = replace(settings, root=root)
+    contacts = settings.contacts
+    choice = getattr(args, "contacts", None)
+    if choice == "off":
+        contacts = Contacts(ground_height=contacts.ground_height, friction=contacts.friction)
+    elif settings.root == "free" and (choice == "auto" or not contacts.points):
+        probe = replace(scene, settings=settings)
+        points = contacts.points or default_contact_points(probe)
+        kept = contacts.points and contacts.schedule
+        schedule = contacts.schedule if kept else detect_schedule(probe, points)
+        contacts = Contacts(points, schedule, contacts.ground_height, contacts.friction)
+    physics = settings.physics
+    weight = getattr(args, "residual_weight", None)
+    if weight is not None:
+        physics = replace(physics, residual=_non_negative("--residual-weight", str(weight), str(weight)))
+    kernels = getattr(args, "residual_kernel", None)
+    if kernels:
+        allowed = tuple(_parse_kernel(k, "--residual-kernel") for k in kernels)
+        physics = replace(physics, residual_kernels=allowed)
+    settings = replace(settings, physics=physics)
+    friction = getattr(args, "friction", None)
+    if friction is not None:
+        if not (np.isfinite(friction) and 0.0 <= friction <= MAX_FRICTION):
+            why = f"a friction coefficient is from 0 to {MAX_FRICTION:g}"
+            raise InputError("--friction", str(friction), why)
+        contacts = replace(contacts, friction=float(friction))
+    return replace(scene, settings=replace(settings, contacts=contacts))
 
 
 def _algorithm(asked: str, problem: Problem) -> tuple[str, str]:
@@ -292,6 +336,11 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         width = max(len(n) for n in terms_before)
         for name, b in terms_before.items():
             print(f"  {name:{width}s} {b:.6g} -> {terms_after[name]:.6g}")
+        if "physics_before" in summary:
+            b, a = summary["physics_before"], summary["physics_after"]
+            for name in ("residual_force", "residual_moment", "torque_rms", "sliding_mm_per_stance"):
+                if name in b:
+                    print(f"  {name} {b[name]:.4g} -> {a[name]:.4g}")
         if args.output:
             print(f"wrote {args.output} ({args.format})")
     if summary["check_skipped"] and stopping.requested():
@@ -314,13 +363,20 @@ def optimize_scene(
     so far is taken from a worker still inside native code, which is left running (only for a process
     that ends at once after this; None: the run's end is waited for). A stop signal skips the result
     check and the plausibility report. ``optimo-rt batch`` runs every clip through this too."""
-    scene = _with_choices(args, _with_terms(args, scene))
+    scene = _with_physics(args, _with_choices(args, _with_terms(args, scene)))
     weights = _weights_from_args(args, scene)
     max_evals = _max_evals(args, scene)
-    problem = build_problem(scene)
-    why = nothing_free(problem)
+    if getattr(args, "root", None) == "free":  # asked for: the free root's physics or nothing
+        problem, held = build_problem(scene), ""
+        why = free_root_refusal(problem)
+    else:  # the scene's own setting: a clip too long for it runs with the root held, and says so
+        problem, held = run_problem(scene)
+        why = ""
+    why = nothing_free(problem) or why
     if why:
         raise InputError(args.scene, "", why)
+    if held:
+        warn(held)
     algorithm, algorithm_reason = _algorithm(getattr(args, "algorithm", AUTO), problem)
     options = SolverOptions(algorithm=algorithm, max_evaluations=max_evals)
     for line in problem.warnings:
@@ -330,7 +386,10 @@ def optimize_scene(
     ended = _progress(session, progress_to, args.quiet, stop, patience)
     result = session.wait() if ended else session.abandon()
     before = session.original()
-    out_scene = replace(problem.apply(result.x).with_weights(weights), original=scene.original or scene.rig)
+    # onto the scene: a run that held a free root leaves the setting as it was
+    out_scene = replace(
+        problem.apply(result.x, scene).with_weights(weights), original=scene.original or scene.rig
+    )
     summary: dict[str, Any] = {
         "scene": str(args.scene),
         "parameters": problem.n,
@@ -338,6 +397,8 @@ def optimize_scene(
         "samples": len(scene_quadrature(scene).times),  # the cost integral's quadrature nodes
         "algorithm": algorithm,
         "algorithm_reason": algorithm_reason,
+        "root": problem.scene.settings.root,  # the run's: "fixed" where a free root was held for it
+        "root_held": held or None,
         "joints": list(scene.settings.selected),
         "limits": {
             "joint_limits": scene.settings.joint_limits,
@@ -370,7 +431,7 @@ def optimize_scene(
     if not result.improved:
         warn("the optimization did not improve on the original motion")
     if result.check_skipped:  # a stop signal: the process is ending (the report takes seconds on a clip)
-        summary["plausibility"] = None
+        summary["plausibility"] = None  # and no free root's physics figures (two checked evaluations)
         summary["plausibility_skipped"] = "a stop signal ended the run"
         output = args.output or "the output"
         warn(
@@ -378,6 +439,10 @@ def optimize_scene(
             f"(`optimo-rt info --cost {output}` evaluates its cost; a run that ends on its own does both)"
         )
         return out_scene, summary
+    if problem.scene.settings.root == "free":  # on the checked integral: CHECK_REFINE times the nodes
+        checked = Evaluator(problem, weights, refine=CHECK_REFINE)
+        summary["physics_before"] = physics_figures(checked, checked.evaluate(problem.x0))
+        summary["physics_after"] = physics_figures(checked, checked.evaluate(result.x))
     report = judge(out_scene, scene)
     summary["plausibility"] = report.as_json()
     for finding in report.findings[:SHOWN_FINDINGS]:
@@ -771,6 +836,12 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"IK {h.name}: {h.root} -> {h.end_effector}   {', '.join(chans)}")
     _print_limits(scene, problem)
     if args.cost:
+        if scene.settings.root == "free" and not scene.settings.contacts.points:
+            scene = _with_physics(args, scene)  # as optimize does
+            problem = build_problem(scene)
+            found = scene.settings.contacts
+            stances = sum(len(run) for run in found.intervals)
+            print(f"contacts: {len(found.points)} points on the feet, {stances} stances detected")
         with _from_file(str(args.scene), scene.name):
             evaluator = Evaluator(problem)
         check_start(evaluator, problem.x0, str(args.scene))
@@ -789,12 +860,14 @@ def _print_root_wrench(scene: Scene, evaluator: Evaluator, problem: Problem) -> 
     force = np.linalg.norm(w.force, axis=1) / w.weight
     torque = np.linalg.norm(w.torque, axis=1)
     print(
-        f"residual root wrench on {scene.rig.joints[model.body].name} ({w.mass:.3g} kg, no contacts yet): "
+        f"root wrench on {scene.rig.joints[model.body].name} ({w.mass:.3g} kg, before contacts): "
         f"force {force.mean():.3g} of the weight on average ({force.min():.3g} to {force.max():.3g}), "
         f"torque {torque.mean():.3g} N m on average (peak {torque.max():.3g})"
     )
     for line in feasibility_lines(scene, w):
         print(f"flight: {line}")
+    for line in figure_lines(physics_figures(evaluator, evaluator.evaluate(problem.x0))):
+        print(line)
 
 
 def root_line(scene: Scene) -> str:
@@ -926,6 +999,27 @@ def build_parser() -> argparse.ArgumentParser:
         "(radians, frames); W=0 removes it",
     )  # fmt: skip
     o.add_argument("--torque-weight", type=float, help="weight of the torque cost (1; 0 removes it)")
+    o.add_argument(
+        "--root", choices=ROOT_MODES,
+        help="fixed: the character hangs from its root (as in OptiMo); free: nothing holds it, the residual "
+        "root wrench and the contacts enter the cost (default: the scene's)",
+    )  # fmt: skip
+    o.add_argument(
+        "--contacts", choices=("auto", "off"),
+        help="auto: the foot bones' corners with a schedule detected from the motion where the scene has "
+        "none; off: no contacts (default: the scene's, else auto with a free root)",
+    )  # fmt: skip
+    o.add_argument(
+        "--residual-weight", type=float,
+        help="a free root: weight of the residual root wrench (1 = as much as the original motion's)",
+    )  # fmt: skip
+    o.add_argument(
+        "--residual-kernel", action="append", metavar="CENTER:SIGMA",
+        help="a free root: lower the residual's weight around a frame (allow a cheat there)",
+    )  # fmt: skip
+    o.add_argument(
+        "--friction", type=float, help=f"the ground's friction coefficient (default {DEFAULT_FRICTION})"
+    )
     o.add_argument(
         "--plugin", action="append", metavar="FILE.py", help="load a plugin module of Python cost terms"
     )

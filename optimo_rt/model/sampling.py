@@ -379,7 +379,8 @@ def scene_quadrature(
     shortest_fraction: float = SHORTEST_HANDLE_FRACTION,
 ) -> Quadrature:
     """The cost integral's quadrature for ``scene``: break points at the keys of every channel (joint
-    rotations and translations, IK handles' own joint channels and targets alike), pieces graded to
+    rotations and translations, IK handles' own joint channels and targets alike) and, with a free root,
+    at the contact schedule's edges, pieces graded to
     the sharpest feature the handles allow (``shortest_fraction`` of their gap, or the original's, if
     shorter); display samples per the scene's ``samples_per_frame``. ``refine`` multiplies the nodes."""
     lo, hi = scene.min_frame, scene.max_frame
@@ -388,6 +389,8 @@ def scene_quadrature(
     channels += [c for j in scene.rig.joints for c in j.translation or ()]  # they move the physics too
     keyed = [c.keys for c in channels if len(c.keys) >= 2]
     key_times = np.concatenate([k[:, T] for k in keyed]) if keyed else np.zeros(0)
+    if scene.settings.root == "free":  # a contact begins or ends: the forces jump there
+        key_times = np.concatenate([key_times, scene.settings.contacts.break_frames()])
     breaks = break_points(key_times, lo, hi)
     start_scale = np.full(len(breaks), np.inf)
     end_scale = np.full(len(breaks), np.inf)

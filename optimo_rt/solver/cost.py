@@ -33,12 +33,22 @@ from optimo_rt.model.sampling import CurveBatch, Quadrature, Sensitivity, scene_
 from optimo_rt.model.scene import Weights
 from optimo_rt.solver.blas import limit_blas_threads
 from optimo_rt.solver.dynamics import MUJOCO_MAX_DEPTH, Dynamics, InverseDynamics, inverse_dynamics, rig_depth
-from optimo_rt.solver.gauss_newton import Hessian, NodeParameters, NormalEquations, add_diagonal_run, add_run
+from optimo_rt.solver.free_cost import FREE_TERMS, FreeRootCost
+from optimo_rt.solver.free_physics import ContactPoints, FreePhysics, PhysicsRows, scene_contacts
+from optimo_rt.solver.gauss_newton import (
+    Hessian,
+    NodeParameters,
+    NormalEquations,
+    ResidualRows,
+    add_diagonal_run,
+    add_run,
+    group_jacobians,
+)
 from optimo_rt.solver.problem import Problem
 from optimo_rt.solver.terms import LIMITS_LABEL, Motion, TermSet
 
 TERMS = ("torque", "param", "traj")
-GAUSS_NEWTON_BLOCK_BYTES = 64 << 20  # the residuals' Jacobian of one block of nodes
+GAUSS_NEWTON_BLOCK_BYTES = 192 << 20  # the residuals' Jacobians and rows of J of one block of nodes
 TRAJ_UNIT = 0.1  # fraction of the rig's size that counts as one unit of trajectory difference
 IK_TIME_STEP = 0.1  # frames: central differences of the solved IK angles ...
 IK_STEP_FRACTION = 0.25  # ... and at most this fraction of the distance to the nearest key time
@@ -78,6 +88,7 @@ class Evaluation:
     positions: FloatArray  # (N, J, 3) world joint positions, metres
     density: FloatArray  # (N,) per-second cost of every timed term; sum(dt * density) is their sum
     quadrature: Quadrature
+    physics: PhysicsRows | None = None  # a free root's rows (residual, contact forces, sliding)
 
     @property
     def joint_torque_norm(self) -> FloatArray:
@@ -99,7 +110,8 @@ class Evaluation:
 def term_names(problem: Problem) -> tuple[str, ...]:
     """The names of ``problem``'s cost terms, in the order evaluations give them."""
     extra = tuple(t.label for t in problem.scene.settings.terms)
-    return TERMS + extra + ((LIMITS_LABEL,) if problem.limits is not None else ())
+    free = FREE_TERMS if problem.scene.settings.root == "free" else ()
+    return TERMS + free + extra + ((LIMITS_LABEL,) if problem.limits is not None else ())
 
 
 def gauss_newton_refusal(problem: Problem) -> str:
@@ -124,10 +136,12 @@ class Evaluator:
         dynamics: Dynamics | None = None,
         refine: int = 1,
         quadrature: Quadrature | None = None,
+        contacts: ContactPoints | None = None,
         checkpoint: Callable[[], None] | None = None,
     ) -> None:
         """``dynamics``: a model built for the same rig (see ``InverseDynamics.compatible``); ``refine``
         multiplies the quadrature's nodes (the result check uses 2); ``quadrature``: other nodes;
+        ``contacts``: a free root's contact points at these nodes (None: the scene's);
         ``checkpoint``: called between the steps of this construction (each channel's samples, the
         start's motion, its terms' calibration); it may raise to give the construction up."""
         between = checkpoint if checkpoint is not None else _go_on
@@ -186,11 +200,14 @@ class Evaluator:
             else None
         )
         self._batch = CurveBatch(problem.keys, problem.key_offset, grid)
-        kinds = np.array([r.kind == "joint" for r in problem.refs], dtype=bool)
-        self._fk_rows = np.nonzero(kinds)[0]
+        kinds = np.array([r.kind for r in problem.refs], dtype=object)
+        self._fk_rows = np.nonzero(kinds == "joint")[0]
         self._fk_owner = np.array([problem.refs[r].owner for r in self._fk_rows], dtype=np.intp)
         self._fk_axis = np.array([problem.refs[r].axis for r in self._fk_rows], dtype=np.intp)
-        self._ik_rows = np.nonzero(~kinds)[0]
+        self._tr_rows = np.nonzero(kinds == "translation")[0]  # a free root's translation channels
+        self._tr_owner = np.array([problem.refs[r].owner for r in self._tr_rows], dtype=np.intp)
+        self._tr_axis = np.array([problem.refs[r].axis for r in self._tr_rows], dtype=np.intp)
+        self._ik_rows = np.nonzero(kinds == "ik")[0]
         self._ik_owner = np.array([problem.refs[r].owner for r in self._ik_rows], dtype=np.intp)
         self._ik_axis = np.array([problem.refs[r].axis for r in self._ik_rows], dtype=np.intp)
         if dynamics is None or not dynamics.compatible(scene):
@@ -224,6 +241,7 @@ class Evaluator:
         self._traj_norm = self.duration * len(rig.joints) * (TRAJ_UNIT * self._size_m) ** 2
         self._grad_layout: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
         self._node_parameters: NodeParameters | None = None  # the Gauss-Newton model's node structure
+        self._rows: tuple[bool, ResidualRows] | None = None  # and its residuals' row groups
         # joint (-1 for IK targets) and Euler axis of each parametrized channel
         self._ref_joint = np.array(
             [r.owner if r.kind == "joint" else -1 for r in problem.refs], dtype=np.intp
@@ -246,6 +264,16 @@ class Evaluator:
         if self.extras is not None:
             between()
             self.extras.calibrate(self.motion(problem.x0))
+        self.free: FreeRootCost | None = None
+        if scene.settings.root == "free":
+            between()
+            if contacts is None:
+                contacts = scene_contacts(scene, self.times)
+            physics = FreePhysics(scene, self.times, contacts)
+            self._free_model = physics.model
+            self._free_base = physics.model.translations(self.times)
+            self.free = FreeRootCost(physics, self.dt, self.times, physics.rows(self._free_state(problem.x0)))
+            self._free_moved()
 
     # -- weights ---------------------------------------------------------------------------------
     def set_weights(self, weights: Weights) -> None:
@@ -331,6 +359,73 @@ class Evaluator:
         tau = self.dynamics.run(*(self._dof_motion(x) if motion is None else self._dof_of(motion)))
         return tau, (self.dynamics.positions() if self.traj_weight > 0.0 else None)
 
+    # -- a free root ------------------------------------------------------------------------------
+    def _free_state(
+        self, x: FloatArray, motion: Motion | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The free model's qpos, qvel, qacc (N, nv) at x: the sampled rotations and the translations,
+        the parametrized ones from x (SI units)."""
+        motion = motion if motion is not None else self.motion(x)
+        p, v, a = (b.copy() for b in self._free_base)
+        if len(self._tr_rows):
+            n, mpu, spf = len(self.times), self.problem.scene.settings.meters_per_unit, self.spf
+            value, d1, d2 = self._batch.evaluate(self.problem.tangent_table(x))
+            rows, owner, axis = self._tr_rows, self._tr_owner, self._tr_axis
+            p[:, owner, axis] = value[rows, :n].T * mpu
+            v[:, owner, axis] = d1[rows, :n].T * mpu / spf
+            a[:, owner, axis] = d2[rows, :n].T * mpu / (spf * spf)
+        return self._free_model.state(
+            self.times, motion.angles, motion.velocities, motion.accelerations, (p, v, a)
+        )
+
+    def _free_moved(self) -> None:
+        """The free model's columns the parameters move, each channel's place among them (-1: none)
+        and its unit (1 for angles, metres per scene unit for translations)."""
+        model = self._free_model
+        cols = np.full(len(self.problem.refs), -1, dtype=np.intp)
+        unit = np.ones(len(self.problem.refs))
+        mpu = self.problem.scene.settings.meters_per_unit
+        for c, ref in enumerate(self.problem.refs):
+            if ref.kind == "joint":
+                cols[c] = model.hinge[ref.owner, ref.axis]
+            elif ref.kind == "translation":
+                cols[c] = model.slide[ref.owner, ref.axis]
+                unit[c] = mpu
+        dofs = np.unique(cols[cols >= 0])
+        place = np.array([int(np.searchsorted(dofs, d)) if d >= 0 else -1 for d in cols], dtype=np.intp)
+        self._free_dofs, self._free_place, self._free_unit = dofs, place, unit
+
+    def _free_terms(
+        self, x: FloatArray, raw: PhysicsRows, motion: Motion
+    ) -> tuple[list[float], float, list[FloatArray], FloatArray, FloatArray]:
+        """As :meth:`_terms` for a free root; also the rows' deviations and weights (N, R)."""
+        free = self.free
+        assert free is not None
+        dev = free.deviations(raw)
+        w = free.weights(
+            self.time_weight, self.torque_weight, self.traj_weight, self.problem.scene.settings.physics
+        )
+        groups = free.values(dev, w)
+        torque = free.physics.groups["torque"]
+        per_sample = np.einsum("sd,sd->s", raw.rows[:, torque], raw.rows[:, torque])
+        integral = float(np.dot(self.dt * self.time_weight, per_sample))
+        u = (x - self.problem.x0) / self.problem.scale
+        param = float(np.dot(self.param_weight, u * u)) / max(len(u), 1)
+        values = [groups["torque"][0], param, groups["traj"][0]] + [groups[t][0] for t in FREE_TERMS]
+        densities = [groups[t][1] for t in ("torque", "traj", *FREE_TERMS)]
+        if self.extras is not None:
+            extra = self.extras.densities(motion)
+            values += self.extras.values(extra)
+            densities += extra
+        return values, integral, densities, dev, w
+
+    def _free_block(self) -> int:
+        """Nodes per block of the free model's derivatives (their memory bounded)."""
+        free = self.free
+        assert free is not None
+        per_node = 8 * free.physics.width * (3 * len(self._free_dofs) + 2)
+        return max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, per_node))
+
     # -- cost ------------------------------------------------------------------------------------
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -373,6 +468,11 @@ class Evaluator:
 
     def total(self, x: FloatArray) -> tuple[float, tuple[float, ...]]:
         """Total cost and its terms (named by ``term_names``): the hot path of the optimizer."""
+        if self.free is not None:
+            m = self.motion(x)
+            raw = self.free.physics.rows(self._free_state(x, m))
+            free_values = self._free_terms(x, raw, m)[0]
+            return float(sum(free_values)), tuple(free_values)
         motion = self.motion(x) if self.extras is not None else None
         tau, positions = self._simulate(x, motion)
         values = self._terms(x, tau, positions, motion)[0]
@@ -382,6 +482,8 @@ class Evaluator:
         """Everything about x: terms, per-sample torques and costs, angles, positions."""
         x = np.array(x, dtype=np.float64)
         motion = self.motion(x)  # once: the torques, the terms and the angles all read it
+        if self.free is not None:
+            return self._free_evaluation(x, motion)
         tau, _ = self._simulate(x, motion)
         positions = self.dynamics.positions()
         values, integral, densities = self._terms(x, tau, positions, motion)
@@ -404,6 +506,89 @@ class Evaluator:
             density=np.sum(densities, axis=0),
             quadrature=self.quadrature,
         )
+
+    def _free_evaluation(self, x: FloatArray, motion: Motion) -> Evaluation:
+        free = self.free
+        assert free is not None
+        raw = free.physics.rows(self._free_state(x, motion))
+        values, integral, densities, _, _ = self._free_terms(x, raw, motion)
+        n, joints = len(self.times), len(self.problem.scene.rig.joints)
+        phys = free.physics
+        tau = raw.rows[:, phys.groups["torque"]]
+        joint_torque = np.zeros((n, joints, 3))
+        joint_torque[:, phys.torque_joint, phys.torque_axis] = tau
+        return Evaluation(
+            x=x,
+            total=float(sum(values)),
+            terms=dict(zip(self.term_names, values, strict=True)),
+            torque_integral=integral,
+            times=self.times.copy(),
+            dt=self.dt.copy(),
+            weight=self.time_weight.copy(),
+            joint_torque=joint_torque,
+            sample_cost=np.einsum("sd,sd->s", tau, tau),
+            angles=motion.angles.copy(),
+            positions=raw.positions.copy(),
+            density=np.sum(densities, axis=0),
+            quadrature=self.quadrature,
+            physics=raw,
+        )
+
+    def _free_gradient(
+        self,
+        x: FloatArray,
+        progress: Callable[[int, int], None] | None = None,
+        between: Callable[[], None] | None = None,
+    ) -> tuple[float, tuple[float, ...], FloatArray]:
+        """The gradient for a free root: the rows' derivatives by the moved degrees of freedom (the
+        contact forces re-solved on their active set), block by block, seeded with 2 W r, then the
+        curves' sensitivities. ``progress``: as :meth:`gradient`'s (the curves' half told at its end)."""
+        free = self.free
+        assert free is not None
+        p = self.problem
+        motion = self.motion(x)
+        state = self._free_state(x, motion)
+        n, dofs = len(self.times), self._free_dofs
+        u = np.zeros((n, len(dofs), 3))
+        parts: list[PhysicsRows] = []
+        block = self._free_block()
+        w_all = free.weights(self.time_weight, self.torque_weight, self.traj_weight, p.scene.settings.physics)
+        for start in range(0, n, block):
+            if progress is not None:
+                progress(start, 2 * n)
+            rows = slice(start, min(start + block, n))
+            jac = free.physics.jacobians(state, dofs, rows, between)
+            parts.append(jac.raw)
+            dev = jac.raw.rows.copy()
+            dev[:, free.physics.groups["traj"]] -= free.positions0[rows]
+            u[rows] = 2.0 * np.einsum("sr,srkw->skw", w_all[rows] * dev, jac.by_state)
+        raw = _joined(parts)
+        values, _, _, _, _ = self._free_terms(x, raw, motion)
+        spf = self.spf
+        grad = np.zeros(p.n)
+        squares = None
+        if self.extras is not None:
+            squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
+        needs_jerk = self.extras is not None and self.extras.needs_jerk
+        place, unit = self._free_place, self._free_unit
+        for sens in self._batch.sensitivity_chunks(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk):
+            s, kd = sens.sample, place[sens.channel]
+            ok = kd >= 0
+            contrib = np.zeros(len(s))
+            kk, ss = kd[ok], s[ok]
+            contrib[ok] = unit[sens.channel[ok]] * (
+                u[ss, kk, 0] * sens.value[ok]
+                + u[ss, kk, 1] * sens.d1[ok] / spf
+                + u[ss, kk, 2] * sens.d2[ok] / spf**2
+            )
+            if self.extras is not None and squares is not None:
+                contrib += self.extras.gradient(squares, sens)
+            grad += np.bincount(sens.param, weights=contrib, minlength=p.n)
+        z = (x - p.x0) / p.scale
+        grad += 2.0 * self.param_weight * z / p.scale / max(p.n, 1)
+        if progress is not None:
+            progress(2 * n, 2 * n)
+        return float(sum(values)), tuple(values), grad
 
     # -- gradient --------------------------------------------------------------------------------
     def _gradient_layout(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -442,6 +627,8 @@ class Evaluator:
         between = checkpoint if checkpoint is not None else _go_on
         if self.chains or plugin:
             return self._gradient_by_differences(x, between)
+        if self.free is not None:
+            return self._free_gradient(x, progress, between)
         p = self.problem
         steps = 2 * len(self.times)
         if progress is not None:
@@ -516,6 +703,8 @@ class Evaluator:
         ``progress(done, total)``: told the nodes done of all, before the first block and after each.
         """
         why = gauss_newton_refusal(self.problem)
+        if self.free is not None and not why:
+            return self._free_gauss_newton(x, checkpoint, sparse, progress)
         if why or not isinstance(self.dynamics, InverseDynamics):
             raise ValueError(f"no Gauss-Newton model: {why or 'not a MuJoCo model'}")
         p = self.problem
@@ -537,8 +726,7 @@ class Evaluator:
         if layout is None or not layout.fits(sens):
             layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
             between()
-        # each channel's hinge among the moved ones; a channel without one reads a zero column
-        column = np.where(place >= 0, place, k)
+        groups = self._residual_rows(dofs, place, traj)
         w_torque = self.torque_weight * self.dt * self.time_weight / self._c0_norm
         w_traj = self.traj_weight * self.dt / self._traj_norm
         squares = None
@@ -546,8 +734,10 @@ class Evaluator:
             squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
         out = NormalEquations(p.n, sparse)
         torque, positions = np.empty((nodes, self.layout.nv)), np.empty((nodes, joints, 3))
-        per_node = 8 * (3 * self.layout.nv * (k + 1) + (3 * joints * (k + 1) if traj else 0))
-        per_node += 8 * 4 * channels * layout.width
+        # a node's share of a block: its Jacobians (twice: as computed, as residual rows), its rows of
+        # J (at most every row by every channel's slots) and its curves' sensitivities
+        residual_rows = self.layout.nv + (3 * joints if traj else 0)
+        per_node = 8 * (6 * residual_rows * (k + 1) + (residual_rows + 4) * channels * layout.width)
         block = max(1, GAUSS_NEWTON_BLOCK_BYTES // max(1, per_node))
         for start in range(0, nodes, block):
             between()
@@ -559,27 +749,27 @@ class Evaluator:
                 q[rows], qd[rows], qdd[rows], dofs, positions=traj, checkpoint=checkpoint
             )
             torque[rows], positions[rows] = jac.torque, jac.positions
-            by_state = np.stack([jac.by_position, jac.by_velocity, jac.by_acceleration], axis=3)
-            by_state = np.concatenate([by_state, np.zeros_like(by_state[:, :, :1])], axis=2)
+            size = stop - start
+            # the residuals' rows: torques, then (with the trajectory term) the positions' coordinates
+            by_state = np.zeros((size, self.layout.nv + (3 * joints if traj else 0), k, 3))
+            for i, by in enumerate((jac.by_position, jac.by_velocity, jac.by_acceleration)):
+                by_state[:, : self.layout.nv, :, i] = by
             root_w = np.sqrt(w_torque[rows])
-            a = by_state[:, :, column] * root_w[:, None, None, None]  # (B, nv, C, 3)
-            residual = jac.torque * root_w[:, None]
-            pos_a = pos_r = None
+            weights = [np.broadcast_to(root_w[:, None], jac.torque.shape)]  # each row's, each node's
+            residual = [jac.torque * root_w[:, None]]
             if traj and jac.positions_by_position is not None:
                 root_p = np.sqrt(w_traj[rows])
-                flat = jac.positions_by_position.reshape(stop - start, 3 * joints, k)
-                flat = np.concatenate([flat, np.zeros_like(flat[:, :, :1])], axis=2)
-                pos_a = flat[:, :, column] * root_p[:, None, None]
-                pos_r = (jac.positions - self._pos0[rows]).reshape(stop - start, -1) * root_p[:, None]
+                by_state[:, self.layout.nv :, :, 0] = jac.positions_by_position.reshape(size, 3 * joints, k)
+                weights.append(np.broadcast_to(root_p[:, None], (size, 3 * joints)))
+                residual.append((jac.positions - self._pos0[rows]).reshape(size, -1) * root_p[:, None])
+            row_weights, residuals = np.concatenate(weights, axis=1), np.concatenate(residual, axis=1)
             curves = layout.curves(sens, start, stop, self.spf)
             jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
+            group_rows = group_jacobians(groups, by_state, row_weights, curves)
             for lo, hi in layout.runs_in(start, stop):
                 m = slice(lo - start, hi - start)
                 cols = layout.columns[lo]
-                add_run(
-                    out, cols, curves[m], a[m], residual[m],
-                    None if pos_a is None else pos_a[m], None if pos_r is None else pos_r[m],
-                )  # fmt: skip
+                add_run(out, cols, [rows_of[m] for rows_of in group_rows], residuals[m], groups)
                 if squares is not None:  # the extra terms: one deviation per node and channel
                     w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
                     add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)
@@ -594,6 +784,87 @@ class Evaluator:
         grad, hess = out.result()
         grad += 2.0 * self.param_weight * u / p.scale / scale
         return float(sum(values)), tuple(values), grad, hess
+
+    def _free_gauss_newton(
+        self,
+        x: FloatArray,
+        checkpoint: Callable[[], None] | None,
+        sparse: bool,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> tuple[float, tuple[float, ...], FloatArray, Hessian]:
+        """As :meth:`gauss_newton` for a free root: every row of :mod:`optimo_rt.solver.free_physics`
+        (torques, residual wrench, sliding, ground, positions) weighted, its derivatives by each
+        channel's value, rate and acceleration, the contact forces held."""
+        free = self.free
+        assert free is not None
+        p = self.problem
+        motion = self.motion(x)
+        state = self._free_state(x, motion)
+        dofs, place = self._free_dofs, self._free_place
+        needs_jerk = self.extras is not None and self.extras.needs_jerk
+        sens = self._batch.sensitivity(p.tangent_table(x), p.rows, p.cols, jerk=needs_jerk)
+        nodes, k, channels = len(self.times), len(dofs), len(p.refs)
+        layout = self._node_parameters
+        if layout is None or not layout.fits(sens):
+            layout = self._node_parameters = NodeParameters.of(sens, nodes, channels, p.n)
+        unit = self._free_unit
+        squares = None
+        if self.extras is not None:
+            squares = self.extras.least_squares(motion, self._ref_joint, self._ref_axis)
+        weights = free.weights(
+            self.time_weight, self.torque_weight, self.traj_weight, p.scene.settings.physics
+        )
+        root_w = np.sqrt(weights)
+        out = NormalEquations(p.n, sparse)
+        groups = ResidualRows.of(np.ones((free.physics.width, k), dtype=bool), place)
+        parts: list[PhysicsRows] = []
+        block = self._free_block()
+        for start in range(0, nodes, block):
+            if checkpoint is not None:
+                checkpoint()
+            if progress is not None:
+                progress(start, nodes)
+            stop = min(start + block, nodes)
+            rows = slice(start, stop)
+            jac = free.physics.jacobians(state, dofs, rows, checkpoint)
+            parts.append(jac.raw)
+            dev = jac.raw.rows.copy()
+            dev[:, free.physics.groups["traj"]] -= free.positions0[rows]
+            residual = dev * root_w[rows]
+            curves = layout.curves(sens, start, stop, self.spf)
+            jerks = layout.curves(sens, start, stop, self.spf, jerk=True) if needs_jerk else None
+            # every row moves with every moved degree of freedom here (one group); translations in m
+            scaled = curves * unit[None, :, None, None]
+            jacobians = group_jacobians(groups, jac.by_state, root_w[rows], scaled)
+            for lo, hi in layout.runs_in(start, stop):
+                m = slice(lo - start, hi - start)
+                cols = layout.columns[lo]
+                add_run(out, cols, [j[m] for j in jacobians], residual[m], groups)
+                if squares is not None:
+                    w_value, we_value, w_jerk, we_jerk = (t[lo:hi] for t in squares)
+                    add_diagonal_run(out, cols, curves[m, :, 0], w_value, we_value)
+                    if jerks is not None:
+                        add_diagonal_run(out, cols, jerks[m, :, 0], w_jerk, we_jerk)
+        values, _, _, _, _ = self._free_terms(x, _joined(parts), motion)
+        if progress is not None:
+            progress(nodes, nodes)
+        z = (x - p.x0) / p.scale
+        scale = max(p.n, 1)
+        out.add_diagonal(2.0 * self.param_weight / (p.scale * p.scale) / scale)
+        grad, hess = out.result()
+        grad += 2.0 * self.param_weight * z / p.scale / scale
+        return float(sum(values)), tuple(values), grad, hess
+
+    def _residual_rows(self, dofs: NDArray[np.intp], place: NDArray[np.intp], traj: bool) -> ResidualRows:
+        """The channels each torque (and, with ``traj``, each position coordinate) sees, grouped; kept
+        for the problem (its moved hinges do not change)."""
+        if self._rows is None or self._rows[0] != traj:
+            assert isinstance(self.dynamics, InverseDynamics)
+            coupled = [self.dynamics.coupled(dofs)]
+            if traj:
+                coupled.append(np.repeat(self.dynamics.positions_coupled(dofs), 3, axis=0))
+            self._rows = (traj, ResidualRows.of(np.concatenate(coupled), place))
+        return self._rows[1]
 
     def _gradient_by_differences(
         self, x: FloatArray, between: Callable[[], None]
@@ -610,6 +881,19 @@ class Evaluator:
             grad[i] = (self.total(xp)[0] - self.total(xm)[0]) / (2.0 * h)
         self.total(x)
         return total, terms, grad
+
+
+def _joined(parts: list[PhysicsRows]) -> PhysicsRows:
+    """Blocks of nodes' rows as one."""
+    if len(parts) == 1:
+        return parts[0]
+    return PhysicsRows(
+        np.concatenate([q.rows for q in parts]),
+        np.concatenate([q.forces for q in parts]),
+        np.concatenate([q.edges for q in parts]),
+        np.concatenate([q.positions for q in parts]),
+        sum(q.fallbacks for q in parts),
+    )
 
 
 def _go_on() -> None:
