@@ -487,36 +487,36 @@ class Evaluator:
         tau, _ = self._simulate(x, motion)
         positions = self.dynamics.positions()
         values, integral, densities = self._terms(x, tau, positions, motion)
-        ang = motion.angles
-        n, joints = len(self.times), len(self.problem.scene.rig.joints)
-        joint_torque = np.zeros((n, joints, 3))
-        joint_torque[:, self._dof_joint, self._dof_axis] = tau
-        return Evaluation(
-            x=x,
-            total=float(sum(values)),
-            terms=dict(zip(self.term_names, values, strict=True)),
-            torque_integral=integral,
-            times=self.times.copy(),
-            dt=self.dt.copy(),
-            weight=self.time_weight.copy(),
-            joint_torque=joint_torque,
-            sample_cost=np.einsum("sd,sd->s", tau, tau),
-            angles=ang.copy(),
-            positions=positions.copy(),
-            density=np.sum(densities, axis=0),
-            quadrature=self.quadrature,
-        )
+        where = (self._dof_joint, self._dof_axis)
+        return self._evaluation(x, values, integral, densities, tau, where, motion, positions)
 
     def _free_evaluation(self, x: FloatArray, motion: Motion) -> Evaluation:
         free = self.free
         assert free is not None
         raw = free.physics.rows(self._free_state(x, motion))
         values, integral, densities, _, _ = self._free_terms(x, raw, motion)
-        n, joints = len(self.times), len(self.problem.scene.rig.joints)
         phys = free.physics
         tau = raw.rows[:, phys.groups["torque"]]
+        where = (phys.torque_joint, phys.torque_axis)
+        return self._evaluation(x, values, integral, densities, tau, where, motion, raw.positions, raw)
+
+    def _evaluation(
+        self,
+        x: FloatArray,
+        values: list[float],
+        integral: float,
+        densities: list[FloatArray],
+        tau: FloatArray,
+        where: tuple[NDArray[np.intp], NDArray[np.intp]],
+        motion: Motion,
+        positions: FloatArray,
+        physics: PhysicsRows | None = None,
+    ) -> Evaluation:
+        """The evaluation of ``x`` from its terms and its torques ``tau`` (per node, hinge at ``where``:
+        joint and axis), fixed or free root alike."""
+        n, joints = len(self.times), len(self.problem.scene.rig.joints)
         joint_torque = np.zeros((n, joints, 3))
-        joint_torque[:, phys.torque_joint, phys.torque_axis] = tau
+        joint_torque[:, where[0], where[1]] = tau
         return Evaluation(
             x=x,
             total=float(sum(values)),
@@ -528,10 +528,10 @@ class Evaluator:
             joint_torque=joint_torque,
             sample_cost=np.einsum("sd,sd->s", tau, tau),
             angles=motion.angles.copy(),
-            positions=raw.positions.copy(),
+            positions=positions.copy(),
             density=np.sum(densities, axis=0),
             quadrature=self.quadrature,
-            physics=raw,
+            physics=physics,
         )
 
     def _free_gradient(
