@@ -11,6 +11,7 @@ import contextlib
 import json
 import os
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -119,14 +120,50 @@ def _max_evals(args: argparse.Namespace, scene: Scene) -> int:
     return int(args.max_evals)
 
 
-def _start_session(problem: Problem, weights: Weights, options: SolverOptions, source: str) -> ThreadSession:
-    """A session for the problem; a start whose cost is not finite is an error naming ``source``."""
+class StoppedBeforeStart(Exception):
+    """A stop signal came while the session was being set up (its models, the start's cost): there is
+    no iterate yet, the motion as it was is the best so far."""
+
+
+def _start_session(
+    problem: Problem, weights: Weights, options: SolverOptions, source: str, patience: float | None = None
+) -> ThreadSession:
+    """A session for the problem; a start whose cost is not finite is an error naming ``source``.
+    ``patience`` (a process that ends at once after a stop signal): the set-up runs on a worker, and a
+    stop signal during it raises :class:`StoppedBeforeStart` at once, the worker left to the process's end."""
     check_problem_size(problem, options)
-    with _from_file(source, problem.scene.name):
+
+    def build() -> ThreadSession:
+        with _from_file(source, problem.scene.name):
+            try:
+                return ThreadSession(problem, weights, options, signalled=stopping.requested)
+            except RuntimeError as e:  # a plugin term that raises on the start's cost: one line
+                raise SolverError(str(e)) from None
+
+    if patience is None:
+        return build()
+    built: list[ThreadSession] = []
+    failed: list[BaseException] = []
+
+    def set_up() -> None:
         try:
-            return ThreadSession(problem, weights, options, signalled=stopping.requested)
-        except RuntimeError as e:  # a plugin term that raises on the start's cost: one line, not a traceback
-            raise SolverError(str(e)) from None
+            built.append(build())
+        except BaseException as e:  # raised again on the calling thread
+            failed.append(e)
+
+    worker = threading.Thread(target=set_up, name="optimo-session-setup", daemon=True)
+    worker.start()
+    signalled_at: float | None = None
+    while worker.is_alive():
+        worker.join(0.02)
+        if signalled_at is None and stopping.requested():
+            signalled_at = time.perf_counter()  # a short set-up still ends with the start's cost
+        waited = time.perf_counter() - signalled_at if signalled_at is not None else 0.0
+        if worker.is_alive() and waited > SETUP_PATIENCE:
+            raise StoppedBeforeStart()
+    if failed:
+        raise failed[0]
+    return built[0]
 
 
 @contextlib.contextmanager
@@ -153,6 +190,7 @@ def _weights_from_args(args: argparse.Namespace, scene: Scene) -> Weights:
 
 
 LIMIT_CHOICES = ("on", "joints", "off")  # --limits: joint limits and keyed extent, joint limits only, none
+SETUP_PATIENCE = 0.4  # seconds a stop signal during a run's set-up waits for it (then: the motion as it was)
 SIGNAL_PATIENCE = 0.1  # seconds a stop signal waits for the run's next checkpoint (then: its best so far)
 SHOWN_FINDINGS = 8  # the plausibility findings the CLI warns of one by one
 
@@ -331,9 +369,10 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         checked = ""
         if summary["cost_after_check"] is not None:
             checked = f" (checked at {CHECK_REFINE}x the nodes: {summary['cost_after_check']:.6g})"
-        print(f"cost {summary['cost_before']:.6g} -> {summary['cost_after']:.6g}{checked}")
-        terms_before, terms_after = summary["terms_before"], summary["terms_after"]
-        width = max(len(n) for n in terms_before)
+        terms_before, terms_after = summary["terms_before"] or {}, summary["terms_after"] or {}
+        if summary["cost_before"] is not None:
+            print(f"cost {summary['cost_before']:.6g} -> {summary['cost_after']:.6g}{checked}")
+        width = max((len(n) for n in terms_before), default=0)
         for name, b in terms_before.items():
             print(f"  {name:{width}s} {b:.6g} -> {terms_after[name]:.6g}")
         if "physics_before" in summary:
@@ -381,16 +420,7 @@ def optimize_scene(
     options = SolverOptions(algorithm=algorithm, max_evaluations=max_evals)
     for line in problem.warnings:
         warn(line)
-    session = _start_session(problem, weights, options, str(args.scene))
-    session.start()
-    ended = _progress(session, progress_to, args.quiet, stop, patience)
-    result = session.wait() if ended else session.abandon()
-    before = session.original()
-    # onto the scene: a run that held a free root leaves the setting as it was
-    out_scene = replace(
-        problem.apply(result.x, scene).with_weights(weights), original=scene.original or scene.rig
-    )
-    summary: dict[str, Any] = {
+    common: dict[str, Any] = {
         "scene": str(args.scene),
         "parameters": problem.n,
         "keys": scene.key_count(),
@@ -404,6 +434,35 @@ def optimize_scene(
             "joint_limits": scene.settings.joint_limits,
             "keep_keyed_extent": scene.settings.keep_keyed_extent,
         },
+        "weights": {
+            "regularization": weights.regularization,
+            "joint_regularization": dict(weights.joint_regularization),
+            "kernels": [[k.center, k.sigma] for k in weights.kernels],
+        },
+        "output": str(args.output) if args.output else None,
+    }
+    t0 = time.perf_counter()
+    try:
+        session = _start_session(problem, weights, options, str(args.scene), patience)
+    except StoppedBeforeStart:  # the motion as it was is the best so far: written unchanged
+        warn("a stop signal came before the run's first evaluation: the motion is written as it was")
+        return replace(scene.with_weights(weights), original=scene.original or scene.rig), {
+            **common, "evaluations": 0, "seconds": time.perf_counter() - t0, "cost_before": None,
+            "cost_after": None, "terms_before": None, "terms_after": None,
+            "stopped_reason": "stopped before the first evaluation", "improved": False,
+            "cost_after_check": None, "check_relative_error": None, "check_skipped": True,
+            "plausibility": None, "plausibility_skipped": "a stop signal ended the run",
+        }  # fmt: skip
+    session.start()
+    ended = _progress(session, progress_to, args.quiet, stop, patience)
+    result = session.wait() if ended else session.abandon()
+    before = session.original()
+    # onto the scene: a run that held a free root leaves the setting as it was
+    out_scene = replace(
+        problem.apply(result.x, scene).with_weights(weights), original=scene.original or scene.rig
+    )
+    summary: dict[str, Any] = {
+        **common,
         "evaluations": result.evaluations,
         "seconds": result.seconds,
         "cost_before": before.total,
@@ -415,12 +474,6 @@ def optimize_scene(
         "cost_after_check": result.checked_cost,
         "check_relative_error": result.check_relative_error,
         "check_skipped": result.check_skipped,  # a stop signal ended the run: no result check
-        "weights": {
-            "regularization": weights.regularization,
-            "joint_regularization": dict(weights.joint_regularization),
-            "kernels": [[k.center, k.sigma] for k in weights.kernels],
-        },
-        "output": str(args.output) if args.output else None,
     }
     error = result.check_relative_error
     if error is not None and error > CHECK_WARNING:

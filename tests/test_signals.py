@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from optimo_rt import stopping
@@ -54,7 +55,8 @@ def term(ctx):
         give_up = time.monotonic() + 120  # a guard against a hung test, not a measurement
         while not stopping.requested() and time.monotonic() < give_up:
             time.sleep(0.002)
-    if MODE == "block" and calls[0] == 3:  # native code that never reaches a checkpoint
+    if (MODE == "block" and calls[0] == 3) or (MODE == "block-start" and calls[0] == 1):  # native code
+        # that never reaches a checkpoint (in the run, or in its set-up: the start's cost)
         open(os.environ["OPTIMO_TEST_MARK"], "w").close()
         never = os.environ["OPTIMO_TEST_MARK"] + ".never"  # no one writes it
         give_up = time.monotonic() + 200  # a guard against a hung test, not a measurement
@@ -111,8 +113,18 @@ def test_ctrl_c_during_start_up_keeps_the_start_as_the_result(tmp_path: Path, mo
     done = subprocess.run(
         _command(tmp_path), env=_env(mode, tmp_path), capture_output=True, text=True, timeout=300
     )
-    summary = _check_stopped(tmp_path, done.returncode, done.stderr)
-    assert summary["cost_after"] == summary["cost_before"]  # stopped before the solver moved anything
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    written = load_scene(tmp_path / "out.json")
+    if "before the run's first evaluation" in done.stderr:  # the set-up outlasted SETUP_PATIENCE
+        summary = json.loads((tmp_path / "summary.json").read_text())
+        assert summary["stopped_reason"] == "stopped before the first evaluation"
+        assert summary["evaluations"] == 0 and summary["cost_before"] is None
+    else:
+        summary = _check_stopped(tmp_path, done.returncode, done.stderr)
+        assert summary["cost_after"] == summary["cost_before"]  # stopped before the solver moved anything
+    original = load_scene("builtin:waving")
+    for ref in original.channel_refs():  # either way the motion as it was
+        assert np.array_equal(written.channel(ref).keys, original.channel(ref).keys)
 
 
 def test_two_ctrl_c_at_once_mid_run_end_like_one(tmp_path: Path) -> None:
@@ -127,6 +139,13 @@ def test_two_ctrl_c_at_once_mid_run_end_like_one(tmp_path: Path) -> None:
 def _signal_mid_run(tmp_path: Path, name: str, mode: str, *more: str) -> tuple[dict[str, object], list[str]]:
     """Run until the term says the run is under way, send signal ``name``; the checked summary and
     the threads of the term's calls after the signal."""
+    code, stderr = _signal_when_marked(tmp_path, name, mode, *more)
+    summary = _check_stopped(tmp_path, code, stderr)
+    return summary, _calls_after_the_signal(tmp_path)
+
+
+def _signal_when_marked(tmp_path: Path, name: str, mode: str, *more: str) -> tuple[int, str]:
+    """Run until the term marks its moment, send signal ``name``; the exit code and stderr."""
     proc = subprocess.Popen(
         _command(tmp_path, *more),
         env=_env(mode, tmp_path),
@@ -145,8 +164,25 @@ def _signal_mid_run(tmp_path: Path, name: str, mode: str, *more: str) -> tuple[d
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    summary = _check_stopped(tmp_path, proc.returncode, stderr)
-    return summary, _calls_after_the_signal(tmp_path)
+    return proc.returncode, stderr
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGINT"])
+def test_a_signal_during_a_set_up_that_never_ends_writes_the_motion_as_it_was(
+    tmp_path: Path, name: str
+) -> None:
+    """The start's own cost (computed while the run is set up) is held inside a call that never
+    returns: the process writes the motion as it was, says so, and exits without waiting for it."""
+    code, stderr = _signal_when_marked(tmp_path, name, "block-start")
+    assert code == 0 and "Traceback" not in stderr, stderr
+    assert "before the run's first evaluation: the motion is written as it was" in stderr
+    assert "returned" not in (tmp_path / "calls.log").read_text()  # the exit did not wait for the call
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["stopped_reason"] == "stopped before the first evaluation"
+    assert summary["evaluations"] == 0 and summary["cost_before"] is None and summary["check_skipped"]
+    written, original = load_scene(tmp_path / "out.json"), load_scene("builtin:waving")
+    for ref in original.channel_refs():
+        assert np.array_equal(written.channel(ref).keys, original.channel(ref).keys)
 
 
 @pytest.mark.parametrize("name", ["SIGINT", "SIGTERM", "SIGHUP"])
