@@ -55,3 +55,21 @@ def report(rows: list[dict[str, Any]], as_json: bool, columns: list[tuple[str, s
     print("  ".join(k.ljust(w) for (k, _), w in zip(columns, widths, strict=True)))
     for r in rows:
         print("  ".join(cell(fmt, r[k]).ljust(w) for (k, fmt), w in zip(columns, widths, strict=True)))
+
+
+def evaluation_seconds(scene: Any, gradient: bool = False, repeats: int = 3) -> tuple[float, int]:
+    """Median seconds of one cost evaluation (or gradient) of ``scene``'s problem at its start, after
+    one warm-up; and its parameter count: the baseline the latency benchmarks divide by."""
+    from optimo_rt.solver.cost import Evaluator
+    from optimo_rt.solver.problem import build_problem
+
+    problem = build_problem(scene)
+    ev = Evaluator(problem, scene.settings.weights)
+    evaluate = ev.gradient if gradient else ev.total
+    evaluate(problem.x0)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        evaluate(problem.x0)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), problem.n

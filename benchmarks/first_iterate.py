@@ -26,7 +26,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.common import ROOT, STICK_FIGURE, parser, report
+from benchmarks.common import ROOT, STICK_FIGURE, evaluation_seconds, parser, report
 from optimo_rt.solver.vocabulary import WORKERS, Worker
 
 FOX = ROOT.parent / "shared" / "data" / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
@@ -93,18 +93,7 @@ def _scenes() -> list[tuple[str, Any, bool]]:
 
 def _evaluation_seconds(scene: Any) -> tuple[float, int]:
     """Median seconds of one cost evaluation of ``scene`` at its start; its parameter count."""
-    from optimo_rt.solver.cost import Evaluator
-    from optimo_rt.solver.problem import build_problem
-
-    problem = build_problem(scene)
-    ev = Evaluator(problem, scene.settings.weights)
-    ev.total(problem.x0)
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        ev.total(problem.x0)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), problem.n
+    return evaluation_seconds(scene, repeats=5)
 
 
 def first_iterate(

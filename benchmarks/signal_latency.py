@@ -21,7 +21,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -31,7 +30,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.common import ROOT, parser, report
+from benchmarks.common import ROOT, evaluation_seconds, parser, report
 
 CMU = ROOT.parent / "shared" / "data" / "bvh" / "cmu_via_bvh11" / "131_01.bvh"
 CASES = {  # name: (frames of the clip, --reduce-keys degrees, algorithm)
@@ -69,20 +68,8 @@ def _scene(folder: Path, frames: int | None, degrees: float) -> Path:
 
 def _baseline(scene: Path, algorithm: str) -> float:
     from optimo_rt.io.scenes import load_scene
-    from optimo_rt.solver.cost import Evaluator
-    from optimo_rt.solver.problem import build_problem
 
-    s = load_scene(scene)
-    problem = build_problem(s)
-    ev = Evaluator(problem, s.settings.weights)
-    evaluate = ev.total if algorithm == "bobyqa" else ev.gradient
-    evaluate(problem.x0)
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        evaluate(problem.x0)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return evaluation_seconds(load_scene(scene), gradient=algorithm != "bobyqa")[0]
 
 
 def signal_latency(

@@ -30,7 +30,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.common import STICK_FIGURE, parser, report
+from benchmarks.common import STICK_FIGURE, evaluation_seconds, parser, report
 from benchmarks.first_iterate import FOX, editor_frames, fox_unified
 from optimo_rt.solver.vocabulary import Worker
 
@@ -39,8 +39,6 @@ LIMIT_SECONDS = 120.0  # a stop that lands nothing by then is reported as such
 
 def _baseline_seconds(scene: Any, every_joint: bool, gradient: bool) -> float:
     """One gradient (or cost evaluation) of the problem the editor optimizes, median of three."""
-    from optimo_rt.solver.cost import Evaluator
-    from optimo_rt.solver.problem import build_problem
     from optimo_rt.ui.state import EditorState
 
     if not every_joint:
@@ -48,16 +46,7 @@ def _baseline_seconds(scene: Any, every_joint: bool, gradient: bool) -> float:
         everyone = set(EditorState._animated_owners(scene))
         selected = () if chosen == everyone else tuple(sorted(chosen))
         scene = replace(scene, settings=replace(scene.settings, selected=selected))
-    problem = build_problem(scene)
-    ev = Evaluator(problem, scene.settings.weights)
-    evaluate = ev.gradient if gradient else ev.total
-    evaluate(problem.x0)
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        evaluate(problem.x0)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return evaluation_seconds(scene, gradient)[0]
 
 
 def stop_latency(
