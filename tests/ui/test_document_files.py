@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -212,6 +213,25 @@ def _opened(app: EditorApp) -> None:
     """The file being opened on its thread (ui/open_progress.py) read and made the document."""
     assert app.opening is not None and app.opening.wait(60)
     app.poll_opening()
+
+
+def _edited_in_menus(gui: HeadlessImGui, tmp_path: Path) -> tuple[EditorState, EditorApp, Callable[[], None]]:
+    """The fox tail with one unsaved edit, in the editor's menu-bar frame, drawn a few frames."""
+    st = EditorState(fox_tail(), worker="thread")
+    st.edit(_edited(st.document.scene), "edit")
+    app = _app(st, tmp_path)
+    draw = menus_frame(app)
+    for _ in range(3):
+        gui.frame(draw)
+    return st, app, draw
+
+
+def _pick(gui: HeadlessImGui, draw: Callable[[], None], items: Items, *labels: str) -> None:
+    """Click through a menu: each label in turn, a frame between."""
+    for k, label in enumerate(labels):
+        if k:
+            gui.frame(draw)
+        gui.click(draw, items[label])
 
 
 def _ref(scene: Scene) -> ChannelRef:
@@ -591,17 +611,8 @@ def test_file_open_built_in_asks_about_unsaved_changes_then_opens_the_scene(
 ) -> None:
     from optimo_rt.model.builtin import conductor
 
-    st = EditorState(fox_tail(), worker="thread")
-    st.edit(_edited(st.document.scene), "edit")
-    app = _app(st, tmp_path)
-    draw = menus_frame(app)
-    for _ in range(3):
-        gui.frame(draw)
-    gui.click(draw, items["File"])
-    gui.frame(draw)
-    gui.click(draw, items["Open built-in"])
-    gui.frame(draw)
-    gui.click(draw, items["conductor"])
+    st, app, draw = _edited_in_menus(gui, tmp_path)
+    _pick(gui, draw, items, "File", "Open built-in", "conductor")
     assert app.unsaved_then is not None and st.document.undo_label() == "edit"  # it asks first
     gui.frame(draw)
     gui.click(draw, items["Discard changes"])
@@ -821,22 +832,13 @@ def test_save_as_suggests_an_imports_name_as_a_scene_beside_it(tmp_path: Path) -
 def test_file_new_asks_about_unsaved_changes_then_gives_an_untitled_default_scene(
     items: Items, gui: HeadlessImGui, tmp_path: Path, state_home: Path
 ) -> None:
-    st = EditorState(fox_tail(), worker="thread")
-    st.edit(_edited(st.document.scene), "edit")
-    app = _app(st, tmp_path)
-    draw = menus_frame(app)
-    for _ in range(3):
-        gui.frame(draw)
-    gui.click(draw, items["File"])
-    gui.frame(draw)
-    gui.click(draw, items["New"])
+    st, app, draw = _edited_in_menus(gui, tmp_path)
+    _pick(gui, draw, items, "File", "New")
     assert app.unsaved_then is not None and st.document.undo_label() == "edit"  # it asks first
     gui.frame(draw)
     gui.click(draw, items["Cancel"])
     assert st.document.undo_label() == "edit" and st.document.dirty  # Cancel keeps the work
-    gui.click(draw, items["File"])
-    gui.frame(draw)
-    gui.click(draw, items["New"])
+    _pick(gui, draw, items, "File", "New")
     gui.frame(draw)
     gui.click(draw, items["Discard changes"])
     expected = waving()  # the default character, as a fresh launch has it
@@ -910,7 +912,9 @@ def test_the_animation_chosen_at_launch_is_the_one_the_menu_checks(state_home: P
     from tests.conftest import shared_file
 
     fox = shared_file("gltf/Fox/glTF-Binary/Fox.glb")
-    window = editor_window(build_parser().parse_args(["gui", str(fox), "--animation", "Run", "--frames", "1"]))
+    window = editor_window(
+        build_parser().parse_args(["gui", str(fox), "--animation", "Run", "--frames", "1"])
+    )
     animations = window.app.state.animations
     assert animations.chosen == "Run" and animations.names == ("Survey", "Walk", "Run")
     assert animations.source == fox.resolve()
