@@ -11,36 +11,15 @@ import pytest
 
 from optimo_rt.io.scenes import load_scene
 from optimo_rt.model.builtin import waving
-from optimo_rt.model.curves import Channel
-from optimo_rt.model.rig import Joint, Rig
 from optimo_rt.model.scene import Scene
 from optimo_rt.solver import dynamics, gauss_newton
 from optimo_rt.solver.cost import Evaluator
 from optimo_rt.solver.dynamics import InverseDynamics
 from optimo_rt.solver.problem import build_problem
 from optimo_rt.solver.torque_jacobians import ClosedFormJacobians
+from tests.test_rnea import _breadth_first as _branched  # level by level, as the Fox lists joints
 
 GRAVITY = (0.3, -9.81, 0.5)  # off every axis: no term vanishes by symmetry
-
-
-def _joint(name: str, parent: int, offset: tuple[float, float, float]) -> Joint:
-    return Joint(name, parent, offset, (Channel(), Channel(), Channel()))
-
-
-def _branched() -> Scene:
-    """Three limbs of unequal depth on one root, listed level by level (not depth first, as glTF
-    files such as the Fox list them), with a lone leaf on the root."""
-    joints = [
-        _joint("root", -1, (0.0, 0.0, 0.0)),
-        _joint("a", 0, (0.3, 0.1, 0.0)),
-        _joint("b", 0, (-0.2, 0.3, 0.1)),
-        _joint("c", 0, (0.0, -0.5, 0.2)),
-        _joint("a_end", 1, (0.0, -0.4, 0.1)),
-        _joint("b2", 2, (0.1, 0.2, -0.3)),
-        _joint("c_end", 3, (0.2, 0.0, 0.0)),
-        _joint("b_end", 5, (0.0, 0.25, 0.0)),
-    ]
-    return replace(waving(), rig=Rig(tuple(joints)))
 
 
 def _models(scene: Scene) -> tuple[InverseDynamics, ClosedFormJacobians]:
